@@ -9,6 +9,7 @@ fails to load is ignored and recomputed.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import tempfile
@@ -51,6 +52,9 @@ def atomic_write(path: Path, text: str) -> None:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -58,8 +62,24 @@ def atomic_write(path: Path, text: str) -> None:
         raise
 
 
+_CODE_HASH: str | None = None
+
+
+def code_hash() -> str:
+    """A hash of the derivation code itself, so that a change of the code invalidates the cache."""
+    global _CODE_HASH
+    if _CODE_HASH is None:
+        root = Path(__file__).resolve().parent
+        h = hashlib.sha256()
+        for path in sorted(root.rglob("*.py")):
+            h.update(path.relative_to(root).as_posix().encode())
+            h.update(path.read_bytes())
+        _CODE_HASH = h.hexdigest()[:12]
+    return _CODE_HASH
+
+
 def _entry(model: PlanarModel, kind: str) -> Path:
-    return cache_dir() / f"{model.name}-{model.fingerprint()}-v{CACHE_VERSION}-{kind}"
+    return cache_dir() / f"{model.name}-{model.fingerprint()}-{code_hash()}-v{CACHE_VERSION}-{kind}"
 
 
 def _encode(value: Any, table: ExpressionTable) -> Any:

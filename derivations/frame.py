@@ -46,6 +46,29 @@ def upper_inverse(R: sp.Matrix) -> sp.Matrix:
     return T
 
 
+def spd_inverse(M: sp.Matrix) -> sp.Matrix:
+    """``M^-1`` for a symmetric positive definite ``M`` by ``M = L D L^T`` (no pivoting, no zero tests).
+
+    SymPy's own ``inv`` tests pivots for zero, which takes minutes on the five-link model; with a
+    positive definite matrix every pivot is positive, so plain elimination is exact and, in floating
+    point, stable.
+    """
+    n = M.shape[0]
+    Lm = sp.eye(n)
+    D: list[sp.Expr] = []
+    for j in range(n):
+        D.append(M[j, j] - sum((Lm[j, k] ** 2 * D[k] for k in range(j)), sp.Integer(0)))
+        for i in range(j + 1, n):
+            Lm[i, j] = (M[i, j] - sum((Lm[i, k] * Lm[j, k] * D[k] for k in range(j)), sp.Integer(0))) / D[j]
+    # inverse of the unit lower-triangular L by forward substitution
+    Li = sp.eye(n)
+    for i in range(n):
+        for c in range(i):
+            Li[i, c] = -sum((Lm[i, k] * Li[k, c] for k in range(c, i)), sp.Integer(0))
+    Dinv = sp.diag(*[1 / dj for dj in D])
+    return Li.T * Dinv * Li
+
+
 @dataclass(frozen=True)
 class Frame:
     """``Y`` (``n x m``, columns ``Y_a``), ``Yp`` (``n x (n-m)``), and ``w``, ``s``."""
@@ -79,26 +102,34 @@ def null_basis(model: PlanarModel) -> sp.Matrix:
 def frame(model: PlanarModel, M: sp.Matrix) -> Frame:
     """Derive ``Y``, ``Yp``, ``w``, ``s`` for the model with inertia matrix ``M``.
 
-    ``M^-1 = adj(M) / det(M)`` keeps the closed forms compact: with ``H = F^T adj(M) F`` and its
-    Cholesky factor ``H = Rh^T Rh``, ``Y = adj(M) F Rh^-1 / sqrt(det M)`` (``det M > 0``), which for
-    one input is ``Y = adj(M) F / sqrt(det(M) H)``.
+    For small models ``M^-1 = adj(M) / det(M)`` keeps the closed forms compact: with
+    ``H = F^T adj(M) F`` and its Cholesky factor ``H = Rh^T Rh``, ``Y = adj(M) F Rh^-1 / sqrt(det M)``
+    (``det M > 0``), which for one input is ``Y = adj(M) F / sqrt(det(M) H)``.
     """
     F = sp.Matrix(model.inputs)
-    simple = tidy if model.simplify else (lambda e: e)
-    det = simple(M.det(method="berkowitz"))
-    adj = M.adjugate(method="berkowitz").applyfunc(simple)
-    Minv = adj / det
-    adjF = (adj * F).applyfunc(simple)
-    Z = adjF / det
-    H = (F.T * adjF).applyfunc(simple)
-    if model.m == 1:
-        Rh = sp.Matrix([[sp.sqrt(H[0, 0])]])
-        Y = adjF / sp.sqrt(det * H[0, 0])
+    if model.simplify:
+        det = tidy(M.det(method="berkowitz"))
+        adj = M.adjugate(method="berkowitz").applyfunc(tidy)
+        Minv = adj / det
+        adjF = (adj * F).applyfunc(tidy)
+        Z = adjF / det
+        H = (F.T * adjF).applyfunc(tidy)
+        if model.m == 1:
+            Rh = sp.Matrix([[sp.sqrt(H[0, 0])]])
+            Y = adjF / sp.sqrt(det * H[0, 0])
+        else:
+            Rh = cholesky_upper(H)
+            Y = adjF * upper_inverse(Rh) / sp.sqrt(det)
+        R = Rh / sp.sqrt(det)
+        T = upper_inverse(Rh) * sp.sqrt(det)
     else:
-        Rh = cholesky_upper(H)
-        Y = adjF * upper_inverse(Rh) / sp.sqrt(det)
-    R = Rh / sp.sqrt(det)
-    T = upper_inverse(Rh) * sp.sqrt(det)
+        # Large models: symbolic Gaussian elimination (no pivoting; stable for the positive
+        # definite M) keeps the generated code accurate, where det/adjugate expansions cancel badly.
+        Minv = spd_inverse(M)
+        Z = Minv * F
+        R = cholesky_upper(F.T * Z)
+        T = upper_inverse(R)
+        Y = Z * T
     N = null_basis(model)
     Gp = (N.T * M * N).applyfunc(tidy)
     Rp = cholesky_upper(Gp)

@@ -12,8 +12,7 @@ Everything in :mod:`derivations` is computed from this description; nothing is e
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import sympy as sp
 
@@ -24,12 +23,7 @@ __all__ = [
     "PointMass",
     "Contact",
     "PlanarModel",
-    "ParameterError",
 ]
-
-
-class ParameterError(ValueError):
-    """An invalid parameter value or name; the message names the field and the valid range."""
 
 
 @dataclass(frozen=True)
@@ -59,8 +53,9 @@ class Coordinate:
 class Parameter:
     """A physical parameter: symbol, default value, unit and valid range.
 
-    ``low < value < high`` is required (``low <= value`` where ``low_inclusive``); the range is part of
-    the description so that a wrong value is refused with a message naming the field and the range.
+    ``low < value <= high`` is required (``low <= value`` where ``low_inclusive``, ``value < high``
+    where not ``high_inclusive``). The range is exported with the generated code, where the numeric
+    side (``explorer``) refuses a wrong value with a message naming the field and the range.
     """
 
     symbol: sp.Symbol
@@ -82,21 +77,6 @@ class Parameter:
     @property
     def name(self) -> str:
         return self.symbol.name
-
-    def range_text(self) -> str:
-        lo = "[" if self.low_inclusive else "("
-        hi = "]" if self.high_inclusive else ")"
-        return f"{lo}{self.low:g}, {self.high:g}{hi} {self.unit}".rstrip()
-
-    def check(self, value: float) -> None:
-        if value != value:  # NaN
-            raise ParameterError(f"parameter {self.name} is NaN; it must lie in {self.range_text()}")
-        lo_ok = value >= self.low if self.low_inclusive else value > self.low
-        hi_ok = value <= self.high if self.high_inclusive else value < self.high
-        if not (lo_ok and hi_ok):
-            raise ParameterError(
-                f"parameter {self.name} = {value:g} is outside its valid range "
-                f"{self.range_text()} ({self.description})")
 
 
 @dataclass(frozen=True)
@@ -138,18 +118,15 @@ class Contact:
     slope: sp.Symbol | None = None
 
 
-def _no_relations(_values: Mapping[str, float]) -> None:
-    return None
-
-
 @dataclass(frozen=True)
 class PlanarModel:
     """A planar Lagrangian system ``M(q) ddq + C(q, dq) dq + G(q) = B u`` with ``B = F``.
 
     ``inputs`` is the ``n x m`` matrix whose columns are the input covectors ``F_a`` (generalised
     force of input ``u_a``). ``gravity`` is the symbol of the gravitational acceleration, acting
-    along ``-y``. ``points`` names landmarks (joints, feet) for drawing. ``relations`` checks constraints between parameters (``Lc <= L``), raising
-    :class:`ParameterError`.
+    along ``-y``. ``points`` names landmarks (joints, feet) for drawing. ``relations``
+    are constraints between parameters, ``(left, "<=" or "<", right, reason)``, such as
+    ``("Lc", "<=", "L", "the CoM lies on the leg")``.
     """
 
     name: str
@@ -164,7 +141,7 @@ class PlanarModel:
     input_names: tuple[str, ...]
     contact: Contact | None = None
     points: tuple[tuple[str, tuple[sp.Expr, sp.Expr]], ...] = ()
-    relations: Callable[[Mapping[str, float]], None] = field(default=_no_relations, compare=False)
+    relations: tuple[tuple[str, str, str, str], ...] = ()
     simplify: bool = True
 
     def __post_init__(self) -> None:
@@ -216,24 +193,6 @@ class PlanarModel:
     def defaults(self) -> dict[str, float]:
         return {p.name: p.default for p in self.parameters}
 
-    def parameter_values(self, overrides: Mapping[str, float] | None = None) -> dict[str, float]:
-        """Defaults updated by ``overrides``, validated; unknown names and bad values raise."""
-        values = self.defaults()
-        known = {p.name: p for p in self.parameters}
-        for name, value in (overrides or {}).items():
-            if name not in known:
-                raise ParameterError(
-                    f"unknown parameter {name!r} for model {self.name}; known: {', '.join(known)}")
-            values[name] = float(value)
-        for name, value in values.items():
-            known[name].check(value)
-        self.relations(values)
-        return values
-
-    def parameter_vector(self, overrides: Mapping[str, float] | None = None) -> list[float]:
-        values = self.parameter_values(overrides)
-        return [values[p.name] for p in self.parameters]
-
     # --- identity -------------------------------------------------------------------------------
     def fingerprint(self) -> str:
         """A hash of everything the derivation depends on (the cache key)."""
@@ -249,6 +208,7 @@ class PlanarModel:
             parts += [sp.srepr(sp.Tuple(*self.contact.swing_foot)), sp.srepr(self.contact.relabel),
                       sp.srepr(self.contact.slope)]
         parts += [name + sp.srepr(sp.Tuple(*pos)) for name, pos in self.points]
+        parts += [repr(self.parameters), repr(self.relations)]
         return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:24]
 
     def latex_names(self) -> dict[sp.Symbol, str]:

@@ -47,5 +47,6 @@ def acrobot() -> PlanarModel:
         input_names=("u",),
         points=(("shoulder", (sp.Integer(0), sp.Integer(0))), ("elbow", elbow),
                 ("tip", (elbow[0] + 2 * lc2 * sp.sin(q1 + q2), elbow[1] - 2 * lc2 * sp.cos(q1 + q2)))),
+        relations=(("lc1", "<=", "l1", "the first link's centre of mass lies on the link"),),
         simplify=True,
     )

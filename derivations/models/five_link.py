@@ -101,6 +101,9 @@ def _five_link(passive_knees: bool) -> PlanarModel:
         contact=Contact(swing_foot=foot_w, relabel=relabel),
         points=(("stance foot", origin), ("stance knee", knee_s), ("hip", hip),
                 ("torso top", add(hip, lT, b3)), ("swing knee", knee_w), ("swing foot", foot_w)),
+        relations=(("cT", "<=", "lT", "the torso's centre of mass lies on the torso"),
+                   ("cf", "<=", "lf", "the thigh's centre of mass lies on the thigh"),
+                   ("ct", "<=", "lt", "the shin's centre of mass lies on the shin")),
         simplify=False,
     )
 

@@ -56,5 +56,6 @@ def three_link() -> PlanarModel:
         points=(("stance foot", (sp.Integer(0), sp.Integer(0))), ("hip", hip),
                 ("swing foot", swing_foot),
                 ("torso top", (hip[0] + 2 * Lt * sp.sin(q2 + q3), hip[1] + 2 * Lt * sp.cos(q2 + q3)))),
+        relations=(("Lc", "<=", "L", "the leg's centre of mass lies on the leg"),),
         simplify=True,
     )

@@ -8,20 +8,11 @@ hip angle, zero when the legs coincide and positive when the swing foot is ahead
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import sympy as sp
 
-from ..model import Contact, Coordinate, ParameterError, Parameter, PlanarModel, PointMass, RigidBody
+from ..model import Contact, Coordinate, Parameter, PlanarModel, PointMass, RigidBody
 
 __all__ = ["two_link"]
-
-
-def _relations(values: Mapping[str, float]) -> None:
-    if values["Lc"] > values["L"]:
-        raise ParameterError(
-            f"parameter Lc = {values['Lc']:g} m must lie in (0, L] = (0, {values['L']:g}] m "
-            "(the leg's centre of mass is measured from the hip along the leg)")
 
 
 def two_link() -> PlanarModel:
@@ -64,6 +55,6 @@ def two_link() -> PlanarModel:
                         slope=gamma),
         points=(("stance foot", (sp.Integer(0), sp.Integer(0))), ("hip", hip),
                 ("swing foot", swing_foot)),
-        relations=_relations,
+        relations=(("Lc", "<=", "L", "the leg's centre of mass is measured from the hip along the leg"),),
         simplify=True,
     )

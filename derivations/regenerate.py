@@ -1,0 +1,37 @@
+"""Regenerate the NumPy model code shipped in ``explorer/generated`` (``python -m derivations.regenerate``)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .cache import atomic_write
+from .codegen import export_files
+from .derive import derive
+from .models import MODELS, get_model
+
+__all__ = ["generated_dir", "shipped_sources", "main"]
+
+
+def generated_dir() -> Path:
+    return Path(__file__).resolve().parent.parent / "explorer" / "generated"
+
+
+def shipped_sources() -> dict[str, str]:
+    """File name -> text of every shipped NumPy module, generated afresh (cache allowed)."""
+    files: dict[str, str] = {}
+    for name in MODELS:
+        files.update(export_files(derive(get_model(name)), "numpy"))
+    return files
+
+
+def main() -> int:
+    out = generated_dir()
+    for fname, text in shipped_sources().items():
+        atomic_write(out / fname, text)
+        print(f"wrote {out.name}/{fname}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

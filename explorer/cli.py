@@ -1,0 +1,149 @@
+"""The ``coupling-explorer`` command line.
+
+Subcommands (each documented by ``--help``):
+
+- ``derive --model NAME --format latex|markdown|json [--out FILE]``: the derivation walkthrough;
+- ``export --model NAME --lang numpy|c|casadi|octave --out DIR``: generated code;
+- ``eval --model NAME --q ... --dq ... [--param NAME=VALUE ...] --json``: numbers at one state.
+
+Bad input exits with status 2 and a one-line message naming what is wrong.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NoReturn
+
+from .model import MODEL_NAMES, ModelError, load_model
+
+__all__ = ["main"]
+
+LANGS = ("numpy", "c", "casadi", "octave")
+FORMATS = ("latex", "markdown", "json")
+
+
+class UsageError(Exception):
+    """Bad command-line input (exit status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{self.prog}: {message} (see --help)")
+
+
+def _params(items: Sequence[str] | None) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise UsageError(f"--param expects NAME=VALUE, got {item!r}")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise UsageError(f"--param {name}: {value!r} is not a number") from None
+    return out
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="coupling-explorer",
+                description="Dynamic coupling and gait robustness of underactuated bipeds.")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    d = sub.add_parser("derive", help="write the derivation walkthrough of a model")
+    d.add_argument("--model", default="two-link", help=f"one of: {', '.join(MODEL_NAMES)}")
+    d.add_argument("--format", default="markdown", choices=FORMATS)
+    d.add_argument("--out", type=Path, help="file to write (default: standard output)")
+    e = sub.add_parser("export", help="write the model's dynamics as code")
+    e.add_argument("--model", default="two-link", help=f"one of: {', '.join(MODEL_NAMES)}")
+    e.add_argument("--lang", required=True, choices=LANGS)
+    e.add_argument("--out", type=Path, required=True, help="directory to write the files into")
+    v = sub.add_parser("eval", help="evaluate M, C, G, B, the frame and the coupling at one state")
+    v.add_argument("--model", default="two-link", help=f"one of: {', '.join(MODEL_NAMES)}")
+    v.add_argument("--q", type=float, nargs="+", required=True, help="configuration, n values")
+    v.add_argument("--dq", type=float, nargs="+", required=True, help="velocity, n values")
+    v.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter")
+    v.add_argument("--json", action="store_true", help="print one JSON object (default: a table)")
+    return p
+
+
+def _symbolic_model(name: str):  # type: ignore[no-untyped-def]
+    from derivations.models import MODELS, get_model
+
+    if name not in MODELS:
+        raise UsageError(f"unknown model {name!r}; shipped models: {', '.join(MODELS)}")
+    return get_model(name)
+
+
+def _derive(args: argparse.Namespace) -> int:
+    from derivations.cache import atomic_write
+    from derivations.derive import derive
+    from derivations.walkthrough import render
+
+    model = _symbolic_model(args.model)
+    text = render(derive(model), args.format)
+    if args.out is None:
+        sys.stdout.write(text if text.endswith("\n") else text + "\n")
+    else:
+        atomic_write(args.out, text)
+        print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from derivations.cache import atomic_write
+    from derivations.codegen import export_files
+    from derivations.derive import derive
+
+    model = _symbolic_model(args.model)
+    if args.out.exists() and not args.out.is_dir():
+        raise UsageError(f"--out {args.out} exists and is not a directory")
+    files = export_files(derive(model), args.lang)
+    for fname, text in files.items():
+        atomic_write(args.out / fname, text)
+    print(f"wrote {len(files)} file(s) to {args.out}: {', '.join(sorted(files))}", file=sys.stderr)
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    model = load_model(args.model)
+    result = model.evaluate(args.q, args.dq, _params(args.param))
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key:>10}: {value}")
+    return 0
+
+
+def _overview() -> int:
+    print("coupling-explorer: dynamic coupling and gait robustness of underactuated bipeds.\n")
+    print("Shipped models: " + ", ".join(MODEL_NAMES))
+    print("Commands available now:")
+    print("  coupling-explorer derive --model two-link --format markdown   # the derivation walkthrough")
+    print("  coupling-explorer export --model two-link --lang c --out DIR   # generated code")
+    print("  coupling-explorer eval --model two-link --q 0.4 0.2 --dq -1 1 --json")
+    print("The browser explorer (coupling-explorer serve) is not built yet; see the open issues.")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = _parser().parse_args(argv)
+        if args.command is None:
+            return _overview()
+        handler = {"derive": _derive, "export": _export, "eval": _eval}[args.command]
+        return handler(args)
+    except (UsageError, ModelError, KeyError) as exc:
+        msg = exc.args[0] if exc.args else str(exc)
+        print(f"coupling-explorer: error: {msg}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"coupling-explorer: error: {exc.strerror or exc}: {exc.filename or ''}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
