@@ -72,6 +72,8 @@ def code_hash() -> str:
         root = Path(__file__).resolve().parent
         h = hashlib.sha256()
         for path in sorted(root.rglob("*.py")):
+            if path.name in ("walkthrough.py", "regenerate.py"):
+                continue  # they read derivations but do not change them
             h.update(path.relative_to(root).as_posix().encode())
             h.update(path.read_bytes())
         _CODE_HASH = h.hexdigest()[:12]

@@ -9,14 +9,13 @@ import subprocess
 import numpy as np
 import pytest
 import sympy as sp
+from conftest import ALL_MODELS
 from utils import assert_close, evaluate_dag
 
 from derivations.codegen import export_files, routines
 from derivations.codegen.common import identifier
 from derivations.codegen.routines import argument_symbols
 from derivations.regenerate import generated_dir, shipped_sources
-
-from conftest import ALL_MODELS
 
 RTOL = 1e-10
 
