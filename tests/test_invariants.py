@@ -239,3 +239,59 @@ def test_two_link_eval_against_the_spec_forms():
     dq = np.array([-1.0, 1.0])
     assert_close(s, dq @ M @ np.array(out["Yp"]).ravel(), what="s")
     assert_close(w, dq @ M @ np.array(out["Y"]).ravel(), what="w")
+
+
+@pytest.mark.parametrize("name", CONTACT_MODELS)
+def test_ground_reaction_and_swing_foot_against_finite_differences(name, derivations_by_name):
+    """F_grf equals the rate of the total linear momentum plus the weight (Newton for the whole
+    robot), and the swing-foot velocity is the time derivative of its position."""
+    import sympy as sp
+
+    d = derivations_by_name(name)
+    mod = load_model(name).module
+    model = d.model
+    p = np.array(mod.DEFAULTS)
+    n = mod.N
+    masses_positions = [(b.mass, b.com) for b in model.bodies] + [(pm.mass, pm.position) for pm in model.point_masses]
+    momentum = sum((mass * sp.Matrix(pos).jacobian(model.q) * model.dq for mass, pos in masses_positions),
+                   sp.zeros(2, 1))
+    total_mass = float(sum(mass for mass, _ in masses_positions).subs(dict(zip(model.parameter_symbols, p))))
+    g = p[list(mod.PARAMETERS).index("g")]
+    f_mom = sp.lambdify([list(model.q), list(model.dq), list(model.parameter_symbols)], list(momentum))
+    rng = np.random.default_rng(7)
+    amp = rng.uniform(1, 3, mod.M_INPUTS)
+    sol = _simulate(mod, p, np.full(n, 0.1), np.linspace(-0.4, 0.6, n), lambda t: amp * np.cos(2 * t), 0.2)
+    h, t = 1e-3, 0.1
+    x = sol.sol(t)
+    q, dq = x[:n], x[n:]
+    ddq = mod.forward_dynamics(q, dq, amp * np.cos(2 * t), p)
+
+    def mom(tt):
+        xx = sol.sol(tt)
+        return np.array(f_mom(xx[:n], xx[n:], p), dtype=float)
+
+    dP = (4 * (mom(t + h / 2) - mom(t - h / 2)) / h - (mom(t + h) - mom(t - h)) / (2 * h)) / 3
+    assert_close(mod.ground_reaction(q, dq, ddq, p), dP + np.array([0.0, total_mass * g]), rtol=1e-7, atol=1e-7,
+                 what="ground reaction")
+
+    def foot(tt):
+        xx = sol.sol(tt)
+        return mod.swing_foot(xx[:n], xx[n:], p)[0]
+
+    dfoot = (4 * (foot(t + h / 2) - foot(t - h / 2)) / h - (foot(t + h) - foot(t - h)) / (2 * h)) / 3
+    assert_close(mod.swing_foot(q, dq, p)[1], dfoot, rtol=1e-7, atol=1e-8, what="swing-foot velocity")
+
+
+def test_swing_foot_height_uses_the_slope():
+    mod = load_model("two-link").module
+    p = np.array(mod.DEFAULTS)
+    q, dq = np.array([0.5, 0.25]), np.zeros(2)
+    pos, _, height = mod.swing_foot(q, dq, p)
+    assert_close(height[0], pos[1], what="flat ground")
+    p[list(mod.PARAMETERS).index("gamma")] = 0.05
+    pos, _, height = mod.swing_foot(q, dq, p)
+    assert_close(height[0], pos[1] + pos[0] * np.tan(0.05), what="downhill slope")
+    # at heel strike with symmetric legs (q1 = 2 q2) on flat ground the foot is on the ground
+    p[list(mod.PARAMETERS).index("gamma")] = 0.0
+    pos, _, height = mod.swing_foot(np.array([0.5, 0.25]), dq, p)
+    assert abs(height[0]) < 1e-12 and pos[0] > 0
