@@ -72,9 +72,10 @@ def code_hash() -> str:
         root = Path(__file__).resolve().parent
         h = hashlib.sha256()
         for path in sorted(root.rglob("*.py")):
-            if path.name in ("walkthrough.py", "regenerate.py"):
+            rel = path.relative_to(root)
+            if rel.parts[0] == "walkthrough" or rel.as_posix() == "regenerate.py":
                 continue  # they read derivations but do not change them
-            h.update(path.relative_to(root).as_posix().encode())
+            h.update(rel.as_posix().encode())
             h.update(path.read_bytes())
         _CODE_HASH = h.hexdigest()[:12]
     return _CODE_HASH

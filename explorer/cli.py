@@ -4,7 +4,8 @@ Subcommands (each documented by ``--help``):
 
 - ``derive --model NAME --format latex|markdown|json [--out FILE]``: the derivation walkthrough;
 - ``export --model NAME --lang numpy|c|casadi|octave --out DIR``: generated code;
-- ``eval --model NAME --q ... --dq ... [--param NAME=VALUE ...] --json``: numbers at one state.
+- ``eval --model NAME --q ... --dq ... [--param NAME=VALUE ...] --json``: numbers at one state;
+- ``passive --slope RAD [--param NAME=VALUE ...] --json``: the passive limit cycle on a slope.
 
 Bad input exits with status 2 and a one-line message naming what is wrong.
 """
@@ -66,7 +67,29 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--dq", type=float, nargs="+", required=True, help="velocity, n values")
     v.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter")
     v.add_argument("--json", action="store_true", help="print one JSON object (default: a table)")
+    w = sub.add_parser("passive", help="find the passive limit cycle of the two-link biped on a slope")
+    w.add_argument("--slope", type=float, required=True, help="downhill slope in rad, in (0, 0.5)")
+    w.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter")
+    w.add_argument("--json", action="store_true", help="print one JSON object")
     return p
+
+
+def _passive(args: argparse.Namespace) -> int:
+    from .passive import passive_limit_cycle
+
+    g = passive_limit_cycle(args.slope, params=_params(args.param))
+    mult = [{"re": float(z.real), "im": float(z.imag), "abs": float(abs(z))} for z in g.floquet_multipliers]
+    out = {"ok": g.ok, "message": g.message, "slope": args.slope,
+           "fixed_point": [float(v) for v in g.fixed_point], "step_length": g.step_length,
+           "step_period": g.step_period, "floquet_multipliers": mult, "residual": g.residual}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(g.message)
+        print(f"fixed point (post-impact q1, q2, dq1, dq2): {out['fixed_point']}")
+        print(f"step length {g.step_length:.4f} m, period {g.step_period:.4f} s")
+        print("Floquet multipliers: " + ", ".join(f"{m['re']:+.4f}{m['im']:+.4f}i" for m in mult))
+    return 0 if g.ok else 1
 
 
 def _symbolic_model(name: str):  # type: ignore[no-untyped-def]
@@ -125,6 +148,7 @@ def _overview() -> int:
     print("  coupling-explorer derive --model two-link --format markdown   # the derivation walkthrough")
     print("  coupling-explorer export --model two-link --lang c --out DIR   # generated code")
     print("  coupling-explorer eval --model two-link --q 0.4 0.2 --dq -1 1 --json")
+    print("  coupling-explorer passive --slope 0.0524 --param m=5 --param I=0 --json   # passive walking")
     print("The browser explorer (coupling-explorer serve) is not built yet; see the open issues.")
     return 0
 
@@ -134,7 +158,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = _parser().parse_args(argv)
         if args.command is None:
             return _overview()
-        handler = {"derive": _derive, "export": _export, "eval": _eval}[args.command]
+        handler = {"derive": _derive, "export": _export, "eval": _eval, "passive": _passive}[args.command]
         return handler(args)
     except (UsageError, ModelError, KeyError) as exc:
         msg = exc.args[0] if exc.args else str(exc)
