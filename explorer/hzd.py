@@ -1,0 +1,137 @@
+"""Hybrid-zero-dynamics feedback control of the two-link biped (SPEC section 4).
+
+Virtual constraint ``y = h(q) = q1 - q1d(q2)``, with the phase ``tau = (q2 - q2_start) /
+(q2_end - q2_start)`` and ``q1d`` a Bezier polynomial in ``tau``, extended linearly (C1) outside
+``[0, 1]`` with its end slopes. With ``ddq = f + g u`` (``f = M^-1 (-C dq - G)``, ``g = M^-1 B``):
+
+    dy  = dq1 - q1d'(q2) dq2
+    ddy = Lf2h + LgLfh u,  Lf2h = [1, -q1d'] f - q1d'' dq2^2,  LgLfh = [1, -q1d'] g
+    u   = (v - Lf2h) / LgLfh,  v = -Kp y - Kd dy   (defaults Kp = 500, Kd = 10)
+
+so that ``ddy + Kd dy + Kp y = 0`` exactly. The controller uses its own (nominal) parameters; the
+plant may use others. An optional torque limit saturates ``u``.
+
+:func:`impact_invariant_constraint` builds a constraint whose zero-dynamics manifold is invariant
+under the nominal impact: the end position and slope are given (the pre-impact state), and the
+first two Bezier coefficients follow from the impact map.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .model import ModelError, NumericModel
+
+__all__ = ["Bezier", "VirtualConstraint", "HZDController", "impact_invariant_constraint"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Bezier:
+    """``b(tau) = sum_k alpha_k C(M, k) tau^k (1 - tau)^(M - k)``, linear (C1) outside ``[0, 1]``."""
+
+    alpha: tuple[float, ...]
+
+    @property
+    def degree(self) -> int:
+        return len(self.alpha) - 1
+
+    def _inside(self, tau: float) -> tuple[float, float, float]:
+        a = np.asarray(self.alpha)
+        M = self.degree
+        b = sum(a[k] * comb(M, k) * tau**k * (1 - tau) ** (M - k) for k in range(M + 1))
+        d1 = M * sum((a[k + 1] - a[k]) * comb(M - 1, k) * tau**k * (1 - tau) ** (M - 1 - k) for k in range(M))
+        d2 = M * (M - 1) * sum((a[k + 2] - 2 * a[k + 1] + a[k]) * comb(M - 2, k) * tau**k
+                               * (1 - tau) ** (M - 2 - k) for k in range(M - 1)) if M >= 2 else 0.0
+        return float(b), float(d1), float(d2)
+
+    def __call__(self, tau: float) -> tuple[float, float, float]:
+        """``(b, db/dtau, d2b/dtau2)``; outside ``[0, 1]`` the linear extension (second derivative 0)."""
+        if tau < 0.0:
+            b0, d0, _ = self._inside(0.0)
+            return b0 + d0 * tau, d0, 0.0
+        if tau > 1.0:
+            b1, d1, _ = self._inside(1.0)
+            return b1 + d1 * (tau - 1.0), d1, 0.0
+        return self._inside(tau)
+
+
+@dataclass(frozen=True)
+class VirtualConstraint:
+    """``q1d(q2) = b((q2 - q2_start) / (q2_end - q2_start))``."""
+
+    bezier: Bezier
+    q2_start: float
+    q2_end: float
+
+    def __post_init__(self) -> None:
+        if not self.q2_end > self.q2_start:
+            raise ModelError(f"the phase needs q2_end > q2_start, got {self.q2_start} and {self.q2_end}")
+
+    def evaluate(self, q2: float) -> tuple[float, float, float]:
+        """``(q1d, dq1d/dq2, d2q1d/dq2^2)`` at ``q2``."""
+        span = self.q2_end - self.q2_start
+        b, d1, d2 = self.bezier((q2 - self.q2_start) / span)
+        return b, d1 / span, d2 / span**2
+
+    def output(self, x: Array) -> tuple[float, float]:
+        """``(y, dy)`` at the state ``x = [q1, q2, dq1, dq2]``."""
+        q1d, s, _ = self.evaluate(float(x[1]))
+        return float(x[0] - q1d), float(x[2] - s * x[3])
+
+
+@dataclass(frozen=True)
+class HZDController:
+    """Feedback linearisation of ``y = q1 - q1d(q2)`` on the nominal model (parameters ``p``)."""
+
+    model: NumericModel
+    p: Array
+    constraint: VirtualConstraint
+    Kp: float = 500.0
+    Kd: float = 10.0
+    torque_limit: float | None = None
+
+    def __call__(self, t: float, x: Array) -> Array:
+        mod = self.model.module
+        q, dq = x[:2], x[2:]
+        _q1d, s, s2 = self.constraint.evaluate(float(q[1]))
+        M = mod.mass_matrix(q, self.p)
+        f = np.linalg.solve(M, -mod.coriolis_matrix(q, dq, self.p) @ dq - mod.gravity_vector(q, self.p))
+        g = np.linalg.solve(M, mod.input_matrix(q, self.p)[:, 0])
+        row = np.array([1.0, -s])
+        Lf2h = row @ f - s2 * dq[1] ** 2
+        LgLfh = row @ g
+        y, dy = self.constraint.output(x)
+        u = (-self.Kp * y - self.Kd * dy - Lf2h) / LgLfh
+        if self.torque_limit is not None:
+            u = float(np.clip(u, -self.torque_limit, self.torque_limit))
+        return np.array([u])
+
+
+def impact_invariant_constraint(model: NumericModel, p: Array, q_minus: Array, slope_end: float,
+                                interior: list[float]) -> VirtualConstraint:
+    """A constraint ending at the pre-impact configuration ``q_minus`` with slope ``dq1/dq2 = slope_end``,
+    whose post-impact state lies on the constraint again (impact invariance).
+
+    The pre-impact velocity on the manifold is ``dq- = [slope_end, 1] dq2``; the impact map is linear
+    in the velocity, so ``dq+ = D [slope_end, 1] dq2`` fixes the start slope ``dq1+/dq2+``, and the
+    start position is ``q+ = S q-``. ``interior`` are the free Bezier coefficients in between.
+    """
+    mod = model.module
+    q_minus = np.asarray(q_minus, float)
+    q_plus, dq_plus, _, _ = mod.impact_map(q_minus, np.array([slope_end, 1.0]), p)
+    if dq_plus[1] <= 0:
+        raise ModelError("this pre-impact slope makes the stance leg roll backwards after impact")
+    slope_start = dq_plus[0] / dq_plus[1]
+    q2_start, q2_end = float(q_plus[1]), float(q_minus[1])
+    span = q2_end - q2_start
+    M = len(interior) + 3
+    a0, aM = float(q_plus[0]), float(q_minus[0])
+    a1 = a0 + float(slope_start) * span / M
+    aM1 = aM - slope_end * span / M
+    return VirtualConstraint(Bezier((a0, a1, *map(float, interior), aM1, aM)), q2_start, q2_end)
