@@ -1,0 +1,247 @@
+"""Compiled closed-loop walking steps for the two-link biped (numba).
+
+The generated NumPy model code (``explorer/generated/two_link.py``) is compiled by numba as it is;
+on top of it: the HZD feedback law, a Dormand-Prince 5(4) integrator with an adaptive step (PI
+controller), and heel-strike location. An accepted step that brackets a valid guard crossing
+(descending, foot ahead by :data:`.hybrid.AHEAD_MARGIN`) is refined by the secant method, each
+trial point being a fresh Dormand-Prince step from the bracket's start, so that the event state is
+as accurate as the integration itself. The reset is the same extended-coordinates impact map.
+
+:func:`fast_step` mirrors :func:`.hybrid.reference_step` (the solve_ivp path): tests check they agree.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import comb
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+import explorer.generated.two_link as _tl
+
+from .hybrid import AHEAD_MARGIN
+from .hzd import VirtualConstraint
+
+__all__ = ["FastStep", "fast_step", "compile_fastsim"]
+
+Array = NDArray[np.float64]
+
+_jit = numba.njit(cache=True, fastmath=False)
+_M = _jit(_tl.mass_matrix)
+_C = _jit(_tl.coriolis_matrix)
+_G = _jit(_tl.gravity_vector)
+_B = _jit(_tl.input_matrix)
+_foot = _jit(_tl.swing_foot)
+_Me = _jit(_tl.extended_mass_matrix)
+_E = _jit(_tl.foot_jacobian)
+_S = np.array(_tl.RELABEL, dtype=np.float64)
+
+
+@_jit
+def _bezier(alpha: Array, binom: Array, tau: float) -> tuple[float, float, float]:
+    M = alpha.shape[0] - 1
+    if tau < 0.0:
+        b0, d0, _ = _bezier(alpha, binom, 0.0)
+        return b0 + d0 * tau, d0, 0.0
+    if tau > 1.0:
+        b1, d1, _ = _bezier(alpha, binom, 1.0)
+        return b1 + d1 * (tau - 1.0), d1, 0.0
+    b = 0.0
+    d1 = 0.0
+    d2 = 0.0
+    for k in range(M + 1):
+        b += alpha[k] * binom[M, k] * tau**k * (1 - tau) ** (M - k)
+    for k in range(M):
+        d1 += (alpha[k + 1] - alpha[k]) * binom[M - 1, k] * tau**k * (1 - tau) ** (M - 1 - k)
+    for k in range(M - 1):
+        d2 += (alpha[k + 2] - 2 * alpha[k + 1] + alpha[k]) * binom[M - 2, k] * tau**k * (1 - tau) ** (M - 2 - k)
+    return b, M * d1, M * (M - 1) * d2
+
+
+@_jit
+def _solve2(A: Array, b0: float, b1: float) -> tuple[float, float]:
+    """``A^-1 [b0, b1]`` for a 2 x 2 matrix (Cramer's rule; ``M`` is positive definite)."""
+    det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
+    return (A[1, 1] * b0 - A[0, 1] * b1) / det, (A[0, 0] * b1 - A[1, 0] * b0) / det
+
+
+@_jit
+def _drift(q: Array, dq: Array, p: Array) -> tuple[Array, float, float, float, float]:
+    """``M``, ``f = M^-1 (-C dq - G)`` and ``g = M^-1 B`` of the two-link model."""
+    M = _M(q, p)
+    C = _C(q, dq, p)
+    G = _G(q, p)
+    B = _B(q, p)
+    f0, f1 = _solve2(M, -(C[0, 0] * dq[0] + C[0, 1] * dq[1]) - G[0], -(C[1, 0] * dq[0] + C[1, 1] * dq[1]) - G[1])
+    g0, g1 = _solve2(M, B[0, 0], B[1, 0])
+    return M, f0, f1, g0, g1
+
+
+@_jit
+def _rhs(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array) -> Array:
+    """Closed loop: plant parameters ``p``, controller parameters ``pc``; ``ctl = [on, q2s, q2e, Kp, Kd, lim,
+    same]`` (``same`` = 1 when the controller's model is the plant's)."""
+    q = x[:2]
+    dq = x[2:]
+    u = 0.0
+    _, f0, f1, g0, g1 = _drift(q, dq, p)
+    if ctl[0] > 0.5:
+        span = ctl[2] - ctl[1]
+        b, d1, d2 = _bezier(alpha, binom, (q[1] - ctl[1]) / span)
+        s = d1 / span
+        s2 = d2 / span**2
+        if ctl[6] > 0.5:
+            cf0, cf1, cg0, cg1 = f0, f1, g0, g1
+        else:
+            _, cf0, cf1, cg0, cg1 = _drift(q, dq, pc)
+        Lf2h = cf0 - s * cf1 - s2 * dq[1] ** 2
+        LgLfh = cg0 - s * cg1
+        u = (-ctl[3] * (q[0] - b) - ctl[4] * (dq[0] - s * dq[1]) - Lf2h) / LgLfh
+        if ctl[5] > 0.0:
+            u = min(max(u, -ctl[5]), ctl[5])
+    out = np.empty(4)
+    out[0] = dq[0]
+    out[1] = dq[1]
+    out[2] = f0 + g0 * u
+    out[3] = f1 + g1 * u
+    return out
+
+
+# Dormand-Prince 5(4) tableau
+_A = np.array([[0, 0, 0, 0, 0, 0],
+               [1 / 5, 0, 0, 0, 0, 0],
+               [3 / 40, 9 / 40, 0, 0, 0, 0],
+               [44 / 45, -56 / 15, 32 / 9, 0, 0, 0],
+               [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0, 0],
+               [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656, 0]])
+_B5 = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84, 0])
+_E5 = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
+
+
+@_jit
+def _dp_step(x: Array, h: float, k1: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
+             binom: Array) -> tuple[Array, Array, Array]:
+    """One Dormand-Prince step of size ``h``: ``(x_new, f(x_new), local error estimate)`` (FSAL)."""
+    K = np.empty((7, 4))
+    K[0] = k1
+    for s in range(1, 6):
+        xs = x.copy()
+        for j in range(s):
+            xs += h * _A[s, j] * K[j]
+        K[s] = _rhs(xs, p, pc, ctl, alpha, binom)
+    xn = x.copy()
+    for j in range(6):
+        xn += h * _B5[j] * K[j]
+    K[6] = _rhs(xn, p, pc, ctl, alpha, binom)
+    err = np.zeros(4)
+    for j in range(7):
+        err += h * _E5[j] * K[j]
+    return xn, K[6], err
+
+
+@_jit
+def _guard(x: Array, p: Array, step_height: float) -> tuple[float, float, float]:
+    pos, vel, height = _foot(x[:2], x[2:], p)
+    return height[0] - step_height, vel[1] + vel[0] * np.tan(p[6]), pos[0]
+
+
+@_jit
+def _step(x0: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array, rtol: float, atol: float,
+          t_max: float, step_height: float, margin: float) -> tuple[int, float, Array, int]:
+    """Integrate to heel strike. Returns (status, t, x_minus, rhs_evals); status 0 ok, 1 fell back,
+    2 no impact within t_max, 3 integration failed."""
+    x = x0.copy()
+    t = 0.0
+    k1 = _rhs(x, p, pc, ctl, alpha, binom)
+    nfev = 1
+    h = 1e-3
+    g_prev, _, _ = _guard(x, p, step_height)
+    while t < t_max:
+        if h < 1e-12:
+            return 3, t, x, nfev
+        xn, kn, est = _dp_step(x, h, k1, p, pc, ctl, alpha, binom)
+        nfev += 6
+        err = 0.0
+        for i in range(4):
+            err = max(err, abs(est[i]) / (atol + rtol * max(abs(x[i]), abs(xn[i]))))
+        if err <= 1.0:
+            g_new, dg_new, xsw_new = _guard(xn, p, step_height)
+            if xn[3] <= 0.0:
+                return 1, t + h, xn, nfev
+            if g_prev > 0.0 and g_new <= 0.0 and xsw_new > margin:
+                # secant refinement of the crossing time inside [t, t + h]
+                a, b = 0.0, h
+                ga, gb = g_prev, g_new
+                xb = xn
+                for _ in range(60):
+                    c = b - gb * (b - a) / (gb - ga)
+                    xc, _, _ = _dp_step(x, c, k1, p, pc, ctl, alpha, binom)
+                    nfev += 6
+                    gc, _, _ = _guard(xc, p, step_height)
+                    a, ga = b, gb
+                    b, gb, xb = c, gc, xc
+                    if abs(gb) < 1e-14 or abs(b - a) < 1e-15:
+                        break
+                return 0, t + b, xb, nfev
+            t += h
+            x = xn
+            k1 = kn
+            g_prev = g_new
+            h = h * min(5.0, max(0.2, 0.9 * err ** -0.2)) if err > 0 else h * 5.0
+        else:
+            h = h * max(0.2, 0.9 * err ** -0.2)
+    return 2, t, x, nfev
+
+
+@dataclass(frozen=True)
+class FastStep:
+    ok: bool
+    reason: str
+    duration: float
+    x_minus: Array
+    x_plus: Array
+    impulse: Array
+    rhs_evals: int
+
+
+_REASONS = {1: "fell backwards (the stance leg's rate reached 0 before heel strike)",
+            2: "no heel strike within the time limit", 3: "integration failed (step size underflow)"}
+
+
+def _binomials(n: int) -> Array:
+    return np.array([[comb(i, k) if k <= i else 0 for k in range(n + 1)] for i in range(n + 1)], dtype=np.float64)
+
+
+def fast_step(p: Array, x0: Array, *, constraint: VirtualConstraint | None = None, p_controller: Array | None = None,
+              Kp: float = 500.0, Kd: float = 10.0, torque_limit: float | None = None, rtol: float = 1e-10,
+              atol: float = 1e-12, t_max: float = 3.0, step_height: float = 0.0) -> FastStep:
+    """One compiled step of the two-link biped, passive (no ``constraint``) or under HZD control."""
+    p = np.asarray(p, dtype=np.float64)
+    pc = p if p_controller is None else np.asarray(p_controller, dtype=np.float64)
+    if constraint is None:
+        ctl = np.zeros(7)
+        alpha = np.zeros(2)
+    else:
+        same = 1.0 if p_controller is None or np.array_equal(pc, p) else 0.0
+        ctl = np.array([1.0, constraint.q2_start, constraint.q2_end, Kp, Kd, torque_limit or 0.0, same])
+        alpha = np.asarray(constraint.bezier.alpha, dtype=np.float64)
+    binom = _binomials(max(len(alpha), 3))
+    status, t, xm, nfev = _step(np.asarray(x0, dtype=np.float64), p, pc, ctl, alpha, binom, rtol, atol, t_max,
+                                step_height, AHEAD_MARGIN)
+    if status != 0:
+        return FastStep(False, _REASONS[status], t, xm, np.full(4, np.nan), np.full(2, np.nan), nfev)
+    q_plus, dq_plus, impulse, foot_velocity = _tl.impact_map(xm[:2], xm[2:], p)
+    valid = impulse[1] > 0 and foot_velocity[1] >= 0
+    return FastStep(bool(valid), "" if valid else "invalid impact", t, xm, np.concatenate([q_plus, dq_plus]),
+                    impulse, nfev)
+
+
+def compile_fastsim() -> float:
+    """Compile (or load from numba's cache) the kernels; returns the seconds it took."""
+    import time
+
+    t = time.perf_counter()
+    fast_step(np.array(_tl.DEFAULTS), np.array([-0.5421, -0.2187, 0.7146, 1.0918]), t_max=0.01)
+    return time.perf_counter() - t
