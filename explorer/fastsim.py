@@ -29,14 +29,35 @@ __all__ = ["FastStep", "fast_step", "compile_fastsim"]
 Array = NDArray[np.float64]
 
 _jit = numba.njit(cache=True, fastmath=False)
-_M = _jit(_tl.mass_matrix)
-_C = _jit(_tl.coriolis_matrix)
-_G = _jit(_tl.gravity_vector)
-_B = _jit(_tl.input_matrix)
-_foot = _jit(_tl.swing_foot)
-_Me = _jit(_tl.extended_mass_matrix)
-_E = _jit(_tl.foot_jacobian)
+# The generated tuple-returning twins: no array is allocated on the hot path.
+_M = _jit(_tl.mass_matrix_flat)
+_C = _jit(_tl.coriolis_matrix_flat)
+_G = _jit(_tl.gravity_vector_flat)
+_B = _jit(_tl.input_matrix_flat)
+_foot = _jit(_tl.swing_foot_flat)
+_Me = _jit(_tl.extended_mass_matrix_flat)
+_E = _jit(_tl.foot_jacobian_flat)
 _S = np.array(_tl.RELABEL, dtype=np.float64)
+
+
+@_jit
+def _impact(xm: Array, p: Array, S: Array) -> tuple[Array, Array, Array]:
+    """Extended-coordinates impact and leg swap (the same equations as the generated ``impact_map``):
+    ``(x_plus, impulse, old stance foot velocity)``."""
+    q = xm[:2]
+    Me = np.array(_Me(q, p)).reshape(4, 4)
+    E = np.array(_E(q, p)).reshape(2, 4)
+    A = np.zeros((6, 6))
+    rhs = np.zeros(6)
+    A[:4, :4] = Me
+    A[:4, 4:] = -E.T
+    A[4:, :4] = E
+    rhs[:4] = Me[:, :2] @ xm[2:]
+    sol = np.linalg.solve(A, rhs)
+    x_plus = np.empty(4)
+    x_plus[:2] = S @ q
+    x_plus[2:] = S @ sol[:2]
+    return x_plus, sol[4:].copy(), sol[2:4].copy()
 
 
 @_jit
@@ -61,52 +82,45 @@ def _bezier(alpha: Array, binom: Array, tau: float) -> tuple[float, float, float
 
 
 @_jit
-def _solve2(A: Array, b0: float, b1: float) -> tuple[float, float]:
-    """``A^-1 [b0, b1]`` for a 2 x 2 matrix (Cramer's rule; ``M`` is positive definite)."""
-    det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
-    return (A[1, 1] * b0 - A[0, 1] * b1) / det, (A[0, 0] * b1 - A[1, 0] * b0) / det
-
-
-@_jit
-def _drift(q: Array, dq: Array, p: Array) -> tuple[Array, float, float, float, float]:
-    """``M``, ``f = M^-1 (-C dq - G)`` and ``g = M^-1 B`` of the two-link model."""
-    M = _M(q, p)
-    C = _C(q, dq, p)
-    G = _G(q, p)
-    B = _B(q, p)
-    f0, f1 = _solve2(M, -(C[0, 0] * dq[0] + C[0, 1] * dq[1]) - G[0], -(C[1, 0] * dq[0] + C[1, 1] * dq[1]) - G[1])
-    g0, g1 = _solve2(M, B[0, 0], B[1, 0])
-    return M, f0, f1, g0, g1
-
-
-@_jit
-def _rhs(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array) -> Array:
-    """Closed loop: plant parameters ``p``, controller parameters ``pc``; ``ctl = [on, q2s, q2e, Kp, Kd, lim,
-    same]`` (``same`` = 1 when the controller's model is the plant's)."""
+def _drift(x: Array, p: Array) -> tuple[float, float, float, float]:
+    """``f = M^-1 (-C dq - G)`` and ``g = M^-1 B`` of the two-link model (Cramer's rule, ``M > 0``)."""
     q = x[:2]
     dq = x[2:]
+    M00, M01, M10, M11 = _M(q, p)
+    C00, C01, C10, C11 = _C(q, dq, p)
+    G0, G1 = _G(q, p)
+    B0, B1 = _B(q, p)
+    r0 = -(C00 * dq[0] + C01 * dq[1]) - G0
+    r1 = -(C10 * dq[0] + C11 * dq[1]) - G1
+    det = M00 * M11 - M01 * M10
+    return ((M11 * r0 - M01 * r1) / det, (M00 * r1 - M10 * r0) / det,
+            (M11 * B0 - M01 * B1) / det, (M00 * B1 - M10 * B0) / det)
+
+
+@_jit
+def _rhs(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array, out: Array) -> None:
+    """Closed loop, written into ``out``: plant parameters ``p``, controller parameters ``pc``;
+    ``ctl = [on, q2s, q2e, Kp, Kd, lim, same]`` (``same`` = 1 when the controller's model is the plant's)."""
     u = 0.0
-    _, f0, f1, g0, g1 = _drift(q, dq, p)
+    f0, f1, g0, g1 = _drift(x, p)
     if ctl[0] > 0.5:
         span = ctl[2] - ctl[1]
-        b, d1, d2 = _bezier(alpha, binom, (q[1] - ctl[1]) / span)
+        b, d1, d2 = _bezier(alpha, binom, (x[1] - ctl[1]) / span)
         s = d1 / span
         s2 = d2 / span**2
         if ctl[6] > 0.5:
             cf0, cf1, cg0, cg1 = f0, f1, g0, g1
         else:
-            _, cf0, cf1, cg0, cg1 = _drift(q, dq, pc)
-        Lf2h = cf0 - s * cf1 - s2 * dq[1] ** 2
+            cf0, cf1, cg0, cg1 = _drift(x, pc)
+        Lf2h = cf0 - s * cf1 - s2 * x[3] ** 2
         LgLfh = cg0 - s * cg1
-        u = (-ctl[3] * (q[0] - b) - ctl[4] * (dq[0] - s * dq[1]) - Lf2h) / LgLfh
+        u = (-ctl[3] * (x[0] - b) - ctl[4] * (x[2] - s * x[3]) - Lf2h) / LgLfh
         if ctl[5] > 0.0:
             u = min(max(u, -ctl[5]), ctl[5])
-    out = np.empty(4)
-    out[0] = dq[0]
-    out[1] = dq[1]
+    out[0] = x[2]
+    out[1] = x[3]
     out[2] = f0 + g0 * u
     out[3] = f1 + g1 * u
-    return out
 
 
 # Dormand-Prince 5(4) tableau
@@ -121,30 +135,36 @@ _E5 = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525
 
 
 @_jit
-def _dp_step(x: Array, h: float, k1: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
-             binom: Array) -> tuple[Array, Array, Array]:
-    """One Dormand-Prince step of size ``h``: ``(x_new, f(x_new), local error estimate)`` (FSAL)."""
-    K = np.empty((7, 4))
-    K[0] = k1
+def _dp_step(x: Array, h: float, K: Array, xs: Array, xn: Array, p: Array, pc: Array, ctl: Array,
+             alpha: Array, binom: Array) -> float:
+    """One Dormand-Prince step of size ``h`` from ``x`` (``K[0] = f(x)``): writes ``xn`` and
+    ``K[6] = f(xn)`` (first same as last) and returns the largest scaled error is left to the caller
+    through ``xs``, which holds the local error estimate on return."""
     for s in range(1, 6):
-        xs = x.copy()
-        for j in range(s):
-            xs += h * _A[s, j] * K[j]
-        K[s] = _rhs(xs, p, pc, ctl, alpha, binom)
-    xn = x.copy()
-    for j in range(6):
-        xn += h * _B5[j] * K[j]
-    K[6] = _rhs(xn, p, pc, ctl, alpha, binom)
-    err = np.zeros(4)
-    for j in range(7):
-        err += h * _E5[j] * K[j]
-    return xn, K[6], err
+        for i in range(4):
+            acc = x[i]
+            for j in range(s):
+                acc += h * _A[s, j] * K[j, i]
+            xs[i] = acc
+        _rhs(xs, p, pc, ctl, alpha, binom, K[s])
+    for i in range(4):
+        acc = x[i]
+        for j in range(6):
+            acc += h * _B5[j] * K[j, i]
+        xn[i] = acc
+    _rhs(xn, p, pc, ctl, alpha, binom, K[6])
+    for i in range(4):
+        acc = 0.0
+        for j in range(7):
+            acc += h * _E5[j] * K[j, i]
+        xs[i] = acc
+    return h
 
 
 @_jit
 def _guard(x: Array, p: Array, step_height: float) -> tuple[float, float, float]:
-    pos, vel, height = _foot(x[:2], x[2:], p)
-    return height[0] - step_height, vel[1] + vel[0] * np.tan(p[6]), pos[0]
+    px, py, vx, vy, height = _foot(x[:2], x[2:], p)
+    return height - step_height, vy + vx * np.tan(p[6]), px
 
 
 @_jit
@@ -153,41 +173,45 @@ def _step(x0: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array
     """Integrate to heel strike. Returns (status, t, x_minus, rhs_evals); status 0 ok, 1 fell back,
     2 no impact within t_max, 3 integration failed."""
     x = x0.copy()
+    K = np.empty((7, 4))
+    xs = np.empty(4)
+    xn = np.empty(4)
     t = 0.0
-    k1 = _rhs(x, p, pc, ctl, alpha, binom)
+    _rhs(x, p, pc, ctl, alpha, binom, K[0])
     nfev = 1
     h = 1e-3
     g_prev, _, _ = _guard(x, p, step_height)
     while t < t_max:
         if h < 1e-12:
             return 3, t, x, nfev
-        xn, kn, est = _dp_step(x, h, k1, p, pc, ctl, alpha, binom)
+        _dp_step(x, h, K, xs, xn, p, pc, ctl, alpha, binom)
         nfev += 6
         err = 0.0
         for i in range(4):
-            err = max(err, abs(est[i]) / (atol + rtol * max(abs(x[i]), abs(xn[i]))))
+            err = max(err, abs(xs[i]) / (atol + rtol * max(abs(x[i]), abs(xn[i]))))
         if err <= 1.0:
-            g_new, dg_new, xsw_new = _guard(xn, p, step_height)
+            g_new, _, xsw_new = _guard(xn, p, step_height)
             if xn[3] <= 0.0:
-                return 1, t + h, xn, nfev
+                return 1, t + h, xn.copy(), nfev
             if g_prev > 0.0 and g_new <= 0.0 and xsw_new > margin:
                 # secant refinement of the crossing time inside [t, t + h]
                 a, b = 0.0, h
                 ga, gb = g_prev, g_new
-                xb = xn
+                xb = xn.copy()
                 for _ in range(60):
                     c = b - gb * (b - a) / (gb - ga)
-                    xc, _, _ = _dp_step(x, c, k1, p, pc, ctl, alpha, binom)
+                    _dp_step(x, c, K, xs, xn, p, pc, ctl, alpha, binom)
                     nfev += 6
-                    gc, _, _ = _guard(xc, p, step_height)
+                    gc, _, _ = _guard(xn, p, step_height)
                     a, ga = b, gb
-                    b, gb, xb = c, gc, xc
+                    b, gb = c, gc
+                    xb[:] = xn
                     if abs(gb) < 1e-14 or abs(b - a) < 1e-15:
                         break
                 return 0, t + b, xb, nfev
             t += h
-            x = xn
-            k1 = kn
+            x[:] = xn
+            K[0] = K[6]
             g_prev = g_new
             h = h * min(5.0, max(0.2, 0.9 * err ** -0.2)) if err > 0 else h * 5.0
         else:
@@ -232,10 +256,10 @@ def fast_step(p: Array, x0: Array, *, constraint: VirtualConstraint | None = Non
                                 step_height, AHEAD_MARGIN)
     if status != 0:
         return FastStep(False, _REASONS[status], t, xm, np.full(4, np.nan), np.full(2, np.nan), nfev)
-    q_plus, dq_plus, impulse, foot_velocity = _tl.impact_map(xm[:2], xm[2:], p)
+    x_plus, impulse, foot_velocity = _impact(xm, p, _S)
     valid = impulse[1] > 0 and foot_velocity[1] >= 0
-    return FastStep(bool(valid), "" if valid else "invalid impact", t, xm, np.concatenate([q_plus, dq_plus]),
-                    impulse, nfev)
+    return FastStep(bool(valid), "" if valid else "invalid impact (the impulse or the trailing foot's velocity "
+                    "has the wrong sign)", t, xm, x_plus, impulse, nfev)
 
 
 def compile_fastsim() -> float:

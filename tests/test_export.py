@@ -86,6 +86,9 @@ def test_numpy_export(case, tmp_path):
         for o, got, exp in zip(r.outputs, res, ref[r.name]):
             assert np.shape(got) == o.shape
             assert_close(_flat(got), exp, rtol=RTOL, atol=1e-12, what=f"numpy {r.name}.{o.name}")
+        if hasattr(mod, r.name + "_flat"):  # the tuple-returning twin used by compiled kernels
+            flat = getattr(mod, r.name + "_flat")(*[args[a] for a in r.args])
+            assert_close(np.array(flat), np.concatenate(ref[r.name]), rtol=RTOL, atol=1e-12, what=f"{r.name}_flat")
 
 
 def test_casadi_export(case, tmp_path):

@@ -75,14 +75,23 @@ def _docstring(r: Routine) -> list[str]:
     return lines + ['    """']
 
 
-def _body(d: Derivation, r: Routine, printer: PythonCodePrinter, casadi: bool) -> list[str]:
+def _body(d: Derivation, r: Routine, printer: PythonCodePrinter, casadi: bool, flat: bool = False) -> list[str]:
     block = cse_block(r)
-    lines = [f"def {r.name}({', '.join(r.args)}):"] + _docstring(r)
+    if flat:
+        lines = [f"def {r.name}_flat({', '.join(r.args)}):",
+                 f'    """{r.name} with every output flattened (row-major) into one tuple of floats: no arrays are '
+                 'allocated, for compiled (numba) kernels."""']
+    else:
+        lines = [f"def {r.name}({', '.join(r.args)}):"] + _docstring(r)
     rename = names_for(d)
     for arg, i, s in used_arguments(d, r, block):
         lines.append(f"    {rename[s]} = {arg}[{i}]")
     for sym, e in block.temps:
         lines.append(f"    {sym.name} = {printer.doprint(e)}")
+    if flat:
+        items = [printer.doprint(e) for exprs in block.outputs for e in exprs]
+        lines.append(f"    return ({', '.join(items)},)")
+        return lines
     results = []
     for out, exprs in zip(r.outputs, block.outputs):
         name = out.name
@@ -206,6 +215,9 @@ def numpy_module(d: Derivation) -> str:
              'the parameter vector p explicitly.\n"""', "", "import numpy", "", *_meta(d)]
     for r in routines(d):
         lines += ["", ""] + _body(d, r, printer, casadi=False)
+    if d.model.n <= 3:  # tuple-returning twins for compiled kernels (small models only)
+        for r in routines(d):
+            lines += ["", ""] + _body(d, r, printer, casadi=False, flat=True)
     text = "\n".join(lines) + "\n" + _NUMPY_TAIL
     if d.contact is not None:
         text += _NUMPY_IMPACT

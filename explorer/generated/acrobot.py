@@ -471,6 +471,275 @@ def points(q, p):
     return P
 
 
+def mass_matrix_flat(q, p):
+    """mass_matrix with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q2 = q[1]
+    l1 = p[0]
+    lc1 = p[1]
+    lc2 = p[2]
+    m1 = p[3]
+    m2 = p[4]
+    I1 = p[5]
+    I2 = p[6]
+    cse0 = l1*lc2*m2*numpy.cos(q2)
+    cse1 = I2 + lc2**2*m2
+    cse2 = cse0 + cse1
+    return (I1 + 2*cse0 + cse1 + l1**2*m2 + lc1**2*m1, cse2, cse2, cse1,)
+
+
+def energy_flat(q, dq, p):
+    """energy with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    l1 = p[0]
+    lc1 = p[1]
+    lc2 = p[2]
+    m1 = p[3]
+    m2 = p[4]
+    I1 = p[5]
+    I2 = p[6]
+    g = p[7]
+    cse0 = dq1**2
+    cse1 = (1/2)*cse0
+    cse2 = (1/2)*dq2**2
+    cse3 = dq1*dq2
+    cse4 = cse1*m2
+    cse5 = lc2**2
+    cse6 = cse5*m2
+    cse7 = l1*m2
+    cse8 = cse7*lc2*numpy.cos(q2)
+    cse9 = g*numpy.cos(q1)
+    return (I1*cse1 + I2*cse1 + I2*cse2 + I2*cse3 + cse0*cse8 + cse1*lc1**2*m1 + cse2*cse6 + cse3*cse6 + cse3*cse8 + cse4*cse5 + cse4*l1**2, -cse7*cse9 - cse9*lc1*m1 - g*lc2*m2*numpy.cos(q1 + q2),)
+
+
+def coriolis_matrix_flat(q, dq, p):
+    """coriolis_matrix with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q2 = q[1]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    l1 = p[0]
+    lc2 = p[2]
+    m2 = p[4]
+    cse0 = l1*lc2*m2*numpy.sin(q2)
+    cse1 = cse0*dq2
+    cse2 = cse0*dq1
+    return (-cse1, -cse1 - cse2, cse2, 0,)
+
+
+def gravity_vector_flat(q, p):
+    """gravity_vector with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    l1 = p[0]
+    lc1 = p[1]
+    lc2 = p[2]
+    m1 = p[3]
+    m2 = p[4]
+    g = p[7]
+    cse0 = g*numpy.sin(q1)
+    cse1 = g*lc2*m2*numpy.sin(q1 + q2)
+    return (cse0*l1*m2 + cse0*lc1*m1 + cse1, cse1,)
+
+
+def input_matrix_flat(q, p):
+    """input_matrix with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    return (0, 1,)
+
+
+def christoffel_flat(q, p):
+    """christoffel with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q2 = q[1]
+    l1 = p[0]
+    lc1 = p[1]
+    lc2 = p[2]
+    m1 = p[3]
+    m2 = p[4]
+    I1 = p[5]
+    I2 = p[6]
+    cse0 = l1*lc2*m2
+    cse1 = cse0*numpy.cos(q2)
+    cse2 = lc2**2
+    cse3 = cse2*m2
+    cse4 = I2 + cse3
+    cse5 = 2*I1
+    cse6 = l1**2
+    cse7 = cse2*cse6*m2**2
+    cse8 = lc1**2*m1
+    cse9 = 2*I2
+    cse10 = cse6*m2
+    cse11 = 2*cse0*numpy.sin(q2)/(I2*cse5 + cse10*cse9 + cse3*cse5 + 2*cse3*cse8 - cse7*numpy.cos(2*q2) + cse7 + cse8*cse9)
+    cse12 = cse11*(cse1 + cse4)
+    cse13 = -cse11*cse4
+    return (-cse12, cse13, cse13, cse13, cse11*(I1 + 2*cse1 + cse10 + cse4 + cse8), cse12, cse12, cse12,)
+
+
+def frame_flat(q, p):
+    """frame with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q2 = q[1]
+    l1 = p[0]
+    lc1 = p[1]
+    lc2 = p[2]
+    m1 = p[3]
+    m2 = p[4]
+    I1 = p[5]
+    I2 = p[6]
+    cse0 = lc1**2*m1
+    cse1 = l1**2
+    cse2 = cse1*m2
+    cse3 = l1*lc2*m2*numpy.cos(q2)
+    cse4 = lc2**2
+    cse5 = cse4*m2
+    cse6 = I2 + cse5
+    cse7 = I1 + cse0 + cse2 + 2*cse3 + cse6
+    cse8 = (1/2)*cse1*cse4*m2**2
+    cse9 = 1/numpy.sqrt(cse7*(I1*I2 + I1*cse5 + I2*cse0 + I2*cse2 + cse0*cse5 - cse8*numpy.cos(2*q2) + cse8))
+    return (cse9*(-cse3 - cse6), cse7*cse9, 1/numpy.sqrt(cse7), 0,)
+
+
+def velocities_flat(q, dq, p):
+    """velocities with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q2 = q[1]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    l1 = p[0]
+    lc1 = p[1]
+    lc2 = p[2]
+    m1 = p[3]
+    m2 = p[4]
+    I1 = p[5]
+    I2 = p[6]
+    cse0 = lc1**2*m1
+    cse1 = l1**2
+    cse2 = cse1*m2
+    cse3 = l1*lc2*m2*numpy.cos(q2)
+    cse4 = lc2**2
+    cse5 = cse4*m2
+    cse6 = I2 + cse5
+    cse7 = I1 + cse0 + cse2 + 2*cse3 + cse6
+    cse8 = 2*I1
+    cse9 = cse1*cse4*m2**2
+    cse10 = 2*I2
+    cse11 = cse3 + cse6
+    return (numpy.sqrt(2)*dq2*(-cse11**2 + cse6*cse7)/numpy.sqrt(cse7*(I2*cse8 + cse0*cse10 + 2*cse0*cse5 + cse10*cse2 + cse5*cse8 - cse9*numpy.cos(2*q2) + cse9)), (cse11*dq2 + cse7*dq1)/numpy.sqrt(cse7),)
+
+
+def coupling_coefficients_flat(q, p):
+    """coupling_coefficients with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    l1 = p[0]
+    lc1 = p[1]
+    lc2 = p[2]
+    m1 = p[3]
+    m2 = p[4]
+    I1 = p[5]
+    I2 = p[6]
+    g = p[7]
+    cse0 = lc1**2*m1
+    cse1 = l1**2
+    cse2 = cse1*m2
+    cse3 = lc2**2
+    cse4 = cse3*m2
+    cse5 = l1*m2
+    cse6 = cse5*lc2
+    cse7 = I1 + I2 + cse0 + cse2 + cse4 + 2*cse6*numpy.cos(q2)
+    cse8 = 2*I1
+    cse9 = cse1*cse3*m2**2
+    cse10 = 2*I2
+    cse11 = numpy.sin(q1)
+    return (0, 0, -numpy.sqrt(2)*cse6*numpy.sin(q2)/numpy.sqrt(cse7*(I2*cse8 + cse0*cse10 + 2*cse0*cse4 + cse10*cse2 + cse4*cse8 - cse9*numpy.cos(2*q2) + cse9)), 0, g*(cse11*cse5 + cse11*lc1*m1 + lc2*m2*numpy.sin(q1 + q2))/numpy.sqrt(cse7),)
+
+
+def rate_coefficients_flat(q, p):
+    """rate_coefficients with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    l1 = p[0]
+    lc1 = p[1]
+    lc2 = p[2]
+    m1 = p[3]
+    m2 = p[4]
+    I1 = p[5]
+    I2 = p[6]
+    g = p[7]
+    cse0 = l1*m2
+    cse1 = cse0*lc2
+    cse2 = lc1**2*m1
+    cse3 = l1**2
+    cse4 = cse3*m2
+    cse5 = cse1*numpy.cos(q2)
+    cse6 = lc2**2
+    cse7 = cse6*m2
+    cse8 = I2 + cse7
+    cse9 = I1 + cse2 + cse4 + 2*cse5 + cse8
+    cse10 = 2*I1
+    cse11 = cse3*cse6*m2**2
+    cse12 = 2*I2
+    cse13 = numpy.sqrt(2)/numpy.sqrt(cse9*(I2*cse10 + cse10*cse7 - cse11*numpy.cos(2*q2) + cse11 + cse12*cse2 + cse12*cse4 + 2*cse2*cse7))
+    cse14 = numpy.sin(q1)
+    cse15 = lc2*m2*numpy.sin(q1 + q2)
+    return (cse1*cse13*numpy.sin(q2), 0, 0, 0, cse13*g*(cse15*cse9 - (cse5 + cse8)*(cse0*cse14 + cse14*lc1*m1 + cse15)),)
+
+
+def rates_flat(q, dq, u, p):
+    """rates with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    u_ = u[0]
+    l1 = p[0]
+    lc1 = p[1]
+    lc2 = p[2]
+    m1 = p[3]
+    m2 = p[4]
+    I1 = p[5]
+    I2 = p[6]
+    g = p[7]
+    cse0 = lc1**2*m1
+    cse1 = l1**2
+    cse2 = cse1*m2
+    cse3 = l1*m2
+    cse4 = cse3*lc2
+    cse5 = cse4*numpy.cos(q2)
+    cse6 = lc2**2
+    cse7 = cse6*m2
+    cse8 = I2 + cse7
+    cse9 = I1 + cse0 + cse2 + 2*cse5 + cse8
+    cse10 = 1/numpy.sqrt(cse9)
+    cse11 = cse9**(-1.0)
+    cse12 = 2*I1
+    cse13 = cse1*cse6*m2**2
+    cse14 = 2*I2
+    cse15 = I2*cse12 + cse0*cse14 + 2*cse0*cse7 + cse12*cse7 - cse13*numpy.cos(2*q2) + cse13 + cse14*cse2
+    cse16 = cse5 + cse8
+    cse17 = cse16*dq2 + cse9*dq1
+    cse18 = numpy.sin(q2)
+    cse19 = 2*cse10*cse11*cse17*cse18*dq2*l1*lc2*m2*(-cse16**2 + cse8*cse9)/cse15
+    cse20 = numpy.sin(q1)
+    cse21 = lc2*m2*numpy.sin(q1 + q2)
+    cse22 = cse20*cse3 + cse20*lc1*m1 + cse21
+    cse23 = numpy.sqrt(2)
+    cse24 = 1/numpy.sqrt(cse15*cse9)
+    cse25 = cse23*cse24
+    return (-cse19, -cse10*cse22*g + cse19, -cse11*cse17**2*cse18*cse25*cse4 + cse23*cse24*cse9*u_ - cse25*g*(-cse16*cse22 + cse21*cse9),)
+
+
+def points_flat(q, p):
+    """points with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    l1 = p[0]
+    lc2 = p[2]
+    cse0 = l1*numpy.sin(q1)
+    cse1 = l1*numpy.cos(q1)
+    cse2 = q1 + q2
+    cse3 = 2*lc2
+    return (0, 0, cse0, -cse1, cse0 + cse3*numpy.sin(cse2), -cse1 - cse3*numpy.cos(cse2),)
+
+
 def forward_dynamics(q, dq, u, p):
     """Accelerations ddq = M^-1 (B u - C dq - G), shape (n,)."""
     q, dq, u = numpy.asarray(q, float), numpy.asarray(dq, float), numpy.asarray(u, float)

@@ -649,6 +649,382 @@ def ground_reaction(q, dq, ddq, p):
     return F
 
 
+def mass_matrix_flat(q, p):
+    """mass_matrix with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    I = p[4]
+    cse0 = Lc**2*m
+    cse1 = I + cse0
+    cse2 = numpy.cos(q1)
+    cse3 = L*Lc*cse2*m - cse1
+    cse4 = L**2
+    cse5 = 2*m
+    cse6 = L*Lc
+    return (cse1, cse3, cse3, 2*I + 2*cse0 - cse2*cse5*cse6 + cse4*cse5 + cse4*mH - cse5*cse6,)
+
+
+def energy_flat(q, dq, p):
+    """energy with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    I = p[4]
+    g = p[5]
+    cse0 = dq2**2
+    cse1 = (1/2)*dq1**2
+    cse2 = L**2
+    cse3 = cse0*m
+    cse4 = Lc**2
+    cse5 = cse4*m
+    cse6 = dq1*dq2
+    cse7 = L*Lc
+    cse8 = cse3*cse7
+    cse9 = numpy.cos(q1)
+    cse10 = g*numpy.cos(q2)
+    cse11 = L*cse10
+    cse12 = Lc*m
+    return (I*cse0 + I*cse1 - I*cse6 + (1/2)*cse0*cse2*mH + cse1*cse5 + cse2*cse3 + cse3*cse4 - cse5*cse6 + cse6*cse7*cse9*m - cse8*cse9 - cse8, -cse10*cse12 + 2*cse11*m + cse11*mH - cse12*g*numpy.cos(q1 - q2),)
+
+
+def coriolis_matrix_flat(q, dq, p):
+    """coriolis_matrix with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    cse0 = L*Lc*m*numpy.sin(q1)
+    cse1 = -cse0*dq2
+    cse2 = cse0*dq1
+    return (0, cse1, -cse1 - cse2, cse2,)
+
+
+def gravity_vector_flat(q, p):
+    """gravity_vector with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    g = p[5]
+    cse0 = g*m
+    cse1 = Lc*cse0*numpy.sin(q1 - q2)
+    cse2 = numpy.sin(q2)
+    cse3 = L*cse2
+    return (cse1, Lc*cse2*g*m - 2*cse0*cse3 - cse1 - cse3*g*mH,)
+
+
+def input_matrix_flat(q, p):
+    """input_matrix with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    return (1, 0,)
+
+
+def christoffel_flat(q, p):
+    """christoffel with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    I = p[4]
+    cse0 = Lc*m
+    cse1 = L*cse0
+    cse2 = cse1*numpy.cos(q1)
+    cse3 = Lc**2
+    cse4 = cse3*m
+    cse5 = I + cse4
+    cse6 = m**2
+    cse7 = 4*L
+    cse8 = 2*I
+    cse9 = L**2
+    cse10 = cse9*mH
+    cse11 = cse3*cse6*cse9
+    cse12 = cse9*m
+    cse13 = 4*I
+    cse14 = 2*cse4
+    cse15 = 2*cse1
+    cse16 = cse15*numpy.sin(q1)/(2*I**2 - I*cse0*cse7 + 2*Lc**4*cse6 - Lc**3*cse6*cse7 + cse10*cse14 + cse10*cse8 - cse11*numpy.cos(2*q1) + 3*cse11 + cse12*cse13 + cse13*cse4)
+    cse17 = cse16*(-cse2 + cse5)
+    cse18 = -cse17
+    cse19 = cse16*cse5
+    return (cse18, cse17, cse17, -cse16*(cse10 + 2*cse12 + cse14 - cse15 - 2*cse2 + cse8), -cse19, cse19, cse19, cse18,)
+
+
+def frame_flat(q, p):
+    """frame with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    I = p[4]
+    cse0 = 2*I
+    cse1 = L**2
+    cse2 = cse1*mH
+    cse3 = 2*m
+    cse4 = Lc**2
+    cse5 = cse4*m
+    cse6 = L*Lc
+    cse7 = cse3*cse6
+    cse8 = numpy.cos(q1)
+    cse9 = cse0 + cse1*cse3 + cse2 + 2*cse5 - cse7*cse8 - cse7
+    cse10 = m**2
+    cse11 = cse0*m
+    cse12 = cse1*cse10*cse4
+    cse13 = 1/numpy.sqrt(cse9*(I**2 + I*cse2 - 2*L*Lc**3*cse10 + Lc**4*cse10 + cse0*cse5 + cse1*cse11 - cse11*cse6 - 1/2*cse12*numpy.cos(2*q1) + (3/2)*cse12 + cse2*cse5))
+    return (cse13*cse9, cse13*(I + cse5 - cse6*cse8*m), 0, 1/numpy.sqrt(cse9),)
+
+
+def velocities_flat(q, dq, p):
+    """velocities with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    I = p[4]
+    cse0 = 2*I
+    cse1 = L**2
+    cse2 = cse1*mH
+    cse3 = 2*m
+    cse4 = Lc**2
+    cse5 = cse4*m
+    cse6 = 2*cse5
+    cse7 = L*Lc
+    cse8 = cse3*cse7
+    cse9 = numpy.cos(q1)
+    cse10 = cse0 + cse1*cse3 + cse2 + cse6 - cse8*cse9 - cse8
+    cse11 = m**2
+    cse12 = cse1*cse11*cse4
+    cse13 = 4*I
+    cse14 = cse13*m
+    cse15 = I + cse5
+    cse16 = cse15 - cse7*cse9*m
+    cse17 = -cse16
+    return (numpy.sqrt(2)*dq1*(cse10*cse15 + cse16*cse17)/numpy.sqrt(cse10*(2*I**2 - 4*L*Lc**3*cse11 + 2*Lc**4*cse11 + cse0*cse2 + cse1*cse14 - cse12*numpy.cos(2*q1) + 3*cse12 + cse13*cse5 - cse14*cse7 + cse2*cse6)), (cse10*dq2 + cse17*dq1)/numpy.sqrt(cse10),)
+
+
+def coupling_coefficients_flat(q, p):
+    """coupling_coefficients with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    I = p[4]
+    g = p[5]
+    cse0 = 2*I
+    cse1 = L**2
+    cse2 = cse1*mH
+    cse3 = 2*m
+    cse4 = Lc**2
+    cse5 = cse3*cse4
+    cse6 = L*Lc*cse3
+    cse7 = cse0 + cse1*cse3 + cse2 + cse5 - cse6*numpy.cos(q1) - cse6
+    cse8 = m**2
+    cse9 = 4*L
+    cse10 = cse1*cse4*cse8
+    cse11 = 4*I*m
+    cse12 = Lc*m
+    cse13 = numpy.sin(q2)
+    cse14 = L*cse13
+    return (0, 0, numpy.sqrt(2)*L*cse12*numpy.sin(q1)/numpy.sqrt(cse7*(2*I**2 - I*cse12*cse9 + 2*Lc**4*cse8 - Lc**3*cse8*cse9 + cse0*cse2 + cse1*cse11 - cse10*numpy.cos(2*q1) + 3*cse10 + cse11*cse4 + cse2*cse5)), 0, g*(Lc*cse13*m - cse12*numpy.sin(q1 - q2) - cse14*cse3 - cse14*mH)/numpy.sqrt(cse7),)
+
+
+def rate_coefficients_flat(q, p):
+    """rate_coefficients with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    I = p[4]
+    g = p[5]
+    cse0 = Lc*m
+    cse1 = L*cse0
+    cse2 = 2*I
+    cse3 = L**2
+    cse4 = cse3*mH
+    cse5 = 2*m
+    cse6 = Lc**2
+    cse7 = cse6*m
+    cse8 = 2*cse7
+    cse9 = L*Lc*cse5
+    cse10 = numpy.cos(q1)
+    cse11 = -cse10*cse9 + cse2 + cse3*cse5 + cse4 + cse8 - cse9
+    cse12 = m**2
+    cse13 = 4*L
+    cse14 = cse12*cse3*cse6
+    cse15 = 4*I
+    cse16 = numpy.sqrt(2)/numpy.sqrt(cse11*(2*I**2 - I*cse0*cse13 + 2*Lc**4*cse12 - Lc**3*cse12*cse13 - cse14*numpy.cos(2*q1) + 3*cse14 + cse15*cse3*m + cse15*cse7 + cse2*cse4 + cse4*cse8))
+    cse17 = numpy.sin(q2)
+    cse18 = L*cse17
+    cse19 = cse0*numpy.sin(q1 - q2)
+    return (-cse1*cse16*numpy.sin(q1), 0, 0, 0, cse16*g*(cse11*cse19 + (I - cse1*cse10 + cse7)*(Lc*cse17*m - cse18*cse5 - cse18*mH - cse19)),)
+
+
+def rates_flat(q, dq, u, p):
+    """rates with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    u_ = u[0]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    I = p[4]
+    g = p[5]
+    cse0 = 2*I
+    cse1 = L**2
+    cse2 = cse1*mH
+    cse3 = 2*m
+    cse4 = Lc**2
+    cse5 = cse4*m
+    cse6 = 2*cse5
+    cse7 = L*Lc*cse3
+    cse8 = numpy.cos(q1)
+    cse9 = cse0 + cse1*cse3 + cse2 + cse6 - cse7*cse8 - cse7
+    cse10 = 1/numpy.sqrt(cse9)
+    cse11 = cse9**(-1.0)
+    cse12 = m**2
+    cse13 = 4*L
+    cse14 = cse1*cse12*cse4
+    cse15 = 4*I
+    cse16 = Lc*m
+    cse17 = 2*I**2 - I*cse13*cse16 + 2*Lc**4*cse12 - Lc**3*cse12*cse13 + cse0*cse2 + cse1*cse15*m - cse14*numpy.cos(2*q1) + 3*cse14 + cse15*cse5 + cse2*cse6
+    cse18 = I + cse5
+    cse19 = -L*Lc*cse8*m + cse18
+    cse20 = -cse19
+    cse21 = cse20*dq1 + cse9*dq2
+    cse22 = numpy.sin(q1)
+    cse23 = 2*L*Lc*cse10*cse11*cse21*cse22*dq1*m*(cse18*cse9 + cse19*cse20)/cse17
+    cse24 = numpy.sin(q2)
+    cse25 = L*cse24
+    cse26 = cse16*numpy.sin(q1 - q2)
+    cse27 = Lc*cse24*m - cse25*cse3 - cse25*mH - cse26
+    cse28 = numpy.sqrt(2)/numpy.sqrt(cse17*cse9)
+    return (cse23, -cse10*cse27*g - cse23, L*cse11*cse16*cse21**2*cse22*cse28 + cse28*cse9*u_ - cse28*g*(cse19*cse27 + cse26*cse9),)
+
+
+def points_flat(q, p):
+    """points with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    L = p[0]
+    cse0 = L*numpy.sin(q2)
+    cse1 = L*numpy.cos(q2)
+    cse2 = q1 - q2
+    return (0, 0, cse0, cse1, L*numpy.sin(cse2) + cse0, -L*numpy.cos(cse2) + cse1,)
+
+
+def extended_mass_matrix_flat(q, p):
+    """extended_mass_matrix with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    I = p[4]
+    cse0 = Lc**2*m
+    cse1 = I + cse0
+    cse2 = numpy.cos(q1)
+    cse3 = L*Lc*cse2*m - cse1
+    cse4 = q1 - q2
+    cse5 = Lc*m
+    cse6 = cse5*numpy.cos(cse4)
+    cse7 = cse5*numpy.sin(cse4)
+    cse8 = L**2
+    cse9 = 2*m
+    cse10 = L*cse9
+    cse11 = numpy.cos(q2)
+    cse12 = L*mH
+    cse13 = cse10*cse11 + cse11*cse12 - cse11*cse5 - cse6
+    cse14 = numpy.sin(q2)
+    cse15 = Lc*cse14*m - cse10*cse14 - cse12*cse14 - cse7
+    cse16 = cse9 + mH
+    return (cse1, cse3, cse6, cse7, cse3, 2*I - L*Lc*cse2*cse9 - Lc*cse10 + 2*cse0 + cse8*cse9 + cse8*mH, cse13, cse15, cse6, cse13, cse16, 0, cse7, cse15, 0, cse16,)
+
+
+def foot_jacobian_flat(q, p):
+    """foot_jacobian with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    L = p[0]
+    cse0 = q1 - q2
+    cse1 = L*numpy.cos(cse0)
+    cse2 = L*numpy.sin(cse0)
+    return (cse1, L*numpy.cos(q2) - cse1, 1, 0, cse2, -L*numpy.sin(q2) - cse2, 0, 1,)
+
+
+def swing_foot_flat(q, dq, p):
+    """swing_foot with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    L = p[0]
+    gamma = p[6]
+    cse0 = L*numpy.sin(q2)
+    cse1 = q1 - q2
+    cse2 = numpy.sin(cse1)
+    cse3 = L*cse2
+    cse4 = cse0 + cse3
+    cse5 = L*numpy.cos(q2)
+    cse6 = L*numpy.cos(cse1)
+    cse7 = cse5 - cse6
+    return (cse4, cse7, cse5*dq2 + cse6*dq1 - cse6*dq2, L*cse2*dq1 - cse0*dq2 - cse3*dq2, cse4*numpy.tan(gamma) + cse7,)
+
+
+def ground_reaction_flat(q, dq, ddq, p):
+    """ground_reaction with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    ddq1 = ddq[0]
+    ddq2 = ddq[1]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    g = p[5]
+    cse0 = L*mH
+    cse1 = dq2**2
+    cse2 = numpy.sin(q2)
+    cse3 = cse1*cse2
+    cse4 = numpy.cos(q2)
+    cse5 = Lc*m
+    cse6 = q1 - q2
+    cse7 = numpy.cos(cse6)
+    cse8 = cse5*cse7
+    cse9 = dq1**2
+    cse10 = numpy.sin(cse6)
+    cse11 = cse10*cse5
+    cse12 = 2*m
+    cse13 = L*cse12
+    cse14 = cse2*ddq2
+    cse15 = cse1*cse4
+    return (2*L*cse4*ddq2*m + L*cse4*ddq2*mH + Lc*cse1*cse2*m + 2*Lc*cse10*dq1*dq2*m + Lc*cse7*ddq1*m - cse0*cse3 - cse1*cse11 - cse11*cse9 - cse13*cse3 - cse4*cse5*ddq2 - cse8*ddq2, -Lc*cse12*cse7*dq1*dq2 - cse0*cse14 - cse0*cse15 + cse1*cse8 + cse11*ddq1 - cse11*ddq2 + cse12*g - cse13*cse14 - cse13*cse15 + cse14*cse5 + cse15*cse5 + cse8*cse9 + g*mH,)
+
+
 def forward_dynamics(q, dq, u, p):
     """Accelerations ddq = M^-1 (B u - C dq - G), shape (n,)."""
     q, dq, u = numpy.asarray(q, float), numpy.asarray(dq, float), numpy.asarray(u, float)
