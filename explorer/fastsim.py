@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from math import comb
+from typing import Any
 
 import numba
 import numpy as np
@@ -41,7 +42,7 @@ _S = np.array(_tl.RELABEL, dtype=np.float64)
 
 
 @_jit
-def _impact(xm: Array, p: Array, S: Array) -> tuple[Array, Array, Array]:
+def _impact(xm: Array, p: Array, S: Array) -> tuple[Any, Any, Any]:
     """Extended-coordinates impact and leg swap (the same equations as the generated ``impact_map``):
     ``(x_plus, impulse, old stance foot velocity)``."""
     q = xm[:2]

@@ -100,9 +100,9 @@ def _body(d: Derivation, r: Routine, printer: PythonCodePrinter, casadi: bool, f
             lines.append(f"    {name} = {_casadi_array(out.shape, [printer.doprint(e) for e in exprs])}")
         else:
             lines.append(f"    {name} = numpy.zeros({out.shape})")
-            for flat, e in enumerate(exprs):
+            for pos, e in enumerate(exprs):
                 if e != 0:
-                    idx = ", ".join(str(x) for x in _unravel(flat, out.shape))
+                    idx = ", ".join(str(x) for x in _unravel(pos, out.shape))
                     lines.append(f"    {name}[{idx}] = {printer.doprint(e)}")
     lines.append(f"    return {', '.join(results)}")
     return lines
