@@ -53,7 +53,8 @@ def _impact(xm: Array, p: Array, S: Array) -> tuple[Any, Any, Any]:
     A[:4, :4] = Me
     A[:4, 4:] = -E.T
     A[4:, :4] = E
-    rhs[:4] = Me[:, :2] @ xm[2:]
+    for i in range(4):
+        rhs[i] = Me[i, 0] * xm[2] + Me[i, 1] * xm[3]
     sol = np.linalg.solve(A, rhs)
     x_plus = np.empty(4)
     x_plus[:2] = S @ q
