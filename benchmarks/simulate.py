@@ -46,7 +46,11 @@ def main() -> int:
     model = load_model("two-link")
     p = model.parameters({**params, "gamma": slope})
     x_star = passive_limit_cycle(slope, params=params).fixed_point
-    print(f"compile / cache load of the kernels: {compile_fastsim():.2f} s (first call of the process)")
+    first = compile_fastsim()
+    t = time.perf_counter()
+    fast_step(p, x_star, rtol=1e-8, atol=1e-10)
+    first += time.perf_counter() - t
+    print(f"first calls (numba compile, or load from its on-disk cache): {first:.2f} s")
     reps = 300
     t = time.perf_counter()
     for _ in range(reps):

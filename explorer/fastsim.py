@@ -13,6 +13,7 @@ as accurate as the integration itself. The reset is the same extended-coordinate
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from math import comb
 from typing import Any
 
@@ -236,6 +237,7 @@ _REASONS = {1: "fell backwards (the stance leg's rate reached 0 before heel stri
             2: "no heel strike within the time limit", 3: "integration failed (step size underflow)"}
 
 
+@lru_cache(maxsize=16)
 def _binomials(n: int) -> Array:
     return np.array([[comb(i, k) if k <= i else 0 for k in range(n + 1)] for i in range(n + 1)], dtype=np.float64)
 
