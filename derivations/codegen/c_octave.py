@@ -7,7 +7,7 @@ from sympy.printing.c import C99CodePrinter
 from sympy.printing.octave import OctaveCodePrinter
 
 from ..derive import Derivation
-from .common import cse_block, header_lines, identifier, names_for, used_arguments
+from .common import cse_block, header_lines, identifier, names_for, unravel, used_arguments
 from .routines import ARG_DOCS, Routine, routines
 
 __all__ = ["c_sources", "octave_files"]
@@ -172,7 +172,7 @@ def octave_files(d: Derivation) -> dict[str, str]:
             lines.append(f"  {out.name} = zeros({', '.join(str(x) for x in shape)});")
             for flat, e in enumerate(exprs):
                 if e != 0:
-                    idx = _unravel(flat, out.shape)
+                    idx = unravel(flat, out.shape)
                     lines.append(f"  {out.name}({', '.join(str(x + 1) for x in idx)}) = {printer.doprint(e)};")
         lines.append("end")
         files[name + ".m"] = "\n".join(lines) + "\n"
@@ -195,11 +195,3 @@ def octave_files(d: Derivation) -> dict[str, str]:
             f"  S = [{S}];", "  q_plus = S * q(:);", "  dq_plus = S * x(1:n);", "  impulse = x(n + 3:n + 4);",
             "  foot_velocity = x(n + 1:n + 2);", "end", ""])
     return files
-
-
-def _unravel(flat: int, shape: tuple[int, ...]) -> list[int]:
-    idx = []
-    for dim in reversed(shape):
-        idx.append(flat % dim)
-        flat //= dim
-    return list(reversed(idx))

@@ -9,7 +9,7 @@ import sympy as sp
 from ..derive import Derivation
 from .routines import Routine, argument_symbols, code_names
 
-__all__ = ["Block", "cse_block", "used_arguments", "identifier", "header_lines"]
+__all__ = ["Block", "cse_block", "used_arguments", "identifier", "header_lines", "unravel"]
 
 
 @dataclass(frozen=True)
@@ -68,3 +68,12 @@ def header_lines(d: Derivation) -> list[str]:
 
 def names_for(d: Derivation) -> dict[sp.Symbol, str]:
     return code_names(d)
+
+
+def unravel(flat: int, shape: tuple[int, ...]) -> list[int]:
+    """Row-major multi-index of the flat position ``flat`` in an array of ``shape``."""
+    idx = []
+    for dim in reversed(shape):
+        idx.append(flat % dim)
+        flat //= dim
+    return list(reversed(idx))

@@ -7,7 +7,7 @@ from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
 from ..derive import Derivation
-from .common import cse_block, header_lines, names_for, used_arguments
+from .common import cse_block, header_lines, names_for, unravel, used_arguments
 from .routines import ARG_DOCS, Routine, routines
 
 __all__ = ["numpy_module", "casadi_module"]
@@ -102,18 +102,10 @@ def _body(d: Derivation, r: Routine, printer: PythonCodePrinter, casadi: bool, f
             lines.append(f"    {name} = numpy.zeros({out.shape})")
             for pos, e in enumerate(exprs):
                 if e != 0:
-                    idx = ", ".join(str(x) for x in _unravel(pos, out.shape))
+                    idx = ", ".join(str(x) for x in unravel(pos, out.shape))
                     lines.append(f"    {name}[{idx}] = {printer.doprint(e)}")
     lines.append(f"    return {', '.join(results)}")
     return lines
-
-
-def _unravel(flat: int, shape: tuple[int, ...]) -> list[int]:
-    idx = []
-    for dim in reversed(shape):
-        idx.append(flat % dim)
-        flat //= dim
-    return list(reversed(idx))
 
 
 def _casadi_array(shape: tuple[int, ...], items: list[str]) -> str:
