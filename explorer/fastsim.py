@@ -32,10 +32,7 @@ Array = NDArray[np.float64]
 
 _jit = numba.njit(cache=True, fastmath=False)
 # The generated tuple-returning twins: no array is allocated on the hot path.
-_M = _jit(_tl.mass_matrix_flat)
-_C = _jit(_tl.coriolis_matrix_flat)
-_G = _jit(_tl.gravity_vector_flat)
-_B = _jit(_tl.input_matrix_flat)
+_MCGB = _jit(_tl.single_support_flat)
 _foot = _jit(_tl.swing_foot_flat)
 _Me = _jit(_tl.extended_mass_matrix_flat)
 _E = _jit(_tl.foot_jacobian_flat)
@@ -87,12 +84,8 @@ def _bezier(alpha: Array, binom: Array, tau: float) -> tuple[float, float, float
 @_jit
 def _drift(x: Array, p: Array) -> tuple[float, float, float, float]:
     """``f = M^-1 (-C dq - G)`` and ``g = M^-1 B`` of the two-link model (Cramer's rule, ``M > 0``)."""
-    q = x[:2]
+    M00, M01, M10, M11, C00, C01, C10, C11, G0, G1, B0, B1 = _MCGB(x[:2], x[2:], p)
     dq = x[2:]
-    M00, M01, M10, M11 = _M(q, p)
-    C00, C01, C10, C11 = _C(q, dq, p)
-    G0, G1 = _G(q, p)
-    B0, B1 = _B(q, p)
     r0 = -(C00 * dq[0] + C01 * dq[1]) - G0
     r1 = -(C10 * dq[0] + C11 * dq[1]) - G1
     det = M00 * M11 - M01 * M10
@@ -171,47 +164,77 @@ def _guard(x: Array, p: Array, step_height: float) -> tuple[float, float, float]
 
 
 @_jit
+def _hermite(x0: Array, f0: Array, x1: Array, f1: Array, h: float, th: float, out: Array) -> None:
+    """Cubic Hermite interpolation on ``[t, t + h]`` at the fraction ``th`` (written into ``out``)."""
+    h00 = (1 + 2 * th) * (1 - th) ** 2
+    h10 = th * (1 - th) ** 2
+    h01 = th**2 * (3 - 2 * th)
+    h11 = th**2 * (th - 1)
+    for i in range(4):
+        out[i] = h00 * x0[i] + h10 * h * f0[i] + h01 * x1[i] + h11 * h * f1[i]
+
+
+@_jit
 def _step(x0: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array, rtol: float, atol: float,
           t_max: float, step_height: float, margin: float) -> tuple[int, float, Array, int]:
     """Integrate to heel strike. Returns (status, t, x_minus, rhs_evals); status 0 ok, 1 fell back,
-    2 no impact within t_max, 3 integration failed."""
+    2 no impact within t_max, 3 integration failed.
+
+    Error control: Hairer's RMS norm of the embedded estimate, PI-free step factor 0.9 err^-1/5 in
+    [0.2, 5]. Heel strike: the bracketing accepted step is searched on its cubic Hermite interpolant
+    (free), then refined by exact Dormand-Prince steps from the bracket's start (secant on the
+    guard), so the event state has the accuracy of the integration.
+    """
     x = x0.copy()
     K = np.empty((7, 4))
     xs = np.empty(4)
     xn = np.empty(4)
+    xi = np.empty(4)
     t = 0.0
     _rhs(x, p, pc, ctl, alpha, binom, K[0])
     nfev = 1
-    h = 1e-3
+    h = 0.01
     g_prev, _, _ = _guard(x, p, step_height)
     while t < t_max:
         if h < 1e-12:
             return 3, t, x, nfev
         _dp_step(x, h, K, xs, xn, p, pc, ctl, alpha, binom)
         nfev += 6
-        err = 0.0
+        acc = 0.0
         for i in range(4):
-            err = max(err, abs(xs[i]) / (atol + rtol * max(abs(x[i]), abs(xn[i]))))
+            r = xs[i] / (atol + rtol * max(abs(x[i]), abs(xn[i])))
+            acc += r * r
+        err = np.sqrt(acc / 4)
         if err <= 1.0:
             g_new, _, xsw_new = _guard(xn, p, step_height)
             if xn[3] <= 0.0:
                 return 1, t + h, xn.copy(), nfev
             if g_prev > 0.0 and g_new <= 0.0 and xsw_new > margin:
-                # secant refinement of the crossing time inside [t, t + h]
-                a, b = 0.0, h
-                ga, gb = g_prev, g_new
-                xb = xn.copy()
-                for _ in range(60):
-                    c = b - gb * (b - a) / (gb - ga)
+                f1 = K[6].copy()
+                x1 = xn.copy()
+                # 1. root of the guard on the Hermite interpolant (bisection, no right-hand sides)
+                lo, hi = 0.0, 1.0
+                for _ in range(50):
+                    mid = 0.5 * (lo + hi)
+                    _hermite(x, K[0], x1, f1, h, mid, xi)
+                    gm, _, _ = _guard(xi, p, step_height)
+                    if gm > 0.0:
+                        lo = mid
+                    else:
+                        hi = mid
+                c = 0.5 * (lo + hi) * h
+                # 2. secant on exact steps from the bracket's start
+                a, ga = h, g_new
+                xb = x1
+                for _ in range(8):
                     _dp_step(x, c, K, xs, xn, p, pc, ctl, alpha, binom)
                     nfev += 6
                     gc, _, _ = _guard(xn, p, step_height)
-                    a, ga = b, gb
-                    b, gb = c, gc
-                    xb[:] = xn
-                    if abs(gb) < 1e-14 or abs(b - a) < 1e-15:
+                    xb = xn.copy()
+                    if abs(gc) < 1e-13 or gc == ga:
                         break
-                return 0, t + b, xb, nfev
+                    a, c, ga = c, c - gc * (c - a) / (gc - ga), gc
+                return 0, t + c, xb, nfev
             t += h
             x[:] = xn
             K[0] = K[6]

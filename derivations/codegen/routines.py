@@ -125,6 +125,10 @@ def routines(d: Derivation) -> list[Routine]:
                 (_out("G", (n,), mech.G, "G(q)"),)),
         Routine("input_matrix", "Input matrix B (columns: generalised force of each input).",
                 ("q", "p"), (_out("B", (n, m), mech.B, "B"),)),
+        Routine("single_support", "M, C, G and B in one call, sharing their subexpressions (for "
+                "integrators: M(q) ddq + C(q, dq) dq + G(q) = B u).", ("q", "dq", "p"),
+                (_out("M", (n, n), mech.M, "M(q)"), _out("C", (n, n), mech.C, "C(q, dq)"),
+                 _out("G", (n,), mech.G, "G(q)"), _out("B", (n, m), mech.B, "B"))),
         Routine("christoffel", "Christoffel symbols of the second kind, Gamma[k, i, j] = Gamma^k_ij.",
                 ("q", "p"), (_out("Gamma", (n, n, n), d.gamma2, "Gamma^k_ij"),)),
         Routine("frame", "M-orthonormal frame: Y[:, a] spans the input directions M^-1 F, "

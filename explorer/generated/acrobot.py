@@ -165,6 +165,59 @@ def input_matrix(q, p):
     return B
 
 
+def single_support(q, dq, p):
+    """M, C, G and B in one call, sharing their subexpressions (for integrators: M(q) ddq + C(q, dq) dq + G(q) = B u).
+
+    Arguments:
+        q: configuration, shape (n,)
+        dq: velocity, shape (n,)
+        p: parameters, shape (len(PARAMETERS),), in the order of PARAMETERS
+
+    Returns, in this order:
+        M: M(q), shape (2, 2)
+        C: C(q, dq), shape (2, 2)
+        G: G(q), shape (2,)
+        B: B, shape (2, 1)
+    """
+    q1 = q[0]
+    q2 = q[1]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    l1 = p[0]
+    lc1 = p[1]
+    lc2 = p[2]
+    m1 = p[3]
+    m2 = p[4]
+    I1 = p[5]
+    I2 = p[6]
+    g = p[7]
+    cse0 = l1*m2
+    cse1 = cse0*lc2
+    cse2 = cse1*numpy.cos(q2)
+    cse3 = I2 + lc2**2*m2
+    cse4 = cse2 + cse3
+    cse5 = cse1*numpy.sin(q2)
+    cse6 = cse5*dq2
+    cse7 = cse5*dq1
+    cse8 = g*numpy.sin(q1)
+    cse9 = g*lc2*m2*numpy.sin(q1 + q2)
+    M = numpy.zeros((2, 2))
+    M[0, 0] = I1 + 2*cse2 + cse3 + l1**2*m2 + lc1**2*m1
+    M[0, 1] = cse4
+    M[1, 0] = cse4
+    M[1, 1] = cse3
+    C = numpy.zeros((2, 2))
+    C[0, 0] = -cse6
+    C[0, 1] = -cse6 - cse7
+    C[1, 0] = cse7
+    G = numpy.zeros((2,))
+    G[0] = cse0*cse8 + cse8*lc1*m1 + cse9
+    G[1] = cse9
+    B = numpy.zeros((2, 1))
+    B[1, 0] = 1
+    return M, C, G, B
+
+
 def christoffel(q, p):
     """Christoffel symbols of the second kind, Gamma[k, i, j] = Gamma^k_ij.
 
@@ -546,6 +599,33 @@ def gravity_vector_flat(q, p):
 def input_matrix_flat(q, p):
     """input_matrix with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
     return (0, 1,)
+
+
+def single_support_flat(q, dq, p):
+    """single_support with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    l1 = p[0]
+    lc1 = p[1]
+    lc2 = p[2]
+    m1 = p[3]
+    m2 = p[4]
+    I1 = p[5]
+    I2 = p[6]
+    g = p[7]
+    cse0 = l1*m2
+    cse1 = cse0*lc2
+    cse2 = cse1*numpy.cos(q2)
+    cse3 = I2 + lc2**2*m2
+    cse4 = cse2 + cse3
+    cse5 = cse1*numpy.sin(q2)
+    cse6 = cse5*dq2
+    cse7 = cse5*dq1
+    cse8 = g*numpy.sin(q1)
+    cse9 = g*lc2*m2*numpy.sin(q1 + q2)
+    return (I1 + 2*cse2 + cse3 + l1**2*m2 + lc1**2*m1, cse4, cse4, cse3, -cse6, -cse6 - cse7, cse7, 0, cse0*cse8 + cse8*lc1*m1 + cse9, cse9, 0, 1,)
 
 
 def christoffel_flat(q, p):

@@ -210,6 +210,82 @@ def input_matrix(q, p):
     return B
 
 
+def single_support(q, dq, p):
+    """M, C, G and B in one call, sharing their subexpressions (for integrators: M(q) ddq + C(q, dq) dq + G(q) = B u).
+
+    Arguments:
+        q: configuration, shape (n,)
+        dq: velocity, shape (n,)
+        p: parameters, shape (len(PARAMETERS),), in the order of PARAMETERS
+
+    Returns, in this order:
+        M: M(q), shape (3, 3)
+        C: C(q, dq), shape (3, 3)
+        G: G(q), shape (3,)
+        B: B, shape (3, 2)
+    """
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    dq3 = dq[2]
+    L = p[0]
+    Lc = p[1]
+    Lt = p[2]
+    m = p[3]
+    mH = p[4]
+    mT = p[5]
+    I = p[6]
+    IT = p[7]
+    g = p[8]
+    cse0 = Lc**2*m
+    cse1 = I + cse0
+    cse2 = numpy.cos(q1)
+    cse3 = L*Lc*cse2*m - cse1
+    cse4 = L**2
+    cse5 = 2*m
+    cse6 = L*Lc
+    cse7 = L*mT
+    cse8 = Lt*cse7
+    cse9 = cse8*numpy.cos(q3)
+    cse10 = IT + Lt**2*mT
+    cse11 = cse10 + cse9
+    cse12 = cse6*m*numpy.sin(q1)
+    cse13 = -cse12*dq2
+    cse14 = cse12*dq1
+    cse15 = cse8*numpy.sin(q3)
+    cse16 = cse15*dq3
+    cse17 = cse15*dq2
+    cse18 = Lc*g*m*numpy.sin(q1 - q2)
+    cse19 = numpy.sin(q2)
+    cse20 = cse19*g
+    cse21 = L*cse20
+    cse22 = Lt*g*mT*numpy.sin(q2 + q3)
+    M = numpy.zeros((3, 3))
+    M[0, 0] = cse1
+    M[0, 1] = cse3
+    M[1, 0] = cse3
+    M[1, 1] = 2*I + 2*cse0 + cse10 - cse2*cse5*cse6 + cse4*cse5 + cse4*mH + cse4*mT - cse5*cse6 + 2*cse9
+    M[1, 2] = cse11
+    M[2, 1] = cse11
+    M[2, 2] = cse10
+    C = numpy.zeros((3, 3))
+    C[0, 1] = cse13
+    C[1, 0] = -cse13 - cse14
+    C[1, 1] = cse14 - cse16
+    C[1, 2] = -cse16 - cse17
+    C[2, 1] = cse17
+    G = numpy.zeros((3,))
+    G[0] = cse18
+    G[1] = Lc*cse19*g*m - cse18 - cse20*cse7 - cse21*cse5 - cse21*mH - cse22
+    G[2] = -cse22
+    B = numpy.zeros((3, 2))
+    B[0, 0] = 1
+    B[2, 1] = 1
+    return M, C, G, B
+
+
 def christoffel(q, p):
     """Christoffel symbols of the second kind, Gamma[k, i, j] = Gamma^k_ij.
 
@@ -1382,6 +1458,49 @@ def gravity_vector_flat(q, p):
 def input_matrix_flat(q, p):
     """input_matrix with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
     return (1, 0, 0, 0, 0, 1,)
+
+
+def single_support_flat(q, dq, p):
+    """single_support with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    dq3 = dq[2]
+    L = p[0]
+    Lc = p[1]
+    Lt = p[2]
+    m = p[3]
+    mH = p[4]
+    mT = p[5]
+    I = p[6]
+    IT = p[7]
+    g = p[8]
+    cse0 = Lc**2*m
+    cse1 = I + cse0
+    cse2 = numpy.cos(q1)
+    cse3 = L*Lc*cse2*m - cse1
+    cse4 = L**2
+    cse5 = 2*m
+    cse6 = L*Lc
+    cse7 = L*mT
+    cse8 = Lt*cse7
+    cse9 = cse8*numpy.cos(q3)
+    cse10 = IT + Lt**2*mT
+    cse11 = cse10 + cse9
+    cse12 = cse6*m*numpy.sin(q1)
+    cse13 = -cse12*dq2
+    cse14 = cse12*dq1
+    cse15 = cse8*numpy.sin(q3)
+    cse16 = cse15*dq3
+    cse17 = cse15*dq2
+    cse18 = Lc*g*m*numpy.sin(q1 - q2)
+    cse19 = numpy.sin(q2)
+    cse20 = cse19*g
+    cse21 = L*cse20
+    cse22 = Lt*g*mT*numpy.sin(q2 + q3)
+    return (cse1, cse3, 0, cse3, 2*I + 2*cse0 + cse10 - cse2*cse5*cse6 + cse4*cse5 + cse4*mH + cse4*mT - cse5*cse6 + 2*cse9, cse11, 0, cse11, cse10, 0, cse13, 0, -cse13 - cse14, cse14 - cse16, -cse16 - cse17, 0, cse17, 0, cse18, Lc*cse19*g*m - cse18 - cse20*cse7 - cse21*cse5 - cse21*mH - cse22, -cse22, 1, 0, 0, 0, 0, 1,)
 
 
 def christoffel_flat(q, p):

@@ -170,6 +170,60 @@ def input_matrix(q, p):
     return B
 
 
+def single_support(q, dq, p):
+    """M, C, G and B in one call, sharing their subexpressions (for integrators: M(q) ddq + C(q, dq) dq + G(q) = B u).
+
+    Arguments:
+        q: configuration, shape (n,)
+        dq: velocity, shape (n,)
+        p: parameters, shape (len(PARAMETERS),), in the order of PARAMETERS
+
+    Returns, in this order:
+        M: M(q), shape (2, 2)
+        C: C(q, dq), shape (2, 2)
+        G: G(q), shape (2,)
+        B: B, shape (2, 1)
+    """
+    q1 = q[0]
+    q2 = q[1]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    I = p[4]
+    g = p[5]
+    cse0 = Lc**2*m
+    cse1 = I + cse0
+    cse2 = numpy.cos(q1)
+    cse3 = L*Lc*cse2*m - cse1
+    cse4 = L**2
+    cse5 = 2*m
+    cse6 = L*Lc
+    cse7 = cse6*m*numpy.sin(q1)
+    cse8 = -cse7*dq2
+    cse9 = cse7*dq1
+    cse10 = Lc*g*m*numpy.sin(q1 - q2)
+    cse11 = numpy.sin(q2)
+    cse12 = L*cse11*g
+    M = numpy.zeros((2, 2))
+    M[0, 0] = cse1
+    M[0, 1] = cse3
+    M[1, 0] = cse3
+    M[1, 1] = 2*I + 2*cse0 - cse2*cse5*cse6 + cse4*cse5 + cse4*mH - cse5*cse6
+    C = numpy.zeros((2, 2))
+    C[0, 1] = cse8
+    C[1, 0] = -cse8 - cse9
+    C[1, 1] = cse9
+    G = numpy.zeros((2,))
+    G[0] = cse10
+    G[1] = Lc*cse11*g*m - cse10 - cse12*cse5 - cse12*mH
+    B = numpy.zeros((2, 1))
+    B[0, 0] = 1
+    return M, C, G, B
+
+
 def christoffel(q, p):
     """Christoffel symbols of the second kind, Gamma[k, i, j] = Gamma^k_ij.
 
@@ -728,6 +782,34 @@ def gravity_vector_flat(q, p):
 def input_matrix_flat(q, p):
     """input_matrix with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
     return (1, 0,)
+
+
+def single_support_flat(q, dq, p):
+    """single_support with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
+    q1 = q[0]
+    q2 = q[1]
+    dq1 = dq[0]
+    dq2 = dq[1]
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    I = p[4]
+    g = p[5]
+    cse0 = Lc**2*m
+    cse1 = I + cse0
+    cse2 = numpy.cos(q1)
+    cse3 = L*Lc*cse2*m - cse1
+    cse4 = L**2
+    cse5 = 2*m
+    cse6 = L*Lc
+    cse7 = cse6*m*numpy.sin(q1)
+    cse8 = -cse7*dq2
+    cse9 = cse7*dq1
+    cse10 = Lc*g*m*numpy.sin(q1 - q2)
+    cse11 = numpy.sin(q2)
+    cse12 = L*cse11*g
+    return (cse1, cse3, cse3, 2*I + 2*cse0 - cse2*cse5*cse6 + cse4*cse5 + cse4*mH - cse5*cse6, 0, cse8, -cse8 - cse9, cse9, cse10, Lc*cse11*g*m - cse10 - cse12*cse5 - cse12*mH, 1, 0,)
 
 
 def christoffel_flat(q, p):
