@@ -37,7 +37,8 @@ def _pipeline(name: str, langs: tuple[str, ...]) -> float:
 def _naive_two_link(queue: mp.Queue) -> None:  # type: ignore[type-arg]
     import sympy as sp
 
-    from derivations import coupling, derive, frame, lagrange
+    from derivations import coupling, frame, lagrange
+    from derivations.derive import christoffel_second_kind
     from derivations.models import get_model
 
     t = time.perf_counter()
@@ -55,7 +56,7 @@ def _naive_two_link(queue: mp.Queue) -> None:  # type: ignore[type-arg]
                     sp.simplify(e)
     for e in list(cp.B5) + list(cp.A5) + list(Y) + list(Yp):
         sp.simplify(e)
-    derive.christoffel_second_kind(fr.Minv, mech.gamma1, False)
+    christoffel_second_kind(fr.Minv, mech.gamma1, False)
     queue.put(time.perf_counter() - t)
 
 
@@ -91,8 +92,11 @@ def main() -> int:
         base = time.perf_counter() - t
         print(f"baseline (simplify everything), two-link derivation: > {base:.0f} s (stopped at the limit)")
         print(f"speed-up of the project's two-link pipeline: > {base / rows[0][2]:.0f}x")
+    elif proc.exitcode != 0:
+        print(f"baseline failed (exit code {proc.exitcode}); no ratio to report")
+        return 1
     else:
-        base = queue.get()
+        base = queue.get(timeout=10)
         print(f"baseline (simplify everything), two-link derivation: {base:.1f} s")
         print(f"speed-up of the project's two-link pipeline: {base / rows[0][2]:.0f}x")
     return 0
