@@ -37,6 +37,7 @@ _foot = _jit(_tl.swing_foot_flat)
 _Me = _jit(_tl.extended_mass_matrix_flat)
 _E = _jit(_tl.foot_jacobian_flat)
 _S = np.array(_tl.RELABEL, dtype=np.float64)
+_GAMMA = _tl.PARAMETERS.index("gamma")  # the ground slope's position in the parameter vector
 
 
 @_jit
@@ -132,10 +133,9 @@ _E5 = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525
 
 @_jit
 def _dp_step(x: Array, h: float, K: Array, xs: Array, xn: Array, p: Array, pc: Array, ctl: Array,
-             alpha: Array, binom: Array) -> float:
-    """One Dormand-Prince step of size ``h`` from ``x`` (``K[0] = f(x)``): writes ``xn`` and
-    ``K[6] = f(xn)`` (first same as last) and returns the largest scaled error is left to the caller
-    through ``xs``, which holds the local error estimate on return."""
+             alpha: Array, binom: Array) -> None:
+    """One Dormand-Prince step of size ``h`` from ``x`` (``K[0] = f(x)``): writes the new state into
+    ``xn``, ``K[6] = f(xn)`` (first same as last) and the embedded local error estimate into ``xs``."""
     for s in range(1, 6):
         for i in range(4):
             acc = x[i]
@@ -154,13 +154,12 @@ def _dp_step(x: Array, h: float, K: Array, xs: Array, xn: Array, p: Array, pc: A
         for j in range(7):
             acc += h * _E5[j] * K[j, i]
         xs[i] = acc
-    return h
 
 
 @_jit
 def _guard(x: Array, p: Array, step_height: float) -> tuple[float, float, float]:
     px, py, vx, vy, height = _foot(x[:2], x[2:], p)
-    return height - step_height, vy + vx * np.tan(p[6]), px
+    return height - step_height, vy + vx * np.tan(p[_GAMMA]), px
 
 
 @_jit

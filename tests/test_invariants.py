@@ -220,11 +220,9 @@ def test_impact_conserves_angular_momentum_about_the_impact_point(name, derivati
     after = fH(q, list(dq_post) + list(foot_vel), p)
     assert abs(after - before) < 1e-10 * max(1.0, abs(before))
     # the swing foot is at rest after the impact
-    _, v_sw, _ = mod.swing_foot(q, dq_post, p)
     E = mod.foot_jacobian(q, p)
     assert_close(E @ np.concatenate([dq_post, foot_vel]), np.zeros(2), atol=1e-10, what="no slip")
     assert np.all(np.isfinite(impulse))
-    del v_sw
 
 
 def test_two_link_eval_against_the_spec_forms():

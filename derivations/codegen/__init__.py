@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import json
+
 from ..cache import cached_text
 from ..derive import Derivation
 from .c_octave import c_sources, octave_files
+from .common import identifier
 from .python_like import casadi_module, numpy_module
 from .routines import Output, Routine, routines
 
@@ -15,9 +18,9 @@ LANGUAGES = ("numpy", "c", "casadi", "octave")
 
 
 def export_files(d: Derivation, lang: str, *, use_cache: bool = True) -> dict[str, str]:
-    """File name -> text of the export of ``d`` in ``lang`` (one of :data:`LANGUAGES`)."""
-    from .common import identifier
+    """File name -> text of the export of ``d`` in ``lang`` (one of :data:`LANGUAGES`).
 
+    The files are cached with the derivation; an unreadable cache entry is regenerated."""
     if lang not in LANGUAGES:
         raise ValueError(f"unknown language {lang!r}; choose one of {', '.join(LANGUAGES)}")
     stem = identifier(d.model.name)
@@ -33,13 +36,11 @@ def export_files(d: Derivation, lang: str, *, use_cache: bool = True) -> dict[st
             files = octave_files(d)
         return json.dumps(files)
 
-    import json
-
     text = cached_text(d.model, f"export-{lang}.json", make) if use_cache else make()
     try:
         files = json.loads(text)
-        if isinstance(files, dict) and all(isinstance(v, str) for v in files.values()):
-            return files
     except ValueError:
-        pass
-    return json.loads(make())
+        files = None
+    if not (isinstance(files, dict) and all(isinstance(v, str) for v in files.values())):
+        files = json.loads(make())
+    return files

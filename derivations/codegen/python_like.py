@@ -7,7 +7,7 @@ from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
 from ..derive import Derivation
-from .common import cse_block, header_lines, names_for, unravel, used_arguments
+from .common import Block, cse_block, header_lines, names_for, unravel, used_arguments
 from .routines import ARG_DOCS, Routine, routines
 
 __all__ = ["numpy_module", "casadi_module"]
@@ -75,8 +75,9 @@ def _docstring(r: Routine) -> list[str]:
     return lines + ['    """']
 
 
-def _body(d: Derivation, r: Routine, printer: PythonCodePrinter, casadi: bool, flat: bool = False) -> list[str]:
-    block = cse_block(r)
+def _body(d: Derivation, r: Routine, printer: PythonCodePrinter, casadi: bool, flat: bool = False,
+          block: Block | None = None) -> list[str]:
+    block = cse_block(r) if block is None else block
     if flat:
         lines = [f"def {r.name}_flat({', '.join(r.args)}):",
                  f'    """{r.name} with every output flattened (row-major) into one tuple of floats: no arrays are '
@@ -205,11 +206,13 @@ def numpy_module(d: Derivation) -> str:
     printer.rename = names_for(d)
     lines = ['"""' + "\n".join(header_lines(d)) + "\n\nArrays are NumPy arrays; every routine takes "
              'the parameter vector p explicitly.\n"""', "", "import numpy", "", *_meta(d)]
-    for r in routines(d):
-        lines += ["", ""] + _body(d, r, printer, casadi=False)
+    rs = routines(d)
+    blocks = [cse_block(r) for r in rs]
+    for r, block in zip(rs, blocks):
+        lines += ["", ""] + _body(d, r, printer, casadi=False, block=block)
     if d.model.n <= 3:  # tuple-returning twins for compiled kernels (small models only)
-        for r in routines(d):
-            lines += ["", ""] + _body(d, r, printer, casadi=False, flat=True)
+        for r, block in zip(rs, blocks):
+            lines += ["", ""] + _body(d, r, printer, casadi=False, flat=True, block=block)
     text = "\n".join(lines) + "\n" + _NUMPY_TAIL
     if d.contact is not None:
         text += _NUMPY_IMPACT
