@@ -26,7 +26,8 @@ from numpy.typing import NDArray
 
 from .model import ModelError, NumericModel
 
-__all__ = ["Bezier", "VirtualConstraint", "HZDController", "impact_invariant_constraint"]
+__all__ = ["Bezier", "VirtualConstraint", "HZDController", "impact_invariant_constraint", "fit_virtual_constraint",
+           "bernstein_basis"]
 
 Array = NDArray[np.float64]
 
@@ -135,3 +136,52 @@ def impact_invariant_constraint(model: NumericModel, p: Array, q_minus: Array, s
     a1 = a0 + float(slope_start) * span / M
     aM1 = aM - slope_end * span / M
     return VirtualConstraint(Bezier((a0, a1, *map(float, interior), aM1, aM)), q2_start, q2_end)
+
+
+def bernstein_basis(degree: int, tau: Array) -> Array:
+    """The Bernstein basis ``C(M, k) tau^k (1 - tau)^(M - k)`` at the points ``tau`` (rows), ``k = 0..M``."""
+    tau = np.asarray(tau, dtype=float)[:, None]
+    k = np.arange(degree + 1)[None, :]
+    binom = np.array([comb(degree, j) for j in range(degree + 1)], dtype=float)[None, :]
+    return binom * tau**k * (1 - tau) ** (degree - k)
+
+
+def fit_virtual_constraint(model: NumericModel, p: Array, q1: Array, q2: Array, x_minus: Array, *,
+                           degrees: tuple[int, ...] = (6, 7, 8, 9, 10, 11, 12),
+                           tolerance: float = 2e-4) -> tuple[VirtualConstraint, float]:
+    """Fit ``q1d(tau)`` to samples ``(q2, q1)`` of a step, impact-invariant by construction.
+
+    The end position and slope are pinned to the pre-impact state ``x_minus`` (slope
+    ``dq1/dq2 = dq1-/dq2-``), the first two coefficients follow from the impact map
+    (:func:`impact_invariant_constraint`), and the interior coefficients are a linear least-squares
+    fit. The degree is the lowest of ``degrees`` whose largest error is below ``tolerance`` rad (else
+    the most accurate). Returns the constraint and its largest fit error (rad) at the samples.
+    """
+    q1 = np.asarray(q1, dtype=float)
+    q2 = np.asarray(q2, dtype=float)
+    x_minus = np.asarray(x_minus, dtype=float)
+    if x_minus[3] <= 0:
+        raise ModelError("the pre-impact stance-leg rate must be positive to fit a virtual constraint in q2")
+    slope_end = float(x_minus[2] / x_minus[3])
+    best: tuple[VirtualConstraint, float] | None = None
+    for degree in degrees:
+        frame = impact_invariant_constraint(model, p, x_minus[:2], slope_end, [0.0] * (degree - 3))
+        tau = (q2 - frame.q2_start) / (frame.q2_end - frame.q2_start)
+        if np.any(tau < -1e-6) or np.any(tau > 1 + 1e-6):
+            raise ModelError("the stance-leg angle q2 must increase monotonically over the step from its "
+                             "post-impact to its pre-impact value to serve as the phase")
+        basis = bernstein_basis(degree, np.clip(tau, 0.0, 1.0))
+        fixed = np.array(frame.bezier.alpha)
+        free = list(range(2, degree - 1))
+        rhs = q1 - basis[:, [0, 1, degree - 1, degree]] @ fixed[[0, 1, degree - 1, degree]]
+        interior, *_ = np.linalg.lstsq(basis[:, free], rhs, rcond=None)
+        alpha = fixed.copy()
+        alpha[free] = interior
+        error = float(np.max(np.abs(basis @ alpha - q1)))
+        vc = VirtualConstraint(Bezier(tuple(map(float, alpha))), frame.q2_start, frame.q2_end)
+        if best is None or error < best[1]:
+            best = (vc, error)
+        if error < tolerance:
+            return vc, error
+    assert best is not None
+    return best

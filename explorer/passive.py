@@ -10,12 +10,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .hybrid import reference_step
 from .model import ModelError, NumericModel, load_model
+
+if TYPE_CHECKING:
+    from .gait import Gait
 
 __all__ = ["PassiveGait", "passive_limit_cycle", "poincare_map", "DEFAULT_GUESS"]
 
@@ -101,3 +105,35 @@ def passive_limit_cycle(slope: float, *, params: Mapping[str, float] | None = No
     if not ok:
         msg = f"Newton did not converge (residual {residual:.2e}); the result is not a limit cycle"
     return PassiveGait(ok, msg, x, length, period, mult, residual, iterations)
+
+
+def passive_gait(slope: float, *, params: Mapping[str, float] | None = None, samples: int = 200) -> Gait:
+    """The passive limit cycle on ``slope`` as a :class:`~explorer.gait.Gait` (``u = 0`` along it):
+    a teaching gait whose fitted virtual constraint makes the HZD controller walk the same slope
+    with (nearly) no torque."""
+    from .gait import GaitError, gait_from_trajectory
+
+    cycle = passive_limit_cycle(slope, params=params)
+    if not cycle.ok:
+        raise GaitError(cycle.message)
+    model = load_model("two-link")
+    p = model.parameters({**(params or {}), "gamma": slope})
+    from scipy.integrate import solve_ivp
+
+    from .hybrid import flow, guard
+
+    zero = np.zeros(1)
+    t = np.linspace(0.0, cycle.step_period, samples)
+    sol = solve_ivp(lambda _t, x: flow(model, p, x, zero), (0.0, cycle.step_period), cycle.fixed_point,
+                    method="DOP853", rtol=1e-11, atol=1e-12, t_eval=t)
+    X = sol.y.T
+    assert abs(guard(model, p, X[-1])[0]) < 1e-6
+    solver = {"status": "passive limit cycle (Newton on the Poincare map)", "success": True,
+              "iterations": cycle.iterations, "residual": cycle.residual,
+              "floquet_multipliers": [abs(complex(z)) for z in cycle.floquet_multipliers]}
+    return gait_from_trajectory(f"passive-{slope:g}", "two-link", {k: float(v) for k, v in
+                                                                    zip(model.parameter_names, p)},
+                                t, X, np.zeros(len(t)), objective={"name": "passive", "regularizer": 0.0,
+                                                                  "coupling": None},
+                                constraints={"preset": "passive", "slope": slope}, solver=solver,
+                                notes="passive limit cycle on a downhill slope (u = 0)")

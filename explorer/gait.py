@@ -1,0 +1,345 @@
+"""Gait files: one versioned JSON format for a walking gait, and the built-in gaits.
+
+A gait file holds everything needed to walk, analyse and explain a gait:
+
+- ``format`` (``"coupling-explorer-gait"``) and ``version`` (:data:`VERSION`);
+- ``name``, ``model`` (a model name of :mod:`explorer.model`) and ``parameters`` (every model
+  parameter, by name; the controller's nominal model);
+- ``objective``: ``{"name", "regularizer", "coupling": "signed" | "absolute" | null}``;
+- ``constraints``: the preset used (``"spec"`` or a named relaxed preset) and its limits;
+- ``solver``: the optimiser's report (status, success, iterations, solve time, largest recomputed
+  collocation defect, constraint violations, active constraints);
+- ``trajectory``: the collocation solution, ``t`` and ``q1, q2, dq1, dq2, u`` sampled on it
+  (``t = 0`` just after impact, ``t = T`` just before the next);
+- ``virtual_constraint``: the fitted Bezier ``alpha``, the phase range ``q2_start, q2_end`` and the
+  fit error;
+- ``figures``: ``step_length, step_period, speed, scot, j_coup`` (and ``j_coup_abs``).
+
+Loading validates the whole file and names the first thing wrong (:class:`GaitError`); nothing
+is unpickled or evaluated. Writing is atomic (a temporary file, then a rename).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .hzd import Bezier, VirtualConstraint
+from .model import MODEL_NAMES, ModelError, NumericModel, load_model
+
+__all__ = ["FORMAT", "VERSION", "Gait", "GaitError", "builtin_gaits", "load_gait", "save_gait", "gait_from_json",
+           "BUILTIN_DIR", "gait_from_trajectory", "gait_figures", "parse_gait_text", "atomic_write_text"]
+
+FORMAT = "coupling-explorer-gait"
+VERSION = 1
+TRAJECTORY_KEYS = ("t", "q1", "q2", "dq1", "dq2", "u")
+FIGURE_KEYS = ("step_length", "step_period", "speed", "scot", "j_coup")
+BUILTIN_DIR = "gaits"  # package data directory of explorer holding the built-in gait files
+MAX_FILE_BYTES = 20_000_000
+
+Array = NDArray[np.float64]
+
+
+class GaitError(ValueError):
+    """A gait file that cannot be used, with the first reason found."""
+
+
+@dataclass(frozen=True)
+class Gait:
+    """A walking gait: the optimised trajectory and the HZD virtual constraint fitted to it."""
+
+    name: str
+    model: str
+    parameters: dict[str, float]
+    objective: dict[str, Any]
+    constraints: dict[str, Any]
+    solver: dict[str, Any]
+    trajectory: dict[str, Array]
+    alpha: tuple[float, ...]
+    q2_start: float
+    q2_end: float
+    fit_error: float
+    figures: dict[str, float]
+    notes: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def constraint(self) -> VirtualConstraint:
+        return VirtualConstraint(Bezier(tuple(self.alpha)), self.q2_start, self.q2_end)
+
+    @property
+    def numeric_model(self) -> NumericModel:
+        return load_model(self.model)
+
+    @property
+    def p(self) -> Array:
+        """The nominal parameter vector (the controller's model)."""
+        return self.numeric_model.parameters(self.parameters)
+
+    @property
+    def x_plus(self) -> Array:
+        """The optimised post-impact state ``[q1, q2, dq1, dq2]`` (``t = 0``)."""
+        tr = self.trajectory
+        return np.array([tr["q1"][0], tr["q2"][0], tr["dq1"][0], tr["dq2"][0]])
+
+    @property
+    def x_minus(self) -> Array:
+        """The optimised pre-impact state (``t = T``)."""
+        tr = self.trajectory
+        return np.array([tr["q1"][-1], tr["q2"][-1], tr["dq1"][-1], tr["dq2"][-1]])
+
+    @property
+    def on_manifold_start(self) -> Array:
+        """The post-impact state on the zero-dynamics manifold with the optimised ``dq2``:
+        ``[q1d(q2+), q2+, q1d'(q2+) dq2+, dq2+]``, the natural start of a closed-loop walk."""
+        q2, dq2 = float(self.trajectory["q2"][0]), float(self.trajectory["dq2"][0])
+        q1d, s, _ = self.constraint.evaluate(q2)
+        return np.array([q1d, q2, s * dq2, dq2])
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "name": self.name,
+            "model": self.model,
+            "parameters": dict(self.parameters),
+            "objective": dict(self.objective),
+            "constraints": dict(self.constraints),
+            "solver": dict(self.solver),
+            "trajectory": {k: [float(v) for v in self.trajectory[k]] for k in TRAJECTORY_KEYS},
+            "virtual_constraint": {"alpha": list(map(float, self.alpha)), "q2_start": self.q2_start,
+                                   "q2_end": self.q2_end, "fit_error": self.fit_error},
+            "figures": dict(self.figures),
+            "notes": self.notes,
+            **({"extra": self.extra} if self.extra else {}),
+        }
+
+
+def _need(obj: Mapping[str, Any], key: str, kind: type | tuple[type, ...], where: str) -> Any:
+    if key not in obj:
+        raise GaitError(f"{where}: missing key {key!r}")
+    value = obj[key]
+    if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
+        names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+        raise GaitError(f"{where}.{key}: expected {names}, got {type(value).__name__}")
+    return value
+
+
+def _finite(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise GaitError(f"{where}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def gait_from_json(data: Any, *, source: str = "gait") -> Gait:
+    """Validate a parsed gait file and build the :class:`Gait`; raises :class:`GaitError`."""
+    if not isinstance(data, dict):
+        raise GaitError(f"{source}: a gait file is a JSON object, got {type(data).__name__}")
+    if data.get("format") != FORMAT:
+        raise GaitError(f"{source}: not a gait file (format should be {FORMAT!r}, got {data.get('format')!r})")
+    version = data.get("version")
+    if version != VERSION:
+        raise GaitError(f"{source}: gait file version {version!r} is not supported (this version reads {VERSION})")
+    name = _need(data, "name", str, source)
+    model_name = _need(data, "model", str, source)
+    if model_name not in MODEL_NAMES:
+        raise GaitError(f"{source}.model: unknown model {model_name!r} (known: {', '.join(MODEL_NAMES)})")
+    model = load_model(model_name)
+    raw_params = _need(data, "parameters", dict, source)
+    params = {str(k): _finite(v, f"{source}.parameters.{k}") for k, v in raw_params.items()}
+    try:
+        model.parameters(params)
+    except ModelError as exc:
+        raise GaitError(f"{source}.parameters: {exc}") from None
+    missing = [k for k in model.parameter_names if k not in params]
+    if missing:
+        raise GaitError(f"{source}.parameters: missing {', '.join(missing)}")
+    objective = _need(data, "objective", dict, source)
+    constraints = _need(data, "constraints", dict, source)
+    solver = _need(data, "solver", dict, source)
+    if solver.get("success") is not True:
+        raise GaitError(f"{source}.solver: the solve did not succeed (status {solver.get('status')!r}); "
+                        "a failed solve is not a gait")
+    tr_raw = _need(data, "trajectory", dict, source)
+    trajectory: dict[str, Array] = {}
+    length = None
+    for key in TRAJECTORY_KEYS:
+        values = _need(tr_raw, key, list, f"{source}.trajectory")
+        arr = np.array([_finite(v, f"{source}.trajectory.{key}[{i}]") for i, v in enumerate(values)])
+        if length is None:
+            length = len(arr)
+            if length < 2:
+                raise GaitError(f"{source}.trajectory.{key}: needs at least 2 samples")
+        elif len(arr) != length:
+            raise GaitError(f"{source}.trajectory.{key}: {len(arr)} samples, expected {length} (as t)")
+        trajectory[key] = arr
+    if np.any(np.diff(trajectory["t"]) < 0):
+        raise GaitError(f"{source}.trajectory.t: times must not decrease")
+    vc = _need(data, "virtual_constraint", dict, source)
+    alpha_raw = _need(vc, "alpha", list, f"{source}.virtual_constraint")
+    alpha = tuple(_finite(v, f"{source}.virtual_constraint.alpha[{i}]") for i, v in enumerate(alpha_raw))
+    if len(alpha) < 4:
+        raise GaitError(f"{source}.virtual_constraint.alpha: a Bezier of degree >= 3 needs at least 4 coefficients")
+    q2s = _finite(_need(vc, "q2_start", (int, float), f"{source}.virtual_constraint"),
+                  f"{source}.virtual_constraint.q2_start")
+    q2e = _finite(_need(vc, "q2_end", (int, float), f"{source}.virtual_constraint"),
+                  f"{source}.virtual_constraint.q2_end")
+    if not q2e > q2s:
+        raise GaitError(f"{source}.virtual_constraint: q2_end ({q2e}) must exceed q2_start ({q2s})")
+    fit = _finite(vc.get("fit_error", float("nan")) if "fit_error" in vc else 0.0,
+                  f"{source}.virtual_constraint.fit_error")
+    fig_raw = _need(data, "figures", dict, source)
+    figures = {}
+    for key in FIGURE_KEYS:
+        figures[key] = _finite(_need(fig_raw, key, (int, float), f"{source}.figures"), f"{source}.figures.{key}")
+    for key, value in fig_raw.items():
+        if key not in figures and isinstance(value, int | float) and not isinstance(value, bool):
+            figures[key] = float(value)
+    notes = data.get("notes", "")
+    if not isinstance(notes, str):
+        raise GaitError(f"{source}.notes: expected a string")
+    extra = data.get("extra", {})
+    if not isinstance(extra, dict):
+        raise GaitError(f"{source}.extra: expected an object")
+    return Gait(name, model_name, params, dict(objective), dict(constraints), dict(solver), trajectory, alpha,
+                q2s, q2e, fit, figures, notes, dict(extra))
+
+
+def _read_text(path: Path) -> str:
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise GaitError(f"cannot read gait file {path}: {exc.strerror or exc}") from None
+    if size > MAX_FILE_BYTES:
+        raise GaitError(f"{path}: {size} bytes is too large for a gait file (limit {MAX_FILE_BYTES})")
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise GaitError(f"cannot read gait file {path}: {exc}") from None
+
+
+def parse_gait_text(text: str, *, source: str = "gait") -> Gait:
+    """Parse and validate the text of a gait file (e.g. an upload)."""
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise GaitError(f"{source}: not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
+    return gait_from_json(data, source=source)
+
+
+def builtin_gaits() -> list[str]:
+    """Names of the gaits shipped with the package (``explorer/gaits/*.json``)."""
+    root = resources.files("explorer") / BUILTIN_DIR
+    if not root.is_dir():
+        return []
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".json"))
+
+
+def builtin_path(name: str) -> Path:
+    return Path(str(resources.files("explorer") / BUILTIN_DIR / f"{name}.json"))
+
+
+def load_gait(name_or_path: str | os.PathLike[str]) -> Gait:
+    """A built-in gait by name, or a gait file by path; raises :class:`GaitError` naming the problem."""
+    text_name = os.fspath(name_or_path)
+    if text_name in builtin_gaits():
+        path = builtin_path(text_name)
+    else:
+        path = Path(text_name)
+        if not path.exists():
+            known = ", ".join(builtin_gaits()) or "none shipped yet"
+            raise GaitError(f"no gait file {text_name!r} and no built-in gait of that name (built-in: {known})")
+    return parse_gait_text(_read_text(path), source=path.name)
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write ``text`` to ``path`` atomically (temporary file in the same directory, fsync, rename)."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def gait_text(gait: Gait) -> str:
+    return json.dumps(gait.to_json(), indent=1, sort_keys=False) + "\n"
+
+
+def save_gait(gait: Gait, path: str | os.PathLike[str]) -> None:
+    """Write a gait file atomically. A gait whose solve failed cannot be saved."""
+    if gait.solver.get("success") is not True:
+        raise GaitError("a failed solve is not a gait and is not saved")
+    gait_from_json(json.loads(gait_text(gait)), source=str(path))  # never write what cannot be read back
+    atomic_write_text(path, gait_text(gait))
+
+
+def gait_figures(model: NumericModel, p: Array, t: Array, X: Array, u: Array) -> dict[str, float]:
+    """Step length (along the ground), period, speed, SCOT and the coupling integrals of one step,
+    recomputed from the samples ``X[k] = [q, dq]`` and inputs ``u[k]`` by the trapezoidal rule.
+
+    ``scot = integral |u dq1| dt / (M_tot g D)``, ``j_coup = integral s w B3 dt`` (signed, the
+    published definition) and ``j_coup_abs = integral |s w B3| dt``.
+    """
+    mod = model.module
+    n = model.n
+    t = np.asarray(t, dtype=float)
+    X = np.asarray(X, dtype=float)
+    u = np.asarray(u, dtype=float).reshape(len(t), -1)
+    names = model.parameter_names
+    g = float(p[names.index("g")])
+    gamma = float(p[names.index("gamma")]) if "gamma" in names else 0.0
+    weight = float(mod.ground_reaction(X[0, :n], np.zeros(n), np.zeros(n), p)[1])  # M_tot g at rest
+    pos, _vel, _h = mod.swing_foot(X[-1, :n], X[-1, n:], p)
+    D = float(pos[0] / np.cos(gamma))
+    T = float(t[-1] - t[0])
+    power = np.abs(np.sum(u * X[:, n:n + u.shape[1]], axis=1))  # |u dq_actuated|, two-link: |u dq1|
+    coupling = np.empty(len(t))
+    for k in range(len(t)):
+        w, s = mod.velocities(X[k, :n], X[k, n:], p)
+        B3 = mod.coupling_coefficients(X[k, :n], p)[2]
+        coupling[k] = float(np.einsum("r,p,rpb->b", s, w, B3).sum())
+    return {"step_length": D, "step_period": T, "speed": D / T if T > 0 else float("nan"),  # plain floats
+            "scot": float(np.trapezoid(power, t)) / (weight * D) if D > 0 else float("nan"),
+            "j_coup": float(np.trapezoid(coupling, t)), "j_coup_abs": float(np.trapezoid(np.abs(coupling), t)),
+            "torque2": float(np.trapezoid(np.sum(u**2, axis=1), t)), "total_weight": weight, "g": g}
+
+
+def gait_from_trajectory(name: str, model_name: str, parameters: Mapping[str, float], t: Array, X: Array, u: Array,
+                         *, objective: Mapping[str, Any], constraints: Mapping[str, Any], solver: Mapping[str, Any],
+                         notes: str = "", extra: Mapping[str, Any] | None = None) -> Gait:
+    """A :class:`Gait` from one step's samples: fits the impact-invariant virtual constraint and
+    recomputes the figures (:func:`gait_figures`)."""
+    from .hzd import fit_virtual_constraint
+
+    model = load_model(model_name)
+    p = model.parameters(dict(parameters))
+    X = np.asarray(X, dtype=float)
+    vc, fit_error = fit_virtual_constraint(model, p, X[:, 0], X[:, 1], X[-1])
+    figures = gait_figures(model, p, t, X, u)
+    figures.pop("total_weight")
+    figures.pop("g")
+    trajectory = {"t": np.asarray(t, dtype=float), "q1": X[:, 0], "q2": X[:, 1], "dq1": X[:, 2], "dq2": X[:, 3],
+                  "u": np.asarray(u, dtype=float).reshape(len(t), -1)[:, 0]}
+    return Gait(name, model_name, {k: float(v) for k, v in zip(model.parameter_names, p)}, dict(objective),
+                dict(constraints), dict(solver), trajectory, vc.bezier.alpha, vc.q2_start, vc.q2_end, fit_error,
+                figures, notes, dict(extra or {}))
