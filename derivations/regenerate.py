@@ -1,4 +1,4 @@
-"""Regenerate the NumPy model code shipped in ``explorer/generated`` (``python -m derivations.regenerate``)."""
+"""Regenerate the NumPy (and, for the optimised models, CasADi) model code shipped in ``explorer/generated`` (``python -m derivations.regenerate``)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,9 @@ from .codegen import export_files
 from .derive import derive
 from .models import MODELS, get_model
 
-__all__ = ["generated_dir", "shipped_sources", "main"]
+__all__ = ["generated_dir", "shipped_sources", "main", "CASADI_SHIPPED"]
+
+CASADI_SHIPPED = ("two-link",)
 
 
 def generated_dir() -> Path:
@@ -22,6 +24,8 @@ def shipped_sources() -> dict[str, str]:
     files: dict[str, str] = {}
     for name in MODELS:
         files.update(export_files(derive(get_model(name)), "numpy"))
+    for name in CASADI_SHIPPED:  # the gait optimiser's symbolic dynamics
+        files.update(export_files(derive(get_model(name)), "casadi"))
     return files
 
 

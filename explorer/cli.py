@@ -5,7 +5,8 @@ Subcommands (each documented by ``--help``):
 - ``derive --model NAME --format latex|markdown|json [--out FILE]``: the derivation walkthrough;
 - ``export --model NAME --lang numpy|c|casadi|octave --out DIR``: generated code;
 - ``eval --model NAME --q ... --dq ... [--param NAME=VALUE ...] --json``: numbers at one state;
-- ``passive --slope RAD [--param NAME=VALUE ...] --json``: the passive limit cycle on a slope.
+- ``passive --slope RAD [--param NAME=VALUE ...] --json``: the passive limit cycle on a slope;
+- ``optimize --objective OBJ --speed V [--step-length D] [--out FILE] --json``: one optimised gait.
 
 Bad input exits with status 2 and a one-line message naming what is wrong.
 """
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -71,7 +73,51 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--slope", type=float, required=True, help="downhill slope in rad, in (0, 0.5)")
     w.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter")
     w.add_argument("--json", action="store_true", help="print one JSON object")
+    o = sub.add_parser("optimize", help="optimise one gait by direct collocation (CasADi + IPOPT)")
+    o.add_argument("--objective", default="scot", help="scot, torque2, max-coupling, min-coupling, "
+                   "min-abs-coupling or min-peak-torque (feasibility: the smallest torque bound admitting a gait)")
+    o.add_argument("--speed", type=float, required=True, help="walking speed v = D / T in m/s")
+    o.add_argument("--step-length", type=float, help="fix the step length D in m (default: D and T free)")
+    o.add_argument("--preset", default="spec", help="constraint preset: spec (SPEC Table II) or a named relaxed one")
+    o.add_argument("--warm-start", help="a gait file or built-in gait to start from")
+    o.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter")
+    o.add_argument("--out", type=Path, help="write the gait file here (only if the solve succeeds)")
+    o.add_argument("--json", action="store_true", help="print one JSON object")
     return p
+
+
+def _optimize(args: argparse.Namespace) -> int:
+    from .gait import GaitError, load_gait, save_gait
+    from .optimize import InfeasibleRequest, optimize_gait
+
+    for name in ("speed", "step_length"):
+        value = getattr(args, name)
+        if value is not None and not math.isfinite(value):
+            raise UsageError(f"--{name.replace('_', '-')} must be a finite number, got {value}")
+    try:
+        warm = load_gait(args.warm_start) if args.warm_start else None
+        result = optimize_gait(speed=args.speed, step_length=args.step_length, objective=args.objective,
+                               params=_params(args.param), warm_start=warm, preset=args.preset)
+    except (InfeasibleRequest, GaitError) as exc:
+        raise UsageError(str(exc)) from None
+    if result.success and args.out is not None and result.gait is not None:
+        save_gait(result.gait, args.out)
+    out = result.to_json()
+    out.pop("attempts")
+    out["attempts"] = [{k: v for k, v in a.items()} for a in result.attempts]
+    if result.gait is not None:
+        out["fit_error"] = result.gait.fit_error
+        out["written"] = str(args.out) if args.out is not None else None
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(result.message if not result.success else
+              f"{result.status}: D = {result.step_length:.4f} m, T = {result.step_period:.4f} s, "
+              f"v = {result.speed:.4f} m/s, SCOT = {result.scot:.4f}, J_coup = {result.j_coup:.5f} "
+              f"({result.iterations} iterations, {result.solve_time_s:.3f} s); active: {', '.join(result.active)}")
+        if args.out is not None and result.success:
+            print(f"wrote {args.out}")
+    return 0 if result.success else 1
 
 
 def _passive(args: argparse.Namespace) -> int:
@@ -158,7 +204,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = _parser().parse_args(argv)
         if args.command is None:
             return _overview()
-        handler = {"derive": _derive, "export": _export, "eval": _eval, "passive": _passive}[args.command]
+        handler = {"derive": _derive, "export": _export, "eval": _eval, "passive": _passive,
+                   "optimize": _optimize}[args.command]
         return handler(args)
     except (UsageError, ModelError, KeyError) as exc:
         msg = exc.args[0] if exc.args else str(exc)

@@ -269,6 +269,7 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            os.fchmod(fh.fileno(), 0o644)  # mkstemp creates 0600; a gait file is an ordinary file
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())

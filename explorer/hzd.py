@@ -147,7 +147,7 @@ def bernstein_basis(degree: int, tau: Array) -> Array:
 
 
 def fit_virtual_constraint(model: NumericModel, p: Array, q1: Array, q2: Array, x_minus: Array, *,
-                           degrees: tuple[int, ...] = (6, 7, 8, 9, 10, 11, 12),
+                           degrees: tuple[int, ...] = tuple(range(6, 21)),
                            tolerance: float = 2e-4) -> tuple[VirtualConstraint, float]:
     """Fit ``q1d(tau)`` to samples ``(q2, q1)`` of a step, impact-invariant by construction.
 

@@ -1,0 +1,223 @@
+"""Gait optimisation: the solution obeys the dynamics, the impact and every constraint; figures are
+recomputed independently; infeasible requests are refused or reported; built-in gaits regenerate."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from utils import assert_close
+
+import explorer.generated.two_link as tl
+from explorer.builtin import BUILTIN_OBJECTIVES, BUILTIN_SPEED, generate
+from explorer.cli import main
+from explorer.gait import GaitError, builtin_gaits, load_gait, parse_gait_text, save_gait
+from explorer.optimize import (
+    C_MAT,
+    DEGREE,
+    ELEMENTS,
+    LIMITS,
+    QUAD,
+    InfeasibleRequest,
+    _basis,
+    check_request,
+    optimize_gait,
+)
+
+
+@pytest.fixture(scope="module")
+def solved():
+    result = optimize_gait(speed=0.5, objective="scot")
+    assert result.success, result.message
+    return result
+
+
+def _collocation(result):
+    c = result.gait.extra["collocation"]
+    return c["T"], np.array(c["X"]).T, np.array(c["U"])
+
+
+def test_radau_tables():
+    # the quadrature integrates degree-4 polynomials exactly and gives the start point no weight
+    tau = np.array([0.0, 0.15505102572168222, 0.6449489742783179, 1.0])
+    assert_close(QUAD @ tau**4, 1 / 5, rtol=1e-12, what="Radau quadrature of tau^4")
+    assert abs(QUAD[0]) < 1e-12
+    # the differentiation matrix is exact for cubics
+    assert_close(C_MAT.T @ tau**3, 3 * tau**2, rtol=1e-12, atol=1e-12, what="d(tau^3)/dtau")
+
+
+def test_dynamics_hold_between_collocation_points(solved):
+    """Integrate each element with solve_ivp under the solution's torque polynomial: the end state
+    must equal the next element's start (the collocation defect in between, not at the points)."""
+    T, X, U = _collocation(solved)
+    p = solved.gait.p
+    h = T / ELEMENTS
+    worst = 0.0
+    for k in range(ELEMENTS):
+        idx = [k * DEGREE + j for j in range(DEGREE + 1)]
+
+        def rhs(t, x, idx=idx):
+            u = _basis(np.array([t / h]))[0] @ U[idx]
+            return np.concatenate([x[2:], tl.forward_dynamics(x[:2], x[2:], np.array([u]), p)])
+
+        sol = solve_ivp(rhs, (0.0, h), X[:, idx[0]], method="DOP853", rtol=1e-12, atol=1e-12)
+        worst = max(worst, float(np.max(np.abs(sol.y[:, -1] - X[:, idx[-1]]))))
+    # the transcription's own error (h = T/30, bang-bang torque segments): ~1e-5 rad per element
+    assert worst < 1e-4, f"largest end-of-element mismatch {worst:.2e}"
+    assert solved.max_defect < 1e-7
+
+
+def test_periodic_through_the_impact(solved):
+    T, X, U = _collocation(solved)
+    q_plus, dq_plus, impulse, foot_velocity = tl.impact_map(X[:2, -1], X[2:, -1], solved.gait.p)
+    assert_close(np.concatenate([q_plus, dq_plus]), X[:, 0], atol=1e-8, rtol=0, what="x(0) = Delta(x(T))")
+    assert impulse[1] > 0 and foot_velocity[1] >= 0, "the impact is valid"
+
+
+def test_constraints_hold_independently(solved):
+    """Table II recomputed from the gait's samples with other formulas than the optimiser's."""
+    g = solved.gait
+    T, X, U = _collocation(solved)
+    lim = LIMITS["spec"]
+    tol = 1e-6
+    assert np.all(np.abs(X[:2]) <= lim["q_max"] + tol)
+    assert np.all(X[3] > 0)
+    assert np.all(np.abs(U) <= lim["torque"] + tol)
+    assert lim["T_min"] - tol <= T <= lim["T_max"] + tol
+    p = g.p
+    # step length from the point positions (not the swing-foot routine) and the speed
+    foot = tl.points(X[:2, -1], p)[2]  # rows: stance foot, hip, swing foot
+    D = float(foot[0])
+    assert lim["D_min"] - tol <= D <= lim["D_max"] + tol
+    assert abs(D / T - 0.5) < 1e-8
+    assert abs(foot[1]) < 1e-8, "the swing foot is on the ground at T"
+    # ground reaction from the momentum balance: F = d(momentum)/dt + M_tot g, by central differences
+    mtot = p[3] + 2 * p[2]
+    t = g.trajectory["t"]
+    k = np.arange(5, len(t) - 5, 7)
+    L, Lc = p[0], p[1]
+
+    def com_x_y(q1, q2):
+        hip = L * np.array([np.sin(q2), np.cos(q2)])
+        stance = (L - Lc) * np.array([np.sin(q2), np.cos(q2)])
+        swing = hip - Lc * np.array([np.sin(q2 - q1), np.cos(q2 - q1)])
+        return (p[3] * hip + p[2] * stance + p[2] * swing) / mtot
+
+    tr = g.trajectory
+    com = np.array([com_x_y(a, b) for a, b in zip(tr["q1"], tr["q2"])])
+    acc = np.gradient(np.gradient(com, t, axis=0), t, axis=0)
+    Fn = mtot * (acc[k, 1] + p[5])
+    Ft = mtot * acc[k, 0]
+    assert np.all(Fn >= lim["fn_min"] - 0.5), f"smallest normal force {Fn.min():.2f} N"
+    assert np.all(np.abs(Ft) <= lim["friction"] * Fn + 0.5)
+    # swing-foot horizontal speed over the last 10 %, at the points where the SPEC imposes it (the
+    # collocation points: between them the polynomial may exceed it a little, see the gait's report)
+    i0 = int(0.9 * ELEMENTS) * DEGREE
+    q1, q2, dq1, dq2 = X[:, i0:]
+    vx = L * (np.cos(q2) * dq2 - np.cos(q2 - q1) * (dq2 - dq1))
+    assert np.max(np.abs(vx)) <= lim["swing_speed"] + 1e-6
+    assert solved.violations and max(solved.violations.values()) < 1e-6
+
+
+def test_scot_recomputed_from_the_collocation_points(solved):
+    """The reported SCOT (trapezoid on 20 samples per element of the solution's polynomials)
+    against a 200-sample-per-element integration of the same polynomials; the optimiser's own
+    Radau quadrature of the slacks differs by more, because |u dq1| has kinks inside elements."""
+    from explorer.optimize import dense_solution
+
+    T, X, U = _collocation(solved)
+    p = solved.gait.p
+    t, Xd, ud = dense_solution(T, X, U, per_element=200)
+    weight = (p[3] + 2 * p[2]) * p[5]
+    fine = float(np.trapezoid(np.abs(ud * Xd[:, 2]), t)) / (weight * solved.step_length)
+    assert_close(solved.scot, fine, rtol=2e-4, what="SCOT")
+    h = T / ELEMENTS
+    quadrature = sum(h * QUAD[r] * abs(U[k * DEGREE + r] * X[2, k * DEGREE + r])
+                     for k in range(ELEMENTS) for r in range(1, DEGREE + 1)) / (weight * solved.step_length)
+    assert abs(quadrature - fine) / fine < 0.02
+    assert solved.gait.figures["scot"] == solved.scot
+
+
+def test_warm_start_converges_to_the_same_gait(solved):
+    again = optimize_gait(speed=0.5, objective="scot", warm_start=solved.gait)
+    assert again.success
+    assert again.guess.startswith("warm start")
+    assert_close(again.scot, solved.scot, rtol=1e-5, what="SCOT")
+    assert again.iterations <= solved.iterations + 5
+
+
+def test_builtin_gaits_order_coupling_and_regenerate():
+    names = builtin_gaits()
+    expected = [f"{o}-{BUILTIN_SPEED:.2f}" for o in BUILTIN_OBJECTIVES]
+    assert sorted(names) == sorted(expected)
+    gaits = {n.rsplit("-", 1)[0]: load_gait(n) for n in names}
+    J = {k: g.figures["j_coup"] for k, g in gaits.items()}
+    assert J["max-coupling"] >= J["scot"] - 1e-9 >= J["min-coupling"] - 2e-9
+    assert J["max-coupling"] > J["min-coupling"]
+    fresh = {name: parse_gait_text(text) for name, text in generate().items()}
+    for fname, gait in fresh.items():
+        shipped = load_gait(fname[:-5])
+        for key in ("step_length", "step_period", "scot", "j_coup"):
+            assert_close(gait.figures[key], shipped.figures[key], rtol=1e-6, atol=1e-9, what=f"{fname} {key}")
+        assert_close(np.array(gait.alpha), np.array(shipped.alpha), rtol=1e-5, atol=1e-7, what=f"{fname} alpha")
+
+
+def test_infeasible_speed_reported_with_evidence():
+    result = optimize_gait(speed=0.75, objective="scot", max_attempts=2)
+    assert not result.success and result.gait is None
+    assert len(result.attempts) >= 2
+    assert all(a["max_violation"] > 1e-6 or a["status"] != "Solve_Succeeded" for a in result.attempts)
+    assert "no gait found at 0.75 m/s" in result.message
+
+
+def test_minimum_peak_torque_exceeds_the_limit_at_075():
+    """The feasibility objective: a gait at 0.75 m/s needs far more than the 15 N m of Table II."""
+    result = optimize_gait(speed=0.75, objective="min-peak-torque")
+    assert result.success, result.message
+    T, X, U = _collocation(result)
+    assert np.max(np.abs(U)) > 2 * LIMITS["spec"]["torque"]
+
+
+@pytest.mark.parametrize("speed, length, why", [
+    (0.5, 0.7, "period"), (0.5, 0.2, "step length"), (-1.0, None, "positive"), (3.0, None, "outside"),
+    (float("nan"), None, "positive")])
+def test_requests_refused_before_solving(speed, length, why):
+    with pytest.raises(InfeasibleRequest, match=why):
+        check_request(speed, length)
+
+
+def test_cli_optimize_json_and_file(tmp_path, capsys):
+    out = tmp_path / "g.json"
+    assert main(["optimize", "--objective", "torque2", "--speed", "0.5", "--out", str(out), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in ("status", "step_length", "step_period", "speed", "scot", "j_coup", "iterations", "solve_time_s"):
+        assert key in data
+    assert data["status"] == "Solve_Succeeded"
+    gait = load_gait(out)
+    assert math.isclose(gait.figures["speed"], 0.5, rel_tol=1e-7)
+
+
+def test_cli_refuses_and_never_writes_a_failed_solve(tmp_path, capsys):
+    out = tmp_path / "g.json"
+    assert main(["optimize", "--speed", "0.5", "--step-length", "0.7", "--out", str(out)]) == 2
+    assert "period" in capsys.readouterr().err
+    assert main(["optimize", "--speed", "0.8", "--out", str(out), "--json"]) == 1
+    assert json.loads(capsys.readouterr().out)["success"] is False
+    assert not out.exists()
+    assert main(["optimize", "--speed", "0.5", "--objective", "fastest"]) == 2
+
+
+def test_failed_solve_is_not_a_gait(tmp_path):
+    gait = load_gait("scot-0.50")
+    data = gait.to_json()
+    data["solver"]["success"] = False
+    with pytest.raises(GaitError, match="not a gait"):
+        parse_gait_text(json.dumps(data))
+    from dataclasses import replace
+
+    with pytest.raises(GaitError):
+        save_gait(replace(gait, solver={**gait.solver, "success": False}), tmp_path / "x.json")
+    assert not (tmp_path / "x.json").exists()
