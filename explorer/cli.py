@@ -83,7 +83,57 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter")
     o.add_argument("--out", type=Path, help="write the gait file here (only if the solve succeeds)")
     o.add_argument("--json", action="store_true", help="print one JSON object")
+    f = sub.add_parser("feasibility", help="which walking speeds admit a gait under a constraint preset")
+    f.add_argument("--speeds", default="0.50:0.80:0.05", help="START:STOP:STEP in m/s (inclusive), or a comma list")
+    f.add_argument("--preset", default="spec", help="constraint preset (default: spec, SPEC Table II)")
+    f.add_argument("--plot", type=Path, help="write the peak-torque figure (PNG or SVG)")
+    f.add_argument("--json", action="store_true", help="print one JSON object")
     return p
+
+
+def _speed_list(text: str) -> list[float]:
+    try:
+        if ":" in text:
+            a, b, c = (float(x) for x in text.split(":"))
+            if not c > 0 or b < a:
+                raise ValueError
+            n = int(math.floor((b - a) / c + 1e-9))
+            return [round(a + i * c, 10) for i in range(n + 1)]
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise UsageError(f"--speeds expects START:STOP:STEP (STEP > 0) or a comma list, got {text!r}") from None
+
+
+def _feasibility(args: argparse.Namespace) -> int:
+    from .feasibility import feasibility_scan, plot_feasibility, speed_limit
+    from .optimize import LIMITS
+
+    if args.preset not in LIMITS:
+        raise UsageError(f"unknown preset {args.preset!r} (known: {', '.join(LIMITS)})")
+    speeds = _speed_list(args.speeds)
+    if not speeds or any(not (math.isfinite(v) and v > 0) for v in speeds):
+        raise UsageError("--speeds must be positive numbers")
+
+    def progress(done: int, total: int) -> None:
+        print(f"\rpeak-torque continuation {done}/{total}", end="", file=sys.stderr, flush=True)
+
+    results = feasibility_scan(speeds, preset=args.preset, progress=None if args.json else progress)
+    limit = speed_limit(results, args.preset)
+    if args.plot is not None:
+        plot_feasibility(results, str(args.plot), args.preset)
+    out = {"preset": args.preset, "torque_limit": LIMITS[args.preset]["torque"],
+           "speed_limit": limit if math.isfinite(limit) else None, "results": [r.to_json() for r in results]}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(file=sys.stderr)
+        print(f"{'v (m/s)':>8} {'SCOT solve':>28} {'min peak torque':>16}  binding")
+        for r in results:
+            pk = f"{r.min_peak_torque:.2f} N m" if math.isfinite(r.min_peak_torque) else "no gait"
+            print(f"{r.speed:8.3f} {r.status:>28} {pk:>16}  {', '.join(r.binding)}")
+        print(f"speed at which the peak torque reaches the limit: {limit:.3f} m/s" if math.isfinite(limit) else
+              "the torque limit is not crossed in this speed range")
+    return 0
 
 
 def _optimize(args: argparse.Namespace) -> int:
@@ -205,7 +255,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command is None:
             return _overview()
         handler = {"derive": _derive, "export": _export, "eval": _eval, "passive": _passive,
-                   "optimize": _optimize}[args.command]
+                   "optimize": _optimize, "feasibility": _feasibility}[args.command]
         return handler(args)
     except (UsageError, ModelError, KeyError) as exc:
         msg = exc.args[0] if exc.args else str(exc)

@@ -1,0 +1,148 @@
+"""Feasibility of walking speeds under a constraint preset (SPEC section 3, "Feasibility is itself a finding").
+
+For each speed (step length free): the SCOT solve under the preset (IPOPT's verdict from several
+initial guesses and the smallest constraint violation reached), and the feasibility objective
+``min-peak-torque``: the smallest torque bound for which all *other* constraints admit a gait,
+with the constraints that bind there. The peak-torque problem is non-convex, so it is solved by
+continuation in both directions along the speed list (each solve warm-started from its
+neighbour) as well as from the heuristic guesses, and the smallest value found is reported: an
+upper bound on the true minimum, which is the honest direction for a feasibility claim ("at least
+this speed is reachable with this torque"). A speed whose smallest peak torque exceeds the
+preset's torque limit is infeasible on this evidence.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .gait import Gait
+from .optimize import LIMITS, optimize_gait
+
+__all__ = ["SpeedFeasibility", "feasibility_scan", "speed_limit", "plot_feasibility", "save_figure"]
+
+
+@dataclass(frozen=True)
+class SpeedFeasibility:
+    speed: float
+    feasible: bool
+    status: str
+    smallest_violation: float
+    scot: float
+    step_length: float
+    min_peak_torque: float
+    peak_step_length: float
+    binding: list[str]
+
+    def to_json(self) -> dict[str, Any]:
+        def num(x: float) -> float | None:
+            return float(x) if math.isfinite(x) else None
+
+        return {"speed": self.speed, "feasible": self.feasible, "status": self.status,
+                "smallest_violation": num(self.smallest_violation), "scot": num(self.scot),
+                "step_length": num(self.step_length), "min_peak_torque": num(self.min_peak_torque),
+                "peak_step_length": num(self.peak_step_length), "binding": self.binding}
+
+
+def _peak(gait: Gait | None) -> float:
+    if gait is None:
+        return math.inf
+    return float(np.max(np.abs(gait.extra["collocation"]["U"])))
+
+
+def feasibility_scan(speeds: Sequence[float], *, preset: str = "spec",
+                     progress: Callable[[int, int], None] | None = None) -> list[SpeedFeasibility]:
+    """SCOT solve and smallest peak torque at every speed (step length free)."""
+    speeds = [float(v) for v in speeds]
+    n = len(speeds)
+    best: list[tuple[float, Gait | None, list[str]]] = [(math.inf, None, [])] * n
+
+    def consider(i: int, warm: Gait | None) -> None:
+        r = optimize_gait(speed=speeds[i], objective="min-peak-torque", preset=preset, warm_start=warm,
+                          max_attempts=1 if warm is not None else 4)
+        if r.success and _peak(r.gait) < best[i][0]:
+            best[i] = (_peak(r.gait), r.gait, r.active)
+
+    total = 4 * n
+    done = 0
+    for order in (range(n), range(n - 1, -1, -1)):  # continuation upwards, then downwards
+        prev: Gait | None = None
+        for i in order:
+            consider(i, None if prev is None else prev)
+            if prev is not None:
+                consider(i, None)
+            prev = best[i][1]
+            done += 2
+            if progress:
+                progress(done, total)
+    out = []
+    for i, v in enumerate(speeds):
+        r = optimize_gait(speed=v, objective="scot", preset=preset)
+        violation = 0.0 if r.success else min((a["max_violation"] for a in r.attempts), default=math.inf)
+        peak, gait, binding = best[i]
+        out.append(SpeedFeasibility(v, r.success, r.status, violation, r.scot, r.step_length, peak,
+                                    gait.figures["step_length"] if gait is not None else math.nan, binding))
+    return out
+
+
+def speed_limit(results: Sequence[SpeedFeasibility], preset: str = "spec") -> float:
+    """The speed at which the smallest peak torque reaches the preset's torque limit (linear
+    interpolation between the scanned speeds), or NaN if it is not bracketed."""
+    limit = LIMITS[preset]["torque"]
+    for a, b in zip(results, results[1:]):
+        if a.min_peak_torque <= limit < b.min_peak_torque and math.isfinite(b.min_peak_torque):
+            return a.speed + (limit - a.min_peak_torque) * (b.speed - a.speed) / (b.min_peak_torque
+                                                                                  - a.min_peak_torque)
+        if a.min_peak_torque <= limit and not math.isfinite(b.min_peak_torque):
+            return a.speed
+    return math.nan
+
+
+def plot_feasibility(results: Sequence[SpeedFeasibility], path: str, preset: str = "spec") -> None:
+    """Smallest peak torque against speed, with the preset's torque limit (PNG or SVG by suffix)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    v = [r.speed for r in results]
+    peak = [r.min_peak_torque if math.isfinite(r.min_peak_torque) else np.nan for r in results]
+    fig, ax = plt.subplots(figsize=(6, 3.6), dpi=120)
+    ax.plot(v, peak, "o-", label="smallest peak torque admitting a gait (other limits kept)")
+    ok = [r for r in results if r.feasible]
+    ax.plot([r.speed for r in ok], [r.min_peak_torque for r in ok], "s", color="C2", ms=8, mfc="none",
+            label=f"SCOT gait found under '{preset}'")
+    ax.axhline(LIMITS[preset]["torque"], color="C3", ls="--", label=f"torque limit ({preset})")
+    none = [r.speed for r in results if not math.isfinite(r.min_peak_torque)]
+    for i, s in enumerate(none):
+        ax.axvline(s, color="0.6", ls=":", label="no gait at any torque" if i == 0 else None)
+    ax.set_xlabel("walking speed v (m/s), step length free")
+    ax.set_ylabel("peak hip torque (N m)")
+    ax.set_title("Which speeds can the two-link biped reach?")
+    ax.legend(loc="upper left", fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, path)
+    plt.close(fig)
+
+
+def save_figure(fig: Any, path: str | os.PathLike[str]) -> None:
+    """Save a matplotlib figure atomically (format from the suffix)."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=target.suffix)
+    os.close(fd)
+    try:
+        fig.savefig(tmp)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
