@@ -147,15 +147,18 @@ def bernstein_basis(degree: int, tau: Array) -> Array:
 
 
 def fit_virtual_constraint(model: NumericModel, p: Array, q1: Array, q2: Array, x_minus: Array, *,
-                           degrees: tuple[int, ...] = tuple(range(6, 21)),
-                           tolerance: float = 2e-4) -> tuple[VirtualConstraint, float]:
+                           degrees: tuple[int, ...] = tuple(range(6, 13)), tolerance: float = 5e-3,
+                           smoothing: float = 1e-6) -> tuple[VirtualConstraint, float]:
     """Fit ``q1d(tau)`` to samples ``(q2, q1)`` of a step, impact-invariant by construction.
 
     The end position and slope are pinned to the pre-impact state ``x_minus`` (slope
     ``dq1/dq2 = dq1-/dq2-``), the first two coefficients follow from the impact map
-    (:func:`impact_invariant_constraint`), and the interior coefficients are a linear least-squares
-    fit. The degree is the lowest of ``degrees`` whose largest error is below ``tolerance`` rad (else
-    the most accurate). Returns the constraint and its largest fit error (rad) at the samples.
+    (:func:`impact_invariant_constraint`), and the interior coefficients are a least-squares fit
+    with a small penalty ``smoothing * N * ||second differences of alpha||^2`` (``N`` samples), which
+    keeps the coefficients of high degrees from oscillating (an unpenalised degree-20 fit reaches
+    coefficients of +-270 rad for an optimised gait, and a closed loop that is slow to integrate).
+    The degree is the lowest of ``degrees`` whose largest error is below ``tolerance`` rad, else the
+    most accurate. Returns the constraint and its largest fit error (rad) at the samples.
     """
     q1 = np.asarray(q1, dtype=float)
     q2 = np.asarray(q2, dtype=float)
@@ -173,8 +176,11 @@ def fit_virtual_constraint(model: NumericModel, p: Array, q1: Array, q2: Array, 
         basis = bernstein_basis(degree, np.clip(tau, 0.0, 1.0))
         fixed = np.array(frame.bezier.alpha)
         free = list(range(2, degree - 1))
-        rhs = q1 - basis[:, [0, 1, degree - 1, degree]] @ fixed[[0, 1, degree - 1, degree]]
-        interior, *_ = np.linalg.lstsq(basis[:, free], rhs, rcond=None)
+        pinned = [0, 1, degree - 1, degree]
+        D2 = np.diff(np.eye(degree + 1), 2, axis=0) * np.sqrt(smoothing * len(tau))
+        A = np.vstack([basis[:, free], D2[:, free]])
+        b = np.concatenate([q1 - basis[:, pinned] @ fixed[pinned], -D2[:, pinned] @ fixed[pinned]])
+        interior, *_ = np.linalg.lstsq(A, b, rcond=None)
         alpha = fixed.copy()
         alpha[free] = interior
         error = float(np.max(np.abs(basis @ alpha - q1)))

@@ -31,8 +31,9 @@ and at the first element's start; strict inequalities use the margins of :data:`
 Objectives: ``scot`` (``1/(M_tot g D) int |u dq1| dt`` with slack variables: ``sigma >= +-u dq1``),
 ``torque2`` (``int u^2 dt``), ``max-coupling`` / ``min-coupling`` (``J_coup = int s w B3 dt``, signed,
 plus the regulariser ``1e-4 int u^2 dt``), ``min-abs-coupling`` (``int |s w B3| dt`` with slacks,
-plus the regulariser). The reported SCOT and ``J_coup`` are recomputed from the solution's
-polynomials, not taken from the slacks.
+plus the regulariser). Every objective also carries ``1e-8 int (du/dt)^2 dt`` (:data:`RATE_WEIGHT`),
+which damps the ringing of the torque polynomials at the torque bound. The reported SCOT and
+``J_coup`` are recomputed from the solution's polynomials, not taken from the slacks.
 """
 
 from __future__ import annotations
@@ -63,6 +64,8 @@ ELEMENTS = 30
 DEGREE = 3
 TAU = np.array([0.0, *ca.collocation_points(DEGREE, "radau")])
 OBJECTIVES = ("scot", "torque2", "max-coupling", "min-coupling", "min-abs-coupling", "min-peak-torque")
+RATE_WEIGHT = 1e-8  # weight of int (du/dt)^2 dt added to every objective: damps the ringing of the
+# degree-3 torque polynomials at the torque bound without changing the optimum visibly (recorded)
 REGULARIZER = 1e-4  # weight of int u^2 dt added to the coupling objectives (recorded in the gait)
 
 # Table II of the paper / SPEC section 3 ("spec" preset); a relaxed preset must be named as such.
@@ -212,7 +215,7 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
         terms_at.append(_terms(_ca_model, X[:, i], U[0, i], p, ddq))
 
     # 1. dynamics (collocation equations) and torque slew, element by element
-    integral: dict[str, Any] = {"power_slack": 0, "u2": 0, "coupling": 0}
+    integral: dict[str, Any] = {"power_slack": 0, "u2": 0, "coupling": 0, "du2": 0}
     for k in range(ELEMENTS):
         idx = [k * DEGREE + j for j in range(DEGREE + 1)]  # element start (shared) + 3 Radau points
         for r in range(1, DEGREE + 1):
@@ -227,6 +230,8 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
                 integral[name] = integral[name] + h * QUAD[r] * val
         for r in range(DEGREE + 1):
             du = sum(C_MAT[j, r] * U[0, idx[j]] for j in range(DEGREE + 1))
+            if r > 0:
+                integral["du2"] = integral["du2"] + QUAD[r] * du**2 / h  # int (du/dt)^2 dt
             add("torque-slew", du - h * lim["slew"], -ca.inf, 0.0)
             add("torque-slew", du + h * lim["slew"], 0.0, ca.inf)
 
@@ -269,7 +274,8 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
     # 4. objective
     weight = _ca_model.ground_reaction(X[0:2, 0], ca.DM.zeros(2), ca.DM.zeros(2), p)[1]  # M_tot g
     reg = REGULARIZER * integral["u2"]
-    J = {"scot": integral["power_slack"] / (weight * D), "torque2": integral["u2"],
+    smooth = RATE_WEIGHT * integral["du2"]
+    J = smooth + {"scot": integral["power_slack"] / (weight * D), "torque2": integral["u2"],
          "max-coupling": -integral["coupling"] + reg, "min-coupling": integral["coupling"] + reg,
          "min-abs-coupling": integral["power_slack"] + reg, "min-peak-torque": S[0, 0] if peak else 0}[objective]
 
@@ -595,6 +601,7 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
                      "transcription": f"{ELEMENTS} elements, degree-{DEGREE} Lagrange polynomials, Radau IIA points",
                      "solver": "IPOPT (MUMPS) via CasADi " + str(getattr(ca, "__version__", "?"))}
     objective_info = {"name": objective, "regularizer": REGULARIZER if "coupling" in objective else 0.0,
+                      "torque_rate_weight": RATE_WEIGHT,
                       "coupling": "signed" if objective in ("max-coupling", "min-coupling") else
                       ("absolute" if objective == "min-abs-coupling" else None),
                       "optimiser_value": info["objective"],
