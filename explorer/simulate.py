@@ -1,0 +1,457 @@
+"""Closed-loop walking of the two-link biped under HZD control: the simulation entry points.
+
+``walk(gait, steps, ...)`` walks a gait (SPEC sections 2, 4, 5) on the compiled path
+(:mod:`explorer.walker`): single-support flow ``M ddq + C dq + G = B u`` with the plant's
+parameters, the HZD law on the controller's parameters, heel strike at the guard ``h(x) =
+step_height`` (swing foot ahead by :data:`.hybrid.AHEAD_MARGIN`), the extended-coordinates impact
+and the leg swap, which puts the new stance foot at the origin again. Per step: length along the
+ground (``x_swing / cos gamma``), duration, velocity ``D / T``, ``scot = int |u dq1| dt / (M_tot g
+D)`` and ``j_coup = int s w B3 dt`` (signed), both integrated inside the compiled step as extra
+state components. A walk ends at ``steps`` steps or at the first failure, whose reason is
+reported: see :data:`explorer.walker.STATUS`.
+
+``walk_many`` runs many trials (start states or terrains) in one compiled, parallel loop;
+``poincare_map`` and ``limit_cycle`` give the closed-loop fixed point on the post-impact section.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .fastsim import _binomials
+from .gait import Gait
+from .hybrid import AHEAD_MARGIN
+from .model import ModelError
+from .walker import NODE_COLUMNS, NODES_FULL, OK, REC_COLUMNS, STATUS, many_kernel, outputs_kernel, walk_kernel
+
+__all__ = ["StepRecord", "Trajectory", "Walk", "ManyWalks", "LimitCycle", "walk", "walk_many", "poincare_map",
+           "limit_cycle", "terrain_heights", "SimulationError"]
+
+Array = NDArray[np.float64]
+
+
+class SimulationError(ModelError):
+    """Bad simulation input (NaN state, negative step count, unknown or unphysical parameter)."""
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One completed step: ``x_start`` post-impact state it began from, ``x_minus`` pre-impact,
+    ``x_plus`` post-impact (relabelled, the start of the next step)."""
+
+    index: int
+    length: float  # m, along the ground
+    duration: float  # s
+    velocity: float  # m/s, length / duration
+    scot: float  # int |u dq1| dt / (M_tot g D)
+    j_coup: float  # int s w B3 dt (signed)
+    foothold_height: float  # m, of this step's foothold relative to its stance foot
+    x_start: Array
+    x_minus: Array
+    x_plus: Array
+
+    def to_json(self) -> dict[str, Any]:
+        return {"index": self.index, "length": self.length, "duration": self.duration, "velocity": self.velocity,
+                "scot": self.scot, "j_coup": self.j_coup, "foothold_height": self.foothold_height,
+                "x_start": self.x_start.tolist(), "x_minus": self.x_minus.tolist(), "x_plus": self.x_plus.tolist()}
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Dense samples of a walk (``N`` samples; ``samples_per_step`` per step, both ends included).
+
+    ``t`` is the time since the walk began; ``q, dq`` are in each step's own stance frame (SPEC
+    coordinates); ``coupling = s w B3``; ``step`` the step index; ``stance_foot``, ``hip`` and
+    ``swing_foot`` world positions ``(x, y)`` (the first stance foot at the origin, footholds accumulated).
+    """
+
+    t: Array
+    q: Array
+    dq: Array
+    u: Array
+    Fn: Array
+    Ft: Array
+    s: Array
+    w: Array
+    B3: Array
+    coupling: Array
+    step: NDArray[np.int64]
+    stance_foot: Array
+    hip: Array
+    swing_foot: Array
+
+    def to_json(self) -> dict[str, Any]:
+        return {k: getattr(self, k).tolist() for k in ("t", "q", "dq", "u", "Fn", "Ft", "s", "w", "B3", "coupling",
+                                                       "step", "stance_foot", "hip", "swing_foot")}
+
+
+def _num(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+@dataclass(frozen=True)
+class Walk:
+    """A walk: its completed steps, whether it fell and why (``reason`` is empty when it did not)."""
+
+    steps: list[StepRecord]
+    fell: bool
+    reason: str
+    trajectory: Trajectory | None
+
+    @property
+    def steps_completed(self) -> int:
+        return len(self.steps)
+
+    @property
+    def mean_step_velocity(self) -> float:
+        return float(np.mean([s.velocity for s in self.steps])) if self.steps else float("nan")
+
+    @property
+    def mean_scot(self) -> float:
+        return float(np.mean([s.scot for s in self.steps])) if self.steps else float("nan")
+
+    def to_json(self, dense: bool = False) -> dict[str, Any]:
+        """Plain JSON types; NaN figures (no step completed) become ``null``."""
+        out: dict[str, Any] = {"steps_completed": self.steps_completed, "fell": self.fell, "reason": self.reason,
+                               "mean_step_velocity": _num(self.mean_step_velocity), "mean_scot": _num(self.mean_scot),
+                               "steps": [s.to_json() for s in self.steps]}
+        if dense and self.trajectory is not None:
+            out["trajectory"] = self.trajectory.to_json()
+        return out
+
+
+@dataclass(frozen=True)
+class ManyWalks:
+    """Per-trial outcomes of :func:`walk_many` (arrays of length ``trials``)."""
+
+    steps_completed: NDArray[np.int64]
+    fell: NDArray[np.bool_]
+    status: NDArray[np.int64]
+    reason: list[str]
+    mean_step_velocity: Array
+    mean_scot: Array
+
+
+@dataclass(frozen=True)
+class LimitCycle:
+    """The closed-loop fixed point ``P(x*) = x*`` on the post-impact section.
+
+    ``jacobian`` is the finite-difference ``dP/dx`` at ``x*`` (SPEC 6.1: each coordinate perturbed by
+    ``-fd_step`` in turn), ``multipliers`` its eigenvalues by decreasing modulus (one is ~0: a
+    configuration perturbation leaves the section), ``distance_to_optimised`` ``max |x* - x+_opt|``.
+    """
+
+    ok: bool
+    message: str
+    fixed_point: Array
+    jacobian: Array
+    multipliers: NDArray[np.complex128]
+    residual: float
+    distance_to_optimised: float
+    step_period: float
+    step_length: float
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# input checking
+
+
+@dataclass(frozen=True)
+class _Setup:
+    p: Array
+    pc: Array
+    ctl: Array
+    alpha: Array
+    binom: Array
+    t_max: float
+    rtol: float
+    atol: float
+
+
+def _setup(gait: Gait, plant: Mapping[str, float] | None, controller: Mapping[str, float] | None, Kp: float,
+           Kd: float, torque_limit: float | None, rtol: float, atol: float) -> _Setup:
+    if gait.model != "two-link":
+        raise SimulationError(f"the compiled walker handles the two-link model only, this gait is for {gait.model!r}")
+    model = gait.numeric_model
+    try:
+        p = model.parameters({**gait.parameters, **dict(plant or {})})
+        pc = model.parameters({**gait.parameters, **dict(controller or {})})
+    except ModelError as exc:
+        raise SimulationError(f"plant/controller parameters: {exc}") from None
+    for name, v in (("Kp", Kp), ("Kd", Kd)):
+        if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+            raise SimulationError(f"{name} must be a finite number >= 0, got {v!r}")
+    if torque_limit is not None and not (math.isfinite(torque_limit) and torque_limit > 0):
+        raise SimulationError(f"torque_limit must be a positive number of N m (or None for no limit), "
+                              f"got {torque_limit!r}")
+    for name, v in (("rtol", rtol), ("atol", atol)):
+        if not (math.isfinite(v) and 0 < v < 1):
+            raise SimulationError(f"{name} must be in (0, 1), got {v!r}")
+    period = float(gait.figures.get("step_period", float("nan")))
+    if not (math.isfinite(period) and period > 0):
+        raise SimulationError(f"gait {gait.name!r} has no positive step_period figure")
+    same = 1.0 if np.array_equal(p, pc) else 0.0
+    ctl = np.array([1.0, gait.q2_start, gait.q2_end, float(Kp), float(Kd), float(torque_limit or 0.0), same])
+    alpha = np.asarray(gait.alpha, dtype=np.float64)
+    return _Setup(p, pc, ctl, alpha, _binomials(max(len(alpha), 3)), 3.0 * period, float(rtol), float(atol))
+
+
+def _state(x0: Any, what: str = "x0") -> Array:
+    arr = np.asarray(x0, dtype=float).reshape(-1)
+    if arr.shape != (4,):
+        raise SimulationError(f"{what} needs 4 values [q1, q2, dq1, dq2], got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise SimulationError(f"{what} must be finite numbers, got {arr.tolist()}")
+    return arr
+
+
+def _steps(steps: int) -> int:
+    if isinstance(steps, bool) or not isinstance(steps, int | np.integer) or steps < 0:
+        raise SimulationError(f"steps must be a whole number >= 0, got {steps!r}")
+    return int(steps)
+
+
+def terrain_heights(steps: int, sigma: float, seed: int | None) -> Array:
+    """Per-step foothold heights (m) drawn from ``N(0, sigma)`` with ``numpy.random.default_rng(seed)``."""
+    if not (math.isfinite(sigma) and sigma >= 0):
+        raise SimulationError(f"terrain_sigma must be a finite number of metres >= 0, got {sigma!r}")
+    if sigma == 0:
+        return np.zeros(steps)
+    return np.random.default_rng(seed).normal(0.0, sigma, steps)
+
+
+def _terrain(steps: int, terrain: Sequence[float] | None, sigma: float, seed: int | None) -> Array:
+    if terrain is not None:
+        if sigma:
+            raise SimulationError("give either terrain (per-step heights) or terrain_sigma, not both")
+        h = np.asarray(terrain, dtype=float).reshape(-1)
+        if len(h) < steps:
+            raise SimulationError(f"terrain has {len(h)} heights for {steps} steps (one per step needed)")
+        if not np.all(np.isfinite(h[:steps])):
+            raise SimulationError("terrain heights must be finite numbers (m)")
+        return np.ascontiguousarray(h[:steps])
+    return terrain_heights(steps, sigma, seed)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# walking
+
+
+def walk(gait: Gait, steps: int, *, x0: Array | None = None, plant: Mapping[str, float] | None = None,
+         controller: Mapping[str, float] | None = None, Kp: float = 500.0, Kd: float = 10.0,
+         torque_limit: float | None = None, terrain: Sequence[float] | None = None, terrain_sigma: float = 0.0,
+         seed: int | None = None, dense: bool = False, samples_per_step: int = 60, rtol: float = 1e-10,
+         atol: float = 1e-12) -> Walk:
+    """Walk ``gait`` for up to ``steps`` steps from ``x0`` (default ``gait.on_manifold_start``).
+
+    ``plant`` overrides the simulated model's parameters (model mismatch, e.g. ``{"mH": 13.0}``),
+    ``controller`` the controller's model (both default to the gait's parameters). ``terrain`` gives
+    the height (m) of each next foothold relative to the current one, or ``terrain_sigma`` (m) draws
+    them from ``N(0, sigma)`` seeded by ``seed``. ``dense`` adds the sampled :class:`Trajectory`.
+    Raises :class:`SimulationError` for bad input; a fall is a result (``fell``, ``reason``).
+    """
+    n = _steps(steps)
+    su = _setup(gait, plant, controller, Kp, Kd, torque_limit, rtol, atol)
+    x = _state(gait.on_manifold_start if x0 is None else x0)
+    heights = _terrain(n, terrain, terrain_sigma, seed)
+    if dense and (isinstance(samples_per_step, bool) or not isinstance(samples_per_step, int)
+                  or samples_per_step < 2):
+        raise SimulationError(f"samples_per_step must be an integer >= 2, got {samples_per_step!r}")
+    rec = np.zeros((max(n, 1), len(REC_COLUMNS)))
+    cap = max(n + 1, 1) * 400 if dense else 1
+    while True:
+        nodes = np.zeros((cap, len(NODE_COLUMNS)))
+        status, done, t_fail, nn, _nfev, _sv, _ss, _st = walk_kernel(
+            x, n, heights if n else np.zeros(1), su.p, su.pc, su.ctl, su.alpha, su.binom, su.rtol, su.atol,
+            su.t_max, AHEAD_MARGIN, rec, True, nodes, dense)
+        if status != NODES_FULL:
+            break
+        cap *= 4
+    records = [StepRecord(k, float(r[1]), float(r[0]), float(r[1] / r[0]),
+                          float(r[2] / ((su.p[3] + 2 * su.p[2]) * su.p[5] * r[1])), float(r[3]), float(heights[k]),
+                          r[6:10].copy(), r[10:14].copy(), r[14:18].copy()) for k, r in enumerate(rec[:done])]
+    traj = _trajectory(nodes[:nn], rec[:done], su, samples_per_step) if dense else None
+    return Walk(records, status != OK, STATUS[int(status)], traj)
+
+
+def _hermite_samples(tn: Array, X: Array, F: Array, ts: Array) -> Array:
+    i = np.clip(np.searchsorted(tn, ts, side="right") - 1, 0, max(len(tn) - 2, 0))
+    if len(tn) < 2:
+        return np.repeat(X[:1], len(ts), axis=0)
+    h = (tn[i + 1] - tn[i])[:, None]
+    th = np.where(h > 0, (ts[:, None] - tn[i][:, None]) / np.where(h > 0, h, 1.0), 0.0)
+    h00 = (1 + 2 * th) * (1 - th) ** 2
+    h10 = th * (1 - th) ** 2
+    h01 = th**2 * (3 - 2 * th)
+    h11 = th**2 * (th - 1)
+    return h00 * X[i] + h10 * h * F[i] + h01 * X[i + 1] + h11 * h * F[i + 1]
+
+
+def _trajectory(nodes: Array, rec: Array, su: _Setup, samples: int) -> Trajectory:
+    """Resample the accepted-step nodes (cubic Hermite) at ``samples`` even times per step."""
+    L = su.p[0]
+    ts_all, X_all, k_all, foot_all = [], [], [], []
+    foot = np.zeros(2)
+    steps = nodes[:, 0].astype(np.int64)
+    t0 = 0.0
+    for k in range(int(steps.max()) + 1 if len(steps) else 0):
+        sel = nodes[steps == k]
+        tn = sel[:, 1]
+        T = float(rec[k, 0]) if k < len(rec) else float(tn[-1])
+        ts = np.linspace(0.0, T, samples)
+        X = _hermite_samples(tn, sel[:, 2:6], sel[:, 6:10], ts)
+        if k < len(rec):  # the exact end points
+            X[0], X[-1] = rec[k, 6:10], rec[k, 10:14]
+        ts_all.append(t0 + ts)
+        X_all.append(X)
+        k_all.append(np.full(samples, k))
+        foot_all.append(np.repeat(foot[None, :], samples, axis=0))
+        t0 += T
+        if k < len(rec):
+            foot = foot + rec[k, 4:6]
+    if not ts_all:
+        empty = np.zeros(0)
+        e2 = np.zeros((0, 2))
+        return Trajectory(empty, e2, e2, empty, empty, empty, empty, empty, empty, empty, np.zeros(0, np.int64), e2,
+                          e2, e2)
+    X = np.concatenate(X_all)
+    out = outputs_kernel(np.ascontiguousarray(X), su.p, su.pc, su.ctl, su.alpha, su.binom)
+    stance = np.concatenate(foot_all)
+    q1, q2 = X[:, 0], X[:, 1]
+    hip = stance + L * np.column_stack([np.sin(q2), np.cos(q2)])
+    swing = stance + L * np.column_stack([np.sin(q2) - np.sin(q2 - q1), np.cos(q2) - np.cos(q2 - q1)])
+    s, w, B3 = out[:, 3], out[:, 4], out[:, 5]
+    return Trajectory(np.concatenate(ts_all), X[:, :2].copy(), X[:, 2:].copy(), out[:, 0].copy(), out[:, 1].copy(),
+                      out[:, 2].copy(), s.copy(), w.copy(), B3.copy(), s * w * B3, np.concatenate(k_all), stance, hip,
+                      swing)
+
+
+def walk_many(gait: Gait, steps: int, *, x0s: Array | None = None, terrains: Array | None = None,
+              trials: int | None = None, terrain_sigma: float = 0.0, seeds: Sequence[int] | None = None,
+              plant: Mapping[str, float] | None = None, controller: Mapping[str, float] | None = None,
+              Kp: float = 500.0, Kd: float = 10.0, torque_limit: float | None = None, rtol: float = 1e-10,
+              atol: float = 1e-12) -> ManyWalks:
+    """Many walks of up to ``steps`` steps in one compiled loop (numba ``prange`` over trials).
+
+    Trials are the rows of ``x0s`` (start states, ``(n, 4)``; default the gait's on-manifold start) and
+    of ``terrains`` (per-step foothold heights, ``(n, steps)``), or, with ``terrain_sigma`` (m) and
+    ``seeds``, trial ``i`` walks ``terrain_heights(steps, terrain_sigma, seeds[i])``, the terrain
+    ``walk(..., terrain_sigma=terrain_sigma, seed=seeds[i])`` walks. A single start or terrain is
+    broadcast to the others; ``trials`` sets the count when neither gives it.
+    """
+    n = _steps(steps)
+    su = _setup(gait, plant, controller, Kp, Kd, torque_limit, rtol, atol)
+    if terrains is not None and seeds is not None:
+        raise SimulationError("give terrains or seeds (with terrain_sigma), not both")
+    H: Array | None = None
+    if terrains is not None:
+        H = np.atleast_2d(np.asarray(terrains, dtype=float))
+        if H.shape[1] < n or not np.all(np.isfinite(H[:, :n])):
+            raise SimulationError(f"terrains must be finite heights (m), shape (trials, >= {n}), got {H.shape}")
+        H = H[:, :n]
+    elif seeds is not None:
+        H = np.array([terrain_heights(n, terrain_sigma, int(s)) for s in seeds]).reshape(len(seeds), n)
+    X: Array | None = None
+    if x0s is not None:
+        X = np.atleast_2d(np.asarray(x0s, dtype=float))
+        for i, row in enumerate(X):
+            _state(row, f"x0s[{i}]")
+    count = trials if trials is not None else max(len(X) if X is not None else 1, len(H) if H is not None else 1)
+    if X is None:
+        X = np.repeat(gait.on_manifold_start[None, :], count, axis=0)
+    if H is None:
+        H = np.zeros((count, n))
+    if len(X) == 1:
+        X = np.repeat(X, count, axis=0)
+    if len(H) == 1:
+        H = np.repeat(H, count, axis=0)
+    if len(X) != count or len(H) != count:
+        raise SimulationError(f"x0s ({len(X)}), terrains/seeds ({len(H)}) and trials ({count}) disagree")
+    if n == 0:
+        H = np.zeros((count, 1))
+        status = np.zeros(count, np.int64)
+        done = np.zeros(count, np.int64)
+        mv = np.full(count, np.nan)
+        ms = np.full(count, np.nan)
+    else:
+        status, done, mv, ms = many_kernel(np.ascontiguousarray(X), np.ascontiguousarray(H), su.p, su.pc, su.ctl,
+                                           su.alpha, su.binom, su.rtol, su.atol, su.t_max, AHEAD_MARGIN)
+    return ManyWalks(done, status != OK, status, [STATUS[int(s)] for s in status], mv, ms)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# the closed-loop limit cycle
+
+
+def poincare_map(gait: Gait, x: Array, **options: Any) -> Array:
+    """``P(x)``: the post-impact state after one step from the post-impact state ``x`` (flat ground).
+    ``options`` are :func:`walk`'s (``plant``, ``controller``, ``Kp``, ``Kd``, ``torque_limit``, ``rtol``,
+    ``atol``). Raises :class:`SimulationError` when the step fails."""
+    r = walk(gait, 1, x0=x, **options)
+    if r.fell:
+        raise SimulationError(f"the step from {np.round(np.asarray(x), 6).tolist()} failed: {r.reason}")
+    return r.steps[0].x_plus
+
+
+def _jacobian(gait: Gait, x: Array, h: float, central: bool, options: Mapping[str, Any]) -> Array:
+    J = np.empty((4, 4))
+    P0 = None if central else poincare_map(gait, x, **options)
+    for i in range(4):
+        e = np.zeros(4)
+        e[i] = h
+        if central:
+            J[:, i] = (poincare_map(gait, x + e, **options) - poincare_map(gait, x - e, **options)) / (2 * h)
+        else:
+            assert P0 is not None
+            J[:, i] = (poincare_map(gait, x - e, **options) - P0) / -h
+    return J
+
+
+def limit_cycle(gait: Gait, *, guess: Array | None = None, tol: float = 1e-11, max_newton: int = 15,
+                warmup_steps: int = 10, newton_step: float = 1e-6, floquet_step: float = 1e-3,
+                **options: Any) -> LimitCycle:
+    """The closed-loop limit cycle by Newton's method on the Poincare map (central-difference Jacobian,
+    step ``newton_step``), after ``warmup_steps`` iterations of the map from ``guess`` (default the
+    gait's on-manifold start). The reported Jacobian follows SPEC 6.1 (one-sided, ``-floquet_step``)."""
+    for key in ("terrain", "terrain_sigma", "seed", "dense", "x0", "steps"):
+        if key in options:
+            raise SimulationError(f"limit_cycle: option {key!r} does not apply (the section is on flat ground)")
+    x = _state(gait.on_manifold_start if guess is None else guess, "guess")
+    nan4 = np.full(4, np.nan)
+    try:
+        for _ in range(warmup_steps):
+            x_next = poincare_map(gait, x, **options)
+            done = np.max(np.abs(x_next - x)) < 1e-9
+            x = x_next
+            if done:
+                break
+        for _ in range(max_newton):
+            F = poincare_map(gait, x, **options) - x
+            if np.max(np.abs(F)) < tol:
+                break
+            J = _jacobian(gait, x, newton_step, True, options)
+            x = x - np.linalg.solve(J - np.eye(4), F)
+        r = walk(gait, 1, x0=x, **options)
+        if r.fell:
+            raise SimulationError(r.reason)
+        residual = float(np.max(np.abs(r.steps[0].x_plus - x)))
+        J = _jacobian(gait, x, floquet_step, False, options)
+    except (SimulationError, np.linalg.LinAlgError) as exc:
+        return LimitCycle(False, f"no closed-loop limit cycle found: {exc}. Try a start closer to the gait or "
+                          "other controller gains.", nan4, np.full((4, 4), np.nan), nan4.astype(np.complex128),
+                          float("nan"), float("nan"), float("nan"), float("nan"))
+    mult = np.linalg.eigvals(J).astype(np.complex128)
+    mult = mult[np.argsort(-np.abs(mult))]
+    ok = residual < 1e-8
+    largest = float(np.max(np.abs(mult)))
+    msg = (f"closed-loop limit cycle found; {'stable' if largest < 1 else 'unstable'} (largest |multiplier| "
+           f"{largest:.4f}; one multiplier is near zero because perturbing a configuration moves the state off the "
+           "post-impact section)") if ok else f"Newton did not converge (residual {residual:.2e})"
+    return LimitCycle(ok, msg, x, J, mult, residual, float(np.max(np.abs(x - gait.x_plus))),
+                      r.steps[0].duration, r.steps[0].length)
