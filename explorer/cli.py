@@ -71,6 +71,20 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--slope", type=float, required=True, help="downhill slope in rad, in (0, 0.5)")
     w.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter")
     w.add_argument("--json", action="store_true", help="print one JSON object")
+    s = sub.add_parser("simulate", help="walk a gait closed-loop (HZD control) on the compiled simulator")
+    s.add_argument("--gait", required=True, help="a gait file, or the name of a built-in gait")
+    s.add_argument("--steps", type=int, required=True, help="number of steps to walk (>= 0)")
+    s.add_argument("--terrain-sigma", type=float, default=0.0, metavar="CM",
+                   help="std of each next foothold's height, in cm (default 0: flat)")
+    s.add_argument("--seed", type=int, help="seed of the terrain draws")
+    s.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a plant parameter")
+    s.add_argument("--controller-param", action="append", metavar="NAME=VALUE",
+                   help="override a parameter of the controller's model")
+    s.add_argument("--torque-limit", type=float, metavar="NM", help="saturate the hip torque (default: none)")
+    s.add_argument("--kp", type=float, default=500.0, help="output gain Kp (default 500)")
+    s.add_argument("--kd", type=float, default=10.0, help="output gain Kd (default 10)")
+    s.add_argument("--dense", action="store_true", help="include the sampled trajectory (with --json)")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
     return p
 
 
@@ -90,6 +104,33 @@ def _passive(args: argparse.Namespace) -> int:
         print(f"step length {g.step_length:.4f} m, period {g.step_period:.4f} s")
         print("Floquet multipliers: " + ", ".join(f"{m['re']:+.4f}{m['im']:+.4f}i" for m in mult))
     return 0 if g.ok else 1
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    import math
+
+    from .gait import GaitError, load_gait
+    from .simulate import walk
+
+    if args.steps < 0:
+        raise UsageError(f"--steps must be >= 0, got {args.steps}")
+    if not math.isfinite(args.terrain_sigma) or args.terrain_sigma < 0:
+        raise UsageError(f"--terrain-sigma must be a finite number of cm >= 0, got {args.terrain_sigma}")
+    try:
+        gait = load_gait(args.gait)
+    except GaitError as exc:
+        raise UsageError(str(exc)) from None
+    w = walk(gait, args.steps, plant=_params(args.param), controller=_params(args.controller_param), Kp=args.kp, Kd=args.kd,
+             torque_limit=args.torque_limit, terrain_sigma=args.terrain_sigma / 100.0, seed=args.seed,
+             dense=args.dense)
+    if args.json:
+        print(json.dumps({"gait": gait.name, **w.to_json(dense=args.dense)}))
+    else:
+        print(f"gait {gait.name}: {w.steps_completed} of {args.steps} steps, "
+              + (f"fell: {w.reason}" if w.fell else "did not fall"))
+        if w.steps:
+            print(f"mean step velocity {w.mean_step_velocity:.4f} m/s, mean SCOT {w.mean_scot:.4f}")
+    return 0  # a fall is a result (reported), not an error
 
 
 def _symbolic_model(name: str):  # type: ignore[no-untyped-def]
@@ -158,7 +199,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = _parser().parse_args(argv)
         if args.command is None:
             return _overview()
-        handler = {"derive": _derive, "export": _export, "eval": _eval, "passive": _passive}[args.command]
+        handler = {"derive": _derive, "export": _export, "eval": _eval, "passive": _passive,
+                   "simulate": _simulate}[args.command]
         return handler(args)
     except (UsageError, ModelError, KeyError) as exc:
         msg = exc.args[0] if exc.args else str(exc)
