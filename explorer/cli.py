@@ -120,8 +120,8 @@ def _simulate(args: argparse.Namespace) -> int:
         gait = load_gait(args.gait)
     except GaitError as exc:
         raise UsageError(str(exc)) from None
-    w = walk(gait, args.steps, plant=_params(args.param), controller=_params(args.controller_param), Kp=args.kp, Kd=args.kd,
-             torque_limit=args.torque_limit, terrain_sigma=args.terrain_sigma / 100.0, seed=args.seed,
+    w = walk(gait, args.steps, plant=_params(args.param), controller=_params(args.controller_param), Kp=args.kp,
+             Kd=args.kd, torque_limit=args.torque_limit, terrain_sigma=args.terrain_sigma / 100.0, seed=args.seed,
              dense=args.dense)
     if args.json:
         print(json.dumps({"gait": gait.name, **w.to_json(dense=args.dense)}))

@@ -4,9 +4,13 @@ Closed loop (SPEC 4): ``ddq = f + g u`` with the plant's parameters ``p``; the H
 ``u = (-Kp y - Kd dy - Lf2h) / LgLfh`` uses the controller's parameters ``pc``.
 
 Integrated state (augmented, six components): ``x = [q1, q2, dq1, dq2, E, J]`` with
-``dE/dt = |u dq1|`` (the SCOT numerator) and ``dJ/dt = s w B3`` (the coupling). ``E`` and ``J``
-ride along in every Runge-Kutta stage (same order of accuracy as the state) but take no part in the
-step-size control. For the two-link model ``w = dq1 sqrt(det M / M22)`` and
+``dE/dt = u dq1`` (signed hip power) and ``dJ/dt = s w B3`` (the coupling). ``E`` and ``J`` ride
+along in every Runge-Kutta stage (same order of accuracy as the state) but take no part in the
+step-size control. The SCOT numerator ``int |u dq1| dt`` is accumulated at accepted steps from the
+smooth ``E``: ``|E(t + h) - E(t)|`` where the power keeps its sign over the step, else split at the
+power's zero on the cubic Hermite interpolant of ``E`` (integrating ``|u dq1|`` directly would put
+kinks inside Runge-Kutta steps, which the error control does not see).
+For the two-link model ``w = dq1 sqrt(det M / M22)`` and
 ``s = (M21 dq1 + M22 dq2) / sqrt(M22)`` (``Y = M^-1 F / ||M^-1 F||_M``, ``Yp = [0, 1] / sqrt(M22)``).
 
 Integrator: Dormand-Prince 5(4), RMS error norm over ``q, dq``, step factor ``0.9 err^-1/5`` in
@@ -115,7 +119,7 @@ def _rhs(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array, 
     out[1] = x[3]
     out[2] = a0
     out[3] = a1
-    out[4] = abs(u * x[2])
+    out[4] = u * x[2]
     out[5] = coupling
 
 
@@ -165,6 +169,25 @@ def _hermite(x0: Array, f0: Array, x1: Array, f1: Array, h: float, th: float, ou
 
 
 @_jit
+def _abs_work(w0: float, p0: float, w1: float, p1: float, h: float) -> float:
+    """``int |P| dt`` over a step from ``E(t) = w0``, ``E(t + h) = w1`` and the power ``P = dE/dt`` at the ends."""
+    if p0 * p1 >= 0.0:
+        return abs(w1 - w0)
+    lo, hi = 0.0, 1.0  # the zero of the Hermite interpolant's derivative (a quadratic with one root in (0, 1))
+    for _ in range(60):
+        th = 0.5 * (lo + hi)
+        d = (6 * th * th - 6 * th) * (w0 - w1) / h + (3 * th * th - 4 * th + 1) * p0 + (3 * th * th - 2 * th) * p1
+        if (d > 0.0) == (p0 > 0.0):
+            lo = th
+        else:
+            hi = th
+    th = 0.5 * (lo + hi)
+    wm = ((1 + 2 * th) * (1 - th) ** 2 * w0 + th * (1 - th) ** 2 * h * p0 + th**2 * (3 - 2 * th) * w1
+          + th**2 * (th - 1) * h * p1)
+    return abs(wm - w0) + abs(w1 - wm)
+
+
+@_jit
 def _height(x: Array, p: Array, step_height: float) -> tuple[float, float]:
     px, _py, _vx, _vy, height = _foot(x[0:2], x[2:4], p)
     return height - step_height, px
@@ -203,11 +226,11 @@ def _record_node(nodes: Array, n: int, k: int, t: float, x: Array, f: Array) -> 
 @_jit
 def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
           binom: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float, h: float,
-          k: int, nodes: Array, nn: int, record: bool) -> tuple[int, float, int, float, int]:
+          k: int, nodes: Array, nn: int, record: bool) -> tuple[int, float, int, float, int, float]:
     """Integrate one single-support phase from ``x`` (6 components, integrals zeroed) to heel strike.
 
     On return ``x`` holds the pre-impact state (or the failing state). Returns ``(status, t, rhs
-    evaluations, first accepted step size, node count)``.
+    evaluations, first accepted step size, node count, int |u dq1| dt)``.
     """
     x[4] = 0.0
     x[5] = 0.0
@@ -218,12 +241,13 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Arr
     if record:
         nn = _record_node(nodes, nn, k, t, x, K[0])
     if st != OK:
-        return st, t, nfev, h, nn
+        return st, t, nfev, h, nn, 0.0
     h_first = -1.0
+    work = 0.0
     g_prev, _ = _height(x, p, step_height)
     while t < t_max:
         if h < 1e-12:
-            return UNDERFLOW, t, nfev, h_first, nn
+            return UNDERFLOW, t, nfev, h_first, nn, work
         _dp_step(x, h, K, xs, xn, p, pc, ctl, alpha, binom)
         nfev += 6
         acc = 0.0
@@ -237,7 +261,7 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Arr
                 continue
             for i in range(NX):
                 x[i] = xn[i]
-            return NONFINITE, t + h, nfev, h_first, nn
+            return NONFINITE, t + h, nfev, h_first, nn, work
         if err > 1.0:
             h = h * max(0.2, 0.9 * err ** -0.2)
             continue
@@ -269,15 +293,18 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Arr
                 if abs(gc) < 1e-13 or gc == ga:
                     break
                 a, c, ga = c, c - gc * (c - a) / (gc - ga), gc
+            w0, p0 = x[4], K[0, 4]
             for i in range(NX):
                 x[i] = xi[i]
             _rhs(x, p, pc, ctl, alpha, binom, K[0])
             nfev += 1
+            work += _abs_work(w0, p0, x[4], K[0, 4], c)
             t += c
             if record:
                 nn = _record_node(nodes, nn, k, t, x, K[0])
             st = _fails(x, K[0], p)
-            return st, t, nfev, h_first, nn
+            return st, t, nfev, h_first, nn, work
+        work += _abs_work(x[4], K[0, 4], xn[4], K[6, 4], h)
         t += h
         for i in range(NX):
             x[i] = xn[i]
@@ -286,10 +313,10 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Arr
             nn = _record_node(nodes, nn, k, t, x, K[0])
         st = _fails(x, K[0], p)
         if st != OK:
-            return st, t, nfev, h_first, nn
+            return st, t, nfev, h_first, nn, work
         g_prev = g_new
         h = h * min(5.0, max(0.2, 0.9 * err ** -0.2)) if err > 0 else h * 5.0
-    return NO_IMPACT, t, nfev, h_first, nn
+    return NO_IMPACT, t, nfev, h_first, nn, work
 
 
 @_jit
@@ -321,7 +348,7 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
     sum_t = 0.0
     for k in range(nsteps):
         xstart0, xstart1, xstart2, xstart3 = x[0], x[1], x[2], x[3]
-        st, t, ne, h_first, nn = _step(x, K, xs, xn, xi, p, pc, ctl, alpha, binom, rtol, atol, t_max, heights[k],
+        st, t, ne, h_first, nn, work = _step(x, K, xs, xn, xi, p, pc, ctl, alpha, binom, rtol, atol, t_max, heights[k],
                                        margin, h, k, nodes, nn, record_nodes)
         nfev += ne
         if record_nodes and nn > nodes.shape[0]:
@@ -335,7 +362,7 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
             return INVALID_IMPACT, k, t, nn, nfev, sum_v, sum_scot, sum_t
         px, py, _vx, _vy, _hh = _foot(x[0:2], x[2:4], p)
         length = px / cg
-        scot = x[4] / (weight * length)
+        scot = work / (weight * length)
         sum_v += length / t
         sum_scot += scot
         sum_t += t
@@ -343,7 +370,7 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
             r = rec[k]
             r[0] = t
             r[1] = length
-            r[2] = x[4]
+            r[2] = work
             r[3] = x[5]
             r[4] = px
             r[5] = py
