@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 import explorer.generated.two_link as _tl
 
-from .fastsim import _bezier, _impact
+from .fastsim import _impact
 
 __all__ = ["STATUS", "REC_COLUMNS", "NODE_COLUMNS", "walk_kernel", "many_kernel", "outputs_kernel", "RELABEL",
            "GAMMA_INDEX", "OK", "NODES_FULL"]
@@ -71,8 +71,32 @@ NODE_COLUMNS = ("step", "t", "q1", "q2", "dq1", "dq2", "ddq0", "ddq1", "ddq2", "
 
 
 @_jit
+def _bezier(alpha: Array, work: Array, tau: float) -> tuple[float, float, float]:
+    """``(b, db/dtau, d2b/dtau2)`` by de Casteljau's algorithm (stable, no powers); linear (C1) outside
+    ``[0, 1]`` with the end slopes. ``work`` is a workspace of ``len(alpha)`` floats (no allocation here)."""
+    M = alpha.shape[0] - 1
+    if tau < 0.0:
+        d0 = M * (alpha[1] - alpha[0])
+        return alpha[0] + d0 * tau, d0, 0.0
+    if tau > 1.0:
+        d1 = M * (alpha[M] - alpha[M - 1])
+        return alpha[M] + d1 * (tau - 1.0), d1, 0.0
+    b = work
+    for i in range(M + 1):
+        b[i] = alpha[i]
+    s = 1.0 - tau
+    for r in range(1, M - 1):  # down to the three points of level M - 2
+        for i in range(M + 1 - r):
+            b[i] = s * b[i] + tau * b[i + 1]
+    d2 = M * (M - 1) * (b[2] - 2.0 * b[1] + b[0])
+    b0 = s * b[0] + tau * b[1]
+    b1 = s * b[1] + tau * b[2]
+    return s * b0 + tau * b1, M * (b1 - b0), d2
+
+
+@_jit
 def _closed_loop(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
-                 binom: Array) -> tuple[float, float, float, float, float, float, float]:
+                 work: Array) -> tuple[float, float, float, float, float, float, float]:
     """``(ddq1, ddq2, u, M21, M22, det M, s w B3)`` at ``x``; ``ctl = [on, q2s, q2e, Kp, Kd, lim, same]``."""
     M00, M01, M10, M11, C00, C01, C10, C11, G0, G1, B0, B1 = _MCGB(x[0:2], x[2:4], p)
     dq1 = x[2]
@@ -87,7 +111,7 @@ def _closed_loop(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
     u = 0.0
     if ctl[0] > 0.5:
         span = ctl[2] - ctl[1]
-        b, d1, d2 = _bezier(alpha, binom, (x[1] - ctl[1]) / span)
+        b, d1, d2 = _bezier(alpha, work, (x[1] - ctl[1]) / span)
         sl = d1 / span
         s2 = d2 / (span * span)
         if ctl[6] > 0.5:
@@ -113,8 +137,8 @@ def _closed_loop(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
 
 
 @_jit
-def _rhs(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array, out: Array) -> None:
-    a0, a1, u, _m10, _m11, _det, coupling = _closed_loop(x, p, pc, ctl, alpha, binom)
+def _rhs(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array, work: Array, out: Array) -> None:
+    a0, a1, u, _m10, _m11, _det, coupling = _closed_loop(x, p, pc, ctl, alpha, work)
     out[0] = x[2]
     out[1] = x[3]
     out[2] = a0
@@ -136,7 +160,7 @@ NX = 6
 
 @_jit
 def _dp_step(x: Array, h: float, K: Array, xs: Array, xn: Array, p: Array, pc: Array, ctl: Array,
-             alpha: Array, binom: Array) -> None:
+             alpha: Array, work: Array) -> None:
     """Dormand-Prince step ``h`` from ``x`` (``K[0] = f(x)``): ``xn``, ``K[6] = f(xn)``, error in ``xs``."""
     for s in range(1, 6):
         for i in range(NX):
@@ -144,13 +168,13 @@ def _dp_step(x: Array, h: float, K: Array, xs: Array, xn: Array, p: Array, pc: A
             for j in range(s):
                 acc += h * _A[s, j] * K[j, i]
             xs[i] = acc
-        _rhs(xs, p, pc, ctl, alpha, binom, K[s])
+        _rhs(xs, p, pc, ctl, alpha, work, K[s])
     for i in range(NX):
         acc = x[i]
         for j in range(6):
             acc += h * _B5[j] * K[j, i]
         xn[i] = acc
-    _rhs(xn, p, pc, ctl, alpha, binom, K[6])
+    _rhs(xn, p, pc, ctl, alpha, work, K[6])
     for i in range(4):
         acc = 0.0
         for j in range(7):
@@ -225,7 +249,7 @@ def _record_node(nodes: Array, n: int, k: int, t: float, x: Array, f: Array) -> 
 
 @_jit
 def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
-          binom: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float, h: float,
+          work: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float, h: float,
           k: int, nodes: Array, nn: int, record: bool) -> tuple[int, float, int, float, int, float]:
     """Integrate one single-support phase from ``x`` (6 components, integrals zeroed) to heel strike.
 
@@ -235,7 +259,7 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Arr
     x[4] = 0.0
     x[5] = 0.0
     t = 0.0
-    _rhs(x, p, pc, ctl, alpha, binom, K[0])
+    _rhs(x, p, pc, ctl, alpha, work, K[0])
     nfev = 1
     st = _fails(x, K[0], p)
     if record:
@@ -243,12 +267,12 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Arr
     if st != OK:
         return st, t, nfev, h, nn, 0.0
     h_first = -1.0
-    work = 0.0
+    wabs = 0.0
     g_prev, _ = _height(x, p, step_height)
     while t < t_max:
         if h < 1e-12:
-            return UNDERFLOW, t, nfev, h_first, nn, work
-        _dp_step(x, h, K, xs, xn, p, pc, ctl, alpha, binom)
+            return UNDERFLOW, t, nfev, h_first, nn, wabs
+        _dp_step(x, h, K, xs, xn, p, pc, ctl, alpha, work)
         nfev += 6
         acc = 0.0
         for i in range(4):
@@ -261,7 +285,7 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Arr
                 continue
             for i in range(NX):
                 x[i] = xn[i]
-            return NONFINITE, t + h, nfev, h_first, nn, work
+            return NONFINITE, t + h, nfev, h_first, nn, wabs
         if err > 1.0:
             h = h * max(0.2, 0.9 * err ** -0.2)
             continue
@@ -285,7 +309,7 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Arr
             for i in range(NX):
                 xi[i] = xn[i]
             for _ in range(8):
-                _dp_step(x, c, K, xs, xn, p, pc, ctl, alpha, binom)
+                _dp_step(x, c, K, xs, xn, p, pc, ctl, alpha, work)
                 nfev += 6
                 gc, _ = _height(xn, p, step_height)
                 for i in range(NX):
@@ -296,15 +320,15 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Arr
             w0, p0 = x[4], K[0, 4]
             for i in range(NX):
                 x[i] = xi[i]
-            _rhs(x, p, pc, ctl, alpha, binom, K[0])
+            _rhs(x, p, pc, ctl, alpha, work, K[0])
             nfev += 1
-            work += _abs_work(w0, p0, x[4], K[0, 4], c)
+            wabs += _abs_work(w0, p0, x[4], K[0, 4], c)
             t += c
             if record:
                 nn = _record_node(nodes, nn, k, t, x, K[0])
             st = _fails(x, K[0], p)
-            return st, t, nfev, h_first, nn, work
-        work += _abs_work(x[4], K[0, 4], xn[4], K[6, 4], h)
+            return st, t, nfev, h_first, nn, wabs
+        wabs += _abs_work(x[4], K[0, 4], xn[4], K[6, 4], h)
         t += h
         for i in range(NX):
             x[i] = xn[i]
@@ -313,10 +337,10 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Arr
             nn = _record_node(nodes, nn, k, t, x, K[0])
         st = _fails(x, K[0], p)
         if st != OK:
-            return st, t, nfev, h_first, nn, work
+            return st, t, nfev, h_first, nn, wabs
         g_prev = g_new
         h = h * min(5.0, max(0.2, 0.9 * err ** -0.2)) if err > 0 else h * 5.0
-    return NO_IMPACT, t, nfev, h_first, nn, work
+    return NO_IMPACT, t, nfev, h_first, nn, wabs
 
 
 @_jit
@@ -331,6 +355,7 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
     step writes a row of :data:`REC_COLUMNS` into ``rec``; with ``record_nodes`` every accepted step
     writes a row of :data:`NODE_COLUMNS` into ``nodes`` (status :data:`NODES_FULL` when it is full).
     """
+    work = np.empty(alpha.shape[0])  # the Bezier's workspace (``binom`` is not needed by de Casteljau)
     x = np.empty(NX)
     K = np.empty((7, NX))
     xs = np.empty(NX)
@@ -348,8 +373,8 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
     sum_t = 0.0
     for k in range(nsteps):
         xstart0, xstart1, xstart2, xstart3 = x[0], x[1], x[2], x[3]
-        st, t, ne, h_first, nn, work = _step(x, K, xs, xn, xi, p, pc, ctl, alpha, binom, rtol, atol, t_max, heights[k],
-                                       margin, h, k, nodes, nn, record_nodes)
+        st, t, ne, h_first, nn, work_abs = _step(x, K, xs, xn, xi, p, pc, ctl, alpha, work, rtol, atol, t_max,
+                                                 heights[k], margin, h, k, nodes, nn, record_nodes)
         nfev += ne
         if record_nodes and nn > nodes.shape[0]:
             return NODES_FULL, k, t, nn, nfev, sum_v, sum_scot, sum_t
@@ -362,7 +387,7 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
             return INVALID_IMPACT, k, t, nn, nfev, sum_v, sum_scot, sum_t
         px, py, _vx, _vy, _hh = _foot(x[0:2], x[2:4], p)
         length = px / cg
-        scot = work / (weight * length)
+        scot = work_abs / (weight * length)
         sum_v += length / t
         sum_scot += scot
         sum_t += t
@@ -370,7 +395,7 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
             r = rec[k]
             r[0] = t
             r[1] = length
-            r[2] = work
+            r[2] = work_abs
             r[3] = x[5]
             r[4] = px
             r[5] = py
@@ -416,9 +441,10 @@ def many_kernel(x0s: Array, heights: Array, p: Array, pc: Array, ctl: Array, alp
 def outputs_kernel(X: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array) -> Array:
     """Rows ``[u, Fn, Ft, s, w, B3]`` at the states ``X[k] = [q1, q2, dq1, dq2]``."""
     out = np.empty((X.shape[0], 6))
+    work = np.empty(alpha.shape[0])
     for k in range(X.shape[0]):
         x = X[k]
-        a0, a1, u, M10, M11, det, _c = _closed_loop(x, p, pc, ctl, alpha, binom)
+        a0, a1, u, M10, M11, det, _c = _closed_loop(x, p, pc, ctl, alpha, work)
         ddq = np.empty(2)
         ddq[0] = a0
         ddq[1] = a1
