@@ -1,4 +1,5 @@
-"""Regenerate the NumPy (and, for the optimised models, CasADi) model code shipped in ``explorer/generated`` (``python -m derivations.regenerate``)."""
+"""Regenerate the model code shipped in ``explorer/generated`` (``python -m derivations.regenerate``):
+NumPy for every model, CasADi for the optimised ones."""
 
 from __future__ import annotations
 
