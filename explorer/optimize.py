@@ -178,22 +178,27 @@ def _points() -> int:
 
 
 @lru_cache(maxsize=16)
-def transcription(objective: str, preset: str = "spec", fixed_length: bool = False) -> Transcription:
-    """Build (once per structure) the collocation NLP and its IPOPT solver."""
+def transcription(objective: str, preset: str = "spec", fixed_length: bool = False,
+                  symbolic: str = "SX") -> Transcription:
+    """Build (once per structure) the collocation NLP and its IPOPT solver.
+
+    ``symbolic="SX"`` (default) builds scalar expression graphs, which CasADi evaluates fastest;
+    ``"MX"`` builds the same NLP on matrix expressions (the benchmark's baseline)."""
     if objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {objective!r} (known: {', '.join(OBJECTIVES)})")
     t0 = time.perf_counter()
     lim = LIMITS[preset]
     npt = _points()
     n_par = len(_ca_model.PARAMETERS)
-    P = ca.SX.sym("P", n_par + 2 + npt)
+    sym: Any = {"SX": ca.SX, "MX": ca.MX}[symbolic]
+    P = sym.sym("P", n_par + 2 + npt)
     p, v, D_fixed, W = P[:n_par], P[n_par], P[n_par + 1], P[n_par + 2:]
-    T = ca.SX.sym("T")
-    X = ca.SX.sym("X", 4, npt)
-    U = ca.SX.sym("U", 1, npt)
+    T = sym.sym("T")
+    X = sym.sym("X", 4, npt)
+    U = sym.sym("U", 1, npt)
     uses_slack = objective in ("scot", "min-abs-coupling")
     peak = objective == "min-peak-torque"  # feasibility study: the smallest torque bound admitting a gait
-    S = ca.SX.sym("S", 1, npt if uses_slack else (1 if peak else 0))
+    S = sym.sym("S", 1, npt if uses_slack else (1 if peak else 0))
     h = T / ELEMENTS
 
     g: list[Any] = []
@@ -208,7 +213,8 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
         names.append(name)
 
     # accelerations and terms at every point
-    qdd = ca.Function("qdd", [X[:, 0], U[0, 0], p], [_ca_model.forward_dynamics(X[0:2, 0], X[2:4, 0], U[0, 0], p)])
+    xs, us, ps = sym.sym("x", 4), sym.sym("u"), sym.sym("p", n_par)
+    qdd = ca.Function("qdd", [xs, us, ps], [_ca_model.forward_dynamics(xs[0:2], xs[2:4], us, ps)])
     terms_at: list[dict[str, Any]] = []
     for i in range(npt):
         ddq = qdd(X[:, i], U[0, i], p)

@@ -1,0 +1,80 @@
+"""Gait optimisation speed: one SCOT-optimal gait, warm problem (NLP built once), median of 5 solves.
+
+Project: the collocation NLP on CasADi SX graphs (:func:`explorer.optimize.transcription`).
+Baseline, in the same process and on the same NLP: the same transcription on CasADi MX graphs
+(matrix expressions, the usual ``casadi.Opti``-style build without expansion to SX).
+The issue's target, "the SCOT-optimal gait at 0.75 m/s in under 0.15 s", is measured at the
+built-in speed, 0.50 m/s, because no gait exists at 0.75 m/s under Table II (see
+``coupling-explorer feasibility``); the time spent proving 0.75 m/s infeasible is printed too.
+``solve`` is IPOPT alone; ``total`` adds the NumPy re-check of every constraint, the dense samples,
+the Bezier fit and the figures (what ``optimize_gait`` returns).
+
+Usage: ``python benchmarks/optimize.py [--repeats 5]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from explorer.model import load_model  # noqa: E402
+from explorer.optimize import _guess_swing, _pack, _points, _times, optimize_gait, transcription  # noqa: E402
+
+
+def solve_only(symbolic: str, speed: float, repeats: int) -> tuple[float, float, int]:
+    """Build time, median IPOPT time and iterations of the raw NLP from the default guess."""
+    t0 = time.perf_counter()
+    tr = transcription("scot", "spec", False, symbolic)
+    build = time.perf_counter() - t0
+    p = load_model("two-link").parameters()
+    X0, U0 = _guess_swing(0.75, speed * 0.75, 1.0)
+    z0 = _pack(tr, 0.75, X0, U0, p)
+    W = np.zeros(_points())
+    W[_times() >= 0.6] = 1.0
+    P = np.concatenate([p, [speed, 0.0], W])
+    times = []
+    iters = 0
+    for _ in range(repeats):
+        t = time.perf_counter()
+        tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
+        times.append(time.perf_counter() - t)
+        iters = int(tr.solver.stats()["iter_count"])
+        assert tr.solver.stats()["success"], tr.solver.stats()["return_status"]
+    return build, statistics.median(times), iters
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    speed = 0.50
+    print(f"SCOT-optimal gait at {speed} m/s, D and T free, 30 elements x degree 3 (Radau), median of {args.repeats}")
+    b_sx, t_sx, it_sx = solve_only("SX", speed, args.repeats)
+    b_mx, t_mx, it_mx = solve_only("MX", speed, args.repeats)
+    print(f"  project  (SX): build {b_sx:6.2f} s, solve {t_sx * 1e3:8.1f} ms ({it_sx} iterations)")
+    print(f"  baseline (MX): build {b_mx:6.2f} s, solve {t_mx * 1e3:8.1f} ms ({it_mx} iterations)")
+    print(f"  ratio baseline / project: {t_mx / t_sx:.1f}x;  target < 150 ms: {'met' if t_sx < 0.15 else 'NOT met'}")
+    totals, solves = [], []
+    for _ in range(args.repeats):
+        t = time.perf_counter()
+        r = optimize_gait(speed=speed, objective="scot")
+        totals.append(time.perf_counter() - t)
+        solves.append(r.solve_time_s)
+        assert r.success, r.message
+    print(f"  optimize_gait: median total {statistics.median(totals) * 1e3:.1f} ms, of which IPOPT "
+          f"{statistics.median(solves) * 1e3:.1f} ms (with the early-heel-strike re-solves)")
+    t = time.perf_counter()
+    r = optimize_gait(speed=0.75, objective="scot")
+    print(f"  0.75 m/s under Table II: {r.status} after {len(r.attempts)} attempts, {time.perf_counter() - t:.2f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
