@@ -1,0 +1,89 @@
+"""The derivation panel: the current model's equations as MathML (rendered natively by the browser;
+nothing is fetched), and the generated code of each language as downloadable files."""
+
+from __future__ import annotations
+
+import html
+import io
+import zipfile
+from functools import lru_cache
+from typing import Any
+
+__all__ = ["derivation_html", "code_archive", "LANGS"]
+
+LANGS = ("numpy", "c", "casadi", "octave")
+
+
+@lru_cache(maxsize=8)
+def _derivation(model_name: str) -> Any:
+    from derivations import derive, get_model
+
+    return derive(get_model(model_name))
+
+
+def _mathml(expr: Any) -> str:
+    from sympy.printing.mathml import mathml
+
+    return str(mathml(expr, printer="presentation"))
+
+
+def _eq(lhs: str, expr: Any) -> str:
+    body = _mathml(expr)
+    return (f'<div class="ce-eq"><math display="block"><mrow><mi>{html.escape(lhs)}</mi><mo>=</mo>'
+            f"{body}</mrow></math></div>")
+
+
+@lru_cache(maxsize=8)
+def derivation_html(model_name: str = "two-link") -> str:
+    """HTML (MathML inside) of ``M, Y, Yp, w, s, ds/dt`` and the ``B`` coefficients of the model."""
+    import sympy as sp
+
+    d = _derivation(model_name)
+    fr, cp = d.frame, d.coupling
+    parts = [f"<div style='font-size:0.8em;overflow-x:auto'><b>Model {html.escape(model_name)}</b>: "
+             "M(q) ddq + C(q, dq) dq + G(q) = B u"]
+    parts.append(_eq("M", d.mech.M))
+    parts.append(_eq("Y", fr.Y))
+    parts.append(_eq("Y⊥", fr.Yp))
+    parts.append(_eq("w", fr.w))
+    parts.append(_eq("s", fr.s))
+    nb = len(cp.B5)
+    for name in ("B1", "B2", "B3", "B4"):
+        tensor = getattr(cp, name)
+        for b in range(nb):
+            flat = sp.Matrix([[tensor[i][j][b] for j in range(len(tensor[i]))] for i in range(len(tensor))])
+            parts.append(_eq(f"{name}[·,·,{b + 1}]", flat))
+    parts.append(_eq("B5", sp.Matrix(cp.B5)))
+    # ds_b/dt = - w_a w_p B1 - w_a s_r B2 - s_r w_p B3 - s_r s_k B4 - B5, written with the symbols
+    w = sp.Matrix(sp.symbols(f"w1:{len(fr.w) + 1}"))
+    s = sp.Matrix(sp.symbols(f"s1:{len(fr.s) + 1}"))
+    B = {n: sp.Symbol(n) for n in ("B1", "B2", "B3", "B4", "B5")}
+    for b in range(nb):
+        rhs = sp.Integer(0)
+        for a in range(len(w)):
+            for q in range(len(w)):
+                if cp.B1[a][q][b] != 0:
+                    rhs -= w[a] * w[q] * sp.Symbol(f"B1_{a + 1}{q + 1}")
+        for r in range(len(s)):
+            for q in range(len(w)):
+                if cp.B3[r][q][b] != 0:
+                    rhs -= s[r] * w[q] * (B["B3"] if nb == 1 and len(w) == 1 else sp.Symbol(f"B3_{r + 1}{q + 1}"))
+        rhs -= B["B5"] if nb == 1 else sp.Symbol(f"B5_{b + 1}")
+        parts.append(_eq(f"ds{b + 1}/dt", rhs))
+    parts.append("<p>Coupling: the bilinear term s w B3 (terms with a zero coefficient are left out).</p></div>")
+    return "".join(parts)
+
+
+@lru_cache(maxsize=16)
+def code_archive(model_name: str, lang: str) -> bytes:
+    """A zip of the generated code of the model in ``lang`` (``numpy``, ``c``, ``casadi``, ``octave``)."""
+    if lang not in LANGS:
+        raise ValueError(f"unknown language {lang!r}; one of {', '.join(LANGS)}")
+    from derivations.codegen import export_files
+
+    files = export_files(_derivation(model_name), lang)
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(files):
+            zf.writestr(name, files[name])
+    return buf.getvalue()

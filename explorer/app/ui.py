@@ -1,0 +1,254 @@
+"""The controls of one client: GUI handles from ``add_*``, callbacks that call :class:`.session.Session`.
+
+Layout: the main panel has tabs *Walk* (gait, comparison, play/pause/speed/scrub, phase, status),
+*Model* (Table I parameters, gains, terrain, hip-mass mismatch), *Optimise / RoA* (background
+jobs with progress and cancel, the RoA figure) and *Files* (code and gait downloads, gait upload);
+a panel docked on the right holds the live plots and the derivation.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+import numpy as np
+
+from ..model import load_model
+from .derivation import LANGS, code_archive, derivation_html
+from .jobs import JobOutcome
+from .plots import Plots
+from .scene import BipedScene
+from .session import OBJECTIVES, Listener, Session
+from .views import TABLE_I
+
+__all__ = ["ClientUI", "SLIDER_RANGES", "NO_COMPARE"]
+
+NO_COMPARE = "(none)"
+# UI ranges of the sliders (the model validates the values itself): (min, max, step)
+SLIDER_RANGES = {"L": (0.5, 1.5, 0.01), "Lc": (0.1, 1.0, 0.01), "m": (0.5, 10.0, 0.1), "mH": (1.0, 30.0, 0.1),
+                 "I": (0.0, 0.2, 0.005), "g": (1.0, 20.0, 0.01)}
+CURSOR_PERIOD_S = 0.25  # how often the plots' cursor follows a playing animation
+FRAME_PERIOD_S = 1 / 30
+
+
+class ClientUI(Listener):
+    """One client's GUI and animation loop (a thread, stopped by :meth:`close`)."""
+
+    def __init__(self, client: Any, *, gait: str | None = None, animate: bool = True) -> None:
+        self.client = client
+        self.session = Session(self, gait=gait)
+        self._stop = threading.Event()
+        self.frames = 0
+        self._last_cursor = 0.0
+        self._gui_lock = threading.RLock()
+        gui = client.gui
+        client.gui.configure_theme(control_width="large", show_share_button=False)
+        self.scene = BipedScene(client.scene)
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Walk"):
+            self.status = gui.add_markdown("starting...")
+            self.error = gui.add_markdown("")
+            names = self.session.catalog.names()
+            self.gait = gui.add_dropdown("Gait", tuple(names), initial_value=self.session.gait_name)
+            self.compare = gui.add_dropdown("Compare with", (NO_COMPARE, *names), initial_value=NO_COMPARE)
+            self.play = gui.add_button("Pause")
+            self.speed = gui.add_slider("Speed", min=0.1, max=3.0, step=0.1, initial_value=1.0)
+            self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0)
+            self.phase = gui.add_markdown("phase: -")
+            self.follow = gui.add_checkbox("Camera follows", initial_value=True)
+            self.steps = gui.add_slider("Steps", min=1, max=30, step=1, initial_value=self.session.settings.steps)
+        with tabs.add_tab("Model"):
+            mod = load_model("two-link").module
+            defaults = dict(zip(mod.PARAMETERS, mod.DEFAULTS))
+            self.params: dict[str, Any] = {}
+            for name in TABLE_I:
+                lo, hi, step = SLIDER_RANGES[name]
+                unit = mod.UNITS[mod.PARAMETERS.index(name)]
+                self.params[name] = gui.add_slider(f"{name} ({unit})", min=lo, max=hi, step=step,
+                                                   initial_value=float(defaults[name]),
+                                                   hint=mod.DESCRIPTIONS[mod.PARAMETERS.index(name)])
+            self.Kp = gui.add_slider("Kp", min=10.0, max=2000.0, step=10.0, initial_value=500.0)
+            self.Kd = gui.add_slider("Kd", min=1.0, max=100.0, step=1.0, initial_value=10.0)
+            self.sigma = gui.add_slider("Terrain sigma (cm)", min=0.0, max=2.0, step=0.02, initial_value=0.0)
+            self.seed = gui.add_number("Terrain seed", initial_value=0, min=0, max=2**31 - 1, step=1)
+            self.mismatch = gui.add_slider("Plant hip mass mismatch (%)", min=-30.0, max=30.0, step=1.0,
+                                           initial_value=0.0)
+        with tabs.add_tab("Optimise / RoA"):
+            self.opt_speed = gui.add_number("Speed (m/s)", initial_value=0.75, min=0.3, max=1.5, step=0.01)
+            self.opt_length = gui.add_number("Step length (m, 0 = free)", initial_value=0.0, min=0.0, max=0.95,
+                                             step=0.01)
+            self.opt_objective = gui.add_dropdown("Objective", OBJECTIVES, initial_value="scot")
+            self.optimise = gui.add_button("Optimise")
+            self.roa_phase = gui.add_slider("RoA phase (%)", min=0, max=100, step=20, initial_value=40)
+            self.roa_offsets = gui.add_slider("RoA offsets", min=1, max=21, step=2, initial_value=5)
+            self.estimate = gui.add_button("Estimate RoA")
+            self.progress = gui.add_progress_bar(0.0, animated=True, visible=False)
+            self.job_text = gui.add_markdown("no job running")
+            self.cancel = gui.add_button("Cancel job", disabled=True)
+            self.roa_text = gui.add_markdown("")
+            self.roa_plot: Any = None
+        with tabs.add_tab("Files"):
+            self.downloads = {lang: gui.add_button(f"Download {lang} code") for lang in LANGS}
+            self.download_gait = gui.add_button("Download current gait file")
+            self.upload_gait = gui.add_upload_button("Upload a gait file (.json)", mime_type="application/json")
+        panel = gui.add_panel()
+        with panel.add_tab("Plots"):
+            view = self.session.resimulate()
+            assert view is not None
+            self.plots = Plots(gui, view)
+        with panel.add_tab("Derivation"):
+            self.derivation = gui.add_html(derivation_html("two-link"))
+        panel.dock_right()
+        panel.set_width(520)
+        self._wire()
+        self.walks_changed(self.session)
+        if animate:
+            self._thread = threading.Thread(target=self._animate, name=f"animate-{client.client_id}", daemon=True)
+            self._thread.start()
+
+    # -- callbacks -----------------------------------------------------------------------------
+    def _wire(self) -> None:
+        s = self.session
+        for name, handle in self.params.items():
+            handle.on_update(lambda ev, n=name: s.set_param(n, float(ev.target.value)))
+        self.Kp.on_update(lambda ev: s.set_setting(Kp=float(ev.target.value)))
+        self.Kd.on_update(lambda ev: s.set_setting(Kd=float(ev.target.value)))
+        self.sigma.on_update(lambda ev: s.set_setting(terrain_sigma_cm=float(ev.target.value)))
+        self.seed.on_update(lambda ev: s.set_setting(seed=int(ev.target.value)))
+        self.mismatch.on_update(lambda ev: s.set_setting(mismatch_pct=float(ev.target.value)))
+        self.steps.on_update(lambda ev: s.set_setting(steps=int(ev.target.value)))
+        self.gait.on_update(lambda ev: s.select_gait(str(ev.target.value)))
+        self.compare.on_update(lambda ev: s.set_compare(None if ev.target.value == NO_COMPARE else str(ev.target.value)))
+        self.speed.on_update(lambda ev: setattr(s.clock, "speed", float(ev.target.value)))
+        self.play.on_click(lambda _ev: self._toggle_play())
+        self.time.on_update(self._scrub)
+        self.optimise.on_click(lambda _ev: self._job_started(s.start_optimise(
+            speed=float(self.opt_speed.value), step_length=float(self.opt_length.value) or None,
+            objective=str(self.opt_objective.value)), "optimise"))
+        self.estimate.on_click(lambda _ev: self._job_started(s.start_roa(
+            phase=float(self.roa_phase.value) / 100.0, offsets=int(self.roa_offsets.value)), "RoA"))
+        self.cancel.on_click(lambda _ev: s.cancel_job())
+        for lang, button in self.downloads.items():
+            button.on_click(lambda ev, lg=lang: ev.client.send_file_download(
+                f"two-link-{lg}.zip", code_archive("two-link", lg)) if ev.client else None)
+        self.download_gait.on_click(lambda ev: ev.client.send_file_download(*s.gait_file()) if ev.client else None)
+        self.upload_gait.on_upload(lambda ev: s.upload(ev.target.value.name, ev.target.value.content))
+
+    def _toggle_play(self) -> None:
+        clock = self.session.clock
+        clock.playing = not clock.playing
+        self.play.label = "Pause" if clock.playing else "Play"
+
+    def _scrub(self, ev: Any) -> None:
+        if ev.client is None:  # the animation moved the slider
+            return
+        self.session.clock.playing = False
+        self.play.label = "Play"
+        self.session.clock.t = float(ev.target.value)
+        self._show(cursor=True)
+
+    def _job_started(self, started: bool, name: str) -> None:
+        if started:
+            self.progress.visible = True
+            self.progress.value = 0.0
+            self.cancel.disabled = False
+            self.optimise.disabled = self.estimate.disabled = True
+            self.job_text.content = f"{name}: started"
+
+    # -- Listener ------------------------------------------------------------------------------
+    def walks_changed(self, session: Session) -> None:
+        view = session.view
+        if view is None or not hasattr(self, "plots"):
+            return
+        with self._gui_lock, self.client.atomic():
+            self.plots.update(view, session.samples()[0], session.compare_view)
+            self.scene.build(session.views())
+            self.time.max = max(v.duration for v in session.views())
+            lines = [f"**{view.summary()}**", f"source: {view.source}"]
+            if session.compare_view is not None:
+                lines.append(f"**B:** {session.compare_view.summary()}")
+            lines.append(f"walk #{self.plots.revision}")
+            self.status.content = "  \n".join(lines)
+            self.error.content = ""
+        self._show(cursor=False)
+
+    def message(self, text: str, *, error: bool = False) -> None:
+        self.error.content = f"**{'Error' if error else 'Note'}:** {text}"
+        self.client.add_notification("Error" if error else "Note", text, color="red" if error else "blue",
+                                     auto_close_seconds=8.0)
+
+    def gaits_changed(self, names: list[str], selected: str) -> None:
+        self.gait.options = tuple(names)
+        self.compare.options = (NO_COMPARE, *names)
+        self.gait.value = selected
+
+    def job_progress(self, name: str, fraction: float, text: str) -> None:
+        self.progress.value = 100.0 * max(0.0, min(1.0, fraction))
+        self.job_text.content = f"{name}: {text}"
+
+    def job_done(self, outcome: JobOutcome) -> None:
+        self.progress.visible = False
+        self.cancel.disabled = True
+        self.optimise.disabled = self.estimate.disabled = False
+        self.job_text.content = f"{outcome.name}: {outcome.status} after {outcome.seconds:.1f} s"
+
+    def roa_result(self, result: dict[str, Any]) -> None:
+        def arr(key: str) -> np.ndarray:
+            return np.array([0.0 if v is None else v for v in result[key]], dtype=float)  # None: no RoA there
+
+        x, lo, hi = arr("dq2_off"), arr("lower"), arr("upper")
+        if len(x) < 2:  # uPlot needs two x values: a single offset is drawn as a short flat segment
+            x, lo, hi = np.array([x[0] - 1e-4, x[0] + 1e-4]), np.repeat(lo, 2), np.repeat(hi, 2)
+        data = (x, lo, hi)
+        series = ({"label": "dq2_off (rad)"}, {"label": "lower ddq2_off", "stroke": "#d62728", "width": 2},
+                  {"label": "upper ddq2_off", "stroke": "#1f77b4", "width": 2})
+        with self._gui_lock:
+            if self.roa_plot is not None:
+                self.roa_plot.remove()
+            self.roa_plot = self.client.gui.add_uplot(
+                data, series, title=f"RoA of {result['gait']} at phase {result['phase']:.0%} (rad/s)",
+                scales={"x": {"time": False}}, bands=({"series": (2, 1), "fill": "rgba(31,119,180,0.15)"},),
+                aspect=1.6, order=self.roa_text.order + 0.01)
+            self.roa_text.content = (f"**tightest bound** {result['tightest_lower']:+.4f} rad/s (lower), "
+                                     f"{result['tightest_upper']:+.4f} rad/s (upper); area {result['area']:.3g}  \n"
+                                     f"{result['message']}")
+
+    # -- animation -----------------------------------------------------------------------------
+    def _show(self, *, cursor: bool) -> None:
+        s = self.session
+        views = s.views()
+        if not views:
+            return
+        samples = s.samples()
+        with self._gui_lock, self.client.atomic():
+            self.scene.show(views, samples)
+            if self.follow.value:
+                self.scene.follow(self.client.camera, views, samples)
+            if cursor:
+                self.plots.move_cursor(views[0], samples[0], s.compare_view)
+                self.phase.content = f"phase: {100 * s.phase():.0f} % of step {int(views[0].step[samples[0]]) + 1}"
+                self.time.value = round(s.clock.t, 2)
+
+    def _animate(self) -> None:
+        last = time.perf_counter()
+        while not self._stop.wait(FRAME_PERIOD_S):
+            now = time.perf_counter()
+            dt, last = now - last, now
+            if not self.session.clock.playing:
+                continue
+            try:
+                self.session.tick(dt)
+                due = now - self._last_cursor > CURSOR_PERIOD_S
+                if due:
+                    self._last_cursor = now
+                self._show(cursor=due)
+                self.frames += 1
+            except Exception:  # the client went away mid-frame
+                if self._stop.is_set():
+                    return
+                raise
+
+    def close(self) -> None:
+        self._stop.set()
+        self.session.close()
