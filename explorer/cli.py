@@ -5,7 +5,9 @@ Subcommands (each documented by ``--help``):
 - ``derive --model NAME --format latex|markdown|json [--out FILE]``: the derivation walkthrough;
 - ``export --model NAME --lang numpy|c|casadi|octave --out DIR``: generated code;
 - ``eval --model NAME --q ... --dq ... [--param NAME=VALUE ...] --json``: numbers at one state;
-- ``passive --slope RAD [--param NAME=VALUE ...] --json``: the passive limit cycle on a slope.
+- ``passive --slope RAD [--param NAME=VALUE ...] --json``: the passive limit cycle on a slope;
+- ``serve [--host 127.0.0.1] [--port 8080] [--no-browser]``: the explorer in the browser (also what
+  ``coupling-explorer`` with no arguments starts).
 
 Bad input exits with status 2 and a one-line message naming what is wrong.
 """
@@ -50,8 +52,10 @@ def _params(items: Sequence[str] | None) -> dict[str, float]:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="coupling-explorer",
-                description="Dynamic coupling and gait robustness of underactuated bipeds.")
+    p = _Parser(prog="coupling-explorer", formatter_class=argparse.RawDescriptionHelpFormatter,
+                description="Dynamic coupling and gait robustness of underactuated bipeds.\n"
+                            "With no command, starts the explorer in the browser (as `serve`).",
+                epilog=_overview_text())
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     d = sub.add_parser("derive", help="write the derivation walkthrough of a model")
     d.add_argument("--model", default="two-link", help=f"one of: {', '.join(MODEL_NAMES)}")
@@ -71,6 +75,12 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--slope", type=float, required=True, help="downhill slope in rad, in (0, 0.5)")
     w.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter")
     w.add_argument("--json", action="store_true", help="print one JSON object")
+    a = sub.add_parser("serve", help="start the explorer in the browser and print its address")
+    a.add_argument("--host", default="127.0.0.1",
+                   help="address to listen on (default 127.0.0.1, this machine only; 0.0.0.0 is an explicit choice "
+                        "to let other machines in)")
+    a.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if taken)")
+    a.add_argument("--no-browser", action="store_true", help="do not open a browser tab")
     s = sub.add_parser("simulate", help="walk a gait closed-loop (HZD control) on the compiled simulator")
     s.add_argument("--gait", required=True, help="a gait file, or the name of a built-in gait")
     s.add_argument("--steps", type=int, required=True, help="number of steps to walk (>= 0)")
@@ -182,25 +192,34 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
-def _overview() -> int:
-    print("coupling-explorer: dynamic coupling and gait robustness of underactuated bipeds.\n")
-    print("Shipped models: " + ", ".join(MODEL_NAMES))
-    print("Commands available now:")
-    print("  coupling-explorer derive --model two-link --format markdown   # the derivation walkthrough")
-    print("  coupling-explorer export --model two-link --lang c --out DIR   # generated code")
-    print("  coupling-explorer eval --model two-link --q 0.4 0.2 --dq -1 1 --json")
-    print("  coupling-explorer passive --slope 0.0524 --param m=5 --param I=0 --json   # passive walking")
-    print("The browser explorer (coupling-explorer serve) is not built yet; see the open issues.")
-    return 0
+def _overview_text() -> str:
+    return "\n".join([
+        "Shipped models: " + ", ".join(MODEL_NAMES),
+        "Commands:",
+        "  coupling-explorer                                              # the explorer in the browser",
+        "  coupling-explorer serve --host 127.0.0.1 --port 8080 --no-browser",
+        "  coupling-explorer derive --model two-link --format markdown   # the derivation walkthrough",
+        "  coupling-explorer export --model two-link --lang c --out DIR   # generated code",
+        "  coupling-explorer eval --model two-link --q 0.4 0.2 --dq -1 1 --json",
+        "  coupling-explorer passive --slope 0.0524 --param m=5 --param I=0 --json   # passive walking",
+    ])
+
+
+def _serve(args: argparse.Namespace) -> int:
+    from .app import serve
+
+    if not 0 <= args.port <= 65535:
+        raise UsageError(f"--port {args.port} is not a port number (0-65535)")
+    return serve(args.host, args.port, open_browser=not args.no_browser)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
         if args.command is None:
-            return _overview()
+            args = _parser().parse_args(["serve"])
         handler = {"derive": _derive, "export": _export, "eval": _eval, "passive": _passive,
-                   "simulate": _simulate}[args.command]
+                   "simulate": _simulate, "serve": _serve}[args.command]
         return handler(args)
     except (UsageError, ModelError, KeyError) as exc:
         msg = exc.args[0] if exc.args else str(exc)

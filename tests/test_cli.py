@@ -61,10 +61,17 @@ def test_eval_bad_input_exits_2_with_one_line(args, needle):
     assert proc.stdout == ""
 
 
-def test_no_arguments_prints_what_is_there(capsys):
+def test_no_arguments_starts_the_app_and_help_keeps_the_overview(capsys, monkeypatch):
+    import explorer.app
+
+    calls = []
+    monkeypatch.setattr(explorer.app, "serve", lambda host, port, open_browser: calls.append((host, port)) or 0)
     assert main([]) == 0
+    assert calls == [("127.0.0.1", 8080)]
+    with pytest.raises(SystemExit):
+        main(["--help"])
     out = capsys.readouterr().out
-    assert "two-link" in out and "derive" in out and "export" in out
+    assert "two-link" in out and "derive" in out and "export" in out and "serve" in out
 
 
 def test_derive_writes_a_walkthrough(tmp_path):

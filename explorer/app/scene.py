@@ -116,7 +116,8 @@ class BipedScene:
             if i >= len(self._nodes):
                 break
             nodes, lane = self._nodes[i], i * LANE
-            foot, hip, swing = to_scene(view.stance[k], lane), to_scene(view.hip[k], lane), to_scene(view.swing[k], lane)
+            foot, hip = to_scene(view.stance[k], lane), to_scene(view.hip[k], lane)
+            swing = to_scene(view.swing[k], lane)
             pos, rot = leg_pose(foot, hip)
             nodes["stance"].position, nodes["stance"].wxyz = pos, rot
             pos, rot = leg_pose(swing, hip)

@@ -24,11 +24,11 @@ class ExplorerServer:
                  animate: bool = True) -> None:
         import viser
 
-        from ..fastsim import compile_fastsim
         from .catalog import GaitCatalog
+        from .views import Settings, walk_view
 
-        compile_fastsim()
-        GaitCatalog().get(GaitCatalog().names()[0])  # warm the shared gait cache before the first tab
+        first = GaitCatalog().names()[0]
+        walk_view(GaitCatalog().get(first), Settings(steps=1))  # compile (or load) the walker, warm the gait cache
         self._gait = gait
         self._animate = animate
         self.clients: dict[int, Any] = {}

@@ -119,7 +119,8 @@ class ClientUI(Listener):
         self.mismatch.on_update(lambda ev: s.set_setting(mismatch_pct=float(ev.target.value)))
         self.steps.on_update(lambda ev: s.set_setting(steps=int(ev.target.value)))
         self.gait.on_update(lambda ev: s.select_gait(str(ev.target.value)))
-        self.compare.on_update(lambda ev: s.set_compare(None if ev.target.value == NO_COMPARE else str(ev.target.value)))
+        self.compare.on_update(
+            lambda ev: s.set_compare(None if ev.target.value == NO_COMPARE else str(ev.target.value)))
         self.speed.on_update(lambda ev: setattr(s.clock, "speed", float(ev.target.value)))
         self.play.on_click(lambda _ev: self._toggle_play())
         self.time.on_update(self._scrub)
