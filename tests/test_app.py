@@ -1,0 +1,235 @@
+"""Server-side tests of the explorer app: session logic, callbacks' effects, jobs, files, plot data."""
+
+from __future__ import annotations
+
+import io
+import json
+import threading
+import time
+import zipfile
+
+import numpy as np
+import pytest
+
+from explorer.app.catalog import MAX_UPLOAD_BYTES, GaitCatalog
+from explorer.app.derivation import LANGS, code_archive, derivation_html
+from explorer.app.jobs import JobOutcome
+from explorer.app.plots import PLOTS, plot_data, step_data
+from explorer.app.session import Clock, Listener, Session
+from explorer.app.views import Settings, plant_and_controller, sample_at
+from explorer.gait import gait_text
+
+
+class Recorder(Listener):
+    def __init__(self) -> None:
+        self.messages: list[tuple[str, bool]] = []
+        self.walks = 0
+        self.gaits: list[tuple[list[str], str]] = []
+        self.progress: list[tuple[str, float, str]] = []
+        self.outcomes: list[JobOutcome] = []
+        self.roa: list[dict] = []
+        self.done = threading.Event()
+
+    def walks_changed(self, session):
+        self.walks += 1
+
+    def message(self, text, *, error=False):
+        self.messages.append((text, error))
+
+    def gaits_changed(self, names, selected):
+        self.gaits.append((names, selected))
+
+    def job_progress(self, name, fraction, text):
+        self.progress.append((name, fraction, text))
+
+    def job_done(self, outcome):
+        self.outcomes.append(outcome)
+        self.done.set()
+
+    def roa_result(self, result):
+        self.roa.append(result)
+
+
+@pytest.fixture(scope="module")
+def passive():
+    return GaitCatalog().get("passive-0.05")
+
+
+@pytest.fixture
+def session():
+    rec = Recorder()
+    s = Session(rec, gait="passive-0.05")
+    s.settings = Settings(steps=4)
+    s.resimulate()
+    yield s, rec
+    s.close()
+
+
+def test_a_session_walks_the_chosen_gait_closed_loop(session):
+    s, rec = session
+    view = s.view
+    assert view is not None and rec.walks == 1
+    assert view.source.startswith("closed-loop")
+    assert not view.fell and view.steps_completed == 4
+    n = len(view.t)
+    for key in ("coupling", "s", "w", "B3", "u", "Fn", "Ft", "coupling_integral"):
+        arr = getattr(view, key)
+        assert arr.shape == (n,) and np.all(np.isfinite(arr)), key
+    np.testing.assert_allclose(view.coupling, view.s * view.w * view.B3, rtol=1e-9, atol=1e-12)
+    assert np.all(np.diff(view.t) >= 0)
+    assert np.all(view.Fn > 0)
+
+
+def test_a_slider_move_resimulates_within_a_quarter_second(session):
+    s, rec = session
+    before = s.view.coupling.copy()
+    t0 = time.perf_counter()
+    view = s.set_param("mH", 12.0)
+    elapsed = time.perf_counter() - t0
+    assert view is not None and rec.walks == 2
+    assert s.settings.params["mH"] == 12.0
+    assert not np.allclose(before[: len(view.coupling)], view.coupling[: len(before)])
+    assert elapsed < 0.25, f"slider to new walk took {elapsed:.3f} s"
+
+
+def test_an_invalid_parameter_is_reported_and_the_walk_stays(session):
+    s, rec = session
+    view = s.view
+    assert s.set_param("Lc", 1.5) is None  # Lc > L
+    assert s.view is view
+    assert rec.messages and rec.messages[-1][1] and "Lc" in rec.messages[-1][0]
+
+
+def test_mismatch_scales_only_the_plant_hip_mass(passive):
+    plant, controller = plant_and_controller(passive, Settings(mismatch_pct=-30.0))
+    assert controller["mH"] == passive.parameters["mH"]
+    assert plant["mH"] == pytest.approx(0.7 * passive.parameters["mH"])
+
+
+def test_a_fall_is_shown_with_its_reason(session):
+    s, _ = session
+    view = s.set_setting(mismatch_pct=-30.0, terrain_sigma_cm=1.0, seed=0, steps=8)
+    assert view is not None and view.fell and view.reason
+    assert "FELL" in view.summary() and view.reason in view.summary()
+
+
+def test_terrain_changes_the_footholds_reproducibly(session):
+    s, _ = session
+    a = s.set_setting(terrain_sigma_cm=0.2, seed=3).footholds.copy()
+    b = s.set_setting(seed=4).footholds.copy()
+    c = s.set_setting(seed=3).footholds
+    assert not np.allclose(a, b) and np.allclose(a, c)
+
+
+def test_clock_loops_and_scrubbing_picks_the_sample(session):
+    s, _ = session
+    clock = Clock(t=0.0, playing=True, speed=2.0)
+    assert clock.advance(0.5, 0.8) == pytest.approx(0.2)
+    clock.playing = False
+    assert clock.advance(0.5, 0.8) == pytest.approx(0.2)
+    view = s.view
+    k = sample_at(view, 0.5 * view.duration)
+    assert view.t[k] <= 0.5 * view.duration < view.t[min(k + 1, len(view.t) - 1)] + 1e-12
+    assert s.tick(0.1) == s.samples()
+
+
+def test_compare_walks_two_gaits_side_by_side(session):
+    s, _ = session
+    s.set_compare("passive-0.05")
+    assert s.compare_view is not None and len(s.views()) == 2
+    data = plot_data(PLOTS[0], s.view, 3, s.compare_view)
+    assert len(data) == 4 and all(len(a) == len(s.view.t) for a in data)  # t, A, B, cursor
+    s.set_compare(None)
+    assert s.compare_view is None
+
+
+def test_plot_data_carries_a_cursor_at_the_sample(session):
+    s, _ = session
+    view = s.view
+    for spec in PLOTS:
+        data = plot_data(spec, view, 5)
+        assert len(data) == 2 + len(spec.fields)
+        assert data[-1][5] == 1.0 and data[-1].sum() == 1.0
+        assert all(np.all(np.isfinite(a)) for a in data)  # uPlot autoscaling breaks on NaN
+    steps = step_data(view)
+    assert len(steps) == 3 and np.all(np.isfinite(np.concatenate(steps)))
+
+
+def test_gait_file_download_round_trips_and_bad_uploads_are_refused(session):
+    s, rec = session
+    name, content = s.gait_file()
+    assert name == "passive-0.05.json"
+    data = json.loads(content)
+    data["name"] = "uploaded"
+    assert s.upload("mine.json", json.dumps(data).encode()) == "uploaded"
+    assert s.gait_name == "uploaded" and rec.gaits[-1][1] == "uploaded"
+    assert s.upload("bad.json", b"{not json") is None
+    assert "upload refused" in rec.messages[-1][0] and "not valid JSON" in rec.messages[-1][0]
+    data["solver"]["success"] = False
+    assert s.upload("failed.json", json.dumps(data).encode()) is None
+    assert "did not succeed" in rec.messages[-1][0]
+    assert s.upload("big.json", b" " * (MAX_UPLOAD_BYTES + 1)) is None
+    assert "too large" in rec.messages[-1][0]
+    assert s.upload("bin.json", b"\xff\xfe") is None
+    assert "UTF-8" in rec.messages[-1][0]
+
+
+def test_uploaded_names_do_not_clash(passive):
+    cat = GaitCatalog()
+    text = gait_text(passive).encode()
+    assert cat.add_upload("a.json", text) == "passive-0.05 (2)"
+    assert cat.names().count("passive-0.05 (2)") == 1
+
+
+def test_derivation_panel_is_mathml_and_code_downloads_are_zips():
+    page = derivation_html("two-link")
+    assert page.count("<math") >= 8 and "http" not in page  # nothing fetched
+    for lang in LANGS:
+        with zipfile.ZipFile(io.BytesIO(code_archive("two-link", lang))) as zf:
+            assert zf.namelist() and all(zf.read(n) for n in zf.namelist())
+
+
+def test_roa_job_runs_in_the_background_and_reports_its_figure(session):
+    s, rec = session
+    assert s.start_roa(phase=0.4, offsets=1)
+    assert not s.start_roa(phase=0.4, offsets=1)  # one job at a time
+    assert rec.done.wait(120), "the RoA job did not finish"
+    outcome = rec.outcomes[-1]
+    assert outcome.status == "done", outcome.message
+    result = rec.roa[-1]
+    assert result["tightest_lower"] < 0 < result["tightest_upper"]
+    assert len(result["dq2_off"]) == 1 and rec.progress
+
+
+def test_cancelling_and_closing_stop_the_job(session):
+    s, rec = session
+    assert s.start_roa(phase=0.2, offsets=21)
+    job = s.job
+    s.cancel_job()
+    assert rec.done.wait(30)
+    assert rec.outcomes[-1].status == "cancelled" and not job._process.is_alive()
+    rec.done.clear()
+    assert s.start_roa(phase=0.2, offsets=21)
+    job = s.job
+    s.close()  # the tab closed mid-job
+    assert job.outcome is not None and job.outcome.status == "cancelled" and not job._process.is_alive()
+    assert s.view is None and not s.start_roa(phase=0.2)
+
+
+def test_optimise_rejects_an_unknown_objective(session):
+    s, rec = session
+    assert not s.start_optimise(speed=0.75, step_length=None, objective="fastest")
+    assert "unknown objective" in rec.messages[-1][0]
+
+
+def test_optimise_adds_the_new_gait(session):
+    pytest.importorskip("explorer.optimize", reason="optimiser not merged yet")
+    s, rec = session
+    assert s.start_optimise(speed=0.75, step_length=None, objective="scot")
+    assert rec.done.wait(600)
+    outcome = rec.outcomes[-1]
+    assert outcome.status == "done", outcome.message
+    if rec.gaits:
+        assert rec.gaits[-1][1] in s.catalog.names()
+    else:  # a failed solve is explained, never added
+        assert rec.messages[-1][1] and "optimisation failed" in rec.messages[-1][0]
