@@ -75,7 +75,7 @@ class ClientUI(Listener):
             self.mismatch = gui.add_slider("Plant hip mass mismatch (%)", min=-30.0, max=30.0, step=1.0,
                                            initial_value=0.0)
         with tabs.add_tab("Optimise / RoA"):
-            self.opt_speed = gui.add_number("Speed (m/s)", initial_value=0.75, min=0.3, max=1.5, step=0.01)
+            self.opt_speed = gui.add_number("Speed (m/s)", initial_value=0.5, min=0.3, max=1.5, step=0.01)
             self.opt_length = gui.add_number("Step length (m, 0 = free)", initial_value=0.0, min=0.0, max=0.95,
                                              step=0.01)
             self.opt_objective = gui.add_dropdown("Objective", OBJECTIVES, initial_value="scot")
