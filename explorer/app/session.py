@@ -21,10 +21,7 @@ from .views import Settings, WalkView, sample_at, walk_view
 
 __all__ = ["Session", "Listener", "Clock", "OBJECTIVES"]
 
-try:
-    from ..optimize import OBJECTIVES as OBJECTIVES
-except ImportError:  # the optimiser is not in this build: the objectives it will offer
-    OBJECTIVES = ("scot", "torque2", "max-coupling", "min-coupling")
+from ..optimize import OBJECTIVES
 
 
 @dataclass
