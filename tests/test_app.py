@@ -225,11 +225,20 @@ def test_optimise_rejects_an_unknown_objective(session):
 def test_optimise_adds_the_new_gait(session):
     pytest.importorskip("explorer.optimize", reason="optimiser not merged yet")
     s, rec = session
-    assert s.start_optimise(speed=0.75, step_length=None, objective="scot")
+    assert s.start_optimise(speed=0.5, step_length=None, objective="scot")
     assert rec.done.wait(600)
     outcome = rec.outcomes[-1]
     assert outcome.status == "done", outcome.message
-    if rec.gaits:
-        assert rec.gaits[-1][1] in s.catalog.names()
-    else:  # a failed solve is explained, never added
-        assert rec.messages[-1][1] and "optimisation failed" in rec.messages[-1][0]
+    assert rec.gaits, rec.messages
+    name = rec.gaits[-1][1]
+    assert name in s.catalog.names() and s.catalog.get(name).solver["success"] is True
+
+
+def test_an_infeasible_request_is_explained_and_adds_no_gait(session):
+    pytest.importorskip("explorer.optimize", reason="optimiser not merged yet")
+    s, rec = session
+    names = s.catalog.names()
+    assert s.start_optimise(speed=0.75, step_length=0.95, objective="scot")  # period 1.27 s > 1.20 s
+    assert rec.done.wait(300)
+    assert s.catalog.names() == names
+    assert rec.messages[-1][1] and "optimisation" in rec.messages[-1][0]

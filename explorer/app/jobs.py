@@ -45,8 +45,9 @@ def _run(target: Callable[[Any, Reporter], Any], args: Any, out: Any) -> None:
 
     try:
         out.put(("done", target(args, report), ""))
-    except BaseException as exc:  # the worker reports every failure as data
-        out.put(("failed", None, f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))
+    except BaseException as exc:  # the worker reports every failure as data (the traceback goes to its stderr)
+        traceback.print_exc()
+        out.put(("failed", None, f"{type(exc).__name__}: {exc}"))
 
 
 class Job:

@@ -1,0 +1,87 @@
+"""Explorer app benchmark: slider-to-plot latency and animation frame rate (measured, not asserted).
+
+1. Server side: ``Session.set_param`` (re-simulate the walk and repack the plot data), median of 20
+   slider moves.
+2. In the browser (Playwright + Chromium at /usr/bin/chromium, when available): from typing a new
+   hip mass into the slider's box to the page showing the new walk's number, median of 5; and the
+   animation frame rate: frames the server pushed per second to the page, and frames the browser
+   drew per second (requestAnimationFrame), over 5 s.
+
+Run: ``python3 benchmarks/app.py`` (about a minute).
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import statistics
+import time
+
+
+def server_latency() -> None:
+    from explorer.app.session import Session
+    from explorer.app.views import Settings
+
+    s = Session(gait="passive-0.05")
+    s.settings = Settings()
+    s.resimulate()
+    times = []
+    for k in range(20):
+        t0 = time.perf_counter()
+        s.set_param("mH", 10.0 + 0.1 * (k + 1))
+        times.append(time.perf_counter() - t0)
+    print(f"server: slider move to new plot data, median {1000 * statistics.median(times):.1f} ms, "
+          f"max {1000 * max(times):.1f} ms ({s.settings.steps} steps per walk, 20 moves)")
+
+
+def browser() -> None:
+    if not os.path.exists("/usr/bin/chromium"):
+        print("browser: skipped (/usr/bin/chromium is missing)")
+        return
+    from playwright.sync_api import sync_playwright
+
+    from explorer.app.server import ExplorerServer
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = int(sock.getsockname()[1])
+    app = ExplorerServer("127.0.0.1", port, gait="passive-0.05")
+    args = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+            "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+    try:
+        with sync_playwright() as p:
+            b = p.chromium.launch(executable_path="/usr/bin/chromium", args=args)
+            page = b.new_page(viewport={"width": 1500, "height": 950})
+            page.goto(app.url)
+            page.get_by_text("walk #1").wait_for(timeout=60_000)
+            ui = next(iter(app.clients.values()))
+            f0, t0 = ui.frames, time.perf_counter()
+            drawn = page.evaluate("""() => new Promise(done => { let n = 0; const t0 = performance.now();
+                const f = () => { n++; if (performance.now() - t0 < 5000) requestAnimationFrame(f);
+                                  else done(n / ((performance.now() - t0) / 1000)); };
+                requestAnimationFrame(f); })""")
+            pushed = (ui.frames - f0) / (time.perf_counter() - t0)
+            print(f"animation: server pushed {pushed:.1f} frames/s (target 30), browser drew {drawn:.1f} frames/s "
+                  "(software WebGL, headless)")
+            page.get_by_role("tab", name="Model").click()
+            row = page.get_by_text("mH (kg)", exact=True).locator("xpath=ancestor::div[3]")
+            box = row.locator("input.mantine-NumberInput-input").first
+            times = []
+            for k in range(5):
+                n = ui.plots.revision
+                t0 = time.perf_counter()
+                box.fill(str(11 + k))
+                box.press("Enter")
+                page.get_by_text(f"walk #{n + 1}").wait_for(state="attached", timeout=30_000)
+                times.append(time.perf_counter() - t0)
+            print(f"browser: slider move to updated page, median {1000 * statistics.median(times):.0f} ms, "
+                  f"max {1000 * max(times):.0f} ms (5 moves, animation playing)")
+            b.close()
+    finally:
+        app.stop()
+
+
+if __name__ == "__main__":
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    server_latency()
+    browser()

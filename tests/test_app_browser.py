@@ -1,0 +1,157 @@
+"""Real-browser tests of the explorer: Playwright driving Debian's Chromium (``/usr/bin/chromium``).
+
+Screenshots are saved under ``test-artifacts/app/`` (gitignored)."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+from pathlib import Path
+
+import pytest
+
+sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
+CHROMIUM = "/usr/bin/chromium"
+if not os.path.exists(CHROMIUM):
+    pytest.skip(f"{CHROMIUM} is missing (.ci/run installs it)", allow_module_level=True)
+
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts" / "app"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture(scope="module")
+def app():
+    from explorer.app.server import ExplorerServer
+
+    server = ExplorerServer("127.0.0.1", _free_port(), gait="passive-0.05")
+    yield server
+    server.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def page(browser, app):
+    """One page shared by the single-page tests (opening a page costs seconds with software WebGL)."""
+    pg = _open(browser, app)
+    yield pg
+    pg.close()
+
+
+def _open(browser, app):
+    page = browser.new_page(viewport={"width": 1500, "height": 950})
+    page.goto(app.url)
+    page.get_by_text("walk #1").wait_for(timeout=30_000)
+    return page
+
+
+def _shot(page, name: str) -> None:
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / f"{name}.png"))
+
+
+def _set_number(page, label: str, value: float) -> None:
+    """Type into the number box of a slider or number field, found by its label."""
+    row = page.get_by_text(label, exact=True).locator("xpath=ancestor::div[3]")
+    box = row.locator("input.mantine-NumberInput-input").first
+    box.fill(str(value))
+    box.press("Enter")
+
+
+def _walk_number(page) -> int:
+    text = page.get_by_text("walk #").first.text_content() or ""
+    return int(text.split("walk #")[1].split()[0])
+
+
+def test_page_loads_with_its_controls_and_a_slider_updates_the_plots(page):
+    for label in ("Gait", "Compare with", "Speed", "Time (s)", "Camera follows"):
+        assert page.get_by_text(label, exact=True).count() >= 1, label
+    assert page.get_by_text("closed-loop simulation").count() == 1
+    page.get_by_role("button", name="Pause").click()
+    page.get_by_role("button", name="Play").wait_for()
+    _shot(page, "01-loaded")
+    canvas = page.locator("canvas").nth(1)  # the first uPlot (canvas 0 is the 3D view)
+    before, n0 = canvas.screenshot(), _walk_number(page)
+    page.get_by_role("tab", name="Model").click()
+    t0 = time.perf_counter()
+    _set_number(page, "mH (kg)", 14)
+    page.get_by_text(f"walk #{n0 + 1}").wait_for(state="attached", timeout=10_000)
+    latency = time.perf_counter() - t0
+    page.wait_for_timeout(300)
+    after = canvas.screenshot()
+    assert before != after, "the coupling plot did not change"
+    print(f"browser: slider to updated plot {latency * 1000:.0f} ms")
+    _shot(page, "02-slider-moved")
+    page.get_by_role("tab", name="Plots").click()
+    page.get_by_role("tab", name="Derivation").click()
+    assert page.locator("math").count() >= 8
+    _shot(page, "03-derivation")
+
+
+def test_bad_upload_is_refused_with_the_reason(page, tmp_path):
+    page.get_by_role("tab", name="Files").click()
+    bad = tmp_path / "bad-gait.json"
+    bad.write_text(json.dumps({"format": "coupling-explorer-gait", "version": 1, "name": "x"}))
+    page.locator("input[type=file]").set_input_files(str(bad))
+    page.get_by_text("upload refused").first.wait_for(timeout=10_000)
+    assert page.get_by_text("missing key").count() >= 1
+    _shot(page, "04-bad-upload")
+
+
+def test_roa_estimation_shows_its_figure(page):
+    page.get_by_role("tab", name="Optimise / RoA").click()
+    _set_number(page, "RoA offsets", 3)
+    page.get_by_role("button", name="Estimate RoA").click()
+    page.get_by_text("tightest bound").first.wait_for(timeout=120_000)
+    assert page.get_by_text("RoA of passive-0.05 at phase 40%").count() == 1
+    _shot(page, "05-roa")
+
+
+def test_optimise_adds_a_gait(page):
+    pytest.importorskip("explorer.optimize", reason="optimiser not merged yet")
+    page.get_by_role("tab", name="Optimise / RoA").click()
+    page.get_by_role("button", name="Optimise").click()
+    page.get_by_text("optimise: started").wait_for(timeout=10_000)
+    assert page.get_by_role("button", name="Cancel job").is_enabled()
+    page.get_by_text("optimised gait").first.wait_for(timeout=300_000)
+    page.get_by_role("tab", name="Walk").click()
+    page.get_by_text("scot-0.5", exact=False).first.wait_for(timeout=10_000)
+    _shot(page, "06-optimised")
+
+
+def test_two_pages_have_their_own_sessions_and_keep_animating(browser, app):
+    a, b = _open(browser, app), _open(browser, app)
+    assert len(app.clients) >= 2
+    na, nb = _walk_number(a), _walk_number(b)
+    a.get_by_role("tab", name="Model").click()
+    _set_number(a, "Kd", 20)
+    a.get_by_text(f"walk #{na + 1}").wait_for(state="attached", timeout=10_000)
+    assert _walk_number(b) == nb  # b's session is untouched
+    phase = b.get_by_text("phase:").first
+    p1 = phase.inner_text()
+    b.wait_for_timeout(1200)
+    assert phase.inner_text() != p1, "the second page stopped animating"
+    _shot(a, "07-page-a")
+    _shot(b, "08-page-b")
+    ids = set(app.clients)
+    a.close()
+    deadline = time.time() + 10
+    while len(app.clients) >= len(ids) and time.time() < deadline:
+        time.sleep(0.1)
+    assert len(app.clients) == len(ids) - 1, "closing a tab did not free its session"
+    b.close()
