@@ -15,7 +15,11 @@ from __future__ import annotations
 import os
 import socket
 import statistics
+import sys
 import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
 
 
 def server_latency() -> None:

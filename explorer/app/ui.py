@@ -28,7 +28,7 @@ NO_COMPARE = "(none)"
 # UI ranges of the sliders (the model validates the values itself): (min, max, step)
 SLIDER_RANGES = {"L": (0.5, 1.5, 0.01), "Lc": (0.1, 1.0, 0.01), "m": (0.5, 10.0, 0.1), "mH": (1.0, 30.0, 0.1),
                  "I": (0.0, 0.2, 0.005), "g": (1.0, 20.0, 0.01)}
-CURSOR_PERIOD_S = 0.25  # how often the plots' cursor follows a playing animation
+CURSOR_PERIOD_S = 0.5  # how often the plots' cursor follows a playing animation
 FRAME_PERIOD_S = 1 / 30
 
 
