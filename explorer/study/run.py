@@ -1,0 +1,297 @@
+"""Running a grid study: tasks with warm starts from solved neighbours, results into the store.
+
+The parent process walks the grid in solve order (:meth:`GridSpec.points`), keeps as many solves
+in flight as the backend has slots, and for each task reads the gait of the first solved
+neighbour (:func:`explorer.study.grid.neighbours`) from the store as the warm start. Workers run
+:func:`run_task`, which calls the solve function and turns its result into an :class:`Outcome`
+(a validated gait file text, or a failed attempt). Only the parent writes, one transaction per
+result, so a study stopped at any moment (Ctrl-C, ``kill -9``) resumes exactly where it stopped.
+
+The solve function is injectable: any picklable top-level callable ``solve(task) -> result`` whose
+result has the attributes of :class:`explorer.optimize.OptimizeResult` (``success, status, message,
+gait, iterations, solve_time_s, max_defect, speed, step_length, step_period, scot, j_coup, guess``
+and ``to_json()``). The default, :func:`default_solve`, imports :mod:`explorer.optimize` lazily.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import deque
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..gait import GaitError, gait_text, parse_gait_text
+from .backends import Backend, SerialBackend
+from .grid import GridPoint, GridSpec, neighbours
+from .store import Outcome, ResultStore, StudyKey
+
+__all__ = ["OBJECTIVES", "GridTask", "GridReport", "StudyError", "default_solve", "run_task", "outcome_from_result",
+           "resolve_params", "study_key", "run_grid"]
+
+OBJECTIVES = ("scot", "torque2", "max-coupling", "min-coupling", "max-abs-coupling", "min-abs-coupling")
+MODEL = "two-link"
+POINT_RTOL = 1e-6  # a fixed-(v, D) result must be at the requested point (solver tolerance)
+
+
+class StudyError(RuntimeError):
+    """A study that cannot go on (a backend failure); the message says what to do."""
+
+
+@dataclass(frozen=True)
+class GridTask:
+    """One solve: a grid point of a study, with the gait file text of a solved neighbour, if any."""
+
+    objective: str
+    preset: str
+    params: tuple[tuple[str, float], ...]
+    iv: int
+    iD: int
+    speed: float
+    step_length: float
+    warm_start: str | None = None
+    warm_from: tuple[int, int] | None = None
+    attempt: int = 1
+
+
+def default_solve(task: GridTask) -> Any:
+    """Solve one grid point with :func:`explorer.optimize.optimize_gait` (imported here, lazily)."""
+    from ..optimize import optimize_gait
+
+    warm = None
+    if task.warm_start is not None:
+        warm = parse_gait_text(task.warm_start, source=f"warm start {task.warm_from}")
+    return optimize_gait(speed=task.speed, step_length=task.step_length, objective=task.objective,
+                         params=dict(task.params), warm_start=warm, preset=task.preset)
+
+
+def _num(r: Any, name: str) -> float | None:
+    value = getattr(r, name, None)
+    if value is None or isinstance(value, bool):
+        return None
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _summary(r: Any) -> dict[str, Any]:
+    to_json = getattr(r, "to_json", None)
+    if callable(to_json):
+        data = to_json()
+        if isinstance(data, dict):
+            return data
+    return {}
+
+
+def outcome_from_result(task: GridTask, r: Any) -> Outcome:
+    """The :class:`Outcome` of a solver result: a gait only if the solve succeeded, returned a gait,
+    at the requested point, whose file text reads back; otherwise a failed attempt saying why."""
+    warm_from = None if task.warm_from is None else f"{task.warm_from[0]},{task.warm_from[1]}"
+    common: dict[str, Any] = {
+        "iv": task.iv, "iD": task.iD, "speed": task.speed, "step_length": task.step_length,
+        "step_period": _num(r, "step_period"), "scot": _num(r, "scot"), "j_coup": _num(r, "j_coup"),
+        "iterations": None if _num(r, "iterations") is None else int(r.iterations),
+        "solve_time_s": _num(r, "solve_time_s"), "max_defect": _num(r, "max_defect"),
+        "guess": None if getattr(r, "guess", None) is None else str(r.guess), "warm_from": warm_from,
+        "summary": _summary(r)}
+    status = str(getattr(r, "status", "unknown"))
+    message = str(getattr(r, "message", ""))
+    gait = getattr(r, "gait", None)
+    if not getattr(r, "success", False):
+        return Outcome(ok=False, status=status, message=message, **common)
+    if gait is None:
+        return Outcome(ok=False, status="no-gait", message=f"the solver reported {status!r} but returned no gait",
+                       **common)
+    for name, want in (("speed", task.speed), ("step_length", task.step_length)):
+        got = _num(r, name)
+        if got is None or abs(got - want) > POINT_RTOL * max(1.0, abs(want)):
+            return Outcome(ok=False, status="wrong-point",
+                           message=f"the solver returned {name} = {got!r}, the task asked for {want!r}", **common)
+    text = gait_text(gait)
+    try:
+        parse_gait_text(text, source="result")
+    except GaitError as exc:
+        return Outcome(ok=False, status="invalid-gait", message=f"the solved gait does not read back: {exc}", **common)
+    return Outcome(ok=True, status=status, message=message, gait_json=text, **common)
+
+
+def run_task(solve: Callable[[GridTask], Any], task: GridTask) -> Outcome:
+    """Run in a worker: solve one task; an exception of the solver becomes a failed attempt
+    (``status = 'error'``). Ctrl-C and other non-``Exception`` errors propagate."""
+    t0 = time.perf_counter()
+    try:
+        result = solve(task)
+    except Exception as exc:  # noqa: BLE001 - a solver bug at one point must not stop the grid
+        return Outcome(iv=task.iv, iD=task.iD, ok=False, status="error", message=f"{type(exc).__name__}: {exc}",
+                       speed=task.speed, step_length=task.step_length,
+                       solve_time_s=time.perf_counter() - t0,
+                       warm_from=None if task.warm_from is None else f"{task.warm_from[0]},{task.warm_from[1]}")
+    return outcome_from_result(task, result)
+
+
+def resolve_params(params: Mapping[str, float] | None) -> dict[str, float]:
+    """The full, validated parameter set of the two-link model with ``params`` overriding defaults
+    (raises :class:`explorer.model.ModelError` naming a bad parameter)."""
+    from ..model import load_model
+
+    model = load_model(MODEL)
+    p = model.parameters(dict(params or {}))
+    return {k: float(v) for k, v in zip(model.parameter_names, p)}
+
+
+def study_key(store: ResultStore, grid: GridSpec, *, objective: str, preset: str,
+              params: Mapping[str, float] | None) -> StudyKey:
+    """The store key of a study (registers its full parameter set in the store)."""
+    fp = store.register_params(resolve_params(params))
+    return StudyKey(objective, preset, fp, grid.dv_text, grid.dD_text)
+
+
+@dataclass
+class GridReport:
+    """What a run did and where the study stands."""
+
+    store: str
+    key: StudyKey
+    grid_size: int
+    solved: int = 0  # stored solved gaits of this grid (all runs)
+    failed: int = 0  # stored failed attempts of this grid (all runs)
+    run_solved: int = 0
+    run_failed: int = 0
+    left: int = 0  # grid points with no stored result (failed attempts not counted as left)
+    interrupted: bool = False
+    elapsed_s: float = 0.0
+    backend: str = "serial"
+    warm_started: int = 0
+    notes: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"store": self.store, "objective": self.key.objective, "preset": self.key.preset,
+                "params_fp": self.key.params_fp, "dv": self.key.dv, "dD": self.key.dD, "grid_size": self.grid_size,
+                "solved": self.solved, "failed": self.failed, "left": self.left, "run_solved": self.run_solved,
+                "run_failed": self.run_failed, "warm_started": self.warm_started, "interrupted": self.interrupted,
+                "elapsed_s": self.elapsed_s, "backend": self.backend}
+
+
+class _Progress:
+    """A tqdm bar on stderr with solved/failed counts and the time left (or nothing when quiet)."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.bar: Any = None
+        if enabled and total > 0:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, file=sys.stderr, unit="gait", desc="grid", dynamic_ncols=True,
+                            smoothing=0.05)
+
+    def update(self, solved: int, failed: int) -> None:
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"solved {solved}, failed {failed}", refresh=False)
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", preset: str = "spec",
+             params: Mapping[str, float] | None = None, solve: Callable[[GridTask], Any] = default_solve,
+             backend: Backend | None = None, limit: int | None = None, retry_failed: bool = False,
+             progress: bool = True) -> GridReport:
+    """Solve the points of ``grid`` that have no stored result (and, with ``retry_failed``, those
+    whose stored attempt failed), at most ``limit`` of them, into ``store``.
+
+    Returns a :class:`GridReport`; on Ctrl-C the report has ``interrupted = True`` (everything that
+    finished is stored, nothing half-written). Raises :class:`StudyError` if the backend fails.
+    """
+    if limit is not None and limit < 0:
+        raise ValueError(f"limit = {limit} must be >= 0")
+    be: Backend = backend if backend is not None else SerialBackend()
+    t0 = time.perf_counter()
+    key = study_key(store, grid, objective=objective, preset=preset, params=params)
+    param_items = tuple(sorted((str(k), float(v)) for k, v in (params or {}).items()))
+    points = grid.points()
+    states = store.states(key)
+    solved = {k for k, (ok, _) in states.items() if ok}
+    todo: deque[GridPoint] = deque(p for p in points if (p.iv, p.iD) not in states
+                                   or (retry_failed and not states[(p.iv, p.iD)][0]))
+    if limit is not None:
+        todo = deque(list(todo)[:limit])
+    report = GridReport(str(store.path), key, len(points), backend=be.name)
+    in_grid = {(p.iv, p.iD) for p in points}
+
+    def counts() -> None:
+        now = store.states(key)
+        report.solved = sum(1 for k in in_grid if now.get(k, (False, 0))[0])
+        report.failed = sum(1 for k in in_grid if k in now and not now[k][0])
+        report.left = len(points) - report.solved - report.failed
+
+    bar = _Progress(len(todo), progress)
+    inflight: dict[Any, GridPoint] = {}
+
+    def task_for(p: GridPoint) -> GridTask:
+        warm_text, warm_from = None, None
+        for nb in neighbours(p.iv, p.iD):
+            if nb in solved:
+                warm_text = store.gait_text(key, *nb)
+                if warm_text is not None:
+                    warm_from = nb
+                    break
+        attempt = states[(p.iv, p.iD)][1] + 1 if (p.iv, p.iD) in states else 1
+        return GridTask(objective, preset, param_items, p.iv, p.iD, p.speed, p.step_length, warm_text, warm_from,
+                        attempt)
+
+    def record(fut: Any) -> None:
+        p = inflight.pop(fut)
+        try:
+            outcome: Outcome = fut.result()
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:
+            raise StudyError(f"the {be.name} backend failed on the point v = {p.speed}, D = {p.step_length} "
+                             f"({type(exc).__name__}: {exc}); what finished is stored: re-run the same command "
+                             "to resume") from exc
+        store.put(key, outcome)
+        if outcome.ok:
+            solved.add((p.iv, p.iD))
+            report.run_solved += 1
+        else:
+            report.run_failed += 1
+        bar.update(report.run_solved, report.run_failed)
+
+    try:
+        try:
+            while todo or inflight:
+                while todo and len(inflight) < be.slots:
+                    p = todo.popleft()
+                    task = task_for(p)
+                    report.warm_started += task.warm_start is not None
+                    inflight[be.submit(run_task, solve, task)] = p
+                if inflight:
+                    for fut in be.wait_any(list(inflight)):
+                        record(fut)
+        except KeyboardInterrupt:
+            report.interrupted = True
+            be.drain(list(inflight))
+            for fut in [f for f in inflight if f.done() and not f.cancelled()]:
+                try:
+                    record(fut)
+                except StudyError:
+                    pass  # a solve stopped by the interrupt is not a result
+            be.close(cancel=True)
+        else:
+            be.close(cancel=False)
+    except BaseException:
+        try:
+            be.close(cancel=True)
+        except Exception:  # noqa: BLE001 - already failing; report the first error
+            pass
+        raise
+    finally:
+        bar.close()
+    counts()
+    report.elapsed_s = time.perf_counter() - t0
+    return report

@@ -1,0 +1,414 @@
+"""The result store of a grid study: one SQLite file, one transaction per gait result.
+
+Schema (version :data:`SCHEMA_VERSION`):
+
+- ``store_schema(format, version)``: one row, ``format = 'coupling-explorer-result-store'``;
+- ``params(params_fp, params_json)``: the full model parameter set behind each fingerprint;
+- ``results``: one row per grid point and study, keyed by
+  ``(objective, preset, params_fp, dv, dD, iv, iD)``, where ``v = iv * dv`` and ``D = iD * dD``
+  (:mod:`explorer.study.grid`). ``ok = 1`` rows are solved gaits and hold the full gait file text
+  (:func:`explorer.gait.gait_text`) in ``gait_json``; ``ok = 0`` rows are failed attempts, with the
+  solver's status and message and no gait (a ``CHECK`` constraint enforces ``gait_json IS NULL``).
+  Both carry the summary columns ``speed, step_length, step_period, scot, j_coup, iterations,
+  solve_time_s, status`` and a JSON solver summary.
+
+The file is in WAL mode with ``synchronous = NORMAL``: a committed result survives a killed process
+(``kill -9``), an interrupted transaction leaves nothing, and readers never block the writer. Only
+one process (the study's parent) writes. Nothing read from a store is unpickled or evaluated: gaits
+are parsed and validated by :func:`explorer.gait.parse_gait_text`.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import sqlite3
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+from ..gait import Gait, atomic_write_text, parse_gait_text
+
+__all__ = ["SCHEMA_VERSION", "STORE_FORMAT", "StoreError", "StudyKey", "Outcome", "StoredResult", "ResultStore",
+           "params_fingerprint", "json_safe", "CSV_COLUMNS"]
+
+SCHEMA_VERSION = 1
+STORE_FORMAT = "coupling-explorer-result-store"
+SQLITE_MAGIC = b"SQLite format 3\x00"
+
+_SCHEMA = """
+CREATE TABLE store_schema (
+    format  TEXT NOT NULL,
+    version INTEGER NOT NULL
+);
+CREATE TABLE params (
+    params_fp   TEXT PRIMARY KEY,
+    params_json TEXT NOT NULL
+);
+CREATE TABLE results (
+    objective    TEXT NOT NULL,
+    preset       TEXT NOT NULL,
+    params_fp    TEXT NOT NULL REFERENCES params(params_fp),
+    dv           TEXT NOT NULL,
+    dD           TEXT NOT NULL,
+    iv           INTEGER NOT NULL,
+    iD           INTEGER NOT NULL,
+    ok           INTEGER NOT NULL CHECK (ok IN (0, 1)),
+    status       TEXT NOT NULL,
+    message      TEXT NOT NULL,
+    speed        REAL NOT NULL,
+    step_length  REAL NOT NULL,
+    step_period  REAL,
+    scot         REAL,
+    j_coup       REAL,
+    iterations   INTEGER,
+    solve_time_s REAL,
+    max_defect   REAL,
+    guess        TEXT,
+    warm_from    TEXT,
+    attempts     INTEGER NOT NULL DEFAULT 1,
+    summary_json TEXT NOT NULL,
+    gait_json    TEXT,
+    updated_at   TEXT NOT NULL,
+    PRIMARY KEY (objective, preset, params_fp, dv, dD, iv, iD),
+    CHECK ((ok = 1 AND gait_json IS NOT NULL) OR (ok = 0 AND gait_json IS NULL))
+);
+"""
+
+CSV_COLUMNS = ("objective", "preset", "params_fp", "dv", "dD", "iv", "iD", "ok", "status", "speed", "step_length",
+               "step_period", "scot", "j_coup", "iterations", "solve_time_s", "max_defect", "guess", "warm_from",
+               "attempts", "message")
+
+
+class StoreError(Exception):
+    """A file that cannot be used as a result store; the message says what to do."""
+
+
+def params_fingerprint(params: Mapping[str, float]) -> str:
+    """A short, stable fingerprint of a full parameter set (sorted names, exact float reprs)."""
+    canon = json.dumps({k: float(v) for k, v in sorted(params.items())}, sort_keys=True)
+    return hashlib.sha256(canon.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class StudyKey:
+    """Which study a result belongs to: everything but the grid point."""
+
+    objective: str
+    preset: str
+    params_fp: str
+    dv: str
+    dD: str
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one solve produced, ready to store: a gait (``ok``) or a failed attempt (no gait)."""
+
+    iv: int
+    iD: int
+    ok: bool
+    status: str
+    message: str
+    speed: float
+    step_length: float
+    step_period: float | None = None
+    scot: float | None = None
+    j_coup: float | None = None
+    iterations: int | None = None
+    solve_time_s: float | None = None
+    max_defect: float | None = None
+    guess: str | None = None
+    warm_from: str | None = None
+    summary: Mapping[str, Any] | None = None
+    gait_json: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.ok and not self.gait_json:
+            raise ValueError("a successful outcome needs its gait text")
+        if not self.ok and self.gait_json is not None:
+            raise ValueError("a failed outcome has no gait")
+
+
+@dataclass(frozen=True)
+class StoredResult:
+    """One row of the store without its gait text (see :meth:`ResultStore.gait`)."""
+
+    key: StudyKey
+    iv: int
+    iD: int
+    ok: bool
+    status: str
+    message: str
+    speed: float
+    step_length: float
+    step_period: float | None
+    scot: float | None
+    j_coup: float | None
+    iterations: int | None
+    solve_time_s: float | None
+    max_defect: float | None
+    guess: str | None
+    warm_from: str | None
+    attempts: int
+
+
+def json_safe(obj: Any) -> Any:
+    """``obj`` with non-finite floats replaced by ``None`` and tuples by lists (strict JSON)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, Mapping):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    if obj is None or isinstance(obj, str | int | bool):
+        return obj
+    try:
+        return json_safe(float(obj))  # NumPy scalars
+    except (TypeError, ValueError):
+        return str(obj)
+
+
+def _finite_or_none(x: Any) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _check_file(path: Path) -> bool:
+    """Whether ``path`` already holds data; raises :class:`StoreError` for a file that is not SQLite."""
+    if not path.exists():
+        return False
+    if path.is_dir():
+        raise StoreError(f"{path} is a directory; give --store a file name")
+    if path.stat().st_size == 0:
+        return False
+    with path.open("rb") as fh:
+        head = fh.read(len(SQLITE_MAGIC))
+    if head != SQLITE_MAGIC:
+        raise StoreError(f"{path} is not a result store (not an SQLite database); give --store a new file name")
+    return True
+
+
+class ResultStore:
+    """A grid study's SQLite result store. Open with :meth:`open`; use as a context manager."""
+
+    def __init__(self, path: Path, conn: sqlite3.Connection) -> None:
+        self.path = path
+        self._conn = conn
+
+    @classmethod
+    def open(cls, path: str | Path, *, create: bool = True) -> ResultStore:
+        """Open (or, with ``create``, create) a store; :class:`StoreError` if the file is not a store
+        or has another schema version."""
+        p = Path(path)
+        existed = _check_file(p)
+        if not existed and not create:
+            raise StoreError(f"no result store at {p}; run `coupling-explorer study grid --store {p}` first")
+        if not existed and not p.parent.exists():
+            raise StoreError(f"the directory of --store {p} does not exist")
+        try:
+            conn = sqlite3.connect(p, isolation_level=None, timeout=30.0)
+        except sqlite3.Error as exc:
+            raise StoreError(f"cannot open result store {p}: {exc}") from None
+        store = cls(p, conn)
+        try:
+            store._prepare(existed)
+        except sqlite3.DatabaseError as exc:
+            conn.close()
+            raise StoreError(f"{p} is not a usable result store ({exc}); give --store a new file name") from None
+        except BaseException:
+            conn.close()
+            raise
+        return store
+
+    def _prepare(self, existed: bool) -> None:
+        c = self._conn
+        c.execute("PRAGMA busy_timeout = 30000")
+        tables = {r[0] for r in c.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        if "store_schema" not in tables:
+            if tables:
+                raise StoreError(f"{self.path} is an SQLite database but not a coupling-explorer result store "
+                                 f"(tables: {', '.join(sorted(tables))}); give --store a new file name")
+            if c.execute("PRAGMA journal_mode = WAL").fetchone()[0].lower() != "wal":
+                raise StoreError(f"cannot put {self.path} in WAL mode (a network file system?); use a local file")
+            c.execute("BEGIN IMMEDIATE")
+            try:
+                again = {r[0] for r in c.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+                if not again:  # nobody created it meanwhile
+                    for stmt in _SCHEMA.split(";"):
+                        if stmt.strip():
+                            c.execute(stmt)
+                    c.execute("INSERT INTO store_schema (format, version) VALUES (?, ?)",
+                              (STORE_FORMAT, SCHEMA_VERSION))
+                c.execute("COMMIT")
+            except BaseException:
+                c.execute("ROLLBACK")
+                raise
+        row = c.execute("SELECT format, version FROM store_schema").fetchall()
+        if len(row) != 1 or row[0][0] != STORE_FORMAT:
+            raise StoreError(f"{self.path} is not a coupling-explorer result store (bad store_schema table); "
+                             "give --store a new file name")
+        version = row[0][1]
+        if version != SCHEMA_VERSION:
+            raise StoreError(f"{self.path} has store schema version {version!r}, this version of coupling-explorer "
+                             f"reads version {SCHEMA_VERSION}; use a matching version or a new --store file")
+        if c.execute("PRAGMA journal_mode").fetchone()[0].lower() != "wal":
+            c.execute("PRAGMA journal_mode = WAL")
+        c.execute("PRAGMA synchronous = NORMAL")
+
+    # lifecycle ---------------------------------------------------------------------------------
+    def close(self) -> None:
+        self._conn.close()
+
+    def __enter__(self) -> ResultStore:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    # writing -----------------------------------------------------------------------------------
+    def register_params(self, params: Mapping[str, float]) -> str:
+        """Record a full parameter set; returns its fingerprint."""
+        fp = params_fingerprint(params)
+        text = json.dumps({k: float(v) for k, v in sorted(params.items())}, sort_keys=True)
+        with self._transaction():
+            self._conn.execute("INSERT OR IGNORE INTO params (params_fp, params_json) VALUES (?, ?)", (fp, text))
+        return fp
+
+    def put(self, key: StudyKey, outcome: Outcome) -> None:
+        """Store one result in one transaction. A solved gait is never replaced; a failed attempt is
+        replaced by a newer attempt (``attempts`` counts them)."""
+        o = outcome
+        summary = json.dumps(json_safe(dict(o.summary or {})), sort_keys=True, allow_nan=False)
+        row = (key.objective, key.preset, key.params_fp, key.dv, key.dD, int(o.iv), int(o.iD), int(bool(o.ok)),
+               str(o.status), str(o.message), float(o.speed), float(o.step_length), _finite_or_none(o.step_period),
+               _finite_or_none(o.scot), _finite_or_none(o.j_coup), None if o.iterations is None else int(o.iterations),
+               _finite_or_none(o.solve_time_s), _finite_or_none(o.max_defect), o.guess, o.warm_from, summary,
+               o.gait_json, datetime.now(UTC).isoformat(timespec="seconds"))
+        with self._transaction():
+            self._conn.execute(
+                "INSERT INTO results (objective, preset, params_fp, dv, dD, iv, iD, ok, status, message, speed, "
+                "step_length, step_period, scot, j_coup, iterations, solve_time_s, max_defect, guess, warm_from, "
+                "summary_json, gait_json, updated_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, "
+                "?, ?, ?, ?) "
+                "ON CONFLICT (objective, preset, params_fp, dv, dD, iv, iD) DO UPDATE SET "
+                "ok = excluded.ok, status = excluded.status, message = excluded.message, speed = excluded.speed, "
+                "step_length = excluded.step_length, step_period = excluded.step_period, scot = excluded.scot, "
+                "j_coup = excluded.j_coup, iterations = excluded.iterations, solve_time_s = excluded.solve_time_s, "
+                "max_defect = excluded.max_defect, guess = excluded.guess, warm_from = excluded.warm_from, "
+                "summary_json = excluded.summary_json, gait_json = excluded.gait_json, "
+                "updated_at = excluded.updated_at, attempts = results.attempts + 1 "
+                "WHERE results.ok = 0", row)
+
+    class _Tx:
+        def __init__(self, conn: sqlite3.Connection) -> None:
+            self.conn = conn
+
+        def __enter__(self) -> None:
+            self.conn.execute("BEGIN IMMEDIATE")
+
+        def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                     tb: TracebackType | None) -> None:
+            self.conn.execute("COMMIT" if exc_type is None else "ROLLBACK")
+
+    def _transaction(self) -> ResultStore._Tx:
+        return ResultStore._Tx(self._conn)
+
+    # reading -----------------------------------------------------------------------------------
+    @staticmethod
+    def _where(key: StudyKey | None) -> tuple[str, tuple[Any, ...]]:
+        if key is None:
+            return "", ()
+        return ("WHERE objective = ? AND preset = ? AND params_fp = ? AND dv = ? AND dD = ?",
+                (key.objective, key.preset, key.params_fp, key.dv, key.dD))
+
+    def states(self, key: StudyKey) -> dict[tuple[int, int], tuple[bool, int]]:
+        """``{(iv, iD): (ok, attempts)}`` for every stored point of a study."""
+        where, args = self._where(key)
+        cur = self._conn.execute(f"SELECT iv, iD, ok, attempts FROM results {where}", args)
+        return {(iv, iD): (bool(ok), int(n)) for iv, iD, ok, n in cur}
+
+    def gait_text(self, key: StudyKey, iv: int, iD: int) -> str | None:
+        """The stored gait file text at a point, or ``None`` (not solved, or a failed attempt)."""
+        where, args = self._where(key)
+        row = self._conn.execute(f"SELECT gait_json FROM results {where} AND iv = ? AND iD = ? AND ok = 1",
+                                 (*args, iv, iD)).fetchone()
+        return None if row is None else str(row[0])
+
+    def gait(self, key: StudyKey, iv: int, iD: int) -> Gait | None:
+        """The solved gait at a point, parsed and validated; ``None`` where there is none (failed
+        attempts are never returned as gaits)."""
+        text = self.gait_text(key, iv, iD)
+        return None if text is None else parse_gait_text(text, source=f"{self.path.name}[{iv},{iD}]")
+
+    def results(self, key: StudyKey | None = None, *, ok: bool | None = None) -> list[StoredResult]:
+        """Rows (without gait text), ordered by study and point; ``ok`` filters solved or failed."""
+        where, args = self._where(key)
+        if ok is not None:
+            where = (where + " AND" if where else "WHERE") + " ok = ?"
+            args = (*args, int(ok))
+        cur = self._conn.execute(
+            "SELECT objective, preset, params_fp, dv, dD, iv, iD, ok, status, message, speed, step_length, "
+            "step_period, scot, j_coup, iterations, solve_time_s, max_defect, guess, warm_from, attempts "
+            f"FROM results {where} ORDER BY objective, preset, params_fp, dv, dD, iv, iD", args)
+        return [StoredResult(StudyKey(*r[:5]), r[5], r[6], bool(r[7]), *r[8:]) for r in cur]
+
+    def gaits(self, key: StudyKey) -> Iterator[tuple[int, int, Gait]]:
+        """Every solved gait of a study, parsed and validated (failed attempts are skipped)."""
+        where, args = self._where(key)
+        cur = self._conn.execute(f"SELECT iv, iD, gait_json FROM results {where} AND ok = 1 ORDER BY iv, iD", args)
+        for iv, iD, text in cur.fetchall():
+            yield iv, iD, parse_gait_text(text, source=f"{self.path.name}[{iv},{iD}]")
+
+    def params(self, params_fp: str) -> dict[str, float]:
+        row = self._conn.execute("SELECT params_json FROM params WHERE params_fp = ?", (params_fp,)).fetchone()
+        if row is None:
+            raise StoreError(f"{self.path}: no parameter set with fingerprint {params_fp}")
+        data = json.loads(row[0])
+        return {str(k): float(v) for k, v in data.items()}
+
+    def count(self, key: StudyKey | None = None) -> tuple[int, int]:
+        """``(solved, failed)`` row counts (of one study, or of the whole store)."""
+        where, args = self._where(key)
+        row = self._conn.execute(f"SELECT COALESCE(SUM(ok), 0), COUNT(*) - COALESCE(SUM(ok), 0) FROM results {where}",
+                                 args).fetchone()
+        return int(row[0]), int(row[1])
+
+    def integrity_check(self) -> str:
+        return str(self._conn.execute("PRAGMA integrity_check").fetchone()[0])
+
+    # export ------------------------------------------------------------------------------------
+    def csv_text(self, key: StudyKey | None = None) -> str:
+        """Every row as CSV (:data:`CSV_COLUMNS`; failed attempts have ``ok = 0`` and empty figures)."""
+        return self._csv(key)[0]
+
+    def _csv(self, key: StudyKey | None) -> tuple[str, int]:
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(CSV_COLUMNS)
+        rows = self.results(key)
+        for r in rows:
+            values = {"objective": r.key.objective, "preset": r.key.preset, "params_fp": r.key.params_fp,
+                      "dv": r.key.dv, "dD": r.key.dD, "iv": r.iv, "iD": r.iD, "ok": int(r.ok), "status": r.status,
+                      "speed": r.speed, "step_length": r.step_length, "step_period": r.step_period, "scot": r.scot,
+                      "j_coup": r.j_coup, "iterations": r.iterations, "solve_time_s": r.solve_time_s,
+                      "max_defect": r.max_defect, "guess": r.guess, "warm_from": r.warm_from,
+                      "attempts": r.attempts, "message": r.message}
+            w.writerow(["" if values[c] is None else (repr(values[c]) if isinstance(values[c], float) else values[c])
+                        for c in CSV_COLUMNS])
+        return buf.getvalue(), len(rows)
+
+    def export_csv(self, out: str | Path, key: StudyKey | None = None) -> int:
+        """Write :meth:`csv_text` atomically to ``out``; returns the number of rows."""
+        text, n = self._csv(key)
+        atomic_write_text(out, text)
+        return n
