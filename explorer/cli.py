@@ -5,7 +5,9 @@ Subcommands (each documented by ``--help``):
 - ``derive --model NAME --format latex|markdown|json [--out FILE]``: the derivation walkthrough;
 - ``export --model NAME --lang numpy|c|casadi|octave --out DIR``: generated code;
 - ``eval --model NAME --q ... --dq ... [--param NAME=VALUE ...] --json``: numbers at one state;
-- ``passive --slope RAD [--param NAME=VALUE ...] --json``: the passive limit cycle on a slope.
+- ``passive --slope RAD [--param NAME=VALUE ...] --json``: the passive limit cycle on a slope;
+- ``study grid --objective NAME --store FILE [...]`` and ``study export --store FILE --csv OUT``: a grid
+  study of gait optimisations into a resumable result store, and its CSV export.
 
 Bad input exits with status 2 and a one-line message naming what is wrong.
 """
@@ -71,6 +73,7 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--slope", type=float, required=True, help="downhill slope in rad, in (0, 0.5)")
     w.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter")
     w.add_argument("--json", action="store_true", help="print one JSON object")
+    _study_parser(sub)
     return p
 
 
@@ -153,12 +156,127 @@ def _overview() -> int:
     return 0
 
 
+# --- study: grid studies into a result store ---------------------------------------------------------
+
+
+def _study_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    from .study.run import OBJECTIVES
+
+    s = sub.add_parser("study", help="grid studies of gait optimisations (resumable result store)")
+    ssub = s.add_subparsers(dest="study_command", parser_class=_Parser)
+    g = ssub.add_parser("grid", help="solve the speed x step-length grid of SPEC section 3 into a store",
+                        description="Solve every grid point with 0.50 <= T = D/v <= 1.20 s, warm-started from "
+                        "solved neighbours, into a SQLite result store. Re-running the same command resumes "
+                        "where it stopped (Ctrl-C or kill -9).")
+    g.add_argument("--objective", required=True, choices=OBJECTIVES)
+    g.add_argument("--preset", default="spec", help="constraint preset (default: spec)")
+    g.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter")
+    g.add_argument("--dv", type=float, default=0.005, help="speed spacing in m/s (default 0.005)")
+    g.add_argument("--dD", type=float, default=0.01, help="step-length spacing in m (default 0.01)")
+    g.add_argument("--speed-range", default="0.5:1.0", metavar="LO:HI", help="speeds in m/s (default 0.5:1.0)")
+    g.add_argument("--length-range", default="0.3:0.95", metavar="LO:HI",
+                   help="step lengths in m (default 0.3:0.95)")
+    g.add_argument("--store", type=Path, required=True, help="result store file (created if missing)")
+    where = g.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="local worker processes (default: the number of CPUs)")
+    where.add_argument("--cluster", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
+    g.add_argument("--limit", type=int, metavar="K", help="solve at most K gaits in this run")
+    g.add_argument("--retry-failed", action="store_true", help="solve again the points whose attempt failed")
+    g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.add_argument("--json", action="store_true", help="print a JSON summary on standard output")
+    x = ssub.add_parser("export", help="export a result store as CSV (solved gaits and failed attempts)")
+    x.add_argument("--store", type=Path, required=True, help="result store file")
+    x.add_argument("--csv", type=Path, required=True, help="CSV file to write (atomically)")
+
+
+def _range(text: str, option: str) -> tuple[float, float]:
+    lo, sep, hi = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        return float(lo), float(hi)
+    except ValueError:
+        raise UsageError(f"{option} expects LO:HI in numbers, e.g. 0.5:1.0, got {text!r}") from None
+
+
+def _study(args: argparse.Namespace) -> int:
+    from .study.backends import BackendError
+    from .study.grid import GridError
+    from .study.run import StudyError
+    from .study.store import StoreError
+
+    if args.study_command is None:
+        raise UsageError("study needs a subcommand: grid or export (see coupling-explorer study --help)")
+    try:
+        return _study_grid(args) if args.study_command == "grid" else _study_export(args)
+    except (GridError, StoreError, BackendError, StudyError) as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _study_grid(args: argparse.Namespace) -> int:
+    from .study.backends import make_backend
+    from .study.grid import GridError, GridSpec
+    from .study.run import check_default_solver, resolve_params, run_grid
+    from .study.store import ResultStore
+
+    v_lo, v_hi = _range(args.speed_range, "--speed-range")
+    d_lo, d_hi = _range(args.length_range, "--length-range")
+    try:
+        grid = GridSpec(v_min=v_lo, v_max=v_hi, dv=args.dv, d_min=d_lo, d_max=d_hi, dD=args.dD)
+    except GridError as exc:
+        raise UsageError(f"{exc}; choose a positive spacing and LO <= HI ranges") from None
+    if args.limit is not None and args.limit < 0:
+        raise UsageError(f"--limit {args.limit} must be >= 0")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers} must be >= 1")
+    params = _params(args.param)
+    resolve_params(params)  # a bad parameter fails here, before any worker starts
+    resume = f"re-run the same command to resume (coupling-explorer study grid ... --store {args.store})"
+    check_default_solver(args.objective, args.preset)
+    backend = make_backend(workers=args.workers, cluster=args.cluster)
+    try:
+        store = ResultStore.open(args.store)
+    except BaseException:
+        backend.close(cancel=True)
+        raise
+    with store:
+        try:
+            report = run_grid(grid, store, objective=args.objective, preset=args.preset, params=params,
+                              backend=backend, limit=args.limit, retry_failed=args.retry_failed,
+                              progress=not args.quiet)
+        except KeyboardInterrupt:  # outside the solve loop (start-up); the store is consistent
+            print(f"coupling-explorer: interrupted; {resume}", file=sys.stderr)
+            return 130
+    if args.json:
+        print(json.dumps(report.to_json()))
+    line = (f"{report.solved} solved and {report.failed} failed of {report.grid_size} grid points stored in "
+            f"{args.store} ({report.run_solved} solved, {report.run_failed} failed in this run, "
+            f"{report.elapsed_s:.1f} s); {report.left} left")
+    if report.interrupted:
+        print(f"coupling-explorer: interrupted: {line}; {resume}", file=sys.stderr)
+        return 130
+    if not args.quiet or not args.json:
+        print(line + ("; retry failed points with --retry-failed" if report.failed else ""),
+              file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def _study_export(args: argparse.Namespace) -> int:
+    from .study.store import ResultStore
+
+    with ResultStore.open(args.store, create=False) as store:
+        n = store.export_csv(args.csv)
+    print(f"wrote {n} row(s) to {args.csv}", file=sys.stderr)
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
         if args.command is None:
             return _overview()
-        handler = {"derive": _derive, "export": _export, "eval": _eval, "passive": _passive}[args.command]
+        handler = {"derive": _derive, "export": _export, "eval": _eval, "passive": _passive,
+                   "study": _study}[args.command]
         return handler(args)
     except (UsageError, ModelError, KeyError) as exc:
         msg = exc.args[0] if exc.args else str(exc)

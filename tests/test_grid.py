@@ -2,15 +2,39 @@
 
 from __future__ import annotations
 
+import csv
+import json
 import math
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
 import time
 from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
+from explorer.cli import main
 from explorer.gait import Gait
-from explorer.study import GridTask
+from explorer.study import (
+    DEFAULT_GRID_SIZE,
+    GridError,
+    GridSpec,
+    GridTask,
+    Outcome,
+    ResultStore,
+    StoreError,
+    StudyKey,
+    make_backend,
+    run_grid,
+)
+from explorer.study.grid import neighbours
+from explorer.study.run import outcome_from_result, run_task
 
 # --- a cheap deterministic fake solver (top level: picklable for the pool and Dask) ------------------
 
@@ -72,5 +96,358 @@ def fake_solve(task: GridTask) -> FakeResult:
 
 
 def slow_fake_solve(task: GridTask) -> FakeResult:
-    time.sleep(0.003)
+    """The fake with a pause (``GRID_FAKE_SLEEP`` seconds, default 3 ms), so a run can be stopped midway."""
+    time.sleep(float(os.environ.get("GRID_FAKE_SLEEP", "0.003")))
     return fake_solve(task)
+
+
+# --- helpers ------------------------------------------------------------------------------------------
+
+ROOT = Path(__file__).resolve().parent.parent
+TESTS = Path(__file__).resolve().parent
+SMALL = GridSpec(dv=0.05, dD=0.05)  # 11 x 14 lattice points, 108 kept
+
+
+def _key(store: ResultStore, grid: GridSpec = SMALL, objective: str = "scot") -> StudyKey:
+    from explorer.study import study_key
+
+    return study_key(store, grid, objective=objective, preset="spec", params=None)
+
+
+def _figures(store: ResultStore, key: StudyKey) -> dict[tuple[int, int], tuple[Any, ...]]:
+    """What a result is, without the timing and the warm start that depend on scheduling."""
+    return {(r.iv, r.iD): (r.ok, r.status, r.speed, r.step_length, r.step_period, r.scot, r.j_coup, r.iterations)
+            for r in store.results(key)}
+
+
+def _script_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), str(TESTS), env.get("PYTHONPATH", "")])
+    return env
+
+
+# CLI in a subprocess with the fake solver in place of the optimiser (the study runner looks the
+# default solver up at call time); the pool's workers import the fake from this module.
+CLI_WITH_FAKE = """
+import sys
+import explorer.study.run as run
+import test_grid
+run.default_solve = test_grid.slow_fake_solve
+run.check_default_solver = lambda objective, preset: None
+from explorer.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def _cli_with_fake(*args: str, sleep: float = 0.003) -> subprocess.Popen[str]:
+    env = {**_script_env(), "GRID_FAKE_SLEEP": str(sleep)}
+    return subprocess.Popen([sys.executable, "-c", CLI_WITH_FAKE, *args], env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, cwd=ROOT)
+
+
+def _rows(path: Path) -> int:
+    try:
+        with sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=5) as c:
+            return int(c.execute("SELECT COUNT(*) FROM results").fetchone()[0])
+    except sqlite3.Error:
+        return 0
+
+
+def _wait_rows(proc: subprocess.Popen[str], path: Path, n: int) -> None:
+    deadline = time.monotonic() + 120
+    while _rows(path) < n:
+        assert proc.poll() is None, f"the study ended before {n} rows: {proc.communicate()}"
+        assert time.monotonic() < deadline, "no progress in 120 s"
+        time.sleep(0.05)
+
+
+# --- the grid -----------------------------------------------------------------------------------------
+
+
+def test_default_grid_has_the_spec_count_and_respects_every_bound_exactly():
+    g = GridSpec()
+    pts = g.points()
+    assert len(pts) == len(g) == DEFAULT_GRID_SIZE == 4764
+    assert (g.iv_range, g.iD_range) == (range(100, 201), range(30, 96))  # 101 speeds x 66 step lengths
+    kept = {(p.iv, p.iD) for p in pts}
+    assert len(kept) == len(pts)
+    for iv in g.iv_range:  # independent check in exact rationals: kept <=> 1/2 <= D/v <= 6/5
+        for iD in g.iD_range:
+            T = Fraction(iD, 100) / Fraction(iv, 200)
+            assert ((iv, iD) in kept) == (Fraction(1, 2) <= T <= Fraction(6, 5)), (iv, iD)
+    for p in pts:
+        assert p.speed == iv_speed(p.iv) and p.step_length == p.iD / 100
+    assert (pts[0].speed, pts[0].step_length) == (0.5, 0.3)
+    assert (pts[-1].speed, pts[-1].step_length) == (1.0, 0.95)
+
+
+def iv_speed(iv: int) -> float:
+    return float(Fraction(iv, 200))
+
+
+def test_points_on_the_period_bounds_are_kept_where_naive_floats_drop_them():
+    g = GridSpec()
+    kept = {(p.iv, p.iD) for p in g.points()}
+    naive = {(100 + i, 30 + j) for i in range(101) for j in range(66)
+             if 0.5 <= (0.30 + 0.01 * j) / (0.50 + 0.005 * i) <= 1.2}
+    assert naive < kept
+    lost = kept - naive
+    # T = 0.5 s at (0.66, 0.33), (0.82, 0.41), (0.84, 0.42), (0.90, 0.45); T = 1.2 s at (0.70, 0.84), (0.725, 0.87)
+    assert lost == {(132, 33), (164, 41), (168, 42), (180, 45), (140, 84), (145, 87)}
+    assert g.point(132, 33).step_period == 0.5 and g.point(140, 84).step_period == 1.2
+
+
+def test_sub_ranges_share_lattice_indices_and_other_spacings_count_exactly():
+    full = {(p.iv, p.iD): p for p in GridSpec().points()}
+    sub = GridSpec(v_min=0.6, v_max=0.7, d_min=0.5, d_max=0.6).points()
+    assert sub and all(full[(p.iv, p.iD)] == p for p in sub)
+    g = GridSpec(dv=0.01, dD=0.02)
+    expect = sum(1 for iv in range(50, 101) for iD in range(15, 48) if 100 * iv <= 200 * 2 * iD <= 120 * iv * 2)
+    assert len(g) == expect == sum(1 for iv in range(50, 101) for iD in range(15, 48)
+                                   if Fraction(1, 2) <= Fraction(2 * iD, iv) <= Fraction(6, 5))
+
+
+@pytest.mark.parametrize("kwargs", [{"dv": 0.0}, {"dv": -0.005}, {"dD": 0.0}, {"dv": float("nan")},
+                                    {"v_min": 1.0, "v_max": 0.5}, {"d_min": 0.0}, {"t_min": 2.0},
+                                    {"v_min": 0.501, "v_max": 0.502, "dv": 0.005}])
+def test_bad_grids_are_refused(kwargs):
+    with pytest.raises(GridError):
+        GridSpec(**kwargs)
+
+
+def test_solve_order_puts_a_neighbour_of_every_point_first():
+    pts = GridSpec().points()
+    seen: set[tuple[int, int]] = set()
+    for k, p in enumerate(pts):
+        first_two = neighbours(p.iv, p.iD)[:2]
+        assert k == 0 or any(nb in seen for nb in first_two), p
+        seen.add((p.iv, p.iD))
+
+
+# --- the store ----------------------------------------------------------------------------------------
+
+
+def test_store_round_trip_and_failed_attempts_are_never_gaits(tmp_path):
+    with ResultStore.open(tmp_path / "s.db") as store:
+        report = run_grid(SMALL, store, solve=fake_solve, progress=False)
+        key = report.key
+        points = SMALL.points()
+        n_fail = sum(fake_fails(p.iv, p.iD) for p in points)
+        assert 0 < n_fail < len(points)
+        assert (report.solved, report.failed, report.left) == (len(points) - n_fail, n_fail, 0)
+        assert store.count(key) == (len(points) - n_fail, n_fail)
+        for p in points:
+            gait = store.gait(key, p.iv, p.iD)
+            expected = fake_solve(GridTask("scot", "spec", (), p.iv, p.iD, p.speed, p.step_length))
+            if fake_fails(p.iv, p.iD):
+                assert gait is None and store.gait_text(key, p.iv, p.iD) is None
+            else:
+                assert gait is not None and expected.gait is not None
+                assert gait.to_json() == expected.gait.to_json()
+        assert {(iv, iD) for iv, iD, _ in store.gaits(key)} == {(p.iv, p.iD) for p in points
+                                                                  if not fake_fails(p.iv, p.iD)}
+        failed = store.results(key, ok=False)
+        assert {r.status for r in failed} == {"Infeasible_Problem_Detected"}
+        assert all(r.scot is None and r.message == "fake: infeasible" for r in failed)
+        # warm starts come from points stored before, at a lattice neighbour
+        rows = {(r.iv, r.iD): r for r in store.results(key)}
+        order = [(p.iv, p.iD) for p in points]
+        for r in rows.values():
+            if r.warm_from is not None:
+                nb = tuple(int(x) for x in r.warm_from.split(","))
+                assert nb in neighbours(r.iv, r.iD) and rows[nb].ok and order.index(nb) < order.index((r.iv, r.iD))
+        assert sum(r.warm_from is not None for r in rows.values()) >= len(points) - n_fail - 1
+        # a re-run does nothing; --retry-failed solves the failed points again (attempt 2 succeeds)
+        again = run_grid(SMALL, store, solve=fake_solve, progress=False)
+        assert (again.run_solved, again.run_failed) == (0, 0)
+        retry = run_grid(SMALL, store, solve=fake_solve, progress=False, retry_failed=True)
+        assert (retry.run_solved, retry.run_failed, retry.solved, retry.failed) == (n_fail, 0, len(points), 0)
+        assert {r.attempts for r in store.results(key) if fake_fails(r.iv, r.iD)} == {2}
+        # the database refuses a failed row with a gait
+        with pytest.raises(sqlite3.IntegrityError):
+            store._conn.execute("UPDATE results SET ok = 0 WHERE iv = ? AND iD = ?", (points[0].iv, points[0].iD))
+        assert store.integrity_check() == "ok"
+
+
+def test_outcomes_guard_against_bad_solver_results():
+    p = SMALL.points()[3]
+    task = GridTask("scot", "spec", (), p.iv, p.iD, p.speed, p.step_length)
+    good = fake_solve(task)
+    assert outcome_from_result(task, good).ok
+    moved = FakeResult(**{**good.__dict__, "step_length": p.step_length + 0.01})
+    assert outcome_from_result(task, moved).status == "wrong-point"
+    no_gait = FakeResult(**{**good.__dict__, "gait": None})
+    assert outcome_from_result(task, no_gait).status == "no-gait"
+    bad_gait = FakeResult(**{**good.__dict__, "gait": Gait(**{**good.gait.__dict__, "model": "nope"})})
+    bad = outcome_from_result(task, bad_gait)
+    assert (bad.ok, bad.status, bad.gait_json) == (False, "invalid-gait", None)
+    crashed = run_task(_raising_solve, task)
+    assert (crashed.ok, crashed.status) == (False, "error") and "boom" in crashed.message
+    with pytest.raises(ValueError):
+        Outcome(iv=1, iD=1, ok=False, status="x", message="", speed=1.0, step_length=1.0, gait_json="{}")
+
+
+def _raising_solve(task: GridTask) -> FakeResult:
+    raise RuntimeError("boom")
+
+
+def test_not_a_store_and_other_schema_versions_are_refused(tmp_path):
+    text = tmp_path / "notes.txt"
+    text.write_text("hello\n")
+    with pytest.raises(StoreError, match="not a result store"):
+        ResultStore.open(text)
+    other = tmp_path / "other.db"
+    with sqlite3.connect(other) as c:
+        c.execute("CREATE TABLE t (x)")
+    with pytest.raises(StoreError, match="not a coupling-explorer result store"):
+        ResultStore.open(other)
+    path = tmp_path / "s.db"
+    ResultStore.open(path).close()
+    with sqlite3.connect(path) as c:
+        c.execute("UPDATE store_schema SET version = 99")
+    with pytest.raises(StoreError, match="schema version 99"):
+        ResultStore.open(path)
+    with pytest.raises(StoreError, match="no result store"):
+        ResultStore.open(tmp_path / "missing.db", create=False)
+    assert text.read_text() == "hello\n" and not (tmp_path / "missing.db").exists()
+
+
+def test_csv_export_holds_every_row(tmp_path):
+    store_path, out = tmp_path / "s.db", tmp_path / "out" / "grid.csv"
+    with ResultStore.open(store_path) as store:
+        key = run_grid(SMALL, store, solve=fake_solve, progress=False).key
+        rows = {(r.iv, r.iD): r for r in store.results(key)}
+    assert main(["study", "export", "--store", str(store_path), "--csv", str(out)]) == 0
+    with out.open(newline="") as fh:
+        table = list(csv.DictReader(fh))
+    assert len(table) == len(rows) == len(SMALL)
+    for line in table:
+        r = rows[(int(line["iv"]), int(line["iD"]))]
+        assert int(line["ok"]) == r.ok and line["status"] == r.status and line["params_fp"] == key.params_fp
+        assert float(line["speed"]) == r.speed and float(line["step_length"]) == r.step_length
+        if r.ok:
+            assert float(line["scot"]) == r.scot and float(line["j_coup"]) == r.j_coup
+        else:
+            assert line["scot"] == "" and line["j_coup"] == ""
+    assert not [p for p in out.parent.iterdir() if p.name != "grid.csv"]  # no temporary file left
+
+
+# --- interruption ---------------------------------------------------------------------------------------
+
+
+def test_resume_after_kill_9_loses_and_duplicates_nothing(tmp_path):
+    path = tmp_path / "s.db"
+    grid_args = ["study", "grid", "--objective", "scot", "--dv", "0.01", "--dD", "0.01", "--store", str(path),
+                 "--quiet"]
+    grid = GridSpec(dv=0.01, dD=0.01)
+    proc = _cli_with_fake(*grid_args, "--workers", "2")
+    try:
+        _wait_rows(proc, path, 200)
+        os.killpg(proc.pid, signal.SIGKILL)  # the parent and its pool, mid-run
+        proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == -signal.SIGKILL
+    before = _rows(path)
+    assert 200 <= before < len(grid), "the kill should land mid-run"
+    with ResultStore.open(path) as store:
+        assert store.integrity_check() == "ok"
+        report = run_grid(grid, store, solve=fake_solve, progress=False)
+        assert report.run_solved + report.run_failed == len(grid) - before  # nothing redone
+        assert report.left == 0 and report.solved + report.failed == len(grid)
+        (n, distinct) = store._conn.execute("SELECT COUNT(*), COUNT(DISTINCT iv || ',' || iD) FROM results").fetchone()
+        assert n == distinct == len(grid)
+        assert store.integrity_check() == "ok"
+        resumed = _figures(store, report.key)
+    with ResultStore.open(tmp_path / "ref.db") as ref:
+        clean = _figures(ref, run_grid(grid, ref, solve=fake_solve, progress=False).key)
+    assert resumed == clean
+
+
+def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
+    path = tmp_path / "s.db"
+    args = ["study", "grid", "--objective", "scot", "--dv", "0.01", "--dD", "0.01", "--store", str(path), "--quiet"]
+    proc = _cli_with_fake(*args, "--workers", "2")
+    try:
+        _wait_rows(proc, path, 100)
+        os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "resume" in err and "Traceback" not in err
+    stored = _rows(path)
+    assert f"{stored - sum(fake_fails(*k) for k in _keys(path))} solved" in err
+    proc = _cli_with_fake(*args, "--workers", "1", "--json", sleep=0.0)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    summary = json.loads(out)
+    assert summary["run_solved"] + summary["run_failed"] == len(GridSpec(dv=0.01, dD=0.01)) - stored
+    assert summary["left"] == 0 and _rows(path) == len(GridSpec(dv=0.01, dD=0.01))
+
+
+def _keys(path: Path) -> list[tuple[int, int]]:
+    with sqlite3.connect(path) as c:
+        return [(int(a), int(b)) for a, b in c.execute("SELECT iv, iD FROM results")]
+
+
+# --- distribution ---------------------------------------------------------------------------------------
+
+
+def test_process_pool_and_dask_local_cluster_give_the_local_results(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with ResultStore.open(tmp_path / "serial.db") as store:
+        serial = _figures(store, run_grid(SMALL, store, solve=fake_solve, progress=False).key)
+    with ResultStore.open(tmp_path / "pool.db") as store:
+        report = run_grid(SMALL, store, solve=fake_solve, backend=make_backend(workers=2), progress=False)
+        assert report.backend == "pool"
+        assert _figures(store, report.key) == serial
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        with ResultStore.open(tmp_path / "dask.db") as store:
+            report = run_grid(SMALL, store, solve=fake_solve, backend=make_backend(cluster=cluster.scheduler_address),
+                              progress=False)
+            assert report.backend == "dask" and report.left == 0
+            assert _figures(store, report.key) == serial
+        # the CLI's --cluster path reaches the same scheduler (its solver check fails first here
+        # only if the optimiser is missing; the address itself is accepted)
+
+
+# --- the command line -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--dv", "0"], "dv"),
+    (["--dD", "-0.01"], "dD"),
+    (["--speed-range", "0.5-1.0"], "--speed-range"),
+    (["--length-range", "0.9:0.3"], "step-length range"),
+    (["--workers", "0"], "--workers"),
+    (["--limit", "-1"], "--limit"),
+    (["--param", "m=-3"], "m"),
+])
+def test_bad_grid_options_exit_2_with_one_line(tmp_path, capsys, extra, needle):
+    code = main(["study", "grid", "--objective", "scot", "--store", str(tmp_path / "s.db"), *extra])
+    err = capsys.readouterr().err
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "s.db").exists()
+
+
+def test_non_store_files_and_unreachable_clusters_exit_2(tmp_path, capsys, monkeypatch):
+    import explorer.study.run as run
+
+    monkeypatch.setattr(run, "check_default_solver", lambda objective, preset: None)
+    text = tmp_path / "notes.txt"
+    text.write_text("not a store\n")
+    assert main(["study", "grid", "--objective", "scot", "--store", str(text), "--workers", "1"]) == 2
+    assert "not a result store" in capsys.readouterr().err
+    assert main(["study", "export", "--store", str(text), "--csv", str(tmp_path / "x.csv")]) == 2
+    assert "not a result store" in capsys.readouterr().err
+    assert main(["study", "export", "--store", str(tmp_path / "none.db"), "--csv", str(tmp_path / "x.csv")]) == 2
+    assert "no result store" in capsys.readouterr().err
+    code = main(["study", "grid", "--objective", "scot", "--store", str(tmp_path / "s.db"),
+                 "--cluster", "tcp://127.0.0.1:9"])
+    err = capsys.readouterr().err
+    assert code == 2 and "cannot reach a Dask scheduler" in err and len(err.strip().splitlines()) == 1
+    assert text.read_text() == "not a store\n" and not (tmp_path / "x.csv").exists()

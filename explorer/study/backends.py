@@ -109,7 +109,7 @@ class DaskBackend:
 
     name = "dask"
 
-    def __init__(self, address: str, *, timeout_s: float = 10.0) -> None:
+    def __init__(self, address: str, *, timeout_s: float = 5.0) -> None:
         try:
             from distributed import Client
         except ImportError:  # pragma: no cover - dask is in the test and cluster extras
@@ -136,7 +136,8 @@ class DaskBackend:
     def wait_any(self, futures: Iterable[Any]) -> set[Any]:
         from distributed import wait as dask_wait
 
-        done, _ = dask_wait(list(futures), return_when="FIRST_COMPLETED")
+        with self._client.as_current():
+            done, _ = dask_wait(list(futures), return_when="FIRST_COMPLETED")
         return set(done)
 
     def drain(self, futures: Iterable[Any]) -> None:

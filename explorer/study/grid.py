@@ -24,6 +24,7 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from fractions import Fraction
+from functools import cached_property
 
 __all__ = ["GridError", "GridPoint", "GridSpec", "exact", "decimal_text", "neighbours", "DEFAULT_GRID_SIZE"]
 
@@ -104,44 +105,44 @@ class GridSpec:
             raise GridError(f"no multiple of dD = {self.dD} in the step-length range {self.d_min}:{self.d_max}")
 
     # exact values -----------------------------------------------------------------------------
-    @property
+    @cached_property
     def _dv(self) -> Fraction:
         return exact(self.dv)
 
-    @property
+    @cached_property
     def _dD(self) -> Fraction:
         return exact(self.dD)
 
-    @property
+    @cached_property
     def _v_min(self) -> Fraction:
         return exact(self.v_min)
 
-    @property
+    @cached_property
     def _v_max(self) -> Fraction:
         return exact(self.v_max)
 
-    @property
+    @cached_property
     def _d_min(self) -> Fraction:
         return exact(self.d_min)
 
-    @property
+    @cached_property
     def _d_max(self) -> Fraction:
         return exact(self.d_max)
 
-    @property
+    @cached_property
     def _t_min(self) -> Fraction:
         return exact(self.t_min)
 
-    @property
+    @cached_property
     def _t_max(self) -> Fraction:
         return exact(self.t_max)
 
-    @property
+    @cached_property
     def iv_range(self) -> range:
         """Speed indices ``iv`` with ``v_min <= iv * dv <= v_max``."""
         return range(math.ceil(self._v_min / self._dv), math.floor(self._v_max / self._dv) + 1)
 
-    @property
+    @cached_property
     def iD_range(self) -> range:
         """Step-length indices ``iD`` with ``D_min <= iD * dD <= D_max``."""
         return range(math.ceil(self._d_min / self._dD), math.floor(self._d_max / self._dD) + 1)
@@ -171,10 +172,14 @@ class GridSpec:
         """Every kept point in solve order: speeds ascending, and within a speed the step lengths
         ascending, so that a point's predecessor along ``D`` and its neighbour at the previous
         speed come before it."""
-        return [self.point(iv, iD) for iv in self.iv_range for iD in self.iD_range if self.contains(iv, iD)]
+        return list(self._points)
+
+    @cached_property
+    def _points(self) -> tuple[GridPoint, ...]:
+        return tuple(self.point(iv, iD) for iv in self.iv_range for iD in self.iD_range if self.contains(iv, iD))
 
     def __len__(self) -> int:
-        return sum(1 for iv in self.iv_range for iD in self.iD_range if self.contains(iv, iD))
+        return len(self._points)
 
     def __iter__(self) -> Iterator[GridPoint]:
         return iter(self.points())

@@ -29,7 +29,7 @@ from .grid import GridPoint, GridSpec, neighbours
 from .store import Outcome, ResultStore, StudyKey
 
 __all__ = ["OBJECTIVES", "GridTask", "GridReport", "StudyError", "default_solve", "run_task", "outcome_from_result",
-           "resolve_params", "study_key", "run_grid"]
+           "resolve_params", "study_key", "run_grid", "check_default_solver"]
 
 OBJECTIVES = ("scot", "torque2", "max-coupling", "min-coupling", "max-abs-coupling", "min-abs-coupling")
 MODEL = "two-link"
@@ -65,6 +65,20 @@ def default_solve(task: GridTask) -> Any:
         warm = parse_gait_text(task.warm_start, source=f"warm start {task.warm_from}")
     return optimize_gait(speed=task.speed, step_length=task.step_length, objective=task.objective,
                          params=dict(task.params), warm_start=warm, preset=task.preset)
+
+
+def check_default_solver(objective: str, preset: str) -> None:
+    """Before a study with :func:`default_solve`: the optimiser can be imported and knows the
+    objective and preset (otherwise every point would be stored as a failed attempt)."""
+    try:
+        from .. import optimize
+    except ImportError as exc:
+        raise StudyError(f"the gait optimiser (explorer.optimize) cannot be imported ({exc}); "
+                         "install coupling-explorer with its dependencies") from None
+    for name, value in (("OBJECTIVES", objective), ("PRESETS", preset)):
+        known = getattr(optimize, name, None)
+        if known is not None and value not in known:
+            raise StudyError(f"unknown {name.lower()[:-1]} {value!r}; known: {', '.join(map(str, known))}")
 
 
 def _num(r: Any, name: str) -> float | None:
@@ -198,17 +212,21 @@ class _Progress:
 
 
 def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", preset: str = "spec",
-             params: Mapping[str, float] | None = None, solve: Callable[[GridTask], Any] = default_solve,
+             params: Mapping[str, float] | None = None, solve: Callable[[GridTask], Any] | None = None,
              backend: Backend | None = None, limit: int | None = None, retry_failed: bool = False,
              progress: bool = True) -> GridReport:
     """Solve the points of ``grid`` that have no stored result (and, with ``retry_failed``, those
-    whose stored attempt failed), at most ``limit`` of them, into ``store``.
+    whose stored attempt failed), at most ``limit`` of them, into ``store``, with ``solve``
+    (default :func:`default_solve`) on ``backend`` (default: in this process).
 
     Returns a :class:`GridReport`; on Ctrl-C the report has ``interrupted = True`` (everything that
     finished is stored, nothing half-written). Raises :class:`StudyError` if the backend fails.
     """
     if limit is not None and limit < 0:
         raise ValueError(f"limit = {limit} must be >= 0")
+    if solve is None:  # looked up at call time: the optimiser, checked before anything starts
+        check_default_solver(objective, preset)
+        solve = default_solve
     be: Backend = backend if backend is not None else SerialBackend()
     t0 = time.perf_counter()
     key = study_key(store, grid, objective=objective, preset=preset, params=params)
