@@ -396,7 +396,7 @@ def _keys(path: Path) -> list[tuple[int, int]]:
 # --- distribution ---------------------------------------------------------------------------------------
 
 
-def test_process_pool_and_dask_local_cluster_give_the_local_results(tmp_path):
+def test_process_pool_and_dask_local_cluster_give_the_local_results(tmp_path, monkeypatch, capsys):
     distributed = pytest.importorskip("distributed")
     with ResultStore.open(tmp_path / "serial.db") as store:
         serial = _figures(store, run_grid(SMALL, store, solve=fake_solve, progress=False).key)
@@ -411,8 +411,30 @@ def test_process_pool_and_dask_local_cluster_give_the_local_results(tmp_path):
                               progress=False)
             assert report.backend == "dask" and report.left == 0
             assert _figures(store, report.key) == serial
-        # the CLI's --cluster path reaches the same scheduler (its solver check fails first here
-        # only if the optimiser is missing; the address itself is accepted)
+        # the command line's --cluster path, with the fake in place of the optimiser
+        import explorer.study.run as run
+
+        monkeypatch.setattr(run, "default_solve", fake_solve)
+        monkeypatch.setattr(run, "check_default_solver", lambda objective, preset: None)
+        code = main(["study", "grid", "--objective", "scot", "--dv", "0.05", "--dD", "0.05", "--store",
+                     str(tmp_path / "cli.db"), "--cluster", cluster.scheduler_address, "--quiet", "--json"])
+        out = json.loads(capsys.readouterr().out)
+        assert code == 0 and out["backend"] == "dask" and out["run_solved"] + out["run_failed"] == len(SMALL)
+        with ResultStore.open(tmp_path / "cli.db") as store:
+            assert _figures(store, _key(store)) == serial
+
+
+def test_progress_bar_on_stderr_counts_solved_and_failed(tmp_path, capsys):
+    with ResultStore.open(tmp_path / "s.db") as store:
+        report = run_grid(SMALL, store, solve=fake_solve, progress=True)
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    last = captured.err.replace("\r", "\n").strip().splitlines()[-1]
+    assert f"{len(SMALL)}/{len(SMALL)}" in last
+    assert f"solved {report.run_solved}, failed {report.run_failed}" in last and report.run_failed > 0
+    with ResultStore.open(tmp_path / "s.db") as store:
+        run_grid(SMALL, store, solve=fake_solve, progress=False, retry_failed=True)
+    assert capsys.readouterr().err == ""
 
 
 # --- the command line -----------------------------------------------------------------------------------
