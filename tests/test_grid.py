@@ -473,3 +473,31 @@ def test_non_store_files_and_unreachable_clusters_exit_2(tmp_path, capsys, monke
     err = capsys.readouterr().err
     assert code == 2 and "cannot reach a Dask scheduler" in err and len(err.strip().splitlines()) == 1
     assert text.read_text() == "not a store\n" and not (tmp_path / "x.csv").exists()
+
+
+# --- the real optimiser ---------------------------------------------------------------------------------
+
+
+def test_a_tiny_grid_with_the_real_optimiser(tmp_path):
+    pytest.importorskip("explorer.optimize", reason="the gait optimiser is not on this branch yet")
+    grid = GridSpec(v_min=0.5, v_max=0.505, dv=0.005, d_min=0.40, d_max=0.41, dD=0.01)  # 2 x 2 points
+    assert len(grid) == 4
+    with ResultStore.open(tmp_path / "real.db") as store:
+        report = run_grid(grid, store, objective="scot", progress=False)  # the default solver
+        assert report.left == 0 and report.solved + report.failed == 4
+        rows = store.results(report.key)
+        assert len(rows) == 4
+        for r in rows:
+            gait = store.gait(report.key, r.iv, r.iD)
+            if not r.ok:
+                assert gait is None and r.status and r.message
+                continue
+            assert gait is not None and gait.solver["success"] is True
+            assert abs(gait.figures["speed"] - r.speed) <= 1e-6 * r.speed
+            assert abs(gait.figures["step_length"] - r.step_length) <= 1e-6
+            assert r.scot is not None and math.isfinite(r.scot) and r.scot > 0
+            assert r.iterations is not None and r.iterations >= 0
+        # the four points are mutual lattice neighbours and run serially in this order: each is
+        # warm-started exactly when an earlier one was solved
+        for k, r in enumerate(rows):
+            assert (r.warm_from is not None) == any(e.ok for e in rows[:k]), (r.iv, r.iD, r.warm_from)
