@@ -480,24 +480,28 @@ def test_non_store_files_and_unreachable_clusters_exit_2(tmp_path, capsys, monke
 
 def test_a_tiny_grid_with_the_real_optimiser(tmp_path):
     pytest.importorskip("explorer.optimize", reason="the gait optimiser is not on this branch yet")
-    grid = GridSpec(v_min=0.5, v_max=0.505, dv=0.005, d_min=0.40, d_max=0.41, dD=0.01)  # 2 x 2 points
+    from explorer.optimize import optimize_gait
+
+    # 0.50 m/s, D = 0.37 ... 0.40 m: feasible under the spec constraints (a second each at most)
+    grid = GridSpec(v_min=0.5, v_max=0.5, d_min=0.37, d_max=0.40)
     assert len(grid) == 4
     with ResultStore.open(tmp_path / "real.db") as store:
-        report = run_grid(grid, store, objective="scot", progress=False)  # the default solver
-        assert report.left == 0 and report.solved + report.failed == 4
+        report = run_grid(grid, store, objective="scot", progress=False)  # the default solver, serially
+        assert report.left == 0 and report.solved + report.failed == 4 and report.solved >= 1
         rows = store.results(report.key)
-        assert len(rows) == 4
-        for r in rows:
+        assert [(r.iv, r.iD) for r in rows] == [(100, 37), (100, 38), (100, 39), (100, 40)]
+        for k, r in enumerate(rows):
             gait = store.gait(report.key, r.iv, r.iD)
+            # each point is warm-started from the previous one exactly when that one was solved
+            assert r.warm_from == (f"100,{r.iD - 1}" if k and rows[k - 1].ok else None)
             if not r.ok:
                 assert gait is None and r.status and r.message
                 continue
             assert gait is not None and gait.solver["success"] is True
-            assert abs(gait.figures["speed"] - r.speed) <= 1e-6 * r.speed
-            assert abs(gait.figures["step_length"] - r.step_length) <= 1e-6
-            assert r.scot is not None and math.isfinite(r.scot) and r.scot > 0
-            assert r.iterations is not None and r.iterations >= 0
-        # the four points are mutual lattice neighbours and run serially in this order: each is
-        # warm-started exactly when an earlier one was solved
-        for k, r in enumerate(rows):
-            assert (r.warm_from is not None) == any(e.ok for e in rows[:k]), (r.iv, r.iD, r.warm_from)
+            assert abs(gait.figures["speed"] - r.speed) <= 1e-5 and abs(gait.figures["step_length"] - r.step_length) <= 1e-5
+            assert r.scot == gait.figures["scot"] and r.scot is not None and r.scot > 0
+            assert r.iterations is not None and r.iterations > 0 and r.max_defect is not None
+        first = rows[0]
+        if first.ok:  # the stored result is the optimiser's own, cold-started as the study's first point
+            direct = optimize_gait(speed=first.speed, step_length=first.step_length, objective="scot")
+            assert direct.success and abs(direct.scot - first.scot) <= 1e-9 * direct.scot

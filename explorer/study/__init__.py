@@ -12,7 +12,6 @@ from .grid import DEFAULT_GRID_SIZE as DEFAULT_GRID_SIZE
 from .grid import GridError as GridError
 from .grid import GridPoint as GridPoint
 from .grid import GridSpec as GridSpec
-from .run import OBJECTIVES as OBJECTIVES
 from .run import GridReport as GridReport
 from .run import GridTask as GridTask
 from .run import StudyError as StudyError
@@ -25,5 +24,5 @@ from .store import StoreError as StoreError
 from .store import StudyKey as StudyKey
 
 __all__ = ["BackendError", "DEFAULT_GRID_SIZE", "GridError", "GridPoint", "GridReport", "GridSpec", "GridTask",
-           "OBJECTIVES", "Outcome", "ResultStore", "StoreError", "StudyError", "StudyKey", "default_solve",
+           "Outcome", "ResultStore", "StoreError", "StudyError", "StudyKey", "default_solve",
            "make_backend", "run_grid", "study_key"]

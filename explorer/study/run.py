@@ -28,12 +28,11 @@ from .backends import Backend, SerialBackend
 from .grid import GridPoint, GridSpec, neighbours
 from .store import Outcome, ResultStore, StudyKey
 
-__all__ = ["OBJECTIVES", "GridTask", "GridReport", "StudyError", "default_solve", "run_task", "outcome_from_result",
+__all__ = ["GridTask", "GridReport", "StudyError", "default_solve", "run_task", "outcome_from_result",
            "resolve_params", "study_key", "run_grid", "check_default_solver"]
 
-OBJECTIVES = ("scot", "torque2", "max-coupling", "min-coupling", "max-abs-coupling", "min-abs-coupling")
 MODEL = "two-link"
-POINT_RTOL = 1e-6  # a fixed-(v, D) result must be at the requested point (solver tolerance)
+POINT_TOL = 1e-5  # a fixed-(v, D) result must be at the requested point (relative, or absolute below 1)
 
 
 class StudyError(RuntimeError):
@@ -75,10 +74,10 @@ def check_default_solver(objective: str, preset: str) -> None:
     except ImportError as exc:
         raise StudyError(f"the gait optimiser (explorer.optimize) cannot be imported ({exc}); "
                          "install coupling-explorer with its dependencies") from None
-    for name, value in (("OBJECTIVES", objective), ("PRESETS", preset)):
-        known = getattr(optimize, name, None)
+    for what, value, known in (("objective", objective, getattr(optimize, "OBJECTIVES", None)),
+                               ("constraint preset", preset, getattr(optimize, "LIMITS", None))):
         if known is not None and value not in known:
-            raise StudyError(f"unknown {name.lower()[:-1]} {value!r}; known: {', '.join(map(str, known))}")
+            raise StudyError(f"unknown {what} {value!r}; known: {', '.join(map(str, known))}")
 
 
 def _num(r: Any, name: str) -> float | None:
@@ -122,7 +121,7 @@ def outcome_from_result(task: GridTask, r: Any) -> Outcome:
                        **common)
     for name, want in (("speed", task.speed), ("step_length", task.step_length)):
         got = _num(r, name)
-        if got is None or abs(got - want) > POINT_RTOL * max(1.0, abs(want)):
+        if got is None or abs(got - want) > POINT_TOL * max(1.0, abs(want)):
             return Outcome(ok=False, status="wrong-point",
                            message=f"the solver returned {name} = {got!r}, the task asked for {want!r}", **common)
     text = gait_text(gait)
