@@ -85,8 +85,72 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter")
     o.add_argument("--out", type=Path, help="write the gait file here (only if the solve succeeds)")
     o.add_argument("--json", action="store_true", help="print one JSON object")
+    f = sub.add_parser("feasibility", help="which walking speeds admit a gait under a constraint preset")
+    f.add_argument("--speeds", default="0.50:0.80:0.05", help="START:STOP:STEP in m/s (inclusive), or a comma list")
+    f.add_argument("--preset", default="spec", help="constraint preset (default: spec, SPEC Table II)")
+    f.add_argument("--plot", type=Path, help="write the peak-torque figure (PNG or SVG)")
+    f.add_argument("--json", action="store_true", help="print one JSON object")
+    s = sub.add_parser("simulate", help="walk a gait closed-loop (HZD control) on the compiled simulator")
+    s.add_argument("--gait", required=True, help="a gait file, or the name of a built-in gait")
+    s.add_argument("--steps", type=int, required=True, help="number of steps to walk (>= 0)")
+    s.add_argument("--terrain-sigma", type=float, default=0.0, metavar="CM",
+                   help="std of each next foothold's height, in cm (default 0: flat)")
+    s.add_argument("--seed", type=int, help="seed of the terrain draws")
+    s.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a plant parameter")
+    s.add_argument("--controller-param", action="append", metavar="NAME=VALUE",
+                   help="override a parameter of the controller's model")
+    s.add_argument("--torque-limit", type=float, metavar="NM", help="saturate the hip torque (default: none)")
+    s.add_argument("--kp", type=float, default=500.0, help="output gain Kp (default 500)")
+    s.add_argument("--kd", type=float, default=10.0, help="output gain Kd (default 10)")
+    s.add_argument("--dense", action="store_true", help="include the sampled trajectory (with --json)")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
     _study_parser(sub)
     return p
+
+
+def _speed_list(text: str) -> list[float]:
+    try:
+        if ":" in text:
+            a, b, c = (float(x) for x in text.split(":"))
+            if not c > 0 or b < a:
+                raise ValueError
+            n = int(math.floor((b - a) / c + 1e-9))
+            return [round(a + i * c, 10) for i in range(n + 1)]
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise UsageError(f"--speeds expects START:STOP:STEP (STEP > 0) or a comma list, got {text!r}") from None
+
+
+def _feasibility(args: argparse.Namespace) -> int:
+    from .feasibility import feasibility_scan, plot_feasibility, speed_limit
+    from .optimize import LIMITS
+
+    if args.preset not in LIMITS:
+        raise UsageError(f"unknown preset {args.preset!r} (known: {', '.join(LIMITS)})")
+    speeds = _speed_list(args.speeds)
+    if not speeds or any(not (math.isfinite(v) and v > 0) for v in speeds):
+        raise UsageError("--speeds must be positive numbers")
+
+    def progress(done: int, total: int) -> None:
+        print(f"\rpeak-torque continuation {done}/{total}", end="", file=sys.stderr, flush=True)
+
+    results = feasibility_scan(speeds, preset=args.preset, progress=None if args.json else progress)
+    limit = speed_limit(results, args.preset)
+    if args.plot is not None:
+        plot_feasibility(results, str(args.plot), args.preset)
+    out = {"preset": args.preset, "torque_limit": LIMITS[args.preset]["torque"],
+           "speed_limit": limit if math.isfinite(limit) else None, "results": [r.to_json() for r in results]}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(file=sys.stderr)
+        print(f"{'v (m/s)':>8} {'SCOT solve':>28} {'min peak torque':>16}  binding")
+        for r in results:
+            pk = f"{r.min_peak_torque:.2f} N m" if math.isfinite(r.min_peak_torque) else "no gait"
+            print(f"{r.speed:8.3f} {r.status:>28} {pk:>16}  {', '.join(r.binding)}")
+        print(f"speed at which the peak torque reaches the limit: {limit:.3f} m/s" if math.isfinite(limit) else
+              "the torque limit is not crossed in this speed range")
+    return 0
 
 
 def _optimize(args: argparse.Namespace) -> int:
@@ -139,6 +203,33 @@ def _passive(args: argparse.Namespace) -> int:
         print(f"step length {g.step_length:.4f} m, period {g.step_period:.4f} s")
         print("Floquet multipliers: " + ", ".join(f"{m['re']:+.4f}{m['im']:+.4f}i" for m in mult))
     return 0 if g.ok else 1
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    import math
+
+    from .gait import GaitError, load_gait
+    from .simulate import walk
+
+    if args.steps < 0:
+        raise UsageError(f"--steps must be >= 0, got {args.steps}")
+    if not math.isfinite(args.terrain_sigma) or args.terrain_sigma < 0:
+        raise UsageError(f"--terrain-sigma must be a finite number of cm >= 0, got {args.terrain_sigma}")
+    try:
+        gait = load_gait(args.gait)
+    except GaitError as exc:
+        raise UsageError(str(exc)) from None
+    w = walk(gait, args.steps, plant=_params(args.param), controller=_params(args.controller_param), Kp=args.kp,
+             Kd=args.kd, torque_limit=args.torque_limit, terrain_sigma=args.terrain_sigma / 100.0, seed=args.seed,
+             dense=args.dense)
+    if args.json:
+        print(json.dumps({"gait": gait.name, **w.to_json(dense=args.dense)}))
+    else:
+        print(f"gait {gait.name}: {w.steps_completed} of {args.steps} steps, "
+              + (f"fell: {w.reason}" if w.fell else "did not fall"))
+        if w.steps:
+            print(f"mean step velocity {w.mean_step_velocity:.4f} m/s, mean SCOT {w.mean_scot:.4f}")
+    return 0  # a fall is a result (reported), not an error
 
 
 def _symbolic_model(name: str):  # type: ignore[no-untyped-def]
@@ -321,7 +412,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command is None:
             return _overview()
         handler = {"derive": _derive, "export": _export, "eval": _eval, "passive": _passive,
-                   "optimize": _optimize, "study": _study}[args.command]
+                   "optimize": _optimize, "feasibility": _feasibility, "simulate": _simulate,
+                   "study": _study}[args.command]
         return handler(args)
     except (UsageError, ModelError, KeyError) as exc:
         msg = exc.args[0] if exc.args else str(exc)
