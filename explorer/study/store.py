@@ -15,8 +15,9 @@ Schema (version :data:`SCHEMA_VERSION`):
 The file is in WAL mode with ``synchronous = NORMAL``: a committed result survives a killed process
 (``kill -9``), an interrupted transaction leaves nothing, and readers never block the writer. Only
 one process (the study's parent) writes; run one study per store at a time (two concurrent runs
-would waste solves on the same points, though the primary key keeps every point to one row). Nothing read from a store is unpickled or
-evaluated: gaits are parsed and validated by :func:`explorer.gait.parse_gait_text`.
+would waste solves on the same points, though the primary key keeps every point to one row).
+Nothing read from a store is unpickled or evaluated: gaits are parsed and validated by
+:func:`explorer.gait.parse_gait_text`.
 """
 
 from __future__ import annotations
