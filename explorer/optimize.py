@@ -513,13 +513,21 @@ def _clearance_weights(T: float, X: Array, U: Array, p: Array) -> Array:
 
 def optimize_gait(*, speed: float, step_length: float | None = None, objective: str = "scot",
                   params: Mapping[str, float] | None = None, warm_start: Gait | OptimizeResult | None = None,
-                  preset: str = "spec", name: str | None = None, max_attempts: int = 4) -> OptimizeResult:
+                  preset: str = "spec", name: str | None = None, max_attempts: int = 4,
+                  screen: bool = False) -> OptimizeResult:
     """Optimise one step of the two-link biped at ``speed`` (and ``step_length`` if given).
 
     Tries the warm start first (if any), then heuristic guesses, until one converges to a point
     that passes the NumPy re-check of every constraint (violations below 1e-6) and walks without an
     early heel strike. A failed or infeasible solve is returned with ``success=False``, the reason
     and the attempts made; it never carries a gait.
+
+    ``screen=True`` (grid studies) first solves the feasibility problem ``min-peak-torque`` at the
+    same speed and step length (one fast solve). If it finds no gait at any torque, or its smallest
+    peak torque exceeds the preset's limit, the point is reported infeasible with that evidence
+    (status ``screened-infeasible``; the peak-torque problem is non-convex, so this is evidence from a
+    local optimum, said so in the message) without the slower attempts of the full objective;
+    otherwise its solution is the first initial guess of the full solve.
     """
     check_request(speed, step_length, preset)
     if objective not in OBJECTIVES:
@@ -534,6 +542,25 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
     guesses: list[tuple[str, float, Array, Array]] = []
     if isinstance(warm_start, OptimizeResult):
         warm_start = warm_start.gait
+    if screen and objective != "min-peak-torque":
+        screened = optimize_gait(speed=speed, step_length=step_length, objective="min-peak-torque", params=params,
+                                 warm_start=warm_start, preset=preset, max_attempts=2)
+        limit = LIMITS[preset]["torque"]
+        peak = (float(np.max(np.abs(screened.gait.extra["collocation"]["U"])))
+                if screened.success and screened.gait is not None else math.inf)
+        if peak > limit * (1 + 1e-6):
+            where = f"{speed:g} m/s" + (f" and {step_length:g} m" if step_length is not None else "")
+            why = (f"the smallest peak torque found is {peak:.2f} N m, above the {limit:g} N m limit"
+                   if math.isfinite(peak) else "no gait was found even without a torque limit")
+            return OptimizeResult(False, "screened-infeasible", f"no gait at {where} under the {preset!r} "
+                                  f"constraints: {why} (feasibility screen; a local optimum, so evidence, not proof)",
+                                  None, screened.iterations, screened.solve_time_s, float("nan"), {}, screened.active,
+                                  speed, step_length or float("nan"), float("nan"), float("nan"), float("nan"), "",
+                                  objective, preset, [{"screen": "min-peak-torque", "peak_torque": peak
+                                                       if math.isfinite(peak) else None}, *screened.attempts])
+        assert screened.gait is not None
+        T_s = screened.gait.figures["step_period"]
+        guesses.append(("feasibility screen (min-peak-torque)", T_s, *_guess_from_gait(screened.gait, T_s)))
     if warm_start is not None:
         T_w = (step_length or warm_start.figures["step_length"]) / speed
         T_w = min(max(T_w, LIMITS[preset]["T_min"]), LIMITS[preset]["T_max"])

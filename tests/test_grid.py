@@ -502,6 +502,6 @@ def test_a_tiny_grid_with_the_real_optimiser(tmp_path):
             assert r.scot == gait.figures["scot"] and r.scot is not None and r.scot > 0
             assert r.iterations is not None and r.iterations > 0 and r.max_defect is not None
         first = rows[0]
-        if first.ok:  # the stored result is the optimiser's own, cold-started as the study's first point
-            direct = optimize_gait(speed=first.speed, step_length=first.step_length, objective="scot")
+        if first.ok:  # the stored result is the optimiser's own (screened, as the grid solves), cold-started
+            direct = optimize_gait(speed=first.speed, step_length=first.step_length, objective="scot", screen=True)
             assert direct.success and abs(direct.scot - first.scot) <= 1e-9 * direct.scot

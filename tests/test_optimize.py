@@ -221,3 +221,17 @@ def test_failed_solve_is_not_a_gait(tmp_path):
     with pytest.raises(GaitError):
         save_gait(replace(gait, solver={**gait.solver, "success": False}), tmp_path / "x.json")
     assert not (tmp_path / "x.json").exists()
+
+
+@pytest.mark.parametrize("speed, length", [(0.5, 0.35), (0.5, 0.45), (0.52, 0.35)])
+def test_feasibility_screen_agrees_with_the_full_solve(speed, length):
+    """The grid's screen (min-peak-torque first) reaches the same verdict, and the same gait, as the
+    full multi-guess solve."""
+    screened = optimize_gait(speed=speed, step_length=length, screen=True)
+    full = optimize_gait(speed=speed, step_length=length)
+    assert screened.success == full.success
+    if full.success:
+        assert_close(screened.scot, full.scot, rtol=1e-4, what="SCOT")
+    else:
+        assert screened.status == "screened-infeasible" and screened.gait is None
+        assert "peak torque" in screened.message or "without a torque limit" in screened.message

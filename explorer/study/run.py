@@ -63,7 +63,7 @@ def default_solve(task: GridTask) -> Any:
     if task.warm_start is not None:
         warm = parse_gait_text(task.warm_start, source=f"warm start {task.warm_from}")
     return optimize_gait(speed=task.speed, step_length=task.step_length, objective=task.objective,
-                         params=dict(task.params), warm_start=warm, preset=task.preset)
+                         params=dict(task.params), warm_start=warm, preset=task.preset, screen=True)
 
 
 def check_default_solver(objective: str, preset: str) -> None:
