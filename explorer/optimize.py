@@ -63,7 +63,8 @@ Array = NDArray[np.float64]
 ELEMENTS = 30
 DEGREE = 3
 TAU = np.array([0.0, *ca.collocation_points(DEGREE, "radau")])
-OBJECTIVES = ("scot", "torque2", "max-coupling", "min-coupling", "min-abs-coupling", "min-peak-torque")
+OBJECTIVES = ("scot", "torque2", "max-coupling", "min-coupling", "max-abs-coupling", "min-abs-coupling",
+              "min-peak-torque")
 RATE_WEIGHT = 1e-8  # weight of int (du/dt)^2 dt added to every objective: damps the ringing of the
 # degree-3 torque polynomials at the torque bound without changing the optimum visibly (recorded)
 REGULARIZER = 1e-4  # weight of int u^2 dt added to the coupling objectives (recorded in the gait)
@@ -198,7 +199,8 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
     U = sym.sym("U", 1, npt)
     uses_slack = objective in ("scot", "min-abs-coupling")
     peak = objective == "min-peak-torque"  # feasibility study: the smallest torque bound admitting a gait
-    S = sym.sym("S", 1, npt if uses_slack else (1 if peak else 0))
+    split = objective == "max-abs-coupling"  # c = c+ - c-, c+ c- = 0 (complementarity), maximise c+ + c-
+    S = sym.sym("S", 1, npt if uses_slack else (1 if peak else 0)) if not split else sym.sym("S", 2, npt)
     h = T / ELEMENTS
 
     g: list[Any] = []
@@ -231,7 +233,8 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
             f = ca.vertcat(xi[2], xi[3], ddq[0], ddq[1])
             add("dynamics", xp - h * f, 0.0, 0.0)
             for name in ("power_slack", "u2", "coupling"):
-                val = {"power_slack": S[0, idx[r]] if uses_slack else 0, "u2": U[0, idx[r]] ** 2,
+                val = {"power_slack": S[0, idx[r]] if uses_slack else (S[0, idx[r]] + S[1, idx[r]] if split else 0),
+                       "u2": U[0, idx[r]] ** 2,
                        "coupling": terms_at[idx[r]]["coupling"]}[name]
                 integral[name] = integral[name] + h * QUAD[r] * val
         for r in range(DEGREE + 1):
@@ -258,6 +261,9 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
         elif objective == "min-abs-coupling":
             add("slack", S[0, i] - tm["coupling"], 0.0, ca.inf)
             add("slack", S[0, i] + tm["coupling"], 0.0, ca.inf)
+        elif split:
+            add("slack", S[0, i] - S[1, i] - tm["coupling"], 0.0, 0.0)
+            add("complementarity", S[0, i] * S[1, i], -ca.inf, 0.0)
         elif peak:
             add("slack", S[0, 0] - U[0, i], 0.0, ca.inf)
             add("slack", S[0, 0] + U[0, i], 0.0, ca.inf)
@@ -283,7 +289,7 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
     smooth = RATE_WEIGHT * integral["du2"]
     J = smooth + {"scot": integral["power_slack"] / (weight * D), "torque2": integral["u2"],
          "max-coupling": -integral["coupling"] + reg, "min-coupling": integral["coupling"] + reg,
-         "min-abs-coupling": integral["power_slack"] + reg, "min-peak-torque": S[0, 0] if peak else 0}[objective]
+         "min-abs-coupling": integral["power_slack"] + reg, "max-abs-coupling": -integral["power_slack"] + reg, "min-peak-torque": S[0, 0] if peak else 0}[objective]
 
     z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S))
     sizes = [(g_.numel() if hasattr(g_, "numel") else 1) for g_ in g]
@@ -306,7 +312,7 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
     ubz[1:1 + 4 * npt] = Xub.T.ravel()
     lbz[index["U"]:index["S"]] = -lim["torque"]
     ubz[index["U"]:index["S"]] = lim["torque"]
-    if uses_slack or peak:
+    if uses_slack or peak or split:
         lbz[index["S"]:] = 0.0
     if peak:  # the torque bound is the objective, not a constraint
         lbz[index["U"]:index["S"]] = -1e3
@@ -323,14 +329,20 @@ def _times() -> Array:
     return np.concatenate([[0.0], *[(k + TAU[1:]) / ELEMENTS for k in range(ELEMENTS)]])
 
 
-def _guess_swing(T: float, D: float, L: float) -> tuple[Array, Array]:
-    """A symmetric swing: ``q2`` linear from ``-a`` to ``a``, ``q1 = -2a cos(pi t/T)`` (``D = 2 L sin a``)."""
+def _guess_swing(T: float, D: float, L: float, shape: str = "cosine") -> tuple[Array, Array]:
+    """A symmetric swing with ``D = 2 L sin a``: ``q2`` linear from ``-a`` to ``a``, and ``q1`` from
+    ``-2a`` to ``2a`` as ``-2a cos(pi s)`` (``shape="cosine"``) or ``2a (2 S(s) - 1)`` with the
+    smoothstep ``S = 3 s^2 - 2 s^3`` (``"smoothstep"``), ``s = t / T``; zero torque."""
     a = math.asin(min(0.95, D / (2 * L)))
     s = _times()
     q2 = -a + 2 * a * s
-    q1 = -2 * a * np.cos(np.pi * s)
     dq2 = np.full_like(s, 2 * a / T)
-    dq1 = 2 * a * np.pi / T * np.sin(np.pi * s)
+    if shape == "cosine":
+        q1 = -2 * a * np.cos(np.pi * s)
+        dq1 = 2 * a * np.pi / T * np.sin(np.pi * s)
+    else:
+        q1 = 2 * a * (2 * (3 * s**2 - 2 * s**3) - 1)
+        dq1 = 2 * a * 2 * (6 * s - 6 * s**2) / T
     return np.vstack([q1, q2, dq1, dq2]), np.zeros(len(s))
 
 
@@ -397,6 +409,8 @@ def _pack(tr: Transcription, T: float, X: Array, U: Array, p: Array) -> Array:
     z[tr.index["U"]:tr.index["U"] + npt] = U
     if tr.objective in ("scot", "min-abs-coupling"):
         z[tr.index["S"]:] = np.abs(U * X[2]) if tr.objective == "scot" else 0.1
+    elif tr.objective == "max-abs-coupling":
+        z[tr.index["S"]:] = 0.0
     elif tr.objective == "min-peak-torque":
         z[tr.index["S"]:] = max(float(np.max(np.abs(U))), 1.0)
     return z
@@ -565,13 +579,21 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
         T_w = (step_length or warm_start.figures["step_length"]) / speed
         T_w = min(max(T_w, LIMITS[preset]["T_min"]), LIMITS[preset]["T_max"])
         guesses.append(("warm start from " + warm_start.name, T_w, *_guess_from_gait(warm_start, T_w)))
-    for frac in (0.75, 0.6, 0.9, 0.5):
+    for frac, shape in ((0.75, "cosine"), (0.6, "smoothstep"), (0.9, "cosine"), (0.5, "smoothstep")):
         T_g = step_length / speed if step_length is not None else frac
         D_g = step_length if step_length is not None else speed * T_g
         D_g = min(max(D_g, LIMITS[preset]["D_min"]), LIMITS[preset]["D_max"])
-        label = f"symmetric swing (T = {T_g:.2f} s, D = {D_g:.2f} m)"
+        label = f"symmetric {shape} swing (T = {T_g:.2f} s, D = {D_g:.2f} m)"
         if all(g[0] != label for g in guesses):
-            guesses.append((label, T_g, *_guess_swing(T_g, D_g, L)))
+            guesses.append((label, T_g, *_guess_swing(T_g, D_g, L, shape)))
+    if warm_start is None:  # the nearest shipped gait, rescaled, as a last resort
+        from .gait import builtin_gaits, load_gait
+
+        for name in builtin_gaits()[:1]:
+            ref = load_gait(name)
+            T_r = (step_length or ref.figures["step_length"]) / speed
+            T_r = min(max(T_r, LIMITS[preset]["T_min"]), LIMITS[preset]["T_max"])
+            guesses.append((f"built-in gait {name}, rescaled", T_r, *_guess_from_gait(ref, T_r)))
     attempts: list[dict[str, Any]] = []
     total_time = 0.0
     total_iter = 0
@@ -636,7 +658,7 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
     objective_info = {"name": objective, "regularizer": REGULARIZER if "coupling" in objective else 0.0,
                       "torque_rate_weight": RATE_WEIGHT,
                       "coupling": "signed" if objective in ("max-coupling", "min-coupling") else
-                      ("absolute" if objective == "min-abs-coupling" else None),
+                      ("absolute" if objective in ("min-abs-coupling", "max-abs-coupling") else None),
                       "optimiser_value": info["objective"],
                       "note": "the optimiser's value uses the slacks and the Radau quadrature; the figures are "
                               "recomputed from the solution's polynomials"}

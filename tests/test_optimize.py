@@ -235,3 +235,13 @@ def test_feasibility_screen_agrees_with_the_full_solve(speed, length):
     else:
         assert screened.status == "screened-infeasible" and screened.gait is None
         assert "peak torque" in screened.message or "without a torque limit" in screened.message
+
+
+def test_absolute_coupling_objectives_order_the_absolute_integral():
+    """max-abs-coupling (c = c+ - c-, complementarity) and min-abs-coupling (slacks) bracket the
+    SCOT gait's integral of |s w B3|, recomputed from the solution."""
+    gaits = {o: optimize_gait(speed=0.5, objective=o) for o in ("max-abs-coupling", "scot", "min-abs-coupling")}
+    assert all(r.success for r in gaits.values()), {o: r.message for o, r in gaits.items()}
+    a = {o: r.gait.figures["j_coup_abs"] for o, r in gaits.items()}
+    assert a["max-abs-coupling"] > a["scot"] > a["min-abs-coupling"] > 0
+    assert gaits["max-abs-coupling"].gait.objective["coupling"] == "absolute"
