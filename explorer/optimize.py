@@ -289,7 +289,8 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
     smooth = RATE_WEIGHT * integral["du2"]
     J = smooth + {"scot": integral["power_slack"] / (weight * D), "torque2": integral["u2"],
          "max-coupling": -integral["coupling"] + reg, "min-coupling": integral["coupling"] + reg,
-         "min-abs-coupling": integral["power_slack"] + reg, "max-abs-coupling": -integral["power_slack"] + reg, "min-peak-torque": S[0, 0] if peak else 0}[objective]
+         "min-abs-coupling": integral["power_slack"] + reg, "max-abs-coupling": -integral["power_slack"] + reg,
+         "min-peak-torque": S[0, 0] if peak else 0}[objective]
 
     z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S))
     sizes = [(g_.numel() if hasattr(g_, "numel") else 1) for g_ in g]
