@@ -80,7 +80,7 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter")
     w.add_argument("--json", action="store_true", help="print one JSON object")
     o = sub.add_parser("optimize", help="optimise one gait by direct collocation (CasADi + IPOPT)")
-    o.add_argument("--objective", default="scot", help="scot, torque2, max-coupling, min-coupling, "
+    o.add_argument("--objective", default="scot", help="scot, torque2, max-coupling, min-coupling, max-abs-coupling, "
                    "min-abs-coupling or min-peak-torque (feasibility: the smallest torque bound admitting a gait)")
     o.add_argument("--speed", type=float, required=True, help="walking speed v = D / T in m/s")
     o.add_argument("--step-length", type=float, help="fix the step length D in m (default: D and T free)")
