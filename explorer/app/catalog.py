@@ -39,7 +39,10 @@ class GaitCatalog:
         self._own: dict[str, Gait] = {}
 
     def names(self) -> list[str]:
-        return [*builtin_gaits(), PASSIVE_NAME, *self._own]
+        """The SCOT-optimal built-in gait first (the session's default), the other built-ins, the
+        passive teaching gait, then the session's own."""
+        shipped = sorted(builtin_gaits(), key=lambda n: (not n.startswith("scot-"), n))
+        return [*shipped, PASSIVE_NAME, *self._own]
 
     def get(self, name: str) -> Gait:
         if name in self._own:

@@ -21,10 +21,26 @@ def _derivation(model_name: str) -> Any:
     return derive(get_model(model_name))
 
 
+_GREEK = {"alpha", "beta", "gamma", "delta", "theta", "lambda", "mu", "rho", "sigma", "tau", "phi", "omega"}
+
+
+def _display_name(name: str) -> str:
+    """Classroom notation for a symbol's name: ``Lc -> L_c``, ``mH -> m_H``, ``dq1 -> q-dot_1``
+    (MathML renders the part after ``_`` as a subscript; a bare product ``L Lc m`` reads ``LLcm``)."""
+    if name.startswith("dq") and name[2:].isdigit():
+        return "q\u0307_" + name[2:]
+    if len(name) > 1 and name not in _GREEK and not name[1:].isdigit() and "_" not in name:
+        return f"{name[0]}_{name[1:]}"
+    return name
+
+
 def _mathml(expr: Any) -> str:
+    import sympy as sp
     from sympy.printing.mathml import mathml
 
-    return str(mathml(expr, printer="presentation"))
+    free = getattr(expr, "free_symbols", set())
+    renamed = {s: sp.Symbol(_display_name(s.name), **s.assumptions0) for s in free if _display_name(s.name) != s.name}
+    return str(mathml(expr.xreplace(renamed) if renamed else expr, printer="presentation"))
 
 
 def _eq(lhs: str, expr: Any) -> str:
