@@ -38,7 +38,7 @@ def _mathml(expr: Any) -> str:
     import sympy as sp
     from sympy.printing.mathml import mathml
 
-    free = getattr(expr, "free_symbols", set())
+    free: set[Any] = getattr(expr, "free_symbols", set())
     renamed = {s: sp.Symbol(_display_name(s.name), **s.assumptions0) for s in free if _display_name(s.name) != s.name}
     return str(mathml(expr.xreplace(renamed) if renamed else expr, printer="presentation"))
 
