@@ -9,7 +9,12 @@ built-in speed, 0.50 m/s, because no gait exists at 0.75 m/s under Table II (see
 ``solve`` is IPOPT alone; ``total`` adds the NumPy re-check of every constraint, the dense samples,
 the Bezier fit and the figures (what ``optimize_gait`` returns).
 
-Usage: ``python benchmarks/optimize.py [--repeats 5]``
+Grid projection (``--grid-sample N``, default 40): N points drawn with a fixed seed from the
+default grid of SPEC section 3 (4,764 gaits), each solved as ``study grid`` does (feasibility
+screen, no warm start, so an upper bound), the per-gait time distribution by outcome, and the
+projected time of the whole grid on 2 workers. Target (issue 4): the default grid in 15 minutes.
+
+Usage: ``python benchmarks/optimize.py [--repeats 5] [--grid-sample 40] [--seed 0]``
 """
 
 from __future__ import annotations
@@ -53,6 +58,8 @@ def solve_only(symbolic: str, speed: float, repeats: int) -> tuple[float, float,
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--grid-sample", type=int, default=40)
+    ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     speed = 0.50
     print(f"SCOT-optimal gait at {speed} m/s, D and T free, 30 elements x degree 3 (Radau), median of {args.repeats}")
@@ -73,7 +80,32 @@ def main() -> int:
     t = time.perf_counter()
     r = optimize_gait(speed=0.75, objective="scot")
     print(f"  0.75 m/s under Table II: {r.status} after {len(r.attempts)} attempts, {time.perf_counter() - t:.2f} s")
+    if args.grid_sample > 0:
+        grid_projection(args.grid_sample, args.seed)
     return 0
+
+
+def grid_projection(n: int, seed: int) -> None:
+    from explorer.study.grid import GridSpec
+
+    points = GridSpec().points()
+    rng = np.random.default_rng(seed)
+    sample = [points[i] for i in rng.choice(len(points), size=min(n, len(points)), replace=False)]
+    by_outcome: dict[str, list[float]] = {}
+    for pt in sample:
+        t = time.perf_counter()
+        r = optimize_gait(speed=pt.speed, step_length=pt.step_length, objective="scot", screen=True)
+        by_outcome.setdefault("solved" if r.success else r.status, []).append(time.perf_counter() - t)
+    print(f"\nGrid sample: {len(sample)} of {len(points)} points of the default grid (seed {seed}), screened, cold")
+    total = 0.0
+    for outcome, times in sorted(by_outcome.items()):
+        q = np.percentile(times, [10, 50, 90])
+        total += sum(times)
+        print(f"  {outcome:>20}: {len(times):3d} points, per gait p10 {q[0]:.2f} s, median {q[1]:.2f} s, "
+              f"p90 {q[2]:.2f} s")
+    mean = total / len(sample)
+    print(f"  mean {mean:.2f} s per gait -> projected default grid {mean * len(points) / 2 / 60:.0f} min on 2 workers "
+          f"(target 15 min)")
 
 
 if __name__ == "__main__":
