@@ -114,8 +114,20 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--kd", type=float, default=10.0, help="output gain Kd (default 10)")
     s.add_argument("--dense", action="store_true", help="include the sampled trajectory (with --json)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
+    fq = sub.add_parser("floquet", help="Floquet multipliers of a gait's closed-loop limit cycle (SPEC 6.1)")
+    _analysis_cli().add_floquet_arguments(fq)
+    ra = sub.add_parser("roa", help="reduced region of attraction at a phase of the step (SPEC 6.2)")
+    _analysis_cli().add_roa_arguments(ra)
+    rp = sub.add_parser("reproduce", help="run the robustness studies and write the Markdown report")
+    _analysis_cli().add_reproduce_arguments(rp)
     _study_parser(sub)
     return p
+
+
+def _analysis_cli():  # type: ignore[no-untyped-def]
+    from .analysis import cli
+
+    return cli
 
 
 def _speed_list(text: str) -> list[float]:
@@ -344,6 +356,7 @@ def _study_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     x = ssub.add_parser("export", help="export a result store as CSV (solved gaits and failed attempts)")
     x.add_argument("--store", type=Path, required=True, help="result store file")
     x.add_argument("--csv", type=Path, required=True, help="CSV file to write (atomically)")
+    _analysis_cli().register_study_commands(ssub)  # terrain, speed, mass, compare, correlation
 
 
 def _range(text: str, option: str) -> tuple[float, float]:
@@ -363,7 +376,10 @@ def _study(args: argparse.Namespace) -> int:
     from .study.store import StoreError
 
     if args.study_command is None:
-        raise UsageError("study needs a subcommand: grid or export (see coupling-explorer study --help)")
+        raise UsageError("study needs a subcommand: grid, export, terrain, speed, mass, compare or correlation "
+                         "(see coupling-explorer study --help)")
+    if getattr(args, "analysis_handler", None) is not None:
+        return int(args.analysis_handler(args))
     try:
         return _study_grid(args) if args.study_command == "grid" else _study_export(args)
     except (GridError, StoreError, BackendError, StudyError) as exc:
@@ -434,7 +450,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             args = _parser().parse_args(["serve"])
         handler = {"derive": _derive, "export": _export, "eval": _eval, "passive": _passive,
                    "optimize": _optimize, "feasibility": _feasibility, "simulate": _simulate,
-                   "serve": _serve, "study": _study}[args.command]
+                   "serve": _serve, "study": _study, "floquet": _analysis_cli().floquet_command,
+                   "roa": _analysis_cli().roa_command, "reproduce": _analysis_cli().reproduce_command}[args.command]
         return handler(args)
     except (UsageError, ModelError, KeyError) as exc:
         msg = exc.args[0] if exc.args else str(exc)

@@ -1,0 +1,298 @@
+"""Command-line handlers of the analyses: ``floquet``, ``roa``, ``reproduce`` and ``study terrain|speed|mass|
+compare|correlation`` (:func:`register_study_commands` adds the latter to the ``study`` parser).
+
+Bad input raises :class:`explorer.cli.UsageError` (exit status 2, one line naming what is wrong).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from typing import Any
+
+from ..cli import UsageError, _Parser
+from ..gait import Gait, GaitError, builtin_gaits, load_gait
+
+__all__ = ["register_study_commands", "floquet_command", "roa_command", "reproduce_command", "parse_range",
+           "study_main", "add_floquet_arguments", "add_roa_arguments", "add_reproduce_arguments", "load_gaits"]
+
+
+def load_gaits(text: str | None) -> list[Gait]:
+    """A comma list of gait files or built-in names (default: every built-in gait)."""
+    names = [s.strip() for s in text.split(",") if s.strip()] if text else builtin_gaits()
+    if not names:
+        raise UsageError("--gaits needs at least one gait")
+    try:
+        return [load_gait(n) for n in names]
+    except GaitError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def parse_range(text: str, option: str) -> list[float]:
+    """``START:STOP:STEP`` (inclusive, STEP > 0) or a comma list of numbers."""
+    try:
+        if ":" in text:
+            a, b, c = (float(x) for x in text.split(":"))
+            if not (c > 0 and b >= a and math.isfinite(a) and math.isfinite(b)):
+                raise ValueError
+            n = int(math.floor((b - a) / c + 1e-9))
+            return [round(a + i * c, 10) for i in range(n + 1)]
+        vals = [float(x) for x in text.split(",")]
+        if not vals or not all(math.isfinite(v) for v in vals):
+            raise ValueError
+        return vals
+    except ValueError:
+        raise UsageError(f"{option} expects START:STOP:STEP (STEP > 0, STOP >= START) or a comma list of numbers, "
+                         f"got {text!r}") from None
+
+
+def _positive_int(value: int, option: str) -> int:
+    if value < 1:
+        raise UsageError(f"{option} must be >= 1, got {value}")
+    return value
+
+
+def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
+    if args.json:
+        print(json.dumps(payload))
+    else:
+        print(text)
+
+
+# ------------------------------------------------------------------------------------------------ top level
+
+
+def add_floquet_arguments(f: argparse.ArgumentParser) -> None:
+    f.add_argument("--gait", required=True, help="a gait file, or the name of a built-in gait")
+    f.add_argument("--fd-step", type=float, default=1e-3, help="size of the -h perturbations (default 0.001)")
+    f.add_argument("--plot", help="write the multipliers figure (PNG or SVG)")
+    f.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def floquet_command(args: argparse.Namespace) -> int:
+    from .floquet import floquet, plot_floquet
+
+    gait = load_gaits(args.gait)[0]
+    if not (math.isfinite(args.fd_step) and args.fd_step > 0):
+        raise UsageError(f"--fd-step must be a positive number, got {args.fd_step}")
+    r = floquet(gait, fd_step=args.fd_step)
+    if args.plot:
+        plot_floquet([r], args.plot)
+    mult = ", ".join(f"{abs(complex(z)):.6f}" for z in r.multipliers)
+    _emit(args, r.to_json(), f"{r.gait}: {r.message}\n|multipliers|: {mult}\n"
+          f"zero-dynamics multiplier (closed form): {r.zero_dynamics_multiplier:.6f}\n"
+          f"closed-loop fixed point vs optimiser's post-impact state: {r.distance_to_optimised:.3e}")
+    return 0 if r.ok else 1
+
+
+def add_roa_arguments(r: argparse.ArgumentParser) -> None:
+    from .roa import METHODS, PHASES
+
+    r.add_argument("--gait", required=True, help="a gait file, or the name of a built-in gait")
+    r.add_argument("--phase", type=float, required=True, help=f"phase in percent, one of {list(PHASES)}")
+    r.add_argument("--range", type=float, default=0.01, help="dq2_off spans [-range, range] rad (default 0.01)")
+    r.add_argument("--intervals", type=int, default=100, help="even intervals of the dq2_off grid (default 100)")
+    r.add_argument("--method", default="fast", choices=METHODS, help="fast (zero dynamics) or brute (walker)")
+    r.add_argument("--plot", help="write the region figure (PNG or SVG)")
+    r.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def roa_command(args: argparse.Namespace) -> int:
+    from .roa import PHASES, plot_roa, region_of_attraction
+
+    if args.phase not in PHASES:
+        raise UsageError(f"--phase {args.phase:g} is not one of the phases {', '.join(map(str, PHASES))} (percent)")
+    if not (math.isfinite(args.range) and args.range > 0):
+        raise UsageError(f"--range must be a positive number of rad, got {args.range}")
+    _positive_int(args.intervals, "--intervals")
+    gait = load_gaits(args.gait)[0]
+    res = region_of_attraction(gait, float(args.phase), range_=args.range, intervals=args.intervals,
+                               method=args.method, progress=not args.json)
+    if args.plot:
+        plot_roa([res], args.plot)
+    _emit(args, res.to_json(), f"{gait.name} at {args.phase:g} % ({args.method}): tightest bound "
+          f"{res.tightest_bound:+.5f} rad/s (lower {res.tightest_lower:+.5f}, upper {res.tightest_upper:+.5f}), "
+          f"area {res.area:.5f} rad rad/s, {res.evaluations} starts in {res.seconds:.2f} s")
+    return 0
+
+
+def add_reproduce_arguments(r: argparse.ArgumentParser) -> None:
+    r.add_argument("--out", required=True, help="directory for the report, figures and raw results")
+    r.add_argument("--quick", action="store_true", help="a reduced study (minutes; what CI runs)")
+    r.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
+    r.add_argument("--store", help="a grid store: adds the correlation study over its SCOT gaits")
+
+
+def reproduce_command(args: argparse.Namespace) -> int:
+    from .report import reproduce
+
+    out = reproduce(args.out, quick=args.quick, seed=args.seed, store=args.store, progress=True)
+    print(f"wrote {out}")
+    return 0
+
+
+# ------------------------------------------------------------------------------------------------ studies
+
+
+def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add ``terrain``, ``speed``, ``mass``, ``compare`` and ``correlation`` to the ``study`` subparsers; each
+    sets ``analysis_handler`` (the ``study`` dispatcher calls it)."""
+    gaits_help = "comma list of gait files or built-in names (default: every built-in gait)"
+    t = ssub.add_parser("terrain", help="steps before failure on uneven terrain (SPEC 6.4)")
+    t.add_argument("--gaits", help=gaits_help)
+    t.add_argument("--sigmas", default="0.06:0.20:0.02", help="noise levels in cm, START:STOP:STEP or a comma list")
+    t.add_argument("--terrains", type=int, default=20, help="terrains per level (default 20; the full study: 200)")
+    t.add_argument("--steps", type=int, default=500, help="step budget per trial (default 500; the full study: 5000)")
+    t.add_argument("--seed", type=int, default=0, help="seed of the terrains (default 0)")
+    t.add_argument("--plot", help="write the figure (PNG or SVG)")
+    t.add_argument("--json", action="store_true", help="print one JSON object")
+    t.set_defaults(analysis_handler=_terrain)
+    s = ssub.add_parser("speed", help="step-velocity distribution at small terrain noise (SPEC 6.5)")
+    s.add_argument("--gaits", help=gaits_help)
+    s.add_argument("--sigma", type=float, default=0.06, help="terrain noise in cm (default 0.06)")
+    s.add_argument("--steps", type=int, default=250, help="steps per gait (default 250)")
+    s.add_argument("--seed", type=int, default=0, help="seed of the terrain (default 0)")
+    s.add_argument("--plot", help="write the density figure (PNG or SVG)")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.set_defaults(analysis_handler=_speed)
+    m = ssub.add_parser("mass", help="speed error under a wrong hip mass in the plant (SPEC 6.6)")
+    m.add_argument("--gaits", help=gaits_help)
+    m.add_argument("--range", default="-30:30:2",
+                   help="hip mass changes in percent (default -30:30:2; write --range=-10:10:5 for a leading minus)")
+    m.add_argument("--plot", help="write the figure (PNG or SVG)")
+    m.add_argument("--json", action="store_true", help="print one JSON object")
+    m.set_defaults(analysis_handler=_mass)
+    c = ssub.add_parser("compare", help="the built-in gaits side by side (SPEC 6.7, at 0.50 m/s: see the note)")
+    c.add_argument("--gaits", help=gaits_help)
+    c.add_argument("--intervals", type=int, default=100, help="RoA dq2_off intervals (default 100)")
+    c.add_argument("--terrains", type=int, default=10, help="terrains per level of the attached terrain study")
+    c.add_argument("--steps", type=int, default=300, help="step budget of the attached terrain study")
+    c.add_argument("--seed", type=int, default=0, help="seed of the terrain and speed studies (default 0)")
+    c.add_argument("--plot", help="write the RoA-margin figure (PNG or SVG)")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.set_defaults(analysis_handler=_compare)
+    r = ssub.add_parser("correlation", help="Pearson rho of coupling and RoA margin over a grid store (SPEC 6.3)")
+    r.add_argument("--store", required=True, help="a grid result store (coupling-explorer study grid)")
+    r.add_argument("--objective", default="scot", help="which gaits of the store (default scot)")
+    r.add_argument("--instants", type=int, default=20, help="instants K per gait (default 20)")
+    r.add_argument("--intervals", type=int, default=20, help="RoA dq2_off intervals per instant (default 20)")
+    r.add_argument("--limit", type=int, help="use at most this many gaits")
+    r.add_argument("--plot", help="write the heat map (PNG or SVG)")
+    r.add_argument("--json", action="store_true", help="print one JSON object")
+    r.set_defaults(analysis_handler=_correlation)
+
+
+def _terrain(args: argparse.Namespace) -> int:
+    from .terrain import plot_terrain, terrain_study
+
+    sig = parse_range(args.sigmas, "--sigmas")
+    if any(s < 0 for s in sig):
+        raise UsageError("--sigmas must be >= 0 cm")
+    _positive_int(args.terrains, "--terrains")
+    _positive_int(args.steps, "--steps")
+    res = terrain_study(load_gaits(args.gaits), sigmas_cm=sig, trials=args.terrains, steps=args.steps,
+                        seed=args.seed, progress=True)
+    if args.plot:
+        plot_terrain(res, args.plot)
+    lines = [f"{'gait':>20} {'sigma cm':>8} {'mean steps':>10} {'std':>8} {'falls':>6}"]
+    lines += [f"{r.gait:>20} {r.sigma_cm:8.2f} {r.mean_steps:10.1f} {r.std_steps:8.1f} {r.falls:6d}" for r in res.rows]
+    _emit(args, res.to_json(), "\n".join(lines))
+    return 0
+
+
+def _speed(args: argparse.Namespace) -> int:
+    from .speed import plot_speed, speed_study
+
+    if not (math.isfinite(args.sigma) and args.sigma >= 0):
+        raise UsageError(f"--sigma must be a finite number of cm >= 0, got {args.sigma}")
+    _positive_int(args.steps, "--steps")
+    res = speed_study(load_gaits(args.gaits), sigma_cm=args.sigma, steps=args.steps, seed=args.seed)
+    if args.plot:
+        plot_speed(res, args.plot)
+    lines = [f"{r.gait:>20}: v {r.mean_velocity:.4f} +- {r.std_velocity:.4f} m/s, SCOT {r.mean_scot:.4f} +- "
+             f"{r.std_scot:.4f}" + (f" (fell after {len(r.velocities)} steps)" if r.fell else "") for r in res.rows]
+    _emit(args, res.to_json(), "\n".join(lines))
+    return 0
+
+
+def _mass(args: argparse.Namespace) -> int:
+    from .mass import mass_study, plot_mass
+
+    changes = parse_range(args.range, "--range")
+    if any(c <= -100 for c in changes):
+        raise UsageError("--range: a hip mass change must be > -100 %")
+    res = mass_study(load_gaits(args.gaits), changes=changes)
+    if args.plot:
+        plot_mass(res, args.plot)
+    lines = [f"{r.gait:>20} {r.hip_mass_change:+6.1f} %: " + ("falls" if r.fell else f"{r.speed_error:+.5f} m/s")
+             for r in res.rows]
+    _emit(args, res.to_json(), "\n".join(lines))
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from .compare import SPEED_NOTE, compare_gaits, plot_compare
+    from .mass import mass_study
+    from .speed import speed_study
+    from .terrain import terrain_study
+
+    _positive_int(args.intervals, "--intervals")
+    _positive_int(args.terrains, "--terrains")
+    _positive_int(args.steps, "--steps")
+    gaits = load_gaits(args.gaits)
+    terrain = terrain_study(gaits, sigmas_cm=[0.06, 0.12, 0.20], trials=args.terrains, steps=args.steps,
+                            seed=args.seed, progress=True)
+    speed = speed_study(gaits, seed=args.seed)
+    mass = mass_study(gaits, changes=[-30, -15, 0, 15, 30])
+    res = compare_gaits(gaits, intervals=args.intervals, terrain=terrain, speed=speed, mass=mass, progress=True)
+    if args.plot:
+        plot_compare(res, args.plot)
+    js = res.to_json()
+    lines = [SPEED_NOTE]
+    for g in js["gaits"]:
+        lines.append(f"{g['name']}: D {g['step_length']:.4f} m, T {g['step_period']:.4f} s, SCOT {g['scot']:.4f} "
+                     f"(optimiser {g['scot_optimiser']:.4f}), Floquet max {g['floquet_max']:.4f}")
+        lines.append("  RoA tightest: " + ", ".join(
+            f"{r['phase']:g}%: {r['tightest_bound']:+.4f}" + (f" ({r['change_vs_scot']:+.1f} %)"
+                                                               if r['change_vs_scot'] is not None else "")
+            for r in g["roa"]))
+    _emit(args, js, "\n".join(lines))
+    return 0
+
+
+def _correlation(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .correlation import correlation_study, load_store_gaits, plot_correlation
+
+    if args.instants < 3:
+        raise UsageError(f"--instants must be >= 3, got {args.instants}")
+    _positive_int(args.intervals, "--intervals")
+    if not Path(args.store).is_file():
+        raise UsageError(f"--store {args.store}: no such file")
+    from ..study.store import StoreError
+
+    try:
+        gaits = load_store_gaits(args.store, args.objective, args.limit)
+    except StoreError as exc:
+        raise UsageError(str(exc)) from None
+    if not gaits:
+        raise UsageError(f"the store {args.store} holds no solved {args.objective!r} gaits")
+    res = correlation_study(gaits, instants=args.instants, intervals=args.intervals, progress=True)
+    if args.plot:
+        plot_correlation(res, args.plot)
+    js = res.to_json()
+    _emit(args, js, f"{js['gaits']} gaits: mean rho {js['mean_rho']}, min rho {js['min_rho']}, "
+          f"{js['significant']} significant at p < 0.01 ({js['definition']})")
+    return 0
+
+
+def study_main(argv: list[str]) -> int:
+    """``study <analysis> ...`` on its own (tests and scripts): the same parsers and handlers."""
+    p = _Parser(prog="coupling-explorer study")
+    register_study_commands(p.add_subparsers(dest="study_command", parser_class=_Parser))
+    args = p.parse_args(argv)
+    if getattr(args, "analysis_handler", None) is None:
+        raise UsageError("study needs a subcommand")
+    return int(args.analysis_handler(args))
