@@ -1,0 +1,203 @@
+"""Robustness analyses: RoA fast path vs brute force, Floquet, terrain reproducibility, mass, compare, CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from utils import assert_close
+
+from explorer.analysis.cli import study_main
+from explorer.analysis.correlation import _pearson
+from explorer.analysis.floquet import floquet
+from explorer.analysis.roa import TOLERANCE, _brute_oracle, _fast_oracle, region_of_attraction, roa_context
+from explorer.analysis.zero_dynamics import zero_dynamics
+from explorer.cli import main
+from explorer.gait import builtin_gaits, load_gait
+from explorer.simulate import limit_cycle
+
+GAITS = builtin_gaits()
+
+
+@pytest.fixture(scope="module")
+def contexts():
+    return {n: roa_context(load_gait(n)) for n in GAITS}
+
+
+@pytest.mark.parametrize("name", GAITS)
+def test_fast_roa_boundaries_are_where_brute_force_changes(contexts, name):
+    """Every boundary of the fast path, on a coarse grid of offsets at three phases: the start on the
+    inside (the reported value) converges in the compiled walker and the start TOLERANCE further out
+    does not, so the brute-force boundary lies in the same bisection bracket."""
+    ctx = contexts[name]
+    for phase in (0, 60, 100):
+        r = region_of_attraction(ctx.gait, phase, intervals=2, context=ctx)
+        q2c = r.nominal_q2 + r.dq2_offsets
+        dq2c = np.full(len(q2c), r.nominal_dq2)
+        brute = _brute_oracle(ctx, q2c, dq2c)
+        js, dd = [], []
+        for j in range(len(q2c)):
+            for b, out in ((r.lower[j], -1), (r.upper[j], 1)):
+                if np.isfinite(b):
+                    js += [j, j]
+                    dd += [b, b + out * TOLERANCE * 1.01]
+        res = brute(np.array(js), np.array(dd))
+        assert res.size, f"{name} {phase}%: empty region"
+        assert np.all(res[0::2]), f"{name} {phase}%: a reported boundary start falls in the walker: {dd}"
+        assert not np.any(res[1::2]), f"{name} {phase}%: a start outside the boundary converges in the walker"
+        # an empty column is empty for both: the nominal-speed start fails in the walker too
+        empty = [j for j in range(len(q2c)) if not np.isfinite(r.lower[j])]
+        if empty:
+            assert not np.any(brute(np.array(empty), np.zeros(len(empty))))
+
+
+def test_full_brute_force_search_matches_fast_path(contexts):
+    """The whole search by brute force (one gait, one phase, three offsets) gives the same boundaries."""
+    ctx = contexts["scot-0.50"]
+    f = region_of_attraction(ctx.gait, 20, intervals=2, context=ctx, method="fast")
+    b = region_of_attraction(ctx.gait, 20, intervals=2, context=ctx, method="brute")
+    assert_close(b.lower, f.lower, rtol=0, atol=TOLERANCE, what="lower boundary")
+    assert_close(b.upper, f.upper, rtol=0, atol=TOLERANCE, what="upper boundary")
+    assert f.tightest_bound < 0 and f.area > 0
+
+
+def test_fast_oracle_equals_brute_oracle_at_scattered_starts(contexts):
+    ctx = contexts["min-coupling-0.50"]
+    q2n, dq2n = ctx.nominal(40)
+    q2c = q2n + np.array([-0.008, 0.0, 0.006])
+    dq2c = np.full(3, dq2n)
+    js = np.repeat(np.arange(3), 5)
+    dd = np.tile([-0.3, -0.05, 0.0, 0.2, 0.6], 3)
+    assert np.array_equal(_fast_oracle(ctx, q2c, dq2c)(js, dd), _brute_oracle(ctx, q2c, dq2c)(js, dd))
+
+
+@pytest.mark.parametrize("name", GAITS)
+def test_floquet_multipliers(contexts, name):
+    """The multipliers with another finite-difference step agree; the slowest one equals the closed-form
+    zero-dynamics multiplier; one is ~0 (off-section); the gait is stable."""
+    g = load_gait(name)
+    a = floquet(g, cycle=contexts[name].cycle)
+    b = floquet(g, fd_step=2e-4)
+    ma, mb = np.sort(np.abs(a.multipliers)), np.sort(np.abs(b.multipliers))
+    assert_close(ma[-1], mb[-1], rtol=2e-3, what="slowest multiplier, two FD steps")
+    assert_close(mb[-1], zero_dynamics(g).lam, rtol=1e-3, what="slowest multiplier vs zero dynamics")
+    assert ma[0] < 1e-6 and a.stable
+    js = a.to_json()
+    assert js["multipliers"][-1]["kind"].startswith("off-section")
+    assert js["distance_to_optimised"] < 1e-2
+
+
+def test_passive_gait_closed_loop_fixed_point_and_multiplier():
+    """The passive gait under HZD control on its slope: the closed-loop fixed point is the passive one
+    (u ~ 0 along it) and the slowest closed-loop multiplier is the zero-dynamics one."""
+    from explorer.passive import passive_gait
+
+    g = passive_gait(0.05)
+    lc = limit_cycle(g)
+    assert lc.ok
+    assert_close(lc.fixed_point, g.x_plus, rtol=0, atol=5e-3, what="fixed point vs passive cycle")
+    f = floquet(g, cycle=lc)
+    assert_close(f.largest, zero_dynamics(g).lam, rtol=5e-3, what="passive gait: zero-dynamics multiplier")
+
+
+def test_terrain_reproducible_and_same_terrains_for_every_gait():
+    from explorer.analysis.terrain import terrain_seeds, terrain_study
+
+    g = [load_gait("scot-0.50"), load_gait("min-coupling-0.50")]
+    a = terrain_study(g, sigmas_cm=[0.2], trials=4, steps=60, seed=7)
+    b = terrain_study(g[::-1], sigmas_cm=[0.2], trials=4, steps=60, seed=7)
+    ra = {r.gait: r.to_json() for r in a.rows}
+    rb = {r.gait: r.to_json() for r in b.rows}
+    assert ra == rb  # same seed, other gait order: identical
+    assert terrain_seeds(7, 0, 4) == terrain_seeds(7, 0, 4) != terrain_seeds(8, 0, 4)
+    from explorer.simulate import terrain_heights, walk
+
+    # the batch equals single walks on the terrains drawn from the same seeds (the same terrain per gait)
+    lc = limit_cycle(g[1])
+    single = [walk(g[1], 60, x0=lc.fixed_point, terrain=terrain_heights(60, 0.002, s)).steps_completed
+              for s in terrain_seeds(7, 0, 4)]
+    assert ra["min-coupling-0.50"]["mean_steps"] == pytest.approx(np.mean(single))
+
+
+def test_speed_study_mean_is_mean_of_records():
+    from explorer.analysis.speed import speed_study
+
+    r = speed_study([load_gait("scot-0.50")], steps=30, seed=3).rows[0]
+    assert len(r.velocities) == 30
+    assert r.mean_velocity == pytest.approx(float(np.mean(r.velocities)), rel=1e-14)
+    assert 0.4 < r.mean_velocity < 0.6
+
+
+def test_mass_study_zero_change_is_zero_error():
+    from explorer.analysis.mass import mass_study
+
+    res = mass_study([load_gait("scot-0.50")], changes=[-20, 0, 20], settle=30)
+    rows = {r.hip_mass_change: r for r in res.rows}
+    assert rows[0.0].speed_error == 0.0 and not rows[0.0].fell
+    assert rows[20.0].speed_error < 0 < rows[-20.0].speed_error  # heavier hip, slower walk (measured)
+
+
+def test_pearson_matches_scipy():
+    from scipy.stats import pearsonr
+
+    rng = np.random.default_rng(1)
+    x, y = rng.normal(size=20), rng.normal(size=20)
+    r, p = _pearson(x, y)
+    ref = pearsonr(x, y)
+    assert r == pytest.approx(ref.statistic) and p == pytest.approx(ref.pvalue)
+
+
+def test_compare_json_keys(capsys):
+    assert study_main(["compare", "--gaits", "scot-0.50,max-coupling-0.50", "--intervals", "4", "--terrains", "2",
+                       "--steps", "20", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert "0.50 m/s" in out["note"]
+    for g in out["gaits"]:
+        assert {"name", "step_length", "step_period", "scot", "floquet_max", "roa", "terrain", "speed_regulation",
+                "mass"} <= set(g)
+        assert [r["phase"] for r in g["roa"]] == [0, 20, 40, 60, 80, 100]
+        assert all({"phase", "tightest_bound", "change_vs_scot"} <= set(r) for r in g["roa"])
+    assert all(r["change_vs_scot"] == 0.0 for r in out["gaits"][0]["roa"] if r["change_vs_scot"] is not None)
+
+
+def test_roa_cli_json(capsys):
+    assert main(["roa", "--gait", "scot-0.50", "--phase", "40", "--intervals", "10", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"phase", "dq2_offsets", "lower", "upper", "tightest_bound", "area", "method"} <= set(out)
+    assert len(out["dq2_offsets"]) == 11 and out["method"] == "fast"
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["roa", "--gait", "scot-0.50", "--phase", "30"], "not one of the phases"),
+    (["roa", "--gait", "scot-0.50", "--phase", "40", "--range", "-0.01"], "positive"),
+    (["roa", "--gait", "no-such-gait", "--phase", "40"], "no gait file"),
+    (["floquet", "--gait", "no-such-gait"], "no gait file"),
+    (["study", "terrain", "--sigmas", "0.2:0.1:0.02"], "START:STOP:STEP"),
+    (["study", "terrain", "--terrains", "0"], ">= 1"),
+    (["study", "speed", "--gaits", "nope"], "no gait file"),
+    (["study", "mass", "--range=-120:0:10"], "> -100"),
+    (["study", "correlation", "--store", "/nonexistent/store.sqlite"], "no such file"),
+])
+def test_bad_input_exits_2(capsys, argv, words):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "error" in err and words in err
+
+
+def test_reproduce_quick_writes_every_table_and_figure(tmp_path, monkeypatch):
+    from explorer.analysis import report
+
+    small = dict(report.SETTINGS["quick"], terrains=2, steps=20, sigmas_cm=[0.1], speed_steps=10,
+                 mass_changes=[0, 10], roa_intervals=2)
+    monkeypatch.setitem(report.SETTINGS, "quick", small)
+    path = report.reproduce(tmp_path, quick=True, seed=5)
+    text = path.read_text()
+    for section in ("Gaits and stability", "Reduced region of attraction", "Uneven terrain", "Speed regulation",
+                    "Model uncertainty", "Coupling-robustness correlation", "0.50 m/s"):
+        assert section in text
+    for f in ("terrain.png", "speed.png", "mass.png", "roa_margins.png", "floquet.png", "terrain.csv", "mass.csv",
+              "roa.csv", "compare.json", "meta.json"):
+        assert (tmp_path / f).stat().st_size > 0, f
+        assert f"({f})" in text or f.endswith((".csv", ".json"))
+    assert json.loads((tmp_path / "meta.json").read_text())["seed"] == 5
