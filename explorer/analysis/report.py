@@ -30,7 +30,7 @@ from .terrain import DEFAULT_SIGMAS_CM, plot_terrain, terrain_study
 
 __all__ = ["reproduce", "SETTINGS"]
 
-SETTINGS = {
+SETTINGS: dict[str, dict[str, Any]] = {
     "quick": {"terrains": 8, "steps": 200, "sigmas_cm": [0.06, 0.12, 0.20], "speed_steps": 100,
               "mass_changes": [-30, -10, 0, 10, 30], "roa_intervals": 20, "instants": 10, "corr_intervals": 10,
               "corr_limit": 20},

@@ -227,7 +227,7 @@ class RoAResult:
                 "tolerance": TOLERANCE, "evaluations": self.evaluations, "seconds": self.seconds}
 
 
-Oracle = Callable[[Array, Array], NDArray[np.bool_]]  # (column index, ddq2_off) -> inside
+Oracle = Callable[[NDArray[Any], Array], NDArray[np.bool_]]  # (column index, ddq2_off) -> inside
 
 
 def _search(oracle: Oracle, ncol: int, lo_cap: Array, progress: Any = None) -> tuple[Array, Array, list[bool], int]:
@@ -237,7 +237,7 @@ def _search(oracle: Oracle, ncol: int, lo_cap: Array, progress: Any = None) -> t
     ok0 = oracle(cols, np.zeros(ncol))
     evals = ncol
     # state per (column, direction): inner a, outer b (nan: not found yet), step h
-    keys = [(j, d) for j in cols if ok0[j] for d in (-1, 1)]
+    keys = [(int(j), d) for j in cols if ok0[j] for d in (-1, 1)]
     a = {k: 0.0 for k in keys}
     b = {k: math.nan for k in keys}
     h = {k: FIRST_STEP for k in keys}

@@ -254,7 +254,7 @@ def zero_dynamics(gait: Gait, *, q2_lo: float | None = None, q2_hi: float | None
     k_hi = max(int(math.ceil((hi - vc.q2_end) / h - 1e-9)), 0)
     lo = vc.q2_start - k_lo * h
     n = int(round(span / h)) + k_lo + k_hi + 1
-    q = lo + h * np.arange(n)
+    q = np.asarray(lo + h * np.arange(n), dtype=np.float64)
     b, d1, d2 = _phi(vc, q)
     zero = np.zeros(n)
     mcgb = _flat(_tl.single_support_flat, (b, q), (d1, np.ones(n)), p, n=n)
