@@ -189,16 +189,29 @@ def test_derivation_panel_is_mathml_and_code_downloads_are_zips():
             assert zf.namelist() and all(zf.read(n) for n in zf.namelist())
 
 
-def test_roa_job_runs_in_the_background_and_reports_its_figure(session):
-    s, rec = session
-    assert s.start_roa(phase=0.4, offsets=1)
-    assert not s.start_roa(phase=0.4, offsets=1)  # one job at a time
-    assert rec.done.wait(120), "the RoA job did not finish"
-    outcome = rec.outcomes[-1]
-    assert outcome.status == "done", outcome.message
-    result = rec.roa[-1]
-    assert result["tightest_lower"] < 0 < result["tightest_upper"]
-    assert len(result["dq2_off"]) == 1 and rec.progress
+def test_roa_job_runs_in_the_background_and_reports_its_figure():
+    rec = Recorder()
+    s = Session(rec, gait="scot-0.50")  # flat ground: the fast (zero-dynamics) path
+    s.settings = Settings(steps=2)
+    s.resimulate()
+    try:
+        assert s.start_roa(phase=0.4, offsets=3)
+        assert not s.start_roa(phase=0.4, offsets=3)  # one job at a time
+        assert rec.done.wait(180), "the RoA job did not finish"
+        outcome = rec.outcomes[-1]
+        assert outcome.status == "done", outcome.message
+        result = rec.roa[-1]
+        assert result["tightest_lower"] < 0 < result["tightest_upper"]
+        assert len(result["dq2_off"]) == 3 and rec.progress
+        assert result["method"] == "fast" and "fast method" in result["message"]
+        # the same numbers as the analysis module called directly
+        from explorer.analysis.roa import region_of_attraction
+        from explorer.gait import load_gait
+
+        direct = region_of_attraction(load_gait("scot-0.50"), 40.0, intervals=2, method="fast")
+        assert result["tightest_lower"] == direct.tightest_lower
+    finally:
+        s.close()
 
 
 def test_cancelling_and_closing_stop_the_job(session):
@@ -242,3 +255,17 @@ def test_an_infeasible_request_is_explained_and_adds_no_gait(session):
     assert rec.done.wait(300)
     assert s.catalog.names() == names
     assert rec.messages[-1][1] and "optimisation" in rec.messages[-1][0]
+
+
+def test_roa_falls_back_to_brute_force_when_the_model_differs_from_the_gaits():
+    """With a hip mass the gait was not fitted for, the constraint is not impact invariant: the fast
+    path refuses, and the job says it used brute force instead."""
+    from explorer.app.workers import roa
+    from explorer.gait import load_gait
+
+    gait = load_gait("scot-0.50")
+    notes = []
+    out = roa({"gait": gait.to_json(), "phase": 0.0, "offsets": 2, "params": {"mH": 10.5}},
+              lambda f, msg: notes.append(msg))
+    assert out["method"] == "brute" and "fast path does not apply" in out["message"]
+    assert out["tightest_lower"] < 0 < out["tightest_upper"]

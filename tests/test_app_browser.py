@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import socket
 import time
 from pathlib import Path
@@ -32,7 +33,7 @@ def _free_port() -> int:
 def app():
     from explorer.app.server import ExplorerServer
 
-    server = ExplorerServer("127.0.0.1", _free_port(), gait="passive-0.05")
+    server = ExplorerServer("127.0.0.1", _free_port(), gait="scot-0.50")
     yield server
     server.stop()
 
@@ -114,11 +115,13 @@ def test_bad_upload_is_refused_with_the_reason(page, tmp_path):
 
 
 def test_roa_estimation_shows_its_figure(page):
+    page.get_by_role("tab", name="Model").click()
+    _set_number(page, "mH (kg)", 10)  # the gait's own model: the fast path applies
     page.get_by_role("tab", name="Optimise / RoA").click()
     _set_number(page, "RoA offsets", 3)
     page.get_by_role("button", name="Estimate RoA").click()
-    page.get_by_text("tightest bound").first.wait_for(timeout=120_000)
-    assert page.get_by_text("RoA of passive-0.05 at phase 40%").count() == 1
+    page.get_by_text("tightest bound").first.wait_for(timeout=300_000)  # first call compiles the kernels
+    assert page.get_by_text("RoA of scot-0.50 at phase 40%").count() == 1
     _shot(page, "05-roa")
 
 
@@ -128,9 +131,9 @@ def test_optimise_adds_a_gait(page):
     page.get_by_role("button", name="Optimise").click()
     page.get_by_text("optimise: started").wait_for(timeout=10_000)
     assert page.get_by_role("button", name="Cancel job").is_enabled()
-    page.get_by_text("optimised gait").first.wait_for(timeout=300_000)
+    page.get_by_text("optimised gait scot-0.5 added").first.wait_for(timeout=300_000)
     page.get_by_role("tab", name="Walk").click()
-    page.get_by_text("scot-0.5", exact=False).first.wait_for(timeout=10_000)
+    page.get_by_text(re.compile(r"^scot-0\.5: \d+ step")).first.wait_for(timeout=30_000)
     _shot(page, "06-optimised")
 
 

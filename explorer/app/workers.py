@@ -32,11 +32,40 @@ def optimise(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
 
 
 def roa(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
-    """:func:`explorer.roa.estimate_roa` of the gait (given as its JSON) at one phase."""
+    """The reduced RoA (:func:`explorer.analysis.roa.region_of_attraction`, SPEC 6.2) of the gait (given
+    as its JSON, with the session's model parameters as both plant and controller) at one phase.
+
+    Flat ground: the fast path (the hybrid zero dynamics' closed-form step-to-step map, exact for these
+    on-manifold starts); on a slope (the passive teaching gait): brute force with the compiled walker.
+    ``offsets`` values of ``dq2_off`` in [-0.01, 0.01] rad; boundaries to 1e-4 rad/s."""
+    from dataclasses import replace
+
+    from ..analysis.roa import TOLERANCE, region_of_attraction
     from ..gait import gait_from_json
-    from ..roa import estimate_roa
 
     gait = gait_from_json(args["gait"], source="gait")
-    result = estimate_roa(gait, args["phase"], offsets=args.get("offsets", 5), params=args.get("params"),
-                          Kp=args.get("Kp", 500.0), Kd=args.get("Kd", 10.0), progress=report)
-    return result.to_json()
+    params = args.get("params") or {}
+    if params:
+        gait = replace(gait, parameters={**gait.parameters, **{k: float(v) for k, v in params.items()}})
+    from ..analysis.zero_dynamics import ZeroDynamicsError
+
+    method = "fast" if gait.parameters.get("gamma", 0.0) == 0.0 else "brute"
+    why = "" if method == "fast" else " (a sloped ground: brute force)"
+    phase, intervals = 100.0 * float(args["phase"]), max(1, int(args.get("offsets", 5)) - 1)
+    report(0.05, f"closed-loop limit cycle and the {method} search")
+    try:
+        res = region_of_attraction(gait, phase, intervals=intervals, method=method)
+    except ZeroDynamicsError as exc:  # e.g. model parameters changed from those the gait was fitted for
+        method, why = "brute", f" (the fast path does not apply: {exc})"
+        report(0.1, "brute-force search with the compiled walker")
+        res = region_of_attraction(gait, phase, intervals=intervals, method=method)
+    out = res.to_json()
+    out["dq2_off"] = out.pop("dq2_offsets")
+    out["phase"] = float(args["phase"])
+    out["area"] = float(out["area"])
+    for key in ("tightest_lower", "tightest_upper"):
+        out[key] = float("nan") if out[key] is None else out[key]
+    note = "; the upper search stopped at 5 rad/s on some offsets (the bound is at least that)" if out["capped"] else ""
+    out["message"] = (f"phase {res.phase:g} %: {method} method{why}, {res.evaluations} starts, {res.seconds:.1f} s, "
+                      f"boundaries to {TOLERANCE:g} rad/s{note}")
+    return out
