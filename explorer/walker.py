@@ -8,15 +8,19 @@ Integrated state (augmented, six components): ``x = [q1, q2, dq1, dq2, E, J]`` w
 along in every Runge-Kutta stage (same order of accuracy as the state) but take no part in the
 step-size control. The SCOT numerator ``int |u dq1| dt`` is accumulated at accepted steps from the
 smooth ``E``: ``|E(t + h) - E(t)|`` where the power keeps its sign over the step, else split at the
-power's zero on the cubic Hermite interpolant of ``E`` (integrating ``|u dq1|`` directly would put
+power's zero on the step's order-7 dense output of ``E`` (integrating ``|u dq1|`` directly would put
 kinks inside Runge-Kutta steps, which the error control does not see).
 For the two-link model ``w = dq1 sqrt(det M / M22)`` and
 ``s = (M21 dq1 + M22 dq2) / sqrt(M22)`` (``Y = M^-1 F / ||M^-1 F||_M``, ``Yp = [0, 1] / sqrt(M22)``).
 
-Integrator: Dormand-Prince 5(4), RMS error norm over ``q, dq``, step factor ``0.9 err^-1/5`` in
-``[0.2, 5]``. Heel strike (guard ``h(x) = height - step_height`` crossing zero, foot ahead by the
-margin): root on the cubic Hermite interpolant of the bracketing step, refined by secant iterations
-on exact Dormand-Prince steps from the bracket's start.
+Integrator: DOP853 (:mod:`explorer.dop853`, Dormand-Prince 8(5,3)), RMS error norm over ``q, dq``,
+step factor ``0.8 err^-1/8`` in ``[0.2, 3]``. The Bezier piece (polynomial inside ``tau in [0, 1]``, C1
+linear extension outside) is held fixed over a step and its boundary is an event, so no step straddles
+the jump in the constraint's second derivative. Heel strike (guard ``h(x) = height - step_height``
+crossing zero, foot ahead by the margin) and the phase boundary are located on the order-7 dense
+output of the bracketing step, reached by one exact DOP853 step, and projected onto the event surface
+with ``x + delta f``. With ``record_nodes`` each accepted step also records three interior nodes from
+its dense output (for the cubic Hermite resampling of the trajectory).
 
 Failure checks at every accepted step, inside the compiled loop (SPEC 5): ``dq2 <= 0``; ``|q2| >
 pi/2``; hip height ``L cos q2 < L/2``; normal force ``Fn < 0`` (from the FSAL derivative, so no extra
@@ -33,6 +37,7 @@ from numpy.typing import NDArray
 
 import explorer.generated.two_link as _tl
 
+from . import dop853 as dp
 from .fastsim import _impact
 
 __all__ = ["STATUS", "REC_COLUMNS", "NODE_COLUMNS", "walk_kernel", "many_kernel", "outputs_kernel", "RELABEL",
@@ -71,14 +76,16 @@ NODE_COLUMNS = ("step", "t", "q1", "q2", "dq1", "dq2", "ddq0", "ddq1", "ddq2", "
 
 
 @_jit
-def _bezier(alpha: Array, work: Array, tau: float) -> tuple[float, float, float]:
-    """``(b, db/dtau, d2b/dtau2)`` by de Casteljau's algorithm (stable, no powers); linear (C1) outside
-    ``[0, 1]`` with the end slopes. ``work`` is a workspace of ``len(alpha)`` floats (no allocation here)."""
+def _bezier(alpha: Array, work: Array, tau: float, mode: int) -> tuple[float, float, float]:
+    """``(b, db/dtau, d2b/dtau2)`` by de Casteljau's algorithm (stable, no powers). ``mode`` picks the piece:
+    0 the polynomial (also slightly outside ``[0, 1]``, inside an integration step that the walker cuts at the
+    boundary), -1 / 1 the linear (C1) extension below 0 / above 1 with the end slopes. ``work`` is a workspace
+    of ``len(alpha)`` floats (no allocation here)."""
     M = alpha.shape[0] - 1
-    if tau < 0.0:
+    if mode < 0:
         d0 = M * (alpha[1] - alpha[0])
         return alpha[0] + d0 * tau, d0, 0.0
-    if tau > 1.0:
+    if mode > 0:
         d1 = M * (alpha[M] - alpha[M - 1])
         return alpha[M] + d1 * (tau - 1.0), d1, 0.0
     b = work
@@ -95,9 +102,23 @@ def _bezier(alpha: Array, work: Array, tau: float) -> tuple[float, float, float]
 
 
 @_jit
-def _closed_loop(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
+def _mode(q2: float, ctl: Array) -> int:
+    """The Bezier piece for the phase ``tau(q2)``: -1 below 0, 0 in ``[0, 1]``, 1 above 1 (0 without control)."""
+    if ctl[0] <= 0.5:
+        return 0
+    tau = (q2 - ctl[1]) / (ctl[2] - ctl[1])
+    if tau < 0.0:
+        return -1
+    if tau > 1.0:
+        return 1
+    return 0
+
+
+@_jit
+def _closed_loop(x: Array, mode: int, p: Array, pc: Array, ctl: Array, alpha: Array,
                  work: Array) -> tuple[float, float, float, float, float, float, float]:
-    """``(ddq1, ddq2, u, M21, M22, det M, s w B3)`` at ``x``; ``ctl = [on, q2s, q2e, Kp, Kd, lim, same]``."""
+    """``(ddq1, ddq2, u, M21, M22, det M, s w B3)`` at ``x`` on the Bezier piece ``mode`` (see :func:`_bezier`);
+    ``ctl = [on, q2s, q2e, Kp, Kd, lim, same]``."""
     M00, M01, M10, M11, C00, C01, C10, C11, G0, G1, B0, B1 = _MCGB(x[0:2], x[2:4], p)
     dq1 = x[2]
     dq2 = x[3]
@@ -111,7 +132,7 @@ def _closed_loop(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
     u = 0.0
     if ctl[0] > 0.5:
         span = ctl[2] - ctl[1]
-        b, d1, d2 = _bezier(alpha, work, (x[1] - ctl[1]) / span)
+        b, d1, d2 = _bezier(alpha, work, (x[1] - ctl[1]) / span, mode)
         sl = d1 / span
         s2 = d2 / (span * span)
         if ctl[6] > 0.5:
@@ -137,8 +158,8 @@ def _closed_loop(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
 
 
 @_jit
-def _rhs(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array, work: Array, out: Array) -> None:
-    a0, a1, u, _m10, _m11, _det, coupling = _closed_loop(x, p, pc, ctl, alpha, work)
+def _rhs(x: Array, mode: int, p: Array, pc: Array, ctl: Array, alpha: Array, work: Array, out: Array) -> None:
+    a0, a1, u, _m10, _m11, _det, coupling = _closed_loop(x, mode, p, pc, ctl, alpha, work)
     out[0] = x[2]
     out[1] = x[3]
     out[2] = a0
@@ -147,68 +168,34 @@ def _rhs(x: Array, p: Array, pc: Array, ctl: Array, alpha: Array, work: Array, o
     out[5] = coupling
 
 
-_A = np.array([[0, 0, 0, 0, 0, 0],
-               [1 / 5, 0, 0, 0, 0, 0],
-               [3 / 40, 9 / 40, 0, 0, 0, 0],
-               [44 / 45, -56 / 15, 32 / 9, 0, 0, 0],
-               [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0, 0],
-               [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656, 0]])
-_B5 = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84, 0])
-_E5 = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
 NX = 6
 
 
 @_jit
-def _dp_step(x: Array, h: float, K: Array, xs: Array, xn: Array, p: Array, pc: Array, ctl: Array,
-             alpha: Array, work: Array) -> None:
-    """Dormand-Prince step ``h`` from ``x`` (``K[0] = f(x)``): ``xn``, ``K[6] = f(xn)``, error in ``xs``."""
-    for s in range(1, 6):
-        for i in range(NX):
-            acc = x[i]
-            for j in range(s):
-                acc += h * _A[s, j] * K[j, i]
-            xs[i] = acc
-        _rhs(xs, p, pc, ctl, alpha, work, K[s])
-    for i in range(NX):
-        acc = x[i]
-        for j in range(6):
-            acc += h * _B5[j] * K[j, i]
-        xn[i] = acc
-    _rhs(xn, p, pc, ctl, alpha, work, K[6])
-    for i in range(4):
-        acc = 0.0
-        for j in range(7):
-            acc += h * _E5[j] * K[j, i]
-        xs[i] = acc
+def _dp8(x: Array, h: float, K: Array, xs: Array, xn: Array, mode: int, p: Array, pc: Array, ctl: Array,
+         alpha: Array, work: Array) -> None:
+    """DOP853 step ``h`` from ``x`` (``K[0] = f(x)``): ``xn`` and ``K[1..12]`` (``K[12] = f(xn)``)."""
+    for s in range(1, dp.N_STAGES):
+        dp.stage_input(x, h, K, s, xs)
+        _rhs(xs, mode, p, pc, ctl, alpha, work, K[s])
+    dp.advance(x, h, K, xn)
+    _rhs(xn, mode, p, pc, ctl, alpha, work, K[dp.N_STAGES])
 
 
 @_jit
-def _hermite(x0: Array, f0: Array, x1: Array, f1: Array, h: float, th: float, out: Array) -> None:
-    h00 = (1 + 2 * th) * (1 - th) ** 2
-    h10 = th * (1 - th) ** 2
-    h01 = th**2 * (3 - 2 * th)
-    h11 = th**2 * (th - 1)
-    for i in range(4):
-        out[i] = h00 * x0[i] + h10 * h * f0[i] + h01 * x1[i] + h11 * h * f1[i]
-
-
-@_jit
-def _abs_work(w0: float, p0: float, w1: float, p1: float, h: float) -> float:
-    """``int |P| dt`` over a step from ``E(t) = w0``, ``E(t + h) = w1`` and the power ``P = dE/dt`` at the ends."""
-    if p0 * p1 >= 0.0:
-        return abs(w1 - w0)
-    lo, hi = 0.0, 1.0  # the zero of the Hermite interpolant's derivative (a quadratic with one root in (0, 1))
+def _abs_work_dense(x: Array, F: Array, th_end: float, p0: float, w1: float) -> float:
+    """``int |P| dt`` over ``[t, t + th_end h]`` where the power ``P = dE/dt`` changes sign (``p0`` its sign at
+    the start): split at the power's zero, found on the order-7 dense output ``F`` of ``E`` (component 4)."""
+    lo, hi = 0.0, th_end
     for _ in range(60):
-        th = 0.5 * (lo + hi)
-        d = (6 * th * th - 6 * th) * (w0 - w1) / h + (3 * th * th - 4 * th + 1) * p0 + (3 * th * th - 2 * th) * p1
-        if (d > 0.0) == (p0 > 0.0):
-            lo = th
+        mid = 0.5 * (lo + hi)
+        _e, de = dp.dense_component(x, F, mid, 4)
+        if (de > 0.0) == (p0 > 0.0):
+            lo = mid
         else:
-            hi = th
-    th = 0.5 * (lo + hi)
-    wm = ((1 + 2 * th) * (1 - th) ** 2 * w0 + th * (1 - th) ** 2 * h * p0 + th**2 * (3 - 2 * th) * w1
-          + th**2 * (th - 1) * h * p1)
-    return abs(wm - w0) + abs(w1 - wm)
+            hi = mid
+    wm, _de = dp.dense_component(x, F, 0.5 * (lo + hi), 4)
+    return abs(wm - x[4]) + abs(w1 - wm)
 
 
 @_jit
@@ -248,10 +235,63 @@ def _record_node(nodes: Array, n: int, k: int, t: float, x: Array, f: Array) -> 
 
 
 @_jit
-def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
-          work: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float, h: float,
-          k: int, nodes: Array, nn: int, record: bool) -> tuple[int, float, int, float, int, float]:
+def _event_root(x: Array, F: Array, xi: Array, which: int, q2b: float, p: Array, step_height: float, e0: float,
+                e1: float) -> float:
+    """Root ``th`` in ``(0, 1]`` of an event function on the dense output ``F`` of the bracketing step
+    (Illinois regula falsi, ``e0``, ``e1`` its values at the ends, of opposite signs): ``which`` 0 is the guard
+    ``height - step_height``, 1 the phase boundary ``q2 - q2b``."""
+    a, fa, b, fb = 0.0, e0, 1.0, e1
+    side = 0
+    c = 1.0
+    for _ in range(60):
+        c_old = c
+        c = (a * fb - b * fa) / (fb - fa)
+        dp.dense_eval(x, F, c, xi)
+        if which == 0:
+            fc, _ = _height(xi, p, step_height)
+        else:
+            fc = xi[1] - q2b
+        if fc == 0.0 or abs(c - c_old) < 1e-14:
+            break
+        if (fc > 0.0) == (fa > 0.0):
+            a, fa = c, fc
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        else:
+            b, fb = c, fc
+            if side == 1:
+                fa *= 0.5
+            side = 1
+    return c
+
+
+@_jit
+def _record_inside(nodes: Array, nn: int, k: int, t: float, h: float, frac: float, x: Array, F: Array, xi: Array,
+                   fi: Array, mode: int, p: Array, pc: Array, ctl: Array, alpha: Array, work: Array) -> int:
+    """Nodes inside a step (dense output ``F`` of ``[t, t + h]``) at ``t + j frac h / 4``, ``j = 1, 2, 3``, so
+    that the cubic Hermite resampling of :func:`explorer.simulate.walk` stays accurate over long steps."""
+    for j in range(1, 4):
+        th = 0.25 * j * frac
+        dp.dense_eval(x, F, th, xi)
+        _rhs(xi, mode, p, pc, ctl, alpha, work, fi)
+        nn = _record_node(nodes, nn, k, t + th * h, xi, fi)
+    return nn
+
+
+@_jit
+def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Array, pc: Array, ctl: Array,
+          alpha: Array, work: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float,
+          h: float, k: int, nodes: Array, nn: int, record: bool) -> tuple[int, float, int, float, int, float]:
     """Integrate one single-support phase from ``x`` (6 components, integrals zeroed) to heel strike.
+
+    DOP853 steps (:mod:`explorer.dop853`), error norm over ``q, dq``. Two kinds of event end a step early:
+    heel strike, and the phase ``tau`` leaving or entering ``[0, 1]``, where the constraint's second
+    derivative jumps (its C1 linear extension): the right-hand side keeps the Bezier piece fixed over a
+    step (:func:`_mode`), so every step integrates a smooth field. An accepted step whose end is past an
+    event gets the order-7 dense output (3 more evaluations); the event's ``th`` is found on it, one exact
+    DOP853 step of ``th h`` is taken from the step's start, and the end state is moved onto the event surface
+    to second order (``x + delta f``, ``delta = -e / (de/dt)``, with ``delta`` of the order of the tolerance).
 
     On return ``x`` holds the pre-impact state (or the failing state). Returns ``(status, t, rhs
     evaluations, first accepted step size, node count, int |u dq1| dt)``.
@@ -259,7 +299,8 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Arr
     x[4] = 0.0
     x[5] = 0.0
     t = 0.0
-    _rhs(x, p, pc, ctl, alpha, work, K[0])
+    mode = _mode(x[1], ctl)
+    _rhs(x, mode, p, pc, ctl, alpha, work, K[0])
     nfev = 1
     st = _fails(x, K[0], p)
     if record:
@@ -268,78 +309,116 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, p: Array, pc: Arr
         return st, t, nfev, h, nn, 0.0
     h_first = -1.0
     wabs = 0.0
+    rejected = False
+    NS = dp.N_STAGES
+    tg = np.tan(p[GAMMA_INDEX])
     g_prev, _ = _height(x, p, step_height)
     while t < t_max:
         if h < 1e-12:
             return UNDERFLOW, t, nfev, h_first, nn, wabs
-        _dp_step(x, h, K, xs, xn, p, pc, ctl, alpha, work)
-        nfev += 6
-        acc = 0.0
-        for i in range(4):
-            r = xs[i] / (atol + rtol * max(abs(x[i]), abs(xn[i])))
-            acc += r * r
-        err = np.sqrt(acc / 4)
+        _dp8(x, h, K, xs, xn, mode, p, pc, ctl, alpha, work)
+        nfev += NS
+        err = dp.error_norm(x, xn, h, K, rtol, atol, 4)
         if not np.isfinite(err):
             if h_first < 0.0:  # a non-finite trial step: retry smaller, then give up
                 h *= 0.2
+                rejected = True
                 continue
             for i in range(NX):
                 x[i] = xn[i]
             return NONFINITE, t + h, nfev, h_first, nn, wabs
         if err > 1.0:
-            h = h * max(0.2, 0.9 * err ** -0.2)
+            h *= dp.step_factor(err, True)
+            rejected = True
             continue
         if h_first < 0.0:
             h_first = h
+        h_next = h * dp.step_factor(err, rejected)
+        rejected = False
         g_new, xsw_new = _height(xn, p, step_height)
-        if g_prev > 0.0 and g_new <= 0.0 and xsw_new > margin:
-            # 1. root of the guard on the Hermite interpolant (no right-hand sides)
-            lo, hi = 0.0, 1.0
-            for _ in range(50):
-                mid = 0.5 * (lo + hi)
-                _hermite(x, K[0], xn, K[6], h, mid, xi)
-                gm, _ = _height(xi, p, step_height)
-                if gm > 0.0:
-                    lo = mid
+        hit = g_prev > 0.0 and g_new <= 0.0 and xsw_new > margin
+        new_mode = _mode(xn[1], ctl)
+        if hit or new_mode != mode:
+            for s in range(NS + 1, dp.N_STAGES_DENSE):
+                dp.stage_input(x, h, K, s, xs)
+                _rhs(xs, mode, p, pc, ctl, alpha, work, K[s])
+            nfev += dp.N_STAGES_DENSE - NS - 1
+            dp.dense_coefficients(x, xn, h, K, F)
+            th_g = 2.0
+            th_m = 2.0
+            q2b = 0.0
+            next_mode = mode
+            if new_mode != mode:
+                if mode == 0:
+                    next_mode = new_mode
                 else:
-                    hi = mid
-            c = 0.5 * (lo + hi) * h
-            # 2. secant on exact steps from the bracket's start (K[0] is kept: stage 0 is f(x))
-            a, ga = h, g_new
+                    next_mode = 0
+                q2b = ctl[2] if (mode + next_mode) > 0 else ctl[1]
+                th_m = _event_root(x, F, xi, 1, q2b, p, step_height, x[1] - q2b, xn[1] - q2b)
+            if hit:
+                th_g = _event_root(x, F, xi, 0, q2b, p, step_height, g_prev, g_new)
+            guard_first = th_g <= th_m
+            c = (th_g if guard_first else th_m) * h
+            if record:
+                nn = _record_inside(nodes, nn, k, t, h, c / h, x, F, xi, K[NS + 1], mode, p, pc, ctl, alpha, work)
+                nfev += 3
+            _dp8(x, c, K, xs, xn, mode, p, pc, ctl, alpha, work)
+            nfev += NS
+            f = K[NS]
+            if guard_first:  # e = height - step_height, de/dt = vy + vx tan(gamma)
+                _px, _py, vx, vy, hh = _foot(xn[0:2], xn[2:4], p)
+                e, de = hh - step_height, vy + vx * tg
+            else:
+                e, de = xn[1] - q2b, f[1]
+            delta = -e / de if de != 0.0 else 0.0
             for i in range(NX):
-                xi[i] = xn[i]
-            for _ in range(8):
-                _dp_step(x, c, K, xs, xn, p, pc, ctl, alpha, work)
-                nfev += 6
-                gc, _ = _height(xn, p, step_height)
-                for i in range(NX):
-                    xi[i] = xn[i]
-                if abs(gc) < 1e-13 or gc == ga:
-                    break
-                a, c, ga = c, c - gc * (c - a) / (gc - ga), gc
-            w0, p0 = x[4], K[0, 4]
+                xn[i] += delta * f[i]
+            c += delta
+            p0 = K[0, 4]
+            if p0 * f[4] < 0.0:
+                wabs += _abs_work_dense(x, F, c / h, p0, xn[4])
+            else:
+                wabs += abs(xn[4] - x[4])
             for i in range(NX):
-                x[i] = xi[i]
-            _rhs(x, p, pc, ctl, alpha, work, K[0])
-            nfev += 1
-            wabs += _abs_work(w0, p0, x[4], K[0, 4], c)
+                x[i] = xn[i]
             t += c
+            if not guard_first:
+                mode = next_mode
+            _rhs(x, mode, p, pc, ctl, alpha, work, K[0])
+            nfev += 1
             if record:
                 nn = _record_node(nodes, nn, k, t, x, K[0])
             st = _fails(x, K[0], p)
-            return st, t, nfev, h_first, nn, wabs
-        wabs += _abs_work(x[4], K[0, 4], xn[4], K[6, 4], h)
+            if guard_first or st != OK:
+                return st, t, nfev, h_first, nn, wabs
+            g_prev, _ = _height(x, p, step_height)
+            h = max(h_next, 1e-3 * h)
+            continue
+        sign_change = K[0, 4] * K[NS, 4] < 0.0
+        if record or sign_change:
+            for s in range(NS + 1, dp.N_STAGES_DENSE):
+                dp.stage_input(x, h, K, s, xs)
+                _rhs(xs, mode, p, pc, ctl, alpha, work, K[s])
+            dp.dense_coefficients(x, xn, h, K, F)
+            nfev += 3
+        if record:
+            nn = _record_inside(nodes, nn, k, t, h, 1.0, x, F, xi, K[NS + 1], mode, p, pc, ctl, alpha, work)
+            nfev += 3
+        if sign_change:
+            wabs += _abs_work_dense(x, F, 1.0, K[0, 4], xn[4])
+        else:
+            wabs += abs(xn[4] - x[4])
         t += h
         for i in range(NX):
             x[i] = xn[i]
-            K[0, i] = K[6, i]
+            K[0, i] = K[NS, i]
         if record:
             nn = _record_node(nodes, nn, k, t, x, K[0])
         st = _fails(x, K[0], p)
         if st != OK:
             return st, t, nfev, h_first, nn, wabs
         g_prev = g_new
-        h = h * min(5.0, max(0.2, 0.9 * err ** -0.2)) if err > 0 else h * 5.0
+        h = h_next
     return NO_IMPACT, t, nfev, h_first, nn, wabs
 
 
@@ -357,7 +436,8 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
     """
     work = np.empty(alpha.shape[0])  # the Bezier's workspace (``binom`` is not needed by de Casteljau)
     x = np.empty(NX)
-    K = np.empty((7, NX))
+    K = np.empty((dp.N_STAGES_DENSE, NX))
+    F = np.empty((7, NX))
     xs = np.empty(NX)
     xn = np.empty(NX)
     xi = np.empty(NX)
@@ -373,8 +453,8 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
     sum_t = 0.0
     for k in range(nsteps):
         xstart0, xstart1, xstart2, xstart3 = x[0], x[1], x[2], x[3]
-        st, t, ne, h_first, nn, work_abs = _step(x, K, xs, xn, xi, p, pc, ctl, alpha, work, rtol, atol, t_max,
-                                                 heights[k], margin, h, k, nodes, nn, record_nodes)
+        st, t, ne, h_first, nn, work_abs = _step(x, K, xs, xn, xi, F, p, pc, ctl, alpha, work, rtol, atol,
+                                                 t_max, heights[k], margin, h, k, nodes, nn, record_nodes)
         nfev += ne
         if record_nodes and nn > nodes.shape[0]:
             return NODES_FULL, k, t, nn, nfev, sum_v, sum_scot, sum_t
@@ -444,7 +524,7 @@ def outputs_kernel(X: Array, p: Array, pc: Array, ctl: Array, alpha: Array, bino
     work = np.empty(alpha.shape[0])
     for k in range(X.shape[0]):
         x = X[k]
-        a0, a1, u, M10, M11, det, _c = _closed_loop(x, p, pc, ctl, alpha, work)
+        a0, a1, u, M10, M11, det, _c = _closed_loop(x, _mode(x[1], ctl), p, pc, ctl, alpha, work)
         ddq = np.empty(2)
         ddq[0] = a0
         ddq[1] = a1

@@ -70,7 +70,7 @@ def test_energy_is_conserved_without_torque_on_flat_ground():
     ctl = np.zeros(7)  # controller off: u = 0
     status, done, _t, nn, *_ = walk_kernel(DEFAULT_GUESS.copy(), 1, np.zeros(1), p, p, ctl, np.zeros(4),
                                            _binomials(3), 1e-11, 1e-13, 1.0, AHEAD_MARGIN, rec, True, nodes, True)
-    assert nn > 20
+    assert nn > 5  # accepted DOP853 steps over the step (energy is checked at each)
     X = nodes[:nn, 2:6]
     E = np.array([float(np.sum(MODEL.module.energy(x[:2], x[2:], p))) for x in X])
     assert_close(E, np.full(nn, E[0]), rtol=1e-9, atol=1e-10, what="energy along the step")
