@@ -1,35 +1,49 @@
-"""One closed-loop walking step: the compiled walker (explorer.simulate) against solve_ivp, same gait.
+"""One closed-loop walking step: the compiled walker (explorer.walker) against solve_ivp, same gait.
 
-Gait: the HZD gait fitted to the passive cycle on a 0.05 rad slope (``passive_gait(0.05)``), walked
-closed-loop under the HZD controller (Kp 500, Kd 10) from its closed-loop fixed point.
+Gaits: the built-in optimised gait ``scot-0.50`` and the HZD gait fitted to the passive cycle on a
+0.05 rad slope (``passive_gait(0.05)``), each walked closed-loop under the HZD controller (Kp 500,
+Kd 10) from its closed-loop fixed point ``x*`` (``limit_cycle`` at the default tolerances).
 
 Baseline: ``scipy.integrate.solve_ivp`` (RK45, rtol 1e-8, atol 1e-10) on the generated NumPy
 right-hand side (``forward_dynamics`` + :class:`explorer.hzd.HZDController`) with one terminal guard
-event, then the impact map. Compiled: :func:`explorer.walker.walk_kernel` at rtol 1e-8, atol 1e-10,
-timed over many steps in one call (per-step cost, with the SCOT/J_coup integrals and every failure
-check), and ``walk(gait, 1)`` per call (with the Python-side set-up). Target (issue 3): at most 20
-us per step, at least 1000x the baseline, the same fixed point to 1e-7.
+event, then the impact map. Compiled: :func:`explorer.walker.walk_kernel` (DOP853) at rtol 1e-8, atol
+1e-10, timed over many steps in one call (per-step cost, with the SCOT/J_coup integrals and every
+failure check); minimum and median over repeats (the machine is shared, the minimum is the figure to
+compare). Compile cost: ``walk(gait, 1)`` in a fresh process with an empty numba cache directory
+(compile), then again with that directory filled (cached load). Fixed point: ``|P(x*) - x*|`` with
+the compiled step at rtol 1e-8 and with ``explorer.hybrid.reference_step`` (solve_ivp DOP853, rtol 1e-11).
+Target (issue 3): at most 20 us per step, at least 1000x the baseline, the same fixed point to 1e-7.
 
-Usage: ``python benchmarks/simulate.py``
+Usage: ``python benchmarks/simulate.py [--quick]``
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
 
 from explorer.fastsim import _binomials  # noqa: E402
-from explorer.hybrid import AHEAD_MARGIN  # noqa: E402
+from explorer.gait import load_gait  # noqa: E402
+from explorer.hybrid import AHEAD_MARGIN, reference_step  # noqa: E402
 from explorer.hzd import HZDController  # noqa: E402
 from explorer.passive import passive_gait  # noqa: E402
-from explorer.simulate import limit_cycle, walk  # noqa: E402
+from explorer.simulate import limit_cycle  # noqa: E402
 from explorer.walker import NODE_COLUMNS, REC_COLUMNS, walk_kernel  # noqa: E402
+
+_FIRST_CALL = ("import sys, time; sys.path.insert(0, {root!r}); t = time.perf_counter(); "
+               "from explorer.gait import load_gait; from explorer.simulate import walk; "
+               "g = load_gait('scot-0.50'); t1 = time.perf_counter(); walk(g, 1); "
+               "print(time.perf_counter() - t1)")
 
 
 def baseline_step(gait, x0):  # type: ignore[no-untyped-def]
@@ -52,51 +66,68 @@ def baseline_step(gait, x0):  # type: ignore[no-untyped-def]
     return np.concatenate([q_plus, dq_plus])
 
 
-def main() -> int:
-    gait = passive_gait(0.05)
-    t = time.perf_counter()
-    walk(gait, 1)  # first call: numba compile, or load from its cache
-    first = time.perf_counter() - t
-    print(f"first call of walk (numba compile, or load from its on-disk cache): {first:.2f} s")
+def compile_costs() -> tuple[float, float]:
+    """``walk(gait, 1)`` in fresh processes: with an empty numba cache (compile), then with it filled."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        code = _FIRST_CALL.format(root=str(ROOT))
+        out = [float(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                                    check=True).stdout.split()[-1]) for _ in range(2)]
+    return out[0], out[1]
+
+
+def bench(name: str, gait, quick: bool) -> None:  # type: ignore[no-untyped-def]
     x_star = limit_cycle(gait).fixed_point
     p = gait.p
     ctl = np.array([1.0, gait.q2_start, gait.q2_end, 500.0, 10.0, 0.0, 1.0])
     alpha = np.asarray(gait.alpha)
     binom = _binomials(len(alpha))
-    n = 2000
+    n = 200 if quick else 1000
     rec = np.zeros((n, len(REC_COLUMNS)))
     nodes = np.zeros((1, len(NODE_COLUMNS)))
     args = (np.zeros(n), p, p, ctl, alpha, binom, 1e-8, 1e-10, 3 * gait.figures["step_period"], AHEAD_MARGIN, rec,
             True, nodes, False)
     walk_kernel(x_star, 2, *args)
-    best = np.inf
-    for _ in range(5):
+    times = []
+    for _ in range(5 if quick else 15):
         t = time.perf_counter()
         status, done, _t, _nn, nfev, *_ = walk_kernel(x_star, n, *args)
-        best = min(best, (time.perf_counter() - t) / n)
+        times.append((time.perf_counter() - t) / n)
     assert status == 0 and done == n
-    fast = best
-    x_fast = rec[0, 14:18]
-    reps = 200
-    t = time.perf_counter()
-    for _ in range(reps):
-        w = walk(gait, 1, x0=x_star, rtol=1e-8, atol=1e-10)
-    per_call = (time.perf_counter() - t) / reps
-    reps_b = 10
-    t = time.perf_counter()
-    for _ in range(reps_b):
+    fast, fast_med = min(times), float(np.median(times))
+    x_fast = rec[0, 14:18].copy()
+    base_times = []
+    for _ in range(3 if quick else 10):
+        t = time.perf_counter()
         xb = baseline_step(gait, x_star)
-    base = (time.perf_counter() - t) / reps_b
-    print(f"compiled step (rtol 1e-8), in a {n}-step walk: {fast * 1e6:8.1f} us  "
-          f"({nfev / n:.0f} right-hand-side evaluations per step)")
-    print(f"walk(gait, 1) per call (set-up included):   {per_call * 1e6:8.1f} us")
-    print(f"solve_ivp baseline (RK45, rtol 1e-8):        {base * 1e6:8.1f} us")
-    print(f"ratio: {base / fast:.0f}x per step, {base / per_call:.0f}x per walk() call   "
-          "(target: >= 1000x and <= 20 us per step)")
-    print(f"fixed-point agreement (|P(x*) - x*|, x* at rtol 1e-10): compiled {np.max(np.abs(x_fast - x_star)):.1e}, "
-          f"solve_ivp {np.max(np.abs(xb - x_star)):.1e}, between them {np.max(np.abs(x_fast - xb)):.1e} "
-          f"(target 1e-7); walk {np.max(np.abs(w.steps[0].x_plus - x_star)):.1e}")
+        base_times.append(time.perf_counter() - t)
+    base = min(base_times)
+    model = gait.numeric_model
+    ref = reference_step(model, p, x_star, controller=HZDController(model, p, gait.constraint), rtol=1e-11,
+                         atol=1e-13)
+    assert ref.ok and ref.impact is not None
+    x_ref = ref.impact.x_plus
+    print(f"--- {name}")
+    print(f"compiled step (rtol 1e-8), {n}-step walks: min {fast * 1e6:7.1f} us, median {fast_med * 1e6:7.1f} us  "
+          f"({nfev / n:.0f} right-hand-side evaluations per step, {fast / (nfev / n) * 1e9:.0f} ns each)")
+    print(f"solve_ivp baseline (RK45, rtol 1e-8):  min {base * 1e6:9.1f} us, median "
+          f"{np.median(base_times) * 1e6:9.1f} us")
+    print(f"ratio (min / min): {base / fast:.0f}x   target: >= 1000x and <= 20 us per step: "
+          f"{'met' if base / fast >= 1000 and fast <= 20e-6 else 'NOT met'}")
+    print(f"fixed point x* (compiled, default rtol 1e-10): |P(x*) - x*| compiled at 1e-8 "
+          f"{np.max(np.abs(x_fast - x_star)):.1e}, solve_ivp RK45 at 1e-8 {np.max(np.abs(xb - x_star)):.1e}, "
+          f"solve_ivp DOP853 at 1e-11 {np.max(np.abs(x_ref - x_star)):.1e} (target 1e-7)")
+
+
+def main() -> int:
+    quick = "--quick" in sys.argv
+    compiled, cached = compile_costs()
+    print(f"first call of walk in a fresh process: {compiled:.1f} s with an empty numba cache (compile), "
+          f"{cached:.2f} s with the cache filled (load)")
+    bench("scot-0.50 (built-in optimised gait)", load_gait("scot-0.50"), quick)
+    bench("passive_gait(0.05)", passive_gait(0.05), quick)
     return 0
+
 
 if __name__ == "__main__":
     sys.exit(main())
