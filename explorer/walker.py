@@ -54,6 +54,8 @@ RELABEL = np.array(_tl.RELABEL, dtype=np.float64)
 GAMMA_INDEX = _tl.PARAMETERS.index("gamma")
 _L, _M, _MH, _G = (_tl.PARAMETERS.index(k) for k in ("L", "m", "mH", "g"))
 
+DIP_SAMPLES = 8  # dense-output samples searched for a guard crossing hidden inside one long step
+
 OK, FELL_BACK, NO_IMPACT, UNDERFLOW, HIP_LOW, Q2_RANGE, FN_NEGATIVE, INVALID_IMPACT, NONFINITE, NODES_FULL = range(10)
 STATUS = {
     OK: "",
@@ -236,13 +238,13 @@ def _record_node(nodes: Array, n: int, k: int, t: float, x: Array, f: Array) -> 
 
 @_jit
 def _event_root(x: Array, F: Array, xi: Array, which: int, q2b: float, p: Array, step_height: float, e0: float,
-                e1: float) -> float:
-    """Root ``th`` in ``(0, 1]`` of an event function on the dense output ``F`` of the bracketing step
-    (Illinois regula falsi, ``e0``, ``e1`` its values at the ends, of opposite signs): ``which`` 0 is the guard
-    ``height - step_height``, 1 the phase boundary ``q2 - q2b``."""
-    a, fa, b, fb = 0.0, e0, 1.0, e1
+                e1: float, th_hi: float) -> float:
+    """Root ``th`` in ``(0, th_hi]`` of an event function on the dense output ``F`` of the bracketing step
+    (Illinois regula falsi, ``e0``, ``e1`` its values at ``0`` and ``th_hi``, of opposite signs): ``which`` 0 is
+    the guard ``height - step_height``, 1 the phase boundary ``q2 - q2b``."""
+    a, fa, b, fb = 0.0, e0, th_hi, e1
     side = 0
-    c = 1.0
+    c = th_hi
     for _ in range(60):
         c_old = c
         c = (a * fb - b * fa) / (fb - fa)
@@ -338,12 +340,35 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
         g_new, xsw_new = _height(xn, p, step_height)
         hit = g_prev > 0.0 and g_new <= 0.0 and xsw_new > margin
         new_mode = _mode(xn[1], ctl)
+        th_hi = 1.0
+        g_hi = g_new
+        dense_ready = False
+        if not hit and g_prev > 0.0 and xsw_new > margin:
+            # a long step can carry the foot below the ground and up again (descending at the start,
+            # rising at the end): look for the dip on the dense output
+            _a, _b, vx0, vy0, _c = _foot(x[0:2], x[2:4], p)
+            _a, _b, vx1, vy1, _c = _foot(xn[0:2], xn[2:4], p)
+            if vy0 + vx0 * tg < 0.0 and vy1 + vx1 * tg > 0.0:
+                for s in range(NS + 1, dp.N_STAGES_DENSE):
+                    dp.stage_input(x, h, K, s, xs)
+                    _rhs(xs, mode, p, pc, ctl, alpha, work, K[s])
+                nfev += dp.N_STAGES_DENSE - NS - 1
+                dp.dense_coefficients(x, xn, h, K, F)
+                dense_ready = True
+                for j in range(1, DIP_SAMPLES + 1):
+                    th = j / (DIP_SAMPLES + 1.0)
+                    dp.dense_eval(x, F, th, xi)
+                    gj, xj = _height(xi, p, step_height)
+                    if gj <= 0.0 and xj > margin:
+                        hit, th_hi, g_hi = True, th, gj
+                        break
         if hit or new_mode != mode:
-            for s in range(NS + 1, dp.N_STAGES_DENSE):
-                dp.stage_input(x, h, K, s, xs)
-                _rhs(xs, mode, p, pc, ctl, alpha, work, K[s])
-            nfev += dp.N_STAGES_DENSE - NS - 1
-            dp.dense_coefficients(x, xn, h, K, F)
+            if not dense_ready:
+                for s in range(NS + 1, dp.N_STAGES_DENSE):
+                    dp.stage_input(x, h, K, s, xs)
+                    _rhs(xs, mode, p, pc, ctl, alpha, work, K[s])
+                nfev += dp.N_STAGES_DENSE - NS - 1
+                dp.dense_coefficients(x, xn, h, K, F)
             th_g = 2.0
             th_m = 2.0
             q2b = 0.0
@@ -354,10 +379,13 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
                 else:
                     next_mode = 0
                 q2b = ctl[2] if (mode + next_mode) > 0 else ctl[1]
-                th_m = _event_root(x, F, xi, 1, q2b, p, step_height, x[1] - q2b, xn[1] - q2b)
+                th_m = _event_root(x, F, xi, 1, q2b, p, step_height, x[1] - q2b, xn[1] - q2b, 1.0)
             if hit:
-                th_g = _event_root(x, F, xi, 0, q2b, p, step_height, g_prev, g_new)
-            guard_first = th_g <= th_m
+                th_g = _event_root(x, F, xi, 0, q2b, p, step_height, g_prev, g_hi, th_hi)
+            # on the nominal cycle the heel strike is exactly at the phase boundary tau = 1: when the two
+            # roots coincide to round-off, the heel strike wins (else the guard would start the next step at
+            # height ~ -1e-15 and never cross again)
+            guard_first = th_g <= th_m + 1e-9
             c = (th_g if guard_first else th_m) * h
             if record:
                 nn = _record_inside(nodes, nn, k, t, h, c / h, x, F, xi, K[NS + 1], mode, p, pc, ctl, alpha, work)
@@ -392,6 +420,11 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
             if guard_first or st != OK:
                 return st, t, nfev, h_first, nn, wabs
             g_prev, _ = _height(x, p, step_height)
+            if g_prev <= 0.0:  # a boundary event left the foot at (or a hair below) the next foothold
+                _a, _b, vx0, vy0, _c = _foot(x[0:2], x[2:4], p)
+                _a, xsw0 = _height(x, p, step_height)
+                if vy0 + vx0 * tg < 0.0 and xsw0 > margin:
+                    return st, t, nfev, h_first, nn, wabs
             h = max(h_next, 1e-3 * h)
             continue
         sign_change = K[0, 4] * K[NS, 4] < 0.0

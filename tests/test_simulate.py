@@ -284,3 +284,30 @@ def test_cli_malformed_or_missing_gait_exits_2(tmp_path, capsys):
     assert "not valid JSON" in capsys.readouterr().err
     assert main(["simulate", "--gait", "no-such-gait", "--steps", "2"]) == 2
     assert "no gait file" in capsys.readouterr().err
+
+
+def test_a_heel_strike_at_the_phase_boundary_is_not_missed():
+    """On the nominal cycle the heel strike falls exactly on tau = 1, where the virtual constraint
+    switches to its linear extension; a start whose impact lands within round-off of that boundary
+    once made the walker take the boundary event first, start the next piece with the foot 1e-15 m
+    below the ground, and walk on until the hip fell. Slower starts of the min-coupling gait hit it."""
+    from explorer.gait import load_gait
+
+    g = load_gait("min-coupling-0.50")
+    cyc = limit_cycle(g)
+    vc = g.constraint
+    for dd in (-0.03, -0.02, -0.01, 0.01):
+        q2, dq2 = float(cyc.fixed_point[1]), float(cyc.fixed_point[3]) + dd
+        q1d, s, _ = vc.evaluate(q2)
+        w = walk(g, 6, x0=np.array([q1d, q2, s * dq2, dq2]))
+        assert not w.fell, (dd, w.reason)
+        assert all(abs(r.length - g.figures["step_length"]) < 0.02 for r in w.steps)
+
+
+def test_numba_cache_is_keyed_by_every_source_file(tmp_path, monkeypatch):
+    """Kernels inline code from other modules, which numba's own cache check does not see."""
+    import os
+
+    from explorer._numba_cache import source_hash
+
+    assert os.environ["NUMBA_CACHE_DIR"].endswith(source_hash())
