@@ -87,7 +87,7 @@ def floquet_command(args: argparse.Namespace) -> int:
 
 
 def add_roa_arguments(r: argparse.ArgumentParser) -> None:
-    from .roa import METHODS, PHASES
+    from .constants import METHODS, PHASES
 
     r.add_argument("--gait", required=True, help="a gait file, or the name of a built-in gait")
     r.add_argument("--phase", type=float, required=True, help=f"phase in percent, one of {list(PHASES)}")

@@ -47,6 +47,7 @@ from ..gait import Gait
 from ..hybrid import AHEAD_MARGIN
 from ..simulate import LimitCycle, SimulationError, _setup, limit_cycle, walk
 from ..walker import _GRF, OK, REC_COLUMNS, _closed_loop, _mode, walk_kernel
+from .constants import METHODS, PHASES
 from .zero_dynamics import STEP_OK, ZeroDynamics, zero_dynamics
 
 __all__ = ["PHASES", "TOLERANCE", "CONVERGED", "RoAResult", "RoAContext", "roa_context", "region_of_attraction",
@@ -54,8 +55,6 @@ __all__ = ["PHASES", "TOLERANCE", "CONVERGED", "RoAResult", "RoAContext", "roa_c
 
 Array = NDArray[np.float64]
 
-PHASES = (0, 20, 40, 60, 80, 100)
-METHODS = ("fast", "brute")
 TOLERANCE = 1e-4  # rad/s, bisection
 CONVERGED = 1e-4  # post-impact (q2, dq2) distance to the fixed point
 FIRST_STEP = 0.01  # rad/s, the first grow step

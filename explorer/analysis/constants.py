@@ -1,0 +1,6 @@
+"""Constants of the analyses that the command line needs without importing the compiled kernels."""
+
+__all__ = ["PHASES", "METHODS"]
+
+PHASES = (0, 20, 40, 60, 80, 100)  # RoA phases of SPEC 6.2, percent of the nominal step
+METHODS = ("fast", "brute")  # RoA: the hybrid-zero-dynamics map, or the compiled walker
