@@ -590,11 +590,11 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
     if warm_start is None:  # the nearest shipped gait, rescaled, as a last resort
         from .gait import builtin_gaits, load_gait
 
-        for name in builtin_gaits()[:1]:
-            ref = load_gait(name)
+        for ref_name in builtin_gaits()[:1]:
+            ref = load_gait(ref_name)
             T_r = (step_length or ref.figures["step_length"]) / speed
             T_r = min(max(T_r, LIMITS[preset]["T_min"]), LIMITS[preset]["T_max"])
-            guesses.append((f"built-in gait {name}, rescaled", T_r, *_guess_from_gait(ref, T_r)))
+            guesses.append((f"built-in gait {ref_name}, rescaled", T_r, *_guess_from_gait(ref, T_r)))
     attempts: list[dict[str, Any]] = []
     total_time = 0.0
     total_iter = 0

@@ -245,3 +245,9 @@ def test_absolute_coupling_objectives_order_the_absolute_integral():
     a = {o: r.gait.figures["j_coup_abs"] for o, r in gaits.items()}
     assert a["max-abs-coupling"] > a["scot"] > a["min-abs-coupling"] > 0
     assert gaits["max-abs-coupling"].gait.objective["coupling"] == "absolute"
+
+
+def test_gait_names_say_what_was_solved():
+    r = optimize_gait(speed=0.5, step_length=0.32, screen=True)
+    assert r.success and r.gait.name == "scot-0.5-0.32"
+    assert optimize_gait(speed=0.5, objective="torque2", name="mine").gait.name == "mine"
