@@ -160,6 +160,7 @@ def test_builtin_gaits_order_coupling_and_regenerate():
     fresh = {name: parse_gait_text(text) for name, text in generate().items()}
     for fname, gait in fresh.items():
         shipped = load_gait(fname[:-5])
+        assert gait.name == shipped.name == fname[:-5]
         for key in ("step_length", "step_period", "scot", "j_coup"):
             assert_close(gait.figures[key], shipped.figures[key], rtol=1e-6, atol=1e-9, what=f"{fname} {key}")
         assert_close(np.array(gait.alpha), np.array(shipped.alpha), rtol=1e-5, atol=1e-7, what=f"{fname} alpha")
