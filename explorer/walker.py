@@ -76,29 +76,53 @@ NODE_COLUMNS = ("step", "t", "q1", "q2", "dq1", "dq2", "ddq0", "ddq1", "ddq2", "
 
 
 @_jit
-def _bezier(alpha: Array, work: Array, tau: float, mode: int) -> tuple[float, float, float]:
-    """``(b, db/dtau, d2b/dtau2)`` by de Casteljau's algorithm (stable, no powers). ``mode`` picks the piece:
-    0 the polynomial (also slightly outside ``[0, 1]``, inside an integration step that the walker cuts at the
-    boundary), -1 / 1 the linear (C1) extension below 0 / above 1 with the end slopes. ``work`` is a workspace
-    of ``len(alpha)`` floats (no allocation here)."""
+def bezier_coefficients(alpha: Array) -> Array:
+    """The Bezier ``alpha`` (degree ``M``) as Taylor coefficients about ``tau = 1/2`` followed by the two linear
+    extensions: ``[c_0 .. c_M, b(0), b'(0), b(1), b'(1)]`` with ``b(tau) = sum c_k (tau - 1/2)^k``. The Taylor
+    coefficients ``c_k = C(M, k) sum_i (Delta^k alpha)_i B_(i, M-k)(1/2)`` (forward differences, de Casteljau at
+    1/2); about the midpoint, ``|tau - 1/2| <= 1/2`` keeps Horner's scheme as well conditioned as de Casteljau."""
     M = alpha.shape[0] - 1
+    out = np.empty(M + 5)
+    d = alpha.copy()
+    w = np.empty(M + 1)
+    c = 1.0  # C(M, k)
+    for k in range(M + 1):
+        n = M - k
+        for i in range(n + 1):
+            w[i] = d[i]
+        for r in range(n):
+            for i in range(n - r):
+                w[i] = 0.5 * (w[i] + w[i + 1])
+        out[k] = c * w[0]
+        c = c * (M - k) / (k + 1)
+        for i in range(n):
+            d[i] = d[i + 1] - d[i]
+    out[M + 1] = alpha[0]
+    out[M + 2] = M * (alpha[1] - alpha[0])
+    out[M + 3] = alpha[M]
+    out[M + 4] = M * (alpha[M] - alpha[M - 1])
+    return out
+
+
+@_jit
+def _bezier(coef: Array, tau: float, mode: int) -> tuple[float, float, float]:
+    """``(b, db/dtau, d2b/dtau2)`` from :func:`bezier_coefficients` (Horner with derivatives: linear in the
+    degree). ``mode`` picks the piece: 0 the polynomial (also slightly outside ``[0, 1]``, inside an integration
+    step that the walker cuts at the boundary), -1 / 1 the linear (C1) extension below 0 / above 1."""
+    M = coef.shape[0] - 5
     if mode < 0:
-        d0 = M * (alpha[1] - alpha[0])
-        return alpha[0] + d0 * tau, d0, 0.0
+        return coef[M + 1] + coef[M + 2] * tau, coef[M + 2], 0.0
     if mode > 0:
-        d1 = M * (alpha[M] - alpha[M - 1])
-        return alpha[M] + d1 * (tau - 1.0), d1, 0.0
-    b = work
-    for i in range(M + 1):
-        b[i] = alpha[i]
-    s = 1.0 - tau
-    for r in range(1, M - 1):  # down to the three points of level M - 2
-        for i in range(M + 1 - r):
-            b[i] = s * b[i] + tau * b[i + 1]
-    d2 = M * (M - 1) * (b[2] - 2.0 * b[1] + b[0])
-    b0 = s * b[0] + tau * b[1]
-    b1 = s * b[1] + tau * b[2]
-    return s * b0 + tau * b1, M * (b1 - b0), d2
+        return coef[M + 3] + coef[M + 4] * (tau - 1.0), coef[M + 4], 0.0
+    v = tau - 0.5
+    b = coef[M]
+    d1 = 0.0
+    d2 = 0.0
+    for k in range(M - 1, -1, -1):
+        d2 = d2 * v + d1
+        d1 = d1 * v + b
+        b = b * v + coef[k]
+    return b, d1, 2.0 * d2
 
 
 @_jit
@@ -115,51 +139,87 @@ def _mode(q2: float, ctl: Array) -> int:
 
 
 @_jit
-def _closed_loop(x: Array, mode: int, p: Array, pc: Array, ctl: Array, alpha: Array,
-                 work: Array) -> tuple[float, float, float, float, float, float, float]:
-    """``(ddq1, ddq2, u, M21, M22, det M, s w B3)`` at ``x`` on the Bezier piece ``mode`` (see :func:`_bezier`);
-    ``ctl = [on, q2s, q2e, Kp, Kd, lim, same]``."""
-    M00, M01, M10, M11, C00, C01, C10, C11, G0, G1, B0, B1 = _MCGB(x[0:2], x[2:4], p)
-    dq1 = x[2]
-    dq2 = x[3]
-    r0 = -(C00 * dq1 + C01 * dq2) - G0
-    r1 = -(C10 * dq1 + C11 * dq2) - G1
-    det = M00 * M11 - M01 * M10
-    f0 = (M11 * r0 - M01 * r1) / det
-    f1 = (M00 * r1 - M10 * r0) / det
-    g0 = (M11 * B0 - M01 * B1) / det
-    g1 = (M00 * B1 - M10 * B0) / det
-    u = 0.0
-    if ctl[0] > 0.5:
-        span = ctl[2] - ctl[1]
-        b, d1, d2 = _bezier(alpha, work, (x[1] - ctl[1]) / span, mode)
-        sl = d1 / span
-        s2 = d2 / (span * span)
-        if ctl[6] > 0.5:
-            cf0, cf1, cg0, cg1 = f0, f1, g0, g1
-        else:
-            P00, P01, P10, P11, D00, D01, D10, D11, H0, H1, E0, E1 = _MCGB(x[0:2], x[2:4], pc)
-            e0 = -(D00 * dq1 + D01 * dq2) - H0
-            e1 = -(D10 * dq1 + D11 * dq2) - H1
-            cdet = P00 * P11 - P01 * P10
-            cf0 = (P11 * e0 - P01 * e1) / cdet
-            cf1 = (P00 * e1 - P10 * e0) / cdet
-            cg0 = (P11 * E0 - P01 * E1) / cdet
-            cg1 = (P00 * E1 - P10 * E0) / cdet
-        Lf2h = cf0 - sl * cf1 - s2 * dq2 * dq2
-        LgLfh = cg0 - sl * cg1
-        u = (-ctl[3] * (x[0] - b) - ctl[4] * (dq1 - sl * dq2) - Lf2h) / LgLfh
-        if ctl[5] > 0.0:
-            u = min(max(u, -ctl[5]), ctl[5])
-    _b1, _b2, B3, _b4, _b5 = _B(x[0:2], p)
-    sq = np.sqrt(M11)
-    coupling = (M10 * dq1 + M11 * dq2) / sq * dq1 * np.sqrt(det) / sq * B3
-    return f0 + g0 * u, f1 + g1 * u, u, M10, M11, det, coupling
+def _drift(s1: float, c1: float, s2: float, s12: float, dq1: float, dq2: float,
+           p: Array) -> tuple[float, float, float, float, float]:
+    """Hand-written two-link single support from the shared ``sin q1, cos q1, sin q2, sin(q1 - q2)``, without
+    divisions: ``(N0, N1, M21, M22, det M)`` with ``M^-1 (-C dq - G) = N / det M`` and ``M^-1 B = [M22, -M21] /
+    det M``. Checked against the generated ``single_support`` in the tests."""
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    In = p[4]
+    gr = p[5]
+    k = L * Lc * m
+    a = In + Lc * Lc * m
+    M01 = k * c1 - a
+    M11 = 2.0 * a - 2.0 * k * c1 + L * L * (2.0 * m + mH) - 2.0 * k
+    G0 = Lc * gr * m * s12
+    G1 = (Lc * m - L * (2.0 * m + mH)) * gr * s2 - G0
+    ks = k * s1
+    r0 = ks * dq2 * dq2 - G0
+    r1 = ks * dq1 * (dq1 - 2.0 * dq2) - G1
+    return M11 * r0 - M01 * r1, a * r1 - M01 * r0, M01, M11, a * M11 - M01 * M01
 
 
 @_jit
-def _rhs(x: Array, mode: int, p: Array, pc: Array, ctl: Array, alpha: Array, work: Array, out: Array) -> None:
-    a0, a1, u, _m10, _m11, _det, coupling = _closed_loop(x, mode, p, pc, ctl, alpha, work)
+def _closed_loop(x: Array, mode: int, p: Array, pc: Array, ctl: Array,
+                 coef: Array) -> tuple[float, float, float, float, float, float, float]:
+    """``(ddq1, ddq2, u, M21, M22, det M, s w B3)`` at ``x`` on the Bezier piece ``mode`` (``coef`` from
+    :func:`bezier_coefficients`, see :func:`_bezier`); ``ctl = [on, q2s, q2e, Kp, Kd, lim, same]``.
+
+    One sine and cosine per angle, two divisions on the critical path: with ``f = N / det``, ``g = [M22, -M21] /
+    det`` (controller's model), ``u = (-Kp y - Kd dy - Lf2h) / LgLfh = ((v + s2 dq2^2) det - N0 + sl N1) / (M22 + sl
+    M21)``. ``s w B3 = (M21 dq1 + M22 dq2) dq1 L Lc m sin q1 / M22^(3/2)`` (``B3 = L Lc m sin q1 / sqrt(M22 det
+    M)``)."""
+    dq1 = x[2]
+    dq2 = x[3]
+    s1 = np.sin(x[0])
+    c1 = np.cos(x[0])
+    s2 = np.sin(x[1])
+    c2 = np.cos(x[1])
+    s12 = s1 * c2 - c1 * s2
+    N0, N1, M10, M11, det = _drift(s1, c1, s2, s12, dq1, dq2, p)
+    u = 0.0
+    if ctl[0] > 0.5:
+        ispan = 1.0 / (ctl[2] - ctl[1])
+        b, d1, d2 = _bezier(coef, (x[1] - ctl[1]) * ispan, mode)
+        sl = d1 * ispan
+        s2d = d2 * ispan * ispan
+        if ctl[6] > 0.5:
+            cN0, cN1, cM10, cM11, cdet = N0, N1, M10, M11, det
+        else:
+            cN0, cN1, cM10, cM11, cdet = _drift(s1, c1, s2, s12, dq1, dq2, pc)
+        v = -ctl[3] * (x[0] - b) - ctl[4] * (dq1 - sl * dq2)
+        u = ((v + s2d * dq2 * dq2) * cdet - cN0 + sl * cN1) / (cM11 + sl * cM10)
+        if ctl[5] > 0.0:
+            u = min(max(u, -ctl[5]), ctl[5])
+    idet = 1.0 / det
+    coupling = (M10 * dq1 + M11 * dq2) * dq1 * (p[0] * p[1] * p[2] * s1) / (M11 * np.sqrt(M11))
+    return (N0 + M11 * u) * idet, (N1 - M10 * u) * idet, u, M10, M11, det, coupling
+
+
+@_jit
+def _normal_force(x: Array, a0: float, a1: float, p: Array) -> float:
+    """Hand-written ``Fn`` (vertical ground reaction, SPEC 2) at ``x`` with accelerations ``(a0, a1)``: the hip
+    and stance-leg CoM move with ``cos q2``, the swing-leg CoM with ``L cos q2 - Lc cos(q1 - q2)``. Checked against
+    the generated ``ground_reaction`` in the tests."""
+    L = p[0]
+    Lc = p[1]
+    m = p[2]
+    mH = p[3]
+    s2 = np.sin(x[1])
+    c2 = np.cos(x[1])
+    e = x[0] - x[1]
+    w = x[2] - x[3]
+    A = -s2 * a1 - c2 * x[3] * x[3]  # d2/dt2 cos q2
+    Bq = -np.sin(e) * (a0 - a1) - np.cos(e) * w * w  # d2/dt2 cos(q1 - q2)
+    return (mH * L + m * (2.0 * L - Lc)) * A - m * Lc * Bq + (mH + 2.0 * m) * p[5]
+
+
+@_jit
+def _rhs(x: Array, mode: int, p: Array, pc: Array, ctl: Array, coef: Array, out: Array) -> None:
+    a0, a1, u, _m10, _m11, _det, coupling = _closed_loop(x, mode, p, pc, ctl, coef)
     out[0] = x[2]
     out[1] = x[3]
     out[2] = a0
@@ -173,13 +233,13 @@ NX = 6
 
 @_jit
 def _dp8(x: Array, h: float, K: Array, xs: Array, xn: Array, mode: int, p: Array, pc: Array, ctl: Array,
-         alpha: Array, work: Array) -> None:
+         coef: Array) -> None:
     """DOP853 step ``h`` from ``x`` (``K[0] = f(x)``): ``xn`` and ``K[1..12]`` (``K[12] = f(xn)``)."""
     for s in range(1, dp.N_STAGES):
         dp.stage_input(x, h, K, s, xs)
-        _rhs(xs, mode, p, pc, ctl, alpha, work, K[s])
+        _rhs(xs, mode, p, pc, ctl, coef, K[s])
     dp.advance(x, h, K, xn)
-    _rhs(xn, mode, p, pc, ctl, alpha, work, K[dp.N_STAGES])
+    _rhs(xn, mode, p, pc, ctl, coef, K[dp.N_STAGES])
 
 
 @_jit
@@ -216,8 +276,7 @@ def _fails(x: Array, f: Array, p: Array) -> int:
         return Q2_RANGE
     if np.cos(x[1]) < 0.5:
         return HIP_LOW
-    _Ft, Fn = _GRF(x[0:2], x[2:4], f[2:4], p)
-    if Fn < 0.0:
+    if _normal_force(x, f[2], f[3], p) < 0.0:
         return FN_NEGATIVE
     return OK
 
@@ -268,20 +327,37 @@ def _event_root(x: Array, F: Array, xi: Array, which: int, q2b: float, p: Array,
 
 @_jit
 def _record_inside(nodes: Array, nn: int, k: int, t: float, h: float, frac: float, x: Array, F: Array, xi: Array,
-                   fi: Array, mode: int, p: Array, pc: Array, ctl: Array, alpha: Array, work: Array) -> int:
+                   fi: Array, mode: int, p: Array, pc: Array, ctl: Array, coef: Array) -> int:
     """Nodes inside a step (dense output ``F`` of ``[t, t + h]``) at ``t + j frac h / 4``, ``j = 1, 2, 3``, so
     that the cubic Hermite resampling of :func:`explorer.simulate.walk` stays accurate over long steps."""
     for j in range(1, 4):
         th = 0.25 * j * frac
         dp.dense_eval(x, F, th, xi)
-        _rhs(xi, mode, p, pc, ctl, alpha, work, fi)
+        _rhs(xi, mode, p, pc, ctl, coef, fi)
         nn = _record_node(nodes, nn, k, t + th * h, xi, fi)
     return nn
 
 
+SNAP = 1e-6  # s: an event this close is reached by one Heun step instead of a DOP853 step + dense output
+
+
+@_jit
+def _heun(x: Array, dt: float, K: Array, xs: Array, mode: int, p: Array, pc: Array, ctl: Array,
+          coef: Array) -> float:
+    """Advance ``x`` in place by ``dt`` (``<= SNAP``) with Heun's method (``K[0] = f(x)``, ``K[1]`` is overwritten;
+    local error ``O(dt^3)``, far below the tolerances for ``dt <= 1e-6`` s); returns ``|E(t + dt) - E(t)|``."""
+    for i in range(NX):
+        xs[i] = x[i] + dt * K[0, i]
+    _rhs(xs, mode, p, pc, ctl, coef, K[1])
+    e0 = x[4]
+    for i in range(NX):
+        x[i] += 0.5 * dt * (K[0, i] + K[1, i])
+    return abs(x[4] - e0)
+
+
 @_jit
 def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Array, pc: Array, ctl: Array,
-          alpha: Array, work: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float,
+          coef: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float,
           h: float, k: int, nodes: Array, nn: int, record: bool) -> tuple[int, float, int, float, int, float]:
     """Integrate one single-support phase from ``x`` (6 components, integrals zeroed) to heel strike.
 
@@ -300,7 +376,7 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
     x[5] = 0.0
     t = 0.0
     mode = _mode(x[1], ctl)
-    _rhs(x, mode, p, pc, ctl, alpha, work, K[0])
+    _rhs(x, mode, p, pc, ctl, coef, K[0])
     nfev = 1
     st = _fails(x, K[0], p)
     if record:
@@ -312,11 +388,24 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
     rejected = False
     NS = dp.N_STAGES
     tg = np.tan(p[GAMMA_INDEX])
+    if mode != 0:  # a start just outside [0, 1] (a fixed point starts at tau ~ -1e-12): snap to the boundary
+        dt = ((ctl[1] if mode < 0 else ctl[2]) - x[1]) / x[3]
+        if 0.0 < dt <= SNAP:
+            wabs += _heun(x, dt, K, xs, mode, p, pc, ctl, coef)
+            t += dt
+            mode = 0
+            _rhs(x, mode, p, pc, ctl, coef, K[0])
+            nfev += 2
+            if record:
+                nn = _record_node(nodes, nn, k, t, x, K[0])
+            st = _fails(x, K[0], p)
+            if st != OK:
+                return st, t, nfev, h, nn, wabs
     g_prev, _ = _height(x, p, step_height)
     while t < t_max:
         if h < 1e-12:
             return UNDERFLOW, t, nfev, h_first, nn, wabs
-        _dp8(x, h, K, xs, xn, mode, p, pc, ctl, alpha, work)
+        _dp8(x, h, K, xs, xn, mode, p, pc, ctl, coef)
         nfev += NS
         err = dp.error_norm(x, xn, h, K, rtol, atol, 4)
         if not np.isfinite(err):
@@ -341,7 +430,7 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
         if hit or new_mode != mode:
             for s in range(NS + 1, dp.N_STAGES_DENSE):
                 dp.stage_input(x, h, K, s, xs)
-                _rhs(xs, mode, p, pc, ctl, alpha, work, K[s])
+                _rhs(xs, mode, p, pc, ctl, coef, K[s])
             nfev += dp.N_STAGES_DENSE - NS - 1
             dp.dense_coefficients(x, xn, h, K, F)
             th_g = 2.0
@@ -360,9 +449,9 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
             guard_first = th_g <= th_m
             c = (th_g if guard_first else th_m) * h
             if record:
-                nn = _record_inside(nodes, nn, k, t, h, c / h, x, F, xi, K[NS + 1], mode, p, pc, ctl, alpha, work)
+                nn = _record_inside(nodes, nn, k, t, h, c / h, x, F, xi, K[NS + 1], mode, p, pc, ctl, coef)
                 nfev += 3
-            _dp8(x, c, K, xs, xn, mode, p, pc, ctl, alpha, work)
+            _dp8(x, c, K, xs, xn, mode, p, pc, ctl, coef)
             nfev += NS
             f = K[NS]
             if guard_first:  # e = height - step_height, de/dt = vy + vx tan(gamma)
@@ -384,25 +473,50 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
             t += c
             if not guard_first:
                 mode = next_mode
-            _rhs(x, mode, p, pc, ctl, alpha, work, K[0])
+            _rhs(x, mode, p, pc, ctl, coef, K[0])
             nfev += 1
             if record:
                 nn = _record_node(nodes, nn, k, t, x, K[0])
             st = _fails(x, K[0], p)
             if guard_first or st != OK:
                 return st, t, nfev, h_first, nn, wabs
-            g_prev, _ = _height(x, p, step_height)
+            # Heel strike right at the phase boundary (a nominal step strikes at tau = 1, so the two events are
+            # ~1e-12 s apart and their order is decided by rounding): a guard already crossed at the boundary, or
+            # within SNAP ahead, ends the step here (Heun to the guard's linear estimate, then the projection).
+            g_b, px_b = _height(x, p, step_height)
+            if g_prev > 0.0 and px_b > margin:
+                _px, _py, vx, vy, _hh = _foot(x[0:2], x[2:4], p)
+                de = vy + vx * tg
+                if g_b <= 0.0 or (de < 0.0 and -g_b / de <= SNAP):
+                    dt = -g_b / de if de < 0.0 else 0.0
+                    if dt > 0.0:
+                        wabs += _heun(x, dt, K, xs, mode, p, pc, ctl, coef)
+                        t += dt
+                        _rhs(x, mode, p, pc, ctl, coef, K[0])
+                        nfev += 2
+                    _px, _py, vx, vy, hh = _foot(x[0:2], x[2:4], p)
+                    de = vy + vx * tg
+                    delta = -(hh - step_height) / de if de != 0.0 else 0.0
+                    for i in range(NX):
+                        x[i] += delta * K[0, i]
+                    t += delta
+                    _rhs(x, mode, p, pc, ctl, coef, K[0])
+                    nfev += 1
+                    if record:
+                        nn = _record_node(nodes, nn, k, t, x, K[0])
+                    return _fails(x, K[0], p), t, nfev, h_first, nn, wabs
+            g_prev = g_b
             h = max(h_next, 1e-3 * h)
             continue
         sign_change = K[0, 4] * K[NS, 4] < 0.0
         if record or sign_change:
             for s in range(NS + 1, dp.N_STAGES_DENSE):
                 dp.stage_input(x, h, K, s, xs)
-                _rhs(xs, mode, p, pc, ctl, alpha, work, K[s])
+                _rhs(xs, mode, p, pc, ctl, coef, K[s])
             dp.dense_coefficients(x, xn, h, K, F)
             nfev += 3
         if record:
-            nn = _record_inside(nodes, nn, k, t, h, 1.0, x, F, xi, K[NS + 1], mode, p, pc, ctl, alpha, work)
+            nn = _record_inside(nodes, nn, k, t, h, 1.0, x, F, xi, K[NS + 1], mode, p, pc, ctl, coef)
             nfev += 3
         if sign_change:
             wabs += _abs_work_dense(x, F, 1.0, K[0, 4], xn[4])
@@ -434,7 +548,7 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
     step writes a row of :data:`REC_COLUMNS` into ``rec``; with ``record_nodes`` every accepted step
     writes a row of :data:`NODE_COLUMNS` into ``nodes`` (status :data:`NODES_FULL` when it is full).
     """
-    work = np.empty(alpha.shape[0])  # the Bezier's workspace (``binom`` is not needed by de Casteljau)
+    coef = bezier_coefficients(alpha)  # Taylor form about tau = 1/2 (``binom`` is not needed)
     x = np.empty(NX)
     K = np.empty((dp.N_STAGES_DENSE, NX))
     F = np.empty((7, NX))
@@ -453,7 +567,7 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
     sum_t = 0.0
     for k in range(nsteps):
         xstart0, xstart1, xstart2, xstart3 = x[0], x[1], x[2], x[3]
-        st, t, ne, h_first, nn, work_abs = _step(x, K, xs, xn, xi, F, p, pc, ctl, alpha, work, rtol, atol,
+        st, t, ne, h_first, nn, work_abs = _step(x, K, xs, xn, xi, F, p, pc, ctl, coef, rtol, atol,
                                                  t_max, heights[k], margin, h, k, nodes, nn, record_nodes)
         nfev += ne
         if record_nodes and nn > nodes.shape[0]:
@@ -521,10 +635,10 @@ def many_kernel(x0s: Array, heights: Array, p: Array, pc: Array, ctl: Array, alp
 def outputs_kernel(X: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array) -> Array:
     """Rows ``[u, Fn, Ft, s, w, B3]`` at the states ``X[k] = [q1, q2, dq1, dq2]``."""
     out = np.empty((X.shape[0], 6))
-    work = np.empty(alpha.shape[0])
+    coef = bezier_coefficients(alpha)
     for k in range(X.shape[0]):
         x = X[k]
-        a0, a1, u, M10, M11, det, _c = _closed_loop(x, _mode(x[1], ctl), p, pc, ctl, alpha, work)
+        a0, a1, u, M10, M11, det, _c = _closed_loop(x, _mode(x[1], ctl), p, pc, ctl, coef)
         ddq = np.empty(2)
         ddq[0] = a0
         ddq[1] = a1

@@ -42,10 +42,11 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ..fastsim import _hermite
 from ..gait import Gait
 from ..hybrid import AHEAD_MARGIN
 from ..simulate import LimitCycle, SimulationError, _setup, limit_cycle, walk
-from ..walker import _GRF, OK, REC_COLUMNS, _closed_loop, _hermite, walk_kernel
+from ..walker import _GRF, OK, REC_COLUMNS, _closed_loop, _mode, bezier_coefficients, walk_kernel
 from .zero_dynamics import STEP_OK, ZeroDynamics, zero_dynamics
 
 __all__ = ["PHASES", "TOLERANCE", "CONVERGED", "RoAResult", "RoAContext", "roa_context", "region_of_attraction",
@@ -72,7 +73,7 @@ def convergence_budget(d1: float, lam: float) -> int:
 
 
 @numba.njit(cache=True)
-def _fn_between(nodes: Array, nn: int, p: Array, pc: Array, ctl: Array, alpha: Array, work: Array,
+def _fn_between(nodes: Array, nn: int, p: Array, pc: Array, ctl: Array, coef: Array,
                 xi: Array, ddq: Array) -> float:
     """The smallest normal force at ``DENSE_FN`` interior points of every accepted integration step
     (cubic Hermite states from the recorded nodes, closed-loop accelerations there)."""
@@ -84,7 +85,7 @@ def _fn_between(nodes: Array, nn: int, p: Array, pc: Array, ctl: Array, alpha: A
         for m in range(1, DENSE_FN + 1):
             _hermite(nodes[k, 2:6], nodes[k, 6:10], nodes[k + 1, 2:6], nodes[k + 1, 6:10], h, m / (DENSE_FN + 1.0),
                      xi)
-            a0, a1, _u, _m10, _m11, _det, _c = _closed_loop(xi, p, pc, ctl, alpha, work)
+            a0, a1, _u, _m10, _m11, _det, _c = _closed_loop(xi, _mode(xi[1], ctl), p, pc, ctl, coef)
             ddq[0] = a0
             ddq[1] = a1
             _Ft, Fn = _GRF(xi[0:2], xi[2:4], ddq, p)
@@ -109,7 +110,7 @@ def _brute_kernel(x0s: Array, xstar: Array, lam: float, p: Array, pc: Array, ctl
         rec = np.empty((1, len(REC_COLUMNS)))
         nodes = np.empty((4000, 10))
         h1 = np.zeros(1)
-        work = np.empty(alpha.shape[0])
+        coef = bezier_coefficients(alpha)
         xi = np.empty(4)
         ddq = np.empty(2)
         x = x0s[i].copy()
@@ -121,7 +122,7 @@ def _brute_kernel(x0s: Array, xstar: Array, lam: float, p: Array, pc: Array, ctl
                                                              margin, rec, True, nodes, True)
             if st != OK:
                 break
-            if _fn_between(nodes, nn, p, pc, ctl, alpha, work, xi, ddq) < 0.0:
+            if _fn_between(nodes, nn, p, pc, ctl, coef, xi, ddq) < 0.0:
                 st = DENSE_FN_NEGATIVE
                 break
             k += 1

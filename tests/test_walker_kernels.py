@@ -1,0 +1,122 @@
+"""The walker's hand-written two-link kernels against the generated model code (random states and parameters)."""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+import pytest
+
+import explorer.generated.two_link as tl
+from explorer.gait import load_gait
+from explorer.walker import _bezier as bezier
+from explorer.walker import _closed_loop, _drift, _mode, _normal_force, bezier_coefficients
+
+RNG = np.random.default_rng(7)
+
+
+def _random_params() -> np.ndarray:
+    L = RNG.uniform(0.5, 1.5)
+    return np.array([L, RNG.uniform(0.1, 1.0) * L, RNG.uniform(0.5, 10.0), RNG.uniform(0.0, 20.0),
+                     RNG.uniform(0.0, 0.2), RNG.uniform(1.0, 20.0), RNG.uniform(-0.1, 0.1)])
+
+
+def _random_state() -> np.ndarray:
+    return np.concatenate([RNG.uniform(-1.2, 1.2, 2), RNG.uniform(-3.0, 3.0, 2), np.zeros(2)])
+
+
+def _generated(x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    M, C, G, B = tl.single_support(x[:2], x[2:4], p)
+    Minv = np.linalg.inv(np.asarray(M, dtype=float))
+    f = Minv @ (-np.asarray(C, dtype=float) @ x[2:4] - np.asarray(G, dtype=float).ravel())
+    g = Minv @ np.asarray(B, dtype=float).ravel()
+    return np.asarray(M, dtype=float), f, g, np.array(tl.coupling_coefficients_flat(x[:2], p), dtype=float)
+
+
+def test_drift_matches_the_generated_single_support() -> None:
+    for _ in range(200):
+        p, x = _random_params(), _random_state()
+        M, f, g, _B = _generated(x, p)
+        s1, c1, s2 = np.sin(x[0]), np.cos(x[0]), np.sin(x[1])
+        got = _drift(s1, c1, s2, np.sin(x[0] - x[1]), x[2], x[3], p)
+        N0, N1, m10, m11, det = got
+        scale = 1.0 + np.max(np.abs(f))
+        assert np.allclose(np.array([N0, N1]) / det, f, rtol=0, atol=1e-12 * scale)
+        assert np.allclose(np.array([m11, -m10]) / det, g, rtol=0, atol=1e-12 * (1.0 + np.max(np.abs(g))))
+        assert m10 == pytest.approx(M[1, 0], abs=1e-12 * np.max(np.abs(M)))
+        assert m11 == pytest.approx(M[1, 1], abs=1e-12 * np.max(np.abs(M)))
+        assert det == pytest.approx(np.linalg.det(M), rel=1e-12)
+
+
+def test_closed_loop_matches_the_generated_model_and_hzd_law() -> None:
+    """ddq, u and the coupling s w B3 (B3 in closed form) against the generated expressions, with the same and
+    with a different controller model, on every Bezier piece."""
+    gait = load_gait("scot-0.50")
+    alpha = np.asarray(gait.alpha, dtype=float)
+    coef = bezier_coefficients(alpha)
+    for same in (1.0, 0.0):
+        for _ in range(100):
+            p = _random_params()
+            pc = p if same else _random_params()
+            x = _random_state()
+            x[1] = RNG.uniform(-0.3, 0.3)
+            ctl = np.array([1.0, gait.q2_start, gait.q2_end, 500.0, 10.0, 0.0, same])
+            mode = _mode(x[1], ctl)
+            a0, a1, u, m10, m11, det, coup = _closed_loop(x, mode, p, pc, ctl, coef)
+            M, f, g, B = _generated(x, p)
+            _Mc, fc, gc, _Bc = _generated(x, pc)
+            span = gait.q2_end - gait.q2_start
+            b, d1, d2 = bezier(coef, (x[1] - gait.q2_start) / span, mode)
+            sl, s2 = d1 / span, d2 / span**2
+            u_ref = (-500.0 * (x[0] - b) - 10.0 * (x[2] - sl * x[3]) - (fc[0] - sl * fc[1] - s2 * x[3] ** 2)) / (
+                gc[0] - sl * gc[1])
+            ddq = f + g * u_ref
+            assert u == pytest.approx(u_ref, rel=1e-10, abs=1e-10)
+            assert np.allclose([a0, a1], ddq, rtol=1e-10, atol=1e-10)
+            w = x[2] * np.sqrt(np.linalg.det(M) / M[1, 1])
+            s = (M[1, 0] * x[2] + M[1, 1] * x[3]) / np.sqrt(M[1, 1])
+            assert coup == pytest.approx(s * w * B[2], rel=1e-12, abs=1e-14)
+            assert m10 == pytest.approx(M[1, 0], abs=1e-13) and m11 == pytest.approx(M[1, 1], rel=1e-13)
+            assert det == pytest.approx(np.linalg.det(M), rel=1e-12)
+
+
+def test_b3_closed_form() -> None:
+    for _ in range(200):
+        p, x = _random_params(), _random_state()
+        M, _f, _g, B = _generated(x, p)
+        closed = p[0] * p[1] * p[2] * np.sin(x[0]) / np.sqrt(M[1, 1] * np.linalg.det(M))
+        assert closed == pytest.approx(B[2], rel=1e-12, abs=1e-15)
+
+
+def test_normal_force_matches_the_generated_ground_reaction() -> None:
+    for _ in range(200):
+        p, x = _random_params(), _random_state()
+        ddq = RNG.uniform(-50.0, 50.0, 2)
+        _Ft, Fn = tl.ground_reaction(x[:2], x[2:4], ddq, p)
+        Fn = float(np.asarray(Fn).ravel()[0])
+        assert _normal_force(x, ddq[0], ddq[1], p) == pytest.approx(Fn, rel=1e-12, abs=1e-11)
+
+
+@pytest.mark.parametrize("degree", [3, 6, 12, 16])
+def test_bezier_taylor_form_matches_de_casteljau(degree: int) -> None:
+    alpha = RNG.uniform(-1.0, 1.0, degree + 1)
+    coef = bezier_coefficients(alpha)
+
+    def casteljau(a: np.ndarray, t: float) -> float:
+        b = a.copy()
+        for r in range(1, len(b)):
+            b[:-r] = (1 - t) * b[:-r] + t * b[1:len(b) - r + 1]
+        return float(b[0])
+
+    d1a = degree * np.diff(alpha)
+    d2a = (degree - 1) * np.diff(d1a) if degree > 1 else np.zeros(1)
+    for t in np.linspace(-0.01, 1.01, 53):
+        b, d1, d2 = bezier(coef, t, 0)
+        assert b == pytest.approx(casteljau(alpha, t), abs=1e-12)
+        assert d1 == pytest.approx(casteljau(d1a, t), abs=1e-11)
+        assert d2 == pytest.approx(casteljau(d2a, t), abs=1e-10 * max(1.0, degree**2))
+    n = degree
+    ref = [sum(alpha[i] * comb(n, i) * t**i * (1 - t) ** (n - i) for i in range(n + 1)) for t in (0.0, 1.0)]
+    assert bezier(coef, -0.2, -1)[0] == pytest.approx(ref[0] - 0.2 * d1a[0], abs=1e-14)
+    assert bezier(coef, 1.3, 1)[0] == pytest.approx(ref[1] + 0.3 * d1a[-1], abs=1e-14)
+    assert bezier(coef, 1.3, 1)[1:] == (d1a[-1], 0.0)
