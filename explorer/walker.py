@@ -22,6 +22,14 @@ output of the bracketing step, reached by one exact DOP853 step, and projected o
 with ``x + delta f``. With ``record_nodes`` each accepted step also records three interior nodes from
 its dense output (for the cubic Hermite resampling of the trajectory).
 
+Right-hand side: hand-written for the two-link model (:func:`_closed_loop`: one sine and cosine per angle, the
+HZD law with two divisions on its critical path, ``B3`` in closed form; :func:`_normal_force`), checked against the
+generated code in ``tests/test_walker_kernels.py``; the Bezier in Taylor form about ``tau = 1/2``
+(:func:`bezier_coefficients`, Horner, linear in the degree). An event closer than :data:`SNAP` (1e-6 s) is reached
+by one Heun step instead: a post-impact state just below ``tau = 0`` (a fixed point starts at ``tau ~ -1e-12``), and
+heel strike right after the ``tau = 1`` boundary (a nominal step strikes at ``tau = 1``; a guard already crossed at
+the boundary ends the step there, where the walker used to miss the strike and walk on into a spurious fall).
+
 Failure checks at every accepted step, inside the compiled loop (SPEC 5): ``dq2 <= 0``; ``|q2| >
 pi/2``; hip height ``L cos q2 < L/2``; normal force ``Fn < 0`` (from the FSAL derivative, so no extra
 evaluation); ``t > t_max``; non-finite state; invalid impact. Status codes are :data:`STATUS`.

@@ -120,3 +120,24 @@ def test_bezier_taylor_form_matches_de_casteljau(degree: int) -> None:
     assert bezier(coef, -0.2, -1)[0] == pytest.approx(ref[0] - 0.2 * d1a[0], abs=1e-14)
     assert bezier(coef, 1.3, 1)[0] == pytest.approx(ref[1] + 0.3 * d1a[-1], abs=1e-14)
     assert bezier(coef, 1.3, 1)[1:] == (d1a[-1], 0.0)
+
+
+def test_heel_strike_at_the_phase_boundary_is_not_missed() -> None:
+    """A nominal step strikes at tau = 1, so the phase-boundary event and the guard are ~1e-12 s apart and their
+    order is decided by rounding; the walker used to miss the strike when the boundary came first (a spurious fall
+    after a few steps of min-coupling-0.50 from its on-manifold start). The steps agree with solve_ivp."""
+    from explorer.hybrid import reference_step
+    from explorer.hzd import HZDController
+    from explorer.simulate import walk
+
+    gait = load_gait("min-coupling-0.50")
+    w = walk(gait, 4)
+    assert not w.fell, w.reason
+    model = gait.numeric_model
+    ctl = HZDController(model, gait.p, gait.constraint)
+    x = np.asarray(gait.on_manifold_start, dtype=float)
+    for rec in w.steps:
+        ref = reference_step(model, gait.p, x, controller=ctl, rtol=1e-11, atol=1e-13)
+        assert ref.ok and ref.impact is not None
+        assert np.max(np.abs(rec.x_plus - ref.impact.x_plus)) < 1e-8
+        x = ref.impact.x_plus
