@@ -7,7 +7,9 @@
    animation frame rate: frames the server pushed per second to the page, and frames the browser
    drew per second (requestAnimationFrame), over 5 s.
 
-Run: ``python3 benchmarks/app.py`` (about a minute).
+3. Five tabs at once, one of them running an RoA job: the slider latency in the other four.
+
+Run: ``python3 benchmarks/app.py`` (a few minutes).
 """
 
 from __future__ import annotations
@@ -85,7 +87,62 @@ def browser() -> None:
         app.stop()
 
 
+def five_tabs() -> None:
+    """Five pages at once; the first runs an RoA estimation in the background while each of the other
+    four moves a slider (animation paused): the slider-to-page latency of every tab, and whether the
+    busy tab kept animating."""
+    if not os.path.exists("/usr/bin/chromium"):
+        print("five tabs: skipped (/usr/bin/chromium is missing)")
+        return
+    from playwright.sync_api import sync_playwright
+
+    from explorer.app.server import ExplorerServer
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = int(sock.getsockname()[1])
+    app = ExplorerServer("127.0.0.1", port, gait="scot-0.50")
+    args = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+            "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+    try:
+        with sync_playwright() as p:
+            b = p.chromium.launch(executable_path="/usr/bin/chromium", args=args)
+            pages = []
+            for _ in range(5):
+                pg = b.new_page(viewport={"width": 1300, "height": 900})
+                pg.goto(app.url)
+                pg.get_by_text("walk #1").wait_for(timeout=120_000)
+                pages.append(pg)
+            busy = pages[0]
+            busy.get_by_role("tab", name="Optimise / RoA").click()
+            busy.get_by_role("button", name="Estimate RoA").click()
+            phase = busy.get_by_text("phase:").first
+            times = []
+            for k, pg in enumerate(pages[1:]):
+                pg.get_by_role("button", name="Pause").click()
+                pg.get_by_role("tab", name="Model").click()
+                row = pg.get_by_text("mH (kg)", exact=True).locator("xpath=ancestor::div[3]")
+                box = row.locator("input.mantine-NumberInput-input").first
+                n = int((pg.get_by_text("walk #").first.text_content() or "walk #1").split("walk #")[1].split()[0])
+                t0 = time.perf_counter()
+                box.fill(str(11 + k))
+                box.press("Enter")
+                pg.get_by_text(f"walk #{n + 1}").wait_for(state="attached", timeout=30_000)
+                times.append(time.perf_counter() - t0)
+            busy.get_by_role("tab", name="Walk").click()
+            p1 = phase.inner_text()
+            busy.wait_for_timeout(1000)
+            moving = phase.inner_text() != p1
+            print(f"five tabs (one running an RoA job): slider to updated page in the other four, median "
+                  f"{1000 * statistics.median(times):.0f} ms, max {1000 * max(times):.0f} ms (animation paused, "
+                  f"target 250 ms); the busy tab {'kept' if moving else 'did NOT keep'} animating")
+            b.close()
+    finally:
+        app.stop()
+
+
 if __name__ == "__main__":
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     server_latency()
     browser()
+    five_tabs()
