@@ -15,7 +15,7 @@ theme:
     - scheme: default
 
 exclude_docs: |
-  *.py
+  /*.py
   __pycache__/
 
 hooks:
