@@ -221,3 +221,27 @@ def test_failed_solve_is_not_a_gait(tmp_path):
     with pytest.raises(GaitError):
         save_gait(replace(gait, solver={**gait.solver, "success": False}), tmp_path / "x.json")
     assert not (tmp_path / "x.json").exists()
+
+
+@pytest.mark.parametrize("speed, length", [(0.5, 0.35), (0.5, 0.45), (0.52, 0.35)])
+def test_feasibility_screen_agrees_with_the_full_solve(speed, length):
+    """The grid's screen (min-peak-torque first) reaches the same verdict, and the same gait, as the
+    full multi-guess solve."""
+    screened = optimize_gait(speed=speed, step_length=length, screen=True)
+    full = optimize_gait(speed=speed, step_length=length)
+    assert screened.success == full.success
+    if full.success:
+        assert_close(screened.scot, full.scot, rtol=1e-4, what="SCOT")
+    else:
+        assert screened.status == "screened-infeasible" and screened.gait is None
+        assert "peak torque" in screened.message or "without a torque limit" in screened.message
+
+
+def test_absolute_coupling_objectives_order_the_absolute_integral():
+    """max-abs-coupling (c = c+ - c-, complementarity) and min-abs-coupling (slacks) bracket the
+    SCOT gait's integral of |s w B3|, recomputed from the solution."""
+    gaits = {o: optimize_gait(speed=0.5, objective=o) for o in ("max-abs-coupling", "scot", "min-abs-coupling")}
+    assert all(r.success for r in gaits.values()), {o: r.message for o, r in gaits.items()}
+    a = {o: r.gait.figures["j_coup_abs"] for o, r in gaits.items()}
+    assert a["max-abs-coupling"] > a["scot"] > a["min-abs-coupling"] > 0
+    assert gaits["max-abs-coupling"].gait.objective["coupling"] == "absolute"
