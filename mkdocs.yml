@@ -85,6 +85,7 @@ nav:
   - Results:
       - Feasibility of the speeds: feasibility.md
       - Reproduction: reproduction.md
+      - The quick report: reproduction/report.md
   - API reference:
       - derivations: api/derivations.md
       - explorer: api/explorer.md
