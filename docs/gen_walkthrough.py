@@ -44,7 +44,7 @@ _CODE: dict[str, str] = {
     "w": "show(d.frame.w)",
     "s": "show(d.frame.s)",
     "ds-dt": "# the coefficients of ds_b/dt, indexed B1[a][p][b], B2[a][r][b], B3[r][p][b], B4[r][k][b], B5[b]\n"
-             "[sp.count_ops(e) for e in d.coupling.B5]",
+             "[size(e) for e in d.coupling.B5]  # sizes of the gravity terms, in expression-tree nodes",
     "B1": "nonzero(d.coupling.B1)",
     "B2": "nonzero(d.coupling.B2)",
     "B3": "nonzero(d.coupling.B3)",
@@ -60,14 +60,24 @@ import sympy as sp
 
 from derivations import derive, get_model
 
-sp.init_printing()
+sp.init_printing(use_latex="mathjax")  # LaTeX output, rendered by the notebook front end
 d = derive(get_model({name!r}))  # the cached derivation: the same objects as the page and the exported code
 
 
-def show(x, limit=400):
-    """``x`` itself when it is small enough to read, else its size (the page boxes it the same way)."""
-    n = sp.count_ops(x) if not isinstance(x, sp.MatrixBase) else sum(sp.count_ops(e) for e in x)
-    return x if n <= limit else f"{{type(x).__name__}} with {{n}} operations: see the exported code"
+def size(x, cap=1500):
+    """The number of nodes of ``x``'s expression tree(s), counted only up to ``cap`` (huge ones stop early)."""
+    n = 0
+    for e in (x if isinstance(x, sp.MatrixBase) else [x]):
+        for _ in sp.preorder_traversal(e):
+            n += 1
+            if n > cap:
+                return n
+    return n
+
+
+def show(x, limit=1500):
+    """``x`` itself when it is small enough to read, else a note (the page boxes large entries the same way)."""
+    return x if size(x, limit) <= limit else f"{{type(x).__name__}} too large to print: see the exported code"
 
 
 def nonzero(tensor):

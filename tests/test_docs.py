@@ -114,7 +114,9 @@ def test_pages_in_chromium(site: Path, served: str) -> None:
             current["url"] = rel
             response = page.goto(f"{served}/{rel}", wait_until="load", timeout=120_000)
             assert response is not None and response.ok, rel
-            text = page.inner_text("article") if page.query_selector("article") else page.inner_text("body")
+            # the rendered prose (code samples may quote LaTeX on purpose, e.g. a docstring's ``$$ ... $$``)
+            text = page.evaluate("""() => { const a = (document.querySelector('article') || document.body).cloneNode(true);
+                a.querySelectorAll('code, pre, .katex').forEach(e => e.remove()); return a.innerText; }""")
             has_math = "arithmatex" in path.read_text(encoding="utf-8")
             n_katex = page.locator(".katex").count()
             if has_math and n_katex == 0:
