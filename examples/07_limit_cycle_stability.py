@@ -1,18 +1,19 @@
 r"""Stability and the region of attraction.
 
 Floquet multipliers of the three built-in gaits (SPEC 6.1: each post-impact coordinate perturbed
-by $-0.001$, one step simulated, finite-difference Jacobian), then a coarse reduced region of
-attraction just after impact (`explorer.roa.estimate_roa` at the nominal $q_2$ only, boundaries to
-$2 \cdot 10^{-2}$ rad/s): how much the post-impact $\dot q_2$ may be slowed (lower bound) or sped up
-(upper bound) before the walk fails to return to the limit cycle. The full analyses, with the
+by $-0.001$, one step simulated, finite-difference Jacobian), then the reduced region of
+attraction just after impact (`explorer.analysis.roa.region_of_attraction`, the hybrid zero
+dynamics' fast path, three offsets of $q_2$, boundaries to $10^{-4}$ rad/s): how much the post-impact
+$\dot q_2$ may be slowed (lower bound) or sped up (upper bound) before the walk fails to return to
+the limit cycle. The full analyses, with the
 fine grids of the paper, are the `reproduce` command's.
 """
 
 # %%
 import numpy as np
 
+from explorer.analysis.roa import region_of_attraction
 from explorer.gait import load_gait
-from explorer.roa import estimate_roa
 from explorer.simulate import limit_cycle
 
 for name in ("scot-0.50", "max-coupling-0.50", "min-coupling-0.50"):
@@ -24,5 +25,5 @@ for name in ("scot-0.50", "max-coupling-0.50", "min-coupling-0.50"):
 
 # %%
 for name in ("scot-0.50", "max-coupling-0.50", "min-coupling-0.50"):
-    r = estimate_roa(load_gait(name), 0.0, offsets=1, tol=2e-2)
+    r = region_of_attraction(load_gait(name), 0.0, intervals=2)
     print(f"{name:18s} phase 0 %: tightest lower {r.tightest_lower:+.3f}, upper {r.tightest_upper:+.3f} rad/s")
