@@ -237,6 +237,8 @@ def _rhs(x: Array, mode: int, p: Array, pc: Array, ctl: Array, coef: Array, out:
 
 
 NX = 6
+FN_WATCH = 0.1  # fraction of the weight below which Fn is also checked inside accepted steps
+FN_SAMPLES = 6  # dense-output points per accepted step for that check
 
 
 @_jit
@@ -517,12 +519,26 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
             h = max(h_next, 1e-3 * h)
             continue
         sign_change = K[0, 4] * K[NS, 4] < 0.0
-        if record or sign_change:
+        # a brief negative normal force between two accepted steps (near mid-stance) is looked for on
+        # the dense output whenever Fn at either end is below FN_WATCH of the weight
+        fn_low = min(_normal_force(x, K[0, 2], K[0, 3], p),
+                     _normal_force(xn, K[NS, 2], K[NS, 3], p)) < FN_WATCH * (p[3] + 2.0 * p[2]) * p[5]
+        if record or sign_change or fn_low:
             for s in range(NS + 1, dp.N_STAGES_DENSE):
                 dp.stage_input(x, h, K, s, xs)
                 _rhs(xs, mode, p, pc, ctl, coef, K[s])
             dp.dense_coefficients(x, xn, h, K, F)
             nfev += 3
+        if fn_low:
+            for j in range(1, FN_SAMPLES + 1):
+                th = j / (FN_SAMPLES + 1.0)
+                dp.dense_eval(x, F, th, xi)
+                _rhs(xi, mode, p, pc, ctl, coef, K[NS + 1])
+                nfev += 1
+                if _normal_force(xi, K[NS + 1, 2], K[NS + 1, 3], p) < 0.0:
+                    for i in range(NX):
+                        x[i] = xi[i]
+                    return FN_NEGATIVE, t + th * h, nfev, h_first, nn, wabs
         if record:
             nn = _record_inside(nodes, nn, k, t, h, 1.0, x, F, xi, K[NS + 1], mode, p, pc, ctl, coef)
             nfev += 3

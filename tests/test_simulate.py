@@ -311,3 +311,23 @@ def test_numba_cache_is_keyed_by_every_source_file(tmp_path, monkeypatch):
     from explorer._numba_cache import source_hash
 
     assert os.environ["NUMBA_CACHE_DIR"].endswith(source_hash())
+
+
+def test_no_unflagged_negative_normal_force_inside_a_step():
+    """Faster and faster starts of the SCOT gait: a walk that does not fail has Fn >= 0 everywhere on
+    its dense trajectory (the walker also checks inside accepted steps when Fn is low at their ends),
+    and past some speed the stance foot would lift: the fall is reported as such."""
+    from explorer.gait import load_gait
+
+    g = load_gait("scot-0.50")
+    cyc = limit_cycle(g)
+    vc = g.constraint
+    reasons = []
+    for dd in np.linspace(0.0, 2.0, 21):
+        q2, dq2 = float(cyc.fixed_point[1]) + 0.1, float(cyc.fixed_point[3]) + dd
+        q1d, s, _ = vc.evaluate(q2)
+        w = walk(g, 1, x0=np.array([q1d, q2, s * dq2, dq2]), dense=True, samples_per_step=3000)
+        reasons.append(w.reason)
+        if not w.fell:
+            assert w.trajectory.Fn.min() >= -1e-9, (dd, w.trajectory.Fn.min())
+    assert any("normal force" in r for r in reasons), reasons
