@@ -204,3 +204,20 @@ def test_reproduce_quick_writes_every_table_and_figure(tmp_path, monkeypatch):
         assert (tmp_path / f).stat().st_size > 0, f
         assert f"({f})" in text or f.endswith((".csv", ".json"))
     assert json.loads((tmp_path / "meta.json").read_text())["seed"] == 5
+
+
+def test_terrain_study_on_a_dask_cluster_equals_the_local_run():
+    """Each (gait, noise level) batch as a task on a real LocalCluster (loopback, two worker processes):
+    the same seeded terrains, the same rows."""
+    distributed = pytest.importorskip("distributed", reason="dask[distributed] is in the test extra")
+    from explorer.analysis.terrain import terrain_study
+    from explorer.gait import load_gait
+
+    gaits = [load_gait("scot-0.50"), load_gait("max-coupling-0.50")]
+    local = terrain_study(gaits, sigmas_cm=[0.1, 0.5], trials=3, steps=20, seed=4)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        remote = terrain_study(gaits, sigmas_cm=[0.1, 0.5], trials=3, steps=20, seed=4,
+                               cluster=cluster.scheduler_address)
+    assert [r.__dict__ for r in remote.rows] == [r.__dict__ for r in local.rows]
+    assert len(local.rows) == 4

@@ -145,6 +145,7 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     t.add_argument("--terrains", type=int, default=20, help="terrains per level (default 20; the full study: 200)")
     t.add_argument("--steps", type=int, default=500, help="step budget per trial (default 500; the full study: 5000)")
     t.add_argument("--seed", type=int, default=0, help="seed of the terrains (default 0)")
+    t.add_argument("--cluster", metavar="ADDRESS", help="run the batches on this Dask scheduler (tcp://host:port)")
     t.add_argument("--plot", help="write the figure (PNG or SVG)")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.set_defaults(analysis_handler=_terrain)
@@ -191,8 +192,12 @@ def _terrain(args: argparse.Namespace) -> int:
         raise UsageError("--sigmas must be >= 0 cm")
     _positive_int(args.terrains, "--terrains")
     _positive_int(args.steps, "--steps")
-    res = terrain_study(load_gaits(args.gaits), sigmas_cm=sig, trials=args.terrains, steps=args.steps,
-                        seed=args.seed, progress=True)
+    try:
+        res = terrain_study(load_gaits(args.gaits), sigmas_cm=sig, trials=args.terrains, steps=args.steps,
+                            seed=args.seed, progress=True, cluster=args.cluster)
+    except OSError as exc:  # the scheduler cannot be reached
+        raise UsageError(f"--cluster {args.cluster}: {exc}; start a scheduler (dask scheduler) or drop --cluster") \
+            from None
     if args.plot:
         plot_terrain(res, args.plot)
     lines = [f"{'gait':>20} {'sigma cm':>8} {'mean steps':>10} {'std':>8} {'falls':>6}"]

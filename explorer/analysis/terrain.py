@@ -73,9 +73,24 @@ class TerrainResult:
                 "walked_steps": self.walked_steps, "seconds_per_step": self.seconds_per_step}
 
 
+def _batch(gait_json: dict[str, Any], steps: int, x0: list[float], sigma_m: float,
+           seeds: list[int]) -> tuple[list[int], list[bool], list[str]]:
+    """One (gait, noise level) batch of trials; a top-level function so that a Dask worker can run it (the
+    gait travels as its validated JSON, not pickled)."""
+    from ..gait import gait_from_json
+
+    g = gait_from_json(gait_json, source="terrain batch")
+    r = walk_many(g, steps, x0s=np.array(x0)[None, :], terrain_sigma=sigma_m, seeds=seeds)
+    return [int(v) for v in r.steps_completed], [bool(v) for v in r.fell], [str(v) for v in r.reason]
+
+
 def terrain_study(gaits: Sequence[Gait], *, sigmas_cm: Sequence[float] = DEFAULT_SIGMAS_CM, trials: int = 200,
-                  steps: int = 5000, seed: int = 0, progress: bool = False) -> TerrainResult:
-    """Mean and standard deviation of steps before failure per gait and noise level (module docstring)."""
+                  steps: int = 5000, seed: int = 0, progress: bool = False,
+                  cluster: str | None = None) -> TerrainResult:
+    """Mean and standard deviation of steps before failure per gait and noise level (module docstring).
+
+    ``cluster``: the address of a Dask distributed scheduler; each (gait, noise level) batch is then one
+    task on the cluster, with the same seeded terrains (the results equal the local run's)."""
     if trials < 1 or steps < 1:
         raise ValueError(f"trials and steps must be >= 1, got {trials} and {steps}")
     if any(not (math.isfinite(s) and s >= 0) for s in sigmas_cm):
@@ -94,24 +109,38 @@ def terrain_study(gaits: Sequence[Gait], *, sigmas_cm: Sequence[float] = DEFAULT
         bar = tqdm(total=len(gaits) * len(sigmas_cm), desc="terrain study", unit="batch", file=sys.stderr)
     rows = []
     walked = 0
+    jobs = [(j, float(sigma), g) for j, sigma in enumerate(sigmas_cm) for g in gaits]
+    client = None
     try:
-        for j, sigma in enumerate(sigmas_cm):
-            seeds = terrain_seeds(seed, j, trials)
-            for g in gaits:
-                r = walk_many(g, steps, x0s=starts[g.name][None, :], terrain_sigma=sigma / 100.0, seeds=seeds)
-                n = r.steps_completed.astype(float)
-                walked += int(np.sum(r.steps_completed + r.fell))
-                reasons: dict[str, int] = {}
-                for fell, why in zip(r.fell, r.reason):
-                    if fell:
-                        reasons[why] = reasons.get(why, 0) + 1
-                rows.append(TerrainRow(g.name, float(sigma), float(np.mean(n)), float(np.std(n)), int(np.sum(r.fell)),
-                                       trials, int(np.sum(~r.fell)), reasons))
-                if bar is not None:
-                    bar.update(1)
+        if cluster is not None:
+            from distributed import Client
+
+            client = Client(cluster, timeout=10, set_as_default=False)
+            futures = [client.submit(_batch, g.to_json(), steps, [float(v) for v in starts[g.name]], sigma / 100.0,
+                                     terrain_seeds(seed, j, trials), pure=False) for j, sigma, g in jobs]
+        for k, (j, sigma, g) in enumerate(jobs):
+            if client is not None:
+                done, fell_list, why_list = futures[k].result()
+            else:
+                done, fell_list, why_list = _batch(g.to_json(), steps, [float(v) for v in starts[g.name]],
+                                                   sigma / 100.0, terrain_seeds(seed, j, trials))
+            completed = np.array(done)
+            fell = np.array(fell_list, dtype=bool)
+            n = completed.astype(float)
+            walked += int(np.sum(completed + fell))
+            reasons: dict[str, int] = {}
+            for f, why in zip(fell, why_list):
+                if f:
+                    reasons[why] = reasons.get(why, 0) + 1
+            rows.append(TerrainRow(g.name, sigma, float(np.mean(n)), float(np.std(n)), int(np.sum(fell)), trials,
+                                   int(np.sum(~fell)), reasons))
+            if bar is not None:
+                bar.update(1)
     finally:
         if bar is not None:
             bar.close()
+        if client is not None:
+            client.close()
     return TerrainResult(rows, int(seed), steps, trials, [float(s) for s in sigmas_cm], time.perf_counter() - t0,
                          walked)
 
