@@ -48,7 +48,7 @@ def generate() -> dict[str, str]:
 
 
 def main() -> int:
-    from .gait import atomic_write_text
+    from .files import atomic_write_text
 
     out = builtin_dir()
     for fname, text in generate().items():

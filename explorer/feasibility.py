@@ -14,19 +14,17 @@ preset's torque limit is infeasible on this evidence.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .files import save_figure
 from .gait import Gait
 from .optimize import LIMITS, optimize_gait
 
-__all__ = ["SpeedFeasibility", "feasibility_scan", "speed_limit", "plot_feasibility", "save_figure"]
+__all__ = ["SpeedFeasibility", "feasibility_scan", "speed_limit", "plot_feasibility"]
 
 
 @dataclass(frozen=True)
@@ -131,18 +129,3 @@ def plot_feasibility(results: Sequence[SpeedFeasibility], path: str, preset: str
     fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)
-
-
-def save_figure(fig: Any, path: str | os.PathLike[str]) -> None:
-    """Save a matplotlib figure atomically (format from the suffix)."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=target.suffix)
-    os.close(fd)
-    try:
-        fig.savefig(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

@@ -24,7 +24,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -34,11 +33,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .files import atomic_write_text
 from .hzd import Bezier, VirtualConstraint
 from .model import MODEL_NAMES, ModelError, NumericModel, load_model
 
 __all__ = ["FORMAT", "VERSION", "Gait", "GaitError", "builtin_gaits", "load_gait", "save_gait", "gait_from_json",
-           "BUILTIN_DIR", "gait_from_trajectory", "gait_figures", "parse_gait_text", "atomic_write_text"]
+           "BUILTIN_DIR", "gait_from_trajectory", "gait_figures", "parse_gait_text"]
 
 FORMAT = "coupling-explorer-gait"
 VERSION = 1
@@ -260,26 +260,6 @@ def load_gait(name_or_path: str | os.PathLike[str]) -> Gait:
             known = ", ".join(builtin_gaits()) or "none shipped yet"
             raise GaitError(f"no gait file {text_name!r} and no built-in gait of that name (built-in: {known})")
     return parse_gait_text(_read_text(path), source=path.name)
-
-
-def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
-    """Write ``text`` to ``path`` atomically (temporary file in the same directory, fsync, rename)."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            os.fchmod(fh.fileno(), 0o644)  # mkstemp creates 0600; a gait file is an ordinary file
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def gait_text(gait: Gait) -> str:

@@ -106,7 +106,7 @@ def plot_compare(result: CompareResult, path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..feasibility import save_figure
+    from ..files import save_figure
 
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     for g, rs in zip(result.gaits, result.roa):

@@ -151,7 +151,7 @@ def plot_correlation(result: CorrelationResult, path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..feasibility import save_figure
+    from ..files import save_figure
 
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     gs = [g for g in result.per_gait if math.isfinite(g.rho)]

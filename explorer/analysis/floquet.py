@@ -109,7 +109,7 @@ def plot_floquet(results: list[FloquetResult], path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..feasibility import save_figure
+    from ..files import save_figure
 
     fig, ax = plt.subplots(figsize=(4.5, 4.5))
     th = np.linspace(0, 2 * np.pi, 200)

@@ -91,7 +91,7 @@ def plot_mass(result: MassResult, path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..feasibility import save_figure
+    from ..files import save_figure
 
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     for name in dict.fromkeys(r.gait for r in result.rows):

@@ -19,7 +19,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ..gait import atomic_write_text, builtin_gaits, load_gait
+from ..files import atomic_write_text
+from ..gait import builtin_gaits, load_gait
 from .compare import SPEED_NOTE, compare_gaits, plot_compare
 from .correlation import correlation_study, load_store_gaits, plot_correlation
 from .floquet import plot_floquet

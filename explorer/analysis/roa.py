@@ -390,7 +390,7 @@ def plot_roa(results: Sequence[RoAResult], path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..feasibility import save_figure
+    from ..files import save_figure
 
     n = len(results)
     cols = min(n, 3)

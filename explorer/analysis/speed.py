@@ -100,7 +100,7 @@ def plot_speed(result: SpeedResult, path: str) -> None:
     import matplotlib.pyplot as plt
     from scipy.stats import gaussian_kde
 
-    from ..feasibility import save_figure
+    from ..files import save_figure
 
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     for r in result.rows:

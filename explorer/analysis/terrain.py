@@ -152,7 +152,7 @@ def plot_terrain(result: TerrainResult, path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..feasibility import save_figure
+    from ..files import save_figure
 
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     names = list(dict.fromkeys(r.gait for r in result.rows))

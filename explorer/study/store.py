@@ -35,7 +35,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from ..gait import Gait, atomic_write_text, parse_gait_text
+from ..files import atomic_write_text
+from ..gait import Gait, parse_gait_text
 
 __all__ = ["SCHEMA_VERSION", "STORE_FORMAT", "StoreError", "StudyKey", "Outcome", "StoredResult", "ResultStore",
            "params_fingerprint", "json_safe", "CSV_COLUMNS"]
