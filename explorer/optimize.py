@@ -217,10 +217,8 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
     # accelerations and terms at every point
     xs, us, ps = sym.sym("x", 4), sym.sym("u"), sym.sym("p", n_par)
     qdd = ca.Function("qdd", [xs, us, ps], [_ca_model.forward_dynamics(xs[0:2], xs[2:4], us, ps)])
-    terms_at: list[dict[str, Any]] = []
-    for i in range(npt):
-        ddq = qdd(X[:, i], U[0, i], p)
-        terms_at.append(_terms(_ca_model, X[:, i], U[0, i], p, ddq))
+    acc = [qdd(X[:, i], U[0, i], p) for i in range(npt)]  # accelerations, built once per point
+    terms_at = [_terms(_ca_model, X[:, i], U[0, i], p, acc[i]) for i in range(npt)]
 
     # 1. dynamics (collocation equations) and torque slew, element by element
     integral: dict[str, Any] = {"power_slack": 0, "u2": 0, "coupling": 0, "du2": 0}
@@ -229,7 +227,7 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
         for r in range(1, DEGREE + 1):
             xp = sum(C_MAT[j, r] * X[:, idx[j]] for j in range(DEGREE + 1))
             xi = X[:, idx[r]]
-            ddq = qdd(xi, U[0, idx[r]], p)
+            ddq = acc[idx[r]]
             f = ca.vertcat(xi[2], xi[3], ddq[0], ddq[1])
             add("dynamics", xp - h * f, 0.0, 0.0)
             for name in ("power_slack", "u2", "coupling"):
@@ -506,21 +504,24 @@ def _early_strike(T: float, X: Array, U: Array, p: Array) -> float | None:
     from .hybrid import AHEAD_MARGIN
 
     t, Xd, _ = dense_solution(T, X, U, per_element=10)
-    h = np.array([_np_model.swing_foot(x[:2], x[2:], p)[2][0] for x in Xd])
-    xs = np.array([_np_model.swing_foot(x[:2], x[2:], p)[0][0] for x in Xd])
+    feet = [_np_model.swing_foot(x[:2], x[2:], p) for x in Xd]
+    h = np.array([height[0] for _pos, _vel, height in feet])
+    xs = np.array([pos[0] for pos, _vel, _height in feet])
     for i in range(1, len(t) - 1):
         if h[i - 1] > 0 and h[i] <= 0 and xs[i] > AHEAD_MARGIN and t[i] < T * (1 - 1e-3):
             return float(t[i] / T)
     return None
 
 
-def _clearance_weights(T: float, X: Array, U: Array, p: Array) -> Array:
+def _clearance_weights(X: Array, p: Array) -> Array:
     """1 at the points after the swing foot, ahead of the stance foot, first rises above the ground."""
+    from .hybrid import AHEAD_MARGIN
+
     W = np.zeros(_points())
     above = False
     for i in range(_points() - 1):
         pos, _vel, height = _np_model.swing_foot(X[:2, i], X[2:, i], p)
-        if pos[0] > 1e-3 and height[0] > 0:
+        if pos[0] > AHEAD_MARGIN and height[0] > 0:
             above = True
         W[i] = 1.0 if above else 0.0
     return W
@@ -623,7 +624,7 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
                 attempt["early_heel_strike_at"] = early
             attempts.append(attempt)
             if early is not None:  # enforce clearance from where the foot first rises ahead, and re-solve
-                W = np.maximum(W, _clearance_weights(T, X, U, p))
+                W = np.maximum(W, _clearance_weights(X, p))
                 z0 = z
                 continue
             break
