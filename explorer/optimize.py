@@ -380,6 +380,15 @@ class OptimizeResult:
     preset: str = "spec"
     attempts: list[dict[str, Any]] = field(default_factory=list)
 
+    @classmethod
+    def failed(cls, status: str, message: str, iterations: int, solve_time_s: float, speed: float,
+               step_length: float | None, objective: str, preset: str, attempts: list[dict[str, Any]], *,
+               active: list[str] | None = None) -> OptimizeResult:
+        """A failed or refused solve: no gait, no figures."""
+        nan = float("nan")
+        return cls(False, status, message, None, iterations, solve_time_s, nan, {}, list(active or []), speed,
+                   nan if step_length is None else step_length, nan, nan, nan, "", objective, preset, attempts)
+
     def to_json(self) -> dict[str, Any]:
         def num(x: float) -> float | None:
             return float(x) if math.isfinite(x) else None
@@ -568,12 +577,12 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
             where = f"{speed:g} m/s" + (f" and {step_length:g} m" if step_length is not None else "")
             why = (f"the smallest peak torque found is {peak:.2f} N m, above the {limit:g} N m limit"
                    if math.isfinite(peak) else "no gait was found even without a torque limit")
-            return OptimizeResult(False, "screened-infeasible", f"no gait at {where} under the {preset!r} "
-                                  f"constraints: {why} (feasibility screen; a local optimum, so evidence, not proof)",
-                                  None, screened.iterations, screened.solve_time_s, float("nan"), {}, screened.active,
-                                  speed, step_length or float("nan"), float("nan"), float("nan"), float("nan"), "",
-                                  objective, preset, [{"screen": "min-peak-torque", "peak_torque": peak
-                                                       if math.isfinite(peak) else None}, *screened.attempts])
+            return OptimizeResult.failed(
+                "screened-infeasible", f"no gait at {where} under the {preset!r} constraints: {why} (feasibility "
+                "screen; a local optimum, so evidence, not proof)", screened.iterations, screened.solve_time_s,
+                speed, step_length, objective, preset,
+                [{"screen": "min-peak-torque", "peak_torque": peak if math.isfinite(peak) else None},
+                 *screened.attempts], active=screened.active)
         assert screened.gait is not None
         T_s = screened.gait.figures["step_period"]
         guesses.append(("feasibility screen (min-peak-torque)", T_s, *_guess_from_gait(screened.gait, T_s)))
@@ -640,9 +649,8 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
                + f" under the {preset!r} constraints: {len(attempts)} attempts from {n_guesses}"
                f" initial guesses; the best reached a largest constraint violation of "
                f"{worst_attempt['max_violation']:.3g} ({worst_attempt['status']}).")
-        return OptimizeResult(False, attempts[-1]["status"] if attempts else "not solved", msg, None, total_iter,
-                              total_time, float("nan"), {}, [], speed, step_length or float("nan"), float("nan"),
-                              float("nan"), float("nan"), "", objective, preset, attempts)
+        return OptimizeResult.failed(attempts[-1]["status"] if attempts else "not solved", msg, total_iter,
+                                     total_time, speed, step_length, objective, preset, attempts)
     label, z, info = best
     T, X, U = _unpack(tr, z)
     t, Xd, ud = dense_solution(T, X, U)
