@@ -224,7 +224,7 @@ def advance(x: Array, h: float, K: Array, xn: Array) -> None:
     stage_input(x, h, K, N_STAGES, xn)
 
 
-@_jit
+@numba.njit(cache=True, fastmath=False, inline="always")  # once per step, in the callers' loop
 def error_norm(x: Array, xn: Array, h: float, K: Array, rtol: float, atol: float, n: int) -> float:
     """Hairer's blended RMS error norm over the first ``n`` components (``K[12] = f(xn)`` needed):
     ``|h| e5^2 / sqrt((e5^2 + 0.01 e3^2) n)``, each ``e`` scaled by ``atol + rtol max(|x|, |xn|)``."""

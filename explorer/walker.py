@@ -25,7 +25,10 @@ its dense output (for the cubic Hermite resampling of the trajectory).
 Right-hand side: hand-written for the two-link model (:func:`_closed_loop`: one sine and cosine per angle, the
 HZD law with two divisions on its critical path, ``B3`` in closed form; :func:`_normal_force`), checked against the
 generated code in ``tests/test_walker_kernels.py``; the Bezier in Taylor form about ``tau = 1/2``
-(:func:`bezier_coefficients`, Horner, linear in the degree). An event closer than :data:`SNAP` (1e-6 s) is reached
+(:func:`bezier_coefficients`, even/odd Horner: six short independent chains). The integration is latency-bound
+(each Runge-Kutta stage waits on the previous one), so the field is written for latency: taking scalars, inlined
+into the stage loop of :func:`_dp8` (no compiled calls with array arguments), branch-free in the controller flags,
+NumPy's error model (no zero-division checks). An event closer than :data:`SNAP` (1e-6 s) is reached
 by one Heun step instead: a post-impact state just below ``tau = 0`` (a fixed point starts at ``tau ~ -1e-12``), and
 heel strike right after the ``tau = 1`` boundary (a nominal step strikes at ``tau = 1``; a guard already crossed at
 the boundary ends the step there, where the walker used to miss the strike and walk on into a spurious fall).
@@ -53,7 +56,10 @@ __all__ = ["STATUS", "REC_COLUMNS", "NODE_COLUMNS", "walk_kernel", "many_kernel"
 
 Array = NDArray[np.float64]
 
-_jit = numba.njit(cache=True, fastmath=False)
+_jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
+# inlined at numba IR level into its callers: the per-stage right-hand side is called ~600 times per walking step,
+# and a call with array arguments costs more than the arithmetic
+_inline = numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 _MCGB = _jit(_tl.single_support_flat)
 _foot = _jit(_tl.swing_foot_flat)
 _B = _jit(_tl.coupling_coefficients_flat)
@@ -85,55 +91,75 @@ NODE_COLUMNS = ("step", "t", "q1", "q2", "dq1", "dq2", "ddq0", "ddq1", "ddq2", "
 
 @_jit
 def bezier_coefficients(alpha: Array) -> Array:
-    """The Bezier ``alpha`` (degree ``M``) as Taylor coefficients about ``tau = 1/2`` followed by the two linear
-    extensions: ``[c_0 .. c_M, b(0), b'(0), b(1), b'(1)]`` with ``b(tau) = sum c_k (tau - 1/2)^k``. The Taylor
-    coefficients ``c_k = C(M, k) sum_i (Delta^k alpha)_i B_(i, M-k)(1/2)`` (forward differences, de Casteljau at
-    1/2); about the midpoint, ``|tau - 1/2| <= 1/2`` keeps Horner's scheme as well conditioned as de Casteljau."""
+    """The Bezier ``alpha`` (degree ``M``) in Taylor form about ``tau = 1/2``, for :func:`_bezier`: three blocks of
+    ``2 n`` coefficients (``n = M // 2 + 1``, zero-padded), of ``b``, ``db/dtau`` and ``d2b/dtau2`` as polynomials
+    in ``v = tau - 1/2``, then the two linear extensions ``[b(0), b'(0), b(1), b'(1)]``. The Taylor coefficients
+    ``c_k = C(M, k) sum_i (Delta^k alpha)_i B_(i, M-k)(1/2)`` (forward differences, de Casteljau at 1/2); about the
+    midpoint, ``|v| <= 1/2`` keeps Horner's scheme as well conditioned as de Casteljau."""
     M = alpha.shape[0] - 1
-    out = np.empty(M + 5)
+    n = M // 2 + 1
+    c = np.zeros(2 * n)
     d = alpha.copy()
     w = np.empty(M + 1)
-    c = 1.0  # C(M, k)
+    binom = 1.0  # C(M, k)
     for k in range(M + 1):
-        n = M - k
-        for i in range(n + 1):
+        m = M - k
+        for i in range(m + 1):
             w[i] = d[i]
-        for r in range(n):
-            for i in range(n - r):
+        for r in range(m):
+            for i in range(m - r):
                 w[i] = 0.5 * (w[i] + w[i + 1])
-        out[k] = c * w[0]
-        c = c * (M - k) / (k + 1)
-        for i in range(n):
+        c[k] = binom * w[0]
+        binom = binom * (M - k) / (k + 1)
+        for i in range(m):
             d[i] = d[i + 1] - d[i]
-    out[M + 1] = alpha[0]
-    out[M + 2] = M * (alpha[1] - alpha[0])
-    out[M + 3] = alpha[M]
-    out[M + 4] = M * (alpha[M] - alpha[M - 1])
+    out = np.zeros(6 * n + 4)
+    for k in range(M + 1):
+        out[k] = c[k]
+        if k >= 1:
+            out[2 * n + k - 1] = k * c[k]
+        if k >= 2:
+            out[4 * n + k - 2] = k * (k - 1) * c[k]
+    out[6 * n] = alpha[0]
+    out[6 * n + 1] = M * (alpha[1] - alpha[0])
+    out[6 * n + 2] = alpha[M]
+    out[6 * n + 3] = M * (alpha[M] - alpha[M - 1])
     return out
 
 
-@_jit
+@_inline
 def _bezier(coef: Array, tau: float, mode: int) -> tuple[float, float, float]:
-    """``(b, db/dtau, d2b/dtau2)`` from :func:`bezier_coefficients` (Horner with derivatives: linear in the
-    degree). ``mode`` picks the piece: 0 the polynomial (also slightly outside ``[0, 1]``, inside an integration
-    step that the walker cuts at the boundary), -1 / 1 the linear (C1) extension below 0 / above 1."""
-    M = coef.shape[0] - 5
+    """``(b, db/dtau, d2b/dtau2)`` from :func:`bezier_coefficients`. ``mode`` picks the piece: 0 the polynomial
+    (also slightly outside ``[0, 1]``, inside an integration step that the walker cuts at the boundary), -1 / 1
+    the linear (C1) extension below 0 / above 1.
+
+    The three polynomials are evaluated together, each split into its even and odd parts in ``v^2`` (six
+    independent Horner chains of length ``M / 2``): the right-hand side waits on this latency at every stage."""
+    e = coef.shape[0] - 4
     if mode < 0:
-        return coef[M + 1] + coef[M + 2] * tau, coef[M + 2], 0.0
+        return coef[e] + coef[e + 1] * tau, coef[e + 1], 0.0
     if mode > 0:
-        return coef[M + 3] + coef[M + 4] * (tau - 1.0), coef[M + 4], 0.0
+        return coef[e + 2] + coef[e + 3] * (tau - 1.0), coef[e + 3], 0.0
+    n2 = e // 3  # 2 n
     v = tau - 0.5
-    b = coef[M]
-    d1 = 0.0
-    d2 = 0.0
-    for k in range(M - 1, -1, -1):
-        d2 = d2 * v + d1
-        d1 = d1 * v + b
-        b = b * v + coef[k]
-    return b, d1, 2.0 * d2
+    w = v * v
+    be = 0.0
+    bo = 0.0
+    de = 0.0
+    do = 0.0
+    ee = 0.0
+    eo = 0.0
+    for i in range(n2 - 2, -1, -2):
+        be = be * w + coef[i]
+        bo = bo * w + coef[i + 1]
+        de = de * w + coef[n2 + i]
+        do = do * w + coef[n2 + i + 1]
+        ee = ee * w + coef[2 * n2 + i]
+        eo = eo * w + coef[2 * n2 + i + 1]
+    return be + v * bo, de + v * do, ee + v * eo
 
 
-@_jit
+@_inline
 def _mode(q2: float, ctl: Array) -> int:
     """The Bezier piece for the phase ``tau(q2)``: -1 below 0, 0 in ``[0, 1]``, 1 above 1 (0 without control)."""
     if ctl[0] <= 0.5:
@@ -146,7 +172,7 @@ def _mode(q2: float, ctl: Array) -> int:
     return 0
 
 
-@_jit
+@_inline
 def _drift(s1: float, c1: float, s2: float, s12: float, dq1: float, dq2: float,
            p: Array) -> tuple[float, float, float, float, float]:
     """Hand-written two-link single support from the shared ``sin q1, cos q1, sin q2, sin(q1 - q2)``, without
@@ -170,44 +196,50 @@ def _drift(s1: float, c1: float, s2: float, s12: float, dq1: float, dq2: float,
     return M11 * r0 - M01 * r1, a * r1 - M01 * r0, M01, M11, a * M11 - M01 * M01
 
 
-@_jit
-def _closed_loop(x: Array, mode: int, p: Array, pc: Array, ctl: Array,
-                 coef: Array) -> tuple[float, float, float, float, float, float, float]:
+@_inline
+def _closed_loop_s(q1: float, q2: float, dq1: float, dq2: float, mode: int, p: Array, pc: Array, ctl: Array,
+                   coef: Array) -> tuple[float, float, float, float, float, float, float]:
     """``(ddq1, ddq2, u, M21, M22, det M, s w B3)`` at ``x`` on the Bezier piece ``mode`` (``coef`` from
-    :func:`bezier_coefficients`, see :func:`_bezier`); ``ctl = [on, q2s, q2e, Kp, Kd, lim, same]``.
+    :func:`bezier_coefficients`, see :func:`_bezier`); ``ctl = [on, q2s, q2e, Kp, Kd, lim, same]`` (``lim <= 0``: no
+    torque limit; ``same`` is 1 when ``pc`` equals ``p``, informational).
 
     One sine and cosine per angle, two divisions on the critical path: with ``f = N / det``, ``g = [M22, -M21] /
     det`` (controller's model), ``u = (-Kp y - Kd dy - Lf2h) / LgLfh = ((v + s2 dq2^2) det - N0 + sl N1) / (M22 + sl
     M21)``. ``s w B3 = (M21 dq1 + M22 dq2) dq1 L Lc m sin q1 / M22^(3/2)`` (``B3 = L Lc m sin q1 / sqrt(M22 det
     M)``)."""
-    dq1 = x[2]
-    dq2 = x[3]
-    s1 = np.sin(x[0])
-    c1 = np.cos(x[0])
-    s2 = np.sin(x[1])
-    c2 = np.cos(x[1])
+    s1 = np.sin(q1)
+    c1 = np.cos(q1)
+    s2 = np.sin(q2)
+    c2 = np.cos(q2)
     s12 = s1 * c2 - c1 * s2
     N0, N1, M10, M11, det = _drift(s1, c1, s2, s12, dq1, dq2, p)
-    u = 0.0
-    if ctl[0] > 0.5:
-        ispan = 1.0 / (ctl[2] - ctl[1])
-        b, d1, d2 = _bezier(coef, (x[1] - ctl[1]) * ispan, mode)
-        sl = d1 * ispan
-        s2d = d2 * ispan * ispan
-        if ctl[6] > 0.5:
-            cN0, cN1, cM10, cM11, cdet = N0, N1, M10, M11, det
-        else:
-            cN0, cN1, cM10, cM11, cdet = _drift(s1, c1, s2, s12, dq1, dq2, pc)
-        v = -ctl[3] * (x[0] - b) - ctl[4] * (dq1 - sl * dq2)
-        u = ((v + s2d * dq2 * dq2) * cdet - cN0 + sl * cN1) / (cM11 + sl * cM10)
-        if ctl[5] > 0.0:
-            u = min(max(u, -ctl[5]), ctl[5])
+    # Branch-free: the control law is evaluated even when the controller is off (``ctl[0] = 0``, where ``ctl[1] =
+    # ctl[2]`` may make it inf or NaN: the kernels use NumPy's error model) and then selected; the controller's
+    # model always comes from ``pc`` (the same array as ``p`` when ``ctl[6]`` says so). A branch on any of these
+    # flags costs more latency than the arithmetic it skips (measured: 79 ns against 53 ns per evaluation).
+    ispan = 1.0 / (ctl[2] - ctl[1])
+    b, d1, d2 = _bezier(coef, (q2 - ctl[1]) * ispan, mode)
+    sl = d1 * ispan
+    s2d = d2 * ispan * ispan
+    cN0, cN1, cM10, cM11, cdet = _drift(s1, c1, s2, s12, dq1, dq2, pc)
+    v = -ctl[3] * (q1 - b) - ctl[4] * (dq1 - sl * dq2)
+    u = ((v + s2d * dq2 * dq2) * cdet - cN0 + sl * cN1) / (cM11 + sl * cM10)
+    lim = ctl[5] if ctl[5] > 0.0 else np.inf
+    u = min(max(u, -lim), lim)
+    u = u if ctl[0] > 0.5 else 0.0
     idet = 1.0 / det
     coupling = (M10 * dq1 + M11 * dq2) * dq1 * (p[0] * p[1] * p[2] * s1) / (M11 * np.sqrt(M11))
     return (N0 + M11 * u) * idet, (N1 - M10 * u) * idet, u, M10, M11, det, coupling
 
 
 @_jit
+def _closed_loop(x: Array, mode: int, p: Array, pc: Array, ctl: Array,
+                 coef: Array) -> tuple[float, float, float, float, float, float, float]:
+    """:func:`_closed_loop_s` at the state array ``x``."""
+    return _closed_loop_s(x[0], x[1], x[2], x[3], mode, p, pc, ctl, coef)
+
+
+@_inline
 def _normal_force(x: Array, a0: float, a1: float, p: Array) -> float:
     """Hand-written ``Fn`` (vertical ground reaction, SPEC 2) at ``x`` with accelerations ``(a0, a1)``: the hip
     and stance-leg CoM move with ``cos q2``, the swing-leg CoM with ``L cos q2 - Lc cos(q1 - q2)``. Checked against
@@ -225,15 +257,23 @@ def _normal_force(x: Array, a0: float, a1: float, p: Array) -> float:
     return (mH * L + m * (2.0 * L - Lc)) * A - m * Lc * Bq + (mH + 2.0 * m) * p[5]
 
 
+@_inline
+def _rhs_s(q1: float, q2: float, dq1: float, dq2: float, mode: int, p: Array, pc: Array, ctl: Array,
+           coef: Array) -> tuple[float, float, float, float, float, float]:
+    """The augmented closed-loop field ``(dq1, dq2, ddq1, ddq2, u dq1, s w B3)`` at a state given as scalars."""
+    a0, a1, u, _m10, _m11, _det, coupling = _closed_loop_s(q1, q2, dq1, dq2, mode, p, pc, ctl, coef)
+    return dq1, dq2, a0, a1, u * dq1, coupling
+
+
 @_jit
 def _rhs(x: Array, mode: int, p: Array, pc: Array, ctl: Array, coef: Array, out: Array) -> None:
-    a0, a1, u, _m10, _m11, _det, coupling = _closed_loop(x, mode, p, pc, ctl, coef)
-    out[0] = x[2]
-    out[1] = x[3]
-    out[2] = a0
-    out[3] = a1
-    out[4] = u * x[2]
-    out[5] = coupling
+    f0, f1, f2, f3, f4, f5 = _rhs_s(x[0], x[1], x[2], x[3], mode, p, pc, ctl, coef)
+    out[0] = f0
+    out[1] = f1
+    out[2] = f2
+    out[3] = f3
+    out[4] = f4
+    out[5] = f5
 
 
 NX = 6
@@ -241,15 +281,48 @@ FN_WATCH = 0.1  # fraction of the weight below which Fn is also checked inside a
 FN_SAMPLES = 6  # dense-output points per accepted step for that check
 
 
+_A8 = dp.A  # module-level constants: frozen into the compiled code
+
+
 @_jit
 def _dp8(x: Array, h: float, K: Array, xs: Array, xn: Array, mode: int, p: Array, pc: Array, ctl: Array,
          coef: Array) -> None:
-    """DOP853 step ``h`` from ``x`` (``K[0] = f(x)``): ``xn`` and ``K[1..12]`` (``K[12] = f(xn)``)."""
-    for s in range(1, dp.N_STAGES):
-        dp.stage_input(x, h, K, s, xs)
-        _rhs(xs, mode, p, pc, ctl, coef, K[s])
-    dp.advance(x, h, K, xn)
-    _rhs(xn, mode, p, pc, ctl, coef, K[dp.N_STAGES])
+    """DOP853 step ``h`` from ``x`` (``K[0] = f(x)``): ``xn`` and ``K[1..12]`` (``K[12] = f(xn)``).
+
+    The stage inputs are formed in scalars and the right-hand side (:func:`_rhs_s`) is inlined: one call per
+    step instead of one per stage (a compiled call with array arguments costs more than the stage's
+    arithmetic). ``xs`` is unused (kept for the callers' signature)."""
+    for s in range(1, dp.N_STAGES + 1):
+        y0 = x[0]
+        y1 = x[1]
+        y2 = x[2]
+        y3 = x[3]
+        y4 = x[4]
+        y5 = x[5]
+        for j in range(s):
+            a = _A8[s, j]
+            if a != 0.0:
+                ha = h * a
+                y0 += ha * K[j, 0]
+                y1 += ha * K[j, 1]
+                y2 += ha * K[j, 2]
+                y3 += ha * K[j, 3]
+                y4 += ha * K[j, 4]
+                y5 += ha * K[j, 5]
+        f0, f1, f2, f3, f4, f5 = _rhs_s(y0, y1, y2, y3, mode, p, pc, ctl, coef)
+        K[s, 0] = f0
+        K[s, 1] = f1
+        K[s, 2] = f2
+        K[s, 3] = f3
+        K[s, 4] = f4
+        K[s, 5] = f5
+        if s == dp.N_STAGES:
+            xn[0] = y0
+            xn[1] = y1
+            xn[2] = y2
+            xn[3] = y3
+            xn[4] = y4
+            xn[5] = y5
 
 
 @_jit
@@ -268,13 +341,13 @@ def _abs_work_dense(x: Array, F: Array, th_end: float, p0: float, w1: float) -> 
     return abs(wm - x[4]) + abs(w1 - wm)
 
 
-@_jit
+@_inline
 def _height(x: Array, p: Array, step_height: float) -> tuple[float, float]:
-    px, _py, _vx, _vy, height = _foot(x[0:2], x[2:4], p)
+    px, _py, _vx, _vy, height = _foot((x[0], x[1]), (x[2], x[3]), p)  # tuples: no array views to build
     return height - step_height, px
 
 
-@_jit
+@_inline
 def _fails(x: Array, f: Array, p: Array) -> int:
     """Failure status of a state ``x`` with derivative ``f`` (0 when walking on)."""
     for i in range(4):
@@ -632,7 +705,7 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
     return OK, nsteps, 0.0, nn, nfev, sum_v, sum_scot, sum_t
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def many_kernel(x0s: Array, heights: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array,
                 rtol: float, atol: float, t_max: float, margin: float) -> tuple[Any, Any, Any, Any]:
     """Trials in parallel: row ``i`` starts at ``x0s[i]`` on the terrain ``heights[i]`` (its length is the

@@ -78,6 +78,14 @@ def test_closed_loop_matches_the_generated_model_and_hzd_law() -> None:
             assert coup == pytest.approx(s * w * B[2], rel=1e-12, abs=1e-14)
             assert m10 == pytest.approx(M[1, 0], abs=1e-13) and m11 == pytest.approx(M[1, 1], rel=1e-13)
             assert det == pytest.approx(np.linalg.det(M), rel=1e-12)
+            # the torque limit clips u (the kernel selects it without a branch), and with the controller off
+            # (ctl[0] = 0, q2s = q2e: the law itself is inf/NaN there) u is exactly 0
+            lim = 0.5 * abs(u_ref) + 1e-3
+            a0l, a1l, ul, *_ = _closed_loop(x, mode, p, pc, np.concatenate([ctl[:5], [lim, same]]), coef)
+            assert ul == pytest.approx(np.clip(u_ref, -lim, lim), rel=1e-10, abs=1e-10)
+            assert np.allclose([a0l, a1l], f + g * np.clip(u_ref, -lim, lim), rtol=1e-10, atol=1e-10)
+            a0o, a1o, uo, *_ = _closed_loop(x, 0, p, pc, np.zeros(7), coef)
+            assert uo == 0.0 and np.allclose([a0o, a1o], f, rtol=1e-12, atol=1e-12)
 
 
 def test_b3_closed_form() -> None:
