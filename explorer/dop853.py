@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 __all__ = ["N_STAGES", "N_STAGES_DENSE", "ORDER", "A", "B", "stage_input", "advance", "error_norm",
            "dense_coefficients", "dense_eval", "step_factor", "dense_component", "SAFETY", "FAC_MIN",
-           "FAC_MAX"]
+           "FAC_MAX", "NZ_START", "NZ_COL", "NZ_VAL"]
 
 Array = NDArray[np.float64]
 
@@ -190,6 +190,14 @@ A = np.zeros((N_STAGES_DENSE, N_STAGES_DENSE))
 for _i, _j, _v in _A_ENTRIES:
     A[_i, _j] = _v
 B = A[N_STAGES, :N_STAGES].copy()
+# the nonzero entries of A row by row (compressed sparse rows: row s is NZ_COL/NZ_VAL[NZ_START[s]:NZ_START[s + 1]]):
+# a loop over a row of A testing each entry for zero costs a mispredicted branch per zero (a third of the
+# walker's time when it did)
+NZ_START = np.zeros(N_STAGES_DENSE + 1, dtype=np.int64)
+for _i in range(N_STAGES_DENSE):
+    NZ_START[_i + 1] = NZ_START[_i] + np.count_nonzero(A[_i])
+NZ_COL = np.concatenate([np.flatnonzero(A[_i]) for _i in range(N_STAGES_DENSE)]).astype(np.int64)
+NZ_VAL = np.concatenate([A[_i][A[_i] != 0.0] for _i in range(N_STAGES_DENSE)])
 E5 = np.zeros(N_STAGES + 1)
 for _i, _v in _E5_ENTRIES:
     E5[_i] = _v
@@ -210,12 +218,11 @@ def stage_input(x: Array, h: float, K: Array, s: int, out: Array) -> None:
     n = out.shape[0]
     for i in range(n):
         out[i] = x[i]
-    for j in range(s):
-        a = A[s, j]
-        if a != 0.0:
-            ha = h * a
-            for i in range(n):
-                out[i] += ha * K[j, i]
+    for k in range(NZ_START[s], NZ_START[s + 1]):
+        j = NZ_COL[k]
+        ha = h * NZ_VAL[k]
+        for i in range(n):
+            out[i] += ha * K[j, i]
 
 
 @_jit

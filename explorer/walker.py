@@ -35,7 +35,8 @@ the boundary ends the step there, where the walker used to miss the strike and w
 
 Failure checks at every accepted step, inside the compiled loop (SPEC 5): ``dq2 <= 0``; ``|q2| >
 pi/2``; hip height ``L cos q2 < L/2``; normal force ``Fn < 0`` (from the FSAL derivative, so no extra
-evaluation); ``t > t_max``; non-finite state; invalid impact. Status codes are :data:`STATUS`.
+evaluation, carried from one accepted step to the next); ``t > t_max``; non-finite state; invalid impact.
+Status codes are :data:`STATUS`.
 """
 
 from __future__ import annotations
@@ -44,6 +45,8 @@ from typing import Any
 
 import numba
 import numpy as np
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 import explorer.generated.two_link as _tl
@@ -65,6 +68,31 @@ _foot = _jit(_tl.swing_foot_flat)
 _B = _jit(_tl.coupling_coefficients_flat)
 _GRF = _jit(_tl.ground_reaction_flat)
 RELABEL = np.array(_tl.RELABEL, dtype=np.float64)
+
+
+def _borrow_typer(typingctx: Any, arr: Any) -> Any:
+    """A view of ``arr`` without a reference count (null meminfo): the caller keeps ``arr`` alive.
+
+    Numba counts references to every array variable, also inside inlined functions, with atomic
+    instructions; in the integration loop, where each stage's inlined right-hand side passes four arrays on,
+    those atomics took 35-40 % of the time (``perf``: ``lock inc`` / ``lock dec`` in ``NRT_incref``/``NRT_decref``)
+    and serialise the pipeline. On a view with a null meminfo they are skipped."""
+    if not isinstance(arr, types.Array):
+        return None
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        src = context.make_array(arr)(context, builder, value=args[0])
+        out = context.make_array(arr)(context, builder)
+        for name in ("nitems", "itemsize", "data", "shape", "strides"):
+            setattr(out, name, getattr(src, name))
+        out.meminfo = cgutils.get_null_value(out.meminfo.type)
+        out.parent = cgutils.get_null_value(out.parent.type)
+        return out._getvalue()
+
+    return arr(arr), codegen
+
+
+_borrow: Any = intrinsic(_borrow_typer)
 GAMMA_INDEX = _tl.PARAMETERS.index("gamma")
 _L, _M, _MH, _G = (_tl.PARAMETERS.index(k) for k in ("L", "m", "mH", "g"))
 
@@ -281,10 +309,10 @@ FN_WATCH = 0.1  # fraction of the weight below which Fn is also checked inside a
 FN_SAMPLES = 6  # dense-output points per accepted step for that check
 
 
-_A8 = dp.A  # module-level constants: frozen into the compiled code
+_NZ_START, _NZ_COL, _NZ_VAL = dp.NZ_START, dp.NZ_COL, dp.NZ_VAL  # module-level constants: frozen into the code
 
 
-@_jit
+@_inline
 def _dp8(x: Array, h: float, K: Array, xs: Array, xn: Array, mode: int, p: Array, pc: Array, ctl: Array,
          coef: Array) -> None:
     """DOP853 step ``h`` from ``x`` (``K[0] = f(x)``): ``xn`` and ``K[1..12]`` (``K[12] = f(xn)``).
@@ -299,16 +327,15 @@ def _dp8(x: Array, h: float, K: Array, xs: Array, xn: Array, mode: int, p: Array
         y3 = x[3]
         y4 = x[4]
         y5 = x[5]
-        for j in range(s):
-            a = _A8[s, j]
-            if a != 0.0:
-                ha = h * a
-                y0 += ha * K[j, 0]
-                y1 += ha * K[j, 1]
-                y2 += ha * K[j, 2]
-                y3 += ha * K[j, 3]
-                y4 += ha * K[j, 4]
-                y5 += ha * K[j, 5]
+        for e in range(_NZ_START[s], _NZ_START[s + 1]):  # the nonzero A[s, j] (no test on zeros)
+            j = _NZ_COL[e]
+            ha = h * _NZ_VAL[e]
+            y0 += ha * K[j, 0]
+            y1 += ha * K[j, 1]
+            y2 += ha * K[j, 2]
+            y3 += ha * K[j, 3]
+            y4 += ha * K[j, 4]
+            y5 += ha * K[j, 5]
         f0, f1, f2, f3, f4, f5 = _rhs_s(y0, y1, y2, y3, mode, p, pc, ctl, coef)
         K[s, 0] = f0
         K[s, 1] = f1
@@ -348,8 +375,8 @@ def _height(x: Array, p: Array, step_height: float) -> tuple[float, float]:
 
 
 @_inline
-def _fails(x: Array, f: Array, p: Array) -> int:
-    """Failure status of a state ``x`` with derivative ``f`` (0 when walking on)."""
+def _fails_fn(x: Array, f: Array, fn: float) -> int:
+    """Failure status of a state ``x`` with derivative ``f`` and normal force ``fn`` (0 when walking on)."""
     for i in range(4):
         if not np.isfinite(x[i]) or not np.isfinite(f[i]):
             return NONFINITE
@@ -357,11 +384,17 @@ def _fails(x: Array, f: Array, p: Array) -> int:
         return FELL_BACK
     if abs(x[1]) > 0.5 * np.pi:
         return Q2_RANGE
-    if np.cos(x[1]) < 0.5:
+    if abs(x[1]) > np.pi / 3.0:  # hip height L cos q2 < L / 2, with |q2| <= pi / 2
         return HIP_LOW
-    if _normal_force(x, f[2], f[3], p) < 0.0:
+    if fn < 0.0:
         return FN_NEGATIVE
     return OK
+
+
+@_inline
+def _fails(x: Array, f: Array, p: Array) -> int:
+    """Failure status of a state ``x`` with derivative ``f`` (0 when walking on)."""
+    return _fails_fn(x, f, _normal_force(x, f[2], f[3], p))
 
 
 @_jit
@@ -455,6 +488,8 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
     On return ``x`` holds the pre-impact state (or the failing state). Returns ``(status, t, rhs
     evaluations, first accepted step size, node count, int |u dq1| dt)``.
     """
+    x, K, xs, xn, xi, F = _borrow(x), _borrow(K), _borrow(xs), _borrow(xn), _borrow(xi), _borrow(F)
+    p, pc, ctl, coef, nodes = _borrow(p), _borrow(pc), _borrow(ctl), _borrow(coef), _borrow(nodes)
     x[4] = 0.0
     x[5] = 0.0
     t = 0.0
@@ -485,6 +520,7 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
             if st != OK:
                 return st, t, nfev, h, nn, wabs
     g_prev, _ = _height(x, p, step_height)
+    fn_x = _normal_force(x, K[0, 2], K[0, 3], p)  # Fn at x, carried from step to step
     while t < t_max:
         if h < 1e-12:
             return UNDERFLOW, t, nfev, h_first, nn, wabs
@@ -589,13 +625,14 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
                         nn = _record_node(nodes, nn, k, t, x, K[0])
                     return _fails(x, K[0], p), t, nfev, h_first, nn, wabs
             g_prev = g_b
+            fn_x = _normal_force(x, K[0, 2], K[0, 3], p)
             h = max(h_next, 1e-3 * h)
             continue
         sign_change = K[0, 4] * K[NS, 4] < 0.0
         # a brief negative normal force between two accepted steps (near mid-stance) is looked for on
         # the dense output whenever Fn at either end is below FN_WATCH of the weight
-        fn_low = min(_normal_force(x, K[0, 2], K[0, 3], p),
-                     _normal_force(xn, K[NS, 2], K[NS, 3], p)) < FN_WATCH * (p[3] + 2.0 * p[2]) * p[5]
+        fn_new = _normal_force(xn, K[NS, 2], K[NS, 3], p)
+        fn_low = min(fn_x, fn_new) < FN_WATCH * (p[3] + 2.0 * p[2]) * p[5]
         if record or sign_change or fn_low:
             for s in range(NS + 1, dp.N_STAGES_DENSE):
                 dp.stage_input(x, h, K, s, xs)
@@ -625,9 +662,10 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
             K[0, i] = K[NS, i]
         if record:
             nn = _record_node(nodes, nn, k, t, x, K[0])
-        st = _fails(x, K[0], p)
+        st = _fails_fn(x, K[0], fn_new)
         if st != OK:
             return st, t, nfev, h_first, nn, wabs
+        fn_x = fn_new
         g_prev = g_new
         h = h_next
     return NO_IMPACT, t, nfev, h_first, nn, wabs

@@ -149,3 +149,20 @@ def test_heel_strike_at_the_phase_boundary_is_not_missed() -> None:
         assert ref.ok and ref.impact is not None
         assert np.max(np.abs(rec.x_plus - ref.impact.x_plus)) < 1e-8
         x = ref.impact.x_plus
+
+
+def test_borrowed_view_shares_the_data_without_counting_references() -> None:
+    """The walker's reference-count-free view (``_borrow``) reads and writes the caller's array."""
+    import numba
+
+    from explorer.walker import _borrow
+
+    @numba.njit
+    def write_through(a):  # type: ignore[no-untyped-def]
+        b = _borrow(a)
+        b[1] = 2.0 * b[0]
+        return b.shape[0], b[2]
+
+    a = np.array([1.5, 0.0, 7.0])
+    assert write_through(a) == (3, 7.0)
+    assert a[1] == 3.0
