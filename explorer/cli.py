@@ -351,6 +351,9 @@ def _study_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     where.add_argument("--cluster", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
     g.add_argument("--limit", type=int, metavar="K", help="solve at most K gaits in this run")
     g.add_argument("--retry-failed", action="store_true", help="solve again the points whose attempt failed")
+    g.add_argument("--no-speed-screen", action="store_true",
+                   help="solve every point, without first ruling out whole speeds by the relaxed (D free) "
+                        "min-peak-torque problem")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.add_argument("--json", action="store_true", help="print a JSON summary on standard output")
     x = ssub.add_parser("export", help="export a result store as CSV (solved gaits and failed attempts)")
@@ -416,15 +419,16 @@ def _study_grid(args: argparse.Namespace) -> int:
         try:
             report = run_grid(grid, store, objective=args.objective, preset=args.preset, params=params,
                               backend=backend, limit=args.limit, retry_failed=args.retry_failed,
-                              progress=not args.quiet)
+                              progress=not args.quiet, speed_screen=not args.no_speed_screen)
         except KeyboardInterrupt:  # outside the solve loop (start-up); the store is consistent
             print(f"coupling-explorer: interrupted; {resume}", file=sys.stderr)
             return 130
     if args.json:
         print(json.dumps(report.to_json()))
-    line = (f"{report.solved} solved and {report.failed} failed of {report.grid_size} grid points stored in "
-            f"{args.store} ({report.run_solved} solved, {report.run_failed} failed in this run, "
-            f"{report.elapsed_s:.1f} s); {report.left} left")
+    screened = f" ({report.screened} of them by the speed screen)" if report.screened else ""
+    line = (f"{report.solved} solved and {report.failed} failed{screened} of {report.grid_size} grid points stored "
+            f"in {args.store} ({report.run_solved} solved, {report.run_failed} failed, {report.run_screened} "
+            f"screened out in this run, {report.elapsed_s:.1f} s); {report.left} left")
     if report.interrupted:
         print(f"coupling-explorer: interrupted: {line}; {resume}", file=sys.stderr)
         return 130

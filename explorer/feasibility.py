@@ -14,6 +14,7 @@ preset's torque limit is infeasible on this evidence.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -24,7 +25,10 @@ from .files import save_figure
 from .gait import Gait
 from .optimize import LIMITS, optimize_gait
 
-__all__ = ["SpeedFeasibility", "feasibility_scan", "speed_limit", "plot_feasibility"]
+__all__ = ["SpeedFeasibility", "feasibility_scan", "speed_limit", "plot_feasibility", "RelaxedPeak",
+           "relaxed_peak_torque", "RECHECK_TOL"]
+
+RECHECK_TOL = 1e-6  # largest constraint violation of the NumPy re-check for a converged solve (as optimize_gait)
 
 
 @dataclass(frozen=True)
@@ -129,3 +133,116 @@ def plot_feasibility(results: Sequence[SpeedFeasibility], path: str, preset: str
     fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)
+
+
+@dataclass(frozen=True)
+class RelaxedPeak:
+    """The ``min-peak-torque`` problem at one speed with the step length free: the relaxation of
+    every fixed-``(v, D)`` problem at that speed (see :func:`relaxed_peak_torque`).
+
+    ``peak_torque`` is the smallest ``max |u|`` over the collocation points among the converged
+    attempts (``inf`` where none converged); ``solution`` is that attempt's NLP solution
+    ``z = [T, X, U, S]`` (for warm starts at a neighbouring speed), ``None`` where none converged.
+    """
+
+    speed: float
+    converged: bool
+    peak_torque: float
+    step_length: float
+    step_period: float
+    status: str
+    iterations: int
+    solve_time_s: float
+    solution: tuple[float, ...] | None
+    attempts: list[dict[str, Any]]
+
+
+def _rescaled(z: Sequence[float], v_from: float, v_to: float, n_z: int, npt: int, lim: dict[str, float]) -> Any:
+    """A solution at ``v_from`` as the initial guess at ``v_to``: the same step length (``T`` scaled
+    by ``v_from / v_to``, within the period bounds) and the velocities scaled to the new period."""
+    z0 = np.array(z, dtype=float)
+    if z0.shape != (n_z,):
+        raise ValueError(f"warm start has {z0.size} values, the NLP has {n_z}")
+    T = float(z0[0])
+    T_new = min(max(T * v_from / v_to, lim["T_min"]), lim["T_max"])
+    # z = [T, X (npt x 4, point by point), U (npt), S]
+    X = z0[1:1 + 4 * npt].reshape(npt, 4)
+    X[:, 2:] *= T / T_new
+    z0[1:1 + 4 * npt] = X.ravel()
+    z0[0] = T_new
+    return z0
+
+
+def relaxed_peak_torque(speed: float, *, preset: str = "spec", params: dict[str, float] | None = None,
+                        warm: Sequence[float] | None = None, warm_speed: float | None = None,
+                        max_attempts: int = 4) -> RelaxedPeak:
+    """Solve ``min-peak-torque`` at ``speed`` with ``D`` free, as a relaxation of the grid's fixed-``D`` points.
+
+    The NLP is the one :func:`explorer.optimize.optimize_gait` builds for ``min-peak-torque`` with
+    ``D`` free: every constraint of the preset but the torque bound, ``D`` in ``[D_min, D_max]``,
+    ``T`` in ``[T_min, T_max]``, ``D = v T``, and the swing clearance on the initial weights
+    (:func:`explorer.optimize.initial_clearance_weights`). A fixed-``(v, D)`` problem with ``D`` and
+    ``D / v`` in those bounds is the same NLP plus the equality ``D = D_fixed``, and its clearance
+    weights only grow from the initial ones (after an early heel strike), so its feasible set is a
+    subset of this one: no gait at ``(v, D)`` has a smaller peak torque than the global minimum
+    here. There is therefore no early-heel-strike re-solve (that would tighten the problem).
+
+    IPOPT finds local minima, so ``peak_torque`` is an upper bound on that global minimum; the
+    caller adds evidence (several starts, continuation from neighbouring speeds).
+
+    With ``warm`` (a ``solution`` found at ``warm_speed``): that one start only. Without: the
+    heuristic swings of the optimiser, all of them up to ``max_attempts`` (not just the first that
+    converges: the smallest peak found is kept).
+    """
+    from .model import load_model
+    from .optimize import _pack as pack
+    from .optimize import _unpack as unpack
+    from .optimize import (
+        check_request,
+        check_solution,
+        initial_clearance_weights,
+        swing_guesses,
+        transcription,
+    )
+
+    check_request(speed, None, preset)
+    lim = LIMITS[preset]
+    p = load_model("two-link").parameters(params)
+    tr = transcription("min-peak-torque", preset, False)
+    W = initial_clearance_weights()
+    P = np.concatenate([p, [speed, 0.0], W])
+    starts: list[tuple[str, Any]] = []
+    if warm is not None:
+        v_from = speed if warm_speed is None else float(warm_speed)
+        z0 = _rescaled(warm, v_from, speed, tr.n_z, tr.index["npt"], lim)
+        starts.append((f"continuation from {v_from:g} m/s", z0))
+    else:
+        for label, T0, X0, U0 in swing_guesses(speed, None, preset, float(p[0]))[:max_attempts]:
+            starts.append((label, pack(tr, T0, X0, U0, p)))
+    attempts: list[dict[str, Any]] = []
+    best: tuple[float, Any, float, str] | None = None
+    total_time, total_iter = 0.0, 0
+    for label, z0 in starts:
+        t0 = time.perf_counter()
+        sol = tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
+        elapsed = time.perf_counter() - t0
+        stats = tr.solver.stats()
+        total_time += elapsed
+        total_iter += int(stats.get("iter_count", 0))
+        z = np.array(sol["x"]).ravel()
+        T, X, U = unpack(tr, z)
+        _defect, viol, _active = check_solution(tr, T, X, U, p, speed, None, W)
+        worst = max(viol.values())
+        ok = bool(stats.get("success", False)) and worst < RECHECK_TOL
+        peak = float(np.max(np.abs(U))) if ok else math.inf
+        attempts.append({"guess": label, "status": str(stats.get("return_status", "unknown")), "converged": ok,
+                         "iterations": int(stats.get("iter_count", 0)), "time_s": elapsed,
+                         "max_violation": worst, "peak_torque": peak if ok else None})
+        if ok and (best is None or peak < best[0]):
+            best = (peak, z, T, attempts[-1]["status"])
+    if best is None:
+        last = attempts[-1]["status"] if attempts else "not solved"
+        return RelaxedPeak(speed, False, math.inf, math.nan, math.nan, last, total_iter, total_time, None, attempts)
+    peak, z, T, status = best
+    return RelaxedPeak(speed, True, peak, speed * T, T, status, total_iter, total_time,
+                       tuple(float(x) for x in z), attempts)

@@ -345,6 +345,30 @@ def _guess_swing(T: float, D: float, L: float, shape: str = "cosine") -> tuple[A
     return np.vstack([q1, q2, dq1, dq2]), np.zeros(len(s))
 
 
+def swing_guesses(speed: float, step_length: float | None, preset: str, L: float
+                  ) -> list[tuple[str, float, Array, Array]]:
+    """The heuristic initial guesses ``(label, T, X, U)``: four symmetric swings (cosine and
+    smoothstep shapes; with ``D`` free at the periods 0.75, 0.6, 0.9 and 0.5 s)."""
+    lim = LIMITS[preset]
+    out: list[tuple[str, float, Array, Array]] = []
+    for frac, shape in ((0.75, "cosine"), (0.6, "smoothstep"), (0.9, "cosine"), (0.5, "smoothstep")):
+        T_g = step_length / speed if step_length is not None else frac
+        D_g = step_length if step_length is not None else speed * T_g
+        D_g = min(max(D_g, lim["D_min"]), lim["D_max"])
+        label = f"symmetric {shape} swing (T = {T_g:.2f} s, D = {D_g:.2f} m)"
+        if all(g[0] != label for g in out):
+            out.append((label, T_g, *_guess_swing(T_g, D_g, L, shape)))
+    return out
+
+
+def initial_clearance_weights() -> Array:
+    """The swing-clearance weights every solve starts from: 1 over the last 40 % of the step. A
+    solve only ever adds points to them (:func:`_clearance_weights`, after an early heel strike)."""
+    W = np.zeros(_points())
+    W[_times() >= 0.6] = 1.0
+    return W
+
+
 def _guess_from_gait(gait: Gait, T: float) -> tuple[Array, Array]:
     tr = gait.trajectory
     s_old = tr["t"] / tr["t"][-1]
@@ -590,13 +614,9 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
         T_w = (step_length or warm_start.figures["step_length"]) / speed
         T_w = min(max(T_w, LIMITS[preset]["T_min"]), LIMITS[preset]["T_max"])
         guesses.append(("warm start from " + warm_start.name, T_w, *_guess_from_gait(warm_start, T_w)))
-    for frac, shape in ((0.75, "cosine"), (0.6, "smoothstep"), (0.9, "cosine"), (0.5, "smoothstep")):
-        T_g = step_length / speed if step_length is not None else frac
-        D_g = step_length if step_length is not None else speed * T_g
-        D_g = min(max(D_g, LIMITS[preset]["D_min"]), LIMITS[preset]["D_max"])
-        label = f"symmetric {shape} swing (T = {T_g:.2f} s, D = {D_g:.2f} m)"
-        if all(g[0] != label for g in guesses):
-            guesses.append((label, T_g, *_guess_swing(T_g, D_g, L, shape)))
+    for guess in swing_guesses(speed, step_length, preset, L):
+        if all(g[0] != guess[0] for g in guesses):
+            guesses.append(guess)
     if warm_start is None:  # the nearest shipped gait, rescaled, as a last resort
         from .gait import builtin_gaits, load_gait
 
@@ -610,8 +630,7 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
     total_iter = 0
     best: tuple[str, Array, dict[str, Any]] | None = None
     for label, T0, X0, U0 in guesses[:max_attempts]:
-        W = np.zeros(_points())
-        W[_times() >= 0.6] = 1.0
+        W = initial_clearance_weights()
         z0 = _pack(tr, T0, X0, U0, p)
         for _refine in range(3):
             P = np.concatenate([p, [speed, step_length or 0.0], W])

@@ -28,6 +28,8 @@ from explorer.study import (
     GridTask,
     Outcome,
     ResultStore,
+    ScreenRecord,
+    ScreenTask,
     StoreError,
     StudyKey,
     make_backend,
@@ -95,6 +97,12 @@ def fake_solve(task: GridTask) -> FakeResult:
                       v, D, T, scot, j_coup, guess)
 
 
+def passing_fake_screen(task: ScreenTask) -> ScreenRecord:
+    """A speed screen that passes every speed (peak torque 1 N m), so the fake solver sees every point."""
+    return ScreenRecord(task.iv, task.speed, task.pass_, True, 1.0, 0.5, 0.5 / task.speed, "Solve_Succeeded",
+                        "fake: passes", task.warm_from, 1, 1, 0.0, [{"status": "Solve_Succeeded"}], (1.0,))
+
+
 def slow_fake_solve(task: GridTask) -> FakeResult:
     """The fake with a pause (``GRID_FAKE_SLEEP`` seconds, default 3 ms), so a run can be stopped midway."""
     time.sleep(float(os.environ.get("GRID_FAKE_SLEEP", "0.003")))
@@ -131,8 +139,10 @@ def _script_env() -> dict[str, str]:
 CLI_WITH_FAKE = """
 import sys
 import explorer.study.run as run
+import explorer.study.screen as screen
 import test_grid
 run.default_solve = test_grid.slow_fake_solve
+screen.default_speed_screen = test_grid.passing_fake_screen
 run.check_default_solver = lambda objective, preset: None
 from explorer.cli import main
 sys.exit(main(sys.argv[1:]))
@@ -413,8 +423,10 @@ def test_process_pool_and_dask_local_cluster_give_the_local_results(tmp_path, mo
             assert _figures(store, report.key) == serial
         # the command line's --cluster path, with the fake in place of the optimiser
         import explorer.study.run as run
+        import explorer.study.screen as screen
 
         monkeypatch.setattr(run, "default_solve", fake_solve)
+        monkeypatch.setattr(screen, "default_speed_screen", passing_fake_screen)
         monkeypatch.setattr(run, "check_default_solver", lambda objective, preset: None)
         code = main(["study", "grid", "--objective", "scot", "--dv", "0.05", "--dD", "0.05", "--store",
                      str(tmp_path / "cli.db"), "--cluster", cluster.scheduler_address, "--quiet", "--json"])

@@ -3,6 +3,7 @@
 - :mod:`explorer.study.grid`: the speed x step-length grid of SPEC section 3 (exact arithmetic);
 - :mod:`explorer.study.store`: the SQLite result store (one transaction per gait, resumable);
 - :mod:`explorer.study.backends`: in-process, local process pool or Dask distributed execution;
+- :mod:`explorer.study.screen`: the speed-level screen (one relaxed problem per speed, D free);
 - :mod:`explorer.study.run`: tasks with warm starts from solved neighbours, and :func:`run_grid`.
 """
 
@@ -18,11 +19,15 @@ from .run import StudyError as StudyError
 from .run import default_solve as default_solve
 from .run import run_grid as run_grid
 from .run import study_key as study_key
+from .screen import SCREEN_STATUS as SCREEN_STATUS
+from .screen import ScreenTask as ScreenTask
+from .screen import SpeedVerdict as SpeedVerdict
 from .store import Outcome as Outcome
 from .store import ResultStore as ResultStore
+from .store import ScreenRecord as ScreenRecord
 from .store import StoreError as StoreError
 from .store import StudyKey as StudyKey
 
 __all__ = ["BackendError", "DEFAULT_GRID_SIZE", "GridError", "GridPoint", "GridReport", "GridSpec", "GridTask",
-           "Outcome", "ResultStore", "StoreError", "StudyError", "StudyKey", "default_solve",
-           "make_backend", "run_grid", "study_key"]
+           "Outcome", "ResultStore", "SCREEN_STATUS", "ScreenRecord", "ScreenTask", "SpeedVerdict", "StoreError",
+           "StudyError", "StudyKey", "default_solve", "make_backend", "run_grid", "study_key"]

@@ -7,6 +7,10 @@ neighbour (:func:`explorer.study.grid.neighbours`) from the store as the warm st
 (a validated gait file text, or a failed attempt). Only the parent writes, one transaction per
 result, so a study stopped at any moment (Ctrl-C, ``kill -9``) resumes exactly where it stopped.
 
+Before the points, the speed screen (:mod:`explorer.study.screen`) solves one relaxed problem per
+speed (``D`` free) on the same backend and stores the points of the speeds it rules out as failed
+attempts, without a per-point solve (``speed_screen=False``, ``--no-speed-screen``, turns it off).
+
 The solve function is injectable: any picklable top-level callable ``solve(task) -> result`` whose
 result has the attributes of :class:`explorer.optimize.OptimizeResult` (``success, status, message,
 gait, iterations, solve_time_s, max_defect, speed, step_length, step_period, scot, j_coup, guess``
@@ -15,6 +19,7 @@ and ``to_json()``). The default, :func:`default_solve`, imports :mod:`explorer.o
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import time
@@ -26,7 +31,8 @@ from typing import Any
 from ..gait import GaitError, gait_text, parse_gait_text
 from .backends import Backend, SerialBackend
 from .grid import GridPoint, GridSpec, neighbours
-from .store import Outcome, ResultStore, StudyKey
+from .screen import SCREEN_MARGIN, ScreenTask
+from .store import Outcome, ResultStore, ScreenRecord, StudyKey
 
 __all__ = ["GridTask", "GridReport", "StudyError", "default_solve", "run_task", "outcome_from_result",
            "resolve_params", "study_key", "run_grid", "check_default_solver"]
@@ -165,67 +171,114 @@ def study_key(store: ResultStore, grid: GridSpec, *, objective: str, preset: str
 
 @dataclass
 class GridReport:
-    """What a run did and where the study stands."""
+    """What a run did and where the study stands. ``failed`` counts every stored failed attempt of
+    the grid, ``screened`` those of them ruled out by the speed screen (no per-point solve);
+    ``run_failed`` counts the per-point solves of this run that failed, ``run_screened`` the points
+    this run ruled out."""
 
     store: str
     key: StudyKey
     grid_size: int
     solved: int = 0  # stored solved gaits of this grid (all runs)
-    failed: int = 0  # stored failed attempts of this grid (all runs)
+    failed: int = 0  # stored failed attempts of this grid (all runs), the screened ones included
+    screened: int = 0  # stored points of this grid ruled out by the speed screen (all runs)
     run_solved: int = 0
     run_failed: int = 0
+    run_screened: int = 0
     left: int = 0  # grid points with no stored result (failed attempts not counted as left)
     interrupted: bool = False
     elapsed_s: float = 0.0
     backend: str = "serial"
     warm_started: int = 0
+    speed_screen: bool = False  # whether this run used the speed screen
+    speeds: int = 0  # distinct speeds of the grid
+    speeds_screened_out: int = 0
+    screen_passes_run: int = 0  # screen passes solved in this run (stored ones are reused)
+    screen_solves_run: int = 0  # IPOPT solves of those passes
+    screen_elapsed_s: float = 0.0
+    verdicts: list[Any] = field(default_factory=list)  # SpeedVerdict per speed (when screened)
     notes: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         return {"store": self.store, "objective": self.key.objective, "preset": self.key.preset,
                 "params_fp": self.key.params_fp, "dv": self.key.dv, "dD": self.key.dD, "grid_size": self.grid_size,
-                "solved": self.solved, "failed": self.failed, "left": self.left, "run_solved": self.run_solved,
-                "run_failed": self.run_failed, "warm_started": self.warm_started, "interrupted": self.interrupted,
-                "elapsed_s": self.elapsed_s, "backend": self.backend}
+                "solved": self.solved, "failed": self.failed, "screened": self.screened, "left": self.left,
+                "run_solved": self.run_solved, "run_failed": self.run_failed, "run_screened": self.run_screened,
+                "warm_started": self.warm_started, "interrupted": self.interrupted,
+                "elapsed_s": self.elapsed_s, "backend": self.backend,
+                "speed_screen": {"used": self.speed_screen, "speeds": self.speeds,
+                                 "speeds_screened_out": self.speeds_screened_out,
+                                 "passes_run": self.screen_passes_run, "solves_run": self.screen_solves_run,
+                                 "elapsed_s": self.screen_elapsed_s,
+                                 "min_peak_torque": {f"{v.speed:g}": v.min_peak_torque for v in self.verdicts}}}
 
 
 class _Progress:
-    """A tqdm bar on stderr with solved/failed counts and the time left (or nothing when quiet)."""
+    """A tqdm bar on stderr with counts in its postfix and the time left (or nothing when quiet)."""
 
-    def __init__(self, total: int, enabled: bool) -> None:
+    def __init__(self, total: int, enabled: bool, desc: str = "grid", unit: str = "gait") -> None:
         self.bar: Any = None
         if enabled and total > 0:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, file=sys.stderr, unit="gait", desc="grid", dynamic_ncols=True,
-                            smoothing=0.05)
+            self.bar = tqdm(total=total, file=sys.stderr, unit=unit, desc=desc, dynamic_ncols=True, smoothing=0.05)
 
-    def update(self, solved: int, failed: int) -> None:
+    def update(self, postfix: str, n: int = 1) -> None:
         if self.bar is not None:
-            self.bar.set_postfix_str(f"solved {solved}, failed {failed}", refresh=False)
-            self.bar.update(1)
+            self.bar.set_postfix_str(postfix, refresh=False)
+            self.bar.update(n)
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
 
 
+def _in_relaxation(p: GridPoint, preset: str) -> bool:
+    """Whether a point is a request the optimiser accepts (step length and period within the
+    preset's bounds, as :func:`explorer.optimize.check_request` decides), so that its NLP is the
+    relaxed one plus ``D = D_fixed``. Points it refuses keep the refusal as their stored reason."""
+    from ..optimize import InfeasibleRequest, check_request
+
+    try:
+        check_request(p.speed, p.step_length, preset)
+    except InfeasibleRequest:
+        return False
+    return True
+
+
 def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", preset: str = "spec",
              params: Mapping[str, float] | None = None, solve: Callable[[GridTask], Any] | None = None,
              backend: Backend | None = None, limit: int | None = None, retry_failed: bool = False,
-             progress: bool = True) -> GridReport:
+             progress: bool = True, speed_screen: bool = True,
+             screen: Callable[[ScreenTask], ScreenRecord] | None = None,
+             screen_margin: float = SCREEN_MARGIN) -> GridReport:
     """Solve the points of ``grid`` that have no stored result (and, with ``retry_failed``, those
     whose stored attempt failed), at most ``limit`` of them, into ``store``, with ``solve``
     (default :func:`default_solve`) on ``backend`` (default: in this process).
 
+    With ``speed_screen`` (the default) and an objective with a torque limit, the speed screen
+    (:mod:`explorer.study.screen`) runs first, and the points of the speeds it rules out that have
+    no stored result are stored as failed attempts (status ``speed-screened-infeasible``) without a
+    per-point solve; ``limit`` counts per-point solves only. The screen is the relaxation of the
+    default solver's problem: with an injected ``solve`` it runs only if ``screen`` is given too.
+
     Returns a :class:`GridReport`; on Ctrl-C the report has ``interrupted = True`` (everything that
     finished is stored, nothing half-written). Raises :class:`StudyError` if the backend fails.
     """
+    from . import screen as screen_module
+
     if limit is not None and limit < 0:
         raise ValueError(f"limit = {limit} must be >= 0")
+    if not screen_margin >= 0:
+        raise ValueError(f"screen_margin = {screen_margin} must be >= 0")
+    screen_fn: Callable[[ScreenTask], ScreenRecord] | None = screen
     if solve is None:  # looked up at call time: the optimiser, checked before anything starts
         check_default_solver(objective, preset)
         solve = default_solve
+        if screen_fn is None:
+            screen_fn = screen_module.default_speed_screen
+    if not speed_screen or objective == "min-peak-torque":  # that objective has no torque limit to screen by
+        screen_fn = None
     be: Backend = backend if backend is not None else SerialBackend()
     t0 = time.perf_counter()
     key = study_key(store, grid, objective=objective, preset=preset, params=params)
@@ -235,19 +288,73 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
     solved = {k for k, (ok, _) in states.items() if ok}
     todo: deque[GridPoint] = deque(p for p in points if (p.iv, p.iD) not in states
                                    or (retry_failed and not states[(p.iv, p.iD)][0]))
-    if limit is not None:
-        todo = deque(list(todo)[:limit])
-    report = GridReport(str(store.path), key, len(points), backend=be.name)
+    report = GridReport(str(store.path), key, len(points), backend=be.name, speed_screen=screen_fn is not None,
+                        speeds=len({p.iv for p in points}))
     in_grid = {(p.iv, p.iD) for p in points}
 
     def counts() -> None:
         now = store.states(key)
         report.solved = sum(1 for k in in_grid if now.get(k, (False, 0))[0])
         report.failed = sum(1 for k in in_grid if k in now and not now[k][0])
+        report.screened = len(in_grid & store.points_with_status(key, screen_module.SCREEN_STATUS))
         report.left = len(points) - report.solved - report.failed
 
-    bar = _Progress(len(todo), progress)
-    inflight: dict[Any, GridPoint] = {}
+    inflight: dict[Any, Callable[[Any], None]] = {}  # future -> what to do with its result
+
+    def result_of(fut: Any, what: str) -> Any:
+        try:
+            return fut.result()
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:
+            raise StudyError(f"the {be.name} backend failed on {what} ({type(exc).__name__}: {exc}); what finished "
+                             "is stored: re-run the same command to resume") from exc
+
+    def wait() -> None:
+        for fut in be.wait_any(list(inflight)):
+            inflight.pop(fut)(fut)
+
+    def postfix() -> str:
+        text = f"solved {report.run_solved}, failed {report.run_failed}"
+        return text + (f", screened {report.run_screened}" if screen_fn is not None else "")
+
+    def screen_phase(fn: Callable[[ScreenTask], ScreenRecord]) -> dict[int, Any]:
+        lim = _preset_limits(preset)
+        ivs = sorted({p.iv for p in points})
+        speeds = {p.iv: p.speed for p in points}
+        records = store.screen_records(preset, key.params_fp, key.dv)
+        bar = _Progress(0, False)
+
+        def save(rec: ScreenRecord) -> None:
+            store.put_screen(preset, key.params_fp, key.dv, rec)
+            if rec.solves:
+                report.screen_passes_run += 1
+                report.screen_solves_run += rec.solves
+            bar.update(f"speeds {len({k[0] for k in phase.records})}/{len(ivs)}, solves {report.screen_solves_run}")
+
+        phase = screen_module.ScreenPhase(ivs, speeds, records, preset=preset, params=param_items, slots=be.slots,
+                                          save=save)
+        bar = _Progress(phase.todo(), progress, desc="speed screen", unit="pass")
+        t_screen = time.perf_counter()
+        try:
+            while not phase.finished():
+                for task, on_done in phase.next_tasks(len(inflight)):
+                    def done(fut: Any, task: ScreenTask = task, on_done: Callable[[ScreenRecord], None] = on_done
+                             ) -> None:
+                        on_done(result_of(fut, f"the speed-screen pass {task.pass_!r} at v = {task.speed}"))
+                    inflight[be.submit(screen_module.run_screen_task, fn, task)] = done
+                if not inflight:
+                    if not phase.finished():
+                        raise StudyError("the speed screen stalled (a bug): re-run with --no-speed-screen")
+                    break
+                wait()
+        finally:
+            bar.close()
+            report.screen_elapsed_s = time.perf_counter() - t_screen
+        verdicts = phase.verdicts(lim["torque"], screen_margin)
+        report.verdicts = [verdicts[iv] for iv in ivs]
+        report.speeds_screened_out = sum(v.screened_out for v in verdicts.values())
+        return verdicts
 
     def task_for(p: GridPoint) -> GridTask:
         warm_text, warm_from = None, None
@@ -261,41 +368,62 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
         return GridTask(objective, preset, param_items, p.iv, p.iD, p.speed, p.step_length, warm_text, warm_from,
                         attempt)
 
-    def record(fut: Any) -> None:
-        p = inflight.pop(fut)
-        try:
-            outcome: Outcome = fut.result()
-        except KeyboardInterrupt:
-            raise
-        except BaseException as exc:
-            raise StudyError(f"the {be.name} backend failed on the point v = {p.speed}, D = {p.step_length} "
-                             f"({type(exc).__name__}: {exc}); what finished is stored: re-run the same command "
-                             "to resume") from exc
+    def record(p: GridPoint, fut: Any) -> None:
+        outcome: Outcome = result_of(fut, f"the point v = {p.speed}, D = {p.step_length}")
         store.put(key, outcome)
         if outcome.ok:
             solved.add((p.iv, p.iD))
             report.run_solved += 1
         else:
             report.run_failed += 1
-        bar.update(report.run_solved, report.run_failed)
+        bar.update(postfix())
 
+    bar = _Progress(0, False)
     try:
         try:
+            if screen_fn is not None and todo:
+                verdicts = screen_phase(screen_fn)
+                ruled_out: dict[int, list[GridPoint]] = {}
+                keep: set[tuple[int, int]] = set()  # ruled out before (a retry does not solve them either)
+                was_screened = store.points_with_status(key, screen_module.SCREEN_STATUS)
+                for p in todo:
+                    if not verdicts[p.iv].screened_out:
+                        continue
+                    if (p.iv, p.iD) in was_screened:
+                        keep.add((p.iv, p.iD))
+                    elif (p.iv, p.iD) not in states and _in_relaxation(p, preset):
+                        ruled_out.setdefault(p.iv, []).append(p)
+                out = keep | {(p.iv, p.iD) for pts in ruled_out.values() for p in pts}
+                todo = deque(p for p in todo if (p.iv, p.iD) not in out)
+                if limit is not None:
+                    todo = deque(list(todo)[:limit])
+                bar = _Progress(sum(map(len, ruled_out.values())) + len(todo), progress)
+                for iv, pts in ruled_out.items():  # one transaction per speed
+                    v = verdicts[iv]
+                    summary = {"speed_screen": v.to_json()}
+                    store.put_many(key, [Outcome(iv=p.iv, iD=p.iD, ok=False, status=screen_module.SCREEN_STATUS,
+                                                 message=v.reason, speed=p.speed, step_length=p.step_length,
+                                                 step_period=p.step_period, summary=summary) for p in pts])
+                    report.run_screened += len(pts)
+                    bar.update(postfix(), len(pts))
+            else:
+                if limit is not None:
+                    todo = deque(list(todo)[:limit])
+                bar = _Progress(len(todo), progress)
             while todo or inflight:
                 while todo and len(inflight) < be.slots:
                     p = todo.popleft()
                     task = task_for(p)
                     report.warm_started += task.warm_start is not None
-                    inflight[be.submit(run_task, solve, task)] = p
+                    inflight[be.submit(run_task, solve, task)] = functools.partial(record, p)
                 if inflight:
-                    for fut in be.wait_any(list(inflight)):
-                        record(fut)
+                    wait()
         except KeyboardInterrupt:
             report.interrupted = True
             be.drain(list(inflight))
             for fut in [f for f in inflight if f.done() and not f.cancelled()]:
                 try:
-                    record(fut)
+                    inflight.pop(fut)(fut)
                 except StudyError:
                     pass  # a solve stopped by the interrupt is not a result
             be.close(cancel=True)
@@ -312,3 +440,11 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
     counts()
     report.elapsed_s = time.perf_counter() - t0
     return report
+
+
+def _preset_limits(preset: str) -> Mapping[str, float]:
+    from ..optimize import LIMITS
+
+    if preset not in LIMITS:
+        raise StudyError(f"unknown constraint preset {preset!r}; known: {', '.join(LIMITS)}")
+    return LIMITS[preset]

@@ -11,6 +11,12 @@ Schema (version :data:`SCHEMA_VERSION`):
   solver's status and message and no gait (a ``CHECK`` constraint enforces ``gait_json IS NULL``).
   Both carry the summary columns ``speed, step_length, step_period, scot, j_coup, iterations,
   solve_time_s, status`` and a JSON solver summary.
+- ``speed_screen``: the passes of the speed-level screen (:mod:`explorer.study.screen`), one row
+  per speed and pass, keyed by ``(preset, params_fp, dv, iv, pass)`` (the relaxation does not
+  depend on the objective or on ``dD``). ``converged = 1`` rows hold the smallest peak torque found
+  and the NLP solution (``solution_json``, for warm starts; a relaxed solution, never a gait of the
+  study). The table is created on open where it is missing, so stores written before it existed
+  (same schema version) gain it; older readers ignore it.
 
 The file is in WAL mode with ``synchronous = NORMAL``: a committed result survives a killed process
 (``kill -9``), an interrupted transaction leaves nothing, and readers never block the writer. Only
@@ -38,8 +44,8 @@ from typing import Any
 from ..files import atomic_write_text
 from ..gait import Gait, parse_gait_text
 
-__all__ = ["SCHEMA_VERSION", "STORE_FORMAT", "StoreError", "StudyKey", "Outcome", "StoredResult", "ResultStore",
-           "params_fingerprint", "json_safe", "CSV_COLUMNS"]
+__all__ = ["SCHEMA_VERSION", "STORE_FORMAT", "StoreError", "StudyKey", "Outcome", "ScreenRecord", "StoredResult",
+           "ResultStore", "params_fingerprint", "json_safe", "CSV_COLUMNS"]
 
 SCHEMA_VERSION = 1
 STORE_FORMAT = "coupling-explorer-result-store"
@@ -82,6 +88,33 @@ CREATE TABLE results (
     PRIMARY KEY (objective, preset, params_fp, dv, dD, iv, iD),
     CHECK ((ok = 1 AND gait_json IS NOT NULL) OR (ok = 0 AND gait_json IS NULL))
 );
+"""
+
+_SCREEN_TABLE = """
+CREATE TABLE IF NOT EXISTS speed_screen (
+    preset        TEXT NOT NULL,
+    params_fp     TEXT NOT NULL REFERENCES params(params_fp),
+    dv            TEXT NOT NULL,
+    iv            INTEGER NOT NULL,
+    pass          TEXT NOT NULL CHECK (pass IN ('cold', 'up', 'down')),
+    speed         REAL NOT NULL,
+    converged     INTEGER NOT NULL CHECK (converged IN (0, 1)),
+    peak_torque   REAL,
+    step_length   REAL,
+    step_period   REAL,
+    status        TEXT NOT NULL,
+    message       TEXT NOT NULL,
+    warm_from     REAL,
+    solves        INTEGER NOT NULL,
+    iterations    INTEGER,
+    solve_time_s  REAL,
+    attempts_json TEXT NOT NULL,
+    solution_json TEXT,
+    updated_at    TEXT NOT NULL,
+    PRIMARY KEY (preset, params_fp, dv, iv, pass),
+    CHECK ((converged = 1 AND peak_torque IS NOT NULL AND solution_json IS NOT NULL)
+           OR (converged = 0 AND peak_torque IS NULL AND solution_json IS NULL))
+)
 """
 
 CSV_COLUMNS = ("objective", "preset", "params_fp", "dv", "dD", "iv", "iD", "ok", "status", "speed", "step_length",
@@ -137,6 +170,34 @@ class Outcome:
             raise ValueError("a successful outcome needs its gait text")
         if not self.ok and self.gait_json is not None:
             raise ValueError("a failed outcome has no gait")
+
+
+@dataclass(frozen=True)
+class ScreenRecord:
+    """One pass of the speed-level screen at one speed (:mod:`explorer.study.screen`): the relaxed
+    ``min-peak-torque`` problem with ``D`` free, from a cold start (``pass_ = 'cold'``) or continued
+    from the neighbouring speed below (``'up'``) or above (``'down'``), warm-started at ``warm_from``.
+
+    ``peak_torque`` and ``solution`` (the NLP solution, for the next warm start) are ``None`` unless
+    ``converged``; ``solves`` is the number of IPOPT solves (0 for a continuation pass with nothing
+    to continue from); ``attempts`` the per-start statuses.
+    """
+
+    iv: int
+    speed: float
+    pass_: str
+    converged: bool
+    peak_torque: float | None
+    step_length: float | None
+    step_period: float | None
+    status: str
+    message: str
+    warm_from: float | None
+    solves: int
+    iterations: int | None
+    solve_time_s: float | None
+    attempts: list[dict[str, Any]]
+    solution: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -266,6 +327,7 @@ class ResultStore:
         if c.execute("PRAGMA journal_mode").fetchone()[0].lower() != "wal":
             c.execute("PRAGMA journal_mode = WAL")
         c.execute("PRAGMA synchronous = NORMAL")
+        c.execute(_SCREEN_TABLE)
 
     # lifecycle ---------------------------------------------------------------------------------
     def close(self) -> None:
@@ -290,27 +352,72 @@ class ResultStore:
     def put(self, key: StudyKey, outcome: Outcome) -> None:
         """Store one result in one transaction. A solved gait is never replaced; a failed attempt is
         replaced by a newer attempt (``attempts`` counts them)."""
-        o = outcome
+        with self._transaction():
+            self._insert(key, outcome)
+
+    def _insert(self, key: StudyKey, o: Outcome) -> None:
         summary = json.dumps(json_safe(dict(o.summary or {})), sort_keys=True, allow_nan=False)
         row = (key.objective, key.preset, key.params_fp, key.dv, key.dD, int(o.iv), int(o.iD), int(bool(o.ok)),
                str(o.status), str(o.message), float(o.speed), float(o.step_length), _finite_or_none(o.step_period),
                _finite_or_none(o.scot), _finite_or_none(o.j_coup), None if o.iterations is None else int(o.iterations),
                _finite_or_none(o.solve_time_s), _finite_or_none(o.max_defect), o.guess, o.warm_from, summary,
                o.gait_json, datetime.now(UTC).isoformat(timespec="seconds"))
+        self._conn.execute(
+            "INSERT INTO results (objective, preset, params_fp, dv, dD, iv, iD, ok, status, message, speed, "
+            "step_length, step_period, scot, j_coup, iterations, solve_time_s, max_defect, guess, warm_from, "
+            "summary_json, gait_json, updated_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, "
+            "?, ?, ?, ?) "
+            "ON CONFLICT (objective, preset, params_fp, dv, dD, iv, iD) DO UPDATE SET "
+            "ok = excluded.ok, status = excluded.status, message = excluded.message, speed = excluded.speed, "
+            "step_length = excluded.step_length, step_period = excluded.step_period, scot = excluded.scot, "
+            "j_coup = excluded.j_coup, iterations = excluded.iterations, solve_time_s = excluded.solve_time_s, "
+            "max_defect = excluded.max_defect, guess = excluded.guess, warm_from = excluded.warm_from, "
+            "summary_json = excluded.summary_json, gait_json = excluded.gait_json, "
+            "updated_at = excluded.updated_at, attempts = results.attempts + 1 "
+            "WHERE results.ok = 0", row)
+
+    def put_many(self, key: StudyKey, outcomes: list[Outcome]) -> None:
+        """Store several failed attempts in one transaction (the points of a speed the speed screen
+        rules out: all of them or none)."""
+        if any(o.ok for o in outcomes):
+            raise ValueError("put_many stores failed attempts only; store each gait with put")
+        with self._transaction():
+            for o in outcomes:
+                self._insert(key, o)
+
+    def put_screen(self, preset: str, params_fp: str, dv: str, record: ScreenRecord) -> None:
+        """Store one pass of the speed screen in one transaction (a newer pass replaces an older one)."""
+        r = record
+        if r.converged != (r.solution is not None) or r.converged != (r.peak_torque is not None):
+            raise ValueError("a converged screen pass has a peak torque and a solution, another has neither")
+        row = (preset, params_fp, dv, int(r.iv), r.pass_, float(r.speed), int(r.converged),
+               _finite_or_none(r.peak_torque), _finite_or_none(r.step_length), _finite_or_none(r.step_period),
+               str(r.status), str(r.message), _finite_or_none(r.warm_from), int(r.solves),
+               None if r.iterations is None else int(r.iterations), _finite_or_none(r.solve_time_s),
+               json.dumps(json_safe(list(r.attempts)), sort_keys=True, allow_nan=False),
+               None if r.solution is None else json.dumps([float(x) for x in r.solution], allow_nan=False),
+               datetime.now(UTC).isoformat(timespec="seconds"))
         with self._transaction():
             self._conn.execute(
-                "INSERT INTO results (objective, preset, params_fp, dv, dD, iv, iD, ok, status, message, speed, "
-                "step_length, step_period, scot, j_coup, iterations, solve_time_s, max_defect, guess, warm_from, "
-                "summary_json, gait_json, updated_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, "
-                "?, ?, ?, ?) "
-                "ON CONFLICT (objective, preset, params_fp, dv, dD, iv, iD) DO UPDATE SET "
-                "ok = excluded.ok, status = excluded.status, message = excluded.message, speed = excluded.speed, "
-                "step_length = excluded.step_length, step_period = excluded.step_period, scot = excluded.scot, "
-                "j_coup = excluded.j_coup, iterations = excluded.iterations, solve_time_s = excluded.solve_time_s, "
-                "max_defect = excluded.max_defect, guess = excluded.guess, warm_from = excluded.warm_from, "
-                "summary_json = excluded.summary_json, gait_json = excluded.gait_json, "
-                "updated_at = excluded.updated_at, attempts = results.attempts + 1 "
-                "WHERE results.ok = 0", row)
+                "INSERT OR REPLACE INTO speed_screen (preset, params_fp, dv, iv, pass, speed, converged, peak_torque, "
+                "step_length, step_period, status, message, warm_from, solves, iterations, solve_time_s, "
+                "attempts_json, solution_json, updated_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, "
+                "?, ?)", row)
+
+    def screen_records(self, preset: str, params_fp: str, dv: str) -> dict[tuple[int, str], ScreenRecord]:
+        """``{(iv, pass): record}`` for every stored speed-screen pass of a preset, parameter set and ``dv``."""
+        cur = self._conn.execute(
+            "SELECT iv, pass, speed, converged, peak_torque, step_length, step_period, status, message, warm_from, "
+            "solves, iterations, solve_time_s, attempts_json, solution_json FROM speed_screen "
+            "WHERE preset = ? AND params_fp = ? AND dv = ?", (preset, params_fp, dv))
+        out: dict[tuple[int, str], ScreenRecord] = {}
+        for (iv, pass_, speed, conv, peak, D, T, status, message, warm_from, solves, iters, t, att,
+             sol) in cur.fetchall():
+            solution = None if sol is None else tuple(float(x) for x in json.loads(sol))
+            out[(int(iv), str(pass_))] = ScreenRecord(
+                int(iv), float(speed), str(pass_), bool(conv), None if peak is None else float(peak),
+                D, T, str(status), str(message), warm_from, int(solves), iters, t, list(json.loads(att)), solution)
+        return out
 
     class _Tx:
         def __init__(self, conn: sqlite3.Connection) -> None:
@@ -339,6 +446,12 @@ class ResultStore:
         where, args = self._where(key)
         cur = self._conn.execute(f"SELECT iv, iD, ok, attempts FROM results {where}", args)
         return {(iv, iD): (bool(ok), int(n)) for iv, iD, ok, n in cur}
+
+    def points_with_status(self, key: StudyKey, status: str) -> set[tuple[int, int]]:
+        """The points of a study whose stored (failed) attempt has ``status``."""
+        where, args = self._where(key)
+        cur = self._conn.execute(f"SELECT iv, iD FROM results {where} AND ok = 0 AND status = ?", (*args, status))
+        return {(int(iv), int(iD)) for iv, iD in cur}
 
     def gait_text(self, key: StudyKey, iv: int, iD: int) -> str | None:
         """The stored gait file text at a point, or ``None`` (not solved, or a failed attempt)."""
