@@ -12,7 +12,9 @@ the Bezier fit and the figures (what ``optimize_gait`` returns).
 Grid projection (``--grid-sample N``, default 40): N points drawn with a fixed seed from the
 default grid of SPEC section 3 (4,764 gaits), each solved as ``study grid`` does (feasibility
 screen, no warm start, so an upper bound), the per-gait time distribution by outcome, and the
-projected time of the whole grid on 2 workers. Target (issue 4): the default grid in 15 minutes.
+projected time of the whole grid on 2 workers *without* the speed screen (the per-point-only
+baseline). The whole grid with the speed screen is run by ``benchmarks/grid.py``. Target (issue
+4): the default grid in 15 minutes.
 
 Usage: ``python benchmarks/optimize.py [--repeats 5] [--grid-sample 40] [--seed 0]``
 """
@@ -105,7 +107,7 @@ def grid_projection(n: int, seed: int) -> None:
               f"p90 {q[2]:.2f} s")
     mean = total / len(sample)
     print(f"  mean {mean:.2f} s per gait -> projected default grid {mean * len(points) / 2 / 60:.0f} min on 2 workers "
-          f"(target 15 min)")
+          f"(per point only, no speed screen; target 15 min)")
 
 
 if __name__ == "__main__":
