@@ -180,7 +180,7 @@ def _screen_count(path: Path) -> int:
 def test_resume_after_kill_9_in_the_screen_phase_redoes_no_pass(tmp_path):
     path = tmp_path / "s.db"
     grid = GridSpec(dv=0.01, dD=0.01)  # 51 speeds, 153 passes
-    env = {**_script_env(), "GRID_SCREEN_SLEEP": "0.02", "GRID_FAKE_SLEEP": "0.003"}
+    env = {**_script_env(), "GRID_SCREEN_SLEEP": "0.05", "GRID_FAKE_SLEEP": "0.003"}
     proc = subprocess.Popen([sys.executable, "-c", CLI_WITH_FAKE_SCREEN, "study", "grid", "--objective", "scot",
                              "--dv", "0.01", "--dD", "0.01", "--store", str(path), "--quiet", "--workers", "2"],
                             env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
