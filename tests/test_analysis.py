@@ -221,3 +221,76 @@ def test_terrain_study_on_a_dask_cluster_equals_the_local_run():
                                cluster=cluster.scheduler_address)
     assert [r.__dict__ for r in remote.rows] == [r.__dict__ for r in local.rows]
     assert len(local.rows) == 4
+
+
+def test_terrain_study_at_its_tolerance_gives_the_steps_of_the_default_tolerance():
+    """The study's rtol 1e-8 against the simulator's default 1e-10: the same steps before failure on every
+    trial (seeded terrains where the gaits fall at different steps)."""
+    from explorer.analysis.terrain import DEFAULT_RTOL, _batch, terrain_seeds
+
+    assert DEFAULT_RTOL == 1e-8
+    for name in builtin_gaits():
+        g = load_gait(name)
+        x0 = [float(v) for v in limit_cycle(g).fixed_point]
+        seeds = terrain_seeds(3, 0, 8)
+        coarse = _batch(g.to_json(), 150, x0, 0.002, seeds, 1e-8)
+        fine = _batch(g.to_json(), 150, x0, 0.002, seeds, 1e-10)
+        assert coarse == fine, name
+        assert 0 < sum(coarse[1]) < 8 or len(set(coarse[0])) > 1  # falls happen, at different steps
+
+
+def test_terrain_store_resumes_a_killed_study_and_refuses_a_foreign_file(tmp_path):
+    """A study killed (SIGKILL) after some batches were stored resumes from the store: the finished batches
+    are reused, the rest computed, and the rows equal an uninterrupted run's. A corrupt stored batch is
+    recomputed; a file that is not a store is refused with exit status 2."""
+    import os
+    import signal
+    import sqlite3
+    import subprocess
+    import sys
+    import time
+
+    from explorer.analysis.terrain import terrain_study
+
+    store = tmp_path / "terrain.sqlite"
+    args = ["--gaits", "scot-0.50,min-coupling-0.50", "--sigmas", "0.12,0.2", "--terrains", "3", "--steps", "400",
+            "--seed", "2"]
+    code = ("import sys; from explorer.cli import main; "
+            f"sys.exit(main(['study', 'terrain', *{args!r}, '--store', {str(store)!r}]))")
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=os.path.dirname(os.path.dirname(__file__)),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    stored = 0
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        if store.exists():
+            try:
+                with sqlite3.connect(str(store)) as db:
+                    stored = db.execute("SELECT COUNT(*) FROM batches").fetchone()[0]
+            except sqlite3.OperationalError:  # the table is not there yet
+                stored = 0
+            if stored >= 1:
+                break
+        time.sleep(0.05)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert stored >= 1
+    gaits = [load_gait("scot-0.50"), load_gait("min-coupling-0.50")]
+    kw = dict(sigmas_cm=[0.12, 0.2], trials=3, steps=400, seed=2)
+    resumed = terrain_study(gaits, store=str(store), **kw)
+    fresh = terrain_study(gaits, **kw)
+    assert resumed.reused_batches >= 1
+    assert [r.__dict__ for r in resumed.rows] == [r.__dict__ for r in fresh.rows]
+    again = terrain_study(gaits, store=str(store), **kw)
+    assert again.reused_batches == 4 and again.walked_steps == 0
+    assert [r.__dict__ for r in again.rows] == [r.__dict__ for r in fresh.rows]
+    with sqlite3.connect(str(store)) as db:  # a damaged batch is recomputed, not used
+        db.execute("UPDATE batches SET value = '{\"steps_completed\": [1]}' WHERE rowid = 1")
+    repaired = terrain_study(gaits, store=str(store), **kw)
+    assert repaired.reused_batches == 3
+    assert [r.__dict__ for r in repaired.rows] == [r.__dict__ for r in fresh.rows]
+    foreign = tmp_path / "notes.sqlite"
+    foreign.write_bytes(b"these are not the batches you are looking for" * 50)
+    assert main(["study", "terrain", "--gaits", "scot-0.50", "--terrains", "1", "--steps", "5", "--store",
+                 str(foreign)]) == 2
+    assert foreign.read_bytes().startswith(b"these are not")

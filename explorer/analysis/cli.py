@@ -146,6 +146,9 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     t.add_argument("--steps", type=int, default=500, help="step budget per trial (default 500; the full study: 5000)")
     t.add_argument("--seed", type=int, default=0, help="seed of the terrains (default 0)")
     t.add_argument("--cluster", metavar="ADDRESS", help="run the batches on this Dask scheduler (tcp://host:port)")
+    t.add_argument("--store", metavar="FILE", help="keep each finished batch in this SQLite file; a re-run with the "
+                   "same settings resumes from it")
+    t.add_argument("--rtol", type=float, default=1e-8, help="integration tolerance (default 1e-8)")
     t.add_argument("--plot", help="write the figure (PNG or SVG)")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.set_defaults(analysis_handler=_terrain)
@@ -194,7 +197,9 @@ def _terrain(args: argparse.Namespace) -> int:
     _positive_int(args.steps, "--steps")
     try:
         res = terrain_study(load_gaits(args.gaits), sigmas_cm=sig, trials=args.terrains, steps=args.steps,
-                            seed=args.seed, progress=True, cluster=args.cluster)
+                            seed=args.seed, progress=True, cluster=args.cluster, store=args.store, rtol=args.rtol)
+    except ValueError as exc:  # a bad tolerance, or --store is not a study store
+        raise UsageError(str(exc)) from None
     except OSError as exc:  # the scheduler cannot be reached
         raise UsageError(f"--cluster {args.cluster}: {exc}; start a scheduler (dask scheduler) or drop --cluster") \
             from None

@@ -89,8 +89,9 @@ def reproduce(out: str | Path, *, quick: bool = False, seed: int = 0, store: str
 
     log("terrain study")
     t = time.perf_counter()
+    # finished terrain batches are kept in the report directory: a stopped reproduction resumes there
     terrain = terrain_study(gaits, sigmas_cm=cfg["sigmas_cm"], trials=cfg["terrains"], steps=cfg["steps"], seed=seed,
-                            progress=progress)
+                            progress=progress, store=str(d / "terrain-store.sqlite"))
     timings["terrain"] = time.perf_counter() - t
     log("speed study")
     t = time.perf_counter()

@@ -25,10 +25,16 @@ import numpy as np
 
 from ..gait import Gait
 from ..simulate import limit_cycle, walk_many
+from .batches import BatchStore, gait_digest
 
-__all__ = ["TerrainRow", "TerrainResult", "terrain_seeds", "terrain_study", "plot_terrain", "DEFAULT_SIGMAS_CM"]
+__all__ = ["TerrainRow", "TerrainResult", "terrain_seeds", "terrain_study", "plot_terrain", "DEFAULT_SIGMAS_CM",
+           "DEFAULT_RTOL"]
 
 DEFAULT_SIGMAS_CM = tuple(round(0.06 + 0.02 * k, 2) for k in range(8))  # 0.06 ... 0.20 cm
+# Integration tolerance of the study (relative; absolute 1e-2 of it): the issue's benchmark tolerance. Steps
+# before failure are identical to those at the simulator's default 1e-10 on every trial compared (the tests,
+# and 240 trials of 1500 steps over the three built-in gaits at 0.12 and 0.20 cm), at 1.5-2x less time.
+DEFAULT_RTOL = 1e-8
 
 
 def terrain_seeds(seed: int, level: int, trials: int) -> list[int]:
@@ -61,7 +67,9 @@ class TerrainResult:
     trials: int
     sigmas_cm: list[float]
     seconds: float
-    walked_steps: int  # total steps simulated
+    walked_steps: int  # total steps simulated in this run (batches taken from a store not counted)
+    rtol: float = DEFAULT_RTOL
+    reused_batches: int = 0  # batches taken from the store
 
     @property
     def seconds_per_step(self) -> float:
@@ -70,29 +78,54 @@ class TerrainResult:
     def to_json(self) -> dict[str, Any]:
         return {"results": [r.to_json() for r in self.rows], "seed": self.seed, "steps": self.steps,
                 "trials": self.trials, "sigmas_cm": self.sigmas_cm, "seconds": self.seconds,
-                "walked_steps": self.walked_steps, "seconds_per_step": self.seconds_per_step}
+                "walked_steps": self.walked_steps, "seconds_per_step": self.seconds_per_step, "rtol": self.rtol,
+                "reused_batches": self.reused_batches}
 
 
 def _batch(gait_json: dict[str, Any], steps: int, x0: list[float], sigma_m: float,
-           seeds: list[int]) -> tuple[list[int], list[bool], list[str]]:
+           seeds: list[int], rtol: float = DEFAULT_RTOL) -> tuple[list[int], list[bool], list[str]]:
     """One (gait, noise level) batch of trials; a top-level function so that a Dask worker can run it (the
     gait travels as its validated JSON, not pickled)."""
     from ..gait import gait_from_json
 
     g = gait_from_json(gait_json, source="terrain batch")
-    r = walk_many(g, steps, x0s=np.array(x0)[None, :], terrain_sigma=sigma_m, seeds=seeds)
+    r = walk_many(g, steps, x0s=np.array(x0)[None, :], terrain_sigma=sigma_m, seeds=seeds, rtol=rtol,
+                  atol=rtol * 1e-2)
     return [int(v) for v in r.steps_completed], [bool(v) for v in r.fell], [str(v) for v in r.reason]
+
+
+def _batch_key(gait_json: dict[str, Any], sigma: float, seed: int, level: int, trials: int, steps: int,
+               rtol: float) -> dict[str, Any]:
+    return {"study": "terrain", "gait": gait_digest(gait_json), "sigma_cm": sigma, "seed": int(seed),
+            "level": int(level), "trials": int(trials), "steps": int(steps), "rtol": float(rtol)}
+
+
+def _parse_batch(value: dict[str, Any], trials: int) -> tuple[list[int], list[bool], list[str]] | None:
+    """A stored batch, or None when it is not a well-formed result of ``trials`` trials."""
+    try:
+        done, fell, why = value["steps_completed"], value["fell"], value["reason"]
+        ok = (len(done) == len(fell) == len(why) == trials and all(type(v) is int and v >= 0 for v in done)
+              and all(type(v) is bool for v in fell) and all(isinstance(v, str) for v in why))
+    except (KeyError, TypeError):
+        return None
+    return (list(done), list(fell), list(why)) if ok else None
 
 
 def terrain_study(gaits: Sequence[Gait], *, sigmas_cm: Sequence[float] = DEFAULT_SIGMAS_CM, trials: int = 200,
                   steps: int = 5000, seed: int = 0, progress: bool = False,
-                  cluster: str | None = None) -> TerrainResult:
+                  cluster: str | None = None, store: str | None = None,
+                  rtol: float = DEFAULT_RTOL) -> TerrainResult:
     """Mean and standard deviation of steps before failure per gait and noise level (module docstring).
 
     ``cluster``: the address of a Dask distributed scheduler; each (gait, noise level) batch is then one
-    task on the cluster, with the same seeded terrains (the results equal the local run's)."""
+    task on the cluster, with the same seeded terrains (the results equal the local run's).
+    ``store``: a study store file (:class:`explorer.analysis.batches.BatchStore`); each finished batch is
+    kept there, and a run with the same settings reuses it (an interrupted study resumes).
+    ``rtol``: the integration tolerance (:data:`DEFAULT_RTOL`)."""
     if trials < 1 or steps < 1:
         raise ValueError(f"trials and steps must be >= 1, got {trials} and {steps}")
+    if not (math.isfinite(rtol) and 1e-14 <= rtol <= 1e-4):
+        raise ValueError(f"rtol must be between 1e-14 and 1e-4, got {rtol}")
     if any(not (math.isfinite(s) and s >= 0) for s in sigmas_cm):
         raise ValueError("noise levels must be finite numbers of cm >= 0")
     t0 = time.perf_counter()
@@ -110,24 +143,40 @@ def terrain_study(gaits: Sequence[Gait], *, sigmas_cm: Sequence[float] = DEFAULT
     rows = []
     walked = 0
     jobs = [(j, float(sigma), g) for j, sigma in enumerate(sigmas_cm) for g in gaits]
+    gjson = {g.name: g.to_json() for g in gaits}
+    db = BatchStore(store) if store is not None else None
+    cached: dict[int, tuple[list[int], list[bool], list[str]]] = {}
+    if db is not None:
+        for k, (j, sigma, g) in enumerate(jobs):
+            value = db.get(_batch_key(gjson[g.name], sigma, seed, j, trials, steps, rtol))
+            parsed = _parse_batch(value, trials) if value is not None else None
+            if parsed is not None:
+                cached[k] = parsed
     client = None
     try:
         if cluster is not None:
             from distributed import Client
 
             client = Client(cluster, timeout=10, set_as_default=False)
-            futures = [client.submit(_batch, g.to_json(), steps, [float(v) for v in starts[g.name]], sigma / 100.0,
-                                     terrain_seeds(seed, j, trials), pure=False) for j, sigma, g in jobs]
+            futures = {k: client.submit(_batch, gjson[g.name], steps, [float(v) for v in starts[g.name]],
+                                        sigma / 100.0, terrain_seeds(seed, j, trials), rtol, pure=False)
+                       for k, (j, sigma, g) in enumerate(jobs) if k not in cached}
         for k, (j, sigma, g) in enumerate(jobs):
-            if client is not None:
-                done, fell_list, why_list = futures[k].result()
+            if k in cached:
+                done, fell_list, why_list = cached[k]
             else:
-                done, fell_list, why_list = _batch(g.to_json(), steps, [float(v) for v in starts[g.name]],
-                                                   sigma / 100.0, terrain_seeds(seed, j, trials))
+                if client is not None:
+                    done, fell_list, why_list = futures[k].result()
+                else:
+                    done, fell_list, why_list = _batch(gjson[g.name], steps, [float(v) for v in starts[g.name]],
+                                                       sigma / 100.0, terrain_seeds(seed, j, trials), rtol)
+                if db is not None:
+                    db.put(_batch_key(gjson[g.name], sigma, seed, j, trials, steps, rtol),
+                           {"steps_completed": done, "fell": fell_list, "reason": why_list})
+                walked += int(np.sum(np.array(done) + np.array(fell_list, dtype=bool)))
             completed = np.array(done)
             fell = np.array(fell_list, dtype=bool)
             n = completed.astype(float)
-            walked += int(np.sum(completed + fell))
             reasons: dict[str, int] = {}
             for f, why in zip(fell, why_list):
                 if f:
@@ -141,8 +190,10 @@ def terrain_study(gaits: Sequence[Gait], *, sigmas_cm: Sequence[float] = DEFAULT
             bar.close()
         if client is not None:
             client.close()
+        if db is not None:
+            db.close()
     return TerrainResult(rows, int(seed), steps, trials, [float(s) for s in sigmas_cm], time.perf_counter() - t0,
-                         walked)
+                         walked, float(rtol), len(cached))
 
 
 def plot_terrain(result: TerrainResult, path: str) -> None:
