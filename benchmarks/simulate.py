@@ -32,12 +32,11 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from explorer.fastsim import _binomials  # noqa: E402
 from explorer.gait import load_gait  # noqa: E402
 from explorer.hybrid import AHEAD_MARGIN, reference_step  # noqa: E402
 from explorer.hzd import HZDController  # noqa: E402
 from explorer.passive import passive_gait  # noqa: E402
-from explorer.simulate import limit_cycle  # noqa: E402
+from explorer.simulate import _binomials, limit_cycle  # noqa: E402
 from explorer.walker import NODE_COLUMNS, REC_COLUMNS, walk_kernel  # noqa: E402
 
 _FIRST_CALL = ("import sys, time; sys.path.insert(0, {root!r}); t = time.perf_counter(); "

@@ -19,12 +19,14 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
+from math import comb
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from .fastsim import _binomials
 from .gait import Gait
 from .hybrid import AHEAD_MARGIN
 from .model import ModelError
@@ -34,6 +36,12 @@ __all__ = ["StepRecord", "Trajectory", "Walk", "ManyWalks", "LimitCycle", "walk"
            "limit_cycle", "terrain_heights", "SimulationError"]
 
 Array = NDArray[np.float64]
+
+
+@lru_cache(maxsize=16)
+def _binomials(n: int) -> Array:
+    """Pascal's triangle up to ``n`` (an argument the compiled kernels keep for their signature)."""
+    return np.array([[comb(i, k) if k <= i else 0 for k in range(n + 1)] for i in range(n + 1)], dtype=np.float64)
 
 
 class SimulationError(ModelError):
@@ -380,8 +388,14 @@ def walk_many(gait: Gait, steps: int, *, x0s: Array | None = None, terrains: Arr
         mv = np.full(count, np.nan)
         ms = np.full(count, np.nan)
     else:
-        status, done, mv, ms = many_kernel(np.ascontiguousarray(X), np.ascontiguousarray(H), su.p, su.pc, su.ctl,
-                                           su.alpha, su.binom, su.rtol, su.atol, su.t_max, AHEAD_MARGIN)
+        # trials end at very different steps (falls): hand them to the threads one at a time, not in two fixed
+        # halves, or one thread idles while the other walks the longest trials
+        previous = numba.set_parallel_chunksize(1)
+        try:
+            status, done, mv, ms = many_kernel(np.ascontiguousarray(X), np.ascontiguousarray(H), su.p, su.pc,
+                                               su.ctl, su.alpha, su.binom, su.rtol, su.atol, su.t_max, AHEAD_MARGIN)
+        finally:
+            numba.set_parallel_chunksize(previous)
     return ManyWalks(done, status != OK, status, [STATUS[int(s)] for s in status], mv, ms)
 
 

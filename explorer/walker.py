@@ -52,7 +52,6 @@ from numpy.typing import NDArray
 import explorer.generated.two_link as _tl
 
 from . import dop853 as dp
-from .fastsim import _impact
 
 __all__ = ["STATUS", "REC_COLUMNS", "NODE_COLUMNS", "walk_kernel", "many_kernel", "outputs_kernel", "RELABEL",
            "GAMMA_INDEX", "OK", "NODES_FULL"]
@@ -115,6 +114,43 @@ REC_COLUMNS = ("duration", "length", "work", "j_coup", "foot_x", "foot_y", "xs0"
                "xm0", "xm1", "xm2", "xm3", "xp0", "xp1", "xp2", "xp3")
 # one row per accepted integration step (dense output): step index, local time, state, derivative
 NODE_COLUMNS = ("step", "t", "q1", "q2", "dq1", "dq2", "ddq0", "ddq1", "ddq2", "ddq3")
+
+
+_Me = _jit(_tl.extended_mass_matrix_flat)
+_E = _jit(_tl.foot_jacobian_flat)
+
+
+@_jit
+def _impact(xm: Array, p: Array, S: Array) -> tuple[Any, Any, Any]:
+    """Extended-coordinates impact and leg swap (the same equations as the generated ``impact_map``):
+    ``(x_plus, impulse, old stance foot velocity)``."""
+    q = xm[:2]
+    Me = np.array(_Me(q, p)).reshape(4, 4)
+    E = np.array(_E(q, p)).reshape(2, 4)
+    A = np.zeros((6, 6))
+    rhs = np.zeros(6)
+    A[:4, :4] = Me
+    A[:4, 4:] = -E.T
+    A[4:, :4] = E
+    for i in range(4):
+        rhs[i] = Me[i, 0] * xm[2] + Me[i, 1] * xm[3]
+    sol = np.linalg.solve(A, rhs)
+    x_plus = np.empty(4)
+    x_plus[:2] = S @ q
+    x_plus[2:] = S @ sol[:2]
+    return x_plus, sol[4:].copy(), sol[2:4].copy()
+
+
+@_jit
+def hermite(x0: Array, f0: Array, x1: Array, f1: Array, h: float, th: float, out: Array) -> None:
+    """Cubic Hermite interpolation of ``(q, dq)`` on ``[t, t + h]`` at the fraction ``th`` (into ``out``), from
+    the states and derivatives at both ends (the recorded nodes)."""
+    h00 = (1 + 2 * th) * (1 - th) ** 2
+    h10 = th * (1 - th) ** 2
+    h01 = th**2 * (3 - 2 * th)
+    h11 = th**2 * (th - 1)
+    for i in range(4):
+        out[i] = h00 * x0[i] + h10 * h * f0[i] + h01 * x1[i] + h11 * h * f1[i]
 
 
 @_jit

@@ -12,13 +12,12 @@ from scipy.optimize import brentq
 from utils import assert_close
 
 from explorer.cli import main
-from explorer.fastsim import _binomials
 from explorer.gait import gait_figures, save_gait
 from explorer.hybrid import AHEAD_MARGIN, flow, guard, reference_step
 from explorer.hzd import HZDController
 from explorer.model import ModelError, load_model
 from explorer.passive import DEFAULT_GUESS, passive_gait
-from explorer.simulate import SimulationError, limit_cycle, terrain_heights, walk, walk_many
+from explorer.simulate import SimulationError, _binomials, limit_cycle, terrain_heights, walk, walk_many
 from explorer.walker import NODE_COLUMNS, REC_COLUMNS, walk_kernel
 
 MODEL = load_model("two-link")

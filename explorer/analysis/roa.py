@@ -42,11 +42,11 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from ..fastsim import _hermite
 from ..gait import Gait
 from ..hybrid import AHEAD_MARGIN
 from ..simulate import LimitCycle, SimulationError, _setup, limit_cycle, walk
 from ..walker import _GRF, OK, REC_COLUMNS, _closed_loop, _mode, bezier_coefficients, walk_kernel
+from ..walker import hermite as _hermite
 from .constants import METHODS, PHASES
 from .zero_dynamics import STEP_OK, ZeroDynamics, zero_dynamics
 

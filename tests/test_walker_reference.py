@@ -1,0 +1,65 @@
+"""The compiled walker (explorer.walker) against the solve_ivp reference (explorer.hybrid), passive and under
+HZD control, one step at a time (these checks were the superseded Dormand-Prince 5(4) step's)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from utils import assert_close
+
+from explorer.hybrid import AHEAD_MARGIN, reference_step
+from explorer.hzd import HZDController, impact_invariant_constraint
+from explorer.model import load_model
+from explorer.passive import passive_limit_cycle
+from explorer.simulate import _binomials
+from explorer.walker import FELL_BACK, NODE_COLUMNS, REC_COLUMNS, STATUS, walk_kernel
+
+GOSWAMI = {"m": 5.0, "I": 0.0}
+SLOPE = np.deg2rad(3.0)
+
+
+def _one_step(p, x0, ctl, alpha, rtol, atol):  # type: ignore[no-untyped-def]
+    rec = np.zeros((1, len(REC_COLUMNS)))
+    nodes = np.zeros((1, len(NODE_COLUMNS)))
+    out = walk_kernel(np.asarray(x0, dtype=float), 1, np.zeros(1), p, p, ctl, alpha, _binomials(max(len(alpha), 3)),
+                      rtol, atol, 3.0, AHEAD_MARGIN, rec, True, nodes, False)
+    return out[0], out[1], rec[0]
+
+
+@pytest.fixture(scope="module")
+def passive():  # type: ignore[no-untyped-def]
+    g = passive_limit_cycle(SLOPE, params=GOSWAMI)
+    assert g.ok
+    return g
+
+
+def test_passive_fixed_point_reproduced_by_the_walker_with_the_controller_off(passive) -> None:  # type: ignore[no-untyped-def]
+    p = load_model("two-link").parameters({**GOSWAMI, "gamma": SLOPE})
+    status, done, r = _one_step(p, passive.fixed_point, np.zeros(7), np.zeros(4), 1e-10, 1e-12)
+    assert status == 0 and done == 1, STATUS[status]
+    assert_close(r[14:18], passive.fixed_point, atol=1e-7, rtol=0, what="fixed point")
+    assert_close(r[0], passive.step_period, atol=1e-8, rtol=0, what="step period")
+    assert r[2] == 0.0  # no torque, no work
+
+
+def test_closed_loop_step_agrees_with_the_reference() -> None:
+    model = load_model("two-link")
+    p = model.parameters()
+    vc = impact_invariant_constraint(model, p, np.array([0.4, 0.2]), slope_end=0.5, interior=[-0.2, 0.1, 0.3])
+    q1d, s, _ = vc.evaluate(vc.q2_start)
+    x0 = np.array([q1d + 0.01, vc.q2_start, s * 1.4, 1.4])
+    ref = reference_step(model, p, x0, controller=HZDController(model, p, vc))
+    ctl = np.array([1.0, vc.q2_start, vc.q2_end, 500.0, 10.0, 0.0, 1.0])
+    status, done, r = _one_step(p, x0, ctl, np.asarray(vc.bezier.alpha, dtype=float), 1e-11, 1e-13)
+    assert ref.ok and status == 0 and done == 1, STATUS[status]
+    assert_close(r[10:14], ref.x_minus, atol=1e-7, rtol=0, what="pre-impact state")
+    assert_close(r[14:18], ref.impact.x_plus, atol=1e-7, rtol=0, what="post-impact state")
+    assert_close(r[0], ref.duration, atol=1e-8, rtol=0, what="step duration")
+
+
+def test_a_passive_fall_is_reported() -> None:
+    p = load_model("two-link").parameters({**GOSWAMI, "gamma": SLOPE})
+    status, done, _r = _one_step(p, np.array([-0.5421, -0.2187, 0.7146, 0.2]), np.zeros(7), np.zeros(4), 1e-10,
+                                 1e-12)
+    assert status == FELL_BACK and done == 0
+    assert "fell backwards" in STATUS[status]
