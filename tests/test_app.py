@@ -269,3 +269,69 @@ def test_roa_falls_back_to_brute_force_when_the_model_differs_from_the_gaits():
               lambda f, msg: notes.append(msg))
     assert out["method"] == "brute" and "fast path does not apply" in out["message"]
     assert out["tightest_lower"] < 0 < out["tightest_upper"]
+
+
+class FakeScene:
+    """Records what :class:`BipedScene` asks of viser's scene API."""
+
+    class Node:
+        def __init__(self, scene, kind, name, **props):
+            self.scene, self.kind, self.name, self.removed = scene, kind, name, False
+            self.__dict__.update(props)
+
+        def remove(self):
+            self.removed = True
+            self.scene.removed.append(self.name)
+
+    def __init__(self):
+        self.config: dict[str, tuple] = {}
+        self.added: list[tuple[str, str, dict]] = []
+        self.removed: list[str] = []
+
+    def __getattr__(self, attr):
+        if attr.startswith("add_"):
+            def add(name, **props):
+                self.added.append((attr[4:], name, props))
+                return FakeScene.Node(self, attr[4:], name, **props)
+            return add
+        return lambda *args, **kwargs: self.config.__setitem__(attr, (args, kwargs))
+
+
+def test_the_scene_is_lit_cheaply_and_keeps_its_nodes_across_walks(session):
+    """No shadows and no environment map (each costs software WebGL dearly per frame); a new walk of
+    the same biped moves and resizes the existing nodes; a new leg length rebuilds the biped; a
+    compared walk gets a lane of its own, removed with it."""
+    from explorer.app.scene import BipedScene
+
+    s, _ = session
+    fake = FakeScene()
+    scene = BipedScene(fake)
+    assert fake.config["configure_default_lights"][1] == {"enabled": False, "cast_shadow": False}
+    assert fake.config["configure_environment_map"][0] == (None,)
+    lights = len(fake.added)
+    scene.build(s.views())
+    assert all(props.get("cast_shadow") is False and props.get("receive_shadow") is False
+               for kind, _, props in fake.added if kind in ("cylinder", "icosphere", "box"))
+    first = len(fake.added)
+    assert first - lights == 5 + 1 + 1  # biped, ground slab, footprints
+    slab = next(n for n in scene._ground[0] if n.name == "/ground0/slab")
+    before = slab.dimensions
+    scene.build([s.set_param("mH", 13.0)])
+    assert len(fake.added) == first and not fake.removed  # moved and resized, not rebuilt
+    assert slab.dimensions != before and not slab.removed
+    scene.build([s.set_param("L", 1.1)])
+    assert sorted(k for k, _, _ in fake.added[first:]) == ["cylinder", "cylinder", "icosphere", "icosphere", "icosphere"]
+    s.set_compare("passive-0.05")
+    scene.build(s.views())
+    assert any(name.startswith("/biped1/") for _, name, _ in fake.added)
+    s.set_compare(None)
+    scene.build(s.views())
+    assert {n for n in fake.removed if n.startswith(("/biped1/", "/ground1/"))} == {
+        name for _, name, _ in fake.added if name.startswith(("/biped1/", "/ground1/"))}
+    s.set_setting(terrain_sigma_cm=0.5, seed=1)  # rough terrain: steps instead of the slab
+    scene.build(s.views())
+    assert "/ground0/slab" in fake.removed and any("/ground0/step" in name for _, name, _ in fake.added)
+    s.set_setting(terrain_sigma_cm=0.0, steps=3)  # flat again, fewer footprints: new footprints
+    scene.build(s.views())
+    prints = next(n for n in scene._ground[0] if n.name == "/ground0/footprints")
+    assert prints.points.shape == (3, 3)

@@ -3,6 +3,13 @@ terrain's steps, footprints, and a camera that follows the hip.
 
 The biped walks in the ``x``-``y`` plane of SPEC section 2 (``y`` up); in the scene ``y`` is the
 scene's ``z`` (viser's up axis) and bipeds stand side by side along the scene's ``y``.
+
+The scene is lit cheaply: one ambient and one directional light of its own, no shadows, no
+environment map (viser's defaults are a three-cascade shadow-casting light and an image-based
+environment). Where WebGL runs in software (a browser without a GPU, the headless tests) every 3D
+frame costs the page tens of milliseconds, and viser's defaults made frames about three times
+dearer, which held up every other update of the page, the plots included.
+:meth:`BipedScene.build` keeps the nodes that a new walk does not change.
 """
 
 from __future__ import annotations
@@ -40,38 +47,54 @@ class BipedScene:
 
     def __init__(self, scene: Any) -> None:
         self.scene = scene
-        self._nodes: list[dict[str, Any]] = []
-        self._ground: list[Any] = []
+        self._nodes: list[dict[str, Any]] = []  # per lane: the biped's nodes
+        self._legs: list[float] = []  # per lane: the leg length its nodes were made for
+        self._ground: list[list[Any]] = []  # per lane: the ground's boxes, then its footprints
         scene.set_up_direction("+z")
+        scene.configure_default_lights(enabled=False, cast_shadow=False)
+        scene.configure_environment_map(None)
         scene.add_light_ambient("/light/ambient", intensity=0.8)
         scene.add_light_directional("/light/sun", intensity=1.5, position=(2.0, -3.0, 5.0))
 
-    def _clear(self) -> None:
-        for nodes in self._nodes:
-            for h in nodes.values():
-                h.remove()
-        for h in self._ground:
+    def _remove_lane(self, i: int) -> None:
+        for h in [*self._nodes[i].values(), *self._ground[i]]:
             h.remove()
-        self._nodes, self._ground = [], []
 
     def build(self, views: list[WalkView]) -> None:
-        """(Re)create the bipeds and the ground for these walks (one lane each)."""
-        self._clear()
+        """Show these walks, one lane each: a lane's biped is recreated only when its leg length
+        changes, its ground moved and resized where it can be; lanes no longer needed are removed."""
+        while len(self._nodes) > len(views):
+            self._remove_lane(len(self._nodes) - 1)
+            self._nodes.pop(), self._legs.pop(), self._ground.pop()
         for i, view in enumerate(views):
-            lane = i * LANE
-            L = view.leg_length
-            r = 0.02 * L
-            nodes = {
-                "stance": self.scene.add_cylinder(f"/biped{i}/stance", radius=r, height=L, color=LEG_COLORS[i % 2]),
-                "swing": self.scene.add_cylinder(f"/biped{i}/swing", radius=r, height=L, color=SWING_COLORS[i % 2]),
-                "hip": self.scene.add_icosphere(f"/biped{i}/hip", radius=0.07 * L, color=(60, 60, 60)),
-                "foot_a": self.scene.add_icosphere(f"/biped{i}/foot_a", radius=0.03 * L, color=(30, 30, 30)),
-                "foot_b": self.scene.add_icosphere(f"/biped{i}/foot_b", radius=0.03 * L, color=(30, 30, 30)),
-            }
-            self._nodes.append(nodes)
-            self._add_ground(view, lane, i)
+            if i == len(self._nodes):
+                self._nodes.append({})
+                self._legs.append(float("nan"))
+                self._ground.append([])
+            if self._legs[i] != view.leg_length:
+                for h in self._nodes[i].values():
+                    h.remove()
+                self._nodes[i] = self._biped(i, view.leg_length)
+                self._legs[i] = view.leg_length
+            self._ground[i] = self._place_ground(self._ground[i], view, i)
 
-    def _add_ground(self, view: WalkView, lane: float, i: int) -> None:
+    def _biped(self, i: int, L: float) -> dict[str, Any]:
+        plain = {"cast_shadow": False, "receive_shadow": False}
+        leg, dark = 0.02 * L, (30, 30, 30)
+        add_leg, add_ball = self.scene.add_cylinder, self.scene.add_icosphere
+        return {
+            "stance": add_leg(f"/biped{i}/stance", radius=leg, height=L, color=LEG_COLORS[i % 2], **plain),
+            "swing": add_leg(f"/biped{i}/swing", radius=leg, height=L, color=SWING_COLORS[i % 2], **plain),
+            "hip": add_ball(f"/biped{i}/hip", radius=0.07 * L, color=(60, 60, 60), **plain),
+            "foot_a": add_ball(f"/biped{i}/foot_a", radius=0.03 * L, color=dark, **plain),
+            "foot_b": add_ball(f"/biped{i}/foot_b", radius=0.03 * L, color=dark, **plain),
+        }
+
+    @staticmethod
+    def ground_boxes(view: WalkView, lane: float, i: int) -> list[tuple[str, Any, Any, Any]]:
+        """The ground of lane ``i`` as boxes ``(name, dimensions, position, wxyz)``: one slab under the
+        whole walk where the footholds lie on one line (flat, or a constant downhill slope), else one
+        step per foothold with its top at the foothold's height."""
         feet = view.footholds
         x_end = float(max(view.hip[:, 0].max(), feet[:, 0].max())) + 1.0
         heights = feet[:, 1]
@@ -80,35 +103,43 @@ class BipedScene:
             flat = bool(np.all(np.abs(heights - fit) < 1e-9))
         else:
             flat = True
-        shade = (190, 200, 190) if i == 0 else (200, 195, 180)
         if flat:
-            # one slab under the whole walk (sloped for a passive gait on a downhill slope)
             x0 = -1.0
             a, b = np.array([x0, 0.0]), np.array([x_end, 0.0])
             if len(feet) > 1 and abs(feet[-1, 0] - feet[0, 0]) > 1e-9:
                 slope = (feet[-1, 1] - feet[0, 1]) / (feet[-1, 0] - feet[0, 0])
                 a[1], b[1] = feet[0, 1] + slope * (x0 - feet[0, 0]), feet[0, 1] + slope * (x_end - feet[0, 0])
-            mid, wxyz = leg_pose(to_scene(a, lane), to_scene(b, lane))
+            mid, _ = leg_pose(to_scene(a, lane), to_scene(b, lane))
             length = float(np.hypot(*(b - a)))
-            # a box along the scene's x, tilted by the slope about y
-            ang = math.atan2(float(b[1] - a[1]), float(b[0] - a[0]))
-            self._ground.append(self.scene.add_box(
-                f"/ground{i}/slab", dimensions=(length, 0.5, 0.02), color=shade,
-                position=(float(mid[0]), lane, float(mid[2]) - 0.01),
-                wxyz=(math.cos(-ang / 2), 0.0, math.sin(-ang / 2), 0.0)))
-        else:
-            # rough terrain: one step (box top at the foothold height) per foothold
-            xs = [*feet[:, 0].tolist(), x_end]
-            starts = [-1.0, *[0.5 * (xs[k] + xs[k + 1]) for k in range(len(feet) - 1)]]
-            ends = [*starts[1:], x_end]
-            for k, (x0, x1) in enumerate(zip(starts, ends)):
-                top = float(heights[k])
-                self._ground.append(self.scene.add_box(
-                    f"/ground{i}/step{k}", dimensions=(x1 - x0, 0.5, 0.05), color=shade,
-                    position=(0.5 * (x0 + x1), lane, top - 0.025)))
-        pts = np.array([to_scene(f, lane) + np.array([0.0, 0.0, 0.002]) for f in feet], dtype=np.float32)
-        self._ground.append(self.scene.add_point_cloud(f"/ground{i}/footprints", points=pts,
-                                                       colors=(200, 40, 40), point_size=0.04, point_shape="circle"))
+            ang = math.atan2(float(b[1] - a[1]), float(b[0] - a[0]))  # tilted by the slope about y
+            return [(f"/ground{i}/slab", (length, 0.5, 0.02), (float(mid[0]), lane, float(mid[2]) - 0.01),
+                     (math.cos(-ang / 2), 0.0, math.sin(-ang / 2), 0.0))]
+        xs = [*feet[:, 0].tolist(), x_end]
+        starts = [-1.0, *[0.5 * (xs[k] + xs[k + 1]) for k in range(len(feet) - 1)]]
+        ends = [*starts[1:], x_end]
+        return [(f"/ground{i}/step{k}", (x1 - x0, 0.5, 0.05), (0.5 * (x0 + x1), lane, float(heights[k]) - 0.025),
+                 (1.0, 0.0, 0.0, 0.0)) for k, (x0, x1) in enumerate(zip(starts, ends))]
+
+    def _place_ground(self, old: list[Any], view: WalkView, i: int) -> list[Any]:
+        """Lane ``i``'s ground and footprints: the old nodes moved and resized where the new ground needs
+        the same boxes and as many footprints (a new walk on the same kind of terrain), else new nodes."""
+        lane = i * LANE
+        boxes = self.ground_boxes(view, lane, i)
+        pts = np.array([to_scene(f, lane) + np.array([0.0, 0.0, 0.002]) for f in view.footholds], dtype=np.float32)
+        if [h.name for h in old] == [b[0] for b in boxes] + [f"/ground{i}/footprints"] \
+                and old[-1].points.shape == pts.shape:
+            for h, (_, dims, pos, wxyz) in zip(old, boxes):
+                h.dimensions, h.position, h.wxyz = dims, pos, wxyz
+            old[-1].points = pts
+            return old
+        for h in old:
+            h.remove()
+        shade = (190, 200, 190) if i == 0 else (200, 195, 180)
+        new = [self.scene.add_box(name, dimensions=dims, color=shade, position=pos, wxyz=wxyz, cast_shadow=False,
+                                  receive_shadow=False) for name, dims, pos, wxyz in boxes]
+        new.append(self.scene.add_point_cloud(f"/ground{i}/footprints", points=pts, colors=(200, 40, 40),
+                                              point_size=0.04, point_shape="circle"))
+        return new
 
     def show(self, views: list[WalkView], samples: list[int]) -> None:
         """Pose biped ``i`` at sample ``samples[i]`` of ``views[i]``."""
