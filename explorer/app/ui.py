@@ -30,6 +30,7 @@ SLIDER_RANGES = {"L": (0.5, 1.5, 0.01), "Lc": (0.1, 1.0, 0.01), "m": (0.5, 10.0,
                  "I": (0.0, 0.2, 0.005), "g": (1.0, 20.0, 0.01)}
 CURSOR_PERIOD_S = 0.5  # how often the plots' cursor follows a playing animation
 FRAME_PERIOD_S = 1 / 30
+SCENE_DEFER_S = 0.1  # the scene's update follows a new walk's plots by this much (see ClientUI.walks_changed)
 
 
 class ClientUI(Listener):
@@ -42,6 +43,8 @@ class ClientUI(Listener):
         self.frames = 0
         self._last_cursor = 0.0
         self._gui_lock = threading.RLock()
+        self._animated = animate
+        self._scene_due: float | None = None
         gui = client.gui
         client.gui.configure_theme(control_width="large", show_share_button=False)
         self.scene = BipedScene(client.scene)
@@ -103,6 +106,7 @@ class ClientUI(Listener):
         panel.set_width(520)
         self._wire()
         self.walks_changed(self.session)
+        self._update_scene()
         if animate:
             self._thread = threading.Thread(target=self._animate, name=f"animate-{client.client_id}", daemon=True)
             self._thread.start()
@@ -159,20 +163,34 @@ class ClientUI(Listener):
 
     # -- Listener ------------------------------------------------------------------------------
     def walks_changed(self, session: Session) -> None:
+        """A new walk: the plots and the status leave at once, in a message window of their own (the
+        page applies a window of GUI updates as it arrives, and draws it without a 3D frame); the
+        scene follows :data:`SCENE_DEFER_S` later from the animation thread, so that the plots do not
+        wait for the 3D frame that the scene's update asks for (see :mod:`.scene`)."""
         view = session.view
         if view is None or not hasattr(self, "plots"):
             return
+        with self._gui_lock:
+            with self.client.atomic():
+                self.plots.update(view, session.samples()[0], session.compare_view)
+                self.time.max = max(v.duration for v in session.views())
+                lines = [f"**{view.summary()}**", f"source: {view.source}"]
+                if session.compare_view is not None:
+                    lines.append(f"**B:** {session.compare_view.summary()}")
+                lines.append(f"walk #{self.plots.revision}")
+                self.status.content = "  \n".join(lines)
+                self.error.content = ""
+            self.client.flush()
+            self._scene_due = time.perf_counter() + SCENE_DEFER_S
+        if not self._animated:
+            self._update_scene()
+
+    def _update_scene(self) -> None:
+        """Rebuild the scene for the walks on show (nodes are kept where they can be) and pose it."""
         with self._gui_lock, self.client.atomic():
-            self.plots.update(view, session.samples()[0], session.compare_view)
-            self.scene.build(session.views())
-            self.time.max = max(v.duration for v in session.views())
-            lines = [f"**{view.summary()}**", f"source: {view.source}"]
-            if session.compare_view is not None:
-                lines.append(f"**B:** {session.compare_view.summary()}")
-            lines.append(f"walk #{self.plots.revision}")
-            self.status.content = "  \n".join(lines)
-            self.error.content = ""
-        self._show(cursor=False)
+            self._scene_due = None
+            self.scene.build(self.session.views())
+            self._show(cursor=False)
 
     def message(self, text: str, *, error: bool = False) -> None:
         self.error.content = f"**{'Error' if error else 'Note'}:** {text}"
@@ -232,13 +250,19 @@ class ClientUI(Listener):
                 self.time.value = round(s.clock.t, 2)
 
     def _animate(self) -> None:
-        last = time.perf_counter()
-        while not self._stop.wait(FRAME_PERIOD_S):
+        last = next_frame = time.perf_counter()
+        while True:
+            next_frame = max(next_frame + FRAME_PERIOD_S, time.perf_counter())  # on a fixed clock: 30 frames/s
+            if self._stop.wait(max(0.0, next_frame - time.perf_counter())):
+                return
             now = time.perf_counter()
             dt, last = now - last, now
-            if not self.session.clock.playing:
-                continue
             try:
+                scene_due = self._scene_due
+                if scene_due is not None and now >= scene_due:
+                    self._update_scene()
+                if not self.session.clock.playing:
+                    continue
                 self.session.tick(dt)
                 due = now - self._last_cursor > CURSOR_PERIOD_S
                 if due:

@@ -1,0 +1,155 @@
+"""The explorer's messages on the wire, as a browser receives them: a websocket client speaking viser's
+protocol to a running server, no browser needed. Each item received is one message window, which the
+page applies as a whole: a window of GUI updates only is applied on arrival, a window that touches
+the 3D scene waits for the next 3D frame (viser's client, ``messageQueue.ts``)."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+
+import pytest
+
+msgspec = pytest.importorskip("msgspec", reason="viser's wire format needs msgspec")
+zstandard = pytest.importorskip("zstandard", reason="viser's wire format needs zstandard")
+ws_client = pytest.importorskip("websockets.sync.client", reason="websockets is not installed")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _decode(raw: bytes) -> list[dict]:
+    """One window: [8 bytes msgpack size][8 bytes compressed size][zstd msgpack][binary buffers]."""
+    size, compressed = int.from_bytes(raw[:8], "little"), int.from_bytes(raw[8:16], "little")
+    inner = zstandard.ZstdDecompressor().decompress(raw[16:16 + compressed], max_output_size=size)
+    return list(msgspec.msgpack.decode(inner)["messages"])
+
+
+class Wire:
+    """A websocket client that records every window with the time it arrived."""
+
+    def __init__(self, url: str) -> None:
+        import viser
+
+        self.windows: list[tuple[float, list[dict]]] = []
+        self._lock = threading.Lock()
+        self._ws = ws_client.connect(url, subprotocols=[f"viser-v{viser.__version__}"], max_size=None)
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+        # viser counts a client as connected once it reports its camera, as a page does on load
+        self.send({"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [0.0, -3.0, 1.0],
+                   "fov": 1.0, "near": 0.01, "far": 100.0, "image_height": 950, "image_width": 976,
+                   "look_at": [0.0, 0.0, 0.0], "up_direction": [0.0, 0.0, 1.0]})
+
+    def _read(self) -> None:
+        from websockets.exceptions import ConnectionClosed
+
+        while True:
+            try:
+                raw = self._ws.recv()
+            except ConnectionClosed:
+                return
+            assert isinstance(raw, bytes)
+            with self._lock:
+                self.windows.append((time.perf_counter(), _decode(raw)))
+
+    def since(self, t0: float) -> list[tuple[float, list[dict]]]:
+        with self._lock:
+            return [(t, w) for t, w in self.windows if t >= t0]
+
+    def send(self, message: dict) -> None:
+        self._ws.send(msgspec.msgpack.encode(message))
+
+    def close(self) -> None:
+        self._ws.close()
+
+
+def _is_scene(message: dict) -> bool:
+    """Messages that change the 3D scene (and so ask the page for a 3D frame)."""
+    return not message["type"].startswith(("Gui", "Notification", "RemoveNotification"))
+
+
+@pytest.fixture(scope="module")
+def connected():
+    from explorer.app.server import ExplorerServer
+
+    app = ExplorerServer("127.0.0.1", _free_port(), gait="passive-0.05")
+    wire = Wire(f"ws://127.0.0.1:{app.port}")
+    deadline = time.time() + 60
+    while not app.clients and time.time() < deadline:
+        time.sleep(0.05)
+    assert app.clients, "the server did not take the connection"
+    yield app, next(iter(app.clients.values())), wire
+    wire.close()
+    app.stop()
+
+
+def _move_slider(wire: Wire, handle, value: float) -> float:
+    t0 = time.perf_counter()
+    wire.send({"type": "GuiUpdateMessage", "uuid": handle._impl.uuid, "updates": {"value": value}})
+    return t0
+
+
+def _wait(predicate, timeout: float = 10.0) -> None:
+    deadline = time.time() + timeout
+    while not predicate():
+        assert time.time() < deadline, "timed out"
+        time.sleep(0.02)
+
+
+@pytest.mark.parametrize("playing", [False, True], ids=["paused", "playing"])
+def test_a_new_walks_plots_leave_before_and_apart_from_the_scene(connected, playing):
+    """After a slider move the plots' new data come in one window and the scene's update follows in a
+    later one, also when the animation is paused; paused, the plots' window holds GUI updates only (the
+    page draws it at once instead of waiting for a 3D frame). Playing, a frame of the animation may
+    share the plots' window: the page renders 3D frames all the time then anyway."""
+    app, ui, wire = connected
+    ui.session.clock.playing = playing
+    time.sleep(0.3)
+    plots = {h._impl.uuid for h in ui.plots._handles.values()}
+    n = ui.plots.revision
+    t0 = _move_slider(wire, ui.params["mH"], 12.5 if playing else 11.5)
+    _wait(lambda: ui.plots.revision == n + 1)
+
+    def data_window():
+        for t, w in wire.since(t0):
+            got = {m["uuid"] for m in w if m["type"] == "GuiUpdateMessage" and "data" in m["updates"]}
+            if got == plots:
+                return t, w
+        return None
+
+    _wait(lambda: data_window() is not None)
+    t_data, window = data_window()
+    if not playing:
+        assert not [m["type"] for m in window if _is_scene(m)], "the plots waited in a window with scene messages"
+
+    def scene_after():
+        return [t for t, w in wire.since(t_data + 1e-9) if any(m.get("name", "").startswith("/ground0") for m in w)]
+
+    _wait(lambda: bool(scene_after()), timeout=5.0)  # the scene (the ground under the new footholds) follows
+    adds = [m["type"] for _, w in wire.since(t0) for m in w if m["type"].endswith(("CylinderMessage",
+                                                                                   "IcosphereMessage"))]
+    assert not adds, f"the biped was rebuilt for a hip-mass change: {adds}"
+
+
+def test_the_cursor_follows_a_playing_animation_and_a_paused_page_gets_no_frames(connected):
+    app, ui, wire = connected
+    ui.session.clock.playing = True
+    time.sleep(0.2)
+    t0 = time.perf_counter()
+    time.sleep(1.2)
+    coupling = ui.plots._handles["coupling"]._impl.uuid
+    cursor = [t for t, w in wire.since(t0) for m in w
+              if m["type"] == "GuiUpdateMessage" and m["uuid"] == coupling and "data" in m["updates"]]
+    assert 1 <= len(cursor) <= 4, f"{len(cursor)} cursor updates in 1.2 s (every 0.5 s expected)"
+    poses = [t for t, w in wire.since(t0) if any(_is_scene(m) for m in w)]
+    assert len(poses) >= 10, f"only {len(poses)} windows of animation frames in 1.2 s (30 frames/s expected)"
+    ui.session.clock.playing = False
+    time.sleep(0.3)
+    t1 = time.perf_counter()
+    time.sleep(0.5)
+    assert not wire.since(t1), "a paused page still receives messages"
