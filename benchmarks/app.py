@@ -2,22 +2,31 @@
 
 1. Server side: ``Session.set_param`` (re-simulate the walk and repack the plot data), median of 20
    slider moves.
-2. In the browser (Playwright + Chromium at /usr/bin/chromium, when available): from typing a new
-   hip mass into the slider's box to the page showing the new walk's number, median of 5; and the
-   animation frame rate: frames the server pushed per second to the page, and frames the browser
-   drew per second (requestAnimationFrame), over 5 s.
+2. In the browser (Playwright + Chromium at /usr/bin/chromium, when available), measured inside the
+   page, not by polling it from Playwright: from the ``input`` event of the hip-mass box (its
+   ``timeStamp``) to the end of the first frame the page renders after the coupling plot received the
+   new walk's data (uPlot's ``setData`` with changed values, then ``requestAnimationFrame`` and a task
+   after it: that frame has painted the plot). Median of 7 moves, with the animation paused and
+   playing; and the animation frame rate: frames the server pushed per second, and frames the browser
+   drew per second (``requestAnimationFrame``), over 5 s.
+3. Five tabs at once, the first animating and running a long RoA job (brute force, 21 offsets, about
+   40 s alone): the same latency in the other four (paused).
+   Each tab is brought to the front before its slider moves, as a user switching tabs does: headless
+   Chromium stacks its windows, and a window behind another gets about one frame a second.
 
-3. Five tabs at once, one of them running an RoA job: the slider latency in the other four.
+The machine's load is printed first: the browser figures depend on it (software WebGL, 2 cores).
 
-Run: ``python3 benchmarks/app.py`` (a few minutes).
+Run: ``python3 benchmarks/app.py`` (about 3 minutes).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import socket
 import statistics
+import subprocess
 import sys
 import time
 from collections.abc import Iterator
@@ -30,10 +39,49 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a ch
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
+# Installed in every page before it loads. ``arm()`` remembers the coupling plot's data; the first
+# ``input`` event after it starts the clock; the first ``setData`` whose values differ from the
+# remembered ones stops it after the next rendered frame. viser registers each uPlot chart under
+# ``window.__viserTestpoints.uplots`` (its end-to-end test hook).
+PROBE = r"""
+(() => {
+  const P = window.__latency = {input: null, data: null, shown: null, chart: null, ref: null};
+  document.addEventListener('input', e => { if (P.ref !== null && P.input === null) P.input = e.timeStamp; }, true);
+  const frameDone = then => requestAnimationFrame(() => {
+    const ch = new MessageChannel(); ch.port1.onmessage = () => then(performance.now()); ch.port2.postMessage(0); });
+  const differs = (a, b) => a.length !== b.length || a.some((v, i) => v !== b[i]);
+  P.arm = () => {
+    const charts = Object.values((window.__viserTestpoints || {}).uplots || {}).map(tp => tp.chart);
+    const c = charts.find(c => (c.root.querySelector('.u-title') || {}).textContent?.startsWith('coupling'));
+    if (!c) return false;
+    if (P.chart !== c) {
+      P.chart = c;
+      const setData = c.setData.bind(c);
+      c.setData = (d, reset) => {
+        setData(d, reset);
+        if (P.input !== null && P.data === null && differs(Array.from(d[1]), P.ref)) {
+          P.data = performance.now();
+          frameDone(t => { P.shown = t; });
+        }
+      };
+    }
+    P.ref = Array.from(c.data[1]); P.input = P.data = P.shown = null;
+    return true;
+  };
+  P.result = () => P.shown === null ? null : {shown: P.shown - P.input, data: P.data - P.input};
+})();
+"""
+
+RAF_RATE = """() => new Promise(done => { let n = 0; const t0 = performance.now();
+    const f = () => { n++; if (performance.now() - t0 < 5000) requestAnimationFrame(f);
+                      else done(n / ((performance.now() - t0) / 1000)); };
+    requestAnimationFrame(f); })"""
+
 
 @contextlib.contextmanager
 def served(gait: str) -> Iterator[tuple[Any, Any]]:
-    """An explorer server on a free loopback port and a headless Chromium: ``(server, browser)``."""
+    """An explorer server on a free loopback port and a headless Chromium context with the latency
+    probe installed: ``(server, context)``."""
     from playwright.sync_api import sync_playwright
 
     from explorer.app.server import ExplorerServer
@@ -46,11 +94,53 @@ def served(gait: str) -> Iterator[tuple[Any, Any]]:
         with sync_playwright() as p:
             b = p.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
             try:
-                yield app, b
+                ctx = b.new_context(viewport={"width": 1500, "height": 950})
+                ctx.add_init_script(PROBE)
+                yield app, ctx
             finally:
                 b.close()
     finally:
         app.stop()
+
+
+def open_page(app: Any, ctx: Any) -> Any:
+    page = ctx.new_page()
+    page.goto(app.url)
+    page.get_by_text("walk #1").wait_for(timeout=120_000)
+    return page
+
+
+def number_box(page: Any, tab: str, label: str) -> Any:
+    """The number box of a slider or number field, found by its label on a tab of the page."""
+    page.get_by_role("tab", name=tab).click()
+    row = page.get_by_text(label, exact=True).locator("xpath=ancestor::div[3]")
+    return row.locator("input.mantine-NumberInput-input").first
+
+
+def set_number(page: Any, tab: str, label: str, value: float) -> None:
+    box = number_box(page, tab, label)
+    box.fill(f"{value:g}")
+    box.press("Enter")
+
+
+def slider_latency(page: Any, value: float) -> tuple[float, float]:
+    """Type ``value`` into the hip-mass box; ``(shown, data)`` in seconds from the input event to the
+    coupling plot's new data being shown (painted) and handed to uPlot."""
+    box = number_box(page, "Model", "mH (kg)")
+    if not page.evaluate("window.__latency.arm()"):
+        raise RuntimeError("the coupling plot is not on the page")
+    box.fill(f"{value:g}")
+    box.press("Enter")
+    handle = page.wait_for_function("window.__latency.result()", timeout=30_000, polling=50)
+    out = handle.json_value()
+    return out["shown"] / 1000, out["data"] / 1000
+
+
+def report(label: str, times: list[tuple[float, float]]) -> None:
+    shown = [s for s, _ in times]
+    data = statistics.median(d for _, d in times)
+    print(f"{label}: median {1000 * statistics.median(shown):.0f} ms, max {1000 * max(shown):.0f} ms "
+          f"({len(times)} moves; the plot had the data after {1000 * data:.0f} ms; target 250 ms)")
 
 
 def server_latency() -> None:
@@ -69,79 +159,62 @@ def server_latency() -> None:
           f"max {1000 * max(times):.1f} ms ({s.settings.steps} steps per walk, 20 moves)")
 
 
-def browser() -> None:
+def browser(moves: int = 7) -> None:
     if not os.path.exists("/usr/bin/chromium"):
         print("browser: skipped (/usr/bin/chromium is missing)")
         return
-    with served("passive-0.05") as (app, b):
-        page = b.new_page(viewport={"width": 1500, "height": 950})
-        page.goto(app.url)
-        page.get_by_text("walk #1").wait_for(timeout=60_000)
+    with served("passive-0.05") as (app, ctx):
+        page = open_page(app, ctx)
         ui = next(iter(app.clients.values()))
         f0, t0 = ui.frames, time.perf_counter()
-        drawn = page.evaluate("""() => new Promise(done => { let n = 0; const t0 = performance.now();
-            const f = () => { n++; if (performance.now() - t0 < 5000) requestAnimationFrame(f);
-                              else done(n / ((performance.now() - t0) / 1000)); };
-            requestAnimationFrame(f); })""")
+        drawn = page.evaluate(RAF_RATE)
         pushed = (ui.frames - f0) / (time.perf_counter() - t0)
         print(f"animation: server pushed {pushed:.1f} frames/s (target 30), browser drew {drawn:.1f} frames/s "
               "(software WebGL, headless)")
-        page.get_by_role("tab", name="Model").click()
-        row = page.get_by_text("mH (kg)", exact=True).locator("xpath=ancestor::div[3]")
-        box = row.locator("input.mantine-NumberInput-input").first
-        times = []
-        for k in range(5):
-            n = ui.plots.revision
-            t0 = time.perf_counter()
-            box.fill(str(11 + k))
-            box.press("Enter")
-            page.get_by_text(f"walk #{n + 1}").wait_for(state="attached", timeout=30_000)
-            times.append(time.perf_counter() - t0)
-        print(f"browser: slider move to updated page, median {1000 * statistics.median(times):.0f} ms, "
-              f"max {1000 * max(times):.0f} ms (5 moves, animation playing)")
+        report("browser, animation playing: slider to the coupling plot showing the new walk",
+               [slider_latency(page, 11 + 0.5 * k) for k in range(moves)])
+        page.get_by_role("tab", name="Walk").click()
+        page.get_by_role("button", name="Pause").click()
+        report("browser, animation paused: slider to the coupling plot showing the new walk",
+               [slider_latency(page, 15 + 0.5 * k) for k in range(moves)])
 
 
 def five_tabs() -> None:
-    """Five pages at once; the first runs an RoA estimation in the background while each of the other
-    four moves a slider (animation paused): the slider-to-page latency of every tab, and whether the
-    busy tab kept animating."""
+    """Five pages at once; the first animates and runs an RoA estimation in the background while each of
+    the other four (paused) moves a slider: the slider-to-plot latency of each, and whether the busy tab
+    kept animating."""
     if not os.path.exists("/usr/bin/chromium"):
         print("five tabs: skipped (/usr/bin/chromium is missing)")
         return
-    with served("scot-0.50") as (app, b):
-        pages = []
-        for _ in range(5):
-            pg = b.new_page(viewport={"width": 1300, "height": 900})
-            pg.goto(app.url)
-            pg.get_by_text("walk #1").wait_for(timeout=120_000)
-            pages.append(pg)
+    with served("scot-0.50") as (app, ctx):
+        pages = [open_page(app, ctx) for _ in range(5)]
         busy = pages[0]
-        busy.get_by_role("tab", name="Optimise / RoA").click()
+        busy.bring_to_front()
+        set_number(busy, "Model", "mH (kg)", 10.5)  # not the gait's own model: the RoA job takes the brute-force path
+        set_number(busy, "Optimise / RoA", "RoA offsets", 21)
         busy.get_by_role("button", name="Estimate RoA").click()
-        phase = busy.get_by_text("phase:").first
         times = []
         for k, pg in enumerate(pages[1:]):
+            pg.bring_to_front()
             pg.get_by_role("button", name="Pause").click()
-            pg.get_by_role("tab", name="Model").click()
-            row = pg.get_by_text("mH (kg)", exact=True).locator("xpath=ancestor::div[3]")
-            box = row.locator("input.mantine-NumberInput-input").first
-            n = int((pg.get_by_text("walk #").first.text_content() or "walk #1").split("walk #")[1].split()[0])
-            t0 = time.perf_counter()
-            box.fill(str(11 + k))
-            box.press("Enter")
-            pg.get_by_text(f"walk #{n + 1}").wait_for(state="attached", timeout=30_000)
-            times.append(time.perf_counter() - t0)
+            times.append(slider_latency(pg, 11 + k))
+        running = any(ui.session.job is not None and ui.session.job.running for ui in app.clients.values())
+        busy.bring_to_front()
         busy.get_by_role("tab", name="Walk").click()
+        phase = busy.get_by_text("phase:").first
         p1 = phase.inner_text()
         busy.wait_for_timeout(1000)
         moving = phase.inner_text() != p1
-        print(f"five tabs (one running an RoA job): slider to updated page in the other four, median "
-              f"{1000 * statistics.median(times):.0f} ms, max {1000 * max(times):.0f} ms (animation paused, "
-              f"target 250 ms); the busy tab {'kept' if moving else 'did NOT keep'} animating")
+        report("five tabs (one animating and running an RoA job): slider to plot in the other four",
+               times)
+        print(f"  the RoA job was {'still running' if running else 'done'} after the four moves; the busy tab "
+              f"{'kept' if moving else 'did NOT keep'} animating")
 
 
 if __name__ == "__main__":
-    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip() if shutil.which("uptime") \
+        else f"load average {os.getloadavg()[0]:.1f}"
+    print(f"{load} ({os.cpu_count()} cores)")
     server_latency()
     browser()
     five_tabs()

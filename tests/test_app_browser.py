@@ -22,6 +22,11 @@ ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-f
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts" / "app"
 
+from benchmarks.app import PROBE  # noqa: E402  (the repository root is on sys.path: conftest.py)
+
+COUPLING = """() => Object.values(window.__viserTestpoints.uplots).map(tp => tp.chart)
+    .find(c => c.root.querySelector('.u-title').textContent.startsWith('coupling'))"""
+
 
 def _free_port() -> int:
     with socket.socket() as s:
@@ -56,6 +61,7 @@ def page(browser, app):
 
 def _open(browser, app):
     page = browser.new_page(viewport={"width": 1500, "height": 950})
+    page.add_init_script(PROBE)  # the benchmark's in-page latency probe
     page.goto(app.url)
     page.get_by_text("walk #1").wait_for(timeout=30_000)
     return page
@@ -83,20 +89,25 @@ def test_page_loads_with_its_controls_and_a_slider_updates_the_plots(page):
     for label in ("Gait", "Compare with", "Speed", "Time (s)", "Camera follows"):
         assert page.get_by_text(label, exact=True).count() >= 1, label
     assert page.get_by_text("closed-loop simulation").count() == 1
+    cursor = f"(({COUPLING})().data.at(-1).indexOf(1))"  # the cursor series: 1 at the animation's sample
+    k0 = page.evaluate(cursor)
+    page.wait_for_function(f"{cursor} !== {k0}", timeout=10_000)  # it follows the playing animation
     page.get_by_role("button", name="Pause").click()
     page.get_by_role("button", name="Play").wait_for()
     _shot(page, "01-loaded")
     canvas = page.locator("canvas").nth(1)  # the first uPlot (canvas 0 is the 3D view)
-    before, n0 = canvas.screenshot(), _walk_number(page)
+    slab = "window.__viserSceneTree.getState()['/ground0/slab'].message.props.dimensions[0]"
+    before, n0, length = canvas.screenshot(), _walk_number(page), page.evaluate(slab)
     page.get_by_role("tab", name="Model").click()
-    t0 = time.perf_counter()
+    assert page.evaluate("window.__latency.arm()")
     _set_number(page, "mH (kg)", 14)
+    latency = page.wait_for_function("window.__latency.result()", timeout=10_000).json_value()
     page.get_by_text(f"walk #{n0 + 1}").wait_for(state="attached", timeout=10_000)
-    latency = time.perf_counter() - t0
+    page.wait_for_function(f"{slab} !== {length}", timeout=10_000)  # the scene follows the plots, paused too
     page.wait_for_timeout(300)
     after = canvas.screenshot()
     assert before != after, "the coupling plot did not change"
-    print(f"browser: slider to updated plot {latency * 1000:.0f} ms")
+    print(f"browser: slider to the coupling plot showing the new walk {latency['shown']:.0f} ms (paused)")
     _shot(page, "02-slider-moved")
     page.get_by_role("tab", name="Plots").click()
     page.get_by_role("tab", name="Derivation").click()
