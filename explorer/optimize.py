@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -53,10 +53,11 @@ import explorer.generated.two_link as _np_model
 import explorer.generated.two_link_casadi as _ca_model
 
 from .gait import Gait, gait_from_trajectory
+from .iterations import IterationCallback
 from .model import ModelError, load_model
 
 __all__ = ["OBJECTIVES", "LIMITS", "MARGINS", "OptimizeResult", "InfeasibleRequest", "optimize_gait",
-           "check_request", "Transcription", "ELEMENTS"]
+           "check_request", "Transcription", "ELEMENTS", "Progress"]
 
 Array = NDArray[np.float64]
 
@@ -80,6 +81,11 @@ MARGINS = {"dq2": 1e-3, "descent": 1e-3, "impulse": 1e-3}
 
 class InfeasibleRequest(ValueError):
     """A request refused before solving (e.g. a period outside the allowed range)."""
+
+
+Progress = Callable[[int, int, str, int, float], None]
+"""``progress(attempt, attempts, guess, iteration, objective)`` of :func:`optimize_gait`: after each
+IPOPT iteration (0 is the starting point) of each attempt; ``attempts`` is the most that will be made."""
 
 
 def _lagrange() -> tuple[Array, Array]:
@@ -166,6 +172,7 @@ class Transcription:
     index: dict[str, Any]
     g_names: list[str]
     build_time_s: float
+    iterations: IterationCallback | None = None  # the iteration callback, where the solver was built with one
 
 
 def _window_start(lim: Mapping[str, float]) -> int:
@@ -180,11 +187,12 @@ def _points() -> int:
 
 @lru_cache(maxsize=16)
 def transcription(objective: str, preset: str = "spec", fixed_length: bool = False,
-                  symbolic: str = "SX") -> Transcription:
+                  symbolic: str = "SX", watch: bool = False) -> Transcription:
     """Build (once per structure) the collocation NLP and its IPOPT solver.
 
     ``symbolic="SX"`` (default) builds scalar expression graphs, which CasADi evaluates fastest;
-    ``"MX"`` builds the same NLP on matrix expressions (the benchmark's baseline)."""
+    ``"MX"`` builds the same NLP on matrix expressions (the benchmark's baseline). ``watch=True``
+    gives the solver an iteration callback (:attr:`Transcription.iterations`), for progress reports."""
     if objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {objective!r} (known: {', '.join(OBJECTIVES)})")
     t0 = time.perf_counter()
@@ -299,6 +307,10 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
     opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 3000,
             "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-6, "ipopt.linear_solver": "mumps",
             "ipopt.mu_strategy": "adaptive"}
+    iterations = IterationCallback("iterations_" + objective.replace("-", "_"), int(z.numel()), len(g_names)) \
+        if watch else None
+    if iterations is not None:
+        opts["iteration_callback"] = iterations
     solver = ca.nlpsol("gait_" + objective.replace("-", "_"), "ipopt", nlp, opts)
     n_z = int(z.numel())
     lbz = np.full(n_z, -np.inf)
@@ -317,7 +329,7 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
         lbz[index["U"]:index["S"]] = -1e3
         ubz[index["U"]:index["S"]] = 1e3
     return Transcription(objective, preset, fixed_length, solver, n_z, lbz, ubz, lbg_full, ubg_full, index,
-                         g_names, time.perf_counter() - t0)
+                         g_names, time.perf_counter() - t0, iterations)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -539,7 +551,7 @@ def _clearance_weights(X: Array, p: Array) -> Array:
 def optimize_gait(*, speed: float, step_length: float | None = None, objective: str = "scot",
                   params: Mapping[str, float] | None = None, warm_start: Gait | OptimizeResult | None = None,
                   preset: str = "spec", name: str | None = None, max_attempts: int = 4,
-                  screen: bool = False) -> OptimizeResult:
+                  screen: bool = False, progress: Progress | None = None) -> OptimizeResult:
     """Optimise one step of the two-link biped at ``speed`` (and ``step_length`` if given).
 
     Tries the warm start first (if any), then heuristic guesses, until one converges to a point
@@ -553,6 +565,9 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
     (status ``screened-infeasible``; the peak-torque problem is non-convex, so this is evidence from a
     local optimum, said so in the message) without the slower attempts of the full objective;
     otherwise its solution is the first initial guess of the full solve.
+
+    ``progress`` (:data:`Progress`) follows the attempts and IPOPT's iterations (the solver is then
+    built with an iteration callback, a separate cached build).
     """
     check_request(speed, step_length, preset)
     if objective not in OBJECTIVES:
@@ -562,7 +577,7 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
         p = model.parameters(params)
     except ModelError as exc:
         raise InfeasibleRequest(str(exc)) from None
-    tr = transcription(objective, preset, step_length is not None)
+    tr = transcription(objective, preset, step_length is not None, watch=progress is not None)
     L = float(p[0])
     guesses: list[tuple[str, float, Array, Array]] = []
     if isinstance(warm_start, OptimizeResult):
@@ -609,14 +624,22 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
     total_time = 0.0
     total_iter = 0
     best: tuple[str, Array, dict[str, Any]] | None = None
-    for label, T0, X0, U0 in guesses[:max_attempts]:
+    for k, (label, T0, X0, U0) in enumerate(guesses[:max_attempts]):
         W = np.zeros(_points())
         W[_times() >= 0.6] = 1.0
         z0 = _pack(tr, T0, X0, U0, p)
         for _refine in range(3):
             P = np.concatenate([p, [speed, step_length or 0.0], W])
             t0 = time.perf_counter()
-            sol = tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
+            if progress is not None and tr.iterations is not None:
+                n_att = min(max_attempts, len(guesses))
+                tr.iterations.iteration = -1  # IPOPT reports its starting point as iteration 0
+                tr.iterations.report = lambda i, f, k=k, n=n_att, g=label: progress(k + 1, n, g, i, f)
+            try:
+                sol = tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
+            finally:
+                if tr.iterations is not None:
+                    tr.iterations.report = None
             elapsed = time.perf_counter() - t0
             stats = tr.solver.stats()
             total_time += elapsed

@@ -245,6 +245,21 @@ def test_optimise_adds_the_new_gait(session):
     assert rec.gaits, rec.messages
     name = rec.gaits[-1][1]
     assert name in s.catalog.names() and s.catalog.get(name).solver["success"] is True
+    texts = [text for _, _, text in rec.progress]
+    assert any("attempt 1 of at most" in t and "IPOPT iteration" in t for t in texts), texts
+
+
+def test_an_optimisation_reports_ipopt_iterations_and_can_be_cancelled_mid_solve(session):
+    pytest.importorskip("explorer.optimize", reason="optimiser not merged yet")
+    s, rec = session
+    iterating = threading.Event()
+    rec.job_progress = lambda name, fraction, text: iterating.set() if "IPOPT iteration" in text else None
+    assert s.start_optimise(speed=0.55, step_length=0.3, objective="max-coupling")  # three long attempts
+    assert iterating.wait(120), "no IPOPT progress"
+    job = s.job
+    s.cancel_job()
+    assert rec.done.wait(30)
+    assert rec.outcomes[-1].status == "cancelled" and not job._process.is_alive()
 
 
 def test_an_infeasible_request_is_explained_and_adds_no_gait(session):

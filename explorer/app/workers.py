@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import math
+import time
 from typing import Any
 
 from .jobs import Reporter
 
-__all__ = ["optimise", "roa", "optimiser"]
+__all__ = ["optimise", "roa", "optimiser", "PROGRESS_PERIOD_S"]
+
+PROGRESS_PERIOD_S = 0.25  # the optimiser's progress reaches the page at most this often (IPOPT iterates faster)
 
 
 def optimiser() -> Any:
@@ -17,13 +21,28 @@ def optimiser() -> Any:
 
 
 def optimise(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
-    """``optimize_gait(speed=..., step_length=..., objective=...)`` as plain data (the gait as its JSON)."""
+    """``optimize_gait(speed=..., step_length=..., objective=...)`` as plain data (the gait as its JSON).
+
+    Progress: the attempt (out of the most that will be made, from which initial guess) and IPOPT's
+    iteration and objective, every :data:`PROGRESS_PERIOD_S`; the fraction is that of the attempts."""
     try:
         optimize_gait = optimiser()
     except ImportError:
         raise RuntimeError("the gait optimiser (explorer.optimize) is not merged into this build yet") from None
-    report(0.05, f"solving: {args['objective']} at {args['speed']} m/s")
-    res = optimize_gait(speed=args["speed"], step_length=args.get("step_length"), objective=args["objective"])
+    what = f"{args['objective']} at {args['speed']} m/s"
+    report(0.0, f"building the collocation problem: {what}")
+    last = {"t": -math.inf, "attempt": 0}
+
+    def progress(attempt: int, attempts: int, guess: str, iteration: int, objective: float) -> None:
+        now = time.monotonic()
+        if attempt == last["attempt"] and now - last["t"] < PROGRESS_PERIOD_S:
+            return
+        last.update(t=now, attempt=attempt)
+        report((attempt - 1) / attempts, f"{what}: attempt {attempt} of at most {attempts} (initial guess: {guess}), "
+                                         f"IPOPT iteration {iteration}, objective {objective:.6g}")
+
+    res = optimize_gait(speed=args["speed"], step_length=args.get("step_length"), objective=args["objective"],
+                        progress=progress)
     gait = getattr(res, "gait", None)
     return {"success": bool(getattr(res, "success", False)), "status": str(getattr(res, "status", "")),
             "message": str(getattr(res, "message", "")), "iterations": getattr(res, "iterations", None),
