@@ -204,6 +204,18 @@ def test_reproduce_quick_writes_every_table_and_figure(tmp_path, monkeypatch):
         assert (tmp_path / f).stat().st_size > 0, f
         assert f"({f})" in text or f.endswith((".csv", ".json"))
     assert json.loads((tmp_path / "meta.json").read_text())["seed"] == 5
+    first = json.loads((tmp_path / "terrain.json").read_text())
+    assert first["reused_batches"] == 0
+    # run again into the same directory: the terrain batches come from its store, with the same results
+    report.reproduce(tmp_path, quick=True, seed=5)
+    again = json.loads((tmp_path / "terrain.json").read_text())
+    assert again["reused_batches"] == len(again["results"]) == 3 and again["walked_steps"] == 0
+    assert again["results"] == first["results"]
+
+
+def test_reproduce_with_an_unreachable_cluster_exits_2(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path / "r"), "--quick", "--cluster", "tcp://127.0.0.1:9"]) == 2
+    assert "--cluster tcp://127.0.0.1:9" in capsys.readouterr().err
 
 
 def test_terrain_study_on_a_dask_cluster_equals_the_local_run():

@@ -122,12 +122,18 @@ def add_reproduce_arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("--quick", action="store_true", help="a reduced study (minutes; what CI runs)")
     r.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
     r.add_argument("--store", help="a grid store: adds the correlation study over its SCOT gaits")
+    r.add_argument("--cluster", metavar="ADDRESS", help="run the terrain study's batches on this Dask scheduler")
 
 
 def reproduce_command(args: argparse.Namespace) -> int:
     from .report import reproduce
 
-    out = reproduce(args.out, quick=args.quick, seed=args.seed, store=args.store, progress=True)
+    try:
+        out = reproduce(args.out, quick=args.quick, seed=args.seed, store=args.store, progress=True,
+                        cluster=args.cluster)
+    except OSError as exc:  # the scheduler cannot be reached
+        raise UsageError(f"--cluster {args.cluster}: {exc}; start a scheduler (dask scheduler) or drop --cluster") \
+            from None
     print(f"wrote {out}")
     return 0
 

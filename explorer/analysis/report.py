@@ -74,8 +74,9 @@ def _versions() -> dict[str, str]:
 
 
 def reproduce(out: str | Path, *, quick: bool = False, seed: int = 0, store: str | None = None,
-              progress: bool = False) -> Path:
-    """Run the studies and write the report into ``out``; returns the report's path."""
+              progress: bool = False, cluster: str | None = None) -> Path:
+    """Run the studies and write the report into ``out``; returns the report's path. ``cluster``: a Dask
+    scheduler address for the terrain study's batches (the rest runs here)."""
     cfg = SETTINGS["quick" if quick else "full"]
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
@@ -91,7 +92,7 @@ def reproduce(out: str | Path, *, quick: bool = False, seed: int = 0, store: str
     t = time.perf_counter()
     # finished terrain batches are kept in the report directory: a stopped reproduction resumes there
     terrain = terrain_study(gaits, sigmas_cm=cfg["sigmas_cm"], trials=cfg["terrains"], steps=cfg["steps"], seed=seed,
-                            progress=progress, store=str(d / "terrain-store.sqlite"))
+                            progress=progress, store=str(d / "terrain-store.sqlite"), cluster=cluster)
     timings["terrain"] = time.perf_counter() - t
     log("speed study")
     t = time.perf_counter()
