@@ -36,7 +36,7 @@ from explorer.gait import load_gait  # noqa: E402
 from explorer.hybrid import AHEAD_MARGIN, reference_step  # noqa: E402
 from explorer.hzd import HZDController  # noqa: E402
 from explorer.passive import passive_gait  # noqa: E402
-from explorer.simulate import _binomials, limit_cycle  # noqa: E402
+from explorer.simulate import limit_cycle  # noqa: E402
 from explorer.walker import NODE_COLUMNS, REC_COLUMNS, walk_kernel  # noqa: E402
 
 _FIRST_CALL = ("import sys, time; sys.path.insert(0, {root!r}); t = time.perf_counter(); "
@@ -80,11 +80,10 @@ def bench(name: str, gait, quick: bool) -> None:  # type: ignore[no-untyped-def]
     p = gait.p
     ctl = np.array([1.0, gait.q2_start, gait.q2_end, 500.0, 10.0, 0.0, 1.0])
     alpha = np.asarray(gait.alpha)
-    binom = _binomials(len(alpha))
     n = 200 if quick else 1000
     rec = np.zeros((n, len(REC_COLUMNS)))
     nodes = np.zeros((1, len(NODE_COLUMNS)))
-    args = (np.zeros(n), p, p, ctl, alpha, binom, 1e-8, 1e-10, 3 * gait.figures["step_period"], AHEAD_MARGIN, rec,
+    args = (np.zeros(n), p, p, ctl, alpha, 1e-8, 1e-10, 3 * gait.figures["step_period"], AHEAD_MARGIN, rec,
             True, nodes, False)
     walk_kernel(x_star, 2, *args)
     times = []

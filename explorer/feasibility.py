@@ -14,7 +14,6 @@ preset's torque limit is infeasible on this evidence.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -196,11 +195,10 @@ def relaxed_peak_torque(speed: float, *, preset: str = "spec", params: dict[str,
     """
     from .model import load_model
     from .optimize import _pack as pack
-    from .optimize import _unpack as unpack
     from .optimize import (
         check_request,
-        check_solution,
         initial_clearance_weights,
+        solve_checked,
         swing_guesses,
         transcription,
     )
@@ -223,23 +221,15 @@ def relaxed_peak_torque(speed: float, *, preset: str = "spec", params: dict[str,
     best: tuple[float, Any, float, str] | None = None
     total_time, total_iter = 0.0, 0
     for label, z0 in starts:
-        t0 = time.perf_counter()
-        sol = tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
-        elapsed = time.perf_counter() - t0
-        stats = tr.solver.stats()
-        total_time += elapsed
-        total_iter += int(stats.get("iter_count", 0))
-        z = np.array(sol["x"]).ravel()
-        T, X, U = unpack(tr, z)
-        _defect, viol, _active = check_solution(tr, T, X, U, p, speed, None, W)
-        worst = max(viol.values())
-        ok = bool(stats.get("success", False)) and worst < RECHECK_TOL
-        peak = float(np.max(np.abs(U))) if ok else math.inf
-        attempts.append({"guess": label, "status": str(stats.get("return_status", "unknown")), "converged": ok,
-                         "iterations": int(stats.get("iter_count", 0)), "time_s": elapsed,
-                         "max_violation": worst, "peak_torque": peak if ok else None})
+        r = solve_checked(tr, z0, P, p, speed, None, W)
+        total_time += r.seconds
+        total_iter += r.iterations
+        ok = r.success and r.worst < RECHECK_TOL
+        peak = float(np.max(np.abs(r.U))) if ok else math.inf
+        attempts.append({"guess": label, "status": r.status, "converged": ok, "iterations": r.iterations,
+                         "time_s": r.seconds, "max_violation": r.worst, "peak_torque": peak if ok else None})
         if ok and (best is None or peak < best[0]):
-            best = (peak, z, T, attempts[-1]["status"])
+            best = (peak, r.z, r.T, r.status)
     if best is None:
         last = attempts[-1]["status"] if attempts else "not solved"
         return RelaxedPeak(speed, False, math.inf, math.nan, math.nan, last, total_iter, total_time, None, attempts)

@@ -57,7 +57,7 @@ from .iterations import IterationCallback
 from .model import ModelError, load_model
 
 __all__ = ["OBJECTIVES", "LIMITS", "MARGINS", "OptimizeResult", "InfeasibleRequest", "optimize_gait",
-           "check_request", "Transcription", "ELEMENTS", "Progress"]
+           "check_request", "Transcription", "ELEMENTS", "Progress", "CheckedSolve", "solve_checked"]
 
 Array = NDArray[np.float64]
 
@@ -543,6 +543,42 @@ def check_solution(tr: Transcription, T: float, X: Array, U: Array, p: Array, v:
     return defect, viol, active
 
 
+@dataclass(frozen=True)
+class CheckedSolve:
+    """One IPOPT solve of a transcription and its NumPy re-check (:func:`solve_checked`)."""
+
+    z: Array
+    T: float
+    X: Array
+    U: Array
+    status: str
+    success: bool  # IPOPT's own verdict
+    iterations: int
+    seconds: float
+    objective: float
+    defect: float
+    violations: dict[str, float]
+    active: list[str]
+
+    @property
+    def worst(self) -> float:
+        return max(self.violations.values())
+
+
+def solve_checked(tr: Transcription, z0: Array, P: Array, p: Array, speed: float, D_fixed: float | None,
+                  W: Array) -> CheckedSolve:
+    """Solve ``tr`` from ``z0`` with parameters ``P`` and re-check every constraint of the solution in NumPy."""
+    t0 = time.perf_counter()
+    sol = tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
+    elapsed = time.perf_counter() - t0
+    stats = tr.solver.stats()
+    z = np.array(sol["x"]).ravel()
+    T, X, U = _unpack(tr, z)
+    defect, viol, active = check_solution(tr, T, X, U, p, speed, D_fixed, W)
+    return CheckedSolve(z, T, X, U, str(stats.get("return_status", "unknown")), bool(stats.get("success", False)),
+                        int(stats.get("iter_count", 0)), elapsed, float(sol["f"]), defect, viol, active)
+
+
 def _early_strike(T: float, X: Array, U: Array, p: Array) -> float | None:
     """The earliest normalised time at which the swing foot, ahead of the stance foot, comes down to
     the ground before ``T`` on the dense solution (the simulator's guard would fire there), or None."""
@@ -649,40 +685,31 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
         z0 = _pack(tr, T0, X0, U0, p)
         for _refine in range(3):
             P = np.concatenate([p, [speed, step_length or 0.0], W])
-            t0 = time.perf_counter()
             if progress is not None and tr.iterations is not None:
                 n_att = min(max_attempts, len(guesses))
                 tr.iterations.iteration = -1  # IPOPT reports its starting point as iteration 0
                 tr.iterations.report = lambda i, f, k=k, n=n_att, g=label: progress(k + 1, n, g, i, f)
             try:
-                sol = tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
+                r = solve_checked(tr, z0, P, p, speed, step_length, W)
             finally:
                 if tr.iterations is not None:
                     tr.iterations.report = None
-            elapsed = time.perf_counter() - t0
-            stats = tr.solver.stats()
-            total_time += elapsed
-            total_iter += int(stats.get("iter_count", 0))
-            z = np.array(sol["x"]).ravel()
-            T, X, U = _unpack(tr, z)
-            defect, viol, active = check_solution(tr, T, X, U, p, speed, step_length, W)
-            worst = max(viol.values())
-            status = str(stats.get("return_status", "unknown"))
-            attempt = {"guess": label, "status": status, "iterations": int(stats.get("iter_count", 0)),
-                       "time_s": elapsed, "max_violation": worst, "objective": float(sol["f"])}
-            early = _early_strike(T, X, U, p) if worst < 1e-6 else None
+            total_time += r.seconds
+            total_iter += r.iterations
+            attempt = {"guess": label, "status": r.status, "iterations": r.iterations, "time_s": r.seconds,
+                       "max_violation": r.worst, "objective": r.objective}
+            early = _early_strike(r.T, r.X, r.U, p) if r.worst < 1e-6 else None
             if early is not None:
                 attempt["early_heel_strike_at"] = early
             attempts.append(attempt)
             if early is not None:  # enforce clearance from where the foot first rises ahead, and re-solve
-                W = np.maximum(W, _clearance_weights(X, p))
-                z0 = z
+                W = np.maximum(W, _clearance_weights(r.X, p))
+                z0 = r.z
                 continue
             break
-        converged = bool(stats.get("success", False)) and worst < 1e-6 and early is None
-        if converged:
-            best = (label, z, {"status": status, "defect": defect, "viol": viol, "active": active,
-                               "objective": float(sol["f"])})
+        if r.success and r.worst < 1e-6 and early is None:
+            best = (label, r.z, {"status": r.status, "defect": r.defect, "viol": r.violations, "active": r.active,
+                                 "objective": r.objective})
             break
     if best is None:
         worst_attempt = min(attempts, key=lambda a: a["max_violation"])

@@ -19,8 +19,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import lru_cache
-from math import comb
 from typing import Any
 
 import numba
@@ -36,12 +34,6 @@ __all__ = ["StepRecord", "Trajectory", "Walk", "ManyWalks", "LimitCycle", "walk"
            "limit_cycle", "terrain_heights", "SimulationError"]
 
 Array = NDArray[np.float64]
-
-
-@lru_cache(maxsize=16)
-def _binomials(n: int) -> Array:
-    """Pascal's triangle up to ``n`` (an argument the compiled kernels keep for their signature)."""
-    return np.array([[comb(i, k) if k <= i else 0 for k in range(n + 1)] for i in range(n + 1)], dtype=np.float64)
 
 
 class SimulationError(ModelError):
@@ -176,7 +168,6 @@ class _Setup:
     pc: Array
     ctl: Array
     alpha: Array
-    binom: Array
     t_max: float
     rtol: float
     atol: float
@@ -207,7 +198,7 @@ def _setup(gait: Gait, plant: Mapping[str, float] | None, controller: Mapping[st
     same = 1.0 if np.array_equal(p, pc) else 0.0
     ctl = np.array([1.0, gait.q2_start, gait.q2_end, float(Kp), float(Kd), float(torque_limit or 0.0), same])
     alpha = np.asarray(gait.alpha, dtype=np.float64)
-    return _Setup(p, pc, ctl, alpha, _binomials(max(len(alpha), 3)), 3.0 * period, float(rtol), float(atol))
+    return _Setup(p, pc, ctl, alpha, 3.0 * period, float(rtol), float(atol))
 
 
 def _state(x0: Any, what: str = "x0") -> Array:
@@ -276,7 +267,7 @@ def walk(gait: Gait, steps: int, *, x0: Array | None = None, plant: Mapping[str,
     while True:
         nodes = np.zeros((cap, len(NODE_COLUMNS)))
         status, done, t_fail, nn, _nfev, _sv, _ss, _st = walk_kernel(
-            x, n, heights if n else np.zeros(1), su.p, su.pc, su.ctl, su.alpha, su.binom, su.rtol, su.atol,
+            x, n, heights if n else np.zeros(1), su.p, su.pc, su.ctl, su.alpha, su.rtol, su.atol,
             su.t_max, AHEAD_MARGIN, rec, True, nodes, dense)
         if status != NODES_FULL:
             break
@@ -329,7 +320,7 @@ def _trajectory(nodes: Array, rec: Array, su: _Setup, samples: int) -> Trajector
         return Trajectory(empty, e2, e2, empty, empty, empty, empty, empty, empty, empty, np.zeros(0, np.int64), e2,
                           e2, e2)
     X = np.concatenate(X_all)
-    out = outputs_kernel(np.ascontiguousarray(X), su.p, su.pc, su.ctl, su.alpha, su.binom)
+    out = outputs_kernel(np.ascontiguousarray(X), su.p, su.pc, su.ctl, su.alpha)
     stance = np.concatenate(foot_all)
     q1, q2 = X[:, 0], X[:, 1]
     hip = stance + L * np.column_stack([np.sin(q2), np.cos(q2)])
@@ -393,7 +384,7 @@ def walk_many(gait: Gait, steps: int, *, x0s: Array | None = None, terrains: Arr
         previous = numba.set_parallel_chunksize(1)
         try:
             status, done, mv, ms = many_kernel(np.ascontiguousarray(X), np.ascontiguousarray(H), su.p, su.pc,
-                                               su.ctl, su.alpha, su.binom, su.rtol, su.atol, su.t_max, AHEAD_MARGIN)
+                                               su.ctl, su.alpha, su.rtol, su.atol, su.t_max, AHEAD_MARGIN)
         finally:
             numba.set_parallel_chunksize(previous)
     return ManyWalks(done, status != OK, status, [STATUS[int(s)] for s in status], mv, ms)

@@ -708,7 +708,7 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
 
 
 @_jit
-def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array,
+def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
                 rtol: float, atol: float, t_max: float, margin: float, rec: Array, record_steps: bool, nodes: Array,
                 record_nodes: bool) -> tuple[int, int, float, int, int, float, float, float]:
     """Walk up to ``nsteps`` steps from the post-impact state ``x0``; ``heights[k]`` is the next foothold's
@@ -719,7 +719,7 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
     step writes a row of :data:`REC_COLUMNS` into ``rec``; with ``record_nodes`` every accepted step
     writes a row of :data:`NODE_COLUMNS` into ``nodes`` (status :data:`NODES_FULL` when it is full).
     """
-    coef = bezier_coefficients(alpha)  # Taylor form about tau = 1/2 (``binom`` is not needed)
+    coef = bezier_coefficients(alpha)  # Taylor form about tau = 1/2
     x = np.empty(NX)
     K = np.empty((dp.N_STAGES_DENSE, NX))
     F = np.empty((7, NX))
@@ -780,7 +780,7 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def many_kernel(x0s: Array, heights: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array,
+def many_kernel(x0s: Array, heights: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
                 rtol: float, atol: float, t_max: float, margin: float) -> tuple[Any, Any, Any, Any]:
     """Trials in parallel: row ``i`` starts at ``x0s[i]`` on the terrain ``heights[i]`` (its length is the
     step budget). Returns per-trial ``(status, steps completed, mean step velocity, mean SCOT)``."""
@@ -793,7 +793,7 @@ def many_kernel(x0s: Array, heights: Array, p: Array, pc: Array, ctl: Array, alp
     rec = np.empty((1, len(REC_COLUMNS)))
     nodes = np.empty((1, len(NODE_COLUMNS)))
     for i in numba.prange(n):
-        st, k, _t, _nn, _ne, sv, ss, _st = walk_kernel(x0s[i], nsteps, heights[i], p, pc, ctl, alpha, binom, rtol,
+        st, k, _t, _nn, _ne, sv, ss, _st = walk_kernel(x0s[i], nsteps, heights[i], p, pc, ctl, alpha, rtol,
                                                        atol, t_max, margin, rec, False, nodes, False)
         status[i] = st
         done[i] = k
@@ -803,7 +803,7 @@ def many_kernel(x0s: Array, heights: Array, p: Array, pc: Array, ctl: Array, alp
 
 
 @_jit
-def outputs_kernel(X: Array, p: Array, pc: Array, ctl: Array, alpha: Array, binom: Array) -> Array:
+def outputs_kernel(X: Array, p: Array, pc: Array, ctl: Array, alpha: Array) -> Array:
     """Rows ``[u, Fn, Ft, s, w, B3]`` at the states ``X[k] = [q1, q2, dq1, dq2]``."""
     out = np.empty((X.shape[0], 6))
     coef = bezier_coefficients(alpha)

@@ -17,7 +17,7 @@ from explorer.hybrid import AHEAD_MARGIN, flow, guard, reference_step
 from explorer.hzd import HZDController
 from explorer.model import ModelError, load_model
 from explorer.passive import DEFAULT_GUESS, passive_gait
-from explorer.simulate import SimulationError, _binomials, limit_cycle, terrain_heights, walk, walk_many
+from explorer.simulate import SimulationError, limit_cycle, terrain_heights, walk, walk_many
 from explorer.walker import NODE_COLUMNS, REC_COLUMNS, walk_kernel
 
 MODEL = load_model("two-link")
@@ -68,7 +68,7 @@ def test_energy_is_conserved_without_torque_on_flat_ground():
     rec = np.zeros((1, len(REC_COLUMNS)))
     ctl = np.zeros(7)  # controller off: u = 0
     status, done, _t, nn, *_ = walk_kernel(DEFAULT_GUESS.copy(), 1, np.zeros(1), p, p, ctl, np.zeros(4),
-                                           _binomials(3), 1e-11, 1e-13, 1.0, AHEAD_MARGIN, rec, True, nodes, True)
+                                           1e-11, 1e-13, 1.0, AHEAD_MARGIN, rec, True, nodes, True)
     assert nn > 5  # accepted DOP853 steps over the step (energy is checked at each)
     X = nodes[:nn, 2:6]
     E = np.array([float(np.sum(MODEL.module.energy(x[:2], x[2:], p))) for x in X])

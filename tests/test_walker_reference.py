@@ -11,7 +11,6 @@ from explorer.hybrid import AHEAD_MARGIN, reference_step
 from explorer.hzd import HZDController, impact_invariant_constraint
 from explorer.model import load_model
 from explorer.passive import passive_limit_cycle
-from explorer.simulate import _binomials
 from explorer.walker import FELL_BACK, NODE_COLUMNS, REC_COLUMNS, STATUS, walk_kernel
 
 GOSWAMI = {"m": 5.0, "I": 0.0}
@@ -21,8 +20,8 @@ SLOPE = np.deg2rad(3.0)
 def _one_step(p, x0, ctl, alpha, rtol, atol):  # type: ignore[no-untyped-def]
     rec = np.zeros((1, len(REC_COLUMNS)))
     nodes = np.zeros((1, len(NODE_COLUMNS)))
-    out = walk_kernel(np.asarray(x0, dtype=float), 1, np.zeros(1), p, p, ctl, alpha, _binomials(max(len(alpha), 3)),
-                      rtol, atol, 3.0, AHEAD_MARGIN, rec, True, nodes, False)
+    out = walk_kernel(np.asarray(x0, dtype=float), 1, np.zeros(1), p, p, ctl, alpha, rtol, atol, 3.0, AHEAD_MARGIN,
+                      rec, True, nodes, False)
     return out[0], out[1], rec[0]
 
 

@@ -63,11 +63,16 @@ def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
 # ------------------------------------------------------------------------------------------------ top level
 
 
+def _output_arguments(p: argparse.ArgumentParser, figure: str) -> None:
+    """``--plot FILE`` (the command's figure) and ``--json``, which every analysis command takes."""
+    p.add_argument("--plot", help=f"write the {figure} (PNG or SVG)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
 def add_floquet_arguments(f: argparse.ArgumentParser) -> None:
     f.add_argument("--gait", required=True, help="a gait file, or the name of a built-in gait")
     f.add_argument("--fd-step", type=float, default=1e-3, help="size of the -h perturbations (default 0.001)")
-    f.add_argument("--plot", help="write the multipliers figure (PNG or SVG)")
-    f.add_argument("--json", action="store_true", help="print one JSON object")
+    _output_arguments(f, "multipliers figure")
 
 
 def floquet_command(args: argparse.Namespace) -> int:
@@ -94,8 +99,7 @@ def add_roa_arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("--range", type=float, default=0.01, help="dq2_off spans [-range, range] rad (default 0.01)")
     r.add_argument("--intervals", type=int, default=100, help="even intervals of the dq2_off grid (default 100)")
     r.add_argument("--method", default="fast", choices=METHODS, help="fast (zero dynamics) or brute (walker)")
-    r.add_argument("--plot", help="write the region figure (PNG or SVG)")
-    r.add_argument("--json", action="store_true", help="print one JSON object")
+    _output_arguments(r, "region figure")
 
 
 def roa_command(args: argparse.Namespace) -> int:
@@ -155,23 +159,20 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     t.add_argument("--store", metavar="FILE", help="keep each finished batch in this SQLite file; a re-run with the "
                    "same settings resumes from it")
     t.add_argument("--rtol", type=float, default=1e-8, help="integration tolerance (default 1e-8)")
-    t.add_argument("--plot", help="write the figure (PNG or SVG)")
-    t.add_argument("--json", action="store_true", help="print one JSON object")
+    _output_arguments(t, "figure")
     t.set_defaults(analysis_handler=_terrain)
     s = ssub.add_parser("speed", help="step-velocity distribution at small terrain noise (SPEC 6.5)")
     s.add_argument("--gaits", help=gaits_help)
     s.add_argument("--sigma", type=float, default=0.06, help="terrain noise in cm (default 0.06)")
     s.add_argument("--steps", type=int, default=250, help="steps per gait (default 250)")
     s.add_argument("--seed", type=int, default=0, help="seed of the terrain (default 0)")
-    s.add_argument("--plot", help="write the density figure (PNG or SVG)")
-    s.add_argument("--json", action="store_true", help="print one JSON object")
+    _output_arguments(s, "density figure")
     s.set_defaults(analysis_handler=_speed)
     m = ssub.add_parser("mass", help="speed error under a wrong hip mass in the plant (SPEC 6.6)")
     m.add_argument("--gaits", help=gaits_help)
     m.add_argument("--range", default="-30:30:2",
                    help="hip mass changes in percent (default -30:30:2; write --range=-10:10:5 for a leading minus)")
-    m.add_argument("--plot", help="write the figure (PNG or SVG)")
-    m.add_argument("--json", action="store_true", help="print one JSON object")
+    _output_arguments(m, "figure")
     m.set_defaults(analysis_handler=_mass)
     c = ssub.add_parser("compare", help="the built-in gaits side by side (SPEC 6.7, at 0.50 m/s: see the note)")
     c.add_argument("--gaits", help=gaits_help)
@@ -179,8 +180,7 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     c.add_argument("--terrains", type=int, default=10, help="terrains per level of the attached terrain study")
     c.add_argument("--steps", type=int, default=300, help="step budget of the attached terrain study")
     c.add_argument("--seed", type=int, default=0, help="seed of the terrain and speed studies (default 0)")
-    c.add_argument("--plot", help="write the RoA-margin figure (PNG or SVG)")
-    c.add_argument("--json", action="store_true", help="print one JSON object")
+    _output_arguments(c, "RoA-margin figure")
     c.set_defaults(analysis_handler=_compare)
     r = ssub.add_parser("correlation", help="Pearson rho of coupling and RoA margin over a grid store (SPEC 6.3)")
     r.add_argument("--store", required=True, help="a grid result store (coupling-explorer study grid)")
@@ -188,8 +188,7 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     r.add_argument("--instants", type=int, default=20, help="instants K per gait (default 20)")
     r.add_argument("--intervals", type=int, default=20, help="RoA dq2_off intervals per instant (default 20)")
     r.add_argument("--limit", type=int, help="use at most this many gaits")
-    r.add_argument("--plot", help="write the heat map (PNG or SVG)")
-    r.add_argument("--json", action="store_true", help="print one JSON object")
+    _output_arguments(r, "heat map")
     r.set_defaults(analysis_handler=_correlation)
 
 

@@ -94,7 +94,7 @@ def _fn_between(nodes: Array, nn: int, p: Array, pc: Array, ctl: Array, coef: Ar
 
 @numba.njit(cache=True, parallel=True)
 def _brute_kernel(x0s: Array, xstar: Array, lam: float, p: Array, pc: Array, ctl: Array, alpha: Array,
-                  binom: Array, rtol: float, atol: float, t_max: float, margin: float) -> tuple[Any, Any, Any]:
+                  rtol: float, atol: float, t_max: float, margin: float) -> tuple[Any, Any, Any]:
     """Per start: ``(inside, status, steps walked)`` with the budget rule of the module docstring.
 
     Steps are walked one at a time by the walker's kernel with its dense nodes recorded, and the normal
@@ -117,7 +117,7 @@ def _brute_kernel(x0s: Array, xstar: Array, lam: float, p: Array, pc: Array, ctl
         k = 0
         st = OK
         while more < 0 or k < 1 + more:
-            st, _k, _t, nn, _ne, _sv, _ss, _st = walk_kernel(x, 1, h1, p, pc, ctl, alpha, binom, rtol, atol, t_max,
+            st, _k, _t, nn, _ne, _sv, _ss, _st = walk_kernel(x, 1, h1, p, pc, ctl, alpha, rtol, atol, t_max,
                                                              margin, rec, True, nodes, True)
             if st != OK:
                 break
@@ -312,7 +312,7 @@ def _brute_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
         inside = np.zeros(len(j), dtype=bool)
         if np.any(ok):
             res, _st, _n = _brute_kernel(np.ascontiguousarray(X[ok]), xstar, ctx.lam, su.p, su.pc, su.ctl,
-                                         su.alpha, su.binom, su.rtol, su.atol, su.t_max, AHEAD_MARGIN)
+                                         su.alpha, su.rtol, su.atol, su.t_max, AHEAD_MARGIN)
             inside[ok] = res
         return inside
 

@@ -38,6 +38,7 @@ constraint is not impact invariant (reported as ``invariance_error``).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from math import comb
 from typing import Any
@@ -323,27 +324,25 @@ def _full_step_interval(zd: ZeroDynamics, zstar: float) -> tuple[float, float]:
 
     if not ok(zstar):
         return (float("nan"), float("nan"))
-    a, b = 0.0, zstar
-    for _ in range(200):
-        m = 0.5 * (a + b)
-        if ok(m):
-            b = m
-        else:
-            a = m
-        if b - a < 1e-14 * zstar:
-            break
-    lo = a  # the largest failing energy found below
+    _in, lo = _bisect(ok, zstar, 0.0, 1e-14 * zstar)  # lo: the largest failing energy found below
     hi_in, hi_out = zstar, zstar * 2.0
     while ok(hi_out) and hi_out < 1e6:
         hi_in, hi_out = hi_out, hi_out * 2.0
     if hi_out >= 1e6:
         return (lo, float("inf"))
-    for _ in range(200):
-        m = 0.5 * (hi_in + hi_out)
-        if ok(m):
-            hi_in = m
-        else:
-            hi_out = m
-        if hi_out - hi_in < 1e-14 * zstar:
-            break
+    hi_in, _out = _bisect(ok, hi_in, hi_out, 1e-14 * zstar)
     return (lo, hi_in)
+
+
+def _bisect(ok: Callable[[float], bool], inside: float, outside: float, tol: float) -> tuple[float, float]:
+    """Bisect between a point where ``ok`` holds and one where it does not (either order) until they are
+    ``tol`` apart, at most 200 halvings; returns ``(inside, outside)``."""
+    for _ in range(200):
+        m = 0.5 * (inside + outside)
+        if ok(m):
+            inside = m
+        else:
+            outside = m
+        if abs(inside - outside) < tol:
+            break
+    return inside, outside
