@@ -178,6 +178,7 @@ def test_roa_cli_json(capsys):
     (["floquet", "--gait", "no-such-gait"], "no gait file"),
     (["study", "terrain", "--sigmas", "0.2:0.1:0.02"], "START:STOP:STEP"),
     (["study", "terrain", "--terrains", "0"], ">= 1"),
+    (["study", "terrain", "--rtol", "0.5", "--terrains", "1", "--steps", "2"], "rtol must be between"),
     (["study", "speed", "--gaits", "nope"], "no gait file"),
     (["study", "mass", "--range=-120:0:10"], "> -100"),
     (["study", "correlation", "--store", "/nonexistent/store.sqlite"], "no such file"),

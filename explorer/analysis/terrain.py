@@ -94,9 +94,9 @@ def _batch(gait_json: dict[str, Any], steps: int, x0: list[float], sigma_m: floa
     return [int(v) for v in r.steps_completed], [bool(v) for v in r.fell], [str(v) for v in r.reason]
 
 
-def _batch_key(gait_json: dict[str, Any], sigma: float, seed: int, level: int, trials: int, steps: int,
+def _batch_key(digest: str, sigma: float, seed: int, level: int, trials: int, steps: int,
                rtol: float) -> dict[str, Any]:
-    return {"study": "terrain", "gait": gait_digest(gait_json), "sigma_cm": sigma, "seed": int(seed),
+    return {"study": "terrain", "gait": digest, "sigma_cm": sigma, "seed": int(seed),
             "level": int(level), "trials": int(trials), "steps": int(steps), "rtol": float(rtol)}
 
 
@@ -144,11 +144,13 @@ def terrain_study(gaits: Sequence[Gait], *, sigmas_cm: Sequence[float] = DEFAULT
     walked = 0
     jobs = [(j, float(sigma), g) for j, sigma in enumerate(sigmas_cm) for g in gaits]
     gjson = {g.name: g.to_json() for g in gaits}
+    keys = {k: _batch_key(gait_digest(gjson[g.name]), sigma, seed, j, trials, steps, rtol)
+            for k, (j, sigma, g) in enumerate(jobs)}
     db = BatchStore(store) if store is not None else None
     cached: dict[int, tuple[list[int], list[bool], list[str]]] = {}
     if db is not None:
-        for k, (j, sigma, g) in enumerate(jobs):
-            value = db.get(_batch_key(gjson[g.name], sigma, seed, j, trials, steps, rtol))
+        for k, key in keys.items():
+            value = db.get(key)
             parsed = _parse_batch(value, trials) if value is not None else None
             if parsed is not None:
                 cached[k] = parsed
@@ -171,8 +173,7 @@ def terrain_study(gaits: Sequence[Gait], *, sigmas_cm: Sequence[float] = DEFAULT
                     done, fell_list, why_list = _batch(gjson[g.name], steps, [float(v) for v in starts[g.name]],
                                                        sigma / 100.0, terrain_seeds(seed, j, trials), rtol)
                 if db is not None:
-                    db.put(_batch_key(gjson[g.name], sigma, seed, j, trials, steps, rtol),
-                           {"steps_completed": done, "fell": fell_list, "reason": why_list})
+                    db.put(keys[k], {"steps_completed": done, "fell": fell_list, "reason": why_list})
                 walked += int(np.sum(np.array(done) + np.array(fell_list, dtype=bool)))
             completed = np.array(done)
             fell = np.array(fell_list, dtype=bool)
