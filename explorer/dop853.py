@@ -231,21 +231,34 @@ def advance(x: Array, h: float, K: Array, xn: Array) -> None:
     stage_input(x, h, K, N_STAGES, xn)
 
 
-@numba.njit(cache=True, fastmath=False, inline="always")  # once per step, in the callers' loop
+# the stages in the error estimates (the other entries of E5 and E3 are zero)
+_EJ = (0, 5, 6, 7, 8, 9, 10, 11)
+assert tuple(np.flatnonzero(E5)) == _EJ and tuple(np.flatnonzero(E3)) == _EJ
+
+
+@numba.njit(cache=True, fastmath={"contract"}, inline="always")
+def _estimate(E: Array, K: Array, i: int) -> float:
+    """``sum_j E[j] K[j, i]`` over the nonzero ``E[j]`` (:data:`_EJ`), as two independent sums."""
+    a = E[0] * K[0, i] + E[5] * K[5, i] + E[6] * K[6, i] + E[7] * K[7, i]
+    b = E[8] * K[8, i] + E[9] * K[9, i] + E[10] * K[10, i] + E[11] * K[11, i]
+    return a + b
+
+
+@numba.njit(cache=True, fastmath={"contract"}, inline="always")  # once per step, in the callers' loop
 def error_norm(x: Array, xn: Array, h: float, K: Array, rtol: float, atol: float, n: int) -> float:
     """Hairer's blended RMS error norm over the first ``n`` components (``K[12] = f(xn)`` needed):
-    ``|h| e5^2 / sqrt((e5^2 + 0.01 e3^2) n)``, each ``e`` scaled by ``atol + rtol max(|x|, |xn|)``."""
+    ``|h| e5^2 / sqrt((e5^2 + 0.01 e3^2) n)``, each ``e`` scaled by ``atol + rtol max(|x|, |xn|)``.
+
+    The next step waits on this (the step size comes from it), so the estimates' sums are short and skip the
+    zero weights."""
     e5 = 0.0
     e3 = 0.0
     for i in range(n):
-        a5 = 0.0
-        a3 = 0.0
-        for j in range(N_STAGES + 1):
-            a5 += E5[j] * K[j, i]
-            a3 += E3[j] * K[j, i]
-        sc = atol + rtol * max(abs(x[i]), abs(xn[i]))
-        e5 += (a5 / sc) ** 2
-        e3 += (a3 / sc) ** 2
+        isc = 1.0 / (atol + rtol * max(abs(x[i]), abs(xn[i])))
+        a5 = _estimate(E5, K, i) * isc
+        a3 = _estimate(E3, K, i) * isc
+        e5 += a5 * a5
+        e3 += a3 * a3
     if e5 == 0.0 and e3 == 0.0:
         return 0.0
     return abs(h) * e5 / np.sqrt((e5 + 0.01 * e3) * n)
@@ -258,11 +271,12 @@ FAC_MAX = 3.0
 
 @_jit
 def step_factor(err: float, rejected: bool) -> float:
-    """Step-size factor ``SAFETY err^(-1/8)`` in ``[FAC_MIN, FAC_MAX]`` (at most 1 right after a rejection)."""
+    """Step-size factor ``SAFETY err^(-1/8)`` in ``[FAC_MIN, FAC_MAX]`` (at most 1 right after a rejection); the
+    eighth root by three square roots (shorter than ``pow`` on the path to the next step)."""
     top = 1.0 if rejected else FAC_MAX
     if err == 0.0:
         return top
-    return max(FAC_MIN, min(top, SAFETY * err ** (-1.0 / ORDER)))
+    return max(FAC_MIN, min(top, SAFETY / np.sqrt(np.sqrt(np.sqrt(err)))))
 
 
 @_jit

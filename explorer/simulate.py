@@ -28,7 +28,17 @@ from numpy.typing import NDArray
 from .gait import Gait
 from .hybrid import AHEAD_MARGIN
 from .model import ModelError
-from .walker import NODE_COLUMNS, NODES_FULL, OK, REC_COLUMNS, STATUS, many_kernel, outputs_kernel, walk_kernel
+from .walker import (
+    NODE_COLUMNS,
+    NODES_FULL,
+    OK,
+    REC_COLUMNS,
+    STATUS,
+    constraint_kernel,
+    many_kernel,
+    outputs_kernel,
+    walk_kernel,
+)
 
 __all__ = ["StepRecord", "Trajectory", "Walk", "ManyWalks", "LimitCycle", "walk", "walk_many", "poincare_map",
            "limit_cycle", "terrain_heights", "SimulationError"]
@@ -279,6 +289,10 @@ def walk(gait: Gait, steps: int, *, x0: Array | None = None, plant: Mapping[str,
     return Walk(records, status != OK, STATUS[int(status)], traj)
 
 
+_Z_NODE = [NODE_COLUMNS.index(c) for c in ("y", "q2", "dy", "dq2")]
+_DZ_NODE = [NODE_COLUMNS.index(c) for c in ("dy", "ddq1", "ddy", "ddq3")]  # ddq1, ddq3: the columns of dq2, ddq2
+
+
 def _hermite_samples(tn: Array, X: Array, F: Array, ts: Array) -> Array:
     i = np.clip(np.searchsorted(tn, ts, side="right") - 1, 0, max(len(tn) - 2, 0))
     if len(tn) < 2:
@@ -293,7 +307,10 @@ def _hermite_samples(tn: Array, X: Array, F: Array, ts: Array) -> Array:
 
 
 def _trajectory(nodes: Array, rec: Array, su: _Setup, samples: int) -> Trajectory:
-    """Resample the accepted-step nodes (cubic Hermite) at ``samples`` even times per step."""
+    """Resample the accepted-step nodes at ``samples`` even times per step: cubic Hermite in the coordinates the
+    walker integrates, ``(y, q2, dy, dq2)`` with ``y = q1 - b(q2)``, then ``q1 = y + b(q2)``, so that a trajectory
+    on the zero-dynamics manifold stays on it between the nodes (in ``q1`` itself the interpolation error of the
+    constraint's high-order terms showed, 7e-8 rad)."""
     L = su.p[0]
     ts_all, X_all, k_all, foot_all = [], [], [], []
     foot = np.zeros(2)
@@ -304,7 +321,9 @@ def _trajectory(nodes: Array, rec: Array, su: _Setup, samples: int) -> Trajector
         tn = sel[:, 1]
         T = float(rec[k, 0]) if k < len(rec) else float(tn[-1])
         ts = np.linspace(0.0, T, samples)
-        X = _hermite_samples(tn, sel[:, 2:6], sel[:, 6:10], ts)
+        Z = _hermite_samples(tn, sel[:, _Z_NODE], sel[:, _DZ_NODE], ts)
+        bc = constraint_kernel(np.ascontiguousarray(Z[:, 1]), su.ctl, su.alpha)
+        X = np.column_stack([Z[:, 0] + bc[:, 0], Z[:, 1], Z[:, 2] + bc[:, 1] * Z[:, 3], Z[:, 3]])
         if k < len(rec):  # the exact end points
             X[0], X[-1] = rec[k, 6:10], rec[k, 10:14]
         ts_all.append(t0 + ts)

@@ -53,15 +53,16 @@ import explorer.generated.two_link as _tl
 
 from . import dop853 as dp
 
-__all__ = ["STATUS", "REC_COLUMNS", "NODE_COLUMNS", "walk_kernel", "many_kernel", "outputs_kernel", "RELABEL",
+__all__ = ["STATUS", "REC_COLUMNS", "NODE_COLUMNS", "walk_kernel", "many_kernel", "outputs_kernel",
+           "constraint_kernel", "RELABEL",
            "GAMMA_INDEX", "OK", "NODES_FULL"]
 
 Array = NDArray[np.float64]
 
-_jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
+_jit = numba.njit(cache=True, fastmath={"contract"}, error_model="numpy")
 # inlined at numba IR level into its callers: the per-stage right-hand side is called ~600 times per walking step,
 # and a call with array arguments costs more than the arithmetic
-_inline = numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+_inline = numba.njit(cache=True, fastmath={"contract"}, error_model="numpy", inline="always")
 _MCGB = _jit(_tl.single_support_flat)
 _foot = _jit(_tl.swing_foot_flat)
 _B = _jit(_tl.coupling_coefficients_flat)
@@ -112,8 +113,9 @@ STATUS = {
 # one row per completed step
 REC_COLUMNS = ("duration", "length", "work", "j_coup", "foot_x", "foot_y", "xs0", "xs1", "xs2", "xs3",
                "xm0", "xm1", "xm2", "xm3", "xp0", "xp1", "xp2", "xp3")
-# one row per accepted integration step (dense output): step index, local time, state, derivative
-NODE_COLUMNS = ("step", "t", "q1", "q2", "dq1", "dq2", "ddq0", "ddq1", "ddq2", "ddq3")
+# one row per accepted integration step (dense output): step index, local time, state, derivative, and the output
+# y = q1 - b(q2) with its first two derivatives (the integrated coordinates: resample these, then q1 = y + b)
+NODE_COLUMNS = ("step", "t", "q1", "q2", "dq1", "dq2", "ddq0", "ddq1", "ddq2", "ddq3", "y", "dy", "ddy")
 
 
 _Me = _jit(_tl.extended_mass_matrix_flat)
@@ -121,24 +123,43 @@ _E = _jit(_tl.foot_jacobian_flat)
 
 
 @_jit
-def _impact(xm: Array, p: Array, S: Array) -> tuple[Any, Any, Any]:
-    """Extended-coordinates impact and leg swap (the same equations as the generated ``impact_map``):
-    ``(x_plus, impulse, old stance foot velocity)``."""
-    q = xm[:2]
-    Me = np.array(_Me(q, p)).reshape(4, 4)
-    E = np.array(_E(q, p)).reshape(2, 4)
-    A = np.zeros((6, 6))
-    rhs = np.zeros(6)
-    A[:4, :4] = Me
-    A[:4, 4:] = -E.T
-    A[4:, :4] = E
+def _impact(xm: Array, p: Array, S: Array, W: Array, out: Array) -> None:
+    """Extended-coordinates impact and leg swap (the same equations as the generated ``impact_map``) into ``out =
+    [x_plus (4), impulse (2), old stance foot velocity (2)]``; ``W`` is a 6 x 7 workspace.
+
+    ``[[Me, -E^T], [E, 0]] [dqe+, F] = [Me dqe-, 0]`` by Gaussian elimination in place, without pivoting: the first
+    four pivots are those of the positive definite ``Me``, the last two those of the negative definite Schur
+    complement ``-E Me^-1 E^T`` (no allocation and no LAPACK call: it was a microsecond a walking step)."""
+    me = _Me((xm[0], xm[1]), p)  # flat tuples of mixed types (literal zeros): constant indices only
+    e = _E((xm[0], xm[1]), p)
+    W[4:, 4:] = 0.0
+    W[0, 0], W[0, 1], W[0, 2], W[0, 3] = me[0], me[1], me[2], me[3]
+    W[1, 0], W[1, 1], W[1, 2], W[1, 3] = me[4], me[5], me[6], me[7]
+    W[2, 0], W[2, 1], W[2, 2], W[2, 3] = me[8], me[9], me[10], me[11]
+    W[3, 0], W[3, 1], W[3, 2], W[3, 3] = me[12], me[13], me[14], me[15]
+    W[4, 0], W[4, 1], W[4, 2], W[4, 3] = e[0], e[1], e[2], e[3]
+    W[5, 0], W[5, 1], W[5, 2], W[5, 3] = e[4], e[5], e[6], e[7]
     for i in range(4):
-        rhs[i] = Me[i, 0] * xm[2] + Me[i, 1] * xm[3]
-    sol = np.linalg.solve(A, rhs)
-    x_plus = np.empty(4)
-    x_plus[:2] = S @ q
-    x_plus[2:] = S @ sol[:2]
-    return x_plus, sol[4:].copy(), sol[2:4].copy()
+        W[i, 4] = -W[4, i]
+        W[i, 5] = -W[5, i]
+        W[i, 6] = W[i, 0] * xm[2] + W[i, 1] * xm[3]
+    for c in range(6):
+        inv = 1.0 / W[c, c]
+        for r in range(c + 1, 6):
+            f = W[r, c] * inv
+            if f != 0.0:
+                for j in range(c, 7):
+                    W[r, j] -= f * W[c, j]
+    for c in range(5, -1, -1):
+        acc = W[c, 6]
+        for j in range(c + 1, 6):
+            acc -= W[c, j] * W[j, 6]
+        W[c, 6] = acc / W[c, c]
+    for i in range(2):
+        out[i] = S[i, 0] * xm[0] + S[i, 1] * xm[1]
+        out[2 + i] = S[i, 0] * W[0, 6] + S[i, 1] * W[1, 6]
+        out[4 + i] = W[4 + i, 6]
+        out[6 + i] = W[2 + i, 6]
 
 
 @_jit
@@ -153,16 +174,20 @@ def hermite(x0: Array, f0: Array, x1: Array, f1: Array, h: float, th: float, out
         out[i] = h00 * x0[i] + h10 * h * f0[i] + h01 * x1[i] + h11 * h * f1[i]
 
 
+ESTRIN = 16  # coefficients per block for constraints of degree < 16 (evaluated by Estrin's scheme)
+
+
 @_jit
 def bezier_coefficients(alpha: Array) -> Array:
     """The Bezier ``alpha`` (degree ``M``) in Taylor form about ``tau = 1/2``, for :func:`_bezier`: three blocks of
-    ``2 n`` coefficients (``n = M // 2 + 1``, zero-padded), of ``b``, ``db/dtau`` and ``d2b/dtau2`` as polynomials
-    in ``v = tau - 1/2``, then the two linear extensions ``[b(0), b'(0), b(1), b'(1)]``. The Taylor coefficients
-    ``c_k = C(M, k) sum_i (Delta^k alpha)_i B_(i, M-k)(1/2)`` (forward differences, de Casteljau at 1/2); about the
-    midpoint, ``|v| <= 1/2`` keeps Horner's scheme as well conditioned as de Casteljau."""
+    ``nb`` coefficients (zero-padded; ``nb = 16`` for ``M < 16``, else ``2 (M // 2 + 1)``), of ``b``, ``db/dtau`` and
+    ``d2b/dtau2`` as polynomials in ``v = tau - 1/2``, then the two linear extensions ``[b(0), b'(0), b(1), b'(1)]``.
+    The Taylor coefficients ``c_k = C(M, k) sum_i (Delta^k alpha)_i B_(i, M-k)(1/2)`` (forward differences, de
+    Casteljau at 1/2); about the midpoint, ``|v| <= 1/2`` keeps the evaluation as well conditioned as de
+    Casteljau."""
     M = alpha.shape[0] - 1
-    n = M // 2 + 1
-    c = np.zeros(2 * n)
+    nb = ESTRIN if M < ESTRIN else 2 * (M // 2 + 1)
+    c = np.zeros(M + 1)
     d = alpha.copy()
     w = np.empty(M + 1)
     binom = 1.0  # C(M, k)
@@ -177,18 +202,48 @@ def bezier_coefficients(alpha: Array) -> Array:
         binom = binom * (M - k) / (k + 1)
         for i in range(m):
             d[i] = d[i + 1] - d[i]
-    out = np.zeros(6 * n + 4)
+    out = np.zeros(3 * nb + 4)
     for k in range(M + 1):
         out[k] = c[k]
         if k >= 1:
-            out[2 * n + k - 1] = k * c[k]
+            out[nb + k - 1] = k * c[k]
         if k >= 2:
-            out[4 * n + k - 2] = k * (k - 1) * c[k]
-    out[6 * n] = alpha[0]
-    out[6 * n + 1] = M * (alpha[1] - alpha[0])
-    out[6 * n + 2] = alpha[M]
-    out[6 * n + 3] = M * (alpha[M] - alpha[M - 1])
+            out[2 * nb + k - 2] = k * (k - 1) * c[k]
+    out[3 * nb] = alpha[0]
+    out[3 * nb + 1] = M * (alpha[1] - alpha[0])
+    out[3 * nb + 2] = alpha[M]
+    out[3 * nb + 3] = M * (alpha[M] - alpha[M - 1])
     return out
+
+
+@_inline
+def _estrin(c: Array, o: int, v: float, v2: float, v4: float, v8: float) -> float:
+    """``sum_k c[o + k] v^k`` over 16 coefficients by Estrin's scheme: four levels deep instead of Horner's 15."""
+    p0 = c[o] + c[o + 1] * v
+    p1 = c[o + 2] + c[o + 3] * v
+    p2 = c[o + 4] + c[o + 5] * v
+    p3 = c[o + 6] + c[o + 7] * v
+    p4 = c[o + 8] + c[o + 9] * v
+    p5 = c[o + 10] + c[o + 11] * v
+    p6 = c[o + 12] + c[o + 13] * v
+    p7 = c[o + 14] + c[o + 15] * v
+    return ((p0 + p1 * v2) + (p2 + p3 * v2) * v4) + ((p4 + p5 * v2) + (p6 + p7 * v2) * v4) * v8
+
+
+@_inline
+def _bezier16(coef: Array, tau: float, mode: int) -> tuple[float, float, float]:
+    """:func:`_bezier` for a constraint of degree < 16 (``coef`` of :data:`ESTRIN` coefficients a block), without
+    the test on the layout: the walker's stage loop (a branch there costs more than the arithmetic)."""
+    if mode < 0:
+        return coef[3 * ESTRIN] + coef[3 * ESTRIN + 1] * tau, coef[3 * ESTRIN + 1], 0.0
+    if mode > 0:
+        return coef[3 * ESTRIN + 2] + coef[3 * ESTRIN + 3] * (tau - 1.0), coef[3 * ESTRIN + 3], 0.0
+    v = tau - 0.5
+    w = v * v
+    w2 = w * w
+    w4 = w2 * w2
+    return (_estrin(coef, 0, v, w, w2, w4), _estrin(coef, ESTRIN, v, w, w2, w4),
+            _estrin(coef, 2 * ESTRIN, v, w, w2, w4))
 
 
 @_inline
@@ -197,16 +252,22 @@ def _bezier(coef: Array, tau: float, mode: int) -> tuple[float, float, float]:
     (also slightly outside ``[0, 1]``, inside an integration step that the walker cuts at the boundary), -1 / 1
     the linear (C1) extension below 0 / above 1.
 
-    The three polynomials are evaluated together, each split into its even and odd parts in ``v^2`` (six
-    independent Horner chains of length ``M / 2``): the right-hand side waits on this latency at every stage."""
+    The right-hand side waits on this latency at every stage (``q1 = y + b`` comes before the sines), so the three
+    polynomials are evaluated by Estrin's scheme (degree < 16), or else each split into its even and odd parts in
+    ``v^2`` (six independent Horner chains of length ``M / 2``)."""
     e = coef.shape[0] - 4
     if mode < 0:
         return coef[e] + coef[e + 1] * tau, coef[e + 1], 0.0
     if mode > 0:
         return coef[e + 2] + coef[e + 3] * (tau - 1.0), coef[e + 3], 0.0
-    n2 = e // 3  # 2 n
+    n2 = e // 3  # coefficients per block
     v = tau - 0.5
     w = v * v
+    if n2 == ESTRIN:
+        w2 = w * w
+        w4 = w2 * w2
+        return (_estrin(coef, 0, v, w, w2, w4), _estrin(coef, n2, v, w, w2, w4),
+                _estrin(coef, 2 * n2, v, w, w2, w4))
     be = 0.0
     bo = 0.0
     de = 0.0
@@ -223,25 +284,49 @@ def _bezier(coef: Array, tau: float, mode: int) -> tuple[float, float, float]:
     return be + v * bo, de + v * do, ee + v * eo
 
 
+# fdlibm's __kernel_sin / __kernel_cos minimax coefficients on [-pi/4, pi/4] (Sun Microsystems, freely
+# redistributable): errors below one ulp there
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+
+
+@_inline
+def _sincos(x: float) -> tuple[float, float]:
+    """``(sin x, cos x)``: for ``|x| <= pi/4`` (every angle of a walking step) fdlibm's kernel polynomials, evaluated
+    by Estrin's scheme and inlined (a dependent chain of the two calls to the C library took 14 ns, this 9 ns);
+    the C library's ``sin`` and ``cos`` beyond."""
+    if abs(x) > 0.7853981633974483:
+        return np.sin(x), np.cos(x)
+    z = x * x
+    z2 = z * z
+    rs = (_S1 + z * _S2) + z2 * ((_S3 + z * _S4) + z2 * (_S5 + z * _S6))
+    rc = (_C1 + z * _C2) + z2 * ((_C3 + z * _C4) + z2 * (_C5 + z * _C6))
+    hz = 0.5 * z
+    w = 1.0 - hz
+    return x + x * z * rs, w + (((1.0 - w) - hz) + z2 * rc)
+
+
 @_inline
 def _mode(q2: float, ctl: Array) -> int:
     """The Bezier piece for the phase ``tau(q2)``: -1 below 0, 0 in ``[0, 1]``, 1 above 1 (0 without control)."""
     if ctl[0] <= 0.5:
         return 0
-    tau = (q2 - ctl[1]) / (ctl[2] - ctl[1])
-    if tau < 0.0:
+    span = ctl[2] - ctl[1]
+    if (q2 - ctl[1]) * span < 0.0:  # tau < 0, without a division
         return -1
-    if tau > 1.0:
+    if (q2 - ctl[2]) * span > 0.0:  # tau > 1
         return 1
     return 0
 
 
 @_inline
-def _drift(s1: float, c1: float, s2: float, s12: float, dq1: float, dq2: float,
-           p: Array) -> tuple[float, float, float, float, float]:
-    """Hand-written two-link single support from the shared ``sin q1, cos q1, sin q2, sin(q1 - q2)``, without
-    divisions: ``(N0, N1, M21, M22, det M)`` with ``M^-1 (-C dq - G) = N / det M`` and ``M^-1 B = [M22, -M21] /
-    det M``. Checked against the generated ``single_support`` in the tests."""
+def _mass_rhs(s1: float, c1: float, s2: float, s12: float, dq1: float, dq2: float,
+              p: Array) -> tuple[float, float, float, float, float]:
+    """Hand-written two-link single support from the shared ``sin q1, cos q1, sin q2, sin(q1 - q2)``:
+    ``(M11, M12, M22, r1, r2)`` with ``M = [[M11, M12], [M12, M22]]`` and ``r = -C dq - G`` (so that
+    ``M ddq = r + B u``, ``B = [1, 0]``)."""
     L = p[0]
     Lc = p[1]
     m = p[2]
@@ -255,9 +340,44 @@ def _drift(s1: float, c1: float, s2: float, s12: float, dq1: float, dq2: float,
     G0 = Lc * gr * m * s12
     G1 = (Lc * m - L * (2.0 * m + mH)) * gr * s2 - G0
     ks = k * s1
-    r0 = ks * dq2 * dq2 - G0
-    r1 = ks * dq1 * (dq1 - 2.0 * dq2) - G1
+    return a, M01, M11, ks * dq2 * dq2 - G0, ks * dq1 * (dq1 - 2.0 * dq2) - G1
+
+
+@_inline
+def _drift(s1: float, c1: float, s2: float, s12: float, dq1: float, dq2: float,
+           p: Array) -> tuple[float, float, float, float, float]:
+    """:func:`_mass_rhs` without divisions: ``(N0, N1, M21, M22, det M)`` with ``M^-1 (-C dq - G) = N / det M``
+    and ``M^-1 B = [M22, -M21] / det M``. Checked against the generated ``single_support`` in the tests."""
+    a, M01, M11, r0, r1 = _mass_rhs(s1, c1, s2, s12, dq1, dq2, p)
     return M11 * r0 - M01 * r1, a * r1 - M01 * r0, M01, M11, a * M11 - M01 * M01
+
+
+@_inline
+def _hzd(s1: float, c1: float, s2: float, s12: float, y: float, dq1: float, dq2: float, sl: float, s2d: float,
+         p: Array, pc: Array, ctl: Array) -> tuple[float, float, float, float, float, float]:
+    """The general closed loop at a state with output ``y = q1 - b`` (slope ``sl = db/dq2``, curvature ``s2d``):
+    ``(ddq1, ddq2, u, M21, M22, det M)``, the HZD law from the controller's model ``pc``, torque-limited, the plant's
+    ``p``. Two divisions on the critical path: with ``f = N / det``, ``g = [M22, -M21] / det`` (controller's
+    model), ``u = (-Kp y - Kd dy - Lf2h) / LgLfh = ((v + s2d dq2^2) det - N0 + sl N1) / (M22 + sl M21)``.
+
+    Branch-free: the control law is evaluated even when the controller is off (``ctl[0] = 0``) and then selected;
+    a branch on these flags costs more latency than the arithmetic it skips (measured: 79 ns against 53 ns per
+    evaluation)."""
+    N0, N1, M10, M11, det = _drift(s1, c1, s2, s12, dq1, dq2, p)
+    cN0, cN1, cM10, cM11, cdet = _drift(s1, c1, s2, s12, dq1, dq2, pc)
+    v = -ctl[3] * y - ctl[4] * (dq1 - sl * dq2)
+    u = ((v + s2d * dq2 * dq2) * cdet - cN0 + sl * cN1) / (cM11 + sl * cM10)
+    lim = ctl[5] if ctl[5] > 0.0 else np.inf
+    u = min(max(u, -lim), lim)
+    u = u if ctl[0] > 0.5 else 0.0
+    idet = 1.0 / det
+    return (N0 + M11 * u) * idet, (N1 - M10 * u) * idet, u, M10, M11, det
+
+
+@_inline
+def _coupling(s1: float, dq1: float, dq2: float, M10: float, M11: float, p: Array) -> float:
+    """``s w B3 = (M21 dq1 + M22 dq2) dq1 L Lc m sin q1 / M22^(3/2)`` (``B3 = L Lc m sin q1 / sqrt(M22 det M)``)."""
+    return (M10 * dq1 + M11 * dq2) * dq1 * (p[0] * p[1] * p[2] * s1) / (M11 * np.sqrt(M11))
 
 
 @_inline
@@ -265,35 +385,17 @@ def _closed_loop_s(q1: float, q2: float, dq1: float, dq2: float, mode: int, p: A
                    coef: Array) -> tuple[float, float, float, float, float, float, float]:
     """``(ddq1, ddq2, u, M21, M22, det M, s w B3)`` at ``x`` on the Bezier piece ``mode`` (``coef`` from
     :func:`bezier_coefficients`, see :func:`_bezier`); ``ctl = [on, q2s, q2e, Kp, Kd, lim, same]`` (``lim <= 0``: no
-    torque limit; ``same`` is 1 when ``pc`` equals ``p``, informational).
-
-    One sine and cosine per angle, two divisions on the critical path: with ``f = N / det``, ``g = [M22, -M21] /
-    det`` (controller's model), ``u = (-Kp y - Kd dy - Lf2h) / LgLfh = ((v + s2 dq2^2) det - N0 + sl N1) / (M22 + sl
-    M21)``. ``s w B3 = (M21 dq1 + M22 dq2) dq1 L Lc m sin q1 / M22^(3/2)`` (``B3 = L Lc m sin q1 / sqrt(M22 det
-    M)``)."""
+    torque limit; ``same`` is informational: the kernels compare ``p`` and ``pc`` themselves)."""
     s1 = np.sin(q1)
     c1 = np.cos(q1)
     s2 = np.sin(q2)
     c2 = np.cos(q2)
     s12 = s1 * c2 - c1 * s2
-    N0, N1, M10, M11, det = _drift(s1, c1, s2, s12, dq1, dq2, p)
-    # Branch-free: the control law is evaluated even when the controller is off (``ctl[0] = 0``, where ``ctl[1] =
-    # ctl[2]`` may make it inf or NaN: the kernels use NumPy's error model) and then selected; the controller's
-    # model always comes from ``pc`` (the same array as ``p`` when ``ctl[6]`` says so). A branch on any of these
-    # flags costs more latency than the arithmetic it skips (measured: 79 ns against 53 ns per evaluation).
     ispan = 1.0 / (ctl[2] - ctl[1])
     b, d1, d2 = _bezier(coef, (q2 - ctl[1]) * ispan, mode)
     sl = d1 * ispan
-    s2d = d2 * ispan * ispan
-    cN0, cN1, cM10, cM11, cdet = _drift(s1, c1, s2, s12, dq1, dq2, pc)
-    v = -ctl[3] * (q1 - b) - ctl[4] * (dq1 - sl * dq2)
-    u = ((v + s2d * dq2 * dq2) * cdet - cN0 + sl * cN1) / (cM11 + sl * cM10)
-    lim = ctl[5] if ctl[5] > 0.0 else np.inf
-    u = min(max(u, -lim), lim)
-    u = u if ctl[0] > 0.5 else 0.0
-    idet = 1.0 / det
-    coupling = (M10 * dq1 + M11 * dq2) * dq1 * (p[0] * p[1] * p[2] * s1) / (M11 * np.sqrt(M11))
-    return (N0 + M11 * u) * idet, (N1 - M10 * u) * idet, u, M10, M11, det, coupling
+    a0, a1, u, M10, M11, det = _hzd(s1, c1, s2, s12, q1 - b, dq1, dq2, sl, d2 * ispan * ispan, p, pc, ctl)
+    return a0, a1, u, M10, M11, det, _coupling(s1, dq1, dq2, M10, M11, p)
 
 
 @_jit
@@ -308,38 +410,99 @@ def _normal_force(x: Array, a0: float, a1: float, p: Array) -> float:
     """Hand-written ``Fn`` (vertical ground reaction, SPEC 2) at ``x`` with accelerations ``(a0, a1)``: the hip
     and stance-leg CoM move with ``cos q2``, the swing-leg CoM with ``L cos q2 - Lc cos(q1 - q2)``. Checked against
     the generated ``ground_reaction`` in the tests."""
+    e = x[0] - x[1]
+    return _normal_force_t(np.sin(x[1]), np.cos(x[1]), np.sin(e), np.cos(e), x[2], x[3], a0, a1, p)
+
+
+@_inline
+def _normal_force_t(s2: float, c2: float, s12: float, c12: float, dq1: float, dq2: float, a0: float, a1: float,
+                    p: Array) -> float:
+    """:func:`_normal_force` from ``sin q2, cos q2, sin(q1 - q2), cos(q1 - q2)``."""
     L = p[0]
     Lc = p[1]
     m = p[2]
     mH = p[3]
-    s2 = np.sin(x[1])
-    c2 = np.cos(x[1])
-    e = x[0] - x[1]
-    w = x[2] - x[3]
-    A = -s2 * a1 - c2 * x[3] * x[3]  # d2/dt2 cos q2
-    Bq = -np.sin(e) * (a0 - a1) - np.cos(e) * w * w  # d2/dt2 cos(q1 - q2)
+    w = dq1 - dq2
+    A = -s2 * a1 - c2 * dq2 * dq2  # d2/dt2 cos q2
+    Bq = -s12 * (a0 - a1) - c12 * w * w  # d2/dt2 cos(q1 - q2)
     return (mH * L + m * (2.0 * L - Lc)) * A - m * Lc * Bq + (mH + 2.0 * m) * p[5]
 
 
 @_inline
-def _rhs_s(q1: float, q2: float, dq1: float, dq2: float, mode: int, p: Array, pc: Array, ctl: Array,
-           coef: Array) -> tuple[float, float, float, float, float, float]:
-    """The augmented closed-loop field ``(dq1, dq2, ddq1, ddq2, u dq1, s w B3)`` at a state given as scalars."""
-    a0, a1, u, _m10, _m11, _det, coupling = _closed_loop_s(q1, q2, dq1, dq2, mode, p, pc, ctl, coef)
-    return dq1, dq2, a0, a1, u * dq1, coupling
+def _field(y: float, q2: float, dy: float, dq2: float, mode: int, exact: bool, estrin: bool, p: Array, pc: Array,
+           ctl: Array, coef: Array) -> tuple[float, float, float, float, float, float, float, float, float, float,
+                                             float]:
+    """The closed loop in the output coordinates ``z = [y, q2, dy, dq2]`` (``y = q1 - b(tau(q2))``):
+    ``(ddy, ddq2, u dq1, s w B3, q1, dq1, ddq1, sin q1, cos q1, sin q2, cos q2)``.
+
+    ``exact`` (controller on, its model the plant's, no torque limit): feedback linearisation makes the output
+    dynamics exactly ``ddy = -Kp y - Kd dy``, and the unactuated row of ``M ddq = r + B u`` with ``ddq1 = s2d dq2^2
+    + sl ddq2 + ddy`` gives ``ddq2 = (r2 - M12 (s2d dq2^2 + ddy)) / (M22 + M12 sl)``: one division, no ``det M``;
+    ``u = M11 ddq1 + M12 ddq2 - r1`` is off the critical path. Otherwise :func:`_hzd` and ``ddy = ddq1 - s2d dq2^2 -
+    sl ddq2``. With the controller off the walker passes a zero ``coef`` (``y = q1``). ``estrin``: ``coef`` has the
+    layout of a constraint of degree < 16 (:func:`_bezier16`).
+
+    ``exact`` and ``estrin`` are constants in the stage loops (:func:`_dp8_x16` and its siblings): a branch on a
+    run-time flag in the field costs ~7 ns of its ~35."""
+    ispan = 1.0 / (ctl[2] - ctl[1])
+    if estrin:
+        b, d1, d2 = _bezier16(coef, (q2 - ctl[1]) * ispan, mode)
+    else:
+        b, d1, d2 = _bezier(coef, (q2 - ctl[1]) * ispan, mode)
+    sl = d1 * ispan
+    s2d = d2 * ispan * ispan
+    q1 = y + b
+    dq1 = dy + sl * dq2
+    s1, c1 = _sincos(q1)
+    s2, c2 = _sincos(q2)
+    s12 = s1 * c2 - c1 * s2
+    if exact:
+        a, M10, M11, r0, r1 = _mass_rhs(s1, c1, s2, s12, dq1, dq2, p)
+        ddy = -ctl[3] * y - ctl[4] * dy
+        acc = s2d * dq2 * dq2 + ddy
+        ddq2 = (r1 - M10 * acc) / (M11 + M10 * sl)
+        ddq1 = acc + sl * ddq2
+        u = a * ddq1 + M10 * ddq2 - r0
+    else:
+        ddq1, ddq2, u, M10, M11, _det = _hzd(s1, c1, s2, s12, y, dq1, dq2, sl, s2d, p, pc, ctl)
+        ddy = ddq1 - s2d * dq2 * dq2 - sl * ddq2
+    return ddy, ddq2, u * dq1, _coupling(s1, dq1, dq2, M10, M11, p), q1, dq1, ddq1, s1, c1, s2, c2
 
 
 @_jit
-def _rhs(x: Array, mode: int, p: Array, pc: Array, ctl: Array, coef: Array, out: Array) -> None:
-    f0, f1, f2, f3, f4, f5 = _rhs_s(x[0], x[1], x[2], x[3], mode, p, pc, ctl, coef)
-    out[0] = f0
-    out[1] = f1
-    out[2] = f2
-    out[3] = f3
-    out[4] = f4
-    out[5] = f5
+def _rhs(z: Array, mode: int, exact: bool, p: Array, pc: Array, ctl: Array, coef: Array, out: Array,
+         xq: Array) -> None:
+    """The augmented field ``(dy, dq2, ddy, ddq2, u dq1, s w B3)`` at ``z`` into ``out``, and the state in the
+    original coordinates into ``xq`` (:data:`XQ_COLUMNS`)."""
+    ddy, ddq2, pw, cp, q1, dq1, ddq1, s1, c1, s2, c2 = _field(z[0], z[1], z[2], z[3], mode, exact, False, p, pc,
+                                                               ctl, coef)
+    out[0] = z[2]
+    out[1] = z[3]
+    out[2] = ddy
+    out[3] = ddq2
+    out[4] = pw
+    out[5] = cp
+    _set_xq(xq, q1, z[1], dq1, z[3], ddq1, ddq2, s1, c1, s2, c2)
 
 
+@_inline
+def _set_xq(xq: Array, q1: float, q2: float, dq1: float, dq2: float, ddq1: float, ddq2: float, s1: float,
+            c1: float, s2: float, c2: float) -> None:
+    xq[0] = q1
+    xq[1] = q2
+    xq[2] = dq1
+    xq[3] = dq2
+    xq[4] = ddq1
+    xq[5] = ddq2
+    xq[6] = s1
+    xq[7] = c1
+    xq[8] = s2
+    xq[9] = c2
+
+
+# a state in the original coordinates, with its accelerations and the sines and cosines the field computed
+XQ_COLUMNS = ("q1", "q2", "dq1", "dq2", "ddq1", "ddq2", "s1", "c1", "s2", "c2")
+NXQ = len(XQ_COLUMNS)
 NX = 6
 FN_WATCH = 0.1  # fraction of the weight below which Fn is also checked inside accepted steps
 FN_SAMPLES = 6  # dense-output points per accepted step for that check
@@ -349,20 +512,21 @@ _NZ_START, _NZ_COL, _NZ_VAL = dp.NZ_START, dp.NZ_COL, dp.NZ_VAL  # module-level 
 
 
 @_inline
-def _dp8(x: Array, h: float, K: Array, xs: Array, xn: Array, mode: int, p: Array, pc: Array, ctl: Array,
-         coef: Array) -> None:
-    """DOP853 step ``h`` from ``x`` (``K[0] = f(x)``): ``xn`` and ``K[1..12]`` (``K[12] = f(xn)``).
+def _dp8(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, exact: bool, estrin: bool, p: Array,
+         pc: Array, ctl: Array, coef: Array) -> None:
+    """DOP853 step ``h`` from ``z`` (``K[0] = f(z)``): ``zn``, ``K[1..12]`` (``K[12] = f(zn)``) and ``xqn`` (the
+    end state in the original coordinates, from the last stage's field).
 
-    The stage inputs are formed in scalars and the right-hand side (:func:`_rhs_s`) is inlined: one call per
+    The stage inputs are formed in scalars and the right-hand side (:func:`_field`) is inlined: one call per
     step instead of one per stage (a compiled call with array arguments costs more than the stage's
-    arithmetic). ``xs`` is unused (kept for the callers' signature)."""
+    arithmetic)."""
     for s in range(1, dp.N_STAGES + 1):
-        y0 = x[0]
-        y1 = x[1]
-        y2 = x[2]
-        y3 = x[3]
-        y4 = x[4]
-        y5 = x[5]
+        y0 = z[0]
+        y1 = z[1]
+        y2 = z[2]
+        y3 = z[3]
+        y4 = z[4]
+        y5 = z[5]
         for e in range(_NZ_START[s], _NZ_START[s + 1]):  # the nonzero A[s, j] (no test on zeros)
             j = _NZ_COL[e]
             ha = h * _NZ_VAL[e]
@@ -372,20 +536,56 @@ def _dp8(x: Array, h: float, K: Array, xs: Array, xn: Array, mode: int, p: Array
             y3 += ha * K[j, 3]
             y4 += ha * K[j, 4]
             y5 += ha * K[j, 5]
-        f0, f1, f2, f3, f4, f5 = _rhs_s(y0, y1, y2, y3, mode, p, pc, ctl, coef)
-        K[s, 0] = f0
-        K[s, 1] = f1
-        K[s, 2] = f2
-        K[s, 3] = f3
-        K[s, 4] = f4
-        K[s, 5] = f5
+        ddy, ddq2, pw, cp, q1, dq1, ddq1, s1, c1, s2, c2 = _field(y0, y1, y2, y3, mode, exact, estrin, p, pc,
+                                                                   ctl, coef)
+        K[s, 0] = y2
+        K[s, 1] = y3
+        K[s, 2] = ddy
+        K[s, 3] = ddq2
+        K[s, 4] = pw
+        K[s, 5] = cp
         if s == dp.N_STAGES:
-            xn[0] = y0
-            xn[1] = y1
-            xn[2] = y2
-            xn[3] = y3
-            xn[4] = y4
-            xn[5] = y5
+            zn[0] = y0
+            zn[1] = y1
+            zn[2] = y2
+            zn[3] = y3
+            zn[4] = y4
+            zn[5] = y5
+            _set_xq(xqn, q1, y1, dq1, y3, ddq1, ddq2, s1, c1, s2, c2)
+
+
+@_jit
+def _dp8_x16(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, p: Array, pc: Array, ctl: Array,
+             coef: Array) -> None:
+    """:func:`_dp8` with the exact output dynamics and a constraint of degree < 16."""
+    _dp8(z, h, K, zn, xqn, mode, True, True, p, pc, ctl, coef)
+
+
+@_jit
+def _dp8_g16(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, p: Array, pc: Array, ctl: Array,
+             coef: Array) -> None:
+    """:func:`_dp8` with the general closed loop and a constraint of degree < 16."""
+    _dp8(z, h, K, zn, xqn, mode, False, True, p, pc, ctl, coef)
+
+
+@_jit
+def _dp8_g(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, p: Array, pc: Array, ctl: Array,
+           coef: Array) -> None:
+    """:func:`_dp8` with the general closed loop and a constraint of any degree."""
+    _dp8(z, h, K, zn, xqn, mode, False, False, p, pc, ctl, coef)
+
+
+@_inline
+def _dp8_any(kind: int, z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, p: Array, pc: Array,
+             ctl: Array, coef: Array) -> None:
+    """The DOP853 step of the walk's ``kind`` (2 :func:`_dp8_x16`, 1 :func:`_dp8_g16`, 0 :func:`_dp8_g`): one branch
+    per step, none in the stage loop."""
+    if kind == 2:
+        _dp8_x16(z, h, K, zn, xqn, mode, p, pc, ctl, coef)
+    elif kind == 1:
+        _dp8_g16(z, h, K, zn, xqn, mode, p, pc, ctl, coef)
+    else:
+        _dp8_g(z, h, K, zn, xqn, mode, p, pc, ctl, coef)
 
 
 @_jit
@@ -405,14 +605,37 @@ def _abs_work_dense(x: Array, F: Array, th_end: float, p0: float, w1: float) -> 
 
 
 @_inline
-def _height(x: Array, p: Array, step_height: float) -> tuple[float, float]:
-    px, _py, _vx, _vy, height = _foot((x[0], x[1]), (x[2], x[3]), p)  # tuples: no array views to build
-    return height - step_height, px
+def _foot_xq(xq: Array, L: float, tg: float) -> tuple[float, float, float, float]:
+    """Swing foot ``(x, vx, vy, height above the slope's line)`` from :data:`XQ_COLUMNS` (no trigonometric
+    calls: ``sin/cos(q1 - q2)`` from the angle-difference identities); the generated ``swing_foot``'s formulas."""
+    return _foot_t(xq[6], xq[7], xq[8], xq[9], xq[2], xq[3], L, tg)
+
+
+@_inline
+def _foot_t(s1: float, c1: float, s2: float, c2: float, dq1: float, dq2: float, L: float,
+            tg: float) -> tuple[float, float, float, float]:
+    """:func:`_foot_xq` from the sines and cosines of ``q1, q2`` and the rates."""
+    s12 = s1 * c2 - c1 * s2
+    c12 = c1 * c2 + s1 * s2
+    px = L * (s2 + s12)
+    w = dq1 - dq2
+    return px, L * (c2 * dq2 + c12 * w), L * (s12 * w - s2 * dq2), px * tg + L * (c2 - c12)
+
+
+@_inline
+def _fn_xq(xq: Array, p: Array) -> float:
+    """``Fn`` (:func:`_normal_force`) from :data:`XQ_COLUMNS`."""
+    s1 = xq[6]
+    c1 = xq[7]
+    s2 = xq[8]
+    c2 = xq[9]
+    return _normal_force_t(s2, c2, s1 * c2 - c1 * s2, c1 * c2 + s1 * s2, xq[2], xq[3], xq[4], xq[5], p)
 
 
 @_inline
 def _fails_fn(x: Array, f: Array, fn: float) -> int:
-    """Failure status of a state ``x`` with derivative ``f`` and normal force ``fn`` (0 when walking on)."""
+    """Failure status of a state ``x`` (original or output coordinates: ``x[1] = q2``, ``x[3] = dq2`` in both) with
+    derivative ``f`` and normal force ``fn`` (0 when walking on)."""
     for i in range(4):
         if not np.isfinite(x[i]) or not np.isfinite(f[i]):
             return NONFINITE
@@ -427,27 +650,39 @@ def _fails_fn(x: Array, f: Array, fn: float) -> int:
     return OK
 
 
-@_inline
-def _fails(x: Array, f: Array, p: Array) -> int:
-    """Failure status of a state ``x`` with derivative ``f`` (0 when walking on)."""
-    return _fails_fn(x, f, _normal_force(x, f[2], f[3], p))
-
-
 @_jit
-def _record_node(nodes: Array, n: int, k: int, t: float, x: Array, f: Array) -> int:
+def _record_node(nodes: Array, n: int, k: int, t: float, xq: Array, z: Array, f: Array) -> int:
+    """A row of :data:`NODE_COLUMNS` from :data:`XQ_COLUMNS` and the output coordinates ``z`` with their rates
+    ``f``."""
     if n >= nodes.shape[0]:
         return n + 1
+    nodes[n, 10] = z[0]
+    nodes[n, 11] = z[2]
+    nodes[n, 12] = f[2]
     nodes[n, 0] = k
     nodes[n, 1] = t
     for i in range(4):
-        nodes[n, 2 + i] = x[i]
-        nodes[n, 6 + i] = f[i]
+        nodes[n, 2 + i] = xq[i]
+    nodes[n, 6] = xq[2]
+    nodes[n, 7] = xq[3]
+    nodes[n, 8] = xq[4]
+    nodes[n, 9] = xq[5]
     return n + 1
 
 
 @_jit
-def _event_root(x: Array, F: Array, xi: Array, which: int, q2b: float, p: Array, step_height: float, e0: float,
-                e1: float) -> float:
+def _guard_at(z: Array, mode: int, ctl: Array, coef: Array, L: float, tg: float, step_height: float) -> float:
+    """The guard ``height - step_height`` at a state ``z`` in output coordinates."""
+    b, _d1, _d2 = _bezier(coef, (z[1] - ctl[1]) / (ctl[2] - ctl[1]), mode)
+    s1, c1 = _sincos(z[0] + b)
+    s2, c2 = _sincos(z[1])
+    _px, _vx, _vy, height = _foot_t(s1, c1, s2, c2, 0.0, 0.0, L, tg)
+    return height - step_height
+
+
+@_jit
+def _event_root(z: Array, F: Array, zi: Array, which: int, q2b: float, mode: int, ctl: Array, coef: Array,
+                L: float, tg: float, step_height: float, e0: float, e1: float) -> float:
     """Root ``th`` in ``(0, 1]`` of an event function on the dense output ``F`` of the bracketing step
     (Illinois regula falsi, ``e0``, ``e1`` its values at the ends, of opposite signs): ``which`` 0 is the guard
     ``height - step_height``, 1 the phase boundary ``q2 - q2b``."""
@@ -457,11 +692,11 @@ def _event_root(x: Array, F: Array, xi: Array, which: int, q2b: float, p: Array,
     for _ in range(60):
         c_old = c
         c = (a * fb - b * fa) / (fb - fa)
-        dp.dense_eval(x, F, c, xi)
+        dp.dense_eval(z, F, c, zi)
         if which == 0:
-            fc, _ = _height(xi, p, step_height)
+            fc = _guard_at(zi, mode, ctl, coef, L, tg, step_height)
         else:
-            fc = xi[1] - q2b
+            fc = zi[1] - q2b
         if fc == 0.0 or abs(c - c_old) < 1e-14:
             break
         if (fc > 0.0) == (fa > 0.0):
@@ -478,15 +713,16 @@ def _event_root(x: Array, F: Array, xi: Array, which: int, q2b: float, p: Array,
 
 
 @_jit
-def _record_inside(nodes: Array, nn: int, k: int, t: float, h: float, frac: float, x: Array, F: Array, xi: Array,
-                   fi: Array, mode: int, p: Array, pc: Array, ctl: Array, coef: Array) -> int:
+def _record_inside(nodes: Array, nn: int, k: int, t: float, h: float, frac: float, z: Array, F: Array, zi: Array,
+                   fi: Array, xq: Array, mode: int, exact: bool, p: Array, pc: Array, ctl: Array,
+                   coef: Array) -> int:
     """Nodes inside a step (dense output ``F`` of ``[t, t + h]``) at ``t + j frac h / 4``, ``j = 1, 2, 3``, so
     that the cubic Hermite resampling of :func:`explorer.simulate.walk` stays accurate over long steps."""
     for j in range(1, 4):
         th = 0.25 * j * frac
-        dp.dense_eval(x, F, th, xi)
-        _rhs(xi, mode, p, pc, ctl, coef, fi)
-        nn = _record_node(nodes, nn, k, t + th * h, xi, fi)
+        dp.dense_eval(z, F, th, zi)
+        _rhs(zi, mode, exact, p, pc, ctl, coef, fi, xq)
+        nn = _record_node(nodes, nn, k, t + th * h, xq, zi, fi)
     return nn
 
 
@@ -494,82 +730,119 @@ SNAP = 1e-6  # s: an event this close is reached by one Heun step instead of a D
 
 
 @_jit
-def _heun(x: Array, dt: float, K: Array, xs: Array, mode: int, p: Array, pc: Array, ctl: Array,
-          coef: Array) -> float:
-    """Advance ``x`` in place by ``dt`` (``<= SNAP``) with Heun's method (``K[0] = f(x)``, ``K[1]`` is overwritten;
-    local error ``O(dt^3)``, far below the tolerances for ``dt <= 1e-6`` s); returns ``|E(t + dt) - E(t)|``."""
+def _heun(z: Array, dt: float, K: Array, zs: Array, xq: Array, mode: int, exact: bool, p: Array, pc: Array,
+          ctl: Array, coef: Array) -> float:
+    """Advance ``z`` in place by ``dt`` (``<= SNAP``) with Heun's method (``K[0] = f(z)``, ``K[1]`` and ``xq`` are
+    overwritten; local error ``O(dt^3)``, far below the tolerances for ``dt <= 1e-6`` s); returns ``|E(t + dt) -
+    E(t)|``."""
     for i in range(NX):
-        xs[i] = x[i] + dt * K[0, i]
-    _rhs(xs, mode, p, pc, ctl, coef, K[1])
-    e0 = x[4]
+        zs[i] = z[i] + dt * K[0, i]
+    _rhs(zs, mode, exact, p, pc, ctl, coef, K[1], xq)
+    e0 = z[4]
     for i in range(NX):
-        x[i] += 0.5 * dt * (K[0, i] + K[1, i])
-    return abs(x[4] - e0)
+        z[i] += 0.5 * dt * (K[0, i] + K[1, i])
+    return abs(z[4] - e0)
+
+
+@_inline
+def _back(x: Array, z: Array, xq: Array) -> None:
+    """The original coordinates into ``x`` (state from ``xq``, integrals from ``z``)."""
+    for i in range(4):
+        x[i] = xq[i]
+    x[4] = z[4]
+    x[5] = z[5]
 
 
 @_jit
-def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Array, pc: Array, ctl: Array,
-          coef: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float,
-          h: float, k: int, nodes: Array, nn: int, record: bool) -> tuple[int, float, int, float, int, float]:
+def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array, xq: Array, xqn: Array,
+          xqs: Array, p: Array, pc: Array, ctl: Array, coef: Array, exact: bool, rtol: float, atol: float,
+          t_max: float, step_height: float, margin: float, h: float, k: int, nodes: Array, nn: int,
+          record: bool) -> tuple[int, float, int, float, int, float]:
     """Integrate one single-support phase from ``x`` (6 components, integrals zeroed) to heel strike.
 
-    DOP853 steps (:mod:`explorer.dop853`), error norm over ``q, dq``. Two kinds of event end a step early:
-    heel strike, and the phase ``tau`` leaving or entering ``[0, 1]``, where the constraint's second
-    derivative jumps (its C1 linear extension): the right-hand side keeps the Bezier piece fixed over a
-    step (:func:`_mode`), so every step integrates a smooth field. An accepted step whose end is past an
-    event gets the order-7 dense output (3 more evaluations); the event's ``th`` is found on it, one exact
-    DOP853 step of ``th h`` is taken from the step's start, and the end state is moved onto the event surface
-    to second order (``x + delta f``, ``delta = -e / (de/dt)``, with ``delta`` of the order of the tolerance).
+    DOP853 steps (:mod:`explorer.dop853`) in the output coordinates ``z = [y, q2, dy, dq2, E, J]`` (:func:`_field`),
+    error norm over ``z[:4]``: on and near the zero-dynamics manifold ``y`` is small and smooth, and the rough part
+    of the motion (the Bezier's high-order terms in ``q1(t)``) is exact, so the steps are longer than in ``q``.
+    ``xq`` holds the current state in the original coordinates (with the sines and cosines its field evaluation
+    computed: the guard and ``Fn`` at accepted steps need no trigonometric call), ``xqn`` the trial step's end,
+    ``xqs`` is scratch.
+
+    Two kinds of event end a step early: heel strike, and the phase ``tau`` leaving or entering ``[0, 1]``, where
+    the constraint's second derivative jumps (its C1 linear extension; ``y`` and ``dy`` are continuous there): the
+    right-hand side keeps the Bezier piece fixed over a step (:func:`_mode`), so every step integrates a smooth
+    field. An accepted step whose end is past an event gets the order-7 dense output (3 more evaluations); the
+    event's ``th`` is found on it, one exact DOP853 step of ``th h`` is taken from the step's start, and the end
+    state is moved onto the event surface to second order (``z + delta f``, ``delta = -e / (de/dt)``, with ``delta``
+    of the order of the tolerance).
 
     On return ``x`` holds the pre-impact state (or the failing state). Returns ``(status, t, rhs
     evaluations, first accepted step size, node count, int |u dq1| dt)``.
     """
-    x, K, xs, xn, xi, F = _borrow(x), _borrow(K), _borrow(xs), _borrow(xn), _borrow(xi), _borrow(F)
+    x, z, K, zs, zn, zi, F = _borrow(x), _borrow(z), _borrow(K), _borrow(zs), _borrow(zn), _borrow(zi), _borrow(F)
+    xq, xqn, xqs = _borrow(xq), _borrow(xqn), _borrow(xqs)
     p, pc, ctl, coef, nodes = _borrow(p), _borrow(pc), _borrow(ctl), _borrow(coef), _borrow(nodes)
-    x[4] = 0.0
-    x[5] = 0.0
     t = 0.0
     mode = _mode(x[1], ctl)
-    _rhs(x, mode, p, pc, ctl, coef, K[0])
+    ispan = 1.0 / (ctl[2] - ctl[1])
+    b, d1, _d2 = _bezier(coef, (x[1] - ctl[1]) * ispan, mode)
+    z[0] = x[0] - b
+    z[1] = x[1]
+    z[2] = x[2] - d1 * ispan * x[3]
+    z[3] = x[3]
+    z[4] = 0.0
+    z[5] = 0.0
+    _rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
     nfev = 1
-    st = _fails(x, K[0], p)
+    st = _fails_fn(z, K[0], _fn_xq(xq, p))
     if record:
-        nn = _record_node(nodes, nn, k, t, x, K[0])
+        nn = _record_node(nodes, nn, k, t, xq, z, K[0])
     if st != OK:
+        _back(x, z, xq)
         return st, t, nfev, h, nn, 0.0
     h_first = -1.0
     wabs = 0.0
     rejected = False
     NS = dp.N_STAGES
+    L = p[_L]
     tg = np.tan(p[GAMMA_INDEX])
+    estrin = coef.shape[0] == 3 * ESTRIN + 4
+    kind = (2 if exact else 1) if estrin else 0
     if mode != 0:  # a start just outside [0, 1] (a fixed point starts at tau ~ -1e-12): snap to the boundary
-        dt = ((ctl[1] if mode < 0 else ctl[2]) - x[1]) / x[3]
+        dt = ((ctl[1] if mode < 0 else ctl[2]) - z[1]) / z[3]
         if 0.0 < dt <= SNAP:
-            wabs += _heun(x, dt, K, xs, mode, p, pc, ctl, coef)
+            wabs += _heun(z, dt, K, zs, xqs, mode, exact, p, pc, ctl, coef)
             t += dt
             mode = 0
-            _rhs(x, mode, p, pc, ctl, coef, K[0])
+            _rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
             nfev += 2
             if record:
-                nn = _record_node(nodes, nn, k, t, x, K[0])
-            st = _fails(x, K[0], p)
+                nn = _record_node(nodes, nn, k, t, xq, z, K[0])
+            st = _fails_fn(z, K[0], _fn_xq(xq, p))
             if st != OK:
+                _back(x, z, xq)
                 return st, t, nfev, h, nn, wabs
-    g_prev, _ = _height(x, p, step_height)
-    fn_x = _normal_force(x, K[0, 2], K[0, 3], p)  # Fn at x, carried from step to step
+    _px, _vx, _vy, g_prev = _foot_xq(xq, L, tg)
+    g_prev -= step_height
+    fn_x = _fn_xq(xq, p)  # Fn at the current state, carried from step to step
     while t < t_max:
-        if h < 1e-12:
+        if t + h > t_max:  # no step past t_max: a heel strike after it is not one within the time allowed
+            h = t_max - t
+            if h < 1e-12:
+                break
+        elif h < 1e-12:
+            _back(x, z, xq)
             return UNDERFLOW, t, nfev, h_first, nn, wabs
-        _dp8(x, h, K, xs, xn, mode, p, pc, ctl, coef)
+        _dp8_any(kind, z, h, K, zn, xqn, mode, p, pc, ctl, coef)
         nfev += NS
-        err = dp.error_norm(x, xn, h, K, rtol, atol, 4)
+        err = dp.error_norm(z, zn, h, K, rtol, atol, 4)
         if not np.isfinite(err):
             if h_first < 0.0:  # a non-finite trial step: retry smaller, then give up
                 h *= 0.2
                 rejected = True
                 continue
             for i in range(NX):
-                x[i] = xn[i]
+                z[i] = zn[i]
+            _back(x, z, xqn)
             return NONFINITE, t + h, nfev, h_first, nn, wabs
         if err > 1.0:
             h *= dp.step_factor(err, True)
@@ -579,15 +852,16 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
             h_first = h
         h_next = h * dp.step_factor(err, rejected)
         rejected = False
-        g_new, xsw_new = _height(xn, p, step_height)
+        xsw_new, _vx, _vy, g_new = _foot_xq(xqn, L, tg)
+        g_new -= step_height
         hit = g_prev > 0.0 and g_new <= 0.0 and xsw_new > margin
-        new_mode = _mode(xn[1], ctl)
+        new_mode = _mode(zn[1], ctl)
         if hit or new_mode != mode:
             for s in range(NS + 1, dp.N_STAGES_DENSE):
-                dp.stage_input(x, h, K, s, xs)
-                _rhs(xs, mode, p, pc, ctl, coef, K[s])
+                dp.stage_input(z, h, K, s, zs)
+                _rhs(zs, mode, exact, p, pc, ctl, coef, K[s], xqs)
             nfev += dp.N_STAGES_DENSE - NS - 1
-            dp.dense_coefficients(x, xn, h, K, F)
+            dp.dense_coefficients(z, zn, h, K, F)
             th_g = 2.0
             th_m = 2.0
             q2b = 0.0
@@ -598,112 +872,118 @@ def _step(x: Array, K: Array, xs: Array, xn: Array, xi: Array, F: Array, p: Arra
                 else:
                     next_mode = 0
                 q2b = ctl[2] if (mode + next_mode) > 0 else ctl[1]
-                th_m = _event_root(x, F, xi, 1, q2b, p, step_height, x[1] - q2b, xn[1] - q2b)
+                th_m = _event_root(z, F, zi, 1, q2b, mode, ctl, coef, L, tg, step_height, z[1] - q2b, zn[1] - q2b)
             if hit:
-                th_g = _event_root(x, F, xi, 0, q2b, p, step_height, g_prev, g_new)
+                th_g = _event_root(z, F, zi, 0, q2b, mode, ctl, coef, L, tg, step_height, g_prev, g_new)
             guard_first = th_g <= th_m
             c = (th_g if guard_first else th_m) * h
             if record:
-                nn = _record_inside(nodes, nn, k, t, h, c / h, x, F, xi, K[NS + 1], mode, p, pc, ctl, coef)
+                nn = _record_inside(nodes, nn, k, t, h, c / h, z, F, zi, K[NS + 1], xqs, mode, exact, p, pc, ctl,
+                                    coef)
                 nfev += 3
-            _dp8(x, c, K, xs, xn, mode, p, pc, ctl, coef)
+            _dp8_any(kind, z, c, K, zn, xqn, mode, p, pc, ctl, coef)
             nfev += NS
             f = K[NS]
             if guard_first:  # e = height - step_height, de/dt = vy + vx tan(gamma)
-                _px, _py, vx, vy, hh = _foot(xn[0:2], xn[2:4], p)
+                _px, vx, vy, hh = _foot_xq(xqn, L, tg)
                 e, de = hh - step_height, vy + vx * tg
             else:
-                e, de = xn[1] - q2b, f[1]
+                e, de = zn[1] - q2b, f[1]
             delta = -e / de if de != 0.0 else 0.0
             for i in range(NX):
-                xn[i] += delta * f[i]
+                zn[i] += delta * f[i]
             c += delta
             p0 = K[0, 4]
             if p0 * f[4] < 0.0:
-                wabs += _abs_work_dense(x, F, c / h, p0, xn[4])
+                wabs += _abs_work_dense(z, F, c / h, p0, zn[4])
             else:
-                wabs += abs(xn[4] - x[4])
+                wabs += abs(zn[4] - z[4])
             for i in range(NX):
-                x[i] = xn[i]
+                z[i] = zn[i]
             t += c
             if not guard_first:
                 mode = next_mode
-            _rhs(x, mode, p, pc, ctl, coef, K[0])
+            _rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
             nfev += 1
             if record:
-                nn = _record_node(nodes, nn, k, t, x, K[0])
-            st = _fails(x, K[0], p)
+                nn = _record_node(nodes, nn, k, t, xq, z, K[0])
+            st = _fails_fn(z, K[0], _fn_xq(xq, p))
             if guard_first or st != OK:
+                _back(x, z, xq)
                 return st, t, nfev, h_first, nn, wabs
             # Heel strike right at the phase boundary (a nominal step strikes at tau = 1, so the two events are
             # ~1e-12 s apart and their order is decided by rounding): a guard already crossed at the boundary, or
             # within SNAP ahead, ends the step here (Heun to the guard's linear estimate, then the projection).
-            g_b, px_b = _height(x, p, step_height)
+            px_b, vx, vy, g_b = _foot_xq(xq, L, tg)
+            g_b -= step_height
             if g_prev > 0.0 and px_b > margin:
-                _px, _py, vx, vy, _hh = _foot(x[0:2], x[2:4], p)
                 de = vy + vx * tg
                 if g_b <= 0.0 or (de < 0.0 and -g_b / de <= SNAP):
                     dt = -g_b / de if de < 0.0 else 0.0
                     if dt > 0.0:
-                        wabs += _heun(x, dt, K, xs, mode, p, pc, ctl, coef)
+                        wabs += _heun(z, dt, K, zs, xqs, mode, exact, p, pc, ctl, coef)
                         t += dt
-                        _rhs(x, mode, p, pc, ctl, coef, K[0])
+                        _rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
                         nfev += 2
-                    _px, _py, vx, vy, hh = _foot(x[0:2], x[2:4], p)
+                    _px, vx, vy, hh = _foot_xq(xq, L, tg)
                     de = vy + vx * tg
                     delta = -(hh - step_height) / de if de != 0.0 else 0.0
                     for i in range(NX):
-                        x[i] += delta * K[0, i]
+                        z[i] += delta * K[0, i]
                     t += delta
-                    _rhs(x, mode, p, pc, ctl, coef, K[0])
+                    _rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
                     nfev += 1
                     if record:
-                        nn = _record_node(nodes, nn, k, t, x, K[0])
-                    return _fails(x, K[0], p), t, nfev, h_first, nn, wabs
+                        nn = _record_node(nodes, nn, k, t, xq, z, K[0])
+                    _back(x, z, xq)
+                    return _fails_fn(z, K[0], _fn_xq(xq, p)), t, nfev, h_first, nn, wabs
             g_prev = g_b
-            fn_x = _normal_force(x, K[0, 2], K[0, 3], p)
+            fn_x = _fn_xq(xq, p)
             h = max(h_next, 1e-3 * h)
             continue
         sign_change = K[0, 4] * K[NS, 4] < 0.0
         # a brief negative normal force between two accepted steps (near mid-stance) is looked for on
         # the dense output whenever Fn at either end is below FN_WATCH of the weight
-        fn_new = _normal_force(xn, K[NS, 2], K[NS, 3], p)
+        fn_new = _fn_xq(xqn, p)
         fn_low = min(fn_x, fn_new) < FN_WATCH * (p[3] + 2.0 * p[2]) * p[5]
         if record or sign_change or fn_low:
             for s in range(NS + 1, dp.N_STAGES_DENSE):
-                dp.stage_input(x, h, K, s, xs)
-                _rhs(xs, mode, p, pc, ctl, coef, K[s])
-            dp.dense_coefficients(x, xn, h, K, F)
+                dp.stage_input(z, h, K, s, zs)
+                _rhs(zs, mode, exact, p, pc, ctl, coef, K[s], xqs)
+            dp.dense_coefficients(z, zn, h, K, F)
             nfev += 3
         if fn_low:
             for j in range(1, FN_SAMPLES + 1):
                 th = j / (FN_SAMPLES + 1.0)
-                dp.dense_eval(x, F, th, xi)
-                _rhs(xi, mode, p, pc, ctl, coef, K[NS + 1])
+                dp.dense_eval(z, F, th, zi)
+                _rhs(zi, mode, exact, p, pc, ctl, coef, K[NS + 1], xqs)
                 nfev += 1
-                if _normal_force(xi, K[NS + 1, 2], K[NS + 1, 3], p) < 0.0:
-                    for i in range(NX):
-                        x[i] = xi[i]
+                if _fn_xq(xqs, p) < 0.0:
+                    _back(x, zi, xqs)
                     return FN_NEGATIVE, t + th * h, nfev, h_first, nn, wabs
         if record:
-            nn = _record_inside(nodes, nn, k, t, h, 1.0, x, F, xi, K[NS + 1], mode, p, pc, ctl, coef)
+            nn = _record_inside(nodes, nn, k, t, h, 1.0, z, F, zi, K[NS + 1], xqs, mode, exact, p, pc, ctl, coef)
             nfev += 3
         if sign_change:
-            wabs += _abs_work_dense(x, F, 1.0, K[0, 4], xn[4])
+            wabs += _abs_work_dense(z, F, 1.0, K[0, 4], zn[4])
         else:
-            wabs += abs(xn[4] - x[4])
+            wabs += abs(zn[4] - z[4])
         t += h
         for i in range(NX):
-            x[i] = xn[i]
+            z[i] = zn[i]
             K[0, i] = K[NS, i]
+        for i in range(NXQ):
+            xq[i] = xqn[i]
         if record:
-            nn = _record_node(nodes, nn, k, t, x, K[0])
-        st = _fails_fn(x, K[0], fn_new)
+            nn = _record_node(nodes, nn, k, t, xq, z, K[0])
+        st = _fails_fn(z, K[0], fn_new)
         if st != OK:
+            _back(x, z, xq)
             return st, t, nfev, h_first, nn, wabs
         fn_x = fn_new
         g_prev = g_new
         h = h_next
+    _back(x, z, xq)
     return NO_IMPACT, t, nfev, h_first, nn, wabs
 
 
@@ -719,13 +999,30 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
     step writes a row of :data:`REC_COLUMNS` into ``rec``; with ``record_nodes`` every accepted step
     writes a row of :data:`NODE_COLUMNS` into ``nodes`` (status :data:`NODES_FULL` when it is full).
     """
-    coef = bezier_coefficients(alpha)  # Taylor form about tau = 1/2
+    cz = ctl.copy()
+    if ctl[0] > 0.5:
+        coef = bezier_coefficients(alpha)  # Taylor form about tau = 1/2
+    else:  # no controller: b = 0, so the output coordinates are the original ones (y = q1)
+        coef = np.zeros_like(bezier_coefficients(alpha))
+        cz[1] = 0.0
+        cz[2] = 1.0
+    same = p.shape[0] == pc.shape[0]
+    if same:
+        for i in range(p.shape[0]):
+            same = same and p[i] == pc[i]
+    exact = ctl[0] > 0.5 and same and not ctl[5] > 0.0  # see _field
     x = np.empty(NX)
+    z = np.empty(NX)
     K = np.empty((dp.N_STAGES_DENSE, NX))
     F = np.empty((7, NX))
-    xs = np.empty(NX)
-    xn = np.empty(NX)
-    xi = np.empty(NX)
+    zs = np.empty(NX)
+    zn = np.empty(NX)
+    zi = np.empty(NX)
+    xq = np.empty(NXQ)
+    xqn = np.empty(NXQ)
+    xqs = np.empty(NXQ)
+    Wi = np.empty((6, 7))
+    xp = np.empty(8)
     for i in range(4):
         x[i] = x0[i]
     cg = np.cos(p[GAMMA_INDEX])
@@ -738,8 +1035,9 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
     sum_t = 0.0
     for k in range(nsteps):
         xstart0, xstart1, xstart2, xstart3 = x[0], x[1], x[2], x[3]
-        st, t, ne, h_first, nn, work_abs = _step(x, K, xs, xn, xi, F, p, pc, ctl, coef, rtol, atol,
-                                                 t_max, heights[k], margin, h, k, nodes, nn, record_nodes)
+        st, t, ne, h_first, nn, work_abs = _step(x, z, K, zs, zn, zi, F, xq, xqn, xqs, p, pc, cz, coef, exact,
+                                                 rtol, atol, t_max, heights[k], margin, h, k, nodes, nn,
+                                                 record_nodes)
         nfev += ne
         if record_nodes and nn > nodes.shape[0]:
             return NODES_FULL, k, t, nn, nfev, sum_v, sum_scot, sum_t
@@ -747,8 +1045,8 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
             return st, k, t, nn, nfev, sum_v, sum_scot, sum_t
         if h_first > 0.0:
             h = h_first
-        xp, impulse, foot_v = _impact(x[0:4], p, RELABEL)
-        if not (impulse[1] > 0.0 and foot_v[1] >= 0.0):
+        _impact(x, p, RELABEL, Wi, xp)
+        if not (xp[5] > 0.0 and xp[7] >= 0.0):  # the vertical impulse, the trailing foot's vertical velocity
             return INVALID_IMPACT, k, t, nn, nfev, sum_v, sum_scot, sum_t
         px, py, _vx, _vy, _hh = _foot(x[0:2], x[2:4], p)
         length = px / cg
@@ -800,6 +1098,23 @@ def many_kernel(x0s: Array, heights: Array, p: Array, pc: Array, ctl: Array, alp
         mean_v[i] = sv / k if k > 0 else np.nan
         mean_scot[i] = ss / k if k > 0 else np.nan
     return status, done, mean_v, mean_scot
+
+
+@_jit
+def constraint_kernel(Q2: Array, ctl: Array, alpha: Array) -> Array:
+    """Rows ``[b, db/dq2, d2b/dq2^2]`` of the constraint at the stance angles ``Q2``, on the piece the walker uses
+    there (:func:`_mode`); zeros without a controller (``ctl[0] = 0``, where the walker's ``y`` is ``q1``)."""
+    out = np.zeros((Q2.shape[0], 3))
+    if ctl[0] <= 0.5:
+        return out
+    coef = bezier_coefficients(alpha)
+    ispan = 1.0 / (ctl[2] - ctl[1])
+    for k in range(Q2.shape[0]):
+        b, d1, d2 = _bezier(coef, (Q2[k] - ctl[1]) * ispan, _mode(Q2[k], ctl))
+        out[k, 0] = b
+        out[k, 1] = d1 * ispan
+        out[k, 2] = d2 * ispan * ispan
+    return out
 
 
 @_jit

@@ -11,17 +11,17 @@ from explorer.hybrid import AHEAD_MARGIN, reference_step
 from explorer.hzd import HZDController, impact_invariant_constraint
 from explorer.model import load_model
 from explorer.passive import passive_limit_cycle
-from explorer.walker import FELL_BACK, NODE_COLUMNS, REC_COLUMNS, STATUS, walk_kernel
+from explorer.walker import FELL_BACK, NO_IMPACT, NODE_COLUMNS, REC_COLUMNS, STATUS, walk_kernel
 
 GOSWAMI = {"m": 5.0, "I": 0.0}
 SLOPE = np.deg2rad(3.0)
 
 
-def _one_step(p, x0, ctl, alpha, rtol, atol):  # type: ignore[no-untyped-def]
+def _one_step(p, x0, ctl, alpha, rtol, atol, t_max=3.0):  # type: ignore[no-untyped-def]
     rec = np.zeros((1, len(REC_COLUMNS)))
     nodes = np.zeros((1, len(NODE_COLUMNS)))
-    out = walk_kernel(np.asarray(x0, dtype=float), 1, np.zeros(1), p, p, ctl, alpha, rtol, atol, 3.0, AHEAD_MARGIN,
-                      rec, True, nodes, False)
+    out = walk_kernel(np.asarray(x0, dtype=float), 1, np.zeros(1), p, p, ctl, alpha, rtol, atol, t_max,
+                      AHEAD_MARGIN, rec, True, nodes, False)
     return out[0], out[1], rec[0]
 
 
@@ -62,3 +62,16 @@ def test_a_passive_fall_is_reported() -> None:
                                  1e-12)
     assert status == FELL_BACK and done == 0
     assert "fell backwards" in STATUS[status]
+
+
+@pytest.mark.parametrize("rtol", [1e-8, 1e-10])
+def test_a_heel_strike_after_t_max_is_not_taken(passive, rtol) -> None:  # type: ignore[no-untyped-def]
+    """The time limit is exact: a strike 1e-6 of a period after ``t_max`` is not one within it, even inside the
+    integration step that reaches ``t_max`` (which used to take it, so the region of attraction's stall boundary
+    moved with the step sizes)."""
+    p = load_model("two-link").parameters({**GOSWAMI, "gamma": SLOPE})
+    T = passive.step_period
+    status, done, r = _one_step(p, passive.fixed_point, np.zeros(7), np.zeros(4), rtol, rtol * 1e-2, T * (1 + 1e-6))
+    assert status == 0 and done == 1 and r[0] == pytest.approx(T, abs=1e-6 * T)
+    status, done, _r = _one_step(p, passive.fixed_point, np.zeros(7), np.zeros(4), rtol, rtol * 1e-2, T * (1 - 1e-6))
+    assert status == NO_IMPACT and done == 0, STATUS[status]

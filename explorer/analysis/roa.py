@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 from ..gait import Gait
 from ..hybrid import AHEAD_MARGIN
 from ..simulate import LimitCycle, SimulationError, _setup, limit_cycle, walk
-from ..walker import _GRF, OK, REC_COLUMNS, _closed_loop, _mode, bezier_coefficients, walk_kernel
+from ..walker import _GRF, NODE_COLUMNS, OK, REC_COLUMNS, _closed_loop, _mode, bezier_coefficients, walk_kernel
 from ..walker import hermite as _hermite
 from .constants import METHODS, PHASES
 from .zero_dynamics import STEP_OK, ZeroDynamics, zero_dynamics
@@ -107,7 +107,7 @@ def _brute_kernel(x0s: Array, xstar: Array, lam: float, p: Array, pc: Array, ctl
     steps = np.zeros(n, dtype=np.int64)
     for i in numba.prange(n):
         rec = np.empty((1, len(REC_COLUMNS)))
-        nodes = np.empty((4000, 10))
+        nodes = np.empty((4000, len(NODE_COLUMNS)))
         h1 = np.zeros(1)
         coef = bezier_coefficients(alpha)
         xi = np.empty(4)
