@@ -264,9 +264,10 @@ def error_norm(x: Array, xn: Array, h: float, K: Array, rtol: float, atol: float
     return abs(h) * e5 / np.sqrt((e5 + 0.01 * e3) * n)
 
 
-SAFETY = 0.8  # 0.8 rather than Hairer's 0.9: a third fewer rejections on the walking gaits (erratic estimates)
+SAFETY = 0.9  # Hairer's
 FAC_MIN = 0.2
-FAC_MAX = 3.0
+FAC_MAX = 2.0  # at most doubling: the blended estimate is erratic on the walking gaits (it can pass near
+# zero), and a larger growth was often rejected next (measured: 419 against 479 evaluations per step on scot-0.50)
 
 
 @_jit

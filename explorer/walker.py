@@ -589,18 +589,35 @@ def _dp8_any(kind: int, z: Array, h: float, K: Array, zn: Array, xqn: Array, mod
 
 
 @_jit
-def _abs_work_dense(x: Array, F: Array, th_end: float, p0: float, w1: float) -> float:
-    """``int |P| dt`` over ``[t, t + th_end h]`` where the power ``P = dE/dt`` changes sign (``p0`` its sign at
-    the start): split at the power's zero, found on the order-7 dense output ``F`` of ``E`` (component 4)."""
-    lo, hi = 0.0, th_end
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        _e, de = dp.dense_component(x, F, mid, 4)
-        if (de > 0.0) == (p0 > 0.0):
-            lo = mid
-        else:
-            hi = mid
-    wm, _de = dp.dense_component(x, F, 0.5 * (lo + hi), 4)
+def _abs_work_dense(x: Array, F: Array, th_end: float, w1: float) -> float:
+    """``int |P| dt`` over ``[t, t + th_end h]`` (``w1`` is ``E`` at its end) where the power ``P = dE/dt`` changes
+    sign: split at the power's zero, found on the order-7 dense output ``F`` of ``E`` (component 4) by the
+    Illinois method on ``dE/dth`` (a few iterations; the 60 bisections it replaced cost ~1 us a sign change)."""
+    a, b = 0.0, th_end
+    _e, fa = dp.dense_component(x, F, a, 4)
+    _e, fb = dp.dense_component(x, F, b, 4)
+    c = b
+    if (fa > 0.0) == (fb > 0.0):  # no sign change of the interpolant's slope: split where it is smallest
+        c = a if abs(fa) < abs(fb) else b
+    else:
+        side = 0
+        for _ in range(60):
+            c_old = c
+            c = (a * fb - b * fa) / (fb - fa)
+            _e, fc = dp.dense_component(x, F, c, 4)
+            if fc == 0.0 or abs(c - c_old) < 1e-15:
+                break
+            if (fc > 0.0) == (fa > 0.0):
+                a, fa = c, fc
+                if side == -1:
+                    fb *= 0.5
+                side = -1
+            else:
+                b, fb = c, fc
+                if side == 1:
+                    fa *= 0.5
+                side = 1
+    wm, _de = dp.dense_component(x, F, c, 4)
     return abs(wm - x[4]) + abs(w1 - wm)
 
 
@@ -893,9 +910,8 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
             for i in range(NX):
                 zn[i] += delta * f[i]
             c += delta
-            p0 = K[0, 4]
-            if p0 * f[4] < 0.0:
-                wabs += _abs_work_dense(z, F, c / h, p0, zn[4])
+            if K[0, 4] * f[4] < 0.0:
+                wabs += _abs_work_dense(z, F, c / h, zn[4])
             else:
                 wabs += abs(zn[4] - z[4])
             for i in range(NX):
@@ -965,7 +981,7 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
             nn = _record_inside(nodes, nn, k, t, h, 1.0, z, F, zi, K[NS + 1], xqs, mode, exact, p, pc, ctl, coef)
             nfev += 3
         if sign_change:
-            wabs += _abs_work_dense(z, F, 1.0, K[0, 4], zn[4])
+            wabs += _abs_work_dense(z, F, 1.0, zn[4])
         else:
             wabs += abs(zn[4] - z[4])
         t += h
