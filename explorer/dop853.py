@@ -266,8 +266,9 @@ def error_norm(x: Array, xn: Array, h: float, K: Array, rtol: float, atol: float
 
 SAFETY = 0.9  # Hairer's
 FAC_MIN = 0.2
-FAC_MAX = 2.0  # at most doubling: the blended estimate is erratic on the walking gaits (it can pass near
-# zero), and a larger growth was often rejected next (measured: 419 against 479 evaluations per step on scot-0.50)
+# at most doubling: the blended estimate is erratic on the walking gaits (it can pass near zero), and a larger growth
+# was often rejected next (with 0.8 and 3 before: 479 instead of 407 evaluations a walking step on scot-0.50)
+FAC_MAX = 2.0
 
 
 @_jit

@@ -9,8 +9,17 @@ import pytest
 
 import explorer.generated.two_link as tl
 from explorer.gait import load_gait
-from explorer.walker import _bezier as bezier
-from explorer.walker import _closed_loop, _drift, _mode, _normal_force, bezier_coefficients
+from explorer.twolink_kernels import (
+    ESTRIN,
+    _closed_loop,
+    _drift,
+    _field,
+    _mode,
+    _normal_force,
+    _sincos,
+    bezier_coefficients,
+)
+from explorer.twolink_kernels import _bezier as bezier
 
 RNG = np.random.default_rng(7)
 
@@ -155,7 +164,7 @@ def test_borrowed_view_shares_the_data_without_counting_references() -> None:
     """The walker's reference-count-free view (``_borrow``) reads and writes the caller's array."""
     import numba
 
-    from explorer.walker import _borrow
+    from explorer.twolink_kernels import _borrow
 
     @numba.njit
     def write_through(a):  # type: ignore[no-untyped-def]
@@ -166,3 +175,69 @@ def test_borrowed_view_shares_the_data_without_counting_references() -> None:
     a = np.array([1.5, 0.0, 7.0])
     assert write_through(a) == (3, 7.0)
     assert a[1] == 3.0
+
+
+def test_field_in_output_coordinates_matches_the_closed_loop() -> None:
+    """The walker's field in ``z = [y, q2, dy, dq2]``: the exact-output variant (one division) and the general one
+    give the closed loop's ``ddq`` and ``u`` at the same state, ``ddy = -Kp y - Kd dy`` holds in both, and the
+    general one follows a different controller model, the torque limit and the controller switched off."""
+    gait = load_gait("scot-0.50")
+    coef = bezier_coefficients(np.asarray(gait.alpha, dtype=float))
+    assert coef.shape[0] == 3 * ESTRIN + 4
+    span = gait.q2_end - gait.q2_start
+    for _ in range(100):
+        p = _random_params()
+        x = _random_state()
+        x[1] = RNG.uniform(-0.3, 0.3)
+        ctl = np.array([1.0, gait.q2_start, gait.q2_end, 500.0, 10.0, 0.0, 1.0])
+        mode = _mode(x[1], ctl)
+        b, d1, _d2 = bezier(coef, (x[1] - gait.q2_start) / span, mode)
+        y, dy = x[0] - b, x[2] - d1 / span * x[3]
+        a0, a1, u, *_ = _closed_loop(x, mode, p, p, ctl, coef)
+        for exact in (True, False):
+            for estrin in (True, False):
+                ddy, ddq2, pw, cp, q1, dq1, ddq1, s1, c1, s2, c2 = _field(y, x[1], dy, x[3], mode, exact, estrin, p,
+                                                                           p, ctl, coef)
+                assert [q1, dq1] == pytest.approx([x[0], x[2]], abs=1e-13)
+                assert [ddq1, ddq2] == pytest.approx([a0, a1], rel=1e-9, abs=1e-9)
+                assert pw == pytest.approx(u * x[2], rel=1e-9, abs=1e-9)
+                assert ddy == pytest.approx(-500.0 * y - 10.0 * dy, rel=1e-9, abs=1e-8)
+                assert [s1, c1, s2, c2] == pytest.approx([np.sin(x[0]), np.cos(x[0]), np.sin(x[1]), np.cos(x[1])],
+                                                         abs=1e-15)
+        pc = _random_params()
+        lim = 0.5 * abs(_closed_loop(x, mode, p, pc, ctl, coef)[2]) + 1e-3
+        ctl_lim = np.concatenate([ctl[:5], [lim, 0.0]])
+        a0, a1, u, *_ = _closed_loop(x, mode, p, pc, ctl_lim, coef)
+        ddy, ddq2, pw, *_rest = _field(y, x[1], dy, x[3], mode, False, True, p, pc, ctl_lim, coef)
+        assert ddq2 == pytest.approx(a1, rel=1e-9, abs=1e-9) and pw == pytest.approx(u * x[2], rel=1e-9, abs=1e-9)
+        off = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+        a0, a1, *_ = _closed_loop(x, 0, p, p, np.zeros(7), coef)
+        ddy, ddq2, pw, *_rest = _field(x[0], x[1], x[2], x[3], 0, False, True, p, p, off, np.zeros_like(coef))
+        assert [ddy, ddq2] == pytest.approx([a0, a1], rel=1e-12, abs=1e-12) and pw == 0.0
+
+
+def test_inlined_sincos_matches_the_c_library() -> None:
+    x = np.concatenate([RNG.uniform(-np.pi / 4, np.pi / 4, 20000), RNG.uniform(-4.0, 4.0, 2000), [0.0, np.pi / 4]])
+    got = np.array([_sincos(v) for v in x])
+    assert np.max(np.abs(got[:, 0] - np.sin(x))) <= 2.3e-16
+    assert np.max(np.abs(got[:, 1] - np.cos(x))) <= 2.3e-16
+
+
+def test_foot_normal_force_and_impact_from_the_shared_sines_match_the_generated_code() -> None:
+    from explorer.twolink_kernels import _fn_xq, _foot_xq, _impact
+
+    W, out = np.empty((6, 7)), np.empty(8)
+    for _ in range(200):
+        p, x = _random_params(), _random_state()
+        ddq = RNG.uniform(-50.0, 50.0, 2)
+        xq = np.array([*x[:4], *ddq, np.sin(x[0]), np.cos(x[0]), np.sin(x[1]), np.cos(x[1])])
+        pos, vel, height = tl.swing_foot(x[:2], x[2:4], p)
+        px, vx, vy, hh = _foot_xq(xq, p[0], np.tan(p[6]))
+        assert [px, vx, vy, hh] == pytest.approx([*np.ravel(pos)[:1], *np.ravel(vel), float(np.ravel(height)[0])],
+                                                 abs=1e-12)
+        assert _fn_xq(xq, p) == pytest.approx(_normal_force(x, ddq[0], ddq[1], p), rel=1e-12, abs=1e-11)
+        q_plus, dq_plus, F, v_old = tl.impact_map(x[:2], x[2:4], p)
+        _impact(x, p, np.asarray(tl.RELABEL, dtype=float), W, out)
+        assert out[:4] == pytest.approx(np.concatenate([np.ravel(q_plus), np.ravel(dq_plus)]), rel=1e-10, abs=1e-10)
+        assert out[4:6] == pytest.approx(np.ravel(F), rel=1e-10, abs=1e-9)
+        assert out[6:8] == pytest.approx(np.ravel(v_old), rel=1e-10, abs=1e-9)

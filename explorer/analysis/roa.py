@@ -45,8 +45,9 @@ from numpy.typing import NDArray
 from ..gait import Gait
 from ..hybrid import AHEAD_MARGIN
 from ..simulate import LimitCycle, SimulationError, _setup, limit_cycle, walk
-from ..walker import _GRF, NODE_COLUMNS, OK, REC_COLUMNS, _closed_loop, _mode, bezier_coefficients, walk_kernel
-from ..walker import hermite as _hermite
+from ..twolink_kernels import _GRF, _closed_loop, _mode, bezier_coefficients
+from ..twolink_kernels import hermite as _hermite
+from ..walker import NODE_COLUMNS, OK, REC_COLUMNS, walk_kernel
 from .constants import METHODS, PHASES
 from .zero_dynamics import STEP_OK, ZeroDynamics, zero_dynamics
 
