@@ -51,7 +51,7 @@ from .constants import METHODS, PHASES
 from .zero_dynamics import STEP_OK, ZeroDynamics, zero_dynamics
 
 __all__ = ["PHASES", "TOLERANCE", "CONVERGED", "RoAResult", "RoAContext", "roa_context", "region_of_attraction",
-           "plot_roa", "METHODS", "convergence_budget"]
+           "plot_roa", "METHODS", "convergence_budget", "RoAProgress", "PROGRESS_PERIOD_S"]
 
 Array = NDArray[np.float64]
 
@@ -61,6 +61,12 @@ FIRST_STEP = 0.01  # rad/s, the first grow step
 UPPER_CAP = 5.0  # rad/s: the upper search stops here (reported in ``capped``)
 DENSE_FN = 6  # brute force: extra normal-force checks inside every accepted integration step
 DENSE_FN_NEGATIVE = 100  # brute-force status: Fn < 0 between accepted steps (the walker alone misses it)
+PROGRESS_PERIOD_S = 0.25  # a progress callback hears from the search at most this often
+
+RoAProgress = Callable[[float, str], None]
+"""``progress(fraction, text)`` of :func:`region_of_attraction`: the fraction of the search done and what is
+being done. The fraction is the starts evaluated over the most the search can still take whatever the
+oracle answers (so it never goes back, and is at most the true fraction), 0 during the set-up."""
 
 
 @numba.njit(cache=True)
@@ -228,11 +234,36 @@ class RoAResult:
 
 
 Oracle = Callable[[NDArray[Any], Array], NDArray[np.bool_]]  # (column index, ddq2_off) -> inside
+SearchProgress = Callable[[int, int, str], None]  # (starts evaluated, the most there can be in all, text)
 
 
-def _search(oracle: Oracle, ncol: int, lo_cap: Array, progress: Any = None) -> tuple[Array, Array, list[bool], int]:
+def _bisections(width: float) -> int:
+    """Bisection rounds that bring a bracket of ``width`` to within :data:`TOLERANCE`."""
+    return math.ceil(math.log2(width / TOLERANCE)) if width > TOLERANCE else 0
+
+
+def _at_most(a: float, b: float, h: float, d: int, cap: float, capped: bool) -> int:
+    """The most oracle calls one (column, direction) search of :func:`_search` can still make, whatever the
+    oracle answers: the bisection of a bracket ``[a, b]``, or (``b`` nan) the next grow step from ``a`` by
+    ``d * h`` and then the longer of bisecting the bracket it may close and growing on (to ``cap``)."""
+    if capped:
+        return 0
+    if not math.isnan(b):
+        return _bisections(abs(b - a))
+    cand = a + d * h
+    if d < 0 and cand <= cap:  # the cap is outside: bisection of [cap, a] from this round on
+        return _bisections(abs(cap - a))
+    if d > 0 and cand >= cap:  # the cap itself is tried: inside ends the search, outside brackets [a, cap]
+        return 1 + _bisections(cap - a)
+    return 1 + max(_bisections(abs(cand - a)), _at_most(cand, b, 2.0 * h, d, cap, False))
+
+
+def _search(oracle: Oracle, ncol: int, lo_cap: Array,
+            progress: SearchProgress | None = None) -> tuple[Array, Array, list[bool], int]:
     """Grow-then-bisect in ``ddq2_off`` for every column and both directions at once (one oracle batch
-    per round). ``lo_cap[j]`` is ``-dq2*``: a start with ``dq2 <= 0`` is outside."""
+    per round). ``lo_cap[j]`` is ``-dq2*``: a start with ``dq2 <= 0`` is outside. ``progress`` is called
+    after every round (the first: the ``ddq2_off = 0`` starts) with the starts evaluated so far, that
+    plus :func:`_at_most` summed over the searches, and a line saying how far the boundaries are."""
     cols = np.arange(ncol)
     ok0 = oracle(cols, np.zeros(ncol))
     evals = ncol
@@ -242,6 +273,19 @@ def _search(oracle: Oracle, ncol: int, lo_cap: Array, progress: Any = None) -> t
     b = {k: math.nan for k in keys}
     h = {k: FIRST_STEP for k in keys}
     capped = {k: False for k in keys}
+    rounds = 1
+
+    def report() -> None:
+        assert progress is not None
+        left = [_at_most(a[k], b[k], h[k], k[1], lo_cap[k[0]] if k[1] < 0 else UPPER_CAP, capped[k]) for k in keys]
+        bracketed = sum(1 for k in keys if capped[k] or not math.isnan(b[k]))
+        found = sum(1 for n in left if n == 0)
+        progress(evals, evals + sum(left),
+                 f"round {rounds}: {bracketed} of {len(keys)} boundaries bracketed, {found} found to {TOLERANCE:g} "
+                 f"rad/s ({ncol} offsets); {evals} starts so far, at most {sum(left)} to go")
+
+    if progress is not None:
+        report()
     while True:
         batch: list[tuple[tuple[int, int], float]] = []
         for k in keys:
@@ -266,8 +310,7 @@ def _search(oracle: Oracle, ncol: int, lo_cap: Array, progress: Any = None) -> t
             break
         res = oracle(np.array([k[0] for k, _ in batch]), np.array([c for _, c in batch]))
         evals += len(batch)
-        if progress is not None:
-            progress.update(len(batch))
+        rounds += 1
         for (k, cand), inside in zip(batch, res):
             if math.isnan(b[k]):
                 if inside:
@@ -281,6 +324,8 @@ def _search(oracle: Oracle, ncol: int, lo_cap: Array, progress: Any = None) -> t
                 a[k] = cand
             else:
                 b[k] = cand
+        if progress is not None:
+            report()
     lower = np.full(ncol, np.nan)
     upper = np.full(ncol, np.nan)
     cap_flags = [False] * ncol
@@ -351,9 +396,15 @@ def _fast_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
 
 def region_of_attraction(gait: Gait, phase: float, *, range_: float = 0.01, intervals: int = 100,
                          method: str = "fast", context: RoAContext | None = None,
-                         progress: bool = False) -> RoAResult:
+                         progress: bool | RoAProgress | None = None) -> RoAResult:
     """The reduced RoA of ``gait`` at ``phase`` percent (module docstring). ``context`` reuses the limit
-    cycle (and zero dynamics) across phases; ``progress`` draws a tqdm bar on stderr."""
+    cycle (and zero dynamics) across phases.
+
+    ``progress``: ``True`` draws a tqdm bar of the starts on stderr; a callable (:data:`RoAProgress`) is
+    called with fraction 0 before each stage of the set-up (the limit cycle unless ``context`` is given,
+    the zero dynamics of the fast path unless ``context`` has them), during the search at most every
+    :data:`PROGRESS_PERIOD_S` with increasing fractions below 1, and last with 1. The result does not
+    depend on it."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if not (isinstance(phase, int | float) and 0.0 <= phase <= 100.0):
@@ -362,25 +413,52 @@ def region_of_attraction(gait: Gait, phase: float, *, range_: float = 0.01, inte
         raise ValueError(f"range must be a positive number of rad, got {range_!r}")
     if isinstance(intervals, bool) or not isinstance(intervals, int) or intervals < 1:
         raise ValueError(f"intervals must be a whole number >= 1, got {intervals!r}")
+    if not (progress is None or isinstance(progress, bool) or callable(progress)):
+        raise TypeError(f"progress must be True, False, None or a callable(fraction, text), got {progress!r}")
+    report = progress if callable(progress) else None
     t0 = time.perf_counter()
+    if context is None and report is not None:
+        report(0.0, f"the closed-loop limit cycle of {gait.name}")
     ctx = roa_context(gait) if context is None else context
     q2n, dq2n = ctx.nominal(float(phase))
     offsets = np.linspace(-range_, range_, intervals + 1)
     q2c = q2n + offsets
     dq2c = np.full(len(offsets), dq2n)
+    if method == "fast" and ctx._zd is None and report is not None:
+        report(0.0, f"the hybrid zero dynamics of {gait.name}")
     oracle = (_fast_oracle if method == "fast" else _brute_oracle)(ctx, q2c, dq2c)
     bar = None
-    if progress:
+    if progress is True:
         from tqdm import tqdm
 
         bar = tqdm(desc=f"RoA {gait.name} {phase:g}% ({method})", unit="start", file=sys.stderr, leave=False)
+    last = {"t": -math.inf, "fraction": 0.0}
+    what = "fast (zero-dynamics) search" if method == "fast" else "brute-force search (compiled walker)"
+
+    def rounds(evals: int, at_most: int, text: str) -> None:
+        if bar is not None:
+            bar.total = at_most
+            bar.update(evals - bar.n)
+        if report is None:
+            return
+        now, fraction = time.monotonic(), evals / at_most if at_most > 0 else 1.0
+        if now - last["t"] < PROGRESS_PERIOD_S or not last["fraction"] < fraction < 1.0:
+            return  # the final call (fraction 1) is made below, once the search has ended
+        last.update(t=now, fraction=fraction)
+        report(fraction, f"{what}, {text}")
+
+    if report is not None:
+        report(0.0, f"{what}: first the {len(offsets)} starts at the nominal speed")
     try:
-        lower, upper, capped, evals = _search(oracle, len(offsets), -dq2c, bar)
+        lower, upper, capped, evals = _search(oracle, len(offsets), -dq2c,
+                                              rounds if bar is not None or report is not None else None)
     finally:
         if bar is not None:
             bar.close()
-    return RoAResult(gait.name, float(phase), method, offsets, lower, upper, capped, q2n, dq2n, evals,
-                     time.perf_counter() - t0)
+    seconds = time.perf_counter() - t0
+    if report is not None:
+        report(1.0, f"{what} done: {evals} starts in {seconds:.1f} s, boundaries to {TOLERANCE:g} rad/s")
+    return RoAResult(gait.name, float(phase), method, offsets, lower, upper, capped, q2n, dq2n, evals, seconds)
 
 
 def plot_roa(results: Sequence[RoAResult], path: str) -> None:
