@@ -229,6 +229,65 @@ def test_cancelling_and_closing_stop_the_job(session):
     assert s.view is None and not s.start_roa(phase=0.2)
 
 
+def test_an_roa_job_reports_its_search_while_it_runs():
+    """Brute force on the passive gait's slope (the app's slow path): the search's rounds reach the
+    listener while the job runs (spread over time, not in a burst at the end), at increasing fractions,
+    and the last report is the end at 1."""
+    rec = Recorder()
+    s = Session(rec, gait="passive-0.05")
+    s.settings = Settings(steps=2)
+    s.resimulate()
+    timed: list[tuple[float, str, float, str]] = []
+    rec.job_progress = lambda name, fraction, text: timed.append((time.perf_counter(), name, fraction, text))
+    try:
+        assert s.start_roa(phase=0.4, offsets=9)
+        assert rec.done.wait(180), "the RoA job did not finish"
+        assert rec.outcomes[-1].status == "done", rec.outcomes[-1].message
+    finally:
+        s.close()
+    assert {name for _, name, _, _ in timed} == {"RoA"}
+    search = [(t, f, text) for t, _, f, text in timed if 0.0 < f < 1.0]
+    assert len(search) >= 2, timed
+    assert all("brute-force search" in text and "round" in text and "starts so far" in text for _, _, text in search)
+    fractions = [f for _, f, _ in search]
+    assert all(a < b for a, b in zip(fractions, fractions[1:])), fractions
+    assert search[-1][0] - search[0][0] >= 0.15, "the search's reports came in one burst"
+    assert timed[-1][2] == 1.0 and "done" in timed[-1][3], timed[-1]
+    assert all(f == 0.0 for _, _, f, _ in timed[:timed.index(next(x for x in timed if x[2] > 0))])
+
+
+def test_a_failed_roa_job_says_why():
+    rec = Recorder()
+    s = Session(rec, gait="scot-0.50")
+    s.settings = Settings(steps=2)
+    s.resimulate()
+    try:
+        assert s.start_roa(phase=1.5, offsets=3)  # 150 %: refused by the RoA function in the worker
+        assert rec.done.wait(180), "the RoA job did not finish"
+    finally:
+        s.close()
+    assert rec.outcomes[-1].status == "failed"
+    text, error = rec.messages[-1]
+    assert error and text.startswith("RoA estimation failed: ValueError: phase must be a percentage"), text
+
+
+def test_a_progress_listener_that_fails_does_not_orphan_the_worker():
+    """An exception while showing a report (a tab going away) must not end the job's watch: the job still
+    ends, and its worker with it."""
+    from explorer.app import workers
+    from explorer.app.catalog import shared_gait
+    from explorer.app.jobs import Job
+
+    def fails(fraction, text):
+        raise RuntimeError("the page is gone")
+
+    job = Job("RoA", workers.roa, {"gait": shared_gait("scot-0.50").to_json(), "phase": 0.4, "offsets": 3},
+              on_progress=fails)
+    outcome = job.wait(180)
+    assert outcome is not None and outcome.status == "done", outcome
+    assert not job._process.is_alive()
+
+
 def test_optimise_rejects_an_unknown_objective(session):
     s, rec = session
     assert not s.start_optimise(speed=0.75, step_length=None, objective="fastest")

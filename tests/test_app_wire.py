@@ -153,3 +153,30 @@ def test_the_cursor_follows_a_playing_animation_and_a_paused_page_gets_no_frames
     t1 = time.perf_counter()
     time.sleep(0.5)
     assert not wire.since(t1), "a paused page still receives messages"
+
+
+def test_an_roa_jobs_progress_reaches_the_page_while_it_runs(connected):
+    """*Estimate RoA* clicked (brute force on the passive gait's slope, 9 offsets): the progress bar's
+    value rises on the wire during the search and the job's line names the round, before the job's end."""
+    app, ui, wire = connected
+    ui.session.clock.playing = False
+    _move_slider(wire, ui.roa_offsets, 9)
+    _wait(lambda: ui.roa_offsets.value == 9)
+    t0 = time.perf_counter()
+    wire.send({"type": "GuiUpdateMessage", "uuid": ui.estimate._impl.uuid, "updates": {"value": True}})
+    _wait(lambda: ui.session.job is not None and ui.session.job.name == "RoA")
+    outcome = ui.session.job.wait(180)
+    assert outcome is not None and outcome.status == "done", outcome
+    bar, line = ui.progress._impl.uuid, ui.job_text._impl.uuid  # a markdown's text goes out as "_markdown"
+
+    def updates(uuid, prop):
+        return [(t, m["updates"][prop]) for t, w in wire.since(t0) for m in w
+                if m["type"] == "GuiUpdateMessage" and m["uuid"] == uuid and prop in m["updates"]]
+
+    _wait(lambda: any("done after" in text for _, text in updates(line, "_markdown")))
+    t_end = next(t for t, text in updates(line, "_markdown") if "done after" in text)
+    inner = [(t, v) for t, v in updates(bar, "value") if 0.0 < v < 100.0 and t < t_end]
+    assert len(inner) >= 2, updates(bar, "value")
+    assert all(a < b for (_, a), (_, b) in zip(inner, inner[1:])), inner
+    assert inner[-1][0] - inner[0][0] >= 0.15, "the progress reached the page in one burst"
+    assert any("round" in text and "starts so far" in text for t, text in updates(line, "_markdown") if t < t_end)

@@ -104,7 +104,10 @@ class Job:
                 continue
             if kind == "progress":
                 if self._on_progress is not None:
-                    self._on_progress(a, b)
+                    try:
+                        self._on_progress(a, b)
+                    except Exception:  # a report that cannot be shown must not end the watch (and orphan the worker)
+                        traceback.print_exc()
             elif kind == "done":
                 return self._finish("done", "", a)
             else:

@@ -162,13 +162,16 @@ class Session:
                 self.listener.message(f"a {self.job.name} job is already running; cancel it first", error=True)
                 return False
 
+            def on_progress(fraction: float, text: str) -> None:
+                if not self.closed:  # the tab may be gone while the job's last reports arrive
+                    self.listener.job_progress(name, fraction, text)
+
             def on_done(outcome: JobOutcome) -> None:
                 if not self.closed:
                     done(outcome)
                     self.listener.job_done(outcome)
 
-            self.job = Job(name, target, args, on_progress=lambda f, t: self.listener.job_progress(name, f, t),
-                           on_done=on_done)
+            self.job = Job(name, target, args, on_progress=on_progress, on_done=on_done)
             return True
 
     def start_optimise(self, *, speed: float, step_length: float | None, objective: str) -> bool:

@@ -56,35 +56,42 @@ def roa(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
 
     Flat ground: the fast path (the hybrid zero dynamics' closed-form step-to-step map, exact for these
     on-manifold starts); on a slope (the passive teaching gait): brute force with the compiled walker.
-    ``offsets`` values of ``dq2_off`` in [-0.01, 0.01] rad; boundaries to 1e-4 rad/s."""
+    ``offsets`` values of ``dq2_off`` in [-0.01, 0.01] rad; boundaries to 1e-4 rad/s.
+
+    Progress: the set-up's stages at 0, then the search's own reports (its round, the boundaries
+    bracketed and found, the starts evaluated and the most still to go; at most every
+    :data:`explorer.analysis.roa.PROGRESS_PERIOD_S`), the fraction that of the search's starts; a fast
+    search the gait's model does not allow starts again from 0 by brute force."""
     from dataclasses import replace
 
-    from ..analysis.roa import TOLERANCE, region_of_attraction
+    from ..analysis.roa import TOLERANCE, region_of_attraction, roa_context
+    from ..analysis.zero_dynamics import ZeroDynamicsError
     from ..gait import gait_from_json
 
     gait = gait_from_json(args["gait"], source="gait")
     params = args.get("params") or {}
     if params:
         gait = replace(gait, parameters={**gait.parameters, **{k: float(v) for k, v in params.items()}})
-    from ..analysis.zero_dynamics import ZeroDynamicsError
-
     method = "fast" if gait.parameters.get("gamma", 0.0) == 0.0 else "brute"
     why = "" if method == "fast" else " (a sloped ground: brute force)"
     phase, intervals = 100.0 * float(args["phase"]), max(1, int(args.get("offsets", 5)) - 1)
-    report(0.05, f"closed-loop limit cycle and the {method} search")
+    t0 = time.perf_counter()
+    report(0.0, f"the closed-loop limit cycle of {gait.name} (the compiled walker loads, or compiles on a first run)")
+    ctx = roa_context(gait)
     try:
-        res = region_of_attraction(gait, phase, intervals=intervals, method=method)
+        res = region_of_attraction(gait, phase, intervals=intervals, method=method, context=ctx, progress=report)
     except ZeroDynamicsError as exc:  # e.g. model parameters changed from those the gait was fitted for
         method, why = "brute", f" (the fast path does not apply: {exc})"
-        report(0.1, "brute-force search with the compiled walker")
-        res = region_of_attraction(gait, phase, intervals=intervals, method=method)
+        report(0.0, f"the fast path does not apply ({exc}); brute force with the compiled walker instead")
+        res = region_of_attraction(gait, phase, intervals=intervals, method=method, context=ctx, progress=report)
     out = res.to_json()
     out["dq2_off"] = out.pop("dq2_offsets")
     out["phase"] = float(args["phase"])
     out["area"] = float(out["area"])
+    out["seconds"] = time.perf_counter() - t0  # the limit cycle included
     for key in ("tightest_lower", "tightest_upper"):
         out[key] = float("nan") if out[key] is None else out[key]
     note = "; the upper search stopped at 5 rad/s on some offsets (the bound is at least that)" if out["capped"] else ""
-    out["message"] = (f"phase {res.phase:g} %: {method} method{why}, {res.evaluations} starts, {res.seconds:.1f} s, "
+    out["message"] = (f"phase {res.phase:g} %: {method} method{why}, {res.evaluations} starts, {out['seconds']:.1f} s, "
                       f"boundaries to {TOLERANCE:g} rad/s{note}")
     return out
