@@ -7,7 +7,7 @@ Integrated state (augmented, six components): the output coordinates ``z = [y, q
 b(tau(q2))`` (the virtual constraint's error; with the controller off ``b = 0`` and ``y = q1``), ``dE/dt = u dq1``
 (signed hip power) and ``dJ/dt = s w B3`` (the coupling). On and near the zero-dynamics manifold ``y`` is small and
 smooth while ``q1(t)`` carries the constraint's high-order terms, so DOP853 takes longer steps in ``z`` than in
-``q`` (28 against 50 accepted steps a walking step on ``scot-0.50`` at rtol 1e-8). When the controller's model is
+``q`` (24 accepted steps a walking step on ``scot-0.50`` at rtol 1e-8; scipy's DOP853: 24 against 38). When the controller's model is
 the plant's and no torque limit applies, feedback linearisation makes ``ddy = -Kp y - Kd dy`` exact, and the field
 needs one division (:func:`explorer.twolink_kernels._field`). ``E`` and ``J`` ride along in every Runge-Kutta stage
 (same order of accuracy as the state) but take no part in the step-size control. The SCOT numerator ``int |u dq1|
