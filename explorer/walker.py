@@ -6,16 +6,16 @@ Closed loop (SPEC 4): ``ddq = f + g u`` with the plant's parameters ``p``; the H
 Integrated state (augmented, six components): the output coordinates ``z = [y, q2, dy, dq2, E, J]`` with ``y = q1 -
 b(tau(q2))`` (the virtual constraint's error; with the controller off ``b = 0`` and ``y = q1``), ``dE/dt = u dq1``
 (signed hip power) and ``dJ/dt = s w B3`` (the coupling). On and near the zero-dynamics manifold ``y`` is small and
-smooth while ``q1(t)`` carries the constraint's high-order terms, so DOP853 takes longer steps in ``z`` than in
-``q`` (24 accepted steps a walking step on ``scot-0.50`` at rtol 1e-8; scipy's DOP853: 24 against 38). When the controller's model is
-the plant's and no torque limit applies, feedback linearisation makes ``ddy = -Kp y - Kd dy`` exact, and the field
-needs one division (:func:`explorer.twolink_kernels._field`). ``E`` and ``J`` ride along in every Runge-Kutta stage
-(same order of accuracy as the state) but take no part in the step-size control. The SCOT numerator ``int |u dq1|
-dt`` is accumulated at accepted steps from the smooth ``E``: ``|E(t + h) - E(t)|`` where the power keeps its sign
+smooth while ``q1(t)`` carries the constraint's high-order terms, so DOP853 takes longer steps in ``z`` than in ``q``
+(24 accepted steps a walking step on ``scot-0.50`` at rtol 1e-8; scipy's DOP853: 24 against 38). When the controller's
+model is the plant's and no torque limit applies, feedback linearisation makes ``ddy = -Kp y - Kd dy`` exact, and the
+field needs one division (:func:`explorer.twolink_kernels._field`). ``E`` and ``J`` ride along in every Runge-Kutta
+stage (same order of accuracy as the state) but take no part in the step-size control. The SCOT numerator ``int |u
+dq1| dt`` is accumulated at accepted steps from the smooth ``E``: ``|E(t + h) - E(t)|`` where the power keeps its sign
 over the step, else split at the power's zero on the step's order-7 dense output of ``E`` (integrating ``|u dq1|``
-directly would put kinks inside Runge-Kutta steps, which the error control does not see). For the two-link model
-``w = dq1 sqrt(det M / M22)`` and ``s = (M21 dq1 + M22 dq2) / sqrt(M22)`` (``Y = M^-1 F / ||M^-1 F||_M``, ``Yp = [0,
-1] / sqrt(M22)``).
+directly would put kinks inside Runge-Kutta steps, which the error control does not see). For the two-link model ``w =
+dq1 sqrt(det M / M22)`` and ``s = (M21 dq1 + M22 dq2) / sqrt(M22)`` (``Y = M^-1 F / ||M^-1 F||_M``, ``Yp = [0, 1] /
+sqrt(M22)``).
 
 Integrator: DOP853 (:mod:`explorer.dop853`, Dormand-Prince 8(5,3)), RMS error norm over ``z[:4]``, step factor
 ``0.9 err^-1/8`` in ``[0.2, 2]``. The Bezier piece (polynomial inside ``tau in [0, 1]``, C1 linear extension outside)
@@ -190,6 +190,24 @@ def _dp8_any(kind: int, z: Array, h: float, K: Array, zn: Array, xqn: Array, mod
         _dp8_g(z, h, K, zn, xqn, mode, p, pc, ctl, coef)
 
 
+@_inline
+def _illinois(a: float, fa: float, b: float, fb: float, c: float, fc: float,
+              side: int) -> tuple[float, float, float, float, int]:
+    """One Illinois (modified regula falsi) update of the bracket ``[a, b]`` (values ``fa``, ``fb`` of opposite
+    signs) by the point ``c`` with value ``fc``: the end that stays twice running has its value halved."""
+    if (fc > 0.0) == (fa > 0.0):
+        a, fa = c, fc
+        if side == -1:
+            fb *= 0.5
+        side = -1
+    else:
+        b, fb = c, fc
+        if side == 1:
+            fa *= 0.5
+        side = 1
+    return a, fa, b, fb, side
+
+
 @_jit
 def _abs_work_dense(x: Array, F: Array, th_end: float, w1: float) -> float:
     """``int |P| dt`` over ``[t, t + th_end h]`` (``w1`` is ``E`` at its end) where the power ``P = dE/dt`` changes
@@ -209,16 +227,7 @@ def _abs_work_dense(x: Array, F: Array, th_end: float, w1: float) -> float:
             _e, fc = dp.dense_component(x, F, c, 4)
             if fc == 0.0 or abs(c - c_old) < 1e-15:
                 break
-            if (fc > 0.0) == (fa > 0.0):
-                a, fa = c, fc
-                if side == -1:
-                    fb *= 0.5
-                side = -1
-            else:
-                b, fb = c, fc
-                if side == 1:
-                    fa *= 0.5
-                side = 1
+            a, fa, b, fb, side = _illinois(a, fa, b, fb, c, fc, side)
     wm, _de = dp.dense_component(x, F, c, 4)
     return abs(wm - x[4]) + abs(w1 - wm)
 
@@ -290,16 +299,7 @@ def _event_root(z: Array, F: Array, zi: Array, which: int, q2b: float, mode: int
             fc = zi[1] - q2b
         if fc == 0.0 or abs(c - c_old) < 1e-14:
             break
-        if (fc > 0.0) == (fa > 0.0):
-            a, fa = c, fc
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        else:
-            b, fb = c, fc
-            if side == 1:
-                fa *= 0.5
-            side = 1
+        a, fa, b, fb, side = _illinois(a, fa, b, fb, c, fc, side)
     return c
 
 
