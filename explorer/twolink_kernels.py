@@ -94,8 +94,8 @@ def _impact(xm: Array, p: Array, S: Array, W: Array, out: Array) -> None:
     [x_plus (4), impulse (2), old stance foot velocity (2)]``; ``W`` is a 6 x 7 workspace.
 
     ``[[Me, -E^T], [E, 0]] [dqe+, F] = [Me dqe-, 0]`` by Gaussian elimination in place, without pivoting: the first
-    four pivots are those of the positive definite ``Me``, the last two those of the negative definite Schur
-    complement ``-E Me^-1 E^T`` (no allocation and no LAPACK call: it was a microsecond a walking step)."""
+    four pivots are those of the positive definite ``Me``, the last two those of the positive definite Schur
+    complement ``E Me^-1 E^T`` (no allocation and no LAPACK call: it was a microsecond a walking step)."""
     me = _Me((xm[0], xm[1]), p)  # flat tuples of mixed types (literal zeros): constant indices only
     e = _E((xm[0], xm[1]), p)
     W[4:, 4:] = 0.0
@@ -266,9 +266,9 @@ _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.1359
 
 @_inline
 def _sincos(x: float) -> tuple[float, float]:
-    """``(sin x, cos x)``: for ``|x| <= pi/4`` (every angle of a walking step) fdlibm's kernel polynomials, evaluated
-    by Estrin's scheme and inlined (a dependent chain of the two calls to the C library took 14 ns, this 9 ns);
-    the C library's ``sin`` and ``cos`` beyond."""
+    """``(sin x, cos x)``: for ``|x| <= pi/4`` (the angles of a walking step, but for ``q1`` near the end of steps
+    longer than about ``0.77 L``) fdlibm's kernel polynomials, evaluated by Estrin's scheme and inlined (a dependent
+    chain of the two calls to the C library took 14 ns, this 9 ns); the C library's ``sin`` and ``cos`` beyond."""
     if abs(x) > 0.7853981633974483:
         return np.sin(x), np.cos(x)
     z = x * x

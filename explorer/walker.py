@@ -12,10 +12,13 @@ model is the plant's and no torque limit applies, feedback linearisation makes `
 field needs one division (:func:`explorer.twolink_kernels._field`). ``E`` and ``J`` ride along in every Runge-Kutta
 stage (same order of accuracy as the state) but take no part in the step-size control. The SCOT numerator ``int |u
 dq1| dt`` is accumulated at accepted steps from the smooth ``E``: ``|E(t + h) - E(t)|`` where the power keeps its sign
-over the step, else split at the power's zero on the step's order-7 dense output of ``E`` (integrating ``|u dq1|``
-directly would put kinks inside Runge-Kutta steps, which the error control does not see). For the two-link model ``w =
-dq1 sqrt(det M / M22)`` and ``s = (M21 dq1 + M22 dq2) / sqrt(M22)`` (``Y = M^-1 F / ||M^-1 F||_M``, ``Yp = [0, 1] /
-sqrt(M22)``).
+over the step (at every stage), else split at each of the power's zeros, bracketed on the step's order-7 dense output
+of ``E`` (integrating ``|u dq1|`` directly would put kinks inside Runge-Kutta steps, which the error control does not
+see). Without error control of their own, ``E`` and ``J`` are less accurate than the state: the per-step work's
+relative error was at most 4e-7 at rtol 1e-8 and 5e-9 at the default 1e-10 on the built-in gaits
+(``tests/test_walker_reference.py``); controlling ``E`` too took 539 instead of 407 evaluations a step. For the
+two-link model ``w = dq1 sqrt(det M / M22)`` and ``s = (M21 dq1 + M22 dq2) / sqrt(M22)`` (``Y = M^-1 F / ||M^-1
+F||_M``, ``Yp = [0, 1] / sqrt(M22)``).
 
 Integrator: DOP853 (:mod:`explorer.dop853`, Dormand-Prince 8(5,3)), RMS error norm over ``z[:4]``, step factor
 ``0.9 err^-1/8`` in ``[0.2, 2]``. The Bezier piece (polynomial inside ``tau in [0, 1]``, C1 linear extension outside)
@@ -26,11 +29,11 @@ step, reached by one exact DOP853 step, and projected onto the event surface wit
 ``t_max``. With ``record_nodes`` each accepted step also records three interior nodes from its dense output, with
 ``y, dy, ddy`` (:func:`explorer.simulate.walk` resamples in ``z``, so a trajectory on the manifold stays on it).
 
-The field (:mod:`explorer.twolink_kernels`) is written for latency, since each Runge-Kutta stage waits on the
-previous one: scalars, inlined into the stage loops (:func:`_dp8_x16` and its siblings, one per combination of
-the exact-output and degree flags, so that no branch on them sits in the loop), FMA contraction, NumPy's error
-model. An event closer than :data:`SNAP` (1e-6 s) is reached by one Heun step instead: a post-impact state just
-below ``tau = 0`` (a fixed point starts at ``tau ~ -1e-12``), and heel strike right after the ``tau = 1`` boundary (a
+The field (:mod:`explorer.twolink_kernels`) is written for latency, since each Runge-Kutta stage waits on the previous
+one: scalars, inlined into the stage loops (:func:`_dp8_x16`, :func:`_dp8_g16` and :func:`_dp8_g`: exact or general
+output dynamics, degree < 16 or any, so that no branch on them sits in the loop), FMA contraction, NumPy's error
+model. An event closer than :data:`SNAP` (1e-6 s) is reached by one Heun step instead: a post-impact state just below
+``tau = 0`` (a fixed point starts at ``tau ~ -1e-12``), and heel strike right after the ``tau = 1`` boundary (a
 nominal step strikes at ``tau = 1``; a guard already crossed at the boundary ends the step there, where the walker
 used to miss the strike and walk on into a spurious fall).
 
@@ -208,28 +211,49 @@ def _illinois(a: float, fa: float, b: float, fb: float, c: float, fc: float,
     return a, fa, b, fb, side
 
 
+POWER_GRID = 8  # dense-output intervals searched for the power's sign changes inside a step
+
+
+@_inline
+def _power_turns(K: Array) -> bool:
+    """Whether the hip power ``P = dE/dt`` (column 4) changes sign within a DOP853 step: any stage value of another
+    sign than the first (twelve points inside the step, already computed; the two ends alone miss a lobe that
+    starts and ends inside a step)."""
+    p0 = K[0, 4] > 0.0
+    for s in range(1, dp.N_STAGES + 1):
+        if (K[s, 4] > 0.0) != p0:
+            return True
+    return False
+
+
 @_jit
 def _abs_work_dense(x: Array, F: Array, th_end: float, w1: float) -> float:
     """``int |P| dt`` over ``[t, t + th_end h]`` (``w1`` is ``E`` at its end) where the power ``P = dE/dt`` changes
-    sign: split at the power's zero, found on the order-7 dense output ``F`` of ``E`` (component 4) by the
-    Illinois method on ``dE/dth`` (a few iterations; the 60 bisections it replaced cost ~1 us a sign change)."""
-    a, b = 0.0, th_end
+    sign: split at each of its zeros, bracketed on :data:`POWER_GRID` intervals of the order-7 dense output ``F`` of
+    ``E`` (component 4) and found by the Illinois method on ``dE/dth``."""
+    total = 0.0
+    e_prev = x[4]
+    a = 0.0
     _e, fa = dp.dense_component(x, F, a, 4)
-    _e, fb = dp.dense_component(x, F, b, 4)
-    c = b
-    if (fa > 0.0) == (fb > 0.0):  # no sign change of the interpolant's slope: split where it is smallest
-        c = a if abs(fa) < abs(fb) else b
-    else:
-        side = 0
-        for _ in range(60):
-            c_old = c
-            c = (a * fb - b * fa) / (fb - fa)
-            _e, fc = dp.dense_component(x, F, c, 4)
-            if fc == 0.0 or abs(c - c_old) < 1e-15:
-                break
-            a, fa, b, fb, side = _illinois(a, fa, b, fb, c, fc, side)
-    wm, _de = dp.dense_component(x, F, c, 4)
-    return abs(wm - x[4]) + abs(w1 - wm)
+    for g in range(1, POWER_GRID + 1):
+        b = th_end * g / POWER_GRID
+        _e, fb = dp.dense_component(x, F, b, 4)
+        if fa != 0.0 and fb != 0.0 and (fa > 0.0) != (fb > 0.0):
+            lo, flo, hi, fhi = a, fa, b, fb
+            c = hi
+            side = 0
+            for _ in range(60):
+                c_old = c
+                c = (lo * fhi - hi * flo) / (fhi - flo)
+                _e, fc = dp.dense_component(x, F, c, 4)
+                if fc == 0.0 or abs(c - c_old) < 1e-15:
+                    break
+                lo, flo, hi, fhi, side = _illinois(lo, flo, hi, fhi, c, fc, side)
+            ec, _de = dp.dense_component(x, F, c, 4)
+            total += abs(ec - e_prev)
+            e_prev = ec
+        a, fa = b, fb
+    return total + abs(w1 - e_prev)
 
 
 @_inline
@@ -397,6 +421,7 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
     L = p[_L]
     tg = np.tan(p[GAMMA_INDEX])
     estrin = coef.shape[0] == 3 * ESTRIN + 4
+    exact = exact and estrin  # the stage loop of any degree is the general one: _rhs (dense stages, nodes) too
     kind = (2 if exact else 1) if estrin else 0
     if mode != 0:  # a start just outside [0, 1] (a fixed point starts at tau ~ -1e-12): snap to the boundary
         dt = ((ctl[1] if mode < 0 else ctl[2]) - z[1]) / z[3]
@@ -484,7 +509,7 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
             for i in range(NX):
                 zn[i] += delta * f[i]
             c += delta
-            if K[0, 4] * f[4] < 0.0:
+            if _power_turns(K):
                 wabs += _abs_work_dense(z, F, c / h, zn[4])
             else:
                 wabs += abs(zn[4] - z[4])
@@ -531,7 +556,7 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
             fn_x = _fn_xq(xq, p)
             h = max(h_next, 1e-3 * h)
             continue
-        sign_change = K[0, 4] * K[NS, 4] < 0.0
+        sign_change = _power_turns(K)
         # a brief negative normal force between two accepted steps (near mid-stance) is looked for on
         # the dense output whenever Fn at either end is below FN_WATCH of the weight
         fn_new = _fn_xq(xqn, p)

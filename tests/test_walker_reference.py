@@ -75,3 +75,31 @@ def test_a_heel_strike_after_t_max_is_not_taken(passive, rtol) -> None:  # type:
     assert status == 0 and done == 1 and r[0] == pytest.approx(T, abs=1e-6 * T)
     status, done, _r = _one_step(p, passive.fixed_point, np.zeros(7), np.zeros(4), rtol, rtol * 1e-2, T * (1 - 1e-6))
     assert status == NO_IMPACT and done == 0, STATUS[status]
+
+
+@pytest.mark.parametrize("rtol, bound", [(1e-8, 2e-6), (1e-10, 2e-8)])
+def test_work_and_coupling_integrals_converge(rtol, bound) -> None:  # type: ignore[no-untyped-def]
+    """The per-step work ``int |u dq1| dt`` (the SCOT's numerator) and ``J_coup`` ride along without error control:
+    against the same walk at rtol 1e-13 they are within ``bound`` (measured: 4e-7 at rtol 1e-8, 5e-9 at 1e-10).
+    ``max-coupling-0.50`` on rough ground has steps where the power turns negative and back inside one integration
+    step, which a test of the step's two ends alone missed (a relative error of 1e-4 at rtol 1e-8)."""
+    from explorer.gait import load_gait
+    from explorer.simulate import limit_cycle, terrain_heights
+
+    gait = load_gait("max-coupling-0.50")
+    x0 = limit_cycle(gait).fixed_point
+    heights = terrain_heights(30, 0.0006, 0)
+    ctl = np.array([1.0, gait.q2_start, gait.q2_end, 500.0, 10.0, 0.0, 1.0])
+
+    def records(tol: float) -> np.ndarray:
+        rec = np.zeros((30, len(REC_COLUMNS)))
+        out = walk_kernel(x0, 30, heights, gait.p, gait.p, ctl, np.asarray(gait.alpha, dtype=float), tol, tol * 1e-2,
+                          3.0 * gait.figures["step_period"], AHEAD_MARGIN, rec, True, np.zeros((1, len(NODE_COLUMNS))),
+                          False)
+        assert out[0] == 0 and out[1] == 30, STATUS[out[0]]
+        return rec
+
+    got, ref = records(rtol), records(1e-13)
+    for col in ("work", "j_coup"):
+        i = REC_COLUMNS.index(col)
+        assert_close(got[:, i], ref[:, i], rtol=bound, atol=0, what=col)
