@@ -250,6 +250,19 @@ def _bezier(coef: Array, tau: float, mode: int) -> tuple[float, float, float]:
     return be + v * bo, de + v * do, ee + v * eo
 
 
+@_inline
+def _constraint(coef: Array, q2: float, mode: int, ctl: Array, estrin: bool) -> tuple[float, float, float]:
+    """The virtual constraint at the stance angle ``q2`` on the piece ``mode``: ``(b, db/dq2, d2b/dq2^2)``, with
+    ``tau = (q2 - q2s) / (q2e - q2s)`` from ``ctl``; ``estrin``: ``coef`` is of a degree below 16
+    (:func:`_bezier16`, no test on the layout; a constant where the walker's stage loops inline it)."""
+    ispan = 1.0 / (ctl[2] - ctl[1])
+    if estrin:
+        b, d1, d2 = _bezier16(coef, (q2 - ctl[1]) * ispan, mode)
+    else:
+        b, d1, d2 = _bezier(coef, (q2 - ctl[1]) * ispan, mode)
+    return b, d1 * ispan, d2 * ispan * ispan
+
+
 # fdlibm's __kernel_sin / __kernel_cos minimax coefficients on [-pi/4, pi/4] (Sun Microsystems, freely
 # redistributable): errors below one ulp there
 _S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
@@ -363,10 +376,8 @@ def _closed_loop_s(q1: float, q2: float, dq1: float, dq2: float, mode: int, p: A
     s2 = np.sin(q2)
     c2 = np.cos(q2)
     s12 = s1 * c2 - c1 * s2
-    ispan = 1.0 / (ctl[2] - ctl[1])
-    b, d1, d2 = _bezier(coef, (q2 - ctl[1]) * ispan, mode)
-    sl = d1 * ispan
-    a0, a1, u, M10, M11, det = _hzd(s1, c1, s2, s12, q1 - b, dq1, dq2, sl, d2 * ispan * ispan, p, pc, ctl)
+    b, sl, s2d = _constraint(coef, q2, mode, ctl, False)
+    a0, a1, u, M10, M11, det = _hzd(s1, c1, s2, s12, q1 - b, dq1, dq2, sl, s2d, p, pc, ctl)
     return a0, a1, u, M10, M11, det, _coupling(s1, dq1, dq2, M10, M11, p)
 
 
@@ -416,13 +427,7 @@ def _field(y: float, q2: float, dy: float, dq2: float, mode: int, exact: bool, e
 
     ``exact`` and ``estrin`` are constants in the stage loops (:func:`_dp8_x16` and its siblings): a branch on a
     run-time flag in the field costs ~7 ns of its ~35."""
-    ispan = 1.0 / (ctl[2] - ctl[1])
-    if estrin:
-        b, d1, d2 = _bezier16(coef, (q2 - ctl[1]) * ispan, mode)
-    else:
-        b, d1, d2 = _bezier(coef, (q2 - ctl[1]) * ispan, mode)
-    sl = d1 * ispan
-    s2d = d2 * ispan * ispan
+    b, sl, s2d = _constraint(coef, q2, mode, ctl, estrin)
     q1 = y + b
     dq1 = dy + sl * dq2
     s1, c1 = _sincos(q1)

@@ -63,9 +63,9 @@ from .twolink_kernels import (
     GAMMA_INDEX,
     NXQ,
     RELABEL,
-    _bezier,
     _borrow,
     _closed_loop,
+    _constraint,
     _field,
     _fn_xq,
     _foot,
@@ -297,7 +297,7 @@ def _record_node(nodes: Array, n: int, k: int, t: float, xq: Array, z: Array, f:
 @_jit
 def _guard_at(z: Array, mode: int, ctl: Array, coef: Array, L: float, tg: float, step_height: float) -> float:
     """The guard ``height - step_height`` at a state ``z`` in output coordinates."""
-    b, _d1, _d2 = _bezier(coef, (z[1] - ctl[1]) / (ctl[2] - ctl[1]), mode)
+    b, _sl, _s2d = _constraint(coef, z[1], mode, ctl, False)
     s1, c1 = _sincos(z[0] + b)
     s2, c2 = _sincos(z[1])
     _px, _vx, _vy, height = _foot_t(s1, c1, s2, c2, 0.0, 0.0, L, tg)
@@ -398,11 +398,10 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
     p, pc, ctl, coef, nodes = _borrow(p), _borrow(pc), _borrow(ctl), _borrow(coef), _borrow(nodes)
     t = 0.0
     mode = _mode(x[1], ctl)
-    ispan = 1.0 / (ctl[2] - ctl[1])
-    b, d1, _d2 = _bezier(coef, (x[1] - ctl[1]) * ispan, mode)
+    b, sl, _s2d = _constraint(coef, x[1], mode, ctl, False)
     z[0] = x[0] - b
     z[1] = x[1]
-    z[2] = x[2] - d1 * ispan * x[3]
+    z[2] = x[2] - sl * x[3]
     z[3] = x[3]
     z[4] = 0.0
     z[5] = 0.0
@@ -723,12 +722,8 @@ def constraint_kernel(Q2: Array, ctl: Array, alpha: Array) -> Array:
     if ctl[0] <= 0.5:
         return out
     coef = bezier_coefficients(alpha)
-    ispan = 1.0 / (ctl[2] - ctl[1])
     for k in range(Q2.shape[0]):
-        b, d1, d2 = _bezier(coef, (Q2[k] - ctl[1]) * ispan, _mode(Q2[k], ctl))
-        out[k, 0] = b
-        out[k, 1] = d1 * ispan
-        out[k, 2] = d2 * ispan * ispan
+        out[k, 0], out[k, 1], out[k, 2] = _constraint(coef, Q2[k], _mode(Q2[k], ctl), ctl, False)
     return out
 
 
