@@ -49,7 +49,8 @@ from ..twolink_kernels import _GRF, _closed_loop, _mode, bezier_coefficients
 from ..twolink_kernels import hermite as _hermite
 from ..walker import NODE_COLUMNS, OK, REC_COLUMNS, walk_kernel
 from .constants import METHODS, PHASES
-from .zero_dynamics import STEP_OK, ZeroDynamics, zero_dynamics
+from .fast_roa import FastTables, columns, fast_tables, inside_batch, search_columns, stepwise_inside
+from .zero_dynamics import ZeroDynamics, ZeroDynamicsError, zero_dynamics
 
 __all__ = ["PHASES", "TOLERANCE", "CONVERGED", "RoAResult", "RoAContext", "roa_context", "region_of_attraction",
            "plot_roa", "METHODS", "convergence_budget", "RoAProgress", "PROGRESS_PERIOD_S"]
@@ -153,12 +154,20 @@ class RoAContext:
     dq2: Array
     lam: float  # |slowest Floquet multiplier|
     _zd: ZeroDynamics | None = field(default=None, repr=False)
+    _fast: FastTables | None = field(default=None, repr=False)
 
     @property
     def zd(self) -> ZeroDynamics:
         if self._zd is None:
             self._zd = zero_dynamics(self.gait)
         return self._zd
+
+    @property
+    def fast(self) -> FastTables:
+        """The fast oracle's tables (built with the zero dynamics on first use)."""
+        if self._fast is None:
+            self._fast = fast_tables(self.zd)
+        return self._fast
 
     def nominal(self, phase: float) -> tuple[float, float]:
         """``(q2*, dq2*)`` at ``phase`` percent of the limit-cycle step (time fraction)."""
@@ -365,34 +374,34 @@ def _brute_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
     return oracle
 
 
-def _fast_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
-    zd = ctx.zd
-    xstar = ctx.cycle.fixed_point
-    guards = np.array([zd.guard_for(float(a)) for a in q2c])
-    inertia = np.array([zd.inertia(float(a)) for a in q2c])
-    I_plus = zd.inertia(zd.q2_plus)
-    z_lo, z_hi = zd.full_step_interval
-    dWstep = zd.W_at(zd.q2_minus) - zd.W_at(zd.q2_plus)
-    dq_dist = abs(zd.q2_plus - xstar[1])
-
-    def one(j: int, dq2: float) -> bool:
-        if dq2 <= 0 or not math.isfinite(guards[j]):
-            return False
-        st, zm, _t = zd.step(float(q2c[j]), 0.5 * (inertia[j] * dq2) ** 2, float(guards[j]))
-        if st != STEP_OK:
-            return False
-        z = zd.lam * zm
-        d1 = max(dq_dist, abs(math.sqrt(2 * z) / I_plus - xstar[3]))
-        for _ in range(convergence_budget(d1, ctx.lam)):
-            if not (z_lo < z <= z_hi):
-                return False
-            z = zd.lam * (z + dWstep)
-        return max(dq_dist, abs(math.sqrt(2 * z) / I_plus - xstar[3])) < CONVERGED
+def _stepwise_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
+    """The zero dynamics step by step (every grid point of the step): the reference of :func:`_fast_oracle`."""
+    zd, xstar = ctx.zd, ctx.cycle.fixed_point
 
     def oracle(j: Array, dd: Array) -> NDArray[np.bool_]:
-        return np.array([one(int(a), float(dq2c[a] + b)) for a, b in zip(j, dd)], dtype=bool)
+        return np.array([stepwise_inside(zd, float(q2c[a]), float(dq2c[a] + b), xstar, ctx.lam)
+                         for a, b in zip(j, dd)], dtype=bool)
 
     return oracle
+
+
+def _fast_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
+    """Thresholds on the start's energy (:mod:`explorer.analysis.fast_roa`): O(1) a start."""
+    tab = ctx.fast
+    col = columns(tab, q2c, dq2c)
+    xstar = ctx.cycle.fixed_point
+
+    def oracle(j: Array, dd: Array) -> NDArray[np.bool_]:
+        out, mismatch = inside_batch(tab, col, xstar, ctx.lam, j, dd)
+        if mismatch:
+            raise ZeroDynamicsError(_MISMATCH.format(q2m=tab.zd.q2_minus))
+        return out
+
+    return oracle
+
+
+_MISMATCH = ("a step reaches another guard point than the impact-invariant q2 = {q2m:.6f}: the fast path does not "
+             "apply (use the brute-force method)")
 
 
 def region_of_attraction(gait: Gait, phase: float, *, range_: float = 0.01, intervals: int = 100,
@@ -427,6 +436,15 @@ def region_of_attraction(gait: Gait, phase: float, *, range_: float = 0.01, inte
     dq2c = np.full(len(offsets), dq2n)
     if method == "fast" and ctx._zd is None and report is not None:
         report(0.0, f"the hybrid zero dynamics of {gait.name}")
+    watched = progress is True or report is not None
+    if method == "fast" and not watched:  # the whole search compiled: no rounds to report
+        lower, upper, capped, evals, mismatch = search_columns(ctx.fast, columns(ctx.fast, q2c, dq2c),
+                                                               ctx.cycle.fixed_point, ctx.lam, -dq2c, FIRST_STEP,
+                                                               TOLERANCE, UPPER_CAP)
+        if mismatch:
+            raise ZeroDynamicsError(_MISMATCH.format(q2m=ctx.zd.q2_minus))
+        return RoAResult(gait.name, float(phase), method, offsets, lower, upper, capped, q2n, dq2n, evals,
+                         time.perf_counter() - t0)
     oracle = (_fast_oracle if method == "fast" else _brute_oracle)(ctx, q2c, dq2c)
     bar = None
     if progress is True:
