@@ -182,13 +182,32 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     c.add_argument("--seed", type=int, default=0, help="seed of the terrain and speed studies (default 0)")
     _output_arguments(c, "RoA-margin figure")
     c.set_defaults(analysis_handler=_compare)
-    r = ssub.add_parser("correlation", help="Pearson rho of coupling and RoA margin over a grid store (SPEC 6.3)")
+    r = ssub.add_parser("correlation", help="coupling against robustness over the gaits of a grid store (SPEC 6.3)",
+                        description="Per gait: Pearson's rho of c(t_k) and |tightest RoA bound at t_k| (and the "
+                        "signed variant, at K = 20 and at other RoA half-widths), the coupling figures (J_coup, "
+                        "mean and minimum of c) and the robustness figures (terrain steps before failure, RoA area "
+                        "and tightest bound per phase); across gaits, Pearson and Spearman of the one against the "
+                        "other. With --out: the tables and figures.")
     r.add_argument("--store", required=True, help="a grid result store (coupling-explorer study grid)")
-    r.add_argument("--objective", default="scot", help="which gaits of the store (default scot)")
-    r.add_argument("--instants", type=int, default=20, help="instants K per gait (default 20)")
-    r.add_argument("--intervals", type=int, default=20, help="RoA dq2_off intervals per instant (default 20)")
-    r.add_argument("--limit", type=int, help="use at most this many gaits")
-    _output_arguments(r, "heat map")
+    r.add_argument("--objective", default="scot", help="which gaits of the store, a comma list (default scot)")
+    r.add_argument("--instants", type=int, default=100, help="instants K per gait (default 100)")
+    r.add_argument("--coarse-instants", type=int, default=20, help="the second K, for comparison (default 20)")
+    r.add_argument("--intervals", type=int, default=100, help="RoA dq2_off intervals per instant (default 100)")
+    r.add_argument("--range", type=float, default=0.01, help="RoA dq2_off half-width in rad (default 0.01)")
+    r.add_argument("--ranges", default="0.005,0.02", help="other half-widths to recompute rho at (comma list)")
+    r.add_argument("--terrains", type=int, default=50, help="terrains per gait (default 50; 0: no terrain figure)")
+    r.add_argument("--steps", type=int, default=2000, help="steps per terrain (default 2000)")
+    r.add_argument("--sigma", type=float, default=0.12, help="terrain noise in cm (default 0.12)")
+    r.add_argument("--seed", type=int, default=0, help="seed of the terrains (default 0)")
+    r.add_argument("--limit", type=int, help="use at most this many gaits per objective")
+    r.add_argument("--stride", type=int, default=1,
+                   help="every N-th gait of the store (by speed, then step length): a subsample of the whole grid")
+    where = r.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="local worker processes (default: the number of CPUs)")
+    where.add_argument("--cluster", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
+    r.add_argument("--cache", help="keep each finished gait in this SQLite file; a re-run reuses it")
+    r.add_argument("--out", help="write gaits.csv, builtin.csv, across.csv, summary.json, rho.png, across.png here")
+    _output_arguments(r, "heat maps")
     r.set_defaults(analysis_handler=_correlation)
 
 
@@ -277,29 +296,58 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _correlation(args: argparse.Namespace) -> int:
+    import os
+    import sys
     from pathlib import Path
 
-    from .correlation import correlation_study, load_store_gaits, plot_correlation
+    from ..study.backends import BackendError, make_backend
+    from ..study.correlation import fmt, run_correlation, summarize, write_outputs
+    from ..study.store import StoreError
+    from .gait_figures import FigureSettings
 
-    if args.instants < 3:
-        raise UsageError(f"--instants must be >= 3, got {args.instants}")
-    _positive_int(args.intervals, "--intervals")
     if not Path(args.store).is_file():
         raise UsageError(f"--store {args.store}: no such file")
-    from ..study.store import StoreError
-
+    objectives = [o.strip() for o in args.objective.split(",") if o.strip()]
+    if not objectives:
+        raise UsageError("--objective needs at least one objective, e.g. scot or scot,torque2")
+    ranges = tuple(parse_range(args.ranges, "--ranges")) if args.ranges.strip() else ()
     try:
-        gaits = load_store_gaits(args.store, args.objective, args.limit)
+        settings = FigureSettings(instants=args.instants, intervals=args.intervals, range_=args.range,
+                                  coarse_instants=args.coarse_instants, ranges=ranges, terrains=args.terrains,
+                                  steps=args.steps, sigma_cm=args.sigma, seed=args.seed)
+    except (ValueError, TypeError) as exc:
+        raise UsageError(f"{exc}; see coupling-explorer study correlation --help") from None
+    if args.limit is not None and args.limit < 1:
+        raise UsageError(f"--limit must be >= 1, got {args.limit}")
+    _positive_int(args.stride, "--stride")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers} must be >= 1")
+    try:
+        backend = make_backend(workers=args.workers, cluster=args.cluster)
+    except BackendError as exc:
+        raise UsageError(str(exc)) from None
+    slots = backend.slots
+    threads = max(1, (os.cpu_count() or 1) // slots) if backend.name != "dask" else None
+    try:
+        study = run_correlation(args.store, objectives, settings, backend, limit=args.limit, stride=args.stride,
+                                cache=args.cache,
+                                progress=True, threads=threads, log=lambda m: print(m, file=sys.stderr))
     except StoreError as exc:
         raise UsageError(str(exc)) from None
-    if not gaits:
-        raise UsageError(f"the store {args.store} holds no solved {args.objective!r} gaits")
-    res = correlation_study(gaits, instants=args.instants, intervals=args.intervals, progress=True)
+    finally:
+        backend.close(cancel=False)
+    summary = write_outputs(study, args.out) if args.out else summarize(study)
     if args.plot:
-        plot_correlation(res, args.plot)
-    js = res.to_json()
-    _emit(args, js, f"{js['gaits']} gaits: mean rho {js['mean_rho']}, min rho {js['min_rho']}, "
-          f"{js['significant']} significant at p < 0.01 ({js['definition']})")
+        from .across import plot_rho_maps
+
+        plot_rho_maps(study.rows, args.plot)
+    lines = [f"{len(study.rows)} gaits ({len(study.failed)} without a closed-loop cycle) in {study.seconds:.1f} s"
+             f"{'; tables and figures in ' + str(args.out) if args.out else ''}"]
+    for e in summary["rho"]:
+        if e["rho"] in ("rho", "rho_signed"):
+            lines.append(f"{e['objective']}: {e['rho']} mean {fmt(e['mean'])}, min {fmt(e['min'])}, "
+                         f"{e['significant']} of {e['gaits']} significant at p < 0.01")
+    _emit(args, summary, "\n".join(lines) + f"\n({summary['definition']})")
     return 0
 
 

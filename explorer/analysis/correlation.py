@@ -28,10 +28,10 @@ from numpy.typing import NDArray
 from scipy.stats import pearsonr
 
 from ..gait import Gait
-from .roa import region_of_attraction, roa_context
+from .roa import RoAContext, region_of_attraction, roa_context
 
 __all__ = ["GaitCorrelation", "CorrelationResult", "gait_correlation", "correlation_study", "plot_correlation",
-           "SIGNIFICANCE", "load_store_gaits"]
+           "SIGNIFICANCE", "load_store_gaits", "coupling_profile"]
 
 Array = NDArray[np.float64]
 SIGNIFICANCE = 0.01
@@ -68,21 +68,28 @@ def _pearson(x: Array, y: Array) -> tuple[float, float]:
     return float(r.statistic), float(r.pvalue)
 
 
-def gait_correlation(gait: Gait, *, instants: int = 20, intervals: int = 20) -> GaitCorrelation:
-    """``rho`` for one gait (module docstring); ``intervals`` of the RoA's ``dq2_off`` grid per instant."""
-    if instants < 3:
-        raise ValueError(f"instants must be >= 3 for a correlation, got {instants}")
-    ctx = roa_context(gait)
-    phases = np.linspace(0.0, 100.0, instants)
+def coupling_profile(ctx: RoAContext) -> tuple[Array, Array]:
+    """``(t, c(t))`` densely along the closed-loop limit-cycle step of ``ctx`` (time since impact)."""
     from ..simulate import walk
 
-    w = walk(gait, 1, x0=ctx.cycle.fixed_point, dense=True, samples_per_step=2001)
+    w = walk(ctx.gait, 1, x0=ctx.cycle.fixed_point, dense=True, samples_per_step=2001)
     tr = w.trajectory
     assert tr is not None
-    frac = tr.t / tr.t[-1] * 100.0
-    coupling = np.interp(phases, frac, tr.coupling)
-    bound = np.array([region_of_attraction(gait, float(p), intervals=intervals, context=ctx).tightest_bound
-                      for p in phases])
+    return tr.t.copy(), tr.coupling.copy()
+
+
+def gait_correlation(gait: Gait, *, instants: int = 20, intervals: int = 20, range_: float = 0.01,
+                     context: RoAContext | None = None) -> GaitCorrelation:
+    """``rho`` for one gait (module docstring); ``intervals`` of the RoA's ``dq2_off`` grid over
+    ``[-range_, range_]`` rad per instant. ``context`` reuses the limit cycle and zero dynamics."""
+    if instants < 3:
+        raise ValueError(f"instants must be >= 3 for a correlation, got {instants}")
+    ctx = roa_context(gait) if context is None else context
+    phases = np.linspace(0.0, 100.0, instants)
+    t, c = coupling_profile(ctx)
+    coupling = np.interp(phases, t / t[-1] * 100.0, c)
+    bound = np.array([region_of_attraction(gait, float(p), range_=range_, intervals=intervals,
+                                           context=ctx).tightest_bound for p in phases])
     ok = np.isfinite(bound)
     rho, pv = _pearson(coupling[ok], np.abs(bound[ok]))
     rs, ps = _pearson(coupling[ok], bound[ok])
