@@ -8,10 +8,14 @@ the one number ``e``, taken over the grid points between the start and the guard
 - falls back: ``e + W_i <= 0`` at some point, i.e. ``e <= -min W`` (a range minimum);
 - normal force: ``F0_i + F1_i 2 (e + W_i) / I_i^2 < 0``, a lower bound on ``e`` where ``F1_i > 0`` and an
   upper bound where ``F1_i < 0`` (range maximum and minimum of the per-point bounds);
-- no heel strike within ``3 T``: the step time ``t(e) = sum w_i I_i / sqrt(2 (e + W_i))`` falls with ``e``;
-  it is bounded above and below from block sums of ``I`` and block extremes of ``W`` (a few hundred terms),
-  and summed point by point as the step kernel does only when the bounds straddle ``3 T`` (a start that
-  all but stalls).
+- no heel strike within ``3 T``: the step time ``t(e) = sum w_i I_i / sqrt(2 (e + W_i))`` falls with ``e``.
+  It is bounded, in order, by one term (the whole step at its smallest ``W``), by a parabola under ``W``
+  around mid-stance summed in closed form, and by blocks of :data:`BLOCK` points (``1 / sqrt(2 (e + W))`` is
+  convex in ``W``: Jensen's inequality at the block's ``I``-weighted mean below, the chord between its
+  extremes above), the block with the widest bracket summed exactly until the bounds clear ``3 T``; the
+  step kernel's own sum decides only within a relative 1e-9 of it. On these gaits the rule binds the
+  lower boundary (a start that nearly stalls at mid-stance takes longer than ``3 T`` before it would fall
+  back), so the refinement is where the remaining time goes.
 
 The range extremes come from suffix tables ending at the column's guard point, built once per gait and guard
 (:class:`FastTables`). After the first step the restricted map ``zeta+ -> lam (zeta+ + W(q2-) - W(q2+))`` is
@@ -194,12 +198,8 @@ def _time_exact(e: float, zeta0: float, rec: Array, q: Array, W: Array, I: Array
 @numba.njit(cache=True)
 def _time_ok(e: float, zeta0: float, rec: Array, q: Array, W: Array, I: Array, bI: Array, bWmin: Array,
              bWmax: Array, bWmean: Array, apex: Array, t_max: float) -> bool:
-    """Whether the step time :func:`_time_exact` is below ``t_max``, from bounds where they decide.
-
-    Each whole block of the step is bounded above and below by its sum of ``I`` over ``sqrt(2 (e + W))`` at
-    the block's smallest and largest ``W``; the block with the widest bracket is summed exactly until the
-    bounds are :data:`_TIME_MARGIN` clear of ``t_max`` (near a stall only the blocks around the apex are);
-    within the margin the step kernel's sum decides."""
+    """Whether the step time :func:`_time_exact` is below ``t_max``, from the bounds of the module docstring
+    where they are :data:`_TIME_MARGIN` clear of it; within the margin the step kernel's sum decides."""
     i0 = int(rec[_C_I0])
     ig = int(rec[_C_IG])
     a, b = i0 + 1, ig
