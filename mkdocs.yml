@@ -85,6 +85,7 @@ nav:
   - Results:
       - Feasibility of the speeds: feasibility.md
       - Reproduction: reproduction.md
+      - Coupling and robustness over the feasible grid: correlation.md
       - The quick report: reproduction/report.md
   - API reference:
       - derivations: api/derivations.md
