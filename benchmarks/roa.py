@@ -1,5 +1,6 @@
 """RoA benchmark: one phase, 101 offsets: the fast path (energy thresholds, the search compiled) against the
-previous fast path (the zero dynamics step by step in the Python search) and brute force (compiled walker).
+previous fast path (the zero dynamics step by step in the Python search, the baseline) and brute force
+(compiled walker).
 
     python benchmarks/roa.py [--gait NAME] [--phase 40] [--repeat 5] [--brute-intervals 10]
 

@@ -23,9 +23,9 @@ affine and contracts monotonically towards its fixed point, so the walk is insid
 post-impact energy is in the full-step interval; the convergence budget is then walked on the scalar map as
 the step-by-step oracle does. A start costs O(1) instead of O(grid points) (about 2e4 per step).
 
-The same decisions as the step-by-step oracle (:func:`stepwise_inside`) up to rounding in the normal-force
-bound (``F0 + F1 2 z / I^2 < 0`` against ``z < -F0 I^2 / (2 F1)``, a relative 1e-16 apart); the tests check
-both on scattered starts and against the compiled walker.
+The same decisions as the step-by-step oracle (``explorer.analysis.roa._stepwise_oracle``, the previous fast
+path) up to rounding in the normal-force bound (``F0 + F1 2 z / I^2 < 0`` against ``z < -F0 I^2 / (2 F1)``,
+a relative 1e-16 apart); the tests check both on scattered starts and against the compiled walker.
 
 :func:`search_columns` runs the RoA's grow-then-bisect search of :func:`explorer.analysis.roa._search` for
 every column and direction in compiled code, one key after the other (each key's search is independent, so
@@ -44,9 +44,9 @@ from numpy.typing import NDArray
 
 import explorer.generated.two_link as _tl
 
-from .zero_dynamics import STEP_OK, ZeroDynamics, _flat, _phi
+from .zero_dynamics import ZeroDynamics, _flat, _phi
 
-__all__ = ["FastTables", "fast_tables", "columns", "inside_batch", "search_columns", "stepwise_inside", "BLOCK"]
+__all__ = ["FastTables", "fast_tables", "columns", "inside_batch", "search_columns", "BLOCK"]
 
 Array = NDArray[np.float64]
 
@@ -419,27 +419,3 @@ def search_columns(tab: FastTables, col: Array, xstar: Array, lam: float, lo_cap
     lower, upper, capped, evals, mis = _search_kernel(col, np.asarray(lo_cap, dtype=np.float64), first, tol, cap_hi,
                                                       *_gait_args(tab, xstar, lam))
     return lower, upper, [bool(c) for c in capped], int(evals), bool(mis)
-
-
-def stepwise_inside(zd: ZeroDynamics, q2_0: float, dq2: float, xstar: Array, lam: float) -> bool:
-    """The reference decision, step by step: the zero dynamics' step kernel over every grid point, then the
-    convergence budget on the scalar map (what the fast oracle replaces)."""
-    if dq2 <= 0:
-        return False
-    c = zd.guard_for(q2_0)
-    if not math.isfinite(c):
-        return False
-    st, zm, _t = zd.step(q2_0, 0.5 * (zd.inertia(q2_0) * dq2) ** 2, c)
-    if st != STEP_OK:
-        return False
-    z_lo, z_hi = zd.full_step_interval
-    dWstep = zd.W_at(zd.q2_minus) - zd.W_at(zd.q2_plus)
-    I_plus = zd.inertia(zd.q2_plus)
-    dq_dist = abs(zd.q2_plus - xstar[1])
-    z = zd.lam * zm
-    d1 = max(dq_dist, abs(math.sqrt(2 * z) / I_plus - xstar[3]))
-    for _ in range(_budget(d1, lam)):
-        if not (z_lo < z <= z_hi):
-            return False
-        z = zd.lam * (z + dWstep)
-    return max(dq_dist, abs(math.sqrt(2 * z) / I_plus - xstar[3])) < 1e-4

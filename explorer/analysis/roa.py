@@ -49,8 +49,8 @@ from ..twolink_kernels import _GRF, _closed_loop, _mode, bezier_coefficients
 from ..twolink_kernels import hermite as _hermite
 from ..walker import NODE_COLUMNS, OK, REC_COLUMNS, walk_kernel
 from .constants import METHODS, PHASES
-from .fast_roa import FastTables, columns, fast_tables, inside_batch, search_columns, stepwise_inside
-from .zero_dynamics import ZeroDynamics, ZeroDynamicsError, zero_dynamics
+from .fast_roa import FastTables, columns, fast_tables, inside_batch, search_columns
+from .zero_dynamics import STEP_OK, ZeroDynamics, ZeroDynamicsError, zero_dynamics
 
 __all__ = ["PHASES", "TOLERANCE", "CONVERGED", "RoAResult", "RoAContext", "roa_context", "region_of_attraction",
            "plot_roa", "METHODS", "convergence_budget", "RoAProgress", "PROGRESS_PERIOD_S"]
@@ -375,12 +375,33 @@ def _brute_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
 
 
 def _stepwise_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
-    """The zero dynamics step by step (every grid point of the step): the reference of :func:`_fast_oracle`."""
-    zd, xstar = ctx.zd, ctx.cycle.fixed_point
+    """The zero dynamics step by step (every grid point of the step, then the budget on the scalar map): the
+    previous fast path, kept as the reference of :func:`_fast_oracle` and the benchmark's baseline."""
+    zd = ctx.zd
+    xstar = ctx.cycle.fixed_point
+    guards = np.array([zd.guard_for(float(a)) for a in q2c])
+    inertia = np.array([zd.inertia(float(a)) for a in q2c])
+    I_plus = zd.inertia(zd.q2_plus)
+    z_lo, z_hi = zd.full_step_interval
+    dWstep = zd.W_at(zd.q2_minus) - zd.W_at(zd.q2_plus)
+    dq_dist = abs(zd.q2_plus - xstar[1])
+
+    def one(j: int, dq2: float) -> bool:
+        if dq2 <= 0 or not math.isfinite(guards[j]):
+            return False
+        st, zm, _t = zd.step(float(q2c[j]), 0.5 * (inertia[j] * dq2) ** 2, float(guards[j]))
+        if st != STEP_OK:
+            return False
+        z = zd.lam * zm
+        d1 = max(dq_dist, abs(math.sqrt(2 * z) / I_plus - xstar[3]))
+        for _ in range(convergence_budget(d1, ctx.lam)):
+            if not (z_lo < z <= z_hi):
+                return False
+            z = zd.lam * (z + dWstep)
+        return max(dq_dist, abs(math.sqrt(2 * z) / I_plus - xstar[3])) < CONVERGED
 
     def oracle(j: Array, dd: Array) -> NDArray[np.bool_]:
-        return np.array([stepwise_inside(zd, float(q2c[a]), float(dq2c[a] + b), xstar, ctx.lam)
-                         for a, b in zip(j, dd)], dtype=bool)
+        return np.array([one(int(a), float(dq2c[a] + b)) for a, b in zip(j, dd)], dtype=bool)
 
     return oracle
 
