@@ -14,9 +14,16 @@
    Each tab is brought to the front before its slider moves, as a user switching tabs does: headless
    Chromium stacks its windows, and a window behind another gets about one frame a second.
 
+0. First start (``first_start``): ``coupling-explorer serve`` started as a new process with empty caches
+   (``COUPLING_EXPLORER_CACHE`` a new empty directory, ``NUMBA_CACHE_DIR`` unset): the seconds until the
+   server answers HTTP, until a page shows its first walk, until the biped walks in the 3D view (its hip
+   moves), and until the page shows the compiled closed-loop walk; then the same with the caches it
+   filled (warm).
+
 The machine's load is printed first: the browser figures depend on it (software WebGL, 2 cores).
 
-Run: ``python3 benchmarks/app.py`` (about 3 minutes).
+Run: ``python3 benchmarks/app.py`` (about 5 minutes: the first start compiles the walker), or
+``python3 benchmarks/app.py first-start`` for the first-start figures alone.
 """
 
 from __future__ import annotations
@@ -211,10 +218,105 @@ def five_tabs() -> None:
               f"{'kept' if moving else 'did NOT keep'} animating")
 
 
+def _biped_shown(page: Any) -> bool:
+    """Whether the first biped is in the page's 3D scene."""
+    return bool(page.evaluate("() => !!(window.__viserSceneTree?.getState() ?? {})['/world/biped0/hip']"))
+
+
+def start_once(cache: str, label: str) -> dict[str, float]:
+    """One start of ``coupling-explorer serve`` in a new process on ``cache``: seconds from the start to
+    the HTTP answer, the first walk on the page, the biped walking, and the compiled walker in use."""
+    from urllib.request import urlopen
+
+    from playwright.sync_api import sync_playwright
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = int(sock.getsockname()[1])
+    root = Path(__file__).resolve().parent.parent
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(COUPLING_EXPLORER_CACHE=cache, PYTHONPATH=str(root))
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "explorer", "serve", "--no-browser", "--port", str(port)],
+                            cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    out: dict[str, float] = {}
+    lines: list[str] = []
+
+    def read() -> None:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            lines.append(f"{time.perf_counter() - t0:6.1f} s  {line.rstrip()}")
+
+    import threading
+
+    threading.Thread(target=read, daemon=True).start()
+    try:
+        url = f"http://localhost:{port}"
+        while "http" not in out:
+            if proc.poll() is not None or time.perf_counter() - t0 > 300:
+                raise RuntimeError("the server did not start:\n" + "\n".join(lines))
+            try:
+                with urlopen(url, timeout=2) as r:
+                    if r.status == 200:
+                        out["http"] = time.perf_counter() - t0
+            except OSError:
+                time.sleep(0.1)
+        with sync_playwright() as p:
+            b = p.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
+            try:
+                page = b.new_page(viewport={"width": 1500, "height": 950})
+                page.goto(url)
+                page.get_by_text("walk #").first.wait_for(timeout=300_000)
+                out["first walk"] = time.perf_counter() - t0
+                phase = page.get_by_text("phase:").first
+                first = None
+                while "walking" not in out and time.perf_counter() - t0 < 300:  # the biped there, its phase moving
+                    text = phase.inner_text() if _biped_shown(page) else None
+                    if text and first is None:
+                        first = text
+                    elif text and text != first:
+                        out["walking"] = time.perf_counter() - t0
+                    page.wait_for_timeout(50)
+                shots = Path(__file__).resolve().parent.parent / "test-artifacts" / "app"
+                shots.mkdir(parents=True, exist_ok=True)
+                page.screenshot(path=str(shots / f"first-start-{label.split()[0]}.png"))
+                notice = page.get_by_text("Preparing:").all_inner_texts()
+                out["notice"] = 1.0 if notice else 0.0
+                print(f"  {label}: the page said {notice[0][:160] if notice else '(nothing: the walker was ready)'}",
+                      flush=True)
+                page.get_by_text("source: closed-loop simulation").first.wait_for(timeout=900_000)
+                out["compiled walker"] = time.perf_counter() - t0
+            finally:
+                b.close()
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    print(f"first start, {label}: server answered after {out['http']:.1f} s, first walk shown after "
+          f"{out['first walk']:.1f} s, biped walking after {out.get('walking', float('nan')):.1f} s, the compiled "
+          f"closed-loop walk after {out['compiled walker']:.1f} s")
+    for line in lines:
+        print(f"    {line}")
+    return out
+
+
+def first_start() -> None:
+    if not os.path.exists("/usr/bin/chromium"):
+        print("first start: skipped (/usr/bin/chromium is missing)")
+        return
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="explorer-first-start-") as cache:
+        start_once(cache, "empty caches")
+        start_once(cache, "warm caches (the same directory again)")
+
+
 if __name__ == "__main__":
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip() if shutil.which("uptime") \
         else f"load average {os.getloadavg()[0]:.1f}"
     print(f"{load} ({os.cpu_count()} cores)")
+    first_start()
+    if sys.argv[1:] == ["first-start"]:
+        sys.exit(0)
     server_latency()
     browser()
     five_tabs()

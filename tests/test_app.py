@@ -153,6 +153,39 @@ def test_plot_data_carries_a_cursor_at_the_sample(session):
         assert all(np.all(np.isfinite(a)) for a in data)  # uPlot autoscaling breaks on NaN
     steps = step_data(view)
     assert len(steps) == 3 and np.all(np.isfinite(np.concatenate(steps)))
+    assert steps[0][0] == 1.0 and np.all(np.diff(steps[0]) == 1.0)  # steps counted from 1, as the text does
+
+
+def test_every_plot_has_axis_labels_with_units_and_room_for_signed_values():
+    from explorer.app.plots import STEP_AXES, Y_AXIS_PX, time_axes
+
+    for spec in PLOTS:
+        x, y = time_axes(spec)
+        assert x["label"] == "t (s)"
+        assert "(" in y["label"] and y["label"].endswith(")") and y["size"] >= Y_AXIS_PX
+    assert {PLOTS[i].key: PLOTS[i].unit for i in range(len(PLOTS))}["s"].startswith("s (√kg")
+    x, jc, scot = STEP_AXES
+    assert x["incrs"][0] == 1  # integer ticks on the step axis
+    assert jc["scale"] != scot["scale"] and scot["side"] == 1  # J_coup and SCOT on axes of their own
+
+
+def test_a_longer_compared_walk_is_not_cut_at_the_first_ones_end(session):
+    from explorer.app.plots import cursor_index, time_grid
+
+    s, _ = session
+    s.set_setting(steps=2)
+    short = s.view
+    s.set_setting(steps=5)
+    long = s.view
+    grid = time_grid(short, long)
+    assert grid[-1] == long.t[-1] and np.all(np.diff(grid) >= 0)
+    data = plot_data(PLOTS[0], short, 0, long)
+    assert all(len(a) == len(grid) for a in data)
+    np.testing.assert_allclose(data[2], long.coupling[np.searchsorted(long.t, grid, side="left").clip(0, len(long.t) - 1)],
+                               atol=1e-12)
+    k = cursor_index(short, 0.9 * long.duration, long)
+    assert grid[k] <= 0.9 * long.duration < grid[k + 1]
+    assert time_grid(long, short) is long.t
 
 
 def test_gait_file_download_round_trips_and_bad_uploads_are_refused(session):
@@ -161,8 +194,8 @@ def test_gait_file_download_round_trips_and_bad_uploads_are_refused(session):
     assert name == "passive-0.05.json"
     data = json.loads(content)
     data["name"] = "uploaded"
-    assert s.upload("mine.json", json.dumps(data).encode()) == "uploaded"
-    assert s.gait_name == "uploaded" and rec.gaits[-1][1] == "uploaded"
+    assert s.upload("mine.json", json.dumps(data).encode()) == "uploaded (uploaded)"
+    assert s.gait_name == "uploaded (uploaded)" and rec.gaits[-1][1] == "uploaded (uploaded)"
     assert s.upload("bad.json", b"{not json") is None
     assert "upload refused" in rec.messages[-1][0] and "not valid JSON" in rec.messages[-1][0]
     data["solver"]["success"] = False
@@ -174,11 +207,23 @@ def test_gait_file_download_round_trips_and_bad_uploads_are_refused(session):
     assert "UTF-8" in rec.messages[-1][0]
 
 
-def test_uploaded_names_do_not_clash(passive):
+def test_own_gaits_are_named_with_their_origin_and_do_not_clash(passive):
+    """An optimised or uploaded gait carries its origin in its name (an optimised "scot-0.5" looked like
+    a duplicate of the built-in "scot-0.50"), numbered when the name is taken."""
     cat = GaitCatalog()
     text = gait_text(passive).encode()
-    assert cat.add_upload("a.json", text) == "passive-0.05 (2)"
-    assert cat.names().count("passive-0.05 (2)") == 1
+    assert cat.add_upload("a.json", text) == "passive-0.05 (uploaded)"
+    assert cat.add_upload("a.json", text) == "passive-0.05 (uploaded 2)"
+    assert cat.add(passive) == "passive-0.05 (optimised)"
+    names = cat.names()
+    assert len(names) == len(set(names))
+    shipped = [n for n in names if "(" not in n]
+    assert all(not n.startswith(tuple(b.split("-")[0] + "-" for b in shipped)) or "(" in n for n in names[len(shipped):])
+
+
+def test_the_passive_gaits_source_says_it_is_the_passive_limit_cycle(session):
+    s, _ = session
+    assert "passive limit cycle" in s.view.source and "near zero" in s.view.source
 
 
 def test_derivation_panel_is_mathml_and_code_downloads_are_zips():
@@ -388,7 +433,7 @@ def test_the_scene_is_lit_cheaply_and_keeps_its_nodes_across_walks(session):
                for kind, _, props in fake.added if kind in ("cylinder", "icosphere", "box"))
     first = len(fake.added)
     assert first - lights == 5 + 1 + 1  # biped, ground slab, footprints
-    slab = next(n for n in scene._ground[0] if n.name == "/ground0/slab")
+    slab = next(n for n in scene._ground[0] if n.name == "/world/ground0/slab")
     before = slab.dimensions
     scene.build([s.set_param("mH", 13.0)])
     assert len(fake.added) == first and not fake.removed  # moved and resized, not rebuilt
@@ -397,15 +442,70 @@ def test_the_scene_is_lit_cheaply_and_keeps_its_nodes_across_walks(session):
     assert sorted(k for k, _, _ in fake.added[first:]) == ["cylinder", "cylinder", "icosphere", "icosphere", "icosphere"]
     s.set_compare("passive-0.05")
     scene.build(s.views())
-    assert any(name.startswith("/biped1/") for _, name, _ in fake.added)
+    assert any(name.startswith("/world/biped1/") for _, name, _ in fake.added)
     s.set_compare(None)
     scene.build(s.views())
-    assert {n for n in fake.removed if n.startswith(("/biped1/", "/ground1/"))} == {
-        name for _, name, _ in fake.added if name.startswith(("/biped1/", "/ground1/"))}
+    assert {n for n in fake.removed if n.startswith(("/world/biped1/", "/world/ground1/"))} == {
+        name for _, name, _ in fake.added if name.startswith(("/world/biped1/", "/world/ground1/"))}
     s.set_setting(terrain_sigma_cm=0.5, seed=1)  # rough terrain: steps instead of the slab
     scene.build(s.views())
-    assert "/ground0/slab" in fake.removed and any("/ground0/step" in name for _, name, _ in fake.added)
+    assert "/world/ground0/slab" in fake.removed and any("/world/ground0/step" in name for _, name, _ in fake.added)
     s.set_setting(terrain_sigma_cm=0.0, steps=3)  # flat again, fewer footprints: new footprints
     scene.build(s.views())
-    prints = next(n for n in scene._ground[0] if n.name == "/ground0/footprints")
+    prints = next(n for n in scene._ground[0] if n.name == "/world/ground0/footprints")
     assert prints.points.shape == (3, 3)
+
+
+class FakeJob:
+    """Stands for :class:`explorer.app.jobs.Job`: ends at once with a given result."""
+
+    result: dict = {}
+
+    def __init__(self, name, target, args, *, on_progress=None, on_done=None):
+        self.name, self.outcome = name, None
+        on_progress(0.5, "half way")
+        self.outcome = JobOutcome(name, "done", "", FakeJob.result, 21.9)
+        on_done(self.outcome)
+
+    running = property(lambda self: self.outcome is None)
+
+
+def test_a_failed_optimisation_is_reported_as_failed_and_adds_no_gait(session, monkeypatch):
+    """The worker finished, but IPOPT did not converge: the job's outcome is "failed" with the reason (it
+    read "optimise: done after 21.9 s"), and no gait joins the list."""
+    from explorer.app import session as session_module
+
+    s, rec = session
+    monkeypatch.setattr(session_module, "Job", FakeJob)
+    FakeJob.result = {"success": False, "status": "Infeasible_Problem_Detected", "message": "no gait at that speed",
+                      "gait": None}
+    names = s.catalog.names()
+    assert s.start_optimise(speed=0.5, step_length=None, objective="scot")
+    outcome = rec.outcomes[-1]
+    assert outcome.status == "failed" and "Infeasible_Problem_Detected" in outcome.message
+    assert s.catalog.names() == names and not rec.gaits
+    assert rec.messages[-1][1] and "optimisation failed" in rec.messages[-1][0]
+
+
+def test_the_optimise_bar_moves_during_a_solve(monkeypatch):
+    """Within one IPOPT attempt the reported fraction rises with the iterations (it counted attempts only,
+    and sat at 0 % through a whole solve); it stays below the next attempt's start."""
+    from explorer.app import workers
+
+    def fake_optimize_gait(*, speed, step_length, objective, progress):
+        for attempt in (1, 2):
+            for iteration in range(0, 300, 10):
+                progress(attempt, 2, "guess", iteration, 1.0)
+
+        class Res:
+            success, status, message, iterations, solve_time_s, gait = False, "x", "y", 0, 0.0, None
+        return Res()
+
+    monkeypatch.setattr(workers, "optimiser", lambda: fake_optimize_gait)
+    monkeypatch.setattr(workers, "PROGRESS_PERIOD_S", 0.0)
+    got: list[tuple[float, str]] = []
+    workers.optimise({"speed": 0.5, "step_length": None, "objective": "scot"}, lambda f, t: got.append((f, t)))
+    first = [f for f, t in got if "attempt 1 of" in t]
+    second = [f for f, t in got if "attempt 2 of" in t]
+    assert len(first) > 10 and all(a < b for a, b in zip(first, first[1:])), first
+    assert 0.3 < first[-1] < 0.5 <= second[0]

@@ -96,7 +96,7 @@ def test_page_loads_with_its_controls_and_a_slider_updates_the_plots(page):
     page.get_by_role("button", name="Play").wait_for()
     _shot(page, "01-loaded")
     canvas = page.locator("canvas").nth(1)  # the first uPlot (canvas 0 is the 3D view)
-    slab = "window.__viserSceneTree.getState()['/ground0/slab'].message.props.dimensions[0]"
+    slab = "window.__viserSceneTree.getState()['/world/ground0/slab'].message.props.dimensions[0]"
     before, n0, length = canvas.screenshot(), _walk_number(page), page.evaluate(slab)
     page.get_by_role("tab", name="Model").click()
     assert page.evaluate("window.__latency.arm()")

@@ -5,9 +5,13 @@ the 3D scene waits for the next 3D frame (viser's client, ``messageQueue.ts``)."
 
 from __future__ import annotations
 
+import logging
 import socket
 import threading
 import time
+import urllib.error
+import urllib.request
+import warnings
 
 import pytest
 
@@ -78,6 +82,7 @@ def connected():
     from explorer.app.server import ExplorerServer
 
     app = ExplorerServer("127.0.0.1", _free_port(), gait="passive-0.05")
+    assert app.readiness.walker.wait(600), app.readiness.preparing()  # the compiled walker, from the cache
     wire = Wire(f"ws://127.0.0.1:{app.port}")
     deadline = time.time() + 60
     while not app.clients and time.time() < deadline:
@@ -128,7 +133,7 @@ def test_a_new_walks_plots_leave_before_and_apart_from_the_scene(connected, play
         assert not [m["type"] for m in window if _is_scene(m)], "the plots waited in a window with scene messages"
 
     def scene_after():
-        return [t for t, w in wire.since(t_data + 1e-9) if any(m.get("name", "").startswith("/ground0") for m in w)]
+        return [t for t, w in wire.since(t_data + 1e-9) if any(m.get("name", "").startswith("/world/ground0") for m in w)]
 
     _wait(lambda: bool(scene_after()), timeout=5.0)  # the scene (the ground under the new footholds) follows
     adds = [m["type"] for _, w in wire.since(t0) for m in w if m["type"].endswith(("CylinderMessage",
@@ -180,3 +185,173 @@ def test_an_roa_jobs_progress_reaches_the_page_while_it_runs(connected):
     assert all(a < b for (_, a), (_, b) in zip(inner, inner[1:])), inner
     assert inner[-1][0] - inner[0][0] >= 0.15, "the progress reached the page in one burst"
     assert any("round" in text and "starts so far" in text for t, text in updates(line, "_markdown") if t < t_end)
+
+
+def _status(url: str) -> int:
+    try:
+        with urllib.request.urlopen(url, timeout=10) as r:
+            return int(r.status)
+    except urllib.error.HTTPError as exc:
+        return int(exc.code)
+
+
+def _updates(wire: Wire, t0: float, uuid: str, prop: str) -> list:
+    return [m["updates"][prop] for _, w in wire.since(t0) for m in w
+            if m["type"] == "GuiUpdateMessage" and m["uuid"] == uuid and prop in m["updates"]]
+
+
+def test_a_long_address_gets_414_and_junk_messages_are_logged_in_one_line(connected, caplog, capfd):
+    """A 5,000-character address is answered 414 (it was a 500 from the static handler), a missing page
+    404; messages that are not viser's end their connection with one log line each, no traceback."""
+    import viser
+
+    app, ui, wire = connected
+    base = f"http://127.0.0.1:{app.port}"
+    assert _status(base + "/" + "a" * 5000) == 414
+    assert _status(base + "/no/such/page.js") == 404
+    assert _status(base + "/") == 200
+    caplog.set_level(logging.INFO)
+    junk = [b"\x00\xffnot msgpack at all", msgspec.msgpack.encode({"type": "NoSuchMessage"}),
+            msgspec.msgpack.encode({"type": "GuiUpdateMessage", "uuid": 5}), "a text frame"]
+    for message in junk:
+        ws = ws_client.connect(f"ws://127.0.0.1:{app.port}", subprotocols=[f"viser-v{viser.__version__}"])
+        ws.send(message)
+        deadline = time.time() + 5
+        try:
+            while time.time() < deadline:
+                ws.recv(timeout=0.5)
+        except Exception:  # closed by the server (or nothing more to read)
+            pass
+        ws.close()
+    time.sleep(0.5)
+    err = capfd.readouterr().err
+    assert "Traceback" not in err, err[-2000:]
+    records = [r for r in caplog.records if r.name.startswith(("websockets", "asyncio"))]
+    assert records, "the junk was not logged at all"
+    for r in records:
+        assert r.exc_info is None and "\n" not in r.getMessage(), r.getMessage()
+    assert _status(base + "/") == 200 and ui.session.view is not None  # the server and the first tab go on
+
+
+def test_compare_with_keeps_the_plots_in_the_plots_panel(connected):
+    """Switching a comparison on or off rebuilds the plots inside the right panel's Plots tab (they moved
+    to the bottom of the control panel, and "(none)" did not bring them back)."""
+    app, ui, wire = connected
+    ui.session.clock.playing = False
+    other = ui.session.catalog.names()[0]
+    for value in (other, "(none)"):
+        t0 = time.perf_counter()
+        wire.send({"type": "GuiUpdateMessage", "uuid": ui.compare._impl.uuid, "updates": {"value": value}})
+        _wait(lambda: len([m for _, w in wire.since(t0) for m in w if m["type"] == "GuiUplotMessage"]) >= 8)
+        made = [m for _, w in wire.since(t0) for m in w if m["type"] == "GuiUplotMessage"]
+        assert {m["container_uuid"] for m in made} == {ui.plots_tab._id}, value
+        assert (ui.session.compare_view is None) == (value == "(none)")
+
+
+def test_a_number_outside_the_slider_is_clamped_and_a_refused_one_reset(connected):
+    """mH = 0.1 (the slider starts at 1 kg) walks with 1 kg and the box shows 1; L = 0.5 with Lc = 0.9
+    (Lc > L) is refused and the L box goes back to the value in use."""
+    app, ui, wire = connected
+    ui.session.clock.playing = False
+    mH, L, Lc = ui.params["mH"], ui.params["L"], ui.params["Lc"]
+    t0 = _move_slider(wire, mH, 0.1)
+    _wait(lambda: ui.session.settings.params.get("mH") == 1.0)
+    _wait(lambda: 1.0 in _updates(wire, t0, mH._impl.uuid, "value"))
+    assert mH.value == 1.0
+    _move_slider(wire, mH, 10.0)
+    _wait(lambda: ui.session.settings.params.get("mH") == 10.0)
+    _move_slider(wire, Lc, 0.9)
+    _wait(lambda: ui.session.settings.params.get("Lc") == 0.9)
+    t1 = _move_slider(wire, L, 0.5)
+    _wait(lambda: ui.session.settings.params.get("L", 1.0) == 1.0 and 1.0 in _updates(wire, t1, L._impl.uuid, "value"))
+    assert L.value == 1.0 and "Lc" in ui.error.content
+    _move_slider(wire, Lc, 0.5)
+    _wait(lambda: ui.session.settings.params.get("Lc") == 0.5)
+
+
+def test_a_fall_stops_the_animation_and_turns_the_biped_red(connected):
+    """A walk that falls: at its end the legs turn red, the animation stops there (no loop back to the
+    start) and the phase line says it fell; the phase never reads below 0 %."""
+    app, ui, wire = connected
+    s = ui.session
+    view = s.set_setting(mismatch_pct=-30.0, terrain_sigma_cm=1.0, seed=0, steps=8)
+    try:
+        assert view is not None and view.fell
+        time.sleep(0.3)
+        t0 = time.perf_counter()
+        s.clock.t = max(0.0, view.duration - 0.3)
+        s.clock.playing = True
+        _wait(lambda: s.stopped_at_fall)
+        _wait(lambda: ui.scene.fallen(0))
+        assert not s.clock.playing and s.clock.t == view.duration
+        time.sleep(0.5)
+        assert s.clock.t == view.duration, "the animation looped after the fall"
+        phase = _updates(wire, t0, ui.phase._impl.uuid, "_markdown")
+        assert phase and "FELL in step" in phase[-1], phase
+        red = [m for _, w in wire.since(t0) for m in w if m["type"] == "SceneNodeUpdateMessage"
+               and m["name"] == "/world/biped0/stance" and "color" in m["updates"]]
+        assert red and tuple(red[-1]["updates"]["color"]) == (215, 25, 25), red
+        assert all("-" not in text.split("%")[0] for text in phase)
+    finally:
+        s.set_setting(mismatch_pct=0.0, terrain_sigma_cm=0.0, steps=8)
+        s.stopped_at_fall = False
+        s.clock.playing = False
+
+
+def test_a_closed_tab_gets_no_more_messages_queued(connected):
+    """After a tab closes, its animation moves no scene node for it (viser warned "Queued a ... on a
+    closed connection" for each tab closed while animating)."""
+    app, ui, wire = connected
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        before = set(app.clients)
+        other = Wire(f"ws://127.0.0.1:{app.port}")
+        _wait(lambda: len(set(app.clients) - before) == 1, timeout=30)
+        new = app.clients[next(iter(set(app.clients) - before))]
+        new.session.clock.playing = True
+        time.sleep(0.5)
+        other.close()
+        _wait(lambda: new.client.client_id not in app.clients)
+        time.sleep(0.5)
+    closed = [str(w.message) for w in caught if "closed connection" in str(w.message)]
+    assert not closed, closed
+
+
+def test_several_tabs_at_once_on_an_empty_cache_derive_the_model_once_off_their_threads(tmp_path, monkeypatch):
+    """Three tabs connecting at once to a new server on an empty derivation cache: the model is derived
+    once, by the server's background preparation, not on a client's thread (SymPy is not thread-safe:
+    two tabs deriving at once died with RecursionError); every tab walks and gets the equations."""
+    import derivations
+    from explorer.app import derivation
+    from explorer.app.server import ExplorerServer
+
+    monkeypatch.setenv("COUPLING_EXPLORER_CACHE", str(tmp_path))  # the compiled walker's cache stays
+    derivation._derivation_html.cache_clear()
+    derivation._derivation.cache_clear()
+    derivation._BUILT.clear()
+    calls: list[str] = []
+    real = derivations.derive
+
+    def spy(model, **kwargs):
+        calls.append(threading.current_thread().name)
+        return real(model, **kwargs)
+
+    monkeypatch.setattr(derivations, "derive", spy)
+    app = ExplorerServer("127.0.0.1", _free_port(), animate=False)
+    wires: list[Wire] = []
+    try:
+        threads = [threading.Thread(target=lambda: wires.append(Wire(f"ws://127.0.0.1:{app.port}"))) for _ in range(3)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(30)
+        _wait(lambda: len(app.clients) == 3, timeout=60)
+        assert app.readiness.derivation.wait(300)
+        _wait(lambda: all("<math" in ui.derivation.content for ui in list(app.clients.values())), timeout=30)
+        assert calls == ["explorer-warmup"], calls
+        assert all(ui.session.view is not None for ui in app.clients.values())
+        assert any(path.name.startswith("two-link") for path in tmp_path.iterdir())  # derived, not found
+    finally:
+        for w in wires:
+            w.close()
+        app.stop()

@@ -51,11 +51,12 @@ class GaitCatalog:
             return shared_gait(name)
         raise GaitError(f"no gait named {name!r}")
 
-    def add(self, gait: Gait) -> str:
-        """Add a session gait; a clashing name gets a numbered suffix. Returns the name used."""
-        name, k = gait.name, 2
+    def add(self, gait: Gait, origin: str = "optimised") -> str:
+        """Add a session gait, named with its origin (``scot-0.5 (optimised)``: not to be mistaken for a
+        built-in ``scot-0.50``); a clashing name gets a number (``(optimised 2)``). Returns the name used."""
+        name, k = f"{gait.name} ({origin})", 2
         while name in self.names():
-            name, k = f"{gait.name} ({k})", k + 1
+            name, k = f"{gait.name} ({origin} {k})", k + 1
         if name != gait.name:
             from dataclasses import replace
 
@@ -74,4 +75,4 @@ class GaitCatalog:
         gait = parse_gait_text(text, source=filename or "upload")
         if gait.model != "two-link":
             raise GaitError(f"{filename}: the app walks the two-link model, this gait is for {gait.model!r}")
-        return self.add(gait)
+        return self.add(gait, "uploaded")

@@ -1,17 +1,23 @@
 """The derivation panel: the current model's equations as MathML (rendered natively by the browser;
-nothing is fetched), and the generated code of each language as downloadable files."""
+nothing is fetched), and the generated code of each language as downloadable files.
+
+SymPy is not thread-safe (two tabs deriving at once on an empty cache died with ``RecursionError``
+inside ``expand``): every SymPy call of the app goes through :data:`SYMPY_LOCK`, and the server
+builds the panel once, in the background (:mod:`.warmup`), not on a client's thread."""
 
 from __future__ import annotations
 
 import html
 import io
+import threading
 import zipfile
 from functools import lru_cache
 from typing import Any
 
-__all__ = ["derivation_html", "code_archive", "LANGS"]
+__all__ = ["derivation_html", "code_archive", "LANGS", "SYMPY_LOCK", "derivation_cached"]
 
 LANGS = ("numpy", "c", "casadi", "octave")
+SYMPY_LOCK = threading.RLock()
 
 
 @lru_cache(maxsize=8)
@@ -49,9 +55,23 @@ def _eq(lhs: str, expr: Any) -> str:
             f"{body}</mrow></math></div>")
 
 
-@lru_cache(maxsize=8)
 def derivation_html(model_name: str = "two-link") -> str:
-    """HTML (MathML inside) of ``M, Y, Yp, w, s, ds/dt`` and the ``B`` coefficients of the model."""
+    """HTML (MathML inside) of ``M, Y, Yp, w, s, ds/dt`` and the ``B`` coefficients of the model
+    (built once per model and process, one thread at a time)."""
+    with SYMPY_LOCK:
+        return _derivation_html(model_name)
+
+
+def derivation_cached(model_name: str = "two-link") -> bool:
+    """Whether :func:`derivation_html` of this model is built already (it returns at once)."""
+    return model_name in _BUILT
+
+
+_BUILT: set[str] = set()
+
+
+@lru_cache(maxsize=8)
+def _derivation_html(model_name: str) -> str:
     import sympy as sp
 
     d = _derivation(model_name)
@@ -87,6 +107,7 @@ def derivation_html(model_name: str = "two-link") -> str:
         rhs -= B["B5"] if nb == 1 else sp.Symbol(f"B5_{b + 1}")
         parts.append(_eq(f"ds{b + 1}/dt", rhs))
     parts.append("<p>Coupling: the bilinear term s w B3 (terms with a zero coefficient are left out).</p></div>")
+    _BUILT.add(model_name)
     return "".join(parts)
 
 
@@ -97,7 +118,8 @@ def code_archive(model_name: str, lang: str) -> bytes:
         raise ValueError(f"unknown language {lang!r}; one of {', '.join(LANGS)}")
     from derivations.codegen import export_files
 
-    files = export_files(_derivation(model_name), lang)
+    with SYMPY_LOCK:
+        files = export_files(_derivation(model_name), lang)
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
         for name in sorted(files):

@@ -7,6 +7,7 @@ resampled on the first walk's time grid.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -16,28 +17,38 @@ from numpy.typing import NDArray
 
 from .views import WalkView
 
-__all__ = ["Plots", "PlotSpec", "PLOTS", "plot_data", "step_data"]
+__all__ = ["Plots", "PlotSpec", "PLOTS", "plot_data", "step_data", "time_grid", "cursor_index", "STEP_AXES"]
 
 Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
 class PlotSpec:
+    """One time plot: its title, the :class:`WalkView` fields drawn, their legend labels, and the y
+    axis's label with its unit."""
+
     key: str
     title: str
     fields: tuple[str, ...]
     labels: tuple[str, ...]
+    unit: str
 
 
+# Units: s and w are velocities in the M-orthonormal frame, sqrt(kg) m/s (|dq|_M = sqrt(dq^T M dq) has the
+# unit of sqrt(kinetic energy)); B3 is a connection coefficient, 1/(sqrt(kg) m), so that s w B3 is ds/dt's unit
+# sqrt(kg) m/s^2 and its integral over a step is a velocity change, sqrt(kg) m/s.
+V = "√kg·m/s"
 PLOTS = (
-    PlotSpec("coupling", "coupling s w B3 (1/s^2)", ("coupling",), ("s w B3",)),
-    PlotSpec("s", "s: uncontrolled velocity", ("s",), ("s",)),
-    PlotSpec("w", "w: controlled velocity", ("w",), ("w",)),
-    PlotSpec("B3", "B3(q)", ("B3",), ("B3",)),
-    PlotSpec("u", "hip torque u (N m)", ("u",), ("u",)),
-    PlotSpec("forces", "ground force (N)", ("Fn", "Ft"), ("Fn", "Ft")),
-    PlotSpec("integral", "integral of s w B3 over the step", ("coupling_integral",), ("int s w B3 dt",)),
+    PlotSpec("coupling", "coupling s w B3", ("coupling",), ("s w B3",), "s w B3 (√kg·m/s²)"),
+    PlotSpec("s", "s: uncontrolled velocity", ("s",), ("s",), f"s ({V})"),
+    PlotSpec("w", "w: controlled velocity", ("w",), ("w",), f"w ({V})"),
+    PlotSpec("B3", "B3(q): the coupling coefficient", ("B3",), ("B3",), "B3 (1/(√kg·m))"),
+    PlotSpec("u", "hip torque u", ("u",), ("u",), "u (N m)"),
+    PlotSpec("forces", "ground force", ("Fn", "Ft"), ("Fn", "Ft"), "force (N)"),
+    PlotSpec("integral", "integral of s w B3 over the step", ("coupling_integral",), ("∫ s w B3 dt",),
+             f"∫ s w B3 dt ({V})"),
 )
+Y_AXIS_PX = 72  # room for the y axis's values ("-0.0050" with its minus sign)
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd")
 COMPARE_COLOR = "#ff7f0e"
 
@@ -51,23 +62,41 @@ def _cursor(n: int, k: int) -> Array:
     return out
 
 
+def time_grid(view: WalkView, other: WalkView | None = None) -> Array:
+    """The plots' time axis: the first walk's samples, then the compared walk's beyond the first's end (a
+    longer compared walk is not cut)."""
+    if other is None or other.duration <= view.duration:
+        return view.t
+    return np.concatenate([view.t, other.t[other.t > view.duration]])
+
+
+def cursor_index(view: WalkView, time: float, other: WalkView | None = None) -> int:
+    """The sample of :func:`time_grid` at or before ``time`` (the animation's clock)."""
+    grid = time_grid(view, other)
+    k = int(np.searchsorted(view.t, time, side="right")) - 1
+    if time > view.duration and len(grid) > len(view.t):
+        k = len(view.t) - 1 + int(np.searchsorted(grid[len(view.t):], time, side="right"))
+    return min(max(k, 0), len(grid) - 1)
+
+
 def plot_data(spec: PlotSpec, view: WalkView, cursor: int, other: WalkView | None = None) -> tuple[Array, ...]:
-    """``(t, series..., [B series...], cursor)`` for one plot; the cursor marks sample ``cursor``."""
-    t = view.t
-    ys = [np.asarray(getattr(view, f), dtype=float) for f in spec.fields]
+    """``(t, series..., [B series...], cursor)`` for one plot on :func:`time_grid`; the cursor marks sample
+    ``cursor`` of that grid. A walk that ended (or fell) before the grid's end is held at its last value."""
+    t = time_grid(view, other)
+    ys = [np.interp(t, view.t, np.asarray(getattr(view, f), dtype=float)) if len(t) > len(view.t)
+          else np.asarray(getattr(view, f), dtype=float) for f in spec.fields]
     extra = []
     if other is not None:
         for f in spec.fields:
-            yb = np.interp(t, other.t, np.asarray(getattr(other, f), dtype=float))
-            extra.append(yb)  # held at B's last value after B's walk ends
+            extra.append(np.interp(t, other.t, np.asarray(getattr(other, f), dtype=float)))
     return (t, *ys, *extra, _cursor(len(t), cursor))
 
 
 def step_data(view: WalkView, other: WalkView | None = None) -> tuple[Array, ...]:
-    """Per step: ``(index, J_coup, SCOT[, B's J_coup, B's SCOT])`` (the shorter walk's last value repeated
-    to the longer walk's length; zeros for a walk with no completed step)."""
+    """Per step: ``(step number from 1, J_coup, SCOT[, B's J_coup, B's SCOT])`` (the shorter walk's last value
+    repeated to the longer walk's length; zeros for a walk with no completed step)."""
     n = max(view.steps_completed, other.steps_completed if other else 0, 2)
-    idx = np.arange(n, dtype=float)
+    idx = np.arange(1, n + 1, dtype=float)
 
     def pad(a: Array) -> Array:
         out = np.full(n, float(a[-1]) if len(a) else 0.0)
@@ -80,22 +109,41 @@ def step_data(view: WalkView, other: WalkView | None = None) -> tuple[Array, ...
     return tuple(cols)
 
 
-def _series(labels: Sequence[str], compare: bool, x_label: str, cursor: bool = True) -> tuple[dict[str, Any], ...]:
+def _series(labels: Sequence[str], compare: bool, x_label: str, cursor: bool = True,
+            scales: Sequence[str] | None = None) -> tuple[dict[str, Any], ...]:
     out: list[dict[str, Any]] = [{"label": x_label}]
-    out += [{"label": lab, "stroke": COLORS[i % len(COLORS)], "width": 1.5} for i, lab in enumerate(labels)]
+
+    def scale(i: int) -> dict[str, Any]:
+        return {"scale": scales[i]} if scales else {}
+
+    out += [{"label": lab, "stroke": COLORS[i % len(COLORS)], "width": 1.5, **scale(i)} for i, lab in enumerate(labels)]
     if compare:
-        out += [{"label": f"B: {lab}", "stroke": COMPARE_COLOR, "width": 1.5, "dash": [6, 3]} for lab in labels]
+        out += [{"label": f"B: {lab}", "stroke": COMPARE_COLOR if i == 0 else "#8c564b", "width": 1.5,
+                 "dash": [6, 3], **scale(i)} for i, lab in enumerate(labels)]
     if cursor:
         out.append({"label": "now", "scale": "cursor", "stroke": "rgba(0,0,0,0.55)", "width": 1,
                     "points": {"show": False}})
     return tuple(out)
 
 
-class Plots:
-    """The uPlot handles of one client (created in the current GUI container)."""
+def time_axes(spec: PlotSpec) -> tuple[dict[str, Any], ...]:
+    """x axis ``t (s)``; y axis with the plot's label and unit, wide enough for signed values."""
+    return ({"label": "t (s)"}, {"label": spec.unit, "size": Y_AXIS_PX})
 
-    def __init__(self, gui: Any, view: WalkView) -> None:
+
+STEP_AXES = ({"label": "step (from 1)", "incrs": (1, 2, 5, 10)},
+             {"label": "J_coup (√kg·m/s)", "scale": "jc", "size": Y_AXIS_PX, "stroke": COLORS[0]},
+             {"label": "SCOT (dimensionless)", "scale": "scot", "side": 1, "size": Y_AXIS_PX, "stroke": COLORS[1],
+              "grid": {"show": False}})
+
+
+class Plots:
+    """The uPlot handles of one client, created in the GUI container ``container`` (the right panel's
+    *Plots* tab: a comparison switched on or off rebuilds them there, not wherever the GUI is adding)."""
+
+    def __init__(self, gui: Any, view: WalkView, container: Any = None) -> None:
         self._gui = gui
+        self._container = container
         self._handles: dict[str, Any] = {}
         self._compare = False
         self.revision = 0
@@ -106,14 +154,17 @@ class Plots:
             h.remove()
         self._compare = other is not None
         scales = {"x": {"time": False}, "cursor": {"auto": False, "range": [0.0, 1.0]}}
-        for spec in PLOTS:
-            self._handles[spec.key] = self._gui.add_uplot(
-                plot_data(spec, view, 0, other), _series(spec.labels, self._compare, "t (s)"), title=spec.title,
-                scales=scales, aspect=2.2)
-        self._handles["steps"] = self._gui.add_uplot(
-            step_data(view, other),
-            _series(("J_coup", "SCOT"), self._compare, "step", cursor=False), title="per step: J_coup and SCOT",
-            scales=scales, aspect=2.2)
+        with self._container if self._container is not None else contextlib.nullcontext():
+            for spec in PLOTS:
+                self._handles[spec.key] = self._gui.add_uplot(
+                    plot_data(spec, view, 0, other), _series(spec.labels, self._compare, "t (s)"), title=spec.title,
+                    scales=scales, axes=time_axes(spec), aspect=2.0)
+            self._handles["steps"] = self._gui.add_uplot(
+                step_data(view, other),
+                _series(("J_coup", "SCOT"), self._compare, "step", cursor=False, scales=("jc", "scot")),
+                title="per step: J_coup (left axis) and SCOT (right axis)",
+                scales={"x": {"time": False}, "jc": {"auto": True}, "scot": {"auto": True}}, axes=STEP_AXES,
+                aspect=2.0)
 
     def update(self, view: WalkView, cursor: int, other: WalkView | None = None) -> None:
         """New walk data (rebuilds the handles only when the comparison is switched on or off)."""

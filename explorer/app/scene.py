@@ -1,5 +1,6 @@
-"""The 3D scene of one client: each walking biped (legs, hip mass, feet), the ground or the rough
-terrain's steps, footprints, and a camera that follows the hip.
+"""The 3D scene of one client: each walking biped (legs, hip mass, feet; red where a walk fell), the
+ground or the rough terrain's steps, footprints, all under one frame ``/world`` that slides under the
+camera to keep the first biped in view (*Camera follows*), while the camera stays the user's.
 
 The biped walks in the ``x``-``y`` plane of SPEC section 2 (``y`` up); in the scene ``y`` is the
 scene's ``z`` (viser's up axis) and bipeds stand side by side along the scene's ``y``.
@@ -28,6 +29,9 @@ Array = NDArray[np.float64]
 LANE = 0.8  # m between the lanes of two compared bipeds
 LEG_COLORS = ((40, 90, 200), (220, 120, 30))
 SWING_COLORS = ((120, 160, 230), (240, 180, 110))
+FALLEN_COLOR = (215, 25, 25)  # a biped at the end of a walk that fell
+CAMERA_OFFSET = np.array([0.3, -3.2, 0.6])  # the camera's first position, from the point it looks at
+INITIAL_LOOK_AT = np.array([0.0, 0.0, 0.6])  # the first biped's hip, lowered a little (unit leg)
 
 
 def to_scene(p: Array, lane: float = 0.0) -> Array:
@@ -50,6 +54,8 @@ class BipedScene:
         self._nodes: list[dict[str, Any]] = []  # per lane: the biped's nodes
         self._legs: list[float] = []  # per lane: the leg length its nodes were made for
         self._ground: list[list[Any]] = []  # per lane: the ground's boxes, then its footprints
+        self._fallen: list[bool] = []  # per lane: drawn in the fallen colour
+        self.world = scene.add_frame("/world", show_axes=False)  # moved by follow()
         scene.set_up_direction("+z")
         scene.configure_default_lights(enabled=False, cast_shadow=False)
         scene.configure_environment_map(None)
@@ -65,17 +71,19 @@ class BipedScene:
         changes, its ground moved and resized where it can be; lanes no longer needed are removed."""
         while len(self._nodes) > len(views):
             self._remove_lane(len(self._nodes) - 1)
-            self._nodes.pop(), self._legs.pop(), self._ground.pop()
+            self._nodes.pop(), self._legs.pop(), self._ground.pop(), self._fallen.pop()
         for i, view in enumerate(views):
             if i == len(self._nodes):
                 self._nodes.append({})
                 self._legs.append(float("nan"))
                 self._ground.append([])
+                self._fallen.append(False)
             if self._legs[i] != view.leg_length:
                 for h in self._nodes[i].values():
                     h.remove()
                 self._nodes[i] = self._biped(i, view.leg_length)
                 self._legs[i] = view.leg_length
+                self._fallen[i] = False
             self._ground[i] = self._place_ground(self._ground[i], view, i)
 
     def _biped(self, i: int, L: float) -> dict[str, Any]:
@@ -83,11 +91,11 @@ class BipedScene:
         leg, dark = 0.02 * L, (30, 30, 30)
         add_leg, add_ball = self.scene.add_cylinder, self.scene.add_icosphere
         return {
-            "stance": add_leg(f"/biped{i}/stance", radius=leg, height=L, color=LEG_COLORS[i % 2], **plain),
-            "swing": add_leg(f"/biped{i}/swing", radius=leg, height=L, color=SWING_COLORS[i % 2], **plain),
-            "hip": add_ball(f"/biped{i}/hip", radius=0.07 * L, color=(60, 60, 60), **plain),
-            "foot_a": add_ball(f"/biped{i}/foot_a", radius=0.03 * L, color=dark, **plain),
-            "foot_b": add_ball(f"/biped{i}/foot_b", radius=0.03 * L, color=dark, **plain),
+            "stance": add_leg(f"/world/biped{i}/stance", radius=leg, height=L, color=LEG_COLORS[i % 2], **plain),
+            "swing": add_leg(f"/world/biped{i}/swing", radius=leg, height=L, color=SWING_COLORS[i % 2], **plain),
+            "hip": add_ball(f"/world/biped{i}/hip", radius=0.07 * L, color=(60, 60, 60), **plain),
+            "foot_a": add_ball(f"/world/biped{i}/foot_a", radius=0.03 * L, color=dark, **plain),
+            "foot_b": add_ball(f"/world/biped{i}/foot_b", radius=0.03 * L, color=dark, **plain),
         }
 
     @staticmethod
@@ -112,12 +120,12 @@ class BipedScene:
             mid, _ = leg_pose(to_scene(a, lane), to_scene(b, lane))
             length = float(np.hypot(*(b - a)))
             ang = math.atan2(float(b[1] - a[1]), float(b[0] - a[0]))  # tilted by the slope about y
-            return [(f"/ground{i}/slab", (length, 0.5, 0.02), (float(mid[0]), lane, float(mid[2]) - 0.01),
+            return [(f"/world/ground{i}/slab", (length, 0.5, 0.02), (float(mid[0]), lane, float(mid[2]) - 0.01),
                      (math.cos(-ang / 2), 0.0, math.sin(-ang / 2), 0.0))]
         xs = [*feet[:, 0].tolist(), x_end]
         starts = [-1.0, *[0.5 * (xs[k] + xs[k + 1]) for k in range(len(feet) - 1)]]
         ends = [*starts[1:], x_end]
-        return [(f"/ground{i}/step{k}", (x1 - x0, 0.5, 0.05), (0.5 * (x0 + x1), lane, float(heights[k]) - 0.025),
+        return [(f"/world/ground{i}/step{k}", (x1 - x0, 0.5, 0.05), (0.5 * (x0 + x1), lane, float(heights[k]) - 0.025),
                  (1.0, 0.0, 0.0, 0.0)) for k, (x0, x1) in enumerate(zip(starts, ends))]
 
     def _place_ground(self, old: list[Any], view: WalkView, i: int) -> list[Any]:
@@ -126,7 +134,7 @@ class BipedScene:
         lane = i * LANE
         boxes = self.ground_boxes(view, lane, i)
         pts = np.array([to_scene(f, lane) + np.array([0.0, 0.0, 0.002]) for f in view.footholds], dtype=np.float32)
-        if [h.name for h in old] == [b[0] for b in boxes] + [f"/ground{i}/footprints"] \
+        if [h.name for h in old] == [b[0] for b in boxes] + [f"/world/ground{i}/footprints"] \
                 and old[-1].points.shape == pts.shape:
             for h, (_, dims, pos, wxyz) in zip(old, boxes):
                 h.dimensions, h.position, h.wxyz = dims, pos, wxyz
@@ -137,7 +145,7 @@ class BipedScene:
         shade = (190, 200, 190) if i == 0 else (200, 195, 180)
         new = [self.scene.add_box(name, dimensions=dims, color=shade, position=pos, wxyz=wxyz, cast_shadow=False,
                                   receive_shadow=False) for name, dims, pos, wxyz in boxes]
-        new.append(self.scene.add_point_cloud(f"/ground{i}/footprints", points=pts, colors=(200, 40, 40),
+        new.append(self.scene.add_point_cloud(f"/world/ground{i}/footprints", points=pts, colors=(200, 40, 40),
                                               point_size=0.04, point_shape="circle"))
         return new
 
@@ -156,12 +164,32 @@ class BipedScene:
             nodes["hip"].position = hip
             nodes["foot_a"].position = foot
             nodes["foot_b"].position = swing
+            fallen = bool(view.fell and k == len(view.t) - 1)
+            if fallen != self._fallen[i]:  # the walk's last sample, where it fell: the legs turn red
+                nodes["stance"].color = FALLEN_COLOR if fallen else LEG_COLORS[i % 2]
+                nodes["swing"].color = FALLEN_COLOR if fallen else SWING_COLORS[i % 2]
+                self._fallen[i] = fallen
 
-    def follow(self, camera: Any, views: list[WalkView], samples: list[int]) -> None:
-        """Point the client's camera at the first biped's hip, from the side."""
+    @property
+    def lanes(self) -> int:
+        return len(self._nodes)
+
+    def fallen(self, lane: int = 0) -> bool:
+        """Whether the biped of ``lane`` is drawn fallen (red)."""
+        return lane < len(self._fallen) and self._fallen[lane]
+
+    def aim(self, camera: Any, lanes: int, leg_length: float = 1.0) -> None:
+        """Point the client's camera at the first biped's hip from the side (at the start, and when a
+        lane is added or removed); the user may orbit and zoom from there."""
+        centre = INITIAL_LOOK_AT * leg_length + np.array([0.0, 0.5 * LANE * (max(lanes, 1) - 1), 0.0])
+        camera.look_at = centre
+        camera.position = centre + CAMERA_OFFSET
+
+    def follow(self, views: list[WalkView], samples: list[int]) -> None:
+        """Keep the first biped in view: the world (bipeds and ground, under the frame ``/world``) slides
+        back under the camera as the biped walks forward and down, so that its hip stays where the camera
+        looks; the camera itself is the user's (orbit and zoom work while it follows)."""
         if not views:
             return
-        hip = to_scene(views[0].hip[samples[0]])
-        centre = hip + np.array([0.0, 0.5 * LANE * (len(views) - 1), -0.4])
-        camera.look_at = centre
-        camera.position = centre + np.array([0.3, -3.2, 0.6])
+        hip = views[0].hip[samples[0]]
+        self.world.position = (-float(hip[0]), 0.0, -(float(hip[1]) - views[0].leg_length))

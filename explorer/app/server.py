@@ -2,6 +2,9 @@
 
 Listens on 127.0.0.1 by default; ``host="0.0.0.0"`` (``--host 0.0.0.0``) exposes the app to the
 network and is an explicit choice. Closing a tab cancels its job and frees its state.
+
+The server answers at once: the compiled walker and the derivation panel are prepared in the
+background (:mod:`.warmup`), and each page says what is being prepared until it is ready.
 """
 
 from __future__ import annotations
@@ -9,6 +12,7 @@ from __future__ import annotations
 import threading
 import time
 import webbrowser
+from collections.abc import Callable
 from typing import Any
 
 __all__ = ["ExplorerServer", "serve", "DEFAULT_HOST", "DEFAULT_PORT"]
@@ -21,22 +25,29 @@ class ExplorerServer:
     """A running explorer: ``url``, the per-client UIs in ``clients``, ``stop()``."""
 
     def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, *, gait: str | None = None,
-                 animate: bool = True) -> None:
+                 animate: bool = True, log: Callable[[str], None] | None = None) -> None:
         import viser
 
-        from .catalog import GaitCatalog
-        from .views import Settings, walk_view
+        from .network import guarded_serving
+        from .warmup import Readiness
 
-        first = GaitCatalog().names()[0]
-        walk_view(GaitCatalog().get(first), Settings(steps=1))  # compile (or load) the walker, warm the gait cache
+        self.readiness = Readiness(log=log)
         self._gait = gait
         self._animate = animate
         self.clients: dict[int, Any] = {}
         self._lock = threading.Lock()
-        self.server = viser.ViserServer(host=host, port=port, label="coupling-explorer", verbose=False)
+        with guarded_serving(log):
+            self.server = viser.ViserServer(host=host, port=port, label="coupling-explorer", verbose=False)
+        from .scene import CAMERA_OFFSET, INITIAL_LOOK_AT
+
+        self.server.initial_camera.look_at = tuple(INITIAL_LOOK_AT)
+        self.server.initial_camera.position = tuple(INITIAL_LOOK_AT + CAMERA_OFFSET)
         self.host, self.port = host, int(self.server.get_port())
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
+        if log is not None:
+            log(f"running at {self.url}  (Ctrl-C to stop)")
+        self.readiness.start()
 
     @property
     def url(self) -> str:
@@ -46,7 +57,7 @@ class ExplorerServer:
     def _connect(self, client: Any) -> None:
         from .ui import ClientUI
 
-        ui = ClientUI(client, gait=self._gait, animate=self._animate)
+        ui = ClientUI(client, gait=self._gait, animate=self._animate, readiness=self.readiness)
         with self._lock:
             self.clients[client.client_id] = ui
 
@@ -66,9 +77,13 @@ class ExplorerServer:
 
 
 def serve(host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, *, open_browser: bool = True) -> int:
-    """Run the explorer until interrupted (Ctrl-C); prints the address."""
-    app = ExplorerServer(host, port)
-    print(f"coupling-explorer is running at {app.url}  (Ctrl-C to stop)", flush=True)
+    """Run the explorer until interrupted (Ctrl-C); prints the address, then what it prepares in the
+    background and when it is ready."""
+
+    def log(text: str) -> None:
+        print(f"coupling-explorer: {text}", flush=True)
+
+    app = ExplorerServer(host, port, log=log)
     if host == "0.0.0.0":
         print("listening on every network interface (--host 0.0.0.0): anyone who can reach this machine can use it",
               flush=True)

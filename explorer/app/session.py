@@ -17,7 +17,7 @@ from ..model import ModelError
 from . import workers
 from .catalog import GaitCatalog
 from .jobs import Job, JobOutcome
-from .views import Settings, WalkView, sample_at, walk_view
+from .views import Settings, WalkView, nominal_view, plant_and_controller, sample_at, walk_view
 
 __all__ = ["Session", "Listener", "Clock", "OBJECTIVES"]
 
@@ -53,8 +53,10 @@ class Session:
     """See the module docstring. Thread-safe: GUI callbacks, the animation loop and job watchers
     share it under one lock."""
 
-    def __init__(self, listener: Listener | None = None, *, gait: str | None = None) -> None:
+    def __init__(self, listener: Listener | None = None, *, gait: str | None = None,
+                 preparing: Callable[[], str | None] | None = None) -> None:
         self.listener = listener or Listener()
+        self.preparing = preparing  # while it returns a text, walks are the gait's own step (see .warmup)
         self.catalog = GaitCatalog()
         self.settings = Settings()
         names = self.catalog.names()
@@ -66,6 +68,7 @@ class Session:
         self.view: WalkView | None = None
         self.compare_view: WalkView | None = None
         self.last_latency_s = float("nan")
+        self.stopped_at_fall = False  # the clock stopped at the end of a walk that fell (instead of looping)
         self._lock = threading.RLock()
 
     # -- walks -------------------------------------------------------------------------------
@@ -81,9 +84,10 @@ class Session:
         is reported and the previous walk stays on show."""
         t0 = time.perf_counter()
         with self._lock:
+            note = self.preparing() if self.preparing is not None else None
             try:
-                view = walk_view(self.gait, self.settings)
-                other = walk_view(self.catalog.get(self.compare_name), self.settings) if self.compare_name else None
+                view = self._walk(self.gait, note)
+                other = self._walk(self.catalog.get(self.compare_name), note) if self.compare_name else None
             except (ModelError, GaitError, ValueError) as exc:
                 self.listener.message(f"cannot walk: {exc}", error=True)
                 return None
@@ -93,15 +97,28 @@ class Session:
         self.last_latency_s = time.perf_counter() - t0
         return view
 
-    def set_param(self, name: str, value: float) -> WalkView | None:
+    def _walk(self, gait: Gait, note: str | None) -> WalkView:
+        if note is None:
+            return walk_view(gait, self.settings)
+        plant_and_controller(gait, self.settings)  # a bad value is refused now too
+        return nominal_view(gait, self.settings, reason=note)
+
+    def _try(self, settings: Settings) -> WalkView | None:
+        """Walk under ``settings``; refused (``None``), the settings in use stay."""
         with self._lock:
-            self.settings = self.settings.with_param(name, value)
-        return self.resimulate()
+            old, self.settings = self.settings, settings
+        view = self.resimulate()
+        if view is None:
+            with self._lock:
+                if self.settings is settings:
+                    self.settings = old
+        return view
+
+    def set_param(self, name: str, value: float) -> WalkView | None:
+        return self._try(self.settings.with_param(name, value))
 
     def set_setting(self, **changes: Any) -> WalkView | None:
-        with self._lock:
-            self.settings = replace(self.settings, **changes)
-        return self.resimulate()
+        return self._try(replace(self.settings, **changes))
 
     def select_gait(self, name: str) -> WalkView | None:
         with self._lock:
@@ -121,18 +138,24 @@ class Session:
         return [sample_at(v, self.clock.t) for v in self.views()]
 
     def tick(self, dt: float) -> list[int]:
-        """Advance the clock (looping over the longer walk) and return each walk's sample index."""
+        """Advance the clock (looping over the longer walk) and return each walk's sample index. When a
+        walk on show fell, the clock stops at the end instead of looping (``stopped_at_fall``)."""
         with self._lock:
             views = self.views()
             if not views:
                 return []
-            self.clock.advance(dt, max(v.duration for v in views))
+            duration = max(v.duration for v in views)
+            if any(v.fell for v in views) and self.clock.playing and self.clock.t + dt * self.clock.speed >= duration:
+                self.clock.t, self.clock.playing, self.stopped_at_fall = duration, False, True
+            else:
+                self.clock.advance(dt, duration)
             return self.samples()
 
     def phase(self) -> float:
+        """The first walk's phase at the clock, in [0, 1] (a failed step's can leave that range: clamped)."""
         if self.view is None:
             return 0.0
-        return float(self.view.tau[sample_at(self.view, self.clock.t)])
+        return min(max(float(self.view.tau[sample_at(self.view, self.clock.t)]), 0.0), 1.0)
 
     # -- files ---------------------------------------------------------------------------------
     def gait_file(self) -> tuple[str, bytes]:
@@ -154,7 +177,9 @@ class Session:
 
     # -- background jobs -----------------------------------------------------------------------
     def _start(self, name: str, target: Callable[[Any, Any], Any], args: Any,
-               done: Callable[[JobOutcome], None]) -> bool:
+               done: Callable[[JobOutcome], None], verdict: Callable[[Any], str] | None = None) -> bool:
+        """Start a job; ``verdict(result)`` says why a finished job's result is a failure (a solve that did
+        not converge), and the outcome is then reported as ``failed`` with that reason."""
         with self._lock:
             if self.closed:
                 return False
@@ -167,6 +192,10 @@ class Session:
                     self.listener.job_progress(name, fraction, text)
 
             def on_done(outcome: JobOutcome) -> None:
+                if outcome.status == "done" and verdict is not None:
+                    why = verdict(outcome.result)
+                    if why:
+                        outcome = replace(outcome, status="failed", message=why)
                 if not self.closed:
                     done(outcome)
                     self.listener.job_done(outcome)
@@ -181,16 +210,13 @@ class Session:
             return False
         args = {"speed": float(speed), "step_length": None if step_length is None else float(step_length),
                 "objective": objective}
-        return self._start("optimise", workers.optimise, args, self._optimised)
+        return self._start("optimise", workers.optimise, args, self._optimised, verdict=workers.optimise_verdict)
 
     def _optimised(self, outcome: JobOutcome) -> None:
         if outcome.status != "done":
             self.listener.message(f"optimisation {outcome.status}: {outcome.message}", error=outcome.status == "failed")
             return
         res = outcome.result
-        if not res.get("success") or res.get("gait") is None:
-            self.listener.message(f"optimisation failed ({res.get('status')}): {res.get('message')}", error=True)
-            return
         try:
             gait = gait_from_json(res["gait"], source="optimised gait")
         except GaitError as exc:

@@ -8,19 +8,22 @@ a panel docked on the right holds the live plots and the derivation.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from ..model import load_model
-from .derivation import LANGS, code_archive, derivation_html
+from .derivation import LANGS, code_archive, derivation_cached, derivation_html
 from .jobs import JobOutcome
-from .plots import Plots
+from .plots import Plots, cursor_index
 from .scene import BipedScene
 from .session import OBJECTIVES, Listener, Session
 from .views import TABLE_I
+from .warmup import Readiness
 
 __all__ = ["ClientUI", "SLIDER_RANGES", "NO_COMPARE"]
 
@@ -31,15 +34,29 @@ SLIDER_RANGES = {"L": (0.5, 1.5, 0.01), "Lc": (0.1, 1.0, 0.01), "m": (0.5, 10.0,
 CURSOR_PERIOD_S = 0.5  # how often the plots' cursor follows a playing animation
 FRAME_PERIOD_S = 1 / 30
 SCENE_DEFER_S = 0.1  # the scene's update follows a new walk's plots by this much (see ClientUI.walks_changed)
+NOTICE_PERIOD_S = 1.0  # how often the page's line on what the server is preparing is refreshed
+DERIVING = "<p><i>Deriving the model's equations (SymPy, a few seconds, once per server)...</i></p>"
+
+
+def tidy_max(value: float, step: float = 0.01) -> float:
+    """A slider maximum rounded up to its step (``4.799677 -> 4.80``)."""
+    return round(math.ceil(value / step - 1e-9) * step, 10)
+
+
+def clamp(value: float, lo: float, hi: float) -> float:
+    return min(max(value, lo), hi)
 
 
 class ClientUI(Listener):
     """One client's GUI and animation loop (a thread, stopped by :meth:`close`)."""
 
-    def __init__(self, client: Any, *, gait: str | None = None, animate: bool = True) -> None:
+    def __init__(self, client: Any, *, gait: str | None = None, animate: bool = True,
+                 readiness: Readiness | None = None) -> None:
         self.client = client
-        self.session = Session(self, gait=gait)
+        self.readiness = readiness
+        self.session = Session(self, gait=gait, preparing=readiness.preparing if readiness is not None else None)
         self._stop = threading.Event()
+        self._last_notice = 0.0
         self.frames = 0
         self._last_cursor = 0.0
         self._gui_lock = threading.RLock()
@@ -47,10 +64,13 @@ class ClientUI(Listener):
         self._scene_due: float | None = None
         gui = client.gui
         client.gui.configure_theme(control_width="large", show_share_button=False)
+        gui.main_panel.dock_left()  # docked, not floating over the biped
+        gui.main_panel.set_width(400)
         self.scene = BipedScene(client.scene)
         tabs = gui.add_tab_group()
         with tabs.add_tab("Walk"):
             self.status = gui.add_markdown("starting...")
+            self.notice = gui.add_markdown("")
             self.error = gui.add_markdown("")
             names = self.session.catalog.names()
             self.gait = gui.add_dropdown("Gait", tuple(names), initial_value=self.session.gait_name)
@@ -96,32 +116,90 @@ class ClientUI(Listener):
             self.download_gait = gui.add_button("Download current gait file")
             self.upload_gait = gui.add_upload_button("Upload a gait file (.json)", mime_type="application/json")
         panel = gui.add_panel()
-        with panel.add_tab("Plots"):
-            view = self.session.resimulate()
-            assert view is not None
-            self.plots = Plots(gui, view)
+        self.plots_tab = panel.add_tab("Plots")
+        view = self.session.resimulate()
+        assert view is not None
+        self.plots = Plots(gui, view, self.plots_tab)  # made inside the tab, now and when rebuilt
         with panel.add_tab("Derivation"):
-            self.derivation = gui.add_html(derivation_html("two-link"))
+            ready = readiness is None or readiness.derivation.is_set() or derivation_cached("two-link")
+            self.derivation = gui.add_html(self._derivation_text() if ready else DERIVING)
         panel.dock_right()
         panel.set_width(520)
         self._wire()
         self.walks_changed(self.session)
         self._update_scene()
+        self._show_notice()
+        if readiness is not None:
+            readiness.add_listener(self._ready)
+            if readiness.derivation.is_set() and not ready:  # it became ready meanwhile
+                self._ready("derivation")
         if animate:
             self._thread = threading.Thread(target=self._animate, name=f"animate-{client.client_id}", daemon=True)
             self._thread.start()
 
+    # -- the server's preparation ------------------------------------------------------------------
+    def _derivation_text(self) -> str:
+        try:
+            return derivation_html("two-link")
+        except Exception as exc:  # reported in the panel, the rest of the page works
+            return f"<p>The derivation could not be built: {type(exc).__name__}: {exc}</p>"
+
+    def _ready(self, what: str) -> None:
+        """The server finished preparing ``what`` (``"walker"`` or ``"derivation"``)."""
+        if self._stop.is_set():
+            return
+        if what == "derivation":
+            self.derivation.content = self._derivation_text()
+        elif what == "walker":
+            self.session.resimulate()  # the closed-loop walk replaces the gait's own step
+            self._show_notice()
+
+    def _show_notice(self) -> None:
+        note = self.session.preparing() if self.session.preparing is not None else None
+        self._last_notice = time.perf_counter()
+        text = f"**Preparing:** {note}" if note else ""
+        if self.notice.content != text:
+            self.notice.content = text
+
     # -- callbacks -----------------------------------------------------------------------------
+    def _numeric(self, handle: Any, apply: Callable[[float], Any], current: Callable[[], float],
+                 cast: Callable[[float], float] = float) -> None:
+        """``handle`` (a slider or number box) calls ``apply(value)``: a value outside its range is
+        clamped (and the box shows the clamped value); a value the model refuses is reported and the
+        box goes back to the value in use."""
+
+        def changed(ev: Any) -> None:
+            raw = float(ev.target.value)
+            lo, hi = float(handle.min), float(handle.max)
+            value = cast(clamp(raw, lo, hi)) if math.isfinite(raw) else cast(current())
+            if value != raw:
+                self.message(f"{handle.label}: {raw:g} is outside {lo:g} to {hi:g}; using {value:g}", error=True)
+                handle.value = value  # calls this again with the value in range
+                return
+            if apply(value) is None and self.session.view is not None and current() != value:
+                handle.value = current()  # refused: back to the value in use
+
+        handle.on_update(changed)
+
+    def _param_setter(self, name: str) -> Callable[[float], Any]:
+        return lambda value: self.session.set_param(name, value)
+
+    def _param_getter(self, name: str) -> Callable[[], float]:
+        """The value of model parameter ``name`` in use: the slider's, else the gait's, else the default."""
+        mod = load_model("two-link").module
+        default = float(mod.DEFAULTS[mod.PARAMETERS.index(name)])
+        return lambda: float(self.session.settings.params.get(name, self.session.gait.parameters.get(name, default)))
+
     def _wire(self) -> None:
         s = self.session
         for name, handle in self.params.items():
-            handle.on_update(lambda ev, n=name: s.set_param(n, float(ev.target.value)))
-        self.Kp.on_update(lambda ev: s.set_setting(Kp=float(ev.target.value)))
-        self.Kd.on_update(lambda ev: s.set_setting(Kd=float(ev.target.value)))
-        self.sigma.on_update(lambda ev: s.set_setting(terrain_sigma_cm=float(ev.target.value)))
-        self.seed.on_update(lambda ev: s.set_setting(seed=int(ev.target.value)))
-        self.mismatch.on_update(lambda ev: s.set_setting(mismatch_pct=float(ev.target.value)))
-        self.steps.on_update(lambda ev: s.set_setting(steps=int(ev.target.value)))
+            self._numeric(handle, self._param_setter(name), self._param_getter(name))
+        self._numeric(self.Kp, lambda v: s.set_setting(Kp=v), lambda: s.settings.Kp)
+        self._numeric(self.Kd, lambda v: s.set_setting(Kd=v), lambda: s.settings.Kd)
+        self._numeric(self.sigma, lambda v: s.set_setting(terrain_sigma_cm=v), lambda: s.settings.terrain_sigma_cm)
+        self._numeric(self.seed, lambda v: s.set_setting(seed=int(v)), lambda: float(s.settings.seed), cast=round)
+        self._numeric(self.mismatch, lambda v: s.set_setting(mismatch_pct=v), lambda: s.settings.mismatch_pct)
+        self._numeric(self.steps, lambda v: s.set_setting(steps=int(v)), lambda: float(s.settings.steps), cast=round)
         self.gait.on_update(lambda ev: s.select_gait(str(ev.target.value)))
         self.compare.on_update(
             lambda ev: s.set_compare(None if ev.target.value == NO_COMPARE else str(ev.target.value)))
@@ -144,6 +222,8 @@ class ClientUI(Listener):
         clock = self.session.clock
         clock.playing = not clock.playing
         self.play.label = "Pause" if clock.playing else "Play"
+        if clock.playing:
+            self.session.stopped_at_fall = False
 
     def _scrub(self, ev: Any) -> None:
         if ev.client is None:  # the animation moved the slider
@@ -170,10 +250,13 @@ class ClientUI(Listener):
         view = session.view
         if view is None or not hasattr(self, "plots"):
             return
+        if self._stop.is_set():
+            return
         with self._gui_lock:
             with self.client.atomic():
-                self.plots.update(view, session.samples()[0], session.compare_view)
-                self.time.max = max(v.duration for v in session.views())
+                self.plots.update(view, cursor_index(view, session.clock.t, session.compare_view),
+                                  session.compare_view)
+                self.time.max = tidy_max(max(v.duration for v in session.views()))
                 lines = [f"**{view.summary()}**", f"source: {view.source}"]
                 if session.compare_view is not None:
                     lines.append(f"**B:** {session.compare_view.summary()}")
@@ -189,10 +272,16 @@ class ClientUI(Listener):
         """Rebuild the scene for the walks on show (nodes are kept where they can be) and pose it."""
         with self._gui_lock, self.client.atomic():
             self._scene_due = None
-            self.scene.build(self.session.views())
+            views = self.session.views()
+            lanes = self.scene.lanes
+            self.scene.build(views)
+            if lanes and self.scene.lanes != lanes and views:  # the first aim is the server's initial camera
+                self.scene.aim(self.client.camera, self.scene.lanes, views[0].leg_length)
             self._show(cursor=False)
 
     def message(self, text: str, *, error: bool = False) -> None:
+        if self._stop.is_set():
+            return
         self.error.content = f"**{'Error' if error else 'Note'}:** {text}"
         self.client.add_notification("Error" if error else "Note", text, color="red" if error else "blue",
                                      auto_close_seconds=8.0)
@@ -203,14 +292,17 @@ class ClientUI(Listener):
         self.gait.value = selected
 
     def job_progress(self, name: str, fraction: float, text: str) -> None:
-        self.progress.value = 100.0 * max(0.0, min(1.0, fraction))
+        self.progress.value = round(100.0 * max(0.0, min(1.0, fraction)), 1)
         self.job_text.content = f"{name}: {text}"
 
     def job_done(self, outcome: JobOutcome) -> None:
         self.progress.visible = False
         self.cancel.disabled = True
         self.optimise.disabled = self.estimate.disabled = False
-        self.job_text.content = f"{outcome.name}: {outcome.status} after {outcome.seconds:.1f} s"
+        text = f"{outcome.name}: {outcome.status} after {outcome.seconds:.1f} s"
+        if outcome.status == "failed" and outcome.message:
+            text = f"**{text}**: {outcome.message}"
+        self.job_text.content = text
 
     def roa_result(self, result: dict[str, Any]) -> None:
         def arr(key: str) -> np.ndarray:
@@ -240,13 +332,15 @@ class ClientUI(Listener):
         if not views:
             return
         samples = s.samples()
+        if self._stop.is_set():
+            return
         with self._gui_lock, self.client.atomic():
             self.scene.show(views, samples)
             if self.follow.value:
-                self.scene.follow(self.client.camera, views, samples)
+                self.scene.follow(views, samples)
             if cursor:
-                self.plots.move_cursor(views[0], samples[0], s.compare_view)
-                self.phase.content = f"phase: {100 * s.phase():.0f} % of step {int(views[0].step[samples[0]]) + 1}"
+                self.plots.move_cursor(views[0], cursor_index(views[0], s.clock.t, s.compare_view), s.compare_view)
+                self.phase.content = phase_text(views[0], samples[0], s.stopped_at_fall)
                 self.time.value = round(s.clock.t, 2)
 
     def _animate(self) -> None:
@@ -257,23 +351,59 @@ class ClientUI(Listener):
                 return
             now = time.perf_counter()
             dt, last = now - last, now
+            if not self._connected():  # the tab is gone: move no scene node for it (close() follows)
+                return
             try:
                 scene_due = self._scene_due
                 if scene_due is not None and now >= scene_due:
                     self._update_scene()
+                if self.notice.content and now - self._last_notice > NOTICE_PERIOD_S:
+                    self._show_notice()
                 if not self.session.clock.playing:
                     continue
                 self.session.tick(dt)
-                due = now - self._last_cursor > CURSOR_PERIOD_S
+                stopped = self.session.stopped_at_fall and not self.session.clock.playing
+                due = stopped or now - self._last_cursor > CURSOR_PERIOD_S
                 if due:
                     self._last_cursor = now
                 self._show(cursor=due)
+                if stopped:
+                    self.play.label = "Play"
                 self.frames += 1
             except Exception:  # the client went away mid-frame
                 if self._stop.is_set():
                     return
                 raise
 
+    def _connected(self) -> bool:
+        """Whether the client's connection still takes messages (viser closes its buffer when the tab goes,
+        before the server hears of the disconnect)."""
+        try:
+            return not self.client._websock_connection.get_message_buffer().done
+        except AttributeError:  # another viser: assume connected
+            return True
+
     def close(self) -> None:
+        """The tab closed: stop the animation (waiting for a frame in flight: nothing is sent to a closed
+        connection afterwards), stop listening, cancel the session's job."""
         self._stop.set()
+        if self.readiness is not None:
+            self.readiness.remove_listener(self._ready)
+        thread = getattr(self, "_thread", None)
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(2.0)
+        with self._gui_lock:
+            pass  # a GUI update in flight (a job's report, a new walk) has finished
         self.session.close()
+
+
+def phase_text(view: Any, k: int, stopped_at_fall: bool) -> str:
+    """The phase line: ``phase: 40 % of step 2``; in the step a walk fell in, that it fell there (the
+    phase of a failed step can leave [0, 100] %: it is clamped)."""
+    step = int(view.step[k]) + 1
+    pct = min(max(100.0 * float(view.tau[k]), 0.0), 100.0)
+    if view.fell and step > view.steps_completed:
+        if stopped_at_fall or k == len(view.t) - 1:
+            return f"**FELL in step {step}** ({view.reason}); the animation stopped: press Play to watch again"
+        return f"phase: {pct:.0f} % of step {step}, the step it falls in"
+    return f"phase: {pct:.0f} % of step {step}"

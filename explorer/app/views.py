@@ -165,7 +165,7 @@ def nominal_view(gait: Gait, settings: Settings, *, reason: str = "") -> WalkVie
     swing = stance + np.tile(P[:, 2], (steps, 1))
     tile = {k: np.tile(v, steps) for k, v in base.items()}
     fig = gait.figures
-    return WalkView(gait.name, "nominal gait (optimised step repeated; " + (reason or "no simulation") + ")", t, step,
+    return WalkView(gait.name, "the gait's own step repeated, not simulated: " + (reason or "no simulation"), t, step,
                     np.tile(phase_at(gait, tr["q2"]), steps), np.tile(q1, (steps, 1)), np.tile(tr["u"], steps),
                     tile["Fn"], tile["Ft"], tile["s"], tile["w"], tile["B3"], tile["coupling"],
                     _step_integral(t, tile["coupling"], step), stance, hip, swing, foot,
@@ -207,7 +207,11 @@ def view_of_walk(gait: Gait, walk: Any, *, leg_length: float) -> WalkView:
     first = [int(np.argmax(step == k)) for k in np.unique(step)]
     footholds = stance[first] if first else stance[:1]
     q = np.asarray(tr.q, dtype=float)
-    return WalkView(gait.name, "closed-loop simulation (HZD controller)", t, step, phase_at(gait, q[:, 1]), q,
+    source = "closed-loop simulation (HZD controller)"
+    if gait.objective.get("name") == "passive":
+        source = ("closed-loop simulation (HZD controller) of the passive limit cycle: its virtual constraint fitted "
+                  "to the unpowered walk down the slope, so the hip torque stays near zero")
+    return WalkView(gait.name, source, t, step, phase_at(gait, q[:, 1]), q,
                     np.asarray(tr.u, dtype=float).reshape(len(t), -1)[:, 0], np.asarray(tr.Fn, dtype=float),
                     np.asarray(tr.Ft, dtype=float), np.asarray(tr.s, dtype=float), np.asarray(tr.w, dtype=float),
                     np.asarray(tr.B3, dtype=float), coupling, _step_integral(t, coupling, step), stance,

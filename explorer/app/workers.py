@@ -8,9 +8,10 @@ from typing import Any
 
 from .jobs import Reporter
 
-__all__ = ["optimise", "roa", "optimiser", "PROGRESS_PERIOD_S"]
+__all__ = ["optimise", "roa", "optimiser", "PROGRESS_PERIOD_S", "TYPICAL_ITERATIONS", "optimise_verdict"]
 
 PROGRESS_PERIOD_S = 0.25  # the optimiser's progress reaches the page at most this often (IPOPT iterates faster)
+TYPICAL_ITERATIONS = 150.0  # the scale of the optimise bar within one attempt (see optimise)
 
 
 def optimiser() -> Any:
@@ -24,7 +25,9 @@ def optimise(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
     """``optimize_gait(speed=..., step_length=..., objective=...)`` as plain data (the gait as its JSON).
 
     Progress: the attempt (out of the most that will be made, from which initial guess) and IPOPT's
-    iteration and objective, every :data:`PROGRESS_PERIOD_S`; the fraction is that of the attempts."""
+    iteration and objective, every :data:`PROGRESS_PERIOD_S`; the fraction is that of the attempts done
+    plus, within the attempt, ``1 - exp(-iteration / TYPICAL_ITERATIONS)`` of one attempt (the bar
+    moves through a solve, though IPOPT does not say how many iterations it will need)."""
     try:
         optimize_gait = optimiser()
     except ImportError:
@@ -38,8 +41,10 @@ def optimise(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
         if attempt == last["attempt"] and now - last["t"] < PROGRESS_PERIOD_S:
             return
         last.update(t=now, attempt=attempt)
-        report((attempt - 1) / attempts, f"{what}: attempt {attempt} of at most {attempts} (initial guess: {guess}), "
-                                         f"IPOPT iteration {iteration}, objective {objective:.6g}")
+        within = 1.0 - math.exp(-max(iteration, 0) / TYPICAL_ITERATIONS)
+        report((attempt - 1 + within) / attempts,
+               f"{what}: attempt {attempt} of at most {attempts} (initial guess: {guess}), "
+               f"IPOPT iteration {iteration}, objective {objective:.6g}")
 
     res = optimize_gait(speed=args["speed"], step_length=args.get("step_length"), objective=args["objective"],
                         progress=progress)
@@ -48,6 +53,15 @@ def optimise(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
             "message": str(getattr(res, "message", "")), "iterations": getattr(res, "iterations", None),
             "solve_time_s": float(getattr(res, "solve_time_s", float("nan"))),
             "gait": gait.to_json() if gait is not None else None}
+
+
+def optimise_verdict(result: Any) -> str:
+    """Why an optimisation's result is not a gait (``""`` when it is one): a failed solve is never stored."""
+    if not isinstance(result, dict):
+        return "the optimiser returned nothing"
+    if not result.get("success") or result.get("gait") is None:
+        return f"{result.get('status') or 'no solution'}: {result.get('message') or 'IPOPT did not converge'}"
+    return ""
 
 
 def roa(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
