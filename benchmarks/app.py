@@ -280,20 +280,28 @@ def start_once(cache: str, label: str) -> dict[str, float]:
                 shots = Path(__file__).resolve().parent.parent / "test-artifacts" / "app"
                 shots.mkdir(parents=True, exist_ok=True)
                 page.screenshot(path=str(shots / f"first-start-{label.split()[0]}.png"))
-                notice = page.get_by_text("Preparing:").all_inner_texts()
+                notice = [el.locator("xpath=..").inner_text() for el in page.get_by_text("Preparing:").all()]
                 out["notice"] = 1.0 if notice else 0.0
                 print(f"  {label}: the page said {notice[0][:160] if notice else '(nothing: the walker was ready)'}",
                       flush=True)
-                page.get_by_text("source: closed-loop simulation").first.wait_for(timeout=900_000)
-                out["compiled walker"] = time.perf_counter() - t0
+                print(f"  {label}: server answered after {out['http']:.1f} s, first walk shown after "
+                      f"{out['first walk']:.1f} s, biped walking after {out.get('walking', float('nan')):.1f} s",
+                      flush=True)
+                try:
+                    page.get_by_text("source: closed-loop simulation").first.wait_for(timeout=1_800_000)
+                    out["compiled walker"] = time.perf_counter() - t0
+                except Exception:  # playwright's TimeoutError
+                    out["compiled walker"] = float("nan")
             finally:
                 b.close()
     finally:
         proc.terminate()
         proc.wait(10)
+    load = os.getloadavg()[0]
     print(f"first start, {label}: server answered after {out['http']:.1f} s, first walk shown after "
           f"{out['first walk']:.1f} s, biped walking after {out.get('walking', float('nan')):.1f} s, the compiled "
-          f"closed-loop walk after {out['compiled walker']:.1f} s")
+          f"closed-loop walk after {out['compiled walker']:.1f} s (nan: not within 30 min; load average now "
+          f"{load:.1f})", flush=True)
     for line in lines:
         print(f"    {line}")
     return out

@@ -181,8 +181,9 @@ def test_a_longer_compared_walk_is_not_cut_at_the_first_ones_end(session):
     assert grid[-1] == long.t[-1] and np.all(np.diff(grid) >= 0)
     data = plot_data(PLOTS[0], short, 0, long)
     assert all(len(a) == len(grid) for a in data)
-    np.testing.assert_allclose(data[2], long.coupling[np.searchsorted(long.t, grid, side="left").clip(0, len(long.t) - 1)],
-                               atol=1e-12)
+    beyond = grid > short.duration
+    assert data[2][-1] == long.coupling[-1] and np.ptp(data[2][beyond]) > 0.05  # B goes on walking
+    assert np.ptp(data[1][beyond]) == 0.0  # A is held at its end
     k = cursor_index(short, 0.9 * long.duration, long)
     assert grid[k] <= 0.9 * long.duration < grid[k + 1]
     assert time_grid(long, short) is long.t

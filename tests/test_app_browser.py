@@ -36,9 +36,11 @@ def _free_port() -> int:
 
 @pytest.fixture(scope="module")
 def app():
+    from explorer.app.catalog import GaitCatalog
     from explorer.app.server import ExplorerServer
 
-    server = ExplorerServer("127.0.0.1", _free_port(), gait="scot-0.50")
+    server = ExplorerServer("127.0.0.1", _free_port(), gait=GaitCatalog().names()[0])
+    assert server.readiness.walker.wait(600), server.readiness.preparing()
     yield server
     server.stop()
 
@@ -132,7 +134,9 @@ def test_roa_estimation_shows_its_figure(page):
     _set_number(page, "RoA offsets", 3)
     page.get_by_role("button", name="Estimate RoA").click()
     page.get_by_text("tightest bound").first.wait_for(timeout=300_000)  # first call compiles the kernels
-    assert page.get_by_text("RoA of scot-0.50 at phase 40%").count() == 1
+    from explorer.app.catalog import GaitCatalog
+
+    assert page.get_by_text(f"RoA of {GaitCatalog().names()[0]} at phase 40%").count() == 1
     _shot(page, "05-roa")
 
 
@@ -142,9 +146,9 @@ def test_optimise_adds_a_gait(page):
     page.get_by_role("button", name="Optimise").click()
     page.get_by_text("optimise: started").wait_for(timeout=10_000)
     assert page.get_by_role("button", name="Cancel job").is_enabled()
-    page.get_by_text("optimised gait scot-0.5 added").first.wait_for(timeout=300_000)
+    page.get_by_text("optimised gait scot-0.5 (optimised) added").first.wait_for(timeout=300_000)
     page.get_by_role("tab", name="Walk").click()
-    page.get_by_text(re.compile(r"^scot-0\.5: \d+ step")).first.wait_for(timeout=30_000)
+    page.get_by_text(re.compile(r"^scot-0\.5 \(optimised\): \d+ step")).first.wait_for(timeout=30_000)
     _shot(page, "06-optimised")
 
 
@@ -169,3 +173,53 @@ def test_two_pages_have_their_own_sessions_and_keep_animating(browser, app):
         time.sleep(0.1)
     assert len(app.clients) == len(ids) - 1, "closing a tab did not free its session"
     b.close()
+
+
+PLOT_BOXES = """() => Array.from(document.querySelectorAll('.u-title')).map(el => {
+    const r = el.getBoundingClientRect(); return [el.textContent, r.x, r.width]; })"""
+
+
+def test_compare_with_keeps_the_plots_in_the_plots_panel_and_none_restores_them(browser, app):
+    """Comparing moved every plot out of the right-hand Plots panel into the control panel, and "(none)"
+    left the panel blank with console errors; now the plots stay right of the 3D view either way."""
+    page = _open(browser, app)
+    errors: list[str] = []
+    page.on("console", lambda msg: errors.append(msg.text) if msg.type == "error" else None)
+    ui = app.clients[max(app.clients)]
+    plots_x = page.get_by_role("tab", name="Plots").bounding_box()["x"]
+    other = ui.session.catalog.names()[1]
+    for value, lanes in ((other, 2), ("(none)", 1)):
+        ui.compare.value = value
+        page.wait_for_function(f"document.querySelectorAll('.u-title').length === 8 && "
+                               f"Array.from(document.querySelectorAll('.u-series th')).some(th => "
+                               f"th.textContent.startsWith('B:')) === {'true' if lanes == 2 else 'false'}",
+                               timeout=20_000)
+        page.wait_for_timeout(500)
+        boxes = page.evaluate(PLOT_BOXES)
+        assert len(boxes) == 8 and all(x >= plots_x - 5 for _, x, _ in boxes), (value, boxes)
+        _shot(page, f"09-compare-{lanes}")
+    assert not [e for e in errors if "non-existent" in e], errors
+    page.close()
+
+
+def test_the_3d_view_is_uncovered_and_a_fall_is_shown(browser, app):
+    """The control panel is docked beside the 3D view, not over it (it covered the biped's hip); a walk
+    that falls stops with the biped red and the phase line saying so (it looped, upright, at "-36 % of
+    step 2")."""
+    page = _open(browser, app)
+    ui = app.clients[max(app.clients)]
+    canvas = page.locator("canvas").first.bounding_box()
+    walk_tab = page.get_by_role("tab", name="Walk").bounding_box()
+    plots_tab = page.get_by_role("tab", name="Plots").bounding_box()
+    assert canvas["x"] >= walk_tab["x"] + 300 and canvas["x"] + canvas["width"] <= plots_tab["x"] + 5, canvas
+    view = ui.session.set_setting(mismatch_pct=-30.0, terrain_sigma_cm=1.0, seed=0, steps=8)
+    assert view is not None and view.fell
+    ui.session.clock.t = max(0.0, view.duration - 0.5)
+    ui.session.clock.playing = True
+    page.get_by_text("FELL in step").first.wait_for(timeout=20_000)
+    page.get_by_role("button", name="Play").wait_for(timeout=10_000)
+    page.wait_for_timeout(500)
+    colour = page.evaluate("window.__viserSceneTree.getState()['/world/biped0/stance'].message.props.color")
+    assert list(colour) == [215, 25, 25], colour
+    _shot(page, "10-fell")
+    page.close()

@@ -319,14 +319,13 @@ def test_a_closed_tab_gets_no_more_messages_queued(connected):
 
 def test_several_tabs_at_once_on_an_empty_cache_derive_the_model_once_off_their_threads(tmp_path, monkeypatch):
     """Three tabs connecting at once to a new server on an empty derivation cache: the model is derived
-    once, by the server's background preparation, not on a client's thread (SymPy is not thread-safe:
-    two tabs deriving at once died with RecursionError); every tab walks and gets the equations."""
+    once, by the server's preparing process, not on a client's thread (SymPy is not thread-safe: two tabs
+    deriving at once died with RecursionError); every tab walks and gets the equations."""
     import derivations
     from explorer.app import derivation
     from explorer.app.server import ExplorerServer
 
     monkeypatch.setenv("COUPLING_EXPLORER_CACHE", str(tmp_path))  # the compiled walker's cache stays
-    derivation._derivation_html.cache_clear()
     derivation._derivation.cache_clear()
     derivation._BUILT.clear()
     calls: list[str] = []
@@ -348,10 +347,72 @@ def test_several_tabs_at_once_on_an_empty_cache_derive_the_model_once_off_their_
         _wait(lambda: len(app.clients) == 3, timeout=60)
         assert app.readiness.derivation.wait(300)
         _wait(lambda: all("<math" in ui.derivation.content for ui in list(app.clients.values())), timeout=30)
-        assert calls == ["explorer-warmup"], calls
+        assert calls == [], calls  # no SymPy derivation in the server process at all
         assert all(ui.session.view is not None for ui in app.clients.values())
         assert any(path.name.startswith("two-link") for path in tmp_path.iterdir())  # derived, not found
+        assert app.readiness.walker.wait(300)
+        time.sleep(0.5)  # the walker's switch reached every tab before they close
     finally:
         for w in wires:
             w.close()
+        app.stop()
+
+
+class _SlowCompile:
+    """Stands for the compiling process of a first start: alive until ``release`` is set."""
+
+    release = threading.Event()
+    started = 0
+
+    def __init__(self, *, target, args, **kwargs):
+        self.out, self.compile = args
+
+    def start(self):
+        _SlowCompile.started += 1
+        self.out.send(("derivation", "<p>the equations</p>"))
+        assert self.compile, "the server did not ask for the compilation"
+
+    def is_alive(self):
+        return not _SlowCompile.release.is_set()
+
+    def join(self, timeout=None):
+        _SlowCompile.release.wait(timeout)
+
+    exitcode = 0
+
+
+def test_a_first_start_answers_at_once_and_switches_to_the_compiled_walker(monkeypatch):
+    """On a first start (no compiled walker in the cache) the server answers and the page walks the gait's
+    own step while the walker compiles in a background process; the page says so, with the time so far
+    and about how long it takes; when the walker is ready, the page's walk becomes the closed-loop one."""
+    from explorer.app import warmup
+    from explorer.app.server import ExplorerServer
+
+    monkeypatch.setattr(warmup, "walker_cached", lambda: False)
+    monkeypatch.setattr(warmup._CTX, "Process", _SlowCompile)
+    _SlowCompile.release.clear()
+    logged: list[str] = []
+    t0 = time.perf_counter()
+    app = ExplorerServer("127.0.0.1", _free_port(), log=logged.append)
+    try:
+        assert time.perf_counter() - t0 < 10 and _status(f"http://127.0.0.1:{app.port}/") == 200
+        wire = Wire(f"ws://127.0.0.1:{app.port}")
+        _wait(lambda: len(app.clients) == 1, timeout=30)
+        ui = next(iter(app.clients.values()))
+        assert ui.session.view is not None and "the gait's own step repeated" in ui.session.view.source
+        assert "compiling in the background" in ui.notice.content and "s so far" in ui.notice.content
+        assert any("compiling the closed-loop walker in the background" in line and "about" in line
+                   for line in logged), logged
+        assert _SlowCompile.started == 1 and not app.readiness.walker.is_set()
+        shown = ui.notice.content
+        time.sleep(1.5)
+        assert ui.notice.content != shown, "the notice's time so far did not move"
+        _SlowCompile.release.set()
+        assert app.readiness.walker.wait(120)
+        _wait(lambda: ui.session.view.source.startswith("closed-loop simulation"), timeout=30)
+        _wait(lambda: ui.notice.content == "", timeout=10)
+        assert any("walker is ready" in line for line in logged), logged
+        wire.close()
+    finally:
+        _SlowCompile.release.set()
         app.stop()

@@ -14,7 +14,7 @@ import zipfile
 from functools import lru_cache
 from typing import Any
 
-__all__ = ["derivation_html", "code_archive", "LANGS", "SYMPY_LOCK", "derivation_cached"]
+__all__ = ["derivation_html", "code_archive", "LANGS", "SYMPY_LOCK", "derivation_cached", "remember_derivation"]
 
 LANGS = ("numpy", "c", "casadi", "octave")
 SYMPY_LOCK = threading.RLock()
@@ -57,9 +57,11 @@ def _eq(lhs: str, expr: Any) -> str:
 
 def derivation_html(model_name: str = "two-link") -> str:
     """HTML (MathML inside) of ``M, Y, Yp, w, s, ds/dt`` and the ``B`` coefficients of the model
-    (built once per model and process, one thread at a time)."""
+    (built once per model and process, one thread at a time, or handed over by :func:`remember_derivation`)."""
     with SYMPY_LOCK:
-        return _derivation_html(model_name)
+        if model_name not in _BUILT:
+            _BUILT[model_name] = _derivation_html(model_name)
+        return _BUILT[model_name]
 
 
 def derivation_cached(model_name: str = "two-link") -> bool:
@@ -67,10 +69,14 @@ def derivation_cached(model_name: str = "two-link") -> bool:
     return model_name in _BUILT
 
 
-_BUILT: set[str] = set()
+def remember_derivation(model_name: str, text: str) -> None:
+    """Keep the panel's HTML of ``model_name`` built elsewhere (the server's preparing process)."""
+    _BUILT[model_name] = text
 
 
-@lru_cache(maxsize=8)
+_BUILT: dict[str, str] = {}
+
+
 def _derivation_html(model_name: str) -> str:
     import sympy as sp
 
@@ -107,7 +113,6 @@ def _derivation_html(model_name: str) -> str:
         rhs -= B["B5"] if nb == 1 else sp.Symbol(f"B5_{b + 1}")
         parts.append(_eq(f"ds{b + 1}/dt", rhs))
     parts.append("<p>Coupling: the bilinear term s w B3 (terms with a zero coefficient are left out).</p></div>")
-    _BUILT.add(model_name)
     return "".join(parts)
 
 

@@ -101,7 +101,7 @@ class Session:
         if note is None:
             return walk_view(gait, self.settings)
         plant_and_controller(gait, self.settings)  # a bad value is refused now too
-        return nominal_view(gait, self.settings, reason=note)
+        return nominal_view(gait, self.settings, reason="the closed-loop walker is being prepared (see below)")
 
     def _try(self, settings: Settings) -> WalkView | None:
         """Walk under ``settings``; refused (``None``), the settings in use stay."""

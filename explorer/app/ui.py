@@ -146,7 +146,7 @@ class ClientUI(Listener):
 
     def _ready(self, what: str) -> None:
         """The server finished preparing ``what`` (``"walker"`` or ``"derivation"``)."""
-        if self._stop.is_set():
+        if self._gone():
             return
         if what == "derivation":
             self.derivation.content = self._derivation_text()
@@ -175,6 +175,8 @@ class ClientUI(Listener):
             if value != raw:
                 self.message(f"{handle.label}: {raw:g} is outside {lo:g} to {hi:g}; using {value:g}", error=True)
                 handle.value = value  # calls this again with the value in range
+                return
+            if value == current():  # the value in use (a reset after a refusal): nothing to walk again
                 return
             if apply(value) is None and self.session.view is not None and current() != value:
                 handle.value = current()  # refused: back to the value in use
@@ -250,7 +252,7 @@ class ClientUI(Listener):
         view = session.view
         if view is None or not hasattr(self, "plots"):
             return
-        if self._stop.is_set():
+        if self._gone():
             return
         with self._gui_lock:
             with self.client.atomic():
@@ -280,22 +282,28 @@ class ClientUI(Listener):
             self._show(cursor=False)
 
     def message(self, text: str, *, error: bool = False) -> None:
-        if self._stop.is_set():
+        if self._gone():
             return
         self.error.content = f"**{'Error' if error else 'Note'}:** {text}"
         self.client.add_notification("Error" if error else "Note", text, color="red" if error else "blue",
                                      auto_close_seconds=8.0)
 
     def gaits_changed(self, names: list[str], selected: str) -> None:
+        if self._gone():
+            return
         self.gait.options = tuple(names)
         self.compare.options = (NO_COMPARE, *names)
         self.gait.value = selected
 
     def job_progress(self, name: str, fraction: float, text: str) -> None:
+        if self._gone():
+            return
         self.progress.value = round(100.0 * max(0.0, min(1.0, fraction)), 1)
         self.job_text.content = f"{name}: {text}"
 
     def job_done(self, outcome: JobOutcome) -> None:
+        if self._gone():
+            return
         self.progress.visible = False
         self.cancel.disabled = True
         self.optimise.disabled = self.estimate.disabled = False
@@ -374,6 +382,10 @@ class ClientUI(Listener):
                 if self._stop.is_set():
                     return
                 raise
+
+    def _gone(self) -> bool:
+        """The tab closed (or is closing): nothing more is sent to it."""
+        return self._stop.is_set() or not self._connected()
 
     def _connected(self) -> bool:
         """Whether the client's connection still takes messages (viser closes its buffer when the tab goes,

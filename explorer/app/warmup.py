@@ -4,10 +4,11 @@ Two things are slow the first time and would otherwise run on the path of the fi
 
 - the compiled walker (numba): compiled once per source version (about a minute on 2 cores, longer
   on a busy machine), then loaded from the on-disk cache in a second or two. On an empty cache it
-  is compiled in a separate, lower-priority process (so that the server's own threads keep the
+  is compiled in a separate process (so that the server's own threads keep the
   interpreter and the page stays responsive), then loaded in the server;
-- the derivation panel's equations (SymPy, a few seconds): built once per server, off the
-  clients' threads (SymPy is not thread-safe; see :mod:`.derivation`).
+- the derivation panel's equations (SymPy, a few seconds): built once per server in that same
+  separate process and handed over as HTML, so no SymPy runs on the server's threads (SymPy is not
+  thread-safe, and it would hold the interpreter while the first page loads; see :mod:`.derivation`).
 
 Until the walker is ready a session shows the gait's own optimised step repeated
 (:func:`.views.nominal_view`, no compilation) and says so; :meth:`Readiness.preparing` is that
@@ -23,11 +24,28 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-__all__ = ["Readiness", "compile_walker", "walker_cached", "FIRST_COMPILE_S"]
+__all__ = ["Readiness", "compile_walker", "walker_cached", "expected_compile", "FIRST_COMPILE_S"]
 
 FIRST_COMPILE_S = 60  # about how long the walker's first compilation takes on 2 quiet cores
+DERIVE_TIMEOUT_S = 300.0  # the preparing process's derivation, at most (then the server derives itself)
 _CTX = mp.get_context("spawn")
+
+
+def expected_compile() -> str:
+    """Roughly how long the first compilation takes here: :data:`FIRST_COMPILE_S` on 2 idle cores, scaled by
+    the machine's load (the compiler gets its share of the cores)."""
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        load = 0.0
+    share = max(1.0, load / cores) * max(1.0, 2.0 / cores)
+    seconds = FIRST_COMPILE_S * share
+    if share <= 1.2:
+        return f"about {FIRST_COMPILE_S} s"
+    return f"about {10 * round(seconds / 10):.0f} s at this machine's load ({load:.1f} on {cores} cores)"
 
 
 def walker_cached() -> bool:
@@ -47,12 +65,18 @@ def compile_walker() -> None:
     walk_view(catalog.get(catalog.names()[0]), Settings(steps=1))
 
 
-def _compile_in_child() -> None:
+def _prepare_in_child(out: Any, compile: bool) -> None:
+    """The preparing process: the derivation panel's HTML first (sent through ``out``), then, on a first
+    start, the walker's compilation into numba's cache."""
+    from .derivation import derivation_html
+
     try:
-        os.nice(5)  # the server's page comes first
-    except OSError:
-        pass
-    compile_walker()
+        out.send(("derivation", derivation_html("two-link")))
+    except Exception as exc:
+        out.send(("error", f"{type(exc).__name__}: {exc}"))
+    out.close()
+    if compile:
+        compile_walker()
 
 
 class Readiness:
@@ -107,27 +131,29 @@ class Readiness:
             return f"the compiled walker is not available ({self.walker_error})"
         so_far = f"{self.elapsed:.0f} s so far"
         if self.compiling:
-            return (f"the closed-loop walker is compiling in the background (first start only: about "
-                    f"{FIRST_COMPILE_S} s on 2 cores, longer on a busy machine; {so_far}); until then the "
-                    "gait's own step is shown repeated, and the Model settings apply when it is ready")
+            return (f"the closed-loop walker is compiling in the background (first start only: {expected_compile()}; "
+                    f"{so_far}); until then the gait's own step is shown repeated, and the Model settings apply "
+                    "when it is ready")
         return f"loading the compiled closed-loop walker (a few seconds; {so_far})"
 
     def _run(self) -> None:
-        child = None
+        """In a separate process (no SymPy and no compiler holding the server's interpreter): the derivation,
+        then, on a first start, the walker's compilation; then the walker is loaded here from the cache."""
         if self.compiling:
-            self._log(f"compiling the closed-loop walker in the background (first start only: about "
-                      f"{FIRST_COMPILE_S} s on 2 cores, longer on a busy machine); pages show the gait's own "
-                      "step until then")
-            child = _CTX.Process(target=_compile_in_child, name="explorer-compile", daemon=True)
-            child.start()
-        self._derive()
-        if child is not None:
-            while child.is_alive():
-                child.join(15.0)
-                if child.is_alive():
-                    self._log(f"still compiling the walker ({self.elapsed:.0f} s so far)")
-            if child.exitcode != 0:
-                self._log(f"the compiling process failed (exit code {child.exitcode}); compiling in the server")
+            self._log(f"compiling the closed-loop walker in the background (first start only: {expected_compile()}); "
+                      "pages show the gait's own step until then")
+        receive, send = _CTX.Pipe(duplex=False)
+        child = _CTX.Process(target=_prepare_in_child, args=(send, self.compiling), name="explorer-prepare",
+                             daemon=True)
+        child.start()
+        send.close()
+        self._derivation(receive)
+        while child.is_alive():
+            child.join(15.0)
+            if child.is_alive() and self.compiling:
+                self._log(f"still compiling the walker ({self.elapsed:.0f} s so far)")
+        if child.exitcode != 0 and self.compiling:
+            self._log(f"the compiling process failed (exit code {child.exitcode}); compiling in the server")
         try:
             compile_walker()  # loads from the cache the child filled (or compiles, if it could not)
         except Exception as exc:
@@ -140,12 +166,23 @@ class Readiness:
         self._log(f"the closed-loop walker is ready ({self.walker_seconds:.0f} s after start)")
         self._announce("walker")
 
-    def _derive(self) -> None:
-        from .derivation import derivation_html
+    def _derivation(self, receive: Any) -> None:
+        from .derivation import derivation_html, remember_derivation
 
+        got = None
         try:
-            derivation_html("two-link")
-        except Exception as exc:
-            self._log(f"the derivation panel could not be built: {type(exc).__name__}: {exc}")
+            if receive.poll(DERIVE_TIMEOUT_S):
+                got = receive.recv()
+        except (EOFError, OSError):
+            pass
+        receive.close()
+        if got is not None and got[0] == "derivation":
+            remember_derivation("two-link", got[1])
+        else:  # the process could not: here, under the SymPy lock
+            self._log(f"deriving the model in the server ({got[1] if got else 'the preparing process did not answer'})")
+            try:
+                derivation_html("two-link")
+            except Exception as exc:
+                self._log(f"the derivation panel could not be built: {type(exc).__name__}: {exc}")
         self.derivation.set()
         self._announce("derivation")
