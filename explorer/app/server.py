@@ -9,6 +9,7 @@ background (:mod:`.warmup`), and each page says what is being prepared until it 
 
 from __future__ import annotations
 
+import signal
 import threading
 import time
 import webbrowser
@@ -73,6 +74,7 @@ class ExplorerServer:
             self.clients.clear()
         for ui in uis:
             ui.close()
+        self.readiness.stop()
         self.server.stop()
 
 
@@ -83,6 +85,11 @@ def serve(host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, *, open_browser: b
     def log(text: str) -> None:
         print(f"coupling-explorer: {text}", flush=True)
 
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt  # a SIGTERM stops the server as Ctrl-C does (its preparing process too)
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, interrupt)
     app = ExplorerServer(host, port, log=log)
     if host == "0.0.0.0":
         print("listening on every network interface (--host 0.0.0.0): anyone who can reach this machine can use it",

@@ -93,6 +93,7 @@ class Readiness:
         self._lock = threading.Lock()
         self._t0 = time.monotonic()
         self._thread: threading.Thread | None = None
+        self._child: Any = None
 
     def start(self) -> Readiness:
         if self._thread is None:
@@ -100,6 +101,13 @@ class Readiness:
             self._thread = threading.Thread(target=self._run, name="explorer-warmup", daemon=True)
             self._thread.start()
         return self
+
+    def stop(self) -> None:
+        """The server stops: end the preparing process (a compilation need not outlive it)."""
+        child = self._child
+        if child is not None and child.is_alive():
+            child.terminate()
+            child.join(5.0)
 
     def add_listener(self, callback: Callable[[str], None]) -> None:
         with self._lock:
@@ -146,6 +154,7 @@ class Readiness:
         child = _CTX.Process(target=_prepare_in_child, args=(send, self.compiling), name="explorer-prepare",
                              daemon=True)
         child.start()
+        self._child = child
         send.close()
         self._derivation(receive)
         while child.is_alive():
