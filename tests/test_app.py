@@ -164,6 +164,9 @@ def test_every_plot_has_axis_labels_with_units_and_room_for_signed_values():
         assert x["label"] == "t (s)"
         assert "(" in y["label"] and y["label"].endswith(")") and y["size"] >= Y_AXIS_PX
     assert {PLOTS[i].key: PLOTS[i].unit for i in range(len(PLOTS))}["s"].startswith("s (√kg")
+    from explorer.app.plots import PADDING
+
+    assert PADDING[0] >= 10  # room above the top value (its label was cut off)
     x, jc, scot = STEP_AXES
     assert x["incrs"][0] == 1  # integer ticks on the step axis
     assert jc["scale"] != scot["scale"] and scot["side"] == 1  # J_coup and SCOT on axes of their own

@@ -223,3 +223,34 @@ def test_the_3d_view_is_uncovered_and_a_fall_is_shown(browser, app):
     assert list(colour) == [215, 25, 25], colour
     _shot(page, "10-fell")
     page.close()
+
+
+def test_a_reload_keeps_the_settings_and_reset_restores_the_defaults(browser, app):
+    """A reload lost every setting; now the browser keeps them (and the tab walks with them again), and
+    *Reset to defaults* brings every setting back."""
+    page = _open(browser, app)
+    ui = app.clients[max(app.clients)]
+    page.get_by_role("tab", name="Model").click()
+    _set_number(page, "Kd", 20)
+    deadline = time.time() + 10
+    while ui.session.settings.Kd != 20 and time.time() < deadline:
+        time.sleep(0.1)
+    assert ui.session.settings.Kd == 20
+    page.wait_for_timeout(500)
+    before = set(app.clients)
+    page.reload()
+    page.get_by_text("walk #").first.wait_for(timeout=30_000)
+    deadline = time.time() + 20
+    while not (set(app.clients) - before) and time.time() < deadline:
+        time.sleep(0.1)
+    ui = app.clients[max(app.clients)]
+    while ui.session.settings.Kd != 20 and time.time() < deadline:
+        time.sleep(0.1)
+    assert ui.session.settings.Kd == 20, "the reload lost the settings"
+    page.get_by_role("tab", name="Walk").click()
+    page.get_by_role("button", name="Reset to defaults").click()
+    deadline = time.time() + 10
+    while ui.session.settings.Kd != 10 and time.time() < deadline:
+        time.sleep(0.1)
+    assert ui.session.settings.Kd == 10 and ui.Kd.value == 10
+    page.close()

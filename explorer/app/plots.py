@@ -17,7 +17,8 @@ from numpy.typing import NDArray
 
 from .views import WalkView
 
-__all__ = ["Plots", "PlotSpec", "PLOTS", "plot_data", "step_data", "time_grid", "cursor_index", "STEP_AXES"]
+__all__ = ["Plots", "PlotSpec", "PLOTS", "plot_data", "step_data", "time_grid", "cursor_index", "STEP_AXES",
+           "PADDING"]
 
 Array = NDArray[np.float64]
 
@@ -49,6 +50,7 @@ PLOTS = (
              f"∫ s w B3 dt ({V})"),
 )
 Y_AXIS_PX = 72  # room for the y axis's values ("-0.0050" with its minus sign)
+PADDING = (14, 24, 0, 0)  # px (top, right, bottom, left): room above the top value (viser's default 0 cut it)
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd")
 COMPARE_COLOR = "#ff7f0e"
 
@@ -158,13 +160,13 @@ class Plots:
             for spec in PLOTS:
                 self._handles[spec.key] = self._gui.add_uplot(
                     plot_data(spec, view, 0, other), _series(spec.labels, self._compare, "t (s)"), title=spec.title,
-                    scales=scales, axes=time_axes(spec), aspect=2.0)
+                    scales=scales, axes=time_axes(spec), padding=PADDING, aspect=2.0)
             self._handles["steps"] = self._gui.add_uplot(
                 step_data(view, other),
                 _series(("J_coup", "SCOT"), self._compare, "step", cursor=False, scales=("jc", "scot")),
                 title="per step: J_coup (left axis) and SCOT (right axis)",
                 scales={"x": {"time": False}, "jc": {"auto": True}, "scot": {"auto": True}}, axes=STEP_AXES,
-                aspect=2.0)
+                padding=(PADDING[0], 8, 0, 0), aspect=2.0)
 
     def update(self, view: WalkView, cursor: int, other: WalkView | None = None) -> None:
         """New walk data (rebuilds the handles only when the comparison is switched on or off)."""

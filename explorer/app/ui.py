@@ -8,6 +8,8 @@ a panel docked on the right holds the live plots and the derivation.
 
 from __future__ import annotations
 
+import contextlib
+import json
 import math
 import threading
 import time
@@ -35,6 +37,7 @@ CURSOR_PERIOD_S = 0.5  # how often the plots' cursor follows a playing animation
 FRAME_PERIOD_S = 1 / 30
 SCENE_DEFER_S = 0.1  # the scene's update follows a new walk's plots by this much (see ClientUI.walks_changed)
 NOTICE_PERIOD_S = 1.0  # how often the page's line on what the server is preparing is refreshed
+STORAGE_KEY = "settings"  # the browser's localStorage entry of this app's settings
 DERIVING = "<p><i>Deriving the model's equations (SymPy, a few seconds, once per server)...</i></p>"
 
 
@@ -81,6 +84,7 @@ class ClientUI(Listener):
             self.phase = gui.add_markdown("phase: -")
             self.follow = gui.add_checkbox("Camera follows", initial_value=True)
             self.steps = gui.add_slider("Steps", min=1, max=30, step=1, initial_value=self.session.settings.steps)
+            self.reset = gui.add_button("Reset to defaults", hint="every setting of this tab back to its start")
         with tabs.add_tab("Model"):
             mod = load_model("two-link").module
             defaults = dict(zip(mod.PARAMETERS, mod.DEFAULTS))
@@ -129,6 +133,8 @@ class ClientUI(Listener):
         self.walks_changed(self.session)
         self._update_scene()
         self._show_notice()
+        self._defaults = self._values()
+        threading.Thread(target=self._restore, name=f"restore-{client.client_id}", daemon=True).start()
         if readiness is not None:
             readiness.add_listener(self._ready)
             if readiness.derivation.is_set() and not ready:  # it became ready meanwhile
@@ -219,6 +225,52 @@ class ClientUI(Listener):
                 f"two-link-{lg}.zip", code_archive("two-link", lg)) if ev.client else None)
         self.download_gait.on_click(lambda ev: ev.client.send_file_download(*s.gait_file()) if ev.client else None)
         self.upload_gait.on_upload(lambda ev: s.upload(ev.target.value.name, ev.target.value.content))
+        self.reset.on_click(lambda _ev: self._apply(self._defaults))
+
+    # -- settings kept by the browser (a reload keeps them) ---------------------------------------
+    def _handles(self) -> dict[str, Any]:
+        """The settings' handles by a stable key (gait and comparison first: they reset the walk)."""
+        return {"gait": self.gait, "compare": self.compare, **{f"param.{n}": h for n, h in self.params.items()},
+                "Kp": self.Kp, "Kd": self.Kd, "sigma": self.sigma, "seed": self.seed, "mismatch": self.mismatch,
+                "steps": self.steps, "speed": self.speed}
+
+    def _values(self) -> dict[str, Any]:
+        return {key: handle.value for key, handle in self._handles().items()}
+
+    def _apply(self, values: dict[str, Any]) -> None:
+        """Set the handles to ``values`` (unknown keys and gaits ignored; numbers clamped by their handles)."""
+        handles = self._handles()
+        for key, value in values.items():
+            handle = handles.get(key)
+            if handle is None:
+                continue
+            if key in ("gait", "compare"):
+                if isinstance(value, str) and value in handle.options:
+                    handle.value = value
+            elif isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value):
+                handle.value = value
+        self.session.clock.t = 0.0
+
+    def _store(self) -> None:
+        try:
+            self.client.local_storage.set_item(STORAGE_KEY, json.dumps(self._values()))
+        except Exception:  # no storage (another viser, a closed tab): settings are simply not kept
+            pass
+
+    def _restore(self) -> None:
+        """The settings this browser kept from its last visit (viser's localStorage), applied once."""
+        try:
+            text = self.client.local_storage.get_item(STORAGE_KEY, timeout=5.0)
+        except Exception:  # no answer, or storage blocked: start from the defaults
+            return
+        if not text or self._gone():
+            return
+        try:
+            values = json.loads(text)
+        except ValueError:
+            return
+        if isinstance(values, dict) and values != self._values():
+            self._apply(values)
 
     def _toggle_play(self) -> None:
         clock = self.session.clock
@@ -267,6 +319,8 @@ class ClientUI(Listener):
                 self.error.content = ""
             self.client.flush()
             self._scene_due = time.perf_counter() + SCENE_DEFER_S
+        if hasattr(self, "_defaults"):
+            self._store()
         if not self._animated:
             self._update_scene()
 
@@ -362,26 +416,39 @@ class ClientUI(Listener):
             if not self._connected():  # the tab is gone: move no scene node for it (close() follows)
                 return
             try:
-                scene_due = self._scene_due
-                if scene_due is not None and now >= scene_due:
-                    self._update_scene()
-                if self.notice.content and now - self._last_notice > NOTICE_PERIOD_S:
-                    self._show_notice()
-                if not self.session.clock.playing:
-                    continue
-                self.session.tick(dt)
-                stopped = self.session.stopped_at_fall and not self.session.clock.playing
-                due = stopped or now - self._last_cursor > CURSOR_PERIOD_S
-                if due:
-                    self._last_cursor = now
-                self._show(cursor=due)
-                if stopped:
-                    self.play.label = "Play"
-                self.frames += 1
+                with self._in_flight():
+                    self._frame(now, dt)
             except Exception:  # the client went away mid-frame
-                if self._stop.is_set():
+                if self._stop.is_set() or not self._connected():
                     return
                 raise
+
+    def _in_flight(self) -> Any:
+        """A frame begun while the tab was connected finishes quietly if the tab closes meanwhile (viser would
+        warn of each message queued on the closed connection; the next frame is not begun)."""
+        try:
+            return self.client._websock_connection.get_message_buffer().sanctioned_dead_writes()
+        except AttributeError:
+            return contextlib.nullcontext()
+
+    def _frame(self, now: float, dt: float) -> None:
+        """One animation frame: the deferred scene update, the notice, the clock, the poses, the cursor."""
+        scene_due = self._scene_due
+        if scene_due is not None and now >= scene_due:
+            self._update_scene()
+        if self.notice.content and now - self._last_notice > NOTICE_PERIOD_S:
+            self._show_notice()
+        if not self.session.clock.playing:
+            return
+        self.session.tick(dt)
+        stopped = self.session.stopped_at_fall and not self.session.clock.playing
+        due = stopped or now - self._last_cursor > CURSOR_PERIOD_S
+        if due:
+            self._last_cursor = now
+        self._show(cursor=due)
+        if stopped:
+            self.play.label = "Play"
+        self.frames += 1
 
     def _gone(self) -> bool:
         """The tab closed (or is closing): nothing more is sent to it."""
