@@ -258,10 +258,11 @@ def test_a_number_outside_the_slider_is_clamped_and_a_refused_one_reset(connecte
     _wait(lambda: ui.session.settings.params.get("mH") == 1.0)
     _wait(lambda: 1.0 in _updates(wire, t0, mH._impl.uuid, "value"))
     assert mH.value == 1.0
-    _move_slider(wire, mH, 10.0)
-    _wait(lambda: ui.session.settings.params.get("mH") == 10.0)
-    _move_slider(wire, Lc, 0.9)
-    _wait(lambda: ui.session.settings.params.get("Lc") == 0.9)
+    for handle, value in ((mH, 10.0), (Lc, 0.9)):  # each walk shown before the next move (callbacks run in parallel)
+        n = ui.plots.revision
+        _move_slider(wire, handle, value)
+        _wait(lambda: ui.plots.revision > n)
+    time.sleep(0.3)
     t1 = _move_slider(wire, L, 0.5)
     _wait(lambda: ui.session.settings.params.get("L", 1.0) == 1.0 and 1.0 in _updates(wire, t1, L._impl.uuid, "value"))
     assert L.value == 1.0 and "Lc" in ui.error.content

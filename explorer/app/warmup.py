@@ -158,7 +158,7 @@ class Readiness:
         send.close()
         self._derivation(receive)
         while child.is_alive():
-            child.join(15.0)
+            child.join(60.0)
             if child.is_alive() and self.compiling:
                 self._log(f"still compiling the walker ({self.elapsed:.0f} s so far)")
         if child.exitcode != 0 and self.compiling:
