@@ -233,6 +233,7 @@ def test_the_passive_gaits_source_says_it_is_the_passive_limit_cycle(session):
 def test_derivation_panel_is_mathml_and_code_downloads_are_zips():
     page = derivation_html("two-link")
     assert page.count("<math") >= 8 and "http" not in page  # nothing fetched
+    assert "<mi>Yp</mi>" in page and "<mi>ds/dt</mi>" in page and "⊥" not in page  # the docs' names
     for lang in LANGS:
         with zipfile.ZipFile(io.BytesIO(code_archive("two-link", lang))) as zf:
             assert zf.namelist() and all(zf.read(n) for n in zf.namelist())

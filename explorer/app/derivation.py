@@ -86,7 +86,7 @@ def _derivation_html(model_name: str) -> str:
              "M(q) ddq + C(q, dq) dq + G(q) = B u"]
     parts.append(_eq("M", d.mech.M))
     parts.append(_eq("Y", fr.Y))
-    parts.append(_eq("Y⊥", fr.Yp))
+    parts.append(_eq("Yp", fr.Yp))  # the docs' names: Yp, ds/dt
     parts.append(_eq("w", fr.w))
     parts.append(_eq("s", fr.s))
     nb = len(cp.B5)
@@ -111,7 +111,7 @@ def _derivation_html(model_name: str) -> str:
                 if cp.B3[r][q][b] != 0:
                     rhs -= s[r] * w[q] * (B["B3"] if nb == 1 and len(w) == 1 else sp.Symbol(f"B3_{r + 1}{q + 1}"))
         rhs -= B["B5"] if nb == 1 else sp.Symbol(f"B5_{b + 1}")
-        parts.append(_eq(f"ds{b + 1}/dt", rhs))
+        parts.append(_eq("ds/dt" if nb == 1 else f"ds{b + 1}/dt", rhs))
     parts.append("<p>Coupling: the bilinear term s w B3 (terms with a zero coefficient are left out).</p></div>")
     return "".join(parts)
 

@@ -160,13 +160,13 @@ class Plots:
             for spec in PLOTS:
                 self._handles[spec.key] = self._gui.add_uplot(
                     plot_data(spec, view, 0, other), _series(spec.labels, self._compare, "t (s)"), title=spec.title,
-                    scales=scales, axes=time_axes(spec), padding=PADDING, aspect=2.0)
+                    scales=scales, axes=time_axes(spec), padding=PADDING, aspect=2.2)
             self._handles["steps"] = self._gui.add_uplot(
                 step_data(view, other),
                 _series(("J_coup", "SCOT"), self._compare, "step", cursor=False, scales=("jc", "scot")),
                 title="per step: J_coup (left axis) and SCOT (right axis)",
                 scales={"x": {"time": False}, "jc": {"auto": True}, "scot": {"auto": True}}, axes=STEP_AXES,
-                padding=(PADDING[0], 8, 0, 0), aspect=2.0)
+                padding=(PADDING[0], 8, 0, 0), aspect=2.2)
 
     def update(self, view: WalkView, cursor: int, other: WalkView | None = None) -> None:
         """New walk data (rebuilds the handles only when the comparison is switched on or off)."""
