@@ -219,10 +219,9 @@ def test_own_gaits_are_named_with_their_origin_and_do_not_clash(passive):
     assert cat.add_upload("a.json", text) == "passive-0.05 (uploaded)"
     assert cat.add_upload("a.json", text) == "passive-0.05 (uploaded 2)"
     assert cat.add(passive) == "passive-0.05 (optimised)"
-    names = cat.names()
-    assert len(names) == len(set(names))
-    shipped = [n for n in names if "(" not in n]
-    assert all(not n.startswith(tuple(b.split("-")[0] + "-" for b in shipped)) or "(" in n for n in names[len(shipped):])
+    names, shipped = cat.names(), GaitCatalog().names()
+    assert len(names) == len(set(names)) and names[:len(shipped)] == shipped
+    assert all(n.endswith(")") and n.split(" (")[0] + " (" in n for n in names[len(shipped):])
 
 
 def test_the_passive_gaits_source_says_it_is_the_passive_limit_cycle(session):
