@@ -319,8 +319,6 @@ class ClientUI(Listener):
                 self.error.content = ""
             self.client.flush()
             self._scene_due = time.perf_counter() + SCENE_DEFER_S
-        if hasattr(self, "_defaults"):
-            self._store()
         if not self._animated:
             self._update_scene()
 
@@ -333,6 +331,8 @@ class ClientUI(Listener):
             self.scene.build(views)
             if lanes and self.scene.lanes != lanes and views:  # the first aim is the server's initial camera
                 self.scene.aim(self.client.camera, self.scene.lanes, views[0].leg_length)
+        if hasattr(self, "_defaults"):
+            self._store()  # with the scene's update, not in the plots' window (see walks_changed)
             self._show(cursor=False)
 
     def message(self, text: str, *, error: bool = False) -> None:
