@@ -254,3 +254,13 @@ def test_a_reload_keeps_the_settings_and_reset_restores_the_defaults(browser, ap
         time.sleep(0.1)
     assert ui.session.settings.Kd == 10 and ui.Kd.value == 10
     page.close()
+
+
+def test_a_download_takes_one_click(browser, app):
+    """One click on a download button saves the file (it showed a notification with a second button)."""
+    page = _open(browser, app)
+    page.get_by_role("tab", name="Files").click()
+    with page.expect_download(timeout=20_000) as download:
+        page.get_by_role("button", name="Download current gait file").click()
+    assert download.value.suggested_filename.endswith(".json")
+    page.close()

@@ -221,9 +221,8 @@ class ClientUI(Listener):
             phase=float(self.roa_phase.value) / 100.0, offsets=int(self.roa_offsets.value)), "RoA"))
         self.cancel.on_click(lambda _ev: s.cancel_job())
         for lang, button in self.downloads.items():
-            button.on_click(lambda ev, lg=lang: ev.client.send_file_download(
-                f"two-link-{lg}.zip", code_archive("two-link", lg)) if ev.client else None)
-        self.download_gait.on_click(lambda ev: ev.client.send_file_download(*s.gait_file()) if ev.client else None)
+            button.on_click(lambda ev, lg=lang: self._download(ev, f"two-link-{lg}.zip", code_archive("two-link", lg)))
+        self.download_gait.on_click(lambda ev: self._download(ev, *s.gait_file()))
         self.upload_gait.on_upload(lambda ev: s.upload(ev.target.value.name, ev.target.value.content))
         self.reset.on_click(lambda _ev: self._apply(self._defaults))
 
@@ -271,6 +270,12 @@ class ClientUI(Listener):
             return
         if isinstance(values, dict) and values != self._values():
             self._apply(values)
+
+    @staticmethod
+    def _download(ev: Any, filename: str, content: bytes) -> None:
+        """The browser saves the file at once (one click; viser's default shows a second button to click)."""
+        if ev.client is not None:
+            ev.client.send_file_download(filename, content, save_immediately=True)
 
     def _toggle_play(self) -> None:
         clock = self.session.clock
