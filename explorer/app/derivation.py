@@ -1,17 +1,23 @@
 """The derivation panel: the current model's equations as MathML (rendered natively by the browser;
-nothing is fetched), and the generated code of each language as downloadable files."""
+nothing is fetched), and the generated code of each language as downloadable files.
+
+SymPy is not thread-safe (two tabs deriving at once on an empty cache died with ``RecursionError``
+inside ``expand``): every SymPy call of the app goes through :data:`SYMPY_LOCK`, and the server
+builds the panel once, in the background (:mod:`.warmup`), not on a client's thread."""
 
 from __future__ import annotations
 
 import html
 import io
+import threading
 import zipfile
 from functools import lru_cache
 from typing import Any
 
-__all__ = ["derivation_html", "code_archive", "LANGS"]
+__all__ = ["derivation_html", "code_archive", "LANGS", "SYMPY_LOCK", "derivation_cached", "remember_derivation"]
 
 LANGS = ("numpy", "c", "casadi", "octave")
+SYMPY_LOCK = threading.RLock()
 
 
 @lru_cache(maxsize=8)
@@ -49,9 +55,29 @@ def _eq(lhs: str, expr: Any) -> str:
             f"{body}</mrow></math></div>")
 
 
-@lru_cache(maxsize=8)
 def derivation_html(model_name: str = "two-link") -> str:
-    """HTML (MathML inside) of ``M, Y, Yp, w, s, ds/dt`` and the ``B`` coefficients of the model."""
+    """HTML (MathML inside) of ``M, Y, Yp, w, s, ds/dt`` and the ``B`` coefficients of the model
+    (built once per model and process, one thread at a time, or handed over by :func:`remember_derivation`)."""
+    with SYMPY_LOCK:
+        if model_name not in _BUILT:
+            _BUILT[model_name] = _derivation_html(model_name)
+        return _BUILT[model_name]
+
+
+def derivation_cached(model_name: str = "two-link") -> bool:
+    """Whether :func:`derivation_html` of this model is built already (it returns at once)."""
+    return model_name in _BUILT
+
+
+def remember_derivation(model_name: str, text: str) -> None:
+    """Keep the panel's HTML of ``model_name`` built elsewhere (the server's preparing process)."""
+    _BUILT[model_name] = text
+
+
+_BUILT: dict[str, str] = {}
+
+
+def _derivation_html(model_name: str) -> str:
     import sympy as sp
 
     d = _derivation(model_name)
@@ -60,7 +86,7 @@ def derivation_html(model_name: str = "two-link") -> str:
              "M(q) ddq + C(q, dq) dq + G(q) = B u"]
     parts.append(_eq("M", d.mech.M))
     parts.append(_eq("Y", fr.Y))
-    parts.append(_eq("Y⊥", fr.Yp))
+    parts.append(_eq("Yp", fr.Yp))  # the docs' names: Yp, ds/dt
     parts.append(_eq("w", fr.w))
     parts.append(_eq("s", fr.s))
     nb = len(cp.B5)
@@ -85,7 +111,7 @@ def derivation_html(model_name: str = "two-link") -> str:
                 if cp.B3[r][q][b] != 0:
                     rhs -= s[r] * w[q] * (B["B3"] if nb == 1 and len(w) == 1 else sp.Symbol(f"B3_{r + 1}{q + 1}"))
         rhs -= B["B5"] if nb == 1 else sp.Symbol(f"B5_{b + 1}")
-        parts.append(_eq(f"ds{b + 1}/dt", rhs))
+        parts.append(_eq("ds/dt" if nb == 1 else f"ds{b + 1}/dt", rhs))
     parts.append("<p>Coupling: the bilinear term s w B3 (terms with a zero coefficient are left out).</p></div>")
     return "".join(parts)
 
@@ -97,7 +123,8 @@ def code_archive(model_name: str, lang: str) -> bytes:
         raise ValueError(f"unknown language {lang!r}; one of {', '.join(LANGS)}")
     from derivations.codegen import export_files
 
-    files = export_files(_derivation(model_name), lang)
+    with SYMPY_LOCK:
+        files = export_files(_derivation(model_name), lang)
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
         for name in sorted(files):
