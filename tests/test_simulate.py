@@ -303,7 +303,7 @@ def test_a_heel_strike_at_the_phase_boundary_is_not_missed():
         assert all(abs(r.length - g.figures["step_length"]) < 0.02 for r in w.steps)
 
 
-def test_numba_cache_is_keyed_by_every_source_file(tmp_path, monkeypatch):
+def test_numba_cache_is_keyed_by_the_kernel_sources(tmp_path, monkeypatch):
     """Kernels inline code from other modules, which numba's own cache check does not see."""
     import os
 
