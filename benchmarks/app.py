@@ -186,7 +186,7 @@ def five_tabs() -> None:
     if not os.path.exists("/usr/bin/chromium"):
         print("five tabs: skipped (/usr/bin/chromium is missing)")
         return
-    with served("scot-0.50") as (app, ctx):
+    with served("scot-0.40") as (app, ctx):
         pages = [open_page(app, ctx) for _ in range(5)]
         busy = pages[0]
         busy.bring_to_front()

@@ -1,6 +1,6 @@
 """RoA benchmark: one phase, 101 offsets, fast path (hybrid zero dynamics) vs brute force (compiled walker).
 
-    python benchmarks/roa.py [--gait scot-0.50] [--phase 40] [--brute-intervals 100]
+    python benchmarks/roa.py [--gait scot-0.40] [--phase 40] [--brute-intervals 100]
 
 Prints both times, the compile/setup cost separately, and the largest boundary difference (the target: the
 fast path under 2 s). ``--brute-intervals`` below 100 runs the brute force on a coarser grid (its offsets
@@ -24,7 +24,7 @@ from explorer.gait import load_gait
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--gait", default="scot-0.50")
+    ap.add_argument("--gait", default="scot-0.40")
     ap.add_argument("--phase", type=float, default=40.0)
     ap.add_argument("--brute-intervals", type=int, default=100)
     a = ap.parse_args()

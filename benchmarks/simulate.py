@@ -1,6 +1,6 @@
 """One closed-loop walking step: the compiled walker (explorer.walker) against solve_ivp, same gait.
 
-Gaits: the built-in optimised gait ``scot-0.50`` and the HZD gait fitted to the passive cycle on a
+Gaits: the built-in optimised gait ``scot-0.40`` and the HZD gait fitted to the passive cycle on a
 0.05 rad slope (``passive_gait(0.05)``), each walked closed-loop under the HZD controller (Kp 500,
 Kd 10) from its closed-loop fixed point ``x*`` (``limit_cycle`` at the default tolerances).
 
@@ -41,7 +41,7 @@ from explorer.walker import NODE_COLUMNS, REC_COLUMNS, walk_kernel  # noqa: E402
 
 _FIRST_CALL = ("import sys, time; sys.path.insert(0, {root!r}); t = time.perf_counter(); "
                "from explorer.gait import load_gait; from explorer.simulate import walk; "
-               "g = load_gait('scot-0.50'); t1 = time.perf_counter(); walk(g, 1); "
+               "g = load_gait('scot-0.40'); t1 = time.perf_counter(); walk(g, 1); "
                "print(time.perf_counter() - t1)")
 
 
@@ -122,7 +122,7 @@ def main() -> int:
     compiled, cached = compile_costs()
     print(f"first call of walk in a fresh process: {compiled:.1f} s with an empty numba cache (compile), "
           f"{cached:.2f} s with the cache filled (load)")
-    bench("scot-0.50 (built-in optimised gait)", load_gait("scot-0.50"), quick)
+    bench("scot-0.40 (built-in optimised gait)", load_gait("scot-0.40"), quick)
     bench("passive_gait(0.05)", passive_gait(0.05), quick)
     return 0
 

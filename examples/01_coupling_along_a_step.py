@@ -17,7 +17,7 @@ from scipy.integrate import trapezoid
 from explorer.gait import load_gait
 from explorer.simulate import walk
 
-gait = load_gait("scot-0.50")
+gait = load_gait("scot-0.40")
 run = walk(gait, 1, dense=True, samples_per_step=400)
 tr = run.trajectory
 print(f"one step: {run.steps[0].duration:.3f} s, {run.steps[0].length:.3f} m, J_coup = {run.steps[0].j_coup:.5f}")

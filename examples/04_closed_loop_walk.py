@@ -13,7 +13,7 @@ import numpy as np
 from explorer.gait import load_gait
 from explorer.simulate import limit_cycle, walk
 
-gait = load_gait("scot-0.50")
+gait = load_gait("scot-0.40")
 run = walk(gait, 30)
 print(f"{run.steps_completed} steps, fell: {run.fell}; mean speed {run.mean_step_velocity:.4f} m/s")
 print(f"SCOT: optimiser {gait.figures['scot']:.4f}, closed loop {run.mean_scot:.4f}")

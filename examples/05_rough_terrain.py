@@ -16,7 +16,7 @@ from explorer.simulate import walk_many
 seeds = list(range(16))
 steps = 100
 for sigma_cm in (0.1, 0.2):
-    for name in ("scot-0.50", "max-coupling-0.50", "min-coupling-0.50"):
+    for name in ("scot-0.40", "max-coupling-0.40", "min-coupling-0.40"):
         res = walk_many(load_gait(name), steps, terrain_sigma=sigma_cm / 100, seeds=seeds)
         n = res.steps_completed
         print(f"sigma {sigma_cm:.1f} cm  {name:18s} steps before failure {np.mean(n):6.1f} +- {np.std(n):5.1f}"

@@ -16,7 +16,7 @@ from explorer.analysis.roa import region_of_attraction
 from explorer.gait import load_gait
 from explorer.simulate import limit_cycle
 
-for name in ("scot-0.50", "max-coupling-0.50", "min-coupling-0.50"):
+for name in ("scot-0.40", "max-coupling-0.40", "min-coupling-0.40"):
     gait = load_gait(name)
     lc = limit_cycle(gait)
     mult = np.abs(lc.multipliers)
@@ -24,6 +24,6 @@ for name in ("scot-0.50", "max-coupling-0.50", "min-coupling-0.50"):
           f" J_coup of the gait {gait.figures.get('j_coup', float('nan')):+.4f}")
 
 # %%
-for name in ("scot-0.50", "max-coupling-0.50", "min-coupling-0.50"):
+for name in ("scot-0.40", "max-coupling-0.40", "min-coupling-0.40"):
     r = region_of_attraction(load_gait(name), 0.0, intervals=2)
     print(f"{name:18s} phase 0 %: tightest lower {r.tightest_lower:+.3f}, upper {r.tightest_upper:+.3f} rad/s")

@@ -6,7 +6,8 @@ Subcommands (each documented by ``--help``):
 - ``export --model NAME --lang numpy|c|casadi|octave --out DIR``: generated code;
 - ``eval --model NAME --q ... --dq ... [--param NAME=VALUE ...] --json``: numbers at one state;
 - ``passive --slope RAD [--param NAME=VALUE ...] --json``: the passive limit cycle on a slope;
-- ``optimize --objective OBJ --speed V [--step-length D] [--out FILE] --json``: one optimised gait;
+- ``optimize --objective OBJ --speed V [--step-length D] [--hzd-consistent] [--out FILE] --json``: one
+  optimised gait;
 - ``serve [--host 127.0.0.1] [--port 8080] [--no-browser]``: the explorer in the browser (also what
   ``coupling-explorer`` with no arguments starts);
 - ``study grid --objective NAME --store FILE [...]`` and ``study export --store FILE --csv OUT``: a grid
@@ -86,6 +87,9 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("--step-length", type=float, help="fix the step length D in m (default: D and T free)")
     o.add_argument("--preset", default="spec", help="constraint preset: spec (SPEC Table II) or a named relaxed one")
     o.add_argument("--warm-start", help="a gait file or built-in gait to start from")
+    o.add_argument("--hzd-consistent", action="store_true",
+                   help="solve for the virtual constraint too (its Bezier coefficients in the NLP), so that the "
+                        "closed loop walks the optimised gait; best warm-started from a solve without it")
     o.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter")
     o.add_argument("--out", type=Path, help="write the gait file here (only if the solve succeeds)")
     o.add_argument("--json", action="store_true", help="print one JSON object")
@@ -185,8 +189,12 @@ def _optimize(args: argparse.Namespace) -> int:
             raise UsageError(f"--{name.replace('_', '-')} must be a finite number, got {value}")
     try:
         warm = load_gait(args.warm_start) if args.warm_start else None
+        print(f"optimising a {args.objective} gait at {args.speed:g} m/s (preset {args.preset}"
+              + (", HZD-consistent" if args.hzd_consistent else "") + "): CasADi builds the NLP, then IPOPT "
+              "solves it from up to 4 initial guesses...", file=sys.stderr, flush=True)
         result = optimize_gait(speed=args.speed, step_length=args.step_length, objective=args.objective,
-                               params=_params(args.param), warm_start=warm, preset=args.preset)
+                               params=_params(args.param), warm_start=warm, preset=args.preset,
+                               hzd=args.hzd_consistent)
     except (InfeasibleRequest, GaitError) as exc:
         raise UsageError(str(exc)) from None
     if result.success and args.out is not None and result.gait is not None:
@@ -313,7 +321,7 @@ def _overview_text() -> str:
         "  coupling-explorer export --model two-link --lang c --out DIR   # generated code",
         "  coupling-explorer eval --model two-link --q 0.4 0.2 --dq -1 1 --json",
         "  coupling-explorer passive --slope 0.0524 --param m=5 --param I=0 --json   # passive walking",
-        "  coupling-explorer simulate --gait scot-0.50 --steps 20 --json             # closed-loop walking",
+        "  coupling-explorer simulate --gait scot-0.40 --steps 20 --json             # closed-loop walking",
         "  coupling-explorer optimize --objective scot --speed 0.5 --json             # one optimised gait",
     ])
 

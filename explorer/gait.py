@@ -238,11 +238,13 @@ def parse_gait_text(text: str, *, source: str = "gait") -> Gait:
 
 
 def builtin_gaits() -> list[str]:
-    """Names of the gaits shipped with the package (``explorer/gaits/*.json``)."""
+    """Names of the gaits shipped with the package (``explorer/gaits/*.json``), the SCOT-optimal
+    gait first (the reference of every comparison), then by name."""
     root = resources.files("explorer") / BUILTIN_DIR
     if not root.is_dir():
         return []
-    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".json"))
+    return sorted((p.name[:-5] for p in root.iterdir() if p.name.endswith(".json")),
+                  key=lambda n: (not n.startswith("scot-"), n))
 
 
 def builtin_path(name: str) -> Path:
@@ -307,15 +309,21 @@ def gait_figures(model: NumericModel, p: Array, t: Array, X: Array, u: Array) ->
 
 def gait_from_trajectory(name: str, model_name: str, parameters: Mapping[str, float], t: Array, X: Array, u: Array,
                          *, objective: Mapping[str, Any], constraints: Mapping[str, Any], solver: Mapping[str, Any],
-                         notes: str = "", extra: Mapping[str, Any] | None = None) -> Gait:
-    """A :class:`Gait` from one step's samples: fits the impact-invariant virtual constraint and
+                         notes: str = "", extra: Mapping[str, Any] | None = None,
+                         constraint: VirtualConstraint | None = None) -> Gait:
+    """A :class:`Gait` from one step's samples: fits the impact-invariant virtual constraint (or
+    takes ``constraint``, solved with the trajectory, and measures its error on the samples) and
     recomputes the figures (:func:`gait_figures`)."""
     from .hzd import fit_virtual_constraint
 
     model = load_model(model_name)
     p = model.parameters(dict(parameters))
     X = np.asarray(X, dtype=float)
-    vc, fit_error = fit_virtual_constraint(model, p, X[:, 0], X[:, 1], X[-1])
+    if constraint is None:
+        vc, fit_error = fit_virtual_constraint(model, p, X[:, 0], X[:, 1], X[-1])
+    else:
+        vc = constraint
+        fit_error = float(max(abs(q1 - vc.evaluate(float(q2))[0]) for q1, q2 in zip(X[:, 0], X[:, 1])))
     figures = gait_figures(model, p, t, X, u)
     figures.pop("total_weight")
     figures.pop("g")

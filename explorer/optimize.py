@@ -53,6 +53,7 @@ import explorer.generated.two_link as _np_model
 import explorer.generated.two_link_casadi as _ca_model
 
 from .gait import Gait, gait_from_trajectory
+from .hzd_nlp import HZD_DEGREE, add_hzd_constraints, alpha_guess, hzd_constraint, hzd_violations
 from .iterations import IterationCallback
 from .model import ModelError, load_model
 
@@ -76,6 +77,7 @@ LIMITS: dict[str, dict[str, float]] = {
              "swing_speed": 0.10, "swing_window": 0.10, "D_min": 0.30, "D_max": 0.95, "T_min": 0.50, "T_max": 1.20},
 }
 LIMITS["relaxed-torque-30"] = {**LIMITS["spec"], "torque": 30.0}
+LIMITS["relaxed-torque-65"] = {**LIMITS["spec"], "torque": 65.0}
 MARGINS = {"dq2": 1e-3, "descent": 1e-3, "impulse": 1e-3}
 
 
@@ -173,6 +175,7 @@ class Transcription:
     g_names: list[str]
     build_time_s: float
     iterations: IterationCallback | None = None  # the iteration callback, where the solver was built with one
+    hzd: int = 0  # Bezier degree of the virtual constraint inside the NLP (:mod:`.hzd_nlp`); 0: not HZD-consistent
 
 
 def _window_start(lim: Mapping[str, float]) -> int:
@@ -187,12 +190,13 @@ def _points() -> int:
 
 @lru_cache(maxsize=16)
 def transcription(objective: str, preset: str = "spec", fixed_length: bool = False,
-                  symbolic: str = "SX", watch: bool = False) -> Transcription:
+                  symbolic: str = "SX", watch: bool = False, hzd: int = 0) -> Transcription:
     """Build (once per structure) the collocation NLP and its IPOPT solver.
 
     ``symbolic="SX"`` (default) builds scalar expression graphs, which CasADi evaluates fastest;
     ``"MX"`` builds the same NLP on matrix expressions (the benchmark's baseline). ``watch=True``
-    gives the solver an iteration callback (:attr:`Transcription.iterations`), for progress reports."""
+    gives the solver an iteration callback (:attr:`Transcription.iterations`), for progress reports.
+    ``hzd=M > 0`` adds the virtual constraint of degree ``M`` to the NLP (:mod:`.hzd_nlp`)."""
     if objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {objective!r} (known: {', '.join(OBJECTIVES)})")
     t0 = time.perf_counter()
@@ -209,6 +213,7 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
     peak = objective == "min-peak-torque"  # feasibility study: the smallest torque bound admitting a gait
     split = objective == "max-abs-coupling"  # c = c+ - c-, c+ c- = 0 (complementarity), maximise c+ + c-
     S = sym.sym("S", 1, npt if uses_slack else (1 if peak else 0)) if not split else sym.sym("S", 2, npt)
+    A = sym.sym("A", hzd + 1 if hzd else 0)
     h = T / ELEMENTS
 
     g: list[Any] = []
@@ -237,7 +242,7 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
             xi = X[:, idx[r]]
             ddq = acc[idx[r]]
             f = ca.vertcat(xi[2], xi[3], ddq[0], ddq[1])
-            add("dynamics", xp - h * f, 0.0, 0.0)
+            add("dynamics", (xp - h * f)[[1, 3]] if hzd else xp - h * f, 0.0, 0.0)  # HZD: (q2, dq2) only
             for name in ("power_slack", "u2", "coupling"):
                 val = {"power_slack": S[0, idx[r]] if uses_slack else (S[0, idx[r]] + S[1, idx[r]] if split else 0),
                        "u2": U[0, idx[r]] ** 2,
@@ -288,6 +293,8 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
     add("speed", D - v * T, 0.0, 0.0)
     if fixed_length:
         add("fixed-step-length", D - D_fixed, 0.0, 0.0)
+    if hzd:
+        add_hzd_constraints(add, X, acc, A)
 
     # 4. objective
     weight = _ca_model.ground_reaction(X[0:2, 0], ca.DM.zeros(2), ca.DM.zeros(2), p)[1]  # M_tot g
@@ -298,7 +305,7 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
          "min-abs-coupling": integral["power_slack"] + reg, "max-abs-coupling": -integral["power_slack"] + reg,
          "min-peak-torque": S[0, 0] if peak else 0}[objective]
 
-    z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S))
+    z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S), A)
     sizes = [(g_.numel() if hasattr(g_, "numel") else 1) for g_ in g]
     g_names = [n for n, size in zip(names, sizes) for _ in range(size)]
     lbg_full = np.concatenate([np.full(size, lo) for lo, size in zip(lbg, sizes)])
@@ -311,11 +318,11 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
         if watch else None
     if iterations is not None:
         opts["iteration_callback"] = iterations
-    solver = ca.nlpsol("gait_" + objective.replace("-", "_"), "ipopt", nlp, opts)
+    solver = ca.nlpsol("gait_" + objective.replace("-", "_") + ("_hzd" if hzd else ""), "ipopt", nlp, opts)
     n_z = int(z.numel())
     lbz = np.full(n_z, -np.inf)
     ubz = np.full(n_z, np.inf)
-    index = {"T": 0, "X": 1, "U": 1 + 4 * npt, "S": 1 + 5 * npt, "npt": npt}
+    index = {"T": 0, "X": 1, "U": 1 + 4 * npt, "S": 1 + 5 * npt, "A": n_z - int(A.numel()), "npt": npt}
     lbz[0], ubz[0] = lim["T_min"], lim["T_max"]
     Xlb = np.tile(np.array([-lim["q_max"], -lim["q_max"], -np.inf, MARGINS["dq2"]])[:, None], (1, npt))
     Xub = np.tile(np.array([lim["q_max"], lim["q_max"], np.inf, np.inf])[:, None], (1, npt))
@@ -324,12 +331,12 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
     lbz[index["U"]:index["S"]] = -lim["torque"]
     ubz[index["U"]:index["S"]] = lim["torque"]
     if uses_slack or peak or split:
-        lbz[index["S"]:] = 0.0
+        lbz[index["S"]:index["A"]] = 0.0
     if peak:  # the torque bound is the objective, not a constraint
         lbz[index["U"]:index["S"]] = -1e3
         ubz[index["U"]:index["S"]] = 1e3
     return Transcription(objective, preset, fixed_length, solver, n_z, lbz, ubz, lbg_full, ubg_full, index,
-                         g_names, time.perf_counter() - t0, iterations)
+                         g_names, time.perf_counter() - t0, iterations, hzd)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -437,6 +444,11 @@ class OptimizeResult:
                 "guess": self.guess, "attempts": list(self.attempts)}
 
 
+def _alpha(tr: Transcription, z: Array) -> Array:
+    """The Bezier coefficients of an HZD-consistent solution (empty otherwise)."""
+    return np.asarray(z[tr.index["A"]:], dtype=float)
+
+
 def _unpack(tr: Transcription, z: Array) -> tuple[float, Array, Array]:
     npt = tr.index["npt"]
     T = float(z[0])
@@ -451,12 +463,15 @@ def _pack(tr: Transcription, T: float, X: Array, U: Array, p: Array) -> Array:
     z[0] = T
     z[1:1 + 4 * npt] = X.T.ravel()
     z[tr.index["U"]:tr.index["U"] + npt] = U
+    S = slice(tr.index["S"], tr.index["A"])
     if tr.objective in ("scot", "min-abs-coupling"):
-        z[tr.index["S"]:] = np.abs(U * X[2]) if tr.objective == "scot" else 0.1
+        z[S] = np.abs(U * X[2]) if tr.objective == "scot" else 0.1
     elif tr.objective == "max-abs-coupling":
-        z[tr.index["S"]:] = 0.0
+        z[S] = 0.0
     elif tr.objective == "min-peak-torque":
-        z[tr.index["S"]:] = max(float(np.max(np.abs(U))), 1.0)
+        z[S] = max(float(np.max(np.abs(U))), 1.0)
+    if tr.hzd:
+        z[tr.index["A"]:] = alpha_guess(X, tr.hzd)
     return z
 
 
@@ -478,7 +493,8 @@ def dense_solution(T: float, X: Array, U: Array, per_element: int = 20) -> tuple
 
 def check_solution(tr: Transcription, T: float, X: Array, U: Array, p: Array, v: float,
                    D_fixed: float | None, W: Array) -> tuple[float, dict[str, float], list[str]]:
-    """Recompute, in NumPy, the collocation defects and every named constraint at the solution.
+    """Recompute, in NumPy, the collocation defects (HZD-consistent: of (q2, dq2), the rows imposed) and every
+    named constraint at the solution.
 
     Returns ``(max_defect, violations, active)``: ``violations[name]`` is the largest violation
     (0 when satisfied), ``active`` the constraints within 1e-6 of a bound.
@@ -494,7 +510,7 @@ def check_solution(tr: Transcription, T: float, X: Array, U: Array, p: Array, v:
         for r in range(1, DEGREE + 1):
             xp = X[:, idx] @ C_MAT[:, r]
             f = np.concatenate([X[2:, idx[r]], ddq[:, idx[r]]])
-            defect = max(defect, float(np.max(np.abs(xp / h - f))))
+            defect = max(defect, float(np.max(np.abs((xp / h - f)[[1, 3] if tr.hzd else slice(None)]))))
     terms = [_terms(mod, X[:, i], U[i], p, ddq[:, i]) for i in range(npt)]
     viol: dict[str, float] = {}
     near: set[str] = set()
@@ -575,6 +591,9 @@ def solve_checked(tr: Transcription, z0: Array, P: Array, p: Array, speed: float
     z = np.array(sol["x"]).ravel()
     T, X, U = _unpack(tr, z)
     defect, viol, active = check_solution(tr, T, X, U, p, speed, D_fixed, W)
+    if tr.hzd:  # the accelerations at the points, as check_solution computes them
+        ddq = np.array([_np_model.forward_dynamics(X[:2, i], X[2:, i], np.array([U[i]]), p) for i in range(X.shape[1])])
+        viol.update(hzd_violations(X, ddq.T, _alpha(tr, z)))
     return CheckedSolve(z, T, X, U, str(stats.get("return_status", "unknown")), bool(stats.get("success", False)),
                         int(stats.get("iter_count", 0)), elapsed, float(sol["f"]), defect, viol, active)
 
@@ -611,7 +630,7 @@ def _clearance_weights(X: Array, p: Array) -> Array:
 def optimize_gait(*, speed: float, step_length: float | None = None, objective: str = "scot",
                   params: Mapping[str, float] | None = None, warm_start: Gait | OptimizeResult | None = None,
                   preset: str = "spec", name: str | None = None, max_attempts: int = 4,
-                  screen: bool = False, progress: Progress | None = None) -> OptimizeResult:
+                  screen: bool = False, progress: Progress | None = None, hzd: bool = False) -> OptimizeResult:
     """Optimise one step of the two-link biped at ``speed`` (and ``step_length`` if given).
 
     Tries the warm start first (if any), then heuristic guesses, until one converges to a point
@@ -628,6 +647,10 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
 
     ``progress`` (:data:`Progress`) follows the attempts and IPOPT's iterations (the solver is then
     built with an iteration callback, a separate cached build).
+
+    ``hzd=True`` solves for the virtual constraint too (:mod:`.hzd_nlp`, degree :data:`HZD_DEGREE`):
+    the gait carries the solved constraint instead of one fitted afterwards, so that the HZD
+    controller walks the optimiser's trajectory (the built-in gaits are solved this way).
     """
     check_request(speed, step_length, preset)
     if objective not in OBJECTIVES:
@@ -637,14 +660,15 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
         p = model.parameters(params)
     except ModelError as exc:
         raise InfeasibleRequest(str(exc)) from None
-    tr = transcription(objective, preset, step_length is not None, watch=progress is not None)
+    tr = transcription(objective, preset, step_length is not None, watch=progress is not None,
+                       hzd=HZD_DEGREE if hzd else 0)
     L = float(p[0])
     guesses: list[tuple[str, float, Array, Array]] = []
     if isinstance(warm_start, OptimizeResult):
         warm_start = warm_start.gait
     if screen and objective != "min-peak-torque":
         screened = optimize_gait(speed=speed, step_length=step_length, objective="min-peak-torque", params=params,
-                                 warm_start=warm_start, preset=preset, max_attempts=2)
+                                 warm_start=warm_start, preset=preset, max_attempts=2, hzd=hzd)
         limit = LIMITS[preset]["torque"]
         peak = (float(np.max(np.abs(screened.gait.extra["collocation"]["U"])))
                 if screened.success and screened.gait is not None else math.inf)
@@ -671,7 +695,7 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
     if warm_start is None:  # the nearest shipped gait, rescaled, as a last resort
         from .gait import builtin_gaits, load_gait
 
-        for ref_name in builtin_gaits()[:1]:
+        for ref_name in [n for n in builtin_gaits() if n.startswith("scot-")][:1]:
             ref = load_gait(ref_name)
             T_r = (step_length or ref.figures["step_length"]) / speed
             T_r = min(max(T_r, LIMITS[preset]["T_min"]), LIMITS[preset]["T_max"])
@@ -732,7 +756,9 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
     solver_report = {"status": info["status"], "success": True, "between_points": between, "iterations": total_iter,
                      "solve_time_s": total_time, "max_defect": info["defect"], "violations": info["viol"],
                      "active": info["active"], "guess": label, "attempts": attempts,
-                     "transcription": f"{ELEMENTS} elements, degree-{DEGREE} Lagrange polynomials, Radau IIA points",
+                     "transcription": f"{ELEMENTS} elements, degree-{DEGREE} Lagrange polynomials, Radau IIA points"
+                     + (f"; HZD-consistent (degree-{tr.hzd} virtual constraint in the NLP)" if tr.hzd else ""),
+                     "hzd_consistent": bool(tr.hzd),
                      "solver": "IPOPT (MUMPS) via CasADi " + str(getattr(ca, "__version__", "?"))}
     objective_info = {"name": objective, "regularizer": REGULARIZER if "coupling" in objective else 0.0,
                       "torque_rate_weight": RATE_WEIGHT,
@@ -744,9 +770,12 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
     constraints = {"preset": preset, **LIMITS[preset], "margins": MARGINS, "speed": speed,
                    "step_length": step_length}
     gait_name = name or f"{objective}-{speed:g}" + (f"-{step_length:g}" if step_length is not None else "")
+    if preset != "spec" and preset not in gait_name:  # a relaxed preset is named wherever its results appear
+        gait_name += f"-{preset}"
+    vc = hzd_constraint(X, _alpha(tr, z)) if tr.hzd else None
     gait = gait_from_trajectory(gait_name, "two-link", dict(zip(model.parameter_names, map(float, p))), t, Xd, ud,
                                 objective=objective_info, constraints=constraints, solver=solver_report,
-                                extra={"collocation": {"T": T, "X": X.T.tolist(), "U": U.tolist()}})
+                                extra={"collocation": {"T": T, "X": X.T.tolist(), "U": U.tolist()}}, constraint=vc)
     f = gait.figures
     return OptimizeResult(True, info["status"], "solved", gait, total_iter, total_time, info["defect"], info["viol"],
                           info["active"], speed, f["step_length"], f["step_period"], f["scot"], f["j_coup"], label,

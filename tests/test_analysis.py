@@ -32,7 +32,7 @@ def test_fast_roa_boundaries_are_where_brute_force_changes(contexts, name):
     further out does not, so the two boundaries agree to within twice the bisection tolerance.
     (Where a boundary is set by the "heel strike within 3 nominal durations" rule near a stall, the
     step time diverges and the two methods place it up to about one tolerance apart: 8e-5 rad/s on
-    scot-0.50 at 60 %, where solve_ivp sides with the walker.)"""
+    scot-0.40 at 60 %, where solve_ivp sides with the walker.)"""
     ctx = contexts[name]
     for phase in (0, 60, 100):
         r = region_of_attraction(ctx.gait, phase, intervals=2, context=ctx)
@@ -57,7 +57,7 @@ def test_fast_roa_boundaries_are_where_brute_force_changes(contexts, name):
 
 def test_full_brute_force_search_matches_fast_path(contexts):
     """The whole search by brute force (one gait, one phase, three offsets) gives the same boundaries."""
-    ctx = contexts["scot-0.50"]
+    ctx = contexts["scot-0.40"]
     f = region_of_attraction(ctx.gait, 20, intervals=2, context=ctx, method="fast")
     b = region_of_attraction(ctx.gait, 20, intervals=2, context=ctx, method="brute")
     assert_close(b.lower, f.lower, rtol=0, atol=TOLERANCE, what="lower boundary")
@@ -66,7 +66,7 @@ def test_full_brute_force_search_matches_fast_path(contexts):
 
 
 def test_fast_oracle_equals_brute_oracle_at_scattered_starts(contexts):
-    ctx = contexts["min-coupling-0.50"]
+    ctx = contexts["min-coupling-0.40"]
     q2n, dq2n = ctx.nominal(40)
     q2c = q2n + np.array([-0.008, 0.0, 0.006])
     dq2c = np.full(3, dq2n)
@@ -107,7 +107,7 @@ def test_passive_gait_closed_loop_fixed_point_and_multiplier():
 def test_terrain_reproducible_and_same_terrains_for_every_gait():
     from explorer.analysis.terrain import terrain_seeds, terrain_study
 
-    g = [load_gait("scot-0.50"), load_gait("min-coupling-0.50")]
+    g = [load_gait("scot-0.40"), load_gait("min-coupling-0.40")]
     a = terrain_study(g, sigmas_cm=[0.2], trials=4, steps=60, seed=7)
     b = terrain_study(g[::-1], sigmas_cm=[0.2], trials=4, steps=60, seed=7)
     ra = {r.gait: r.to_json() for r in a.rows}
@@ -120,13 +120,13 @@ def test_terrain_reproducible_and_same_terrains_for_every_gait():
     lc = limit_cycle(g[1])
     single = [walk(g[1], 60, x0=lc.fixed_point, terrain=terrain_heights(60, 0.002, s)).steps_completed
               for s in terrain_seeds(7, 0, 4)]
-    assert ra["min-coupling-0.50"]["mean_steps"] == pytest.approx(np.mean(single))
+    assert ra["min-coupling-0.40"]["mean_steps"] == pytest.approx(np.mean(single))
 
 
 def test_speed_study_mean_is_mean_of_records():
     from explorer.analysis.speed import speed_study
 
-    r = speed_study([load_gait("scot-0.50")], steps=30, seed=3).rows[0]
+    r = speed_study([load_gait("scot-0.40")], steps=30, seed=3).rows[0]
     assert len(r.velocities) == 30
     assert r.mean_velocity == pytest.approx(float(np.mean(r.velocities)), rel=1e-14)
     assert 0.4 < r.mean_velocity < 0.6
@@ -135,7 +135,7 @@ def test_speed_study_mean_is_mean_of_records():
 def test_mass_study_zero_change_is_zero_error():
     from explorer.analysis.mass import mass_study
 
-    res = mass_study([load_gait("scot-0.50")], changes=[-20, 0, 20], settle=30)
+    res = mass_study([load_gait("scot-0.40")], changes=[-20, 0, 20], settle=30)
     rows = {r.hip_mass_change: r for r in res.rows}
     assert rows[0.0].speed_error == 0.0 and not rows[0.0].fell
     assert rows[20.0].speed_error < 0 < rows[-20.0].speed_error  # heavier hip, slower walk (measured)
@@ -152,10 +152,10 @@ def test_pearson_matches_scipy():
 
 
 def test_compare_json_keys(capsys):
-    assert study_main(["compare", "--gaits", "scot-0.50,max-coupling-0.50", "--intervals", "4", "--terrains", "2",
+    assert study_main(["compare", "--gaits", "scot-0.40,max-coupling-0.40", "--intervals", "4", "--terrains", "2",
                        "--steps", "20", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert "0.50 m/s" in out["note"]
+    assert "0.40 m/s" in out["note"]
     for g in out["gaits"]:
         assert {"name", "step_length", "step_period", "scot", "floquet_max", "roa", "terrain", "speed_regulation",
                 "mass"} <= set(g)
@@ -165,15 +165,15 @@ def test_compare_json_keys(capsys):
 
 
 def test_roa_cli_json(capsys):
-    assert main(["roa", "--gait", "scot-0.50", "--phase", "40", "--intervals", "10", "--json"]) == 0
+    assert main(["roa", "--gait", "scot-0.40", "--phase", "40", "--intervals", "10", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert {"phase", "dq2_offsets", "lower", "upper", "tightest_bound", "area", "method"} <= set(out)
     assert len(out["dq2_offsets"]) == 11 and out["method"] == "fast"
 
 
 @pytest.mark.parametrize("argv, words", [
-    (["roa", "--gait", "scot-0.50", "--phase", "30"], "not one of the phases"),
-    (["roa", "--gait", "scot-0.50", "--phase", "40", "--range", "-0.01"], "positive"),
+    (["roa", "--gait", "scot-0.40", "--phase", "30"], "not one of the phases"),
+    (["roa", "--gait", "scot-0.40", "--phase", "40", "--range", "-0.01"], "positive"),
     (["roa", "--gait", "no-such-gait", "--phase", "40"], "no gait file"),
     (["floquet", "--gait", "no-such-gait"], "no gait file"),
     (["study", "terrain", "--sigmas", "0.2:0.1:0.02"], "START:STOP:STEP"),
@@ -198,7 +198,7 @@ def test_reproduce_quick_writes_every_table_and_figure(tmp_path, monkeypatch):
     path = report.reproduce(tmp_path, quick=True, seed=5)
     text = path.read_text()
     for section in ("Gaits and stability", "Reduced region of attraction", "Uneven terrain", "Speed regulation",
-                    "Model uncertainty", "Coupling-robustness correlation", "0.50 m/s"):
+                    "Model uncertainty", "Coupling-robustness correlation", "0.40 m/s"):
         assert section in text
     for f in ("terrain.png", "speed.png", "mass.png", "roa_margins.png", "floquet.png", "terrain.csv", "mass.csv",
               "roa.csv", "compare.json", "meta.json"):
@@ -226,7 +226,7 @@ def test_terrain_study_on_a_dask_cluster_equals_the_local_run():
     from explorer.analysis.terrain import terrain_study
     from explorer.gait import load_gait
 
-    gaits = [load_gait("scot-0.50"), load_gait("max-coupling-0.50")]
+    gaits = [load_gait("scot-0.40"), load_gait("max-coupling-0.40")]
     local = terrain_study(gaits, sigmas_cm=[0.1, 0.5], trials=3, steps=20, seed=4)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
@@ -266,7 +266,7 @@ def test_terrain_store_resumes_a_killed_study_and_refuses_a_foreign_file(tmp_pat
     from explorer.analysis.terrain import terrain_study
 
     store = tmp_path / "terrain.sqlite"
-    args = ["--gaits", "scot-0.50,min-coupling-0.50", "--sigmas", "0.12,0.2", "--terrains", "3", "--steps", "400",
+    args = ["--gaits", "scot-0.40,min-coupling-0.40", "--sigmas", "0.12,0.2", "--terrains", "3", "--steps", "400",
             "--seed", "2"]
     code = ("import sys; from explorer.cli import main; "
             f"sys.exit(main(['study', 'terrain', *{args!r}, '--store', {str(store)!r}]))")
@@ -288,7 +288,7 @@ def test_terrain_store_resumes_a_killed_study_and_refuses_a_foreign_file(tmp_pat
         proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert stored >= 1
-    gaits = [load_gait("scot-0.50"), load_gait("min-coupling-0.50")]
+    gaits = [load_gait("scot-0.40"), load_gait("min-coupling-0.40")]
     kw = dict(sigmas_cm=[0.12, 0.2], trials=3, steps=400, seed=2)
     resumed = terrain_study(gaits, store=str(store), **kw)
     fresh = terrain_study(gaits, **kw)
@@ -304,6 +304,6 @@ def test_terrain_store_resumes_a_killed_study_and_refuses_a_foreign_file(tmp_pat
     assert [r.__dict__ for r in repaired.rows] == [r.__dict__ for r in fresh.rows]
     foreign = tmp_path / "notes.sqlite"
     foreign.write_bytes(b"these are not the batches you are looking for" * 50)
-    assert main(["study", "terrain", "--gaits", "scot-0.50", "--terrains", "1", "--steps", "5", "--store",
+    assert main(["study", "terrain", "--gaits", "scot-0.40", "--terrains", "1", "--steps", "5", "--store",
                  str(foreign)]) == 2
     assert foreign.read_bytes().startswith(b"these are not")

@@ -191,7 +191,7 @@ def test_derivation_panel_is_mathml_and_code_downloads_are_zips():
 
 def test_roa_job_runs_in_the_background_and_reports_its_figure():
     rec = Recorder()
-    s = Session(rec, gait="scot-0.50")  # flat ground: the fast (zero-dynamics) path
+    s = Session(rec, gait="scot-0.40")  # flat ground: the fast (zero-dynamics) path
     s.settings = Settings(steps=2)
     s.resimulate()
     try:
@@ -208,7 +208,7 @@ def test_roa_job_runs_in_the_background_and_reports_its_figure():
         from explorer.analysis.roa import region_of_attraction
         from explorer.gait import load_gait
 
-        direct = region_of_attraction(load_gait("scot-0.50"), 40.0, intervals=2, method="fast")
+        direct = region_of_attraction(load_gait("scot-0.40"), 40.0, intervals=2, method="fast")
         assert result["tightest_lower"] == direct.tightest_lower
     finally:
         s.close()
@@ -258,7 +258,7 @@ def test_an_roa_job_reports_its_search_while_it_runs():
 
 def test_a_failed_roa_job_says_why():
     rec = Recorder()
-    s = Session(rec, gait="scot-0.50")
+    s = Session(rec, gait="scot-0.40")
     s.settings = Settings(steps=2)
     s.resimulate()
     try:
@@ -281,7 +281,7 @@ def test_a_progress_listener_that_fails_does_not_orphan_the_worker():
     def fails(fraction, text):
         raise RuntimeError("the page is gone")
 
-    job = Job("RoA", workers.roa, {"gait": shared_gait("scot-0.50").to_json(), "phase": 0.4, "offsets": 3},
+    job = Job("RoA", workers.roa, {"gait": shared_gait("scot-0.40").to_json(), "phase": 0.4, "offsets": 3},
               on_progress=fails)
     outcome = job.wait(180)
     assert outcome is not None and outcome.status == "done", outcome
@@ -337,7 +337,7 @@ def test_roa_falls_back_to_brute_force_when_the_model_differs_from_the_gaits():
     from explorer.app.workers import roa
     from explorer.gait import load_gait
 
-    gait = load_gait("scot-0.50")
+    gait = load_gait("scot-0.40")
     notes = []
     out = roa({"gait": gait.to_json(), "phase": 0.0, "offsets": 2, "params": {"mH": 10.5}},
               lambda f, msg: notes.append(msg))

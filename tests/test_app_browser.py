@@ -38,7 +38,7 @@ def _free_port() -> int:
 def app():
     from explorer.app.server import ExplorerServer
 
-    server = ExplorerServer("127.0.0.1", _free_port(), gait="scot-0.50")
+    server = ExplorerServer("127.0.0.1", _free_port(), gait="scot-0.40")
     yield server
     server.stop()
 
@@ -132,7 +132,7 @@ def test_roa_estimation_shows_its_figure(page):
     _set_number(page, "RoA offsets", 3)
     page.get_by_role("button", name="Estimate RoA").click()
     page.get_by_text("tightest bound").first.wait_for(timeout=300_000)  # first call compiles the kernels
-    assert page.get_by_text("RoA of scot-0.50 at phase 40%").count() == 1
+    assert page.get_by_text("RoA of scot-0.40 at phase 40%").count() == 1
     _shot(page, "05-roa")
 
 

@@ -212,7 +212,7 @@ def test_cli_refuses_and_never_writes_a_failed_solve(tmp_path, capsys):
 
 
 def test_failed_solve_is_not_a_gait(tmp_path):
-    gait = load_gait("scot-0.50")
+    gait = load_gait("scot-0.40")
     data = gait.to_json()
     data["solver"]["success"] = False
     with pytest.raises(GaitError, match="not a gait"):

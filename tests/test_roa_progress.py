@@ -13,7 +13,7 @@ import explorer.analysis.roa as roa
 from explorer.analysis.roa import _search, region_of_attraction, roa_context
 from explorer.app.catalog import shared_gait
 
-CASES = [("scot-0.50", "fast"), ("passive-0.05", "brute")]  # flat ground; the passive gait's slope
+CASES = [("scot-0.40", "fast"), ("passive-0.05", "brute")]  # flat ground; the passive gait's slope
 
 
 @pytest.fixture(scope="module")
@@ -57,20 +57,20 @@ def test_every_round_reports_an_increasing_fraction_ending_at_one_and_the_result
 
 
 def test_a_tqdm_bar_and_a_fresh_context_leave_the_result_alone(contexts, capsys):
-    ctx = contexts["scot-0.50"]
+    ctx = contexts["scot-0.40"]
     plain = region_of_attraction(ctx.gait, 60, intervals=2, context=ctx)
     calls: list[tuple[float, str]] = []
     fresh = region_of_attraction(ctx.gait, 60, intervals=2, progress=lambda f, text: calls.append((f, text)))
     assert _same(plain, fresh)
-    assert calls[0] == (0.0, "the closed-loop limit cycle of scot-0.50"), calls[0]
+    assert calls[0] == (0.0, "the closed-loop limit cycle of scot-0.40"), calls[0]
     assert any("hybrid zero dynamics" in text for f, text in calls if f == 0.0)
     assert _same(plain, region_of_attraction(ctx.gait, 60, intervals=2, context=ctx, progress=True))
-    assert "RoA scot-0.50 60%" in capsys.readouterr().err
+    assert "RoA scot-0.40 60%" in capsys.readouterr().err
 
 
 def test_the_search_reports_at_most_every_period(contexts, monkeypatch):
     """With a period longer than the search only the first round is reported (and the set-up and the end)."""
-    ctx = contexts["scot-0.50"]
+    ctx = contexts["scot-0.40"]
     monkeypatch.setattr(roa, "PROGRESS_PERIOD_S", 1e9)
     calls: list[tuple[float, str]] = []
     region_of_attraction(ctx.gait, 40, intervals=4, context=ctx, progress=lambda f, text: calls.append((f, text)))
@@ -80,7 +80,7 @@ def test_the_search_reports_at_most_every_period(contexts, monkeypatch):
 
 def test_a_bad_progress_argument_is_refused(contexts):
     with pytest.raises(TypeError, match="progress must be"):
-        region_of_attraction(contexts["scot-0.50"].gait, 40, intervals=2, context=contexts["scot-0.50"],
+        region_of_attraction(contexts["scot-0.40"].gait, 40, intervals=2, context=contexts["scot-0.40"],
                              progress="yes")  # type: ignore[arg-type]
 
 

@@ -292,7 +292,7 @@ def test_a_heel_strike_at_the_phase_boundary_is_not_missed():
     below the ground, and walk on until the hip fell. Slower starts of the min-coupling gait hit it."""
     from explorer.gait import load_gait
 
-    g = load_gait("min-coupling-0.50")
+    g = load_gait("min-coupling-0.40")
     cyc = limit_cycle(g)
     vc = g.constraint
     for dd in (-0.03, -0.02, -0.01, 0.01):
@@ -318,7 +318,7 @@ def test_no_unflagged_negative_normal_force_inside_a_step():
     and past some speed the stance foot would lift: the fall is reported as such."""
     from explorer.gait import load_gait
 
-    g = load_gait("scot-0.50")
+    g = load_gait("scot-0.40")
     cyc = limit_cycle(g)
     vc = g.constraint
     reasons = []

@@ -60,7 +60,7 @@ def test_drift_matches_the_generated_single_support() -> None:
 def test_closed_loop_matches_the_generated_model_and_hzd_law() -> None:
     """ddq, u and the coupling s w B3 (B3 in closed form) against the generated expressions, with the same and
     with a different controller model, on every Bezier piece."""
-    gait = load_gait("scot-0.50")
+    gait = load_gait("scot-0.40")
     alpha = np.asarray(gait.alpha, dtype=float)
     coef = bezier_coefficients(alpha)
     for same in (1.0, 0.0):
@@ -142,12 +142,12 @@ def test_bezier_taylor_form_matches_de_casteljau(degree: int) -> None:
 def test_heel_strike_at_the_phase_boundary_is_not_missed() -> None:
     """A nominal step strikes at tau = 1, so the phase-boundary event and the guard are ~1e-12 s apart and their
     order is decided by rounding; the walker used to miss the strike when the boundary came first (a spurious fall
-    after a few steps of min-coupling-0.50 from its on-manifold start). The steps agree with solve_ivp."""
+    after a few steps of min-coupling-0.40 from its on-manifold start). The steps agree with solve_ivp."""
     from explorer.hybrid import reference_step
     from explorer.hzd import HZDController
     from explorer.simulate import walk
 
-    gait = load_gait("min-coupling-0.50")
+    gait = load_gait("min-coupling-0.40")
     w = walk(gait, 4)
     assert not w.fell, w.reason
     model = gait.numeric_model
@@ -181,7 +181,7 @@ def test_field_in_output_coordinates_matches_the_closed_loop() -> None:
     """The walker's field in ``z = [y, q2, dy, dq2]``: the exact-output variant (one division) and the general one
     give the closed loop's ``ddq`` and ``u`` at the same state, ``ddy = -Kp y - Kd dy`` holds in both, and the
     general one follows a different controller model, the torque limit and the controller switched off."""
-    gait = load_gait("scot-0.50")
+    gait = load_gait("scot-0.40")
     coef = bezier_coefficients(np.asarray(gait.alpha, dtype=float))
     assert coef.shape[0] == 3 * ESTRIN + 4
     span = gait.q2_end - gait.q2_start

@@ -174,7 +174,7 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
                    help="hip mass changes in percent (default -30:30:2; write --range=-10:10:5 for a leading minus)")
     _output_arguments(m, "figure")
     m.set_defaults(analysis_handler=_mass)
-    c = ssub.add_parser("compare", help="the built-in gaits side by side (SPEC 6.7, at 0.50 m/s: see the note)")
+    c = ssub.add_parser("compare", help="the built-in gaits side by side (at 0.40 m/s, not 0.75: see the note)")
     c.add_argument("--gaits", help=gaits_help)
     c.add_argument("--intervals", type=int, default=100, help="RoA dq2_off intervals (default 100)")
     c.add_argument("--terrains", type=int, default=10, help="terrains per level of the attached terrain study")

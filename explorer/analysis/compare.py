@@ -1,9 +1,9 @@
 """Comparison of gaits (SPEC 6.7): the built-in gaits side by side.
 
-SPEC 6.7 asks for the SCOT-optimal, coupling-maximising and coupling-minimising gaits at 0.75 m/s. Under
-the SPEC constraints (Table II) no gait exists above about 0.52 m/s (``coupling-explorer feasibility``,
-:mod:`explorer.builtin`), so this compares the three built-in gaits at **0.50 m/s** instead, and every
-output says so.
+The paper compares the SCOT-optimal, coupling-maximising and coupling-minimising gaits at 0.75 m/s, the
+mid-point of its speed range. Under the constraints of its Table II the model walks only from 0.25 to
+about 0.52 m/s (``coupling-explorer feasibility``, :mod:`explorer.builtin`), so this compares the three
+built-in gaits at the mid-point of the feasible range, **0.40 m/s**, and every output says so.
 
 Per gait: step length and period (optimiser's and closed-loop), SCOT (optimiser's and closed-loop), the
 largest Floquet multiplier, the tightest RoA bound at the six phases (fast path) with its change relative
@@ -28,8 +28,9 @@ from .terrain import TerrainResult
 
 __all__ = ["CompareResult", "compare_gaits", "SPEED_NOTE", "plot_compare"]
 
-SPEED_NOTE = ("SPEC 6.7 compares gaits at 0.75 m/s; under SPEC Table II no gait exists above about 0.52 m/s "
-              "(see `coupling-explorer feasibility`), so the built-in gaits at 0.50 m/s are compared instead.")
+SPEED_NOTE = ("The paper compares gaits at 0.75 m/s, the mid-point of its speed range; under its Table II the model "
+              "walks only from 0.25 to about 0.52 m/s (see `coupling-explorer feasibility`), so the built-in gaits "
+              "are compared at the mid-point of the feasible range, 0.40 m/s.")
 
 
 def _pct(v: float, ref: float) -> float | None:
@@ -116,7 +117,7 @@ def plot_compare(result: CompareResult, path: str) -> None:
     ax.axhline(0, color="k", lw=0.5)
     ax.set_xlabel("phase of the step (%)")
     ax.set_ylabel("tightest RoA bound ddq2_off (rad/s)")
-    ax.set_title("RoA margins of the built-in gaits (0.50 m/s, not 0.75: see the note)", fontsize=9)
+    ax.set_title("RoA margins of the built-in gaits (0.40 m/s, not 0.75: see the note)", fontsize=9)
     ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
     save_figure(fig, path)
