@@ -4,8 +4,13 @@ Project: the collocation NLP on CasADi SX graphs (:func:`explorer.optimize.trans
 Baseline, in the same process and on the same NLP: the same transcription on CasADi MX graphs
 (matrix expressions, the usual ``casadi.Opti``-style build without expansion to SX).
 The issue's target, "the SCOT-optimal gait at 0.75 m/s in under 0.15 s", is measured at the
-built-in speed, 0.50 m/s, because no gait exists at 0.75 m/s under Table II (see
+built-in speed, 0.40 m/s, because no gait exists at 0.75 m/s under Table II (see
 ``coupling-explorer feasibility``); the time spent proving 0.75 m/s infeasible is printed too.
+
+Both modes (``--modes``, on by default): for each built-in objective at 0.40 m/s, the solve without
+the virtual constraint (cold, from the heuristic guesses) and the HZD-consistent solve
+(``hzd=True``, warm-started from it, as ``python -m explorer.builtin`` does): IPOPT time, total
+time of ``optimize_gait``, the NLP's build time, and the ratio HZD / free.
 ``solve`` is IPOPT alone; ``total`` adds the NumPy re-check of every constraint, the dense samples,
 the Bezier fit and the figures (what ``optimize_gait`` returns).
 
@@ -16,7 +21,7 @@ projected time of the whole grid on 2 workers *without* the speed screen (the pe
 baseline). The whole grid with the speed screen is run by ``benchmarks/grid.py``. Target (issue
 4): the default grid in 15 minutes.
 
-Usage: ``python benchmarks/optimize.py [--repeats 5] [--grid-sample 40] [--seed 0]``
+Usage: ``python benchmarks/optimize.py [--repeats 5] [--grid-sample 40] [--seed 0] [--no-modes]``
 """
 
 from __future__ import annotations
@@ -31,6 +36,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from explorer.builtin import BUILTIN_OBJECTIVES, BUILTIN_SPEED  # noqa: E402
+from explorer.hzd_nlp import HZD_DEGREE  # noqa: E402
 from explorer.model import load_model  # noqa: E402
 from explorer.optimize import _guess_swing, _pack, _points, _times, optimize_gait, transcription  # noqa: E402
 
@@ -62,8 +69,11 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--grid-sample", type=int, default=40)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-modes", action="store_true", help="skip the free / HZD-consistent comparison")
     args = ap.parse_args()
-    speed = 0.50
+    speed = BUILTIN_SPEED
+    if not args.no_modes:
+        both_modes(speed)
     print(f"SCOT-optimal gait at {speed} m/s, D and T free, 30 elements x degree 3 (Radau), median of {args.repeats}")
     b_sx, t_sx, it_sx = solve_only("SX", speed, args.repeats)
     b_mx, t_mx, it_mx = solve_only("MX", speed, args.repeats)
@@ -85,6 +95,31 @@ def main() -> int:
     if args.grid_sample > 0:
         grid_projection(args.grid_sample, args.seed)
     return 0
+
+
+def both_modes(speed: float) -> None:
+    """Solve time without and with the virtual constraint in the NLP, per built-in objective."""
+    print(f"Free vs HZD-consistent solves at {speed} m/s (D and T free; HZD warm-started from the free solve)")
+    for hzd in (False, True):  # the NLPs' build times, once each (cached afterwards)
+        t = time.perf_counter()
+        for objective in BUILTIN_OBJECTIVES:
+            transcription(objective, "spec", False, hzd=HZD_DEGREE if hzd else 0)
+        print(f"  build of the {len(BUILTIN_OBJECTIVES)} NLPs {'HZD-consistent' if hzd else 'free':>15}: "
+              f"{time.perf_counter() - t:.2f} s")
+    for objective in BUILTIN_OBJECTIVES:
+        t = time.perf_counter()
+        free = optimize_gait(speed=speed, objective=objective)
+        t_free = time.perf_counter() - t
+        assert free.success, free.message
+        t = time.perf_counter()
+        hzd = optimize_gait(speed=speed, objective=objective, warm_start=free, hzd=True)
+        t_hzd = time.perf_counter() - t
+        assert hzd.success, hzd.message
+        assert free.gait is not None and hzd.gait is not None
+        print(f"  {objective:>12}: free IPOPT {free.solve_time_s:6.2f} s (total {t_free:6.2f} s, fit error "
+              f"{free.gait.fit_error:.1e} rad, SCOT {free.scot:.4f}); HZD IPOPT {hzd.solve_time_s:6.2f} s (total "
+              f"{t_hzd:6.2f} s, fit error {hzd.gait.fit_error:.1e} rad, SCOT {hzd.scot:.4f}); "
+              f"ratio HZD / free {hzd.solve_time_s / free.solve_time_s:.1f}x")
 
 
 def grid_projection(n: int, seed: int) -> None:

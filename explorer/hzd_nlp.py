@@ -23,7 +23,13 @@ the trajectory, so the closed loop walks the optimiser's gait:
   (``alpha_0 = q1(0)``, ``alpha_M = q1(T)``) and periodicity through the impact map, these are the
   conditions of :func:`explorer.hzd.impact_invariant_constraint`: the nominal impact maps the
   zero-dynamics manifold into itself;
-- ``phase-span``: ``q2(T) - q2(0) >= 1e-3 rad`` (the phase advances).
+- ``phase-span``: ``q2(T) - q2(0) >= 1e-3 rad`` (the phase advances);
+- the objective carries ``HZD_SMOOTHING * sum_k (alpha_{k+2} - 2 alpha_{k+1} + alpha_k)^2``
+  (:func:`constraint_roughness`, recorded in the gait as ``constraint_smoothing``). Without it the
+  coefficients of degree 15 oscillate by +-17 rad, the torque the constraint demands varies faster
+  than the degree-3 polynomials of an element follow, and the closed loop's step differs from the
+  collocation's (7e-4 rad/s in ``dq2+`` for the coupling-minimising gait at 0.40 m/s, 5e-3 at the
+  fixed point); for a smooth constraint the term is of order 1e-6, far below every objective.
 
 :func:`hzd_violations` re-checks them in NumPy after the solve.
 """
@@ -40,12 +46,20 @@ from numpy.typing import NDArray
 from .hzd import Bezier, VirtualConstraint, bernstein_basis
 
 __all__ = ["HZD_DEGREE", "PHASE_MARGIN", "add_hzd_constraints", "alpha_guess", "hzd_violations", "hzd_constraint",
+           "HZD_SMOOTHING", "constraint_roughness",
            "outputs"]
 
 Array = NDArray[np.float64]
 
 HZD_DEGREE = 15  # Bezier degree of q1d(tau) in the NLP: the highest below 16 (the walker's fast stage loop)
 PHASE_MARGIN = 1e-3  # rad: the smallest advance of the stance angle over a step
+HZD_SMOOTHING = 1e-4  # weight of the squared second differences of alpha in the objective
+
+
+def constraint_roughness(alpha: Any) -> Any:
+    """``HZD_SMOOTHING * sum_k (alpha_{k+2} - 2 alpha_{k+1} + alpha_k)^2`` (symbolic or numeric)."""
+    n = int(alpha.numel()) if hasattr(alpha, "numel") else len(alpha)
+    return HZD_SMOOTHING * sum((alpha[k + 2] - 2 * alpha[k + 1] + alpha[k]) ** 2 for k in range(n - 2))
 
 
 def _bezier(alpha: Any, tau: Any) -> tuple[Any, Any, Any]:

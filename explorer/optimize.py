@@ -53,7 +53,15 @@ import explorer.generated.two_link as _np_model
 import explorer.generated.two_link_casadi as _ca_model
 
 from .gait import Gait, gait_from_trajectory
-from .hzd_nlp import HZD_DEGREE, add_hzd_constraints, alpha_guess, hzd_constraint, hzd_violations
+from .hzd_nlp import (
+    HZD_DEGREE,
+    HZD_SMOOTHING,
+    add_hzd_constraints,
+    alpha_guess,
+    constraint_roughness,
+    hzd_constraint,
+    hzd_violations,
+)
 from .iterations import IterationCallback
 from .model import ModelError, load_model
 
@@ -299,7 +307,7 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
     # 4. objective
     weight = _ca_model.ground_reaction(X[0:2, 0], ca.DM.zeros(2), ca.DM.zeros(2), p)[1]  # M_tot g
     reg = REGULARIZER * integral["u2"]
-    smooth = RATE_WEIGHT * integral["du2"]
+    smooth = RATE_WEIGHT * integral["du2"] + (constraint_roughness(A) if hzd else 0)
     J = smooth + {"scot": integral["power_slack"] / (weight * D), "torque2": integral["u2"],
          "max-coupling": -integral["coupling"] + reg, "min-coupling": integral["coupling"] + reg,
          "min-abs-coupling": integral["power_slack"] + reg, "max-abs-coupling": -integral["power_slack"] + reg,
@@ -762,6 +770,7 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
                      "solver": "IPOPT (MUMPS) via CasADi " + str(getattr(ca, "__version__", "?"))}
     objective_info = {"name": objective, "regularizer": REGULARIZER if "coupling" in objective else 0.0,
                       "torque_rate_weight": RATE_WEIGHT,
+                      **({"constraint_smoothing": HZD_SMOOTHING} if tr.hzd else {}),
                       "coupling": "signed" if objective in ("max-coupling", "min-coupling") else
                       ("absolute" if objective in ("min-abs-coupling", "max-abs-coupling") else None),
                       "optimiser_value": info["objective"],
