@@ -17,6 +17,7 @@ loop would not walk exactly.
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from .gait import Gait, gait_text, parse_gait_text
@@ -37,16 +38,20 @@ def builtin_dir() -> Path:
     return Path(__file__).resolve().parent / "gaits"
 
 
-def generate(speed: float = BUILTIN_SPEED, preset: str = "spec") -> dict[str, str]:
+def generate(speed: float = BUILTIN_SPEED, preset: str = "spec", hzd: bool = True) -> dict[str, str]:
     """File name -> text of every built-in gait, solved afresh: for each objective, the solution
-    without the virtual constraint, then the HZD-consistent solve warm-started from it. Another
-    ``preset`` (a relaxed one) names its gaits after it, e.g. ``scot-0.75-relaxed-torque-65``."""
+    without the virtual constraint, then (``hzd``) the HZD-consistent solve warm-started from it.
+    Another ``preset`` (a relaxed one) names its gaits after it, e.g. ``scot-0.75-relaxed-torque-65``."""
     files: dict[str, str] = {}
     for objective in BUILTIN_OBJECTIVES:
         name = f"{objective}-{speed:.2f}" + ("" if preset == "spec" else f"-{preset}")
         free = optimize_gait(speed=speed, objective=objective, preset=preset)
         if not free.success:
             raise RuntimeError(f"built-in gait {name} failed without the virtual constraint: {free.message}")
+        if not hzd:
+            assert free.gait is not None
+            files[f"{name}.json"] = gait_text(replace(free.gait, name=name))
+            continue
         result = optimize_gait(speed=speed, objective=objective, warm_start=free, name=name, preset=preset, hzd=True)
         if not result.success or result.gait is None:
             raise RuntimeError(f"built-in gait {name} failed: {result.message}")
@@ -61,14 +66,16 @@ def relaxed_table(gaits: list[Gait], preset: str) -> str:
     lines = [f"Gaits under the preset `{preset}` (a relaxed preset: not Table II) beside the published gaits "
              "at 0.75 m/s (Table III)",
              "",
-             f"| gait ({preset}) | preset | D (m) | T (s) | SCOT | J_coup | published D (m) | published SCOT |",
-             "|---|---|---|---|---|---|---|---|"]
+             f"| gait ({preset}) | preset | D (m) | T (s) | SCOT | J_coup | HZD-consistent | fit error (rad) "
+             "| published D (m) | published SCOT |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for g in gaits:
         objective = str(g.objective.get("name", ""))
         pub = PUBLISHED_075.get(objective, {})
         f = g.figures
         lines.append(f"| {g.name} | {g.constraints.get('preset', '?')} | {f['step_length']:.3f} | "
                      f"{f['step_period']:.3f} | {f['scot']:.4f} | {f['j_coup']:.5f} | "
+                     f"{'yes' if g.solver.get('hzd_consistent') else 'no'} | {g.fit_error:.1e} | "
                      f"{pub.get('step_length', NOT_STATED)} | {pub.get('scot', NOT_STATED)} |")
     return "\n".join(lines) + "\n"
 
@@ -83,19 +90,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--speed", type=float, default=BUILTIN_SPEED, help=f"m/s (default {BUILTIN_SPEED})")
     ap.add_argument("--preset", default="spec", help="constraint preset (default spec); a relaxed one, e.g. "
                     "relaxed-torque-65, names its gaits after it")
+    ap.add_argument("--free", action="store_true", help="without the virtual constraint in the NLP (the closed "
+                    "loop then walks a gait near, not on, the optimiser's); not for the shipped gaits")
     ap.add_argument("--out", type=Path, help="directory to write to (default: the package's built-in gaits; only "
                     "the spec preset at the built-in speed may be written there)")
     args = ap.parse_args(argv)
     if args.preset not in LIMITS:
         ap.error(f"unknown preset {args.preset!r} (known: {', '.join(LIMITS)})")
-    shipped = args.preset == "spec" and args.speed == BUILTIN_SPEED
+    shipped = args.preset == "spec" and args.speed == BUILTIN_SPEED and not args.free
     if args.out is None and not shipped:
         ap.error("other speeds or presets are not built-in gaits: give --out DIR")
     out = builtin_dir() if args.out is None else args.out
-    print(f"solving the {', '.join(BUILTIN_OBJECTIVES)} gaits at {args.speed:g} m/s under {args.preset} (each "
-          "without, then with the virtual constraint in the NLP; a few minutes)...", file=sys.stderr, flush=True)
+    how = "without the virtual constraint in the NLP" if args.free else \
+        "each without, then with the virtual constraint in the NLP"
+    print(f"solving the {', '.join(BUILTIN_OBJECTIVES)} gaits at {args.speed:g} m/s under {args.preset} ({how}; "
+          "a few minutes)...", file=sys.stderr, flush=True)
     gaits = []
-    for fname, text in generate(args.speed, args.preset).items():
+    for fname, text in generate(args.speed, args.preset, hzd=not args.free).items():
         gaits.append(parse_gait_text(text, source=fname))
         atomic_write_text(out / fname, text)
         print(f"wrote {out / fname}", file=sys.stderr)
