@@ -103,7 +103,7 @@ def both_modes(speed: float) -> None:
     for hzd in (False, True):  # the NLPs' build times, once each (cached afterwards)
         t = time.perf_counter()
         for objective in BUILTIN_OBJECTIVES:
-            transcription(objective, "spec", False, hzd=HZD_DEGREE if hzd else 0)
+            transcription(objective, "spec", False, watch=False, hzd=HZD_DEGREE if hzd else 0)  # optimize_gait's key
         print(f"  build of the {len(BUILTIN_OBJECTIVES)} NLPs {'HZD-consistent' if hzd else 'free':>15}: "
               f"{time.perf_counter() - t:.2f} s")
     for objective in BUILTIN_OBJECTIVES:
