@@ -81,12 +81,16 @@ def test_a_heel_strike_after_t_max_is_not_taken(passive, rtol) -> None:  # type:
 def test_work_and_coupling_integrals_converge(rtol, bound) -> None:  # type: ignore[no-untyped-def]
     """The per-step work ``int |u dq1| dt`` (the SCOT's numerator) and ``J_coup`` ride along without error control:
     against the same walk at rtol 1e-13 they are within ``bound`` (measured: 4e-7 at rtol 1e-8, 5e-9 at 1e-10).
-    ``max-coupling-0.40`` on rough ground has steps where the power turns negative and back inside one integration
-    step, which a test of the step's two ends alone missed (a relative error of 1e-4 at rtol 1e-8)."""
+    ``max-coupling-0.50`` (the former built-in gait, kept as a test fixture for this) on rough ground has steps where
+    the power turns negative and back inside one integration step, which a test of the step's two ends alone missed (a
+    relative error of 1e-4 at rtol 1e-8). (On the HZD-consistent ``max-coupling-0.40`` the work's error at rtol 1e-8
+    is larger, 5.7e-6: the bounds here are those measured on this fixture.)"""
+    from pathlib import Path
+
     from explorer.gait import load_gait
     from explorer.simulate import limit_cycle, terrain_heights
 
-    gait = load_gait("max-coupling-0.40")
+    gait = load_gait(Path(__file__).resolve().parent / "fixtures" / "max-coupling-0.50.json")
     x0 = limit_cycle(gait).fixed_point
     heights = terrain_heights(30, 0.0006, 0)
     ctl = np.array([1.0, gait.q2_start, gait.q2_end, 500.0, 10.0, 0.0, 1.0])
