@@ -41,7 +41,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
@@ -64,6 +64,7 @@ from .hzd_nlp import (
 )
 from .iterations import IterationCallback
 from .model import ModelError, load_model
+from .optimize_result import OptimizeResult
 
 __all__ = ["OBJECTIVES", "LIMITS", "MARGINS", "OptimizeResult", "InfeasibleRequest", "optimize_gait",
            "check_request", "Transcription", "ELEMENTS", "Progress", "CheckedSolve", "solve_checked"]
@@ -407,50 +408,6 @@ def _guess_from_gait(gait: Gait, T: float) -> tuple[Array, Array]:
 
 
 # --------------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class OptimizeResult:
-    """The outcome of :func:`optimize_gait`. ``gait`` is ``None`` unless ``success``."""
-
-    success: bool
-    status: str
-    message: str
-    gait: Gait | None
-    iterations: int
-    solve_time_s: float
-    max_defect: float
-    violations: dict[str, float]
-    active: list[str]
-    speed: float
-    step_length: float
-    step_period: float
-    scot: float
-    j_coup: float
-    guess: str
-    objective: str = "scot"
-    preset: str = "spec"
-    attempts: list[dict[str, Any]] = field(default_factory=list)
-
-    @classmethod
-    def failed(cls, status: str, message: str, iterations: int, solve_time_s: float, speed: float,
-               step_length: float | None, objective: str, preset: str, attempts: list[dict[str, Any]], *,
-               active: list[str] | None = None) -> OptimizeResult:
-        """A failed or refused solve: no gait, no figures."""
-        nan = float("nan")
-        return cls(False, status, message, None, iterations, solve_time_s, nan, {}, list(active or []), speed,
-                   nan if step_length is None else step_length, nan, nan, nan, "", objective, preset, attempts)
-
-    def to_json(self) -> dict[str, Any]:
-        def num(x: float) -> float | None:
-            return float(x) if math.isfinite(x) else None
-
-        return {"status": self.status, "success": self.success, "message": self.message, "objective": self.objective,
-                "preset": self.preset, "speed": num(self.speed), "step_length": num(self.step_length),
-                "step_period": num(self.step_period), "scot": num(self.scot), "j_coup": num(self.j_coup),
-                "iterations": self.iterations, "solve_time_s": self.solve_time_s, "max_defect": num(self.max_defect),
-                "violations": {k: num(v) for k, v in self.violations.items()}, "active": list(self.active),
-                "guess": self.guess, "attempts": list(self.attempts)}
-
 
 def _alpha(tr: Transcription, z: Array) -> Array:
     """The Bezier coefficients of an HZD-consistent solution (empty otherwise)."""
