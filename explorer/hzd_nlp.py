@@ -28,8 +28,9 @@ the trajectory, so the closed loop walks the optimiser's gait:
   (:func:`constraint_roughness`, recorded in the gait as ``constraint_smoothing``). Without it the
   coefficients of degree 15 oscillate by +-17 rad, the torque the constraint demands varies faster
   than the degree-3 polynomials of an element follow, and the closed loop's step differs from the
-  collocation's (7e-4 rad/s in ``dq2+`` for the coupling-minimising gait at 0.40 m/s, 5e-3 at the
-  fixed point); for a smooth constraint the term is of order 1e-6, far below every objective.
+  collocation's (7e-4 rad/s in ``dq2+`` after one step for the coupling-minimising gait at 0.40 m/s,
+  which a zero-dynamics multiplier of 0.87 amplifies about 8-fold at the fixed point); for a
+  smooth constraint the term is of order 1e-6, far below every objective.
 
 :func:`hzd_violations` re-checks them in NumPy after the solve.
 """
