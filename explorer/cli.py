@@ -12,25 +12,35 @@ Subcommands (each documented by ``--help``):
 - ``study grid --objective NAME --store FILE [...]`` and ``study export --store FILE --csv OUT``: a grid
   study of gait optimisations into a resumable result store, and its CSV export.
 
-Bad input exits with status 2 and a one-line message naming what is wrong.
+Exit status (also in ``--help``): 0 the command did what was asked (a simulated fall is a result);
+1 it ran but its computation failed (no gait found by the solver, no limit cycle, a stability
+analysis that did not converge), or an internal error (a traceback: please report it); 2 bad input,
+refused before any computation with a one-line message naming the option or file and what to do,
+and nothing written. Every ``--json`` output is strict JSON (a non-finite number is ``null``).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
+from .files import FIGURE_FORMATS, InputFileError, OutputError, check_output_dir, check_output_file
+from .gait import GaitError
+from .jsonio import JSONInputError, dumps_strict
 from .model import MODEL_NAMES, ModelError, load_model
 
-__all__ = ["main"]
+__all__ = ["main", "UsageError", "EXIT_CODES", "number_list", "check_seed", "print_json"]
 
 LANGS = ("numpy", "c", "casadi", "octave")
 FORMATS = ("latex", "markdown", "json")
+MAX_LIST_VALUES = 10_000  # START:STOP:STEP lists (speeds, noise levels, mass changes)
+EXIT_CODES = ("exit status: 0 done (a simulated fall is a result); 1 the computation failed (the solver found no "
+              "gait, no limit cycle) or an internal error; 2 bad input, refused with a one-line message before "
+              "any computation")
 
 
 class UsageError(Exception):
@@ -42,33 +52,83 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message} (see --help)")
 
 
-def _params(items: Sequence[str] | None) -> dict[str, float]:
+def _params(items: Sequence[str] | None, option: str = "--param") -> dict[str, float]:
     out: dict[str, float] = {}
     for item in items or ():
         name, sep, value = item.partition("=")
         if not sep or not name:
-            raise UsageError(f"--param expects NAME=VALUE, got {item!r}")
+            raise UsageError(f"{option} expects NAME=VALUE, got {item!r}")
         try:
             out[name.strip()] = float(value)
         except ValueError:
-            raise UsageError(f"--param {name}: {value!r} is not a number") from None
+            raise UsageError(f"{option} {name}: {value!r} is not a number") from None
+        if not math.isfinite(out[name.strip()]):
+            raise UsageError(f"{option} {name}: {value!r} is not a finite number")
     return out
+
+
+def print_json(obj: object) -> None:
+    """Print one strict JSON object (non-finite numbers as ``null``)."""
+    print(dumps_strict(obj))
+
+
+def number_list(text: str, option: str, *, limit: int = MAX_LIST_VALUES) -> list[float]:
+    """``START:STOP:STEP`` (inclusive, STEP > 0, STOP >= START) or a comma list of finite numbers; at most
+    ``limit`` values, counted before any is made."""
+    try:
+        if ":" in text:
+            a, b, c = (float(x) for x in text.split(":"))
+            if not (c > 0 and b >= a and all(map(math.isfinite, (a, b, c)))):
+                raise ValueError
+            count = math.floor((b - a) / c + 1e-9) + 1
+            if count > limit:
+                raise UsageError(f"{option} {text}: {count:,} values, more than the limit of {limit:,}; use a larger "
+                                 "STEP")
+            return [round(a + i * c, 10) for i in range(count)]
+        vals = [float(x) for x in text.split(",")]
+        if not vals or not all(math.isfinite(v) for v in vals):
+            raise ValueError
+        if len(vals) > limit:
+            raise UsageError(f"{option}: {len(vals):,} values, more than the limit of {limit:,}")
+        return vals
+    except ValueError:
+        raise UsageError(f"{option} expects START:STOP:STEP (STEP > 0, STOP >= START) or a comma list of finite "
+                         f"numbers, got {text!r}") from None
+
+
+def check_seed(seed: int | None, option: str = "--seed") -> int | None:
+    if seed is not None and seed < 0:
+        raise UsageError(f"{option} must be a whole number >= 0, got {seed}")
+    return seed
+
+
+def _finite_option(value: float | None, option: str, *, positive: bool = False, unit: str = "") -> None:
+    if value is None:
+        return
+    if not math.isfinite(value) or (positive and not value > 0):
+        raise UsageError(f"{option} must be a {'positive' if positive else 'finite'} number{unit}, got {value}")
+
+
+def _figure(path: Path | str | None, option: str = "--plot") -> None:
+    if path is not None:
+        check_output_file(path, option, formats=FIGURE_FORMATS)
 
 
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="coupling-explorer", formatter_class=argparse.RawDescriptionHelpFormatter,
                 description="Dynamic coupling and gait robustness of underactuated bipeds.\n"
                             "With no command, starts the explorer in the browser (as `serve`).",
-                epilog=_overview_text())
+                epilog=_overview_text() + "\n\n" + EXIT_CODES)
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     d = sub.add_parser("derive", help="write the derivation walkthrough of a model")
     d.add_argument("--model", default="two-link", help=f"one of: {', '.join(MODEL_NAMES)}")
     d.add_argument("--format", default="markdown", choices=FORMATS)
-    d.add_argument("--out", type=Path, help="file to write (default: standard output)")
+    d.add_argument("--out", type=Path, help="file to write (default: standard output; its folder must exist)")
     e = sub.add_parser("export", help="write the model's dynamics as code")
     e.add_argument("--model", default="two-link", help=f"one of: {', '.join(MODEL_NAMES)}")
     e.add_argument("--lang", required=True, choices=LANGS)
-    e.add_argument("--out", type=Path, required=True, help="directory to write the files into")
+    e.add_argument("--out", type=Path, required=True,
+                   help="directory to write the files into (created if missing; the folder above it must exist)")
     v = sub.add_parser("eval", help="evaluate M, C, G, B, the frame and the coupling at one state")
     v.add_argument("--model", default="two-link", help=f"one of: {', '.join(MODEL_NAMES)}")
     v.add_argument("--q", type=float, nargs="+", required=True, help="configuration, n values")
@@ -87,12 +147,12 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("--preset", default="spec", help="constraint preset: spec (SPEC Table II) or a named relaxed one")
     o.add_argument("--warm-start", help="a gait file or built-in gait to start from")
     o.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter")
-    o.add_argument("--out", type=Path, help="write the gait file here (only if the solve succeeds)")
+    o.add_argument("--out", type=Path, help="write the gait file (.json) here, only if the solve succeeds")
     o.add_argument("--json", action="store_true", help="print one JSON object")
     f = sub.add_parser("feasibility", help="which walking speeds admit a gait under a constraint preset")
     f.add_argument("--speeds", default="0.50:0.80:0.05", help="START:STOP:STEP in m/s (inclusive), or a comma list")
     f.add_argument("--preset", default="spec", help="constraint preset (default: spec, SPEC Table II)")
-    f.add_argument("--plot", type=Path, help="write the peak-torque figure (PNG or SVG)")
+    f.add_argument("--plot", type=Path, help="write the peak-torque figure (.png, .svg or .pdf)")
     f.add_argument("--json", action="store_true", help="print one JSON object")
     a = sub.add_parser("serve", help="start the explorer in the browser and print its address")
     a.add_argument("--host", default="127.0.0.1",
@@ -102,10 +162,11 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument("--no-browser", action="store_true", help="do not open a browser tab")
     s = sub.add_parser("simulate", help="walk a gait closed-loop (HZD control) on the compiled simulator")
     s.add_argument("--gait", required=True, help="a gait file, or the name of a built-in gait")
-    s.add_argument("--steps", type=int, required=True, help="number of steps to walk (>= 0)")
+    s.add_argument("--steps", type=int, required=True,
+                   help="number of steps to walk (0 to 100,000; 2,000 with --dense)")
     s.add_argument("--terrain-sigma", type=float, default=0.0, metavar="CM",
                    help="std of each next foothold's height, in cm (default 0: flat)")
-    s.add_argument("--seed", type=int, help="seed of the terrain draws")
+    s.add_argument("--seed", type=int, help="seed of the terrain draws (>= 0)")
     s.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a plant parameter")
     s.add_argument("--controller-param", action="append", metavar="NAME=VALUE",
                    help="override a parameter of the controller's model")
@@ -130,28 +191,16 @@ def _analysis_cli():  # type: ignore[no-untyped-def]
     return cli
 
 
-def _speed_list(text: str) -> list[float]:
-    try:
-        if ":" in text:
-            a, b, c = (float(x) for x in text.split(":"))
-            if not c > 0 or b < a:
-                raise ValueError
-            n = int(math.floor((b - a) / c + 1e-9))
-            return [round(a + i * c, 10) for i in range(n + 1)]
-        return [float(x) for x in text.split(",")]
-    except ValueError:
-        raise UsageError(f"--speeds expects START:STOP:STEP (STEP > 0) or a comma list, got {text!r}") from None
-
-
 def _feasibility(args: argparse.Namespace) -> int:
     from .feasibility import feasibility_scan, plot_feasibility, speed_limit
     from .optimize import LIMITS
 
     if args.preset not in LIMITS:
         raise UsageError(f"unknown preset {args.preset!r} (known: {', '.join(LIMITS)})")
-    speeds = _speed_list(args.speeds)
-    if not speeds or any(not (math.isfinite(v) and v > 0) for v in speeds):
+    speeds = number_list(args.speeds, "--speeds", limit=1000)
+    if any(not v > 0 for v in speeds):
         raise UsageError("--speeds must be positive numbers")
+    _figure(args.plot)
 
     def progress(done: int, total: int) -> None:
         print(f"\rpeak-torque continuation {done}/{total}", end="", file=sys.stderr, flush=True)
@@ -163,7 +212,7 @@ def _feasibility(args: argparse.Namespace) -> int:
     out = {"preset": args.preset, "torque_limit": LIMITS[args.preset]["torque"],
            "speed_limit": limit if math.isfinite(limit) else None, "results": [r.to_json() for r in results]}
     if args.json:
-        print(json.dumps(out))
+        print_json(out)
     else:
         print(file=sys.stderr)
         print(f"{'v (m/s)':>8} {'SCOT solve':>28} {'min peak torque':>16}  binding")
@@ -183,6 +232,8 @@ def _optimize(args: argparse.Namespace) -> int:
         value = getattr(args, name)
         if value is not None and not math.isfinite(value):
             raise UsageError(f"--{name.replace('_', '-')} must be a finite number, got {value}")
+    if args.out is not None:
+        check_output_file(args.out, "--out", formats=("json",))
     try:
         warm = load_gait(args.warm_start) if args.warm_start else None
         result = optimize_gait(speed=args.speed, step_length=args.step_length, objective=args.objective,
@@ -198,7 +249,7 @@ def _optimize(args: argparse.Namespace) -> int:
         out["fit_error"] = result.gait.fit_error
         out["written"] = str(args.out) if args.out is not None else None
     if args.json:
-        print(json.dumps(out))
+        print_json(out)
     else:
         print(result.message if not result.success else
               f"{result.status}: D = {result.step_length:.4f} m, T = {result.step_period:.4f} s, "
@@ -212,13 +263,15 @@ def _optimize(args: argparse.Namespace) -> int:
 def _passive(args: argparse.Namespace) -> int:
     from .passive import passive_limit_cycle
 
+    if not (math.isfinite(args.slope) and 0 < args.slope < 0.5):
+        raise UsageError(f"--slope must be a number of rad in (0, 0.5), got {args.slope}")
     g = passive_limit_cycle(args.slope, params=_params(args.param))
     mult = [{"re": float(z.real), "im": float(z.imag), "abs": float(abs(z))} for z in g.floquet_multipliers]
     out = {"ok": g.ok, "message": g.message, "slope": args.slope,
            "fixed_point": [float(v) for v in g.fixed_point], "step_length": g.step_length,
            "step_period": g.step_period, "floquet_multipliers": mult, "residual": g.residual}
     if args.json:
-        print(json.dumps(out))
+        print_json(out)
     else:
         print(g.message)
         print(f"fixed point (post-impact q1, q2, dq1, dq2): {out['fixed_point']}")
@@ -228,24 +281,31 @@ def _passive(args: argparse.Namespace) -> int:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    import math
-
-    from .gait import GaitError, load_gait
-    from .simulate import walk
+    from .gait import load_gait
+    from .limits import walk_steps_problem
 
     if args.steps < 0:
         raise UsageError(f"--steps must be >= 0, got {args.steps}")
+    problem = walk_steps_problem(args.steps, args.dense)
+    if problem is not None:
+        raise UsageError(f"--steps {problem}; walk fewer steps (study terrain keeps only the counts)")
     if not math.isfinite(args.terrain_sigma) or args.terrain_sigma < 0:
         raise UsageError(f"--terrain-sigma must be a finite number of cm >= 0, got {args.terrain_sigma}")
-    try:
-        gait = load_gait(args.gait)
-    except GaitError as exc:
-        raise UsageError(str(exc)) from None
-    w = walk(gait, args.steps, plant=_params(args.param), controller=_params(args.controller_param), Kp=args.kp,
+    check_seed(args.seed)
+    _finite_option(args.kp, "--kp", positive=True)
+    _finite_option(args.kd, "--kd", positive=True)
+    _finite_option(args.torque_limit, "--torque-limit", positive=True, unit=" of N m")
+    plant, controller = _params(args.param), _params(args.controller_param, "--controller-param")
+    gait = load_gait(args.gait)
+    from .simulate import walk
+
+    if args.steps > 1000 and not args.json:
+        print(f"walking {args.steps:,} steps of {gait.name} ...", file=sys.stderr, flush=True)
+    w = walk(gait, args.steps, plant=plant, controller=controller, Kp=args.kp,
              Kd=args.kd, torque_limit=args.torque_limit, terrain_sigma=args.terrain_sigma / 100.0, seed=args.seed,
              dense=args.dense)
     if args.json:
-        print(json.dumps({"gait": gait.name, **w.to_json(dense=args.dense)}))
+        print_json({"gait": gait.name, **w.to_json(dense=args.dense)})
     else:
         print(f"gait {gait.name}: {w.steps_completed} of {args.steps} steps, "
               + (f"fell: {w.reason}" if w.fell else "did not fall"))
@@ -263,40 +323,68 @@ def _symbolic_model(name: str):  # type: ignore[no-untyped-def]
 
 
 def _derive(args: argparse.Namespace) -> int:
-    from derivations.cache import atomic_write
     from derivations.derive import derive
     from derivations.walkthrough import render
 
+    from .files import atomic_write_text
+
+    if args.out is not None:
+        check_output_file(args.out, "--out")
     model = _symbolic_model(args.model)
     text = render(derive(model), args.format)
     if args.out is None:
         sys.stdout.write(text if text.endswith("\n") else text + "\n")
     else:
-        atomic_write(args.out, text)
+        atomic_write_text(args.out, text)
         print(f"wrote {args.out}", file=sys.stderr)
     return 0
 
 
 def _export(args: argparse.Namespace) -> int:
-    from derivations.cache import atomic_write
     from derivations.codegen import export_files
     from derivations.derive import derive
 
+    from .files import atomic_write_text
+
+    check_output_dir(args.out, "--out")
     model = _symbolic_model(args.model)
-    if args.out.exists() and not args.out.is_dir():
-        raise UsageError(f"--out {args.out} exists and is not a directory")
     files = export_files(derive(model), args.lang)
+    args.out.mkdir(exist_ok=True)
     for fname, text in files.items():
-        atomic_write(args.out / fname, text)
+        atomic_write_text(args.out / fname, text)
     print(f"wrote {len(files)} file(s) to {args.out}: {', '.join(sorted(files))}", file=sys.stderr)
     return 0
 
 
+def _first_non_finite(value: object, where: str) -> str | None:
+    """The key path of the first non-finite number in a nested result, or ``None``."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            found = _first_non_finite(v, f"{where}.{k}" if where else str(k))
+            if found:
+                return found
+    elif isinstance(value, list | tuple):
+        for i, v in enumerate(value):
+            found = _first_non_finite(v, f"{where}[{i}]")
+            if found:
+                return found
+    elif isinstance(value, float) and not math.isfinite(value):
+        return where
+    return None
+
+
 def _eval(args: argparse.Namespace) -> int:
+    import numpy as np
+
     model = load_model(args.model)
-    result = model.evaluate(args.q, args.dq, _params(args.param))
+    with np.errstate(all="ignore"):  # a non-finite result is refused below, with one message
+        result = model.evaluate(args.q, args.dq, _params(args.param))
+    bad = _first_non_finite(result, "")
+    if bad is not None:
+        raise UsageError(f"{bad} is not finite at this state (q {args.q}, dq {args.dq}): the numbers are beyond "
+                         "what double precision can evaluate; give angles and rates of a physical size")
     if args.json:
-        print(json.dumps(result))
+        print_json(result)
     else:
         for key, value in result.items():
             print(f"{key:>10}: {value}")
@@ -315,6 +403,9 @@ def _overview_text() -> str:
         "  coupling-explorer passive --slope 0.0524 --param m=5 --param I=0 --json   # passive walking",
         "  coupling-explorer simulate --gait scot-0.50 --steps 20 --json             # closed-loop walking",
         "  coupling-explorer optimize --objective scot --speed 0.5 --json             # one optimised gait",
+        "Outputs (--out, --plot, --csv, --store) are checked before any computation: a file's folder must exist "
+        "(folders are never created),",
+        "a figure's format is its extension (.png, .svg, .pdf).",
     ])
 
 
@@ -345,7 +436,8 @@ def _study_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     g.add_argument("--speed-range", default="0.5:1.0", metavar="LO:HI", help="speeds in m/s (default 0.5:1.0)")
     g.add_argument("--length-range", default="0.3:0.95", metavar="LO:HI",
                    help="step lengths in m (default 0.3:0.95)")
-    g.add_argument("--store", type=Path, required=True, help="result store file (created if missing)")
+    g.add_argument("--store", type=Path, required=True,
+                   help="result store file (created if missing; its folder must exist)")
     where = g.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, help="local worker processes (default: the number of CPUs)")
     where.add_argument("--cluster", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
@@ -358,14 +450,14 @@ def _study_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     g.add_argument("--json", action="store_true", help="print a JSON summary on standard output")
     x = ssub.add_parser("export", help="export a result store as CSV (solved gaits and failed attempts)")
     x.add_argument("--store", type=Path, required=True, help="result store file")
-    x.add_argument("--csv", type=Path, required=True, help="CSV file to write (atomically)")
+    x.add_argument("--csv", type=Path, required=True, help="CSV file (.csv) to write (atomically)")
     _analysis_cli().register_study_commands(ssub)  # terrain, speed, mass, compare, correlation
 
 
 def _range(text: str, option: str) -> tuple[float, float]:
     lo, sep, hi = text.partition(":")
     try:
-        if not sep:
+        if not sep or not (math.isfinite(float(lo)) and math.isfinite(float(hi))):
             raise ValueError
         return float(lo), float(hi)
     except ValueError:
@@ -400,13 +492,17 @@ def _study_grid(args: argparse.Namespace) -> int:
     try:
         grid = GridSpec(v_min=v_lo, v_max=v_hi, dv=args.dv, d_min=d_lo, d_max=d_hi, dD=args.dD)
     except GridError as exc:
-        raise UsageError(f"{exc}; choose a positive spacing and LO <= HI ranges") from None
+        raise UsageError(str(exc)) from None
     if args.limit is not None and args.limit < 0:
         raise UsageError(f"--limit {args.limit} must be >= 0")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers} must be >= 1")
     params = _params(args.param)
     resolve_params(params)  # a bad parameter fails here, before any worker starts
+    if args.store.exists() and not args.store.is_file():
+        raise UsageError(f"--store {args.store} is not a regular file; give --store a file name")
+    if not args.store.exists():
+        check_output_file(args.store, "--store")
     resume = f"re-run the same command to resume (coupling-explorer study grid ... --store {args.store})"
     check_default_solver(args.objective, args.preset)
     backend = make_backend(workers=args.workers, cluster=args.cluster)
@@ -424,7 +520,7 @@ def _study_grid(args: argparse.Namespace) -> int:
             print(f"coupling-explorer: interrupted; {resume}", file=sys.stderr)
             return 130
     if args.json:
-        print(json.dumps(report.to_json()))
+        print_json(report.to_json())
     screened = f" ({report.screened} of them by the speed screen)" if report.screened else ""
     line = (f"{report.solved} solved and {report.failed} failed{screened} of {report.grid_size} grid points stored "
             f"in {args.store} ({report.run_solved} solved, {report.run_failed} failed, {report.run_screened} "
@@ -441,6 +537,7 @@ def _study_grid(args: argparse.Namespace) -> int:
 def _study_export(args: argparse.Namespace) -> int:
     from .study.store import ResultStore
 
+    check_output_file(args.csv, "--csv", formats=("csv",))
     with ResultStore.open(args.store, create=False) as store:
         n = store.export_csv(args.csv)
     print(f"wrote {n} row(s) to {args.csv}", file=sys.stderr)
@@ -457,12 +554,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                    "serve": _serve, "study": _study, "floquet": _analysis_cli().floquet_command,
                    "roa": _analysis_cli().roa_command, "reproduce": _analysis_cli().reproduce_command}[args.command]
         return handler(args)
-    except (UsageError, ModelError, KeyError) as exc:
+    except (UsageError, ModelError, GaitError, OutputError, InputFileError, JSONInputError) as exc:
         msg = exc.args[0] if exc.args else str(exc)
         print(f"coupling-explorer: error: {msg}", file=sys.stderr)
         return 2
-    except OSError as exc:
-        print(f"coupling-explorer: error: {exc.strerror or exc}: {exc.filename or ''}", file=sys.stderr)
+    except OSError as exc:  # a file that cannot be read or written: named, exit 2
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"coupling-explorer: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 2
 
 

@@ -16,7 +16,13 @@ A gait file holds everything needed to walk, analyse and explain a gait:
 - ``figures``: ``step_length, step_period, speed, scot, j_coup`` (and ``j_coup_abs``).
 
 Loading validates the whole file and names the first thing wrong (:class:`GaitError`); nothing
-is unpickled or evaluated. Writing is atomic (a temporary file, then a rename).
+is unpickled or evaluated. The file must be a regular file of at most :data:`MAX_FILE_BYTES` bytes
+of strict JSON (:mod:`explorer.jsonio`); the trajectory has :data:`MIN_SAMPLES` to
+:data:`MAX_SAMPLES` samples, ``t`` starts at 0 and increases, the figures' ``step_period`` is the
+trajectory's duration and ``step_length``, ``step_period`` and ``speed`` are positive; the Bezier
+``alpha`` has at most ``MAX_DEGREE + 1`` coefficients (:data:`explorer.hzd.MAX_DEGREE`), and
+every number lies within :data:`BOUNDS` (angles in rad, rates in rad/s, torques in N m). Writing
+is atomic (a temporary file, then a rename).
 """
 
 from __future__ import annotations
@@ -33,8 +39,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .files import atomic_write_text
-from .hzd import Bezier, VirtualConstraint
+from .files import InputFileError, atomic_write_text, read_regular_file
+from .hzd import MAX_DEGREE, Bezier, VirtualConstraint
+from .jsonio import JSONInputError, loads_strict
 from .model import MODEL_NAMES, ModelError, NumericModel, load_model
 
 __all__ = ["FORMAT", "VERSION", "Gait", "GaitError", "builtin_gaits", "load_gait", "save_gait", "gait_from_json",
@@ -46,6 +53,12 @@ TRAJECTORY_KEYS = ("t", "q1", "q2", "dq1", "dq2", "u")
 FIGURE_KEYS = ("step_length", "step_period", "speed", "scot", "j_coup")
 BUILTIN_DIR = "gaits"  # package data directory of explorer holding the built-in gait files
 MAX_FILE_BYTES = 20_000_000
+MIN_SAMPLES = 10  # of the trajectory: fewer cannot describe a step (the optimiser writes hundreds)
+MAX_SAMPLES = 200_000
+# the largest magnitude accepted for each number of a gait file (angles rad, rates rad/s, torque N m)
+BOUNDS = {"t": 100.0, "q1": 2 * math.pi, "q2": 2 * math.pi, "dq1": 1e3, "dq2": 1e3, "u": 1e4, "alpha": 100.0,
+          "figures": 1e6}
+PERIOD_RTOL = 1e-6  # figures.step_period against the trajectory's duration
 
 Array = NDArray[np.float64]
 
@@ -135,10 +148,35 @@ def _need(obj: Mapping[str, Any], key: str, kind: type | tuple[type, ...], where
     return value
 
 
-def _finite(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise GaitError(f"{where}: expected a finite number, got {value!r}")
-    return float(value)
+def _finite(value: Any, where: str, bound: float | None = None) -> float:
+    """``value`` as a float; a number, finite, and with ``bound`` at most that in magnitude."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise GaitError(f"{where}: expected a finite number, got {_short(value)}")
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the float range
+        raise GaitError(f"{where}: the number {_short(value)} is too large") from None
+    if not math.isfinite(x):
+        raise GaitError(f"{where}: expected a finite number, got {_short(value)}")
+    if bound is not None and abs(x) > bound:
+        raise GaitError(f"{where}: {x:g} is outside the accepted range [-{bound:g}, {bound:g}]")
+    return x
+
+
+def _short(value: Any) -> str:
+    if isinstance(value, list | dict):
+        return f"a JSON {'array' if isinstance(value, list) else 'object'}"
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**40:
+        return f"an integer of {len(str(abs(value)))} digits"
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _list(container: Mapping[str, Any], key: str, where: str, lo: int, hi: int, what: str) -> list[Any]:
+    values = _need(container, key, list, where)
+    if not lo <= len(values) <= hi:
+        raise GaitError(f"{where}.{key}: {len(values):,} {what}, expected {lo} to {hi:,}")
+    return values
 
 
 def gait_from_json(data: Any, *, source: str = "gait") -> Gait:
@@ -174,26 +212,27 @@ def gait_from_json(data: Any, *, source: str = "gait") -> Gait:
     trajectory: dict[str, Array] = {}
     length = None
     for key in TRAJECTORY_KEYS:
-        values = _need(tr_raw, key, list, f"{source}.trajectory")
-        arr = np.array([_finite(v, f"{source}.trajectory.{key}[{i}]") for i, v in enumerate(values)])
+        values = _list(tr_raw, key, f"{source}.trajectory", MIN_SAMPLES, MAX_SAMPLES, "samples")
+        arr = np.array([_finite(v, f"{source}.trajectory.{key}[{i}]", BOUNDS[key]) for i, v in enumerate(values)])
         if length is None:
             length = len(arr)
-            if length < 2:
-                raise GaitError(f"{source}.trajectory.{key}: needs at least 2 samples")
         elif len(arr) != length:
             raise GaitError(f"{source}.trajectory.{key}: {len(arr)} samples, expected {length} (as t)")
         trajectory[key] = arr
-    if np.any(np.diff(trajectory["t"]) < 0):
-        raise GaitError(f"{source}.trajectory.t: times must not decrease")
+    t = trajectory["t"]
+    if t[0] != 0.0:
+        raise GaitError(f"{source}.trajectory.t: starts at {t[0]:g}, expected 0 (just after the impact)")
+    if not np.all(np.diff(t) > 0):
+        raise GaitError(f"{source}.trajectory.t: times must increase strictly")
     vc = _need(data, "virtual_constraint", dict, source)
-    alpha_raw = _need(vc, "alpha", list, f"{source}.virtual_constraint")
-    alpha = tuple(_finite(v, f"{source}.virtual_constraint.alpha[{i}]") for i, v in enumerate(alpha_raw))
-    if len(alpha) < 4:
-        raise GaitError(f"{source}.virtual_constraint.alpha: a Bezier of degree >= 3 needs at least 4 coefficients")
+    alpha_raw = _list(vc, "alpha", f"{source}.virtual_constraint", 4, MAX_DEGREE + 1,
+                      "Bezier coefficients (degree 3 to MAX_DEGREE)")
+    alpha = tuple(_finite(v, f"{source}.virtual_constraint.alpha[{i}]", BOUNDS["alpha"])
+                  for i, v in enumerate(alpha_raw))
     q2s = _finite(_need(vc, "q2_start", (int, float), f"{source}.virtual_constraint"),
-                  f"{source}.virtual_constraint.q2_start")
+                  f"{source}.virtual_constraint.q2_start", BOUNDS["q2"])
     q2e = _finite(_need(vc, "q2_end", (int, float), f"{source}.virtual_constraint"),
-                  f"{source}.virtual_constraint.q2_end")
+                  f"{source}.virtual_constraint.q2_end", BOUNDS["q2"])
     if not q2e > q2s:
         raise GaitError(f"{source}.virtual_constraint: q2_end ({q2e}) must exceed q2_start ({q2s})")
     fit = _finite(vc.get("fit_error", float("nan")) if "fit_error" in vc else 0.0,
@@ -201,10 +240,20 @@ def gait_from_json(data: Any, *, source: str = "gait") -> Gait:
     fig_raw = _need(data, "figures", dict, source)
     figures = {}
     for key in FIGURE_KEYS:
-        figures[key] = _finite(_need(fig_raw, key, (int, float), f"{source}.figures"), f"{source}.figures.{key}")
+        figures[key] = _finite(_need(fig_raw, key, (int, float), f"{source}.figures"), f"{source}.figures.{key}",
+                               BOUNDS["figures"])
+    for key in ("step_length", "step_period", "speed"):
+        if not figures[key] > 0:
+            raise GaitError(f"{source}.figures.{key}: {figures[key]:g} must be positive")
+    if not figures["scot"] >= 0:
+        raise GaitError(f"{source}.figures.scot: {figures['scot']:g} must be >= 0")
+    duration = float(t[-1] - t[0])
+    if abs(figures["step_period"] - duration) > PERIOD_RTOL * duration:
+        raise GaitError(f"{source}.figures.step_period: {figures['step_period']:g} s, but the trajectory lasts "
+                        f"{duration:g} s")
     for key, value in fig_raw.items():
         if key not in figures and isinstance(value, int | float) and not isinstance(value, bool):
-            figures[key] = float(value)
+            figures[key] = _finite(value, f"{source}.figures.{key}", BOUNDS["figures"])
     notes = data.get("notes", "")
     if not isinstance(notes, str):
         raise GaitError(f"{source}.notes: expected a string")
@@ -217,23 +266,21 @@ def gait_from_json(data: Any, *, source: str = "gait") -> Gait:
 
 def _read_text(path: Path) -> str:
     try:
-        size = path.stat().st_size
-    except OSError as exc:
-        raise GaitError(f"cannot read gait file {path}: {exc.strerror or exc}") from None
-    if size > MAX_FILE_BYTES:
-        raise GaitError(f"{path}: {size} bytes is too large for a gait file (limit {MAX_FILE_BYTES})")
+        data = read_regular_file(path, MAX_FILE_BYTES, what="gait file")
+    except InputFileError as exc:
+        raise GaitError(str(exc)) from None
     try:
-        return path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise GaitError(f"cannot read gait file {path}: {exc}") from None
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise GaitError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
 
 
-def parse_gait_text(text: str, *, source: str = "gait") -> Gait:
-    """Parse and validate the text of a gait file (e.g. an upload)."""
+def parse_gait_text(text: str | bytes, *, source: str = "gait") -> Gait:
+    """Parse and validate the text of a gait file (e.g. an upload): strict JSON, then :func:`gait_from_json`."""
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise GaitError(f"{source}: not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
+        data = loads_strict(text, source=source)
+    except JSONInputError as exc:
+        raise GaitError(str(exc)) from None
     return gait_from_json(data, source=source)
 
 
@@ -256,7 +303,7 @@ def load_gait(name_or_path: str | os.PathLike[str]) -> Gait:
         path = builtin_path(text_name)
     else:
         path = Path(text_name)
-        if not path.exists():
+        if not path.exists() and not path.is_symlink():
             known = ", ".join(builtin_gaits()) or "none shipped yet"
             raise GaitError(f"no gait file {text_name!r} and no built-in gait of that name (built-in: {known})")
     return parse_gait_text(_read_text(path), source=path.name)

@@ -26,17 +26,27 @@ from numpy.typing import NDArray
 
 from .model import ModelError, NumericModel
 
-__all__ = ["Bezier", "VirtualConstraint", "HZDController", "impact_invariant_constraint", "fit_virtual_constraint",
-           "bernstein_basis"]
+__all__ = ["MAX_DEGREE", "Bezier", "VirtualConstraint", "HZDController", "impact_invariant_constraint",
+           "fit_virtual_constraint", "bernstein_basis"]
 
 Array = NDArray[np.float64]
+
+# The highest Bezier degree accepted. The fits use degrees 6-12; at degree 30 the largest binomial
+# coefficient is 1.6e8, far from the float range, while a degree of 1,000 or more overflows it.
+MAX_DEGREE = 30
 
 
 @dataclass(frozen=True)
 class Bezier:
-    """``b(tau) = sum_k alpha_k C(M, k) tau^k (1 - tau)^(M - k)``, linear (C1) outside ``[0, 1]``."""
+    """``b(tau) = sum_k alpha_k C(M, k) tau^k (1 - tau)^(M - k)``, linear (C1) outside ``[0, 1]``;
+    degree ``M`` from 1 to :data:`MAX_DEGREE`."""
 
     alpha: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.degree <= MAX_DEGREE:
+            raise ModelError(f"a Bezier virtual constraint needs 2 to {MAX_DEGREE + 1} coefficients "
+                             f"(degree 1 to {MAX_DEGREE}), got {len(self.alpha)}")
 
     @property
     def degree(self) -> int:

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from .gait import Gait
 from .hybrid import AHEAD_MARGIN
+from .limits import walk_steps_problem
 from .model import ModelError
 from .walker import (
     NODE_COLUMNS,
@@ -41,7 +42,7 @@ from .walker import (
 )
 
 __all__ = ["StepRecord", "Trajectory", "Walk", "ManyWalks", "LimitCycle", "walk", "walk_many", "poincare_map",
-           "limit_cycle", "terrain_heights", "SimulationError"]
+           "limit_cycle", "terrain_heights", "SimulationError", "check_walk_steps"]
 
 Array = NDArray[np.float64]
 
@@ -226,6 +227,16 @@ def _steps(steps: int) -> int:
     return int(steps)
 
 
+def check_walk_steps(steps: int, dense: bool = False) -> int:
+    """``steps`` if :func:`walk` can keep that many steps in memory (:mod:`explorer.limits`), else
+    :class:`SimulationError` with the reason (the memory the walk would need and the limit)."""
+    n = _steps(steps)
+    problem = walk_steps_problem(n, dense)
+    if problem is not None:
+        raise SimulationError(problem)
+    return n
+
+
 def terrain_heights(steps: int, sigma: float, seed: int | None) -> Array:
     """Per-step foothold heights (m) drawn from ``N(0, sigma)`` with ``numpy.random.default_rng(seed)``."""
     if not (math.isfinite(sigma) and sigma >= 0):
@@ -263,9 +274,10 @@ def walk(gait: Gait, steps: int, *, x0: Array | None = None, plant: Mapping[str,
     ``controller`` the controller's model (both default to the gait's parameters). ``terrain`` gives
     the height (m) of each next foothold relative to the current one, or ``terrain_sigma`` (m) draws
     them from ``N(0, sigma)`` seeded by ``seed``. ``dense`` adds the sampled :class:`Trajectory`.
-    Raises :class:`SimulationError` for bad input; a fall is a result (``fell``, ``reason``).
+    Raises :class:`SimulationError` for bad input, and for more steps than :func:`check_walk_steps` allows; a
+    fall is a result (``fell``, ``reason``).
     """
-    n = _steps(steps)
+    n = check_walk_steps(steps, dense)
     su = _setup(gait, plant, controller, Kp, Kd, torque_limit, rtol, atol)
     x = _state(gait.on_manifold_start if x0 is None else x0)
     heights = _terrain(n, terrain, terrain_sigma, seed)

@@ -1,17 +1,19 @@
 """Command-line handlers of the analyses: ``floquet``, ``roa``, ``reproduce`` and ``study terrain|speed|mass|
 compare|correlation`` (:func:`register_study_commands` adds the latter to the ``study`` parser).
 
-Bad input raises :class:`explorer.cli.UsageError` (exit status 2, one line naming what is wrong).
+Bad input raises :class:`explorer.cli.UsageError` (exit status 2, one line naming what is wrong), and every option,
+the outputs included, is checked before anything is computed or any compiled kernel is loaded.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
+from pathlib import Path
 from typing import Any
 
-from ..cli import UsageError, _Parser
+from ..cli import UsageError, _figure, _Parser, check_seed, number_list, print_json
+from ..files import check_output_dir, check_output_file
 from ..gait import Gait, GaitError, builtin_gaits, load_gait
 
 __all__ = ["register_study_commands", "floquet_command", "roa_command", "reproduce_command", "parse_range",
@@ -29,35 +31,38 @@ def load_gaits(text: str | None) -> list[Gait]:
         raise UsageError(str(exc)) from None
 
 
+MAX_INTERVALS = 10_000  # RoA dq2_off intervals (default 100)
+MAX_TERRAIN_STEPS = 100_000_000  # noise levels x terrains x step budget of one terrain study (full study: 8e6)
+MAX_COUNT = 100_000  # terrains, instants, steps of one walk
+
+
 def parse_range(text: str, option: str) -> list[float]:
-    """``START:STOP:STEP`` (inclusive, STEP > 0) or a comma list of numbers."""
-    try:
-        if ":" in text:
-            a, b, c = (float(x) for x in text.split(":"))
-            if not (c > 0 and b >= a and math.isfinite(a) and math.isfinite(b)):
-                raise ValueError
-            n = int(math.floor((b - a) / c + 1e-9))
-            return [round(a + i * c, 10) for i in range(n + 1)]
-        vals = [float(x) for x in text.split(",")]
-        if not vals or not all(math.isfinite(v) for v in vals):
-            raise ValueError
-        return vals
-    except ValueError:
-        raise UsageError(f"{option} expects START:STOP:STEP (STEP > 0, STOP >= START) or a comma list of numbers, "
-                         f"got {text!r}") from None
+    """``START:STOP:STEP`` (inclusive, STEP > 0) or a comma list of numbers (:func:`explorer.cli.number_list`)."""
+    return number_list(text, option)
 
 
-def _positive_int(value: int, option: str) -> int:
-    if value < 1:
-        raise UsageError(f"{option} must be >= 1, got {value}")
+def _positive_int(value: int, option: str, limit: int = MAX_COUNT) -> int:
+    if not 1 <= value <= limit:
+        raise UsageError(f"{option} must be a whole number from 1 to {limit:,}, got {value}")
     return value
 
 
 def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
     if args.json:
-        print(json.dumps(payload))
+        print_json(payload)
     else:
         print(text)
+
+
+def _store_file(path: str | None, option: str = "--store") -> None:
+    """An SQLite file that is read and written: a regular file, or a new one in an existing folder."""
+    if path is None:
+        return
+    p = Path(path)
+    if p.exists() and not p.is_file():
+        raise UsageError(f"{option} {path} is not a regular file; give a file name")
+    if not p.exists():
+        check_output_file(p, option)
 
 
 # ------------------------------------------------------------------------------------------------ top level
@@ -65,7 +70,7 @@ def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
 
 def _output_arguments(p: argparse.ArgumentParser, figure: str) -> None:
     """``--plot FILE`` (the command's figure) and ``--json``, which every analysis command takes."""
-    p.add_argument("--plot", help=f"write the {figure} (PNG or SVG)")
+    p.add_argument("--plot", help=f"write the {figure} (.png, .svg or .pdf)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -76,11 +81,12 @@ def add_floquet_arguments(f: argparse.ArgumentParser) -> None:
 
 
 def floquet_command(args: argparse.Namespace) -> int:
+    if not (math.isfinite(args.fd_step) and 0 < args.fd_step <= 0.1):
+        raise UsageError(f"--fd-step must be a number in (0, 0.1], got {args.fd_step}")
+    _figure(args.plot)
+    gait = load_gaits(args.gait)[0]
     from .floquet import floquet, plot_floquet
 
-    gait = load_gaits(args.gait)[0]
-    if not (math.isfinite(args.fd_step) and args.fd_step > 0):
-        raise UsageError(f"--fd-step must be a positive number, got {args.fd_step}")
     r = floquet(gait, fd_step=args.fd_step)
     if args.plot:
         plot_floquet([r], args.plot)
@@ -103,14 +109,17 @@ def add_roa_arguments(r: argparse.ArgumentParser) -> None:
 
 
 def roa_command(args: argparse.Namespace) -> int:
-    from .roa import PHASES, plot_roa, region_of_attraction
+    from .constants import PHASES
 
     if args.phase not in PHASES:
         raise UsageError(f"--phase {args.phase:g} is not one of the phases {', '.join(map(str, PHASES))} (percent)")
     if not (math.isfinite(args.range) and args.range > 0):
         raise UsageError(f"--range must be a positive number of rad, got {args.range}")
-    _positive_int(args.intervals, "--intervals")
+    _positive_int(args.intervals, "--intervals", MAX_INTERVALS)
+    _figure(args.plot)
     gait = load_gaits(args.gait)[0]
+    from .roa import plot_roa, region_of_attraction
+
     res = region_of_attraction(gait, float(args.phase), range_=args.range, intervals=args.intervals,
                                method=args.method, progress=not args.json)
     if args.plot:
@@ -130,6 +139,10 @@ def add_reproduce_arguments(r: argparse.ArgumentParser) -> None:
 
 
 def reproduce_command(args: argparse.Namespace) -> int:
+    check_seed(args.seed)
+    check_output_dir(args.out, "--out")
+    if args.store is not None and not Path(args.store).is_file():
+        raise UsageError(f"--store {args.store}: no such regular file (a grid store of coupling-explorer study grid)")
     from .report import reproduce
 
     try:
@@ -193,15 +206,25 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
 
 
 def _terrain(args: argparse.Namespace) -> int:
-    from .terrain import plot_terrain, terrain_study
-
     sig = parse_range(args.sigmas, "--sigmas")
     if any(s < 0 for s in sig):
         raise UsageError("--sigmas must be >= 0 cm")
     _positive_int(args.terrains, "--terrains")
     _positive_int(args.steps, "--steps")
+    if len(sig) * args.terrains * args.steps > MAX_TERRAIN_STEPS:
+        raise UsageError(f"{len(sig)} noise levels x {args.terrains:,} terrains x {args.steps:,} steps = "
+                         f"{len(sig) * args.terrains * args.steps:,} terrain heights per gait, more than the limit of "
+                         f"{MAX_TERRAIN_STEPS:,}; use fewer terrains or steps")
+    check_seed(args.seed)
+    if not (math.isfinite(args.rtol) and 0 < args.rtol < 1):
+        raise UsageError(f"--rtol must be a number in (0, 1), got {args.rtol}")
+    _store_file(args.store)
+    _figure(args.plot)
+    gaits = load_gaits(args.gaits)
+    from .terrain import plot_terrain, terrain_study
+
     try:
-        res = terrain_study(load_gaits(args.gaits), sigmas_cm=sig, trials=args.terrains, steps=args.steps,
+        res = terrain_study(gaits, sigmas_cm=sig, trials=args.terrains, steps=args.steps,
                             seed=args.seed, progress=True, cluster=args.cluster, store=args.store, rtol=args.rtol)
     except ValueError as exc:  # a bad tolerance, or --store is not a study store
         raise UsageError(str(exc)) from None
@@ -217,12 +240,15 @@ def _terrain(args: argparse.Namespace) -> int:
 
 
 def _speed(args: argparse.Namespace) -> int:
-    from .speed import plot_speed, speed_study
-
     if not (math.isfinite(args.sigma) and args.sigma >= 0):
         raise UsageError(f"--sigma must be a finite number of cm >= 0, got {args.sigma}")
     _positive_int(args.steps, "--steps")
-    res = speed_study(load_gaits(args.gaits), sigma_cm=args.sigma, steps=args.steps, seed=args.seed)
+    check_seed(args.seed)
+    _figure(args.plot)
+    gaits = load_gaits(args.gaits)
+    from .speed import plot_speed, speed_study
+
+    res = speed_study(gaits, sigma_cm=args.sigma, steps=args.steps, seed=args.seed)
     if args.plot:
         plot_speed(res, args.plot)
     lines = [f"{r.gait:>20}: v {r.mean_velocity:.4f} +- {r.std_velocity:.4f} m/s, SCOT {r.mean_scot:.4f} +- "
@@ -232,12 +258,14 @@ def _speed(args: argparse.Namespace) -> int:
 
 
 def _mass(args: argparse.Namespace) -> int:
-    from .mass import mass_study, plot_mass
-
     changes = parse_range(args.range, "--range")
     if any(c <= -100 for c in changes):
         raise UsageError("--range: a hip mass change must be > -100 %")
-    res = mass_study(load_gaits(args.gaits), changes=changes)
+    _figure(args.plot)
+    gaits = load_gaits(args.gaits)
+    from .mass import mass_study, plot_mass
+
+    res = mass_study(gaits, changes=changes)
     if args.plot:
         plot_mass(res, args.plot)
     lines = [f"{r.gait:>20} {r.hip_mass_change:+6.1f} %: " + ("falls" if r.fell else f"{r.speed_error:+.5f} m/s")
@@ -247,15 +275,20 @@ def _mass(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
+    _positive_int(args.intervals, "--intervals", MAX_INTERVALS)
+    _positive_int(args.terrains, "--terrains")
+    _positive_int(args.steps, "--steps")
+    if 3 * args.terrains * args.steps > MAX_TERRAIN_STEPS:
+        raise UsageError(f"3 noise levels x {args.terrains:,} terrains x {args.steps:,} steps is more than the limit "
+                         f"of {MAX_TERRAIN_STEPS:,} terrain heights per gait; use fewer terrains or steps")
+    check_seed(args.seed)
+    _figure(args.plot)
+    gaits = load_gaits(args.gaits)
     from .compare import SPEED_NOTE, compare_gaits, plot_compare
     from .mass import mass_study
     from .speed import speed_study
     from .terrain import terrain_study
 
-    _positive_int(args.intervals, "--intervals")
-    _positive_int(args.terrains, "--terrains")
-    _positive_int(args.steps, "--steps")
-    gaits = load_gaits(args.gaits)
     terrain = terrain_study(gaits, sigmas_cm=[0.06, 0.12, 0.20], trials=args.terrains, steps=args.steps,
                             seed=args.seed, progress=True)
     speed = speed_study(gaits, seed=args.seed)
@@ -277,16 +310,16 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _correlation(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from .correlation import correlation_study, load_store_gaits, plot_correlation
-
-    if args.instants < 3:
-        raise UsageError(f"--instants must be >= 3, got {args.instants}")
-    _positive_int(args.intervals, "--intervals")
+    if not 3 <= args.instants <= 1000:
+        raise UsageError(f"--instants must be a whole number from 3 to 1,000, got {args.instants}")
+    _positive_int(args.intervals, "--intervals", MAX_INTERVALS)
+    if args.limit is not None and args.limit < 1:
+        raise UsageError(f"--limit must be >= 1, got {args.limit}")
     if not Path(args.store).is_file():
-        raise UsageError(f"--store {args.store}: no such file")
+        raise UsageError(f"--store {args.store}: no such regular file (a grid store of coupling-explorer study grid)")
+    _figure(args.plot)
     from ..study.store import StoreError
+    from .correlation import correlation_study, load_store_gaits, plot_correlation
 
     try:
         gaits = load_store_gaits(args.store, args.objective, args.limit)

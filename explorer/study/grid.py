@@ -15,7 +15,8 @@ boundary points: ``0.30 + 3 * 0.01`` over ``0.5 + 32 * 0.005`` is ``0.4999999999
 ``0.50 s`` bound, and six points of the default grid sit on a period bound in this way.
 
 The default grid (0.50-1.00 m/s by 0.005, 0.30-0.95 m by 0.01, 0.50-1.20 s) has 101 x 66 = 6,666
-lattice points of which 4,764 are kept.
+lattice points of which 4,764 are kept. The lattice is counted before any point is enumerated, and
+a grid of more than :data:`MAX_LATTICE_POINTS` lattice points is refused with its count.
 """
 
 from __future__ import annotations
@@ -26,9 +27,12 @@ from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
 
-__all__ = ["GridError", "GridPoint", "GridSpec", "exact", "decimal_text", "neighbours", "DEFAULT_GRID_SIZE"]
+__all__ = ["GridError", "GridPoint", "GridSpec", "exact", "decimal_text", "neighbours", "DEFAULT_GRID_SIZE",
+           "MAX_LATTICE_POINTS"]
 
 DEFAULT_GRID_SIZE = 4764  # SPEC section 3; checked by the tests against GridSpec().points()
+# speeds x step lengths; 150 times the default lattice (a solve takes about a second: days of work)
+MAX_LATTICE_POINTS = 1_000_000
 
 
 class GridError(ValueError):
@@ -103,6 +107,11 @@ class GridSpec:
             raise GridError(f"no multiple of dv = {self.dv} in the speed range {self.v_min}:{self.v_max}")
         if self.iD_range.start >= self.iD_range.stop:
             raise GridError(f"no multiple of dD = {self.dD} in the step-length range {self.d_min}:{self.d_max}")
+        nv = self.iv_range.stop - self.iv_range.start  # not len(): a huge range overflows it
+        nD = self.iD_range.stop - self.iD_range.start
+        if nv * nD > MAX_LATTICE_POINTS:
+            raise GridError(f"the grid spans {nv:,} speeds x {nD:,} step lengths = {nv * nD:,} lattice points, more "
+                            f"than the limit of {MAX_LATTICE_POINTS:,}; use a coarser --dv/--dD or narrower ranges")
 
     # exact values -----------------------------------------------------------------------------
     @cached_property

@@ -43,6 +43,7 @@ from typing import Any
 
 from ..files import atomic_write_text
 from ..gait import Gait, parse_gait_text
+from ..jsonio import json_safe
 
 __all__ = ["SCHEMA_VERSION", "STORE_FORMAT", "StoreError", "StudyKey", "Outcome", "ScreenRecord", "StoredResult",
            "ResultStore", "params_fingerprint", "json_safe", "CSV_COLUMNS"]
@@ -223,22 +224,6 @@ class StoredResult:
     attempts: int
 
 
-def json_safe(obj: Any) -> Any:
-    """``obj`` with non-finite floats replaced by ``None`` and tuples by lists (strict JSON)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, Mapping):
-        return {str(k): json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [json_safe(v) for v in obj]
-    if obj is None or isinstance(obj, str | int | bool):
-        return obj
-    try:
-        return json_safe(float(obj))  # NumPy scalars
-    except (TypeError, ValueError):
-        return str(obj)
-
-
 def _finite_or_none(x: Any) -> float | None:
     if x is None:
         return None
@@ -252,6 +237,8 @@ def _check_file(path: Path) -> bool:
         return False
     if path.is_dir():
         raise StoreError(f"{path} is a directory; give --store a file name")
+    if not path.is_file():  # a FIFO or a device: never opened (a FIFO would block)
+        raise StoreError(f"{path} is not a regular file; give --store a file name")
     if path.stat().st_size == 0:
         return False
     with path.open("rb") as fh:
