@@ -92,14 +92,15 @@ def check_output_file(path: str | os.PathLike[str], option: str, *,
     writable. Raises :class:`OutputError`; returns the path."""
     p = Path(path)
     shown = f"{option} {os.fspath(path)}"
+    if p.is_dir():
+        raise OutputError(f"{shown} is a directory; give a file name")
     if formats is not None:
         fmt = p.suffix.lstrip(".").lower()
         if fmt not in formats:
             got = f"extension {p.suffix!r}" if fmt else "no extension"
-            raise OutputError(f"{shown}: {got}; the file name must end in one of "
-                              f"{', '.join('.' + f for f in formats)} (the format is taken from it)")
-    if p.is_dir():
-        raise OutputError(f"{shown} is a directory; give a file name")
+            names = ", ".join("." + f for f in formats)
+            raise OutputError(f"{shown}: {got}; the file name must end in "
+                              f"{'one of ' + names if len(formats) > 1 else names} (the format is taken from it)")
     if p.exists() and not p.is_file():
         raise OutputError(f"{shown} exists and is not a regular file")
     _folder_ok(p.parent, shown)

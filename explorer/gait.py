@@ -53,7 +53,8 @@ TRAJECTORY_KEYS = ("t", "q1", "q2", "dq1", "dq2", "u")
 FIGURE_KEYS = ("step_length", "step_period", "speed", "scot", "j_coup")
 BUILTIN_DIR = "gaits"  # package data directory of explorer holding the built-in gait files
 MAX_FILE_BYTES = 20_000_000
-MIN_SAMPLES = 10  # of the trajectory: fewer cannot describe a step (the optimiser writes hundreds)
+MIN_SAMPLES = 5  # of the trajectory: more than the 4 coefficients of the lowest-degree constraint (the optimiser
+# writes hundreds)
 MAX_SAMPLES = 200_000
 # the largest magnitude accepted for each number of a gait file (angles rad, rates rad/s, torque N m)
 BOUNDS = {"t": 100.0, "q1": 2 * math.pi, "q2": 2 * math.pi, "dq1": 1e3, "dq2": 1e3, "u": 1e4, "alpha": 100.0,

@@ -327,6 +327,9 @@ def test_csv_export_holds_every_row(tmp_path):
     with ResultStore.open(store_path) as store:
         key = run_grid(SMALL, store, solve=fake_solve, progress=False).key
         rows = {(r.iv, r.iD): r for r in store.results(key)}
+    assert main(["study", "export", "--store", str(store_path), "--csv", str(out)]) == 2  # no folder out/
+    assert not out.parent.exists()  # folders above an output are never created
+    out.parent.mkdir()
     assert main(["study", "export", "--store", str(store_path), "--csv", str(out)]) == 0
     with out.open(newline="") as fh:
         table = list(csv.DictReader(fh))

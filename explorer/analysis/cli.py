@@ -142,7 +142,8 @@ def reproduce_command(args: argparse.Namespace) -> int:
     check_seed(args.seed)
     check_output_dir(args.out, "--out")
     if args.store is not None and not Path(args.store).is_file():
-        raise UsageError(f"--store {args.store}: no such regular file (a grid store of coupling-explorer study grid)")
+        raise UsageError(f"--store {args.store}: no such file, or not a regular file (a grid store of "
+                         "coupling-explorer study grid)")
     from .report import reproduce
 
     try:
@@ -316,7 +317,8 @@ def _correlation(args: argparse.Namespace) -> int:
     if args.limit is not None and args.limit < 1:
         raise UsageError(f"--limit must be >= 1, got {args.limit}")
     if not Path(args.store).is_file():
-        raise UsageError(f"--store {args.store}: no such regular file (a grid store of coupling-explorer study grid)")
+        raise UsageError(f"--store {args.store}: no such file, or not a regular file (a grid store of "
+                         "coupling-explorer study grid)")
     _figure(args.plot)
     from ..study.store import StoreError
     from .correlation import correlation_study, load_store_gaits, plot_correlation
