@@ -40,7 +40,7 @@ class ExplorerServer:
 
     @property
     def url(self) -> str:
-        shown = "localhost" if self.host in ("127.0.0.1", "localhost") else self.host
+        shown = "localhost" if self.host == "0.0.0.0" else self.host  # the address viser prints too
         return f"http://{shown}:{self.port}"
 
     def _connect(self, client: Any) -> None:
