@@ -58,6 +58,7 @@ plugins:
 nav:
   - Home: index.md
   - Conventions: conventions.md
+  - Methods: methods.md
   - Walkthrough:
       - Overview: walkthrough.md
       - Two-link biped: walkthrough/two_link.md

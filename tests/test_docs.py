@@ -59,7 +59,7 @@ def test_every_walkthrough_step_is_on_its_page(site: Path) -> None:
 
 
 def test_site_has_the_pages_of_the_issue(site: Path) -> None:
-    for rel in ("index.html", "conventions.html", "feasibility.html", "reproduction.html", "examples.html",
+    for rel in ("index.html", "conventions.html", "methods.html", "feasibility.html", "reproduction.html", "examples.html",
                 "api/derivations.html", "api/explorer.html", "tutorials/export_c.html", "tutorials/dask_grid.html",
                 "tutorials/new_model.html", "figures/conventions.svg", "figures/feasibility.png",
                 "examples/00_derive_two_link.html", "assets/katex/katex.min.css"):
