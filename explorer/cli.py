@@ -226,7 +226,7 @@ def _feasibility(args: argparse.Namespace) -> int:
 
 def _optimize(args: argparse.Namespace) -> int:
     from .gait import GaitError, load_gait, save_gait
-    from .optimize import InfeasibleRequest, optimize_gait
+    from .optimize import OBJECTIVES, InfeasibleRequest, check_request, optimize_gait
 
     for name in ("speed", "step_length"):
         value = getattr(args, name)
@@ -235,6 +235,9 @@ def _optimize(args: argparse.Namespace) -> int:
     if args.out is not None:
         check_output_file(args.out, "--out", formats=("json",))
     try:
+        check_request(args.speed, args.step_length, args.preset)  # the speed, step length and period bounds
+        if args.objective not in OBJECTIVES:
+            raise InfeasibleRequest(f"unknown objective {args.objective!r} (known: {', '.join(OBJECTIVES)})")
         warm = load_gait(args.warm_start) if args.warm_start else None
         result = optimize_gait(speed=args.speed, step_length=args.step_length, objective=args.objective,
                                params=_params(args.param), warm_start=warm, preset=args.preset)
@@ -297,6 +300,11 @@ def _simulate(args: argparse.Namespace) -> int:
     _finite_option(args.torque_limit, "--torque-limit", positive=True, unit=" of N m")
     plant, controller = _params(args.param), _params(args.controller_param, "--controller-param")
     gait = load_gait(args.gait)
+    for option, values in (("--param", plant), ("--controller-param", controller)):
+        try:
+            gait.numeric_model.parameters({**gait.parameters, **values})
+        except ModelError as exc:
+            raise UsageError(f"{option}: {exc}") from None
     from .simulate import walk
 
     if args.steps > 1000 and not args.json:

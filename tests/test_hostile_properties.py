@@ -24,7 +24,9 @@ from explorer.jsonio import MAX_DEPTH, MAX_INT_DIGITS, JSONInputError, loads_str
 from explorer.study.store import ResultStore, StoreError
 
 GAIT = builtin_gaits()[0]
-SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+# 40 examples a test in CI; HOSTILE_EXAMPLES=500 for a longer hunt
+SETTINGS = settings(max_examples=int(os.environ.get("HOSTILE_EXAMPLES", "40")), deadline=None,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 hostile_numbers = st.sampled_from(["nan", "inf", "-inf", "1e308", "-1e308", "1e999", "0", "-1", "-0", "9" * 400,
                                    "1e-320", "x", "", "0x10", "1_0", "--1", "NaN", "Infinity"])
@@ -78,7 +80,7 @@ def _paths(obj, prefix=()):
         for k, v in obj.items():
             yield from _paths(v, (*prefix, k))
     elif isinstance(obj, list) and obj:
-        for i in {0, 1, len(obj) - 1}:
+        for i in sorted({0, min(1, len(obj) - 1), len(obj) - 1}):
             yield from _paths(obj[i], (*prefix, i))
 
 
@@ -227,7 +229,7 @@ def test_eval_answers_finite_json_or_exit_2(capsys, q, dq, param):
        word=words)
 def test_derive_and_export_refuse_before_deriving(capsys, no_compute, tmp_path, which, word):
     (tmp_path / "f.txt").write_text("x")
-    bad_out = str(tmp_path / "no" / word) if word else str(tmp_path / "f.txt")
+    bad_out = f"{tmp_path}/no/x{word}" if word else str(tmp_path / "f.txt")  # a missing folder, or a file
     argv = {"derive-model": ["derive", "--model", word + "?"],
             "derive-out": ["derive", "--out", bad_out if word else str(tmp_path)],
             "export-lang": ["export", "--lang", word + "?", "--out", str(tmp_path / "g")],

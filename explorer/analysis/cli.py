@@ -22,9 +22,9 @@ __all__ = ["register_study_commands", "floquet_command", "roa_command", "reprodu
 
 def load_gaits(text: str | None) -> list[Gait]:
     """A comma list of gait files or built-in names (default: every built-in gait)."""
-    names = [s.strip() for s in text.split(",") if s.strip()] if text else builtin_gaits()
+    names = [s.strip() for s in text.split(",") if s.strip()] if text is not None else builtin_gaits()
     if not names:
-        raise UsageError("--gaits needs at least one gait")
+        raise UsageError("--gaits needs at least one gait (a gait file or a built-in name)")
     try:
         return [load_gait(n) for n in names]
     except GaitError as exc:
@@ -34,6 +34,15 @@ def load_gaits(text: str | None) -> list[Gait]:
 MAX_INTERVALS = 10_000  # RoA dq2_off intervals (default 100)
 MAX_TERRAIN_STEPS = 100_000_000  # noise levels x terrains x step budget of one terrain study (full study: 8e6)
 MAX_COUNT = 100_000  # terrains, instants, steps of one walk
+
+
+def _one_gait(text: str) -> Gait:
+    if not text.strip():
+        raise UsageError("--gait needs a gait file or the name of a built-in gait")
+    try:
+        return load_gait(text)
+    except GaitError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def parse_range(text: str, option: str) -> list[float]:
@@ -84,7 +93,7 @@ def floquet_command(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.fd_step) and 0 < args.fd_step <= 0.1):
         raise UsageError(f"--fd-step must be a number in (0, 0.1], got {args.fd_step}")
     _figure(args.plot)
-    gait = load_gaits(args.gait)[0]
+    gait = _one_gait(args.gait)
     from .floquet import floquet, plot_floquet
 
     r = floquet(gait, fd_step=args.fd_step)
@@ -117,7 +126,7 @@ def roa_command(args: argparse.Namespace) -> int:
         raise UsageError(f"--range must be a positive number of rad, got {args.range}")
     _positive_int(args.intervals, "--intervals", MAX_INTERVALS)
     _figure(args.plot)
-    gait = load_gaits(args.gait)[0]
+    gait = _one_gait(args.gait)
     from .roa import plot_roa, region_of_attraction
 
     res = region_of_attraction(gait, float(args.phase), range_=args.range, intervals=args.intervals,
@@ -217,8 +226,8 @@ def _terrain(args: argparse.Namespace) -> int:
                          f"{len(sig) * args.terrains * args.steps:,} terrain heights per gait, more than the limit of "
                          f"{MAX_TERRAIN_STEPS:,}; use fewer terrains or steps")
     check_seed(args.seed)
-    if not (math.isfinite(args.rtol) and 0 < args.rtol < 1):
-        raise UsageError(f"--rtol must be a number in (0, 1), got {args.rtol}")
+    if not (math.isfinite(args.rtol) and 1e-14 <= args.rtol <= 1e-4):  # as terrain_study requires
+        raise UsageError(f"--rtol must be between 1e-14 and 1e-4, got {args.rtol}")
     _store_file(args.store)
     _figure(args.plot)
     gaits = load_gaits(args.gaits)
