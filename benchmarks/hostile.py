@@ -321,7 +321,6 @@ def _strict(text: str) -> bool:
 
 def _limit_memory() -> None:
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
-    os.nice(10)
 
 
 def run_case(case: Case, root: Path, cwd: Path, timeout: float) -> Outcome:

@@ -322,6 +322,12 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0  # a fall is a result (reported), not an error
 
 
+def _check_model_name(name: str) -> None:
+    """Refuse an unknown model before SymPy is imported (seconds)."""
+    if name not in MODEL_NAMES:
+        raise UsageError(f"unknown model {name!r}; shipped models: {', '.join(MODEL_NAMES)}")
+
+
 def _symbolic_model(name: str):  # type: ignore[no-untyped-def]
     from derivations.models import MODELS, get_model
 
@@ -331,13 +337,14 @@ def _symbolic_model(name: str):  # type: ignore[no-untyped-def]
 
 
 def _derive(args: argparse.Namespace) -> int:
+    _check_model_name(args.model)
+    if args.out is not None:
+        check_output_file(args.out, "--out")
     from derivations.derive import derive
     from derivations.walkthrough import render
 
     from .files import atomic_write_text
 
-    if args.out is not None:
-        check_output_file(args.out, "--out")
     model = _symbolic_model(args.model)
     text = render(derive(model), args.format)
     if args.out is None:
@@ -349,12 +356,13 @@ def _derive(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
+    _check_model_name(args.model)
+    check_output_dir(args.out, "--out")
     from derivations.codegen import export_files
     from derivations.derive import derive
 
     from .files import atomic_write_text
 
-    check_output_dir(args.out, "--out")
     model = _symbolic_model(args.model)
     files = export_files(derive(model), args.lang)
     args.out.mkdir(exist_ok=True)

@@ -227,7 +227,7 @@ def gait_from_json(data: Any, *, source: str = "gait") -> Gait:
         raise GaitError(f"{source}.trajectory.t: times must increase strictly")
     vc = _need(data, "virtual_constraint", dict, source)
     alpha_raw = _list(vc, "alpha", f"{source}.virtual_constraint", 4, MAX_DEGREE + 1,
-                      "Bezier coefficients (degree 3 to MAX_DEGREE)")
+                      f"Bezier coefficients (degree 3 to {MAX_DEGREE})")
     alpha = tuple(_finite(v, f"{source}.virtual_constraint.alpha[{i}]", BOUNDS["alpha"])
                   for i, v in enumerate(alpha_raw))
     q2s = _finite(_need(vc, "q2_start", (int, float), f"{source}.virtual_constraint"),

@@ -21,6 +21,7 @@ from typing import Any
 
 from ..files import atomic_write_text
 from ..gait import builtin_gaits, load_gait
+from ..jsonio import dumps_strict
 from .compare import SPEED_NOTE, compare_gaits, plot_compare
 from .correlation import correlation_study, load_store_gaits, plot_correlation
 from .floquet import plot_floquet
@@ -136,7 +137,7 @@ def reproduce(out: str | Path, *, quick: bool = False, seed: int = 0, store: str
     if corr is not None:
         raw["correlation.json"] = corr.to_json()
     for name, obj in raw.items():
-        atomic_write_text(d / name, json.dumps(obj, indent=1) + "\n")
+        atomic_write_text(d / name, dumps_strict(obj, indent=1) + "\n")  # strict JSON: NaN written as null
     atomic_write_text(d / "terrain.csv", _csv([{k: v for k, v in r.to_json().items() if k != "reasons"}
                                                for r in terrain.rows]))
     atomic_write_text(d / "mass.csv", _csv([r.to_json() for r in mass.rows]))
@@ -147,7 +148,7 @@ def reproduce(out: str | Path, *, quick: bool = False, seed: int = 0, store: str
     meta = {"seed": seed, "quick": quick, "settings": cfg, "versions": _versions(), "timings_s": timings,
             "command": " ".join(["coupling-explorer", "reproduce", "--out", str(out)] + (["--quick"] if quick else [])
                                 + ["--seed", str(seed)] + (["--store", store] if store else []))}
-    atomic_write_text(d / "meta.json", json.dumps(meta, indent=1) + "\n")
+    atomic_write_text(d / "meta.json", dumps_strict(meta, indent=1) + "\n")
     text = _markdown(cj, terrain.to_json(), speed.to_json(records=False), mass.to_json(),
                      corr.to_json() if corr is not None else None, figs, meta)
     atomic_write_text(d / "report.md", text)
