@@ -52,7 +52,7 @@ def parse_range(text: str, option: str) -> list[float]:
 
 def _positive_int(value: int, option: str, limit: int = MAX_COUNT) -> int:
     if not 1 <= value <= limit:
-        raise UsageError(f"{option} must be a whole number from 1 to {limit:,}, got {value}")
+        raise UsageError(f"{option} must be a whole number >= 1 and <= {limit:,}, got {value}")
     return value
 
 
