@@ -329,7 +329,12 @@ def _correlation(args: argparse.Namespace) -> int:
         raise UsageError(f"--store {args.store}: no such file, or not a regular file (a grid store of "
                          "coupling-explorer study grid)")
     _figure(args.plot)
-    from ..study.store import StoreError
+    from ..study.store import ResultStore, StoreError
+
+    try:  # a file that is not a result store is refused before the analysis' (slow) imports
+        ResultStore.open(args.store, create=False).close()
+    except StoreError as exc:
+        raise UsageError(str(exc)) from None
     from .correlation import correlation_study, load_store_gaits, plot_correlation
 
     try:
