@@ -264,11 +264,13 @@ def _optimize(args: argparse.Namespace) -> int:
 
 
 def _passive(args: argparse.Namespace) -> int:
-    from .passive import passive_limit_cycle
-
     if not (math.isfinite(args.slope) and 0 < args.slope < 0.5):
         raise UsageError(f"--slope must be a number of rad in (0, 0.5), got {args.slope}")
-    g = passive_limit_cycle(args.slope, params=_params(args.param))
+    params = _params(args.param)
+    load_model("two-link").parameters(params)  # a bad parameter is refused before SciPy's imports
+    from .passive import passive_limit_cycle
+
+    g = passive_limit_cycle(args.slope, params=params)
     mult = [{"re": float(z.real), "im": float(z.imag), "abs": float(abs(z))} for z in g.floquet_multipliers]
     out = {"ok": g.ok, "message": g.message, "slope": args.slope,
            "fixed_point": [float(v) for v in g.fixed_point], "step_length": g.step_length,
