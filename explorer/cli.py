@@ -265,7 +265,7 @@ def _optimize(args: argparse.Namespace) -> int:
 
 def _passive(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.slope) and 0 < args.slope < 0.5):
-        raise UsageError(f"--slope must be a number of rad in (0, 0.5), got {args.slope}")
+        raise UsageError(f"--slope must be a downhill slope in rad, in (0, 0.5), got {args.slope}")
     params = _params(args.param)
     load_model("two-link").parameters(params)  # a bad parameter is refused before SciPy's imports
     from .passive import passive_limit_cycle
