@@ -297,8 +297,8 @@ def _simulate(args: argparse.Namespace) -> int:
     if not math.isfinite(args.terrain_sigma) or args.terrain_sigma < 0:
         raise UsageError(f"--terrain-sigma must be a finite number of cm >= 0, got {args.terrain_sigma}")
     check_seed(args.seed)
-    _finite_option(args.kp, "--kp", positive=True)
-    _finite_option(args.kd, "--kd", positive=True)
+    _finite_option(args.kp, "--kp: Kp", positive=True)
+    _finite_option(args.kd, "--kd: Kd", positive=True)
     _finite_option(args.torque_limit, "--torque-limit", positive=True, unit=" of N m")
     plant, controller = _params(args.param), _params(args.controller_param, "--controller-param")
     gait = load_gait(args.gait)
