@@ -1,4 +1,4 @@
-"""The default grid of SPEC section 3 (4,764 points), SCOT objective, with the speed screen, on 2 workers.
+"""The default grid (docs/methods.md#gait-optimisation: 4,764 points), SCOT objective, speed screen, 2 workers.
 
 Project: ``run_grid`` with the speed screen (one relaxed min-peak-torque problem per speed, D free,
 cold and by continuation from both ends; the points of the speeds it rules out stored without a

@@ -10,7 +10,7 @@ built-in speed, 0.50 m/s, because no gait exists at 0.75 m/s under Table II (see
 the Bezier fit and the figures (what ``optimize_gait`` returns).
 
 Grid projection (``--grid-sample N``, default 40): N points drawn with a fixed seed from the
-default grid of SPEC section 3 (4,764 gaits), each solved as ``study grid`` does (feasibility
+default grid of docs/methods.md#gait-optimisation (4,764 gaits), each solved as ``study grid`` does (feasibility
 screen, no warm start, so an upper bound), the per-gait time distribution by outcome, and the
 projected time of the whole grid on 2 workers *without* the speed screen (the per-point-only
 baseline). The whole grid with the speed screen is run by ``benchmarks/grid.py``. Target (issue

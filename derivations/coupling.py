@@ -1,4 +1,4 @@
-"""Coupling coefficients ``B1..B5`` (rates of ``s``) and ``A1..A5`` (rates of ``w``), SPEC section 1.
+"""Coupling coefficients ``B1..B5`` (rates of ``s``) and ``A1..A5`` (rates of ``w``), docs/conventions.md.
 
 With ``<nabla_X Z, W>_M = W^T M (dZ/dq X) + Gamma_{l,ij} W^l X^i Z^j``:
 

@@ -1,4 +1,4 @@
-"""The M-orthonormal frame of the input directions and of their complement (SPEC section 1).
+"""The M-orthonormal frame of the input directions and of their complement (docs/conventions.md).
 
 - ``Z = M^-1 F`` (``n x m``): the input vector fields.
 - ``Y = Z T``: Gram-Schmidt of ``Z`` in the ``M`` inner product. With ``Gz = Z^T M Z = F^T Z``
@@ -7,7 +7,7 @@
 - ``Yp = N Tp``: the complement. ``<v, M^-1 F_a>_M = F_a^T v``, so the M-orthogonal complement of
   the input directions is the null space of ``F^T``, whatever ``M`` is. ``N`` is the basis of that
   null space with entry 1 on the b-th unactuated coordinate and 0 on the others; Gram-Schmidt in
-  ``M`` keeps that component positive, which is the orientation convention of the SPEC.
+  ``M`` keeps that component positive, which is the orientation convention of docs/conventions.md.
 - Velocities: ``dq = w_a Y_a + s_b Yp_b``, ``w_a = <dq, Y_a>_M``, ``s_b = <dq, Yp_b>_M``.
 """
 

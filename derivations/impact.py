@@ -1,4 +1,4 @@
-"""Impact map by extended coordinates, and contact kinematics (SPEC section 2).
+"""Impact map by extended coordinates, and contact kinematics (docs/conventions.md).
 
 Extended coordinates ``qe = [q, xs, ys]`` add the stance-foot position: every point moves by
 ``(xs, ys)``. With ``Me`` the extended inertia matrix and ``E = d p_swing / d qe`` (``2 x (n+2)``),

@@ -1,6 +1,6 @@
 r"""Stability and the region of attraction.
 
-Floquet multipliers of the three built-in gaits (SPEC 6.1: each post-impact coordinate perturbed
+Floquet multipliers of the three built-in gaits (docs/methods.md#stability: each post-impact coordinate perturbed
 by $-0.001$, one step simulated, finite-difference Jacobian), then the reduced region of
 attraction just after impact (`explorer.analysis.roa.region_of_attraction`, the hybrid zero
 dynamics' fast path, three offsets of $q_2$, boundaries to $10^{-4}$ rad/s): how much the post-impact

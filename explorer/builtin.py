@@ -1,6 +1,6 @@
 """The built-in gaits, shipped as package data in ``explorer/gaits`` (``python -m explorer.builtin``).
 
-Why 0.50 m/s and not the published 0.75 m/s: under the SPEC constraints (Table II, the ``spec``
+Why 0.50 m/s and not the published 0.75 m/s: under the constraints of Table II (the ``spec``
 preset) no gait exists at 0.75 m/s. Evidence, from :func:`explorer.optimize.optimize_gait`:
 
 - every initial guess ends in IPOPT's ``Infeasible_Problem_Detected`` at 0.52 m/s and above
@@ -9,7 +9,7 @@ preset) no gait exists at 0.75 m/s. Evidence, from :func:`explorer.optimize.opti
   constraints admit a gait) rises from about 16 N m at 0.50 m/s to about 80 N m at 0.75 m/s, and
   finds no gait at all at 0.80 m/s; the swing-foot speed limit over the last 10 % of the step and
   the torque-slew limit are active throughout;
-- so 0.50 m/s is the fastest speed (on a 0.01 m/s scan) with SPEC-feasible gaits, and the three
+- so 0.50 m/s is the fastest speed (on a 0.01 m/s scan) with feasible gaits, and the three
   built-in gaits are the SCOT-optimal, coupling-maximising and coupling-minimising gaits there,
   with ``D`` and ``T`` free. ``README.md`` has the table (``benchmarks/feasibility.py`` regenerates it).
 """

@@ -144,14 +144,14 @@ def _parser() -> argparse.ArgumentParser:
                    "min-abs-coupling or min-peak-torque (feasibility: the smallest torque bound admitting a gait)")
     o.add_argument("--speed", type=float, required=True, help="walking speed v = D / T in m/s")
     o.add_argument("--step-length", type=float, help="fix the step length D in m (default: D and T free)")
-    o.add_argument("--preset", default="spec", help="constraint preset: spec (SPEC Table II) or a named relaxed one")
+    o.add_argument("--preset", default="spec", help="constraint preset: spec (Table II) or a named relaxed one")
     o.add_argument("--warm-start", help="a gait file or built-in gait to start from")
     o.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter")
     o.add_argument("--out", type=Path, help="write the gait file (.json) here, only if the solve succeeds")
     o.add_argument("--json", action="store_true", help="print one JSON object")
     f = sub.add_parser("feasibility", help="which walking speeds admit a gait under a constraint preset")
     f.add_argument("--speeds", default="0.50:0.80:0.05", help="START:STOP:STEP in m/s (inclusive), or a comma list")
-    f.add_argument("--preset", default="spec", help="constraint preset (default: spec, SPEC Table II)")
+    f.add_argument("--preset", default="spec", help="constraint preset (default: spec, Table II)")
     f.add_argument("--plot", type=Path, help="write the peak-torque figure (.png, .svg or .pdf)")
     f.add_argument("--json", action="store_true", help="print one JSON object")
     a = sub.add_parser("serve", help="start the explorer in the browser and print its address")
@@ -175,9 +175,11 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--kd", type=float, default=10.0, help="output gain Kd (default 10)")
     s.add_argument("--dense", action="store_true", help="include the sampled trajectory (with --json)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
-    fq = sub.add_parser("floquet", help="Floquet multipliers of a gait's closed-loop limit cycle (SPEC 6.1)")
+    fq = sub.add_parser("floquet", help="Floquet multipliers of a gait's closed-loop limit cycle "
+                        "(docs/methods.md#stability)")
     _analysis_cli().add_floquet_arguments(fq)
-    ra = sub.add_parser("roa", help="reduced region of attraction at a phase of the step (SPEC 6.2)")
+    ra = sub.add_parser("roa", help="reduced region of attraction at a phase of the step "
+                        "(docs/methods.md#region-of-attraction)")
     _analysis_cli().add_roa_arguments(ra)
     rp = sub.add_parser("reproduce", help="run the robustness studies and write the Markdown report")
     _analysis_cli().add_reproduce_arguments(rp)
@@ -441,13 +443,14 @@ def _serve(args: argparse.Namespace) -> int:
 def _study_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     s = sub.add_parser("study", help="grid studies of gait optimisations (resumable result store)")
     ssub = s.add_subparsers(dest="study_command", parser_class=_Parser)
-    g = ssub.add_parser("grid", help="solve the speed x step-length grid of SPEC section 3 into a store",
+    g = ssub.add_parser("grid", help="solve the speed x step-length grid into a store "
+                        "(docs/methods.md#gait-optimisation)",
                         description="Solve every grid point with 0.50 <= T = D/v <= 1.20 s, warm-started from "
                         "solved neighbours, into a SQLite result store. Re-running the same command resumes "
                         "where it stopped (Ctrl-C or kill -9).")
     g.add_argument("--objective", required=True,
                    help="an objective of `coupling-explorer optimize`, e.g. scot, torque2, max-coupling")
-    g.add_argument("--preset", default="spec", help="constraint preset: spec (SPEC Table II) or a named relaxed one")
+    g.add_argument("--preset", default="spec", help="constraint preset: spec (Table II) or a named relaxed one")
     g.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter")
     g.add_argument("--dv", type=float, default=0.005, help="speed spacing in m/s (default 0.005)")
     g.add_argument("--dD", type=float, default=0.01, help="step-length spacing in m (default 0.01)")

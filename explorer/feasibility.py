@@ -1,4 +1,5 @@
-"""Feasibility of walking speeds under a constraint preset (SPEC section 3, "Feasibility is itself a finding").
+"""Feasibility of walking speeds under a constraint preset (docs/methods.md#gait-optimisation, "Feasibility is a
+result").
 
 For each speed (step length free): the SCOT solve under the preset (IPOPT's verdict from several
 initial guesses and the smallest constraint violation reached), and the feasibility objective

@@ -1,6 +1,6 @@
 """Hybrid walking dynamics of the biped models: flow, guard and reset as separate pure functions.
 
-State ``x = [q, dq]`` in SPEC coordinates (stance foot at the origin).
+State ``x = [q, dq]`` in the coordinates of docs/conventions.md (stance foot at the origin).
 
 - Flow (single support): ``ddq = M^-1 (B u - C dq - G)`` (:func:`flow`).
 - Guard (:func:`guard`): the swing foot's height above the next foothold, ``h(x)``, crossing zero

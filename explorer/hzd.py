@@ -1,4 +1,4 @@
-"""Hybrid-zero-dynamics feedback control of the two-link biped (SPEC section 4).
+"""Hybrid-zero-dynamics feedback control of the two-link biped (docs/methods.md#feedback-control).
 
 Virtual constraint ``y = h(q) = q1 - q1d(q2)``, with the phase ``tau = (q2 - q2_start) /
 (q2_end - q2_start)`` and ``q1d`` a Bezier polynomial in ``tau``, extended linearly (C1) outside

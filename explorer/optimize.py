@@ -1,4 +1,4 @@
-"""Gait optimisation of the two-link biped by direct collocation (SPEC section 3), CasADi + IPOPT.
+"""Gait optimisation of the two-link biped by direct collocation (docs/methods.md#gait-optimisation), CasADi + IPOPT.
 
 One step of single support from just after an impact (``t = 0``) to just before the next
 (``t = T``), periodic through the impact map: ``x(0) = Delta(x(T))``.
@@ -70,7 +70,7 @@ RATE_WEIGHT = 1e-8  # weight of int (du/dt)^2 dt added to every objective: damps
 # degree-3 torque polynomials at the torque bound without changing the optimum visibly (recorded)
 REGULARIZER = 1e-4  # weight of int u^2 dt added to the coupling objectives (recorded in the gait)
 
-# Table II of the paper / SPEC section 3 ("spec" preset); a relaxed preset must be named as such.
+# Table II of the paper / docs/methods.md#gait-optimisation ("spec" preset); a relaxed preset must be named as such.
 LIMITS: dict[str, dict[str, float]] = {
     "spec": {"q_max": math.pi / 3, "torque": 15.0, "slew": 15.0 / 0.01, "friction": 0.6, "fn_min": 20.0,
              "swing_speed": 0.10, "swing_window": 0.10, "D_min": 0.30, "D_max": 0.95, "T_min": 0.50, "T_max": 1.20},
@@ -727,7 +727,8 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
     last = t >= (1.0 - lim["swing_window"]) * T - 1e-12
     vx = np.array([_np_model.swing_foot(x[:2], x[2:], p)[1][0] for x in Xd[last]])
     between = {"max_abs_torque": float(np.max(np.abs(ud))), "max_swing_speed_last_window": float(np.max(np.abs(vx))),
-               "note": "the constraints hold at the collocation points (SPEC section 3); these are the extremes of "
+               "note": "the constraints hold at the collocation points (docs/methods.md#gait-optimisation); these are "
+                       "the extremes of "
                        "the solution's polynomials sampled 20 times per element"}
     solver_report = {"status": info["status"], "success": True, "between_points": between, "iterations": total_iter,
                      "solve_time_s": total_time, "max_defect": info["defect"], "violations": info["viol"],

@@ -25,8 +25,8 @@ __all__ = ["PassiveGait", "passive_limit_cycle", "poincare_map", "DEFAULT_GUESS"
 
 Array = NDArray[np.float64]
 
-# Post-impact state of the classic compass gait (Goswami et al. 1998, 3 degree slope) in SPEC
-# coordinates [q1, q2, dq1, dq2]; a starting point from which the map is iterated.
+# Post-impact state of the classic compass gait (Goswami et al. 1998, 3 degree slope) in the
+# coordinates of docs/conventions.md [q1, q2, dq1, dq2]; a starting point from which the map is iterated.
 DEFAULT_GUESS = np.array([-0.5421, -0.2187, 0.7146, 1.0918])
 
 

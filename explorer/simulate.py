@@ -1,13 +1,14 @@
 """Closed-loop walking of the two-link biped under HZD control: the simulation entry points.
 
-``walk(gait, steps, ...)`` walks a gait (SPEC sections 2, 4, 5) on the compiled path
-(:mod:`explorer.walker`): single-support flow ``M ddq + C dq + G = B u`` with the plant's
-parameters, the HZD law on the controller's parameters, heel strike at the guard ``h(x) =
-step_height`` (swing foot ahead by :data:`.hybrid.AHEAD_MARGIN`), the extended-coordinates impact
-and the leg swap, which puts the new stance foot at the origin again. Per step: length along the
-ground (``x_swing / cos gamma``), duration, velocity ``D / T``, ``scot = int |u dq1| dt / (M_tot g
-D)`` and ``j_coup = int s w B3 dt`` (signed), both integrated inside the compiled step as extra
-state components. A walk ends at ``steps`` steps or at the first failure, whose reason is
+``walk(gait, steps, ...)`` walks a gait (docs/conventions.md; docs/methods.md#feedback-control and
+#simulation-and-failure) on the compiled path (:mod:`explorer.walker`): single-support flow
+``M ddq + C dq + G = B u`` with the plant's parameters, the HZD law on the controller's parameters,
+heel strike at the guard ``h(x) = step_height`` (swing foot ahead by :data:`.hybrid.AHEAD_MARGIN`),
+the extended-coordinates impact and the leg swap, which puts the new stance foot at the origin
+again. Per step: length along the ground (``x_swing / cos gamma``), duration, velocity ``D / T``,
+``scot = int |u dq1| dt / (M_tot g D)`` and ``j_coup = int s w B3 dt`` (signed), both integrated
+inside the compiled step as extra state components. A walk ends at ``steps`` steps or at the first
+failure, whose reason is
 reported: see :data:`explorer.walker.STATUS`.
 
 ``walk_many`` runs many trials (start states or terrains) in one compiled, parallel loop;
@@ -77,8 +78,8 @@ class StepRecord:
 class Trajectory:
     """Dense samples of a walk (``N`` samples; ``samples_per_step`` per step, both ends included).
 
-    ``t`` is the time since the walk began; ``q, dq`` are in each step's own stance frame (SPEC
-    coordinates); ``coupling = s w B3``; ``step`` the step index; ``stance_foot``, ``hip`` and
+    ``t`` is the time since the walk began; ``q, dq`` are in each step's own stance frame (the
+    coordinates of docs/conventions.md); ``coupling = s w B3``; ``step`` the step index; ``stance_foot``, ``hip`` and
     ``swing_foot`` world positions ``(x, y)`` (the first stance foot at the origin, footholds accumulated).
     """
 
@@ -153,7 +154,7 @@ class ManyWalks:
 class LimitCycle:
     """The closed-loop fixed point ``P(x*) = x*`` on the post-impact section.
 
-    ``jacobian`` is the finite-difference ``dP/dx`` at ``x*`` (SPEC 6.1: each coordinate perturbed by
+    ``jacobian`` is the finite-difference ``dP/dx`` at ``x*`` (docs/methods.md#stability: each coordinate perturbed by
     ``-fd_step`` in turn), ``multipliers`` its eigenvalues by decreasing modulus (one is ~0: a
     configuration perturbation leaves the section), ``distance_to_optimised`` ``max |x* - x+_opt|``.
     """
@@ -454,7 +455,8 @@ def limit_cycle(gait: Gait, *, guess: Array | None = None, tol: float = 1e-11, m
                 **options: Any) -> LimitCycle:
     """The closed-loop limit cycle by Newton's method on the Poincare map (central-difference Jacobian,
     step ``newton_step``), after ``warmup_steps`` iterations of the map from ``guess`` (default the
-    gait's on-manifold start). The reported Jacobian follows SPEC 6.1 (one-sided, ``-floquet_step``)."""
+    gait's on-manifold start). The reported Jacobian follows docs/methods.md#stability (one-sided,
+    ``-floquet_step``)."""
     for key in ("terrain", "terrain_sigma", "seed", "dense", "x0", "steps"):
         if key in options:
             raise SimulationError(f"limit_cycle: option {key!r} does not apply (the section is on flat ground)")

@@ -390,9 +390,9 @@ def _closed_loop(x: Array, mode: int, p: Array, pc: Array, ctl: Array,
 
 @_inline
 def _normal_force(x: Array, a0: float, a1: float, p: Array) -> float:
-    """Hand-written ``Fn`` (vertical ground reaction, SPEC 2) at ``x`` with accelerations ``(a0, a1)``: the hip
-    and stance-leg CoM move with ``cos q2``, the swing-leg CoM with ``L cos q2 - Lc cos(q1 - q2)``. Checked against
-    the generated ``ground_reaction`` in the tests."""
+    """Hand-written ``Fn`` (vertical ground reaction, docs/conventions.md) at ``x`` with accelerations
+    ``(a0, a1)``: the hip and stance-leg CoM move with ``cos q2``, the swing-leg CoM with
+    ``L cos q2 - Lc cos(q1 - q2)``. Checked against the generated ``ground_reaction`` in the tests."""
     e = x[0] - x[1]
     return _normal_force_t(np.sin(x[1]), np.cos(x[1]), np.sin(e), np.cos(e), x[2], x[3], a0, a1, p)
 

@@ -1,6 +1,6 @@
 """Compiled (numba) walking kernels of the two-link biped: many steps, failures, terrain, figures.
 
-Closed loop (SPEC 4): ``ddq = f + g u`` with the plant's parameters ``p``; the HZD law
+Closed loop (docs/methods.md#feedback-control): ``ddq = f + g u`` with the plant's parameters ``p``; the HZD law
 ``u = (-Kp y - Kd dy - Lf2h) / LgLfh`` uses the controller's parameters ``pc``.
 
 Integrated state (augmented, six components): the output coordinates ``z = [y, q2, dy, dq2, E, J]`` with ``y = q1 -
@@ -37,9 +37,9 @@ model. An event closer than :data:`SNAP` (1e-6 s) is reached by one Heun step in
 nominal step strikes at ``tau = 1``; a guard already crossed at the boundary ends the step there, where the walker
 used to miss the strike and walk on into a spurious fall).
 
-Failure checks at every accepted step, inside the compiled loop (SPEC 5): ``dq2 <= 0``; ``|q2| >
-pi/2``; hip height ``L cos q2 < L/2``; normal force ``Fn < 0`` (from the FSAL derivative, so no extra
-evaluation, carried from one accepted step to the next); ``t > t_max``; non-finite state; invalid impact.
+Failure checks at every accepted step, inside the compiled loop (docs/methods.md#simulation-and-failure):
+``dq2 <= 0``; ``|q2| > pi/2``; hip height ``L cos q2 < L/2``; normal force ``Fn < 0`` (from the FSAL derivative,
+so no extra evaluation, carried from one accepted step to the next); ``t > t_max``; non-finite state; invalid impact.
 Status codes are :data:`STATUS`.
 """
 

@@ -113,7 +113,7 @@ def test_constraints_hold_independently(solved):
     Ft = mtot * acc[k, 0]
     assert np.all(Fn >= lim["fn_min"] - 0.5), f"smallest normal force {Fn.min():.2f} N"
     assert np.all(np.abs(Ft) <= lim["friction"] * Fn + 0.5)
-    # swing-foot horizontal speed over the last 10 %, at the points where the SPEC imposes it (the
+    # swing-foot horizontal speed over the last 10 %, at the points where Table II imposes it (the
     # collocation points: between them the polynomial may exceed it a little, see the gait's report)
     i0 = int(0.9 * ELEMENTS) * DEGREE
     q1, q2, dq1, dq2 = X[:, i0:]

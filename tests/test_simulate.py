@@ -42,7 +42,7 @@ def _on_manifold(gait, dq2, q2=None):
 
 
 def _angular_momentum(q, dq, p, pivot):
-    """Angular momentum (z, counter-clockwise) about ``pivot`` from the SPEC kinematics, written out here."""
+    """Angular momentum (z, counter-clockwise) about ``pivot`` from the kinematics of docs/conventions.md, written out here."""
     L, Lc, m, mH, I = p[0], p[1], p[2], p[3], p[4]
     q1, q2 = q
     dq1, dq2 = dq
@@ -107,7 +107,7 @@ def test_fixed_point_is_reproduced_by_solve_ivp(gait, cycle):
     assert_close(ref.duration, cycle.step_period, rtol=0, atol=1e-9, what="period")
     assert cycle.residual < 1e-10
     mult = np.abs(cycle.multipliers)
-    assert mult[0] < 1 and mult[-1] < 1e-6, mult  # stable, with the extra ~0 multiplier of SPEC 6.1
+    assert mult[0] < 1 and mult[-1] < 1e-6, mult  # stable, with the extra ~0 multiplier of docs/methods.md#stability
     assert cycle.distance_to_optimised < 1e-3
 
 

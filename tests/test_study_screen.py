@@ -249,7 +249,7 @@ def test_progress_shows_the_screen_phase_and_the_screened_count(tmp_path, capsys
 
 
 def test_real_screen_rules_out_060_keeps_050_and_the_full_solve_agrees(tmp_path):
-    """0.60 m/s needs about 24 N m even with D free (SPEC feasibility): ruled out; 0.50 m/s (13.1 N m)
+    """0.60 m/s needs about 24 N m even with D free (Table II feasibility): ruled out; 0.50 m/s (13.1 N m)
     passes and is solved point by point. Two ruled-out points, drawn with a seed, are then solved in
     full (SCOT from every initial guess, no screen) and must be infeasible, and their own fixed-D
     peak-torque minimum may not be below the relaxed one."""
@@ -269,7 +269,7 @@ def test_real_screen_rules_out_060_keeps_050_and_the_full_solve_agrees(tmp_path)
         assert all(r.status != SCREEN_STATUS for r in slow) and any(r.ok for r in slow)
         verdict = {round(v.speed, 3): v for v in report.verdicts}
         relaxed = verdict[0.6].min_peak_torque
-        assert relaxed is not None and 23.0 < relaxed < 25.5  # SPEC feasibility table: 24.25 N m
+        assert relaxed is not None and 23.0 < relaxed < 25.5  # feasibility table: 24.25 N m
         assert verdict[0.5].min_peak_torque == pytest.approx(13.07, abs=0.05)
         assert f"is {relaxed:.1f} N m > 15 N m" in fast[0].message
     rng = np.random.default_rng(4)

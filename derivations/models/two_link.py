@@ -1,4 +1,4 @@
-"""The two-link hip-actuated biped (compass gait with a hip motor), SPEC section 2.
+"""The two-link hip-actuated biped (compass gait with a hip motor), docs/conventions.md.
 
 Coordinates: stance foot at the origin, ``x`` forward, ``y`` up. ``q2`` is the absolute angle of
 the stance leg from the vertical (hip at ``L (sin q2, cos q2)``, unactuated); ``q1`` the relative
@@ -16,7 +16,7 @@ __all__ = ["two_link"]
 
 
 def two_link() -> PlanarModel:
-    """The model of SPEC section 2 with the Table I defaults."""
+    """The model of docs/conventions.md with the Table I defaults."""
     c1 = Coordinate.make("q1", "relative hip angle (swing foot ahead > 0)", actuated=True)
     c2 = Coordinate.make("q2", "stance-leg angle from the vertical (hip ahead > 0)", actuated=False)
     q1, q2 = c1.symbol, c2.symbol

@@ -1,4 +1,4 @@
-"""Robustness analyses of closed-loop gaits (SPEC section 6): Floquet multipliers, the reduced region of
+"""Robustness analyses of closed-loop gaits (docs/methods.md#analyses): Floquet multipliers, the reduced region of
 attraction (brute force and the hybrid-zero-dynamics fast path), and the studies (terrain, speed
 regulation, model uncertainty, comparison of gaits, coupling-robustness correlation)."""
 

@@ -172,7 +172,7 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     """Add ``terrain``, ``speed``, ``mass``, ``compare`` and ``correlation`` to the ``study`` subparsers; each
     sets ``analysis_handler`` (the ``study`` dispatcher calls it)."""
     gaits_help = "comma list of gait files or built-in names (default: every built-in gait)"
-    t = ssub.add_parser("terrain", help="steps before failure on uneven terrain (SPEC 6.4)")
+    t = ssub.add_parser("terrain", help="steps before failure on uneven terrain (docs/methods.md#uneven-terrain)")
     t.add_argument("--gaits", help=gaits_help)
     t.add_argument("--sigmas", default="0.06:0.20:0.02", help="noise levels in cm, START:STOP:STEP or a comma list")
     t.add_argument("--terrains", type=int, default=20, help="terrains per level (default 20; the full study: 200)")
@@ -184,20 +184,23 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     t.add_argument("--rtol", type=float, default=1e-8, help="integration tolerance (default 1e-8)")
     _output_arguments(t, "figure")
     t.set_defaults(analysis_handler=_terrain)
-    s = ssub.add_parser("speed", help="step-velocity distribution at small terrain noise (SPEC 6.5)")
+    s = ssub.add_parser("speed", help="step-velocity distribution at small terrain noise "
+                                        "(docs/methods.md#speed-regulation)")
     s.add_argument("--gaits", help=gaits_help)
     s.add_argument("--sigma", type=float, default=0.06, help="terrain noise in cm (default 0.06)")
     s.add_argument("--steps", type=int, default=250, help="steps per gait (default 250)")
     s.add_argument("--seed", type=int, default=0, help="seed of the terrain (default 0)")
     _output_arguments(s, "density figure")
     s.set_defaults(analysis_handler=_speed)
-    m = ssub.add_parser("mass", help="speed error under a wrong hip mass in the plant (SPEC 6.6)")
+    m = ssub.add_parser("mass", help="speed error under a wrong hip mass in the plant "
+                                      "(docs/methods.md#model-uncertainty)")
     m.add_argument("--gaits", help=gaits_help)
     m.add_argument("--range", default="-30:30:2",
                    help="hip mass changes in percent (default -30:30:2; write --range=-10:10:5 for a leading minus)")
     _output_arguments(m, "figure")
     m.set_defaults(analysis_handler=_mass)
-    c = ssub.add_parser("compare", help="the built-in gaits side by side (SPEC 6.7, at 0.50 m/s: see the note)")
+    c = ssub.add_parser("compare", help="the built-in gaits side by side (docs/methods.md#comparison-of-gaits; "
+                                         "at 0.50 m/s: see the note)")
     c.add_argument("--gaits", help=gaits_help)
     c.add_argument("--intervals", type=int, default=100, help="RoA dq2_off intervals (default 100)")
     c.add_argument("--terrains", type=int, default=10, help="terrains per level of the attached terrain study")
@@ -205,7 +208,8 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     c.add_argument("--seed", type=int, default=0, help="seed of the terrain and speed studies (default 0)")
     _output_arguments(c, "RoA-margin figure")
     c.set_defaults(analysis_handler=_compare)
-    r = ssub.add_parser("correlation", help="Pearson rho of coupling and RoA margin over a grid store (SPEC 6.3)")
+    r = ssub.add_parser("correlation", help="Pearson rho of coupling and RoA margin over a grid store "
+                                             "(docs/methods.md#correlation)")
     r.add_argument("--store", required=True, help="a grid result store (coupling-explorer study grid)")
     r.add_argument("--objective", default="scot", help="which gaits of the store (default scot)")
     r.add_argument("--instants", type=int, default=20, help="instants K per gait (default 20)")

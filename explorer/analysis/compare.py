@@ -1,7 +1,7 @@
-"""Comparison of gaits (SPEC 6.7): the built-in gaits side by side.
+"""Comparison of gaits (docs/methods.md#comparison-of-gaits): the built-in gaits side by side.
 
-SPEC 6.7 asks for the SCOT-optimal, coupling-maximising and coupling-minimising gaits at 0.75 m/s. Under
-the SPEC constraints (Table II) no gait exists above about 0.52 m/s (``coupling-explorer feasibility``,
+The paper compares the SCOT-optimal, coupling-maximising and coupling-minimising gaits at 0.75 m/s. Under
+the constraints of Table II no gait exists above about 0.52 m/s (``coupling-explorer feasibility``,
 :mod:`explorer.builtin`), so this compares the three built-in gaits at **0.50 m/s** instead, and every
 output says so.
 
@@ -28,7 +28,7 @@ from .terrain import TerrainResult
 
 __all__ = ["CompareResult", "compare_gaits", "SPEED_NOTE", "plot_compare"]
 
-SPEED_NOTE = ("SPEC 6.7 compares gaits at 0.75 m/s; under SPEC Table II no gait exists above about 0.52 m/s "
+SPEED_NOTE = ("The paper compares gaits at 0.75 m/s; under Table II no gait exists above about 0.52 m/s "
               "(see `coupling-explorer feasibility`), so the built-in gaits at 0.50 m/s are compared instead.")
 
 

@@ -1,4 +1,4 @@
-"""Coupling-robustness correlation (SPEC 6.3) over the gaits of a grid store.
+"""Coupling-robustness correlation (docs/methods.md#correlation) over the gaits of a grid store.
 
 For each gait, at ``K`` evenly spaced instants of the closed-loop limit-cycle step, phases
 ``p_k = 100 k / (K - 1)`` percent (``k = 0 .. K-1``, both ends included):

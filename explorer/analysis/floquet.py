@@ -1,4 +1,5 @@
-"""Orbital stability of a closed-loop gait (SPEC 6.1): the Poincare Jacobian and its Floquet multipliers.
+"""Orbital stability of a closed-loop gait: the Poincare Jacobian and its Floquet multipliers
+(docs/methods.md#stability).
 
 Poincare section just after impact; the nominal fixed point is the closed-loop limit cycle (Newton on the
 map, :func:`explorer.simulate.limit_cycle`), not the optimiser's trajectory, and the difference between the

@@ -1,4 +1,5 @@
-"""Model uncertainty (SPEC 6.6): the plant's hip mass off by -30 % to +30 %, the controller nominal.
+"""Model uncertainty: the plant's hip mass off by -30 % to +30 %, the controller nominal
+(docs/methods.md#model-uncertainty).
 
 For each change the plant walks ``settle`` steps from the nominal closed-loop fixed point; if it falls the
 result is "falls" (with the reason). Otherwise the plant's own closed-loop limit cycle is found by Newton

@@ -3,7 +3,7 @@
 Writes into ``DIR``: ``report.md`` (tables, figure links, seeds, versions, timings, and the honest notes),
 the figures as PNG, and the raw results as JSON (one file per study) and CSV (terrain, mass, RoA). Every
 file is written atomically. ``quick`` runs a reduced study (fewer terrains and steps, a coarser RoA grid,
-fewer mass changes); the full settings are the SPEC's. With ``store`` (a grid result store) the
+fewer mass changes); the full settings are those of docs/methods.md. With ``store`` (a grid result store) the
 correlation study over its SCOT gaits is added; without one the report says it was not run.
 """
 
@@ -159,7 +159,7 @@ def _markdown(cj: dict[str, Any], tj: dict[str, Any], sj: dict[str, Any], mj: di
               corr: dict[str, Any] | None, figs: dict[str, str], meta: dict[str, Any]) -> str:
     L: list[str] = ["# Robustness of the built-in gaits: reproduction report", ""]
     L += [f"Command: `{meta['command']}`. Seed {meta['seed']}; "
-          f"{'quick (reduced) settings' if meta['quick'] else 'full SPEC settings'}: `{json.dumps(meta['settings'])}`.",
+          f"{'quick (reduced) settings' if meta['quick'] else 'full settings'}: `{json.dumps(meta['settings'])}`.",
           "", f"**Speed.** {SPEED_NOTE}", "",
           "The controller is the HZD law with Kp = 500, Kd = 10 and no torque limit in every study; the nominal "
           "fixed point is the closed-loop limit cycle (not the optimiser's trajectory).", ""]

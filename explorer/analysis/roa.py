@@ -1,4 +1,5 @@
-"""Reduced region of attraction at a phase of the nominal step (SPEC 6.2), by brute force or the fast path.
+"""Reduced region of attraction at a phase of the nominal step, by brute force or the fast path
+(docs/methods.md#region-of-attraction).
 
 Starts on the zero-dynamics manifold: ``x0 = (q1d(q2), q2, q1d'(q2) dq2, dq2)`` with ``q2 = q2*(p) + dq2_off``
 and ``dq2 = dq2*(p) + ddq2_off``, where ``(q2*(p), dq2*(p))`` is the closed-loop limit cycle (not the

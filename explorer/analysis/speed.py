@@ -1,4 +1,4 @@
-"""Speed regulation on slightly uneven ground (SPEC 6.5): the distribution of step velocities.
+"""Speed regulation on slightly uneven ground (docs/methods.md#speed-regulation): the distribution of step velocities.
 
 Each gait walks ``steps`` steps from its closed-loop limit cycle on the same seeded terrain
 (``numpy.random.default_rng(seed)``, foothold heights ``N(0, sigma)``); every completed step gives a step

@@ -1,4 +1,4 @@
-"""Walking on uneven terrain (SPEC 6.4): steps before failure against the foothold noise level.
+"""Walking on uneven terrain (docs/methods.md#uneven-terrain): steps before failure against the foothold noise level.
 
 Before each step the next foothold's height changes by a draw from ``N(0, sigma)``. Every trial starts on
 the gait's closed-loop limit cycle (post-impact fixed point) and ends at ``steps`` steps or a fall. The

@@ -19,7 +19,7 @@ impact (linear in the velocity) maps ``Z`` onto itself at the single guard point
 zero-dynamics multiplier (the slowest Floquet multiplier of the full closed loop). The restricted map
 ``zeta^+_{k+1} = lam (zeta^+_k + W(q2^-) - W(q2^+))`` is affine.
 
-Failure conditions, as the walker checks them (SPEC 5), on ``Z``:
+Failure conditions, as the walker checks them (docs/methods.md#simulation-and-failure), on ``Z``:
 
 - ``dq2 > 0`` along the step: ``zeta > 0`` at every grid point (the start's sign is checked separately);
 - ``Fn >= 0``: on ``Z`` ``ddq2 = A(q2) + Bq(q2) dq2^2`` (the unactuated row of ``M ddq + C dq + G = B u``),

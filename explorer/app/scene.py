@@ -1,7 +1,7 @@
 """The 3D scene of one client: each walking biped (legs, hip mass, feet), the ground or the rough
 terrain's steps, footprints, and a camera that follows the hip.
 
-The biped walks in the ``x``-``y`` plane of SPEC section 2 (``y`` up); in the scene ``y`` is the
+The biped walks in the ``x``-``y`` plane of docs/conventions.md (``y`` up); in the scene ``y`` is the
 scene's ``z`` (viser's up axis) and bipeds stand side by side along the scene's ``y``.
 
 The scene is lit cheaply: one ambient and one directional light of its own, no shadows, no

@@ -30,14 +30,14 @@ __all__ = ["Settings", "WalkView", "walk_view", "nominal_view", "TABLE_I", "plan
 
 Array = NDArray[np.float64]
 
-TABLE_I = ("L", "Lc", "m", "mH", "I", "g")  # the model parameters the app offers as sliders (SPEC Table I)
+TABLE_I = ("L", "Lc", "m", "mH", "I", "g")  # the model parameters the app offers as sliders (Table I)
 
 
 @dataclass(frozen=True)
 class Settings:
     """A session's choices for the walk: model parameters (Table I, the controller's nominal model),
-    gains, terrain noise (``terrain_sigma_cm``, in cm as in SPEC 6.4) and seed, the plant's hip-mass
-    mismatch (``mismatch_pct``: plant ``mH = (1 + pct/100) mH``) and the number of steps."""
+    gains, terrain noise (``terrain_sigma_cm``, in cm as in docs/methods.md#uneven-terrain) and seed, the
+    plant's hip-mass mismatch (``mismatch_pct``: plant ``mH = (1 + pct/100) mH``) and the number of steps."""
 
     params: dict[str, float] = field(default_factory=dict)
     Kp: float = 500.0

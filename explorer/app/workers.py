@@ -51,8 +51,8 @@ def optimise(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
 
 
 def roa(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
-    """The reduced RoA (:func:`explorer.analysis.roa.region_of_attraction`, SPEC 6.2) of the gait (given
-    as its JSON, with the session's model parameters as both plant and controller) at one phase.
+    """The reduced RoA (:func:`explorer.analysis.roa.region_of_attraction`, docs/methods.md#region-of-attraction)
+    of the gait (given as its JSON, with the session's model parameters as both plant and controller) at one phase.
 
     Flat ground: the fast path (the hybrid zero dynamics' closed-form step-to-step map, exact for these
     on-manifold starts); on a slope (the passive teaching gait): brute force with the compiled walker.

@@ -1,6 +1,6 @@
 """Grid studies of gait optimisations: the grid, the resumable result store, local or Dask runs.
 
-- :mod:`explorer.study.grid`: the speed x step-length grid of SPEC section 3 (exact arithmetic);
+- :mod:`explorer.study.grid`: the speed x step-length grid of docs/methods.md#gait-optimisation (exact arithmetic);
 - :mod:`explorer.study.store`: the SQLite result store (one transaction per gait, resumable);
 - :mod:`explorer.study.backends`: in-process, local process pool or Dask distributed execution;
 - :mod:`explorer.study.screen`: the speed-level screen (one relaxed problem per speed, D free);

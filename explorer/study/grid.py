@@ -1,4 +1,4 @@
-"""The grid of SPEC section 3: speeds by step lengths, kept where the step period is in range.
+"""The grid of docs/methods.md#gait-optimisation: speeds by step lengths, kept where the step period is in range.
 
 A grid point is a pair of integer lattice indices ``(iv, iD)`` with
 
@@ -30,7 +30,7 @@ from functools import cached_property
 __all__ = ["GridError", "GridPoint", "GridSpec", "exact", "decimal_text", "neighbours", "DEFAULT_GRID_SIZE",
            "MAX_LATTICE_POINTS"]
 
-DEFAULT_GRID_SIZE = 4764  # SPEC section 3; checked by the tests against GridSpec().points()
+DEFAULT_GRID_SIZE = 4764  # docs/methods.md#gait-optimisation; checked by the tests against GridSpec().points()
 # speeds x step lengths; 150 times the default lattice (a solve takes about a second: days of work)
 MAX_LATTICE_POINTS = 1_000_000
 
