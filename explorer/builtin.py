@@ -1,6 +1,6 @@
 """The built-in gaits, shipped as package data in ``explorer/gaits`` (``python -m explorer.builtin``).
 
-Why 0.40 m/s and not the published 0.75 m/s: under the SPEC constraints (Table II, the ``spec``
+Why 0.40 m/s and not the published 0.75 m/s: under the constraints of Table II (the ``spec``
 preset) no gait exists at 0.75 m/s (``docs/feasibility.md``; the smallest peak torque admitting a
 gait there is about 63 N m, against the 15 N m of Table II). The model walks under Table II from
 0.25 m/s (the lowest speed with ``D >= 0.30 m`` and ``T <= 1.20 s``) to about 0.52 m/s; the paper

@@ -1,13 +1,14 @@
 """Closed-loop walking of the two-link biped under HZD control: the simulation entry points.
 
-``walk(gait, steps, ...)`` walks a gait (SPEC sections 2, 4, 5) on the compiled path
-(:mod:`explorer.walker`): single-support flow ``M ddq + C dq + G = B u`` with the plant's
-parameters, the HZD law on the controller's parameters, heel strike at the guard ``h(x) =
-step_height`` (swing foot ahead by :data:`.hybrid.AHEAD_MARGIN`), the extended-coordinates impact
-and the leg swap, which puts the new stance foot at the origin again. Per step: length along the
-ground (``x_swing / cos gamma``), duration, velocity ``D / T``, ``scot = int |u dq1| dt / (M_tot g
-D)`` and ``j_coup = int s w B3 dt`` (signed), both integrated inside the compiled step as extra
-state components. A walk ends at ``steps`` steps or at the first failure, whose reason is
+``walk(gait, steps, ...)`` walks a gait (docs/conventions.md; docs/methods.md#feedback-control and
+#simulation-and-failure) on the compiled path (:mod:`explorer.walker`): single-support flow
+``M ddq + C dq + G = B u`` with the plant's parameters, the HZD law on the controller's parameters,
+heel strike at the guard ``h(x) = step_height`` (swing foot ahead by :data:`.hybrid.AHEAD_MARGIN`),
+the extended-coordinates impact and the leg swap, which puts the new stance foot at the origin
+again. Per step: length along the ground (``x_swing / cos gamma``), duration, velocity ``D / T``,
+``scot = int |u dq1| dt / (M_tot g D)`` and ``j_coup = int s w B3 dt`` (signed), both integrated
+inside the compiled step as extra state components. A walk ends at ``steps`` steps or at the first
+failure, whose reason is
 reported: see :data:`explorer.walker.STATUS`.
 
 ``walk_many`` runs many trials (start states or terrains) in one compiled, parallel loop;
@@ -27,6 +28,7 @@ from numpy.typing import NDArray
 
 from .gait import Gait
 from .hybrid import AHEAD_MARGIN
+from .limits import walk_steps_problem
 from .model import ModelError
 from .walker import (
     NODE_COLUMNS,
@@ -41,7 +43,7 @@ from .walker import (
 )
 
 __all__ = ["StepRecord", "Trajectory", "Walk", "ManyWalks", "LimitCycle", "walk", "walk_many", "poincare_map",
-           "limit_cycle", "terrain_heights", "SimulationError"]
+           "limit_cycle", "terrain_heights", "SimulationError", "check_walk_steps"]
 
 Array = NDArray[np.float64]
 
@@ -76,8 +78,8 @@ class StepRecord:
 class Trajectory:
     """Dense samples of a walk (``N`` samples; ``samples_per_step`` per step, both ends included).
 
-    ``t`` is the time since the walk began; ``q, dq`` are in each step's own stance frame (SPEC
-    coordinates); ``coupling = s w B3``; ``step`` the step index; ``stance_foot``, ``hip`` and
+    ``t`` is the time since the walk began; ``q, dq`` are in each step's own stance frame (the
+    coordinates of docs/conventions.md); ``coupling = s w B3``; ``step`` the step index; ``stance_foot``, ``hip`` and
     ``swing_foot`` world positions ``(x, y)`` (the first stance foot at the origin, footholds accumulated).
     """
 
@@ -152,7 +154,7 @@ class ManyWalks:
 class LimitCycle:
     """The closed-loop fixed point ``P(x*) = x*`` on the post-impact section.
 
-    ``jacobian`` is the finite-difference ``dP/dx`` at ``x*`` (SPEC 6.1: each coordinate perturbed by
+    ``jacobian`` is the finite-difference ``dP/dx`` at ``x*`` (docs/methods.md#stability: each coordinate perturbed by
     ``-fd_step`` in turn), ``multipliers`` its eigenvalues by decreasing modulus (one is ~0: a
     configuration perturbation leaves the section), ``distance_to_optimised`` ``max |x* - x+_opt|``.
     """
@@ -226,6 +228,16 @@ def _steps(steps: int) -> int:
     return int(steps)
 
 
+def check_walk_steps(steps: int, dense: bool = False) -> int:
+    """``steps`` if :func:`walk` can keep that many steps in memory (:mod:`explorer.limits`), else
+    :class:`SimulationError` with the reason (the memory the walk would need and the limit)."""
+    n = _steps(steps)
+    problem = walk_steps_problem(n, dense)
+    if problem is not None:
+        raise SimulationError(problem)
+    return n
+
+
 def terrain_heights(steps: int, sigma: float, seed: int | None) -> Array:
     """Per-step foothold heights (m) drawn from ``N(0, sigma)`` with ``numpy.random.default_rng(seed)``."""
     if not (math.isfinite(sigma) and sigma >= 0):
@@ -263,9 +275,10 @@ def walk(gait: Gait, steps: int, *, x0: Array | None = None, plant: Mapping[str,
     ``controller`` the controller's model (both default to the gait's parameters). ``terrain`` gives
     the height (m) of each next foothold relative to the current one, or ``terrain_sigma`` (m) draws
     them from ``N(0, sigma)`` seeded by ``seed``. ``dense`` adds the sampled :class:`Trajectory`.
-    Raises :class:`SimulationError` for bad input; a fall is a result (``fell``, ``reason``).
+    Raises :class:`SimulationError` for bad input, and for more steps than :func:`check_walk_steps` allows; a
+    fall is a result (``fell``, ``reason``).
     """
-    n = _steps(steps)
+    n = check_walk_steps(steps, dense)
     su = _setup(gait, plant, controller, Kp, Kd, torque_limit, rtol, atol)
     x = _state(gait.on_manifold_start if x0 is None else x0)
     heights = _terrain(n, terrain, terrain_sigma, seed)
@@ -442,7 +455,8 @@ def limit_cycle(gait: Gait, *, guess: Array | None = None, tol: float = 1e-11, m
                 **options: Any) -> LimitCycle:
     """The closed-loop limit cycle by Newton's method on the Poincare map (central-difference Jacobian,
     step ``newton_step``), after ``warmup_steps`` iterations of the map from ``guess`` (default the
-    gait's on-manifold start). The reported Jacobian follows SPEC 6.1 (one-sided, ``-floquet_step``)."""
+    gait's on-manifold start). The reported Jacobian follows docs/methods.md#stability (one-sided,
+    ``-floquet_step``)."""
     for key in ("terrain", "terrain_sigma", "seed", "dense", "x0", "steps"):
         if key in options:
             raise SimulationError(f"limit_cycle: option {key!r} does not apply (the section is on flat ground)")

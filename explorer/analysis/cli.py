@@ -1,17 +1,19 @@
 """Command-line handlers of the analyses: ``floquet``, ``roa``, ``reproduce`` and ``study terrain|speed|mass|
 compare|correlation`` (:func:`register_study_commands` adds the latter to the ``study`` parser).
 
-Bad input raises :class:`explorer.cli.UsageError` (exit status 2, one line naming what is wrong).
+Bad input raises :class:`explorer.cli.UsageError` (exit status 2, one line naming what is wrong), and every option,
+the outputs included, is checked before anything is computed or any compiled kernel is loaded.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
+from pathlib import Path
 from typing import Any
 
-from ..cli import UsageError, _Parser
+from ..cli import UsageError, _figure, _Parser, check_seed, number_list, print_json
+from ..files import check_output_dir, check_output_file
 from ..gait import Gait, GaitError, builtin_gaits, load_gait
 
 __all__ = ["register_study_commands", "floquet_command", "roa_command", "reproduce_command", "parse_range",
@@ -20,44 +22,56 @@ __all__ = ["register_study_commands", "floquet_command", "roa_command", "reprodu
 
 def load_gaits(text: str | None) -> list[Gait]:
     """A comma list of gait files or built-in names (default: every built-in gait)."""
-    names = [s.strip() for s in text.split(",") if s.strip()] if text else builtin_gaits()
+    names = [s.strip() for s in text.split(",") if s.strip()] if text is not None else builtin_gaits()
     if not names:
-        raise UsageError("--gaits needs at least one gait")
+        raise UsageError("--gaits needs at least one gait (a gait file or a built-in name)")
     try:
         return [load_gait(n) for n in names]
     except GaitError as exc:
         raise UsageError(str(exc)) from None
 
 
-def parse_range(text: str, option: str) -> list[float]:
-    """``START:STOP:STEP`` (inclusive, STEP > 0) or a comma list of numbers."""
+MAX_INTERVALS = 10_000  # RoA dq2_off intervals (default 100)
+MAX_TERRAIN_STEPS = 100_000_000  # noise levels x terrains x step budget of one terrain study (full study: 8e6)
+MAX_COUNT = 100_000  # terrains, instants, steps of one walk
+
+
+def _one_gait(text: str) -> Gait:
+    if not text.strip():
+        raise UsageError("--gait needs a gait file or the name of a built-in gait")
     try:
-        if ":" in text:
-            a, b, c = (float(x) for x in text.split(":"))
-            if not (c > 0 and b >= a and math.isfinite(a) and math.isfinite(b)):
-                raise ValueError
-            n = int(math.floor((b - a) / c + 1e-9))
-            return [round(a + i * c, 10) for i in range(n + 1)]
-        vals = [float(x) for x in text.split(",")]
-        if not vals or not all(math.isfinite(v) for v in vals):
-            raise ValueError
-        return vals
-    except ValueError:
-        raise UsageError(f"{option} expects START:STOP:STEP (STEP > 0, STOP >= START) or a comma list of numbers, "
-                         f"got {text!r}") from None
+        return load_gait(text)
+    except GaitError as exc:
+        raise UsageError(str(exc)) from None
 
 
-def _positive_int(value: int, option: str) -> int:
-    if value < 1:
-        raise UsageError(f"{option} must be >= 1, got {value}")
+def parse_range(text: str, option: str) -> list[float]:
+    """``START:STOP:STEP`` (inclusive, STEP > 0) or a comma list of numbers (:func:`explorer.cli.number_list`)."""
+    return number_list(text, option)
+
+
+def _positive_int(value: int, option: str, limit: int = MAX_COUNT) -> int:
+    if not 1 <= value <= limit:
+        raise UsageError(f"{option} must be a whole number >= 1 and <= {limit:,}, got {value}")
     return value
 
 
 def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
     if args.json:
-        print(json.dumps(payload))
+        print_json(payload)
     else:
         print(text)
+
+
+def _store_file(path: str | None, option: str = "--store") -> None:
+    """An SQLite file that is read and written: a regular file, or a new one in an existing folder."""
+    if path is None:
+        return
+    p = Path(path)
+    if p.exists() and not p.is_file():
+        raise UsageError(f"{option} {path} is not a regular file; give a file name")
+    if not p.exists():
+        check_output_file(p, option)
 
 
 # ------------------------------------------------------------------------------------------------ top level
@@ -65,7 +79,7 @@ def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
 
 def _output_arguments(p: argparse.ArgumentParser, figure: str) -> None:
     """``--plot FILE`` (the command's figure) and ``--json``, which every analysis command takes."""
-    p.add_argument("--plot", help=f"write the {figure} (PNG or SVG)")
+    p.add_argument("--plot", help=f"write the {figure} (.png, .svg or .pdf)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -76,11 +90,12 @@ def add_floquet_arguments(f: argparse.ArgumentParser) -> None:
 
 
 def floquet_command(args: argparse.Namespace) -> int:
+    if not (math.isfinite(args.fd_step) and 0 < args.fd_step <= 0.1):
+        raise UsageError(f"--fd-step must be a number in (0, 0.1], got {args.fd_step}")
+    _figure(args.plot)
+    gait = _one_gait(args.gait)
     from .floquet import floquet, plot_floquet
 
-    gait = load_gaits(args.gait)[0]
-    if not (math.isfinite(args.fd_step) and args.fd_step > 0):
-        raise UsageError(f"--fd-step must be a positive number, got {args.fd_step}")
     r = floquet(gait, fd_step=args.fd_step)
     if args.plot:
         plot_floquet([r], args.plot)
@@ -103,14 +118,17 @@ def add_roa_arguments(r: argparse.ArgumentParser) -> None:
 
 
 def roa_command(args: argparse.Namespace) -> int:
-    from .roa import PHASES, plot_roa, region_of_attraction
+    from .constants import PHASES
 
     if args.phase not in PHASES:
         raise UsageError(f"--phase {args.phase:g} is not one of the phases {', '.join(map(str, PHASES))} (percent)")
     if not (math.isfinite(args.range) and args.range > 0):
         raise UsageError(f"--range must be a positive number of rad, got {args.range}")
-    _positive_int(args.intervals, "--intervals")
-    gait = load_gaits(args.gait)[0]
+    _positive_int(args.intervals, "--intervals", MAX_INTERVALS)
+    _figure(args.plot)
+    gait = _one_gait(args.gait)
+    from .roa import plot_roa, region_of_attraction
+
     res = region_of_attraction(gait, float(args.phase), range_=args.range, intervals=args.intervals,
                                method=args.method, progress=not args.json)
     if args.plot:
@@ -130,6 +148,11 @@ def add_reproduce_arguments(r: argparse.ArgumentParser) -> None:
 
 
 def reproduce_command(args: argparse.Namespace) -> int:
+    check_seed(args.seed)
+    check_output_dir(args.out, "--out")
+    if args.store is not None and not Path(args.store).is_file():
+        raise UsageError(f"--store {args.store}: no such file, or not a regular file (a grid store of "
+                         "coupling-explorer study grid)")
     from .report import reproduce
 
     try:
@@ -149,7 +172,7 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     """Add ``terrain``, ``speed``, ``mass``, ``compare`` and ``correlation`` to the ``study`` subparsers; each
     sets ``analysis_handler`` (the ``study`` dispatcher calls it)."""
     gaits_help = "comma list of gait files or built-in names (default: every built-in gait)"
-    t = ssub.add_parser("terrain", help="steps before failure on uneven terrain (SPEC 6.4)")
+    t = ssub.add_parser("terrain", help="steps before failure on uneven terrain (docs/methods.md#uneven-terrain)")
     t.add_argument("--gaits", help=gaits_help)
     t.add_argument("--sigmas", default="0.06:0.20:0.02", help="noise levels in cm, START:STOP:STEP or a comma list")
     t.add_argument("--terrains", type=int, default=20, help="terrains per level (default 20; the full study: 200)")
@@ -161,20 +184,23 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     t.add_argument("--rtol", type=float, default=1e-8, help="integration tolerance (default 1e-8)")
     _output_arguments(t, "figure")
     t.set_defaults(analysis_handler=_terrain)
-    s = ssub.add_parser("speed", help="step-velocity distribution at small terrain noise (SPEC 6.5)")
+    s = ssub.add_parser("speed", help="step-velocity distribution at small terrain noise "
+                                        "(docs/methods.md#speed-regulation)")
     s.add_argument("--gaits", help=gaits_help)
     s.add_argument("--sigma", type=float, default=0.06, help="terrain noise in cm (default 0.06)")
     s.add_argument("--steps", type=int, default=250, help="steps per gait (default 250)")
     s.add_argument("--seed", type=int, default=0, help="seed of the terrain (default 0)")
     _output_arguments(s, "density figure")
     s.set_defaults(analysis_handler=_speed)
-    m = ssub.add_parser("mass", help="speed error under a wrong hip mass in the plant (SPEC 6.6)")
+    m = ssub.add_parser("mass", help="speed error under a wrong hip mass in the plant "
+                                      "(docs/methods.md#model-uncertainty)")
     m.add_argument("--gaits", help=gaits_help)
     m.add_argument("--range", default="-30:30:2",
                    help="hip mass changes in percent (default -30:30:2; write --range=-10:10:5 for a leading minus)")
     _output_arguments(m, "figure")
     m.set_defaults(analysis_handler=_mass)
-    c = ssub.add_parser("compare", help="the built-in gaits side by side (at 0.40 m/s, not 0.75: see the note)")
+    c = ssub.add_parser("compare", help="the built-in gaits side by side (docs/methods.md#comparison-of-gaits; "
+                                         "at 0.40 m/s, not 0.75: see the note)")
     c.add_argument("--gaits", help=gaits_help)
     c.add_argument("--intervals", type=int, default=100, help="RoA dq2_off intervals (default 100)")
     c.add_argument("--terrains", type=int, default=10, help="terrains per level of the attached terrain study")
@@ -182,7 +208,8 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     c.add_argument("--seed", type=int, default=0, help="seed of the terrain and speed studies (default 0)")
     _output_arguments(c, "RoA-margin figure")
     c.set_defaults(analysis_handler=_compare)
-    r = ssub.add_parser("correlation", help="coupling against robustness over the gaits of a grid store (SPEC 6.3)",
+    r = ssub.add_parser("correlation", help="coupling against robustness over the gaits of a grid store "
+                                             "(docs/methods.md#correlation)",
                         description="Per gait: Pearson's rho of c(t_k) and |tightest RoA bound at t_k| (and the "
                         "signed variant, at K = 20 and at other RoA half-widths), the coupling figures (J_coup, "
                         "mean and minimum of c) and the robustness figures (terrain steps before failure, RoA area "
@@ -212,15 +239,25 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
 
 
 def _terrain(args: argparse.Namespace) -> int:
-    from .terrain import plot_terrain, terrain_study
-
     sig = parse_range(args.sigmas, "--sigmas")
     if any(s < 0 for s in sig):
         raise UsageError("--sigmas must be >= 0 cm")
     _positive_int(args.terrains, "--terrains")
     _positive_int(args.steps, "--steps")
+    if len(sig) * args.terrains * args.steps > MAX_TERRAIN_STEPS:
+        raise UsageError(f"{len(sig)} noise levels x {args.terrains:,} terrains x {args.steps:,} steps = "
+                         f"{len(sig) * args.terrains * args.steps:,} terrain heights per gait, more than the limit of "
+                         f"{MAX_TERRAIN_STEPS:,}; use fewer terrains or steps")
+    check_seed(args.seed)
+    if not (math.isfinite(args.rtol) and 1e-14 <= args.rtol <= 1e-4):  # as terrain_study requires
+        raise UsageError(f"--rtol must be between 1e-14 and 1e-4, got {args.rtol}")
+    _store_file(args.store)
+    _figure(args.plot)
+    gaits = load_gaits(args.gaits)
+    from .terrain import plot_terrain, terrain_study
+
     try:
-        res = terrain_study(load_gaits(args.gaits), sigmas_cm=sig, trials=args.terrains, steps=args.steps,
+        res = terrain_study(gaits, sigmas_cm=sig, trials=args.terrains, steps=args.steps,
                             seed=args.seed, progress=True, cluster=args.cluster, store=args.store, rtol=args.rtol)
     except ValueError as exc:  # a bad tolerance, or --store is not a study store
         raise UsageError(str(exc)) from None
@@ -236,12 +273,15 @@ def _terrain(args: argparse.Namespace) -> int:
 
 
 def _speed(args: argparse.Namespace) -> int:
-    from .speed import plot_speed, speed_study
-
     if not (math.isfinite(args.sigma) and args.sigma >= 0):
         raise UsageError(f"--sigma must be a finite number of cm >= 0, got {args.sigma}")
     _positive_int(args.steps, "--steps")
-    res = speed_study(load_gaits(args.gaits), sigma_cm=args.sigma, steps=args.steps, seed=args.seed)
+    check_seed(args.seed)
+    _figure(args.plot)
+    gaits = load_gaits(args.gaits)
+    from .speed import plot_speed, speed_study
+
+    res = speed_study(gaits, sigma_cm=args.sigma, steps=args.steps, seed=args.seed)
     if args.plot:
         plot_speed(res, args.plot)
     lines = [f"{r.gait:>20}: v {r.mean_velocity:.4f} +- {r.std_velocity:.4f} m/s, SCOT {r.mean_scot:.4f} +- "
@@ -251,12 +291,14 @@ def _speed(args: argparse.Namespace) -> int:
 
 
 def _mass(args: argparse.Namespace) -> int:
-    from .mass import mass_study, plot_mass
-
     changes = parse_range(args.range, "--range")
     if any(c <= -100 for c in changes):
         raise UsageError("--range: a hip mass change must be > -100 %")
-    res = mass_study(load_gaits(args.gaits), changes=changes)
+    _figure(args.plot)
+    gaits = load_gaits(args.gaits)
+    from .mass import mass_study, plot_mass
+
+    res = mass_study(gaits, changes=changes)
     if args.plot:
         plot_mass(res, args.plot)
     lines = [f"{r.gait:>20} {r.hip_mass_change:+6.1f} %: " + ("falls" if r.fell else f"{r.speed_error:+.5f} m/s")
@@ -266,15 +308,20 @@ def _mass(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
+    _positive_int(args.intervals, "--intervals", MAX_INTERVALS)
+    _positive_int(args.terrains, "--terrains")
+    _positive_int(args.steps, "--steps")
+    if 3 * args.terrains * args.steps > MAX_TERRAIN_STEPS:
+        raise UsageError(f"3 noise levels x {args.terrains:,} terrains x {args.steps:,} steps is more than the limit "
+                         f"of {MAX_TERRAIN_STEPS:,} terrain heights per gait; use fewer terrains or steps")
+    check_seed(args.seed)
+    _figure(args.plot)
+    gaits = load_gaits(args.gaits)
     from .compare import SPEED_NOTE, compare_gaits, plot_compare
     from .mass import mass_study
     from .speed import speed_study
     from .terrain import terrain_study
 
-    _positive_int(args.intervals, "--intervals")
-    _positive_int(args.terrains, "--terrains")
-    _positive_int(args.steps, "--steps")
-    gaits = load_gaits(args.gaits)
     terrain = terrain_study(gaits, sigmas_cm=[0.06, 0.12, 0.20], trials=args.terrains, steps=args.steps,
                             seed=args.seed, progress=True)
     speed = speed_study(gaits, seed=args.seed)
@@ -298,19 +345,33 @@ def _compare(args: argparse.Namespace) -> int:
 def _correlation(args: argparse.Namespace) -> int:
     import os
     import sys
-    from pathlib import Path
 
-    from ..study.backends import BackendError, make_backend
-    from ..study.correlation import fmt, run_correlation, summarize, write_outputs
-    from ..study.store import StoreError
-    from .gait_figures import FigureSettings
+    from ..study.store import ResultStore, StoreError
 
+    if not 3 <= args.instants <= 1000:
+        raise UsageError(f"--instants must be a whole number from 3 to 1,000, got {args.instants}")
+    _positive_int(args.intervals, "--intervals", MAX_INTERVALS)
     if not Path(args.store).is_file():
-        raise UsageError(f"--store {args.store}: no such file")
+        raise UsageError(f"--store {args.store}: no such file, or not a regular file (a grid store of "
+                         "coupling-explorer study grid)")
+    _figure(args.plot)
+    if args.out:
+        check_output_dir(args.out, "--out")
+    if args.cache:
+        _store_file(args.cache, "--cache")
+    try:  # a file that is not a result store is refused before the analysis' (slow) imports
+        ResultStore.open(args.store, create=False).close()
+    except StoreError as exc:
+        raise UsageError(str(exc)) from None
     objectives = [o.strip() for o in args.objective.split(",") if o.strip()]
     if not objectives:
         raise UsageError("--objective needs at least one objective, e.g. scot or scot,torque2")
     ranges = tuple(parse_range(args.ranges, "--ranges")) if args.ranges.strip() else ()
+
+    from ..study.backends import BackendError, make_backend
+    from ..study.correlation import fmt, run_correlation, summarize, write_outputs
+    from .gait_figures import FigureSettings
+
     try:
         settings = FigureSettings(instants=args.instants, intervals=args.intervals, range_=args.range,
                                   coarse_instants=args.coarse_instants, ranges=ranges, terrains=args.terrains,

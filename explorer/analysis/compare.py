@@ -1,4 +1,4 @@
-"""Comparison of gaits (SPEC 6.7): the built-in gaits side by side.
+"""Comparison of gaits (docs/methods.md, "Comparison of gaits"): the built-in gaits side by side.
 
 The paper compares the SCOT-optimal, coupling-maximising and coupling-minimising gaits at 0.75 m/s, the
 mid-point of its speed range. Under the constraints of its Table II the model walks only from 0.25 to

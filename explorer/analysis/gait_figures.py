@@ -1,4 +1,4 @@
-"""One gait's coupling and robustness figures: what the correlation studies compare (SPEC 6.3).
+"""One gait's coupling and robustness figures: what the correlation studies compare (docs/methods.md, "Correlation").
 
 Coupling figures, from the closed-loop limit-cycle step (``c(t) = s w B3``, signed):
 

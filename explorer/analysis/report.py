@@ -3,7 +3,7 @@
 Writes into ``DIR``: ``report.md`` (tables, figure links, seeds, versions, timings, and the honest notes),
 the figures as PNG, and the raw results as JSON (one file per study) and CSV (terrain, mass, RoA). Every
 file is written atomically. ``quick`` runs a reduced study (fewer terrains and steps, a coarser RoA grid,
-fewer mass changes); the full settings are the SPEC's. With ``store`` (a grid result store) the
+fewer mass changes); the full settings are those of docs/methods.md. With ``store`` (a grid result store) the
 correlation study over its SCOT gaits is added; without one the report says it was not run.
 """
 
@@ -21,6 +21,7 @@ from typing import Any
 
 from ..files import atomic_write_text
 from ..gait import builtin_gaits, load_gait
+from ..jsonio import dumps_strict
 from .compare import SPEED_NOTE, compare_gaits, plot_compare
 from .correlation import correlation_study, load_store_gaits, plot_correlation
 from .floquet import plot_floquet
@@ -136,7 +137,7 @@ def reproduce(out: str | Path, *, quick: bool = False, seed: int = 0, store: str
     if corr is not None:
         raw["correlation.json"] = corr.to_json()
     for name, obj in raw.items():
-        atomic_write_text(d / name, json.dumps(obj, indent=1) + "\n")
+        atomic_write_text(d / name, dumps_strict(obj, indent=1) + "\n")  # strict JSON: NaN written as null
     atomic_write_text(d / "terrain.csv", _csv([{k: v for k, v in r.to_json().items() if k != "reasons"}
                                                for r in terrain.rows]))
     atomic_write_text(d / "mass.csv", _csv([r.to_json() for r in mass.rows]))
@@ -147,7 +148,7 @@ def reproduce(out: str | Path, *, quick: bool = False, seed: int = 0, store: str
     meta = {"seed": seed, "quick": quick, "settings": cfg, "versions": _versions(), "timings_s": timings,
             "command": " ".join(["coupling-explorer", "reproduce", "--out", str(out)] + (["--quick"] if quick else [])
                                 + ["--seed", str(seed)] + (["--store", store] if store else []))}
-    atomic_write_text(d / "meta.json", json.dumps(meta, indent=1) + "\n")
+    atomic_write_text(d / "meta.json", dumps_strict(meta, indent=1) + "\n")
     text = _markdown(cj, terrain.to_json(), speed.to_json(records=False), mass.to_json(),
                      corr.to_json() if corr is not None else None, figs, meta)
     atomic_write_text(d / "report.md", text)
@@ -158,7 +159,7 @@ def _markdown(cj: dict[str, Any], tj: dict[str, Any], sj: dict[str, Any], mj: di
               corr: dict[str, Any] | None, figs: dict[str, str], meta: dict[str, Any]) -> str:
     L: list[str] = ["# Robustness of the built-in gaits: reproduction report", ""]
     L += [f"Command: `{meta['command']}`. Seed {meta['seed']}; "
-          f"{'quick (reduced) settings' if meta['quick'] else 'full SPEC settings'}: `{json.dumps(meta['settings'])}`.",
+          f"{'quick (reduced) settings' if meta['quick'] else 'full settings'}: `{json.dumps(meta['settings'])}`.",
           "", f"**Speed.** {SPEED_NOTE}", "",
           "The controller is the HZD law with Kp = 500, Kd = 10 and no torque limit in every study; the nominal "
           "fixed point is the closed-loop limit cycle (not the optimiser's trajectory).", ""]

@@ -2,7 +2,7 @@
 ground or the rough terrain's steps, footprints, all under one frame ``/world`` that slides under the
 camera to keep the first biped in view (*Camera follows*), while the camera stays the user's.
 
-The biped walks in the ``x``-``y`` plane of SPEC section 2 (``y`` up); in the scene ``y`` is the
+The biped walks in the ``x``-``y`` plane of docs/conventions.md (``y`` up); in the scene ``y`` is the
 scene's ``z`` (viser's up axis) and bipeds stand side by side along the scene's ``y``.
 
 The scene is lit cheaply: one ambient and one directional light of its own, no shadows, no
