@@ -75,7 +75,7 @@ ELEMENTS = 30
 DEGREE = 3
 TAU = np.array([0.0, *ca.collocation_points(DEGREE, "radau")])
 OBJECTIVES = ("scot", "torque2", "max-coupling", "min-coupling", "max-abs-coupling", "min-abs-coupling",
-              "min-peak-torque")
+              "min-peak-torque", "min-impact-loss")
 RATE_WEIGHT = 1e-8  # weight of int (du/dt)^2 dt added to every objective: damps the ringing of the
 # degree-3 torque polynomials at the torque bound without changing the optimum visibly (recorded)
 REGULARIZER = 1e-4  # weight of int u^2 dt added to the coupling objectives (recorded in the gait)
@@ -87,6 +87,16 @@ LIMITS: dict[str, dict[str, float]] = {
 }
 LIMITS["relaxed-torque-30"] = {**LIMITS["spec"], "torque": 30.0}
 LIMITS["relaxed-torque-65"] = {**LIMITS["spec"], "torque": 65.0}
+# One limit of Table II lifted at a time (what each limit alone costs; explorer.analysis.bounds), and
+# the actuator limits together (the impact-loss floor); "free" = far beyond any value a gait reaches.
+LIMITS["relaxed-torque-free"] = {**LIMITS["spec"], "torque": 1e3}
+LIMITS["relaxed-slew-free"] = {**LIMITS["spec"], "slew": 1e3 / 0.01}
+LIMITS["relaxed-swing-speed-free"] = {**LIMITS["spec"], "swing_speed": 1e2}
+LIMITS["relaxed-friction-free"] = {**LIMITS["spec"], "friction": 1e2}
+LIMITS["relaxed-period-free"] = {**LIMITS["spec"], "T_min": 0.2, "T_max": 3.0}
+LIMITS["relaxed-actuator-free"] = {**LIMITS["spec"], "torque": 1e3, "slew": 1e3 / 0.01}
+LIMITS["relaxed-limits-free"] = {**LIMITS["relaxed-actuator-free"], "swing_speed": 1e2, "friction": 1e2,
+                                 "fn_min": 0.0}  # only the gait's definition and unilateral contact kept
 MARGINS = {"dq2": 1e-3, "descent": 1e-3, "impulse": 1e-3}
 
 
@@ -308,11 +318,14 @@ def transcription(objective: str, preset: str = "spec", fixed_length: bool = Fal
     # 4. objective
     weight = _ca_model.ground_reaction(X[0:2, 0], ca.DM.zeros(2), ca.DM.zeros(2), p)[1]  # M_tot g
     reg = REGULARIZER * integral["u2"]
-    smooth = RATE_WEIGHT * integral["du2"] + (constraint_roughness(A) if hzd else 0)
+    rate = 0.0 if objective == "min-impact-loss" else RATE_WEIGHT  # the loss alone: no term that changes it
+    smooth = rate * integral["du2"] + (constraint_roughness(A) if hzd else 0)
     J = smooth + {"scot": integral["power_slack"] / (weight * D), "torque2": integral["u2"],
          "max-coupling": -integral["coupling"] + reg, "min-coupling": integral["coupling"] + reg,
          "min-abs-coupling": integral["power_slack"] + reg, "max-abs-coupling": -integral["power_slack"] + reg,
-         "min-peak-torque": S[0, 0] if peak else 0}[objective]
+         "min-peak-torque": S[0, 0] if peak else 0,  # heel-strike loss per M_tot g D (a SCOT floor):
+         "min-impact-loss": (_ca_model.energy(X[0:2, -1], X[2:4, -1], p)[0] - _ca_model.energy(
+             X[0:2, 0], X[2:4, 0], p)[0]) / (weight * D)}[objective]
 
     z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S), A)
     sizes = [(g_.numel() if hasattr(g_, "numel") else 1) for g_ in g]
