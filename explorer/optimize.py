@@ -95,8 +95,8 @@ LIMITS["relaxed-swing-speed-free"] = {**LIMITS["spec"], "swing_speed": 1e2}
 LIMITS["relaxed-friction-free"] = {**LIMITS["spec"], "friction": 1e2}
 LIMITS["relaxed-period-free"] = {**LIMITS["spec"], "T_min": 0.2, "T_max": 3.0}
 LIMITS["relaxed-actuator-free"] = {**LIMITS["spec"], "torque": 1e3, "slew": 1e3 / 0.01}
-LIMITS["relaxed-limits-free"] = {**LIMITS["relaxed-actuator-free"], "swing_speed": 1e2, "friction": 1e2,
-                                 "fn_min": 0.0}  # only the gait's definition and unilateral contact kept
+LIMITS["relaxed-limits-free"] = {**LIMITS["spec"], "torque": 2e3, "slew": 2e3 / 0.01, "swing_speed": 1e2,
+                                 "friction": 1e2, "fn_min": 0.0}  # the gait's definition and Fn >= 0 kept
 MARGINS = {"dq2": 1e-3, "descent": 1e-3, "impulse": 1e-3}
 
 

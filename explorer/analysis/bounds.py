@@ -42,6 +42,7 @@ __all__ = ["com", "angular_momentum", "MomentumCheck", "momentum_identity", "Wor
 Array = NDArray[np.float64]
 
 PUBLISHED = {"speed": 0.75, "step_length": 0.595, "scot": 0.013}  # the published SCOT gait (T = D / v)
+PASSIVE_SLOPES = (2.0, 3.0, 3.25, 3.5)  # degrees; period-one limit cycles from the default guess (4 deg: unstable)
 RELAXATIONS = (("none (spec)", "spec"), ("torque bound", "relaxed-torque-free"),
                ("torque slew", "relaxed-slew-free"), ("swing-foot speed", "relaxed-swing-speed-free"),
                ("friction", "relaxed-friction-free"), ("period bounds", "relaxed-period-free"))
@@ -126,6 +127,21 @@ def momentum_identity(gait: Gait) -> MomentumCheck:
     return MomentumCheck(gait.name, lhs, D * M * abs(float(vy[-1])), _integral(x, T) / T, float(vy[-1]), D, T)
 
 
+def published_momentum(par: dict[str, float], speed: float = PUBLISHED["speed"],
+                       step_length: float = PUBLISHED["step_length"]) -> dict[str, float]:
+    """What the momentum identity asks of a gait at ``(speed, step_length)``: the mean lead of ``x_cm``
+    is ``D |v_cm,y(T-)| / (g T) = v |v_cm,y(T-)| / g``; against it, ``x_cm`` at the heel-strike
+    configuration (it runs from minus that value to that value over the step), and the lead an
+    inverted pendulum would need (``|v_y| = v tan(alpha)``, the CoM moving at ``v`` on the stance
+    leg's circle, ``sin(alpha) = D / 2L``)."""
+    alpha = math.asin(step_length / (2 * par["L"]))
+    x_impact = float(com(np.array([2 * alpha, alpha, 0.0, 0.0]), par)[0][0])
+    vy = speed * math.tan(alpha)
+    return {"speed": speed, "step_length": step_length, "step_period": step_length / speed,
+            "lead_per_vy_s": speed / par["g"], "x_cm_at_impact": x_impact, "pendulum_vy": vy,
+            "pendulum_lead": speed * vy / par["g"]}
+
+
 @dataclass(frozen=True)
 class WorkCheck:
     gait: str
@@ -173,6 +189,7 @@ class LossFloor:
     vy_minus: float
     peak_torque: float
     binding: list[str]
+    smallest_violation: float
 
 
 def impact_loss_floor(speed: float, step_length: float, preset: str,
@@ -193,13 +210,14 @@ def impact_loss_floor(speed: float, step_length: float, preset: str,
             r = w
     if not r.success or r.gait is None:
         return LossFloor(speed, step_length, preset, False, r.status, math.nan, math.nan, math.nan, math.nan,
-                         math.nan, list(r.active))
+                         math.nan, list(r.active), _violation(r))
     wc = work_identity(r.gait)
     mc = momentum_identity(r.gait)
     par = _params(r.gait)
     weight = (par["mH"] + 2 * par["m"]) * par["g"]
-    return LossFloor(speed, step_length, preset, True, r.status, wc.impact_loss, wc.impact_loss / (weight * step_length),
-                     mc.mean_lead, mc.vy_minus, float(np.max(np.abs(_collocation(r.gait)[2]))), list(r.active))
+    return LossFloor(speed, step_length, preset, True, r.status, wc.impact_loss,
+                     wc.impact_loss / (weight * step_length), mc.mean_lead, mc.vy_minus,
+                     float(np.max(np.abs(_collocation(r.gait)[2]))), list(r.active), 0.0)
 
 
 @dataclass(frozen=True)
@@ -237,6 +255,11 @@ class Relaxation:
     scot: float
     peak_torque: float
     binding: list[str]
+    smallest_violation: float  # 0 where a gait was found; else the smallest over the attempts
+
+
+def _violation(r: Any) -> float:
+    return 0.0 if r.success else min((float(a["max_violation"]) for a in r.attempts), default=math.inf)
 
 
 def relaxations(speed: float = 0.75, which: Sequence[tuple[str, str]] = RELAXATIONS,
@@ -252,10 +275,10 @@ def relaxations(speed: float = 0.75, which: Sequence[tuple[str, str]] = RELAXATI
         if r.success and r.gait is not None:
             f = r.gait.figures
             out.append(Relaxation(lifted, preset, True, r.status, f["step_length"], f["step_period"], f["scot"],
-                                  float(np.max(np.abs(_collocation(r.gait)[2]))), list(r.active)))
+                                  float(np.max(np.abs(_collocation(r.gait)[2]))), list(r.active), 0.0))
         else:
             out.append(Relaxation(lifted, preset, False, r.status, math.nan, math.nan, math.nan, math.nan,
-                                  list(r.active)))
+                                  list(r.active), _violation(r)))
     return out
 
 
@@ -289,6 +312,7 @@ def compute(say: Callable[[str], None]) -> dict[str, Any]:
     gaits = [load_gait(n) for n in names]
     out: dict[str, Any] = {"published": PUBLISHED}
     out["momentum"] = [asdict(momentum_identity(g)) for g in gaits]
+    out["published_momentum"] = published_momentum(_params(gaits[0]))
     out["work"] = [asdict(work_identity(g)) for g in gaits]
     v, D = PUBLISHED["speed"], PUBLISHED["step_length"]
     floors = []
@@ -298,7 +322,7 @@ def compute(say: Callable[[str], None]) -> dict[str, Any]:
         floors.append(asdict(impact_loss_floor(speed, round(float(length), 6), preset)))
     out["loss_floor"] = floors
     step("passive limit cycles on slopes (Newton on the Poincare map)")
-    out["passive"] = [asdict(passive_reference(s)) for s in (1.0, 3.0, 5.0)]
+    out["passive"] = [asdict(passive_reference(s)) for s in PASSIVE_SLOPES]
     out["relaxations"] = [asdict(r) for r in relaxations(v, progress=step)]
     step("done")
     return _clean(out)
@@ -313,6 +337,12 @@ def tables(res: dict[str, Any]) -> str:
         err = abs(m["lhs"] - m["rhs"]) / abs(m["rhs"])
         lines.append(f"| {m['gait']} | {m['step_length']:.3f} | {m['step_period']:.3f} | {m['lhs']:.5f} "
                      f"| {m['rhs']:.5f} | {err:.1e} | {m['mean_lead']:.4f} |")
+    pm = res["published_momentum"]
+    lines += ["", f"What it asks of the published gait (v = {pm['speed']} m/s, D = {pm['step_length']} m, "
+              f"T = D / v = {pm['step_period']:.3f} s): mean lead = {pm['lead_per_vy_s']:.4f} s x abs(v_y(T-)); "
+              f"x_cm runs from {-pm['x_cm_at_impact']:.4f} to {pm['x_cm_at_impact']:.4f} m over the step; an "
+              f"inverted pendulum at v (abs(v_y) = {pm['pendulum_vy']:.3f} m/s) needs a lead of "
+              f"{pm['pendulum_lead']:.4f} m"]
     lines += ["", "Hip work against heel-strike loss on the built-in gaits", "",
               "| gait | int u dq1 dt (J) | KE(T-) - KE(0+) (J) | relative error | SCOT M g D = int abs(u dq1) dt (J) |",
               "|---|---|---|---|---|"]
@@ -323,14 +353,16 @@ def tables(res: dict[str, Any]) -> str:
     lines += ["", f"Impact-loss floor (objective min-impact-loss; published SCOT {pub['scot']} at "
               f"{pub['speed']} m/s, D = {pub['step_length']} m)", "",
               "| speed (m/s) | D (m) | preset | status | smallest loss (J) | SCOT floor | mean lead of x_cm (m) "
-              "| v_y(T-) (m/s) | peak torque (N m) |", "|---|---|---|---|---|---|---|---|---|"]
+              "| v_y(T-) (m/s) | peak torque (N m) | binding |", "|---|---|---|---|---|---|---|---|---|---|"]
     for f in res["loss_floor"]:
+        viol = f["smallest_violation"] if f["smallest_violation"] is not None else math.nan
         lines.append(f"| {f['speed']:g} | {f['step_length']:.3f} | {f['preset']} | {f['status']} "
                      f"| {_num(f['loss'] if f['loss'] is not None else math.nan, '.3f')} "
                      f"| {_num(f['scot_floor'] if f['scot_floor'] is not None else math.nan, '.4f')} "
                      f"| {_num(f['mean_lead'] if f['mean_lead'] is not None else math.nan, '.4f')} "
                      f"| {_num(f['vy_minus'] if f['vy_minus'] is not None else math.nan, '.3f')} "
-                     f"| {_num(f['peak_torque'] if f['peak_torque'] is not None else math.nan, '.1f')} |")
+                     f"| {_num(f['peak_torque'] if f['peak_torque'] is not None else math.nan, '.1f')} "
+                     f"| {', '.join(f['binding']) if f['found'] else f'smallest violation {viol:.1e}'} |")
     lines += ["", "Passive gait of the same model on a slope", "",
               "| slope (deg) | speed (m/s) | D (m) | T (s) | SCOT equivalent sin(gamma) | largest abs(multiplier) |",
               "|---|---|---|---|---|---|"]
@@ -341,12 +373,13 @@ def tables(res: dict[str, Any]) -> str:
         else:
             lines.append(f"| {p['slope_deg']:g} | no limit cycle found | | | {p['scot_equivalent']:.4f} | |")
     lines += ["", f"SCOT at {pub['speed']} m/s (D free) with one limit lifted at a time", "",
-              "| limit lifted | preset | status | D (m) | T (s) | SCOT | peak torque (N m) | binding |",
-              "|---|---|---|---|---|---|---|---|"]
+              "| limit lifted | preset | status | smallest violation | D (m) | T (s) | SCOT | peak torque (N m) "
+              "| binding |", "|---|---|---|---|---|---|---|---|---|"]
     for r in res["relaxations"]:
         def n(key: str, fmt: str, r: dict[str, Any] = r) -> str:
             return _num(r[key] if r[key] is not None else math.nan, fmt)
-        lines.append(f"| {r['lifted']} | {r['preset']} | {r['status']} | {n('step_length', '.3f')} "
+        lines.append(f"| {r['lifted']} | {r['preset']} | {r['status']} | {n('smallest_violation', '.1e')} "
+                     f"| {n('step_length', '.3f')} "
                      f"| {n('step_period', '.3f')} | {n('scot', '.4f')} | {n('peak_torque', '.1f')} "
                      f"| {', '.join(r['binding']) if r['found'] else '--'} |")
     return "\n".join(lines)
