@@ -42,6 +42,7 @@ __all__ = ["com", "angular_momentum", "MomentumCheck", "momentum_identity", "Wor
 Array = NDArray[np.float64]
 
 PUBLISHED = {"speed": 0.75, "step_length": 0.595, "scot": 0.013}  # the published SCOT gait (T = D / v)
+IDENTITY_TOL = 1e-2  # the identities hold to 4.4e-3 or better on the built-in gaits
 PASSIVE_SLOPES = (2.0, 3.0, 3.25, 3.5)  # degrees; period-one limit cycles from the default guess (4 deg: unstable)
 RELAXATIONS = (("none (spec)", "spec"), ("torque bound", "relaxed-torque-free"),
                ("torque slew", "relaxed-slew-free"), ("swing-foot speed", "relaxed-swing-speed-free"),
@@ -190,6 +191,12 @@ class LossFloor:
     peak_torque: float
     binding: list[str]
     smallest_violation: float
+    momentum_error: float  # relative error of the two identities on the gait found: a solution that
+    work_error: float  # breaks them exploits the discretisation and is not a physical gait
+
+    @property
+    def physical(self) -> bool:
+        return self.found and max(self.momentum_error, self.work_error) < IDENTITY_TOL
 
 
 def impact_loss_floor(speed: float, step_length: float, preset: str,
@@ -210,14 +217,15 @@ def impact_loss_floor(speed: float, step_length: float, preset: str,
             r = w
     if not r.success or r.gait is None:
         return LossFloor(speed, step_length, preset, False, r.status, math.nan, math.nan, math.nan, math.nan,
-                         math.nan, list(r.active), _violation(r))
+                         math.nan, list(r.active), _violation(r), math.nan, math.nan)
     wc = work_identity(r.gait)
     mc = momentum_identity(r.gait)
     par = _params(r.gait)
     weight = (par["mH"] + 2 * par["m"]) * par["g"]
     return LossFloor(speed, step_length, preset, True, r.status, wc.impact_loss,
                      wc.impact_loss / (weight * step_length), mc.mean_lead, mc.vy_minus,
-                     float(np.max(np.abs(_collocation(r.gait)[2]))), list(r.active), 0.0)
+                     float(np.max(np.abs(_collocation(r.gait)[2]))), list(r.active), 0.0, mc.relative_error,
+                     wc.relative_error)
 
 
 @dataclass(frozen=True)
@@ -299,7 +307,8 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
-def compute(say: Callable[[str], None]) -> dict[str, Any]:
+def compute(say: Callable[[str], None], quick: bool = False) -> dict[str, Any]:
+    """Every table's numbers; ``quick=True``: the identities on the built-in gaits only (no IPOPT)."""
     from ..builtin import BUILTIN_OBJECTIVES, BUILTIN_SPEED
     from ..gait import load_gait
 
@@ -314,12 +323,16 @@ def compute(say: Callable[[str], None]) -> dict[str, Any]:
     out["momentum"] = [asdict(momentum_identity(g)) for g in gaits]
     out["published_momentum"] = published_momentum(_params(gaits[0]))
     out["work"] = [asdict(work_identity(g)) for g in gaits]
+    if quick:
+        return _clean(out)
     v, D = PUBLISHED["speed"], PUBLISHED["step_length"]
     floors = []
     for speed, length, preset in ((BUILTIN_SPEED, gaits[0].figures["step_length"], "spec"),
-                                  (v, D, "relaxed-actuator-free"), (v, D, "relaxed-limits-free")):
+                                  (v, D, "relaxed-actuator-free"), (v, D, "relaxed-limits-free"),
+                                  (v, 0.375, "relaxed-torque-free")):
         step(f"smallest heel-strike loss at {speed:g} m/s, D = {length:.3f} m, preset {preset} (IPOPT)")
-        floors.append(asdict(impact_loss_floor(speed, round(float(length), 6), preset)))
+        fl = impact_loss_floor(speed, round(float(length), 6), preset)
+        floors.append({**asdict(fl), "physical": fl.physical})
     out["loss_floor"] = floors
     step("passive limit cycles on slopes (Newton on the Poincare map)")
     out["passive"] = [asdict(passive_reference(s)) for s in PASSIVE_SLOPES]
@@ -329,8 +342,25 @@ def compute(say: Callable[[str], None]) -> dict[str, Any]:
 
 
 def tables(res: dict[str, Any]) -> str:
+    """The results of :func:`compute` as Markdown tables (the sections present in ``res``)."""
     pub = res["published"]
-    lines = ["Momentum identity on the built-in gaits: M g int x_cm dt = D M |v_cm,y(T-)|", "",
+    lines: list[str] = []
+    if "momentum" in res:
+        lines += _momentum_lines(res)
+    if "work" in res:
+        lines += _work_lines(res)
+    if "loss_floor" in res:
+        lines += _floor_lines(res, pub)
+    if "passive" in res:
+        lines += _passive_lines(res)
+    if "relaxations" in res:
+        lines += _relaxation_lines(res, pub)
+    return "\n".join(lines).strip("\n")
+
+
+def _momentum_lines(res: dict[str, Any]) -> list[str]:
+    lines: list[str] = []
+    lines += ["", "Momentum identity on the built-in gaits: M g int x_cm dt = D M |v_cm,y(T-)|", "",
              "| gait | D (m) | T (s) | M g int x_cm dt (N m s) | D M abs(v_y(T-)) (N m s) | relative error "
              "| mean lead of x_cm (m) |", "|---|---|---|---|---|---|---|"]
     for m in res["momentum"]:
@@ -343,6 +373,11 @@ def tables(res: dict[str, Any]) -> str:
               f"x_cm runs from {-pm['x_cm_at_impact']:.4f} to {pm['x_cm_at_impact']:.4f} m over the step; an "
               f"inverted pendulum at v (abs(v_y) = {pm['pendulum_vy']:.3f} m/s) needs a lead of "
               f"{pm['pendulum_lead']:.4f} m"]
+    return lines
+
+
+def _work_lines(res: dict[str, Any]) -> list[str]:
+    lines: list[str] = []
     lines += ["", "Hip work against heel-strike loss on the built-in gaits", "",
               "| gait | int u dq1 dt (J) | KE(T-) - KE(0+) (J) | relative error | SCOT M g D = int abs(u dq1) dt (J) |",
               "|---|---|---|---|---|"]
@@ -350,19 +385,32 @@ def tables(res: dict[str, Any]) -> str:
         err = abs(w["hip_work"] - w["impact_loss"]) / abs(w["impact_loss"])
         lines.append(f"| {w['gait']} | {w['hip_work']:.5f} | {w['impact_loss']:.5f} | {err:.1e} "
                      f"| {w['scot_energy']:.5f} |")
-    lines += ["", f"Impact-loss floor (objective min-impact-loss; published SCOT {pub['scot']} at "
-              f"{pub['speed']} m/s, D = {pub['step_length']} m)", "",
-              "| speed (m/s) | D (m) | preset | status | smallest loss (J) | SCOT floor | mean lead of x_cm (m) "
-              "| v_y(T-) (m/s) | peak torque (N m) | binding |", "|---|---|---|---|---|---|---|---|---|---|"]
+    return lines
+
+
+def _floor_lines(res: dict[str, Any], pub: dict[str, Any]) -> list[str]:
+    def n(f: dict[str, Any], key: str, fmt: str) -> str:
+        return _num(f[key] if f[key] is not None else math.nan, fmt)
+
+    lines = ["", f"Impact-loss floor (objective min-impact-loss; published SCOT {pub['scot']} at "
+             f"{pub['speed']} m/s, D = {pub['step_length']} m; a floor counts only where both identities hold "
+             f"to {IDENTITY_TOL:g} on the gait found)", "",
+             "| speed (m/s) | D (m) | preset | status | smallest loss (J) | SCOT floor | identity errors "
+             "(momentum, work) | mean lead of x_cm (m) | v_y(T-) (m/s) | peak torque (N m) | binding |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for f in res["loss_floor"]:
         viol = f["smallest_violation"] if f["smallest_violation"] is not None else math.nan
+        errors = (f"{n(f, 'momentum_error', '.1e')}, {n(f, 'work_error', '.1e')}"
+                  + ("" if f["physical"] or not f["found"] else ": not a physical gait"))
         lines.append(f"| {f['speed']:g} | {f['step_length']:.3f} | {f['preset']} | {f['status']} "
-                     f"| {_num(f['loss'] if f['loss'] is not None else math.nan, '.3f')} "
-                     f"| {_num(f['scot_floor'] if f['scot_floor'] is not None else math.nan, '.4f')} "
-                     f"| {_num(f['mean_lead'] if f['mean_lead'] is not None else math.nan, '.4f')} "
-                     f"| {_num(f['vy_minus'] if f['vy_minus'] is not None else math.nan, '.3f')} "
-                     f"| {_num(f['peak_torque'] if f['peak_torque'] is not None else math.nan, '.1f')} "
+                     f"| {n(f, 'loss', '.3f')} | {n(f, 'scot_floor', '.4f')} | {errors} | {n(f, 'mean_lead', '.4f')} "
+                     f"| {n(f, 'vy_minus', '.3f')} | {n(f, 'peak_torque', '.1f')} "
                      f"| {', '.join(f['binding']) if f['found'] else f'smallest violation {viol:.1e}'} |")
+    return lines
+
+
+def _passive_lines(res: dict[str, Any]) -> list[str]:
+    lines: list[str] = []
     lines += ["", "Passive gait of the same model on a slope", "",
               "| slope (deg) | speed (m/s) | D (m) | T (s) | SCOT equivalent sin(gamma) | largest abs(multiplier) |",
               "|---|---|---|---|---|---|"]
@@ -372,6 +420,11 @@ def tables(res: dict[str, Any]) -> str:
                          f"| {p['scot_equivalent']:.4f} | {p['largest_multiplier']:.3f} |")
         else:
             lines.append(f"| {p['slope_deg']:g} | no limit cycle found | | | {p['scot_equivalent']:.4f} | |")
+    return lines
+
+
+def _relaxation_lines(res: dict[str, Any], pub: dict[str, Any]) -> list[str]:
+    lines: list[str] = []
     lines += ["", f"SCOT at {pub['speed']} m/s (D free) with one limit lifted at a time", "",
               "| limit lifted | preset | status | smallest violation | D (m) | T (s) | SCOT | peak torque (N m) "
               "| binding |", "|---|---|---|---|---|---|---|---|---|"]
@@ -382,7 +435,7 @@ def tables(res: dict[str, Any]) -> str:
                      f"| {n('step_length', '.3f')} "
                      f"| {n('step_period', '.3f')} | {n('scot', '.4f')} | {n('peak_torque', '.1f')} "
                      f"| {', '.join(r['binding']) if r['found'] else '--'} |")
-    return "\n".join(lines)
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
