@@ -102,3 +102,17 @@ def test_impact_loss_floor_is_below_the_builtin_scot_gait():
     assert floor.found
     assert 0 < floor.loss <= work_identity(gait).impact_loss * (1 + 1e-6)
     assert floor.scot_floor < gait.figures["scot"]
+
+
+def test_shipped_identity_tables_match_their_command():
+    """The identity tables of docs/feasibility.md are what `python3 -m explorer.analysis.bounds` prints
+    (its fast part, without IPOPT)."""
+    from pathlib import Path
+
+    from explorer.analysis.bounds import compute, tables
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "feasibility.md").read_text()
+    rows = [line for line in tables(compute(lambda _msg: None, quick=True)).splitlines() if line.startswith("| ")]
+    assert len(rows) == 8  # two tables: a header and the three built-in gaits each
+    missing = [row for row in rows if row not in doc]
+    assert not missing, f"regenerate docs/feasibility.md with python3 -m explorer.analysis.bounds: {missing}"
