@@ -11,10 +11,19 @@ from utils import assert_close
 from explorer.analysis.cli import study_main
 from explorer.analysis.correlation import _pearson
 from explorer.analysis.floquet import floquet
-from explorer.analysis.roa import TOLERANCE, _brute_oracle, _fast_oracle, region_of_attraction, roa_context
-from explorer.analysis.zero_dynamics import zero_dynamics
+from explorer.analysis.roa import (
+    TOLERANCE,
+    _brute_oracle,
+    _fast_oracle,
+    _starts,
+    _stepwise_oracle,
+    region_of_attraction,
+    roa_context,
+)
+from explorer.analysis.zero_dynamics import STEP_OK, zero_dynamics
 from explorer.cli import main
 from explorer.gait import builtin_gaits, load_gait
+from explorer.hybrid import reset
 from explorer.simulate import limit_cycle
 
 GAITS = builtin_gaits()
@@ -25,15 +34,7 @@ def contexts():
     return {n: roa_context(load_gait(n)) for n in GAITS}
 
 
-# At phase 100 % with zero q2 offset (the nominal pre-impact start itself) the fast path reports an empty
-# column on these gaits while the walker converges from there: a disagreement of the fast path, found on
-# the 0.40 m/s HZD-consistent gaits and left to the fast path's rewrite (strict: a fix makes this fail).
-FAST_PATH_DISAGREES = {"max-coupling-0.40", "min-coupling-0.40"}
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
-    strict=True, reason="fast path: empty column at 100 % / zero offset where the walker converges"))
-    if n in FAST_PATH_DISAGREES else n for n in GAITS])
+@pytest.mark.parametrize("name", GAITS)
 def test_fast_roa_boundaries_are_where_brute_force_changes(contexts, name):
     """Every boundary of the fast path, on a coarse grid of offsets at three phases: the start
     2 TOLERANCE inside the reported value converges in the compiled walker and the start 2 TOLERANCE
@@ -61,6 +62,30 @@ def test_fast_roa_boundaries_are_where_brute_force_changes(contexts, name):
         empty = [j for j in range(len(q2c)) if not np.isfinite(r.lower[j])]
         if empty:
             assert not np.any(brute(np.array(empty), np.zeros(len(empty))))
+
+
+@pytest.mark.parametrize("name", ["max-coupling-0.40", "min-coupling-0.40"])
+def test_the_pre_impact_start_on_the_guard_impacts_at_once(contexts, name):
+    """Phase 100 %, zero offset: the nominal pre-impact state lies on the guard (its q2 within rounding of the
+    crossing). Its step is the impact itself, which lands on the fixed point, in the walker and in the
+    fast paths alike; the impact map of the reference module lands there too."""
+    ctx = contexts[name]
+    zd = ctx.zd
+    q2n, dq2n = ctx.nominal(100)
+    assert abs(q2n - zd.q2_minus) < 1e-12
+    st, zm, t = zd.step(q2n, zd.zeta(q2n, dq2n))
+    assert st == STEP_OK and abs(t) < 1e-12  # no flow before the impact
+    assert_close(zd.lam * zm, zd.zeta_star, rtol=1e-6, what="post-impact energy against the restricted map's fixed point")
+    g = ctx.gait
+    x0 = _starts(ctx, np.array([q2n]), np.array([dq2n]))[0]
+    assert_close(reset(g.numeric_model, g.p, x0).x_plus, ctx.cycle.fixed_point, rtol=0, atol=1e-8,
+                 what="impact map of the pre-impact start")
+    q2c, dq2c = np.array([q2n]), np.array([dq2n])
+    js, dd = np.zeros(3, dtype=int), np.array([-0.02, 0.0, 0.02])
+    brute = _brute_oracle(ctx, q2c, dq2c)(js, dd)
+    assert np.all(brute)
+    assert np.array_equal(_fast_oracle(ctx, q2c, dq2c)(js, dd), brute)
+    assert np.array_equal(_stepwise_oracle(ctx, q2c, dq2c)(js, dd), brute)
 
 
 def test_full_brute_force_search_matches_fast_path(contexts):

@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 
 import explorer.generated.two_link as _tl
 
-from .zero_dynamics import ZeroDynamics, _flat, _phi
+from .zero_dynamics import ON_GUARD, ZeroDynamics, _flat, _phi
 
 __all__ = ["FastTables", "fast_tables", "columns", "inside_batch", "search_columns", "BLOCK"]
 
@@ -132,17 +132,15 @@ def columns(tab: FastTables, q2c: Array, dq2c: Array) -> Array:
     m = len(q2c)
     b, s, _ = _phi(zd.vc, q2c)
     mm = _flat(_tl.single_support_flat, (b, q2c), (s, np.ones(m)), zd.p, n=m)
-    H0 = _flat(_tl.swing_foot_flat, (b, q2c), (np.zeros(m), np.zeros(m)), zd.p, n=m)[4]
     col = np.zeros((m, _NCOL))
     col[:, _C_Q0], col[:, _C_DQ], col[:, _C_IX] = q2c, dq2c, mm[2] * s + mm[3]
-    # the guard: the first crossing ahead (not the one the foot is on at the start)
+    # the guard (ZeroDynamics.guard_for): the first crossing ahead, or the start itself when it is on one
     c = np.full(m, np.nan)
     for x in zd.crossings[::-1]:
-        ahead = (x > q2c) & ~((H0 <= 0.0) & (x - q2c < 1e-7))
-        c = np.where(ahead, x, c)
+        c = np.where(x >= q2c - ON_GUARD, np.maximum(x, q2c), c)
     i0 = np.floor((q2c - q[0]) / h).astype(np.int64)
     ig = np.floor(np.nan_to_num(c - q[0], nan=-h) / h).astype(np.int64)
-    ok = np.isfinite(c) & (i0 >= 0) & (ig < n - 1) & (c > q2c)
+    ok = np.isfinite(c) & (i0 >= 0) & (ig < n - 1) & (c >= q2c)
     col[:, _C_OK] = ok
     if not ok.any():
         return col

@@ -58,6 +58,7 @@ __all__ = ["ZeroDynamics", "ZeroDynamicsError", "zero_dynamics", "STEP_OK", "STE
            "STEP_NO_IMPACT", "STEP_INVALID_IMPACT", "STEP_STATUS"]
 
 Array = NDArray[np.float64]
+ON_GUARD = 1e-12  # rad: a start this close to a guard crossing is on it (the step is the impact itself)
 
 STEP_OK, STEP_FELL_BACK, STEP_FN, STEP_NO_IMPACT, STEP_INVALID_IMPACT = range(5)
 STEP_STATUS = {STEP_OK: "", STEP_FELL_BACK: "fell backwards (dq2 reached 0)", STEP_FN: "normal force negative",
@@ -107,7 +108,7 @@ def _step_kernel(q2_0: float, zeta0: float, c: float, q: Array, W: Array, dW: Ar
     h = q[1] - q[0]
     i0 = int(math.floor((q2_0 - q[0]) / h))
     ig = int(math.floor((c - q[0]) / h))
-    if i0 < 0 or ig >= n - 1 or c <= q2_0:
+    if i0 < 0 or ig >= n - 1 or c < q2_0:
         return STEP_NO_IMPACT, 0.0, 0.0
     # values at the start (inside cell i0)
     th = (q2_0 - q[i0]) / h
@@ -206,11 +207,12 @@ class ZeroDynamics:
         return float(out[4]), float(out[0])
 
     def guard_for(self, q2_0: float) -> float:
-        """The guard point the walker meets from a start at ``q2_0`` (``nan`` when there is none ahead)."""
-        H0, _x0 = self.height(q2_0)
+        """The guard point the walker meets from a start at ``q2_0`` (``nan`` when there is none ahead): the
+        first crossing ahead, or the start itself when a crossing is within :data:`ON_GUARD` of it (the
+        pre-impact state at phase 100 %, whose step is the impact itself)."""
         for c in self.crossings:
-            if c > q2_0 and not (H0 <= 0.0 and c - q2_0 < 1e-7):
-                return float(c)
+            if c >= q2_0 - ON_GUARD:
+                return float(max(c, q2_0))
         return float("nan")
 
     def step(self, q2_0: float, zeta0: float, c: float | None = None) -> tuple[int, float, float]:
