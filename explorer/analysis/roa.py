@@ -3,10 +3,11 @@
 Starts on the zero-dynamics manifold: ``x0 = (q1d(q2), q2, q1d'(q2) dq2, dq2)`` with ``q2 = q2*(p) + dq2_off``
 and ``dq2 = dq2*(p) + ddq2_off``, where ``(q2*(p), dq2*(p))`` is the closed-loop limit cycle (not the
 optimiser's trajectory) at the time fraction ``p`` of its step (0 % just after impact, 100 % the pre-impact
-state). ``dq2_off`` takes ``intervals + 1`` even values in ``[-range, range]``; per value an adjustable-step
-search in ``ddq2_off`` (steps 0.01, 0.02, 0.04, ... rad/s away from 0 until a start falls out, then bisection
-to :data:`TOLERANCE`) finds the lower and upper boundary. The reported boundary is the last start found
-inside (the bracket's inner end); a column whose ``ddq2_off = 0`` start is not in the region is empty
+state: on the guard, so its first step is the impact itself, in both methods). ``dq2_off`` takes
+``intervals + 1`` even values in ``[-range, range]``; per value an adjustable-step search in ``ddq2_off``
+(steps 0.01, 0.02, 0.04, ... rad/s away from 0 until a start falls out, then bisection to :data:`TOLERANCE`)
+finds the lower and upper boundary. The reported boundary is the last start found inside (the bracket's inner
+end); a column whose ``ddq2_off = 0`` start is not in the region is empty
 (``null``). The search assumes each column is an interval around 0 (it reports the connected part).
 
 In the region means: the walk never falls and converges to the nominal fixed point. After the first step

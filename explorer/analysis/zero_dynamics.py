@@ -13,10 +13,11 @@ obeys ``dsigma/dt = -dV/dq2 = -G2(phi(q2), q2) = kappa(q2)``, and ``zeta = sigma
 
 computed once by quadrature on a fine grid. Along a step ``dq2 = sqrt(2 zeta) / I`` and the step time is
 ``int I / sqrt(2 zeta) dq2``. Heel strike is where the swing-foot height ``H(q2)`` on ``Z`` crosses the next
-foothold going down with the foot ahead (the walker's guard). Because the constraint is impact invariant the
-impact (linear in the velocity) maps ``Z`` onto itself at the single guard point ``q2^-``:
-``dq2^+ = delta dq2^-`` and ``zeta^+ = lam zeta^-`` with ``lam = (I(q2^+) delta / I(q2^-))^2``, the
-zero-dynamics multiplier (the slowest Floquet multiplier of the full closed loop). The restricted map
+foothold going down with the foot ahead (the walker's guard); a start within :data:`ON_GUARD` of a crossing
+is on the guard (the pre-impact state) and its step is the impact itself, as in the walker. Because the
+constraint is impact invariant the impact (linear in the velocity) maps ``Z`` onto itself at the single guard
+point ``q2^-``: ``dq2^+ = delta dq2^-`` and ``zeta^+ = lam zeta^-`` with ``lam = (I(q2^+) delta / I(q2^-))^2``,
+the zero-dynamics multiplier (the slowest Floquet multiplier of the full closed loop). The restricted map
 ``zeta^+_{k+1} = lam (zeta^+_k + W(q2^-) - W(q2^+))`` is affine.
 
 Failure conditions, as the walker checks them (SPEC 5), on ``Z``:
