@@ -86,6 +86,14 @@ def test_the_pre_impact_start_on_the_guard_impacts_at_once(contexts, name):
     assert np.all(brute)
     assert np.array_equal(_fast_oracle(ctx, q2c, dq2c)(js, dd), brute)
     assert np.array_equal(_stepwise_oracle(ctx, q2c, dq2c)(js, dd), brute)
+    # 1e-12 rad before the guard the start flows to it and impacts; 1e-12 rad past it the foot is below the
+    # ground and meets no guard ahead (outside in every path: "on the guard" is a rounding tolerance only)
+    q2c, dq2c = q2n + np.array([-1e-12, 1e-12]), np.full(2, dq2n)
+    js, dd = np.arange(2), np.zeros(2)
+    brute = _brute_oracle(ctx, q2c, dq2c)(js, dd)
+    assert list(brute) == [True, False]
+    assert np.array_equal(_fast_oracle(ctx, q2c, dq2c)(js, dd), brute)
+    assert np.array_equal(_stepwise_oracle(ctx, q2c, dq2c)(js, dd), brute)
 
 
 def test_full_brute_force_search_matches_fast_path(contexts):

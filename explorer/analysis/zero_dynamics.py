@@ -59,7 +59,7 @@ __all__ = ["ZeroDynamics", "ZeroDynamicsError", "zero_dynamics", "STEP_OK", "STE
            "STEP_NO_IMPACT", "STEP_INVALID_IMPACT", "STEP_STATUS"]
 
 Array = NDArray[np.float64]
-ON_GUARD = 1e-12  # rad: a start this close to a guard crossing is on it (the step is the impact itself)
+ON_GUARD = 1e-14  # rad: a start this close to a guard crossing (found to 1e-15) is on it: the step is the impact
 
 STEP_OK, STEP_FELL_BACK, STEP_FN, STEP_NO_IMPACT, STEP_INVALID_IMPACT = range(5)
 STEP_STATUS = {STEP_OK: "", STEP_FELL_BACK: "fell backwards (dq2 reached 0)", STEP_FN: "normal force negative",
