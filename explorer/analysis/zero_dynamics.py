@@ -13,10 +13,11 @@ obeys ``dsigma/dt = -dV/dq2 = -G2(phi(q2), q2) = kappa(q2)``, and ``zeta = sigma
 
 computed once by quadrature on a fine grid. Along a step ``dq2 = sqrt(2 zeta) / I`` and the step time is
 ``int I / sqrt(2 zeta) dq2``. Heel strike is where the swing-foot height ``H(q2)`` on ``Z`` crosses the next
-foothold going down with the foot ahead (the walker's guard). Because the constraint is impact invariant the
-impact (linear in the velocity) maps ``Z`` onto itself at the single guard point ``q2^-``:
-``dq2^+ = delta dq2^-`` and ``zeta^+ = lam zeta^-`` with ``lam = (I(q2^+) delta / I(q2^-))^2``, the
-zero-dynamics multiplier (the slowest Floquet multiplier of the full closed loop). The restricted map
+foothold going down with the foot ahead (the walker's guard); a start within :data:`ON_GUARD` of a crossing
+is on the guard (the pre-impact state) and its step is the impact itself, as in the walker. Because the
+constraint is impact invariant the impact (linear in the velocity) maps ``Z`` onto itself at the single guard
+point ``q2^-``: ``dq2^+ = delta dq2^-`` and ``zeta^+ = lam zeta^-`` with ``lam = (I(q2^+) delta / I(q2^-))^2``,
+the zero-dynamics multiplier (the slowest Floquet multiplier of the full closed loop). The restricted map
 ``zeta^+_{k+1} = lam (zeta^+_k + W(q2^-) - W(q2^+))`` is affine.
 
 Failure conditions, as the walker checks them (docs/methods.md#simulation-and-failure), on ``Z``:
@@ -58,6 +59,7 @@ __all__ = ["ZeroDynamics", "ZeroDynamicsError", "zero_dynamics", "STEP_OK", "STE
            "STEP_NO_IMPACT", "STEP_INVALID_IMPACT", "STEP_STATUS"]
 
 Array = NDArray[np.float64]
+ON_GUARD = 1e-14  # rad: a start this close to a guard crossing (found to 1e-15) is on it: the step is the impact
 
 STEP_OK, STEP_FELL_BACK, STEP_FN, STEP_NO_IMPACT, STEP_INVALID_IMPACT = range(5)
 STEP_STATUS = {STEP_OK: "", STEP_FELL_BACK: "fell backwards (dq2 reached 0)", STEP_FN: "normal force negative",
@@ -107,7 +109,7 @@ def _step_kernel(q2_0: float, zeta0: float, c: float, q: Array, W: Array, dW: Ar
     h = q[1] - q[0]
     i0 = int(math.floor((q2_0 - q[0]) / h))
     ig = int(math.floor((c - q[0]) / h))
-    if i0 < 0 or ig >= n - 1 or c <= q2_0:
+    if i0 < 0 or ig >= n - 1 or c < q2_0:
         return STEP_NO_IMPACT, 0.0, 0.0
     # values at the start (inside cell i0)
     th = (q2_0 - q[i0]) / h
@@ -206,11 +208,12 @@ class ZeroDynamics:
         return float(out[4]), float(out[0])
 
     def guard_for(self, q2_0: float) -> float:
-        """The guard point the walker meets from a start at ``q2_0`` (``nan`` when there is none ahead)."""
-        H0, _x0 = self.height(q2_0)
+        """The guard point the walker meets from a start at ``q2_0`` (``nan`` when there is none ahead): the
+        first crossing ahead, or the start itself when a crossing is within :data:`ON_GUARD` of it (the
+        pre-impact state at phase 100 %, whose step is the impact itself)."""
         for c in self.crossings:
-            if c > q2_0 and not (H0 <= 0.0 and c - q2_0 < 1e-7):
-                return float(c)
+            if c >= q2_0 - ON_GUARD:
+                return float(max(c, q2_0))
         return float("nan")
 
     def step(self, q2_0: float, zeta0: float, c: float | None = None) -> tuple[int, float, float]:
