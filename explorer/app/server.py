@@ -9,6 +9,8 @@ background (:mod:`.warmup`), and each page says what is being prepared until it 
 
 from __future__ import annotations
 
+import contextlib
+import io
 import signal
 import threading
 import time
@@ -37,7 +39,8 @@ class ExplorerServer:
         self._animate = animate
         self.clients: dict[int, Any] = {}
         self._lock = threading.Lock()
-        with guarded_serving(log):
+        # viser prints its own address panel; the explorer prints one line with the address instead
+        with guarded_serving(log), contextlib.redirect_stdout(io.StringIO()):
             self.server = viser.ViserServer(host=host, port=port, label="coupling-explorer", verbose=False)
         from .scene import CAMERA_OFFSET, INITIAL_LOOK_AT
 
