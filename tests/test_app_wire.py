@@ -417,3 +417,68 @@ def test_a_first_start_answers_at_once_and_switches_to_the_compiled_walker(monke
     finally:
         _SlowCompile.release.set()
         app.stop()
+
+
+def _click(wire: Wire, handle) -> float:
+    t0 = time.perf_counter()
+    wire.send({"type": "GuiUpdateMessage", "uuid": handle._impl.uuid, "updates": {"value": True}})
+    return t0
+
+
+def test_the_tours_steps_set_the_page_up_and_step_2_draws_y_and_yp_at_the_hip(connected):
+    """Start, Next x4, Back: each step sets the controls it explains (the arrows in step 2, the coupling
+    extremes compared in step 4, rough ground in step 5); the arrows stand at the hip along Y and Yp,
+    Y = M^-1 B / |M^-1 B|_M computed here from the mass matrix, Yp along q2, and follow the cursor."""
+    import numpy as np
+
+    from explorer.app.scene import ARROW_FRONT, to_scene
+    from explorer.app.views import plant_and_controller
+    from explorer.model import load_model
+
+    app, ui, wire = connected
+    s, tour, catalog = ui.session, ui.tour, ui.session.catalog
+    try:
+        _click(wire, tour.start)
+        _wait(lambda: s.view is not None and s.view.gait_name == catalog.names()[0] and s.clock.playing)
+        assert "Step 1 of 5" in tour.counter.content and not ui.arrows.value and s.compare_view is None
+        t0 = _click(wire, tour.next)
+        _wait(lambda: tour.index == 1 and ui.scene.frame_shown)
+        assert "Step 2 of 5" in tour.counter.content and ui.speed.value == 0.5
+        _wait(lambda: any(m["type"] == "ArrowMessage" and m["name"] == "/world/frame/arrows"
+                          for _, w in wire.since(t0) for m in w))
+        model = load_model(s.gait.model)
+        directions = []
+        for t in (0.05, 0.3):  # the arrows follow the cursor
+            s.clock.playing = False
+            s.clock.t = t
+            ui._show(cursor=True)
+            view, k = s.view, s.samples()[0]
+            pts = np.asarray(ui.scene._arrows["arrows"].points, dtype=float)
+            p = model.parameters(plant_and_controller(s.gait, s.settings)[0])
+            Minv_B = np.linalg.solve(model.module.mass_matrix(view.q[k], p), [1.0, 0.0])
+            hip = to_scene(view.hip[k]) + np.array([0.0, ARROW_FRONT, 0.0])
+            assert np.allclose(pts[:, 0], hip, atol=1e-5), (pts, hip)
+            y, yp = pts[0, 1] - pts[0, 0], pts[1, 1] - pts[1, 0]
+            assert abs(y[1]) < 1e-6 and abs(yp[0]) < 1e-6 and yp[2] > 0  # in the walk's plane; Yp along +q2
+            assert np.allclose(y[[0, 2]] / np.linalg.norm(y), Minv_B / np.linalg.norm(Minv_B), atol=1e-5)
+            directions.append(y / np.linalg.norm(y))
+        assert not np.allclose(*directions, atol=1e-4), "the arrows did not follow the cursor"
+        t1 = _click(wire, tour.next)
+        _wait(lambda: tour.index == 2 and not ui.scene.frame_shown)
+        _wait(lambda: any(m["type"] == "SetSceneNodeVisibilityMessage" and m["name"] == "/world/frame/arrows"
+                          and not m["visible"] for _, w in wire.since(t1) for m in w))
+        _click(wire, tour.next)
+        most, least = catalog.by_objective("max-coupling"), catalog.by_objective("min-coupling")
+        assert most and least and most != least
+        _wait(lambda: s.compare_view is not None and s.view.gait_name == most and s.compare_view.gait_name == least)
+        assert catalog.get(most).objective["name"] == "max-coupling" and ui.compare.value == least
+        _click(wire, tour.next)
+        _wait(lambda: s.settings.terrain_sigma_cm == 0.5 and s.compare_view is None)
+        assert "Step 5 of 5" in tour.counter.content and tour.next.disabled and "RoA" in tour.text.content
+        _click(wire, tour.back)
+        _wait(lambda: tour.index == 3 and s.settings.terrain_sigma_cm == 0.0 and s.compare_view is not None)
+    finally:
+        for handle, value in ((ui.compare, "(none)"), (ui.gait, "passive-0.05"), (ui.sigma, 0.0), (ui.speed, 1.0),
+                              (ui.arrows, False)):
+            handle.value = value
+        s.clock.playing = False

@@ -44,6 +44,14 @@ class GaitCatalog:
         shipped = sorted(builtin_gaits(), key=lambda n: (not n.startswith("scot-"), n))
         return [*shipped, PASSIVE_NAME, *self._own]
 
+    def by_objective(self, objective: str) -> str | None:
+        """The first built-in gait optimised for ``objective`` (``"max-coupling"``, ``"min-coupling"``,
+        ``"scot"``), or ``None``."""
+        for name in builtin_gaits():
+            if shared_gait(name).objective.get("name") == objective:
+                return name
+        return None
+
     def get(self, name: str) -> Gait:
         if name in self._own:
             return self._own[name]

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from .views import WalkView
 
-__all__ = ["BipedScene", "leg_pose", "to_scene"]
+__all__ = ["BipedScene", "leg_pose", "to_scene", "frame_arrows", "ARROW_LENGTH"]
 
 Array = NDArray[np.float64]
 LANE = 0.8  # m between the lanes of two compared bipeds
@@ -32,6 +32,22 @@ SWING_COLORS = ((120, 160, 230), (240, 180, 110))
 FALLEN_COLOR = (215, 25, 25)  # a biped at the end of a walk that fell
 CAMERA_OFFSET = np.array([0.3, -3.2, 0.6])  # the camera's first position, from the point it looks at
 INITIAL_LOOK_AT = np.array([0.0, 0.0, 0.6])  # the first biped's hip, lowered a little (unit leg)
+ARROW_LENGTH = 0.35  # m: the drawn length of each of the Y, Yp arrows (their directions are what they show)
+ARROW_COLORS = ((20, 150, 60), (150, 40, 170))  # Y, Yp
+ARROW_FRONT = -0.12  # m along the scene's y: the arrows stand in front of the hip ball (the camera looks along +y)
+
+
+def frame_arrows(hip: Array, Y: Array, Yp: Array, length: float = ARROW_LENGTH) -> Array:
+    """The Y and Yp arrows at scene point ``hip``, shape (2, 2, 3) (start, end): a direction
+    ``(dq1, dq2)`` of the configuration plane is drawn with ``dq1`` along the walk (the scene's ``x``)
+    and ``dq2`` up (the scene's ``z``), each arrow scaled to ``length``."""
+    out = np.empty((2, 2, 3))
+    for i, v in enumerate((np.ravel(Y)[:2], np.ravel(Yp)[:2])):
+        d = np.array([float(v[0]), 0.0, float(v[1])])
+        norm = float(np.linalg.norm(d))
+        out[i, 0] = hip + np.array([0.0, ARROW_FRONT, 0.0])
+        out[i, 1] = out[i, 0] + (length * d / norm if norm > 0 else 0.0)
+    return out
 
 
 def to_scene(p: Array, lane: float = 0.0) -> Array:
@@ -55,6 +71,7 @@ class BipedScene:
         self._legs: list[float] = []  # per lane: the leg length its nodes were made for
         self._ground: list[list[Any]] = []  # per lane: the ground's boxes, then its footprints
         self._fallen: list[bool] = []  # per lane: drawn in the fallen colour
+        self._arrows: dict[str, Any] = {}  # the Y, Yp arrows and their labels, made when first shown
         self.world = scene.add_frame("/world", show_axes=False)  # moved by follow()
         scene.set_up_direction("+z")
         scene.configure_default_lights(enabled=False, cast_shadow=False)
@@ -169,6 +186,36 @@ class BipedScene:
                 nodes["stance"].color = FALLEN_COLOR if fallen else LEG_COLORS[i % 2]
                 nodes["swing"].color = FALLEN_COLOR if fallen else SWING_COLORS[i % 2]
                 self._fallen[i] = fallen
+
+    def show_frame(self, view: WalkView, k: int, Y: Array, Yp: Array) -> None:
+        """Draw ``Y`` and ``Yp`` (the frame at sample ``k`` of the first walk) as arrows at its hip."""
+        hip = to_scene(view.hip[k])
+        pts = frame_arrows(hip, Y, Yp, ARROW_LENGTH * view.leg_length)
+        if not self._arrows:
+            colors = np.array(ARROW_COLORS, dtype=np.uint8)
+            self._arrows["arrows"] = self.scene.add_arrows("/world/frame/arrows", points=pts.astype(np.float32),
+                                                           colors=colors, shaft_radius=0.012, head_radius=0.03,
+                                                           head_length=0.06)
+            for i, name in enumerate(("Y", "Yp")):
+                self._arrows[name] = self.scene.add_label(f"/world/frame/{name}", name, position=pts[i, 1],
+                                                          anchor="bottom-center")
+        else:
+            self._arrows["arrows"].points = pts.astype(np.float32)
+            for i, name in enumerate(("Y", "Yp")):
+                self._arrows[name].position = pts[i, 1]
+        for h in self._arrows.values():
+            if not h.visible:
+                h.visible = True
+
+    def hide_frame(self) -> None:
+        for h in self._arrows.values():
+            if h.visible:
+                h.visible = False
+
+    @property
+    def frame_shown(self) -> bool:
+        """Whether the Y, Yp arrows are on show."""
+        return bool(self._arrows) and bool(self._arrows["arrows"].visible)
 
     @property
     def lanes(self) -> int:

@@ -17,7 +17,7 @@ from ..model import ModelError
 from . import workers
 from .catalog import GaitCatalog
 from .jobs import Job, JobOutcome
-from .views import Settings, WalkView, nominal_view, plant_and_controller, sample_at, walk_view
+from .views import Settings, WalkView, frame_at, nominal_view, plant_and_controller, sample_at, walk_view
 
 __all__ = ["Session", "Listener", "Clock", "OBJECTIVES"]
 
@@ -133,6 +133,18 @@ class Session:
                 self.catalog.get(name)
             self.compare_name = name
         return self.resimulate()
+
+    def frame(self, k: int) -> tuple[Any, Any] | None:
+        """``(Y, Yp)`` at sample ``k`` of the walk on show (``None`` without a walk)."""
+        with self._lock:
+            view, settings = self.view, self.settings
+        if view is None:
+            return None
+        k = min(max(k, 0), len(view.t) - 1)
+        try:
+            return frame_at(self.catalog.get(view.gait_name), settings, view.q[k])
+        except (ModelError, GaitError):  # a gait or a value gone meanwhile: no arrows this frame
+            return None
 
     def samples(self) -> list[int]:
         return [sample_at(v, self.clock.t) for v in self.views()]

@@ -2,7 +2,8 @@
 
 Layout: the main panel has tabs *Walk* (gait, comparison, play/pause/speed/scrub, phase, status),
 *Model* (Table I parameters, gains, terrain, hip-mass mismatch), *Optimise / RoA* (background
-jobs with progress and cancel, the RoA figure) and *Files* (code and gait downloads, gait upload);
+jobs with progress and cancel, the RoA figure), *Files* (code and gait downloads, gait upload) and
+*Tour* (five steps that set the page up for what they explain, and the glossary, see :mod:`.tour`);
 a panel docked on the right holds the live plots and the derivation.
 """
 
@@ -24,6 +25,7 @@ from .jobs import JobOutcome
 from .plots import Plots, cursor_index
 from .scene import BipedScene
 from .session import OBJECTIVES, Listener, Session
+from .tour import Tour, TourStep, hint
 from .views import TABLE_I
 from .warmup import Readiness
 
@@ -76,13 +78,16 @@ class ClientUI(Listener):
             self.notice = gui.add_markdown("")
             self.error = gui.add_markdown("")
             names = self.session.catalog.names()
-            self.gait = gui.add_dropdown("Gait", tuple(names), initial_value=self.session.gait_name)
-            self.compare = gui.add_dropdown("Compare with", (NO_COMPARE, *names), initial_value=NO_COMPARE)
+            self.gait = gui.add_dropdown("Gait", tuple(names), initial_value=self.session.gait_name,
+                                         hint=hint("SCOT", "J_coup"))
+            self.compare = gui.add_dropdown("Compare with", (NO_COMPARE, *names), initial_value=NO_COMPARE,
+                                            hint=hint("J_coup", "B3"))
             self.play = gui.add_button("Pause")
             self.speed = gui.add_slider("Speed", min=0.1, max=3.0, step=0.1, initial_value=1.0)
-            self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0)
+            self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0, hint=hint("phase"))
             self.phase = gui.add_markdown("phase: -")
             self.follow = gui.add_checkbox("Camera follows", initial_value=True)
+            self.arrows = gui.add_checkbox("Show Y, Yp at the hip", initial_value=False, hint=hint("w", "s"))
             self.steps = gui.add_slider("Steps", min=1, max=30, step=1, initial_value=self.session.settings.steps)
             self.reset = gui.add_button("Reset to defaults", hint="every setting of this tab back to its start")
         with tabs.add_tab("Model"):
@@ -97,7 +102,9 @@ class ClientUI(Listener):
                                                    hint=mod.DESCRIPTIONS[mod.PARAMETERS.index(name)])
             self.Kp = gui.add_slider("Kp", min=10.0, max=2000.0, step=10.0, initial_value=500.0)
             self.Kd = gui.add_slider("Kd", min=1.0, max=100.0, step=1.0, initial_value=10.0)
-            self.sigma = gui.add_slider("Terrain sigma (cm)", min=0.0, max=2.0, step=0.02, initial_value=0.0)
+            self.sigma = gui.add_slider("Terrain sigma (cm)", min=0.0, max=2.0, step=0.02, initial_value=0.0,
+                                        hint="the standard deviation of the ground's random step heights; "
+                                             "see the RoA (Optimise / RoA tab) for how much a gait takes")
             self.seed = gui.add_number("Terrain seed", initial_value=0, min=0, max=2**31 - 1, step=1)
             self.mismatch = gui.add_slider("Plant hip mass mismatch (%)", min=-30.0, max=30.0, step=1.0,
                                            initial_value=0.0)
@@ -105,11 +112,13 @@ class ClientUI(Listener):
             self.opt_speed = gui.add_number("Speed (m/s)", initial_value=0.5, min=0.3, max=1.5, step=0.01)
             self.opt_length = gui.add_number("Step length (m, 0 = free)", initial_value=0.0, min=0.0, max=0.95,
                                              step=0.01)
-            self.opt_objective = gui.add_dropdown("Objective", OBJECTIVES, initial_value="scot")
+            self.opt_objective = gui.add_dropdown("Objective", OBJECTIVES, initial_value="scot",
+                                                  hint=hint("SCOT", "J_coup"))
             self.optimise = gui.add_button("Optimise")
-            self.roa_phase = gui.add_slider("RoA phase (%)", min=0, max=100, step=20, initial_value=40)
+            self.roa_phase = gui.add_slider("RoA phase (%)", min=0, max=100, step=20, initial_value=40,
+                                            hint=hint("phase"))
             self.roa_offsets = gui.add_slider("RoA offsets", min=1, max=21, step=2, initial_value=5)
-            self.estimate = gui.add_button("Estimate RoA")
+            self.estimate = gui.add_button("Estimate RoA", hint=hint("RoA"))
             self.progress = gui.add_progress_bar(0.0, animated=True, visible=False)
             self.job_text = gui.add_markdown("no job running")
             self.cancel = gui.add_button("Cancel job", disabled=True)
@@ -119,6 +128,8 @@ class ClientUI(Listener):
             self.downloads = {lang: gui.add_button(f"Download {lang} code") for lang in LANGS}
             self.download_gait = gui.add_button("Download current gait file")
             self.upload_gait = gui.add_upload_button("Upload a gait file (.json)", mime_type="application/json")
+        with tabs.add_tab("Tour"):
+            self.tour = Tour(gui, self._tour_step)
         panel = gui.add_panel()
         self.plots_tab = panel.add_tab("Plots")
         view = self.session.resimulate()
@@ -225,13 +236,27 @@ class ClientUI(Listener):
         self.download_gait.on_click(lambda ev: self._download(ev, *s.gait_file()))
         self.upload_gait.on_upload(lambda ev: s.upload(ev.target.value.name, ev.target.value.content))
         self.reset.on_click(lambda _ev: self._apply(self._defaults))
+        self.arrows.on_update(lambda _ev: self._show(cursor=False))
 
+    def _tour_step(self, step: TourStep) -> None:
+        """Set the page up for a step of the tour (through the controls, as a user would)."""
+        catalog = self.session.catalog
+        gait, compare = catalog.names()[0], NO_COMPARE
+        if step.compare == "extremes":
+            gait = catalog.by_objective("max-coupling") or gait
+            compare = catalog.by_objective("min-coupling") or NO_COMPARE
+        for handle, value in ((self.compare, compare), (self.gait, gait), (self.sigma, step.sigma_cm),
+                              (self.speed, step.speed), (self.arrows, step.arrows)):
+            if handle.value != value:
+                handle.value = value
+        if not self.session.clock.playing:
+            self._toggle_play()
     # -- settings kept by the browser (a reload keeps them) ---------------------------------------
     def _handles(self) -> dict[str, Any]:
         """The settings' handles by a stable key (gait and comparison first: they reset the walk)."""
         return {"gait": self.gait, "compare": self.compare, **{f"param.{n}": h for n, h in self.params.items()},
                 "Kp": self.Kp, "Kd": self.Kd, "sigma": self.sigma, "seed": self.seed, "mismatch": self.mismatch,
-                "steps": self.steps, "speed": self.speed}
+                "steps": self.steps, "speed": self.speed, "arrows": self.arrows}
 
     def _values(self) -> dict[str, Any]:
         return {key: handle.value for key, handle in self._handles().items()}
@@ -246,7 +271,10 @@ class ClientUI(Listener):
             if key in ("gait", "compare"):
                 if isinstance(value, str) and value in handle.options:
                     handle.value = value
-            elif isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value):
+            elif isinstance(value, bool):
+                if isinstance(handle.value, bool):
+                    handle.value = value
+            elif isinstance(value, int | float) and math.isfinite(value):
                 handle.value = value
         self.session.clock.t = 0.0
 
@@ -405,6 +433,11 @@ class ClientUI(Listener):
             self.scene.show(views, samples)
             if self.follow.value:
                 self.scene.follow(views, samples)
+            frame = s.frame(samples[0]) if self.arrows.value else None
+            if frame is not None:
+                self.scene.show_frame(views[0], samples[0], *frame)
+            else:
+                self.scene.hide_frame()
             if cursor:
                 self.plots.move_cursor(views[0], cursor_index(views[0], s.clock.t, s.compare_view), s.compare_view)
                 self.phase.content = phase_text(views[0], samples[0], s.stopped_at_fall)

@@ -26,7 +26,7 @@ from ..gait import Gait
 from ..model import load_model
 
 __all__ = ["Settings", "WalkView", "walk_view", "nominal_view", "TABLE_I", "plant_and_controller", "phase_at",
-           "sample_at"]
+           "sample_at", "frame_at"]
 
 Array = NDArray[np.float64]
 
@@ -225,3 +225,13 @@ def sample_at(view: WalkView, time: float) -> int:
     """Index of the last sample at or before ``time`` (clamped to the walk)."""
     k = int(np.searchsorted(view.t, time, side="right")) - 1
     return min(max(k, 0), len(view.t) - 1)
+
+
+def frame_at(gait: Gait, settings: Settings, q: Array) -> tuple[Array, Array]:
+    """The M-orthonormal frame ``(Y, Yp)`` at configuration ``q`` under the plant's parameters (the
+    generated model's ``frame``): ``Y`` spans the input's directions, ``Yp`` the uncontrolled one, so
+    that ``dq = w Y + s Yp``."""
+    plant, _ = plant_and_controller(gait, settings)
+    model = load_model(gait.model)
+    Y, Yp = model.module.frame(np.asarray(q, dtype=float), model.parameters(plant))
+    return np.asarray(Y, dtype=float), np.asarray(Yp, dtype=float)
