@@ -264,3 +264,42 @@ def test_a_download_takes_one_click(browser, app):
         page.get_by_role("button", name="Download current gait file").click()
     assert download.value.suggested_filename.endswith(".json")
     page.close()
+
+
+def test_the_tour_clicks_through_five_steps_that_set_the_page_up(browser, app):
+    """The Tour tab's buttons, clicked as a teacher would: each step says "Step k of 5" and sets the app
+    up (step 2 the Y, Yp arrows in the 3D view, step 4 the coupling extremes compared, step 5 rough
+    ground); the glossary is in the tour and in the controls' hover hints."""
+    page = _open(browser, app)
+    ui = app.clients[max(app.clients)]
+    s, catalog = ui.session, ui.session.catalog
+    page.get_by_role("tab", name="Tour").click()
+    page.get_by_role("button", name="Start the tour").click()
+    checks = {
+        1: lambda: s.view is not None and s.view.gait_name == catalog.names()[0] and s.compare_view is None,
+        2: lambda: ui.arrows.value and ui.scene.frame_shown,
+        3: lambda: not ui.scene.frame_shown,
+        4: lambda: s.compare_view is not None and ui.gait.value == catalog.by_objective("max-coupling")
+        and ui.compare.value == catalog.by_objective("min-coupling"),
+        5: lambda: s.settings.terrain_sigma_cm == 0.5 and s.compare_view is None,
+    }
+    for k in range(1, 6):
+        if k > 1:
+            page.get_by_role("button", name="Next").click()
+        page.get_by_text(f"Step {k} of 5").wait_for(timeout=10_000)
+        deadline = time.time() + 15
+        while not checks[k]() and time.time() < deadline:
+            time.sleep(0.1)
+        assert checks[k](), f"step {k} did not set the page up"
+        if k == 2:
+            page.wait_for_function("window.__viserSceneTree.getState()['/world/frame/arrows'] !== undefined",
+                                   timeout=10_000)
+        page.wait_for_timeout(700)
+        _shot(page, f"12-tour-{k}")
+    assert page.get_by_role("button", name="Next").is_disabled()
+    page.get_by_text("Glossary").click()
+    page.get_by_text("specific cost of transport").first.wait_for(timeout=5_000)
+    _shot(page, "12-tour-glossary")
+    page.get_by_role("button", name="Start the tour").click()
+    page.get_by_text("Step 1 of 5").wait_for(timeout=10_000)
+    page.close()

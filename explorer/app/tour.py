@@ -78,8 +78,8 @@ STEPS = (
     TourStep("Robustness: rough ground and the region of attraction",
              "The ground now has random steps (terrain sigma 0.5 cm, Model tab; change the seed for "
              "another ground). Does the walk survive? The **RoA** measures it: in the *Optimise / RoA* "
-             "tab, *Estimate RoA* finds which disturbances of s at a phase of the step the walk recovers "
-             "from, and draws the band of them.", sigma_cm=0.5),
+             "tab, *Estimate RoA* finds which disturbances of the stance leg's angle and velocity (q2, "
+             "dq2), at a phase of the step, the walk recovers from, and draws the band of them.", sigma_cm=0.5),
 )
 
 
