@@ -238,6 +238,40 @@ def test_derivation_panel_is_mathml_and_code_downloads_are_zips():
             assert zf.namelist() and all(zf.read(n) for n in zf.namelist())
 
 
+def test_the_derivation_panel_reads_like_the_docs():
+    """Subscripted symbols (L_c, not Lc: "L Lc m" read "LLcm"), the named subexpressions det M and M_22
+    with the compact forms of Y, w, B3 in them, long sums printed term by term (so they wrap)."""
+    page = derivation_html("two-link")
+    assert "<msub><mi>L</mi><mi>c</mi></msub>" in page and "<mi>Lc</mi>" not in page
+    assert "<mrow><mi>det</mi><mo>&#8289;</mo><mi>M</mi></mrow><mo>=</mo>" in page  # det M = ..., named
+    assert "Named subexpressions" in page and "<msub><mi>M</mi><mn>22</mn></msub><mo>=</mo>" in page
+    assert "<msub><mi>B</mi><mn>3</mn></msub><mo>=</mo>" in page and "(every entry)" in page  # B1, B2, B4 vanish
+    eq = page.split("<mrow><mi>det</mi><mo>&#8289;</mo><mi>M</mi></mrow><mo>=</mo></mrow></math>")[1].split("</div>")[0]
+    assert eq.count("<math>") >= 6, "the sum det M is not printed term by term"
+
+
+def test_the_passive_knee_models_panel_has_b2_and_b4():
+    page = derivation_html("five-link-passive-knees")
+    for name in ("2", "4"):
+        assert f"<msub><mi>B</mi><mn>{name}</mn></msub><mo>[</mo>" in page, name
+    assert "too large to print; see the exported code" in page  # the largest entries are named, not printed
+
+
+def test_the_panels_values_at_the_cursor_obey_the_models_identities(session):
+    """M, Y, Yp, w, s, B3, B5, ds/dt at a sample: Y and Yp M-orthonormal, w and s the walk's, ds/dt equal
+    to -s w B3 - B5 and to the walk's own rate of s (central difference)."""
+    s, _ = session
+    view = s.view
+    for k in (7, 23):
+        q = s.quantities(k)
+        M, Y, Yp = q["M"], q["Y"][:, 0], q["Yp"][:, 0]
+        assert np.allclose([Y @ M @ Y, Yp @ M @ Yp, Y @ M @ Yp], [1.0, 1.0, 0.0], atol=1e-9)
+        assert q["w"][0] == view.w[k] and q["s"][0] == view.s[k]
+        rate = -q["s"][0] * q["w"][0] * q["B3"][0] - q["B5"][0]
+        fd = (view.s[k + 1] - view.s[k - 1]) / (view.t[k + 1] - view.t[k - 1])
+        assert q["ds/dt"][0] == pytest.approx(rate, rel=1e-9) and q["ds/dt"][0] == pytest.approx(fd, rel=5e-3)
+
+
 def test_roa_job_runs_in_the_background_and_reports_its_figure():
     rec = Recorder()
     s = Session(rec, gait="scot-0.50")  # flat ground: the fast (zero-dynamics) path

@@ -303,3 +303,18 @@ def test_the_tour_clicks_through_five_steps_that_set_the_page_up(browser, app):
     page.get_by_role("button", name="Start the tour").click()
     page.get_by_text("Step 1 of 5").wait_for(timeout=10_000)
     page.close()
+
+
+def test_the_derivation_panel_fits_and_shows_the_values_at_the_cursor(browser, app):
+    """The two-link derivation fits the panel (it was 915 px wide in a 520 px panel, cut off): every
+    entry fits or wraps; the values at the cursor are beside the formulas."""
+    page = _open(browser, app)
+    page.get_by_role("tab", name="Derivation").click()
+    page.get_by_text("Named subexpressions").wait_for(timeout=20_000)
+    page.get_by_text("At the cursor").first.wait_for(timeout=20_000)
+    page.wait_for_timeout(500)
+    widths = page.evaluate("""Array.from(document.querySelectorAll('.ce-eq')).map(e =>
+        [e.scrollWidth, e.clientWidth])""")
+    assert len(widths) >= 12 and all(sw <= cw + 1 for sw, cw in widths), widths
+    _shot(page, "13-derivation")
+    page.close()

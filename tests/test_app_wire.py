@@ -6,6 +6,7 @@ the 3D scene waits for the next 3D frame (viser's client, ``messageQueue.ts``)."
 from __future__ import annotations
 
 import logging
+import os
 import socket
 import threading
 import time
@@ -369,9 +370,19 @@ class _SlowCompile:
         self.out, self.compile = args
 
     def start(self):
+        from multiprocessing.connection import Connection
+
         _SlowCompile.started += 1
-        self.out.send(("derivation", "<p>the equations</p>"))
+        self.out = Connection(os.dup(self.out.fileno()))  # its own end, as a child's (the server closes its copy)
+        self.out.send(("derivation", "two-link", "<p>the equations</p>"))
         assert self.compile, "the server did not ask for the compilation"
+
+        def compiled():  # the compilation ends when released; no other model's panel is sent
+            _SlowCompile.release.wait()
+            self.out.send(("compiled", "", ""))
+            self.out.close()
+
+        threading.Thread(target=compiled, daemon=True).start()
 
     def is_alive(self):
         return not _SlowCompile.release.is_set()
@@ -482,3 +493,30 @@ def test_the_tours_steps_set_the_page_up_and_step_2_draws_y_and_yp_at_the_hip(co
                               (ui.arrows, False)):
             handle.value = value
         s.clock.playing = False
+
+
+def test_the_derivation_panel_offers_every_model_and_the_values_at_the_cursor(connected):
+    """The preparing process sends every shipped model's panel; a model not built yet says so, is built in
+    the background and then shown; the two-link quantities' values follow the cursor."""
+    from explorer.app import derivation
+    from explorer.app.panel import values_markdown
+
+    app, ui, wire = connected
+    panel, s = ui.reading, ui.session
+    assert app.readiness.derivations_sent.wait(300)
+    assert all(derivation.derivation_cached(m) for m in derivation.MODELS)
+    s.clock.playing = False
+    s.clock.t = 0.2
+    ui._show(cursor=True)
+    k = s.samples()[0]
+    assert panel.values.content == values_markdown(s.quantities(k), float(s.view.t[k]))
+    assert f"| s | `{s.view.s[k]:+.4g}` |" in panel.values.content and "| ds/dt |" in panel.values.content
+    derivation._BUILT.pop("acrobot")  # as if not built yet
+    t0 = time.perf_counter()
+    wire.send({"type": "GuiUpdateMessage", "uuid": panel.model._impl.uuid, "updates": {"value": "acrobot"}})
+    _wait(lambda: any("Model acrobot" in x for x in _updates(wire, t0, panel.html._impl.uuid, "content")), timeout=60)
+    shown = _updates(wire, t0, panel.html._impl.uuid, "content")
+    assert shown and "not built yet" in shown[0] and "Model acrobot" in shown[-1], [x[:60] for x in shown]
+    assert "two-link model" in panel.values.content  # no live values for a model the app does not walk
+    panel.model.value = "two-link"
+    _wait(lambda: "Model two-link" in panel.html.content)

@@ -25,16 +25,18 @@ is too large to print; see the exported code (many such entries of one quantity 
 Long sums are broken over several lines. For models with two coordinates and one input, the
 display-only symbols ``M_{11}, M_{12}, M_{22}, \\det M, G_i`` give compact closed forms of ``M^-1 F, Y,
 Yp, w, s, B3, B5``; each is checked numerically against the derived expression before it is shown,
-and the expanded form always follows.
+and the expanded form always follows. :func:`compact_forms` hands these forms (as SymPy expressions)
+to other printers, such as the explorer's MathML panel.
 """
 
 from ._printing import MAX_OPS as MAX_OPS
 from ._printing import TOO_LARGE as TOO_LARGE
 from ._printing import Step as Step
 from ._printing import Table as Table
+from ._printing import compact_forms as compact_forms
 from ._render import FORMATS as FORMATS
 from ._render import render as render
 from ._steps import equations as equations
 from ._steps import steps as steps
 
-__all__ = ["FORMATS", "MAX_OPS", "TOO_LARGE", "Step", "Table", "equations", "render", "steps"]
+__all__ = ["FORMATS", "MAX_OPS", "TOO_LARGE", "Step", "Table", "compact_forms", "equations", "render", "steps"]

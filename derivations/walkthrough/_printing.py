@@ -313,3 +313,30 @@ def _compact(d: Derivation) -> _Compact | None:
     if list(sp.Matrix(model.inputs)) != [1 if i == a else 0 for i in range(2)]:
         return None
     return _Compact(d, a, u)
+
+
+def compact_forms(d: Derivation) -> tuple[dict[str, tuple[sp.Symbol, sp.Expr]], dict[str, sp.Expr]] | None:
+    """For two coordinates and one input: the named subexpressions (``"M_11"``, ``"M_12"``, ``"M_22"``,
+    ``"det M"``, ``"G_1"``, ``"G_2"``: display symbol and what it stands for) and the compact forms of
+    ``Y, Yp, w, s, B3, B5`` in them, each kept only where it equals the derived expression (checked at
+    random values, as the walkthrough's). ``None`` for other models."""
+    cp = _compact(d)
+    if cp is None:
+        return None
+    names = {"M_11": "M_11", "M_12": "M_12", "M_22": "M_22", "M_det": "det M", "G_1": "G_1", "G_2": "G_2"}
+    symbols = {names[sym.name]: (sym, expr) for sym, expr in cp.back.items()}
+    a, u = cp.a, cp.u
+    root = sp.sqrt(cp.det * cp.Muu)
+    candidates: dict[str, tuple[sp.Expr, sp.Matrix]] = {
+        "Y": (sp.Matrix(cp.adj[:, a]) / root, d.frame.Y),
+        "Yp": (sp.Matrix([1 if i == u else 0 for i in range(2)]) / sp.sqrt(cp.Muu), d.frame.Yp),
+        "w": (sp.Matrix([cp.w]), d.frame.w),
+        "s": (sp.Matrix([cp.s]), d.frame.s),
+        "B3": (sp.Matrix([cp.B3]), sp.Matrix([d.coupling.B3[0][0][0]])),
+        "B5": (sp.Matrix([cp.B5]), sp.Matrix([d.coupling.B5[0]])),
+    }
+    forms: dict[str, sp.Expr] = {}
+    for name, (display, derived) in candidates.items():
+        if all(cp.check(display[i], derived[i]) for i in range(display.rows)):
+            forms[name] = display
+    return symbols, forms

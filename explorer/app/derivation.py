@@ -14,9 +14,11 @@ import zipfile
 from functools import lru_cache
 from typing import Any
 
-__all__ = ["derivation_html", "code_archive", "LANGS", "SYMPY_LOCK", "derivation_cached", "remember_derivation"]
+__all__ = ["derivation_html", "code_archive", "LANGS", "SYMPY_LOCK", "derivation_cached", "remember_derivation",
+           "MODELS", "too_large"]
 
 LANGS = ("numpy", "c", "casadi", "octave")
+MODELS = ("two-link", "acrobot", "three-link", "five-link", "five-link-passive-knees")  # the shipped models
 SYMPY_LOCK = threading.RLock()
 
 
@@ -40,19 +42,97 @@ def _display_name(name: str) -> str:
     return name
 
 
+MAX_NODES = 2500  # an expression of more nodes is not printed (a bounded walk; count_ops would crawl it)
+LONG = 60  # characters of SymPy's text beyond which a sum is printed term by term, free to wrap
+SHORT = 80  # the expanded form beside a compact one is shown only up to this many characters (else it is wide)
+CSS = ("<style>.ce-der{font-size:0.8em;overflow-wrap:anywhere}.ce-eq{display:flex;flex-wrap:wrap;"
+       "align-items:baseline;column-gap:0.35em;max-width:100%;overflow-x:auto;margin:0.3em 0}"
+       ".ce-der h4{margin:0.8em 0 0.2em}.ce-note{color:#666}</style>")
+_DET = "<msub><mi>M</mi><mi>det</mi></msub>"
+_DET_NAME = "<mrow><mi>det</mi><mo>&#8289;</mo><mi>M</mi></mrow>"
+
+
 def _mathml(expr: Any) -> str:
     import sympy as sp
     from sympy.printing.mathml import mathml
 
     free: set[Any] = getattr(expr, "free_symbols", set())
     renamed = {s: sp.Symbol(_display_name(s.name), **s.assumptions0) for s in free if _display_name(s.name) != s.name}
-    return str(mathml(expr.xreplace(renamed) if renamed else expr, printer="presentation"))
+    text = str(mathml(expr.xreplace(renamed) if renamed else expr, printer="presentation"))
+    return text.replace(_DET, _DET_NAME)
 
 
-def _eq(lhs: str, expr: Any) -> str:
-    body = _mathml(expr)
-    return (f'<div class="ce-eq"><math display="block"><mrow><mi>{html.escape(lhs)}</mi><mo>=</mo>'
-            f"{body}</mrow></math></div>")
+def too_large(expr: Any) -> bool:
+    """Whether ``expr`` is too large to print (the walkthrough's policy: its ``MAX_OPS``)."""
+    import sympy as sp
+
+    from derivations.walkthrough import MAX_OPS
+
+    for count, _node in enumerate(sp.preorder_traversal(expr)):
+        if count > MAX_NODES:
+            return True
+    return bool(sp.count_ops(expr) > MAX_OPS)
+
+
+def _lhs(name: str) -> str:
+    """``B3`` -> B subscript 3, ``det M``, ``ds/dt``, ``Yp``: the docs' names, as MathML."""
+    if name == "det M":
+        return _DET_NAME
+    head, _, index = name.partition("_")
+    if len(head) > 1 and head[0] in "BGM" and head[1:].isdigit():  # B3, B2_121: B subscript 2, entry [1,2,1]
+        sub = f"<msub><mi>{head[0]}</mi><mn>{head[1:]}</mn></msub>"
+        return sub + (f"<mo>[</mo><mn>{','.join(index)}</mn><mo>]</mo>" if index else "")
+    if head in ("M", "G") and index.isdigit():
+        return f"<msub><mi>{head}</mi><mn>{index}</mn></msub>"
+    return f"<mi>{html.escape(name)}</mi>"
+
+
+def _eq(lhs: str, expr: Any, *, also: Any = None) -> str:
+    """``lhs = expr`` (and ``= also``, the expanded form, where it is short): a long sum term by term, so the
+    browser can wrap it; an expression too large to print says so."""
+    import sympy as sp
+
+    from derivations.walkthrough import TOO_LARGE
+
+    head = f"<math><mrow>{_lhs(lhs)}<mo>=</mo></mrow></math>"
+    chunks: list[str] = []
+    shown = [expr] if also is None or too_large(also) or len(str(also)) > SHORT else [expr, also]
+    for k, e in enumerate(shown):
+        if k:
+            chunks.append("<math><mo>=</mo></math>")
+        if too_large(e):
+            chunks.append(f"<span class='ce-note'><i>{TOO_LARGE}</i></span>")
+            continue
+        if isinstance(e, sp.Add) and len(str(e)) > LONG:
+            for i, term in enumerate(sp.Add.make_args(e)):
+                neg = term.could_extract_minus_sign()
+                sign = "" if i == 0 and not neg else ("<mo>-</mo>" if neg else "<mo>+</mo>")
+                chunks.append(f"<math><mrow>{sign}{_mathml(-term if neg else term)}</mrow></math>")
+        else:
+            chunks.append(f"<math>{_mathml(e)}</math>")
+    return f'<div class="ce-eq">{head}{"".join(chunks)}</div>'
+
+
+def _quantity(name: str, mat: Any, *, compact: Any = None, entry: str = "") -> list[str]:
+    """A matrix whole where it prints in one piece, else entry by entry (``M_12 = ...``; zeros left out)."""
+    import sympy as sp
+
+    mat = sp.Matrix(mat)
+    expanded = None if compact is None or too_large(mat) else mat
+    if compact is not None:
+        return [_eq(name, compact if compact.shape != (1, 1) else compact[0],
+                    also=None if expanded is None else (expanded if expanded.shape != (1, 1) else expanded[0]))]
+    if mat.shape == (1, 1):
+        return [_eq(name, mat[0])]
+    if not too_large(mat) and len(str(mat)) <= 2 * LONG:
+        return [_eq(name, mat)]
+    out = []
+    for i in range(mat.rows):
+        for j in range(mat.cols):
+            if mat[i, j] != 0:
+                label = f"{entry or name}_{i + 1}{j + 1}" if mat.cols > 1 else f"{entry or name}_{i + 1}"
+                out.append(_eq(label, mat[i, j]))
+    return out or [_eq(name, sp.zeros(*mat.shape))]
 
 
 def derivation_html(model_name: str = "two-link") -> str:
@@ -80,37 +160,65 @@ _BUILT: dict[str, str] = {}
 def _derivation_html(model_name: str) -> str:
     import sympy as sp
 
+    from derivations.walkthrough import compact_forms
+
     d = _derivation(model_name)
     fr, cp = d.frame, d.coupling
-    parts = [f"<div style='font-size:0.8em;overflow-x:auto'><b>Model {html.escape(model_name)}</b>: "
+    forms = compact_forms(d)
+    named, compact = forms if forms is not None else ({}, {})
+    parts = [CSS, f"<div class='ce-der'><b>Model {html.escape(model_name)}</b>: "
              "M(q) ddq + C(q, dq) dq + G(q) = B u"]
-    parts.append(_eq("M", d.mech.M))
-    parts.append(_eq("Y", fr.Y))
-    parts.append(_eq("Yp", fr.Yp))  # the docs' names: Yp, ds/dt
-    parts.append(_eq("w", fr.w))
-    parts.append(_eq("s", fr.s))
+    if named:
+        parts.append("<h4>Named subexpressions</h4>")
+        parts += [_eq(name, expr) for name, (_sym, expr) in named.items()]
+        parts.append("<h4>Mass matrix, frame, velocities</h4>")
+        parts.append(_eq("M", sp.Matrix([[named["M_11"][0], named["M_12"][0]], [named["M_12"][0], named["M_22"][0]]])))
+    else:
+        parts.append("<h4>Mass matrix, frame, velocities</h4>")
+        parts += _quantity("M", d.mech.M)
+    parts += _quantity("Y", fr.Y, compact=compact.get("Y"))
+    parts += _quantity("Yp", fr.Yp, compact=compact.get("Yp"))  # the docs' names: Yp, ds/dt
+    parts += _quantity("w", fr.w, compact=compact.get("w"))
+    parts += _quantity("s", fr.s, compact=compact.get("s"))
+    parts.append("<h4>Coupling coefficients</h4>")
     nb = len(cp.B5)
     for name in ("B1", "B2", "B3", "B4"):
         tensor = getattr(cp, name)
+        shown = 0
         for b in range(nb):
-            flat = sp.Matrix([[tensor[i][j][b] for j in range(len(tensor[i]))] for i in range(len(tensor))])
-            parts.append(_eq(f"{name}[·,·,{b + 1}]", flat))
-    parts.append(_eq("B5", sp.Matrix(cp.B5)))
+            for i in range(len(tensor)):
+                for j in range(len(tensor[i])):
+                    value = tensor[i][j][b]
+                    if value == 0:
+                        continue
+                    shown += 1
+                    single = len(tensor) == len(tensor[i]) == nb == 1
+                    label = name if single else f"{name}_{i + 1}{j + 1}{b + 1}"
+                    parts.append(_eq(label, compact[name][0] if single and name in compact else value,
+                                     also=value if single and name in compact and not too_large(value) else None))
+        if not shown:
+            parts.append(f"<div class='ce-eq'><math>{_lhs(name)}<mo>=</mo><mn>0</mn></math>"
+                         "<span class='ce-note'>(every entry)</span></div>")
+    for b in range(nb):
+        label = "B5" if nb == 1 else f"B5_{b + 1}"
+        if nb == 1 and "B5" in compact:
+            parts.append(_eq(label, compact["B5"][0], also=None if too_large(cp.B5[b]) else cp.B5[b]))
+        else:
+            parts.append(_eq(label, cp.B5[b]))
     # ds_b/dt = - w_a w_p B1 - w_a s_r B2 - s_r w_p B3 - s_r s_k B4 - B5, written with the symbols
-    w = sp.Matrix(sp.symbols(f"w1:{len(fr.w) + 1}"))
-    s = sp.Matrix(sp.symbols(f"s1:{len(fr.s) + 1}"))
-    B = {n: sp.Symbol(n) for n in ("B1", "B2", "B3", "B4", "B5")}
+    w = sp.symbols(f"w1:{len(fr.w) + 1}") if len(fr.w) > 1 else (sp.Symbol("w"),)
+    s = sp.symbols(f"s1:{len(fr.s) + 1}") if len(fr.s) > 1 else (sp.Symbol("s"),)
     for b in range(nb):
         rhs = sp.Integer(0)
-        for a in range(len(w)):
-            for q in range(len(w)):
-                if cp.B1[a][q][b] != 0:
-                    rhs -= w[a] * w[q] * sp.Symbol(f"B1_{a + 1}{q + 1}")
-        for r in range(len(s)):
-            for q in range(len(w)):
-                if cp.B3[r][q][b] != 0:
-                    rhs -= s[r] * w[q] * (B["B3"] if nb == 1 and len(w) == 1 else sp.Symbol(f"B3_{r + 1}{q + 1}"))
-        rhs -= B["B5"] if nb == 1 else sp.Symbol(f"B5_{b + 1}")
+        for name, left, right in (("B1", w, w), ("B2", w, s), ("B3", s, w), ("B4", s, s)):
+            tensor = getattr(cp, name)
+            for i in range(len(tensor)):
+                for j in range(len(tensor[i])):
+                    if tensor[i][j][b] != 0:
+                        single = len(tensor) == len(tensor[i]) == nb == 1
+                        sym = sp.Symbol(name[0] + "_" + (name[1] if single else f"{name[1]}{i + 1}{j + 1}{b + 1}"))
+                        rhs -= left[i] * right[j] * sym
+        rhs -= sp.Symbol("B_5" if nb == 1 else f"B_5{b + 1}")
         parts.append(_eq("ds/dt" if nb == 1 else f"ds{b + 1}/dt", rhs))
     parts.append("<p>Coupling: the bilinear term s w B3 (terms with a zero coefficient are left out).</p></div>")
     return "".join(parts)

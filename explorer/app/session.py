@@ -17,7 +17,7 @@ from ..model import ModelError
 from . import workers
 from .catalog import GaitCatalog
 from .jobs import Job, JobOutcome
-from .views import Settings, WalkView, frame_at, nominal_view, plant_and_controller, sample_at, walk_view
+from .views import Settings, WalkView, frame_at, nominal_view, plant_and_controller, quantities_at, sample_at, walk_view
 
 __all__ = ["Session", "Listener", "Clock", "OBJECTIVES"]
 
@@ -144,6 +144,17 @@ class Session:
         try:
             return frame_at(self.catalog.get(view.gait_name), settings, view.q[k])
         except (ModelError, GaitError):  # a gait or a value gone meanwhile: no arrows this frame
+            return None
+
+    def quantities(self, k: int) -> dict[str, Any] | None:
+        """The derivation panel's quantities at sample ``k`` of the walk on show (see :func:`.views.quantities_at`)."""
+        with self._lock:
+            view, settings = self.view, self.settings
+        if view is None:
+            return None
+        try:
+            return quantities_at(self.catalog.get(view.gait_name), settings, view, min(max(k, 0), len(view.t) - 1))
+        except (ModelError, GaitError):
             return None
 
     def samples(self) -> list[int]:

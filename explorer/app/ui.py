@@ -20,8 +20,9 @@ from typing import Any
 import numpy as np
 
 from ..model import load_model
-from .derivation import LANGS, code_archive, derivation_cached, derivation_html
+from .derivation import LANGS, code_archive, derivation_cached
 from .jobs import JobOutcome
+from .panel import DerivationPanel
 from .plots import Plots, cursor_index
 from .scene import BipedScene
 from .session import OBJECTIVES, Listener, Session
@@ -40,7 +41,6 @@ FRAME_PERIOD_S = 1 / 30
 SCENE_DEFER_S = 0.1  # the scene's update follows a new walk's plots by this much (see ClientUI.walks_changed)
 NOTICE_PERIOD_S = 1.0  # how often the page's line on what the server is preparing is refreshed
 STORAGE_KEY = "settings"  # the browser's localStorage entry of this app's settings
-DERIVING = "<p><i>Deriving the model's equations (SymPy, a few seconds, once per server)...</i></p>"
 
 
 def tidy_max(value: float, step: float = 0.01) -> float:
@@ -137,7 +137,8 @@ class ClientUI(Listener):
         self.plots = Plots(gui, view, self.plots_tab)  # made inside the tab, now and when rebuilt
         with panel.add_tab("Derivation"):
             ready = readiness is None or readiness.derivation.is_set() or derivation_cached("two-link")
-            self.derivation = gui.add_html(self._derivation_text() if ready else DERIVING)
+            self.reading = DerivationPanel(gui, readiness, self._gone)
+            self.derivation = self.reading.html
         panel.dock_right()
         panel.set_width(520)
         self._wire()
@@ -155,18 +156,13 @@ class ClientUI(Listener):
             self._thread.start()
 
     # -- the server's preparation ------------------------------------------------------------------
-    def _derivation_text(self) -> str:
-        try:
-            return derivation_html("two-link")
-        except Exception as exc:  # reported in the panel, the rest of the page works
-            return f"<p>The derivation could not be built: {type(exc).__name__}: {exc}</p>"
-
     def _ready(self, what: str) -> None:
-        """The server finished preparing ``what`` (``"walker"`` or ``"derivation"``)."""
+        """The server finished preparing ``what`` (``"walker"``, ``"derivation"`` for the two-link model's
+        panel, ``"derivation:<model>"`` for another model's)."""
         if self._gone():
             return
-        if what == "derivation":
-            self.derivation.content = self._derivation_text()
+        if what.startswith("derivation"):
+            self.reading.ready(what.partition(":")[2] or "two-link")
         elif what == "walker":
             self.session.resimulate()  # the closed-loop walk replaces the gait's own step
             self._show_notice()
@@ -442,6 +438,7 @@ class ClientUI(Listener):
                 self.plots.move_cursor(views[0], cursor_index(views[0], s.clock.t, s.compare_view), s.compare_view)
                 self.phase.content = phase_text(views[0], samples[0], s.stopped_at_fall)
                 self.time.value = round(s.clock.t, 2)
+                self.reading.show_values(s.quantities(samples[0]), float(views[0].t[samples[0]]))
 
     def _animate(self) -> None:
         last = next_frame = time.perf_counter()

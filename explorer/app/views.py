@@ -26,7 +26,7 @@ from ..gait import Gait
 from ..model import load_model
 
 __all__ = ["Settings", "WalkView", "walk_view", "nominal_view", "TABLE_I", "plant_and_controller", "phase_at",
-           "sample_at", "frame_at"]
+           "sample_at", "frame_at", "quantities_at"]
 
 Array = NDArray[np.float64]
 
@@ -235,3 +235,20 @@ def frame_at(gait: Gait, settings: Settings, q: Array) -> tuple[Array, Array]:
     model = load_model(gait.model)
     Y, Yp = model.module.frame(np.asarray(q, dtype=float), model.parameters(plant))
     return np.asarray(Y, dtype=float), np.asarray(Yp, dtype=float)
+
+
+def quantities_at(gait: Gait, settings: Settings, view: WalkView, k: int) -> dict[str, Array]:
+    """The derivation panel's quantities at sample ``k`` of ``view`` (the plant's parameters, the
+    generated model's functions): ``M, Y, Yp, w, s, B3, B5, ds/dt``; ``dq = w Y + s Yp``."""
+    plant, _ = plant_and_controller(gait, settings)
+    model = load_model(gait.model)
+    mod, p = model.module, model.parameters(plant)
+    q = np.asarray(view.q[k], dtype=float)
+    Y, Yp = mod.frame(q, p)
+    w, s = np.atleast_1d(view.w[k]), np.atleast_1d(view.s[k])
+    dq = np.asarray(Y, dtype=float) @ w + np.asarray(Yp, dtype=float) @ s
+    B = mod.coupling_coefficients(q, p)
+    _, ds_dt, _ = mod.rates(q, dq, np.atleast_1d(view.u[k]), p)
+    return {"M": np.asarray(mod.mass_matrix(q, p), dtype=float), "Y": np.asarray(Y, dtype=float),
+            "Yp": np.asarray(Yp, dtype=float), "w": w, "s": s, "B3": np.ravel(B[2]), "B5": np.ravel(B[4]),
+            "ds/dt": np.ravel(ds_dt)}

@@ -6,14 +6,16 @@ Two things are slow the first time and would otherwise run on the path of the fi
   on a busy machine), then loaded from the on-disk cache in a second or two. On an empty cache it
   is compiled in a separate process (so that the server's own threads keep the
   interpreter and the page stays responsive), then loaded in the server;
-- the derivation panel's equations (SymPy, a few seconds): built once per server in that same
-  separate process and handed over as HTML, so no SymPy runs on the server's threads (SymPy is not
-  thread-safe, and it would hold the interpreter while the first page loads; see :mod:`.derivation`).
+- the derivation panel's equations (SymPy, a few seconds per model): built once per server in that
+  same separate process and handed over as HTML, so no SymPy runs on the server's threads (SymPy is
+  not thread-safe, and it would hold the interpreter while the first page loads; see
+  :mod:`.derivation`): the two-link model first, then (after the walker) the other shipped models.
 
 Until the walker is ready a session shows the gait's own optimised step repeated
 (:func:`.views.nominal_view`, no compilation) and says so; :meth:`Readiness.preparing` is that
 notice, with the time so far and roughly how long it takes. Listeners hear ``"walker"`` and
-``"derivation"`` when each becomes ready.
+``"derivation"`` (the two-link model's) when each becomes ready, and ``"derivation:<model>"`` for
+each other model's panel.
 """
 
 from __future__ import annotations
@@ -66,17 +68,23 @@ def compile_walker() -> None:
 
 
 def _prepare_in_child(out: Any, compile: bool) -> None:
-    """The preparing process: the derivation panel's HTML first (sent through ``out``), then, on a first
-    start, the walker's compilation into numba's cache."""
-    from .derivation import derivation_html
+    """The preparing process: the two-link derivation panel's HTML first (sent through ``out``), then, on
+    a first start, the walker's compilation into numba's cache, then the other models' panels."""
+    from .derivation import MODELS, derivation_html
 
-    try:
-        out.send(("derivation", derivation_html("two-link")))
-    except Exception as exc:
-        out.send(("error", f"{type(exc).__name__}: {exc}"))
-    out.close()
+    def send(model: str) -> None:
+        try:
+            out.send(("derivation", model, derivation_html(model)))
+        except Exception as exc:
+            out.send(("error", model, f"{type(exc).__name__}: {exc}"))
+
+    send(MODELS[0])
     if compile:
         compile_walker()
+    out.send(("compiled", "", ""))  # the server loads the walker now, while the other panels are built
+    for model in MODELS[1:]:
+        send(model)
+    out.close()
 
 
 class Readiness:
@@ -94,6 +102,8 @@ class Readiness:
         self._t0 = time.monotonic()
         self._thread: threading.Thread | None = None
         self._child: Any = None
+        self._compiled = threading.Event()  # the preparing process compiled the walker (or ended)
+        self.derivations_sent = threading.Event()  # the preparing process sent every model's panel (or ended)
 
     def start(self) -> Readiness:
         if self._thread is None:
@@ -156,12 +166,11 @@ class Readiness:
         child.start()
         self._child = child
         send.close()
-        self._derivation(receive)
-        while child.is_alive():
-            child.join(60.0)
-            if child.is_alive() and self.compiling:
+        threading.Thread(target=self._derivations, args=(receive,), name="explorer-derivations", daemon=True).start()
+        while not self._compiled.wait(60.0):
+            if self.compiling:
                 self._log(f"still compiling the walker ({self.elapsed:.0f} s so far)")
-        if child.exitcode != 0 and self.compiling:
+        if child.exitcode not in (None, 0) and self.compiling:
             self._log(f"the compiling process failed (exit code {child.exitcode}); compiling in the server")
         try:
             compile_walker()  # loads from the cache the child filled (or compiles, if it could not)
@@ -175,20 +184,51 @@ class Readiness:
         self._log(f"the closed-loop walker is ready ({self.walker_seconds:.0f} s after start)")
         self._announce("walker")
 
-    def _derivation(self, receive: Any) -> None:
-        from .derivation import derivation_html, remember_derivation
+    def building(self, model: str) -> bool:
+        """Whether the preparing process is still to send ``model``'s panel (so nobody else need build it)."""
+        from .derivation import derivation_cached
 
-        got = None
-        try:
-            if receive.poll(DERIVE_TIMEOUT_S):
-                got = receive.recv()
-        except (EOFError, OSError):
-            pass
+        return not self.derivations_sent.is_set() and not derivation_cached(model)
+
+    def _derivations(self, receive: Any) -> None:
+        """Take each model's panel from the preparing process as it comes; the two-link one is awaited at most
+        :data:`DERIVE_TIMEOUT_S`, else built here under the SymPy lock."""
+        from .derivation import MODELS, remember_derivation
+
+        first = True
+        while True:
+            got = None
+            try:
+                if receive.poll(DERIVE_TIMEOUT_S if first else None):
+                    got = receive.recv()
+            except (EOFError, OSError):
+                pass
+            if got is None:
+                break
+            kind, model, text = got
+            if kind == "compiled":
+                self._compiled.set()
+                continue
+            if kind == "derivation":
+                remember_derivation(model, text)
+            else:
+                self._log(f"the derivation panel of {model} could not be built in the preparing process: {text}")
+            if model == MODELS[0]:
+                first = False
+                self._two_link_ready(None if kind == "derivation" else text)
+            elif kind == "derivation":
+                self._announce(f"derivation:{model}")
         receive.close()
-        if got is not None and got[0] == "derivation":
-            remember_derivation("two-link", got[1])
-        else:  # the process could not: here, under the SymPy lock
-            self._log(f"deriving the model in the server ({got[1] if got else 'the preparing process did not answer'})")
+        if first:
+            self._two_link_ready("the preparing process did not answer")
+        self._compiled.set()
+        self.derivations_sent.set()
+
+    def _two_link_ready(self, failure: str | None) -> None:
+        from .derivation import derivation_html
+
+        if failure is not None:  # the process could not: here, under the SymPy lock
+            self._log(f"deriving the model in the server ({failure})")
             try:
                 derivation_html("two-link")
             except Exception as exc:
