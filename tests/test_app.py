@@ -547,3 +547,26 @@ def test_the_optimise_bar_moves_during_a_solve(monkeypatch):
     second = [f for f, t in got if "attempt 2 of" in t]
     assert len(first) > 10 and all(a < b for a, b in zip(first, first[1:])), first
     assert 0.3 < first[-1] < 0.5 <= second[0]
+
+
+def test_the_plots_data_downloads_as_csv_with_units(session):
+    """One row per sample of each walk on show, the same numbers as the plots, steps from 1."""
+    import csv
+
+    from explorer.app.plots import CSV_COLUMNS, plot_csv
+
+    s, _ = session
+    s.set_compare("scot-0.50")
+    try:
+        rows = list(csv.reader(io.StringIO(plot_csv(s.views()).decode("utf-8"))))
+    finally:
+        s.set_compare(None)
+    head, units, body = rows[0], rows[1], rows[2:]
+    assert head == ["gait", *CSV_COLUMNS] and units[head.index("s")] == "√kg·m/s"
+    a, b = s.views()[0], GaitCatalog().get("scot-0.50")
+    assert len(body) == len(a.t) + sum(1 for r in body if r[0] == "scot-0.50") and {r[0] for r in body} == {
+        "passive-0.05", b.name}
+    first = [r for r in body if r[0] == "passive-0.05"]
+    col = {c: np.array([float(r[head.index(c)]) for r in first]) for c in CSV_COLUMNS}
+    assert np.allclose(col["coupling"], a.coupling, rtol=1e-9, atol=1e-12) and col["step"].min() == 1
+    assert np.allclose(col["coupling"], col["s"] * col["w"] * col["B3"], rtol=1e-6, atol=1e-12)

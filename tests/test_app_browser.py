@@ -263,6 +263,11 @@ def test_a_download_takes_one_click(browser, app):
     with page.expect_download(timeout=20_000) as download:
         page.get_by_role("button", name="Download current gait file").click()
     assert download.value.suggested_filename.endswith(".json")
+    page.get_by_role("tab", name="Plots").click()
+    with page.expect_download(timeout=20_000) as download:
+        page.get_by_role("button", name="Download the plots' data (CSV)").click()
+    assert download.value.suggested_filename.endswith("-plots.csv")
+    assert Path(download.value.path()).read_text(encoding="utf-8").startswith("gait,t,step,phase")
     page.close()
 
 

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from .views import WalkView
 
-__all__ = ["Plots", "PlotSpec", "PLOTS", "plot_data", "step_data", "time_grid", "cursor_index", "STEP_AXES",
+__all__ = ["Plots", "PlotSpec", "PLOTS", "plot_data", "step_data", "time_grid", "cursor_index", "STEP_AXES", "plot_csv",
            "PADDING"]
 
 Array = NDArray[np.float64]
@@ -184,3 +184,26 @@ class Plots:
 
     def data(self, key: str) -> tuple[Array, ...]:
         return tuple(self._handles[key].data)
+
+
+CSV_COLUMNS = ("t", "step", "phase", "q1", "q2", "u", "Fn", "Ft", "s", "w", "B3", "coupling", "coupling_integral")
+CSV_UNITS = ("s", "", "", "rad", "rad", "N m", "N", "N", "√kg·m/s", "√kg·m/s", "1/(√kg·m)", "√kg·m/s²", "√kg·m/s")
+
+
+def plot_csv(views: Sequence[WalkView]) -> bytes:
+    """The plots' data as CSV (UTF-8): one row per sample of each walk on show (the ``gait`` column tells
+    them apart), steps counted from 1, units in a second header line."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    out = csv.writer(buf, lineterminator="\n")
+    out.writerow(("gait", *CSV_COLUMNS))
+    out.writerow(("", *CSV_UNITS))
+    for view in views:
+        cols = {"t": view.t, "step": view.step + 1, "phase": view.tau, "q1": view.q[:, 0], "q2": view.q[:, 1],
+                "u": view.u, "Fn": view.Fn, "Ft": view.Ft, "s": view.s, "w": view.w, "B3": view.B3,
+                "coupling": view.coupling, "coupling_integral": view.coupling_integral}
+        for k in range(len(view.t)):
+            out.writerow((view.gait_name, *(f"{cols[c][k]:.10g}" for c in CSV_COLUMNS)))
+    return buf.getvalue().encode("utf-8")

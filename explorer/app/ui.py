@@ -23,7 +23,7 @@ from ..model import load_model
 from .derivation import LANGS, code_archive, derivation_cached
 from .jobs import JobOutcome
 from .panel import DerivationPanel
-from .plots import Plots, cursor_index
+from .plots import Plots, cursor_index, plot_csv
 from .scene import BipedScene
 from .session import OBJECTIVES, Listener, Session
 from .tour import Tour, TourStep, hint
@@ -132,6 +132,9 @@ class ClientUI(Listener):
             self.tour = Tour(gui, self._tour_step)
         panel = gui.add_panel()
         self.plots_tab = panel.add_tab("Plots")
+        with self.plots_tab:
+            self.download_csv = gui.add_button("Download the plots' data (CSV)",
+                                               hint="every sample of the walks on show, with units")
         view = self.session.resimulate()
         assert view is not None
         self.plots = Plots(gui, view, self.plots_tab)  # made inside the tab, now and when rebuilt
@@ -230,6 +233,7 @@ class ClientUI(Listener):
         for lang, button in self.downloads.items():
             button.on_click(lambda ev, lg=lang: self._download(ev, f"two-link-{lg}.zip", code_archive("two-link", lg)))
         self.download_gait.on_click(lambda ev: self._download(ev, *s.gait_file()))
+        self.download_csv.on_click(lambda ev: self._download(ev, f"{s.gait_name}-plots.csv", plot_csv(s.views())))
         self.upload_gait.on_upload(lambda ev: s.upload(ev.target.value.name, ev.target.value.content))
         self.reset.on_click(lambda _ev: self._apply(self._defaults))
         self.arrows.on_update(lambda _ev: self._show(cursor=False))
