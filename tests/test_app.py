@@ -570,3 +570,26 @@ def test_the_plots_data_downloads_as_csv_with_units(session):
     col = {c: np.array([float(r[head.index(c)]) for r in first]) for c in CSV_COLUMNS}
     assert np.allclose(col["coupling"], a.coupling, rtol=1e-9, atol=1e-12) and col["step"].min() == 1
     assert np.allclose(col["coupling"], col["s"] * col["w"] * col["B3"], rtol=1e-6, atol=1e-12)
+
+
+def test_the_phase_portraits_limit_cycle_is_where_the_walk_settles():
+    """The limit cycle (Newton on the Poincare map) and the walk's last step (8 steps of the closed-loop
+    walk from the gait's start) agree in (q2, dq2); the SVG puts the cursor's dot at the sample."""
+    import re
+
+    from explorer.app.portrait import portrait_svg
+    from explorer.app.views import limit_cycle_curve, walk_view
+
+    gait, settings = GaitCatalog().get("scot-0.50"), Settings(steps=8)
+    q2, dq2 = limit_cycle_curve(gait, settings)
+    view = walk_view(gait, settings)
+    last = view.step == view.step.max()
+    walked = np.interp(view.q[last, 1], q2, dq2)
+    assert np.max(np.abs(walked - view.dq[last, 1])) < 5e-3
+    svg = portrait_svg(view.q[:, 1], view.dq[:, 1], (q2, dq2), 10)
+    assert svg.count("<polyline") == 2 and "q2 (rad)" in svg and "dq2 (rad/s)" in svg
+    cx, cy = (float(v) for v in re.search(r'<circle cx="([\d.]+)" cy="([\d.]+)"', svg).groups())
+    ref = portrait_svg(view.q[:, 1], view.dq[:, 1], (q2, dq2), 40)
+    assert (cx, cy) != tuple(float(v) for v in re.search(r'<circle cx="([\d.]+)" cy="([\d.]+)"', ref).groups())
+    no_cycle = portrait_svg(view.q[:, 1], view.dq[:, 1], None, 10, note="finding")
+    assert no_cycle.count("<polyline") == 1 and "finding" in no_cycle

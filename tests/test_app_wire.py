@@ -520,3 +520,17 @@ def test_the_derivation_panel_offers_every_model_and_the_values_at_the_cursor(co
     assert "two-link model" in panel.values.content  # no live values for a model the app does not walk
     panel.model.value = "two-link"
     _wait(lambda: "Model two-link" in panel.html.content)
+
+
+def test_the_plots_tab_shows_the_phase_portrait_with_the_limit_cycle(connected):
+    """A new walk's phase portrait is drawn at once; the limit cycle, found in the background, joins it."""
+    app, ui, wire = connected
+    t0 = time.perf_counter()
+    ui.session.set_setting(Kd=12.0)
+    try:
+        _wait(lambda: any(x.count("<polyline") == 2 for x in _updates(wire, t0, ui.portrait.html._impl.uuid,
+                                                                        "content")), timeout=60)
+        assert "Phase portrait (q2, dq2)" in ui.portrait.html.content
+        assert ui.portrait.html._impl.parent_container_id == ui.plots_tab._id
+    finally:
+        ui.session.set_setting(Kd=10.0)

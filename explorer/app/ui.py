@@ -24,6 +24,7 @@ from .derivation import LANGS, code_archive, derivation_cached
 from .jobs import JobOutcome
 from .panel import DerivationPanel
 from .plots import Plots, cursor_index, plot_csv
+from .portrait import PhasePortrait
 from .scene import BipedScene
 from .session import OBJECTIVES, Listener, Session
 from .tour import Tour, TourStep, hint
@@ -138,6 +139,8 @@ class ClientUI(Listener):
         view = self.session.resimulate()
         assert view is not None
         self.plots = Plots(gui, view, self.plots_tab)  # made inside the tab, now and when rebuilt
+        with self.plots_tab:
+            self.portrait = PhasePortrait(gui, self._gone)
         with panel.add_tab("Derivation"):
             ready = readiness is None or readiness.derivation.is_set() or derivation_cached("two-link")
             self.reading = DerivationPanel(gui, readiness, self._gone)
@@ -364,6 +367,10 @@ class ClientUI(Listener):
             self.scene.build(views)
             if lanes and self.scene.lanes != lanes and views:  # the first aim is the server's initial camera
                 self.scene.aim(self.client.camera, self.scene.lanes, views[0].leg_length)
+            if views:
+                s = self.session
+                self.portrait.update(views[0], s.catalog.get(views[0].gait_name), s.settings, s.samples()[0],
+                                     walker_ready=s.preparing is None or s.preparing() is None)
         if hasattr(self, "_defaults"):
             self._store()  # with the scene's update, not in the plots' window (see walks_changed)
             self._show(cursor=False)
@@ -443,6 +450,7 @@ class ClientUI(Listener):
                 self.phase.content = phase_text(views[0], samples[0], s.stopped_at_fall)
                 self.time.value = round(s.clock.t, 2)
                 self.reading.show_values(s.quantities(samples[0]), float(views[0].t[samples[0]]))
+                self.portrait.move_cursor(samples[0])
 
     def _animate(self) -> None:
         last = next_frame = time.perf_counter()

@@ -26,7 +26,7 @@ from ..gait import Gait
 from ..model import load_model
 
 __all__ = ["Settings", "WalkView", "walk_view", "nominal_view", "TABLE_I", "plant_and_controller", "phase_at",
-           "sample_at", "frame_at", "quantities_at"]
+           "sample_at", "frame_at", "quantities_at", "limit_cycle_curve"]
 
 Array = NDArray[np.float64]
 
@@ -79,6 +79,7 @@ class WalkView:
     fell: bool
     reason: str
     leg_length: float
+    dq: Array | None = None  # per sample (q1', q2'), where known
 
     @property
     def duration(self) -> float:
@@ -170,7 +171,7 @@ def nominal_view(gait: Gait, settings: Settings, *, reason: str = "") -> WalkVie
                     tile["Fn"], tile["Ft"], tile["s"], tile["w"], tile["B3"], tile["coupling"],
                     _step_integral(t, tile["coupling"], step), stance, hip, swing, foot,
                     np.full(steps, fig["j_coup"]), np.full(steps, fig["scot"]), np.full(steps, fig["speed"]),
-                    False, "", float(p[0]))
+                    False, "", float(p[0]), np.tile(dq1, (steps, 1)))
 
 
 def _walk_module() -> Any:
@@ -218,7 +219,7 @@ def view_of_walk(gait: Gait, walk: Any, *, leg_length: float) -> WalkView:
                     np.asarray(tr.hip, dtype=float), np.asarray(tr.swing_foot, dtype=float), footholds,
                     np.array([r.j_coup for r in steps], dtype=float), np.array([r.scot for r in steps], dtype=float),
                     np.array([r.velocity for r in steps], dtype=float), bool(walk.fell), str(walk.reason or ""),
-                    float(leg_length))
+                    float(leg_length), np.asarray(tr.dq, dtype=float))
 
 
 def sample_at(view: WalkView, time: float) -> int:
@@ -252,3 +253,21 @@ def quantities_at(gait: Gait, settings: Settings, view: WalkView, k: int) -> dic
     return {"M": np.asarray(mod.mass_matrix(q, p), dtype=float), "Y": np.asarray(Y, dtype=float),
             "Yp": np.asarray(Yp, dtype=float), "w": w, "s": s, "B3": np.ravel(B[2]), "B5": np.ravel(B[4]),
             "ds/dt": np.ravel(ds_dt)}
+
+
+def limit_cycle_curve(gait: Gait, settings: Settings, samples: int = 80) -> tuple[Array, Array] | None:
+    """``(q2, dq2)`` along one step of the closed-loop limit cycle under ``settings`` (flat ground; the
+    fixed point by Newton on the Poincare map, :func:`explorer.simulate.limit_cycle`), or ``None`` where
+    there is none (or no simulation)."""
+    sim = _walk_module()
+    if sim is None:
+        return None
+    plant, controller = plant_and_controller(gait, settings)
+    options = {"plant": plant, "controller": controller, "Kp": settings.Kp, "Kd": settings.Kd}
+    cycle = sim.limit_cycle(gait, **options)
+    if not cycle.ok:
+        return None
+    r = sim.walk(gait, 1, x0=cycle.fixed_point, dense=True, samples_per_step=samples, **options)
+    if r.fell or r.trajectory is None:
+        return None
+    return np.asarray(r.trajectory.q, dtype=float)[:, 1], np.asarray(r.trajectory.dq, dtype=float)[:, 1]

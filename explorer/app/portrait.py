@@ -1,0 +1,141 @@
+"""The phase portrait ``(q2, dq2)`` of the walk on show, with the closed-loop limit cycle under the same
+settings (:func:`.views.limit_cycle_curve`, found in a background thread: seconds) and a dot at the
+cursor, drawn as an inline SVG (uPlot's aligned mode cannot draw a closed curve).
+
+:func:`portrait_svg` is pure (arrays in, text out); :class:`PhasePortrait` owns one client's element."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .views import Settings, WalkView, limit_cycle_curve
+
+__all__ = ["portrait_svg", "PhasePortrait", "W", "H"]
+
+Array = NDArray[np.float64]
+W, H = 460, 300  # px
+_M = (56, 14, 18, 42)  # margins: left, right, top, bottom
+
+
+def _ticks(lo: float, hi: float) -> list[float]:
+    step = 10 ** np.floor(np.log10(max(hi - lo, 1e-12) / 4))
+    for mult in (1, 2, 5, 10):
+        if (hi - lo) / (step * mult) <= 6:
+            step *= mult
+            break
+    return [float(v) for v in np.arange(np.ceil(lo / step) * step, hi + 1e-12, step)]
+
+
+def portrait_svg(q2: Array, dq2: Array, cycle: tuple[Array, Array] | None, k: int, *, note: str = "") -> str:
+    """SVG of the walk's ``(q2, dq2)`` (blue), the limit cycle (grey, dashed) and the cursor's sample ``k``."""
+    xs = [np.asarray(q2, dtype=float)] + ([np.asarray(cycle[0], dtype=float)] if cycle is not None else [])
+    ys = [np.asarray(dq2, dtype=float)] + ([np.asarray(cycle[1], dtype=float)] if cycle is not None else [])
+    x_all, y_all = np.concatenate(xs), np.concatenate(ys)
+    x0, x1 = float(x_all.min()), float(x_all.max())
+    y0, y1 = float(y_all.min()), float(y_all.max())
+    pad_x, pad_y = 0.05 * max(x1 - x0, 1e-6), 0.08 * max(y1 - y0, 1e-6)
+    x0, x1, y0, y1 = x0 - pad_x, x1 + pad_x, y0 - pad_y, y1 + pad_y
+    left, right, top, bottom = _M
+
+    def px(x: Any) -> Any:
+        return left + (np.asarray(x) - x0) / (x1 - x0) * (W - left - right)
+
+    def py(y: Any) -> Any:
+        return top + (y1 - np.asarray(y)) / (y1 - y0) * (H - top - bottom)
+
+    def path(x: Array, y: Array) -> str:
+        return " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(px(x), py(y)))
+
+    parts = [f'<svg class="ce-portrait" viewBox="0 0 {W} {H}" width="100%" xmlns="http://www.w3.org/2000/svg" '
+             'font-family="sans-serif" font-size="11">',
+             f'<rect x="{left}" y="{top}" width="{W - left - right}" height="{H - top - bottom}" fill="none" '
+             'stroke="#999"/>']
+    for t in _ticks(x0, x1):
+        parts.append(f'<text x="{float(px(t)):.1f}" y="{H - bottom + 14}" text-anchor="middle">{t:g}</text>')
+    for t in _ticks(y0, y1):
+        parts.append(f'<text x="{left - 4}" y="{float(py(t)) + 4:.1f}" text-anchor="end">{t:g}</text>')
+        parts.append(f'<line x1="{left}" x2="{W - right}" y1="{float(py(t)):.1f}" y2="{float(py(t)):.1f}" '
+                     'stroke="#eee"/>')
+    parts.append(f'<text x="{(left + W - right) / 2}" y="{H - 6}" text-anchor="middle">q2 (rad)</text>')
+    parts.append(f'<text transform="translate(12 {(top + H - bottom) / 2}) rotate(-90)" '
+                 'text-anchor="middle">dq2 (rad/s)</text>')
+    if cycle is not None:
+        parts.append(f'<polyline points="{path(*cycle)}" fill="none" stroke="#555" stroke-width="2.5" '
+                     'stroke-dasharray="6 4"><title>limit cycle</title></polyline>')
+    parts.append(f'<polyline points="{path(q2, dq2)}" fill="none" stroke="#1f77b4" stroke-width="1.3">'
+                 '<title>the walk</title></polyline>')
+    k = min(max(k, 0), len(q2) - 1)
+    parts.append(f'<circle cx="{float(px(q2[k])):.1f}" cy="{float(py(dq2[k])):.1f}" r="4" fill="#d62728"/>')
+    parts.append("</svg>")
+    legend = ("<span style='color:#1f77b4'>━</span> the walk &nbsp; <span style='color:#555'>╍</span> "
+              "limit cycle (flat ground) &nbsp; <span style='color:#d62728'>●</span> cursor")
+    return (f"<div style='font-size:0.85em'><b>Phase portrait (q2, dq2)</b><br>{legend}"
+            f"{'<br><i>' + note + '</i>' if note else ''}{''.join(parts)}</div>")
+
+
+def _key(gait_name: str, settings: Settings) -> tuple[Any, ...]:
+    flat = replace(settings, terrain_sigma_cm=0.0, seed=0, steps=1)  # the cycle is on flat ground
+    return (gait_name, tuple(sorted(flat.params.items())), flat.Kp, flat.Kd, flat.mismatch_pct)
+
+
+class PhasePortrait:
+    """One client's phase portrait (an HTML element made in the current GUI container)."""
+
+    def __init__(self, gui: Any, gone: Callable[[], bool]) -> None:
+        self.html = gui.add_html("")
+        self._gone = gone
+        self._cycles: dict[tuple[Any, ...], tuple[Array, Array] | None] = {}
+        self._pending: set[tuple[Any, ...]] = set()
+        self._lock = threading.Lock()
+        self._view: WalkView | None = None
+        self._key: tuple[Any, ...] | None = None
+        self._k = 0
+
+    def update(self, view: WalkView, gait: Any, settings: Settings, k: int, *, walker_ready: bool = True) -> None:
+        """A new walk: drawn now (with its limit cycle if known; else it is found in the background)."""
+        key = _key(view.gait_name, settings)
+        self._view, self._key, self._k = view, key, k
+        with self._lock:
+            known = key in self._cycles
+            start = walker_ready and not known and key not in self._pending
+            if start:
+                self._pending.add(key)
+        if start:
+            threading.Thread(target=self._find, args=(key, gait, settings), daemon=True).start()
+        self._draw()
+
+    def _find(self, key: tuple[Any, ...], gait: Any, settings: Settings) -> None:
+        try:
+            cycle = limit_cycle_curve(gait, settings)
+        except Exception:  # no cycle for these settings: the walk alone is drawn
+            cycle = None
+        with self._lock:
+            self._cycles[key] = cycle
+            self._pending.discard(key)
+        if key == self._key and not self._gone():
+            self._draw()
+
+    def move_cursor(self, k: int) -> None:
+        if k != self._k:
+            self._k = k
+            self._draw()
+
+    def _draw(self) -> None:
+        view = self._view
+        if view is None or view.dq is None:
+            return
+        with self._lock:
+            known = self._key in self._cycles
+            cycle = self._cycles.get(self._key) if self._key is not None else None
+        note = "" if known and cycle is not None else (
+            "finding the limit cycle (Newton on the Poincare map, a few seconds)..." if not known
+            else "no closed-loop limit cycle under these settings")
+        text = portrait_svg(view.q[:, 1], view.dq[:, 1], cycle, self._k, note=note)
+        if self.html.content != text:
+            self.html.content = text
