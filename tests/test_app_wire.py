@@ -504,14 +504,14 @@ def test_the_derivation_panel_offers_every_model_and_the_values_at_the_cursor(co
     app, ui, wire = connected
     panel, s = ui.reading, ui.session
     assert app.readiness.derivations_sent.wait(300)
-    assert all(derivation.derivation_cached(m) for m in derivation.MODELS)
+    assert app.readiness.received == set(derivation.MODELS)
     s.clock.playing = False
     s.clock.t = 0.2
     ui._show(cursor=True)
     k = s.samples()[0]
     assert panel.values.content == values_markdown(s.quantities(k), float(s.view.t[k]))
     assert f"| s | `{s.view.s[k]:+.4g}` |" in panel.values.content and "| ds/dt |" in panel.values.content
-    derivation._BUILT.pop("acrobot")  # as if not built yet
+    derivation._BUILT.pop("acrobot", None)  # as if not built yet (another test may have emptied the cache)
     t0 = time.perf_counter()
     wire.send({"type": "GuiUpdateMessage", "uuid": panel.model._impl.uuid, "updates": {"value": "acrobot"}})
     _wait(lambda: any("Model acrobot" in x for x in _updates(wire, t0, panel.html._impl.uuid, "content")), timeout=60)
@@ -519,7 +519,7 @@ def test_the_derivation_panel_offers_every_model_and_the_values_at_the_cursor(co
     assert shown and "not built yet" in shown[0] and "Model acrobot" in shown[-1], [x[:60] for x in shown]
     assert "two-link model" in panel.values.content  # no live values for a model the app does not walk
     panel.model.value = "two-link"
-    _wait(lambda: "Model two-link" in panel.html.content)
+    _wait(lambda: panel.html.content == derivation.derivation_html("two-link"), timeout=60)  # as cached (a test fakes it)
 
 
 def test_the_plots_tab_shows_the_phase_portrait_with_the_limit_cycle(connected):

@@ -104,6 +104,7 @@ class Readiness:
         self._child: Any = None
         self._compiled = threading.Event()  # the preparing process compiled the walker (or ended)
         self.derivations_sent = threading.Event()  # the preparing process sent every model's panel (or ended)
+        self.received: set[str] = set()  # the models whose panel the preparing process sent
 
     def start(self) -> Readiness:
         if self._thread is None:
@@ -211,6 +212,7 @@ class Readiness:
                 continue
             if kind == "derivation":
                 remember_derivation(model, text)
+                self.received.add(model)
             else:
                 self._log(f"the derivation panel of {model} could not be built in the preparing process: {text}")
             if model == MODELS[0]:
