@@ -268,8 +268,8 @@ def test_a_download_takes_one_click(browser, app):
         page.get_by_role("button", name="Download the plots' data (CSV)").click()
     assert download.value.suggested_filename.endswith("-plots.csv")
     assert Path(download.value.path()).read_text(encoding="utf-8").startswith("gait,t,step,phase")
-    portrait = page.locator("svg.ce-portrait").first
-    portrait.scroll_into_view_if_needed(timeout=20_000)
+    page.locator("svg.ce-portrait").first.wait_for(timeout=20_000)
+    page.evaluate("document.querySelector('svg.ce-portrait').scrollIntoView()")  # redrawn as the cursor moves
     page.wait_for_timeout(300)
     _shot(page, "14-phase-portrait")
     page.close()
