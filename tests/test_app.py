@@ -238,6 +238,40 @@ def test_derivation_panel_is_mathml_and_code_downloads_are_zips():
             assert zf.namelist() and all(zf.read(n) for n in zf.namelist())
 
 
+def test_the_derivation_panel_reads_like_the_docs():
+    """Subscripted symbols (L_c, not Lc: "L Lc m" read "LLcm"), the named subexpressions det M and M_22
+    with the compact forms of Y, w, B3 in them, long sums printed term by term (so they wrap)."""
+    page = derivation_html("two-link")
+    assert "<msub><mi>L</mi><mi>c</mi></msub>" in page and "<mi>Lc</mi>" not in page
+    assert "<mrow><mi>det</mi><mo>&#8289;</mo><mi>M</mi></mrow><mo>=</mo>" in page  # det M = ..., named
+    assert "Named subexpressions" in page and "<msub><mi>M</mi><mn>22</mn></msub><mo>=</mo>" in page
+    assert "<msub><mi>B</mi><mn>3</mn></msub><mo>=</mo>" in page and "(every entry)" in page  # B1, B2, B4 vanish
+    eq = page.split("<mrow><mi>det</mi><mo>&#8289;</mo><mi>M</mi></mrow><mo>=</mo></mrow></math>")[1].split("</div>")[0]
+    assert eq.count("<math>") >= 6, "the sum det M is not printed term by term"
+
+
+def test_the_passive_knee_models_panel_has_b2_and_b4():
+    page = derivation_html("five-link-passive-knees")
+    for name in ("2", "4"):
+        assert f"<msub><mi>B</mi><mn>{name}</mn></msub><mo>[</mo>" in page, name
+    assert "too large to print; see the exported code" in page  # the largest entries are named, not printed
+
+
+def test_the_panels_values_at_the_cursor_obey_the_models_identities(session):
+    """M, Y, Yp, w, s, B3, B5, ds/dt at a sample: Y and Yp M-orthonormal, w and s the walk's, ds/dt equal
+    to -s w B3 - B5 and to the walk's own rate of s (central difference)."""
+    s, _ = session
+    view = s.view
+    for k in (7, 23):
+        q = s.quantities(k)
+        M, Y, Yp = q["M"], q["Y"][:, 0], q["Yp"][:, 0]
+        assert np.allclose([Y @ M @ Y, Yp @ M @ Yp, Y @ M @ Yp], [1.0, 1.0, 0.0], atol=1e-9)
+        assert q["w"][0] == view.w[k] and q["s"][0] == view.s[k]
+        rate = -q["s"][0] * q["w"][0] * q["B3"][0] - q["B5"][0]
+        fd = (view.s[k + 1] - view.s[k - 1]) / (view.t[k + 1] - view.t[k - 1])
+        assert q["ds/dt"][0] == pytest.approx(rate, rel=1e-9) and q["ds/dt"][0] == pytest.approx(fd, rel=5e-3)
+
+
 def test_roa_job_runs_in_the_background_and_reports_its_figure():
     rec = Recorder()
     s = Session(rec, gait="scot-0.40")  # flat ground: the fast (zero-dynamics) path
@@ -513,3 +547,49 @@ def test_the_optimise_bar_moves_during_a_solve(monkeypatch):
     second = [f for f, t in got if "attempt 2 of" in t]
     assert len(first) > 10 and all(a < b for a, b in zip(first, first[1:])), first
     assert 0.3 < first[-1] < 0.5 <= second[0]
+
+
+def test_the_plots_data_downloads_as_csv_with_units(session):
+    """One row per sample of each walk on show, the same numbers as the plots, steps from 1."""
+    import csv
+
+    from explorer.app.plots import CSV_COLUMNS, plot_csv
+
+    s, _ = session
+    s.set_compare("scot-0.50")
+    try:
+        rows = list(csv.reader(io.StringIO(plot_csv(s.views()).decode("utf-8"))))
+    finally:
+        s.set_compare(None)
+    head, units, body = rows[0], rows[1], rows[2:]
+    assert head == ["gait", *CSV_COLUMNS] and units[head.index("s")] == "√kg·m/s"
+    a, b = s.views()[0], GaitCatalog().get("scot-0.50")
+    assert len(body) == len(a.t) + sum(1 for r in body if r[0] == "scot-0.50") and {r[0] for r in body} == {
+        "passive-0.05", b.name}
+    first = [r for r in body if r[0] == "passive-0.05"]
+    col = {c: np.array([float(r[head.index(c)]) for r in first]) for c in CSV_COLUMNS}
+    assert np.allclose(col["coupling"], a.coupling, rtol=1e-9, atol=1e-12) and col["step"].min() == 1
+    assert np.allclose(col["coupling"], col["s"] * col["w"] * col["B3"], rtol=1e-6, atol=1e-12)
+
+
+def test_the_phase_portraits_limit_cycle_is_where_the_walk_settles():
+    """The limit cycle (Newton on the Poincare map) and the walk's last step (8 steps of the closed-loop
+    walk from the gait's start) agree in (q2, dq2); the SVG puts the cursor's dot at the sample."""
+    import re
+
+    from explorer.app.portrait import portrait_svg
+    from explorer.app.views import limit_cycle_curve, walk_view
+
+    gait, settings = GaitCatalog().get("scot-0.50"), Settings(steps=8)
+    q2, dq2 = limit_cycle_curve(gait, settings)
+    view = walk_view(gait, settings)
+    last = view.step == view.step.max()
+    walked = np.interp(view.q[last, 1], q2, dq2)
+    assert np.max(np.abs(walked - view.dq[last, 1])) < 5e-3
+    svg = portrait_svg(view.q[:, 1], view.dq[:, 1], (q2, dq2), 10)
+    assert svg.count("<polyline") == 2 and "q2 (rad)" in svg and "dq2 (rad/s)" in svg
+    cx, cy = (float(v) for v in re.search(r'<circle cx="([\d.]+)" cy="([\d.]+)"', svg).groups())
+    ref = portrait_svg(view.q[:, 1], view.dq[:, 1], (q2, dq2), 40)
+    assert (cx, cy) != tuple(float(v) for v in re.search(r'<circle cx="([\d.]+)" cy="([\d.]+)"', ref).groups())
+    no_cycle = portrait_svg(view.q[:, 1], view.dq[:, 1], None, 10, note="finding")
+    assert no_cycle.count("<polyline") == 1 and "finding" in no_cycle

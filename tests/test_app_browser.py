@@ -263,4 +263,67 @@ def test_a_download_takes_one_click(browser, app):
     with page.expect_download(timeout=20_000) as download:
         page.get_by_role("button", name="Download current gait file").click()
     assert download.value.suggested_filename.endswith(".json")
+    page.get_by_role("tab", name="Plots").click()
+    with page.expect_download(timeout=20_000) as download:
+        page.get_by_role("button", name="Download the plots' data (CSV)").click()
+    assert download.value.suggested_filename.endswith("-plots.csv")
+    assert Path(download.value.path()).read_text(encoding="utf-8").startswith("gait,t,step,phase")
+    page.locator("svg.ce-portrait").first.wait_for(timeout=20_000)
+    page.evaluate("document.querySelector('svg.ce-portrait').scrollIntoView()")  # redrawn as the cursor moves
+    page.wait_for_timeout(300)
+    _shot(page, "14-phase-portrait")
+    page.close()
+
+
+def test_the_tour_clicks_through_five_steps_that_set_the_page_up(browser, app):
+    """The Tour tab's buttons, clicked as a teacher would: each step says "Step k of 5" and sets the app
+    up (step 2 the Y, Yp arrows in the 3D view, step 4 the coupling extremes compared, step 5 rough
+    ground); the glossary is in the tour and in the controls' hover hints."""
+    page = _open(browser, app)
+    ui = app.clients[max(app.clients)]
+    s, catalog = ui.session, ui.session.catalog
+    page.get_by_role("tab", name="Tour").click()
+    page.get_by_role("button", name="Start the tour").click()
+    checks = {
+        1: lambda: s.view is not None and s.view.gait_name == catalog.names()[0] and s.compare_view is None,
+        2: lambda: ui.arrows.value and ui.scene.frame_shown,
+        3: lambda: not ui.scene.frame_shown,
+        4: lambda: s.compare_view is not None and ui.gait.value == catalog.by_objective("max-coupling")
+        and ui.compare.value == catalog.by_objective("min-coupling"),
+        5: lambda: s.settings.terrain_sigma_cm == 0.5 and s.compare_view is None,
+    }
+    for k in range(1, 6):
+        if k > 1:
+            page.get_by_role("button", name="Next").click()
+        page.get_by_text(f"Step {k} of 5").wait_for(timeout=10_000)
+        deadline = time.time() + 15
+        while not checks[k]() and time.time() < deadline:
+            time.sleep(0.1)
+        assert checks[k](), f"step {k} did not set the page up"
+        if k == 2:
+            page.wait_for_function("window.__viserSceneTree.getState()['/world/frame/arrows'] !== undefined",
+                                   timeout=10_000)
+        page.wait_for_timeout(700)
+        _shot(page, f"12-tour-{k}")
+    assert page.get_by_role("button", name="Next").is_disabled()
+    page.get_by_text("Glossary").click()
+    page.get_by_text("specific cost of transport").first.wait_for(timeout=5_000)
+    _shot(page, "12-tour-glossary")
+    page.get_by_role("button", name="Start the tour").click()
+    page.get_by_text("Step 1 of 5").wait_for(timeout=10_000)
+    page.close()
+
+
+def test_the_derivation_panel_fits_and_shows_the_values_at_the_cursor(browser, app):
+    """The two-link derivation fits the panel (it was 915 px wide in a 520 px panel, cut off): every
+    entry fits or wraps; the values at the cursor are beside the formulas."""
+    page = _open(browser, app)
+    page.get_by_role("tab", name="Derivation").click()
+    page.get_by_text("Named subexpressions").wait_for(timeout=20_000)
+    page.get_by_text("At the cursor").first.wait_for(timeout=20_000)
+    page.wait_for_timeout(500)
+    widths = page.evaluate("""Array.from(document.querySelectorAll('.ce-eq')).map(e =>
+        [e.scrollWidth, e.clientWidth])""")
+    assert len(widths) >= 12 and all(sw <= cw + 1 for sw, cw in widths), widths
+    _shot(page, "13-derivation")
     page.close()

@@ -6,6 +6,7 @@ the 3D scene waits for the next 3D frame (viser's client, ``messageQueue.ts``)."
 from __future__ import annotations
 
 import logging
+import os
 import socket
 import threading
 import time
@@ -369,9 +370,19 @@ class _SlowCompile:
         self.out, self.compile = args
 
     def start(self):
+        from multiprocessing.connection import Connection
+
         _SlowCompile.started += 1
-        self.out.send(("derivation", "<p>the equations</p>"))
+        self.out = Connection(os.dup(self.out.fileno()))  # its own end, as a child's (the server closes its copy)
+        self.out.send(("derivation", "two-link", "<p>the equations</p>"))
         assert self.compile, "the server did not ask for the compilation"
+
+        def compiled():  # the compilation ends when released; no other model's panel is sent
+            _SlowCompile.release.wait()
+            self.out.send(("compiled", "", ""))
+            self.out.close()
+
+        threading.Thread(target=compiled, daemon=True).start()
 
     def is_alive(self):
         return not _SlowCompile.release.is_set()
@@ -417,3 +428,109 @@ def test_a_first_start_answers_at_once_and_switches_to_the_compiled_walker(monke
     finally:
         _SlowCompile.release.set()
         app.stop()
+
+
+def _click(wire: Wire, handle) -> float:
+    t0 = time.perf_counter()
+    wire.send({"type": "GuiUpdateMessage", "uuid": handle._impl.uuid, "updates": {"value": True}})
+    return t0
+
+
+def test_the_tours_steps_set_the_page_up_and_step_2_draws_y_and_yp_at_the_hip(connected):
+    """Start, Next x4, Back: each step sets the controls it explains (the arrows in step 2, the coupling
+    extremes compared in step 4, rough ground in step 5); the arrows stand at the hip along Y and Yp,
+    Y = M^-1 B / |M^-1 B|_M computed here from the mass matrix, Yp along q2, and follow the cursor."""
+    import numpy as np
+
+    from explorer.app.scene import ARROW_FRONT, to_scene
+    from explorer.app.views import plant_and_controller
+    from explorer.model import load_model
+
+    app, ui, wire = connected
+    s, tour, catalog = ui.session, ui.tour, ui.session.catalog
+    try:
+        _click(wire, tour.start)
+        _wait(lambda: s.view is not None and s.view.gait_name == catalog.names()[0] and s.clock.playing)
+        assert "Step 1 of 5" in tour.counter.content and not ui.arrows.value and s.compare_view is None
+        t0 = _click(wire, tour.next)
+        _wait(lambda: tour.index == 1 and ui.scene.frame_shown)
+        assert "Step 2 of 5" in tour.counter.content and ui.speed.value == 0.5
+        _wait(lambda: any(m["type"] == "ArrowMessage" and m["name"] == "/world/frame/arrows"
+                          for _, w in wire.since(t0) for m in w))
+        model = load_model(s.gait.model)
+        directions = []
+        for t in (0.05, 0.3):  # the arrows follow the cursor
+            s.clock.playing = False
+            s.clock.t = t
+            ui._show(cursor=True)
+            view, k = s.view, s.samples()[0]
+            pts = np.asarray(ui.scene._arrows["arrows"].points, dtype=float)
+            p = model.parameters(plant_and_controller(s.gait, s.settings)[0])
+            Minv_B = np.linalg.solve(model.module.mass_matrix(view.q[k], p), [1.0, 0.0])
+            hip = to_scene(view.hip[k]) + np.array([0.0, ARROW_FRONT, 0.0])
+            assert np.allclose(pts[:, 0], hip, atol=1e-5), (pts, hip)
+            y, yp = pts[0, 1] - pts[0, 0], pts[1, 1] - pts[1, 0]
+            assert abs(y[1]) < 1e-6 and abs(yp[0]) < 1e-6 and yp[2] > 0  # in the walk's plane; Yp along +q2
+            assert np.allclose(y[[0, 2]] / np.linalg.norm(y), Minv_B / np.linalg.norm(Minv_B), atol=1e-5)
+            directions.append(y / np.linalg.norm(y))
+        assert not np.allclose(*directions, atol=1e-4), "the arrows did not follow the cursor"
+        t1 = _click(wire, tour.next)
+        _wait(lambda: tour.index == 2 and not ui.scene.frame_shown)
+        _wait(lambda: any(m["type"] == "SetSceneNodeVisibilityMessage" and m["name"] == "/world/frame/arrows"
+                          and not m["visible"] for _, w in wire.since(t1) for m in w))
+        _click(wire, tour.next)
+        most, least = catalog.by_objective("max-coupling"), catalog.by_objective("min-coupling")
+        assert most and least and most != least
+        _wait(lambda: s.compare_view is not None and s.view.gait_name == most and s.compare_view.gait_name == least)
+        assert catalog.get(most).objective["name"] == "max-coupling" and ui.compare.value == least
+        _click(wire, tour.next)
+        _wait(lambda: s.settings.terrain_sigma_cm == 0.5 and s.compare_view is None)
+        assert "Step 5 of 5" in tour.counter.content and tour.next.disabled and "RoA" in tour.text.content
+        _click(wire, tour.back)
+        _wait(lambda: tour.index == 3 and s.settings.terrain_sigma_cm == 0.0 and s.compare_view is not None)
+    finally:
+        for handle, value in ((ui.compare, "(none)"), (ui.gait, "passive-0.05"), (ui.sigma, 0.0), (ui.speed, 1.0),
+                              (ui.arrows, False)):
+            handle.value = value
+        s.clock.playing = False
+
+
+def test_the_derivation_panel_offers_every_model_and_the_values_at_the_cursor(connected):
+    """The preparing process sends every shipped model's panel; a model not built yet says so, is built in
+    the background and then shown; the two-link quantities' values follow the cursor."""
+    from explorer.app import derivation
+    from explorer.app.panel import values_markdown
+
+    app, ui, wire = connected
+    panel, s = ui.reading, ui.session
+    assert app.readiness.derivations_sent.wait(300)
+    assert app.readiness.received == set(derivation.MODELS)
+    s.clock.playing = False
+    s.clock.t = 0.2
+    ui._show(cursor=True)
+    k = s.samples()[0]
+    assert panel.values.content == values_markdown(s.quantities(k), float(s.view.t[k]))
+    assert f"| s | `{s.view.s[k]:+.4g}` |" in panel.values.content and "| ds/dt |" in panel.values.content
+    derivation._BUILT.pop("acrobot", None)  # as if not built yet (another test may have emptied the cache)
+    t0 = time.perf_counter()
+    wire.send({"type": "GuiUpdateMessage", "uuid": panel.model._impl.uuid, "updates": {"value": "acrobot"}})
+    _wait(lambda: any("Model acrobot" in x for x in _updates(wire, t0, panel.html._impl.uuid, "content")), timeout=60)
+    shown = _updates(wire, t0, panel.html._impl.uuid, "content")
+    assert shown and "not built yet" in shown[0] and "Model acrobot" in shown[-1], [x[:60] for x in shown]
+    assert "two-link model" in panel.values.content  # no live values for a model the app does not walk
+    panel.model.value = "two-link"
+    _wait(lambda: panel.html.content == derivation.derivation_html("two-link"), timeout=60)  # as cached (a test fakes it)
+
+
+def test_the_plots_tab_shows_the_phase_portrait_with_the_limit_cycle(connected):
+    """A new walk's phase portrait is drawn at once; the limit cycle, found in the background, joins it."""
+    app, ui, wire = connected
+    t0 = time.perf_counter()
+    ui.session.set_setting(Kd=12.0)
+    try:
+        _wait(lambda: any(x.count("<polyline") == 2 for x in _updates(wire, t0, ui.portrait.html._impl.uuid,
+                                                                        "content")), timeout=60)
+        assert "Phase portrait (q2, dq2)" in ui.portrait.html.content
+        assert ui.portrait.html._impl.parent_container_id == ui.plots_tab._id
+    finally:
+        ui.session.set_setting(Kd=10.0)
