@@ -213,7 +213,7 @@ def test_gait_file_download_round_trips_and_bad_uploads_are_refused(session):
 
 def test_own_gaits_are_named_with_their_origin_and_do_not_clash(passive):
     """An optimised or uploaded gait carries its origin in its name (an optimised "scot-0.5" looked like
-    a duplicate of the built-in "scot-0.50"), numbered when the name is taken."""
+    a duplicate of a built-in name), numbered when the name is taken."""
     cat = GaitCatalog()
     text = gait_text(passive).encode()
     assert cat.add_upload("a.json", text) == "passive-0.05 (uploaded)"
@@ -556,15 +556,16 @@ def test_the_plots_data_downloads_as_csv_with_units(session):
     from explorer.app.plots import CSV_COLUMNS, plot_csv
 
     s, _ = session
-    s.set_compare("scot-0.50")
+    scot = GaitCatalog().names()[0]  # the SCOT-optimal built-in gait
+    s.set_compare(scot)
     try:
         rows = list(csv.reader(io.StringIO(plot_csv(s.views()).decode("utf-8"))))
     finally:
         s.set_compare(None)
     head, units, body = rows[0], rows[1], rows[2:]
     assert head == ["gait", *CSV_COLUMNS] and units[head.index("s")] == "√kg·m/s"
-    a, b = s.views()[0], GaitCatalog().get("scot-0.50")
-    assert len(body) == len(a.t) + sum(1 for r in body if r[0] == "scot-0.50") and {r[0] for r in body} == {
+    a, b = s.views()[0], GaitCatalog().get(scot)
+    assert len(body) == len(a.t) + sum(1 for r in body if r[0] == scot) and {r[0] for r in body} == {
         "passive-0.05", b.name}
     first = [r for r in body if r[0] == "passive-0.05"]
     col = {c: np.array([float(r[head.index(c)]) for r in first]) for c in CSV_COLUMNS}
@@ -580,7 +581,7 @@ def test_the_phase_portraits_limit_cycle_is_where_the_walk_settles():
     from explorer.app.portrait import portrait_svg
     from explorer.app.views import limit_cycle_curve, walk_view
 
-    gait, settings = GaitCatalog().get("scot-0.50"), Settings(steps=8)
+    gait, settings = GaitCatalog().get(GaitCatalog().names()[0]), Settings(steps=8)
     q2, dq2 = limit_cycle_curve(gait, settings)
     view = walk_view(gait, settings)
     last = view.step == view.step.max()

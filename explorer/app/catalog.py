@@ -61,7 +61,7 @@ class GaitCatalog:
 
     def add(self, gait: Gait, origin: str = "optimised") -> str:
         """Add a session gait, named with its origin (``scot-0.5 (optimised)``: not to be mistaken for a
-        built-in ``scot-0.50``); a clashing name gets a number (``(optimised 2)``). Returns the name used."""
+        built-in SCOT gait); a clashing name gets a number (``(optimised 2)``). Returns the name used."""
         name, k = f"{gait.name} ({origin})", 2
         while name in self.names():
             name, k = f"{gait.name} ({origin} {k})", k + 1
