@@ -235,18 +235,30 @@ def test_a_long_address_gets_414_and_junk_messages_are_logged_in_one_line(connec
 
 
 def test_compare_with_keeps_the_plots_in_the_plots_panel(connected):
-    """Switching a comparison on or off rebuilds the plots inside the right panel's Plots tab (they moved
-    to the bottom of the control panel, and "(none)" did not bring them back)."""
+    """Switching a comparison on or off shows the plots inside the right panel's Plots tab (they moved
+    to the bottom of the control panel, and "(none)" did not bring them back). Each set of plots is made
+    once and shown or hidden: no plot is removed (a removal that overtook the plot's creation left the
+    page updates for a plot it never had: "Tried to update non-existent component")."""
     app, ui, wire = connected
     ui.session.clock.playing = False
     other = ui.session.catalog.names()[0]
-    for value in (other, "(none)"):
+    start = time.perf_counter()
+    for value in (other, "(none)", other):
         t0 = time.perf_counter()
         wire.send({"type": "GuiUpdateMessage", "uuid": ui.compare._impl.uuid, "updates": {"value": value}})
-        _wait(lambda: len([m for _, w in wire.since(t0) for m in w if m["type"] == "GuiUplotMessage"]) >= 8)
-        made = [m for _, w in wire.since(t0) for m in w if m["type"] == "GuiUplotMessage"]
-        assert {m["container_uuid"] for m in made} == {ui.plots_tab._id}, value
-        assert (ui.session.compare_view is None) == (value == "(none)")
+        _wait(lambda: (ui.session.compare_view is None) == (value == "(none)")
+              and ui.plots._compare == (value != "(none)"))
+        shown = {h._impl.uuid for h in ui.plots._handles.values()}
+        _wait(lambda: shown <= {m["uuid"] for _, w in wire.since(t0) for m in w
+                                if m["type"] == "GuiUpdateMessage" and "data" in m["updates"]})
+        assert all(h.visible for h in ui.plots._handles.values()), value
+        hidden = [h for key, hs in ui.plots._sets.items() if key != ui.plots._compare for h in hs.values()]
+        assert not any(h.visible for h in hidden), value
+    made = [m for _, w in wire.since(start) for m in w if m["type"] == "GuiUplotMessage"]
+    assert len(made) == 8 and {m["container_uuid"] for m in made} == {ui.plots_tab._id}
+    uplots = {h._impl.uuid for hs in ui.plots._sets.values() for h in hs.values()}
+    removed = [m for _, w in wire.since(start) for m in w if m["type"] == "GuiRemoveMessage" and m["uuid"] in uplots]
+    assert removed == []
 
 
 def test_a_number_outside_the_slider_is_clamped_and_a_refused_one_reset(connected):

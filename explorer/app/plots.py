@@ -141,42 +141,56 @@ STEP_AXES = ({"label": "step (from 1)", "incrs": (1, 2, 5, 10)},
 
 class Plots:
     """The uPlot handles of one client, created in the GUI container ``container`` (the right panel's
-    *Plots* tab: a comparison switched on or off rebuilds them there, not wherever the GUI is adding)."""
+    *Plots* tab). A walk alone and a walk with a comparison need different series, so each has its own
+    set of handles, made once (the second when first needed) and shown or hidden: switching never
+    removes a handle, since removing one whose creation the client has not been sent yet would leave
+    the client updates for a component it never saw."""
 
     def __init__(self, gui: Any, view: WalkView, container: Any = None) -> None:
         self._gui = gui
         self._container = container
-        self._handles: dict[str, Any] = {}
+        self._sets: dict[bool, dict[str, Any]] = {False: self._build(view, None)}
         self._compare = False
         self.revision = 0
-        self._build(view, None)
 
-    def _build(self, view: WalkView, other: WalkView | None) -> None:
-        for h in self._handles.values():
-            h.remove()
-        self._compare = other is not None
+    @property
+    def _handles(self) -> dict[str, Any]:
+        """The handles on show."""
+        return self._sets[self._compare]
+
+    def _build(self, view: WalkView, other: WalkView | None) -> dict[str, Any]:
+        compare = other is not None
+        handles: dict[str, Any] = {}
         scales = {"x": {"time": False}, "cursor": {"auto": False, "range": [0.0, 1.0]}}
         with self._container if self._container is not None else contextlib.nullcontext():
             for spec in PLOTS:
-                self._handles[spec.key] = self._gui.add_uplot(
-                    plot_data(spec, view, 0, other), _series(spec.labels, self._compare, "t (s)"), title=spec.title,
+                handles[spec.key] = self._gui.add_uplot(
+                    plot_data(spec, view, 0, other), _series(spec.labels, compare, "t (s)"), title=spec.title,
                     scales=scales, axes=time_axes(spec), padding=PADDING, aspect=2.2)
-            self._handles["steps"] = self._gui.add_uplot(
+            handles["steps"] = self._gui.add_uplot(
                 step_data(view, other),
-                _series(("J_coup", "SCOT"), self._compare, "step", cursor=False, scales=("jc", "scot")),
+                _series(("J_coup", "SCOT"), compare, "step", cursor=False, scales=("jc", "scot")),
                 title="per step: J_coup (left axis) and SCOT (right axis)",
                 scales={"x": {"time": False}, "jc": {"auto": True}, "scot": {"auto": True}}, axes=STEP_AXES,
                 padding=(PADDING[0], 8, 0, 0), aspect=2.2)
+        return handles
 
     def update(self, view: WalkView, cursor: int, other: WalkView | None = None) -> None:
-        """New walk data (rebuilds the handles only when the comparison is switched on or off)."""
+        """New walk data; a comparison switched on or off shows the other set of handles."""
         self.revision += 1
-        if (other is not None) != self._compare:
-            self._build(view, other)
-            return
+        compare = other is not None
+        if compare not in self._sets:
+            self._sets[compare] = self._build(view, other)
+        handles = self._sets[compare]
         for spec in PLOTS:
-            self._handles[spec.key].data = plot_data(spec, view, cursor, other)
-        self._handles["steps"].data = step_data(view, other)
+            handles[spec.key].data = plot_data(spec, view, cursor, other)
+        handles["steps"].data = step_data(view, other)
+        if compare != self._compare:
+            for h in handles.values():
+                h.visible = True
+            for h in self._sets[self._compare].values():
+                h.visible = False
+            self._compare = compare
 
     def move_cursor(self, view: WalkView, cursor: int, other: WalkView | None = None) -> None:
         for spec in PLOTS:
