@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from utils import assert_close
+from utils import assert_close, boundary_probes
 
 from explorer.analysis.cli import study_main
 from explorer.analysis.correlation import _pearson
@@ -48,13 +48,8 @@ def test_fast_roa_boundaries_are_where_brute_force_changes(contexts, name):
         q2c = r.nominal_q2 + r.dq2_offsets
         dq2c = np.full(len(q2c), r.nominal_dq2)
         brute = _brute_oracle(ctx, q2c, dq2c)
-        js, dd = [], []
-        for j in range(len(q2c)):
-            for b, out in ((r.lower[j], -1), (r.upper[j], 1)):
-                if np.isfinite(b):
-                    js += [j, j]
-                    dd += [b - out * 2 * TOLERANCE, b + out * TOLERANCE * 2.01]
-        res = brute(np.array(js), np.array(dd))
+        js, dd = boundary_probes(r.lower, r.upper, TOLERANCE)
+        res = brute(js, dd)
         assert res.size, f"{name} {phase}%: empty region"
         assert np.all(res[0::2]), f"{name} {phase}%: a reported boundary start falls in the walker: {dd}"
         assert not np.any(res[1::2]), f"{name} {phase}%: a start outside the boundary converges in the walker"

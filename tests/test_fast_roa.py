@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from utils import boundary_probes
 
 from explorer.analysis import fast_roa
 from explorer.analysis.roa import (
@@ -41,14 +42,9 @@ def test_fast_boundaries_are_where_the_walker_changes_at_new_gaits(contexts, nam
         r = region_of_attraction(ctx.gait, phase, intervals=2, context=ctx)
         q2c = r.nominal_q2 + r.dq2_offsets
         brute = _brute_oracle(ctx, q2c, np.full(len(q2c), r.nominal_dq2))
-        js, dd = [], []
-        for j in range(len(q2c)):
-            for b, out in ((r.lower[j], -1), (r.upper[j], 1)):
-                if np.isfinite(b):
-                    js += [j, j]
-                    dd += [b - out * 2 * TOLERANCE, b + out * TOLERANCE * 2.01]
-        assert js, f"{name} {phase}%: empty region"
-        res = brute(np.array(js), np.array(dd))
+        js, dd = boundary_probes(r.lower, r.upper, TOLERANCE)
+        assert js.size, f"{name} {phase}%: empty region"
+        res = brute(js, dd)
         assert np.all(res[0::2]), f"{name} {phase}%: a start inside a fast boundary falls in the walker"
         assert not np.any(res[1::2]), f"{name} {phase}%: a start outside a fast boundary converges in the walker"
 

@@ -88,3 +88,16 @@ def evaluate_dag(exprs: list[Any], values: dict[Any, float]) -> np.ndarray:
         return memo[root]
 
     return np.array([ev(sp.sympify(e)) for e in exprs], dtype=float)
+
+
+def boundary_probes(lower: np.ndarray, upper: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Starts either side of every finite RoA boundary: column ``j`` and offset pairs (2 tolerances inside,
+    about 2 tolerances outside), inside first, for checking a fast boundary against the walker."""
+    js: list[int] = []
+    dd: list[float] = []
+    for j in range(len(lower)):
+        for b, out in ((lower[j], -1), (upper[j], 1)):
+            if np.isfinite(b):
+                js += [j, j]
+                dd += [b - out * 2 * tolerance, b + out * tolerance * 2.01]
+    return np.array(js), np.array(dd)
