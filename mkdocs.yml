@@ -17,6 +17,7 @@ theme:
 exclude_docs: |
   /*.py
   __pycache__/
+  *.sqlite
 
 hooks:
   - docs/hooks.py
@@ -87,6 +88,7 @@ nav:
       - Feasibility of the speeds: feasibility.md
       - Reproduction: reproduction.md
       - Coupling and robustness over the feasible grid: correlation.md
+      - "The full report: section IV at 0.40 m/s": reproduction/full/report.md
       - The quick report: reproduction/report.md
   - API reference:
       - derivations: api/derivations.md

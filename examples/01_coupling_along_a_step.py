@@ -1,6 +1,6 @@
 r"""The coupling along one step.
 
-Walk one step of the built-in SCOT-optimal gait (0.50 m/s) and follow the coupling
+Walk one step of the built-in SCOT-optimal gait (0.40 m/s) and follow the coupling
 $c(t) = s(t)\, w(t)\, B_3(q(t))$ along it, evaluated with the generated NumPy code of the model.
 Its integral over the step is $J_{\text{coup}}$, which the simulator also integrates inside the
 compiled step; the two agree. A figure of $s$, $w$, $B_3$ and $c$ is written to

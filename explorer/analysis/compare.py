@@ -19,6 +19,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from ..gait import Gait
 from .floquet import FloquetResult, floquet
 from .mass import MassResult
@@ -26,7 +28,7 @@ from .roa import PHASES, RoAResult, region_of_attraction, roa_context
 from .speed import SpeedResult
 from .terrain import TerrainResult
 
-__all__ = ["CompareResult", "compare_gaits", "SPEED_NOTE", "plot_compare"]
+__all__ = ["CompareResult", "compare_gaits", "SPEED_NOTE", "plot_compare", "plot_roa_overlay"]
 
 SPEED_NOTE = ("The paper compares gaits at 0.75 m/s, the mid-point of its speed range; under its Table II the model "
               "walks only from 0.25 to about 0.52 m/s (see `coupling-explorer feasibility`), so the built-in gaits "
@@ -119,6 +121,37 @@ def plot_compare(result: CompareResult, path: str) -> None:
     ax.set_ylabel("tightest RoA bound ddq2_off (rad/s)")
     ax.set_title("RoA margins of the built-in gaits (0.40 m/s, not 0.75: see the note)", fontsize=9)
     ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    save_figure(fig, path)
+    plt.close(fig)
+
+
+def plot_roa_overlay(results: Sequence[RoAResult], path: str) -> None:
+    """The regions of attraction of several gaits at one phase on one axis (the paper's RoA contour at q2+ when
+    the phase is 0 %): each gait's lower and upper boundary against ``dq2_off``, the region between them shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..files import save_figure
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    for r in results:
+        line, = ax.plot(r.dq2_offsets, r.lower, lw=1.3, label=f"{r.gait}: tightest {r.tightest_bound:+.4f} rad/s")
+        ax.plot(r.dq2_offsets, r.upper, lw=1.3, color=line.get_color())
+        ax.fill_between(r.dq2_offsets, r.lower, r.upper, color=line.get_color(), alpha=0.12)
+        if not np.any(np.isfinite(r.lower)):
+            line.set_label(f"{r.gait}: empty (the nominal start does not converge)")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.axvline(0, color="k", lw=0.5)
+    phases = sorted({r.phase for r in results})
+    ax.xaxis.set_major_locator(plt.MaxNLocator(5))
+    ax.set_xlabel("dq2_off (rad)")
+    ax.set_ylabel("ddq2_off (rad/s)")
+    ax.set_title(f"Region of attraction at phase {', '.join(f'{p:g}' for p in phases)} % "
+                 f"({results[0].method if results else ''} method)", fontsize=9)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)

@@ -198,7 +198,11 @@ def terrain_study(gaits: Sequence[Gait], *, sigmas_cm: Sequence[float] = DEFAULT
 
 
 def plot_terrain(result: TerrainResult, path: str) -> None:
-    """Mean steps before failure (log axis) with standard-deviation error bars, one line per gait."""
+    """Mean steps before failure (log axis) with bars of one standard deviation either side, one line per gait.
+
+    Steps before failure are spread about as widely as their mean, so mean - std is often at or below zero,
+    which a log axis cannot show: such a lower bar is clipped at the bottom of the axis and ends in a
+    downward triangle (the figure says so); the upper bar is always mean + std."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -208,19 +212,32 @@ def plot_terrain(result: TerrainResult, path: str) -> None:
 
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     names = list(dict.fromkeys(r.gait for r in result.rows))
+    means = np.array([r.mean_steps for r in result.rows], dtype=float)
+    positive = means[np.isfinite(means) & (means > 0)]
+    bottom = float(positive.min()) / 3 if len(positive) else 0.5
+    any_clipped = False
     for k, name in enumerate(names):
         rows = [r for r in result.rows if r.gait == name]
         x = np.array([r.sigma_cm for r in rows]) + (k - (len(names) - 1) / 2) * 0.002
-        m = np.array([r.mean_steps for r in rows])
+        m = np.maximum(np.array([r.mean_steps for r in rows]), bottom)
         s = np.array([r.std_steps for r in rows])
-        lo = np.minimum(s, m - 1e-3 * np.maximum(m, 1))  # keep the lower bar above zero on the log axis
-        ax.errorbar(x, np.maximum(m, 1e-1), yerr=[np.maximum(lo, 0), s], marker="o", capsize=3, label=name)
+        clipped = m - s <= bottom
+        lower = np.where(clipped, m - bottom, s)
+        line = ax.errorbar(x, m, yerr=[lower, s], marker="o", capsize=3, label=name)[0]
+        if np.any(clipped):
+            any_clipped = True
+            ax.plot(x[clipped], np.full(int(np.sum(clipped)), bottom), "v", color=line.get_color(), ms=5,
+                    clip_on=False)
     ax.axhline(result.steps, color="k", ls=":", lw=0.8, label=f"budget ({result.steps} steps)")
     ax.set_yscale("log")
+    ax.set_ylim(bottom, result.steps * 3)
     ax.set_xlabel("foothold noise sigma (cm)")
     ax.set_ylabel("steps before failure (mean +- std)")
     ax.set_title(f"Uneven terrain: {result.trials} terrains per level, seed {result.seed}", fontsize=9)
-    ax.legend(fontsize=7)
+    if any_clipped:
+        ax.text(0.02, 0.02, f"triangle: mean - std is below the axis ({bottom:.3g} steps),\n"
+                "the lower bar is clipped there", transform=ax.transAxes, fontsize=7, va="bottom")
+    ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)
