@@ -233,11 +233,11 @@ def test_reproduce_quick_writes_every_table_and_figure(tmp_path, monkeypatch):
     monkeypatch.setitem(report.SETTINGS, "quick", small)
     path = report.reproduce(tmp_path, quick=True, seed=5)
     text = path.read_text()
-    for section in ("Gaits and stability", "Reduced region of attraction", "Uneven terrain", "Speed regulation",
-                    "Model uncertainty", "Coupling-robustness correlation", "0.40 m/s"):
+    for section in ("Table III", "Table IV", "Table V", "Fig. 3", "Fig. 4", "Fig. 5", "Fig. 6", "Stability (Floquet)",
+                    "relaxed-torque-65", "Coupling-robustness correlation", "0.40 m/s", "published at 0.75 m/s"):
         assert section in text
-    for f in ("terrain.png", "speed.png", "mass.png", "roa_margins.png", "floquet.png", "terrain.csv", "mass.csv",
-              "roa.csv", "compare.json", "meta.json"):
+    for f in ("terrain.png", "speed.png", "mass.png", "roa_margins.png", "floquet.png", "roa-q2plus.png",
+              "terrain.csv", "mass.csv", "roa.csv", "compare.json", "meta.json"):
         assert (tmp_path / f).stat().st_size > 0, f
         assert f"({f})" in text or f.endswith((".csv", ".json"))
     assert json.loads((tmp_path / "meta.json").read_text())["seed"] == 5

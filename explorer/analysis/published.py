@@ -59,6 +59,10 @@ def _larger(a: float | None, b: float | None) -> bool:
     return a is not None and b is not None and a - b > RELATIVE * abs(b)
 
 
+def _pct(a: float | None, b: float | None) -> str:
+    return "-" if a is None or b is None or b == 0 else f"{100 * (a - b) / abs(b):+.1f} %"
+
+
 def _by_objective(rows: list[dict[str, Any]], key: str = "name") -> dict[str, dict[str, Any]]:
     return {o: r for r in rows if (o := objective_of(str(r[key]))) is not None}
 
@@ -78,10 +82,10 @@ def _table3_verdict(rows: list[dict[str, Any]], d: str = "step_length", t: str =
     checks = {"a longer step": _larger(m[d], s[d]), "a longer period": _larger(m[t], s[t]),
               "a higher SCOT": _larger(m[c], s[c])}
     failed = [k for k, ok in checks.items() if not ok]
-    nums = (f"D {_f(m[d], '.3f')} against {_f(s[d], '.3f')} m, T {_f(m[t], '.3f')} against {_f(s[t], '.3f')} s, "
-            f"SCOT {_f(m[c])} against {_f(s[c])}")
+    nums = (f"D {_f(m[d], '.3f')} against {_f(s[d], '.3f')} m ({_pct(m[d], s[d])}), T {_f(m[t], '.3f')} against "
+            f"{_f(s[t], '.3f')} s ({_pct(m[t], s[t])}), SCOT {_f(m[c])} against {_f(s[c])} ({_pct(m[c], s[c])})")
     if not failed:
-        return f"agrees: {nums} ({m[c] / s[c]:.1f}x)."
+        return f"agrees: {nums}."
     return f"does not agree (not {', not '.join(failed)}, by more than 1 %): {nums}."
 
 
@@ -114,6 +118,19 @@ def _fig3_verdict(results: list[dict[str, Any]]) -> str:
                 "coupling-minimising).")
     return (f"agrees at {sum(held)} of {len(levels)} noise levels; not at {', '.join(bad)} cm (mean steps "
             "coupling-maximising > SCOT > coupling-minimising does not hold there).")
+
+
+def _fig4_summary(rows: list[dict[str, Any]], nominal: dict[str, float]) -> str:
+    bias = [abs(r["mean_velocity"] - nominal[r["gait"]]) for r in rows
+            if r["mean_velocity"] is not None and r["gait"] in nominal]
+    spread = [r for r in rows if r["std_velocity"] is not None]
+    if not bias or not spread:
+        return "no step velocities to compare."
+    wide = max(spread, key=lambda r: r["std_velocity"])
+    fell = [f"{r['gait']} fell after {r['steps']} steps" for r in rows if r["fell"]]
+    return (f"every mean step velocity is within {1e3 * max(bias):.1f} mm/s of its gait's nominal speed; the widest "
+            f"spread is {wide['gait']}'s (std {1e3 * wide['std_velocity']:.1f} mm/s)"
+            + (f"; {', '.join(fell)}" if fell else "") + ".")
 
 
 def verdicts(cj: dict[str, Any], tj: dict[str, Any], sj: dict[str, Any]) -> dict[str, str]:
@@ -195,7 +212,7 @@ def paper_sections(cj: dict[str, Any], tj: dict[str, Any], sj: dict[str, Any], m
         bias = 1e3 * (mv - v0) if v0 is not None and mv is not None else None
         L.append(f"| {r['gait']} | {_f(v0)} | {_f(bias, '+.2f')} | "
                  f"{_f(None if r['std_velocity'] is None else 1e3 * r['std_velocity'], '.2f')} | {NOT_STATED} |")
-    L += _direction_lines("fig4", "see the table and the figure.")
+    L += _direction_lines("fig4", _fig4_summary(sj["results"], nominal))
     L += [f"![Step-velocity densities]({figs['speed']})", ""]
 
     L += ["## Fig. 5: region of attraction at q2+ (phase 0 %)", "",
@@ -205,7 +222,10 @@ def paper_sections(cj: dict[str, Any], tj: dict[str, Any], sj: dict[str, Any], m
         r0 = g["roa"][0]
         L.append(f"| {g['name']} | {_f(r0['tightest_lower'], '+.4f')} | {_f(r0['tightest_upper'], '+.4f')} | "
                  f"{_f(r0['area'], '.3e')} | {NOT_STATED} |")
-    L += _direction_lines("fig5", "the contours are in the figure (all three gaits at 0 %, one axis).")
+    areas = {g["name"]: g["roa"][0]["area"] for g in gaits}
+    rel = ", ".join(f"{n} {_pct(a, areas[ref])}" for n, a in areas.items() if n != ref)
+    L += _direction_lines("fig5", f"area relative to the reference at 0 %: {rel} (the three gaits' contours on one "
+                                  "axis below).")
     L += [f"![Region of attraction at phase 0 %]({figs['roa_q2plus']})", ""]
 
     changes = sorted({r["hip_mass_change"] for r in mj["results"]})
@@ -244,9 +264,10 @@ def relaxed_section(rj: dict[str, Any] | None) -> list[str]:
          "| closed loop |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for g in rj["gaits"]:
         cl = g["closed_loop"]
+        why = str(cl.get("message", "")).split(" Try ")[0]
         closed = (f"limit cycle: D {_f(cl['step_length'], '.3f')} m, T {_f(cl['step_period'], '.3f')} s, SCOT "
                   f"{_f(cl['scot'])}, largest multiplier {_f(cl['floquet_max'], '.3f')}" if cl["ok"]
-                  else f"no limit cycle ({cl['message']})")
+                  else f"no limit cycle ({why})")
         L.append(f"| {g['name']} | {g['preset']} | {_f(g['step_length'], '.3f')} | "
                  f"{published(g['name'], 'step_length')} | "
                  f"{_f(g['step_period'], '.3f')} | {NOT_STATED} | {_f(g['scot'])} | {published(g['name'], 'scot')} | "
