@@ -164,3 +164,19 @@ def test_shipped_rows_match_a_recomputation(gaits):
     assert int(np.sum(res.fell)) == row["falls"]
     _close(float(np.mean(steps)), row["mean_steps"], what="terrain mean")
     _close(float(np.std(steps)), row["std_steps"], what="terrain std")
+
+
+def test_a_failed_relaxed_solve_is_reported_and_stores_no_gait(tmp_path, monkeypatch):
+    import explorer.builtin
+    from explorer.analysis.published import relaxed_section
+    from explorer.analysis.report import relaxed_comparison
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("built-in gait scot-0.75-relaxed-torque-65 failed: Infeasible_Problem_Detected")
+
+    monkeypatch.setattr(explorer.builtin, "generate", fail)
+    rj = relaxed_comparison(tmp_path)
+    assert rj["gaits"] == [] and "Infeasible_Problem_Detected" in rj["error"] and rj["preset"] == RELAXED_PRESET
+    assert not (tmp_path / RELAXED_PRESET).exists()
+    text = "\n".join(relaxed_section(rj))
+    assert f"`{RELAXED_PRESET}` failed, so no gait is shown" in text and "| scot-" not in text

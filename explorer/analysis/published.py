@@ -255,6 +255,9 @@ def relaxed_section(rj: dict[str, Any] | None) -> list[str]:
         return ["## Table III at 0.75 m/s under the relaxed preset `relaxed-torque-65`", "",
                 "Not run with `--quick` (the three solves take a few minutes): the full report has it.", ""]
     p = rj["preset"]
+    if rj.get("error"):
+        return [f"## Table III at {rj['speed']:g} m/s under the relaxed preset `{p}`", "",
+                f"The solve under `{p}` failed, so no gait is shown: {rj['error']}", ""]
     pub = f"published at {PUB_SPEED} m/s"
     L = [f"## Table III at {rj['speed']:g} m/s under the relaxed preset `{p}`", "",
          f"`{p}`: {rj['description']} These gaits are **not** under Table II; every name carries the preset. "

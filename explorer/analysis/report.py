@@ -92,7 +92,13 @@ def relaxed_comparison(out: Path, *, preset: str = RELAXED_PRESET, speed: float 
     if progress:
         print(f"solving the three objectives at {speed:g} m/s under the relaxed preset {preset} (a few minutes)",
               file=sys.stderr, flush=True)
-    files = generate(speed, preset, hzd=False)
+    info = {"preset": preset, "speed": speed, "hzd": False, "directory": preset,
+            "description": f"every limit of Table II except the hip torque, {LIMITS[preset]['torque']:g} N m instead "
+                           f"of {LIMITS['spec']['torque']:g} N m."}
+    try:
+        files = generate(speed, preset, hzd=False)
+    except RuntimeError as exc:  # a failed solve is reported, never stored as a gait
+        return {**info, "error": str(exc), "gaits": []}
     sub = out / preset
     sub.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -100,9 +106,7 @@ def relaxed_comparison(out: Path, *, preset: str = RELAXED_PRESET, speed: float 
         atomic_write_text(sub / fname, text)
         g = parse_gait_text(text, source=fname)
         rows.append(_relaxed_row(g, preset))
-    return {"preset": preset, "speed": speed, "hzd": False, "directory": preset,
-            "description": f"every limit of Table II except the hip torque, {LIMITS[preset]['torque']:g} N m instead "
-                           f"of {LIMITS['spec']['torque']:g} N m.", "gaits": rows}
+    return {**info, "gaits": rows}
 
 
 def _relaxed_row(g: Gait, preset: str) -> dict[str, Any]:
