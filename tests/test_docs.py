@@ -31,6 +31,12 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     pytest.importorskip("material", reason="the docs extra is not installed: pip install -e '.[docs]'")
     if not (ROOT / "node_modules" / "katex" / "package.json").is_file():
         pytest.skip("KaTeX is not installed: npm install --no-save katex@0.16 (.ci/run does)")
+    built = os.environ.get("COUPLING_EXPLORER_DOCS_SITE")
+    if built:
+        # .ci/run has just built the site with the same strict command: check that build, not a second one
+        site_dir = Path(built)
+        assert (site_dir / "index.html").is_file(), f"COUPLING_EXPLORER_DOCS_SITE={built} holds no built site"
+        return site_dir
     out = tmp_path_factory.mktemp("site")
     env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
     proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(out)], cwd=ROOT,
