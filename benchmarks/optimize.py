@@ -37,9 +37,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from explorer.builtin import BUILTIN_OBJECTIVES, BUILTIN_SPEED  # noqa: E402
-from explorer.hzd_nlp import HZD_DEGREE  # noqa: E402
 from explorer.model import load_model  # noqa: E402
-from explorer.optimize import _guess_swing, _pack, _points, _times, optimize_gait, transcription  # noqa: E402
+from explorer.optimize import optimize_gait, transcription  # noqa: E402
+from explorer.optimize.guesses import guess_swing, initial_clearance_weights  # noqa: E402
+from explorer.optimize.hzd import HZD_DEGREE  # noqa: E402
+from explorer.optimize.transcription import pack  # noqa: E402
 
 
 def solve_only(symbolic: str, speed: float, repeats: int) -> tuple[float, float, int]:
@@ -48,10 +50,9 @@ def solve_only(symbolic: str, speed: float, repeats: int) -> tuple[float, float,
     tr = transcription("scot", "spec", False, symbolic)
     build = time.perf_counter() - t0
     p = load_model("two-link").parameters()
-    X0, U0 = _guess_swing(0.75, speed * 0.75, 1.0)
-    z0 = _pack(tr, 0.75, X0, U0, p)
-    W = np.zeros(_points())
-    W[_times() >= 0.6] = 1.0
+    X0, U0 = guess_swing(0.75, speed * 0.75, 1.0)
+    z0 = pack(tr, 0.75, X0, U0, p)
+    W = initial_clearance_weights()
     P = np.concatenate([p, [speed, 0.0], W])
     times = []
     iters = 0

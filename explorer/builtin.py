@@ -8,7 +8,7 @@ compares its gaits at the mid-point of its speed range, so these are compared at
 the feasible range, 0.40 m/s.
 
 The three gaits are the SCOT-optimal, coupling-maximising and coupling-minimising gaits there, with
-``D`` and ``T`` free, **HZD-consistent** (:mod:`explorer.hzd_nlp`: the virtual constraint is solved
+``D`` and ``T`` free, **HZD-consistent** (:mod:`explorer.optimize.hzd`: the virtual constraint is solved
 with the trajectory, so the closed loop walks the optimiser's gait). Each is warm-started from the
 solution of the same objective without the virtual constraint, whose fitted constraint the closed
 loop would not walk exactly.

@@ -195,14 +195,8 @@ def relaxed_peak_torque(speed: float, *, preset: str = "spec", params: dict[str,
     converges: the smallest peak found is kept).
     """
     from .model import load_model
-    from .optimize import _pack as pack
-    from .optimize import (
-        check_request,
-        initial_clearance_weights,
-        solve_checked,
-        swing_guesses,
-        transcription,
-    )
+    from .optimize import check_request, initial_clearance_weights, solve_checked, swing_guesses, transcription
+    from .optimize.transcription import pack
 
     check_request(speed, None, preset)
     lim = LIMITS[preset]

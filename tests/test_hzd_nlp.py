@@ -16,9 +16,9 @@ from explorer.builtin import BUILTIN_OBJECTIVES, BUILTIN_SPEED, relaxed_table
 from explorer.cli import main
 from explorer.gait import builtin_gaits, load_gait
 from explorer.hzd import impact_invariant_constraint
-from explorer.hzd_nlp import HZD_DEGREE, hzd_violations
 from explorer.model import load_model
 from explorer.optimize import optimize_gait
+from explorer.optimize.hzd import HZD_DEGREE, hzd_violations
 
 BUILTIN = builtin_gaits()
 

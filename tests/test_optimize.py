@@ -22,10 +22,10 @@ from explorer.optimize import (
     LIMITS,
     QUAD,
     InfeasibleRequest,
-    _basis,
     check_request,
     optimize_gait,
 )
+from explorer.optimize.collocation import basis
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +60,7 @@ def test_dynamics_hold_between_collocation_points(solved):
         idx = [k * DEGREE + j for j in range(DEGREE + 1)]
 
         def rhs(t, x, idx=idx):
-            u = _basis(np.array([t / h]))[0] @ U[idx]
+            u = basis(np.array([t / h]))[0] @ U[idx]
             return np.concatenate([x[2:], tl.forward_dynamics(x[:2], x[2:], np.array([u]), p)])
 
         sol = solve_ivp(rhs, (0.0, h), X[:, idx[0]], method="DOP853", rtol=1e-12, atol=1e-12)

@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from .gait import Gait
+from ..gait import Gait
 
 __all__ = ["OptimizeResult"]
 

@@ -3,7 +3,7 @@
 A virtual constraint fitted to an optimised trajectory after the solve
 (:func:`explorer.hzd.fit_virtual_constraint`) does not make the HZD controller walk that
 trajectory exactly: fit errors of several 1e-2 rad, closed-loop SCOT off by up to 10 %. With
-``hzd=True`` (:func:`explorer.optimize.optimize_gait`) the constraint is solved for together with
+``hzd=True`` (:func:`explorer.optimize.driver.optimize_gait`) the constraint is solved for together with
 the trajectory, so the closed loop walks the optimiser's gait:
 
 - decision variables: the Bezier coefficients ``alpha_0 .. alpha_M`` of ``q1d(tau)`` (degree
@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .hzd import Bezier, VirtualConstraint, bernstein_basis
+from ..hzd import Bezier, VirtualConstraint, bernstein_basis
 
 __all__ = ["HZD_DEGREE", "PHASE_MARGIN", "add_hzd_constraints", "alpha_guess", "hzd_violations", "hzd_constraint",
            "HZD_SMOOTHING", "constraint_roughness",
