@@ -27,92 +27,25 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
 
-from .files import FIGURE_FORMATS, InputFileError, OutputError, check_output_dir, check_output_file
+from .cli_support import Parser as _Parser
+from .cli_support import UsageError, check_seed, number_list, print_json
+from .cli_support import check_figure as _figure
+from .cli_support import finite_option as _finite_option
+from .cli_support import param_list as _params
+from .files import InputFileError, OutputError, check_output_dir, check_output_file
 from .gait import GaitError
-from .jsonio import JSONInputError, dumps_strict
+from .jsonio import JSONInputError
 from .model import MODEL_NAMES, ModelError, load_model
+from .optimize.objectives import objective_help
 
 __all__ = ["main", "UsageError", "EXIT_CODES", "number_list", "check_seed", "print_json"]
 
 LANGS = ("numpy", "c", "casadi", "octave")
 FORMATS = ("latex", "markdown", "json")
-MAX_LIST_VALUES = 10_000  # START:STOP:STEP lists (speeds, noise levels, mass changes)
 EXIT_CODES = ("exit status: 0 done (a simulated fall is a result); 1 the computation failed (the solver found no "
               "gait, no limit cycle) or an internal error; 2 bad input, refused with a one-line message before "
               "any computation")
-
-
-class UsageError(Exception):
-    """Bad command-line input (exit status 2)."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        raise UsageError(f"{self.prog}: {message} (see --help)")
-
-
-def _params(items: Sequence[str] | None, option: str = "--param") -> dict[str, float]:
-    out: dict[str, float] = {}
-    for item in items or ():
-        name, sep, value = item.partition("=")
-        if not sep or not name:
-            raise UsageError(f"{option} expects NAME=VALUE, got {item!r}")
-        try:
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise UsageError(f"{option} {name}: {value!r} is not a number") from None
-        if not math.isfinite(out[name.strip()]):
-            raise UsageError(f"{option} {name}: {value!r} is not a finite number")
-    return out
-
-
-def print_json(obj: object) -> None:
-    """Print one strict JSON object (non-finite numbers as ``null``)."""
-    print(dumps_strict(obj))
-
-
-def number_list(text: str, option: str, *, limit: int = MAX_LIST_VALUES) -> list[float]:
-    """``START:STOP:STEP`` (inclusive, STEP > 0, STOP >= START) or a comma list of finite numbers; at most
-    ``limit`` values, counted before any is made."""
-    try:
-        if ":" in text:
-            a, b, c = (float(x) for x in text.split(":"))
-            if not (c > 0 and b >= a and all(map(math.isfinite, (a, b, c)))):
-                raise ValueError
-            count = math.floor((b - a) / c + 1e-9) + 1
-            if count > limit:
-                raise UsageError(f"{option} {text}: {count:,} values, more than the limit of {limit:,}; use a larger "
-                                 "STEP")
-            return [round(a + i * c, 10) for i in range(count)]
-        vals = [float(x) for x in text.split(",")]
-        if not vals or not all(math.isfinite(v) for v in vals):
-            raise ValueError
-        if len(vals) > limit:
-            raise UsageError(f"{option}: {len(vals):,} values, more than the limit of {limit:,}")
-        return vals
-    except ValueError:
-        raise UsageError(f"{option} expects START:STOP:STEP (STEP > 0, STOP >= START) or a comma list of finite "
-                         f"numbers, got {text!r}") from None
-
-
-def check_seed(seed: int | None, option: str = "--seed") -> int | None:
-    if seed is not None and seed < 0:
-        raise UsageError(f"{option} must be a whole number >= 0, got {seed}")
-    return seed
-
-
-def _finite_option(value: float | None, option: str, *, positive: bool = False, unit: str = "") -> None:
-    if value is None:
-        return
-    if not math.isfinite(value) or (positive and not value > 0):
-        raise UsageError(f"{option} must be a {'positive' if positive else 'finite'} number{unit}, got {value}")
-
-
-def _figure(path: Path | str | None, option: str = "--plot") -> None:
-    if path is not None:
-        check_output_file(path, option, formats=FIGURE_FORMATS)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -141,8 +74,7 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter")
     w.add_argument("--json", action="store_true", help="print one JSON object")
     o = sub.add_parser("optimize", help="optimise one gait by direct collocation (CasADi + IPOPT)")
-    o.add_argument("--objective", default="scot", help="scot, torque2, max-coupling, min-coupling, max-abs-coupling, "
-                   "min-abs-coupling or min-peak-torque (feasibility: the smallest torque bound admitting a gait)")
+    o.add_argument("--objective", default="scot", help=f"one of {objective_help()} (default: scot)")
     o.add_argument("--speed", type=float, required=True, help="walking speed v = D / T in m/s")
     o.add_argument("--step-length", type=float, help="fix the step length D in m (default: D and T free)")
     o.add_argument("--preset", default="spec", help="constraint preset: spec (Table II) or a named relaxed one")
@@ -456,8 +388,7 @@ def _study_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
                         description="Solve every grid point with 0.50 <= T = D/v <= 1.20 s, warm-started from "
                         "solved neighbours, into a SQLite result store. Re-running the same command resumes "
                         "where it stopped (Ctrl-C or kill -9).")
-    g.add_argument("--objective", required=True,
-                   help="an objective of `coupling-explorer optimize`, e.g. scot, torque2, max-coupling")
+    g.add_argument("--objective", required=True, help=f"one of {objective_help()}")
     g.add_argument("--preset", default="spec", help="constraint preset: spec (Table II) or a named relaxed one")
     g.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter")
     g.add_argument("--dv", type=float, default=0.005, help="speed spacing in m/s (default 0.005)")

@@ -252,3 +252,89 @@ def test_gait_names_say_what_was_solved():
     r = optimize_gait(speed=0.5, step_length=0.32, screen=True)
     assert r.success and r.gait.name == "scot-0.5-0.32"
     assert optimize_gait(speed=0.5, objective="torque2", name="mine").gait.name == "mine"
+
+
+def _perturbations(T, X, U, D, p):
+    """One way past each constraint of the table: ``name -> (T, X, U, v, D_fixed, W, limits)`` changes."""
+    lim = LIMITS["spec"]
+    end_reversed = X.copy()
+    end_reversed[2:, -1] *= -1.0  # the pre-impact velocities reversed: the trailing foot is driven down
+    dug_in = X.copy()
+    dug_in[1, -2] += 0.02  # the last point but one: the swing foot below the ground
+    assert tl.swing_foot(dug_in[:2, -2], dug_in[2:, -2], p)[2][0] < 0
+    stopped = X.copy()
+    stopped[2:, -1] = 0.0  # no velocity at the impact: neither descending nor an impulse
+    return {
+        "q-bounds": {"X": _set(X, (1, 40), lim["q_max"] + 0.05)},
+        "dq2-positive": {"X": _set(X, (3, 40), -0.5)},
+        "torque": {"U": _set(U, 40, lim["torque"] + 5.0)},
+        "friction": {"limits": {**lim, "friction": 1e-3}},
+        "normal-force": {"limits": {**lim, "fn_min": 1e3}},
+        "swing-speed": {"limits": {**lim, "swing_speed": 1e-4}},
+        "swing-clearance": {"X": dug_in},
+        "torque-slew": {"limits": {**lim, "slew": 1.0}},
+        "heel-strike": {"X": _set(X, (1, -1), X[1, -1] + 0.01)},
+        "descending": {"X": stopped},
+        "impact-impulse": {"X": stopped},
+        "trailing-foot-lifts": {"X": end_reversed},
+        "periodicity": {"X": _set(X, (0, 0), X[0, 0] + 0.01)},
+        "step-length": {"limits": {**lim, "D_max": D - 0.02}},
+        "step-period": {"limits": {**lim, "T_max": T - 0.02}},
+        "speed": {"v": 0.6},
+        "fixed-step-length": {"D_fixed": D + 0.05},
+    }
+
+
+def _set(a, where, value):
+    out = np.array(a, dtype=float)
+    out[where] = value
+    return out
+
+
+def test_constraint_table_recheck_names_each_violated_bound(solved):
+    """Each constraint of the one table, pushed past its bound on a solved gait, is named by the NumPy
+    re-check and by the NLP's own rows (two code paths over the same table); the solution itself passes both."""
+    from explorer.optimize import CONSTRAINT_TABLE
+    from explorer.optimize.guesses import initial_clearance_weights
+    from explorer.optimize.transcription import check_solution, nlp_violations, pack, transcription
+
+    T, X, U = _collocation(solved)
+    p = solved.gait.p
+    D = solved.step_length
+    tr = transcription("scot", "spec", True)
+    W = initial_clearance_weights()
+    cases = _perturbations(T, X, U, D, p)
+    assert set(cases) == {c.name for c in CONSTRAINT_TABLE}, "every constraint of the table has a case here"
+
+    def both(T_, X_, U_, v, D_fixed, limits=None):
+        _d, viol, _a = check_solution(tr, T_, X_, U_, p, v, D_fixed, W, limits=limits)
+        P = np.concatenate([p, [v, D_fixed], W])
+        return viol, nlp_violations(tr, pack(tr, T_, X_, U_, p), P)
+
+    viol, nlp = both(T, X, U, 0.5, D)
+    assert max(viol.values()) < 1e-6 and max(nlp.values()) < 1e-6, (viol, nlp)
+    assert set(viol) == set(nlp) - {"dynamics", "slack"} == set(cases)  # the collocation and slack rows aside
+    for name, change in cases.items():
+        args = {"T": T, "X": X, "U": U, "v": 0.5, "D_fixed": D, **change}
+        limits = args.pop("limits", None)
+        viol, nlp = both(args["T"], args["X"], args["U"], args["v"], args["D_fixed"], limits)
+        assert viol[name] > 1e-4, f"the re-check does not name {name}: {viol}"
+        if limits is None:  # the NLP was built with the preset's limits: its rows see the moved solution
+            assert nlp[name] > 1e-4, f"the NLP's rows do not name {name}: {nlp}"
+
+
+def test_objective_registry_serves_the_command_lines_and_the_grid(capsys):
+    from explorer.optimize import OBJECTIVE_REGISTRY, OBJECTIVES
+    from explorer.study.run import StudyError, check_default_solver
+
+    assert OBJECTIVES == tuple(OBJECTIVE_REGISTRY)
+    for argv in (["optimize", "--help"], ["study", "grid", "--help"]):
+        with pytest.raises(SystemExit):
+            main(argv)
+        text = "".join(capsys.readouterr().out.split())  # argparse wraps lines, also at hyphens
+        for o in OBJECTIVE_REGISTRY.values():
+            assert "".join(f"{o.name} ({o.description})".split()) in text, (argv, o.name)
+    with pytest.raises(StudyError, match="unknown objective 'fastest'.*min-impact-loss"):
+        check_default_solver("fastest", "spec")
+    assert main(["optimize", "--objective", "fastest", "--speed", "0.5"]) == 2
+    assert "known: " + ", ".join(OBJECTIVES) in capsys.readouterr().err

@@ -12,7 +12,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from ..cli import UsageError, _figure, _Parser, check_seed, number_list, print_json
+from ..cli_support import Parser as _Parser
+from ..cli_support import UsageError, check_seed, number_list, print_json
+from ..cli_support import check_figure as _figure
 from ..files import check_output_dir, check_output_file
 from ..gait import Gait, GaitError, builtin_gaits, load_gait
 

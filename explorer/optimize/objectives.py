@@ -83,5 +83,5 @@ def objective(name: str) -> Objective:
 
 
 def objective_help() -> str:
-    """``name (what it integrates)`` for every objective, for a command line's help."""
-    return "; ".join(f"{o.name}: {o.description}" for o in OBJECTIVE_REGISTRY.values())
+    """``name (description)`` for every objective, for a command line's help."""
+    return ", ".join(f"{o.name} ({o.description})" for o in OBJECTIVE_REGISTRY.values())

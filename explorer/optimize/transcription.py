@@ -31,7 +31,7 @@ from .hzd import add_hzd_constraints, alpha_guess, constraint_roughness, hzd_vio
 from .objectives import Objective, Slack, objective
 from .presets import LIMITS
 
-__all__ = ["Transcription", "transcription", "pack", "unpack", "alpha", "check_solution"]
+__all__ = ["Transcription", "transcription", "pack", "unpack", "alpha", "check_solution", "nlp_violations"]
 
 Array = NDArray[np.float64]
 
@@ -58,6 +58,7 @@ class Transcription:
     build_time_s: float
     iterations: IterationCallback | None = None  # the iteration callback, where the solver was built with one
     hzd: int = 0  # Bezier degree of the virtual constraint inside the NLP (:mod:`.hzd`); 0: not HZD-consistent
+    z_names: tuple[str, ...] = ()  # per decision variable: the constraint its bounds are ("" if none)
 
     @property
     def spec(self) -> Objective:
@@ -191,17 +192,19 @@ def transcription(objective_name: str, preset: str = "spec", fixed_length: bool 
     solver = ca.nlpsol("gait_" + obj.name.replace("-", "_") + ("_hzd" if hzd else ""), "ipopt", nlp, opts)
     n_z = int(z.numel())
     index = {"T": 0, "X": 1, "U": 1 + 4 * npt, "S": 1 + 5 * npt, "A": n_z - int(A.numel()), "npt": npt}
-    lbz, ubz = _variable_bounds(obj, lim, n_z, index)
+    lbz, ubz, z_names = _variable_bounds(obj, lim, n_z, index)
     return Transcription(obj.name, preset, fixed_length, solver, n_z, lbz, ubz, lbg_full, ubg_full, index,
-                         g_names, time.perf_counter() - t0, iterations, hzd)
+                         g_names, time.perf_counter() - t0, iterations, hzd, tuple(z_names))
 
 
-def _variable_bounds(obj: Objective, lim: Mapping[str, float], n_z: int, index: dict[str, Any]) -> tuple[Array, Array]:
-    """The decision variables' bounds: the table's variable bounds, the slacks' signs, and the peak-torque
-    problem's wide torque box (its torque bound is the objective, not a constraint)."""
+def _variable_bounds(obj: Objective, lim: Mapping[str, float], n_z: int,
+                     index: dict[str, Any]) -> tuple[Array, Array, list[str]]:
+    """The decision variables' bounds and the constraint each bound is: the table's variable bounds, the
+    slacks' signs, and the peak-torque problem's wide torque box (its torque bound is the objective)."""
     npt = index["npt"]
     lbz = np.full(n_z, -np.inf)
     ubz = np.full(n_z, np.inf)
+    names = [""] * n_z
     if obj.slack is not Slack.NONE:
         lbz[index["S"]:index["A"]] = 0.0
     lbz[index["U"]:index["S"]], ubz[index["U"]:index["S"]] = -1e3, 1e3  # replaced where the torque bound applies
@@ -211,14 +214,29 @@ def _variable_bounds(obj: Objective, lim: Mapping[str, float], n_z: int, index: 
             continue
         lo, hi = b.lo(lim), b.hi(lim)
         if b.block == "T":
-            lbz[0], ubz[0] = lo, hi
+            where = [0]
         elif b.block == "U":
-            lbz[index["U"]:index["S"]], ubz[index["U"]:index["S"]] = lo, hi
-        else:
-            for comp in b.components:  # ca.vec is column-major: point by point
-                lbz[1 + comp:1 + 4 * npt:4] = lo
-                ubz[1 + comp:1 + 4 * npt:4] = hi
-    return lbz, ubz
+            where = list(range(index["U"], index["S"]))
+        else:  # ca.vec is column-major: point by point
+            where = [1 + 4 * i + comp for comp in b.components for i in range(npt)]
+        lbz[where], ubz[where] = lo, hi
+        for j in where:
+            names[j] = c.name
+    return lbz, ubz, names
+
+
+def nlp_violations(tr: Transcription, z: Array, P: Array) -> dict[str, float]:
+    """The NLP's own view of a point ``z`` (parameters ``P``): per constraint name, the largest amount by
+    which its rows (``g`` against ``lbg, ubg``) or its variable bounds are exceeded, unscaled. A second
+    code path beside :func:`check_solution`, which re-evaluates the same table in NumPy."""
+    g = np.array(tr.solver.get_function("nlp_g")(z, P)).ravel()
+    out: dict[str, float] = {}
+    for names, val, lo, hi in ((tr.g_names, g, tr.lbg, tr.ubg), (tr.z_names, z, tr.lbz, tr.ubz)):
+        excess = np.maximum(np.maximum(lo - val, val - hi), 0.0)
+        for name, e in zip(names, excess):
+            if name:
+                out[name] = max(out.get(name, 0.0), float(e))
+    return out
 
 
 # --------------------------------------------------------------------------------------------------

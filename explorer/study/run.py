@@ -277,7 +277,7 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
         solve = default_solve
         if screen_fn is None:
             screen_fn = screen_module.default_speed_screen
-    if not speed_screen or objective == "min-peak-torque":  # that objective has no torque limit to screen by
+    if not speed_screen or not _torque_limited(objective):  # no torque limit to screen by
         screen_fn = None
     be: Backend = backend if backend is not None else SerialBackend()
     t0 = time.perf_counter()
@@ -440,6 +440,13 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
     counts()
     report.elapsed_s = time.perf_counter() - t0
     return report
+
+
+def _torque_limited(objective: str) -> bool:
+    from ..optimize.objectives import OBJECTIVE_REGISTRY
+
+    known = OBJECTIVE_REGISTRY.get(objective)
+    return known is None or known.torque_limited  # an injected solver's own objective: screened if asked
 
 
 def _preset_limits(preset: str) -> Mapping[str, float]:
