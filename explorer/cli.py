@@ -38,6 +38,7 @@ from .gait import GaitError
 from .jsonio import JSONInputError
 from .model import MODEL_NAMES, ModelError, load_model
 from .optimize.objectives import objective_help
+from .study.grid import SPEED_RANGES
 
 __all__ = ["main", "UsageError", "EXIT_CODES", "number_list", "check_seed", "print_json"]
 
@@ -393,7 +394,10 @@ def _study_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     g.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter")
     g.add_argument("--dv", type=float, default=0.005, help="speed spacing in m/s (default 0.005)")
     g.add_argument("--dD", type=float, default=0.01, help="step-length spacing in m (default 0.01)")
-    g.add_argument("--speed-range", default="0.5:1.0", metavar="LO:HI", help="speeds in m/s (default 0.5:1.0)")
+    g.add_argument("--speed-range", default="paper", metavar="LO:HI",
+                   help="speeds in m/s, or a named range: " + ", ".join(f"{k} = {lo:g}:{hi:g}" for k, (lo, hi) in
+                                                                     SPEED_RANGES.items())
+                   + " (default: paper, the published grid; feasible: where the model has gaits under Table II)")
     g.add_argument("--length-range", default="0.3:0.95", metavar="LO:HI",
                    help="step lengths in m (default 0.3:0.95)")
     g.add_argument("--store", type=Path, required=True,
@@ -403,6 +407,9 @@ def _study_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     where.add_argument("--cluster", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
     g.add_argument("--limit", type=int, metavar="K", help="solve at most K gaits in this run")
     g.add_argument("--retry-failed", action="store_true", help="solve again the points whose attempt failed")
+    g.add_argument("--hzd-consistent", action="store_true",
+                   help="solve every point with the virtual constraint in the NLP, so that the closed loop walks "
+                        "the stored gaits (slower per point; a store holds one mode)")
     g.add_argument("--no-speed-screen", action="store_true",
                    help="solve every point, without first ruling out whole speeds by the relaxed (D free) "
                         "min-peak-torque problem")
@@ -421,7 +428,8 @@ def _range(text: str, option: str) -> tuple[float, float]:
             raise ValueError
         return float(lo), float(hi)
     except ValueError:
-        raise UsageError(f"{option} expects LO:HI in numbers, e.g. 0.5:1.0, got {text!r}") from None
+        named = "" if option != "--speed-range" else ", or one of " + ", ".join(SPEED_RANGES)
+        raise UsageError(f"{option} expects LO:HI in numbers, e.g. 0.5:1.0{named}, got {text!r}") from None
 
 
 def _study(args: argparse.Namespace) -> int:
@@ -447,7 +455,8 @@ def _study_grid(args: argparse.Namespace) -> int:
     from .study.run import check_default_solver, resolve_params, run_grid
     from .study.store import ResultStore
 
-    v_lo, v_hi = _range(args.speed_range, "--speed-range")
+    named = SPEED_RANGES.get(args.speed_range)
+    v_lo, v_hi = named if named is not None else _range(args.speed_range, "--speed-range")
     d_lo, d_hi = _range(args.length_range, "--length-range")
     try:
         grid = GridSpec(v_min=v_lo, v_max=v_hi, dv=args.dv, d_min=d_lo, d_max=d_hi, dD=args.dD)
@@ -468,6 +477,11 @@ def _study_grid(args: argparse.Namespace) -> int:
     backend = make_backend(workers=args.workers, cluster=args.cluster)
     try:
         store = ResultStore.open(args.store)
+        try:
+            store.check_mode(args.hzd_consistent)  # before any solve: a store holds one optimisation mode
+        except BaseException:
+            store.close()
+            raise
     except BaseException:
         backend.close(cancel=True)
         raise
@@ -475,15 +489,17 @@ def _study_grid(args: argparse.Namespace) -> int:
         try:
             report = run_grid(grid, store, objective=args.objective, preset=args.preset, params=params,
                               backend=backend, limit=args.limit, retry_failed=args.retry_failed,
-                              progress=not args.quiet, speed_screen=not args.no_speed_screen)
+                              progress=not args.quiet, speed_screen=not args.no_speed_screen,
+                              hzd=args.hzd_consistent)
         except KeyboardInterrupt:  # outside the solve loop (start-up); the store is consistent
             print(f"coupling-explorer: interrupted; {resume}", file=sys.stderr)
             return 130
     if args.json:
         print_json(report.to_json())
     screened = f" ({report.screened} of them by the speed screen)" if report.screened else ""
-    line = (f"{report.solved} solved and {report.failed} failed{screened} of {report.grid_size} grid points stored "
-            f"in {args.store} ({report.run_solved} solved, {report.run_failed} failed, {report.run_screened} "
+    mode = " HZD-consistent" if report.hzd_consistent else ""
+    line = (f"{report.solved}{mode} solved and {report.failed} failed{screened} of {report.grid_size} grid points "
+            f"stored in {args.store} ({report.run_solved} solved, {report.run_failed} failed, {report.run_screened} "
             f"screened out in this run, {report.elapsed_s:.1f} s); {report.left} left")
     if report.interrupted:
         print(f"coupling-explorer: interrupted: {line}; {resume}", file=sys.stderr)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import os
@@ -11,7 +12,6 @@ import sqlite3
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -21,12 +21,13 @@ import pytest
 
 from explorer.cli import main
 from explorer.gait import Gait
+from explorer.optimize import OptimizeResult
 from explorer.study import (
     DEFAULT_GRID_SIZE,
     GridError,
+    GridRecord,
     GridSpec,
     GridTask,
-    Outcome,
     ResultStore,
     ScreenRecord,
     ScreenTask,
@@ -48,28 +49,12 @@ def _default_params() -> dict[str, float]:
     return {k: float(v) for k, v in zip(m.parameter_names, m.parameters())}
 
 
-@dataclass(frozen=True)
-class FakeResult:
-    success: bool
-    status: str
-    message: str
-    gait: Gait | None
-    iterations: int
-    solve_time_s: float
-    max_defect: float
-    speed: float
-    step_length: float
-    step_period: float
-    scot: float
-    j_coup: float
-    guess: str
-    violations: dict[str, float] = field(default_factory=dict)
-    active: list[str] = field(default_factory=list)
-
-    def to_json(self) -> dict[str, Any]:
-        return {"success": self.success, "status": self.status, "message": self.message,
-                "iterations": self.iterations, "speed": self.speed, "step_length": self.step_length,
-                "step_period": self.step_period, "scot": self.scot, "j_coup": self.j_coup, "guess": self.guess}
+def FakeResult(success: bool, status: str, message: str, gait: Gait | None, iterations: int, solve_time_s: float,
+               max_defect: float, speed: float, step_length: float, step_period: float, scot: float, j_coup: float,
+               guess: str) -> OptimizeResult:
+    """The optimiser's own record, with the fake's figures."""
+    return OptimizeResult(success, status, message, gait, iterations, solve_time_s, max_defect, {}, [], speed,
+                          step_length, step_period, scot, j_coup, guess)
 
 
 def fake_fails(iv: int, iD: int) -> bool:
@@ -90,7 +75,7 @@ def fake_solve(task: GridTask) -> FakeResult:
     traj = {"t": t, "q1": 0.2 - 0.4 * t / T, "q2": -0.3 + 0.6 * t / T, "dq1": -0.4 / T + 0 * t,
             "dq2": 0.6 / T + 0 * t, "u": np.sin(t)}
     gait = Gait(f"fake-{task.iv}-{task.iD}", "two-link", _default_params(), {"name": task.objective},
-                {"preset": task.preset}, {"success": True, "status": "Solve_Succeeded"}, traj,
+                {"preset": task.preset}, {"success": True, "status": "Solve_Succeeded", "hzd_consistent": task.hzd}, traj,
                 (0.2, 0.1, -0.1, -0.2), -0.3, 0.3, 0.0,
                 {"step_length": D, "step_period": T, "speed": v, "scot": scot, "j_coup": j_coup})
     return FakeResult(True, "Solve_Succeeded", "fake: solved", gait, 10 + task.iD % 7, 0.001, 1e-9,
@@ -124,7 +109,8 @@ def _key(store: ResultStore, grid: GridSpec = SMALL, objective: str = "scot") ->
 
 def _figures(store: ResultStore, key: StudyKey) -> dict[tuple[int, int], tuple[Any, ...]]:
     """What a result is, without the timing and the warm start that depend on scheduling."""
-    return {(r.iv, r.iD): (r.ok, r.status, r.speed, r.step_length, r.step_period, r.scot, r.j_coup, r.iterations)
+    return {(r.iv, r.iD): (r.ok, r.result.status, *(None if math.isnan(x) else x for x in (
+        r.result.speed, r.result.step_length, r.result.step_period, r.result.scot, r.result.j_coup)), r.result.iterations)
             for r in store.results(key)}
 
 
@@ -257,8 +243,8 @@ def test_store_round_trip_and_failed_attempts_are_never_gaits(tmp_path):
         assert {(iv, iD) for iv, iD, _ in store.gaits(key)} == {(p.iv, p.iD) for p in points
                                                                   if not fake_fails(p.iv, p.iD)}
         failed = store.results(key, ok=False)
-        assert {r.status for r in failed} == {"Infeasible_Problem_Detected"}
-        assert all(r.scot is None and r.message == "fake: infeasible" for r in failed)
+        assert {r.result.status for r in failed} == {"Infeasible_Problem_Detected"}
+        assert all(math.isnan(r.result.scot) and r.result.message == "fake: infeasible" for r in failed)
         # warm starts come from points stored before, at a lattice neighbour
         rows = {(r.iv, r.iD): r for r in store.results(key)}
         order = [(p.iv, p.iD) for p in points]
@@ -284,17 +270,17 @@ def test_outcomes_guard_against_bad_solver_results():
     task = GridTask("scot", "spec", (), p.iv, p.iD, p.speed, p.step_length)
     good = fake_solve(task)
     assert outcome_from_result(task, good).ok
-    moved = FakeResult(**{**good.__dict__, "step_length": p.step_length + 0.01})
-    assert outcome_from_result(task, moved).status == "wrong-point"
-    no_gait = FakeResult(**{**good.__dict__, "gait": None})
-    assert outcome_from_result(task, no_gait).status == "no-gait"
-    bad_gait = FakeResult(**{**good.__dict__, "gait": Gait(**{**good.gait.__dict__, "model": "nope"})})
+    moved = dataclasses.replace(good, step_length=p.step_length + 0.01)
+    assert outcome_from_result(task, moved).result.status == "wrong-point"
+    no_gait = dataclasses.replace(good, gait=None)
+    assert outcome_from_result(task, no_gait).result.status == "no-gait"
+    bad_gait = dataclasses.replace(good, gait=Gait(**{**good.gait.__dict__, "model": "nope"}))
     bad = outcome_from_result(task, bad_gait)
-    assert (bad.ok, bad.status, bad.gait_json) == (False, "invalid-gait", None)
+    assert (bad.ok, bad.result.status, bad.gait_json) == (False, "invalid-gait", None)
     crashed = run_task(_raising_solve, task)
-    assert (crashed.ok, crashed.status) == (False, "error") and "boom" in crashed.message
+    assert (crashed.ok, crashed.result.status) == (False, "error") and "boom" in crashed.result.message
     with pytest.raises(ValueError):
-        Outcome(iv=1, iD=1, ok=False, status="x", message="", speed=1.0, step_length=1.0, gait_json="{}")
+        GridRecord(1, 1, OptimizeResult.not_solved("x", "", 1.0, 1.0, "scot", "spec"), gait_json="{}")
 
 
 def _raising_solve(task: GridTask) -> FakeResult:
@@ -336,10 +322,10 @@ def test_csv_export_holds_every_row(tmp_path):
     assert len(table) == len(rows) == len(SMALL)
     for line in table:
         r = rows[(int(line["iv"]), int(line["iD"]))]
-        assert int(line["ok"]) == r.ok and line["status"] == r.status and line["params_fp"] == key.params_fp
-        assert float(line["speed"]) == r.speed and float(line["step_length"]) == r.step_length
+        assert int(line["ok"]) == r.ok and line["status"] == r.result.status and line["params_fp"] == key.params_fp
+        assert float(line["speed"]) == r.result.speed and float(line["step_length"]) == r.result.step_length
         if r.ok:
-            assert float(line["scot"]) == r.scot and float(line["j_coup"]) == r.j_coup
+            assert float(line["scot"]) == r.result.scot and float(line["j_coup"]) == r.result.j_coup
         else:
             assert line["scot"] == "" and line["j_coup"] == ""
     assert not [p for p in out.parent.iterdir() if p.name != "grid.csv"]  # no temporary file left
@@ -510,13 +496,90 @@ def test_a_tiny_grid_with_the_real_optimiser(tmp_path):
             # each point is warm-started from the previous one exactly when that one was solved
             assert r.warm_from == (f"100,{r.iD - 1}" if k and rows[k - 1].ok else None)
             if not r.ok:
-                assert gait is None and r.status and r.message
+                assert gait is None and r.result.status and r.result.message
                 continue
             assert gait is not None and gait.solver["success"] is True
-            assert abs(gait.figures["speed"] - r.speed) <= 1e-5 and abs(gait.figures["step_length"] - r.step_length) <= 1e-5
-            assert r.scot == gait.figures["scot"] and r.scot is not None and r.scot > 0
-            assert r.iterations is not None and r.iterations > 0 and r.max_defect is not None
+            assert abs(gait.figures["speed"] - r.result.speed) <= 1e-5 and abs(gait.figures["step_length"] - r.result.step_length) <= 1e-5
+            assert r.result.scot == gait.figures["scot"] and math.isfinite(r.result.scot) and r.result.scot > 0
+            assert r.result.iterations is not None and r.result.iterations > 0 and math.isfinite(r.result.max_defect)
         first = rows[0]
         if first.ok:  # the stored result is the optimiser's own (screened, as the grid solves), cold-started
-            direct = optimize_gait(speed=first.speed, step_length=first.step_length, objective="scot", screen=True)
-            assert direct.success and abs(direct.scot - first.scot) <= 1e-9 * direct.scot
+            direct = optimize_gait(speed=first.result.speed, step_length=first.result.step_length, objective="scot", screen=True)
+            assert direct.success and abs(direct.scot - first.result.scot) <= 1e-9 * direct.scot
+
+
+def test_a_store_written_before_the_one_record_type_reads_identically(tmp_path):
+    """tests/fixtures/store-v1.sqlite was written by the code before GridRecord (2 solved, 1 failed and
+    3 speed-screened points of real solves); its rows, gaits, CSV and screen passes read as they did then."""
+    import hashlib
+    import shutil
+
+    fixtures = Path(__file__).parent / "fixtures"
+    expected = json.loads((fixtures / "store-v1.expected.json").read_text())
+    path = tmp_path / "store.sqlite"
+    shutil.copy(fixtures / "store-v1.sqlite", path)
+
+    def none_for_nan(x: Any) -> Any:
+        return None if isinstance(x, float) and math.isnan(x) else x
+
+    with ResultStore.open(path, create=False) as store:
+        rows = store.results()
+        got = [{"key": dataclasses.asdict(r.key), "iv": r.iv, "iD": r.iD, "ok": r.ok, "warm_from": r.warm_from,
+                "attempts": r.attempts,
+                **{f: none_for_nan(getattr(r.result, f)) for f in ("status", "message", "speed", "step_length",
+                                                                   "step_period", "scot", "j_coup", "iterations",
+                                                                   "solve_time_s", "max_defect", "guess")}}
+               for r in rows]
+        assert got == expected["results"]
+        assert list(store.count()) == expected["count"]
+        assert hashlib.sha256(store.csv_text().encode()).hexdigest() == expected["csv_sha256"]
+        texts = {f"{r.iv},{r.iD}": store.gait_text(r.key, r.iv, r.iD) for r in rows if r.ok}
+        assert {k: hashlib.sha256(t.encode()).hexdigest() for k, t in texts.items()} == expected["gait_sha256"]
+        assert all(store.gait(r.key, r.iv, r.iD) is not None for r in rows if r.ok)
+        assert all(store.gait(r.key, r.iv, r.iD) is None for r in rows if not r.ok)
+        key = rows[0].key
+        screen = store.screen_records(key.preset, key.params_fp, key.dv)
+        assert {f"{iv},{pass_}": {**{k: v for k, v in dataclasses.asdict(rec).items() if k != "solution"},
+                                  "solution_len": len(rec.solution or ())}
+                for (iv, pass_), rec in screen.items()} == expected["screen"]
+
+
+def test_grid_passes_the_hzd_mode_through_and_a_store_keeps_one_mode(tmp_path, capsys):
+    grid = GridSpec(v_min=0.5, v_max=0.55, dv=0.05, d_min=0.3, d_max=0.4, dD=0.05)
+    with ResultStore.open(tmp_path / "hzd.db") as store:
+        report = run_grid(grid, store, solve=fake_solve, progress=False, hzd=True)
+        assert report.hzd_consistent and report.to_json()["hzd_consistent"] is True
+        rows = store.results(report.key)
+        assert rows and all(r.hzd_consistent for r in rows) and store.hzd_consistent() is True
+        assert all(store.gait(r.key, r.iv, r.iD).solver["hzd_consistent"] is True for r in rows if r.ok)
+        with pytest.raises(StoreError, match="holds gaits of the HZD-consistent optimisation"):
+            run_grid(grid, store, solve=fake_solve, progress=False)  # the free mode into an HZD store
+        assert store.results(report.key) == rows  # nothing written by the refused run
+    p = grid.points()[0]
+    free_gait = fake_solve(GridTask("scot", "spec", (), p.iv, p.iD, p.speed, p.step_length))
+    wrong = outcome_from_result(GridTask("scot", "spec", (), p.iv, p.iD, p.speed, p.step_length, hzd=True), free_gait)
+    assert (wrong.ok, wrong.result.status, wrong.gait_json) == (False, "wrong-mode", None)
+    # a store written before the option is of the free optimisation: the CLI refuses an HZD study into it
+    import shutil
+
+    old = tmp_path / "old.sqlite"
+    shutil.copy(Path(__file__).parent / "fixtures" / "store-v1.sqlite", old)
+    assert main(["study", "grid", "--objective", "scot", "--hzd-consistent", "--store", str(old), "--workers", "1",
+                 "--quiet"]) == 2
+    assert "holds gaits of the free optimisation" in capsys.readouterr().err
+    with ResultStore.open(old, create=False) as store:
+        assert store.hzd_consistent() is False and store.count() == (2, 4)
+
+
+def test_named_speed_ranges(tmp_path, capsys):
+    from explorer.study.grid import SPEED_RANGES
+
+    assert SPEED_RANGES["feasible"] == (0.25, 0.52) and SPEED_RANGES["paper"] == (0.50, 1.00)
+    for name, (lo, hi) in SPEED_RANGES.items():
+        assert main(["study", "grid", "--objective", "scot", "--speed-range", name, "--store", str(tmp_path / f"{name}.db"),
+                     "--workers", "1", "--limit", "0", "--no-speed-screen", "--quiet", "--json"]) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["grid_size"] == len(GridSpec(v_min=lo, v_max=hi)) == out["left"]
+    assert len(GridSpec(v_min=0.5, v_max=1.0)) == DEFAULT_GRID_SIZE  # the default stays the published grid
+    assert main(["study", "grid", "--objective", "scot", "--speed-range", "fast", "--store", str(tmp_path / "x.db")]) == 2
+    assert "or one of paper, feasible" in capsys.readouterr().err

@@ -108,17 +108,17 @@ def test_screen_rules_out_infeasible_speeds_and_passes_feasible_ones(tmp_path):
         rows = {(r.iv, r.iD): r for r in store.results(report.key)}
         assert report.left == 0 and len(rows) == len(SMALL)
         for (iv, iD), r in rows.items():
-            v = r.speed
+            v = r.result.speed
             if 0.575 < v < 0.875 or v > 0.975 or abs(v - 0.9) < 1e-9:  # peak > 16.5 N m, or no gait at any torque
-                assert r.status == SCREEN_STATUS and not r.ok and r.iterations is None, (v, r.status)
+                assert r.result.status == SCREEN_STATUS and not r.ok and r.result.iterations is None, (v, r.result.status)
                 assert store.gait(report.key, iv, iD) is None
                 if v < 0.875:  # the continuation's value (the cold pass found 0.5 N m more)
-                    assert f"at {v:g} m/s is {fake_peak(v):.1f} N m > 15 N m" in r.message
+                    assert f"at {v:g} m/s is {fake_peak(v):.1f} N m > 15 N m" in r.result.message
                 else:
-                    assert "no gait at any torque" in r.message
-                assert r.step_period == pytest.approx(r.step_length / v)
+                    assert "no gait at any torque" in r.result.message
+                assert r.result.step_period == pytest.approx(r.result.step_length / v)
             else:  # 0.50 and 0.55 m/s pass; at 0.95 m/s the cold pass failed (undecided): the fake solver ran
-                assert r.status != SCREEN_STATUS and (r.ok or r.status == "Infeasible_Problem_Detected")
+                assert r.result.status != SCREEN_STATUS and (r.ok or r.result.status == "Infeasible_Problem_Detected")
         assert report.run_screened == report.screened == sum(r.status == SCREEN_STATUS for r in rows.values())
         assert report.run_solved + report.run_failed + report.run_screened == len(SMALL)
         assert report.speeds == 11 and report.speeds_screened_out == 8
@@ -146,9 +146,9 @@ def test_screen_rules_out_infeasible_speeds_and_passes_feasible_ones(tmp_path):
 def test_screen_leaves_stored_attempts_and_retry_keeps_screened_points(tmp_path):
     with ResultStore.open(tmp_path / "s.db") as store:
         run_grid(SMALL, store, solve=fake_solve, speed_screen=False, limit=30, progress=False)
-        before = {(r.iv, r.iD): r.status for r in store.results(_key(store))}
+        before = {(r.iv, r.iD): r.result.status for r in store.results(_key(store))}
         report = run_grid(SMALL, store, solve=fake_solve, screen=fake_screen, progress=False)
-        after = {(r.iv, r.iD): r.status for r in store.results(report.key)}
+        after = {(r.iv, r.iD): r.result.status for r in store.results(report.key)}
         assert all(after[k] == s for k, s in before.items())  # the screen writes only points with no result
         retry = run_grid(SMALL, store, solve=fake_solve, screen=fake_screen, retry_failed=True, progress=False)
         assert retry.run_screened == 0 and retry.screened == report.screened
@@ -263,20 +263,20 @@ def test_real_screen_rules_out_060_keeps_050_and_the_full_solve_agrees(tmp_path)
         report = run_grid(grid, store, objective="scot", progress=False)
         rows = store.results(report.key)
         assert report.left == 0 and report.speeds_screened_out == 1
-        fast = [r for r in rows if r.speed == pytest.approx(0.6)]
-        slow = [r for r in rows if r.speed == pytest.approx(0.5)]
-        assert all(r.status == SCREEN_STATUS and not r.ok for r in fast)
-        assert all(r.status != SCREEN_STATUS for r in slow) and any(r.ok for r in slow)
+        fast = [r for r in rows if r.result.speed == pytest.approx(0.6)]
+        slow = [r for r in rows if r.result.speed == pytest.approx(0.5)]
+        assert all(r.result.status == SCREEN_STATUS and not r.ok for r in fast)
+        assert all(r.result.status != SCREEN_STATUS for r in slow) and any(r.ok for r in slow)
         verdict = {round(v.speed, 3): v for v in report.verdicts}
         relaxed = verdict[0.6].min_peak_torque
         assert relaxed is not None and 23.0 < relaxed < 25.5  # feasibility table: 24.25 N m
         assert verdict[0.5].min_peak_torque == pytest.approx(13.07, abs=0.05)
-        assert f"is {relaxed:.1f} N m > 15 N m" in fast[0].message
+        assert f"is {relaxed:.1f} N m > 15 N m" in fast[0].result.message
     rng = np.random.default_rng(4)
     for r in [fast[i] for i in rng.choice(len(fast), size=2, replace=False)]:
-        full = optimize_gait(speed=r.speed, step_length=r.step_length, objective="scot")
-        assert not full.success and full.gait is None, (r.speed, r.step_length, full.message)
-        own = optimize_gait(speed=r.speed, step_length=r.step_length, objective="min-peak-torque")
+        full = optimize_gait(speed=r.result.speed, step_length=r.result.step_length, objective="scot")
+        assert not full.success and full.gait is None, (r.result.speed, r.result.step_length, full.message)
+        own = optimize_gait(speed=r.result.speed, step_length=r.result.step_length, objective="min-peak-torque")
         if own.success:
             assert own.gait is not None
             peak = float(np.max(np.abs(own.gait.extra["collocation"]["U"])))

@@ -107,7 +107,7 @@ def _screen(speed: float, step_length: float | None, objective: str, params: Map
                if math.isfinite(peak) else "no gait was found even without a torque limit")
         return OptimizeResult.failed(
             "screened-infeasible", f"no gait at {where} under the {preset!r} constraints: {why} (feasibility "
-            "screen; a local optimum, so evidence, not proof)", screened.iterations, screened.solve_time_s,
+            "screen; a local optimum, so evidence, not proof)", screened.iterations or 0, screened.solve_time_s,
             speed, step_length, objective, preset,
             [{"screen": "min-peak-torque", "peak_torque": peak if math.isfinite(peak) else None},
              *screened.attempts], active=screened.active)

@@ -22,12 +22,12 @@ from .run import study_key as study_key
 from .screen import SCREEN_STATUS as SCREEN_STATUS
 from .screen import ScreenTask as ScreenTask
 from .screen import SpeedVerdict as SpeedVerdict
-from .store import Outcome as Outcome
+from .store import GridRecord as GridRecord
 from .store import ResultStore as ResultStore
 from .store import ScreenRecord as ScreenRecord
 from .store import StoreError as StoreError
 from .store import StudyKey as StudyKey
 
 __all__ = ["BackendError", "DEFAULT_GRID_SIZE", "GridError", "GridPoint", "GridReport", "GridSpec", "GridTask",
-           "Outcome", "ResultStore", "SCREEN_STATUS", "ScreenRecord", "ScreenTask", "SpeedVerdict", "StoreError",
+           "GridRecord", "ResultStore", "SCREEN_STATUS", "ScreenRecord", "ScreenTask", "SpeedVerdict", "StoreError",
            "StudyError", "StudyKey", "default_solve", "make_backend", "run_grid", "study_key"]

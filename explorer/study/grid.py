@@ -28,11 +28,16 @@ from fractions import Fraction
 from functools import cached_property
 
 __all__ = ["GridError", "GridPoint", "GridSpec", "exact", "decimal_text", "neighbours", "DEFAULT_GRID_SIZE",
-           "MAX_LATTICE_POINTS"]
+           "MAX_LATTICE_POINTS", "SPEED_RANGES"]
 
 DEFAULT_GRID_SIZE = 4764  # docs/methods.md#gait-optimisation; checked by the tests against GridSpec().points()
 # speeds x step lengths; 150 times the default lattice (a solve takes about a second: days of work)
 MAX_LATTICE_POINTS = 1_000_000
+SPEED_RANGES = {
+    "paper": (0.50, 1.00),  # the published grid (the default)
+    "feasible": (0.25, 0.52),  # where the model has gaits under Table II (docs/feasibility.md)
+}
+"""Named speed ranges of ``study grid --speed-range`` (m/s, inclusive)."""
 
 
 class GridError(ValueError):

@@ -3,7 +3,7 @@
 The parent process walks the grid in solve order (:meth:`GridSpec.points`), keeps as many solves
 in flight as the backend has slots, and for each task reads the gait of the first solved
 neighbour (:func:`explorer.study.grid.neighbours`) from the store as the warm start. Workers run
-:func:`run_task`, which calls the solve function and turns its result into an :class:`Outcome`
+:func:`run_task`, which calls the solve function and turns its result into a :class:`GridRecord`
 (a validated gait file text, or a failed attempt). Only the parent writes, one transaction per
 result, so a study stopped at any moment (Ctrl-C, ``kill -9``) resumes exactly where it stopped.
 
@@ -11,14 +11,15 @@ Before the points, the speed screen (:mod:`explorer.study.screen`) solves one re
 speed (``D`` free) on the same backend and stores the points of the speeds it rules out as failed
 attempts, without a per-point solve (``speed_screen=False``, ``--no-speed-screen``, turns it off).
 
-The solve function is injectable: any picklable top-level callable ``solve(task) -> result`` whose
-result has the attributes of :class:`explorer.optimize.OptimizeResult` (``success, status, message,
-gait, iterations, solve_time_s, max_defect, speed, step_length, step_period, scot, j_coup, guess``
-and ``to_json()``). The default, :func:`default_solve`, imports :mod:`explorer.optimize` lazily.
+The solve function is injectable: any picklable top-level callable ``solve(task) -> OptimizeResult``
+(:class:`explorer.optimize.OptimizeResult`, the record the store keeps per point, see
+:class:`explorer.study.store.GridRecord`). The default, :func:`default_solve`, calls
+:func:`explorer.optimize.optimize_gait` (CasADi is imported on the first solve).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import sys
@@ -29,10 +30,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..gait import GaitError, gait_text, parse_gait_text
+from ..optimize.result import OptimizeResult
 from .backends import Backend, SerialBackend
 from .grid import GridPoint, GridSpec, neighbours
 from .screen import SCREEN_MARGIN, ScreenTask
-from .store import Outcome, ResultStore, ScreenRecord, StudyKey
+from .store import GridRecord, ResultStore, ScreenRecord, StudyKey
 
 __all__ = ["GridTask", "GridReport", "StudyError", "default_solve", "run_task", "outcome_from_result",
            "resolve_params", "study_key", "run_grid", "check_default_solver"]
@@ -59,9 +61,10 @@ class GridTask:
     warm_start: str | None = None
     warm_from: tuple[int, int] | None = None
     attempt: int = 1
+    hzd: bool = False  # HZD-consistent optimisation (the virtual constraint in the NLP)
 
 
-def default_solve(task: GridTask) -> Any:
+def default_solve(task: GridTask) -> OptimizeResult:
     """Solve one grid point with :func:`explorer.optimize.optimize_gait` (imported here, lazily)."""
     from ..optimize import optimize_gait
 
@@ -69,7 +72,7 @@ def default_solve(task: GridTask) -> Any:
     if task.warm_start is not None:
         warm = parse_gait_text(task.warm_start, source=f"warm start {task.warm_from}")
     return optimize_gait(speed=task.speed, step_length=task.step_length, objective=task.objective,
-                         params=dict(task.params), warm_start=warm, preset=task.preset, screen=True)
+                         params=dict(task.params), warm_start=warm, preset=task.preset, screen=True, hzd=task.hzd)
 
 
 def check_default_solver(objective: str, preset: str) -> None:
@@ -86,69 +89,50 @@ def check_default_solver(objective: str, preset: str) -> None:
             raise StudyError(f"unknown {what} {value!r}; known: {', '.join(map(str, known))}")
 
 
-def _num(r: Any, name: str) -> float | None:
-    value = getattr(r, name, None)
-    if value is None or isinstance(value, bool):
-        return None
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
-
-
-def _summary(r: Any) -> dict[str, Any]:
-    to_json = getattr(r, "to_json", None)
-    if callable(to_json):
-        data = to_json()
-        if isinstance(data, dict):
-            return data
-    return {}
-
-
-def outcome_from_result(task: GridTask, r: Any) -> Outcome:
-    """The :class:`Outcome` of a solver result: a gait only if the solve succeeded, returned a gait,
-    at the requested point, whose file text reads back; otherwise a failed attempt saying why."""
+def outcome_from_result(task: GridTask, r: OptimizeResult) -> GridRecord:
+    """The record of a solver result at a task's point: a gait only if the solve succeeded, returned a
+    gait, at the requested point, whose file text reads back; otherwise a failed attempt saying why.
+    The record holds the task's exact speed and step length, and the result without its gait object."""
     warm_from = None if task.warm_from is None else f"{task.warm_from[0]},{task.warm_from[1]}"
-    common: dict[str, Any] = {
-        "iv": task.iv, "iD": task.iD, "speed": task.speed, "step_length": task.step_length,
-        "step_period": _num(r, "step_period"), "scot": _num(r, "scot"), "j_coup": _num(r, "j_coup"),
-        "iterations": None if _num(r, "iterations") is None else int(r.iterations),
-        "solve_time_s": _num(r, "solve_time_s"), "max_defect": _num(r, "max_defect"),
-        "guess": None if getattr(r, "guess", None) is None else str(r.guess), "warm_from": warm_from,
-        "summary": _summary(r)}
-    status = str(getattr(r, "status", "unknown"))
-    message = str(getattr(r, "message", ""))
-    gait = getattr(r, "gait", None)
-    if not getattr(r, "success", False):
-        return Outcome(ok=False, status=status, message=message, **common)
-    if gait is None:
-        return Outcome(ok=False, status="no-gait", message=f"the solver reported {status!r} but returned no gait",
-                       **common)
+    summary = r.to_json()
+    at_point = dataclasses.replace(r, gait=None, speed=task.speed, step_length=task.step_length)
+
+    def failed(status: str, message: str) -> GridRecord:
+        return GridRecord(task.iv, task.iD, dataclasses.replace(at_point, success=False, status=status,
+                                                                message=message), warm_from, summary=summary,
+                          hzd_consistent=task.hzd)
+
+    if not r.success:
+        return GridRecord(task.iv, task.iD, at_point, warm_from, summary=summary, hzd_consistent=task.hzd)
+    if r.gait is None:
+        return failed("no-gait", f"the solver reported {r.status!r} but returned no gait")
+    if bool(r.gait.solver.get("hzd_consistent", False)) != task.hzd:
+        return failed("wrong-mode", "the solver returned a gait of the " + ("free" if task.hzd else "HZD-consistent")
+                      + " optimisation, the task asked for the other")
     for name, want in (("speed", task.speed), ("step_length", task.step_length)):
-        got = _num(r, name)
-        if got is None or abs(got - want) > POINT_TOL * max(1.0, abs(want)):
-            return Outcome(ok=False, status="wrong-point",
-                           message=f"the solver returned {name} = {got!r}, the task asked for {want!r}", **common)
-    text = gait_text(gait)
+        got = float(getattr(r, name))
+        if not math.isfinite(got) or abs(got - want) > POINT_TOL * max(1.0, abs(want)):
+            return failed("wrong-point", f"the solver returned {name} = {got!r}, the task asked for {want!r}")
+    text = gait_text(r.gait)
     try:
         parse_gait_text(text, source="result")
     except GaitError as exc:
-        return Outcome(ok=False, status="invalid-gait", message=f"the solved gait does not read back: {exc}", **common)
-    return Outcome(ok=True, status=status, message=message, gait_json=text, **common)
+        return failed("invalid-gait", f"the solved gait does not read back: {exc}")
+    return GridRecord(task.iv, task.iD, at_point, warm_from, gait_json=text, summary=summary, hzd_consistent=task.hzd)
 
 
-def run_task(solve: Callable[[GridTask], Any], task: GridTask) -> Outcome:
+def run_task(solve: Callable[[GridTask], OptimizeResult], task: GridTask) -> GridRecord:
     """Run in a worker: solve one task; an exception of the solver becomes a failed attempt
     (``status = 'error'``). Ctrl-C and other non-``Exception`` errors propagate."""
     t0 = time.perf_counter()
     try:
         result = solve(task)
     except Exception as exc:  # noqa: BLE001 - a solver bug at one point must not stop the grid
-        return Outcome(iv=task.iv, iD=task.iD, ok=False, status="error", message=f"{type(exc).__name__}: {exc}",
-                       speed=task.speed, step_length=task.step_length,
-                       solve_time_s=time.perf_counter() - t0,
-                       warm_from=None if task.warm_from is None else f"{task.warm_from[0]},{task.warm_from[1]}")
+        return GridRecord(task.iv, task.iD, OptimizeResult.not_solved(
+            "error", f"{type(exc).__name__}: {exc}", task.speed, task.step_length, task.objective, task.preset,
+            solve_time_s=time.perf_counter() - t0),
+            None if task.warm_from is None else f"{task.warm_from[0]},{task.warm_from[1]}", summary={},
+            hzd_consistent=task.hzd)
     return outcome_from_result(task, result)
 
 
@@ -197,6 +181,7 @@ class GridReport:
     screen_solves_run: int = 0  # IPOPT solves of those passes
     screen_elapsed_s: float = 0.0
     verdicts: list[Any] = field(default_factory=list)  # SpeedVerdict per speed (when screened)
+    hzd_consistent: bool = False
     notes: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
@@ -205,7 +190,7 @@ class GridReport:
                 "solved": self.solved, "failed": self.failed, "screened": self.screened, "left": self.left,
                 "run_solved": self.run_solved, "run_failed": self.run_failed, "run_screened": self.run_screened,
                 "warm_started": self.warm_started, "interrupted": self.interrupted,
-                "elapsed_s": self.elapsed_s, "backend": self.backend,
+                "elapsed_s": self.elapsed_s, "backend": self.backend, "hzd_consistent": self.hzd_consistent,
                 "speed_screen": {"used": self.speed_screen, "speeds": self.speeds,
                                  "speeds_screened_out": self.speeds_screened_out,
                                  "passes_run": self.screen_passes_run, "solves_run": self.screen_solves_run,
@@ -247,11 +232,11 @@ def _in_relaxation(p: GridPoint, preset: str) -> bool:
 
 
 def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", preset: str = "spec",
-             params: Mapping[str, float] | None = None, solve: Callable[[GridTask], Any] | None = None,
+             params: Mapping[str, float] | None = None, solve: Callable[[GridTask], OptimizeResult] | None = None,
              backend: Backend | None = None, limit: int | None = None, retry_failed: bool = False,
              progress: bool = True, speed_screen: bool = True,
              screen: Callable[[ScreenTask], ScreenRecord] | None = None,
-             screen_margin: float = SCREEN_MARGIN) -> GridReport:
+             screen_margin: float = SCREEN_MARGIN, hzd: bool = False) -> GridReport:
     """Solve the points of ``grid`` that have no stored result (and, with ``retry_failed``, those
     whose stored attempt failed), at most ``limit`` of them, into ``store``, with ``solve``
     (default :func:`default_solve`) on ``backend`` (default: in this process).
@@ -261,6 +246,11 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
     no stored result are stored as failed attempts (status ``speed-screened-infeasible``) without a
     per-point solve; ``limit`` counts per-point solves only. The screen is the relaxation of the
     default solver's problem: with an injected ``solve`` it runs only if ``screen`` is given too.
+
+    ``hzd=True`` solves every point HZD-consistently (:func:`explorer.optimize.optimize_gait`'s ``hzd``);
+    a store holds one mode, so a study of the other mode is refused (:class:`explorer.study.store.StoreError`)
+    before anything is solved. The speed screen is the same in both modes (its relaxation, ``D`` free and
+    no virtual constraint, is a relaxation of either).
 
     Returns a :class:`GridReport`; on Ctrl-C the report has ``interrupted = True`` (everything that
     finished is stored, nothing half-written). Raises :class:`StudyError` if the backend fails.
@@ -279,6 +269,7 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
             screen_fn = screen_module.default_speed_screen
     if not speed_screen or not _torque_limited(objective):  # no torque limit to screen by
         screen_fn = None
+    store.check_mode(hzd)
     be: Backend = backend if backend is not None else SerialBackend()
     t0 = time.perf_counter()
     key = study_key(store, grid, objective=objective, preset=preset, params=params)
@@ -289,7 +280,7 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
     todo: deque[GridPoint] = deque(p for p in points if (p.iv, p.iD) not in states
                                    or (retry_failed and not states[(p.iv, p.iD)][0]))
     report = GridReport(str(store.path), key, len(points), backend=be.name, speed_screen=screen_fn is not None,
-                        speeds=len({p.iv for p in points}))
+                        speeds=len({p.iv for p in points}), hzd_consistent=hzd)
     in_grid = {(p.iv, p.iD) for p in points}
 
     def counts() -> None:
@@ -366,10 +357,10 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
                     break
         attempt = states[(p.iv, p.iD)][1] + 1 if (p.iv, p.iD) in states else 1
         return GridTask(objective, preset, param_items, p.iv, p.iD, p.speed, p.step_length, warm_text, warm_from,
-                        attempt)
+                        attempt, hzd)
 
     def record(p: GridPoint, fut: Any) -> None:
-        outcome: Outcome = result_of(fut, f"the point v = {p.speed}, D = {p.step_length}")
+        outcome: GridRecord = result_of(fut, f"the point v = {p.speed}, D = {p.step_length}")
         store.put(key, outcome)
         if outcome.ok:
             solved.add((p.iv, p.iD))
@@ -401,9 +392,9 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
                 for iv, pts in ruled_out.items():  # one transaction per speed
                     v = verdicts[iv]
                     summary = {"speed_screen": v.to_json()}
-                    store.put_many(key, [Outcome(iv=p.iv, iD=p.iD, ok=False, status=screen_module.SCREEN_STATUS,
-                                                 message=v.reason, speed=p.speed, step_length=p.step_length,
-                                                 step_period=p.step_period, summary=summary) for p in pts])
+                    store.put_many(key, [GridRecord(p.iv, p.iD, OptimizeResult.not_solved(
+                        screen_module.SCREEN_STATUS, v.reason, p.speed, p.step_length, objective, preset,
+                        step_period=p.step_period), summary=summary, hzd_consistent=hzd) for p in pts])
                     report.run_screened += len(pts)
                     bar.update(postfix(), len(pts))
             else:

@@ -10,7 +10,9 @@ Schema (version :data:`SCHEMA_VERSION`):
   (:func:`explorer.gait.gait_text`) in ``gait_json``; ``ok = 0`` rows are failed attempts, with the
   solver's status and message and no gait (a ``CHECK`` constraint enforces ``gait_json IS NULL``).
   Both carry the summary columns ``speed, step_length, step_period, scot, j_coup, iterations,
-  solve_time_s, status`` and a JSON solver summary.
+  solve_time_s, status`` and a JSON solver summary, and ``hzd_consistent`` (1: solved with the virtual
+  constraint in the NLP; added on open to stores written before it, whose rows are all 0). A store
+  holds one mode: :meth:`ResultStore.check_mode` refuses a study of the other.
 - ``speed_screen``: the passes of the speed-level screen (:mod:`explorer.study.screen`), one row
   per speed and pass, keyed by ``(preset, params_fp, dv, iv, pass)`` (the relaxation does not
   depend on the objective or on ``dD``). ``converged = 1`` rows hold the smallest peak torque found
@@ -44,9 +46,10 @@ from typing import Any
 from ..files import atomic_write_text
 from ..gait import Gait, parse_gait_text
 from ..jsonio import json_safe
+from ..optimize.result import OptimizeResult
 
-__all__ = ["SCHEMA_VERSION", "STORE_FORMAT", "StoreError", "StudyKey", "Outcome", "ScreenRecord", "StoredResult",
-           "ResultStore", "params_fingerprint", "json_safe", "CSV_COLUMNS"]
+__all__ = ["SCHEMA_VERSION", "STORE_FORMAT", "StoreError", "StudyKey", "GridRecord", "ScreenRecord", "ResultStore",
+           "params_fingerprint", "json_safe", "CSV_COLUMNS"]
 
 SCHEMA_VERSION = 1
 STORE_FORMAT = "coupling-explorer-result-store"
@@ -145,32 +148,43 @@ class StudyKey:
 
 
 @dataclass(frozen=True)
-class Outcome:
-    """What one solve produced, ready to store: a gait (``ok``) or a failed attempt (no gait)."""
+class GridRecord:
+    """One grid point of a study, as stored and as read back: the optimiser's own record of it
+    (:class:`explorer.optimize.OptimizeResult`: status, message and figures; its gait is never
+    kept here, see ``gait_json``), where its warm start came from, and, read back, the study it
+    belongs to (``key``) and how many attempts the store has seen.
+
+    ``gait_json`` is the gait file text of a solved point on its way into the store (a failed
+    result never has one); read back it is ``None`` (:meth:`ResultStore.gait` parses it on request).
+    ``summary`` is what the store keeps as the point's JSON summary (default: ``result.to_json()``)."""
 
     iv: int
     iD: int
-    ok: bool
-    status: str
-    message: str
-    speed: float
-    step_length: float
-    step_period: float | None = None
-    scot: float | None = None
-    j_coup: float | None = None
-    iterations: int | None = None
-    solve_time_s: float | None = None
-    max_defect: float | None = None
-    guess: str | None = None
+    result: OptimizeResult
     warm_from: str | None = None
-    summary: Mapping[str, Any] | None = None
     gait_json: str | None = None
+    summary: Mapping[str, Any] | None = None
+    study: StudyKey | None = None
+    attempts: int = 1
+    hzd_consistent: bool = False  # solved with the virtual constraint in the NLP (``study grid --hzd-consistent``)
 
     def __post_init__(self) -> None:
-        if self.ok and not self.gait_json:
-            raise ValueError("a successful outcome needs its gait text")
-        if not self.ok and self.gait_json is not None:
-            raise ValueError("a failed outcome has no gait")
+        if not self.result.success and self.gait_json is not None:
+            raise ValueError("a failed result has no gait")
+        if self.result.gait is not None:
+            raise ValueError("a grid record keeps its gait as text (gait_json), not as a Gait")
+
+    @property
+    def ok(self) -> bool:
+        """A solved gait (a failed attempt otherwise)."""
+        return self.result.success
+
+    @property
+    def key(self) -> StudyKey:
+        """The study of a record read from a store."""
+        if self.study is None:
+            raise ValueError("this record was not read from a store: it has no study key")
+        return self.study
 
 
 @dataclass(frozen=True)
@@ -201,34 +215,27 @@ class ScreenRecord:
     solution: tuple[float, ...] | None = None
 
 
-@dataclass(frozen=True)
-class StoredResult:
-    """One row of the store without its gait text (see :meth:`ResultStore.gait`)."""
-
-    key: StudyKey
-    iv: int
-    iD: int
-    ok: bool
-    status: str
-    message: str
-    speed: float
-    step_length: float
-    step_period: float | None
-    scot: float | None
-    j_coup: float | None
-    iterations: int | None
-    solve_time_s: float | None
-    max_defect: float | None
-    guess: str | None
-    warm_from: str | None
-    attempts: int
-
-
 def _finite_or_none(x: Any) -> float | None:
     if x is None:
         return None
     x = float(x)
     return x if math.isfinite(x) else None
+
+
+def _nan(x: Any) -> float:
+    return math.nan if x is None else float(x)
+
+
+def _record(key: StudyKey, iv: int, iD: int, ok: int, status: str, message: str, speed: float, step_length: float,
+            step_period: float | None, scot: float | None, j_coup: float | None, iterations: int | None,
+            solve_time_s: float | None, max_defect: float | None, guess: str | None, warm_from: str | None,
+            attempts: int, hzd_consistent: int) -> GridRecord:
+    """A row of ``results`` as the record it was stored from (figures the row has not are NaN)."""
+    result = OptimizeResult(bool(ok), status, message, None, iterations, _nan(solve_time_s), _nan(max_defect), {}, [],
+                            float(speed), float(step_length), _nan(step_period), _nan(scot), _nan(j_coup), guess,
+                            key.objective, key.preset, [])
+    return GridRecord(int(iv), int(iD), result, warm_from, study=key, attempts=int(attempts),
+                      hzd_consistent=bool(hzd_consistent))
 
 
 def _check_file(path: Path) -> bool:
@@ -315,6 +322,30 @@ class ResultStore:
             c.execute("PRAGMA journal_mode = WAL")
         c.execute("PRAGMA synchronous = NORMAL")
         c.execute(_SCREEN_TABLE)
+        if "hzd_consistent" not in {r[1] for r in c.execute("PRAGMA table_info(results)")}:
+            try:  # a store written before the option: every row of it is of the free optimisation
+                c.execute("ALTER TABLE results ADD COLUMN hzd_consistent INTEGER NOT NULL DEFAULT 0 "
+                          "CHECK (hzd_consistent IN (0, 1))")
+            except sqlite3.OperationalError:
+                if "hzd_consistent" not in {r[1] for r in c.execute("PRAGMA table_info(results)")}:
+                    raise  # not another process adding it at the same moment
+
+    def hzd_consistent(self) -> bool | None:
+        """Whether the store's gaits come from the HZD-consistent optimisation (``None``: no rows yet)."""
+        modes = {bool(r[0]) for r in self._conn.execute("SELECT DISTINCT hzd_consistent FROM results")}
+        if len(modes) > 1:
+            raise StoreError(f"{self.path} mixes free and HZD-consistent results (written by hand?); "
+                             "give --store a new file name")
+        return modes.pop() if modes else None
+
+    def check_mode(self, hzd_consistent: bool) -> None:
+        """Refuse a study whose optimisation mode differs from the gaits already in the store."""
+        have = self.hzd_consistent()
+        if have is not None and have != hzd_consistent:
+            held, asked = (("HZD-consistent", "free") if have else ("free", "HZD-consistent"))
+            raise StoreError(f"{self.path} holds gaits of the {held} optimisation; an {asked} study needs its own "
+                             f"store: give --store a new file name" + ("" if have else
+                                                                        " (or drop --hzd-consistent)"))
 
     # lifecycle ---------------------------------------------------------------------------------
     def close(self) -> None:
@@ -336,41 +367,47 @@ class ResultStore:
             self._conn.execute("INSERT OR IGNORE INTO params (params_fp, params_json) VALUES (?, ?)", (fp, text))
         return fp
 
-    def put(self, key: StudyKey, outcome: Outcome) -> None:
+    def put(self, key: StudyKey, record: GridRecord) -> None:
         """Store one result in one transaction. A solved gait is never replaced; a failed attempt is
         replaced by a newer attempt (``attempts`` counts them)."""
         with self._transaction():
-            self._insert(key, outcome)
+            self._insert(key, record)
 
-    def _insert(self, key: StudyKey, o: Outcome) -> None:
-        summary = json.dumps(json_safe(dict(o.summary or {})), sort_keys=True, allow_nan=False)
-        row = (key.objective, key.preset, key.params_fp, key.dv, key.dD, int(o.iv), int(o.iD), int(bool(o.ok)),
+    def _insert(self, key: StudyKey, rec: GridRecord) -> None:
+        o = rec.result
+        if o.success and not rec.gait_json:
+            raise ValueError("a solved point needs its gait text")
+        summary = json.dumps(json_safe(dict(o.to_json() if rec.summary is None else rec.summary)), sort_keys=True,
+                             allow_nan=False)
+        row = (key.objective, key.preset, key.params_fp, key.dv, key.dD, int(rec.iv), int(rec.iD), int(bool(o.success)),
                str(o.status), str(o.message), float(o.speed), float(o.step_length), _finite_or_none(o.step_period),
                _finite_or_none(o.scot), _finite_or_none(o.j_coup), None if o.iterations is None else int(o.iterations),
-               _finite_or_none(o.solve_time_s), _finite_or_none(o.max_defect), o.guess, o.warm_from, summary,
-               o.gait_json, datetime.now(UTC).isoformat(timespec="seconds"))
+               _finite_or_none(o.solve_time_s), _finite_or_none(o.max_defect), o.guess, rec.warm_from, summary,
+               rec.gait_json if o.success else None, datetime.now(UTC).isoformat(timespec="seconds"),
+               int(rec.hzd_consistent))
         self._conn.execute(
             "INSERT INTO results (objective, preset, params_fp, dv, dD, iv, iD, ok, status, message, speed, "
             "step_length, step_period, scot, j_coup, iterations, solve_time_s, max_defect, guess, warm_from, "
-            "summary_json, gait_json, updated_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, "
-            "?, ?, ?, ?) "
+            "summary_json, gait_json, updated_at, hzd_consistent) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, "
+            "?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
             "ON CONFLICT (objective, preset, params_fp, dv, dD, iv, iD) DO UPDATE SET "
             "ok = excluded.ok, status = excluded.status, message = excluded.message, speed = excluded.speed, "
             "step_length = excluded.step_length, step_period = excluded.step_period, scot = excluded.scot, "
             "j_coup = excluded.j_coup, iterations = excluded.iterations, solve_time_s = excluded.solve_time_s, "
             "max_defect = excluded.max_defect, guess = excluded.guess, warm_from = excluded.warm_from, "
             "summary_json = excluded.summary_json, gait_json = excluded.gait_json, "
-            "updated_at = excluded.updated_at, attempts = results.attempts + 1 "
+            "updated_at = excluded.updated_at, hzd_consistent = excluded.hzd_consistent, "
+            "attempts = results.attempts + 1 "
             "WHERE results.ok = 0", row)
 
-    def put_many(self, key: StudyKey, outcomes: list[Outcome]) -> None:
+    def put_many(self, key: StudyKey, records: list[GridRecord]) -> None:
         """Store several failed attempts in one transaction (the points of a speed the speed screen
         rules out: all of them or none)."""
-        if any(o.ok for o in outcomes):
+        if any(r.ok for r in records):
             raise ValueError("put_many stores failed attempts only; store each gait with put")
         with self._transaction():
-            for o in outcomes:
-                self._insert(key, o)
+            for r in records:
+                self._insert(key, r)
 
     def put_screen(self, preset: str, params_fp: str, dv: str, record: ScreenRecord) -> None:
         """Store one pass of the speed screen in one transaction (a newer pass replaces an older one)."""
@@ -453,7 +490,7 @@ class ResultStore:
         text = self.gait_text(key, iv, iD)
         return None if text is None else parse_gait_text(text, source=f"{self.path.name}[{iv},{iD}]")
 
-    def results(self, key: StudyKey | None = None, *, ok: bool | None = None) -> list[StoredResult]:
+    def results(self, key: StudyKey | None = None, *, ok: bool | None = None) -> list[GridRecord]:
         """Rows (without gait text), ordered by study and point; ``ok`` filters solved or failed."""
         where, args = self._where(key)
         if ok is not None:
@@ -461,9 +498,9 @@ class ResultStore:
             args = (*args, int(ok))
         cur = self._conn.execute(
             "SELECT objective, preset, params_fp, dv, dD, iv, iD, ok, status, message, speed, step_length, "
-            "step_period, scot, j_coup, iterations, solve_time_s, max_defect, guess, warm_from, attempts "
-            f"FROM results {where} ORDER BY objective, preset, params_fp, dv, dD, iv, iD", args)
-        return [StoredResult(StudyKey(*r[:5]), r[5], r[6], bool(r[7]), *r[8:]) for r in cur]
+            "step_period, scot, j_coup, iterations, solve_time_s, max_defect, guess, warm_from, attempts, "
+            f"hzd_consistent FROM results {where} ORDER BY objective, preset, params_fp, dv, dD, iv, iD", args)
+        return [_record(StudyKey(*r[:5]), *r[5:]) for r in cur]
 
     def gaits(self, key: StudyKey) -> Iterator[tuple[int, int, Gait]]:
         """Every solved gait of a study, parsed and validated (failed attempts are skipped)."""
@@ -500,12 +537,14 @@ class ResultStore:
         w.writerow(CSV_COLUMNS)
         rows = self.results(key)
         for r in rows:
+            o = r.result
             values = {"objective": r.key.objective, "preset": r.key.preset, "params_fp": r.key.params_fp,
-                      "dv": r.key.dv, "dD": r.key.dD, "iv": r.iv, "iD": r.iD, "ok": int(r.ok), "status": r.status,
-                      "speed": r.speed, "step_length": r.step_length, "step_period": r.step_period, "scot": r.scot,
-                      "j_coup": r.j_coup, "iterations": r.iterations, "solve_time_s": r.solve_time_s,
-                      "max_defect": r.max_defect, "guess": r.guess, "warm_from": r.warm_from,
-                      "attempts": r.attempts, "message": r.message}
+                      "dv": r.key.dv, "dD": r.key.dD, "iv": r.iv, "iD": r.iD, "ok": int(r.ok), "status": o.status,
+                      "speed": o.speed, "step_length": o.step_length, "step_period": _finite_or_none(o.step_period),
+                      "scot": _finite_or_none(o.scot), "j_coup": _finite_or_none(o.j_coup),
+                      "iterations": o.iterations, "solve_time_s": _finite_or_none(o.solve_time_s),
+                      "max_defect": _finite_or_none(o.max_defect), "guess": o.guess, "warm_from": r.warm_from,
+                      "attempts": r.attempts, "message": o.message}
             w.writerow(["" if values[c] is None else (repr(values[c]) if isinstance(values[c], float) else values[c])
                         for c in CSV_COLUMNS])
         return buf.getvalue(), len(rows)
