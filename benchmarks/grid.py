@@ -24,6 +24,7 @@ Usage: ``python benchmarks/grid.py [--store FILE] [--workers 2] [--baseline-samp
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import sys
@@ -84,14 +85,14 @@ def main() -> int:
           f"{report.speeds_screened_out} of {report.speeds} speeds ruled out), per-point phase "
           f"{wall - report.screen_elapsed_s:.0f} s")
     ok = [r for r in rows if r.ok]
-    screened = [r for r in rows if r.status == SCREEN_STATUS]
-    infeasible = [r for r in rows if not r.ok and r.status in INFEASIBLE]
-    failed = [r for r in rows if not r.ok and r.status != SCREEN_STATUS and r.status not in INFEASIBLE]
+    screened = [r for r in rows if r.result.status == SCREEN_STATUS]
+    infeasible = [r for r in rows if not r.ok and r.result.status in INFEASIBLE]
+    failed = [r for r in rows if not r.ok and r.result.status != SCREEN_STATUS and r.result.status not in INFEASIBLE]
     print(f"  ruled out by the speed screen: {len(screened)}")
     print(f"  solved, feasible (gaits):      {len(ok)}")
     print(f"  solved, infeasible:            {len(infeasible)} (per-point screen or IPOPT's infeasibility verdict)")
     print(f"  failed otherwise:              {len(failed)}"
-          + (f" ({', '.join(sorted({r.status for r in failed}))})" if failed else ""))
+          + (f" ({', '.join(sorted({r.result.status for r in failed}))})" if failed else ""))
     passing = [v for v in report.verdicts if not v.screened_out]
     if passing:
         print("  speeds solved point by point: " + ", ".join(
@@ -99,7 +100,7 @@ def main() -> int:
             for v in passing))
     print("\nPer-gait IPOPT time (stored solve_time_s; the per-point screen included):")
     for name, group in (("feasible", ok), ("infeasible", infeasible), ("failed", failed)):
-        times = [r.solve_time_s for r in group if r.solve_time_s is not None]
+        times = [r.result.solve_time_s for r in group if math.isfinite(r.result.solve_time_s)]
         if times:
             print(f"  {name:>10}: {len(times):4d} points, {_quantiles(times)}")
     per_point_wall = wall - report.screen_elapsed_s
@@ -119,10 +120,10 @@ def main() -> int:
         times, wrong = [], []
         for r in base:
             t = time.perf_counter()
-            res = optimize_gait(speed=r.speed, step_length=r.step_length, objective="scot", screen=True)
+            res = optimize_gait(speed=r.result.speed, step_length=r.result.step_length, objective="scot", screen=True)
             times.append(time.perf_counter() - t)
             if res.success:
-                wrong.append((r.speed, r.step_length))
+                wrong.append((r.result.speed, r.result.step_length))
         mean = statistics.fmean(times)
         projected = per_point_wall + mean * len(screened) / args.workers
         print(f"\nBaseline (no speed screen), projected: {len(base)} ruled-out points solved as the grid solves them "
@@ -136,14 +137,14 @@ def main() -> int:
         wrong = []
         t = time.perf_counter()
         for r in full:
-            res = optimize_gait(speed=r.speed, step_length=r.step_length, objective="scot", screen=False)
+            res = optimize_gait(speed=r.result.speed, step_length=r.result.step_length, objective="scot", screen=False)
             if res.success:
-                wrong.append((r.speed, r.step_length))
+                wrong.append((r.result.speed, r.result.step_length))
         print(f"\nVerification: {len(full)} more ruled-out points solved in full (SCOT from every initial guess, "
               f"no screen), {time.perf_counter() - t:.0f} s: {len(full) - len(wrong)} of {len(full)} infeasible"
               + (f"; FEASIBLE: {wrong}" if wrong else ""))
         for r in full:
-            print(f"  v = {r.speed:g} m/s, D = {r.step_length:g} m")
+            print(f"  v = {r.result.speed:g} m/s, D = {r.result.step_length:g} m")
     print(f"\nTarget: the default grid in 15 min: {'met' if wall < 900 else 'NOT met'} ({wall / 60:.1f} min)")
     if tmp is not None:
         tmp.cleanup()

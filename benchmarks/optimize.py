@@ -1,6 +1,6 @@
 """Gait optimisation speed: one SCOT-optimal gait, warm problem (NLP built once), median of 5 solves.
 
-Project: the collocation NLP on CasADi SX graphs (:func:`explorer.optimize.transcription`).
+Project: the collocation NLP on CasADi SX graphs (:func:`explorer.optimize.nlp`).
 Baseline, in the same process and on the same NLP: the same transcription on CasADi MX graphs
 (matrix expressions, the usual ``casadi.Opti``-style build without expansion to SX).
 The issue's target, "the SCOT-optimal gait at 0.75 m/s in under 0.15 s", is measured at the
@@ -41,7 +41,7 @@ from explorer.model import load_model  # noqa: E402
 from explorer.optimize import optimize_gait, transcription  # noqa: E402
 from explorer.optimize.guesses import guess_swing, initial_clearance_weights  # noqa: E402
 from explorer.optimize.hzd import HZD_DEGREE  # noqa: E402
-from explorer.optimize.transcription import pack  # noqa: E402
+from explorer.optimize.nlp import pack  # noqa: E402
 
 
 def solve_only(symbolic: str, speed: float, repeats: int) -> tuple[float, float, int]:

@@ -552,9 +552,10 @@ def test_grid_passes_the_hzd_mode_through_and_a_store_keeps_one_mode(tmp_path, c
         rows = store.results(report.key)
         assert rows and all(r.hzd_consistent for r in rows) and store.hzd_consistent() is True
         assert all(store.gait(r.key, r.iv, r.iD).solver["hzd_consistent"] is True for r in rows if r.ok)
+        before = _figures(store, report.key)
         with pytest.raises(StoreError, match="holds gaits of the HZD-consistent optimisation"):
             run_grid(grid, store, solve=fake_solve, progress=False)  # the free mode into an HZD store
-        assert store.results(report.key) == rows  # nothing written by the refused run
+        assert _figures(store, report.key) == before and len(before) == len(rows)  # nothing written
     p = grid.points()[0]
     free_gait = fake_solve(GridTask("scot", "spec", (), p.iv, p.iD, p.speed, p.step_length))
     wrong = outcome_from_result(GridTask("scot", "spec", (), p.iv, p.iD, p.speed, p.step_length, hzd=True), free_gait)

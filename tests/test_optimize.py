@@ -296,7 +296,7 @@ def test_constraint_table_recheck_names_each_violated_bound(solved):
     re-check and by the NLP's own rows (two code paths over the same table); the solution itself passes both."""
     from explorer.optimize import CONSTRAINT_TABLE
     from explorer.optimize.guesses import initial_clearance_weights
-    from explorer.optimize.transcription import check_solution, nlp_violations, pack, transcription
+    from explorer.optimize.nlp import check_solution, nlp_violations, pack, transcription
 
     T, X, U = _collocation(solved)
     p = solved.gait.p
@@ -338,3 +338,16 @@ def test_objective_registry_serves_the_command_lines_and_the_grid(capsys):
         check_default_solver("fastest", "spec")
     assert main(["optimize", "--objective", "fastest", "--speed", "0.5"]) == 2
     assert "known: " + ", ".join(OBJECTIVES) in capsys.readouterr().err
+
+
+def test_the_package_names_are_the_functions_not_submodules():
+    """Every public name of explorer.optimize, read after the submodules are loaded, is what it says
+    (a submodule named like an exported function would shadow it)."""
+    import types
+
+    import explorer.optimize as package
+    from explorer.optimize import optimize_gait as _loads_every_submodule  # noqa: F401
+
+    for name in package.__all__:
+        assert not isinstance(getattr(package, name), types.ModuleType), name
+    assert callable(package.transcription) and callable(package.optimize_gait)

@@ -5,7 +5,7 @@
 - :mod:`.constraints`: the constraint table, serving the NLP and the NumPy re-check of a solution;
 - :mod:`.objectives`: the objective registry;
 - :mod:`.hzd`: the virtual constraint inside the NLP (HZD-consistent optimisation);
-- :mod:`.transcription`: the NLP built from them, once per structure;
+- :mod:`.nlp`: the NLP built from them, once per structure;
 - :mod:`.guesses`: initial guesses and the swing-clearance weights;
 - :mod:`.driver`: :func:`optimize_gait`, the guesses tried in turn and each solve re-checked;
 - :mod:`.result`: :class:`OptimizeResult`, a gait and its figures or a failed solve.
@@ -38,15 +38,15 @@ if TYPE_CHECKING:
     from .driver import solve_checked as solve_checked
     from .guesses import initial_clearance_weights as initial_clearance_weights
     from .guesses import swing_guesses as swing_guesses
+    from .nlp import Transcription as Transcription
+    from .nlp import transcription as transcription
     from .result import OptimizeResult as OptimizeResult
-    from .transcription import Transcription as Transcription
-    from .transcription import transcription as transcription
 
 _LAZY = {"C_MAT": "collocation", "DEGREE": "collocation", "ELEMENTS": "collocation", "QUAD": "collocation",
          "dense_solution": "collocation", "CONSTRAINT_TABLE": "constraints", "CheckedSolve": "driver",
          "Progress": "driver", "optimize_gait": "driver", "solve_checked": "driver",
          "initial_clearance_weights": "guesses", "swing_guesses": "guesses", "OptimizeResult": "result",
-         "Transcription": "transcription", "transcription": "transcription"}
+         "Transcription": "nlp", "transcription": "nlp"}
 
 __all__ = ["OBJECTIVES", "OBJECTIVE_REGISTRY", "Objective", "LIMITS", "MARGINS", "InfeasibleRequest",
            "check_request", "C_MAT", "DEGREE", "ELEMENTS", "QUAD", "dense_solution", "CONSTRAINT_TABLE",

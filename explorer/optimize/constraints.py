@@ -2,7 +2,7 @@
 the CasADi NLP and the NumPy re-check of a solution.
 
 Each :class:`Constraint` is written once, as rows ``lo <= value <= hi`` over a :class:`Context` that
-holds either the NLP's symbols (:func:`explorer.optimize.transcription.transcription` adds the rows
+holds either the NLP's symbols (:func:`explorer.optimize.nlp.transcription` adds the rows
 to the NLP) or a solution's numbers (:func:`recheck` evaluates the same rows and reports, per name,
 the largest violation and whether it is active). Bounds on decision variables (:class:`VariableBound`) set
 the NLP's variable bounds and are re-checked the same way.

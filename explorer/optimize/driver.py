@@ -21,10 +21,10 @@ from ..model import ModelError, load_model
 from .collocation import DEGREE, ELEMENTS, dense_solution
 from .guesses import Guess, clearance_weights, guess_from_gait, initial_clearance_weights, swing_guesses
 from .hzd import HZD_DEGREE, HZD_SMOOTHING, hzd_constraint
+from .nlp import Transcription, alpha, check_solution, pack, transcription, unpack
 from .objectives import OBJECTIVE_REGISTRY, OBJECTIVES
 from .presets import LIMITS, MARGINS, InfeasibleRequest, check_request
 from .result import OptimizeResult
-from .transcription import Transcription, alpha, check_solution, pack, transcription, unpack
 
 __all__ = ["Progress", "CheckedSolve", "solve_checked", "optimize_gait", "RECHECK_TOL"]
 
