@@ -17,8 +17,14 @@ every initial guess, no screen of any kind); each must be infeasible.
 
 Target (issue 4): the default grid in 15 minutes.
 
+``--compare LO:HI`` (e.g. ``0.51:0.52``): instead, the sub-grid solved twice in this process's pool,
+side by side: the baseline per-point solve (the feasibility screen's NLP without IPOPT's
+``expect_infeasible_problem`` heuristic) and the project's (with it). Prints both wall times and
+their ratio, the time by outcome (solved; ruled out by a peak torque above the limit; no gait at any
+torque), and checks that the same points solve to the same SCOT (1e-6 relative).
+
 Usage: ``python benchmarks/grid.py [--store FILE] [--workers 2] [--baseline-sample 20] [--verify 5]
-[--seed 0] [--speed-range 0.5:1.0]``
+[--seed 0] [--speed-range 0.5:1.0] [--compare LO:HI]``
 """
 
 from __future__ import annotations
@@ -36,8 +42,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from explorer.optimize import optimize_gait  # noqa: E402
-from explorer.study import SCREEN_STATUS, GridSpec, ResultStore, make_backend, run_grid  # noqa: E402
+from explorer.gait import parse_gait_text  # noqa: E402
+from explorer.optimize import OptimizeResult, optimize_gait  # noqa: E402
+from explorer.study import SCREEN_STATUS, GridSpec, GridTask, ResultStore, default_solve, make_backend, run_grid  # noqa: E402
+from explorer.study.screen import default_speed_screen  # noqa: E402
+from explorer.study.store import GridRecord  # noqa: E402
 
 INFEASIBLE = ("screened-infeasible", "Infeasible_Problem_Detected")  # the per-point solver's infeasibility verdicts
 
@@ -54,6 +63,60 @@ def _quantiles(xs: list[float]) -> str:
     return f"p10 {q[0]:.2f} s, median {q[1]:.2f} s, p90 {q[2]:.2f} s, max {max(xs):.2f} s"
 
 
+def baseline_solve(task: GridTask) -> OptimizeResult:
+    """The per-point solve before the screen's heuristic (the grid's default solve otherwise)."""
+    warm = None if task.warm_start is None else parse_gait_text(task.warm_start, source="warm start")
+    return optimize_gait(speed=task.speed, step_length=task.step_length, objective=task.objective,
+                         params=dict(task.params), warm_start=warm, preset=task.preset, screen=True, hzd=task.hzd,
+                         screen_expect_infeasible=False)
+
+
+def _classes(rows: list[GridRecord]) -> dict[str, list[GridRecord]]:
+    out: dict[str, list[GridRecord]] = {"solved": [], "peak above the limit": [], "no gait at any torque": [],
+                                        "other": []}
+    for r in rows:
+        msg = r.result.message
+        key = ("solved" if r.ok else "no gait at any torque" if "even without a torque limit" in msg
+               else "peak above the limit" if "smallest peak torque found" in msg else "other")
+        out[key].append(r)
+    return out
+
+
+def compare(lo: float, hi: float, workers: int) -> int:
+    """The sub-grid with the baseline and the project's per-point solve, side by side."""
+    grid = GridSpec(v_min=lo, v_max=hi)
+    print(f"Sub-grid {lo}:{hi} m/s x 0.30:0.95 m, {len(grid)} points, SCOT, speed screen on, {workers} workers")
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, solve in (("baseline", baseline_solve), ("project", default_solve)):
+            print(f"  {name}: {_load()}")
+            with ResultStore.open(Path(tmp) / f"{name}.db") as store:
+                t0 = time.perf_counter()
+                report = run_grid(grid, store, objective="scot", solve=solve, screen=default_speed_screen,
+                                  backend=make_backend(workers=workers), progress=False)
+                results[name] = (time.perf_counter() - t0, report, store.results(report.key))
+    print()
+    for name, (wall, report, rows) in results.items():
+        print(f"{name:>9}: {wall:.0f} s wall ({report.solved} solved, {report.failed} failed)")
+        for cls, group in _classes(rows).items():
+            if group:
+                t = [r.result.solve_time_s for r in group if math.isfinite(r.result.solve_time_s)]
+                it = [r.result.iterations for r in group if r.result.iterations is not None]
+                print(f"    {cls:>22}: {len(group):3d} points, IPOPT {sum(t):7.1f} s in all, mean "
+                      f"{statistics.fmean(t):.2f} s, mean {statistics.fmean(it):.0f} iterations" if t and it
+                      else f"    {cls:>22}: {len(group)}")
+    (w0, _r0, rows0), (w1, _r1, rows1) = results["baseline"], results["project"]
+    print(f"\nratio baseline / project: {w0 / w1:.2f}x ({w0:.0f} s against {w1:.0f} s)")
+    ok0 = {(r.iv, r.iD): r.result.scot for r in rows0 if r.ok}
+    ok1 = {(r.iv, r.iD): r.result.scot for r in rows1 if r.ok}
+    same = set(ok0) == set(ok1)
+    worst = max((abs(ok0[k] - ok1[k]) / abs(ok0[k]) for k in ok0.keys() & ok1.keys()), default=0.0)
+    print(f"same points solved: {same} ({len(ok0)} and {len(ok1)}); largest relative SCOT difference {worst:.1e}"
+          + ("" if same else f"; only baseline: {sorted(set(ok0) - set(ok1))}, only project: "
+             f"{sorted(set(ok1) - set(ok0))}"))
+    return 0 if same and worst <= 1e-6 else 1
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--store", type=Path, help="result store (default: a new temporary file)")
@@ -62,7 +125,11 @@ def main() -> int:
     ap.add_argument("--verify", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--speed-range", default="0.5:1.0")
+    ap.add_argument("--compare", metavar="LO:HI", help="the sub-grid with the baseline and the project side by side")
     args = ap.parse_args()
+    if args.compare:
+        c_lo, c_hi = (float(x) for x in args.compare.split(":"))
+        return compare(c_lo, c_hi, args.workers)
     lo, hi = (float(x) for x in args.speed_range.split(":"))
     grid = GridSpec(v_min=lo, v_max=hi)
     tmp = None

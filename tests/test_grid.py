@@ -556,7 +556,7 @@ def test_grid_passes_the_hzd_mode_through_and_a_store_keeps_one_mode(tmp_path, c
         with pytest.raises(StoreError, match="holds gaits of the HZD-consistent optimisation"):
             run_grid(grid, store, solve=fake_solve, progress=False)  # the free mode into an HZD store
         assert _figures(store, report.key) == before and len(before) == len(rows)  # nothing written
-    p = grid.points()[0]
+    p = next(q for q in grid.points() if not fake_fails(q.iv, q.iD))
     free_gait = fake_solve(GridTask("scot", "spec", (), p.iv, p.iD, p.speed, p.step_length))
     wrong = outcome_from_result(GridTask("scot", "spec", (), p.iv, p.iD, p.speed, p.step_length, hzd=True), free_gait)
     assert (wrong.ok, wrong.result.status, wrong.gait_json) == (False, "wrong-mode", None)

@@ -119,7 +119,7 @@ def test_screen_rules_out_infeasible_speeds_and_passes_feasible_ones(tmp_path):
                 assert r.result.step_period == pytest.approx(r.result.step_length / v)
             else:  # 0.50 and 0.55 m/s pass; at 0.95 m/s the cold pass failed (undecided): the fake solver ran
                 assert r.result.status != SCREEN_STATUS and (r.ok or r.result.status == "Infeasible_Problem_Detected")
-        assert report.run_screened == report.screened == sum(r.status == SCREEN_STATUS for r in rows.values())
+        assert report.run_screened == report.screened == sum(r.result.status == SCREEN_STATUS for r in rows.values())
         assert report.run_solved + report.run_failed + report.run_screened == len(SMALL)
         assert report.speeds == 11 and report.speeds_screened_out == 8
         summary = json.loads(store._conn.execute(

@@ -94,10 +94,11 @@ def _rescaled(gait: Gait, label: str, speed: float, step_length: float | None, p
 
 
 def _screen(speed: float, step_length: float | None, objective: str, params: Mapping[str, float] | None,
-            warm_start: Gait | None, preset: str, hzd: bool) -> OptimizeResult | Guess:
+            warm_start: Gait | None, preset: str, hzd: bool, expect_infeasible: bool) -> OptimizeResult | Guess:
     """The feasibility screen of :func:`optimize_gait`: a failed result, or the first guess of the full solve."""
     screened = optimize_gait(speed=speed, step_length=step_length, objective="min-peak-torque", params=params,
-                             warm_start=warm_start, preset=preset, max_attempts=2, hzd=hzd)
+                             warm_start=warm_start, preset=preset, max_attempts=2, hzd=hzd,
+                             expect_infeasible=expect_infeasible)
     limit = LIMITS[preset]["torque"]
     peak = (float(np.max(np.abs(screened.gait.extra["collocation"]["U"])))
             if screened.success and screened.gait is not None else math.inf)
@@ -119,7 +120,8 @@ def _screen(speed: float, step_length: float | None, objective: str, params: Map
 def optimize_gait(*, speed: float, step_length: float | None = None, objective: str = "scot",
                   params: Mapping[str, float] | None = None, warm_start: Gait | OptimizeResult | None = None,
                   preset: str = "spec", name: str | None = None, max_attempts: int = 4,
-                  screen: bool = False, progress: Progress | None = None, hzd: bool = False) -> OptimizeResult:
+                  screen: bool = False, progress: Progress | None = None, hzd: bool = False,
+                  expect_infeasible: bool = False, screen_expect_infeasible: bool = True) -> OptimizeResult:
     """Optimise one step of the two-link biped at ``speed`` (and ``step_length`` if given).
 
     Tries the warm start first (if any), then heuristic guesses, until one converges to a point
@@ -133,6 +135,10 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
     (status ``screened-infeasible``; the peak-torque problem is non-convex, so this is evidence from a
     local optimum, said so in the message) without the slower attempts of the full objective;
     otherwise its solution is the first initial guess of the full solve.
+
+    The screen's NLP is built with IPOPT's ``expect_infeasible_problem`` heuristic
+    (``screen_expect_infeasible``, :func:`explorer.optimize.nlp.transcription`): a point with no gait at
+    any torque is given up after fewer iterations; ``expect_infeasible`` does the same for this solve.
 
     ``progress`` (:data:`Progress`) follows the attempts and IPOPT's iterations (the solver is then
     built with an iteration callback, a separate cached build).
@@ -151,13 +157,13 @@ def optimize_gait(*, speed: float, step_length: float | None = None, objective: 
     except ModelError as exc:
         raise InfeasibleRequest(str(exc)) from None
     tr = transcription(objective, preset, step_length is not None, watch=progress is not None,
-                       hzd=HZD_DEGREE if hzd else 0)
+                       hzd=HZD_DEGREE if hzd else 0, expect_infeasible=expect_infeasible)
     L = float(p[0])
     guesses: list[Guess] = []
     if isinstance(warm_start, OptimizeResult):
         warm_start = warm_start.gait
     if screen and objective != "min-peak-torque":
-        first = _screen(speed, step_length, objective, params, warm_start, preset, hzd)
+        first = _screen(speed, step_length, objective, params, warm_start, preset, hzd, screen_expect_infeasible)
         if isinstance(first, OptimizeResult):
             return first
         guesses.append(first)

@@ -85,13 +85,18 @@ def _slack_rows(obj: Objective, S: Any, U: Any, tm: Mapping[str, Any], i: int) -
 
 @lru_cache(maxsize=16)
 def transcription(objective_name: str, preset: str = "spec", fixed_length: bool = False,
-                  symbolic: str = "SX", watch: bool = False, hzd: int = 0) -> Transcription:
+                  symbolic: str = "SX", watch: bool = False, hzd: int = 0,
+                  expect_infeasible: bool = False) -> Transcription:
     """Build (once per structure) the collocation NLP and its IPOPT solver.
 
     ``symbolic="SX"`` (default) builds scalar expression graphs, which CasADi evaluates fastest;
     ``"MX"`` builds the same NLP on matrix expressions (the benchmark's baseline). ``watch=True``
     gives the solver an iteration callback (:attr:`Transcription.iterations`), for progress reports.
-    ``hzd=M > 0`` adds the virtual constraint of degree ``M`` to the NLP (:mod:`.hzd`)."""
+    ``hzd=M > 0`` adds the virtual constraint of degree ``M`` to the NLP (:mod:`.hzd`).
+    ``expect_infeasible=True`` turns on IPOPT's ``expect_infeasible_problem`` heuristic (it enters the
+    restoration phase early when the constraint violation stalls), for problems that are often
+    infeasible: the grid's per-point screen. A solve that converges without the heuristic firing
+    takes the same iterates."""
     obj = objective(objective_name)
     t0 = time.perf_counter()
     lim = LIMITS[preset]
@@ -189,6 +194,8 @@ def transcription(objective_name: str, preset: str = "spec", fixed_length: bool 
         if watch else None
     if iterations is not None:
         opts["iteration_callback"] = iterations
+    if expect_infeasible:
+        opts["ipopt.expect_infeasible_problem"] = "yes"
     solver = ca.nlpsol("gait_" + obj.name.replace("-", "_") + ("_hzd" if hzd else ""), "ipopt", nlp, opts)
     n_z = int(z.numel())
     index = {"T": 0, "X": 1, "U": 1 + 4 * npt, "S": 1 + 5 * npt, "A": n_z - int(A.numel()), "npt": npt}
