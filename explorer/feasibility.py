@@ -196,7 +196,7 @@ def relaxed_peak_torque(speed: float, *, preset: str = "spec", params: dict[str,
     """
     from .model import load_model
     from .optimize import check_request, initial_clearance_weights, solve_checked, swing_guesses, transcription
-    from .optimize.transcription import pack
+    from .optimize.nlp import pack
 
     check_request(speed, None, preset)
     lim = LIMITS[preset]
