@@ -61,6 +61,21 @@ def page(browser, app):
     pg.close()
 
 
+TICKS = """() => Object.values(window.__viserTestpoints.uplots).map(tp => tp.chart)
+    .filter(c => c.root.offsetParent !== null)
+    .map(c => [c.root.querySelector('.u-title').textContent, c.axes.map(a => (a._values || []).length)])"""
+
+
+def _assert_ticks(page, expected: int = 8) -> None:
+    """Every plot on show has tick values on each axis (uPlot draws them on the canvas: its axes' ``_values``
+    are what it drew). They were missing on every time plot when no gait was compared (a resize and a data
+    update in one render left the axes as computed for the plot's first, 0 px wide, layout)."""
+    page.wait_for_function(f"({TICKS})().length === {expected}", timeout=20_000)
+    page.wait_for_timeout(1500)  # a few cursor updates, one of which may land with the plots' first layout
+    ticks = page.evaluate(TICKS)
+    assert len(ticks) == expected and all(n > 0 for _, axes in ticks for n in axes), ticks
+
+
 def _open(browser, app):
     page = browser.new_page(viewport={"width": 1500, "height": 950})
     page.add_init_script(PROBE)  # the benchmark's in-page latency probe
@@ -96,6 +111,7 @@ def test_page_loads_with_its_controls_and_a_slider_updates_the_plots(page):
     page.wait_for_function(f"{cursor} !== {k0}", timeout=10_000)  # it follows the playing animation
     page.get_by_role("button", name="Pause").click()
     page.get_by_role("button", name="Play").wait_for()
+    _assert_ticks(page)
     _shot(page, "01-loaded")
     canvas = page.locator("canvas").nth(1)  # the first uPlot (canvas 0 is the 3D view)
     slab = "window.__viserSceneTree.getState()['/world/ground0/slab'].message.props.dimensions[0]"
@@ -197,6 +213,7 @@ def test_compare_with_keeps_the_plots_in_the_plots_panel_and_none_restores_them(
         page.wait_for_timeout(500)
         boxes = page.evaluate(PLOT_BOXES)
         assert len(boxes) == 8 and all(x >= plots_x - 5 for _, x, _ in boxes), (value, boxes)
+        _assert_ticks(page)
         _shot(page, f"09-compare-{lanes}")
     assert not [e for e in errors if "non-existent" in e], errors
     page.close()

@@ -81,17 +81,40 @@ def cursor_index(view: WalkView, time: float, other: WalkView | None = None) -> 
     return min(max(k, 0), len(grid) - 1)
 
 
-def plot_data(spec: PlotSpec, view: WalkView, cursor: int, other: WalkView | None = None) -> tuple[Array, ...]:
+def plot_data(spec: PlotSpec, view: WalkView, cursor: int, other: WalkView | None = None, *,
+              nudge: bool = False) -> tuple[Array, ...]:
     """``(t, series..., [B series...], cursor)`` for one plot on :func:`time_grid`; the cursor marks sample
-    ``cursor`` of that grid. A walk that ended (or fell) before the grid's end is held at its last value."""
-    t = time_grid(view, other)
-    ys = [np.interp(t, view.t, np.asarray(getattr(view, f), dtype=float)) if len(t) > len(view.t)
+    ``cursor`` of that grid. A walk that ended (or fell) before the grid's end is held at its last value.
+    ``nudge``: the last time moved by :data:`NUDGE` (see :func:`nudged`)."""
+    grid = time_grid(view, other)
+    t = nudged(grid) if nudge else grid
+    ys = [np.interp(grid, view.t, np.asarray(getattr(view, f), dtype=float)) if len(t) > len(view.t)
           else np.asarray(getattr(view, f), dtype=float) for f in spec.fields]
     extra = []
     if other is not None:
         for f in spec.fields:
-            extra.append(np.interp(t, other.t, np.asarray(getattr(other, f), dtype=float)))
+            extra.append(np.interp(grid, other.t, np.asarray(getattr(other, f), dtype=float)))
     return (t, *ys, *extra, _cursor(len(t), cursor))
+
+
+NUDGE = 1e-9  # relative: how far every other update of a plot moves its last time (far below a pixel)
+
+
+def nudged(t: Array) -> Array:
+    """``t`` with its last value moved by :data:`NUDGE` (relative). :class:`Plots` sends every other update
+    of a time plot nudged, so that its x extent changes with every update.
+
+    Why: viser's plot (uplot-react) applies new data with ``setData(data, false)`` then ``redraw()``, and
+    ``redraw()`` cancels the axes' recalculation that a resize in the same render had asked for. A plot
+    is created 0 px wide and resized when the page has laid it out; when a cursor update lands in that
+    same render (likely while the page loads) its axes kept the 0 px result: no tick values and no grid,
+    for good, since nothing else makes them recalculate while the scales stay the same. A changed x extent
+    does: viser sets the x scale after the redraw, and uPlot recalculates the axes of a changed scale."""
+    if len(t) < 2:
+        return t
+    out = np.array(t, dtype=float)
+    out[-1] += NUDGE * max(abs(float(out[-1])), 1.0)
+    return out
 
 
 def step_data(view: WalkView, other: WalkView | None = None) -> tuple[Array, ...]:
@@ -151,6 +174,7 @@ class Plots:
         self._container = container
         self._sets: dict[bool, dict[str, Any]] = {False: self._build(view, None)}
         self._compare = False
+        self._nudge = False  # every other update of the time plots is nudged (see nudged)
         self.revision = 0
 
     @property
@@ -182,8 +206,7 @@ class Plots:
         if compare not in self._sets:
             self._sets[compare] = self._build(view, other)
         handles = self._sets[compare]
-        for spec in PLOTS:
-            handles[spec.key].data = plot_data(spec, view, cursor, other)
+        self._time_data(handles, view, cursor, other)
         handles["steps"].data = step_data(view, other)
         if compare != self._compare:
             for h in handles.values():
@@ -193,8 +216,12 @@ class Plots:
             self._compare = compare
 
     def move_cursor(self, view: WalkView, cursor: int, other: WalkView | None = None) -> None:
+        self._time_data(self._handles, view, cursor, other)
+
+    def _time_data(self, handles: dict[str, Any], view: WalkView, cursor: int, other: WalkView | None) -> None:
+        self._nudge = not self._nudge
         for spec in PLOTS:
-            self._handles[spec.key].data = plot_data(spec, view, cursor, other)
+            handles[spec.key].data = plot_data(spec, view, cursor, other, nudge=self._nudge)
 
     def data(self, key: str) -> tuple[Array, ...]:
         return tuple(self._handles[key].data)
