@@ -71,24 +71,30 @@ def test_a_session_walks_the_chosen_gait_closed_loop(session):
     assert view is not None and rec.walks == 1
     assert view.source.startswith("closed-loop")
     assert not view.fell and view.steps_completed == 4
-    n = len(view.t)
-    for key in ("coupling", "s", "w", "B3", "u", "Fn", "Ft", "coupling_integral"):
-        arr = getattr(view, key)
+    tr = view.trajectory
+    n = len(tr.t)
+    for key in ("coupling", "s", "w", "B3", "u", "Fn", "Ft", "coupling_integral", "phase"):
+        arr = view.series(key)
         assert arr.shape == (n,) and np.all(np.isfinite(arr)), key
-    np.testing.assert_allclose(view.coupling, view.s * view.w * view.B3, rtol=1e-9, atol=1e-12)
-    assert np.all(np.diff(view.t) >= 0)
-    assert np.all(view.Fn > 0)
+    np.testing.assert_allclose(tr.coupling, tr.s * tr.w * tr.B3, rtol=1e-9, atol=1e-12)
+    assert np.all(np.diff(tr.t) >= 0)
+    assert np.all(tr.Fn > 0)
+    # the running integral over each step ends near the step's own J_coup (the walker integrates it in the step;
+    # the trapezoid over 40 samples a step is 5 % off on this gait)
+    ends = [int(np.flatnonzero(tr.step == k)[-1]) for k in range(view.steps_completed)]
+    assert np.allclose(view.coupling_integral[ends], [r.j_coup for r in view.walk.steps], rtol=0.1, atol=1e-6)
 
 
 def test_a_slider_move_resimulates_within_a_quarter_second(session):
     s, rec = session
-    before = s.view.coupling.copy()
+    before = s.view.trajectory.coupling.copy()
     t0 = time.perf_counter()
     view = s.set_param("mH", 12.0)
     elapsed = time.perf_counter() - t0
     assert view is not None and rec.walks == 2
     assert s.settings.params["mH"] == 12.0
-    assert not np.allclose(before[: len(view.coupling)], view.coupling[: len(before)])
+    after = view.trajectory.coupling
+    assert not np.allclose(before[: len(after)], after[: len(before)])
     assert elapsed < 0.25, f"slider to new walk took {elapsed:.3f} s"
 
 
@@ -128,8 +134,9 @@ def test_clock_loops_and_scrubbing_picks_the_sample(session):
     clock.playing = False
     assert clock.advance(0.5, 0.8) == pytest.approx(0.2)
     view = s.view
+    t = view.trajectory.t
     k = sample_at(view, 0.5 * view.duration)
-    assert view.t[k] <= 0.5 * view.duration < view.t[min(k + 1, len(view.t) - 1)] + 1e-12
+    assert t[k] <= 0.5 * view.duration < t[min(k + 1, len(t) - 1)] + 1e-12
     assert s.tick(0.1) == s.samples()
 
 
@@ -138,7 +145,7 @@ def test_compare_walks_two_gaits_side_by_side(session):
     s.set_compare("passive-0.05")
     assert s.compare_view is not None and len(s.views()) == 2
     data = plot_data(PLOTS[0], s.view, 3, s.compare_view)
-    assert len(data) == 4 and all(len(a) == len(s.view.t) for a in data)  # t, A, B, cursor
+    assert len(data) == 4 and all(len(a) == len(s.view.trajectory.t) for a in data)  # t, A, B, cursor
     s.set_compare(None)
     assert s.compare_view is None
 
@@ -181,15 +188,15 @@ def test_a_longer_compared_walk_is_not_cut_at_the_first_ones_end(session):
     s.set_setting(steps=5)
     long = s.view
     grid = time_grid(short, long)
-    assert grid[-1] == long.t[-1] and np.all(np.diff(grid) >= 0)
+    assert grid[-1] == long.trajectory.t[-1] and np.all(np.diff(grid) >= 0)
     data = plot_data(PLOTS[0], short, 0, long)
     assert all(len(a) == len(grid) for a in data)
     beyond = grid > short.duration
-    assert data[2][-1] == long.coupling[-1] and np.ptp(data[2][beyond]) > 0.05  # B goes on walking
+    assert data[2][-1] == long.trajectory.coupling[-1] and np.ptp(data[2][beyond]) > 0.05  # B goes on walking
     assert np.ptp(data[1][beyond]) == 0.0  # A is held at its end
     k = cursor_index(short, 0.9 * long.duration, long)
     assert grid[k] <= 0.9 * long.duration < grid[k + 1]
-    assert time_grid(long, short) is long.t
+    assert time_grid(long, short) is long.trajectory.t
 
 
 def test_gait_file_download_round_trips_and_bad_uploads_are_refused(session):
@@ -261,14 +268,15 @@ def test_the_panels_values_at_the_cursor_obey_the_models_identities(session):
     """M, Y, Yp, w, s, B3, B5, ds/dt at a sample: Y and Yp M-orthonormal, w and s the walk's, ds/dt equal
     to -s w B3 - B5 and to the walk's own rate of s (central difference)."""
     s, _ = session
-    view = s.view
+    tr = s.view.trajectory
     for k in (7, 23):
         q = s.quantities(k)
         M, Y, Yp = q["M"], q["Y"][:, 0], q["Yp"][:, 0]
         assert np.allclose([Y @ M @ Y, Yp @ M @ Yp, Y @ M @ Yp], [1.0, 1.0, 0.0], atol=1e-9)
-        assert q["w"][0] == view.w[k] and q["s"][0] == view.s[k]
+        assert np.allclose(Y * q["w"][0] + Yp * q["s"][0], tr.dq[k], rtol=1e-9, atol=1e-12)  # dq = w Y + s Yp
+        assert q["w"][0] == pytest.approx(tr.w[k], rel=1e-9) and q["s"][0] == pytest.approx(tr.s[k], rel=1e-9)
         rate = -q["s"][0] * q["w"][0] * q["B3"][0] - q["B5"][0]
-        fd = (view.s[k + 1] - view.s[k - 1]) / (view.t[k + 1] - view.t[k - 1])
+        fd = (tr.s[k + 1] - tr.s[k - 1]) / (tr.t[k + 1] - tr.t[k - 1])
         assert q["ds/dt"][0] == pytest.approx(rate, rel=1e-9) and q["ds/dt"][0] == pytest.approx(fd, rel=5e-3)
 
 
@@ -529,15 +537,14 @@ def test_the_optimise_bar_moves_during_a_solve(monkeypatch):
     """Within one IPOPT attempt the reported fraction rises with the iterations (it counted attempts only,
     and sat at 0 % through a whole solve); it stays below the next attempt's start."""
     from explorer.app import workers
+    from explorer.optimize_result import OptimizeResult
 
     def fake_optimize_gait(*, speed, step_length, objective, progress):
         for attempt in (1, 2):
             for iteration in range(0, 300, 10):
                 progress(attempt, 2, "guess", iteration, 1.0)
 
-        class Res:
-            success, status, message, iterations, solve_time_s, gait = False, "x", "y", 0, 0.0, None
-        return Res()
+        return OptimizeResult.failed("x", "y", 0, 0.0, speed, step_length, objective, "spec", [])
 
     monkeypatch.setattr(workers, "optimiser", lambda: fake_optimize_gait)
     monkeypatch.setattr(workers, "PROGRESS_PERIOD_S", 0.0)
@@ -565,11 +572,11 @@ def test_the_plots_data_downloads_as_csv_with_units(session):
     head, units, body = rows[0], rows[1], rows[2:]
     assert head == ["gait", *CSV_COLUMNS] and units[head.index("s")] == "√kg·m/s"
     a, b = s.views()[0], GaitCatalog().get(scot)
-    assert len(body) == len(a.t) + sum(1 for r in body if r[0] == scot) and {r[0] for r in body} == {
+    assert len(body) == len(a.trajectory.t) + sum(1 for r in body if r[0] == scot) and {r[0] for r in body} == {
         "passive-0.05", b.name}
     first = [r for r in body if r[0] == "passive-0.05"]
     col = {c: np.array([float(r[head.index(c)]) for r in first]) for c in CSV_COLUMNS}
-    assert np.allclose(col["coupling"], a.coupling, rtol=1e-9, atol=1e-12) and col["step"].min() == 1
+    assert np.allclose(col["coupling"], a.trajectory.coupling, rtol=1e-9, atol=1e-12) and col["step"].min() == 1
     assert np.allclose(col["coupling"], col["s"] * col["w"] * col["B3"], rtol=1e-6, atol=1e-12)
 
 
@@ -579,11 +586,11 @@ def test_the_phase_portraits_limit_cycle_is_where_the_walk_settles():
     import re
 
     from explorer.app.portrait import portrait_svg
-    from explorer.app.views import limit_cycle_curve, walk_view
+    from explorer.app.views import closed_loop, limit_cycle_curve
 
     gait, settings = GaitCatalog().get(GaitCatalog().names()[0]), Settings(steps=8)
     q2, dq2 = limit_cycle_curve(gait, settings)
-    view = walk_view(gait, settings)
+    view = closed_loop(gait, settings).trajectory
     last = view.step == view.step.max()
     walked = np.interp(view.q[last, 1], q2, dq2)
     assert np.max(np.abs(walked - view.dq[last, 1])) < 5e-3
@@ -594,3 +601,20 @@ def test_the_phase_portraits_limit_cycle_is_where_the_walk_settles():
     assert (cx, cy) != tuple(float(v) for v in re.search(r'<circle cx="([\d.]+)" cy="([\d.]+)"', ref).groups())
     no_cycle = portrait_svg(view.q[:, 1], view.dq[:, 1], None, 10, note="finding")
     assert no_cycle.count("<polyline") == 1 and "finding" in no_cycle
+
+
+def test_the_gaits_own_step_shown_while_the_walker_prepares_is_a_walk_of_the_same_kind():
+    """Before the compiled walker is ready a tab shows the gait's own step repeated: a Walk whose trajectory
+    carries the generated model's s, w, s w B3 at each sample and whose steps integrate to the gait's J_coup."""
+    from explorer.app.views import gait_step
+
+    gait = GaitCatalog().get(GaitCatalog().names()[0])
+    view = gait_step(gait, Settings(steps=3), reason="being prepared")
+    tr, m = view.trajectory, len(gait.trajectory["t"])
+    assert len(tr.t) == 3 * m and view.steps_completed == 3 and not view.fell and "being prepared" in view.source
+    assert np.all(np.diff(tr.t) >= 0) and list(np.unique(tr.step)) == [0, 1, 2] and np.all(tr.Fn > 0)
+    assert np.allclose(view.coupling_integral[[m - 1, 2 * m - 1, 3 * m - 1]], gait.figures["j_coup"], rtol=1e-6)
+    ev = gait.numeric_model.evaluate(tr.q[m + 5], tr.dq[m + 5], gait.parameters)
+    assert tr.s[m + 5] == pytest.approx(ev["s"][0], rel=1e-12) and tr.w[m + 5] == pytest.approx(ev["w"][0], rel=1e-12)
+    assert tr.coupling[m + 5] == pytest.approx(ev["coupling"][0], rel=1e-9)
+    assert np.allclose(view.footholds[:, 0], [0.0, gait.figures["step_length"], 2 * gait.figures["step_length"]])

@@ -140,6 +140,10 @@ def test_bad_upload_is_refused_with_the_reason(page, tmp_path):
     page.locator("input[type=file]").set_input_files(str(bad))
     page.get_by_text("upload refused").first.wait_for(timeout=10_000)
     assert page.get_by_text("missing key").count() >= 1
+    # viser's own notice that the bytes arrived does not stand beside the refusal (it said "File uploaded
+    # successfully." next to the red reason)
+    page.wait_for_timeout(700)  # viser's notice closes by itself after 4 s
+    assert page.get_by_text("File uploaded successfully.").count() == 0
     _shot(page, "04-bad-upload")
 
 
@@ -153,6 +157,12 @@ def test_roa_estimation_shows_its_figure(page):
     from explorer.app.catalog import GaitCatalog
 
     assert page.get_by_text(f"RoA of {GaitCatalog().names()[0]} at phase 40%").count() == 1
+    page.get_by_role("tab", name="Plots").click()  # the band figure is in the right panel, with the other plots
+    plots_x = page.get_by_role("tab", name="Plots").bounding_box()["x"]
+    title = page.locator(".u-title", has_text="RoA of").first
+    title.wait_for(timeout=10_000)
+    assert title.bounding_box()["x"] >= plots_x - 5, (title.bounding_box(), plots_x)
+    _assert_ticks(page, expected=9)
     _shot(page, "05-roa")
 
 
@@ -332,15 +342,82 @@ def test_the_tour_clicks_through_five_steps_that_set_the_page_up(browser, app):
 
 
 def test_the_derivation_panel_fits_and_shows_the_values_at_the_cursor(browser, app):
-    """The two-link derivation fits the panel (it was 915 px wide in a 520 px panel, cut off): every
-    entry fits or wraps; the values at the cursor are beside the formulas."""
+    """The derivations fit the panel (the two-link one was 915 px wide in a 520 px panel, cut off; the three-
+    and five-link ones had quotients up to 2,100 px wide): every entry fits or wraps; the value of each
+    two-link quantity at the cursor is right under its formula, and follows the cursor."""
+    widths = """Array.from(document.querySelectorAll('.ce-eq')).map(e =>
+        [e.scrollWidth, e.clientWidth, e.textContent.slice(0, 40)])"""
     page = _open(browser, app)
     page.get_by_role("tab", name="Derivation").click()
     page.get_by_text("Named subexpressions").wait_for(timeout=20_000)
-    page.get_by_text("At the cursor").first.wait_for(timeout=20_000)
+    page.locator(".ce-val").first.wait_for(timeout=20_000)
     page.wait_for_timeout(500)
-    widths = page.evaluate("""Array.from(document.querySelectorAll('.ce-eq')).map(e =>
-        [e.scrollWidth, e.clientWidth])""")
-    assert len(widths) >= 12 and all(sw <= cw + 1 for sw, cw in widths), widths
+    got = page.evaluate(widths)
+    assert len(got) >= 12 and all(sw <= cw + 1 for sw, cw, _ in got), got
+    beside = page.evaluate("""Array.from(document.querySelectorAll('.ce-val')).map(v => {
+        const mine = v.closest('.ce-val').getBoundingClientRect().top;
+        const eqs = Array.from(document.querySelectorAll('.ce-eq')).filter(e => e.getBoundingClientRect().bottom <= mine + 1);
+        return [v.textContent, eqs.length ? mine - eqs[eqs.length - 1].getBoundingClientRect().bottom : 1e9]; })""")
+    names = [text.split(" = ")[0] for text, _ in beside]
+    assert {"M", "Y", "Yp", "w", "s", "B3", "B5", "ds/dt"} <= set(names), beside
+    assert all(0 <= gap < 30 for _, gap in beside), beside  # under the formula just above, no other in between
+    s_value = page.locator(".ce-val", has_text="s = ").first
+    before = s_value.text_content()
+    page.wait_for_function(f"Array.from(document.querySelectorAll('.ce-val')).some(v => v.textContent.startsWith('s = ')"
+                           f" && v.textContent !== {json.dumps(before)})", timeout=10_000)  # it follows the cursor
     _shot(page, "13-derivation")
+    for model in ("three-link", "five-link"):
+        page.locator("input.mantine-Select-input").last.click()
+        page.get_by_role("option", name=model, exact=True).click()
+        page.get_by_text(f"Model {model}").wait_for(timeout=300_000)
+        page.wait_for_timeout(800)
+        got = page.evaluate(widths)
+        assert len(got) >= 12 and all(sw <= cw + 1 for sw, cw, _ in got), (model, [g for g in got if g[0] > g[1] + 1])
+        assert page.locator(".ce-val").count() == 0  # no live values for a model the app does not walk
+        _shot(page, f"13-derivation-{model}")
     page.close()
+
+
+def test_a_link_opens_the_same_view(browser, app):
+    """The settings travel in the page's address (its path: viser's page carries it into its websocket's
+    opening request): a page opened at a view's link comes up in that view, and the Walk tab's box holds
+    the link of the view on show, which opens the same view again (a reload lost every setting)."""
+    from explorer.app.catalog import GaitCatalog
+
+    names = GaitCatalog().names()
+    want = {"gait": names[1], "compare": names[0], "mH": 12.0, "Kd": 20.0, "steps": 3, "speed": 2.0}
+
+    def opened(url):
+        before = set(app.clients)
+        page = browser.new_page(viewport={"width": 1500, "height": 950})
+        page.goto(url)
+        page.get_by_text("walk #").first.wait_for(timeout=30_000)
+        deadline = time.time() + 20
+        while not (set(app.clients) - before) and time.time() < deadline:
+            time.sleep(0.1)
+        ui = app.clients[max(set(app.clients) - before)]
+        s = ui.session
+
+        def state():
+            return {"gait": s.gait_name, "compare": s.compare_name, "mH": s.settings.params.get("mH"),
+                    "Kd": s.settings.Kd, "steps": s.settings.steps, "speed": s.clock.speed}
+
+        while state() != want and time.time() < deadline + 10:
+            time.sleep(0.1)
+        assert state() == want, state()
+        return page, ui
+
+    link = f"{app.url}/view/gait={names[1]}&compare={names[0]}&param.mH=12&Kd=20&steps=3&speed=2"
+    page, ui = opened(link)
+    box = page.get_by_text("Link to this view", exact=True).locator("xpath=ancestor::div[3]").locator("input").first
+    page.wait_for_function("(el) => el.value.includes('param.mH=12') && el.value.includes('speed=2')",
+                           arg=box.element_handle(), timeout=10_000)
+    shared = box.input_value()
+    assert shared.startswith(app.url + "/view/") and f"gait={names[1]}" in shared, shared
+    page.wait_for_function("window.__viserSceneTree.getState()['/world/biped1/stance'] !== undefined",
+                           timeout=20_000)  # both lanes in the 3D view
+    page.wait_for_timeout(1500)
+    _shot(page, "15-link")
+    again, _ = opened(shared)  # the box's link opens the same view
+    page.close()
+    again.close()

@@ -478,8 +478,8 @@ def test_the_tours_steps_set_the_page_up_and_step_2_draws_y_and_yp_at_the_hip(co
             view, k = s.view, s.samples()[0]
             pts = np.asarray(ui.scene._arrows["arrows"].points, dtype=float)
             p = model.parameters(plant_and_controller(s.gait, s.settings)[0])
-            Minv_B = np.linalg.solve(model.module.mass_matrix(view.q[k], p), [1.0, 0.0])
-            hip = to_scene(view.hip[k]) + np.array([0.0, ARROW_FRONT, 0.0])
+            Minv_B = np.linalg.solve(model.module.mass_matrix(view.trajectory.q[k], p), [1.0, 0.0])
+            hip = to_scene(view.trajectory.hip[k]) + np.array([0.0, ARROW_FRONT, 0.0])
             assert np.allclose(pts[:, 0], hip, atol=1e-5), (pts, hip)
             y, yp = pts[0, 1] - pts[0, 0], pts[1, 1] - pts[1, 0]
             assert abs(y[1]) < 1e-6 and abs(yp[0]) < 1e-6 and yp[2] > 0  # in the walk's plane; Yp along +q2
@@ -511,7 +511,7 @@ def test_the_derivation_panel_offers_every_model_and_the_values_at_the_cursor(co
     """The preparing process sends every shipped model's panel; a model not built yet says so, is built in
     the background and then shown; the two-link quantities' values follow the cursor."""
     from explorer.app import derivation
-    from explorer.app.panel import values_markdown
+    from explorer.app.panel import segments, value_text
 
     app, ui, wire = connected
     panel, s = ui.reading, ui.session
@@ -521,17 +521,25 @@ def test_the_derivation_panel_offers_every_model_and_the_values_at_the_cursor(co
     s.clock.t = 0.2
     ui._show(cursor=True)
     k = s.samples()[0]
-    assert panel.values.content == values_markdown(s.quantities(k), float(s.view.t[k]))
-    assert f"| s | `{s.view.s[k]:+.4g}` |" in panel.values.content and "| ds/dt |" in panel.values.content
+    values, t = s.quantities(k), float(s.view.trajectory.t[k])
+    assert {"M", "Y", "Yp", "w", "s", "B3", "B5", "ds/dt"} <= set(panel.names)
+    for i, name in enumerate(panel.names):  # each value right after its own formula
+        if name in values:
+            assert value_text(name, values[name], t) in panel.values[i].content, name
+            lhs = {"ds/dt": "<mi>ds/dt</mi>", "B3": "<mn>3</mn></msub>", "B5": "<mn>5</mn></msub>"}.get(name, f"<mi>{name}</mi>")
+            assert lhs + "<mo>=</mo>" in panel.pieces[i].content, name
+    assert f"s = {s.view.trajectory.s[k]:+.4g}" in panel.values[panel.names.index("s")].content
     derivation._BUILT.pop("acrobot", None)  # as if not built yet (another test may have emptied the cache)
     t0 = time.perf_counter()
     wire.send({"type": "GuiUpdateMessage", "uuid": panel.model._impl.uuid, "updates": {"value": "acrobot"}})
     _wait(lambda: any("Model acrobot" in x for x in _updates(wire, t0, panel.html._impl.uuid, "content")), timeout=60)
     shown = _updates(wire, t0, panel.html._impl.uuid, "content")
     assert shown and "not built yet" in shown[0] and "Model acrobot" in shown[-1], [x[:60] for x in shown]
-    assert "two-link model" in panel.values.content  # no live values for a model the app does not walk
+    assert "two-link model" in panel.note.content  # no live values for a model the app does not walk
+    assert all("ce-val'>" not in v.content for v in panel.values)
     panel.model.value = "two-link"
-    _wait(lambda: panel.html.content == derivation.derivation_html("two-link"), timeout=60)  # as cached (a test fakes it)
+    first = segments(derivation.derivation_html("two-link"))[0][0]
+    _wait(lambda: panel.html.content == first, timeout=60)  # as cached (a test fakes it)
 
 
 def test_the_plots_tab_shows_the_phase_portrait_with_the_limit_cycle(connected):

@@ -11,7 +11,7 @@ from .server import ExplorerServer as ExplorerServer
 from .server import serve as serve
 from .session import Session as Session
 from .views import Settings as Settings
-from .views import WalkView as WalkView
-from .views import walk_view as walk_view
+from .views import ShownWalk as ShownWalk
+from .views import closed_loop as closed_loop
 
-__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "ExplorerServer", "Session", "Settings", "WalkView", "serve", "walk_view"]
+__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "ExplorerServer", "Session", "Settings", "ShownWalk", "closed_loop", "serve"]

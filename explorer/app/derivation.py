@@ -15,7 +15,7 @@ from functools import lru_cache
 from typing import Any
 
 __all__ = ["derivation_html", "code_archive", "LANGS", "SYMPY_LOCK", "derivation_cached", "remember_derivation",
-           "MODELS", "too_large"]
+           "MODELS", "too_large", "MARK", "value_mark", "CSS"]
 
 LANGS = ("numpy", "c", "casadi", "octave")
 MODELS = ("two-link", "acrobot", "three-link", "five-link", "five-link-passive-knees")  # the shipped models
@@ -82,16 +82,57 @@ def _lhs(name: str) -> str:
     if len(head) > 1 and head[0] in "BGM" and head[1:].isdigit():  # B3, B2_121: B subscript 2, entry [1,2,1]
         sub = f"<msub><mi>{head[0]}</mi><mn>{head[1:]}</mn></msub>"
         return sub + (f"<mo>[</mo><mn>{','.join(index)}</mn><mo>]</mo>" if index else "")
-    if head in ("M", "G") and index.isdigit():
+    if head in ("M", "G", "Y", "Yp", "w", "s") and index.isdigit():  # M_12, Y_21, w_1: entries by subscript
         return f"<msub><mi>{head}</mi><mn>{index}</mn></msub>"
     return f"<mi>{html.escape(name)}</mi>"
 
 
-def _eq(lhs: str, expr: Any, *, also: Any = None) -> str:
-    """``lhs = expr`` (and ``= also``, the expanded form, where it is short): a long sum term by term, so the
-    browser can wrap it; an expression too large to print says so."""
+def _pieces(e: Any) -> list[str]:
+    """``e`` as MathML pieces the browser can wrap between (each piece one ``<math>``): a long sum term by
+    term, a long quotient as its numerator's pieces, ``/``, its denominator's, a long product factor by
+    factor, a long square root as ``√(`` its radicand's pieces ``)``; anything short (or indivisible) whole."""
     import sympy as sp
 
+    if len(str(e)) <= LONG or not isinstance(e, sp.Basic) or e.is_Atom:  # a matrix is printed whole
+        return [_mathml(e)]
+    open_, close = "<mo>(</mo>", "<mo>)</mo>"
+    if isinstance(e, sp.Add):
+        out: list[str] = []
+        for i, term in enumerate(sp.Add.make_args(e)):
+            neg = term.could_extract_minus_sign()
+            sign = "" if i == 0 and not neg else ("<mo>-</mo>" if neg else "<mo>+</mo>")
+            inner = _pieces(-term if neg else term)
+            out += [sign + inner[0], *inner[1:]]
+        return out
+    if isinstance(e, sp.Mul | sp.Pow):
+        num, den = sp.fraction(e)
+        if den != 1:
+            top, bottom = _pieces(num), _pieces(den)
+            if isinstance(num, sp.Add):
+                top = [open_ + top[0], *top[1:-1], top[-1] + close] if len(top) > 1 else [open_ + top[0] + close]
+            if isinstance(den, sp.Add | sp.Mul):
+                bottom = [open_ + bottom[0], *bottom[1:-1], bottom[-1] + close] if len(bottom) > 1 \
+                    else [open_ + bottom[0] + close]
+            return [*top[:-1], top[-1] + "<mo>/</mo>", *bottom]
+    if isinstance(e, sp.Mul):
+        out = []
+        for factor in sp.Mul.make_args(e):
+            inner = _pieces(factor)
+            if isinstance(factor, sp.Add):
+                inner = [open_ + inner[0], *inner[1:-1], inner[-1] + close] if len(inner) > 1 \
+                    else [open_ + inner[0] + close]
+            out += inner
+        return out
+    if isinstance(e, sp.Pow) and e.exp == sp.Rational(1, 2):
+        inner = _pieces(e.base)
+        return ["<mo>√</mo>" + open_ + inner[0], *inner[1:-1], inner[-1] + close] if len(inner) > 1 \
+            else [f"<msqrt>{inner[0]}</msqrt>"]
+    return [_mathml(e)]
+
+
+def _eq(lhs: str, expr: Any, *, also: Any = None) -> str:
+    """``lhs = expr`` (and ``= also``, the expanded form, where it is short), in pieces the browser can wrap
+    between (:func:`_pieces`); an expression too large to print says so."""
     from derivations.walkthrough import TOO_LARGE
 
     head = f"<math><mrow>{_lhs(lhs)}<mo>=</mo></mrow></math>"
@@ -103,13 +144,7 @@ def _eq(lhs: str, expr: Any, *, also: Any = None) -> str:
         if too_large(e):
             chunks.append(f"<span class='ce-note'><i>{TOO_LARGE}</i></span>")
             continue
-        if isinstance(e, sp.Add) and len(str(e)) > LONG:
-            for i, term in enumerate(sp.Add.make_args(e)):
-                neg = term.could_extract_minus_sign()
-                sign = "" if i == 0 and not neg else ("<mo>-</mo>" if neg else "<mo>+</mo>")
-                chunks.append(f"<math><mrow>{sign}{_mathml(-term if neg else term)}</mrow></math>")
-        else:
-            chunks.append(f"<math>{_mathml(e)}</math>")
+        chunks += [f"<math><mrow>{c}</mrow></math>" for c in _pieces(e)]
     return f'<div class="ce-eq">{head}{"".join(chunks)}</div>'
 
 
@@ -155,6 +190,11 @@ def remember_derivation(model_name: str, text: str) -> None:
 
 
 _BUILT: dict[str, str] = {}
+MARK = "<!--ce-value:{}-->"  # where the value at the cursor of the quantity just printed goes (see .panel)
+
+
+def value_mark(name: str) -> str:
+    return MARK.format(name)
 
 
 def _derivation_html(model_name: str) -> str:
@@ -176,10 +216,9 @@ def _derivation_html(model_name: str) -> str:
     else:
         parts.append("<h4>Mass matrix, frame, velocities</h4>")
         parts += _quantity("M", d.mech.M)
-    parts += _quantity("Y", fr.Y, compact=compact.get("Y"))
-    parts += _quantity("Yp", fr.Yp, compact=compact.get("Yp"))  # the docs' names: Yp, ds/dt
-    parts += _quantity("w", fr.w, compact=compact.get("w"))
-    parts += _quantity("s", fr.s, compact=compact.get("s"))
+    parts.append(value_mark("M"))
+    for name in ("Y", "Yp", "w", "s"):  # the docs' names: Yp, ds/dt
+        parts += [*_quantity(name, getattr(fr, name), compact=compact.get(name)), value_mark(name)]
     parts.append("<h4>Coupling coefficients</h4>")
     nb = len(cp.B5)
     for name in ("B1", "B2", "B3", "B4"):
@@ -199,12 +238,14 @@ def _derivation_html(model_name: str) -> str:
         if not shown:
             parts.append(f"<div class='ce-eq'><math>{_lhs(name)}<mo>=</mo><mn>0</mn></math>"
                          "<span class='ce-note'>(every entry)</span></div>")
+        parts.append(value_mark(name))
     for b in range(nb):
         label = "B5" if nb == 1 else f"B5_{b + 1}"
         if nb == 1 and "B5" in compact:
             parts.append(_eq(label, compact["B5"][0], also=None if too_large(cp.B5[b]) else cp.B5[b]))
         else:
             parts.append(_eq(label, cp.B5[b]))
+    parts.append(value_mark("B5"))
     # ds_b/dt = - w_a w_p B1 - w_a s_r B2 - s_r w_p B3 - s_r s_k B4 - B5, written with the symbols
     w = sp.symbols(f"w1:{len(fr.w) + 1}") if len(fr.w) > 1 else (sp.Symbol("w"),)
     s = sp.symbols(f"s1:{len(fr.s) + 1}") if len(fr.s) > 1 else (sp.Symbol("s"),)
@@ -220,6 +261,7 @@ def _derivation_html(model_name: str) -> str:
                         rhs -= left[i] * right[j] * sym
         rhs -= sp.Symbol("B_5" if nb == 1 else f"B_5{b + 1}")
         parts.append(_eq("ds/dt" if nb == 1 else f"ds{b + 1}/dt", rhs))
+    parts.append(value_mark("ds/dt"))
     parts.append("<p>Coupling: the bilinear term s w B3 (terms with a zero coefficient are left out).</p></div>")
     return "".join(parts)
 

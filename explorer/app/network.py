@@ -1,6 +1,7 @@
 """What the server does with bad requests from the network: an answer and one log line, no traceback.
 
-- HTTP: a request line longer than :data:`MAX_URL` gets ``414 URI Too Long`` (viser's static-file
+- HTTP: a link to a view (``/view/...``, see :mod:`.link`) gets the app's page; a request line longer
+  than :data:`MAX_URL` gets ``414 URI Too Long`` (viser's static-file
   handler raised ``OSError: File name too long`` on such a path, which became ``500`` and a
   traceback); any other failure of the static handler is answered ``404`` and logged in one line.
 - Websocket: a message that is not one of viser's (bytes that do not decode, a text frame, an
@@ -13,11 +14,14 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import http
 import logging
 import threading
 from collections.abc import Callable, Iterator
 from typing import Any
+
+from .link import PREFIX as LINK_PREFIX
 
 __all__ = ["MAX_URL", "guarded_serving", "OneLine"]
 
@@ -62,6 +66,8 @@ def _guard(process_request: Callable[..., Any], log: Callable[[str], None]) -> C
         if len(request.path) > MAX_URL:
             log(f"refused a request of {len(request.path)} characters (414; the limit is {MAX_URL})")
             return answer(http.HTTPStatus.REQUEST_URI_TOO_LONG, f"the address is longer than {MAX_URL} characters")
+        if request.path.startswith(LINK_PREFIX) and request.headers.get("Upgrade") != "websocket":
+            request = dataclasses.replace(request, path="/")  # a link to a view (see .link): the app's page
         try:
             return process_request(connection, request)
         except Exception as exc:

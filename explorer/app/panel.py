@@ -1,26 +1,36 @@
 """The right panel's *Derivation* tab of one client: the model chosen from the shipped ones, its equations
 (:mod:`.derivation`, built in the server's preparing process, see :mod:`.warmup`; a model not built yet
 says so and is built in the background) and, for the model that walks (two-link), the value of each
-quantity at the animation's instant (:func:`.views.quantities_at`)."""
+quantity at the animation's instant (:func:`.views.quantities_at`) right after its formula.
+
+The equations are cut where :mod:`.derivation` marks the end of a quantity (:data:`.derivation.MARK`):
+each piece is an HTML element of its own, followed by a small one for that quantity's value, so that
+the cursor's updates send the values alone, never the equations again."""
 
 from __future__ import annotations
 
+import re
 import threading
 from typing import Any
 
 import numpy as np
 
-from .derivation import MODELS, derivation_cached, derivation_html
+from .derivation import CSS, MARK, MODELS, derivation_cached, derivation_html
 from .warmup import Readiness
 
-__all__ = ["DerivationPanel", "values_markdown", "DERIVING", "NOT_BUILT"]
+__all__ = ["DerivationPanel", "value_text", "segments", "DERIVING", "NOT_BUILT", "PIECES"]
 
 DERIVING = "<p><i>Deriving the model's equations (SymPy, a few seconds, once per server)...</i></p>"
 NOT_BUILT = ("<p><i>The derivation of {model} is not built yet: it is being built in the background (SymPy, "
              "from seconds to a few minutes for the larger models, once per server); it appears here when "
              "ready.</i></p>")
 WALKING_MODEL = "two-link"
-_QUANTITIES = ("M", "Y", "Yp", "w", "s", "B3", "B5", "ds/dt")
+OTHER = "<p><i>Live values at the cursor are shown for the two-link model, the one the app walks.</i></p>"
+PIECES = 12  # the pieces made: one per marked quantity (M, Y, Yp, w, s, B1-B5, ds/dt) and the rest
+VALUE_CSS = ("<style>.ce-val{font-size:0.78em;color:#0b6e2e;font-family:monospace;margin:0 0 0.5em 1.2em;"
+             "overflow-wrap:anywhere}</style>")
+_SPLIT = re.compile(re.escape(MARK).replace(r"\{\}", "(.*?)"))
+_OPEN = "<div class='ce-der'>"
 
 
 def _fmt(a: np.ndarray) -> str:
@@ -31,15 +41,29 @@ def _fmt(a: np.ndarray) -> str:
     return "[" + "; ".join(", ".join(f"{v:+.4g}" for v in row) for row in rows) + "]"
 
 
-def values_markdown(values: dict[str, np.ndarray], t: float) -> str:
-    """The quantities' values as a markdown table (matrices row by row, rows separated by ``;``)."""
-    lines = [f"**At the cursor, t = {t:.2f} s** (the walk's plant):", "", "| quantity | value |", "|---|---|"]
-    lines += [f"| {name} | `{_fmt(values[name])}` |" for name in _QUANTITIES if name in values]
-    return "\n".join(lines)
+def value_text(name: str, value: np.ndarray, t: float) -> str:
+    """The line under a quantity's formula: its value at the cursor (matrices row by row, rows separated
+    by ``;``)."""
+    return f"<div class='ce-val'>{name} = {_fmt(value)} &nbsp;(at the cursor, t = {t:.2f} s)</div>"
+
+
+def segments(text: str) -> list[tuple[str, str | None]]:
+    """The panel's HTML cut at the marks: ``(piece, quantity whose formula ends the piece or None)``, each
+    piece whole HTML (the style and the wrapper repeated)."""
+    body = text.replace(CSS, "", 1)
+    if body.startswith(_OPEN) and body.endswith("</div>"):
+        body = body[len(_OPEN):-len("</div>")]
+    parts = _SPLIT.split(body)  # piece, name, piece, name, ..., piece
+    out: list[tuple[str, str | None]] = []
+    for i in range(0, len(parts), 2):
+        name = parts[i + 1] if i + 1 < len(parts) else None
+        out.append((f"{CSS}{_OPEN}{parts[i]}</div>", name))
+    return out
 
 
 class DerivationPanel:
-    """The tab's controls, made in the current GUI container."""
+    """The tab's controls, made in the current GUI container: the model's dropdown, then :data:`PIECES`
+    pairs of elements (a piece of the equations, the value of its quantity)."""
 
     def __init__(self, gui: Any, readiness: Readiness | None, gone: Any) -> None:
         self.readiness = readiness
@@ -48,9 +72,16 @@ class DerivationPanel:
         self._lock = threading.Lock()
         self.model = gui.add_dropdown("Model", MODELS, initial_value=WALKING_MODEL,
                                       hint="the shipped models; the app walks the two-link one")
-        self.values = gui.add_markdown("")
+        self.note = gui.add_html("")
+        self.pieces: list[Any] = []
+        self.values: list[Any] = []
+        for i in range(PIECES):
+            self.pieces.append(gui.add_html(""))
+            self.values.append(gui.add_html(VALUE_CSS if i == 0 else ""))
+        self.names: list[str | None] = [None] * PIECES  # the quantity of each value element
+        self.html = self.pieces[0]
         ready = readiness is None or readiness.derivation.is_set() or derivation_cached(WALKING_MODEL)
-        self.html = gui.add_html(self._text(WALKING_MODEL) if ready else DERIVING)
+        self._put(self._text(WALKING_MODEL) if ready else DERIVING)
         self.model.on_update(lambda _ev: self.show())
 
     @staticmethod
@@ -60,15 +91,28 @@ class DerivationPanel:
         except Exception as exc:  # reported in the panel, the rest of the page works
             return f"<p>The derivation could not be built: {type(exc).__name__}: {exc}</p>"
 
+    def _put(self, text: str) -> None:
+        """Show ``text`` cut into the pieces (the last piece takes what does not fit); the values are cleared."""
+        cut = segments(text) if _SPLIT.search(text) else [(text, None)]
+        if len(cut) > PIECES:
+            cut = [*cut[:PIECES - 1], ("".join(p for p, _ in cut[PIECES - 1:]), None)]
+        cut += [("", None)] * (PIECES - len(cut))
+        for i, (piece, name) in enumerate(cut):
+            if self.pieces[i].content != piece:
+                self.pieces[i].content = piece
+            self.names[i] = name
+            blank = VALUE_CSS if i == 0 else ""
+            if self.values[i].content != blank:
+                self.values[i].content = blank
+
     def show(self) -> None:
         """The chosen model's equations, or that they are being built (and build them if nobody is)."""
         model = str(self.model.value)
-        if model != WALKING_MODEL:
-            self.values.content = ("*Live values are shown for the two-link model, the one the app walks.*")
+        self.note.content = "" if model == WALKING_MODEL else OTHER
         if derivation_cached(model):
-            self.html.content = self._text(model)
+            self._put(self._text(model))
             return
-        self.html.content = NOT_BUILT.format(model=model)
+        self._put(NOT_BUILT.format(model=model))
         if self.readiness is not None and self.readiness.building(model):
             return  # the preparing process sends it; ready() shows it
         with self._lock:
@@ -86,11 +130,15 @@ class DerivationPanel:
     def ready(self, model: str) -> None:
         """``model``'s equations are built: shown if it is the one chosen."""
         if not self._gone() and str(self.model.value) == model:
-            self.html.content = self._text(model)
+            self._put(self._text(model))
 
     def show_values(self, values: dict[str, np.ndarray] | None, t: float) -> None:
+        """The values at the cursor, each under its quantity's formula (the two-link model's only)."""
         if str(self.model.value) != WALKING_MODEL or values is None:
             return
-        text = values_markdown(values, t)
-        if self.values.content != text:
-            self.values.content = text
+        for i, name in enumerate(self.names):
+            if name is None or name not in values:
+                continue
+            text = (VALUE_CSS if i == 0 else "") + value_text(name, values[name], t)
+            if self.values[i].content != text:
+                self.values[i].content = text

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .views import WalkView
+from .views import ShownWalk
 
 __all__ = ["Plots", "PlotSpec", "PLOTS", "plot_data", "step_data", "time_grid", "cursor_index", "STEP_AXES", "plot_csv",
            "PADDING"]
@@ -25,7 +25,7 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class PlotSpec:
-    """One time plot: its title, the :class:`WalkView` fields drawn, their legend labels, and the y
+    """One time plot: its title, the quantities drawn (:meth:`ShownWalk.series`), their legend labels, and the y
     axis's label with its unit."""
 
     key: str
@@ -64,36 +64,35 @@ def _cursor(n: int, k: int) -> Array:
     return out
 
 
-def time_grid(view: WalkView, other: WalkView | None = None) -> Array:
+def time_grid(view: ShownWalk, other: ShownWalk | None = None) -> Array:
     """The plots' time axis: the first walk's samples, then the compared walk's beyond the first's end (a
     longer compared walk is not cut)."""
+    t = view.trajectory.t
     if other is None or other.duration <= view.duration:
-        return view.t
-    return np.concatenate([view.t, other.t[other.t > view.duration]])
+        return t
+    ot = other.trajectory.t
+    return np.concatenate([t, ot[ot > view.duration]])
 
 
-def cursor_index(view: WalkView, time: float, other: WalkView | None = None) -> int:
+def cursor_index(view: ShownWalk, time: float, other: ShownWalk | None = None) -> int:
     """The sample of :func:`time_grid` at or before ``time`` (the animation's clock)."""
-    grid = time_grid(view, other)
-    k = int(np.searchsorted(view.t, time, side="right")) - 1
-    if time > view.duration and len(grid) > len(view.t):
-        k = len(view.t) - 1 + int(np.searchsorted(grid[len(view.t):], time, side="right"))
+    grid, n = time_grid(view, other), len(view.trajectory.t)
+    k = int(np.searchsorted(view.trajectory.t, time, side="right")) - 1
+    if time > view.duration and len(grid) > n:
+        k = n - 1 + int(np.searchsorted(grid[n:], time, side="right"))
     return min(max(k, 0), len(grid) - 1)
 
 
-def plot_data(spec: PlotSpec, view: WalkView, cursor: int, other: WalkView | None = None, *,
+def plot_data(spec: PlotSpec, view: ShownWalk, cursor: int, other: ShownWalk | None = None, *,
               nudge: bool = False) -> tuple[Array, ...]:
     """``(t, series..., [B series...], cursor)`` for one plot on :func:`time_grid`; the cursor marks sample
     ``cursor`` of that grid. A walk that ended (or fell) before the grid's end is held at its last value.
     ``nudge``: the last time moved by :data:`NUDGE` (see :func:`nudged`)."""
     grid = time_grid(view, other)
     t = nudged(grid) if nudge else grid
-    ys = [np.interp(grid, view.t, np.asarray(getattr(view, f), dtype=float)) if len(t) > len(view.t)
-          else np.asarray(getattr(view, f), dtype=float) for f in spec.fields]
-    extra = []
-    if other is not None:
-        for f in spec.fields:
-            extra.append(np.interp(grid, other.t, np.asarray(getattr(other, f), dtype=float)))
+    vt = view.trajectory.t
+    ys = [np.interp(grid, vt, view.series(f)) if len(t) > len(vt) else view.series(f) for f in spec.fields]
+    extra = [np.interp(grid, other.trajectory.t, other.series(f)) for f in spec.fields] if other is not None else []
     return (t, *ys, *extra, _cursor(len(t), cursor))
 
 
@@ -117,7 +116,7 @@ def nudged(t: Array) -> Array:
     return out
 
 
-def step_data(view: WalkView, other: WalkView | None = None) -> tuple[Array, ...]:
+def step_data(view: ShownWalk, other: ShownWalk | None = None) -> tuple[Array, ...]:
     """Per step: ``(step number from 1, J_coup, SCOT[, B's J_coup, B's SCOT])`` (the shorter walk's last value
     repeated to the longer walk's length; zeros for a walk with no completed step)."""
     n = max(view.steps_completed, other.steps_completed if other else 0, 2)
@@ -128,9 +127,11 @@ def step_data(view: WalkView, other: WalkView | None = None) -> tuple[Array, ...
         out[:len(a)] = a
         return out
 
-    cols = [idx, pad(view.step_j_coup), pad(view.step_scot)]
-    if other is not None:
-        cols += [pad(other.step_j_coup), pad(other.step_scot)]
+    def figures(v: ShownWalk) -> list[Array]:
+        steps = v.walk.steps
+        return [pad(np.array([r.j_coup for r in steps])), pad(np.array([r.scot for r in steps]))]
+
+    cols = [idx, *figures(view), *(figures(other) if other is not None else [])]
     return tuple(cols)
 
 
@@ -169,7 +170,7 @@ class Plots:
     removes a handle, since removing one whose creation the client has not been sent yet would leave
     the client updates for a component it never saw."""
 
-    def __init__(self, gui: Any, view: WalkView, container: Any = None) -> None:
+    def __init__(self, gui: Any, view: ShownWalk, container: Any = None) -> None:
         self._gui = gui
         self._container = container
         self._sets: dict[bool, dict[str, Any]] = {False: self._build(view, None)}
@@ -182,7 +183,7 @@ class Plots:
         """The handles on show."""
         return self._sets[self._compare]
 
-    def _build(self, view: WalkView, other: WalkView | None) -> dict[str, Any]:
+    def _build(self, view: ShownWalk, other: ShownWalk | None) -> dict[str, Any]:
         compare = other is not None
         handles: dict[str, Any] = {}
         scales = {"x": {"time": False}, "cursor": {"auto": False, "range": [0.0, 1.0]}}
@@ -199,7 +200,7 @@ class Plots:
                 padding=(PADDING[0], 8, 0, 0), aspect=2.2)
         return handles
 
-    def update(self, view: WalkView, cursor: int, other: WalkView | None = None) -> None:
+    def update(self, view: ShownWalk, cursor: int, other: ShownWalk | None = None) -> None:
         """New walk data; a comparison switched on or off shows the other set of handles."""
         self.revision += 1
         compare = other is not None
@@ -215,10 +216,10 @@ class Plots:
                 h.visible = False
             self._compare = compare
 
-    def move_cursor(self, view: WalkView, cursor: int, other: WalkView | None = None) -> None:
+    def move_cursor(self, view: ShownWalk, cursor: int, other: ShownWalk | None = None) -> None:
         self._time_data(self._handles, view, cursor, other)
 
-    def _time_data(self, handles: dict[str, Any], view: WalkView, cursor: int, other: WalkView | None) -> None:
+    def _time_data(self, handles: dict[str, Any], view: ShownWalk, cursor: int, other: ShownWalk | None) -> None:
         self._nudge = not self._nudge
         for spec in PLOTS:
             handles[spec.key].data = plot_data(spec, view, cursor, other, nudge=self._nudge)
@@ -231,7 +232,7 @@ CSV_COLUMNS = ("t", "step", "phase", "q1", "q2", "u", "Fn", "Ft", "s", "w", "B3"
 CSV_UNITS = ("s", "", "", "rad", "rad", "N m", "N", "N", "√kg·m/s", "√kg·m/s", "1/(√kg·m)", "√kg·m/s²", "√kg·m/s")
 
 
-def plot_csv(views: Sequence[WalkView]) -> bytes:
+def plot_csv(views: Sequence[ShownWalk]) -> bytes:
     """The plots' data as CSV (UTF-8): one row per sample of each walk on show (the ``gait`` column tells
     them apart), steps counted from 1, units in a second header line."""
     import csv
@@ -242,9 +243,10 @@ def plot_csv(views: Sequence[WalkView]) -> bytes:
     out.writerow(("gait", *CSV_COLUMNS))
     out.writerow(("", *CSV_UNITS))
     for view in views:
-        cols = {"t": view.t, "step": view.step + 1, "phase": view.tau, "q1": view.q[:, 0], "q2": view.q[:, 1],
-                "u": view.u, "Fn": view.Fn, "Ft": view.Ft, "s": view.s, "w": view.w, "B3": view.B3,
-                "coupling": view.coupling, "coupling_integral": view.coupling_integral}
-        for k in range(len(view.t)):
+        tr = view.trajectory
+        cols = {"t": tr.t, "step": tr.step + 1, "phase": view.phase, "q1": tr.q[:, 0], "q2": tr.q[:, 1], "u": tr.u,
+                "Fn": tr.Fn, "Ft": tr.Ft, "s": tr.s, "w": tr.w, "B3": tr.B3, "coupling": tr.coupling,
+                "coupling_integral": view.coupling_integral}
+        for k in range(len(tr.t)):
             out.writerow((view.gait_name, *(f"{cols[c][k]:.10g}" for c in CSV_COLUMNS)))
     return buf.getvalue().encode("utf-8")

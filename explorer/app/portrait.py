@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .views import Settings, WalkView, limit_cycle_curve
+from .views import Settings, ShownWalk, limit_cycle_curve
 
 __all__ = ["portrait_svg", "PhasePortrait", "W", "H"]
 
@@ -93,11 +93,11 @@ class PhasePortrait:
         self._cycles: dict[tuple[Any, ...], tuple[Array, Array] | None] = {}
         self._pending: set[tuple[Any, ...]] = set()
         self._lock = threading.Lock()
-        self._view: WalkView | None = None
+        self._view: ShownWalk | None = None
         self._key: tuple[Any, ...] | None = None
         self._k = 0
 
-    def update(self, view: WalkView, gait: Any, settings: Settings, k: int, *, walker_ready: bool = True) -> None:
+    def update(self, view: ShownWalk, gait: Any, settings: Settings, k: int, *, walker_ready: bool = True) -> None:
         """A new walk: drawn now (with its limit cycle if known; else it is found in the background)."""
         key = _key(view.gait_name, settings)
         self._view, self._key, self._k = view, key, k
@@ -128,7 +128,7 @@ class PhasePortrait:
 
     def _draw(self) -> None:
         view = self._view
-        if view is None or view.dq is None:
+        if view is None:
             return
         with self._lock:
             known = self._key in self._cycles
@@ -136,6 +136,7 @@ class PhasePortrait:
         note = "" if known and cycle is not None else (
             "finding the limit cycle (Newton on the Poincare map, a few seconds)..." if not known
             else "no closed-loop limit cycle under these settings")
-        text = portrait_svg(view.q[:, 1], view.dq[:, 1], cycle, self._k, note=note)
+        tr = view.trajectory
+        text = portrait_svg(tr.q[:, 1], tr.dq[:, 1], cycle, self._k, note=note)
         if self.html.content != text:
             self.html.content = text

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .views import WalkView
+from .views import ShownWalk
 
 __all__ = ["BipedScene", "leg_pose", "to_scene", "frame_arrows", "ARROW_LENGTH"]
 
@@ -83,7 +83,7 @@ class BipedScene:
         for h in [*self._nodes[i].values(), *self._ground[i]]:
             h.remove()
 
-    def build(self, views: list[WalkView]) -> None:
+    def build(self, views: list[ShownWalk]) -> None:
         """Show these walks, one lane each: a lane's biped is recreated only when its leg length
         changes, its ground moved and resized where it can be; lanes no longer needed are removed."""
         while len(self._nodes) > len(views):
@@ -116,12 +116,12 @@ class BipedScene:
         }
 
     @staticmethod
-    def ground_boxes(view: WalkView, lane: float, i: int) -> list[tuple[str, Any, Any, Any]]:
+    def ground_boxes(view: ShownWalk, lane: float, i: int) -> list[tuple[str, Any, Any, Any]]:
         """The ground of lane ``i`` as boxes ``(name, dimensions, position, wxyz)``: one slab under the
         whole walk where the footholds lie on one line (flat, or a constant downhill slope), else one
         step per foothold with its top at the foothold's height."""
         feet = view.footholds
-        x_end = float(max(view.hip[:, 0].max(), feet[:, 0].max())) + 1.0
+        x_end = float(max(view.trajectory.hip[:, 0].max(), feet[:, 0].max())) + 1.0
         heights = feet[:, 1]
         if len(feet) > 1:  # flat or a constant slope: the footholds lie on one line
             fit = np.polyval(np.polyfit(feet[:, 0], heights, 1), feet[:, 0])
@@ -145,7 +145,7 @@ class BipedScene:
         return [(f"/world/ground{i}/step{k}", (x1 - x0, 0.5, 0.05), (0.5 * (x0 + x1), lane, float(heights[k]) - 0.025),
                  (1.0, 0.0, 0.0, 0.0)) for k, (x0, x1) in enumerate(zip(starts, ends))]
 
-    def _place_ground(self, old: list[Any], view: WalkView, i: int) -> list[Any]:
+    def _place_ground(self, old: list[Any], view: ShownWalk, i: int) -> list[Any]:
         """Lane ``i``'s ground and footprints: the old nodes moved and resized where the new ground needs
         the same boxes and as many footprints (a new walk on the same kind of terrain), else new nodes."""
         lane = i * LANE
@@ -166,14 +166,14 @@ class BipedScene:
                                               point_size=0.04, point_shape="circle"))
         return new
 
-    def show(self, views: list[WalkView], samples: list[int]) -> None:
+    def show(self, views: list[ShownWalk], samples: list[int]) -> None:
         """Pose biped ``i`` at sample ``samples[i]`` of ``views[i]``."""
         for i, (view, k) in enumerate(zip(views, samples)):
             if i >= len(self._nodes):
                 break
-            nodes, lane = self._nodes[i], i * LANE
-            foot, hip = to_scene(view.stance[k], lane), to_scene(view.hip[k], lane)
-            swing = to_scene(view.swing[k], lane)
+            nodes, lane, tr = self._nodes[i], i * LANE, view.trajectory
+            foot, hip = to_scene(tr.stance_foot[k], lane), to_scene(tr.hip[k], lane)
+            swing = to_scene(tr.swing_foot[k], lane)
             pos, rot = leg_pose(foot, hip)
             nodes["stance"].position, nodes["stance"].wxyz = pos, rot
             pos, rot = leg_pose(swing, hip)
@@ -181,15 +181,15 @@ class BipedScene:
             nodes["hip"].position = hip
             nodes["foot_a"].position = foot
             nodes["foot_b"].position = swing
-            fallen = bool(view.fell and k == len(view.t) - 1)
+            fallen = bool(view.fell and k == len(tr.t) - 1)
             if fallen != self._fallen[i]:  # the walk's last sample, where it fell: the legs turn red
                 nodes["stance"].color = FALLEN_COLOR if fallen else LEG_COLORS[i % 2]
                 nodes["swing"].color = FALLEN_COLOR if fallen else SWING_COLORS[i % 2]
                 self._fallen[i] = fallen
 
-    def show_frame(self, view: WalkView, k: int, Y: Array, Yp: Array) -> None:
+    def show_frame(self, view: ShownWalk, k: int, Y: Array, Yp: Array) -> None:
         """Draw ``Y`` and ``Yp`` (the frame at sample ``k`` of the first walk) as arrows at its hip."""
-        hip = to_scene(view.hip[k])
+        hip = to_scene(view.trajectory.hip[k])
         pts = frame_arrows(hip, Y, Yp, ARROW_LENGTH * view.leg_length)
         if not self._arrows:
             colors = np.array(ARROW_COLORS, dtype=np.uint8)
@@ -232,11 +232,11 @@ class BipedScene:
         camera.look_at = centre
         camera.position = centre + CAMERA_OFFSET
 
-    def follow(self, views: list[WalkView], samples: list[int]) -> None:
+    def follow(self, views: list[ShownWalk], samples: list[int]) -> None:
         """Keep the first biped in view: the world (bipeds and ground, under the frame ``/world``) slides
         back under the camera as the biped walks forward and down, so that its hip stays where the camera
         looks; the camera itself is the user's (orbit and zoom work while it follows)."""
         if not views:
             return
-        hip = views[0].hip[samples[0]]
+        hip = views[0].trajectory.hip[samples[0]]
         self.world.position = (-float(hip[0]), 0.0, -(float(hip[1]) - views[0].leg_length))

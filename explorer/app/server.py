@@ -49,6 +49,7 @@ class ExplorerServer:
         self.host, self.port = host, int(self.server.get_port())
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
+        self._hear_uploads()
         if log is not None:
             log(f"running at {self.url}  (Ctrl-C to stop)")
         self.readiness.start()
@@ -58,10 +59,29 @@ class ExplorerServer:
         shown = "localhost" if self.host == "0.0.0.0" else self.host  # the address viser prints too
         return f"http://{shown}:{self.port}"
 
+    def _hear_uploads(self) -> None:
+        """Each tab learns the id of the upload it starts (viser's page names its upload notification after it,
+        see :meth:`.ui.ClientUI.upload_started`)."""
+        from viser import _messages
+
+        def started(client_id: int, message: Any) -> None:
+            with self._lock:
+                ui = self.clients.get(client_id)
+            if ui is not None:
+                ui.upload_started(str(message.transfer_uuid))
+
+        try:
+            self.server._websock_server.register_handler(_messages.FileTransferStartUpload, started)
+        except AttributeError:  # another viser: its notice stays beside a refusal
+            pass
+
     def _connect(self, client: Any) -> None:
+        from .link import page_request
         from .ui import ClientUI
 
-        ui = ClientUI(client, gait=self._gait, animate=self._animate, readiness=self.readiness)
+        host, path = page_request(self.server, client.client_id)
+        ui = ClientUI(client, gait=self._gait, animate=self._animate, readiness=self.readiness,
+                      page=(host or f"{self.host}:{self.port}", path))
         with self._lock:
             self.clients[client.client_id] = ui
 

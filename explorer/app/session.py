@@ -17,7 +17,7 @@ from ..model import ModelError
 from . import workers
 from .catalog import GaitCatalog
 from .jobs import Job, JobOutcome
-from .views import Settings, WalkView, frame_at, nominal_view, plant_and_controller, quantities_at, sample_at, walk_view
+from .views import Settings, ShownWalk, closed_loop, frame_at, gait_step, plant_and_controller, quantities_at, sample_at
 
 __all__ = ["Session", "Listener", "Clock", "OBJECTIVES"]
 
@@ -65,8 +65,8 @@ class Session:
         self.clock = Clock()
         self.job: Job | None = None
         self.closed = False
-        self.view: WalkView | None = None
-        self.compare_view: WalkView | None = None
+        self.view: ShownWalk | None = None
+        self.compare_view: ShownWalk | None = None
         self.last_latency_s = float("nan")
         self.stopped_at_fall = False  # the clock stopped at the end of a walk that fell (instead of looping)
         self._lock = threading.RLock()
@@ -76,10 +76,10 @@ class Session:
     def gait(self) -> Gait:
         return self.catalog.get(self.gait_name)
 
-    def views(self) -> list[WalkView]:
+    def views(self) -> list[ShownWalk]:
         return [v for v in (self.view, self.compare_view) if v is not None]
 
-    def resimulate(self) -> WalkView | None:
+    def resimulate(self) -> ShownWalk | None:
         """Walk the chosen gait (and the compared one) under the current settings; a bad parameter
         is reported and the previous walk stays on show."""
         t0 = time.perf_counter()
@@ -97,13 +97,13 @@ class Session:
         self.last_latency_s = time.perf_counter() - t0
         return view
 
-    def _walk(self, gait: Gait, note: str | None) -> WalkView:
+    def _walk(self, gait: Gait, note: str | None) -> ShownWalk:
         if note is None:
-            return walk_view(gait, self.settings)
+            return closed_loop(gait, self.settings)
         plant_and_controller(gait, self.settings)  # a bad value is refused now too
-        return nominal_view(gait, self.settings, reason="the closed-loop walker is being prepared (see below)")
+        return gait_step(gait, self.settings, reason="the closed-loop walker is being prepared (see below)")
 
-    def _try(self, settings: Settings) -> WalkView | None:
+    def _try(self, settings: Settings) -> ShownWalk | None:
         """Walk under ``settings``; refused (``None``), the settings in use stay."""
         with self._lock:
             old, self.settings = self.settings, settings
@@ -114,20 +114,20 @@ class Session:
                     self.settings = old
         return view
 
-    def set_param(self, name: str, value: float) -> WalkView | None:
+    def set_param(self, name: str, value: float) -> ShownWalk | None:
         return self._try(self.settings.with_param(name, value))
 
-    def set_setting(self, **changes: Any) -> WalkView | None:
+    def set_setting(self, **changes: Any) -> ShownWalk | None:
         return self._try(replace(self.settings, **changes))
 
-    def select_gait(self, name: str) -> WalkView | None:
+    def select_gait(self, name: str) -> ShownWalk | None:
         with self._lock:
             self.catalog.get(name)
             self.gait_name = name
             self.clock.t = 0.0
         return self.resimulate()
 
-    def set_compare(self, name: str | None) -> WalkView | None:
+    def set_compare(self, name: str | None) -> ShownWalk | None:
         with self._lock:
             if name is not None:
                 self.catalog.get(name)
@@ -140,9 +140,9 @@ class Session:
             view, settings = self.view, self.settings
         if view is None:
             return None
-        k = min(max(k, 0), len(view.t) - 1)
+        k = min(max(k, 0), len(view.trajectory.t) - 1)
         try:
-            return frame_at(self.catalog.get(view.gait_name), settings, view.q[k])
+            return frame_at(view.gait, settings, view.trajectory.q[k])
         except (ModelError, GaitError):  # a gait or a value gone meanwhile: no arrows this frame
             return None
 
@@ -153,7 +153,7 @@ class Session:
         if view is None:
             return None
         try:
-            return quantities_at(self.catalog.get(view.gait_name), settings, view, min(max(k, 0), len(view.t) - 1))
+            return quantities_at(view.gait, settings, view, min(max(k, 0), len(view.trajectory.t) - 1))
         except (ModelError, GaitError):
             return None
 
@@ -178,7 +178,7 @@ class Session:
         """The first walk's phase at the clock, in [0, 1] (a failed step's can leave that range: clamped)."""
         if self.view is None:
             return 0.0
-        return min(max(float(self.view.tau[sample_at(self.view, self.clock.t)]), 0.0), 1.0)
+        return min(max(float(self.view.phase[sample_at(self.view, self.clock.t)]), 0.0), 1.0)
 
     # -- files ---------------------------------------------------------------------------------
     def gait_file(self) -> tuple[str, bytes]:

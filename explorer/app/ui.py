@@ -22,6 +22,7 @@ import numpy as np
 from ..model import load_model
 from .derivation import LANGS, code_archive, derivation_cached
 from .jobs import JobOutcome
+from .link import share_url, values_from_path
 from .panel import DerivationPanel
 from .plots import Plots, cursor_index, plot_csv
 from .portrait import PhasePortrait
@@ -57,8 +58,9 @@ class ClientUI(Listener):
     """One client's GUI and animation loop (a thread, stopped by :meth:`close`)."""
 
     def __init__(self, client: Any, *, gait: str | None = None, animate: bool = True,
-                 readiness: Readiness | None = None) -> None:
+                 readiness: Readiness | None = None, page: tuple[str, str] = ("", "")) -> None:
         self.client = client
+        self._host = page[0] or "localhost"  # the address the page was opened at (for the link to this view)
         self.readiness = readiness
         self.session = Session(self, gait=gait, preparing=readiness.preparing if readiness is not None else None)
         self._stop = threading.Event()
@@ -68,6 +70,7 @@ class ClientUI(Listener):
         self._gui_lock = threading.RLock()
         self._animated = animate
         self._scene_due: float | None = None
+        self._upload_transfer: str | None = None  # the page's upload in flight (see upload_started)
         gui = client.gui
         client.gui.configure_theme(control_width="large", show_share_button=False)
         gui.main_panel.dock_left()  # docked, not floating over the biped
@@ -91,6 +94,9 @@ class ClientUI(Listener):
             self.arrows = gui.add_checkbox("Show Y, Yp at the hip", initial_value=False, hint=hint("w", "s"))
             self.steps = gui.add_slider("Steps", min=1, max=30, step=1, initial_value=self.session.settings.steps)
             self.reset = gui.add_button("Reset to defaults", hint="every setting of this tab back to its start")
+            self.share = gui.add_text("Link to this view", initial_value="",
+                                      hint="copy it: opened, it shows this view (gait, comparison, speed, model "
+                                           "settings, tour step)")
         with tabs.add_tab("Model"):
             mod = load_model("two-link").module
             defaults = dict(zip(mod.PARAMETERS, mod.DEFAULTS))
@@ -152,7 +158,9 @@ class ClientUI(Listener):
         self._update_scene()
         self._show_notice()
         self._defaults = self._values()
-        threading.Thread(target=self._restore, name=f"restore-{client.client_id}", daemon=True).start()
+        linked = values_from_path(page[1])  # a link to a view wins over what this browser kept
+        threading.Thread(target=self._open_link if linked else self._restore, args=(linked,) if linked else (),
+                         name=f"restore-{client.client_id}", daemon=True).start()
         if readiness is not None:
             readiness.add_listener(self._ready)
             if readiness.derivation.is_set() and not ready:  # it became ready meanwhile
@@ -237,9 +245,11 @@ class ClientUI(Listener):
             button.on_click(lambda ev, lg=lang: self._download(ev, f"two-link-{lg}.zip", code_archive("two-link", lg)))
         self.download_gait.on_click(lambda ev: self._download(ev, *s.gait_file()))
         self.download_csv.on_click(lambda ev: self._download(ev, f"{s.gait_name}-plots.csv", plot_csv(s.views())))
-        self.upload_gait.on_upload(lambda ev: s.upload(ev.target.value.name, ev.target.value.content))
+        self.upload_gait.on_upload(self._uploaded)
         self.reset.on_click(lambda _ev: self._apply(self._defaults))
         self.arrows.on_update(lambda _ev: self._show(cursor=False))
+        for handle in (self.speed, self.arrows):
+            handle.on_update(lambda _ev: self._share())
 
     def _tour_step(self, step: TourStep) -> None:
         """Set the page up for a step of the tour (through the controls, as a user would)."""
@@ -281,7 +291,24 @@ class ClientUI(Listener):
                 handle.value = value
         self.session.clock.t = 0.0
 
+    def _open_link(self, values: dict[str, Any]) -> None:
+        """The settings of a link to a view (see :mod:`.link`): its tour step first, then its settings."""
+        if self._gone():
+            return
+        step = values.pop("tour", None)
+        if isinstance(step, float) and step >= 1:
+            self.tour.go(int(step) - 1)
+        self._apply(values)
+
+    def _share(self) -> None:
+        """The link to this view, in the Walk tab's box."""
+        step = {"tour": self.tour.index + 1} if self.tour.index else {}  # a tour past its first step
+        url = share_url(self._host, {**self._values(), **step})
+        if self.share.value != url:
+            self.share.value = url
+
     def _store(self) -> None:
+        self._share()
         try:
             self.client.local_storage.set_item(STORAGE_KEY, json.dumps(self._values()))
         except Exception:  # no storage (another viser, a closed tab): settings are simply not kept
@@ -301,6 +328,21 @@ class ClientUI(Listener):
             return
         if isinstance(values, dict) and values != self._values():
             self._apply(values)
+
+    def upload_started(self, transfer: str) -> None:
+        """The page began an upload (its id, heard by the server, see :meth:`.server.ExplorerServer`)."""
+        self._upload_transfer = transfer
+
+    def _uploaded(self, ev: Any) -> None:
+        """A file arrived: a gait file is added; a refused one is explained, and viser's page notice
+        "File uploaded successfully." (it says the bytes arrived) is taken down, so that it does not stand
+        beside the refusal."""
+        transfer, self._upload_transfer = self._upload_transfer, None
+        if self.session.upload(ev.target.value.name, ev.target.value.content) is None and transfer is not None:
+            from viser._messages import RemoveNotificationMessage
+
+            with contextlib.suppress(AttributeError):
+                self.client._websock_connection.queue_message(RemoveNotificationMessage(f"upload-{transfer}"))
 
     @staticmethod
     def _download(ev: Any, filename: str, content: bytes) -> None:
@@ -369,7 +411,7 @@ class ClientUI(Listener):
                 self.scene.aim(self.client.camera, self.scene.lanes, views[0].leg_length)
             if views:
                 s = self.session
-                self.portrait.update(views[0], s.catalog.get(views[0].gait_name), s.settings, s.samples()[0],
+                self.portrait.update(views[0], views[0].gait, s.settings, s.samples()[0],
                                      walker_ready=s.preparing is None or s.preparing() is None)
         if hasattr(self, "_defaults"):
             self._store()  # with the scene's update, not in the plots' window (see walks_changed)
@@ -416,16 +458,20 @@ class ClientUI(Listener):
         data = (x, lo, hi)
         series = ({"label": "dq2_off (rad)"}, {"label": "lower ddq2_off", "stroke": "#d62728", "width": 2},
                   {"label": "upper ddq2_off", "stroke": "#1f77b4", "width": 2})
+        title = f"RoA of {result['gait']} at phase {result['phase']:.0%} (rad/s)"
         with self._gui_lock:
-            if self.roa_plot is not None:
-                self.roa_plot.remove()
-            self.roa_plot = self.client.gui.add_uplot(
-                data, series, title=f"RoA of {result['gait']} at phase {result['phase']:.0%} (rad/s)",
-                scales={"x": {"time": False}}, bands=({"series": (2, 1), "fill": "rgba(31,119,180,0.15)"},),
-                aspect=1.6, order=self.roa_text.order + 0.01)
+            if self.roa_plot is None:  # in the right panel's Plots tab, under the CSV button (made once)
+                with self.plots_tab:
+                    self.roa_plot = self.client.gui.add_uplot(
+                        data, series, title=title, scales={"x": {"time": False}},
+                        bands=({"series": (2, 1), "fill": "rgba(31,119,180,0.15)"},),
+                        axes=({"label": "dq2_off (rad)"}, {"label": "ddq2_off (rad/s)", "size": 72}),
+                        padding=(14, 24, 0, 0), aspect=1.6, order=self.download_csv.order + 0.01)
+            else:
+                self.roa_plot.data, self.roa_plot.title = data, title
             self.roa_text.content = (f"**tightest bound** {result['tightest_lower']:+.4f} rad/s (lower), "
                                      f"{result['tightest_upper']:+.4f} rad/s (upper); area {result['area']:.3g}  \n"
-                                     f"{result['message']}")
+                                     f"{result['message']}  \n*The band figure is in the Plots panel, on the right.*")
 
     # -- animation -----------------------------------------------------------------------------
     def _show(self, *, cursor: bool) -> None:
@@ -449,7 +495,7 @@ class ClientUI(Listener):
                 self.plots.move_cursor(views[0], cursor_index(views[0], s.clock.t, s.compare_view), s.compare_view)
                 self.phase.content = phase_text(views[0], samples[0], s.stopped_at_fall)
                 self.time.value = round(s.clock.t, 2)
-                self.reading.show_values(s.quantities(samples[0]), float(views[0].t[samples[0]]))
+                self.reading.show_values(s.quantities(samples[0]), float(views[0].trajectory.t[samples[0]]))
                 self.portrait.move_cursor(samples[0])
 
     def _animate(self) -> None:
@@ -526,10 +572,10 @@ class ClientUI(Listener):
 def phase_text(view: Any, k: int, stopped_at_fall: bool) -> str:
     """The phase line: ``phase: 40 % of step 2``; in the step a walk fell in, that it fell there (the
     phase of a failed step can leave [0, 100] %: it is clamped)."""
-    step = int(view.step[k]) + 1
-    pct = min(max(100.0 * float(view.tau[k]), 0.0), 100.0)
+    step = int(view.trajectory.step[k]) + 1
+    pct = min(max(100.0 * float(view.phase[k]), 0.0), 100.0)
     if view.fell and step > view.steps_completed:
-        if stopped_at_fall or k == len(view.t) - 1:
+        if stopped_at_fall or k == len(view.trajectory.t) - 1:
             return f"**FELL in step {step}** ({view.reason}); the animation stopped: press Play to watch again"
         return f"phase: {pct:.0f} % of step {step}, the step it falls in"
     return f"phase: {pct:.0f} % of step {step}"

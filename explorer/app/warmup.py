@@ -12,7 +12,7 @@ Two things are slow the first time and would otherwise run on the path of the fi
   :mod:`.derivation`): the two-link model first, then (after the walker) the other shipped models.
 
 Until the walker is ready a session shows the gait's own optimised step repeated
-(:func:`.views.nominal_view`, no compilation) and says so; :meth:`Readiness.preparing` is that
+(:func:`.views.gait_step`, no compilation) and says so; :meth:`Readiness.preparing` is that
 notice, with the time so far and roughly how long it takes. Listeners hear ``"walker"`` and
 ``"derivation"`` (the two-link model's) when each becomes ready, and ``"derivation:<model>"`` for
 each other model's panel.
@@ -61,10 +61,10 @@ def compile_walker() -> None:
     """Compile the walker's kernels into numba's cache: one short closed-loop walk (run in a child
     process on a first start, in the server when the cache is warm)."""
     from .catalog import GaitCatalog
-    from .views import Settings, walk_view
+    from .views import Settings, closed_loop
 
     catalog = GaitCatalog()
-    walk_view(catalog.get(catalog.names()[0]), Settings(steps=1))
+    closed_loop(catalog.get(catalog.names()[0]), Settings(steps=1))
 
 
 def _prepare_in_child(out: Any, compile: bool) -> None:

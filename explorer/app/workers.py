@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 from .jobs import Reporter
+
+if TYPE_CHECKING:
+    from ..optimize_result import OptimizeResult
 
 __all__ = ["optimise", "roa", "optimiser", "PROGRESS_PERIOD_S", "TYPICAL_ITERATIONS", "optimise_verdict"]
 
@@ -14,8 +18,8 @@ PROGRESS_PERIOD_S = 0.25  # the optimiser's progress reaches the page at most th
 TYPICAL_ITERATIONS = 150.0  # the scale of the optimise bar within one attempt (see optimise)
 
 
-def optimiser() -> Any:
-    """The gait optimiser, ``explorer.optimize.optimize_gait``; ``ImportError`` while it is not merged."""
+def optimiser() -> Callable[..., OptimizeResult]:
+    """The gait optimiser, :func:`explorer.optimize.optimize_gait` (imported in the worker: CasADi's import)."""
     from ..optimize import optimize_gait
 
     return optimize_gait
@@ -28,10 +32,7 @@ def optimise(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
     iteration and objective, every :data:`PROGRESS_PERIOD_S`; the fraction is that of the attempts done
     plus, within the attempt, ``1 - exp(-iteration / TYPICAL_ITERATIONS)`` of one attempt (the bar
     moves through a solve, though IPOPT does not say how many iterations it will need)."""
-    try:
-        optimize_gait = optimiser()
-    except ImportError:
-        raise RuntimeError("the gait optimiser (explorer.optimize) is not merged into this build yet") from None
+    optimize_gait = optimiser()
     what = f"{args['objective']} at {args['speed']} m/s"
     report(0.0, f"building the collocation problem: {what}")
     last = {"t": -math.inf, "attempt": 0}
@@ -48,11 +49,8 @@ def optimise(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
 
     res = optimize_gait(speed=args["speed"], step_length=args.get("step_length"), objective=args["objective"],
                         progress=progress)
-    gait = getattr(res, "gait", None)
-    return {"success": bool(getattr(res, "success", False)), "status": str(getattr(res, "status", "")),
-            "message": str(getattr(res, "message", "")), "iterations": getattr(res, "iterations", None),
-            "solve_time_s": float(getattr(res, "solve_time_s", float("nan"))),
-            "gait": gait.to_json() if gait is not None else None}
+    return {"success": res.success, "status": res.status, "message": res.message, "iterations": res.iterations,
+            "solve_time_s": res.solve_time_s, "gait": res.gait.to_json() if res.success and res.gait else None}
 
 
 def optimise_verdict(result: Any) -> str:
