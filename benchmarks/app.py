@@ -23,7 +23,11 @@
 The machine's load is printed first: the browser figures depend on it (software WebGL, 2 cores).
 
 Run: ``python3 benchmarks/app.py`` (about 5 minutes: the first start compiles the walker), or
-``python3 benchmarks/app.py first-start`` for the first-start figures alone.
+``python3 benchmarks/app.py first-start`` for the first-start figures alone, ``latency`` for 1 and 2
+alone, and ``compare BASELINE_CHECKOUT [ROUNDS]`` for 1 and 2 of this checkout and of another one (the
+baseline, e.g. a worktree of ``main``) run alternately, ``ROUNDS`` times each (2 by default), each run
+a new process on its own checkout's package, then the medians side by side with their ratio and the
+load average of each run (the browser figures move by tens of milliseconds with the machine's load).
 """
 
 from __future__ import annotations
@@ -40,7 +44,9 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
+# run from a checkout without installing; ``compare`` points a run at another checkout (the baseline) this way
+CHECKOUT = Path(os.environ.get("EXPLORER_BENCH_CHECKOUT", Path(__file__).resolve().parent.parent)).resolve()
+sys.path.insert(0, str(CHECKOUT))
 
 
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -318,7 +324,54 @@ def first_start() -> None:
         start_once(cache, "warm caches (the same directory again)")
 
 
+FIGURES = {"server": "server: slider move", "playing": "browser, animation playing",
+           "paused": "browser, animation paused"}
+
+
+def _medians(text: str) -> dict[str, float]:
+    out = {}
+    for line in text.splitlines():
+        for key, start in FIGURES.items():
+            if line.startswith(start) and "median " in line:
+                out[key] = float(line.split("median ")[1].split(" ms")[0])
+    return out
+
+
+def compare(baseline: str, rounds: int = 2) -> None:
+    """1 and 2 (``latency``) of this checkout and of ``baseline``, alternately, ``rounds`` times each."""
+    runs: dict[str, list[tuple[dict[str, float], float]]] = {"this": [], "baseline": []}
+    for k in range(rounds):
+        for label, root in (("baseline", Path(baseline).resolve()), ("this", CHECKOUT)):
+            load = os.getloadavg()[0]
+            env = {**os.environ, "EXPLORER_BENCH_CHECKOUT": str(root), "PYTHONPATH": str(root)}
+            print(f"round {k + 1}, {label} ({root}), load average {load:.1f} ...", flush=True)
+            run = subprocess.run([sys.executable, __file__, "latency"], env=env, cwd=root, capture_output=True,
+                                 text=True, timeout=1800)
+            got = _medians(run.stdout)
+            if run.returncode != 0 or len(got) < len(FIGURES):
+                print(f"  failed (exit {run.returncode}): {run.stderr[-400:]}")
+            runs[label].append((got, load))
+            print("  " + ", ".join(f"{key} {v:.0f} ms" for key, v in got.items()), flush=True)
+    print("medians over the rounds (this / baseline):")
+    for key in FIGURES:
+        mine = [r[key] for r, _ in runs["this"] if key in r]
+        base = [r[key] for r, _ in runs["baseline"] if key in r]
+        if mine and base:
+            a, b = statistics.median(mine), statistics.median(base)
+            print(f"  {key}: {a:.0f} ms / {b:.0f} ms = {a / b:.2f} (this: {', '.join(f'{v:.0f}' for v in mine)}; "
+                  f"baseline: {', '.join(f'{v:.0f}' for v in base)})")
+    loads = [f"{load:.1f}" for label in ("baseline", "this") for _, load in runs[label]]
+    print(f"  load averages at the runs' starts: {', '.join(loads)}")
+
+
 if __name__ == "__main__":
+    if sys.argv[1:2] == ["compare"]:
+        compare(sys.argv[2], int(sys.argv[3]) if len(sys.argv) > 3 else 2)
+        sys.exit(0)
+    if sys.argv[1:] == ["latency"]:
+        server_latency()
+        browser()
+        sys.exit(0)
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip() if shutil.which("uptime") \
         else f"load average {os.getloadavg()[0]:.1f}"
     print(f"{load} ({os.cpu_count()} cores)")
