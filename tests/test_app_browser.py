@@ -418,6 +418,15 @@ def test_a_link_opens_the_same_view(browser, app):
                            timeout=20_000)  # both lanes in the 3D view
     page.wait_for_timeout(1500)
     _shot(page, "15-link")
+    # the 3D view shows the bipeds (aimed in the page's first second, the camera looked at nothing: only the
+    # axes' gizmo drew, about 1,800 dark pixels; the two bipeds and their ground make about 7,000)
+    import io
+
+    from PIL import Image
+
+    shade = Image.open(io.BytesIO(page.locator("canvas").first.screenshot())).convert("L")
+    dark = sum(shade.histogram()[:150])
+    assert dark > 3500, f"the 3D view is empty ({dark} dark pixels)"
     again, _ = opened(shared)  # the box's link opens the same view
     page.close()
     again.close()

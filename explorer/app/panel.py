@@ -93,7 +93,7 @@ class DerivationPanel:
 
     def _put(self, text: str) -> None:
         """Show ``text`` cut into the pieces (the last piece takes what does not fit); the values are cleared."""
-        cut = segments(text) if _SPLIT.search(text) else [(text, None)]
+        cut = segments(text)
         if len(cut) > PIECES:
             cut = [*cut[:PIECES - 1], ("".join(p for p, _ in cut[PIECES - 1:]), None)]
         cut += [("", None)] * (PIECES - len(cut))

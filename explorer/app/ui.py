@@ -42,6 +42,7 @@ CURSOR_PERIOD_S = 0.5  # how often the plots' cursor follows a playing animation
 FRAME_PERIOD_S = 1 / 30
 SCENE_DEFER_S = 0.1  # the scene's update follows a new walk's plots by this much (see ClientUI.walks_changed)
 NOTICE_PERIOD_S = 1.0  # how often the page's line on what the server is preparing is refreshed
+AIM_SETTLE_S = 2.0  # the camera is aimed at a new lane only once the page has been up this long (see _camera_known)
 STORAGE_KEY = "settings"  # the browser's localStorage entry of this app's settings
 
 
@@ -71,6 +72,7 @@ class ClientUI(Listener):
         self._animated = animate
         self._scene_due: float | None = None
         self._upload_transfer: str | None = None  # the page's upload in flight (see upload_started)
+        self._born = time.perf_counter()
         gui = client.gui
         client.gui.configure_theme(control_width="large", show_share_button=False)
         gui.main_panel.dock_left()  # docked, not floating over the biped
@@ -158,6 +160,7 @@ class ClientUI(Listener):
         self._update_scene()
         self._show_notice()
         self._defaults = self._values()
+        self._share()
         linked = values_from_path(page[1])  # a link to a view wins over what this browser kept
         threading.Thread(target=self._open_link if linked else self._restore, args=(linked,) if linked else (),
                          name=f"restore-{client.client_id}", daemon=True).start()
@@ -407,8 +410,8 @@ class ClientUI(Listener):
             views = self.session.views()
             lanes = self.scene.lanes
             self.scene.build(views)
-            if lanes and self.scene.lanes != lanes and views:  # the first aim is the server's initial camera
-                self.scene.aim(self.client.camera, self.scene.lanes, views[0].leg_length)
+            if lanes and self.scene.lanes != lanes and views and self._camera_known():
+                self.scene.aim(self.client.camera, self.scene.lanes, views[0].leg_length)  # the first: the server's
             if views:
                 s = self.session
                 self.portrait.update(views[0], views[0].gait, s.settings, s.samples()[0],
@@ -542,6 +545,17 @@ class ClientUI(Listener):
         if stopped:
             self.play.label = "Play"
         self.frames += 1
+
+    def _camera_known(self) -> bool:
+        """Whether the camera may be aimed: the page has reported its camera and has been up for
+        :data:`AIM_SETTLE_S` (a page opened at a link with a comparison, aimed in its first second, showed
+        an empty 3D view: the page was still setting its camera up; left alone, the server's initial camera
+        shows both lanes)."""
+        try:
+            reported = bool(self.client.camera._state.update_timestamp)
+        except AttributeError:
+            reported = True
+        return reported and time.perf_counter() - self._born > AIM_SETTLE_S
 
     def _gone(self) -> bool:
         """The tab closed (or is closing): nothing more is sent to it."""
