@@ -537,7 +537,7 @@ def test_the_optimise_bar_moves_during_a_solve(monkeypatch):
     """Within one IPOPT attempt the reported fraction rises with the iterations (it counted attempts only,
     and sat at 0 % through a whole solve); it stays below the next attempt's start."""
     from explorer.app import workers
-    from explorer.optimize_result import OptimizeResult
+    from explorer.optimize import OptimizeResult
 
     def fake_optimize_gait(*, speed, step_length, objective, progress):
         for attempt in (1, 2):

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 from .jobs import Reporter
 
 if TYPE_CHECKING:
-    from ..optimize_result import OptimizeResult
+    from ..optimize import OptimizeResult
 
 __all__ = ["optimise", "roa", "optimiser", "PROGRESS_PERIOD_S", "TYPICAL_ITERATIONS", "optimise_verdict"]
 
