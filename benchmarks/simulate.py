@@ -33,11 +33,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from explorer.gait import load_gait  # noqa: E402
+from explorer.generated.two_link_walker import NNODE, NREC, NX, REC_X_PLUS  # noqa: E402
 from explorer.hybrid import AHEAD_MARGIN, reference_step  # noqa: E402
 from explorer.hzd import HZDController  # noqa: E402
 from explorer.passive import passive_gait  # noqa: E402
-from explorer.simulate import limit_cycle  # noqa: E402
-from explorer.walker import NODE_COLUMNS, REC_COLUMNS, walk_kernel  # noqa: E402
+from explorer.simulate import controller_settings, limit_cycle  # noqa: E402
+from explorer.walker import KernelProblem, walk_kernel  # noqa: E402
 
 _FIRST_CALL = ("import sys, time; sys.path.insert(0, {root!r}); t = time.perf_counter(); "
                "from explorer.gait import load_gait; from explorer.simulate import walk; "
@@ -78,22 +79,23 @@ def compile_costs() -> tuple[float, float]:
 def bench(name: str, gait, quick: bool) -> None:  # type: ignore[no-untyped-def]
     x_star = limit_cycle(gait).fixed_point
     p = gait.p
-    ctl = np.array([1.0, gait.q2_start, gait.q2_end, 500.0, 10.0, 0.0, 1.0])
+    ctl = controller_settings(gait.q2_start, gait.q2_end, 500.0, 10.0)
     alpha = np.asarray(gait.alpha)
     n = 200 if quick else 1000
-    rec = np.zeros((n, len(REC_COLUMNS)))
-    nodes = np.zeros((1, len(NODE_COLUMNS)))
-    args = (np.zeros(n), p, p, ctl, alpha, 1e-8, 1e-10, 3 * gait.figures["step_period"], AHEAD_MARGIN, rec,
-            True, nodes, False)
+    rec = np.zeros((n, NREC))
+    nodes = np.zeros((1, NNODE))
+    problem = KernelProblem(p, p, ctl, alpha, 1e-8, 1e-10, 3 * gait.figures["step_period"], AHEAD_MARGIN)
+    args = (np.zeros(n), problem, rec, True, nodes, False)
     walk_kernel(x_star, 2, *args)
     times = []
     for _ in range(5 if quick else 15):
         t = time.perf_counter()
-        status, done, _t, _nn, nfev, *_ = walk_kernel(x_star, n, *args)
+        res = walk_kernel(x_star, n, *args)
+        status, done, nfev = res.status, res.steps, res.evaluations
         times.append((time.perf_counter() - t) / n)
     assert status == 0 and done == n
     fast, fast_med = min(times), float(np.median(times))
-    x_fast = rec[0, 14:18].copy()
+    x_fast = rec[0, REC_X_PLUS:REC_X_PLUS + NX].copy()
     base_times = []
     for _ in range(3 if quick else 10):
         t = time.perf_counter()

@@ -27,23 +27,43 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .gait import Gait
+from .generated.two_link_walker import (
+    CTL_KD,
+    CTL_KP,
+    CTL_ON,
+    CTL_PHASE_END,
+    CTL_PHASE_START,
+    CTL_TORQUE_LIMIT,
+    NCTL,
+    NODE_COLUMNS,
+    OUT_B3,
+    OUT_FN,
+    OUT_FT,
+    OUT_HIP_X,
+    OUT_S,
+    OUT_SWING_FOOT_X,
+    OUT_U,
+    OUT_W,
+    REC_COLUMNS,
+    REC_DURATION,
+    REC_FOOT_X,
+    REC_J_COUP,
+    REC_LENGTH,
+    REC_WORK,
+    REC_X_MINUS,
+    REC_X_PLUS,
+    REC_X_START,
+)
+from .generated.two_link_walker import NX as NSTATE
 from .hybrid import AHEAD_MARGIN
+from .kernel.mechanics import constraint_kernel, outputs_kernel, total_weight
 from .limits import walk_steps_problem
 from .model import ModelError
-from .walker import (
-    NODE_COLUMNS,
-    NODES_FULL,
-    OK,
-    REC_COLUMNS,
-    STATUS,
-    constraint_kernel,
-    many_kernel,
-    outputs_kernel,
-    walk_kernel,
-)
+from .walker import NODES_FULL, OK, STATUS, KernelProblem, many_kernel, walk_kernel
 
-__all__ = ["StepRecord", "Trajectory", "Walk", "ManyWalks", "LimitCycle", "walk", "walk_many", "poincare_map",
-           "limit_cycle", "terrain_heights", "SimulationError", "check_walk_steps"]
+__all__ = ["WalkerProblem", "WalkOptions", "controller_settings", "StepRecord", "Trajectory", "Walk", "ManyWalks",
+           "LimitCycle", "walk", "walk_many",
+           "poincare_map", "limit_cycle", "terrain_heights", "SimulationError", "check_walk_steps"]
 
 Array = NDArray[np.float64]
 
@@ -175,7 +195,13 @@ class LimitCycle:
 
 
 @dataclass(frozen=True)
-class _Setup:
+class WalkerProblem:
+    """A walk's set-up, checked and built once: the plant's and the controller's parameters (arrays in the
+    generated ``P_*`` layout), the controller settings (``CTL_*``, :func:`controller_settings`), the constraint's
+    Bezier coefficients, the tolerances and the time allowed a step. :attr:`kernel` is what the compiled walker
+    takes (:data:`explorer.walker.KernelProblem`)."""
+
+    gait: Gait
     p: Array
     pc: Array
     ctl: Array
@@ -183,34 +209,93 @@ class _Setup:
     t_max: float
     rtol: float
     atol: float
+    margin: float = AHEAD_MARGIN
+
+    @property
+    def kernel(self) -> KernelProblem:
+        return KernelProblem(self.p, self.pc, self.ctl, self.alpha, self.rtol, self.atol, self.t_max, self.margin)
+
+    @property
+    def weight(self) -> float:
+        """The plant's weight ``M_tot g`` (N)."""
+        return float(total_weight(self.p))
+
+    @staticmethod
+    def build(gait: Gait, options: WalkOptions | None = None) -> WalkerProblem:
+        """The problem of walking ``gait`` under ``options`` (default :class:`WalkOptions`); bad input raises
+        :class:`SimulationError` with what to change."""
+        o = WalkOptions() if options is None else options
+        if gait.model != "two-link":
+            raise SimulationError(f"the compiled walker handles the two-link model only, this gait is for "
+                                  f"{gait.model!r}")
+        model = gait.numeric_model
+        try:
+            p = model.parameters({**gait.parameters, **dict(o.plant or {})})
+            pc = model.parameters({**gait.parameters, **dict(o.controller or {})})
+        except ModelError as exc:
+            raise SimulationError(f"plant/controller parameters: {exc}") from None
+        for name, v in (("Kp", o.Kp), ("Kd", o.Kd)):
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise SimulationError(f"{name} must be a finite number >= 0, got {v!r}")
+        lim = o.torque_limit
+        if lim is not None and not (math.isfinite(lim) and lim > 0):
+            raise SimulationError(f"torque_limit must be a positive number of N m (or None for no limit), "
+                                  f"got {lim!r}")
+        for name, v in (("rtol", o.rtol), ("atol", o.atol)):
+            if not (math.isfinite(v) and 0 < v < 1):
+                raise SimulationError(f"{name} must be in (0, 1), got {v!r}")
+        period = float(gait.figures.get("step_period", float("nan")))
+        if not (math.isfinite(period) and period > 0):
+            raise SimulationError(f"gait {gait.name!r} has no positive step_period figure")
+        ctl = controller_settings(gait.q2_start, gait.q2_end, float(o.Kp), float(o.Kd), lim)
+        alpha = np.asarray(gait.alpha, dtype=np.float64)
+        return WalkerProblem(gait, p, pc, ctl, alpha, 3.0 * period, float(o.rtol), float(o.atol))
 
 
-def _setup(gait: Gait, plant: Mapping[str, float] | None, controller: Mapping[str, float] | None, Kp: float,
-           Kd: float, torque_limit: float | None, rtol: float, atol: float) -> _Setup:
-    if gait.model != "two-link":
-        raise SimulationError(f"the compiled walker handles the two-link model only, this gait is for {gait.model!r}")
-    model = gait.numeric_model
-    try:
-        p = model.parameters({**gait.parameters, **dict(plant or {})})
-        pc = model.parameters({**gait.parameters, **dict(controller or {})})
-    except ModelError as exc:
-        raise SimulationError(f"plant/controller parameters: {exc}") from None
-    for name, v in (("Kp", Kp), ("Kd", Kd)):
-        if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-            raise SimulationError(f"{name} must be a finite number >= 0, got {v!r}")
-    if torque_limit is not None and not (math.isfinite(torque_limit) and torque_limit > 0):
-        raise SimulationError(f"torque_limit must be a positive number of N m (or None for no limit), "
-                              f"got {torque_limit!r}")
-    for name, v in (("rtol", rtol), ("atol", atol)):
-        if not (math.isfinite(v) and 0 < v < 1):
-            raise SimulationError(f"{name} must be in (0, 1), got {v!r}")
-    period = float(gait.figures.get("step_period", float("nan")))
-    if not (math.isfinite(period) and period > 0):
-        raise SimulationError(f"gait {gait.name!r} has no positive step_period figure")
-    same = 1.0 if np.array_equal(p, pc) else 0.0
-    ctl = np.array([1.0, gait.q2_start, gait.q2_end, float(Kp), float(Kd), float(torque_limit or 0.0), same])
-    alpha = np.asarray(gait.alpha, dtype=np.float64)
-    return _Setup(p, pc, ctl, alpha, 3.0 * period, float(rtol), float(atol))
+@dataclass(frozen=True)
+class WalkOptions:
+    """How a gait is walked: ``plant`` overrides the simulated model's parameters (model mismatch, e.g.
+    ``{"mH": 13.0}``), ``controller`` the controller's model (both default to the gait's parameters), the HZD
+    gains, the torque limit (N m, ``None``: none) and the integration tolerances."""
+
+    plant: Mapping[str, float] | None = None
+    controller: Mapping[str, float] | None = None
+    Kp: float = 500.0
+    Kd: float = 10.0
+    torque_limit: float | None = None
+    rtol: float = 1e-10
+    atol: float = 1e-12
+
+
+def _problem(gait: Gait, options: WalkOptions | None, problem: WalkerProblem | None,
+             keywords: WalkOptions) -> WalkerProblem:
+    """The problem a walk runs: ``problem`` as given, else built from ``options`` or from the keywords (one of
+    them)."""
+    given = [x is not None for x in (options, problem)] + [keywords != WalkOptions()]
+    if sum(given) > 1:
+        raise SimulationError("give the walk's settings once: a WalkOptions, a WalkerProblem or the keywords "
+                              "(plant, controller, Kp, Kd, torque_limit, rtol, atol)")
+    if problem is not None:
+        if problem.gait is not gait:
+            raise SimulationError(f"the WalkerProblem was built for the gait {problem.gait.name!r}, not "
+                                  f"{gait.name!r}")
+        return problem
+    return WalkerProblem.build(gait, options if options is not None else keywords)
+
+
+def controller_settings(phase_start: float, phase_end: float, Kp: float, Kd: float,
+                        torque_limit: float | None = None, on: bool = True) -> Array:
+    """The controller settings array of the compiled walker (layout ``CTL_*`` of the generated walker module):
+    the HZD controller on or off, the phase interval of the constraint (``q2`` at ``tau = 0`` and ``1``), the
+    gains and the torque limit (N m; ``None``: no limit)."""
+    ctl = np.zeros(NCTL)
+    ctl[CTL_ON] = 1.0 if on else 0.0
+    ctl[CTL_PHASE_START] = phase_start
+    ctl[CTL_PHASE_END] = phase_end
+    ctl[CTL_KP] = Kp
+    ctl[CTL_KD] = Kd
+    ctl[CTL_TORQUE_LIMIT] = 0.0 if torque_limit is None else torque_limit
+    return ctl
 
 
 def _state(x0: Any, what: str = "x0") -> Array:
@@ -268,10 +353,12 @@ def walk(gait: Gait, steps: int, *, x0: Array | None = None, plant: Mapping[str,
          controller: Mapping[str, float] | None = None, Kp: float = 500.0, Kd: float = 10.0,
          torque_limit: float | None = None, terrain: Sequence[float] | None = None, terrain_sigma: float = 0.0,
          seed: int | None = None, dense: bool = False, samples_per_step: int = 60, rtol: float = 1e-10,
-         atol: float = 1e-12) -> Walk:
+         atol: float = 1e-12, options: WalkOptions | None = None, problem: WalkerProblem | None = None) -> Walk:
     """Walk ``gait`` for up to ``steps`` steps from ``x0`` (default ``gait.on_manifold_start``).
 
-    ``plant`` overrides the simulated model's parameters (model mismatch, e.g. ``{"mH": 13.0}``),
+    The settings are a :class:`WalkOptions` (``options``), a :class:`WalkerProblem` built once for many walks
+    (``problem``), or the same as keywords: ``plant`` overrides the simulated model's parameters (model mismatch,
+    e.g. ``{"mH": 13.0}``),
     ``controller`` the controller's model (both default to the gait's parameters). ``terrain`` gives
     the height (m) of each next foothold relative to the current one, or ``terrain_sigma`` (m) draws
     them from ``N(0, sigma)`` seeded by ``seed``. ``dense`` adds the sampled :class:`Trajectory`.
@@ -279,7 +366,7 @@ def walk(gait: Gait, steps: int, *, x0: Array | None = None, plant: Mapping[str,
     fall is a result (``fell``, ``reason``).
     """
     n = check_walk_steps(steps, dense)
-    su = _setup(gait, plant, controller, Kp, Kd, torque_limit, rtol, atol)
+    su = _problem(gait, options, problem, WalkOptions(plant, controller, Kp, Kd, torque_limit, rtol, atol))
     x = _state(gait.on_manifold_start if x0 is None else x0)
     heights = _terrain(n, terrain, terrain_sigma, seed)
     if dense and (isinstance(samples_per_step, bool) or not isinstance(samples_per_step, int)
@@ -289,21 +376,27 @@ def walk(gait: Gait, steps: int, *, x0: Array | None = None, plant: Mapping[str,
     cap = max(n + 1, 1) * 400 if dense else 1
     while True:
         nodes = np.zeros((cap, len(NODE_COLUMNS)))
-        status, done, t_fail, nn, _nfev, _sv, _ss, _st = walk_kernel(
-            x, n, heights if n else np.zeros(1), su.p, su.pc, su.ctl, su.alpha, su.rtol, su.atol,
-            su.t_max, AHEAD_MARGIN, rec, True, nodes, dense)
-        if status != NODES_FULL:
+        res = walk_kernel(x, n, heights if n else np.zeros(1), su.kernel, rec, True, nodes, dense)
+        if res.status != NODES_FULL:
             break
         cap *= 4
-    records = [StepRecord(k, float(r[1]), float(r[0]), float(r[1] / r[0]),
-                          float(r[2] / ((su.p[3] + 2 * su.p[2]) * su.p[5] * r[1])), float(r[3]), float(heights[k]),
-                          r[6:10].copy(), r[10:14].copy(), r[14:18].copy()) for k, r in enumerate(rec[:done])]
+    status, done, nn = res.status, res.steps, res.nodes
+    weight = su.weight
+    records = [StepRecord(k, float(r[REC_LENGTH]), float(r[REC_DURATION]), float(r[REC_LENGTH] / r[REC_DURATION]),
+                          float(r[REC_WORK] / (weight * r[REC_LENGTH])), float(r[REC_J_COUP]), float(heights[k]),
+                          _block(r, REC_X_START), _block(r, REC_X_MINUS), _block(r, REC_X_PLUS))
+               for k, r in enumerate(rec[:done])]
     traj = _trajectory(nodes[:nn], rec[:done], su, samples_per_step) if dense else None
     return Walk(records, status != OK, STATUS[int(status)], traj)
 
 
+def _block(row: Array, start: int) -> Array:
+    """The state of ``NSTATE`` columns from ``start`` in a record row."""
+    return row[start:start + NSTATE].copy()
+
+
 _Z_NODE = [NODE_COLUMNS.index(c) for c in ("y", "q2", "dy", "dq2")]
-_DZ_NODE = [NODE_COLUMNS.index(c) for c in ("dy", "ddq1", "ddy", "ddq3")]  # ddq1, ddq3: the columns of dq2, ddq2
+_DZ_NODE = [NODE_COLUMNS.index(c) for c in ("dy", "q2_dot", "ddy", "ddq2")]  # the derivatives of _Z_NODE
 
 
 def _hermite_samples(tn: Array, X: Array, F: Array, ts: Array) -> Array:
@@ -319,12 +412,11 @@ def _hermite_samples(tn: Array, X: Array, F: Array, ts: Array) -> Array:
     return h00 * X[i] + h10 * h * F[i] + h01 * X[i + 1] + h11 * h * F[i + 1]
 
 
-def _trajectory(nodes: Array, rec: Array, su: _Setup, samples: int) -> Trajectory:
+def _trajectory(nodes: Array, rec: Array, su: WalkerProblem, samples: int) -> Trajectory:
     """Resample the accepted-step nodes at ``samples`` even times per step: cubic Hermite in the coordinates the
     walker integrates, ``(y, q2, dy, dq2)`` with ``y = q1 - b(q2)``, then ``q1 = y + b(q2)``, so that a trajectory
     on the zero-dynamics manifold stays on it between the nodes (in ``q1`` itself the interpolation error of the
     constraint's high-order terms showed, 7e-8 rad)."""
-    L = su.p[0]
     ts_all, X_all, k_all, foot_all = [], [], [], []
     foot = np.zeros(2)
     steps = nodes[:, 0].astype(np.int64)
@@ -332,20 +424,20 @@ def _trajectory(nodes: Array, rec: Array, su: _Setup, samples: int) -> Trajector
     for k in range(int(steps.max()) + 1 if len(steps) else 0):
         sel = nodes[steps == k]
         tn = sel[:, 1]
-        T = float(rec[k, 0]) if k < len(rec) else float(tn[-1])
+        T = float(rec[k, REC_DURATION]) if k < len(rec) else float(tn[-1])
         ts = np.linspace(0.0, T, samples)
         Z = _hermite_samples(tn, sel[:, _Z_NODE], sel[:, _DZ_NODE], ts)
         bc = constraint_kernel(np.ascontiguousarray(Z[:, 1]), su.ctl, su.alpha)
         X = np.column_stack([Z[:, 0] + bc[:, 0], Z[:, 1], Z[:, 2] + bc[:, 1] * Z[:, 3], Z[:, 3]])
         if k < len(rec):  # the exact end points
-            X[0], X[-1] = rec[k, 6:10], rec[k, 10:14]
+            X[0], X[-1] = _block(rec[k], REC_X_START), _block(rec[k], REC_X_MINUS)
         ts_all.append(t0 + ts)
         X_all.append(X)
         k_all.append(np.full(samples, k))
         foot_all.append(np.repeat(foot[None, :], samples, axis=0))
         t0 += T
         if k < len(rec):
-            foot = foot + rec[k, 4:6]
+            foot = foot + rec[k, REC_FOOT_X:REC_FOOT_X + 2]
     if not ts_all:
         empty = np.zeros(0)
         e2 = np.zeros((0, 2))
@@ -354,21 +446,22 @@ def _trajectory(nodes: Array, rec: Array, su: _Setup, samples: int) -> Trajector
     X = np.concatenate(X_all)
     out = outputs_kernel(np.ascontiguousarray(X), su.p, su.pc, su.ctl, su.alpha)
     stance = np.concatenate(foot_all)
-    q1, q2 = X[:, 0], X[:, 1]
-    hip = stance + L * np.column_stack([np.sin(q2), np.cos(q2)])
-    swing = stance + L * np.column_stack([np.sin(q2) - np.sin(q2 - q1), np.cos(q2) - np.cos(q2 - q1)])
-    s, w, B3 = out[:, 3], out[:, 4], out[:, 5]
-    return Trajectory(np.concatenate(ts_all), X[:, :2].copy(), X[:, 2:].copy(), out[:, 0].copy(), out[:, 1].copy(),
-                      out[:, 2].copy(), s.copy(), w.copy(), B3.copy(), s * w * B3, np.concatenate(k_all), stance, hip,
-                      swing)
+    hip = stance + out[:, OUT_HIP_X:OUT_HIP_X + 2]
+    swing = stance + out[:, OUT_SWING_FOOT_X:OUT_SWING_FOOT_X + 2]
+    s, w, B3 = out[:, OUT_S], out[:, OUT_W], out[:, OUT_B3]
+    return Trajectory(np.concatenate(ts_all), X[:, :2].copy(), X[:, 2:].copy(), out[:, OUT_U].copy(),
+                      out[:, OUT_FN].copy(), out[:, OUT_FT].copy(), s.copy(), w.copy(), B3.copy(), s * w * B3,
+                      np.concatenate(k_all), stance, hip, swing)
 
 
 def walk_many(gait: Gait, steps: int, *, x0s: Array | None = None, terrains: Array | None = None,
               trials: int | None = None, terrain_sigma: float = 0.0, seeds: Sequence[int] | None = None,
               plant: Mapping[str, float] | None = None, controller: Mapping[str, float] | None = None,
               Kp: float = 500.0, Kd: float = 10.0, torque_limit: float | None = None, rtol: float = 1e-10,
-              atol: float = 1e-12) -> ManyWalks:
-    """Many walks of up to ``steps`` steps in one compiled loop (numba ``prange`` over trials).
+              atol: float = 1e-12, options: WalkOptions | None = None,
+              problem: WalkerProblem | None = None) -> ManyWalks:
+    """Many walks of up to ``steps`` steps in one compiled loop (numba ``prange`` over trials), with the settings
+    of :func:`walk`.
 
     Trials are the rows of ``x0s`` (start states, ``(n, 4)``; default the gait's on-manifold start) and
     of ``terrains`` (per-step foothold heights, ``(n, steps)``), or, with ``terrain_sigma`` (m) and
@@ -377,7 +470,7 @@ def walk_many(gait: Gait, steps: int, *, x0s: Array | None = None, terrains: Arr
     broadcast to the others; ``trials`` sets the count when neither gives it.
     """
     n = _steps(steps)
-    su = _setup(gait, plant, controller, Kp, Kd, torque_limit, rtol, atol)
+    su = _problem(gait, options, problem, WalkOptions(plant, controller, Kp, Kd, torque_limit, rtol, atol))
     if terrains is not None and seeds is not None:
         raise SimulationError("give terrains or seeds (with terrain_sigma), not both")
     H: Array | None = None
@@ -415,8 +508,7 @@ def walk_many(gait: Gait, steps: int, *, x0s: Array | None = None, terrains: Arr
         # halves, or one thread idles while the other walks the longest trials
         previous = numba.set_parallel_chunksize(1)
         try:
-            status, done, mv, ms = many_kernel(np.ascontiguousarray(X), np.ascontiguousarray(H), su.p, su.pc,
-                                               su.ctl, su.alpha, su.rtol, su.atol, su.t_max, AHEAD_MARGIN)
+            status, done, mv, ms = many_kernel(np.ascontiguousarray(X), np.ascontiguousarray(H), su.kernel)
         finally:
             numba.set_parallel_chunksize(previous)
     return ManyWalks(done, status != OK, status, [STATUS[int(s)] for s in status], mv, ms)
@@ -434,6 +526,18 @@ def poincare_map(gait: Gait, x: Array, **options: Any) -> Array:
     if r.fell:
         raise SimulationError(f"the step from {np.round(np.asarray(x), 6).tolist()} failed: {r.reason}")
     return r.steps[0].x_plus
+
+
+def _problem_of(gait: Gait, options: Mapping[str, Any]) -> WalkerProblem:
+    """The :class:`WalkerProblem` of :func:`walk`'s settings given as keywords (``options``, ``problem`` or the
+    settings themselves)."""
+    rest = dict(options)
+    given_options, given_problem = rest.pop("options", None), rest.pop("problem", None)
+    try:
+        keywords = WalkOptions(**rest)
+    except TypeError as exc:
+        raise SimulationError(f"unknown walk setting: {exc}") from None
+    return _problem(gait, given_options, given_problem, keywords)
 
 
 def _jacobian(gait: Gait, x: Array, h: float, central: bool, options: Mapping[str, Any]) -> Array:
@@ -463,6 +567,8 @@ def limit_cycle(gait: Gait, *, guess: Array | None = None, tol: float = 1e-11, m
     x = _state(gait.on_manifold_start if guess is None else guess, "guess")
     nan4 = np.full(4, np.nan)
     try:
+        once = {"problem": _problem_of(gait, options)}  # built once for every step below
+        options = once
         for _ in range(warmup_steps):
             x_next = poincare_map(gait, x, **options)
             done = np.max(np.abs(x_next - x)) < 1e-9

@@ -45,6 +45,7 @@ Status codes are :data:`STATUS`.
 
 from __future__ import annotations
 
+from collections import namedtuple
 from typing import Any
 
 import numba
@@ -52,38 +53,62 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import dop853 as dp
-from .twolink_kernels import (
-    _B,
-    _G,
-    _GRF,
-    _L,
-    _M,
-    _MH,
-    ESTRIN,
-    GAMMA_INDEX,
+from .generated.two_link_walker import (
+    CTL_ON,
+    CTL_PHASE_END,
+    CTL_PHASE_START,
+    CTL_TORQUE_LIMIT,
+    IMPACT_FOOT_VELOCITY,
+    IMPACT_IMPULSE,
+    IMPACT_WORKSPACE,
+    IMPACT_X_PLUS,
+    NIMPACT,
+    NNODE,
+    NODE_COLUMNS,
+    NODE_DDY,
+    NODE_DY,
+    NODE_F,
+    NODE_STEP,
+    NODE_T,
+    NODE_X,
+    NODE_Y,
+    NREC,
     NXQ,
-    RELABEL,
-    _borrow,
-    _closed_loop,
-    _constraint,
-    _field,
-    _fn_xq,
-    _foot,
-    _foot_t,
-    _foot_xq,
-    _impact,
-    _inline,
-    _jit,
-    _mode,
-    _rhs,
-    _set_xq,
-    _sincos,
-    bezier_coefficients,
+    P_GAMMA,
+    REC_COLUMNS,
+    REC_DURATION,
+    REC_FOOT_X,
+    REC_FOOT_Y,
+    REC_J_COUP,
+    REC_LENGTH,
+    REC_WORK,
+    REC_X_MINUS,
+    REC_X_PLUS,
+    REC_X_START,
+    XQ_DDQ,
+    XQ_DQ,
+    XQ_Q,
+)
+from .generated.two_link_walker import NX as NSTATE
+from .kernel.bezier import ESTRIN, bezier_coefficients, bezier_piece, constraint
+from .kernel.jit import borrow, inline, jit
+from .kernel.mechanics import (
+    constraint_kernel,
+    field,
+    fn_xq,
+    foot_xq,
+    guard_at,
+    impact,
+    outputs_kernel,
+    rhs,
+    set_xq,
+    swing_foot,
+    tan_slope,
+    total_weight,
 )
 
-__all__ = ["STATUS", "REC_COLUMNS", "NODE_COLUMNS", "walk_kernel", "many_kernel", "outputs_kernel",
-           "constraint_kernel", "RELABEL",
-           "GAMMA_INDEX", "OK", "NODES_FULL"]
+__all__ = ["STATUS", "REC_COLUMNS", "NODE_COLUMNS", "KernelProblem", "WalkResult", "walk_kernel", "many_kernel",
+           "outputs_kernel", "constraint_kernel", "OK", "NODES_FULL"]
 
 Array = NDArray[np.float64]
 
@@ -102,13 +127,12 @@ STATUS = {
     NONFINITE: "the state became non-finite (NaN or infinity)",
     NODES_FULL: "internal: the dense-output buffer is full",
 }
-# one row per completed step
-REC_COLUMNS = ("duration", "length", "work", "j_coup", "foot_x", "foot_y", "xs0", "xs1", "xs2", "xs3",
-               "xm0", "xm1", "xm2", "xm3", "xp0", "xp1", "xp2", "xp3")
-# one row per accepted integration step (dense output): step index, local time, state, derivative, and the output
-# y = q1 - b(q2) with its first two derivatives (the integrated coordinates: resample these, then q1 = y + b)
-NODE_COLUMNS = ("step", "t", "q1", "q2", "dq1", "dq2", "ddq0", "ddq1", "ddq2", "ddq3", "y", "dy", "ddy")
-NX = 6
+# REC_COLUMNS (one row per completed step) and NODE_COLUMNS (one row per accepted integration step: step index,
+# local time, state, its derivative, and the output y = q1 - b(q2) with its first two derivatives, the integrated
+# coordinates: resample these, then q1 = y + b) are the generated layouts
+NX = NSTATE + 2  # the integrated state: the output coordinates z (or x), then the integrals E and J
+Z_WORK = NSTATE  # E = int u dq1 dt (signed)
+Z_COUPLING = NSTATE + 1  # J = int coupling dt
 FN_WATCH = 0.1  # fraction of the weight below which Fn is also checked inside accepted steps
 FN_SAMPLES = 6  # dense-output points per accepted step for that check
 
@@ -116,7 +140,7 @@ FN_SAMPLES = 6  # dense-output points per accepted step for that check
 _NZ_START, _NZ_COL, _NZ_VAL = dp.NZ_START, dp.NZ_COL, dp.NZ_VAL  # module-level constants: frozen into the code
 
 
-@_inline
+@inline
 def _dp8(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, exact: bool, estrin: bool, p: Array,
          pc: Array, ctl: Array, coef: Array) -> None:
     """DOP853 step ``h`` from ``z`` (``K[0] = f(z)``): ``zn``, ``K[1..12]`` (``K[12] = f(zn)``) and ``xqn`` (the
@@ -141,7 +165,7 @@ def _dp8(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, exact: 
             y3 += ha * K[j, 3]
             y4 += ha * K[j, 4]
             y5 += ha * K[j, 5]
-        ddy, ddq2, pw, cp, q1, dq1, ddq1, s1, c1, s2, c2 = _field(y0, y1, y2, y3, mode, exact, estrin, p, pc,
+        ddy, ddq2, pw, cp, q1, dq1, ddq1, s1, c1, s2, c2 = field(y0, y1, y2, y3, mode, exact, estrin, p, pc,
                                                                    ctl, coef)
         K[s, 0] = y2
         K[s, 1] = y3
@@ -156,31 +180,31 @@ def _dp8(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, exact: 
             zn[3] = y3
             zn[4] = y4
             zn[5] = y5
-            _set_xq(xqn, q1, y1, dq1, y3, ddq1, ddq2, s1, c1, s2, c2)
+            set_xq(xqn, q1, y1, dq1, y3, ddq1, ddq2, s1, c1, s2, c2)
 
 
-@_jit
+@jit
 def _dp8_x16(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, p: Array, pc: Array, ctl: Array,
              coef: Array) -> None:
     """:func:`_dp8` with the exact output dynamics and a constraint of degree < 16."""
     _dp8(z, h, K, zn, xqn, mode, True, True, p, pc, ctl, coef)
 
 
-@_jit
+@jit
 def _dp8_g16(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, p: Array, pc: Array, ctl: Array,
              coef: Array) -> None:
     """:func:`_dp8` with the general closed loop and a constraint of degree < 16."""
     _dp8(z, h, K, zn, xqn, mode, False, True, p, pc, ctl, coef)
 
 
-@_jit
+@jit
 def _dp8_g(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, p: Array, pc: Array, ctl: Array,
            coef: Array) -> None:
     """:func:`_dp8` with the general closed loop and a constraint of any degree."""
     _dp8(z, h, K, zn, xqn, mode, False, False, p, pc, ctl, coef)
 
 
-@_inline
+@inline
 def _dp8_any(kind: int, z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, p: Array, pc: Array,
              ctl: Array, coef: Array) -> None:
     """The DOP853 step of the walk's ``kind`` (2 :func:`_dp8_x16`, 1 :func:`_dp8_g16`, 0 :func:`_dp8_g`): one branch
@@ -193,7 +217,7 @@ def _dp8_any(kind: int, z: Array, h: float, K: Array, zn: Array, xqn: Array, mod
         _dp8_g(z, h, K, zn, xqn, mode, p, pc, ctl, coef)
 
 
-@_inline
+@inline
 def _illinois(a: float, fa: float, b: float, fb: float, c: float, fc: float,
               side: int) -> tuple[float, float, float, float, int]:
     """One Illinois (modified regula falsi) update of the bracket ``[a, b]`` (values ``fa``, ``fb`` of opposite
@@ -214,7 +238,7 @@ def _illinois(a: float, fa: float, b: float, fb: float, c: float, fc: float,
 POWER_GRID = 8  # dense-output intervals searched for the power's sign changes inside a step
 
 
-@_inline
+@inline
 def _power_turns(K: Array) -> bool:
     """Whether the hip power ``P = dE/dt`` (column 4) changes sign within a DOP853 step: any stage value of another
     sign than the first (twelve points inside the step, already computed; the two ends alone miss a lobe that
@@ -226,7 +250,7 @@ def _power_turns(K: Array) -> bool:
     return False
 
 
-@_jit
+@jit
 def _abs_work_dense(x: Array, F: Array, th_end: float, w1: float) -> float:
     """``int |P| dt`` over ``[t, t + th_end h]`` (``w1`` is ``E`` at its end) where the power ``P = dE/dt`` changes
     sign: split at each of its zeros, bracketed on :data:`POWER_GRID` intervals of the order-7 dense output ``F`` of
@@ -256,7 +280,7 @@ def _abs_work_dense(x: Array, F: Array, th_end: float, w1: float) -> float:
     return total + abs(w1 - e_prev)
 
 
-@_inline
+@inline
 def _fails_fn(x: Array, f: Array, fn: float) -> int:
     """Failure status of a state ``x`` (original or output coordinates: ``x[1] = q2``, ``x[3] = dq2`` in both) with
     derivative ``f`` and normal force ``fn`` (0 when walking on)."""
@@ -274,39 +298,28 @@ def _fails_fn(x: Array, f: Array, fn: float) -> int:
     return OK
 
 
-@_jit
+@jit
 def _record_node(nodes: Array, n: int, k: int, t: float, xq: Array, z: Array, f: Array) -> int:
     """A row of :data:`NODE_COLUMNS` from :data:`XQ_COLUMNS` and the output coordinates ``z`` with their rates
     ``f``."""
     if n >= nodes.shape[0]:
         return n + 1
-    nodes[n, 10] = z[0]
-    nodes[n, 11] = z[2]
-    nodes[n, 12] = f[2]
-    nodes[n, 0] = k
-    nodes[n, 1] = t
-    for i in range(4):
-        nodes[n, 2 + i] = xq[i]
-    nodes[n, 6] = xq[2]
-    nodes[n, 7] = xq[3]
-    nodes[n, 8] = xq[4]
-    nodes[n, 9] = xq[5]
+    nodes[n, NODE_Y] = z[0]
+    nodes[n, NODE_DY] = z[2]
+    nodes[n, NODE_DDY] = f[2]
+    nodes[n, NODE_STEP] = k
+    nodes[n, NODE_T] = t
+    for i in range(NSTATE):
+        nodes[n, NODE_X + i] = xq[XQ_Q + i]
+    for i in range(NSTATE // 2):
+        nodes[n, NODE_F + i] = xq[XQ_DQ + i]
+        nodes[n, NODE_F + NSTATE // 2 + i] = xq[XQ_DDQ + i]
     return n + 1
 
 
-@_jit
-def _guard_at(z: Array, mode: int, ctl: Array, coef: Array, L: float, tg: float, step_height: float) -> float:
-    """The guard ``height - step_height`` at a state ``z`` in output coordinates."""
-    b, _sl, _s2d = _constraint(coef, z[1], mode, ctl, False)
-    s1, c1 = _sincos(z[0] + b)
-    s2, c2 = _sincos(z[1])
-    _px, _vx, _vy, height = _foot_t(s1, c1, s2, c2, 0.0, 0.0, L, tg)
-    return height - step_height
-
-
-@_jit
+@jit
 def _event_root(z: Array, F: Array, zi: Array, which: int, q2b: float, mode: int, ctl: Array, coef: Array,
-                L: float, tg: float, step_height: float, e0: float, e1: float) -> float:
+                p: Array, tg: float, step_height: float, e0: float, e1: float) -> float:
     """Root ``th`` in ``(0, 1]`` of an event function on the dense output ``F`` of the bracketing step
     (Illinois regula falsi, ``e0``, ``e1`` its values at the ends, of opposite signs): ``which`` 0 is the guard
     ``height - step_height``, 1 the phase boundary ``q2 - q2b``."""
@@ -318,7 +331,7 @@ def _event_root(z: Array, F: Array, zi: Array, which: int, q2b: float, mode: int
         c = (a * fb - b * fa) / (fb - fa)
         dp.dense_eval(z, F, c, zi)
         if which == 0:
-            fc = _guard_at(zi, mode, ctl, coef, L, tg, step_height)
+            fc = guard_at(zi, mode, ctl, coef, p, tg, step_height)
         else:
             fc = zi[1] - q2b
         if fc == 0.0 or abs(c - c_old) < 1e-14:
@@ -327,7 +340,7 @@ def _event_root(z: Array, F: Array, zi: Array, which: int, q2b: float, mode: int
     return c
 
 
-@_jit
+@jit
 def _record_inside(nodes: Array, nn: int, k: int, t: float, h: float, frac: float, z: Array, F: Array, zi: Array,
                    fi: Array, xq: Array, mode: int, exact: bool, p: Array, pc: Array, ctl: Array,
                    coef: Array) -> int:
@@ -336,7 +349,7 @@ def _record_inside(nodes: Array, nn: int, k: int, t: float, h: float, frac: floa
     for j in range(1, 4):
         th = 0.25 * j * frac
         dp.dense_eval(z, F, th, zi)
-        _rhs(zi, mode, exact, p, pc, ctl, coef, fi, xq)
+        rhs(zi, mode, exact, p, pc, ctl, coef, fi, xq)
         nn = _record_node(nodes, nn, k, t + th * h, xq, zi, fi)
     return nn
 
@@ -344,7 +357,7 @@ def _record_inside(nodes: Array, nn: int, k: int, t: float, h: float, frac: floa
 SNAP = 1e-6  # s: an event this close is reached by one Heun step instead of a DOP853 step + dense output
 
 
-@_jit
+@jit
 def _heun(z: Array, dt: float, K: Array, zs: Array, xq: Array, mode: int, exact: bool, p: Array, pc: Array,
           ctl: Array, coef: Array) -> float:
     """Advance ``z`` in place by ``dt`` (``<= SNAP``) with Heun's method (``K[0] = f(z)``, ``K[1]`` and ``xq`` are
@@ -352,23 +365,23 @@ def _heun(z: Array, dt: float, K: Array, zs: Array, xq: Array, mode: int, exact:
     E(t)|``."""
     for i in range(NX):
         zs[i] = z[i] + dt * K[0, i]
-    _rhs(zs, mode, exact, p, pc, ctl, coef, K[1], xq)
+    rhs(zs, mode, exact, p, pc, ctl, coef, K[1], xq)
     e0 = z[4]
     for i in range(NX):
         z[i] += 0.5 * dt * (K[0, i] + K[1, i])
     return abs(z[4] - e0)
 
 
-@_inline
+@inline
 def _back(x: Array, z: Array, xq: Array) -> None:
     """The original coordinates into ``x`` (state from ``xq``, integrals from ``z``)."""
     for i in range(4):
         x[i] = xq[i]
-    x[4] = z[4]
-    x[5] = z[5]
+    x[Z_WORK] = z[Z_WORK]
+    x[Z_COUPLING] = z[Z_COUPLING]
 
 
-@_jit
+@jit
 def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array, xq: Array, xqn: Array,
           xqs: Array, p: Array, pc: Array, ctl: Array, coef: Array, exact: bool, rtol: float, atol: float,
           t_max: float, step_height: float, margin: float, h: float, k: int, nodes: Array, nn: int,
@@ -393,21 +406,21 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
     On return ``x`` holds the pre-impact state (or the failing state). Returns ``(status, t, rhs
     evaluations, first accepted step size, node count, int |u dq1| dt)``.
     """
-    x, z, K, zs, zn, zi, F = _borrow(x), _borrow(z), _borrow(K), _borrow(zs), _borrow(zn), _borrow(zi), _borrow(F)
-    xq, xqn, xqs = _borrow(xq), _borrow(xqn), _borrow(xqs)
-    p, pc, ctl, coef, nodes = _borrow(p), _borrow(pc), _borrow(ctl), _borrow(coef), _borrow(nodes)
+    x, z, K, zs, zn, zi, F = borrow(x), borrow(z), borrow(K), borrow(zs), borrow(zn), borrow(zi), borrow(F)
+    xq, xqn, xqs = borrow(xq), borrow(xqn), borrow(xqs)
+    p, pc, ctl, coef, nodes = borrow(p), borrow(pc), borrow(ctl), borrow(coef), borrow(nodes)
     t = 0.0
-    mode = _mode(x[1], ctl)
-    b, sl, _s2d = _constraint(coef, x[1], mode, ctl, False)
+    mode = bezier_piece(x[1], ctl)
+    b, sl, _s2d = constraint(coef, x[1], mode, ctl, False)
     z[0] = x[0] - b
     z[1] = x[1]
     z[2] = x[2] - sl * x[3]
     z[3] = x[3]
     z[4] = 0.0
     z[5] = 0.0
-    _rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
+    rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
     nfev = 1
-    st = _fails_fn(z, K[0], _fn_xq(xq, p))
+    st = _fails_fn(z, K[0], fn_xq(xq, p))
     if record:
         nn = _record_node(nodes, nn, k, t, xq, z, K[0])
     if st != OK:
@@ -417,28 +430,28 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
     wabs = 0.0
     rejected = False
     NS = dp.N_STAGES
-    L = p[_L]
-    tg = np.tan(p[GAMMA_INDEX])
+    tg = tan_slope(p)
+    weight = total_weight(p)
     estrin = coef.shape[0] == 3 * ESTRIN + 4
     exact = exact and estrin  # the stage loop of any degree is the general one: _rhs (dense stages, nodes) too
     kind = (2 if exact else 1) if estrin else 0
     if mode != 0:  # a start just outside [0, 1] (a fixed point starts at tau ~ -1e-12): snap to the boundary
-        dt = ((ctl[1] if mode < 0 else ctl[2]) - z[1]) / z[3]
+        dt = ((ctl[CTL_PHASE_START] if mode < 0 else ctl[CTL_PHASE_END]) - z[1]) / z[3]
         if 0.0 < dt <= SNAP:
             wabs += _heun(z, dt, K, zs, xqs, mode, exact, p, pc, ctl, coef)
             t += dt
             mode = 0
-            _rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
+            rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
             nfev += 2
             if record:
                 nn = _record_node(nodes, nn, k, t, xq, z, K[0])
-            st = _fails_fn(z, K[0], _fn_xq(xq, p))
+            st = _fails_fn(z, K[0], fn_xq(xq, p))
             if st != OK:
                 _back(x, z, xq)
                 return st, t, nfev, h, nn, wabs
-    _px, _vx, _vy, g_prev = _foot_xq(xq, L, tg)
+    _px, _py, _vx, _vy, g_prev = foot_xq(xq, p, tg)
     g_prev -= step_height
-    fn_x = _fn_xq(xq, p)  # Fn at the current state, carried from step to step
+    fn_x = fn_xq(xq, p)  # Fn at the current state, carried from step to step
     while t < t_max:
         if t + h > t_max:  # no step past t_max: a heel strike after it is not one within the time allowed
             h = t_max - t
@@ -467,14 +480,14 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
             h_first = h
         h_next = h * dp.step_factor(err, rejected)
         rejected = False
-        xsw_new, _vx, _vy, g_new = _foot_xq(xqn, L, tg)
+        xsw_new, _py, _vx, _vy, g_new = foot_xq(xqn, p, tg)
         g_new -= step_height
         hit = g_prev > 0.0 and g_new <= 0.0 and xsw_new > margin
-        new_mode = _mode(zn[1], ctl)
+        new_mode = bezier_piece(zn[1], ctl)
         if hit or new_mode != mode:
             for s in range(NS + 1, dp.N_STAGES_DENSE):
                 dp.stage_input(z, h, K, s, zs)
-                _rhs(zs, mode, exact, p, pc, ctl, coef, K[s], xqs)
+                rhs(zs, mode, exact, p, pc, ctl, coef, K[s], xqs)
             nfev += dp.N_STAGES_DENSE - NS - 1
             dp.dense_coefficients(z, zn, h, K, F)
             th_g = 2.0
@@ -486,10 +499,10 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
                     next_mode = new_mode
                 else:
                     next_mode = 0
-                q2b = ctl[2] if (mode + next_mode) > 0 else ctl[1]
-                th_m = _event_root(z, F, zi, 1, q2b, mode, ctl, coef, L, tg, step_height, z[1] - q2b, zn[1] - q2b)
+                q2b = ctl[CTL_PHASE_END] if (mode + next_mode) > 0 else ctl[CTL_PHASE_START]
+                th_m = _event_root(z, F, zi, 1, q2b, mode, ctl, coef, p, tg, step_height, z[1] - q2b, zn[1] - q2b)
             if hit:
-                th_g = _event_root(z, F, zi, 0, q2b, mode, ctl, coef, L, tg, step_height, g_prev, g_new)
+                th_g = _event_root(z, F, zi, 0, q2b, mode, ctl, coef, p, tg, step_height, g_prev, g_new)
             guard_first = th_g <= th_m
             c = (th_g if guard_first else th_m) * h
             if record:
@@ -500,7 +513,7 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
             nfev += NS
             f = K[NS]
             if guard_first:  # e = height - step_height, de/dt = vy + vx tan(gamma)
-                _px, vx, vy, hh = _foot_xq(xqn, L, tg)
+                _px, _py, vx, vy, hh = foot_xq(xqn, p, tg)
                 e, de = hh - step_height, vy + vx * tg
             else:
                 e, de = zn[1] - q2b, f[1]
@@ -517,18 +530,18 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
             t += c
             if not guard_first:
                 mode = next_mode
-            _rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
+            rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
             nfev += 1
             if record:
                 nn = _record_node(nodes, nn, k, t, xq, z, K[0])
-            st = _fails_fn(z, K[0], _fn_xq(xq, p))
+            st = _fails_fn(z, K[0], fn_xq(xq, p))
             if guard_first or st != OK:
                 _back(x, z, xq)
                 return st, t, nfev, h_first, nn, wabs
             # Heel strike right at the phase boundary (a nominal step strikes at tau = 1, so the two events are
             # ~1e-12 s apart and their order is decided by rounding): a guard already crossed at the boundary, or
             # within SNAP ahead, ends the step here (Heun to the guard's linear estimate, then the projection).
-            px_b, vx, vy, g_b = _foot_xq(xq, L, tg)
+            px_b, _py, vx, vy, g_b = foot_xq(xq, p, tg)
             g_b -= step_height
             if g_prev > 0.0 and px_b > margin:
                 de = vy + vx * tg
@@ -537,42 +550,42 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
                     if dt > 0.0:
                         wabs += _heun(z, dt, K, zs, xqs, mode, exact, p, pc, ctl, coef)
                         t += dt
-                        _rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
+                        rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
                         nfev += 2
-                    _px, vx, vy, hh = _foot_xq(xq, L, tg)
+                    _px, _py, vx, vy, hh = foot_xq(xq, p, tg)
                     de = vy + vx * tg
                     delta = -(hh - step_height) / de if de != 0.0 else 0.0
                     for i in range(NX):
                         z[i] += delta * K[0, i]
                     t += delta
-                    _rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
+                    rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
                     nfev += 1
                     if record:
                         nn = _record_node(nodes, nn, k, t, xq, z, K[0])
                     _back(x, z, xq)
-                    return _fails_fn(z, K[0], _fn_xq(xq, p)), t, nfev, h_first, nn, wabs
+                    return _fails_fn(z, K[0], fn_xq(xq, p)), t, nfev, h_first, nn, wabs
             g_prev = g_b
-            fn_x = _fn_xq(xq, p)
+            fn_x = fn_xq(xq, p)
             h = max(h_next, 1e-3 * h)
             continue
         sign_change = _power_turns(K)
         # a brief negative normal force between two accepted steps (near mid-stance) is looked for on
         # the dense output whenever Fn at either end is below FN_WATCH of the weight
-        fn_new = _fn_xq(xqn, p)
-        fn_low = min(fn_x, fn_new) < FN_WATCH * (p[3] + 2.0 * p[2]) * p[5]
+        fn_new = fn_xq(xqn, p)
+        fn_low = min(fn_x, fn_new) < FN_WATCH * weight
         if record or sign_change or fn_low:
             for s in range(NS + 1, dp.N_STAGES_DENSE):
                 dp.stage_input(z, h, K, s, zs)
-                _rhs(zs, mode, exact, p, pc, ctl, coef, K[s], xqs)
+                rhs(zs, mode, exact, p, pc, ctl, coef, K[s], xqs)
             dp.dense_coefficients(z, zn, h, K, F)
             nfev += 3
         if fn_low:
             for j in range(1, FN_SAMPLES + 1):
                 th = j / (FN_SAMPLES + 1.0)
                 dp.dense_eval(z, F, th, zi)
-                _rhs(zi, mode, exact, p, pc, ctl, coef, K[NS + 1], xqs)
+                rhs(zi, mode, exact, p, pc, ctl, coef, K[NS + 1], xqs)
                 nfev += 1
-                if _fn_xq(xqs, p) < 0.0:
+                if fn_xq(xqs, p) < 0.0:
                     _back(x, zi, xqs)
                     return FN_NEGATIVE, t + th * h, nfev, h_first, nn, wabs
         if record:
@@ -601,30 +614,43 @@ def _step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Arra
     return NO_IMPACT, t, nfev, h_first, nn, wabs
 
 
-@_jit
-def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
-                rtol: float, atol: float, t_max: float, margin: float, rec: Array, record_steps: bool, nodes: Array,
-                record_nodes: bool) -> tuple[int, int, float, int, int, float, float, float]:
-    """Walk up to ``nsteps`` steps from the post-impact state ``x0``; ``heights[k]`` is the next foothold's
-    height for step ``k`` (relative to the current stance foot).
+KernelProblem = namedtuple("KernelProblem", ["p", "pc", "ctl", "alpha", "rtol", "atol", "t_max", "margin"])
+KernelProblem.__doc__ = """What every walk of one problem shares, as the compiled walker takes it: the plant's and
+the controller's parameters (layout ``P_*``), the controller settings (``CTL_*``), the constraint's Bezier
+coefficients, the tolerances, the time allowed a step (s) and the swing foot's margin ahead at heel strike (m).
+Built by :class:`explorer.simulate.WalkerProblem`."""
 
-    Returns ``(status, steps completed, time in the failing step, node count, rhs evaluations,
-    sum of step velocities, sum of SCOT, sum of step durations)``. With ``record_steps`` each completed
-    step writes a row of :data:`REC_COLUMNS` into ``rec``; with ``record_nodes`` every accepted step
-    writes a row of :data:`NODE_COLUMNS` into ``nodes`` (status :data:`NODES_FULL` when it is full).
+WalkResult = namedtuple("WalkResult", ["status", "steps", "t_fail", "nodes", "evaluations", "sum_velocity",
+                                       "sum_scot", "sum_duration"])
+WalkResult.__doc__ = """The outcome of :func:`walk_kernel`: the status (:data:`STATUS`), the steps completed, the time
+into the failing step, the dense-output node count, the right-hand-side evaluations, and the sums over the completed
+steps of their velocities, SCOTs and durations."""
+
+
+@jit
+def walk_kernel(x0: Array, nsteps: int, heights: Array, problem: Any, rec: Array, record_steps: bool, nodes: Array,
+                record_nodes: bool) -> Any:
+    """Walk up to ``nsteps`` steps from the post-impact state ``x0`` under ``problem`` (a :data:`KernelProblem`);
+    ``heights[k]`` is the next foothold's height for step ``k`` (relative to the current stance foot).
+
+    Returns a :data:`WalkResult`. With ``record_steps`` each completed step writes a row of :data:`REC_COLUMNS`
+    into ``rec``; with ``record_nodes`` every accepted step writes a row of :data:`NODE_COLUMNS` into ``nodes``
+    (status :data:`NODES_FULL` when it is full).
     """
+    p, pc, ctl, alpha = problem.p, problem.pc, problem.ctl, problem.alpha
+    rtol, atol, t_max, margin = problem.rtol, problem.atol, problem.t_max, problem.margin
     cz = ctl.copy()
-    if ctl[0] > 0.5:
+    if ctl[CTL_ON] > 0.5:
         coef = bezier_coefficients(alpha)  # Taylor form about tau = 1/2
     else:  # no controller: b = 0, so the output coordinates are the original ones (y = q1)
         coef = np.zeros_like(bezier_coefficients(alpha))
-        cz[1] = 0.0
-        cz[2] = 1.0
+        cz[CTL_PHASE_START] = 0.0
+        cz[CTL_PHASE_END] = 1.0
     same = p.shape[0] == pc.shape[0]
     if same:
         for i in range(p.shape[0]):
             same = same and p[i] == pc[i]
-    exact = ctl[0] > 0.5 and same and not ctl[5] > 0.0  # see _field
+    exact = ctl[CTL_ON] > 0.5 and same and not ctl[CTL_TORQUE_LIMIT] > 0.0  # see field
     x = np.empty(NX)
     z = np.empty(NX)
     K = np.empty((dp.N_STAGES_DENSE, NX))
@@ -635,34 +661,39 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
     xq = np.empty(NXQ)
     xqn = np.empty(NXQ)
     xqs = np.empty(NXQ)
-    Wi = np.empty((6, 7))
-    xp = np.empty(8)
-    for i in range(4):
+    Wi = np.empty(IMPACT_WORKSPACE)
+    xp = np.empty(NIMPACT)
+    for i in range(NSTATE):
         x[i] = x0[i]
-    cg = np.cos(p[GAMMA_INDEX])
-    weight = (p[_MH] + 2.0 * p[_M]) * p[_G]
+    cg = np.cos(p[P_GAMMA])
+    tg = tan_slope(p)
+    weight = total_weight(p)
     h = 0.01
     nn = 0
     nfev = 0
     sum_v = 0.0
     sum_scot = 0.0
     sum_t = 0.0
+    xstart = np.empty(NSTATE)
     for k in range(nsteps):
-        xstart0, xstart1, xstart2, xstart3 = x[0], x[1], x[2], x[3]
+        for i in range(NSTATE):
+            xstart[i] = x[i]
         st, t, ne, h_first, nn, work_abs = _step(x, z, K, zs, zn, zi, F, xq, xqn, xqs, p, pc, cz, coef, exact,
                                                  rtol, atol, t_max, heights[k], margin, h, k, nodes, nn,
                                                  record_nodes)
         nfev += ne
         if record_nodes and nn > nodes.shape[0]:
-            return NODES_FULL, k, t, nn, nfev, sum_v, sum_scot, sum_t
+            return WalkResult(NODES_FULL, k, t, nn, nfev, sum_v, sum_scot, sum_t)
         if st != OK:
-            return st, k, t, nn, nfev, sum_v, sum_scot, sum_t
+            return WalkResult(st, k, t, nn, nfev, sum_v, sum_scot, sum_t)
         if h_first > 0.0:
             h = h_first
-        _impact(x, p, RELABEL, Wi, xp)
-        if not (xp[5] > 0.0 and xp[7] >= 0.0):  # the vertical impulse, the trailing foot's vertical velocity
-            return INVALID_IMPACT, k, t, nn, nfev, sum_v, sum_scot, sum_t
-        px, py, _vx, _vy, _hh = _foot(x[0:2], x[2:4], p)
+        impact(x, p, Wi, xp)
+        # the vertical impulse, the trailing foot's vertical velocity
+        if not (xp[IMPACT_IMPULSE + 1] > 0.0 and xp[IMPACT_FOOT_VELOCITY + 1] >= 0.0):
+            return WalkResult(INVALID_IMPACT, k, t, nn, nfev, sum_v, sum_scot, sum_t)
+        px, py, _vx, _vy, _hh = swing_foot(np.sin(x[0]), np.cos(x[0]), np.sin(x[1]), np.cos(x[1]), x[2], x[3], p,
+                                           tg)
         length = px / cg
         scot = work_abs / (weight * length)
         sum_v += length / t
@@ -670,81 +701,42 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, p: Array, pc: Array, ctl
         sum_t += t
         if record_steps:
             r = rec[k]
-            r[0] = t
-            r[1] = length
-            r[2] = work_abs
-            r[3] = x[5]
-            r[4] = px
-            r[5] = py
-            r[6] = xstart0
-            r[7] = xstart1
-            r[8] = xstart2
-            r[9] = xstart3
-            for i in range(4):
-                r[10 + i] = x[i]
-                r[14 + i] = xp[i]
-        for i in range(4):
-            x[i] = xp[i]
-        for i in range(4):
+            r[REC_DURATION] = t
+            r[REC_LENGTH] = length
+            r[REC_WORK] = work_abs
+            r[REC_J_COUP] = x[Z_COUPLING]
+            r[REC_FOOT_X] = px
+            r[REC_FOOT_Y] = py
+            for i in range(NSTATE):
+                r[REC_X_START + i] = xstart[i]
+                r[REC_X_MINUS + i] = x[i]
+                r[REC_X_PLUS + i] = xp[IMPACT_X_PLUS + i]
+        for i in range(NSTATE):
+            x[i] = xp[IMPACT_X_PLUS + i]
+        for i in range(NSTATE):
             if not np.isfinite(x[i]):
-                return NONFINITE, k + 1, 0.0, nn, nfev, sum_v, sum_scot, sum_t
-    return OK, nsteps, 0.0, nn, nfev, sum_v, sum_scot, sum_t
+                return WalkResult(NONFINITE, k + 1, 0.0, nn, nfev, sum_v, sum_scot, sum_t)
+    return WalkResult(OK, nsteps, 0.0, nn, nfev, sum_v, sum_scot, sum_t)
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def many_kernel(x0s: Array, heights: Array, p: Array, pc: Array, ctl: Array, alpha: Array,
-                rtol: float, atol: float, t_max: float, margin: float) -> tuple[Any, Any, Any, Any]:
-    """Trials in parallel: row ``i`` starts at ``x0s[i]`` on the terrain ``heights[i]`` (its length is the
-    step budget). Returns per-trial ``(status, steps completed, mean step velocity, mean SCOT)``."""
+def many_kernel(x0s: Array, heights: Array, problem: Any) -> tuple[Any, Any, Any, Any]:
+    """Trials in parallel under ``problem`` (a :data:`KernelProblem`): row ``i`` starts at ``x0s[i]`` on the terrain
+    ``heights[i]`` (its length is the step budget). Returns per-trial ``(status, steps completed, mean step
+    velocity, mean SCOT)``."""
     n = x0s.shape[0]
     nsteps = heights.shape[1]
     status = np.empty(n, dtype=np.int64)
     done = np.empty(n, dtype=np.int64)
     mean_v = np.empty(n)
     mean_scot = np.empty(n)
-    rec = np.empty((1, len(REC_COLUMNS)))
-    nodes = np.empty((1, len(NODE_COLUMNS)))
+    rec = np.empty((1, NREC))
+    nodes = np.empty((1, NNODE))
     for i in numba.prange(n):
-        st, k, _t, _nn, _ne, sv, ss, _st = walk_kernel(x0s[i], nsteps, heights[i], p, pc, ctl, alpha, rtol,
-                                                       atol, t_max, margin, rec, False, nodes, False)
-        status[i] = st
+        r = walk_kernel(x0s[i], nsteps, heights[i], problem, rec, False, nodes, False)
+        k = r.steps
+        status[i] = r.status
         done[i] = k
-        mean_v[i] = sv / k if k > 0 else np.nan
-        mean_scot[i] = ss / k if k > 0 else np.nan
+        mean_v[i] = r.sum_velocity / k if k > 0 else np.nan
+        mean_scot[i] = r.sum_scot / k if k > 0 else np.nan
     return status, done, mean_v, mean_scot
-
-
-@_jit
-def constraint_kernel(Q2: Array, ctl: Array, alpha: Array) -> Array:
-    """Rows ``[b, db/dq2, d2b/dq2^2]`` of the constraint at the stance angles ``Q2``, on the piece the walker uses
-    there (:func:`_mode`); zeros without a controller (``ctl[0] = 0``, where the walker's ``y`` is ``q1``)."""
-    out = np.zeros((Q2.shape[0], 3))
-    if ctl[0] <= 0.5:
-        return out
-    coef = bezier_coefficients(alpha)
-    for k in range(Q2.shape[0]):
-        out[k, 0], out[k, 1], out[k, 2] = _constraint(coef, Q2[k], _mode(Q2[k], ctl), ctl, False)
-    return out
-
-
-@_jit
-def outputs_kernel(X: Array, p: Array, pc: Array, ctl: Array, alpha: Array) -> Array:
-    """Rows ``[u, Fn, Ft, s, w, B3]`` at the states ``X[k] = [q1, q2, dq1, dq2]``."""
-    out = np.empty((X.shape[0], 6))
-    coef = bezier_coefficients(alpha)
-    for k in range(X.shape[0]):
-        x = X[k]
-        a0, a1, u, M10, M11, det, _c = _closed_loop(x, _mode(x[1], ctl), p, pc, ctl, coef)
-        ddq = np.empty(2)
-        ddq[0] = a0
-        ddq[1] = a1
-        Ft, Fn = _GRF(x[0:2], x[2:4], ddq, p)
-        _b1, _b2, B3, _b4, _b5 = _B(x[0:2], p)
-        sq = np.sqrt(M11)
-        out[k, 0] = u
-        out[k, 1] = Fn
-        out[k, 2] = Ft
-        out[k, 3] = (M10 * x[2] + M11 * x[3]) / sq
-        out[k, 4] = x[2] * np.sqrt(det) / sq
-        out[k, 5] = B3
-    return out

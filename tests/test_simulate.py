@@ -13,12 +13,13 @@ from utils import assert_close
 
 from explorer.cli import main
 from explorer.gait import gait_figures, save_gait
+from explorer.generated.two_link_walker import NODE_X, NX
 from explorer.hybrid import AHEAD_MARGIN, flow, guard, reference_step
 from explorer.hzd import HZDController
 from explorer.model import ModelError, load_model
 from explorer.passive import DEFAULT_GUESS, passive_gait
-from explorer.simulate import SimulationError, limit_cycle, terrain_heights, walk, walk_many
-from explorer.walker import NODE_COLUMNS, REC_COLUMNS, walk_kernel
+from explorer.simulate import SimulationError, controller_settings, limit_cycle, terrain_heights, walk, walk_many
+from explorer.walker import NODE_COLUMNS, REC_COLUMNS, KernelProblem, walk_kernel
 
 MODEL = load_model("two-link")
 
@@ -66,11 +67,11 @@ def test_energy_is_conserved_without_torque_on_flat_ground():
     p = MODEL.parameters()
     nodes = np.zeros((5000, len(NODE_COLUMNS)))
     rec = np.zeros((1, len(REC_COLUMNS)))
-    ctl = np.zeros(7)  # controller off: u = 0
-    status, done, _t, nn, *_ = walk_kernel(DEFAULT_GUESS.copy(), 1, np.zeros(1), p, p, ctl, np.zeros(4),
-                                           1e-11, 1e-13, 1.0, AHEAD_MARGIN, rec, True, nodes, True)
+    ctl = controller_settings(0.0, 0.0, 0.0, 0.0, on=False)  # controller off: u = 0
+    problem = KernelProblem(p, p, ctl, np.zeros(4), 1e-11, 1e-13, 1.0, AHEAD_MARGIN)
+    status, done, _t, nn, *_ = walk_kernel(DEFAULT_GUESS.copy(), 1, np.zeros(1), problem, rec, True, nodes, True)
     assert nn > 5  # accepted DOP853 steps over the step (energy is checked at each)
-    X = nodes[:nn, 2:6]
+    X = nodes[:nn, NODE_X:NODE_X + NX]
     E = np.array([float(np.sum(MODEL.module.energy(x[:2], x[2:], p))) for x in X])
     assert_close(E, np.full(nn, E[0]), rtol=1e-9, atol=1e-10, what="energy along the step")
 

@@ -1,4 +1,5 @@
-"""The walker's hand-written two-link kernels against the generated model code (random states and parameters)."""
+"""The walker's kernels (the generated scalar back end and the closed loop on it) against the generated NumPy model
+code (random states and parameters)."""
 
 from __future__ import annotations
 
@@ -9,17 +10,26 @@ import pytest
 
 import explorer.generated.two_link as tl
 from explorer.gait import load_gait
-from explorer.twolink_kernels import (
-    ESTRIN,
-    _closed_loop,
-    _drift,
-    _field,
-    _mode,
-    _normal_force,
-    _sincos,
-    bezier_coefficients,
-)
-from explorer.twolink_kernels import _bezier as bezier
+from explorer.kernel.bezier import ESTRIN, bezier_coefficients
+from explorer.kernel.bezier import bezier as bezier
+from explorer.kernel.bezier import bezier_piece as _mode
+from explorer.kernel.mechanics import closed_loop as _closed_loop
+from explorer.kernel.mechanics import drift, ground_reaction
+from explorer.kernel.mechanics import field as _field
+from explorer.kernel.trig import sincos as _sincos
+from explorer.simulate import controller_settings
+
+
+def _drift(x: np.ndarray, p: np.ndarray) -> tuple[float, ...]:
+    return drift(np.sin(x[0]), np.cos(x[0]), np.sin(x[1]), np.cos(x[1]), x[2], x[3], p)[:5]
+
+
+def _normal_force(x: np.ndarray, a0: float, a1: float, p: np.ndarray) -> float:
+    return ground_reaction(np.sin(x[0]), np.cos(x[0]), np.sin(x[1]), np.cos(x[1]), x[2], x[3], a0, a1, p)[1]
+
+
+def _ctl(q2s: float, q2e: float, lim: float = 0.0, on: bool = True) -> np.ndarray:
+    return controller_settings(q2s, q2e, 500.0 if on else 0.0, 10.0 if on else 0.0, lim or None, on)
 
 RNG = np.random.default_rng(7)
 
@@ -46,8 +56,7 @@ def test_drift_matches_the_generated_single_support() -> None:
     for _ in range(200):
         p, x = _random_params(), _random_state()
         M, f, g, _B = _generated(x, p)
-        s1, c1, s2 = np.sin(x[0]), np.cos(x[0]), np.sin(x[1])
-        got = _drift(s1, c1, s2, np.sin(x[0] - x[1]), x[2], x[3], p)
+        got = _drift(x, p)
         N0, N1, m10, m11, det = got
         scale = 1.0 + np.max(np.abs(f))
         assert np.allclose(np.array([N0, N1]) / det, f, rtol=0, atol=1e-12 * scale)
@@ -69,7 +78,7 @@ def test_closed_loop_matches_the_generated_model_and_hzd_law() -> None:
             pc = p if same else _random_params()
             x = _random_state()
             x[1] = RNG.uniform(-0.3, 0.3)
-            ctl = np.array([1.0, gait.q2_start, gait.q2_end, 500.0, 10.0, 0.0, same])
+            ctl = _ctl(gait.q2_start, gait.q2_end)
             mode = _mode(x[1], ctl)
             a0, a1, u, m10, m11, det, coup = _closed_loop(x, mode, p, pc, ctl, coef)
             M, f, g, B = _generated(x, p)
@@ -90,10 +99,10 @@ def test_closed_loop_matches_the_generated_model_and_hzd_law() -> None:
             # the torque limit clips u (the kernel selects it without a branch), and with the controller off
             # (ctl[0] = 0, q2s = q2e: the law itself is inf/NaN there) u is exactly 0
             lim = 0.5 * abs(u_ref) + 1e-3
-            a0l, a1l, ul, *_ = _closed_loop(x, mode, p, pc, np.concatenate([ctl[:5], [lim, same]]), coef)
+            a0l, a1l, ul, *_ = _closed_loop(x, mode, p, pc, _ctl(gait.q2_start, gait.q2_end, lim), coef)
             assert ul == pytest.approx(np.clip(u_ref, -lim, lim), rel=1e-10, abs=1e-10)
             assert np.allclose([a0l, a1l], f + g * np.clip(u_ref, -lim, lim), rtol=1e-10, atol=1e-10)
-            a0o, a1o, uo, *_ = _closed_loop(x, 0, p, pc, np.zeros(7), coef)
+            a0o, a1o, uo, *_ = _closed_loop(x, 0, p, pc, _ctl(0.0, 0.0, on=False), coef)
             assert uo == 0.0 and np.allclose([a0o, a1o], f, rtol=1e-12, atol=1e-12)
 
 
@@ -164,7 +173,7 @@ def test_borrowed_view_shares_the_data_without_counting_references() -> None:
     """The walker's reference-count-free view (``_borrow``) reads and writes the caller's array."""
     import numba
 
-    from explorer.twolink_kernels import _borrow
+    from explorer.kernel.jit import borrow as _borrow
 
     @numba.njit
     def write_through(a):  # type: ignore[no-untyped-def]
@@ -189,7 +198,7 @@ def test_field_in_output_coordinates_matches_the_closed_loop() -> None:
         p = _random_params()
         x = _random_state()
         x[1] = RNG.uniform(-0.3, 0.3)
-        ctl = np.array([1.0, gait.q2_start, gait.q2_end, 500.0, 10.0, 0.0, 1.0])
+        ctl = _ctl(gait.q2_start, gait.q2_end)
         mode = _mode(x[1], ctl)
         b, d1, _d2 = bezier(coef, (x[1] - gait.q2_start) / span, mode)
         y, dy = x[0] - b, x[2] - d1 / span * x[3]
@@ -206,12 +215,12 @@ def test_field_in_output_coordinates_matches_the_closed_loop() -> None:
                                                          abs=1e-15)
         pc = _random_params()
         lim = 0.5 * abs(_closed_loop(x, mode, p, pc, ctl, coef)[2]) + 1e-3
-        ctl_lim = np.concatenate([ctl[:5], [lim, 0.0]])
+        ctl_lim = _ctl(gait.q2_start, gait.q2_end, lim)
         a0, a1, u, *_ = _closed_loop(x, mode, p, pc, ctl_lim, coef)
         ddy, ddq2, pw, *_rest = _field(y, x[1], dy, x[3], mode, False, True, p, pc, ctl_lim, coef)
         assert ddq2 == pytest.approx(a1, rel=1e-9, abs=1e-9) and pw == pytest.approx(u * x[2], rel=1e-9, abs=1e-9)
-        off = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
-        a0, a1, *_ = _closed_loop(x, 0, p, p, np.zeros(7), coef)
+        off = _ctl(0.0, 1.0, on=False)
+        a0, a1, *_ = _closed_loop(x, 0, p, p, _ctl(0.0, 0.0, on=False), coef)
         ddy, ddq2, pw, *_rest = _field(x[0], x[1], x[2], x[3], 0, False, True, p, p, off, np.zeros_like(coef))
         assert [ddy, ddq2] == pytest.approx([a0, a1], rel=1e-12, abs=1e-12) and pw == 0.0
 
@@ -224,20 +233,23 @@ def test_inlined_sincos_matches_the_c_library() -> None:
 
 
 def test_foot_normal_force_and_impact_from_the_shared_sines_match_the_generated_code() -> None:
-    from explorer.twolink_kernels import _fn_xq, _foot_xq, _impact
+    from explorer.generated.two_link_walker import IMPACT_WORKSPACE, NIMPACT
+    from explorer.kernel.mechanics import fn_xq as _fn_xq
+    from explorer.kernel.mechanics import foot_xq as _foot_xq
+    from explorer.kernel.mechanics import impact as _impact
 
-    W, out = np.empty((6, 7)), np.empty(8)
+    W, out = np.empty(IMPACT_WORKSPACE), np.empty(NIMPACT)
     for _ in range(200):
         p, x = _random_params(), _random_state()
         ddq = RNG.uniform(-50.0, 50.0, 2)
         xq = np.array([*x[:4], *ddq, np.sin(x[0]), np.cos(x[0]), np.sin(x[1]), np.cos(x[1])])
         pos, vel, height = tl.swing_foot(x[:2], x[2:4], p)
-        px, vx, vy, hh = _foot_xq(xq, p[0], np.tan(p[6]))
-        assert [px, vx, vy, hh] == pytest.approx([*np.ravel(pos)[:1], *np.ravel(vel), float(np.ravel(height)[0])],
-                                                 abs=1e-12)
+        px, py, vx, vy, hh = _foot_xq(xq, p, np.tan(p[6]))
+        assert [px, py, vx, vy, hh] == pytest.approx([*np.ravel(pos), *np.ravel(vel), float(np.ravel(height)[0])],
+                                                      abs=1e-12)
         assert _fn_xq(xq, p) == pytest.approx(_normal_force(x, ddq[0], ddq[1], p), rel=1e-12, abs=1e-11)
         q_plus, dq_plus, F, v_old = tl.impact_map(x[:2], x[2:4], p)
-        _impact(x, p, np.asarray(tl.RELABEL, dtype=float), W, out)
+        _impact(x, p, W, out)
         assert out[:4] == pytest.approx(np.concatenate([np.ravel(q_plus), np.ravel(dq_plus)]), rel=1e-10, abs=1e-10)
         assert out[4:6] == pytest.approx(np.ravel(F), rel=1e-10, abs=1e-9)
         assert out[6:8] == pytest.approx(np.ravel(v_old), rel=1e-10, abs=1e-9)

@@ -7,22 +7,27 @@ import numpy as np
 import pytest
 from utils import assert_close
 
+from explorer.generated.two_link_walker import NX, REC_DURATION, REC_WORK, REC_X_MINUS, REC_X_PLUS
 from explorer.hybrid import AHEAD_MARGIN, reference_step
 from explorer.hzd import HZDController, impact_invariant_constraint
 from explorer.model import load_model
 from explorer.passive import passive_limit_cycle
-from explorer.walker import FELL_BACK, NO_IMPACT, NODE_COLUMNS, REC_COLUMNS, STATUS, walk_kernel
+from explorer.simulate import controller_settings
+from explorer.walker import FELL_BACK, NO_IMPACT, NODE_COLUMNS, REC_COLUMNS, STATUS, KernelProblem, walk_kernel
 
 GOSWAMI = {"m": 5.0, "I": 0.0}
 SLOPE = np.deg2rad(3.0)
 
 
+OFF = controller_settings(0.0, 0.0, 0.0, 0.0, on=False)
+
+
 def _one_step(p, x0, ctl, alpha, rtol, atol, t_max=3.0):  # type: ignore[no-untyped-def]
     rec = np.zeros((1, len(REC_COLUMNS)))
     nodes = np.zeros((1, len(NODE_COLUMNS)))
-    out = walk_kernel(np.asarray(x0, dtype=float), 1, np.zeros(1), p, p, ctl, alpha, rtol, atol, t_max,
-                      AHEAD_MARGIN, rec, True, nodes, False)
-    return out[0], out[1], rec[0]
+    out = walk_kernel(np.asarray(x0, dtype=float), 1, np.zeros(1), KernelProblem(p, p, ctl, alpha, rtol, atol, t_max,
+                      AHEAD_MARGIN), rec, True, nodes, False)
+    return out.status, out.steps, rec[0]
 
 
 @pytest.fixture(scope="module")
@@ -34,11 +39,11 @@ def passive():  # type: ignore[no-untyped-def]
 
 def test_passive_fixed_point_reproduced_by_the_walker_with_the_controller_off(passive) -> None:  # type: ignore[no-untyped-def]
     p = load_model("two-link").parameters({**GOSWAMI, "gamma": SLOPE})
-    status, done, r = _one_step(p, passive.fixed_point, np.zeros(7), np.zeros(4), 1e-10, 1e-12)
+    status, done, r = _one_step(p, passive.fixed_point, OFF, np.zeros(4), 1e-10, 1e-12)
     assert status == 0 and done == 1, STATUS[status]
-    assert_close(r[14:18], passive.fixed_point, atol=1e-7, rtol=0, what="fixed point")
-    assert_close(r[0], passive.step_period, atol=1e-8, rtol=0, what="step period")
-    assert r[2] == 0.0  # no torque, no work
+    assert_close(r[REC_X_PLUS:REC_X_PLUS + NX], passive.fixed_point, atol=1e-7, rtol=0, what="fixed point")
+    assert_close(r[REC_DURATION], passive.step_period, atol=1e-8, rtol=0, what="step period")
+    assert r[REC_WORK] == 0.0  # no torque, no work
 
 
 def test_closed_loop_step_agrees_with_the_reference() -> None:
@@ -48,17 +53,17 @@ def test_closed_loop_step_agrees_with_the_reference() -> None:
     q1d, s, _ = vc.evaluate(vc.q2_start)
     x0 = np.array([q1d + 0.01, vc.q2_start, s * 1.4, 1.4])
     ref = reference_step(model, p, x0, controller=HZDController(model, p, vc))
-    ctl = np.array([1.0, vc.q2_start, vc.q2_end, 500.0, 10.0, 0.0, 1.0])
+    ctl = controller_settings(vc.q2_start, vc.q2_end, 500.0, 10.0)
     status, done, r = _one_step(p, x0, ctl, np.asarray(vc.bezier.alpha, dtype=float), 1e-11, 1e-13)
     assert ref.ok and status == 0 and done == 1, STATUS[status]
-    assert_close(r[10:14], ref.x_minus, atol=1e-7, rtol=0, what="pre-impact state")
-    assert_close(r[14:18], ref.impact.x_plus, atol=1e-7, rtol=0, what="post-impact state")
-    assert_close(r[0], ref.duration, atol=1e-8, rtol=0, what="step duration")
+    assert_close(r[REC_X_MINUS:REC_X_MINUS + NX], ref.x_minus, atol=1e-7, rtol=0, what="pre-impact state")
+    assert_close(r[REC_X_PLUS:REC_X_PLUS + NX], ref.impact.x_plus, atol=1e-7, rtol=0, what="post-impact state")
+    assert_close(r[REC_DURATION], ref.duration, atol=1e-8, rtol=0, what="step duration")
 
 
 def test_a_passive_fall_is_reported() -> None:
     p = load_model("two-link").parameters({**GOSWAMI, "gamma": SLOPE})
-    status, done, _r = _one_step(p, np.array([-0.5421, -0.2187, 0.7146, 0.2]), np.zeros(7), np.zeros(4), 1e-10,
+    status, done, _r = _one_step(p, np.array([-0.5421, -0.2187, 0.7146, 0.2]), OFF, np.zeros(4), 1e-10,
                                  1e-12)
     assert status == FELL_BACK and done == 0
     assert "fell backwards" in STATUS[status]
@@ -71,9 +76,9 @@ def test_a_heel_strike_after_t_max_is_not_taken(passive, rtol) -> None:  # type:
     moved with the step sizes)."""
     p = load_model("two-link").parameters({**GOSWAMI, "gamma": SLOPE})
     T = passive.step_period
-    status, done, r = _one_step(p, passive.fixed_point, np.zeros(7), np.zeros(4), rtol, rtol * 1e-2, T * (1 + 1e-6))
-    assert status == 0 and done == 1 and r[0] == pytest.approx(T, abs=1e-6 * T)
-    status, done, _r = _one_step(p, passive.fixed_point, np.zeros(7), np.zeros(4), rtol, rtol * 1e-2, T * (1 - 1e-6))
+    status, done, r = _one_step(p, passive.fixed_point, OFF, np.zeros(4), rtol, rtol * 1e-2, T * (1 + 1e-6))
+    assert status == 0 and done == 1 and r[REC_DURATION] == pytest.approx(T, abs=1e-6 * T)
+    status, done, _r = _one_step(p, passive.fixed_point, OFF, np.zeros(4), rtol, rtol * 1e-2, T * (1 - 1e-6))
     assert status == NO_IMPACT and done == 0, STATUS[status]
 
 
@@ -93,14 +98,14 @@ def test_work_and_coupling_integrals_converge(rtol, bound) -> None:  # type: ign
     gait = load_gait(Path(__file__).resolve().parent / "fixtures" / "max-coupling-0.50.json")
     x0 = limit_cycle(gait).fixed_point
     heights = terrain_heights(30, 0.0006, 0)
-    ctl = np.array([1.0, gait.q2_start, gait.q2_end, 500.0, 10.0, 0.0, 1.0])
+    ctl = controller_settings(gait.q2_start, gait.q2_end, 500.0, 10.0)
 
     def records(tol: float) -> np.ndarray:
         rec = np.zeros((30, len(REC_COLUMNS)))
-        out = walk_kernel(x0, 30, heights, gait.p, gait.p, ctl, np.asarray(gait.alpha, dtype=float), tol, tol * 1e-2,
-                          3.0 * gait.figures["step_period"], AHEAD_MARGIN, rec, True, np.zeros((1, len(NODE_COLUMNS))),
-                          False)
-        assert out[0] == 0 and out[1] == 30, STATUS[out[0]]
+        problem = KernelProblem(gait.p, gait.p, ctl, np.asarray(gait.alpha, dtype=float), tol, tol * 1e-2,
+                                3.0 * gait.figures["step_period"], AHEAD_MARGIN)
+        out = walk_kernel(x0, 30, heights, problem, rec, True, np.zeros((1, len(NODE_COLUMNS))), False)
+        assert out.status == 0 and out.steps == 30, STATUS[out.status]
         return rec
 
     got, ref = records(rtol), records(1e-13)

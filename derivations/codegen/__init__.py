@@ -1,4 +1,5 @@
-"""Code export: the same generated expressions printed as NumPy, C, CasADi and Octave code."""
+"""Code export: the same generated expressions printed as NumPy, C, CasADi and Octave code, and the compiled
+walker's scalar numba kernels (:func:`walker_module`)."""
 
 from __future__ import annotations
 
@@ -8,11 +9,12 @@ from ..cache import cached_text
 from ..derive import Derivation
 from .c_octave import c_sources, octave_files
 from .common import identifier
+from .numba_walker import walker_module
 from .python_like import casadi_module, numpy_module
 from .routines import Output, Routine, routines
 
 __all__ = ["LANGUAGES", "export_files", "Output", "Routine", "routines", "numpy_module",
-           "casadi_module", "c_sources", "octave_files"]
+           "casadi_module", "c_sources", "octave_files", "walker_module"]
 
 LANGUAGES = ("numpy", "c", "casadi", "octave")
 

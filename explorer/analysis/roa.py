@@ -45,11 +45,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..gait import Gait
-from ..hybrid import AHEAD_MARGIN
-from ..simulate import LimitCycle, SimulationError, _setup, limit_cycle, walk
-from ..twolink_kernels import _GRF, _closed_loop, _mode, bezier_coefficients
-from ..twolink_kernels import hermite as _hermite
-from ..walker import NODE_COLUMNS, OK, REC_COLUMNS, walk_kernel
+from ..generated.two_link_walker import NODE_COLUMNS, NODE_F, NODE_T, NODE_X, NREC, NX, REC_X_PLUS
+from ..kernel.bezier import bezier_coefficients, bezier_piece
+from ..kernel.hermite import hermite
+from ..kernel.mechanics import closed_loop, ground_reaction
+from ..simulate import LimitCycle, SimulationError, WalkerProblem, limit_cycle, walk
+from ..walker import OK, walk_kernel
 from .constants import METHODS, PHASES
 from .fast_roa import FastTables, columns, fast_tables, inside_batch, search_columns
 from .zero_dynamics import STEP_OK, ZeroDynamics, ZeroDynamicsError, zero_dynamics
@@ -83,59 +84,58 @@ def convergence_budget(d1: float, lam: float) -> int:
 
 @numba.njit(cache=True)
 def _fn_between(nodes: Array, nn: int, p: Array, pc: Array, ctl: Array, coef: Array,
-                xi: Array, ddq: Array) -> float:
+                xi: Array) -> float:
     """The smallest normal force at ``DENSE_FN`` interior points of every accepted integration step
     (cubic Hermite states from the recorded nodes, closed-loop accelerations there)."""
     fmin = np.inf
     for k in range(nn - 1):
-        h = nodes[k + 1, 1] - nodes[k, 1]
+        h = nodes[k + 1, NODE_T] - nodes[k, NODE_T]
         if h <= 0.0:
             continue
         for m in range(1, DENSE_FN + 1):
-            _hermite(nodes[k, 2:6], nodes[k, 6:10], nodes[k + 1, 2:6], nodes[k + 1, 6:10], h, m / (DENSE_FN + 1.0),
-                     xi)
-            a0, a1, _u, _m10, _m11, _det, _c = _closed_loop(xi, _mode(xi[1], ctl), p, pc, ctl, coef)
-            ddq[0] = a0
-            ddq[1] = a1
-            _Ft, Fn = _GRF(xi[0:2], xi[2:4], ddq, p)
+            hermite(nodes[k, NODE_X:NODE_X + NX], nodes[k, NODE_F:NODE_F + NX], nodes[k + 1, NODE_X:NODE_X + NX],
+                    nodes[k + 1, NODE_F:NODE_F + NX], h, m / (DENSE_FN + 1.0), xi)
+            a0, a1, _u, _m12, _m22, _det, _c = closed_loop(xi, bezier_piece(xi[1], ctl), p, pc, ctl, coef)
+            _Ft, Fn = ground_reaction(np.sin(xi[0]), np.cos(xi[0]), np.sin(xi[1]), np.cos(xi[1]), xi[2], xi[3], a0,
+                                      a1, p)
             fmin = min(fmin, Fn)
     return fmin
 
 
 @numba.njit(cache=True, parallel=True)
-def _brute_kernel(x0s: Array, xstar: Array, lam: float, p: Array, pc: Array, ctl: Array, alpha: Array,
-                  rtol: float, atol: float, t_max: float, margin: float) -> tuple[Any, Any, Any]:
-    """Per start: ``(inside, status, steps walked)`` with the budget rule of the module docstring.
+def _brute_kernel(x0s: Array, xstar: Array, lam: float, problem: Any) -> tuple[Any, Any, Any]:
+    """Per start: ``(inside, status, steps walked)`` with the budget rule of the module docstring, under
+    ``problem`` (:data:`explorer.walker.KernelProblem`).
 
     Steps are walked one at a time by the walker's kernel with its dense nodes recorded, and the normal
     force is also checked between accepted integration steps (:func:`_fn_between`): the walker itself checks
     ``Fn >= 0`` at accepted steps only and misses brief violations near mid-stance (status
     :data:`DENSE_FN_NEGATIVE` here)."""
+    p, pc, ctl = problem.p, problem.pc, problem.ctl
     n = x0s.shape[0]
     inside = np.zeros(n, dtype=np.bool_)
     status = np.zeros(n, dtype=np.int64)
     steps = np.zeros(n, dtype=np.int64)
     for i in numba.prange(n):
-        rec = np.empty((1, len(REC_COLUMNS)))
+        rec = np.empty((1, NREC))
         nodes = np.empty((4000, len(NODE_COLUMNS)))
         h1 = np.zeros(1)
-        coef = bezier_coefficients(alpha)
-        xi = np.empty(4)
-        ddq = np.empty(2)
+        coef = bezier_coefficients(problem.alpha)
+        xi = np.empty(NX)
         x = x0s[i].copy()
         more = -1
         k = 0
         st = OK
         while more < 0 or k < 1 + more:
-            st, _k, _t, nn, _ne, _sv, _ss, _st = walk_kernel(x, 1, h1, p, pc, ctl, alpha, rtol, atol, t_max,
-                                                             margin, rec, True, nodes, True)
+            r = walk_kernel(x, 1, h1, problem, rec, True, nodes, True)
+            st = r.status
             if st != OK:
                 break
-            if _fn_between(nodes, nn, p, pc, ctl, coef, xi, ddq) < 0.0:
+            if _fn_between(nodes, r.nodes, p, pc, ctl, coef, xi) < 0.0:
                 st = DENSE_FN_NEGATIVE
                 break
             k += 1
-            x = rec[0, 14:18].copy()
+            x = rec[0, REC_X_PLUS:REC_X_PLUS + NX].copy()
             if more < 0:
                 more = convergence_budget(max(abs(x[1] - xstar[1]), abs(x[3] - xstar[3])), lam)
         status[i] = st
@@ -360,7 +360,7 @@ def _starts(ctx: RoAContext, q2: Array, dq2: Array) -> Array:
 
 
 def _brute_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
-    su = _setup(ctx.gait, None, None, 500.0, 10.0, None, 1e-10, 1e-12)
+    su = WalkerProblem.build(ctx.gait)
     xstar = ctx.cycle.fixed_point
 
     def oracle(j: Array, dd: Array) -> NDArray[np.bool_]:
@@ -368,8 +368,7 @@ def _brute_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
         ok = X[:, 3] > 0
         inside = np.zeros(len(j), dtype=bool)
         if np.any(ok):
-            res, _st, _n = _brute_kernel(np.ascontiguousarray(X[ok]), xstar, ctx.lam, su.p, su.pc, su.ctl,
-                                         su.alpha, su.rtol, su.atol, su.t_max, AHEAD_MARGIN)
+            res, _st, _n = _brute_kernel(np.ascontiguousarray(X[ok]), xstar, ctx.lam, su.kernel)
             inside[ok] = res
         return inside
 
