@@ -567,8 +567,8 @@ def limit_cycle(gait: Gait, *, guess: Array | None = None, tol: float = 1e-11, m
     x = _state(gait.on_manifold_start if guess is None else guess, "guess")
     nan4 = np.full(4, np.nan)
     try:
-        once = {"problem": _problem_of(gait, options)}  # built once for every step below
-        options = once
+        problem = _problem_of(gait, options)  # built once for every step below
+        options = {"problem": problem}
         for _ in range(warmup_steps):
             x_next = poincare_map(gait, x, **options)
             done = np.max(np.abs(x_next - x)) < 1e-9
@@ -581,7 +581,7 @@ def limit_cycle(gait: Gait, *, guess: Array | None = None, tol: float = 1e-11, m
                 break
             J = _jacobian(gait, x, newton_step, True, options)
             x = x - np.linalg.solve(J - np.eye(4), F)
-        r = walk(gait, 1, x0=x, **options)
+        r = walk(gait, 1, x0=x, problem=problem)
         if r.fell:
             raise SimulationError(r.reason)
         residual = float(np.max(np.abs(r.steps[0].x_plus - x)))

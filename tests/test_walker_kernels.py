@@ -253,3 +253,30 @@ def test_foot_normal_force_and_impact_from_the_shared_sines_match_the_generated_
         assert out[:4] == pytest.approx(np.concatenate([np.ravel(q_plus), np.ravel(dq_plus)]), rel=1e-10, abs=1e-10)
         assert out[4:6] == pytest.approx(np.ravel(F), rel=1e-10, abs=1e-9)
         assert out[6:8] == pytest.approx(np.ravel(v_old), rel=1e-10, abs=1e-9)
+
+
+def test_outputs_and_landmarks_match_the_generated_model_code() -> None:
+    """The walker's sampled outputs (generated scalar kernels: u, Fn, Ft, s, w, B1..B5, the landmarks) against the
+    generated NumPy routines at random states, and the total weight against the model's masses."""
+    from explorer.generated import two_link_walker as gen
+    from explorer.kernel.mechanics import outputs_kernel, total_weight
+
+    gait = load_gait("scot-0.40")
+    alpha = np.asarray(gait.alpha, dtype=float)
+    coef = bezier_coefficients(alpha)
+    ctl = _ctl(gait.q2_start, gait.q2_end)
+    X = np.array([_random_state()[:4] for _ in range(50)])
+    X[:, 1] = RNG.uniform(-0.3, 0.3, len(X))
+    for p in (_random_params(), _random_params()):
+        out = outputs_kernel(X, p, p, ctl, alpha)
+        assert out.shape == (len(X), len(gen.OUT_COLUMNS))
+        for x, row in zip(X, out):
+            a0, a1, u, *_ = _closed_loop(x, _mode(x[1], ctl), p, p, ctl, coef)
+            Ft, Fn = tl.ground_reaction(x[:2], x[2:4], np.array([a0, a1]), p)
+            w, s = tl.velocities(x[:2], x[2:4], p)
+            B1, B2, B3, B4, B5 = tl.coupling_coefficients(x[:2], p)
+            want = [u, float(np.ravel(Fn)[0]), float(np.ravel(Ft)[0]), *np.ravel(s), *np.ravel(w),
+                    *[float(np.ravel(B)[0]) for B in (B1, B2, B3, B4, B5)], *np.ravel(tl.points(x[:2], p))]
+            assert row == pytest.approx(want, rel=1e-10, abs=1e-10)
+        weight = (p[tl.PARAMETERS.index("mH")] + 2 * p[tl.PARAMETERS.index("m")]) * p[tl.PARAMETERS.index("g")]
+        assert total_weight(p) == pytest.approx(weight, rel=1e-15)

@@ -104,7 +104,7 @@ class _Trig:
         return [int(c) for c in out] if all(c.is_Integer for c in out) else None
 
     def _name(self, fn: str, coefs: list[int]) -> str:
-        parts = []
+        parts: list[str] = []
         for c, n in zip(coefs, self.names):
             if c:
                 sign = "m" if c < 0 else ("p" if parts else "")

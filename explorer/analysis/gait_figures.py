@@ -91,7 +91,7 @@ class FigureSettings:
 
 def gait_figures(gait: Gait, settings: FigureSettings = FigureSettings()) -> dict[str, Any]:
     """Every figure of the module docstring for ``gait``, as a flat dict (JSON numbers, ``None`` for NaN)."""
-    from ..simulate import walk_many
+    from ..simulate import WalkOptions, walk_many
     from .correlation import coupling_profile, gait_correlation
     from .roa import region_of_attraction, roa_context
     from .terrain import terrain_seeds
@@ -134,7 +134,7 @@ def gait_figures(gait: Gait, settings: FigureSettings = FigureSettings()) -> dic
     if settings.terrains > 0:
         w = walk_many(gait, settings.steps, x0s=np.array(ctx.cycle.fixed_point)[None, :],
                       terrain_sigma=settings.sigma_cm / 100.0, seeds=terrain_seeds(settings.seed, 0, settings.terrains),
-                      rtol=1e-8, atol=1e-10)
+                      options=WalkOptions(rtol=1e-8, atol=1e-10))
         out["terrain_mean_steps"] = float(np.mean(w.steps_completed))
         out["terrain_falls"] = int(np.sum(w.fell))
     else:

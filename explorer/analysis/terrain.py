@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..gait import Gait
-from ..simulate import limit_cycle, walk_many
+from ..simulate import WalkOptions, limit_cycle, walk_many
 from .batches import BatchStore, gait_digest
 
 __all__ = ["TerrainRow", "TerrainResult", "terrain_seeds", "terrain_study", "plot_terrain", "DEFAULT_SIGMAS_CM",
@@ -89,8 +89,8 @@ def _batch(gait_json: dict[str, Any], steps: int, x0: list[float], sigma_m: floa
     from ..gait import gait_from_json
 
     g = gait_from_json(gait_json, source="terrain batch")
-    r = walk_many(g, steps, x0s=np.array(x0)[None, :], terrain_sigma=sigma_m, seeds=seeds, rtol=rtol,
-                  atol=rtol * 1e-2)
+    r = walk_many(g, steps, x0s=np.array(x0)[None, :], terrain_sigma=sigma_m, seeds=seeds,
+                  options=WalkOptions(rtol=rtol, atol=rtol * 1e-2))
     return [int(v) for v in r.steps_completed], [bool(v) for v in r.fell], [str(v) for v in r.reason]
 
 

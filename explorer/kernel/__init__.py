@@ -4,8 +4,13 @@
 - :mod:`.trig`: the inlined ``sincos``;
 - :mod:`.bezier`: the virtual constraint (Bezier polynomial in Taylor form, Estrin's scheme, its pieces);
 - :mod:`.hermite`: cubic Hermite interpolation between recorded nodes;
-- :mod:`.mechanics`: the closed-loop field of the two-link walker from its generated scalar kernels
+- :mod:`.mechanics`: the closed-loop field of the two-link walker on its generated scalar kernels
   (:mod:`explorer.generated.two_link_walker`, whose module-level constants name every array layout);
+- :mod:`.stages`: the DOP853 steps with the field inlined, and the Heun step to a close event;
+- :mod:`.events`: the guard, event roots on the dense output, the work integral across the power's zeros;
+- :mod:`.nodes`: the dense-output records;
+- :mod:`.status`: the status codes and the failure checks;
+- :mod:`.step`: one single-support phase (flow and events) up to heel strike.
 
-the integration step and the walks are in :mod:`explorer.walker`.
+The walk itself (the reset by the impact map, many steps, many trials) is :mod:`explorer.walker`.
 """

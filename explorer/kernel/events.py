@@ -1,0 +1,109 @@
+"""Events inside a walking step: roots on the dense output (heel strike, the constraint's phase boundary) by the
+Illinois method, the guard from a state record, and the work integral split at the hip power's sign changes."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import dop853 as dp
+from .jit import inline, jit
+from .mechanics import foot_xq, guard_at
+
+__all__ = ["POWER_GRID", "illinois", "power_turns", "abs_work_dense", "event_root", "guard_xq"]
+
+Array = NDArray[np.float64]
+
+
+@inline
+def guard_xq(xq: Array, p: Array, tg: float, step_height: float) -> tuple[float, float, float]:
+    """The guard at a state record ``xq``: ``(swing foot x, e = height - step_height, de/dt = vy + vx tan(gamma))``
+    (no trigonometric call)."""
+    px, _py, vx, vy, height = foot_xq(xq, p, tg)
+    return px, height - step_height, vy + vx * tg
+
+
+@inline
+def illinois(a: float, fa: float, b: float, fb: float, c: float, fc: float,
+              side: int) -> tuple[float, float, float, float, int]:
+    """One Illinois (modified regula falsi) update of the bracket ``[a, b]`` (values ``fa``, ``fb`` of opposite
+    signs) by the point ``c`` with value ``fc``: the end that stays twice running has its value halved."""
+    if (fc > 0.0) == (fa > 0.0):
+        a, fa = c, fc
+        if side == -1:
+            fb *= 0.5
+        side = -1
+    else:
+        b, fb = c, fc
+        if side == 1:
+            fa *= 0.5
+        side = 1
+    return a, fa, b, fb, side
+
+
+POWER_GRID = 8  # dense-output intervals searched for the power's sign changes inside a step
+
+
+@inline
+def power_turns(K: Array) -> bool:
+    """Whether the hip power ``P = dE/dt`` (column 4) changes sign within a DOP853 step: any stage value of another
+    sign than the first (twelve points inside the step, already computed; the two ends alone miss a lobe that
+    starts and ends inside a step)."""
+    p0 = K[0, 4] > 0.0
+    for s in range(1, dp.N_STAGES + 1):
+        if (K[s, 4] > 0.0) != p0:
+            return True
+    return False
+
+
+@jit
+def abs_work_dense(x: Array, F: Array, th_end: float, w1: float) -> float:
+    """``int |P| dt`` over ``[t, t + th_end h]`` (``w1`` is ``E`` at its end) where the power ``P = dE/dt`` changes
+    sign: split at each of its zeros, bracketed on :data:`POWER_GRID` intervals of the order-7 dense output ``F`` of
+    ``E`` (component 4) and found by the Illinois method on ``dE/dth``."""
+    total = 0.0
+    e_prev = x[4]
+    a = 0.0
+    _e, fa = dp.dense_component(x, F, a, 4)
+    for g in range(1, POWER_GRID + 1):
+        b = th_end * g / POWER_GRID
+        _e, fb = dp.dense_component(x, F, b, 4)
+        if fa != 0.0 and fb != 0.0 and (fa > 0.0) != (fb > 0.0):
+            lo, flo, hi, fhi = a, fa, b, fb
+            c = hi
+            side = 0
+            for _ in range(60):
+                c_old = c
+                c = (lo * fhi - hi * flo) / (fhi - flo)
+                _e, fc = dp.dense_component(x, F, c, 4)
+                if fc == 0.0 or abs(c - c_old) < 1e-15:
+                    break
+                lo, flo, hi, fhi, side = illinois(lo, flo, hi, fhi, c, fc, side)
+            ec, _de = dp.dense_component(x, F, c, 4)
+            total += abs(ec - e_prev)
+            e_prev = ec
+        a, fa = b, fb
+    return total + abs(w1 - e_prev)
+
+
+@jit
+def event_root(z: Array, F: Array, zi: Array, which: int, q2b: float, mode: int, ctl: Array, coef: Array,
+                p: Array, tg: float, step_height: float, e0: float, e1: float) -> float:
+    """Root ``th`` in ``(0, 1]`` of an event function on the dense output ``F`` of the bracketing step
+    (Illinois regula falsi, ``e0``, ``e1`` its values at the ends, of opposite signs): ``which`` 0 is the guard
+    ``height - step_height``, 1 the phase boundary ``q2 - q2b``."""
+    a, fa, b, fb = 0.0, e0, 1.0, e1
+    side = 0
+    c = 1.0
+    for _ in range(60):
+        c_old = c
+        c = (a * fb - b * fa) / (fb - fa)
+        dp.dense_eval(z, F, c, zi)
+        if which == 0:
+            fc = guard_at(zi, mode, ctl, coef, p, tg, step_height)
+        else:
+            fc = zi[1] - q2b
+        if fc == 0.0 or abs(c - c_old) < 1e-14:
+            break
+        a, fa, b, fb, side = illinois(a, fa, b, fb, c, fc, side)
+    return c
