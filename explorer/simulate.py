@@ -56,7 +56,7 @@ from .generated.two_link_walker import (
 )
 from .generated.two_link_walker import NX as NSTATE
 from .hybrid import AHEAD_MARGIN
-from .kernel.mechanics import constraint_kernel, outputs_kernel, total_weight
+from .kernel.mechanics import B_SLOPE, B_VALUE, constraint_kernel, outputs_kernel, total_weight
 from .limits import walk_steps_problem
 from .model import ModelError
 from .walker import NODES_FULL, OK, STATUS, KernelProblem, many_kernel, walk_kernel
@@ -428,7 +428,7 @@ def _trajectory(nodes: Array, rec: Array, su: WalkerProblem, samples: int) -> Tr
         ts = np.linspace(0.0, T, samples)
         Z = _hermite_samples(tn, sel[:, _Z_NODE], sel[:, _DZ_NODE], ts)
         bc = constraint_kernel(np.ascontiguousarray(Z[:, 1]), su.ctl, su.alpha)
-        X = np.column_stack([Z[:, 0] + bc[:, 0], Z[:, 1], Z[:, 2] + bc[:, 1] * Z[:, 3], Z[:, 3]])
+        X = np.column_stack([Z[:, 0] + bc[:, B_VALUE], Z[:, 1], Z[:, 2] + bc[:, B_SLOPE] * Z[:, 3], Z[:, 3]])
         if k < len(rec):  # the exact end points
             X[0], X[-1] = _block(rec[k], REC_X_START), _block(rec[k], REC_X_MINUS)
         ts_all.append(t0 + ts)

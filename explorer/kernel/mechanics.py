@@ -47,7 +47,7 @@ from .trig import sincos
 
 __all__ = ["single_support", "ground_reaction", "swing_foot", "points", "outputs", "total_weight", "impact",
            "drift", "hzd", "closed_loop", "closed_loop_s", "field", "rhs", "set_xq", "foot_xq", "fn_xq",
-           "guard_at", "outputs_kernel", "constraint_kernel", "tan_slope"]
+           "guard_at", "outputs_kernel", "constraint_kernel", "tan_slope", "B_VALUE", "B_SLOPE", "B_CURVATURE"]
 
 Array = NDArray[np.float64]
 
@@ -213,9 +213,13 @@ def guard_at(z: Array, mode: int, ctl: Array, coef: Array, p: Array, tg: float, 
     return swing_foot(s1, c1, s2, c2, 0.0, 0.0, p, tg)[4] - step_height
 
 
+B_VALUE, B_SLOPE, B_CURVATURE = range(3)  # the columns of constraint_kernel's rows
+
+
 @jit
 def constraint_kernel(Q2: Array, ctl: Array, alpha: Array) -> Array:
-    """Rows ``[b, db/dq2, d2b/dq2^2]`` of the constraint at the stance angles ``Q2``, on the piece the walker uses
+    """Rows ``[b, db/dq2, d2b/dq2^2]`` (columns :data:`B_VALUE`, :data:`B_SLOPE`, :data:`B_CURVATURE`) of the
+    constraint at the stance angles ``Q2``, on the piece the walker uses
     there (:func:`~explorer.kernel.bezier.bezier_piece`); zeros without a controller (where the walker's ``y`` is
     ``q1``)."""
     out = np.zeros((Q2.shape[0], 3))
@@ -223,7 +227,8 @@ def constraint_kernel(Q2: Array, ctl: Array, alpha: Array) -> Array:
         return out
     coef = bezier_coefficients(alpha)
     for k in range(Q2.shape[0]):
-        out[k, 0], out[k, 1], out[k, 2] = constraint(coef, Q2[k], bezier_piece(Q2[k], ctl), ctl, False)
+        out[k, B_VALUE], out[k, B_SLOPE], out[k, B_CURVATURE] = constraint(coef, Q2[k], bezier_piece(Q2[k], ctl), ctl,
+                                                                          False)
     return out
 
 
