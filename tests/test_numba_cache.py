@@ -27,6 +27,18 @@ def _imported_explorer_modules(path: Path) -> set[str]:
     return {m for m in found if m.startswith("explorer")}
 
 
+def _compiles(path: Path) -> bool:
+    """Whether a source imports numba or a ``jit`` module at its top level (the modules that hold kernels),
+    by its syntax tree."""
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.Import) and any(a.name.split(".")[0] == "numba" for a in node.names):
+            return True
+        if isinstance(node, ast.ImportFrom) and node.module and (
+                node.module.split(".")[0] == "numba" or node.module.split(".")[-1] == "jit"):
+            return True
+    return False
+
+
 def _unkeyed_modules() -> set[str]:
     keyed = set(nc.keyed_sources(ROOT))
     mods = set()
@@ -53,7 +65,7 @@ def test_every_module_a_kernel_can_reach_is_in_the_key():
     must be in the key. Kernel modules are those that use numba; the app is left out of the key."""
     unkeyed = _unkeyed_modules()
     assert any(m.startswith("explorer.app") for m in unkeyed)
-    kernels = [p for p in ROOT.rglob("*.py") if "numba" in p.read_text() and p.relative_to(ROOT).parts[0] != "app"]
+    kernels = [p for p in ROOT.rglob("*.py") if _compiles(p) and p.relative_to(ROOT).parts[0] != "app"]
     assert (ROOT / "walker.py") in kernels
     seen: set[Path] = set()
     todo = list(kernels)
@@ -77,5 +89,10 @@ def test_the_key_changes_with_a_kernel_source_and_not_with_the_app(tmp_path, mon
     before = nc.source_hash()
     (copy / "app" / "ui.py").write_text((copy / "app" / "ui.py").read_text() + "\n# edited\n")
     assert nc.source_hash() == before
+    (copy / "analysis" / "report.py").write_text((copy / "analysis" / "report.py").read_text() + "\n# edited\n")
+    assert nc.source_hash() == before  # the reports only call kernels
     (copy / "walker.py").write_text((copy / "walker.py").read_text() + "\n# edited\n")
     assert nc.source_hash() != before
+    after = nc.source_hash()
+    (copy / "kernel" / "trig.py").write_text((copy / "kernel" / "trig.py").read_text() + "\n# edited\n")
+    assert nc.source_hash() != after  # reached only through the walker's imports
