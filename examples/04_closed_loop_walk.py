@@ -11,7 +11,7 @@ than the controller believes: the gait still walks, at a different speed.
 import numpy as np
 
 from explorer.gait import load_gait
-from explorer.simulate import limit_cycle, walk
+from explorer.simulate import WalkOptions, limit_cycle, walk
 
 gait = load_gait("scot-0.40")
 run = walk(gait, 30)
@@ -27,7 +27,7 @@ assert lc.ok and np.max(np.abs(lc.multipliers)) < 1.0
 
 # %%
 mH = gait.parameters.get("mH", 10.0)
-heavy = walk(gait, 60, plant={"mH": 1.2 * mH})
+heavy = walk(gait, 60, options=WalkOptions(plant={"mH": 1.2 * mH}))
 tail = heavy.steps[-10:]
 print(f"hip mass +20 %: fell {heavy.fell}, steady speed {np.mean([s.velocity for s in tail]):.4f} m/s "
       f"(nominal {run.mean_step_velocity:.4f})")

@@ -250,13 +250,13 @@ def _simulate(args: argparse.Namespace) -> int:
             gait.numeric_model.parameters({**gait.parameters, **values})
         except ModelError as exc:
             raise UsageError(f"{option}: {exc}") from None
-    from .simulate import walk
+    from .simulate import WalkOptions, walk
 
     if args.steps > 1000 and not args.json:
         print(f"walking {args.steps:,} steps of {gait.name} ...", file=sys.stderr, flush=True)
-    w = walk(gait, args.steps, plant=plant, controller=controller, Kp=args.kp,
-             Kd=args.kd, torque_limit=args.torque_limit, terrain_sigma=args.terrain_sigma / 100.0, seed=args.seed,
-             dense=args.dense)
+    w = walk(gait, args.steps, terrain_sigma=args.terrain_sigma / 100.0, seed=args.seed, dense=args.dense,
+             options=WalkOptions(plant=plant, controller=controller, Kp=args.kp, Kd=args.kd,
+                                 torque_limit=args.torque_limit))
     if args.json:
         print_json({"gait": gait.name, **w.to_json(dense=args.dense)})
     else:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numba
@@ -267,20 +267,39 @@ class WalkOptions:
     atol: float = 1e-12
 
 
-def _problem(gait: Gait, options: WalkOptions | None, problem: WalkerProblem | None,
-             keywords: WalkOptions) -> WalkerProblem:
-    """The problem a walk runs: ``problem`` as given, else built from ``options`` or from the keywords (one of
-    them)."""
-    given = [x is not None for x in (options, problem)] + [keywords != WalkOptions()]
-    if sum(given) > 1:
-        raise SimulationError("give the walk's settings once: a WalkOptions, a WalkerProblem or the keywords "
-                              "(plant, controller, Kp, Kd, torque_limit, rtol, atol)")
+def _problem(gait: Gait, options: WalkOptions | None, problem: WalkerProblem | None) -> WalkerProblem:
+    """The problem a walk runs: ``problem`` as given, else built from ``options`` (default :class:`WalkOptions`)."""
+    if options is not None and problem is not None:
+        raise SimulationError("give the walk's settings once: a WalkOptions (options=) or a WalkerProblem (problem=)")
+    if options is not None and not isinstance(options, WalkOptions):
+        raise TypeError(f"options must be a WalkOptions, got {type(options).__name__}")
     if problem is not None:
+        if not isinstance(problem, WalkerProblem):
+            raise TypeError(f"problem must be a WalkerProblem (WalkerProblem.build(gait, WalkOptions(...))), got "
+                            f"{type(problem).__name__}")
         if problem.gait is not gait:
             raise SimulationError(f"the WalkerProblem was built for the gait {problem.gait.name!r}, not "
                                   f"{gait.name!r}")
         return problem
-    return WalkerProblem.build(gait, options if options is not None else keywords)
+    return WalkerProblem.build(gait, options)
+
+
+def _no_loose_settings(where: str, extra: Mapping[str, object]) -> None:
+    """A :class:`TypeError` for keywords ``where`` does not take, saying where the walk's settings go."""
+    if not extra:
+        return
+    settings = [f.name for f in fields(WalkOptions)]
+    loose = sorted(k for k in extra if k in settings)
+    unknown = sorted(k for k in extra if k not in settings)
+    parts = []
+    if loose:
+        given = ", ".join(f"{k}=..." for k in loose)
+        parts.append(f"{', '.join(loose)} {'is a setting' if len(loose) == 1 else 'are settings'} of the walk: pass "
+                     f"options=WalkOptions({given})")
+    if unknown:
+        parts.append(f"unknown keyword{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} (the walk's "
+                     f"settings are WalkOptions({', '.join(settings)}), passed as options=)")
+    raise TypeError(f"{where}(): " + "; ".join(parts))
 
 
 def controller_settings(phase_start: float, phase_end: float, Kp: float, Kd: float,
@@ -349,24 +368,22 @@ def _terrain(steps: int, terrain: Sequence[float] | None, sigma: float, seed: in
 # walking
 
 
-def walk(gait: Gait, steps: int, *, x0: Array | None = None, plant: Mapping[str, float] | None = None,
-         controller: Mapping[str, float] | None = None, Kp: float = 500.0, Kd: float = 10.0,
-         torque_limit: float | None = None, terrain: Sequence[float] | None = None, terrain_sigma: float = 0.0,
-         seed: int | None = None, dense: bool = False, samples_per_step: int = 60, rtol: float = 1e-10,
-         atol: float = 1e-12, options: WalkOptions | None = None, problem: WalkerProblem | None = None) -> Walk:
+def walk(gait: Gait, steps: int, *, x0: Array | None = None, terrain: Sequence[float] | None = None,
+         terrain_sigma: float = 0.0, seed: int | None = None, dense: bool = False, samples_per_step: int = 60,
+         options: WalkOptions | None = None, problem: WalkerProblem | None = None, **settings: object) -> Walk:
     """Walk ``gait`` for up to ``steps`` steps from ``x0`` (default ``gait.on_manifold_start``).
 
-    The settings are a :class:`WalkOptions` (``options``), a :class:`WalkerProblem` built once for many walks
-    (``problem``), or the same as keywords: ``plant`` overrides the simulated model's parameters (model mismatch,
-    e.g. ``{"mH": 13.0}``),
-    ``controller`` the controller's model (both default to the gait's parameters). ``terrain`` gives
+    The settings are a :class:`WalkOptions` (``options``: plant and controller parameters, gains, torque limit,
+    tolerances; default ``WalkOptions()``) or a :class:`WalkerProblem` built once for many walks (``problem``);
+    a setting given as a keyword (``Kp=...``) is a :class:`TypeError` that says so. ``terrain`` gives
     the height (m) of each next foothold relative to the current one, or ``terrain_sigma`` (m) draws
     them from ``N(0, sigma)`` seeded by ``seed``. ``dense`` adds the sampled :class:`Trajectory`.
     Raises :class:`SimulationError` for bad input, and for more steps than :func:`check_walk_steps` allows; a
     fall is a result (``fell``, ``reason``).
     """
+    _no_loose_settings("walk", settings)
     n = check_walk_steps(steps, dense)
-    su = _problem(gait, options, problem, WalkOptions(plant, controller, Kp, Kd, torque_limit, rtol, atol))
+    su = _problem(gait, options, problem)
     x = _state(gait.on_manifold_start if x0 is None else x0)
     heights = _terrain(n, terrain, terrain_sigma, seed)
     if dense and (isinstance(samples_per_step, bool) or not isinstance(samples_per_step, int)
@@ -456,12 +473,10 @@ def _trajectory(nodes: Array, rec: Array, su: WalkerProblem, samples: int) -> Tr
 
 def walk_many(gait: Gait, steps: int, *, x0s: Array | None = None, terrains: Array | None = None,
               trials: int | None = None, terrain_sigma: float = 0.0, seeds: Sequence[int] | None = None,
-              plant: Mapping[str, float] | None = None, controller: Mapping[str, float] | None = None,
-              Kp: float = 500.0, Kd: float = 10.0, torque_limit: float | None = None, rtol: float = 1e-10,
-              atol: float = 1e-12, options: WalkOptions | None = None,
-              problem: WalkerProblem | None = None) -> ManyWalks:
+              options: WalkOptions | None = None, problem: WalkerProblem | None = None,
+              **settings: object) -> ManyWalks:
     """Many walks of up to ``steps`` steps in one compiled loop (numba ``prange`` over trials), with the settings
-    of :func:`walk`.
+    of :func:`walk` (``options`` or ``problem``).
 
     Trials are the rows of ``x0s`` (start states, ``(n, 4)``; default the gait's on-manifold start) and
     of ``terrains`` (per-step foothold heights, ``(n, steps)``), or, with ``terrain_sigma`` (m) and
@@ -469,8 +484,9 @@ def walk_many(gait: Gait, steps: int, *, x0s: Array | None = None, terrains: Arr
     ``walk(..., terrain_sigma=terrain_sigma, seed=seeds[i])`` walks. A single start or terrain is
     broadcast to the others; ``trials`` sets the count when neither gives it.
     """
+    _no_loose_settings("walk_many", settings)
     n = _steps(steps)
-    su = _problem(gait, options, problem, WalkOptions(plant, controller, Kp, Kd, torque_limit, rtol, atol))
+    su = _problem(gait, options, problem)
     if terrains is not None and seeds is not None:
         raise SimulationError("give terrains or seeds (with terrain_sigma), not both")
     H: Array | None = None
@@ -518,74 +534,63 @@ def walk_many(gait: Gait, steps: int, *, x0s: Array | None = None, terrains: Arr
 # the closed-loop limit cycle
 
 
-def poincare_map(gait: Gait, x: Array, **options: Any) -> Array:
-    """``P(x)``: the post-impact state after one step from the post-impact state ``x`` (flat ground).
-    ``options`` are :func:`walk`'s (``plant``, ``controller``, ``Kp``, ``Kd``, ``torque_limit``, ``rtol``,
-    ``atol``). Raises :class:`SimulationError` when the step fails."""
-    r = walk(gait, 1, x0=x, **options)
+def poincare_map(gait: Gait, x: Array, options: WalkOptions | None = None, *,
+                 problem: WalkerProblem | None = None) -> Array:
+    """``P(x)``: the post-impact state after one step from the post-impact state ``x`` (flat ground), with the
+    settings of :func:`walk` (``options`` or ``problem``). Raises :class:`SimulationError` when the step fails."""
+    r = walk(gait, 1, x0=x, options=options, problem=problem)
     if r.fell:
         raise SimulationError(f"the step from {np.round(np.asarray(x), 6).tolist()} failed: {r.reason}")
     return r.steps[0].x_plus
 
 
-def _problem_of(gait: Gait, options: Mapping[str, Any]) -> WalkerProblem:
-    """The :class:`WalkerProblem` of :func:`walk`'s settings given as keywords (``options``, ``problem`` or the
-    settings themselves)."""
-    rest = dict(options)
-    given_options, given_problem = rest.pop("options", None), rest.pop("problem", None)
-    try:
-        keywords = WalkOptions(**rest)
-    except TypeError as exc:
-        raise SimulationError(f"unknown walk setting: {exc}") from None
-    return _problem(gait, given_options, given_problem, keywords)
-
-
-def _jacobian(gait: Gait, x: Array, h: float, central: bool, options: Mapping[str, Any]) -> Array:
+def _jacobian(gait: Gait, x: Array, h: float, central: bool, problem: WalkerProblem) -> Array:
     J = np.empty((4, 4))
-    P0 = None if central else poincare_map(gait, x, **options)
+    def P(z: Array) -> Array:
+        return poincare_map(gait, z, problem=problem)
+
+    P0 = None if central else P(x)
     for i in range(4):
         e = np.zeros(4)
         e[i] = h
         if central:
-            J[:, i] = (poincare_map(gait, x + e, **options) - poincare_map(gait, x - e, **options)) / (2 * h)
+            J[:, i] = (P(x + e) - P(x - e)) / (2 * h)
         else:
             assert P0 is not None
-            J[:, i] = (poincare_map(gait, x - e, **options) - P0) / -h
+            J[:, i] = (P(x - e) - P0) / -h
     return J
 
 
 def limit_cycle(gait: Gait, *, guess: Array | None = None, tol: float = 1e-11, max_newton: int = 15,
                 warmup_steps: int = 10, newton_step: float = 1e-6, floquet_step: float = 1e-3,
-                **options: Any) -> LimitCycle:
+                options: WalkOptions | None = None, problem: WalkerProblem | None = None,
+                **settings: object) -> LimitCycle:
     """The closed-loop limit cycle by Newton's method on the Poincare map (central-difference Jacobian,
     step ``newton_step``), after ``warmup_steps`` iterations of the map from ``guess`` (default the
-    gait's on-manifold start). The reported Jacobian follows docs/methods.md#stability (one-sided,
-    ``-floquet_step``)."""
-    for key in ("terrain", "terrain_sigma", "seed", "dense", "x0", "steps"):
-        if key in options:
-            raise SimulationError(f"limit_cycle: option {key!r} does not apply (the section is on flat ground)")
+    gait's on-manifold start), with the settings of :func:`walk` (``options`` or ``problem``; flat ground). The
+    reported Jacobian follows docs/methods.md#stability (one-sided, ``-floquet_step``)."""
+    _no_loose_settings("limit_cycle", settings)
     x = _state(gait.on_manifold_start if guess is None else guess, "guess")
     nan4 = np.full(4, np.nan)
     try:
-        problem = _problem_of(gait, options)  # built once for every step below
-        options = {"problem": problem}
+        su = _problem(gait, options, problem)  # built once for every step below
         for _ in range(warmup_steps):
-            x_next = poincare_map(gait, x, **options)
+            x_next = poincare_map(gait, x, problem=su)
             done = np.max(np.abs(x_next - x)) < 1e-9
             x = x_next
             if done:
                 break
         for _ in range(max_newton):
-            F = poincare_map(gait, x, **options) - x
+            F = poincare_map(gait, x, problem=su) - x
             if np.max(np.abs(F)) < tol:
                 break
-            J = _jacobian(gait, x, newton_step, True, options)
+            J = _jacobian(gait, x, newton_step, True, su)
             x = x - np.linalg.solve(J - np.eye(4), F)
-        r = walk(gait, 1, x0=x, problem=problem)
+        r = walk(gait, 1, x0=x, problem=su)
         if r.fell:
             raise SimulationError(r.reason)
         residual = float(np.max(np.abs(r.steps[0].x_plus - x)))
-        J = _jacobian(gait, x, floquet_step, False, options)
+        J = _jacobian(gait, x, floquet_step, False, su)
     except (SimulationError, np.linalg.LinAlgError) as exc:
         return LimitCycle(False, f"no closed-loop limit cycle found: {exc}. Try a start closer to the gait or "
                           "other controller gains.", nan4, np.full((4, 4), np.nan), nan4.astype(np.complex128),

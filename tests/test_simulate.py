@@ -18,7 +18,16 @@ from explorer.hybrid import AHEAD_MARGIN, flow, guard, reference_step
 from explorer.hzd import HZDController
 from explorer.model import ModelError, load_model
 from explorer.passive import DEFAULT_GUESS, passive_gait
-from explorer.simulate import SimulationError, controller_settings, limit_cycle, terrain_heights, walk, walk_many
+from explorer.simulate import (
+    SimulationError,
+    WalkerProblem,
+    WalkOptions,
+    controller_settings,
+    limit_cycle,
+    terrain_heights,
+    walk,
+    walk_many,
+)
 from explorer.walker import NODE_COLUMNS, REC_COLUMNS, KernelProblem, walk_kernel
 
 MODEL = load_model("two-link")
@@ -118,7 +127,7 @@ def test_output_stays_zero_on_the_manifold_and_decays_at_the_gains_rate(gait):
     assert_close(y, np.zeros_like(y), rtol=0, atol=1e-8, what="y on the manifold")
     y0 = 0.01
     x0 = _on_manifold(gait, gait.x_plus[3]) + np.array([y0, 0, 0, 0])
-    tr = walk(gait, 1, x0=x0, dense=True, samples_per_step=200, Kp=500.0, Kd=10.0).trajectory
+    tr = walk(gait, 1, x0=x0, dense=True, samples_per_step=200, options=WalkOptions(Kp=500.0, Kd=10.0)).trajectory
     y = np.array([q[0] - gait.constraint.evaluate(q[1])[0] for q in tr.q])
     zeta_wn, wd = 5.0, np.sqrt(500.0 - 25.0)  # y'' + 10 y' + 500 y = 0
     expected = y0 * np.exp(-zeta_wn * tr.t) * (np.cos(wd * tr.t) + zeta_wn / wd * np.sin(wd * tr.t))
@@ -154,7 +163,7 @@ def test_failures_are_reported_with_their_reason(gait):
         (dict(x0=_on_manifold(gait, 1.0, q2=1.1)), "hip dropped below half the leg length"),
         (dict(x0=_on_manifold(gait, 1.0, q2=1.7)), "|q2| > pi/2"),
         (dict(x0=[-0.6799471318089352, -0.09689905179611302, -1.337909003569694, 0.9544679988368993],
-              Kp=50.0, Kd=2.0, terrain=[-0.0525651801055304]), "invalid impact"),
+              options=WalkOptions(Kp=50.0, Kd=2.0), terrain=[-0.0525651801055304]), "invalid impact"),
     ]
     for kwargs, needle in cases:
         w = walk(gait, 1, **kwargs)
@@ -177,11 +186,11 @@ def test_the_invalid_impact_agrees_with_the_reference(gait):
 @pytest.mark.parametrize("kwargs, needle", [
     (dict(x0=[np.nan, 0, 0, 1]), "finite"),
     (dict(x0=[0, 0, 1]), "4 values"),
-    (dict(plant={"mass": 3.0}), "unknown parameter 'mass'"),
-    (dict(plant={"m": -1.0}), "m = -1 is outside"),
-    (dict(controller={"Lc": 2.0}), "Lc = 2 must be <= L"),
-    (dict(torque_limit=0.0), "torque_limit"),
-    (dict(Kp=float("nan")), "Kp"),
+    (dict(options=WalkOptions(plant={"mass": 3.0})), "unknown parameter 'mass'"),
+    (dict(options=WalkOptions(plant={"m": -1.0})), "m = -1 is outside"),
+    (dict(options=WalkOptions(controller={"Lc": 2.0})), "Lc = 2 must be <= L"),
+    (dict(options=WalkOptions(torque_limit=0.0)), "torque_limit"),
+    (dict(options=WalkOptions(Kp=float("nan"))), "Kp"),
     (dict(terrain=[0.0]), "terrain has 1 heights for 2 steps"),
     (dict(terrain_sigma=-1.0), "terrain_sigma"),
 ])
@@ -190,6 +199,29 @@ def test_bad_input_raises_a_clear_error(gait, kwargs, needle):
         walk(gait, 2, **kwargs)
     assert needle in str(info.value)
     assert isinstance(info.value, ModelError | ValueError)
+
+
+@pytest.mark.parametrize("call", [
+    lambda g: walk(g, 2, Kp=50.0),
+    lambda g: walk_many(g, 2, plant={"mH": 11.0}),
+    lambda g: limit_cycle(g, rtol=1e-8),
+])
+def test_a_setting_given_as_a_keyword_names_walk_options(gait, call):
+    with pytest.raises(TypeError, match=r"options=WalkOptions\("):
+        call(gait)
+
+
+def test_a_wrong_keyword_lists_the_walk_options(gait):
+    with pytest.raises(TypeError, match=r"unknown keyword 'kp' .*WalkOptions\(plant, controller, Kp, Kd"):
+        walk(gait, 2, kp=50.0)
+
+
+def test_settings_are_given_once(gait):
+    options = WalkOptions(Kd=5.0)
+    with pytest.raises(SimulationError, match="give the walk's settings once"):
+        walk(gait, 1, options=options, problem=WalkerProblem.build(gait, options))
+    with pytest.raises(TypeError, match="options must be a WalkOptions"):
+        walk(gait, 1, options={"Kp": 50.0})  # type: ignore[arg-type]
 
 
 def test_negative_steps_raise(gait):
@@ -225,7 +257,7 @@ def test_terrain_is_seeded_and_applied(gait):
 
 def test_model_mismatch_changes_speed_but_the_controller_still_walks(gait):
     nominal = walk(gait, 30)
-    heavy = walk(gait, 30, plant={"mH": gait.parameters["mH"] * 1.3})
+    heavy = walk(gait, 30, options=WalkOptions(plant={"mH": gait.parameters["mH"] * 1.3}))
     assert not nominal.fell and not heavy.fell, heavy.reason
     v0, v1 = nominal.steps[-1].velocity, heavy.steps[-1].velocity
     assert abs(v1 - v0) > 1e-3, (v0, v1)
@@ -258,7 +290,7 @@ def test_cli_simulate_json(gait, tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["steps_completed"] == 3 and out["fell"] is False and out["reason"] == ""
     assert {"mean_step_velocity", "mean_scot", "steps"} <= set(out) and len(out["steps"]) == 3
-    expected = walk(gait, 3, terrain_sigma=0.001, seed=4, plant={"mH": 11.0})
+    expected = walk(gait, 3, terrain_sigma=0.001, seed=4, options=WalkOptions(plant={"mH": 11.0}))
     assert_close(out["mean_step_velocity"], expected.mean_step_velocity, what="CLI velocity")
 
 

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..gait import Gait
-from ..simulate import limit_cycle, walk
+from ..simulate import WalkerProblem, WalkOptions, limit_cycle, walk
 
 __all__ = ["MassRow", "MassResult", "mass_study", "plot_mass", "DEFAULT_CHANGES"]
 
@@ -69,14 +69,15 @@ def mass_study(gaits: Sequence[Gait], *, changes: Sequence[float] = DEFAULT_CHAN
             if not (math.isfinite(c) and c > -100):
                 raise ValueError(f"hip mass change must be a percentage > -100, got {c}")
             plant = None if c == 0 else {"mH": mH * (1 + c / 100.0)}
-            w = walk(g, settle, x0=lc0.fixed_point, plant=plant)
+            problem = WalkerProblem.build(g, WalkOptions(plant=plant))
+            w = walk(g, settle, x0=lc0.fixed_point, problem=problem)
             if w.fell:
                 rows.append(MassRow(g.name, float(c), float("nan"), True, w.reason, "falls"))
                 continue
             if plant is None:
                 rows.append(MassRow(g.name, float(c), 0.0, False, "", "limit cycle"))
                 continue
-            lc = limit_cycle(g, guess=w.steps[-1].x_plus, plant=plant)
+            lc = limit_cycle(g, guess=w.steps[-1].x_plus, problem=problem)
             if lc.ok:
                 rows.append(MassRow(g.name, float(c), lc.step_length / lc.step_period - v0, False, "", "limit cycle"))
             else:

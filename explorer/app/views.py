@@ -12,7 +12,7 @@ the generated model code (no compilation).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -160,9 +160,10 @@ def closed_loop(gait: Gait, settings: Settings, *, samples_per_step: int = 40) -
     from .. import simulate  # imported on first use: numba's import alone takes seconds
 
     plant, controller = plant_and_controller(gait, settings)
-    walk = simulate.walk(gait, settings.steps, plant=plant, controller=controller, Kp=settings.Kp, Kd=settings.Kd,
-                         terrain_sigma=settings.terrain_sigma_cm / 100.0, seed=settings.seed, dense=True,
-                         samples_per_step=samples_per_step, rtol=1e-8, atol=1e-10)
+    options = simulate.WalkOptions(plant=plant, controller=controller, Kp=settings.Kp, Kd=settings.Kd, rtol=1e-8,
+                                   atol=1e-10)
+    walk = simulate.walk(gait, settings.steps, terrain_sigma=settings.terrain_sigma_cm / 100.0, seed=settings.seed,
+                         dense=True, samples_per_step=samples_per_step, options=options)
     source = PASSIVE if gait.objective.get("name") == "passive" else CLOSED_LOOP
     return shown(gait, walk, leg_length=plant["L"], source=source)
 
@@ -244,11 +245,12 @@ def limit_cycle_curve(gait: Gait, settings: Settings, samples: int = 80) -> tupl
     from .. import simulate
 
     plant, controller = plant_and_controller(gait, settings)
-    options: dict[str, Any] = {"plant": plant, "controller": controller, "Kp": settings.Kp, "Kd": settings.Kd}
-    cycle = simulate.limit_cycle(gait, **options)
+    problem = simulate.WalkerProblem.build(gait, simulate.WalkOptions(plant=plant, controller=controller,
+                                                                      Kp=settings.Kp, Kd=settings.Kd))
+    cycle = simulate.limit_cycle(gait, problem=problem)
     if not cycle.ok:
         return None
-    r = simulate.walk(gait, 1, x0=cycle.fixed_point, dense=True, samples_per_step=samples, **options)
+    r = simulate.walk(gait, 1, x0=cycle.fixed_point, dense=True, samples_per_step=samples, problem=problem)
     if r.fell or r.trajectory is None:
         return None
     return np.asarray(r.trajectory.q, dtype=float)[:, 1], np.asarray(r.trajectory.dq, dtype=float)[:, 1]
