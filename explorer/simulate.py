@@ -36,6 +36,8 @@ from .generated.two_link_walker import (
     CTL_TORQUE_LIMIT,
     NCTL,
     NODE_COLUMNS,
+    NODE_STEP,
+    NODE_T,
     OUT_B3,
     OUT_FN,
     OUT_FT,
@@ -53,8 +55,13 @@ from .generated.two_link_walker import (
     REC_X_MINUS,
     REC_X_PLUS,
     REC_X_START,
+    X_DQ1,
+    X_DQ2,
+    X_Q1,
+    X_Q2,
 )
 from .generated.two_link_walker import NX as NSTATE
+from .generated.two_link_walker import N as NQ
 from .hybrid import AHEAD_MARGIN
 from .kernel.mechanics import B_SLOPE, B_VALUE, constraint_kernel, outputs_kernel, total_weight
 from .limits import walk_steps_problem
@@ -319,7 +326,7 @@ def controller_settings(phase_start: float, phase_end: float, Kp: float, Kd: flo
 
 def _state(x0: Any, what: str = "x0") -> Array:
     arr = np.asarray(x0, dtype=float).reshape(-1)
-    if arr.shape != (4,):
+    if arr.shape != (NSTATE,):
         raise SimulationError(f"{what} needs 4 values [q1, q2, dq1, dq2], got {arr.size}")
     if not np.all(np.isfinite(arr)):
         raise SimulationError(f"{what} must be finite numbers, got {arr.tolist()}")
@@ -436,16 +443,18 @@ def _trajectory(nodes: Array, rec: Array, su: WalkerProblem, samples: int) -> Tr
     constraint's high-order terms showed, 7e-8 rad)."""
     ts_all, X_all, k_all, foot_all = [], [], [], []
     foot = np.zeros(2)
-    steps = nodes[:, 0].astype(np.int64)
+    steps = nodes[:, NODE_STEP].astype(np.int64)
     t0 = 0.0
     for k in range(int(steps.max()) + 1 if len(steps) else 0):
         sel = nodes[steps == k]
-        tn = sel[:, 1]
+        tn = sel[:, NODE_T]
         T = float(rec[k, REC_DURATION]) if k < len(rec) else float(tn[-1])
         ts = np.linspace(0.0, T, samples)
-        Z = _hermite_samples(tn, sel[:, _Z_NODE], sel[:, _DZ_NODE], ts)
-        bc = constraint_kernel(np.ascontiguousarray(Z[:, 1]), su.ctl, su.alpha)
-        X = np.column_stack([Z[:, 0] + bc[:, B_VALUE], Z[:, 1], Z[:, 2] + bc[:, B_SLOPE] * Z[:, 3], Z[:, 3]])
+        y, q2, dy, dq2 = _hermite_samples(tn, sel[:, _Z_NODE], sel[:, _DZ_NODE], ts).T  # the order of _Z_NODE
+        bc = constraint_kernel(np.ascontiguousarray(q2), su.ctl, su.alpha)
+        X = np.empty((samples, NSTATE))
+        X[:, X_Q1], X[:, X_Q2] = y + bc[:, B_VALUE], q2
+        X[:, X_DQ1], X[:, X_DQ2] = dy + bc[:, B_SLOPE] * dq2, dq2
         if k < len(rec):  # the exact end points
             X[0], X[-1] = _block(rec[k], REC_X_START), _block(rec[k], REC_X_MINUS)
         ts_all.append(t0 + ts)
@@ -466,7 +475,7 @@ def _trajectory(nodes: Array, rec: Array, su: WalkerProblem, samples: int) -> Tr
     hip = stance + out[:, OUT_HIP_X:OUT_HIP_X + 2]
     swing = stance + out[:, OUT_SWING_FOOT_X:OUT_SWING_FOOT_X + 2]
     s, w, B3 = out[:, OUT_S], out[:, OUT_W], out[:, OUT_B3]
-    return Trajectory(np.concatenate(ts_all), X[:, :2].copy(), X[:, 2:].copy(), out[:, OUT_U].copy(),
+    return Trajectory(np.concatenate(ts_all), X[:, :NQ].copy(), X[:, NQ:].copy(), out[:, OUT_U].copy(),
                       out[:, OUT_FN].copy(), out[:, OUT_FT].copy(), s.copy(), w.copy(), B3.copy(), s * w * B3,
                       np.concatenate(k_all), stance, hip, swing)
 
@@ -545,13 +554,13 @@ def poincare_map(gait: Gait, x: Array, options: WalkOptions | None = None, *,
 
 
 def _jacobian(gait: Gait, x: Array, h: float, central: bool, problem: WalkerProblem) -> Array:
-    J = np.empty((4, 4))
+    J = np.empty((NSTATE, NSTATE))
     def P(z: Array) -> Array:
         return poincare_map(gait, z, problem=problem)
 
     P0 = None if central else P(x)
-    for i in range(4):
-        e = np.zeros(4)
+    for i in range(NSTATE):
+        e = np.zeros(NSTATE)
         e[i] = h
         if central:
             J[:, i] = (P(x + e) - P(x - e)) / (2 * h)
@@ -571,7 +580,7 @@ def limit_cycle(gait: Gait, *, guess: Array | None = None, tol: float = 1e-11, m
     reported Jacobian follows docs/methods.md#stability (one-sided, ``-floquet_step``)."""
     _no_loose_settings("limit_cycle", settings)
     x = _state(gait.on_manifold_start if guess is None else guess, "guess")
-    nan4 = np.full(4, np.nan)
+    nan4 = np.full(NSTATE, np.nan)
     try:
         su = _problem(gait, options, problem)  # built once for every step below
         for _ in range(warmup_steps):
@@ -585,7 +594,7 @@ def limit_cycle(gait: Gait, *, guess: Array | None = None, tol: float = 1e-11, m
             if np.max(np.abs(F)) < tol:
                 break
             J = _jacobian(gait, x, newton_step, True, su)
-            x = x - np.linalg.solve(J - np.eye(4), F)
+            x = x - np.linalg.solve(J - np.eye(NSTATE), F)
         r = walk(gait, 1, x0=x, problem=su)
         if r.fell:
             raise SimulationError(r.reason)
@@ -593,8 +602,8 @@ def limit_cycle(gait: Gait, *, guess: Array | None = None, tol: float = 1e-11, m
         J = _jacobian(gait, x, floquet_step, False, su)
     except (SimulationError, np.linalg.LinAlgError) as exc:
         return LimitCycle(False, f"no closed-loop limit cycle found: {exc}. Try a start closer to the gait or "
-                          "other controller gains.", nan4, np.full((4, 4), np.nan), nan4.astype(np.complex128),
-                          float("nan"), float("nan"), float("nan"), float("nan"))
+                          "other controller gains.", nan4, np.full((NSTATE, NSTATE), np.nan),
+                          nan4.astype(np.complex128), float("nan"), float("nan"), float("nan"), float("nan"))
     mult = np.linalg.eigvals(J).astype(np.complex128)
     mult = mult[np.argsort(-np.abs(mult))]
     ok = residual < 1e-8

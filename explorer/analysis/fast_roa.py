@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 
 import explorer.generated.two_link as _tl
 
+from ..generated.two_link_walker import X_DQ2, X_Q2
 from .zero_dynamics import ON_GUARD, ZeroDynamics, _flat, _phi
 
 __all__ = ["FastTables", "fast_tables", "columns", "inside_batch", "search_columns", "BLOCK"]
@@ -319,7 +320,7 @@ def _gait_args(tab: FastTables, xstar: Array, lam: float) -> tuple[Any, ...]:
     return (zd.q, zd.W, zd.I, tab.block_I, tab.block_Wmin, tab.block_Wmax, tab.block_Wmean, tab.apex,
             float(zd.t_max), float(zd.lam),
             bool(zd.impact_valid), float(z_lo), float(z_hi), float(zd.W_at(zd.q2_minus) - zd.W_at(zd.q2_plus)),
-            float(abs(zd.q2_plus - xstar[1])), float(zd.inertia(zd.q2_plus)), float(xstar[3]), float(lam))
+            float(abs(zd.q2_plus - xstar[X_Q2])), float(zd.inertia(zd.q2_plus)), float(xstar[X_DQ2]), float(lam))
 
 
 @numba.njit(cache=True)

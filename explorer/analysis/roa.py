@@ -45,7 +45,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..gait import Gait
-from ..generated.two_link_walker import NODE_COLUMNS, NODE_F, NODE_T, NODE_X, NREC, NX, REC_X_PLUS
+from ..generated.two_link_walker import (
+    NODE_COLUMNS,
+    NODE_F,
+    NODE_T,
+    NODE_X,
+    NREC,
+    NX,
+    REC_X_PLUS,
+    X_DQ1,
+    X_DQ2,
+    X_Q1,
+    X_Q2,
+)
+from ..generated.two_link_walker import N as NQ
 from ..kernel.bezier import bezier_coefficients, bezier_piece
 from ..kernel.hermite import hermite
 from ..kernel.mechanics import closed_loop, ground_reaction
@@ -95,9 +108,9 @@ def _fn_between(nodes: Array, nn: int, p: Array, pc: Array, ctl: Array, coef: Ar
         for m in range(1, DENSE_FN + 1):
             hermite(nodes[k, NODE_X:NODE_X + NX], nodes[k, NODE_F:NODE_F + NX], nodes[k + 1, NODE_X:NODE_X + NX],
                     nodes[k + 1, NODE_F:NODE_F + NX], h, m / (DENSE_FN + 1.0), xi)
-            a0, a1, _u, _m12, _m22, _det, _c = closed_loop(xi, bezier_piece(xi[1], ctl), p, pc, ctl, coef)
-            _Ft, Fn = ground_reaction(np.sin(xi[0]), np.cos(xi[0]), np.sin(xi[1]), np.cos(xi[1]), xi[2], xi[3], a0,
-                                      a1, p)
+            a0, a1, _u, _m12, _m22, _det, _c = closed_loop(xi, bezier_piece(xi[X_Q2], ctl), p, pc, ctl, coef)
+            _Ft, Fn = ground_reaction(np.sin(xi[X_Q1]), np.cos(xi[X_Q1]), np.sin(xi[X_Q2]), np.cos(xi[X_Q2]),
+                                      xi[X_DQ1], xi[X_DQ2], a0, a1, p)
             fmin = min(fmin, Fn)
     return fmin
 
@@ -137,11 +150,11 @@ def _brute_kernel(x0s: Array, xstar: Array, lam: float, problem: Any) -> tuple[A
             k += 1
             x = rec[0, REC_X_PLUS:REC_X_PLUS + NX].copy()
             if more < 0:
-                more = convergence_budget(max(abs(x[1] - xstar[1]), abs(x[3] - xstar[3])), lam)
+                more = convergence_budget(max(abs(x[X_Q2] - xstar[X_Q2]), abs(x[X_DQ2] - xstar[X_DQ2])), lam)
         status[i] = st
         steps[i] = k
         if st == OK:
-            inside[i] = max(abs(x[1] - xstar[1]), abs(x[3] - xstar[3])) < CONVERGED
+            inside[i] = max(abs(x[X_Q2] - xstar[X_Q2]), abs(x[X_DQ2] - xstar[X_DQ2])) < CONVERGED
     return inside, status, steps
 
 
@@ -189,7 +202,7 @@ def roa_context(gait: Gait, cycle: LimitCycle | None = None, samples: int = 2001
     tr = w.trajectory
     assert tr is not None and not w.fell
     lam = float(np.max(np.abs(lc.multipliers)))
-    return RoAContext(gait, lc, tr.t.copy(), tr.q[:, 1].copy(), tr.dq[:, 1].copy(), lam)
+    return RoAContext(gait, lc, tr.t.copy(), tr.q[:, X_Q2].copy(), tr.dq[:, X_DQ2 - NQ].copy(), lam)  # x = [q, dq]
 
 
 @dataclass(frozen=True)
@@ -352,10 +365,10 @@ def _search(oracle: Oracle, ncol: int, lo_cap: Array,
 
 def _starts(ctx: RoAContext, q2: Array, dq2: Array) -> Array:
     vc = ctx.gait.constraint
-    X = np.empty((len(q2), 4))
+    X = np.empty((len(q2), NX))
     for i, (a, v) in enumerate(zip(q2, dq2)):
         b, s, _ = vc.evaluate(float(a))
-        X[i] = (b, a, s * v, v)
+        X[i, X_Q1], X[i, X_Q2], X[i, X_DQ1], X[i, X_DQ2] = b, a, s * v, v
     return X
 
 
@@ -365,7 +378,7 @@ def _brute_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
 
     def oracle(j: Array, dd: Array) -> NDArray[np.bool_]:
         X = _starts(ctx, q2c[j], dq2c[j] + dd)
-        ok = X[:, 3] > 0
+        ok = X[:, X_DQ2] > 0
         inside = np.zeros(len(j), dtype=bool)
         if np.any(ok):
             res, _st, _n = _brute_kernel(np.ascontiguousarray(X[ok]), xstar, ctx.lam, su.kernel)
@@ -385,7 +398,7 @@ def _stepwise_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
     I_plus = zd.inertia(zd.q2_plus)
     z_lo, z_hi = zd.full_step_interval
     dWstep = zd.W_at(zd.q2_minus) - zd.W_at(zd.q2_plus)
-    dq_dist = abs(zd.q2_plus - xstar[1])
+    dq_dist = abs(zd.q2_plus - xstar[X_Q2])
 
     def one(j: int, dq2: float) -> bool:
         if dq2 <= 0 or not math.isfinite(guards[j]):
@@ -394,12 +407,12 @@ def _stepwise_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
         if st != STEP_OK:
             return False
         z = zd.lam * zm
-        d1 = max(dq_dist, abs(math.sqrt(2 * z) / I_plus - xstar[3]))
+        d1 = max(dq_dist, abs(math.sqrt(2 * z) / I_plus - xstar[X_DQ2]))
         for _ in range(convergence_budget(d1, ctx.lam)):
             if not (z_lo < z <= z_hi):
                 return False
             z = zd.lam * (z + dWstep)
-        return max(dq_dist, abs(math.sqrt(2 * z) / I_plus - xstar[3])) < CONVERGED
+        return max(dq_dist, abs(math.sqrt(2 * z) / I_plus - xstar[X_DQ2])) < CONVERGED
 
     def oracle(j: Array, dd: Array) -> NDArray[np.bool_]:
         return np.array([one(int(a), float(dq2c[a] + b)) for a, b in zip(j, dd)], dtype=bool)

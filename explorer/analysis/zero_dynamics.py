@@ -52,6 +52,7 @@ from scipy.optimize import brentq
 import explorer.generated.two_link as _tl
 
 from ..gait import Gait
+from ..generated.two_link_walker import X_Q1, X_Q2
 from ..hybrid import AHEAD_MARGIN
 from ..hzd import VirtualConstraint
 
@@ -295,12 +296,13 @@ def zero_dynamics(gait: Gait, *, q2_lo: float | None = None, q2_hi: float | None
     q2m = float(cr[np.argmin(np.abs(cr - vc.q2_end))])
     bm, sm, _ = vc.evaluate(q2m)
     qp, dqp, impulse, foot_v = _tl.impact_map(np.array([bm, q2m]), np.array([sm, 1.0]), p)
-    delta = float(dqp[1])
+    # a coordinate's position in q and in dq is its position in x = [q, dq]: X_Q1, X_Q2
+    delta = float(dqp[X_Q2])
     if not delta > 0:
         raise ZeroDynamicsError("the impact reverses the stance leg's rate (dq2+ <= 0)")
-    q2p = float(qp[1])
+    q2p = float(qp[X_Q2])
     bp, sp, _ = vc.evaluate(q2p)
-    inv_err = abs(float(qp[0]) - bp) + abs(float(dqp[0]) - sp * delta) / delta
+    inv_err = abs(float(qp[X_Q1]) - bp) + abs(float(dqp[X_Q1]) - sp * delta) / delta
     if inv_err > 1e-6:
         raise ZeroDynamicsError(f"the virtual constraint is not impact invariant (error {inv_err:.2e}): the "
                                 "fast path does not apply")
