@@ -127,7 +127,7 @@ def test_shipped_rows_match_a_recomputation(gaits):
     from explorer.analysis.roa import region_of_attraction
     from explorer.analysis.speed import speed_study
     from explorer.analysis.terrain import DEFAULT_RTOL, terrain_seeds
-    from explorer.simulate import limit_cycle, walk_many
+    from explorer.simulate import WalkOptions, limit_cycle, walk_many
 
     cj = {g["name"]: g for g in _json(FULL, "compare.json")["gaits"]}
     assert list(cj) == list(gaits)
@@ -159,7 +159,8 @@ def test_shipped_rows_match_a_recomputation(gaits):
     row = next(r for r in tj["results"] if r["gait"] == name and r["sigma_cm"] == 0.2)
     x0 = limit_cycle(gaits[name]).fixed_point
     res = walk_many(gaits[name], tj["steps"], x0s=np.array(x0)[None, :], terrain_sigma=0.002,
-                    seeds=terrain_seeds(0, level, tj["trials"]), rtol=DEFAULT_RTOL, atol=DEFAULT_RTOL * 1e-2)
+                    seeds=terrain_seeds(0, level, tj["trials"]),
+                    options=WalkOptions(rtol=DEFAULT_RTOL, atol=DEFAULT_RTOL * 1e-2))
     steps = np.asarray(res.steps_completed, dtype=float)
     assert int(np.sum(res.fell)) == row["falls"]
     _close(float(np.mean(steps)), row["mean_steps"], what="terrain mean")
