@@ -42,7 +42,11 @@ class Wire:
 
         self.windows: list[tuple[float, list[dict]]] = []
         self._lock = threading.Lock()
-        self._ws = ws_client.connect(url, subprotocols=[f"viser-v{viser.__version__}"], max_size=None)
+        self.closed = ""  # why the connection ended, if it did (a wait on messages then says so)
+        # no keepalive pings from this client: its replies and the server's share the test process, where a
+        # long compilation in another thread may hold the interpreter for longer than a ping's timeout
+        self._ws = ws_client.connect(url, subprotocols=[f"viser-v{viser.__version__}"], max_size=None,
+                                     ping_interval=None)
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
         # viser counts a client as connected once it reports its camera, as a page does on load
@@ -56,7 +60,8 @@ class Wire:
         while True:
             try:
                 raw = self._ws.recv()
-            except ConnectionClosed:
+            except ConnectionClosed as exc:
+                self.closed = f"{type(exc).__name__}: {exc}"
                 return
             assert isinstance(raw, bytes)
             with self._lock:
@@ -544,13 +549,25 @@ def test_the_derivation_panel_offers_every_model_and_the_values_at_the_cursor(co
 
 def test_the_plots_tab_shows_the_phase_portrait_with_the_limit_cycle(connected):
     """A new walk's phase portrait is drawn at once; the limit cycle, found in the background, joins it."""
+    from explorer.app.portrait import _key as _portrait_key
+
     app, ui, wire = connected
     t0 = time.perf_counter()
     ui.session.set_setting(Kd=12.0)
+    portrait = ui.portrait
     try:
-        _wait(lambda: any(x.count("<polyline") == 2 for x in _updates(wire, t0, ui.portrait.html._impl.uuid,
-                                                                        "content")), timeout=60)
-        assert "Phase portrait (q2, dq2)" in ui.portrait.html.content
+        assert ui.session.settings.Kd == 12.0
+        key = _portrait_key(ui.session.gait_name, ui.session.settings)
+        _wait(lambda: portrait._key == key and "<polyline" in portrait.html.content)  # the new walk, at once
+        # the cycle is found in a background thread: seconds once the walker is compiled, longer where this
+        # test's process compiles a specialisation first (cold caches, a loaded machine)
+        _wait(lambda: key in portrait._cycles, timeout=600)
+        assert portrait._cycles[key] is not None, "no limit cycle found for Kd = 12"
+        _wait(lambda: portrait.html.content.count("<polyline") == 2, timeout=30)
+        assert not wire.closed, f"the test's connection ended: {wire.closed}"
+        _wait(lambda: any(x.count("<polyline") == 2 for x in _updates(wire, t0, portrait.html._impl.uuid,
+                                                                        "content")), timeout=30)
+        assert "Phase portrait (q2, dq2)" in portrait.html.content
         assert ui.portrait.html._impl.parent_container_id == ui.plots_tab._id
     finally:
         ui.session.set_setting(Kd=10.0)
