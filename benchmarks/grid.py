@@ -17,21 +17,26 @@ every initial guess, no screen of any kind); each must be infeasible.
 
 Target (issue 4): the default grid in 15 minutes.
 
-``--compare LO:HI`` (e.g. ``0.51:0.52``): instead, the sub-grid solved twice in this process's pool,
-side by side: the baseline per-point solve (the feasibility screen's NLP without IPOPT's
-``expect_infeasible_problem`` heuristic) and the project's (with it). Prints both wall times and
-their ratio, the time by outcome (solved; ruled out by a peak torque above the limit; no gait at any
-torque), and checks that the same points solve to the same SCOT (1e-6 relative).
+``--compare LO:HI`` (e.g. ``0.49:0.52``): instead, the sub-grid solved twice in this process, side by
+side, each on a new pool of ``--workers``: the baseline without the interval rule
+(:mod:`explorer.study.interval`: every step length solved) and the project with it (the step lengths
+past two that failed the feasibility screen after a speed's last gait stored without a solve). Prints
+both wall and CPU times (this process and the pool's workers) and their ratios, the time by outcome
+(solved; ruled out by a peak torque above the limit; no gait at any torque; cut by the rule), and
+checks that the same points solve to the same SCOT (1e-6 relative), and with ``--reference CSV`` (a
+``study export``, e.g. the feasible grid's) that the project's gaits are the CSV's.
 
 Usage: ``python benchmarks/grid.py [--store FILE] [--workers 2] [--baseline-sample 20] [--verify 5]
-[--seed 0] [--speed-range 0.5:1.0] [--compare LO:HI]``
+[--seed 0] [--speed-range 0.5:1.0] [--compare LO:HI [--reference CSV]]``
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import math
 import os
+import resource
 import statistics
 import sys
 import tempfile
@@ -42,10 +47,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from explorer.gait import parse_gait_text  # noqa: E402
-from explorer.optimize import OptimizeResult, optimize_gait  # noqa: E402
-from explorer.study import SCREEN_STATUS, GridSpec, GridTask, ResultStore, default_solve, make_backend, run_grid  # noqa: E402
-from explorer.study.screen import default_speed_screen  # noqa: E402
+from explorer.optimize import optimize_gait  # noqa: E402
+from explorer.study import SCREEN_STATUS, GridSpec, ResultStore, make_backend, run_grid  # noqa: E402
+from explorer.study.interval import INTERVAL_STATUS  # noqa: E402
 from explorer.study.store import GridRecord  # noqa: E402
 
 INFEASIBLE = ("screened-infeasible", "Infeasible_Problem_Detected")  # the per-point solver's infeasibility verdicts
@@ -63,41 +67,52 @@ def _quantiles(xs: list[float]) -> str:
     return f"p10 {q[0]:.2f} s, median {q[1]:.2f} s, p90 {q[2]:.2f} s, max {max(xs):.2f} s"
 
 
-def baseline_solve(task: GridTask) -> OptimizeResult:
-    """The per-point solve before the screen's heuristic (the grid's default solve otherwise)."""
-    warm = None if task.warm_start is None else parse_gait_text(task.warm_start, source="warm start")
-    return optimize_gait(speed=task.speed, step_length=task.step_length, objective=task.objective,
-                         params=dict(task.params), warm_start=warm, preset=task.preset, screen=True, hzd=task.hzd,
-                         screen_expect_infeasible=False)
-
-
 def _classes(rows: list[GridRecord]) -> dict[str, list[GridRecord]]:
     out: dict[str, list[GridRecord]] = {"solved": [], "peak above the limit": [], "no gait at any torque": [],
-                                        "other": []}
+                                        "cut by the interval rule": [], "other": []}
     for r in rows:
         msg = r.result.message
-        key = ("solved" if r.ok else "no gait at any torque" if "even without a torque limit" in msg
+        key = ("solved" if r.ok else "cut by the interval rule" if r.result.status == INTERVAL_STATUS
+               else "no gait at any torque" if "even without a torque limit" in msg
                else "peak above the limit" if "smallest peak torque found" in msg else "other")
         out[key].append(r)
     return out
 
 
-def compare(lo: float, hi: float, workers: int) -> int:
-    """The sub-grid with the baseline and the project's per-point solve, side by side."""
+def _cpu() -> float:
+    """CPU seconds of this process and its reaped children (the pool's workers, once it has shut down)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _reference(path: Path, lo: float, hi: float) -> dict[tuple[int, int], float]:
+    """The SCOT of the solved points of a ``study export`` CSV (the feasible grid's) within ``lo:hi`` m/s."""
+    out = {}
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            if r["objective"] == "scot" and r["ok"] == "1" and lo - 1e-9 <= float(r["speed"]) <= hi + 1e-9:
+                out[(int(r["iv"]), int(r["iD"]))] = float(r["scot"])
+    return out
+
+
+def compare(lo: float, hi: float, workers: int, reference: Path | None) -> int:
+    """The sub-grid solved without and with the interval rule, side by side in this process."""
     grid = GridSpec(v_min=lo, v_max=hi)
     print(f"Sub-grid {lo}:{hi} m/s x 0.30:0.95 m, {len(grid)} points, SCOT, speed screen on, {workers} workers")
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, solve in (("baseline", baseline_solve), ("project", default_solve)):
-            print(f"  {name}: {_load()}")
+        for name, rule in (("baseline", False), ("project", True)):
+            print(f"  {name} (interval rule {'on' if rule else 'off'}): {_load()}", flush=True)
             with ResultStore.open(Path(tmp) / f"{name}.db") as store:
-                t0 = time.perf_counter()
-                report = run_grid(grid, store, objective="scot", solve=solve, screen=default_speed_screen,
-                                  backend=make_backend(workers=workers), progress=False)
-                results[name] = (time.perf_counter() - t0, report, store.results(report.key))
+                t0, c0 = time.perf_counter(), _cpu()
+                report = run_grid(grid, store, objective="scot", backend=make_backend(workers=workers),
+                                  progress=False, interval_rule=rule)
+                results[name] = (time.perf_counter() - t0, _cpu() - c0, report, store.results(report.key))
+            print(f"  {name} done: {_load()}", flush=True)
     print()
-    for name, (wall, report, rows) in results.items():
-        print(f"{name:>9}: {wall:.0f} s wall ({report.solved} solved, {report.failed} failed)")
+    for name, (wall, cpu, report, rows) in results.items():
+        print(f"{name:>9}: {wall:.0f} s wall, {cpu:.0f} CPU s ({report.solved} solved, {report.failed} failed, "
+              f"{report.cut} cut by the interval rule; speed screen {report.screen_elapsed_s:.0f} s wall)")
         for cls, group in _classes(rows).items():
             if group:
                 t = [r.result.solve_time_s for r in group if math.isfinite(r.result.solve_time_s)]
@@ -105,16 +120,24 @@ def compare(lo: float, hi: float, workers: int) -> int:
                 print(f"    {cls:>22}: {len(group):3d} points, IPOPT {sum(t):7.1f} s in all, mean "
                       f"{statistics.fmean(t):.2f} s, mean {statistics.fmean(it):.0f} iterations" if t and it
                       else f"    {cls:>22}: {len(group)}")
-    (w0, _r0, rows0), (w1, _r1, rows1) = results["baseline"], results["project"]
-    print(f"\nratio baseline / project: {w0 / w1:.2f}x ({w0:.0f} s against {w1:.0f} s)")
+    (w0, c0, _r0, rows0), (w1, c1, _r1, rows1) = results["baseline"], results["project"]
+    print(f"\nratio baseline / project: {w0 / w1:.2f}x wall ({w0:.0f} s against {w1:.0f} s), {c0 / c1:.2f}x CPU "
+          f"({c0:.0f} s against {c1:.0f} s)")
     ok0 = {(r.iv, r.iD): r.result.scot for r in rows0 if r.ok}
     ok1 = {(r.iv, r.iD): r.result.scot for r in rows1 if r.ok}
-    same = set(ok0) == set(ok1)
-    worst = max((abs(ok0[k] - ok1[k]) / abs(ok0[k]) for k in ok0.keys() & ok1.keys()), default=0.0)
-    print(f"same points solved: {same} ({len(ok0)} and {len(ok1)}); largest relative SCOT difference {worst:.1e}"
-          + ("" if same else f"; only baseline: {sorted(set(ok0) - set(ok1))}, only project: "
-             f"{sorted(set(ok1) - set(ok0))}"))
-    return 0 if same and worst <= 1e-6 else 1
+    good = _agree("baseline and project", ok0, ok1)
+    if reference is not None:
+        good = _agree(f"project and {reference.name}", _reference(reference, lo, hi), ok1) and good
+    return 0 if good else 1
+
+
+def _agree(what: str, a: dict[tuple[int, int], float], b: dict[tuple[int, int], float]) -> bool:
+    same = set(a) == set(b)
+    worst = max((abs(a[k] - b[k]) / abs(a[k]) for k in a.keys() & b.keys()), default=0.0)
+    print(f"{what}: same points solved: {same} ({len(a)} and {len(b)}); largest relative SCOT difference "
+          f"{worst:.1e}" + ("" if same else f"; only the first: {sorted(set(a) - set(b))}, only the second: "
+                             f"{sorted(set(b) - set(a))}"))
+    return same and worst <= 1e-6
 
 
 def main() -> int:
@@ -125,11 +148,12 @@ def main() -> int:
     ap.add_argument("--verify", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--speed-range", default="0.5:1.0")
-    ap.add_argument("--compare", metavar="LO:HI", help="the sub-grid with the baseline and the project side by side")
+    ap.add_argument("--compare", metavar="LO:HI", help="the sub-grid without and with the interval rule")
+    ap.add_argument("--reference", type=Path, help="with --compare: a study export CSV whose SCOT gaits must match")
     args = ap.parse_args()
     if args.compare:
         c_lo, c_hi = (float(x) for x in args.compare.split(":"))
-        return compare(c_lo, c_hi, args.workers)
+        return compare(c_lo, c_hi, args.workers, args.reference)
     lo, hi = (float(x) for x in args.speed_range.split(":"))
     grid = GridSpec(v_min=lo, v_max=hi)
     tmp = None

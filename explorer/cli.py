@@ -413,6 +413,9 @@ def _study_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     g.add_argument("--no-speed-screen", action="store_true",
                    help="solve every point, without first ruling out whole speeds by the relaxed (D free) "
                         "min-peak-torque problem")
+    g.add_argument("--no-interval-rule", action="store_true",
+                   help="solve every step length, also past two that failed the feasibility screen after a "
+                        "speed's last gait (the interval rule, on by default, stores those without a solve)")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.add_argument("--json", action="store_true", help="print a JSON summary on standard output")
     x = ssub.add_parser("export", help="export a result store as CSV (solved gaits and failed attempts)")
@@ -490,13 +493,15 @@ def _study_grid(args: argparse.Namespace) -> int:
             report = run_grid(grid, store, objective=args.objective, preset=args.preset, params=params,
                               backend=backend, limit=args.limit, retry_failed=args.retry_failed,
                               progress=not args.quiet, speed_screen=not args.no_speed_screen,
-                              hzd=args.hzd_consistent)
+                              hzd=args.hzd_consistent, interval_rule=not args.no_interval_rule)
         except KeyboardInterrupt:  # outside the solve loop (start-up); the store is consistent
             print(f"coupling-explorer: interrupted; {resume}", file=sys.stderr)
             return 130
     if args.json:
         print_json(report.to_json())
     screened = f" ({report.screened} of them by the speed screen)" if report.screened else ""
+    if report.cut:
+        screened += f" ({report.cut} past a speed's band of gaits, by the interval rule)"
     mode = " HZD-consistent" if report.hzd_consistent else ""
     line = (f"{report.solved}{mode} solved and {report.failed} failed{screened} of {report.grid_size} grid points "
             f"stored in {args.store} ({report.run_solved} solved, {report.run_failed} failed, {report.run_screened} "

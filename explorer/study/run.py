@@ -11,6 +11,12 @@ Before the points, the speed screen (:mod:`explorer.study.screen`) solves one re
 speed (``D`` free) on the same backend and stores the points of the speeds it rules out as failed
 attempts, without a per-point solve (``speed_screen=False``, ``--no-speed-screen``, turns it off).
 
+At each speed the interval rule (:mod:`explorer.study.interval`) stops solving step lengths past the band
+of gaits once two step lengths after the last gait failed the per-point feasibility screen; the longer
+ones are stored as failed attempts without a solve (``interval_rule=False``, ``--no-interval-rule``, turns
+it off). To keep both workers busy while a result in flight could still cut a point, the next point of
+another speed is solved first; otherwise the order is :meth:`GridSpec.points`.
+
 The solve function is injectable: any picklable top-level callable ``solve(task) -> OptimizeResult``
 (:class:`explorer.optimize.OptimizeResult`, the record the store keeps per point, see
 :class:`explorer.study.store.GridRecord`). The default, :func:`default_solve`, calls
@@ -33,6 +39,7 @@ from ..gait import GaitError, gait_text, parse_gait_text
 from ..optimize.result import OptimizeResult
 from .backends import Backend, SerialBackend
 from .grid import GridPoint, GridSpec, neighbours
+from .interval import INTERVAL_STATUS, IntervalRule
 from .screen import SCREEN_MARGIN, ScreenTask
 from .store import GridRecord, ResultStore, ScreenRecord, StudyKey
 
@@ -166,9 +173,12 @@ class GridReport:
     solved: int = 0  # stored solved gaits of this grid (all runs)
     failed: int = 0  # stored failed attempts of this grid (all runs), the screened ones included
     screened: int = 0  # stored points of this grid ruled out by the speed screen (all runs)
+    cut: int = 0  # stored points of this grid ruled out by the interval rule (all runs)
     run_solved: int = 0
     run_failed: int = 0
     run_screened: int = 0
+    run_cut: int = 0  # points this run ruled out by the interval rule
+    interval_rule: bool = False  # whether this run used the interval rule
     left: int = 0  # grid points with no stored result (failed attempts not counted as left)
     interrupted: bool = False
     elapsed_s: float = 0.0
@@ -189,6 +199,7 @@ class GridReport:
                 "params_fp": self.key.params_fp, "dv": self.key.dv, "dD": self.key.dD, "grid_size": self.grid_size,
                 "solved": self.solved, "failed": self.failed, "screened": self.screened, "left": self.left,
                 "run_solved": self.run_solved, "run_failed": self.run_failed, "run_screened": self.run_screened,
+                "interval_rule": {"used": self.interval_rule, "cut": self.cut, "run_cut": self.run_cut},
                 "warm_started": self.warm_started, "interrupted": self.interrupted,
                 "elapsed_s": self.elapsed_s, "backend": self.backend, "hzd_consistent": self.hzd_consistent,
                 "speed_screen": {"used": self.speed_screen, "speeds": self.speeds,
@@ -236,7 +247,7 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
              backend: Backend | None = None, limit: int | None = None, retry_failed: bool = False,
              progress: bool = True, speed_screen: bool = True,
              screen: Callable[[ScreenTask], ScreenRecord] | None = None,
-             screen_margin: float = SCREEN_MARGIN, hzd: bool = False) -> GridReport:
+             screen_margin: float = SCREEN_MARGIN, hzd: bool = False, interval_rule: bool = True) -> GridReport:
     """Solve the points of ``grid`` that have no stored result (and, with ``retry_failed``, those
     whose stored attempt failed), at most ``limit`` of them, into ``store``, with ``solve``
     (default :func:`default_solve`) on ``backend`` (default: in this process).
@@ -251,6 +262,11 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
     a store holds one mode, so a study of the other mode is refused (:class:`explorer.study.store.StoreError`)
     before anything is solved. The speed screen is the same in both modes (its relaxation, ``D`` free and
     no virtual constraint, is a relaxation of either).
+
+    ``interval_rule`` (the default) applies :mod:`explorer.study.interval`: at a speed, the step lengths
+    beyond two consecutive ``screened-infeasible`` ones after the last gait are stored as failed
+    attempts (status ``beyond-feasible-interval``) without a solve (``limit`` takes the first points in
+    solve order as before; those of them the rule cuts are not solved).
 
     Returns a :class:`GridReport`; on Ctrl-C the report has ``interrupted = True`` (everything that
     finished is stored, nothing half-written). Raises :class:`StudyError` if the backend fails.
@@ -280,14 +296,21 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
     todo: deque[GridPoint] = deque(p for p in points if (p.iv, p.iD) not in states
                                    or (retry_failed and not states[(p.iv, p.iD)][0]))
     report = GridReport(str(store.path), key, len(points), backend=be.name, speed_screen=screen_fn is not None,
-                        speeds=len({p.iv for p in points}), hzd_consistent=hzd)
+                        speeds=len({p.iv for p in points}), hzd_consistent=hzd, interval_rule=interval_rule)
     in_grid = {(p.iv, p.iD) for p in points}
+    rule = IntervalRule.for_points(sorted(in_grid)) if interval_rule else None
+    if rule is not None:
+        for row in store.results(key):
+            if (row.iv, row.iD) in in_grid and not (retry_failed and not row.ok):
+                rule.observe(row.iv, row.iD, row.ok, row.result.status)
+    dD = float(grid.dD)
 
     def counts() -> None:
         now = store.states(key)
         report.solved = sum(1 for k in in_grid if now.get(k, (False, 0))[0])
         report.failed = sum(1 for k in in_grid if k in now and not now[k][0])
         report.screened = len(in_grid & store.points_with_status(key, screen_module.SCREEN_STATUS))
+        report.cut = len(in_grid & store.points_with_status(key, INTERVAL_STATUS))
         report.left = len(points) - report.solved - report.failed
 
     inflight: dict[Any, Callable[[Any], None]] = {}  # future -> what to do with its result
@@ -301,13 +324,44 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
             raise StudyError(f"the {be.name} backend failed on {what} ({type(exc).__name__}: {exc}); what finished "
                              "is stored: re-run the same command to resume") from exc
 
+    flying: dict[Any, tuple[int, int]] = {}  # future -> its grid point (per-point solves)
+    dirty: set[int] = {iv for iv, _ in rule.outcomes} if rule is not None else set()  # speeds with new outcomes
+
     def wait() -> None:
         for fut in be.wait_any(list(inflight)):
+            flying.pop(fut, None)
             inflight.pop(fut)(fut)
+
+    def cut_point(p: GridPoint) -> None:
+        assert rule is not None
+        store.put(key, GridRecord(p.iv, p.iD, OptimizeResult.not_solved(
+            INTERVAL_STATUS, rule.reason(p.iv, p.iD, p.speed, dD), p.speed, p.step_length, objective, preset,
+            step_period=p.step_period), summary={"interval_rule": {"status": INTERVAL_STATUS}}, hzd_consistent=hzd))
+        report.run_cut += 1
+        bar.update(postfix())
+
+    def next_point() -> GridPoint | None:
+        """The next point to solve in solve order, storing the points the interval rule cuts on the way
+        and passing over those it holds back; None when every point left is held back."""
+        if rule is None:
+            return todo.popleft()
+        if dirty:  # new outcomes at these speeds: store what they cut
+            gone = [q for q in todo if q.iv in dirty and rule.cut(q.iv, q.iD) is not None]
+            dirty.clear()
+            for q in gone:
+                todo.remove(q)
+                cut_point(q)
+        busy = list(flying.values())
+        for k, q in enumerate(todo):
+            if not rule.held(q.iv, q.iD, busy):
+                del todo[k]
+                return q
+        return None
 
     def postfix() -> str:
         text = f"solved {report.run_solved}, failed {report.run_failed}"
-        return text + (f", screened {report.run_screened}" if screen_fn is not None else "")
+        text += f", screened {report.run_screened}" if screen_fn is not None else ""
+        return text + (f", cut {report.run_cut}" if rule is not None else "")
 
     def screen_phase(fn: Callable[[ScreenTask], ScreenRecord]) -> dict[int, Any]:
         lim = _preset_limits(preset)
@@ -362,6 +416,9 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
     def record(p: GridPoint, fut: Any) -> None:
         outcome: GridRecord = result_of(fut, f"the point v = {p.speed}, D = {p.step_length}")
         store.put(key, outcome)
+        if rule is not None:
+            rule.observe(p.iv, p.iD, outcome.ok, outcome.result.status)
+            dirty.add(p.iv)
         if outcome.ok:
             solved.add((p.iv, p.iD))
             report.run_solved += 1
@@ -403,12 +460,19 @@ def run_grid(grid: GridSpec, store: ResultStore, *, objective: str = "scot", pre
                 bar = _Progress(len(todo), progress)
             while todo or inflight:
                 while todo and len(inflight) < be.slots:
-                    p = todo.popleft()
-                    task = task_for(p)
+                    p_next = next_point()
+                    if p_next is None:
+                        break
+                    task = task_for(p_next)
                     report.warm_started += task.warm_start is not None
-                    inflight[be.submit(run_task, solve, task)] = functools.partial(record, p)
+                    fut = be.submit(run_task, solve, task)
+                    inflight[fut] = functools.partial(record, p_next)
+                    flying[fut] = (p_next.iv, p_next.iD)
                 if inflight:
                     wait()
+                elif todo:
+                    raise StudyError("the interval rule held back every point with nothing in flight (a bug): re-run "
+                                     "with --no-interval-rule")
         except KeyboardInterrupt:
             report.interrupted = True
             be.drain(list(inflight))
