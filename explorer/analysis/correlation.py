@@ -12,6 +12,12 @@ For each gait, at ``K`` evenly spaced instants of the closed-loop limit-cycle st
 (:func:`scipy.stats.pearsonr`); ``rho_signed`` is the same with the signed bound, reported alongside.
 Instants whose RoA is empty (no finite bound) are left out and counted. The summary: mean and minimum of
 ``rho`` over the gaits, and how many are significant at ``p < 0.01``.
+
+The ``K`` RoAs of a gait are computed as one batch (:func:`phase_bounds`): the fast path's column records
+of every instant in one vectorised call and one compiled search over all ``K (intervals + 1)`` columns,
+instead of :func:`region_of_attraction` per instant (``method="per-phase"`` of :func:`gait_correlation`,
+kept as the reference). Each column's search is independent of the others, so the bounds are the same
+numbers (the tests compare the two paths bitwise).
 """
 
 from __future__ import annotations
@@ -28,13 +34,16 @@ from numpy.typing import NDArray
 from scipy.stats import pearsonr
 
 from ..gait import Gait
-from .roa import RoAContext, region_of_attraction, roa_context
+from .fast_roa import columns, search_columns
+from .roa import _MISMATCH, FIRST_STEP, TOLERANCE, UPPER_CAP, RoAContext, region_of_attraction, roa_context
+from .zero_dynamics import ZeroDynamicsError
 
 __all__ = ["GaitCorrelation", "CorrelationResult", "gait_correlation", "correlation_study", "plot_correlation",
-           "SIGNIFICANCE", "load_store_gaits", "coupling_profile"]
+           "SIGNIFICANCE", "load_store_gaits", "coupling_profile", "phase_bounds", "METHODS"]
 
 Array = NDArray[np.float64]
 SIGNIFICANCE = 0.01
+METHODS = ("batch", "per-phase")  # gait_correlation's RoA paths: one batch for all instants, or one call each
 
 
 @dataclass(frozen=True)
@@ -78,18 +87,71 @@ def coupling_profile(ctx: RoAContext) -> tuple[Array, Array]:
     return tr.t.copy(), tr.coupling.copy()
 
 
+def _tightest(arr: Array) -> float:
+    """:attr:`explorer.analysis.roa.RoAResult.tightest_lower` (and ``_upper``) of one phase's boundary."""
+    fin = arr[np.isfinite(arr)]
+    return float(fin[np.argmin(np.abs(fin))]) if len(fin) else float("nan")
+
+
+def _tightest_bound(lower: Array, upper: Array) -> float:
+    """:attr:`explorer.analysis.roa.RoAResult.tightest_bound` from one phase's boundaries."""
+    lo, hi = _tightest(lower), _tightest(upper)
+    if not math.isfinite(lo):
+        return hi
+    if not math.isfinite(hi):
+        return lo
+    return lo if abs(lo) <= abs(hi) else hi
+
+
+def phase_bounds(ctx: RoAContext, phases: Array, *, range_: float = 0.01, intervals: int = 100) -> Array:
+    """The signed tightest RoA bound at each of ``phases`` (percent), as
+    ``region_of_attraction(ctx.gait, p, range_=range_, intervals=intervals, context=ctx).tightest_bound``
+    (fast path) gives it, in one batch: the starts of every phase built as that function builds them, their
+    column records in one call and the grow-then-bisect search of every column in one compiled call."""
+    if not (math.isfinite(range_) and range_ > 0):
+        raise ValueError(f"range must be a positive number of rad, got {range_!r}")
+    if isinstance(intervals, bool) or not isinstance(intervals, int) or intervals < 1:
+        raise ValueError(f"intervals must be a whole number >= 1, got {intervals!r}")
+    offsets = np.linspace(-range_, range_, intervals + 1)
+    m = len(offsets)
+    q2c = np.empty(len(phases) * m)
+    dq2c = np.empty(len(phases) * m)
+    for k, p in enumerate(phases):
+        if not 0.0 <= float(p) <= 100.0:
+            raise ValueError(f"phase must be a percentage in [0, 100], got {p!r}")
+        q2n, dq2n = ctx.nominal(float(p))
+        q2c[k * m:(k + 1) * m] = q2n + offsets
+        dq2c[k * m:(k + 1) * m] = dq2n
+    tab = ctx.fast
+    lower, upper, _capped, _evals, mismatch = search_columns(tab, columns(tab, q2c, dq2c), ctx.cycle.fixed_point,
+                                                             ctx.lam, -dq2c, FIRST_STEP, TOLERANCE, UPPER_CAP)
+    if mismatch:
+        raise ZeroDynamicsError(_MISMATCH.format(q2m=tab.zd.q2_minus))
+    return np.array([_tightest_bound(lower[k * m:(k + 1) * m], upper[k * m:(k + 1) * m])
+                     for k in range(len(phases))])
+
+
 def gait_correlation(gait: Gait, *, instants: int = 20, intervals: int = 20, range_: float = 0.01,
-                     context: RoAContext | None = None) -> GaitCorrelation:
+                     context: RoAContext | None = None, profile: tuple[Array, Array] | None = None,
+                     method: str = "batch") -> GaitCorrelation:
     """``rho`` for one gait (module docstring); ``intervals`` of the RoA's ``dq2_off`` grid over
-    ``[-range_, range_]`` rad per instant. ``context`` reuses the limit cycle and zero dynamics."""
+    ``[-range_, range_]`` rad per instant. ``context`` reuses the limit cycle and zero dynamics, ``profile``
+    the coupling along the cycle (:func:`coupling_profile` of ``context``). ``method``: ``"batch"``
+    (:func:`phase_bounds`) or ``"per-phase"`` (:func:`region_of_attraction` at each instant, the
+    reference); the results are the same."""
     if instants < 3:
         raise ValueError(f"instants must be >= 3 for a correlation, got {instants}")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     ctx = roa_context(gait) if context is None else context
     phases = np.linspace(0.0, 100.0, instants)
-    t, c = coupling_profile(ctx)
+    t, c = coupling_profile(ctx) if profile is None else profile
     coupling = np.interp(phases, t / t[-1] * 100.0, c)
-    bound = np.array([region_of_attraction(gait, float(p), range_=range_, intervals=intervals,
-                                           context=ctx).tightest_bound for p in phases])
+    if method == "batch":
+        bound = phase_bounds(ctx, phases, range_=range_, intervals=intervals)
+    else:
+        bound = np.array([region_of_attraction(gait, float(p), range_=range_, intervals=intervals,
+                                               context=ctx).tightest_bound for p in phases])
     ok = np.isfinite(bound)
     rho, pv = _pearson(coupling[ok], np.abs(bound[ok]))
     rs, ps = _pearson(coupling[ok], bound[ok])

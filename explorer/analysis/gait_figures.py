@@ -89,8 +89,13 @@ class FigureSettings:
         return cls(**d)
 
 
-def gait_figures(gait: Gait, settings: FigureSettings = FigureSettings()) -> dict[str, Any]:
-    """Every figure of the module docstring for ``gait``, as a flat dict (JSON numbers, ``None`` for NaN)."""
+def gait_figures(gait: Gait, settings: FigureSettings = FigureSettings(), *, method: str = "batch") -> dict[str, Any]:
+    """Every figure of the module docstring for ``gait``, as a flat dict (JSON numbers, ``None`` for NaN).
+
+    ``method="batch"``: each rho's RoAs in one batch and the coupling profile computed once
+    (:func:`explorer.analysis.correlation.gait_correlation`); ``"per-phase"``: one RoA call per instant and
+    the profile per rho, as before the batch (the reference of ``benchmarks/correlation.py``; the same
+    figures)."""
     from ..simulate import WalkOptions, walk_many
     from .correlation import coupling_profile, gait_correlation
     from .roa import region_of_attraction, roa_context
@@ -105,18 +110,19 @@ def gait_figures(gait: Gait, settings: FigureSettings = FigureSettings()) -> dic
                            "step_length": float(gait.figures["step_length"]), "step_period": period,
                            "scot": float(gait.figures["scot"]), "j_coup": j, "c_mean": j / period,
                            "c_min": float(np.min(c)), "multiplier": ctx.lam}
+    shared = (t, c) if method == "batch" else None
     main = gait_correlation(gait, instants=settings.instants, intervals=settings.intervals, range_=settings.range_,
-                            context=ctx)
+                            context=ctx, profile=shared, method=method)
     out.update(rho=main.rho, p=main.p_value, rho_signed=main.rho_signed, p_signed=main.p_signed,
                left_out=main.left_out)
     coarse = gait_correlation(gait, instants=settings.coarse_instants, intervals=settings.intervals,
-                              range_=settings.range_, context=ctx)
+                              range_=settings.range_, context=ctx, profile=shared, method=method)
     k = f"k{settings.coarse_instants}"
     out.update({f"rho_{k}": coarse.rho, f"p_{k}": coarse.p_value, f"rho_signed_{k}": coarse.rho_signed,
                 f"p_signed_{k}": coarse.p_signed})
     for r in settings.ranges:
         other = gait_correlation(gait, instants=settings.instants, intervals=settings.intervals, range_=r,
-                                 context=ctx)
+                                 context=ctx, profile=shared, method=method)
         lab = range_label(r)
         out.update({f"rho_{lab}": other.rho, f"p_{lab}": other.p_value, f"rho_signed_{lab}": other.rho_signed,
                     f"p_signed_{lab}": other.p_signed})
