@@ -60,6 +60,13 @@ def _same(a: object, b: object) -> bool:
     return a == b
 
 
+def _identical(a: object, b: object) -> bool:
+    """Equal figures (dicts compared key by key, NaN equal to NaN) or equal tuples."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(v, b[k]) for k, v in a.items())
+    return a == b
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("gaits", nargs="*", help="gait files or built-in names")
@@ -91,8 +98,7 @@ def main() -> int:
             if what == "figures":
                 best_cpu["per-phase"] += old[0]
                 best_cpu["batch"] += new[0]
-            same = out[(what, "per-phase")] == out[(what, "batch")] if what == "rho" else all(
-                _same(v, out[(what, "batch")][k]) for k, v in out[(what, "per-phase")].items())  # type: ignore[index, union-attr]
+            same = _identical(out[(what, "per-phase")], out[(what, "batch")])
             all_same = all_same and same
             label = "rho K=100, 100 intervals" if what == "rho" else "study figures (4 rho, 6 RoA, 50 terrains)"
             print(f"  {label:>42}: per-phase {old[0]:.2f} s CPU ({old[1]:.2f} s wall), batch {new[0]:.2f} s CPU "

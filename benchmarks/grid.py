@@ -149,6 +149,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--speed-range", default="0.5:1.0")
     ap.add_argument("--compare", metavar="LO:HI", help="the sub-grid without and with the interval rule")
+    ap.add_argument("--no-interval-rule", action="store_true", help="solve every step length (no interval rule)")
     ap.add_argument("--reference", type=Path, help="with --compare: a study export CSV whose SCOT gaits must match")
     args = ap.parse_args()
     if args.compare:
@@ -163,9 +164,10 @@ def main() -> int:
     print(f"Grid {lo}:{hi} m/s x 0.30:0.95 m, {len(grid)} points, SCOT, speed screen on, {args.workers} workers")
     print(f"  at start: {_load()}")
     with ResultStore.open(args.store) as store:
-        t0 = time.perf_counter()
-        report = run_grid(grid, store, objective="scot", backend=make_backend(workers=args.workers), progress=True)
-        wall = time.perf_counter() - t0
+        t0, c0 = time.perf_counter(), _cpu()
+        report = run_grid(grid, store, objective="scot", backend=make_backend(workers=args.workers), progress=True,
+                          interval_rule=not args.no_interval_rule)
+        wall, cpu = time.perf_counter() - t0, _cpu() - c0
         rows = store.results(report.key)
     print(f"  at end:   {_load()}")
     if report.run_solved + report.run_failed + report.run_screened < len(grid):
@@ -174,12 +176,15 @@ def main() -> int:
     print(f"\nWall time {wall / 60:.1f} min ({wall:.0f} s): speed screen {report.screen_elapsed_s:.0f} s "
           f"({report.screen_passes_run} passes, {report.screen_solves_run} IPOPT solves, "
           f"{report.speeds_screened_out} of {report.speeds} speeds ruled out), per-point phase "
-          f"{wall - report.screen_elapsed_s:.0f} s")
+          f"{wall - report.screen_elapsed_s:.0f} s; {cpu:.0f} CPU s (this process and the pool's workers), "
+          f"{cpu / len(grid):.2f} CPU s a point, {cpu / max(1, report.solved):.2f} a gait")
     ok = [r for r in rows if r.ok]
     screened = [r for r in rows if r.result.status == SCREEN_STATUS]
     infeasible = [r for r in rows if not r.ok and r.result.status in INFEASIBLE]
-    failed = [r for r in rows if not r.ok and r.result.status != SCREEN_STATUS and r.result.status not in INFEASIBLE]
+    cut = [r for r in rows if r.result.status == INTERVAL_STATUS]
+    failed = [r for r in rows if not r.ok and r.result.status not in (SCREEN_STATUS, INTERVAL_STATUS, *INFEASIBLE)]
     print(f"  ruled out by the speed screen: {len(screened)}")
+    print(f"  cut by the interval rule:      {len(cut)} (past the band of gaits at their speed)")
     print(f"  solved, feasible (gaits):      {len(ok)}")
     print(f"  solved, infeasible:            {len(infeasible)} (per-point screen or IPOPT's infeasibility verdict)")
     print(f"  failed otherwise:              {len(failed)}"
