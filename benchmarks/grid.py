@@ -170,7 +170,7 @@ def main() -> int:
         wall, cpu = time.perf_counter() - t0, _cpu() - c0
         rows = store.results(report.key)
     print(f"  at end:   {_load()}")
-    if report.run_solved + report.run_failed + report.run_screened < len(grid):
+    if report.run_solved + report.run_failed + report.run_screened + report.run_cut < len(grid):
         print(f"  note: {len(grid) - report.run_solved - report.run_failed - report.run_screened} points were "
               "already in the store; the times below are this run's")
     print(f"\nWall time {wall / 60:.1f} min ({wall:.0f} s): speed screen {report.screen_elapsed_s:.0f} s "
