@@ -137,3 +137,21 @@ def test_real_band_keeps_the_shipped_gaits_and_cuts_the_rest(tmp_path):
         last = max(iD for a, iD in gaits if a == iv)
         assert all(iD > last + CONFIRM for a, iD in cut if a == iv)
     assert np.all([not x.ok for k, x in rows.items() if k not in gaits])
+
+
+def test_cli_rule_on_by_default_and_off_with_the_flag(tmp_path, monkeypatch, capsys):
+    from explorer.cli import main
+    from explorer.study import run, screen
+
+    monkeypatch.setattr(run, "default_solve", banded_solve)
+    monkeypatch.setattr(screen, "default_speed_screen", passing_fake_screen)
+    args = ["study", "grid", "--objective", "scot", "--dv", "0.05", "--dD", "0.05", "--workers", "1", "--quiet"]
+    assert main([*args, "--store", str(tmp_path / "on.db")]) == 0
+    assert "by the interval rule" in capsys.readouterr().out
+    assert main([*args, "--store", str(tmp_path / "off.db"), "--no-interval-rule"]) == 0
+    assert "interval rule" not in capsys.readouterr().out
+    with ResultStore.open(tmp_path / "on.db") as on, ResultStore.open(tmp_path / "off.db") as off:
+        cut = {(r.iv, r.iD) for r in on.results() if r.result.status == INTERVAL_STATUS}
+        assert cut and not any(r.result.status == INTERVAL_STATUS for r in off.results())
+        assert {(r.iv, r.iD) for r in on.results(ok=True)} == {(r.iv, r.iD) for r in off.results(ok=True)}
+        assert all("interval rule" in r.result.message for r in on.results() if (r.iv, r.iD) in cut)
