@@ -4,6 +4,7 @@
 - :mod:`explorer.study.store`: the SQLite result store (one transaction per gait, resumable);
 - :mod:`explorer.study.backends`: in-process, local process pool or Dask distributed execution;
 - :mod:`explorer.study.screen`: the speed-level screen (one relaxed problem per speed, D free);
+- :mod:`explorer.study.interval`: the interval rule (no solves past a speed's band of gaits);
 - :mod:`explorer.study.run`: tasks with warm starts from solved neighbours, and :func:`run_grid`.
 """
 
