@@ -176,7 +176,7 @@ def test_an_roa_jobs_progress_reaches_the_page_while_it_runs(connected):
     t0 = time.perf_counter()
     wire.send({"type": "GuiUpdateMessage", "uuid": ui.estimate._impl.uuid, "updates": {"value": True}})
     _wait(lambda: ui.session.job is not None and ui.session.job.name == "RoA")
-    outcome = ui.session.job.wait(180)
+    outcome = ui.session.job.wait(600)  # minutes where this process compiles the search first (cold caches)
     assert outcome is not None and outcome.status == "done", outcome
     bar, line = ui.progress._impl.uuid, ui.job_text._impl.uuid  # a markdown's text goes out as "_markdown"
 
