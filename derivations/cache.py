@@ -62,27 +62,33 @@ def atomic_write(path: Path, text: str) -> None:
         raise
 
 
-_CODE_HASH: str | None = None
+_CODE_HASHES: dict[bool, str] = {}
 
 
-def code_hash() -> str:
-    """A hash of the derivation code itself, so that a change of the code invalidates the cache."""
-    global _CODE_HASH
-    if _CODE_HASH is None:
+def code_hash(*, back_ends: bool = True) -> str:
+    """A hash of the derivation code itself, so that a change of the code invalidates the cache.
+
+    ``back_ends=False`` leaves out ``codegen/`` (the code printers): a derivation does not depend on them,
+    so editing a printer keeps the cached derivations (minutes of SymPy for the five-link models) and
+    invalidates only the generated code."""
+    if back_ends not in _CODE_HASHES:
         root = Path(__file__).resolve().parent
         h = hashlib.sha256()
         for path in sorted(root.rglob("*.py")):
             rel = path.relative_to(root)
             if rel.parts[0] == "walkthrough" or rel.as_posix() == "regenerate.py":
                 continue  # they read derivations but do not change them
+            if rel.parts[0] == "codegen" and not back_ends:
+                continue
             h.update(rel.as_posix().encode())
             h.update(path.read_bytes())
-        _CODE_HASH = h.hexdigest()[:12]
-    return _CODE_HASH
+        _CODE_HASHES[back_ends] = h.hexdigest()[:12]
+    return _CODE_HASHES[back_ends]
 
 
 def _entry(model: PlanarModel, kind: str) -> Path:
-    return cache_dir() / f"{model.name}-{model.fingerprint()}-{code_hash()}-v{CACHE_VERSION}-{kind}"
+    back_ends = kind != "derivation.json"  # generated code and text depend on the printers too
+    return cache_dir() / f"{model.name}-{model.fingerprint()}-{code_hash(back_ends=back_ends)}-v{CACHE_VERSION}-{kind}"
 
 
 def _encode(value: Any, table: ExpressionTable) -> Any:

@@ -106,3 +106,39 @@ def test_serializer_refuses_unknown_nodes():
     t = ExpressionTable()
     with pytest.raises(FormatError, match="cannot store"):
         t.add(sp.exp(sp.Symbol("x")))
+
+
+def test_a_derivation_is_keyed_on_the_derivation_code_and_generated_code_on_the_printers_too(tmp_path,
+                                                                                              monkeypatch):
+    """Editing a code printer (``derivations/codegen``) must not throw the cached derivations away (minutes of
+    SymPy for the five-link models), but must invalidate the generated code: the derivation's entry is keyed
+    on the hash of every derivation module except the printers, an export's on all of them."""
+    import hashlib
+    from pathlib import Path
+
+    from derivations import cache
+    from derivations.codegen import export_files
+    from derivations.derive import derive
+
+    monkeypatch.setenv("COUPLING_EXPLORER_CACHE", str(tmp_path))
+    root = Path(cache.__file__).resolve().parent
+
+    def independent(with_printers: bool) -> str:
+        h = hashlib.sha256()
+        for path in sorted(root.rglob("*.py")):
+            rel = path.relative_to(root).as_posix()
+            if rel.startswith("walkthrough/") or rel == "regenerate.py":
+                continue
+            if rel.startswith("codegen/") and not with_printers:
+                continue
+            h.update(rel.encode())
+            h.update(path.read_bytes())
+        return h.hexdigest()[:12]
+
+    assert cache.code_hash(back_ends=False) == independent(False)
+    assert cache.code_hash() == independent(True) != independent(False)
+    model = get_model("acrobot")
+    export_files(derive(model), "numpy")
+    (entry,) = tmp_path.glob("acrobot-*-derivation.json")
+    (export,) = tmp_path.glob("acrobot-*-export-numpy.json")
+    assert f"-{independent(False)}-" in entry.name and f"-{independent(True)}-" in export.name
