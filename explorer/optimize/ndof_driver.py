@@ -1,0 +1,232 @@
+"""The driver of an n-DOF gait optimisation (``optimize --model three-link|five-link``): the request
+checked, initial guesses tried in turn, each solve re-checked in NumPy (collocation defects of all
+``2n`` rows, every constraint row and bound, the virtual constraints), and a :class:`ModelGait` built
+from the first that passes, or a failed result with the attempts made (never a gait)."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from ..model import load_model
+from ..model_gait import ModelGait
+from .collocation import DEGREE, ELEMENTS, basis, element_points, points, times
+from .hzd import HZD_SMOOTHING
+from .ndof_models import model_spec
+from .ndof_nlp import NDOF_HZD_DEGREE, NTranscription, ndof_transcription, point_terms, recheck_ndof, unpack_ndof
+from .objectives import objective
+from .presets import MARGINS, InfeasibleRequest
+
+__all__ = ["NDofResult", "optimize_model_gait", "model_gait_figures", "check_ndof_request", "NDOF_RECHECK_TOL"]
+
+Array = NDArray[np.float64]
+NDOF_RECHECK_TOL = 1e-6  # largest recomputed defect or violation of an accepted solve
+_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclass(frozen=True)
+class NDofResult:
+    """The outcome: ``gait`` is a :class:`ModelGait` only if ``success``."""
+
+    success: bool
+    status: str
+    message: str
+    gait: ModelGait | None
+    iterations: int
+    solve_time_s: float
+    attempts: list[dict[str, Any]] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"success": self.success, "status": self.status, "message": self.message,
+                               "iterations": self.iterations, "solve_time_s": self.solve_time_s,
+                               "attempts": self.attempts}
+        if self.gait is not None:
+            out.update(model=self.gait.model, name=self.gait.name, figures=self.gait.figures,
+                       fit_error=self.gait.fit_error, active=self.gait.solver.get("active", []))
+        return out
+
+
+def check_ndof_request(model: str, speed: float, objective_name: str, preset: str) -> None:
+    """Refuse, before any solve, what cannot be solved: unknown model, objective or preset, a speed
+    outside what the step-length and period bounds allow."""
+    from .ndof_nlp import NDOF_OBJECTIVES
+
+    try:
+        spec = model_spec(model)
+        lim = spec.limits(preset)
+    except ValueError as exc:
+        raise InfeasibleRequest(str(exc)) from None
+    if objective_name not in NDOF_OBJECTIVES:
+        raise InfeasibleRequest(f"objective {objective_name!r} is not available for {model} (available: "
+                                f"{', '.join(NDOF_OBJECTIVES)})")
+    if not (isinstance(speed, int | float) and math.isfinite(speed) and speed > 0):
+        raise InfeasibleRequest(f"speed {speed!r} m/s must be a positive number")
+    lo, hi = lim["D_min"] / lim["T_max"], lim["D_max"] / lim["T_min"]
+    if not lo <= speed <= hi:
+        raise InfeasibleRequest(f"speed {speed:g} m/s is outside [{lo:.3g}, {hi:.3g}] m/s, the range that step "
+                                f"lengths in [{lim['D_min']}, {lim['D_max']}] m and periods in "
+                                f"[{lim['T_min']}, {lim['T_max']}] s allow")
+
+
+def _dense(T: float, X: Array, U: Array, per_element: int = 20) -> tuple[Array, Array, Array]:
+    """The solution's polynomials sampled ``per_element`` times per element: ``(t, X (2n x N), U (m x N))``."""
+    tau = np.linspace(0.0, 1.0, per_element + 1)[:-1]
+    Bm = basis(tau)
+    ts, xs, us = [], [], []
+    for k in range(ELEMENTS):
+        idx = element_points(k)
+        ts.append((k + tau) * T / ELEMENTS)
+        xs.append(X[:, idx] @ Bm.T)
+        us.append(U[:, idx] @ Bm.T)
+    return np.concatenate([*ts, [T]]), np.hstack([*xs, X[:, -1:]]), np.hstack([*us, U[:, -1:]])
+
+
+def model_gait_figures(model: str, p: Array, T: float, X: Array, U: Array) -> dict[str, float]:
+    """Figures recomputed in NumPy from the solution's polynomials (20 samples per element, trapezoidal rule):
+    ``step_length`` (swing-foot position at ``T``), ``step_period``, ``speed``, ``scot = int sum_j |u_j dq_a,j| dt
+    / (M_tot g D)``, ``j_coup = int s sum_p w_p B3[0, p, 0] dt`` (and ``j_coup_abs``), ``torque2 = int |u|^2 dt``,
+    ``peak_torque = max_j,t |u_j|``."""
+    spec = model_spec(model)
+    n, mod = spec.n, spec.numpy
+    t, Xd, Ud = _dense(T, X, U)
+    zeros = np.zeros(n)
+    weight = float(mod.ground_reaction(X[:n, 0], zeros, zeros, p)[1])
+    D = float(mod.swing_foot(X[:n, -1], X[n:, -1], p)[0][0])
+    power = np.array([sum(abs(Ud[j, k] * Xd[n + a, k]) for j, a in enumerate(spec.actuated)) for k in range(len(t))])
+    coup = np.array([point_terms(mod, spec, Xd[:, k], Ud[:, k], p, zeros, True)["coupling"] for k in range(len(t))],
+                    dtype=float)
+    return {"speed": D / T, "step_length": D, "step_period": T, "scot": float(np.trapezoid(power, t)) / (weight * D),
+            "j_coup": float(np.trapezoid(coup, t)), "j_coup_abs": float(np.trapezoid(np.abs(coup), t)),
+            "torque2": float(np.trapezoid(np.sum(Ud**2, axis=0), t)), "peak_torque": float(np.max(np.abs(Ud)))}
+
+
+def _guesses(model: str, speed: float, lim: Mapping[str, float], warm: ModelGait | None,
+             hzd: int) -> list[tuple[str, float, Array, Array, Array]]:
+    spec = model_spec(model)
+    s = times()
+    out = []
+    if warm is not None and warm.model == model:
+        T = float(np.clip(warm.figures["step_length"] / speed, lim["T_min"], lim["T_max"]))
+        s_old = warm.t / warm.t[-1]
+        scale = warm.t[-1] / T
+        X = np.vstack([np.interp(s, s_old, c) for c in warm.q.T] + [np.interp(s, s_old, c) * scale for c in warm.dq.T])
+        U = np.vstack([np.interp(s, s_old, c) for c in warm.u.T])
+        out.append((f"warm start from {warm.name}", T, X, U))
+    for T in (0.7, 0.55, 0.9):
+        D = min(max(speed * T, lim["D_min"]), lim["D_max"])
+        out.append((f"symmetric step (T = {T:.2f} s, D = {D:.2f} m)", T, *spec.guess(T, D, s)))
+    res = []
+    for label, T, X, U in out:
+        A = _alpha_fit(model, X, hzd) if hzd else np.zeros((spec.m, 0))
+        res.append((label, T, X, U, A))
+    return res
+
+
+def _alpha_fit(model: str, X: Array, degree: int) -> Array:
+    """Least-squares Bezier coefficients of every actuated coordinate over the phase of ``X``."""
+    from ..hzd import bernstein_basis
+
+    spec = model_spec(model)
+    th = np.asarray(spec.phase) @ X[:spec.n]
+    span = th[-1] - th[0]
+    tau = np.clip((th - th[0]) / span, 0.0, 1.0) if abs(span) > 1e-9 else np.linspace(0.0, 1.0, X.shape[1])
+    Bm = bernstein_basis(degree, tau)
+    return np.vstack([np.linalg.lstsq(Bm, X[a], rcond=None)[0] for a in spec.actuated])
+
+
+def _pack(tr: NTranscription, T: float, X: Array, U: Array, A: Array) -> Array:
+    spec = tr.spec
+    z = np.zeros(tr.n_z)
+    ix = tr.index
+    z[0] = T
+    z[ix["X"]:ix["U"]] = X.T.ravel()
+    z[ix["U"]:ix["S"]] = U.T.ravel()
+    if tr.objective == "scot":
+        z[ix["S"]:ix["A"]] = np.abs(U * X[[spec.n + a for a in spec.actuated]]).T.ravel()
+    if tr.hzd:
+        z[ix["A"]:] = A.T.ravel()
+    return np.clip(z, tr.lbz, tr.ubz)
+
+
+def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", *, preset: str = "spec",
+                        hzd: int = NDOF_HZD_DEGREE, params: Mapping[str, float] | None = None,
+                        warm_start: ModelGait | None = None, name: str | None = None,
+                        max_attempts: int = 4) -> NDofResult:
+    """One gait of ``model`` at ``speed`` minimising ``objective_name``; ``hzd``: the Bezier degree of the
+    virtual constraints inside the NLP (0: fitted after the solve, by least squares)."""
+    check_ndof_request(model, speed, objective_name, preset)
+    spec = model_spec(model)
+    nm = load_model(model)
+    p = nm.parameters(dict(params or {}))
+    lim = spec.limits(preset)
+    tr = ndof_transcription(model, objective_name, preset, hzd)
+    P = np.concatenate([p, [speed]])
+    attempts: list[dict[str, Any]] = []
+    total_iter, total_time = 0, 0.0
+    for label, T0, X0, U0, A0 in _guesses(model, speed, lim, warm_start, hzd)[:max_attempts]:
+        t0 = time.perf_counter()
+        sol = tr.solver(x0=_pack(tr, T0, X0, U0, A0), p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
+        dt = time.perf_counter() - t0
+        stats = tr.solver.stats()
+        status, it = str(stats.get("return_status", "?")), int(stats.get("iter_count", 0))
+        total_iter += it
+        total_time += dt
+        z = np.array(sol["x"]).ravel()
+        T, X, U, A = unpack_ndof(tr, z)
+        defect, every, viol, active = recheck_ndof(spec, preset, objective_name, T, X, U, A, p, speed)
+        worst = max([defect, *viol.values()])
+        ok = status in _OK and worst <= NDOF_RECHECK_TOL
+        attempts.append({"guess": label, "status": status, "iterations": it, "solve_time_s": dt, "max_defect": defect,
+                         "max_defect_all_rows": every, "worst_violation": max(viol.values()), "accepted": ok})
+        if ok:
+            gait = _build_gait(model, nm.parameter_names, p, speed, objective_name, preset, tr, T, X, U, A,
+                               float(sol["f"]), defect, viol, active, status, total_iter, total_time, label,
+                               attempts, name)
+            return NDofResult(True, status, "solved", gait, total_iter, total_time, attempts)
+    worst_msg = "; ".join(f"{a['guess']}: {a['status']} (worst recomputed violation {a['worst_violation']:.2g})"
+                          for a in attempts)
+    return NDofResult(False, attempts[-1]["status"] if attempts else "not solved",
+                      f"no gait of {model} at {speed:g} m/s for {objective_name} under preset {preset}: {worst_msg}; "
+                      "try another speed or a relaxed preset", None, total_iter, total_time, attempts)
+
+
+def _build_gait(model: str, pnames: tuple[str, ...], p: Array, speed: float, objective_name: str, preset: str,
+                tr: NTranscription, T: float, X: Array, U: Array, A: Array, fval: float, defect: float,
+                viol: dict[str, float], active: list[str], status: str, iters: int, solve_time: float, label: str,
+                attempts: list[dict[str, Any]], name: str | None) -> ModelGait:
+    spec = model_spec(model)
+    n = spec.n
+    obj = objective(objective_name)
+    th = np.asarray(spec.phase) @ X[:n]
+    if not A.size:  # fitted after the solve
+        A = _alpha_fit(model, X, NDOF_HZD_DEGREE)
+    from ..hzd import bernstein_basis
+
+    tau = (th - th[0]) / (th[-1] - th[0])
+    Bm = bernstein_basis(A.shape[1] - 1, np.clip(tau, 0.0, 1.0))
+    fit_error = float(max(np.max(np.abs(Bm @ A[j] - X[a])) for j, a in enumerate(spec.actuated)))
+    figures = model_gait_figures(model, p, T, X, U)
+    solver = {"status": status, "success": True, "iterations": iters, "solve_time_s": solve_time,
+              "max_defect": defect, "max_defect_all_rows": attempts[-1]["max_defect_all_rows"], "violations": viol,
+              "active": active, "guess": label, "attempts": attempts,
+              "transcription": f"{ELEMENTS} elements, degree-{DEGREE} Lagrange polynomials, Radau IIA points"
+              + (f"; HZD-consistent (degree-{tr.hzd} virtual constraints in the NLP)" if tr.hzd else ""),
+              "hzd_consistent": bool(tr.hzd),
+              "solver": "IPOPT (MUMPS) via CasADi " + str(getattr(ca, "__version__", "?"))}
+    objective_info = {"name": objective_name, "regularizer": obj.regularizer, "torque_rate_weight": obj.rate_weight,
+                      **({"constraint_smoothing": HZD_SMOOTHING} if tr.hzd else {}), "coupling": obj.coupling,
+                      "coupling_contraction": "c = s_0 sum_p w_p B3[0, p, 0]", "optimiser_value": fval}
+    constraints = {"preset": preset, **spec.limits(preset), "margins": MARGINS, "speed": speed}
+    gname = name or f"{objective_name}-{speed:.2f}" + (f"-{preset}" if preset != "spec" else "")
+    t = times() * T
+    assert len(t) == points()
+    return ModelGait(gname, model, dict(zip(pnames, map(float, p))), objective_info, constraints, solver, t,
+                     X[:n].T.copy(), X[n:].T.copy(), U.T.copy(), tuple(float(c) for c in spec.phase), float(th[0]),
+                     float(th[-1]), A, fit_error, figures)

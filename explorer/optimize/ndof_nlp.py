@@ -1,0 +1,427 @@
+"""The gait NLP of the n-DOF models with one degree of underactuation (``three-link``, ``five-link``), by
+the two-link's collocation scheme (:mod:`.collocation`: 30 elements, degree-3 Lagrange polynomials,
+Radau IIA points), built with CasADi for IPOPT (docs/methods.md#gait-optimisation-of-the-n-dof-models).
+
+Decision vector ``z = [T, X (2n x points), U (m x points), S (m x points, SCOT slacks), A (m x (M+1))]``,
+parameters ``P = [model parameters, v]``. The constraints are the rows of :func:`ndof_table`
+(the two-link's :class:`.constraints.Constraint` type, written over a :class:`.constraints.Context`
+whose ``X`` is ``2n x points`` and ``U`` ``m x points``) plus the variable bounds of
+:func:`variable_bounds`; the same rows re-check a solution in NumPy (:func:`recheck_ndof`).
+
+HZD-consistent (``hzd = M > 0``, the default of the built-in gaits): the Bezier coefficients ``A`` of
+every actuated coordinate in the normalised phase ``tau = (theta - theta(0)) / (theta(T) - theta(0))``,
+``theta = phase . q``, are decision variables; ``y = q_a - h_d(tau)``, ``dy`` and ``ddy`` vanish at every
+point (``dy`` at ``t = 0`` and ``T``: impact invariance), the collocation equations hold for the
+unactuated pair only, and the phase advances (``dtheta >= 1e-3 rad/s``).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from .collocation import C_MAT, DEGREE, ELEMENTS, QUAD, element_points, points, times, window_start
+from .constraints import INF, Constraint, Context, Row, _violation
+from .hzd import HZD_SMOOTHING, PHASE_MARGIN, _bezier, constraint_roughness
+from .ndof_models import ModelSpec, model_spec
+from .objectives import Objective, objective
+from .presets import MARGINS
+
+__all__ = ["NDOF_OBJECTIVES", "NDOF_HZD_DEGREE", "NTranscription", "ndof_transcription", "ndof_table", "point_terms",
+           "unpack_ndof", "recheck_ndof", "defects_ndof", "hzd_outputs"]
+
+Array = NDArray[np.float64]
+
+NDOF_OBJECTIVES = ("scot", "torque2", "max-coupling", "min-coupling")
+NDOF_HZD_DEGREE = 6  # Bezier degree of each h_d,i
+
+
+def point_terms(mod: Any, spec: ModelSpec, x: Any, u: Any, p: Any, ddq: Any, coupling: bool) -> dict[str, Any]:
+    """The quantities the rows and objectives use at one point (``mod``: either generated module).
+
+    ``coupling = s * sum_p w_p B3[0][p, 0]`` (the one unactuated direction ``r = b = 0``);
+    ``power_j = u_j dq_a,j``."""
+    n = spec.n
+    q, dq = x[0:n], x[n:2 * n]
+    pos, vel, height = mod.swing_foot(q, dq, p)
+    F = mod.ground_reaction(q, dq, ddq, p)
+    out = {"x_sw": pos[0], "vx_sw": vel[0], "vy_sw": vel[1], "h_sw": height[0], "Ft": F[0], "Fn": F[1],
+           "dtheta": sum(c * dq[i] for i, c in enumerate(spec.phase) if c),
+           "power": [u[j] * dq[a] for j, a in enumerate(spec.actuated)]}
+    if coupling:
+        w, s = mod.velocities(q, dq, p)
+        B3 = mod.coupling_coefficients(q, p)[2][0]
+        out["coupling"] = s[0] * sum(w[j] * B3[j, 0] for j in range(spec.m))
+    return out
+
+
+def _window(spec: ModelSpec, i: int, npt: int) -> bool:
+    s = float(times()[i])
+    return 0 < i < npt - 1 and any(a <= s <= b for a, b in spec.clearance_windows)
+
+
+# ---------------------------------------------------------------------------------------------- the rows
+def _spec(ctx: Context) -> ModelSpec:
+    return model_spec(ctx.mod.MODEL)
+
+
+def _slew(ctx: Context, k: int) -> list[Row]:
+    idx = element_points(k)
+    out = []
+    for j, name in enumerate(ctx.mod.INPUTS):
+        hs = ctx.h * ctx.lim[f"slew_{name}"]
+        for r in range(DEGREE + 1):
+            du = sum(C_MAT[jj, r] * ctx.U[j, idx[jj]] for jj in range(DEGREE + 1))
+            out += [Row(du - hs, -INF, 0.0, hs, 1e-6 * hs), Row(du + hs, 0.0, INF, hs, 1e-6 * hs)]
+    return out
+
+
+def _friction(ctx: Context, i: int) -> list[Row]:
+    tm, mu = ctx.terms[i], ctx.lim["friction"]
+    return [Row(tm["Ft"] - mu * tm["Fn"], -INF, 0.0), Row(tm["Ft"] + mu * tm["Fn"], 0.0, INF)]
+
+
+def _normal_force(ctx: Context, i: int) -> list[Row]:
+    return [Row(ctx.terms[i]["Fn"], ctx.lim["fn_min"], INF)]
+
+
+def _phase_rate(ctx: Context, i: int) -> list[Row]:
+    return [Row(ctx.terms[i]["dtheta"], MARGINS["dq2"], INF)]
+
+
+def _swing_speed(ctx: Context, i: int) -> list[Row]:
+    if i < window_start(ctx.lim):
+        return []
+    return [Row(ctx.terms[i]["vx_sw"], -ctx.lim["swing_speed"], ctx.lim["swing_speed"])]
+
+
+def _clearance(ctx: Context, i: int) -> list[Row]:
+    return [Row(ctx.terms[i]["h_sw"], 0.0, INF)] if _window(_spec(ctx), i, ctx.npt) else []
+
+
+def _mid_clearance(ctx: Context, i: int) -> list[Row]:
+    c = ctx.lim.get("clearance", 0.0)
+    return [Row(ctx.terms[i]["h_sw"], c, INF)] if c > 0 and i == ctx.npt // 2 else []
+
+
+def _impact(ctx: Context) -> Any:
+    n = _spec(ctx).n
+    return ctx._once("impact", lambda: ctx.mod.impact_map(ctx.X[0:n, -1], ctx.X[n:2 * n, -1], ctx.p))
+
+
+def _heel_strike(ctx: Context, _i: int) -> list[Row]:
+    return [Row(ctx.terms[-1]["h_sw"], 0.0, 0.0)]
+
+
+def _descending(ctx: Context, _i: int) -> list[Row]:
+    return [Row(ctx.terms[-1]["vy_sw"], -INF, -MARGINS["descent"])]
+
+
+def _impulse(ctx: Context, _i: int) -> list[Row]:
+    return [Row(_impact(ctx)[2][1], MARGINS["impulse"], INF)]
+
+
+def _trailing_foot(ctx: Context, _i: int) -> list[Row]:
+    return [Row(_impact(ctx)[3][1], 0.0, INF)]
+
+
+def _periodicity(ctx: Context, _i: int) -> list[Row]:
+    q_plus, dq_plus, _imp, _foot = _impact(ctx)
+    return [Row(ctx.X[:, 0] - ctx.vertcat(q_plus, dq_plus), 0.0, 0.0)]
+
+
+def _step_length(ctx: Context, _i: int) -> list[Row]:
+    return [Row(ctx.terms[-1]["x_sw"], ctx.lim["D_min"], ctx.lim["D_max"])]
+
+
+def _speed(ctx: Context, _i: int) -> list[Row]:
+    return [Row(ctx.terms[-1]["x_sw"] - ctx.v * ctx.T, 0.0, 0.0)]
+
+
+def ndof_table() -> tuple[Constraint, ...]:
+    """The constraint rows of the n-DOF NLP (the variable bounds are :func:`variable_bounds`)."""
+    return (
+        Constraint("phase-rate", "point", "rad/s", "dtheta/dt >= the dq2 margin", ("margins.dq2",), _phase_rate),
+        Constraint("friction", "point", "N", "|Ft| <= friction Fn", ("friction",), _friction),
+        Constraint("normal-force", "point", "N", "Fn >= fn_min", ("fn_min",), _normal_force),
+        Constraint("swing-speed", "point", "m/s", "|dx_sw| <= swing_speed over the last swing_window",
+                   ("swing_speed", "swing_window"), _swing_speed),
+        Constraint("swing-clearance", "point", "m", "swing-foot height >= 0 within the model's windows", (),
+                   _clearance),
+        Constraint("mid-step-clearance", "point", "m", "swing-foot height >= clearance at mid-step", ("clearance",),
+                   _mid_clearance),
+        Constraint("torque-slew", "element", "1 (of the slew limit)", "|du_j/dt| <= slew_j", ("slew_*",), _slew),
+        Constraint("heel-strike", "end", "m", "the swing foot on the ground at T", (), _heel_strike, True),
+        Constraint("descending", "end", "m/s", "the swing foot's vertical velocity at T <= -(the descent margin)",
+                   ("margins.descent",), _descending),
+        Constraint("impact-impulse", "end", "N s", "the vertical impact impulse >= the impulse margin",
+                   ("margins.impulse",), _impulse),
+        Constraint("trailing-foot-lifts", "end", "m/s", "the old stance foot's vertical velocity after impact >= 0",
+                   (), _trailing_foot),
+        Constraint("periodicity", "end", "rad, rad/s", "x(0) = Delta(x(T))", (), _periodicity, True),
+        Constraint("step-length", "end", "m", "D_min <= D <= D_max", ("D_min", "D_max"), _step_length),
+        Constraint("speed", "end", "m", "D = v T", (), _speed, True),
+    )
+
+
+def variable_bounds(spec: ModelSpec, lim: Mapping[str, float], npt: int, index: Mapping[str, int],
+                    n_z: int) -> tuple[Array, Array, list[str]]:
+    """Bounds of ``z``: the period, the joint ranges (``q-bounds``), the torques (``torque``), slacks >= 0."""
+    n, m = spec.n, spec.m
+    lbz, ubz = np.full(n_z, -np.inf), np.full(n_z, np.inf)
+    names = [""] * n_z
+    lbz[0], ubz[0], names[0] = lim["T_min"], lim["T_max"], "step-period"
+    for i in range(npt):
+        for c, cname in enumerate(spec.coordinates):
+            k = index["X"] + 2 * n * i + c
+            lbz[k], ubz[k], names[k] = lim[f"{cname}_min"], lim[f"{cname}_max"], "q-bounds"
+        for j, uname in enumerate(spec.inputs):
+            k = index["U"] + m * i + j
+            lbz[k], ubz[k], names[k] = -lim[f"torque_{uname}"], lim[f"torque_{uname}"], "torque"
+    lbz[index["S"]:index["A"]] = 0.0
+    return lbz, ubz, names
+
+
+# ---------------------------------------------------------------------------------------------- HZD
+def hzd_outputs(spec: ModelSpec, X: Any, ddq: Any, A: Any, i: int, npt: int) -> list[tuple[Any, Any, Any]]:
+    """``(y, dy, ddy)`` of each virtual constraint at point ``i`` (symbolic or numeric)."""
+    n = spec.n
+    c = [(k, ck) for k, ck in enumerate(spec.phase) if ck]
+
+    def theta(col: int) -> Any:
+        return sum(ck * X[k, col] for k, ck in c)
+
+    th0, th1 = theta(0), theta(npt - 1)
+    span = th1 - th0
+    tau = 0 if i == 0 else (1 if i == npt - 1 else (theta(i) - th0) / span)
+    dth = sum(ck * X[n + k, i] for k, ck in c)
+    ddth = sum(ck * ddq[k] for k, ck in c)
+    out = []
+    for j, a in enumerate(spec.actuated):
+        row = [A[j, r] for r in range(A.shape[1])]
+        b, d1, d2 = _bezier(row, tau)
+        s1, s2 = d1 / span, d2 / span**2
+        out.append((X[a, i] - b, X[n + a, i] - s1 * dth, ddq[a] - s2 * dth**2 - s1 * ddth))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- the NLP
+@dataclass(frozen=True)
+class NTranscription:
+    """The NLP of one (model, objective, preset, HZD degree), built once."""
+
+    model: str
+    objective: str
+    preset: str
+    hzd: int
+    solver: Any
+    n_z: int
+    lbz: Array
+    ubz: Array
+    lbg: Array
+    ubg: Array
+    index: dict[str, int]
+    g_names: list[str]
+    z_names: tuple[str, ...]
+    build_time_s: float
+
+    @property
+    def spec(self) -> ModelSpec:
+        return model_spec(self.model)
+
+
+def _check_objective(name: str) -> Objective:
+    if name not in NDOF_OBJECTIVES:
+        raise ValueError(f"objective {name!r} is not available for the n-DOF models (available: "
+                         f"{', '.join(NDOF_OBJECTIVES)})")
+    return objective(name)
+
+
+@lru_cache(maxsize=16)
+def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "spec",
+                       hzd: int = NDOF_HZD_DEGREE) -> NTranscription:
+    """Build (once per structure) the collocation NLP of ``model`` and its IPOPT solver."""
+    t0 = time.perf_counter()
+    spec = model_spec(model)
+    obj = _check_objective(objective_name)
+    lim = spec.limits(preset)
+    mod = spec.casadi
+    n, m, npt = spec.n, spec.m, points()
+    n_par = len(mod.PARAMETERS)
+    P = ca.SX.sym("P", n_par + 1)
+    p, v = P[:n_par], P[n_par]
+    T = ca.SX.sym("T")
+    X = ca.SX.sym("X", 2 * n, npt)
+    U = ca.SX.sym("U", m, npt)
+    S = ca.SX.sym("S", m, npt if obj.name == "scot" else 0)
+    A = ca.SX.sym("A", m if hzd else 0, hzd + 1 if hzd else 0)
+    g: list[Any] = []
+    lbg: list[float] = []
+    ubg: list[float] = []
+    names: list[str] = []
+
+    def add(name: str, expr: Any, lo: float, hi: float) -> None:
+        g.append(expr)
+        lbg.append(lo)
+        ubg.append(hi)
+        names.append(name)
+
+    xs, us, ps = ca.SX.sym("x", 2 * n), ca.SX.sym("u", m), ca.SX.sym("p", n_par)
+    qdd = ca.Function("qdd", [xs, us, ps], [mod.forward_dynamics(xs[0:n], xs[n:], us, ps)])
+    acc = [qdd(X[:, i], U[:, i], p) for i in range(npt)]
+    coupling = obj.coupling is not None
+    terms_at = [point_terms(mod, spec, X[:, i], U[:, i], p, acc[i], coupling) for i in range(npt)]
+    ctx = Context(False, X, U, T, terms_at, p, v, None, None, lim, mod, obj)
+    table = ndof_table()
+    h = ctx.h
+    iu = spec.unactuated
+    integral: dict[str, Any] = {"slack": 0, "u2": 0, "coupling": 0, "du2": 0}
+    for k in range(ELEMENTS):
+        idx = element_points(k)
+        for r in range(1, DEGREE + 1):
+            xp = sum(C_MAT[j, r] * X[:, idx[j]] for j in range(DEGREE + 1))
+            xi = X[:, idx[r]]
+            f = ca.vertcat(xi[n:], acc[idx[r]])
+            add("dynamics", (xp - h * f)[[iu, n + iu]] if hzd else xp - h * f, 0.0, 0.0)
+            w = h * QUAD[r]
+            if obj.name == "scot":
+                integral["slack"] += w * ca.sum1(S[:, idx[r]])
+            integral["u2"] += w * ca.sumsqr(U[:, idx[r]])
+            if coupling:
+                integral["coupling"] += w * terms_at[idx[r]]["coupling"]
+            du = sum(C_MAT[j, r] * U[:, idx[j]] for j in range(DEGREE + 1))
+            integral["du2"] += QUAD[r] * ca.sumsqr(du) / h
+        for c in table:
+            if c.stage == "element":
+                for row in c.rows(ctx, k):
+                    add(c.name, row.value, row.lo, row.hi)
+    for i in range(npt):
+        for c in table:
+            if c.stage == "point":
+                for row in c.rows(ctx, i):
+                    add(c.name, row.value, row.lo, row.hi)
+        if obj.name == "scot":
+            for j in range(m):
+                pw = terms_at[i]["power"][j]
+                add("slack", S[j, i] - pw, 0.0, ca.inf)
+                add("slack", S[j, i] + pw, 0.0, ca.inf)
+    for c in table:
+        if c.stage == "end":
+            for row in c.rows(ctx, -1):
+                add(c.name, row.value, row.lo, row.hi)
+    if hzd:
+        th = [sum(ck * X[kk, col] for kk, ck in enumerate(spec.phase) if ck) for col in (0, npt - 1)]
+        add("phase-span", th[1] - th[0], PHASE_MARGIN, ca.inf)
+        for i in range(npt):
+            for y, dy, ddy in hzd_outputs(spec, X, acc[i], A, i, npt):
+                add("virtual-constraint", y, 0.0, 0.0)
+                add("impact-invariance" if i in (0, npt - 1) else "virtual-constraint", dy, 0.0, 0.0)
+                add("virtual-constraint", ddy, 0.0, 0.0)
+    weight = mod.ground_reaction(X[0:n, 0], ca.DM.zeros(n), ca.DM.zeros(n), p)[1]  # M_tot g
+    D = terms_at[-1]["x_sw"]
+    reg = obj.regularizer * integral["u2"]
+    smooth = obj.rate_weight * integral["du2"] + (sum(constraint_roughness(A[j, :].T) for j in range(m)) if hzd else 0)
+    cost = {"scot": lambda: integral["slack"] / (weight * D), "torque2": lambda: integral["u2"],
+            "max-coupling": lambda: -integral["coupling"] + reg,
+            "min-coupling": lambda: integral["coupling"] + reg}[obj.name]()
+    z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S), ca.vec(A))
+    sizes = [int(ge.numel()) if hasattr(ge, "numel") else 1 for ge in g]
+    g_names = [nm for nm, size in zip(names, sizes) for _ in range(size)]
+    lbg_full = np.concatenate([np.full(size, lo) for lo, size in zip(lbg, sizes)])
+    ubg_full = np.concatenate([np.full(size, hi) for hi, size in zip(ubg, sizes)])
+    opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 3000,
+                            "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-6, "ipopt.linear_solver": "mumps",
+                            "ipopt.mu_strategy": "adaptive"}
+    solver = ca.nlpsol(f"gait_{model}_{obj.name}".replace("-", "_"), "ipopt",
+                       {"x": z, "p": P, "f": smooth + cost, "g": ca.vertcat(*g)}, opts)
+    n_z = int(z.numel())
+    index = {"T": 0, "X": 1, "U": 1 + 2 * n * npt, "S": 1 + (2 * n + m) * npt, "A": n_z - int(A.numel()), "npt": npt}
+    lbz, ubz, z_names = variable_bounds(spec, lim, npt, index, n_z)
+    if hzd:
+        lbz[index["A"]:], ubz[index["A"]:] = -10.0, 10.0
+    return NTranscription(model, obj.name, preset, hzd, solver, n_z, lbz, ubz, lbg_full, ubg_full, index,
+                          g_names, tuple(z_names), time.perf_counter() - t0)
+
+
+def unpack_ndof(tr: NTranscription, z: Array) -> tuple[float, Array, Array, Array]:
+    """``(T, X (2n x points), U (m x points), A (m x (M+1)))`` from a decision vector (CasADi's column-major vec)."""
+    spec, npt, ix = tr.spec, tr.index["npt"], tr.index
+    z = np.asarray(z, dtype=float).ravel()
+    X = z[ix["X"]:ix["U"]].reshape(npt, 2 * spec.n).T
+    U = z[ix["U"]:ix["S"]].reshape(npt, spec.m).T
+    A = z[ix["A"]:].reshape(tr.hzd + 1, spec.m).T if tr.hzd else np.zeros((spec.m, 0))
+    return float(z[0]), X, U, A
+
+
+def defects_ndof(spec: ModelSpec, T: float, X: Array, U: Array, p: Array,
+                 hzd: bool) -> tuple[float, float, Array]:
+    """The collocation defects of a solution recomputed in NumPy, ``dx/dt`` of the polynomials minus the
+    dynamics at the Radau points: ``(largest of the rows the NLP imposes, largest of all 2n rows, ddq (n x
+    points))``. HZD-consistent, the NLP imposes the unactuated pair's rows only (the actuated coordinates
+    follow the virtual constraints, whose ``y, dy, ddy = 0`` hold at every point), so the two differ."""
+    n = spec.n
+    ddq = np.column_stack([spec.numpy.forward_dynamics(X[:n, i], X[n:, i], U[:, i], p) for i in range(X.shape[1])])
+    h = T / ELEMENTS
+    rows = [spec.unactuated, n + spec.unactuated] if hzd else list(range(2 * n))
+    imposed = every = 0.0
+    for k in range(ELEMENTS):
+        idx = element_points(k)
+        for r in range(1, DEGREE + 1):
+            xp = sum(C_MAT[j, r] * X[:, idx[j]] for j in range(DEGREE + 1))
+            f = np.concatenate([X[n:, idx[r]], ddq[:, idx[r]]])
+            d = np.abs(xp / h - f)
+            imposed, every = max(imposed, float(np.max(d[rows]))), max(every, float(np.max(d)))
+    return imposed, every, ddq
+
+
+def recheck_ndof(spec: ModelSpec, preset: str, obj_name: str, T: float, X: Array, U: Array, A: Array, p: Array,
+                 v: float) -> tuple[float, float, dict[str, float], list[str]]:
+    """A solution re-checked in NumPy: ``(max imposed collocation defect, max defect of all rows (see
+    :func:`defects_ndof`), violations per constraint name, active)``."""
+    lim = spec.limits(preset)
+    obj = objective(obj_name)
+    defect, every, ddq = defects_ndof(spec, T, X, U, p, bool(A.size))
+    npt = X.shape[1]
+    terms_at = [point_terms(spec.numpy, spec, X[:, i], U[:, i], p, ddq[:, i], False) for i in range(npt)]
+    ctx = Context(True, X, U, T, terms_at, p, v, None, None, lim, spec.numpy, obj)
+    viol: dict[str, float] = {}
+    near: set[str] = set()
+    table = ndof_table()
+    for stage, indices in (("point", range(npt)), ("element", range(ELEMENTS)), ("end", range(-1, 0))):
+        for i in indices:
+            for c in table:
+                if c.stage == stage:
+                    for row in c.rows(ctx, i):
+                        val, nr = _violation(row)
+                        viol[c.name] = max(viol.get(c.name, 0.0), val)
+                        if nr and not c.equality:
+                            near.add(c.name)
+    bounds = [("step-period", Row(T, lim["T_min"], lim["T_max"]))]
+    bounds += [("q-bounds", Row(X[c], lim[f"{nm}_min"], lim[f"{nm}_max"])) for c, nm in enumerate(spec.coordinates)]
+    bounds += [("torque", Row(U[j], -lim[f"torque_{nm}"], lim[f"torque_{nm}"])) for j, nm in enumerate(spec.inputs)]
+    for name, row in bounds:
+        val, nr = _violation(row)
+        viol[name] = max(viol.get(name, 0.0), val)
+        if nr:
+            near.add(name)
+    if A.size:
+        th = [float(np.dot(spec.phase, X[:spec.n, col])) for col in (0, npt - 1)]
+        viol["phase-span"] = max(0.0, PHASE_MARGIN - (th[1] - th[0]))
+        vc = ic = 0.0
+        for i in range(npt):
+            for y, dy, ddy in hzd_outputs(spec, X, ddq[:, i], A, i, npt):
+                vc = max(vc, abs(float(y)), abs(float(ddy)), abs(float(dy)) if 0 < i < npt - 1 else 0.0)
+                if i in (0, npt - 1):
+                    ic = max(ic, abs(float(dy)))
+        viol["virtual-constraint"], viol["impact-invariance"] = vc, ic
+    return defect, every, viol, sorted(near)
+
+
+_ = HZD_SMOOTHING  # recorded by the driver
