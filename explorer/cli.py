@@ -6,7 +6,8 @@ Subcommands (each documented by ``--help``):
 - ``export --model NAME --lang numpy|c|casadi|octave --out DIR``: generated code;
 - ``eval --model NAME --q ... --dq ... [--param NAME=VALUE ...] --json``: numbers at one state;
 - ``passive --slope RAD [--param NAME=VALUE ...] --json``: the passive limit cycle on a slope;
-- ``optimize --objective OBJ --speed V [--step-length D] [--hzd-consistent] [--out FILE] --json``: one
+- ``optimize [--model two-link|three-link|five-link] --objective OBJ --speed V [--step-length D] [--hzd-consistent]
+  [--hzd-degree M] [--out FILE] --json``: one
   optimised gait;
 - ``serve [--host 127.0.0.1] [--port 8080] [--no-browser]``: the explorer in the browser (also what
   ``coupling-explorer`` with no arguments starts);
@@ -75,6 +76,9 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter")
     w.add_argument("--json", action="store_true", help="print one JSON object")
     o = sub.add_parser("optimize", help="optimise one gait by direct collocation (CasADi + IPOPT)")
+    o.add_argument("--model", default="two-link",
+                   help="two-link (default), three-link or five-link (the n-DOF models: objectives scot, torque2, "
+                        "max-coupling, min-coupling; HZD-consistent by default)")
     o.add_argument("--objective", default="scot", help=f"one of {objective_help()} (default: scot)")
     o.add_argument("--speed", type=float, required=True, help="walking speed v = D / T in m/s")
     o.add_argument("--step-length", type=float, help="fix the step length D in m (default: D and T free)")
@@ -83,6 +87,9 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("--hzd-consistent", action="store_true",
                    help="solve for the virtual constraint too (its Bezier coefficients in the NLP), so that the "
                         "closed loop walks the optimised gait; best warm-started from a solve without it")
+    o.add_argument("--hzd-degree", type=int,
+                   help="n-DOF models: Bezier degree of the virtual constraints in the NLP (default 6; 0: fitted "
+                        "after the solve)")
     o.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter")
     o.add_argument("--out", type=Path, help="write the gait file (.json) here, only if the solve succeeds")
     o.add_argument("--json", action="store_true", help="print one JSON object")
@@ -163,9 +170,63 @@ def _feasibility(args: argparse.Namespace) -> int:
     return 0
 
 
+def _optimize_ndof(args: argparse.Namespace) -> int:
+    """``optimize --model three-link|five-link``: a :class:`explorer.model_gait.ModelGait`."""
+    from .gait import GaitError
+    from .model_gait import load_model_gait, save_model_gait
+    from .optimize import InfeasibleRequest
+    from .optimize.ndof_driver import check_ndof_request, optimize_model_gait
+    from .optimize.ndof_nlp import NDOF_HZD_DEGREE
+
+    if args.step_length is not None or args.hzd_consistent:
+        raise UsageError(f"--step-length and --hzd-consistent are two-link options; {args.model} gaits are "
+                         "HZD-consistent by default (--hzd-degree 0 fits the constraints after the solve)")
+    degree = NDOF_HZD_DEGREE if args.hzd_degree is None else args.hzd_degree
+    if not (degree == 0 or 3 <= degree <= 15):
+        raise UsageError(f"--hzd-degree must be 0 or 3..15, got {degree}")
+    if not math.isfinite(args.speed):
+        raise UsageError(f"--speed must be a finite number, got {args.speed}")
+    if args.out is not None:
+        check_output_file(args.out, "--out", formats=("json",))
+    try:
+        check_ndof_request(args.model, args.speed, args.objective, args.preset)
+        warm = load_model_gait(args.warm_start, args.model) if args.warm_start else None
+        print(f"optimising a {args.objective} gait of {args.model} at {args.speed:g} m/s (preset {args.preset}"
+              + (f", HZD-consistent, degree {degree}" if degree else "") + "): CasADi builds the NLP, then IPOPT "
+              "solves it from up to 4 initial guesses...", file=sys.stderr, flush=True)
+        result = optimize_model_gait(args.model, args.speed, args.objective, preset=args.preset, hzd=degree,
+                                     params=_params(args.param), warm_start=warm)
+    except (InfeasibleRequest, GaitError, ModelError) as exc:
+        raise UsageError(str(exc)) from None
+    if result.success and args.out is not None and result.gait is not None:
+        save_model_gait(result.gait, args.out)
+    out = result.to_json()
+    out["written"] = str(args.out) if (args.out is not None and result.success) else None
+    if args.json:
+        print_json(out)
+    elif result.gait is None:
+        print(result.message)
+    else:
+        f = result.gait.figures
+        print(f"{result.status}: D = {f['step_length']:.4f} m, T = {f['step_period']:.4f} s, v = {f['speed']:.4f} "
+              f"m/s, SCOT = {f['scot']:.4f}, J_coup = {f['j_coup']:.5f}, peak torque {f['peak_torque']:.1f} N m "
+              f"({result.iterations} iterations, {result.solve_time_s:.3f} s); active: "
+              f"{', '.join(result.gait.solver['active'])}")
+        if args.out is not None:
+            print(f"wrote {args.out}")
+    return 0 if result.success else 1
+
+
 def _optimize(args: argparse.Namespace) -> int:
     from .gait import GaitError, load_gait, save_gait
     from .optimize import OBJECTIVES, InfeasibleRequest, check_request, optimize_gait
+
+    if args.model != "two-link":
+        if args.model not in ("three-link", "five-link"):
+            raise UsageError(f"--model {args.model!r}: the optimiser knows two-link, three-link and five-link")
+        return _optimize_ndof(args)
+    if args.hzd_degree is not None:
+        raise UsageError("--hzd-degree is for the n-DOF models; the two-link takes --hzd-consistent")
 
     for name in ("speed", "step_length"):
         value = getattr(args, name)

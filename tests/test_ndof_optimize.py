@@ -1,0 +1,87 @@
+"""n-DOF gait optimisation (three-link): a solved gait satisfies its constraints recomputed in NumPy, is
+periodic through the impact map, walks open loop to its own end state, and the command line writes it
+(or refuses an infeasible request with a clear message, writing nothing)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from explorer.cli import main
+from explorer.model_gait import load_model_gait
+from explorer.optimize.collocation import ELEMENTS, basis, element_points
+from explorer.optimize.ndof_driver import NDofResult, optimize_model_gait
+from explorer.optimize.ndof_models import model_spec
+from explorer.optimize.ndof_nlp import recheck_ndof
+
+SPEED = 0.5
+
+
+@pytest.fixture(scope="module")
+def solved() -> NDofResult:
+    r = optimize_model_gait("three-link", SPEED, "scot")
+    assert r.success, r.message
+    return r
+
+
+def test_solution_rechecked(solved: NDofResult) -> None:
+    g = solved.gait
+    assert g is not None
+    spec = model_spec("three-link")
+    X = np.vstack([g.q.T, g.dq.T])
+    defect, _every, viol, _active = recheck_ndof(spec, "spec", "scot", g.figures["step_period"], X, g.u.T, g.alpha,
+                                                 g.p, SPEED)
+    assert defect < 1e-6 and max(viol.values()) < 1e-6, viol
+    assert g.figures["speed"] == pytest.approx(SPEED, rel=1e-9)
+    lim = spec.limits("spec")
+    assert np.max(np.abs(g.u)) <= lim["torque_u_hip"] + 1e-6
+    assert g.fit_error < 1e-8  # HZD-consistent: the constraints hold at every node
+    q_plus, dq_plus, _impulse, _foot = spec.numpy.impact_map(g.q[-1], g.dq[-1], g.p)
+    np.testing.assert_allclose(np.concatenate([q_plus, dq_plus]), g.x_plus, atol=1e-7)
+    theta = g.q @ np.array(g.phase)
+    assert np.all(np.diff(theta) > 0) and theta[0] == pytest.approx(g.theta_start)
+
+
+def test_open_loop_walks_to_its_end(solved: NDofResult) -> None:
+    """The optimised torque (its collocation polynomials) applied open loop from x+ reaches x- at T."""
+    g = solved.gait
+    assert g is not None
+    spec = model_spec("three-link")
+    n, T = spec.n, g.figures["step_period"]
+    h = T / ELEMENTS
+
+    def u_of(t: float) -> np.ndarray:
+        k = min(int(t / h), ELEMENTS - 1)
+        return (g.u[element_points(k)].T @ basis(np.array([t / h - k]))[0])
+
+    def f(t: float, x: np.ndarray) -> np.ndarray:
+        return np.concatenate([x[n:], spec.numpy.forward_dynamics(x[:n], x[n:], u_of(t), g.p)])
+
+    sol = solve_ivp(f, (0.0, T), g.x_plus, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(sol.y[:, -1], g.x_minus, atol=5e-3)
+
+
+def test_cli_writes_model_gait(tmp_path: Path, capsys: pytest.CaptureFixture[str], solved: NDofResult) -> None:
+    out = tmp_path / "g.json"
+    assert main(["optimize", "--model", "three-link", "--speed", str(SPEED), "--objective", "scot",
+                 "--out", str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["success"] and report["written"] == str(out)
+    g = load_model_gait(out)
+    assert g.model == "three-link" and g.alpha.shape == (2, 7)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--speed", "5"], "outside"),
+    (["--speed", "0.5", "--objective", "min-peak-torque"], "not available for three-link"),
+    (["--speed", "0.5", "--step-length", "0.4"], "two-link options"),
+])
+def test_cli_refuses(tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], message: str) -> None:
+    out = tmp_path / "g.json"
+    assert main(["optimize", "--model", "three-link", *argv, "--out", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
