@@ -21,7 +21,13 @@ projected time of the whole grid on 2 workers *without* the speed screen (the pe
 baseline). The whole grid with the speed screen is run by ``benchmarks/grid.py``. Target (issue
 4): the default grid in 15 minutes.
 
-Usage: ``python benchmarks/optimize.py [--repeats 5] [--grid-sample 40] [--seed 0] [--no-modes]``
+n-DOF models (``--models``): the SCOT gait solve of ``three-link`` and ``five-link`` (HZD-consistent, the
+NLP built once, IPOPT from the same heuristic guess each time: median of ``--repeats``, wall and CPU time)
+beside the two-link's (SX) on the same terms. Targets (issue 16): three-link < 1 s, five-link < 5 s.
+``--models-only`` skips everything else.
+
+Usage: ``python benchmarks/optimize.py [--repeats 5] [--grid-sample 40] [--seed 0] [--no-modes] [--models]
+[--models-only]``
 """
 
 from __future__ import annotations
@@ -30,7 +36,9 @@ import argparse
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -71,7 +79,13 @@ def main() -> int:
     ap.add_argument("--grid-sample", type=int, default=40)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-modes", action="store_true", help="skip the free / HZD-consistent comparison")
+    ap.add_argument("--models", action="store_true", help="also the three-link and five-link SCOT solves")
+    ap.add_argument("--models-only", action="store_true", help="only the n-DOF comparison")
     args = ap.parse_args()
+    if args.models or args.models_only:
+        ndof_models(args.repeats)
+        if args.models_only:
+            return 0
     speed = BUILTIN_SPEED
     if not args.no_modes:
         both_modes(speed)
@@ -96,6 +110,58 @@ def main() -> int:
     if args.grid_sample > 0:
         grid_projection(args.grid_sample, args.seed)
     return 0
+
+
+def _median_solve(solve: Callable[[], Any], repeats: int) -> tuple[float, float, int, bool]:
+    """Median wall and CPU time of ``repeats`` calls of ``solve`` (returning the solver), its iterations, success."""
+    walls, cpus = [], []
+    stats: dict[str, Any] = {}
+    for _ in range(repeats):
+        w, c = time.perf_counter(), time.process_time()
+        solver = solve()
+        walls.append(time.perf_counter() - w)
+        cpus.append(time.process_time() - c)
+        stats = solver.stats()
+    return statistics.median(walls), statistics.median(cpus), int(stats["iter_count"]), bool(stats["success"])
+
+
+def ndof_models(repeats: int) -> None:
+    """The SCOT solve of each n-DOF model beside the two-link's: build once, then the median of ``repeats``."""
+    import os
+
+    from explorer.optimize.ndof_driver import _guesses, _pack
+    from explorer.optimize.ndof_models import model_spec
+    from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
+
+    print(f"SCOT gait solve, warm problem (NLP built once), from the heuristic guess, median of {repeats} "
+          f"(load {os.getloadavg()[0]:.1f})")
+    speed = BUILTIN_SPEED
+    p2 = load_model("two-link").parameters()
+    X0, U0 = guess_swing(0.75, speed * 0.75, 1.0)
+    P2 = np.concatenate([p2, [speed, 0.0], initial_clearance_weights()])
+    for hzd in (0, HZD_DEGREE):
+        t = time.perf_counter()
+        tr2 = transcription("scot", "spec", False, "SX", hzd=hzd)
+        b2 = time.perf_counter() - t
+        z2 = pack(tr2, 0.75, X0, U0, p2)
+        w, c, it, ok = _median_solve(lambda: (tr2.solver(x0=z2, p=P2, lbx=tr2.lbz, ubx=tr2.ubz, lbg=tr2.lbg,
+                                                         ubg=tr2.ubg), tr2.solver)[1], repeats)
+        print(f"  {'two-link':>10} ({'HZD' if hzd else 'free'}, {speed} m/s): build {b2:6.2f} s, solve median {w:6.3f} "
+              f"s wall, {c:6.3f} s CPU ({it} iterations, {'solved' if ok else 'NOT solved'})")
+    for model, target in (("three-link", 1.0), ("five-link", 5.0)):
+        v = 0.5
+        t = time.perf_counter()
+        tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE)
+        b = time.perf_counter() - t
+        spec = model_spec(model)
+        P = np.concatenate([spec.numpy.DEFAULTS, [v]])
+        _label, T0, Xg, Ug, Ag = _guesses(model, v, spec.limits("spec"), None, NDOF_HZD_DEGREE)[0]
+        z0 = _pack(tr, T0, Xg, Ug, Ag)
+        w, c, it, ok = _median_solve(lambda: (tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg,
+                                                        ubg=tr.ubg), tr.solver)[1], repeats)
+        print(f"  {model:>10} (HZD, {v} m/s): build {b:6.2f} s, solve median {w:6.3f} s wall, {c:6.3f} s CPU "
+              f"({it} iterations, {'solved' if ok else 'NOT solved'}); target < {target:g} s: "
+              f"{'met' if c < target else 'NOT met'} (CPU)")
 
 
 def both_modes(speed: float) -> None:
