@@ -1,0 +1,35 @@
+"""The built-in gaits of the n-DOF models: every shipped file loads, is HZD-consistent and solved under
+the spec preset, and re-solving the three-link SCOT gait with the shipped command's settings gives the
+shipped gait again."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from explorer.builtin_models import BUILTIN_MODEL_OBJECTIVES, BUILTIN_MODEL_SPEEDS
+from explorer.model_gait import builtin_model_gaits, load_model_gait
+from explorer.optimize.ndof_driver import optimize_model_gait
+
+
+@pytest.mark.parametrize("model", [m for m in BUILTIN_MODEL_SPEEDS if builtin_model_gaits(m)])
+def test_shipped_gaits_load(model: str) -> None:
+    v = BUILTIN_MODEL_SPEEDS[model]
+    assert builtin_model_gaits(model) == sorted(f"{o}-{v:.2f}" for o in BUILTIN_MODEL_OBJECTIVES)
+    for name in builtin_model_gaits(model):
+        g = load_model_gait(f"{model}/{name}")
+        assert g.model == model and g.solver["hzd_consistent"] and g.constraints["preset"] == "spec"
+        assert g.figures["speed"] == pytest.approx(v, rel=1e-9)
+        assert g.fit_error < 1e-8
+    j = {o: load_model_gait(f"{model}/{o}-{v:.2f}").figures["j_coup"] for o in BUILTIN_MODEL_OBJECTIVES}
+    assert j["max-coupling"] > j["min-coupling"]
+
+
+def test_three_link_scot_resolves_to_the_shipped_gait() -> None:
+    v = BUILTIN_MODEL_SPEEDS["three-link"]
+    shipped = load_model_gait(f"three-link/scot-{v:.2f}")
+    r = optimize_model_gait("three-link", v, "scot")
+    assert r.success and r.gait is not None, r.message
+    for key in ("scot", "step_length", "step_period", "j_coup"):
+        assert r.gait.figures[key] == pytest.approx(shipped.figures[key], rel=1e-5, abs=1e-8), key
+    np.testing.assert_allclose(r.gait.q, shipped.q, atol=1e-5)
