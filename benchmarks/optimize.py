@@ -81,9 +81,10 @@ def main() -> int:
     ap.add_argument("--no-modes", action="store_true", help="skip the free / HZD-consistent comparison")
     ap.add_argument("--models", action="store_true", help="also the three-link and five-link SCOT solves")
     ap.add_argument("--models-only", action="store_true", help="only the n-DOF comparison")
+    ap.add_argument("--model-list", default="three-link,five-link", help="the n-DOF models to time (comma list)")
     args = ap.parse_args()
     if args.models or args.models_only:
-        ndof_models(args.repeats)
+        ndof_models(args.repeats, tuple(args.model_list.split(",")))
         if args.models_only:
             return 0
     speed = BUILTIN_SPEED
@@ -125,11 +126,11 @@ def _median_solve(solve: Callable[[], Any], repeats: int) -> tuple[float, float,
     return statistics.median(walls), statistics.median(cpus), int(stats["iter_count"]), bool(stats["success"])
 
 
-def ndof_models(repeats: int) -> None:
+def ndof_models(repeats: int, models: tuple[str, ...] = ("three-link", "five-link")) -> None:
     """The SCOT solve of each n-DOF model beside the two-link's: build once, then the median of ``repeats``."""
     import os
 
-    from explorer.optimize.ndof_driver import _guesses, _pack
+    from explorer.optimize.ndof_driver import _guesses, _pack, optimize_model_gait
     from explorer.optimize.ndof_models import model_spec
     from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
 
@@ -149,19 +150,29 @@ def ndof_models(repeats: int) -> None:
         print(f"  {'two-link':>10} ({'HZD' if hzd else 'free'}, {speed} m/s): build {b2:6.2f} s, solve median {w:6.3f} "
               f"s wall, {c:6.3f} s CPU ({it} iterations, {'solved' if ok else 'NOT solved'})")
     for model, target in (("three-link", 1.0), ("five-link", 5.0)):
+        if model not in models:
+            continue
         v = 0.5
-        t = time.perf_counter()
-        tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE)
-        b = time.perf_counter() - t
         spec = model_spec(model)
         P = np.concatenate([spec.numpy.DEFAULTS, [v]])
-        _label, T0, Xg, Ug, Ag = _guesses(model, v, spec.limits("spec"), None, NDOF_HZD_DEGREE)[0]
-        z0 = _pack(tr, T0, Xg, Ug, Ag)
-        w, c, it, ok = _median_solve(lambda: (tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg,
-                                                        ubg=tr.ubg), tr.solver)[1], repeats)
-        print(f"  {model:>10} (HZD, {v} m/s): build {b:6.2f} s, solve median {w:6.3f} s wall, {c:6.3f} s CPU "
-              f"({it} iterations, {'solved' if ok else 'NOT solved'}); target < {target:g} s: "
-              f"{'met' if c < target else 'NOT met'} (CPU)")
+        res = {}
+        for implicit in (False, True):  # the baseline: ddq = M^-1 (...) inline, as the two-link's NLP
+            t = time.perf_counter()
+            tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE, implicit)
+            b = time.perf_counter() - t
+            _label, T0, Xg, Ug, Ag = _guesses(model, v, spec.limits("spec"), None, NDOF_HZD_DEGREE)[0]
+            if spec.hzd_from_free:  # the HZD solve starts from the free one (as optimize_model_gait does)
+                free = optimize_model_gait(model, v, "scot", hzd=0)
+                assert free.gait is not None, free.message
+                _label, T0, Xg, Ug, Ag = _guesses(model, v, spec.limits("spec"), free.gait, NDOF_HZD_DEGREE)[0]
+            z0 = _pack(tr, T0, Xg, Ug, Ag, P[:-1])
+            w, c, it, ok = _median_solve(lambda: (tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg,
+                                                            ubg=tr.ubg), tr.solver)[1], repeats)
+            res[implicit] = c
+            print(f"  {model:>10} (HZD, {v} m/s, {'implicit' if implicit else 'explicit'} dynamics): build {b:6.2f} s, "
+                  f"solve median {w:6.3f} s wall, {c:6.3f} s CPU ({it} iterations, {'solved' if ok else 'NOT solved'})"
+                  + (f"; target < {target:g} s: {'met' if c < target else 'NOT met'} (CPU)" if implicit else ""))
+        print(f"  {model:>10}: ratio explicit / implicit (CPU) {res[False] / res[True]:.1f}x")
 
 
 def both_modes(speed: float) -> None:

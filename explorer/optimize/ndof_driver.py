@@ -141,15 +141,19 @@ def _alpha_fit(model: str, X: Array, degree: int) -> Array:
     return np.vstack([np.linalg.lstsq(Bm, X[a], rcond=None)[0] for a in spec.actuated])
 
 
-def _pack(tr: NTranscription, T: float, X: Array, U: Array, A: Array) -> Array:
+def _pack(tr: NTranscription, T: float, X: Array, U: Array, A: Array, p: Array) -> Array:
     spec = tr.spec
+    n = spec.n
     z = np.zeros(tr.n_z)
     ix = tr.index
     z[0] = T
     z[ix["X"]:ix["U"]] = X.T.ravel()
     z[ix["U"]:ix["S"]] = U.T.ravel()
     if tr.objective == "scot":
-        z[ix["S"]:ix["A"]] = np.abs(U * X[[spec.n + a for a in spec.actuated]]).T.ravel()
+        z[ix["S"]:ix["Q"]] = np.abs(U * X[[spec.n + a for a in spec.actuated]]).T.ravel()
+    if ix["A"] > ix["Q"]:  # implicit dynamics: the accelerations of the guess
+        z[ix["Q"]:ix["A"]] = np.concatenate([spec.numpy.forward_dynamics(X[:n, i], X[n:, i], U[:, i], p)
+                                             for i in range(X.shape[1])])
     if tr.hzd:
         z[ix["A"]:] = A.T.ravel()
     return np.clip(z, tr.lbz, tr.ubz)
@@ -160,9 +164,17 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
                         warm_start: ModelGait | None = None, name: str | None = None,
                         max_attempts: int = 4) -> NDofResult:
     """One gait of ``model`` at ``speed`` minimising ``objective_name``; ``hzd``: the Bezier degree of the
-    virtual constraints inside the NLP (0: fitted after the solve, by least squares)."""
+    virtual constraints inside the NLP (0: fitted after the solve, by least squares). For a model whose
+    HZD-consistent solve is warm-started from the free one (:attr:`ModelSpec.hzd_from_free`) and no
+    ``warm_start``, the free solve comes first."""
     check_ndof_request(model, speed, objective_name, preset)
     spec = model_spec(model)
+    if hzd and warm_start is None and spec.hzd_from_free:
+        free = optimize_model_gait(model, speed, objective_name, preset=preset, hzd=0, params=params,
+                                   max_attempts=max_attempts)
+        if not free.success:
+            return free
+        warm_start = free.gait
     nm = load_model(model)
     p = nm.parameters(dict(params or {}))
     lim = spec.limits(preset)
@@ -172,7 +184,7 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
     total_iter, total_time = 0, 0.0
     for label, T0, X0, U0, A0 in _guesses(model, speed, lim, warm_start, hzd)[:max_attempts]:
         t0 = time.perf_counter()
-        sol = tr.solver(x0=_pack(tr, T0, X0, U0, A0), p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
+        sol = tr.solver(x0=_pack(tr, T0, X0, U0, A0, p), p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
         dt = time.perf_counter() - t0
         stats = tr.solver.stats()
         status, it = str(stats.get("return_status", "?")), int(stats.get("iter_count", 0))

@@ -60,13 +60,16 @@ for _m in NDOF_LIMITS.values():  # the actuator limits lifted (feasibility studi
 class ModelSpec:
     """One optimised n-DOF model. ``phase`` are the coefficients ``c`` of ``theta = c . q``; ``actuated``
     and ``unactuated`` are coordinate indices; ``clearance_windows`` the fractions of the step (as
-    ``(start, end)`` of ``t / T``) over which the swing foot is not below the ground."""
+    ``(start, end)`` of ``t / T``) over which the swing foot is not below the ground. ``hzd_from_free``: the
+    five-link's HZD-consistent NLP (four outputs) is not solved from the heuristic guesses in reasonable time,
+    so it starts from the free solve."""
 
     name: str
     numpy: ModuleType
     casadi: ModuleType
     phase: tuple[float, ...]
     clearance_windows: tuple[tuple[float, float], ...]
+    hzd_from_free: bool = False  # HZD-consistent solves start from the solve without the virtual constraints
 
     @property
     def n(self) -> int:
@@ -137,4 +140,4 @@ def model_spec(name: str) -> ModelSpec:
     cam = importlib.import_module(f"explorer.generated.{stem}_casadi")
     if name == "three-link":
         return ModelSpec(name, npm, cam, (0.0, 1.0, 0.0), ((0.0, 0.4), (0.6, 1.0)))
-    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),))
+    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True)

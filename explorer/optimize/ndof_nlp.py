@@ -185,7 +185,7 @@ def variable_bounds(spec: ModelSpec, lim: Mapping[str, float], npt: int, index: 
         for j, uname in enumerate(spec.inputs):
             k = index["U"] + m * i + j
             lbz[k], ubz[k], names[k] = -lim[f"torque_{uname}"], lim[f"torque_{uname}"], "torque"
-    lbz[index["S"]:index["A"]] = 0.0
+    lbz[index["S"]:index["Q"]] = 0.0
     return lbz, ubz, names
 
 
@@ -246,8 +246,13 @@ def _check_objective(name: str) -> Objective:
 
 @lru_cache(maxsize=16)
 def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "spec",
-                       hzd: int = NDOF_HZD_DEGREE) -> NTranscription:
-    """Build (once per structure) the collocation NLP of ``model`` and its IPOPT solver."""
+                       hzd: int = NDOF_HZD_DEGREE, implicit: bool = True) -> NTranscription:
+    """Build (once per structure) the collocation NLP of ``model`` and its IPOPT solver.
+
+    ``implicit=True`` (default): the accelerations at the points are decision variables ``Q`` (n x points)
+    and the equations of motion ``M(q) ddq + C dq + G - B u = 0`` are rows (``equations-of-motion``), so no
+    symbolic ``M^-1`` enters the graph (for the five-link a 5 x 5 solve per point); ``False``: ``ddq =
+    M^-1 (B u - C dq - G)`` inline, as the two-link's NLP (the benchmark's baseline)."""
     t0 = time.perf_counter()
     spec = model_spec(model)
     obj = _check_objective(objective_name)
@@ -262,6 +267,7 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     U = ca.SX.sym("U", m, npt)
     S = ca.SX.sym("S", m, npt if obj.name == "scot" else 0)
     A = ca.SX.sym("A", m if hzd else 0, hzd + 1 if hzd else 0)
+    Q = ca.SX.sym("Q", n if implicit else 0, npt if implicit else 0)
     g: list[Any] = []
     lbg: list[float] = []
     ubg: list[float] = []
@@ -274,8 +280,17 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
         names.append(name)
 
     xs, us, ps = ca.SX.sym("x", 2 * n), ca.SX.sym("u", m), ca.SX.sym("p", n_par)
-    qdd = ca.Function("qdd", [xs, us, ps], [mod.forward_dynamics(xs[0:n], xs[n:], us, ps)])
-    acc = [qdd(X[:, i], U[:, i], p) for i in range(npt)]
+    if implicit:
+        qs = ca.SX.sym("ddq", n)
+        eom = ca.Function("eom", [xs, us, qs, ps], [
+            ca.mtimes(mod.mass_matrix(xs[0:n], ps), qs) + ca.mtimes(mod.coriolis_matrix(xs[0:n], xs[n:], ps), xs[n:])
+            + mod.gravity_vector(xs[0:n], ps) - ca.mtimes(mod.input_matrix(xs[0:n], ps), us)])
+        acc = [Q[:, i] for i in range(npt)]
+        for i in range(npt):
+            add("equations-of-motion", eom(X[:, i], U[:, i], Q[:, i], p), 0.0, 0.0)
+    else:
+        qdd = ca.Function("qdd", [xs, us, ps], [mod.forward_dynamics(xs[0:n], xs[n:], us, ps)])
+        acc = [qdd(X[:, i], U[:, i], p) for i in range(npt)]
     coupling = obj.coupling is not None
     terms_at = [point_terms(mod, spec, X[:, i], U[:, i], p, acc[i], coupling) for i in range(npt)]
     ctx = Context(False, X, U, T, terms_at, p, v, None, None, lim, mod, obj)
@@ -331,18 +346,20 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     cost = {"scot": lambda: integral["slack"] / (weight * D), "torque2": lambda: integral["u2"],
             "max-coupling": lambda: -integral["coupling"] + reg,
             "min-coupling": lambda: integral["coupling"] + reg}[obj.name]()
-    z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S), ca.vec(A))
+    z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S), ca.vec(Q), ca.vec(A))
     sizes = [int(ge.numel()) if hasattr(ge, "numel") else 1 for ge in g]
     g_names = [nm for nm, size in zip(names, sizes) for _ in range(size)]
     lbg_full = np.concatenate([np.full(size, lo) for lo, size in zip(lbg, sizes)])
     ubg_full = np.concatenate([np.full(size, hi) for hi, size in zip(ubg, sizes)])
-    opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 3000,
+    opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 1000,
                             "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-6, "ipopt.linear_solver": "mumps",
                             "ipopt.mu_strategy": "adaptive"}
     solver = ca.nlpsol(f"gait_{model}_{obj.name}".replace("-", "_"), "ipopt",
                        {"x": z, "p": P, "f": smooth + cost, "g": ca.vertcat(*g)}, opts)
     n_z = int(z.numel())
-    index = {"T": 0, "X": 1, "U": 1 + 2 * n * npt, "S": 1 + (2 * n + m) * npt, "A": n_z - int(A.numel()), "npt": npt}
+    s0 = 1 + (2 * n + m) * npt
+    index = {"T": 0, "X": 1, "U": 1 + 2 * n * npt, "S": s0, "Q": s0 + int(S.numel()), "A": n_z - int(A.numel()),
+             "npt": npt}
     lbz, ubz, z_names = variable_bounds(spec, lim, npt, index, n_z)
     if hzd:
         lbz[index["A"]:], ubz[index["A"]:] = -10.0, 10.0
