@@ -33,3 +33,21 @@ def test_three_link_scot_resolves_to_the_shipped_gait() -> None:
     for key in ("scot", "step_length", "step_period", "j_coup"):
         assert r.gait.figures[key] == pytest.approx(shipped.figures[key], rel=1e-5, abs=1e-8), key
     np.testing.assert_allclose(r.gait.q, shipped.q, atol=1e-5)
+
+
+@pytest.mark.parametrize("model", [m for m in BUILTIN_MODEL_SPEEDS if builtin_model_gaits(m)])
+def test_shipped_gaits_recheck(model: str) -> None:
+    """Every shipped gait passes the NumPy re-check (imposed collocation defects, every constraint row and
+    bound, the virtual constraints) and is periodic through the model's impact map."""
+    from explorer.optimize.ndof_models import model_spec
+    from explorer.optimize.ndof_nlp import recheck_ndof
+
+    spec = model_spec(model)
+    for name in builtin_model_gaits(model):
+        g = load_model_gait(f"{model}/{name}")
+        X = np.vstack([g.q.T, g.dq.T])
+        defect, _every, viol, _active = recheck_ndof(spec, "spec", g.objective["name"], g.figures["step_period"], X,
+                                                     g.u.T, g.alpha, g.p, g.constraints["speed"])
+        assert defect < 1e-6 and max(viol.values()) < 1e-6, (name, viol)
+        q_plus, dq_plus, _impulse, _foot = spec.numpy.impact_map(g.q[-1], g.dq[-1], g.p)
+        np.testing.assert_allclose(np.concatenate([q_plus, dq_plus]), g.x_plus, atol=1e-7)
