@@ -171,7 +171,8 @@ def ndof_models(repeats: int, models: tuple[str, ...] = ("three-link", "five-lin
             res[implicit] = c
             print(f"  {model:>10} (HZD, {v} m/s, {'implicit' if implicit else 'explicit'} dynamics): build {b:6.2f} s, "
                   f"solve median {w:6.3f} s wall, {c:6.3f} s CPU ({it} iterations, {'solved' if ok else 'NOT solved'})"
-                  + (f"; target < {target:g} s: {'met' if c < target else 'NOT met'} (CPU)" if implicit else ""))
+                  + (f"; the model's default form, target < {target:g} s: {'met' if c < target else 'NOT met'} (CPU)"
+                     if implicit == spec.implicit else ""))
         print(f"  {model:>10}: ratio explicit / implicit (CPU) {res[False] / res[True]:.1f}x")
 
 

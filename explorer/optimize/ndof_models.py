@@ -62,7 +62,10 @@ class ModelSpec:
     and ``unactuated`` are coordinate indices; ``clearance_windows`` the fractions of the step (as
     ``(start, end)`` of ``t / T``) over which the swing foot is not below the ground. ``hzd_from_free``: the
     five-link's HZD-consistent NLP (four outputs) is not solved from the heuristic guesses in reasonable time,
-    so it starts from the free solve."""
+    so it starts from the free solve. ``implicit``: the form of the dynamics in the NLP
+    (:func:`.ndof_nlp.ndof_transcription`), the one whose HZD-consistent SCOT solve was faster in
+    ``benchmarks/optimize.py --models`` (three-link: equal, implicit builds faster; five-link: explicit, 62
+    against 283 iterations)."""
 
     name: str
     numpy: ModuleType
@@ -70,6 +73,7 @@ class ModelSpec:
     phase: tuple[float, ...]
     clearance_windows: tuple[tuple[float, float], ...]
     hzd_from_free: bool = False  # HZD-consistent solves start from the solve without the virtual constraints
+    implicit: bool = True  # the NLP's dynamics as rows M ddq + ... = 0 (True) or ddq = M^-1 (...) inline
 
     @property
     def n(self) -> int:
@@ -140,4 +144,4 @@ def model_spec(name: str) -> ModelSpec:
     cam = importlib.import_module(f"explorer.generated.{stem}_casadi")
     if name == "three-link":
         return ModelSpec(name, npm, cam, (0.0, 1.0, 0.0), ((0.0, 0.4), (0.6, 1.0)))
-    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True)
+    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True, implicit=False)

@@ -246,15 +246,17 @@ def _check_objective(name: str) -> Objective:
 
 @lru_cache(maxsize=16)
 def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "spec",
-                       hzd: int = NDOF_HZD_DEGREE, implicit: bool = True) -> NTranscription:
+                       hzd: int = NDOF_HZD_DEGREE, implicit: bool | None = None) -> NTranscription:
     """Build (once per structure) the collocation NLP of ``model`` and its IPOPT solver.
 
-    ``implicit=True`` (default): the accelerations at the points are decision variables ``Q`` (n x points)
+    ``implicit`` (``None``: the model's :attr:`.ndof_models.ModelSpec.implicit`) ``True``: the accelerations at
+    the points are decision variables ``Q`` (n x points)
     and the equations of motion ``M(q) ddq + C dq + G - B u = 0`` are rows (``equations-of-motion``), so no
     symbolic ``M^-1`` enters the graph (for the five-link a 5 x 5 solve per point); ``False``: ``ddq =
     M^-1 (B u - C dq - G)`` inline, as the two-link's NLP (the benchmark's baseline)."""
     t0 = time.perf_counter()
     spec = model_spec(model)
+    implicit = spec.implicit if implicit is None else implicit
     obj = _check_objective(objective_name)
     lim = spec.limits(preset)
     mod = spec.casadi
