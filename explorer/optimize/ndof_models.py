@@ -63,9 +63,9 @@ class ModelSpec:
     ``(start, end)`` of ``t / T``) over which the swing foot is not below the ground. ``hzd_from_free``: the
     five-link's HZD-consistent NLP (four outputs) is not solved from the heuristic guesses in reasonable time,
     so it starts from the free solve. ``implicit``: the form of the dynamics in the NLP
-    (:func:`.ndof_nlp.ndof_transcription`), the one whose HZD-consistent SCOT solve was faster in
-    ``benchmarks/optimize.py --models`` (three-link: equal, implicit builds faster; five-link: explicit, 62
-    against 283 iterations)."""
+    (:func:`.ndof_nlp.ndof_transcription`); implicit for both models (the built-in gaits were solved so).
+    ``benchmarks/optimize.py --models`` found the five-link's HZD-consistent SCOT solve faster explicit (62
+    against 283 iterations), a switch not made yet: it needs the five-link's built-in gaits regenerated."""
 
     name: str
     numpy: ModuleType
@@ -144,4 +144,4 @@ def model_spec(name: str) -> ModelSpec:
     cam = importlib.import_module(f"explorer.generated.{stem}_casadi")
     if name == "three-link":
         return ModelSpec(name, npm, cam, (0.0, 1.0, 0.0), ((0.0, 0.4), (0.6, 1.0)))
-    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True, implicit=False)
+    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True)
