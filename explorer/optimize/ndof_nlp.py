@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from .collocation import C_MAT, DEGREE, ELEMENTS, QUAD, element_points, points, times, window_start
 from .constraints import INF, Constraint, Context, Row, _violation
-from .hzd import HZD_SMOOTHING, PHASE_MARGIN, _bezier, constraint_roughness
+from .hzd import PHASE_MARGIN, _bezier, constraint_roughness
 from .ndof_models import ModelSpec, model_spec
 from .objectives import Objective, objective
 from .presets import MARGINS
@@ -443,4 +443,3 @@ def recheck_ndof(spec: ModelSpec, preset: str, obj_name: str, T: float, X: Array
     return defect, every, viol, sorted(near)
 
 
-_ = HZD_SMOOTHING  # recorded by the driver
