@@ -18,8 +18,8 @@ reported: see :data:`explorer.walker.STATUS`.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numba
@@ -27,56 +27,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .gait import Gait
-from .generated.two_link_walker import (
-    CTL_KD,
-    CTL_KP,
-    CTL_ON,
-    CTL_PHASE_END,
-    CTL_PHASE_START,
-    CTL_TORQUE_LIMIT,
-    NCTL,
-    NODE_COLUMNS,
-    NODE_STEP,
-    NODE_T,
-    OUT_B3,
-    OUT_FN,
-    OUT_FT,
-    OUT_HIP_X,
-    OUT_S,
-    OUT_SWING_FOOT_X,
-    OUT_U,
-    OUT_W,
-    REC_COLUMNS,
-    REC_DURATION,
-    REC_FOOT_X,
-    REC_J_COUP,
-    REC_LENGTH,
-    REC_WORK,
-    REC_X_MINUS,
-    REC_X_PLUS,
-    REC_X_START,
-    X_DQ1,
-    X_DQ2,
-    X_Q1,
-    X_Q2,
-)
-from .generated.two_link_walker import NX as NSTATE
-from .generated.two_link_walker import N as NQ
-from .hybrid import AHEAD_MARGIN
-from .kernel.mechanics import B_SLOPE, B_VALUE, constraint_kernel, outputs_kernel, total_weight
+from .generated import two_link_walker as lay  # the layouts of the walker's records (REC_*, NODE_*, OUT_*, X_*)
+from .kernel.mechanics import B_SLOPE, B_VALUE, constraint_kernel, outputs_kernel
 from .limits import walk_steps_problem
-from .model import ModelError
-from .walker import NODES_FULL, OK, STATUS, KernelProblem, many_kernel, walk_kernel
+from .problem import (
+    SimulationError,
+    WalkerProblem,
+    WalkOptions,
+    controller_settings,
+    no_loose_settings,
+    resolve_problem,
+)
+from .walker import NODES_FULL, OK, STATUS, many_kernel, walk_kernel
 
 __all__ = ["WalkerProblem", "WalkOptions", "controller_settings", "StepRecord", "Trajectory", "Walk", "ManyWalks",
            "LimitCycle", "walk", "walk_many",
            "poincare_map", "limit_cycle", "terrain_heights", "SimulationError", "check_walk_steps"]
 
 Array = NDArray[np.float64]
-
-
-class SimulationError(ModelError):
-    """Bad simulation input (NaN state, negative step count, unknown or unphysical parameter)."""
 
 
 @dataclass(frozen=True)
@@ -201,132 +169,9 @@ class LimitCycle:
 # input checking
 
 
-@dataclass(frozen=True)
-class WalkerProblem:
-    """A walk's set-up, checked and built once: the plant's and the controller's parameters (arrays in the
-    generated ``P_*`` layout), the controller settings (``CTL_*``, :func:`controller_settings`), the constraint's
-    Bezier coefficients, the tolerances and the time allowed a step. :attr:`kernel` is what the compiled walker
-    takes (:data:`explorer.walker.KernelProblem`)."""
-
-    gait: Gait
-    p: Array
-    pc: Array
-    ctl: Array
-    alpha: Array
-    t_max: float
-    rtol: float
-    atol: float
-    margin: float = AHEAD_MARGIN
-
-    @property
-    def kernel(self) -> KernelProblem:
-        return KernelProblem(self.p, self.pc, self.ctl, self.alpha, self.rtol, self.atol, self.t_max, self.margin)
-
-    @property
-    def weight(self) -> float:
-        """The plant's weight ``M_tot g`` (N)."""
-        return float(total_weight(self.p))
-
-    @staticmethod
-    def build(gait: Gait, options: WalkOptions | None = None) -> WalkerProblem:
-        """The problem of walking ``gait`` under ``options`` (default :class:`WalkOptions`); bad input raises
-        :class:`SimulationError` with what to change."""
-        o = WalkOptions() if options is None else options
-        if gait.model != "two-link":
-            raise SimulationError(f"the compiled walker handles the two-link model only, this gait is for "
-                                  f"{gait.model!r}")
-        model = gait.numeric_model
-        try:
-            p = model.parameters({**gait.parameters, **dict(o.plant or {})})
-            pc = model.parameters({**gait.parameters, **dict(o.controller or {})})
-        except ModelError as exc:
-            raise SimulationError(f"plant/controller parameters: {exc}") from None
-        for name, v in (("Kp", o.Kp), ("Kd", o.Kd)):
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise SimulationError(f"{name} must be a finite number >= 0, got {v!r}")
-        lim = o.torque_limit
-        if lim is not None and not (math.isfinite(lim) and lim > 0):
-            raise SimulationError(f"torque_limit must be a positive number of N m (or None for no limit), "
-                                  f"got {lim!r}")
-        for name, v in (("rtol", o.rtol), ("atol", o.atol)):
-            if not (math.isfinite(v) and 0 < v < 1):
-                raise SimulationError(f"{name} must be in (0, 1), got {v!r}")
-        period = float(gait.figures.get("step_period", float("nan")))
-        if not (math.isfinite(period) and period > 0):
-            raise SimulationError(f"gait {gait.name!r} has no positive step_period figure")
-        ctl = controller_settings(gait.q2_start, gait.q2_end, float(o.Kp), float(o.Kd), lim)
-        alpha = np.asarray(gait.alpha, dtype=np.float64)
-        return WalkerProblem(gait, p, pc, ctl, alpha, 3.0 * period, float(o.rtol), float(o.atol))
-
-
-@dataclass(frozen=True)
-class WalkOptions:
-    """How a gait is walked: ``plant`` overrides the simulated model's parameters (model mismatch, e.g.
-    ``{"mH": 13.0}``), ``controller`` the controller's model (both default to the gait's parameters), the HZD
-    gains, the torque limit (N m, ``None``: none) and the integration tolerances."""
-
-    plant: Mapping[str, float] | None = None
-    controller: Mapping[str, float] | None = None
-    Kp: float = 500.0
-    Kd: float = 10.0
-    torque_limit: float | None = None
-    rtol: float = 1e-10
-    atol: float = 1e-12
-
-
-def _problem(gait: Gait, options: WalkOptions | None, problem: WalkerProblem | None) -> WalkerProblem:
-    """The problem a walk runs: ``problem`` as given, else built from ``options`` (default :class:`WalkOptions`)."""
-    if options is not None and problem is not None:
-        raise SimulationError("give the walk's settings once: a WalkOptions (options=) or a WalkerProblem (problem=)")
-    if options is not None and not isinstance(options, WalkOptions):
-        raise TypeError(f"options must be a WalkOptions, got {type(options).__name__}")
-    if problem is not None:
-        if not isinstance(problem, WalkerProblem):
-            raise TypeError(f"problem must be a WalkerProblem (WalkerProblem.build(gait, WalkOptions(...))), got "
-                            f"{type(problem).__name__}")
-        if problem.gait is not gait:
-            raise SimulationError(f"the WalkerProblem was built for the gait {problem.gait.name!r}, not "
-                                  f"{gait.name!r}")
-        return problem
-    return WalkerProblem.build(gait, options)
-
-
-def _no_loose_settings(where: str, extra: Mapping[str, object]) -> None:
-    """A :class:`TypeError` for keywords ``where`` does not take, saying where the walk's settings go."""
-    if not extra:
-        return
-    settings = [f.name for f in fields(WalkOptions)]
-    loose = sorted(k for k in extra if k in settings)
-    unknown = sorted(k for k in extra if k not in settings)
-    parts = []
-    if loose:
-        given = ", ".join(f"{k}=..." for k in loose)
-        parts.append(f"{', '.join(loose)} {'is a setting' if len(loose) == 1 else 'are settings'} of the walk: pass "
-                     f"options=WalkOptions({given})")
-    if unknown:
-        parts.append(f"unknown keyword{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} (the walk's "
-                     f"settings are WalkOptions({', '.join(settings)}), passed as options=)")
-    raise TypeError(f"{where}(): " + "; ".join(parts))
-
-
-def controller_settings(phase_start: float, phase_end: float, Kp: float, Kd: float,
-                        torque_limit: float | None = None, on: bool = True) -> Array:
-    """The controller settings array of the compiled walker (layout ``CTL_*`` of the generated walker module):
-    the HZD controller on or off, the phase interval of the constraint (``q2`` at ``tau = 0`` and ``1``), the
-    gains and the torque limit (N m; ``None``: no limit)."""
-    ctl = np.zeros(NCTL)
-    ctl[CTL_ON] = 1.0 if on else 0.0
-    ctl[CTL_PHASE_START] = phase_start
-    ctl[CTL_PHASE_END] = phase_end
-    ctl[CTL_KP] = Kp
-    ctl[CTL_KD] = Kd
-    ctl[CTL_TORQUE_LIMIT] = 0.0 if torque_limit is None else torque_limit
-    return ctl
-
-
 def _state(x0: Any, what: str = "x0") -> Array:
     arr = np.asarray(x0, dtype=float).reshape(-1)
-    if arr.shape != (NSTATE,):
+    if arr.shape != (lay.NX,):
         raise SimulationError(f"{what} needs 4 values [q1, q2, dq1, dq2], got {arr.size}")
     if not np.all(np.isfinite(arr)):
         raise SimulationError(f"{what} must be finite numbers, got {arr.tolist()}")
@@ -388,39 +233,41 @@ def walk(gait: Gait, steps: int, *, x0: Array | None = None, terrain: Sequence[f
     Raises :class:`SimulationError` for bad input, and for more steps than :func:`check_walk_steps` allows; a
     fall is a result (``fell``, ``reason``).
     """
-    _no_loose_settings("walk", settings)
+    no_loose_settings("walk", settings)
     n = check_walk_steps(steps, dense)
-    su = _problem(gait, options, problem)
+    su = resolve_problem(gait, options, problem)
     x = _state(gait.on_manifold_start if x0 is None else x0)
     heights = _terrain(n, terrain, terrain_sigma, seed)
     if dense and (isinstance(samples_per_step, bool) or not isinstance(samples_per_step, int)
                   or samples_per_step < 2):
         raise SimulationError(f"samples_per_step must be an integer >= 2, got {samples_per_step!r}")
-    rec = np.zeros((max(n, 1), len(REC_COLUMNS)))
+    rec = np.zeros((max(n, 1), len(lay.REC_COLUMNS)))
     cap = max(n + 1, 1) * 400 if dense else 1
     while True:
-        nodes = np.zeros((cap, len(NODE_COLUMNS)))
+        nodes = np.zeros((cap, len(lay.NODE_COLUMNS)))
         res = walk_kernel(x, n, heights if n else np.zeros(1), su.kernel, rec, True, nodes, dense)
         if res.status != NODES_FULL:
             break
         cap *= 4
     status, done, nn = res.status, res.steps, res.nodes
     weight = su.weight
-    records = [StepRecord(k, float(r[REC_LENGTH]), float(r[REC_DURATION]), float(r[REC_LENGTH] / r[REC_DURATION]),
-                          float(r[REC_WORK] / (weight * r[REC_LENGTH])), float(r[REC_J_COUP]), float(heights[k]),
-                          _block(r, REC_X_START), _block(r, REC_X_MINUS), _block(r, REC_X_PLUS))
+    records = [StepRecord(k, float(r[lay.REC_LENGTH]), float(r[lay.REC_DURATION]),
+                          float(r[lay.REC_LENGTH] / r[lay.REC_DURATION]),
+                          float(r[lay.REC_WORK] / (weight * r[lay.REC_LENGTH])), float(r[lay.REC_J_COUP]),
+                          float(heights[k]), _block(r, lay.REC_X_START), _block(r, lay.REC_X_MINUS),
+                          _block(r, lay.REC_X_PLUS))
                for k, r in enumerate(rec[:done])]
     traj = _trajectory(nodes[:nn], rec[:done], su, samples_per_step) if dense else None
     return Walk(records, status != OK, STATUS[int(status)], traj)
 
 
 def _block(row: Array, start: int) -> Array:
-    """The state of ``NSTATE`` columns from ``start`` in a record row."""
-    return row[start:start + NSTATE].copy()
+    """The state of ``NX`` columns from ``start`` in a record row."""
+    return row[start:start + lay.NX].copy()
 
 
-_Z_NODE = [NODE_COLUMNS.index(c) for c in ("y", "q2", "dy", "dq2")]
-_DZ_NODE = [NODE_COLUMNS.index(c) for c in ("dy", "q2_dot", "ddy", "ddq2")]  # the derivatives of _Z_NODE
+_Z_NODE = [lay.NODE_COLUMNS.index(c) for c in ("y", "q2", "dy", "dq2")]
+_DZ_NODE = [lay.NODE_COLUMNS.index(c) for c in ("dy", "q2_dot", "ddy", "ddq2")]  # the derivatives of _Z_NODE
 
 
 def _hermite_samples(tn: Array, X: Array, F: Array, ts: Array) -> Array:
@@ -443,27 +290,27 @@ def _trajectory(nodes: Array, rec: Array, su: WalkerProblem, samples: int) -> Tr
     constraint's high-order terms showed, 7e-8 rad)."""
     ts_all, X_all, k_all, foot_all = [], [], [], []
     foot = np.zeros(2)
-    steps = nodes[:, NODE_STEP].astype(np.int64)
+    steps = nodes[:, lay.NODE_STEP].astype(np.int64)
     t0 = 0.0
     for k in range(int(steps.max()) + 1 if len(steps) else 0):
         sel = nodes[steps == k]
-        tn = sel[:, NODE_T]
-        T = float(rec[k, REC_DURATION]) if k < len(rec) else float(tn[-1])
+        tn = sel[:, lay.NODE_T]
+        T = float(rec[k, lay.REC_DURATION]) if k < len(rec) else float(tn[-1])
         ts = np.linspace(0.0, T, samples)
         y, q2, dy, dq2 = _hermite_samples(tn, sel[:, _Z_NODE], sel[:, _DZ_NODE], ts).T  # the order of _Z_NODE
         bc = constraint_kernel(np.ascontiguousarray(q2), su.ctl, su.alpha)
-        X = np.empty((samples, NSTATE))
-        X[:, X_Q1], X[:, X_Q2] = y + bc[:, B_VALUE], q2
-        X[:, X_DQ1], X[:, X_DQ2] = dy + bc[:, B_SLOPE] * dq2, dq2
+        X = np.empty((samples, lay.NX))
+        X[:, lay.X_Q1], X[:, lay.X_Q2] = y + bc[:, B_VALUE], q2
+        X[:, lay.X_DQ1], X[:, lay.X_DQ2] = dy + bc[:, B_SLOPE] * dq2, dq2
         if k < len(rec):  # the exact end points
-            X[0], X[-1] = _block(rec[k], REC_X_START), _block(rec[k], REC_X_MINUS)
+            X[0], X[-1] = _block(rec[k], lay.REC_X_START), _block(rec[k], lay.REC_X_MINUS)
         ts_all.append(t0 + ts)
         X_all.append(X)
         k_all.append(np.full(samples, k))
         foot_all.append(np.repeat(foot[None, :], samples, axis=0))
         t0 += T
         if k < len(rec):
-            foot = foot + rec[k, REC_FOOT_X:REC_FOOT_X + 2]
+            foot = foot + rec[k, lay.REC_FOOT_X:lay.REC_FOOT_X + 2]
     if not ts_all:
         empty = np.zeros(0)
         e2 = np.zeros((0, 2))
@@ -472,11 +319,11 @@ def _trajectory(nodes: Array, rec: Array, su: WalkerProblem, samples: int) -> Tr
     X = np.concatenate(X_all)
     out = outputs_kernel(np.ascontiguousarray(X), su.p, su.pc, su.ctl, su.alpha)
     stance = np.concatenate(foot_all)
-    hip = stance + out[:, OUT_HIP_X:OUT_HIP_X + 2]
-    swing = stance + out[:, OUT_SWING_FOOT_X:OUT_SWING_FOOT_X + 2]
-    s, w, B3 = out[:, OUT_S], out[:, OUT_W], out[:, OUT_B3]
-    return Trajectory(np.concatenate(ts_all), X[:, :NQ].copy(), X[:, NQ:].copy(), out[:, OUT_U].copy(),
-                      out[:, OUT_FN].copy(), out[:, OUT_FT].copy(), s.copy(), w.copy(), B3.copy(), s * w * B3,
+    hip = stance + out[:, lay.OUT_HIP_X:lay.OUT_HIP_X + 2]
+    swing = stance + out[:, lay.OUT_SWING_FOOT_X:lay.OUT_SWING_FOOT_X + 2]
+    s, w, B3 = out[:, lay.OUT_S], out[:, lay.OUT_W], out[:, lay.OUT_B3]
+    return Trajectory(np.concatenate(ts_all), X[:, :lay.N].copy(), X[:, lay.N:].copy(), out[:, lay.OUT_U].copy(),
+                      out[:, lay.OUT_FN].copy(), out[:, lay.OUT_FT].copy(), s.copy(), w.copy(), B3.copy(), s * w * B3,
                       np.concatenate(k_all), stance, hip, swing)
 
 
@@ -493,9 +340,9 @@ def walk_many(gait: Gait, steps: int, *, x0s: Array | None = None, terrains: Arr
     ``walk(..., terrain_sigma=terrain_sigma, seed=seeds[i])`` walks. A single start or terrain is
     broadcast to the others; ``trials`` sets the count when neither gives it.
     """
-    _no_loose_settings("walk_many", settings)
+    no_loose_settings("walk_many", settings)
     n = _steps(steps)
-    su = _problem(gait, options, problem)
+    su = resolve_problem(gait, options, problem)
     if terrains is not None and seeds is not None:
         raise SimulationError("give terrains or seeds (with terrain_sigma), not both")
     H: Array | None = None
@@ -554,13 +401,13 @@ def poincare_map(gait: Gait, x: Array, options: WalkOptions | None = None, *,
 
 
 def _jacobian(gait: Gait, x: Array, h: float, central: bool, problem: WalkerProblem) -> Array:
-    J = np.empty((NSTATE, NSTATE))
+    J = np.empty((lay.NX, lay.NX))
     def P(z: Array) -> Array:
         return poincare_map(gait, z, problem=problem)
 
     P0 = None if central else P(x)
-    for i in range(NSTATE):
-        e = np.zeros(NSTATE)
+    for i in range(lay.NX):
+        e = np.zeros(lay.NX)
         e[i] = h
         if central:
             J[:, i] = (P(x + e) - P(x - e)) / (2 * h)
@@ -578,11 +425,11 @@ def limit_cycle(gait: Gait, *, guess: Array | None = None, tol: float = 1e-11, m
     step ``newton_step``), after ``warmup_steps`` iterations of the map from ``guess`` (default the
     gait's on-manifold start), with the settings of :func:`walk` (``options`` or ``problem``; flat ground). The
     reported Jacobian follows docs/methods.md#stability (one-sided, ``-floquet_step``)."""
-    _no_loose_settings("limit_cycle", settings)
+    no_loose_settings("limit_cycle", settings)
     x = _state(gait.on_manifold_start if guess is None else guess, "guess")
-    nan4 = np.full(NSTATE, np.nan)
+    nan4 = np.full(lay.NX, np.nan)
     try:
-        su = _problem(gait, options, problem)  # built once for every step below
+        su = resolve_problem(gait, options, problem)  # built once for every step below
         for _ in range(warmup_steps):
             x_next = poincare_map(gait, x, problem=su)
             done = np.max(np.abs(x_next - x)) < 1e-9
@@ -594,7 +441,7 @@ def limit_cycle(gait: Gait, *, guess: Array | None = None, tol: float = 1e-11, m
             if np.max(np.abs(F)) < tol:
                 break
             J = _jacobian(gait, x, newton_step, True, su)
-            x = x - np.linalg.solve(J - np.eye(NSTATE), F)
+            x = x - np.linalg.solve(J - np.eye(lay.NX), F)
         r = walk(gait, 1, x0=x, problem=su)
         if r.fell:
             raise SimulationError(r.reason)
@@ -602,7 +449,7 @@ def limit_cycle(gait: Gait, *, guess: Array | None = None, tol: float = 1e-11, m
         J = _jacobian(gait, x, floquet_step, False, su)
     except (SimulationError, np.linalg.LinAlgError) as exc:
         return LimitCycle(False, f"no closed-loop limit cycle found: {exc}. Try a start closer to the gait or "
-                          "other controller gains.", nan4, np.full((NSTATE, NSTATE), np.nan),
+                          "other controller gains.", nan4, np.full((lay.NX, lay.NX), np.nan),
                           nan4.astype(np.complex128), float("nan"), float("nan"), float("nan"), float("nan"))
     mult = np.linalg.eigvals(J).astype(np.complex128)
     mult = mult[np.argsort(-np.abs(mult))]

@@ -10,7 +10,8 @@
 - :mod:`.events`: the guard, event roots on the dense output, the work integral across the power's zeros;
 - :mod:`.nodes`: the dense-output records;
 - :mod:`.status`: the status codes and the failure checks;
-- :mod:`.step`: one single-support phase (flow and events) up to heel strike.
+- :mod:`.step`: one walking step, flow -> event -> reset, each a named function (:func:`.step.phase` to heel
+  strike, :func:`.step.reset` the impact).
 
-The walk itself (the reset by the impact map, many steps, many trials) is :mod:`explorer.walker`.
+The walk itself (many steps, many trials) is :mod:`explorer.walker`.
 """

@@ -9,6 +9,7 @@ from numpy.typing import NDArray
 from .. import dop853 as dp
 from .jit import inline, jit
 from .mechanics import foot_xq, guard_at
+from .stages import Z_PHASE, Z_WORK
 
 __all__ = ["POWER_GRID", "illinois", "power_turns", "abs_work_dense", "event_root", "guard_xq"]
 
@@ -46,12 +47,12 @@ POWER_GRID = 8  # dense-output intervals searched for the power's sign changes i
 
 @inline
 def power_turns(K: Array) -> bool:
-    """Whether the hip power ``P = dE/dt`` (column 4) changes sign within a DOP853 step: any stage value of another
-    sign than the first (twelve points inside the step, already computed; the two ends alone miss a lobe that
-    starts and ends inside a step)."""
-    p0 = K[0, 4] > 0.0
+    """Whether the hip power ``P = dE/dt`` (column :data:`Z_WORK`) changes sign within a DOP853 step: any stage
+    value of another sign than the first (twelve points inside the step, already computed; the two ends alone miss a
+    lobe that starts and ends inside a step)."""
+    p0 = K[0, Z_WORK] > 0.0
     for s in range(1, dp.N_STAGES + 1):
-        if (K[s, 4] > 0.0) != p0:
+        if (K[s, Z_WORK] > 0.0) != p0:
             return True
     return False
 
@@ -60,14 +61,14 @@ def power_turns(K: Array) -> bool:
 def abs_work_dense(x: Array, F: Array, th_end: float, w1: float) -> float:
     """``int |P| dt`` over ``[t, t + th_end h]`` (``w1`` is ``E`` at its end) where the power ``P = dE/dt`` changes
     sign: split at each of its zeros, bracketed on :data:`POWER_GRID` intervals of the order-7 dense output ``F`` of
-    ``E`` (component 4) and found by the Illinois method on ``dE/dth``."""
+    ``E`` (component :data:`Z_WORK`) and found by the Illinois method on ``dE/dth``."""
     total = 0.0
-    e_prev = x[4]
+    e_prev = x[Z_WORK]
     a = 0.0
-    _e, fa = dp.dense_component(x, F, a, 4)
+    _e, fa = dp.dense_component(x, F, a, Z_WORK)
     for g in range(1, POWER_GRID + 1):
         b = th_end * g / POWER_GRID
-        _e, fb = dp.dense_component(x, F, b, 4)
+        _e, fb = dp.dense_component(x, F, b, Z_WORK)
         if fa != 0.0 and fb != 0.0 and (fa > 0.0) != (fb > 0.0):
             lo, flo, hi, fhi = a, fa, b, fb
             c = hi
@@ -75,11 +76,11 @@ def abs_work_dense(x: Array, F: Array, th_end: float, w1: float) -> float:
             for _ in range(60):
                 c_old = c
                 c = (lo * fhi - hi * flo) / (fhi - flo)
-                _e, fc = dp.dense_component(x, F, c, 4)
+                _e, fc = dp.dense_component(x, F, c, Z_WORK)
                 if fc == 0.0 or abs(c - c_old) < 1e-15:
                     break
                 lo, flo, hi, fhi, side = illinois(lo, flo, hi, fhi, c, fc, side)
-            ec, _de = dp.dense_component(x, F, c, 4)
+            ec, _de = dp.dense_component(x, F, c, Z_WORK)
             total += abs(ec - e_prev)
             e_prev = ec
         a, fa = b, fb
@@ -102,7 +103,7 @@ def event_root(z: Array, F: Array, zi: Array, which: int, q2b: float, mode: int,
         if which == 0:
             fc = guard_at(zi, mode, ctl, coef, p, tg, step_height)
         else:
-            fc = zi[1] - q2b
+            fc = zi[Z_PHASE] - q2b
         if fc == 0.0 or abs(c - c_old) < 1e-14:
             break
         a, fa, b, fb, side = illinois(a, fa, b, fb, c, fc, side)

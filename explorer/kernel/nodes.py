@@ -22,6 +22,7 @@ from ..generated.two_link_walker import (
 from ..generated.two_link_walker import NX as NSTATE
 from .jit import jit
 from .mechanics import rhs
+from .stages import Z_DY, Z_Y
 
 __all__ = ["record_node", "record_inside"]
 
@@ -34,9 +35,9 @@ def record_node(nodes: Array, n: int, k: int, t: float, xq: Array, z: Array, f: 
     ``f``."""
     if n >= nodes.shape[0]:
         return n + 1
-    nodes[n, NODE_Y] = z[0]
-    nodes[n, NODE_DY] = z[2]
-    nodes[n, NODE_DDY] = f[2]
+    nodes[n, NODE_Y] = z[Z_Y]
+    nodes[n, NODE_DY] = z[Z_DY]
+    nodes[n, NODE_DDY] = f[Z_DY]
     nodes[n, NODE_STEP] = k
     nodes[n, NODE_T] = t
     for i in range(NSTATE):

@@ -14,14 +14,19 @@ from numpy.typing import NDArray
 
 from .. import dop853 as dp
 from ..generated.two_link_walker import NX as NSTATE
+from ..generated.two_link_walker import X_DQ1, X_DQ2, X_Q1, X_Q2
 from .jit import inline, jit
 from .mechanics import field, rhs, set_xq
 
-__all__ = ["NX", "Z_WORK", "Z_COUPLING", "SNAP", "dp8_any", "heun"]
+__all__ = ["NX", "Z_Y", "Z_PHASE", "Z_DY", "Z_DPHASE", "Z_WORK", "Z_COUPLING", "SNAP", "dp8_any", "heun"]
 
 Array = NDArray[np.float64]
 
 NX = NSTATE + 2  # the integrated state: the output coordinates z (or x), then the integrals E and J
+Z_Y = X_Q1  # y = q1 - b(tau(q2)), where the state has q1
+Z_PHASE = X_Q2  # q2, the phase variable
+Z_DY = X_DQ1  # dy = dq1 - db/dq2 dq2
+Z_DPHASE = X_DQ2  # dq2
 Z_WORK = NSTATE  # E = int u dq1 dt (signed)
 Z_COUPLING = NSTATE + 1  # J = int coupling dt
 
@@ -113,7 +118,7 @@ def heun(z: Array, dt: float, K: Array, zs: Array, xq: Array, mode: int, exact: 
     for i in range(NX):
         zs[i] = z[i] + dt * K[0, i]
     rhs(zs, mode, exact, p, pc, ctl, coef, K[1], xq)
-    e0 = z[4]
+    e0 = z[Z_WORK]
     for i in range(NX):
         z[i] += 0.5 * dt * (K[0, i] + K[1, i])
-    return abs(z[4] - e0)
+    return abs(z[Z_WORK] - e0)
