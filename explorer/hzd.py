@@ -24,6 +24,7 @@ from math import comb
 import numpy as np
 from numpy.typing import NDArray
 
+from .generated.two_link_walker import X_DQ1, X_DQ2, X_Q1, X_Q2, N
 from .model import ModelError, NumericModel
 
 __all__ = ["MAX_DEGREE", "Bezier", "VirtualConstraint", "HZDController", "impact_invariant_constraint",
@@ -92,8 +93,8 @@ class VirtualConstraint:
 
     def output(self, x: Array) -> tuple[float, float]:
         """``(y, dy)`` at the state ``x = [q1, q2, dq1, dq2]``."""
-        q1d, s, _ = self.evaluate(float(x[1]))
-        return float(x[0] - q1d), float(x[2] - s * x[3])
+        q1d, s, _ = self.evaluate(float(x[X_Q2]))
+        return float(x[X_Q1] - q1d), float(x[X_DQ1] - s * x[X_DQ2])
 
 
 @dataclass(frozen=True)
@@ -109,13 +110,14 @@ class HZDController:
 
     def __call__(self, t: float, x: Array) -> Array:
         mod = self.model.module
-        q, dq = x[:2], x[2:]
-        _q1d, s, s2 = self.constraint.evaluate(float(q[1]))
+        q, dq = x[:N], x[N:]  # a coordinate's position in q and in dq is its position in x: X_Q1, X_Q2
+        _q1d, s, s2 = self.constraint.evaluate(float(q[X_Q2]))
         M = mod.mass_matrix(q, self.p)
         f = np.linalg.solve(M, -mod.coriolis_matrix(q, dq, self.p) @ dq - mod.gravity_vector(q, self.p))
         g = np.linalg.solve(M, mod.input_matrix(q, self.p)[:, 0])
-        row = np.array([1.0, -s])
-        Lf2h = row @ f - s2 * dq[1] ** 2
+        row = np.zeros(N)  # dy/d(dq): 1 on q1, -db/dq2 on q2
+        row[X_Q1], row[X_Q2] = 1.0, -s
+        Lf2h = row @ f - s2 * dq[X_Q2] ** 2
         LgLfh = row @ g
         y, dy = self.constraint.output(x)
         u = (-self.Kp * y - self.Kd * dy - Lf2h) / LgLfh
@@ -136,13 +138,13 @@ def impact_invariant_constraint(model: NumericModel, p: Array, q_minus: Array, s
     mod = model.module
     q_minus = np.asarray(q_minus, float)
     q_plus, dq_plus, _, _ = mod.impact_map(q_minus, np.array([slope_end, 1.0]), p)
-    if dq_plus[1] <= 0:
+    if dq_plus[X_Q2] <= 0:
         raise ModelError("this pre-impact slope makes the stance leg roll backwards after impact")
-    slope_start = dq_plus[0] / dq_plus[1]
-    q2_start, q2_end = float(q_plus[1]), float(q_minus[1])
+    slope_start = dq_plus[X_Q1] / dq_plus[X_Q2]
+    q2_start, q2_end = float(q_plus[X_Q2]), float(q_minus[X_Q2])
     span = q2_end - q2_start
     M = len(interior) + 3
-    a0, aM = float(q_plus[0]), float(q_minus[0])
+    a0, aM = float(q_plus[X_Q1]), float(q_minus[X_Q1])
     a1 = a0 + float(slope_start) * span / M
     aM1 = aM - slope_end * span / M
     return VirtualConstraint(Bezier((a0, a1, *map(float, interior), aM1, aM)), q2_start, q2_end)
@@ -173,12 +175,12 @@ def fit_virtual_constraint(model: NumericModel, p: Array, q1: Array, q2: Array, 
     q1 = np.asarray(q1, dtype=float)
     q2 = np.asarray(q2, dtype=float)
     x_minus = np.asarray(x_minus, dtype=float)
-    if x_minus[3] <= 0:
+    if x_minus[X_DQ2] <= 0:
         raise ModelError("the pre-impact stance-leg rate must be positive to fit a virtual constraint in q2")
-    slope_end = float(x_minus[2] / x_minus[3])
+    slope_end = float(x_minus[X_DQ1] / x_minus[X_DQ2])
     best: tuple[VirtualConstraint, float] | None = None
     for degree in degrees:
-        frame = impact_invariant_constraint(model, p, x_minus[:2], slope_end, [0.0] * (degree - 3))
+        frame = impact_invariant_constraint(model, p, x_minus[:N], slope_end, [0.0] * (degree - 3))
         tau = (q2 - frame.q2_start) / (frame.q2_end - frame.q2_start)
         if np.any(tau < -1e-6) or np.any(tau > 1 + 1e-6):
             raise ModelError("the stance-leg angle q2 must increase monotonically over the step from its "

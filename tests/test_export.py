@@ -89,6 +89,10 @@ def test_numpy_export(case, tmp_path):
         if hasattr(mod, r.name + "_flat"):  # the tuple-returning twin used by compiled kernels
             flat = getattr(mod, r.name + "_flat")(*[args[a] for a in r.args])
             assert_close(np.array(flat), np.concatenate(ref[r.name]), rtol=RTOL, atol=1e-12, what=f"{r.name}_flat")
+            for o, exp in zip(r.outputs, ref[r.name]):  # the generated offset of each output in the flat tuple
+                k = getattr(mod, f"{r.name.upper()}_FLAT_{o.name.upper()}")
+                assert_close(np.array(flat[k:k + o.size]), exp, rtol=RTOL, atol=1e-12,
+                             what=f"{r.name}_flat at {r.name.upper()}_FLAT_{o.name.upper()}")
 
 
 def test_casadi_export(case, tmp_path):

@@ -200,6 +200,17 @@ def functions():
 _CASADI_FUNCTIONS_NO_IMPACT = _CASADI_IMPACT[_CASADI_IMPACT.index("\n\ndef functions"):]
 
 
+def _flat_offsets(rs: list[Routine]) -> list[str]:
+    """``ROUTINE_FLAT_OUTPUT = k``: where each output starts in its routine's ``*_flat`` tuple (then row-major)."""
+    lines = ["# where each output starts in the tuple of its routine's *_flat twin (the output row-major from there)"]
+    for r in rs:
+        k = 0
+        for out in r.outputs:
+            lines.append(f"{r.name.upper()}_FLAT_{out.name.upper()} = {k}  # {out.name}, shape {out.shape}")
+            k += out.size
+    return lines
+
+
 def numpy_module(d: Derivation) -> str:
     """A self-contained NumPy module of every routine."""
     printer = _NumPy({"fully_qualified_modules": True})
@@ -211,6 +222,7 @@ def numpy_module(d: Derivation) -> str:
     for r, block in zip(rs, blocks):
         lines += ["", ""] + _body(d, r, printer, casadi=False, block=block)
     if d.model.n <= 3:  # tuple-returning twins for compiled kernels (small models only)
+        lines += ["", ""] + _flat_offsets(rs)
         for r, block in zip(rs, blocks):
             lines += ["", ""] + _body(d, r, printer, casadi=False, flat=True, block=block)
     text = "\n".join(lines) + "\n" + _NUMPY_TAIL

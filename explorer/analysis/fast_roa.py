@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 import explorer.generated.two_link as _tl
 
 from ..generated.two_link_walker import X_DQ2, X_Q2
-from .zero_dynamics import ON_GUARD, ZeroDynamics, _flat, _phi
+from .zero_dynamics import _M_PA, _M_PP, ON_GUARD, ZeroDynamics, _flat, _phi
 
 __all__ = ["FastTables", "fast_tables", "columns", "inside_batch", "search_columns", "BLOCK"]
 
@@ -134,7 +134,7 @@ def columns(tab: FastTables, q2c: Array, dq2c: Array) -> Array:
     b, s, _ = _phi(zd.vc, q2c)
     mm = _flat(_tl.single_support_flat, (b, q2c), (s, np.ones(m)), zd.p, n=m)
     col = np.zeros((m, _NCOL))
-    col[:, _C_Q0], col[:, _C_DQ], col[:, _C_IX] = q2c, dq2c, mm[2] * s + mm[3]
+    col[:, _C_Q0], col[:, _C_DQ], col[:, _C_IX] = q2c, dq2c, mm[_M_PA] * s + mm[_M_PP]
     # the guard (ZeroDynamics.guard_for): the first crossing ahead, or the start itself when it is on one
     c = np.full(m, np.nan)
     for x in zd.crossings[::-1]:

@@ -62,6 +62,18 @@ __all__ = ["ZeroDynamics", "ZeroDynamicsError", "zero_dynamics", "STEP_OK", "STE
 Array = NDArray[np.float64]
 ON_GUARD = 1e-14  # rad: a start this close to a guard crossing (found to 1e-15) is on it: the step is the impact
 
+# positions in the generated *_flat tuples (row-major outputs from the generated offsets): the phase
+# coordinate's row of M and C against the actuated (X_Q1) and the phase (X_Q2) columns, its entry of G, the
+# normal force (F = [Fx, Fy]), the swing foot's x and its height
+_M_PA = _tl.SINGLE_SUPPORT_FLAT_M + X_Q2 * _tl.N + X_Q1
+_M_PP = _tl.SINGLE_SUPPORT_FLAT_M + X_Q2 * _tl.N + X_Q2
+_C_PA = _tl.SINGLE_SUPPORT_FLAT_C + X_Q2 * _tl.N + X_Q1
+_C_PP = _tl.SINGLE_SUPPORT_FLAT_C + X_Q2 * _tl.N + X_Q2
+_G_P = _tl.SINGLE_SUPPORT_FLAT_G + X_Q2
+_FN = _tl.GROUND_REACTION_FLAT_F + 1
+_FOOT_X = _tl.SWING_FOOT_FLAT_POSITION
+_FOOT_H = _tl.SWING_FOOT_FLAT_HEIGHT
+
 STEP_OK, STEP_FELL_BACK, STEP_FN, STEP_NO_IMPACT, STEP_INVALID_IMPACT = range(5)
 STEP_STATUS = {STEP_OK: "", STEP_FELL_BACK: "fell backwards (dq2 reached 0)", STEP_FN: "normal force negative",
                STEP_NO_IMPACT: "no heel strike within 3 nominal step durations", STEP_INVALID_IMPACT: "invalid impact"}
@@ -193,8 +205,8 @@ class ZeroDynamics:
     def inertia(self, q2: float) -> float:
         """``I(q2) = M21 phi' + M22`` on ``Z``, exactly (not interpolated)."""
         b, s, _ = self.vc.evaluate(q2)
-        M00, M01, M10, M11, *_r = _tl.single_support_flat((b, q2), (0.0, 0.0), self.p)
-        return float(M10 * s + M11)
+        ss = _tl.single_support_flat((b, q2), (0.0, 0.0), self.p)
+        return float(ss[_M_PA] * s + ss[_M_PP])
 
     def zeta(self, q2: float, dq2: float) -> float:
         return 0.5 * (self.inertia(q2) * dq2) ** 2
@@ -206,7 +218,7 @@ class ZeroDynamics:
         """Exact ``(H, x_swing)`` at ``q2`` on ``Z`` (flat ground: the next foothold at height 0)."""
         b, _d1, _d2 = self.vc.evaluate(q2)
         out = _tl.swing_foot_flat((b, q2), (0.0, 0.0), self.p)
-        return float(out[4]), float(out[0])
+        return float(out[_FOOT_H]), float(out[_FOOT_X])
 
     def guard_for(self, q2_0: float) -> float:
         """The guard point the walker meets from a start at ``q2_0`` (``nan`` when there is none ahead): the
@@ -263,7 +275,7 @@ def zero_dynamics(gait: Gait, *, q2_lo: float | None = None, q2_hi: float | None
     b, d1, d2 = _phi(vc, q)
     zero = np.zeros(n)
     mcgb = _flat(_tl.single_support_flat, (b, q), (d1, np.ones(n)), p, n=n)
-    M10, M11, C10, C11, G1 = mcgb[2], mcgb[3], mcgb[6], mcgb[7], mcgb[9]
+    M10, M11, C10, C11, G1 = mcgb[_M_PA], mcgb[_M_PP], mcgb[_C_PA], mcgb[_C_PP], mcgb[_G_P]
     Iq = M10 * d1 + M11
     if not np.all(Iq > 0):
         raise ZeroDynamicsError("sigma / dq2 = M21 phi' + M22 changes sign on the grid: dq2 is not a function of "
@@ -274,21 +286,21 @@ def zero_dynamics(gait: Gait, *, q2_lo: float | None = None, q2_hi: float | None
     A = -G1 / Iq  # ddq2 = A + Bq dq2^2 on Z
     Cdq = C10 * d1 + C11  # (C(q, v) v)_2 with v = [phi', 1]
     Bq = -(M10 * d2 + Cdq) / Iq
-    F0 = _flat(_tl.ground_reaction_flat, (b, q), (zero, zero), (d1 * A, A), p, n=n)[1]
-    Fv = _flat(_tl.ground_reaction_flat, (b, q), (d1, np.ones(n)), (d1 * (A + Bq) + d2, A + Bq), p, n=n)[1]
+    F0 = _flat(_tl.ground_reaction_flat, (b, q), (zero, zero), (d1 * A, A), p, n=n)[_FN]
+    Fv = _flat(_tl.ground_reaction_flat, (b, q), (d1, np.ones(n)), (d1 * (A + Bq) + d2, A + Bq), p, n=n)[_FN]
     F1 = Fv - F0
     foot = _flat(_tl.swing_foot_flat, (b, q), (zero, zero), p, n=n)
-    H = foot[4]
+    H = foot[_FOOT_H]
 
     def height(x: float) -> float:
         bb, _s, _s2 = vc.evaluate(x)
-        return float(_tl.swing_foot_flat((bb, x), (0.0, 0.0), p)[4])
+        return float(_tl.swing_foot_flat((bb, x), (0.0, 0.0), p)[_FOOT_H])
 
     crossings = []
     for i in np.nonzero((H[:-1] > 0) & (H[1:] <= 0))[0]:
         c = brentq(height, q[i], q[i + 1], xtol=1e-15, rtol=1e-15) if H[i + 1] < 0 else float(q[i + 1])
         bb = vc.evaluate(c)[0]
-        if float(_tl.swing_foot_flat((bb, c), (0.0, 0.0), p)[0]) > AHEAD_MARGIN:
+        if float(_tl.swing_foot_flat((bb, c), (0.0, 0.0), p)[_FOOT_X]) > AHEAD_MARGIN:
             crossings.append(c)
     if not crossings:
         raise ZeroDynamicsError("the swing foot never reaches the ground ahead on the zero-dynamics manifold")

@@ -524,6 +524,38 @@ def points(q, p):
     return P
 
 
+# where each output starts in the tuple of its routine's *_flat twin (the output row-major from there)
+MASS_MATRIX_FLAT_M = 0  # M, shape (2, 2)
+ENERGY_FLAT_T = 0  # T, shape (1,)
+ENERGY_FLAT_V = 1  # V, shape (1,)
+CORIOLIS_MATRIX_FLAT_C = 0  # C, shape (2, 2)
+GRAVITY_VECTOR_FLAT_G = 0  # G, shape (2,)
+INPUT_MATRIX_FLAT_B = 0  # B, shape (2, 1)
+SINGLE_SUPPORT_FLAT_M = 0  # M, shape (2, 2)
+SINGLE_SUPPORT_FLAT_C = 4  # C, shape (2, 2)
+SINGLE_SUPPORT_FLAT_G = 8  # G, shape (2,)
+SINGLE_SUPPORT_FLAT_B = 10  # B, shape (2, 1)
+CHRISTOFFEL_FLAT_GAMMA = 0  # Gamma, shape (2, 2, 2)
+FRAME_FLAT_Y = 0  # Y, shape (2, 1)
+FRAME_FLAT_YP = 2  # Yp, shape (2, 1)
+VELOCITIES_FLAT_W = 0  # w, shape (1,)
+VELOCITIES_FLAT_S = 1  # s, shape (1,)
+COUPLING_COEFFICIENTS_FLAT_B1 = 0  # B1, shape (1, 1, 1)
+COUPLING_COEFFICIENTS_FLAT_B2 = 1  # B2, shape (1, 1, 1)
+COUPLING_COEFFICIENTS_FLAT_B3 = 2  # B3, shape (1, 1, 1)
+COUPLING_COEFFICIENTS_FLAT_B4 = 3  # B4, shape (1, 1, 1)
+COUPLING_COEFFICIENTS_FLAT_B5 = 4  # B5, shape (1,)
+RATE_COEFFICIENTS_FLAT_A1 = 0  # A1, shape (1, 1, 1)
+RATE_COEFFICIENTS_FLAT_A2 = 1  # A2, shape (1, 1, 1)
+RATE_COEFFICIENTS_FLAT_A3 = 2  # A3, shape (1, 1, 1)
+RATE_COEFFICIENTS_FLAT_A4 = 3  # A4, shape (1, 1, 1)
+RATE_COEFFICIENTS_FLAT_A5 = 4  # A5, shape (1,)
+RATES_FLAT_COUPLING = 0  # coupling, shape (1,)
+RATES_FLAT_DS_DT = 1  # ds_dt, shape (1,)
+RATES_FLAT_DW_DT = 2  # dw_dt, shape (1,)
+POINTS_FLAT_P = 0  # P, shape (3, 2)
+
+
 def mass_matrix_flat(q, p):
     """mass_matrix with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
     q2 = q[1]

@@ -1346,6 +1346,44 @@ def ground_reaction(q, dq, ddq, p):
     return F
 
 
+# where each output starts in the tuple of its routine's *_flat twin (the output row-major from there)
+MASS_MATRIX_FLAT_M = 0  # M, shape (3, 3)
+ENERGY_FLAT_T = 0  # T, shape (1,)
+ENERGY_FLAT_V = 1  # V, shape (1,)
+CORIOLIS_MATRIX_FLAT_C = 0  # C, shape (3, 3)
+GRAVITY_VECTOR_FLAT_G = 0  # G, shape (3,)
+INPUT_MATRIX_FLAT_B = 0  # B, shape (3, 2)
+SINGLE_SUPPORT_FLAT_M = 0  # M, shape (3, 3)
+SINGLE_SUPPORT_FLAT_C = 9  # C, shape (3, 3)
+SINGLE_SUPPORT_FLAT_G = 18  # G, shape (3,)
+SINGLE_SUPPORT_FLAT_B = 21  # B, shape (3, 2)
+CHRISTOFFEL_FLAT_GAMMA = 0  # Gamma, shape (3, 3, 3)
+FRAME_FLAT_Y = 0  # Y, shape (3, 2)
+FRAME_FLAT_YP = 6  # Yp, shape (3, 1)
+VELOCITIES_FLAT_W = 0  # w, shape (2,)
+VELOCITIES_FLAT_S = 2  # s, shape (1,)
+COUPLING_COEFFICIENTS_FLAT_B1 = 0  # B1, shape (2, 2, 1)
+COUPLING_COEFFICIENTS_FLAT_B2 = 4  # B2, shape (2, 1, 1)
+COUPLING_COEFFICIENTS_FLAT_B3 = 6  # B3, shape (1, 2, 1)
+COUPLING_COEFFICIENTS_FLAT_B4 = 8  # B4, shape (1, 1, 1)
+COUPLING_COEFFICIENTS_FLAT_B5 = 9  # B5, shape (1,)
+RATE_COEFFICIENTS_FLAT_A1 = 0  # A1, shape (1, 1, 2)
+RATE_COEFFICIENTS_FLAT_A2 = 2  # A2, shape (1, 2, 2)
+RATE_COEFFICIENTS_FLAT_A3 = 6  # A3, shape (2, 1, 2)
+RATE_COEFFICIENTS_FLAT_A4 = 10  # A4, shape (2, 2, 2)
+RATE_COEFFICIENTS_FLAT_A5 = 18  # A5, shape (2,)
+RATES_FLAT_COUPLING = 0  # coupling, shape (1,)
+RATES_FLAT_DS_DT = 1  # ds_dt, shape (1,)
+RATES_FLAT_DW_DT = 2  # dw_dt, shape (2,)
+POINTS_FLAT_P = 0  # P, shape (4, 2)
+EXTENDED_MASS_MATRIX_FLAT_ME = 0  # Me, shape (5, 5)
+FOOT_JACOBIAN_FLAT_E = 0  # E, shape (2, 5)
+SWING_FOOT_FLAT_POSITION = 0  # position, shape (2,)
+SWING_FOOT_FLAT_VELOCITY = 2  # velocity, shape (2,)
+SWING_FOOT_FLAT_HEIGHT = 4  # height, shape (1,)
+GROUND_REACTION_FLAT_F = 0  # F, shape (2,)
+
+
 def mass_matrix_flat(q, p):
     """mass_matrix with every output flattened (row-major) into one tuple of floats: no arrays are allocated, for compiled (numba) kernels."""
     q1 = q[0]
