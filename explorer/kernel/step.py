@@ -39,7 +39,7 @@ from ..generated.two_link_walker import (
 from ..generated.two_link_walker import NX as NSTATE
 from .bezier import bezier_piece, constraint
 from .events import abs_work_dense, event_root, guard_xq, power_turns
-from .jit import inline, jit
+from .jit import borrow, inline, jit
 from .mechanics import fn_xq, impact, rhs
 from .nodes import record_inside, record_node
 from .stages import NX, SNAP, Z_COUPLING, Z_DPHASE, Z_DY, Z_PHASE, Z_WORK, Z_Y, dp8_any, heun
@@ -275,6 +275,7 @@ def phase(x: Array, w: Any, su: Any, step_height: float, h: float, k: int,
 
     On return ``x`` holds the pre-impact state (or the failing state). Returns ``(status, t, rhs evaluations, first
     accepted step size, node count, int |u dq1| dt)``."""
+    x = borrow(x)  # passed on to the inlined accept at every step: no reference counting (see borrow)
     z, zn, p = w.z, w.zn, su.p
     st, mode, t, nfev, nn, wabs = enter(x, w, su, k, nn)
     if st != OK:
