@@ -13,7 +13,9 @@
 :func:`phase` runs the flow and its events from a post-impact state to heel strike (or a failure); the walk
 (:func:`explorer.walker.walk_kernel`) calls :func:`phase` then :func:`reset`, step after step. What a walk shares
 goes in two records: :data:`StepWork` (the work arrays) and :data:`StepSetup` (the problem's arrays and
-constants); the mutable scalars of the phase (time, step size, piece, counters) are passed and returned.
+constants); the mutable scalars of the phase (time, step size, piece, counters) are passed and returned. The
+hot path (:func:`flow` and :func:`accept`, at every trial step) takes the arrays themselves, unpacked from the
+records once a phase.
 """
 
 from __future__ import annotations
@@ -123,54 +125,62 @@ def enter(x: Array, w: Any, su: Any, k: int, nn: int) -> tuple[int, int, float, 
 
 
 @inline
-def flow(w: Any, su: Any, mode: int, h: float) -> float:
+def flow(kind: int, z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, p: Array, pc: Array,
+         ctl: Array, coef: Array, rtol: float, atol: float) -> float:
     """One trial DOP853 step ``h`` of the single-support flow on the piece ``mode`` from ``z`` (``K[0] = f(z)``)
-    into ``zn``, ``K[1..12]`` and ``xqn``; returns its error norm (over ``z[:4]``; accepted when <= 1)."""
-    dp8_any(su.kind, w.z, h, w.K, w.zn, w.xqn, mode, su.p, su.pc, su.ctl, su.coef)
-    return dp.error_norm(w.z, w.zn, h, w.K, su.rtol, su.atol, 4)
+    into ``zn``, ``K[1..12]`` and ``xqn``; returns its error norm (over ``z[:4]``; accepted when <= 1).
+
+    The hot path (:func:`flow`, :func:`accept`) takes the arrays themselves, unpacked from the records once a
+    phase: numba makes a (non-inlined) reference-count call for every array read out of a record, which cost
+    ~10 % of the step when the loop read them (36 against 33 us CPU per step, alternated runs)."""
+    dp8_any(kind, z, h, K, zn, xqn, mode, p, pc, ctl, coef)
+    return dp.error_norm(z, zn, h, K, rtol, atol, 4)
 
 
 @inline
-def accept(x: Array, w: Any, su: Any, mode: int, k: int, t: float, h: float, fn_x: float,
+def accept(x: Array, z: Array, zn: Array, K: Array, zs: Array, F: Array, zi: Array, xq: Array, xqn: Array,
+           xqs: Array, nodes: Array, p: Array, pc: Array, ctl: Array, coef: Array, exact: bool, weight: float,
+           record: bool, mode: int, k: int, t: float, h: float, fn_x: float,
            nn: int) -> tuple[int, float, int, int, float, float]:
     """An accepted step ``[t, t + h]`` with no event in it: a brief negative normal force between its ends is
     looked for on its dense output whenever ``Fn`` at either end is below :data:`FN_WATCH` of the weight (``fn_x``
     is ``Fn`` at its start); the work ``int |u dq1| dt`` is split at the power's sign changes; ``z`` moves to its
     end. Returns ``(status, t, evaluations, nn, the step's int |u dq1| dt, Fn at the end)``; on a failure ``x``
     holds the failing state."""
-    z, zn, K = w.z, w.zn, w.K
     sign_change = power_turns(K)
-    fn_new = fn_xq(w.xqn, su.p)
-    fn_low = min(fn_x, fn_new) < FN_WATCH * su.weight
+    fn_new = fn_xq(xqn, p)
+    fn_low = min(fn_x, fn_new) < FN_WATCH * weight
     nfev = 0
-    if su.record or sign_change or fn_low:
-        _dense(w, su, mode, h)
+    if record or sign_change or fn_low:
+        for s in range(_NS + 1, dp.N_STAGES_DENSE):
+            dp.stage_input(z, h, K, s, zs)
+            rhs(zs, mode, exact, p, pc, ctl, coef, K[s], xqs)
+        dp.dense_coefficients(z, zn, h, K, F)
         nfev += 3
     if fn_low:
         for j in range(1, FN_SAMPLES + 1):
             th = j / (FN_SAMPLES + 1.0)
-            dp.dense_eval(z, w.F, th, w.zi)
-            rhs(w.zi, mode, su.exact, su.p, su.pc, su.ctl, su.coef, K[_NS + 1], w.xqs)
+            dp.dense_eval(z, F, th, zi)
+            rhs(zi, mode, exact, p, pc, ctl, coef, K[_NS + 1], xqs)
             nfev += 1
-            if fn_xq(w.xqs, su.p) < 0.0:
-                _back(x, w.zi, w.xqs)
+            if fn_xq(xqs, p) < 0.0:
+                _back(x, zi, xqs)
                 return FN_NEGATIVE, t + th * h, nfev, nn, 0.0, fn_new
-    if su.record:
-        nn = record_inside(w.nodes, nn, k, t, h, 1.0, z, w.F, w.zi, K[_NS + 1], w.xqs, mode, su.exact, su.p, su.pc,
-                           su.ctl, su.coef)
+    if record:
+        nn = record_inside(nodes, nn, k, t, h, 1.0, z, F, zi, K[_NS + 1], xqs, mode, exact, p, pc, ctl, coef)
         nfev += 3
-    dw = abs_work_dense(z, w.F, 1.0, zn[Z_WORK]) if sign_change else abs(zn[Z_WORK] - z[Z_WORK])
+    dw = abs_work_dense(z, F, 1.0, zn[Z_WORK]) if sign_change else abs(zn[Z_WORK] - z[Z_WORK])
     t += h
     for i in range(NX):
         z[i] = zn[i]
         K[0, i] = K[_NS, i]
     for i in range(NXQ):
-        w.xq[i] = w.xqn[i]
-    if su.record:
-        nn = record_node(w.nodes, nn, k, t, w.xq, z, K[0])
+        xq[i] = xqn[i]
+    if record:
+        nn = record_node(nodes, nn, k, t, xq, z, K[0])
     st = failure(z, K[0], fn_new)
     if st != OK:
-        _back(x, z, w.xq)
+        _back(x, z, xq)
     return st, t, nfev, nn, dw, fn_new
 
 
@@ -276,25 +286,25 @@ def phase(x: Array, w: Any, su: Any, step_height: float, h: float, k: int,
     On return ``x`` holds the pre-impact state (or the failing state). Returns ``(status, t, rhs evaluations, first
     accepted step size, node count, int |u dq1| dt)``."""
     x = borrow(x)  # passed on to the inlined accept at every step: no reference counting (see borrow)
-    z, zn, p = w.z, w.zn, su.p
+    z, K, zs, zn, zi, F, xq, xqn, xqs, nodes = w  # unpacked once: see flow
+    p, pc, ctl, coef, exact, kind, rtol, atol, t_max, margin, tg, weight, record = su
     st, mode, t, nfev, nn, wabs = enter(x, w, su, k, nn)
     if st != OK:
-        _back(x, z, w.xq)
+        _back(x, z, xq)
         return st, t, nfev, h, nn, wabs
     h_first = -1.0
     rejected = False
-    _px, g_prev, _de = guard_xq(w.xq, p, su.tg, step_height)
-    fn_x = fn_xq(w.xq, p)  # Fn at the current state, carried from step to step
-    t_max = su.t_max
+    _px, g_prev, _de = guard_xq(xq, p, tg, step_height)
+    fn_x = fn_xq(xq, p)  # Fn at the current state, carried from step to step
     while t < t_max:
         if t + h > t_max:  # no step past t_max: a heel strike after it is not one within the time allowed
             h = t_max - t
             if h < 1e-12:
                 break
         elif h < 1e-12:
-            _back(x, z, w.xq)
+            _back(x, z, xq)
             return UNDERFLOW, t, nfev, h_first, nn, wabs
-        err = flow(w, su, mode, h)
+        err = flow(kind, z, h, K, zn, xqn, mode, p, pc, ctl, coef, rtol, atol)
         nfev += _NS
         if not np.isfinite(err):
             if h_first < 0.0:  # a non-finite trial step: retry smaller, then give up
@@ -303,7 +313,7 @@ def phase(x: Array, w: Any, su: Any, step_height: float, h: float, k: int,
                 continue
             for i in range(NX):
                 z[i] = zn[i]
-            _back(x, z, w.xqn)
+            _back(x, z, xqn)
             return NONFINITE, t + h, nfev, h_first, nn, wabs
         if err > 1.0:
             h *= dp.step_factor(err, True)
@@ -313,35 +323,36 @@ def phase(x: Array, w: Any, su: Any, step_height: float, h: float, k: int,
             h_first = h
         h_next = h * dp.step_factor(err, rejected)
         rejected = False
-        xsw_new, g_new, _de = guard_xq(w.xqn, p, su.tg, step_height)
-        hit = g_prev > 0.0 and g_new <= 0.0 and xsw_new > su.margin
-        new_mode = bezier_piece(zn[Z_PHASE], su.ctl)
+        xsw_new, g_new, _de = guard_xq(xqn, p, tg, step_height)
+        hit = g_prev > 0.0 and g_new <= 0.0 and xsw_new > margin
+        new_mode = bezier_piece(zn[Z_PHASE], ctl)
         if hit or new_mode != mode:
             guard_first, mode, t, ne, nn, dw = land_on_event(w, su, mode, new_mode, hit, k, t, h, g_prev, g_new,
                                                              step_height, nn)
             nfev += ne
             wabs += dw
-            st = failure(z, w.K[0], fn_xq(w.xq, p))
+            st = failure(z, K[0], fn_xq(xq, p))
             if guard_first or st != OK:
-                _back(x, z, w.xq)
+                _back(x, z, xq)
                 return st, t, nfev, h_first, nn, wabs
             struck, g_prev, t, ne, nn, dw = strike_at_boundary(w, su, mode, k, t, g_prev, step_height, nn)
             if struck:
                 nfev += ne
                 wabs += dw
-                _back(x, z, w.xq)
-                return failure(z, w.K[0], fn_xq(w.xq, p)), t, nfev, h_first, nn, wabs
-            fn_x = fn_xq(w.xq, p)
+                _back(x, z, xq)
+                return failure(z, K[0], fn_xq(xq, p)), t, nfev, h_first, nn, wabs
+            fn_x = fn_xq(xq, p)
             h = max(h_next, 1e-3 * h)
             continue
-        st, t, ne, nn, dw, fn_x = accept(x, w, su, mode, k, t, h, fn_x, nn)
+        st, t, ne, nn, dw, fn_x = accept(x, z, zn, K, zs, F, zi, xq, xqn, xqs, nodes, p, pc, ctl, coef, exact,
+                                         weight, record, mode, k, t, h, fn_x, nn)
         nfev += ne
         wabs += dw
         if st != OK:
             return st, t, nfev, h_first, nn, wabs
         g_prev = g_new
         h = h_next
-    _back(x, z, w.xq)
+    _back(x, z, xq)
     return NO_IMPACT, t, nfev, h_first, nn, wabs
 
 
