@@ -15,7 +15,7 @@ from .models import MODELS, get_model
 __all__ = ["generated_dir", "shipped_sources", "main", "CASADI_SHIPPED", "WALKER_SHIPPED"]
 
 CASADI_SHIPPED = ("two-link",)
-WALKER_SHIPPED = ("two-link",)  # the models the compiled walker walks
+WALKER_SHIPPED = ("two-link", "three-link", "five-link")  # the models the compiled walker walks
 
 
 def generated_dir() -> Path:

@@ -33,7 +33,12 @@ from ..derive import Derivation
 from .common import header_lines, identifier
 from .routines import routines
 
-__all__ = ["walker_module", "walker_file_name", "WalkerCodegenError"]
+__all__ = ["walker_module", "walker_file_name", "WalkerCodegenError", "PLAIN_CSE_ABOVE"]
+
+#: models with more coordinates than this are written by common-subexpression elimination alone: the
+#: polynomial arrangement expands every output in the state and factors its coefficients, which grows with
+#: the number of trigonometric products (three-link: over ten minutes in SymPy), while CSE alone is seconds
+PLAIN_CSE_ABOVE = 2
 
 
 class WalkerCodegenError(ValueError):
@@ -198,6 +203,9 @@ class _Writer:
         self.tan_slope = sp.Symbol("tan_slope", real=True)
         self.printer = _Scalar({})
         self.lines: list[str] = []
+        # larger models take the plain route: common subexpressions only, no polynomial arrangement or
+        # factoring (see PLAIN_CSE_ABOVE)
+        self.plain = model.n > PLAIN_CSE_ABOVE
 
     # --- printing ---------------------------------------------------------------------------------------
     def rewrite(self, e: sp.Expr) -> sp.Expr:
@@ -212,7 +220,10 @@ class _Writer:
         self.trig.compound = {}
         rewritten = [self.rewrite(e) for e in exprs]
         coefs = _Coefficients()
-        arranged = [_arrange(e, state + list(self.trig.compound), coefs) for e in rewritten]
+        if self.plain:
+            arranged = rewritten
+        else:
+            arranged = [_arrange(e, state + list(self.trig.compound), coefs) for e in rewritten]
         ksyms = list(coefs.names.values())
         kdefs = list(coefs.names.keys())
         ktemps, kreduced = sp.cse(kdefs, symbols=sp.numbered_symbols("c"), optimizations=None, order="none")
@@ -234,8 +245,26 @@ class _Writer:
             body.append(f"    {s.name} = {self.printer.doprint(self.trig.compound[s])}")
         for sym, e in temps:
             body.append(f"    {sym.name} = {self.printer.doprint(e)}")
-        body.append(f"    return ({', '.join(self.printer.doprint(e) for e in reduced)},)")
+        results = [self.printer.doprint(e) for e in reduced]
+        body.append(f"    return ({', '.join(results)},)")
         self.lines += ["", "", *body]
+        if self.plain:
+            self.lines += ["", "", *self._into(name, args, body, results)]
+
+    def _into(self, name: str, args: list[str], body: list[str], results: list[str]) -> list[str]:
+        """``name`` in array form (the plain route's models): the sines and cosines from ``T`` (sin, cos of each
+        coordinate in turn), the rates from ``dq``, the accelerations from ``ddq``, the results into ``out``."""
+        groups = {"T": [a for a in args if a.startswith(("sin_", "cos_"))],
+                  "dq": [a for a in args if a in [f"d{x}" for x in self.qnames]],
+                  "ddq": [a for a in args if a in [f"dd{x}" for x in self.qnames]]}
+        rest = [a for a in args if not any(a in g for g in groups.values())]
+        arrays = [g for g in ("T", "dq", "ddq") if groups[g]]
+        head = [f"def {name}_into({', '.join(arrays + rest + ['out'])}):",
+                f'    """{name} with the sines and cosines in T, the rates in dq, the accelerations in ddq, the '
+                f'results\n    into out (in the order of {name}\'s)."""']
+        head += [f"    {a} = {g}[{k}]" for g in arrays for k, a in enumerate(groups[g])]
+        tail = [f"    out[{k}] = {r}" for k, r in enumerate(results)]
+        return head + body[2:-1] + tail
 
 def _layout(prefix: str, names: list[str]) -> list[str]:
     return [f"{prefix}{identifier(n).upper()} = {i}" for i, n in enumerate(names)]

@@ -1,0 +1,348 @@
+"""The compiled n-DOF walker (three-link, five-link): the closed-loop field, one single-support phase by DOP853 with
+heel strike located on the dense output, and the walk (steps and impacts) with every failure and its reason.
+
+Integrated state ``z = [q, dq, E, A]`` (``2 n + 2``): the coordinates and rates, ``E = int u . dq_a dt`` (signed
+actuator work) and ``A = int sum_i |u_i dq_(a_i)| dt`` (its absolute value, the SCOT numerator); the error norm is
+over ``[q, dq]`` only. The Bezier piece (polynomial inside ``tau in [0, 1]``, C1 linear extension outside) is the
+one of the evaluated state. Heel strike: the swing foot's height minus the step height crosses zero from above with
+the foot ahead of the stance foot by ``margin``; the crossing is found on the step's order-7 dense output (Illinois
+regula falsi), reached by one DOP853 step from the accepted step's start and projected onto the guard to second
+order. Failure checks at every accepted step: non-finite state, the phase rate ``c . dq <= 0`` (fell back),
+``|theta| > pi/2``, the hip below ``hip_min``, the normal force ``Fn < 0``, the swing foot below the ground behind
+the margin when ``scuff`` (the five-link's knees lift it), no heel strike before ``t_max``; after the impact, an
+invalid impact (vertical impulse <= 0 or the trailing foot's post-impact vertical velocity < 0).
+
+Layouts: controller settings ``CTL_*`` (:mod:`.decoupling`), per-step records ``REC_*``, nodes ``NODE_*`` below.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import dop853 as dp
+from .decoupling import control, mass_solve, outputs
+from .jit import borrow, jit
+from .model_kernels import ground_reaction, impact, landmarks, single_support, swing_foot, trig
+from .status import FELL_BACK, FN_NEGATIVE, HIP_LOW, INVALID_IMPACT, NO_IMPACT, NODES_FULL, NONFINITE, OK, \
+    Q2_RANGE, UNDERFLOW
+
+__all__ = ["SWING_SCUFF", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X", "REC_FOOT_Y",
+           "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "step", "walk",
+           "Workspace"]
+
+Array = NDArray[np.float64]
+
+SWING_SCUFF = 10  # a status beyond kernel.status's: the swing foot went below the ground before the step's end
+
+# per completed step: duration, length (swing foot x at heel strike), signed and absolute work, the foot's
+# position; then the start (post-impact), pre-impact and post-impact (relabelled) states, 2n columns each
+REC_DURATION, REC_LENGTH, REC_WORK, REC_ABS_WORK, REC_FOOT_X, REC_FOOT_Y = range(6)
+REC_X = 6
+
+
+def rec_width(n: int) -> int:
+    return REC_X + 6 * n
+
+
+# per recorded node: the step, the time since it began, the state [q, dq] and its derivative [dq, ddq]
+NODE_STEP, NODE_T, NODE_X = 0, 1, 2
+
+
+def node_width(n: int) -> int:
+    return NODE_X + 4 * n
+
+
+class Workspace:
+    """The scratch arrays of one walk (allocated once in Python, passed to :func:`walk`)."""
+
+    def __init__(self, n: int, m: int, n_points: int) -> None:
+        nz = 2 * n + 2
+        self.K = np.zeros((dp.N_STAGES_DENSE, nz))
+        self.F = np.zeros((7, nz))
+        self.Z = np.zeros((5, nz))  # z, zn, zs, zi, spare
+        self.T = np.zeros(2 * n)
+        self.mr = np.zeros(n * (n + 1) // 2 + n + 1)
+        self.A = np.zeros((n, n + 2 + m))
+        self.D = np.zeros((m, m + 1))
+        self.Y = np.zeros((4, m))
+        self.u = np.zeros(m)
+        self.s5 = np.zeros(8)
+        self.imp_a = np.zeros((n + 2) * (n + 2) + 2 * (n + 2))
+        self.imp_W = np.zeros((n + 4, n + 5))
+        self.imp_out = np.zeros(2 * n + 4)
+        self.pts = np.zeros(2 * n_points)
+
+
+@jit
+def field(model: int, z: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec: Array, act: Array, coef: Array,
+          T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array, out: Array) -> None:
+    """The closed-loop field at ``z`` into ``out`` (``[dq, ddq, u . dq_a, sum |u_i dq_(a_i)|]``): the input from the
+    controller's model ``pc`` (:func:`~.decoupling.control`), the accelerations from the plant ``p`` (the same
+    factorisation when ``same``)."""
+    n = cvec.shape[0]
+    m = act.shape[0]
+    q = z[:n]
+    dq = z[n:2 * n]
+    trig(q, n, T)
+    _th, dth = outputs(q, dq, cvec, act, coef, ctl, Y)
+    single_support(model, T, dq, pc, mr)
+    control(mr, n, cvec, act, Y, dth, ctl, A, D, u)
+    if not same:
+        single_support(model, T, dq, p, mr)
+        mass_solve(mr, n, act, A)  # M^-1 [r, B] of the plant
+    pw = 0.0
+    pa = 0.0
+    for i in range(n):
+        out[i] = dq[i]
+        acc = A[i, n]
+        for j in range(m):
+            acc += A[i, n + 1 + j] * u[j]
+        out[n + i] = acc
+    for j in range(m):
+        e = u[j] * dq[act[j]]
+        pw += e
+        pa += abs(e)
+    out[2 * n] = pw
+    out[2 * n + 1] = pa
+
+
+@jit
+def _guard(model: int, z: Array, p: Array, T: Array, s5: Array, step_height: float) -> tuple[float, float, float]:
+    """``(swing foot x, height - step_height, d height/dt)`` at ``z``."""
+    n = (z.shape[0] - 2) // 2
+    trig(z[:n], n, T)
+    swing_foot(model, T, z[n:2 * n], p, s5)
+    return s5[0], s5[4] - step_height, s5[3]
+
+
+@jit
+def _checks(model: int, z: Array, f: Array, p: Array, cvec: Array, T: Array, s5: Array, hip_y: float,
+            hip_min: float) -> int:
+    """Failure status at an accepted state ``z`` with field ``f`` (``T`` holds its sines and cosines)."""
+    n = cvec.shape[0]
+    for i in range(2 * n):
+        if not np.isfinite(z[i]) or not np.isfinite(f[i]):
+            return NONFINITE
+    th = 0.0
+    dth = 0.0
+    for k in range(n):
+        th += cvec[k] * z[k]
+        dth += cvec[k] * z[n + k]
+    if dth <= 0.0:
+        return FELL_BACK
+    if abs(th) > 0.5 * np.pi:
+        return Q2_RANGE
+    if hip_y < hip_min:
+        return HIP_LOW
+    ground_reaction(model, T, z[n:2 * n], f[n:2 * n], p, s5)
+    if s5[1] < 0.0:
+        return FN_NEGATIVE
+    return OK
+
+
+@jit
+def _hip_height(model: int, p: Array, T: Array, pts: Array, hip_row: int) -> float:
+    """The hip's height above the stance foot (landmark column ``hip_row`` of the generated points; ``T`` holds the
+    state's sines and cosines)."""
+    landmarks(model, T, p, pts)
+    return pts[hip_row]
+
+
+@jit
+def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec: Array, act: Array, coef: Array,
+         K: Array, F: Array, Z: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array, s5: Array,
+         pts: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float, hip_min: float,
+         hip_row: int, scuff: bool, h: float, k: int, nodes: Array, nn: int, record: bool) -> tuple[int, float, int, float, int]:
+    """One single-support phase from ``x`` (``2 n + 2`` components, the integrals zeroed) to heel strike; on return
+    ``x`` holds the pre-impact (or failing) state. Returns ``(status, t, rhs evaluations, last step size, node
+    count)``."""
+    x, K, F, Z, T, mr, A, D, Y, u, s5 = (borrow(x), borrow(K), borrow(F), borrow(Z), borrow(T), borrow(mr), borrow(A),
+                                        borrow(D), borrow(Y), borrow(u), borrow(s5))
+    pts = borrow(pts)
+    p, pc, ctl, cvec, act, coef, nodes = borrow(p), borrow(pc), borrow(ctl), borrow(cvec), borrow(act), \
+        borrow(coef), borrow(nodes)
+    n = cvec.shape[0]
+    nz = 2 * n + 2
+    z = Z[0]
+    zn = Z[1]
+    zs = Z[2]
+    zi = Z[3]
+    for i in range(nz):
+        z[i] = x[i]
+    t = 0.0
+    field(model, z, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
+    nfev = 1
+    trig(z[:n], n, T)
+    st = _checks(model, z, K[0], p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
+    if record:
+        nn = _node(nodes, nn, k, t, z, K[0], n)
+    if st != OK:
+        return st, t, nfev, h, nn
+    _px, g_prev, _de = _guard(model, z, p, T, s5, step_height)
+    NS = dp.N_STAGES
+    rejected = False
+    while t < t_max:
+        if t + h > t_max:
+            h = t_max - t
+            if h < 1e-12:
+                break
+        elif h < 1e-12:
+            for i in range(nz):
+                x[i] = z[i]
+            return UNDERFLOW, t, nfev, h, nn
+        for s in range(1, NS):
+            dp.stage_input(z, h, K, s, zs)
+            field(model, zs, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
+        dp.advance(z, h, K, zn)
+        field(model, zn, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
+        nfev += NS
+        err = dp.error_norm(z, zn, h, K, rtol, atol, 2 * n)
+        if not np.isfinite(err):
+            h *= 0.2
+            rejected = True
+            continue
+        if err > 1.0:
+            h *= dp.step_factor(err, True)
+            rejected = True
+            continue
+        h_next = h * dp.step_factor(err, rejected)
+        rejected = False
+        xsw, g_new, _de = _guard(model, zn, p, T, s5, step_height)
+        if g_prev > 0.0 and g_new <= 0.0 and xsw > margin:
+            # heel strike inside [t, t + h]: dense output, root, one exact step to it, projection on the guard
+            for s in range(NS + 1, dp.N_STAGES_DENSE):
+                dp.stage_input(z, h, K, s, zs)
+                field(model, zs, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
+            nfev += dp.N_STAGES_DENSE - NS - 1
+            dp.dense_coefficients(z, zn, h, K, F)
+            a, fa, b, fb = 0.0, g_prev, 1.0, g_new
+            side = 0
+            c = 1.0
+            for _ in range(60):
+                c_old = c
+                c = (a * fb - b * fa) / (fb - fa)
+                dp.dense_eval(z, F, c, zi)
+                _x, fc, _d = _guard(model, zi, p, T, s5, step_height)
+                if fc == 0.0 or abs(c - c_old) < 1e-14:
+                    break
+                if (fc > 0.0) == (fa > 0.0):
+                    a, fa = c, fc
+                    if side == -1:
+                        fb *= 0.5
+                    side = -1
+                else:
+                    b, fb = c, fc
+                    if side == 1:
+                        fa *= 0.5
+                    side = 1
+            hc = c * h
+            for s in range(1, NS):
+                dp.stage_input(z, hc, K, s, zs)
+                field(model, zs, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
+            dp.advance(z, hc, K, zn)
+            field(model, zn, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
+            nfev += NS
+            _x, e, de = _guard(model, zn, p, T, s5, step_height)
+            delta = -e / de if de != 0.0 else 0.0
+            for i in range(nz):
+                zn[i] += delta * K[NS, i]
+            t += hc + delta
+            field(model, zn, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
+            nfev += 1
+            for i in range(nz):
+                x[i] = zn[i]
+            if record:
+                nn = _node(nodes, nn, k, t, zn, K[0], n)
+            trig(zn[:n], n, T)
+            st = _checks(model, zn, K[0], p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
+            return st, t, nfev, h, nn
+        t += h
+        for i in range(nz):
+            z[i] = zn[i]
+            K[0, i] = K[NS, i]
+        if record:
+            nn = _node(nodes, nn, k, t, z, K[0], n)
+            if nn < 0:
+                for i in range(nz):
+                    x[i] = z[i]
+                return NODES_FULL, t, nfev, h, 0
+        trig(z[:n], n, T)
+        st = _checks(model, z, K[0], p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
+        if st == OK and scuff and g_new + step_height < -1e-9 and xsw <= margin:
+            st = SWING_SCUFF
+        if st != OK:
+            for i in range(nz):
+                x[i] = z[i]
+            return st, t, nfev, h, nn
+        g_prev = g_new
+        h = h_next
+    for i in range(nz):
+        x[i] = z[i]
+    return NO_IMPACT, t, nfev, h, nn
+
+
+@jit
+def _node(nodes: Array, nn: int, k: int, t: float, z: Array, f: Array, n: int) -> int:
+    """Record a node (``NODE_*`` layout); -1 when the buffer is full."""
+    if nn < 0 or nn >= nodes.shape[0]:
+        return -1
+    nodes[nn, NODE_STEP] = k
+    nodes[nn, NODE_T] = t
+    for i in range(2 * n):
+        nodes[nn, NODE_X + i] = z[i]
+        nodes[nn, NODE_X + 2 * n + i] = f[i]
+    return nn + 1
+
+
+@jit
+def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, ctl: Array, cvec: Array, act: Array,
+         coef: Array, terrain: Array, rtol: float, atol: float, t_max: float, margin: float, hip_min: float,
+         hip_row: int, scuff: bool, K: Array, F: Array, Z: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array,
+         u: Array, s5: Array, pts: Array, imp_a: Array, imp_W: Array, imp_out: Array, rec: Array, nodes: Array, record: bool,
+         x_end: Array) -> tuple[int, int, int, int, float]:
+    """Walk ``steps`` steps from the post-impact state ``x0`` (``2 n``) on the step heights ``terrain``; one row of
+    ``rec`` per completed step (``REC_*``), nodes when ``record``, the last state (pre-impact or failing) into
+    ``x_end``. Returns ``(status, steps completed, rhs evaluations, nodes, time into the failing step)``."""
+    n = cvec.shape[0]
+    nz = 2 * n + 2
+    x = np.zeros(nz)
+    xs = np.zeros(2 * n)
+    for i in range(2 * n):
+        x[i] = x0[i]
+    h = 1e-3
+    nfev = 0
+    nn = 0
+    for k in range(steps):
+        for i in range(2 * n):
+            xs[i] = x[i]
+        x[2 * n] = 0.0
+        x[2 * n + 1] = 0.0
+        st, t, nf, h_last, nn = step(model, x, p, pc, same, ctl, cvec, act, coef, K, F, Z, T, mr, A, D, Y, u, s5,
+                                     pts, rtol, atol, t_max, terrain[k], margin, hip_min, hip_row, scuff, h, k,
+                                     nodes, nn, record)
+        nfev += nf
+        for i in range(2 * n):
+            x_end[i] = x[i]
+        if st != OK:
+            return st, k, nfev, nn, t
+        h = min(h_last, 0.05)
+        impact(model, x, p, T, imp_a, imp_W, imp_out)
+        if not (imp_out[2 * n + 1] > 0.0) or imp_out[2 * n + 3] < 0.0:
+            return INVALID_IMPACT, k, nfev, nn, t
+        _x, _g, _d = _guard(model, x, p, T, s5, 0.0)
+        rec[k, REC_DURATION] = t
+        rec[k, REC_LENGTH] = s5[0]
+        rec[k, REC_WORK] = x[2 * n]
+        rec[k, REC_ABS_WORK] = x[2 * n + 1]
+        rec[k, REC_FOOT_X] = s5[0]
+        rec[k, REC_FOOT_Y] = s5[1]
+        for i in range(2 * n):
+            rec[k, REC_X + i] = xs[i]
+            rec[k, REC_X + 2 * n + i] = x[i]
+            rec[k, REC_X + 4 * n + i] = imp_out[i]
+        for i in range(2 * n):
+            x[i] = imp_out[i]
+        for i in range(2 * n):
+            x_end[i] = x[i]
+    return OK, steps, nfev, nn, 0.0
