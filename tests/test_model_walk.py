@@ -1,0 +1,139 @@
+"""The n-DOF closed-loop walker (three-link, five-link): the compiled walker against the NumPy/SciPy reference, the
+controller's invariants, the impact, failures with their reasons, the limit cycle."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from explorer.model import load_model
+from explorer.model_hzd import symmetric_gait
+from explorer.model_reference import ReferenceController, reference_walk
+from explorer.kernel.status import FELL_BACK
+from explorer.model_walk import (ModelWalkError, ModelWalkOptions, ModelWalkProblem, limit_cycle,
+                                 poincare_map, walk)
+
+TIGHT = ModelWalkOptions(rtol=1e-11, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def gait3():  # type: ignore[no-untyped-def]
+    return symmetric_gait("three-link")
+
+
+def test_compiled_agrees_with_reference(gait3) -> None:  # type: ignore[no-untyped-def]
+    w = walk(gait3, 3, options=TIGHT)
+    assert w.ok and w.steps_completed == 3
+    ref = reference_walk(gait3, 3)
+    for k in range(3):
+        np.testing.assert_allclose(w.block("minus")[k], ref[k].x_minus, atol=1e-8)
+        np.testing.assert_allclose(w.block("plus")[k], ref[k].x_plus, atol=1e-8)
+        assert abs(w.records[k, 0] - ref[k].duration) < 1e-8
+
+
+def test_model_mismatch_agrees_with_reference(gait3) -> None:  # type: ignore[no-untyped-def]
+    o = dataclasses.replace(TIGHT, plant={"mT": 11.0, "mH": 14.0})
+    w = walk(gait3, 2, options=o)
+    assert w.ok
+    ref = reference_walk(gait3, 2, options=o)
+    for k in range(2):
+        np.testing.assert_allclose(w.block("plus")[k], ref[k].x_plus, atol=1e-8)
+
+
+def test_outputs_stay_on_the_manifold(gait3) -> None:  # type: ignore[no-untyped-def]
+    pr = ModelWalkProblem.build(gait3, TIGHT)
+    ctl = ReferenceController(pr)
+    n = pr.n
+    y0, dy0, *_ = ctl.outputs(gait3.x_plus[:n], gait3.x_plus[n:])
+    assert np.max(np.abs(y0)) < 1e-12 and np.max(np.abs(dy0)) < 1e-10  # impact invariant by construction
+    w = walk(gait3, 2, options=TIGHT, record=True)
+    assert w.ok
+    X = w.node_states()
+    assert X.shape[0] > 20
+    worst = max(max(np.max(np.abs(a)) for a in ctl.outputs(x[:n], x[n:])[:2]) for x in X)
+    assert worst < 1e-6
+
+
+def test_compiled_impact_is_the_generated_impact_map(gait3) -> None:  # type: ignore[no-untyped-def]
+    w = walk(gait3, 2, options=TIGHT)
+    mod = load_model("three-link").module
+    p = ModelWalkProblem.build(gait3).p
+    for xm, xp in zip(w.block("minus"), w.block("plus")):
+        qp, dqp, impulse, foot_v = mod.impact_map(xm[:3], xm[3:], p)
+        np.testing.assert_allclose(np.concatenate([qp, dqp]), xp, atol=1e-12)
+        assert impulse[1] > 0 and foot_v[1] >= -1e-12
+
+
+def test_impact_relabels_and_conserves_momentum(gait3) -> None:  # type: ignore[no-untyped-def]
+    mod = load_model("three-link").module
+    p = ModelWalkProblem.build(gait3).p
+    xm = gait3.x_minus
+    q, dq = xm[:3], xm[3:]
+    qp, dqp, impulse, _v = mod.impact_map(q, dq, p)
+    np.testing.assert_allclose(qp, np.array(mod.RELABEL, dtype=float) @ q, atol=1e-15)
+    # extended coordinates: Me (dqe+ - dqe-) = E^T Lambda, and the new stance foot at rest (E dqe+ = 0)
+    Me = np.asarray(mod.extended_mass_matrix(q, p))
+    E = np.asarray(mod.foot_jacobian(q, p))
+    n = 3
+    A = np.block([[Me, -E.T], [E, np.zeros((2, 2))]])
+    rhs = np.concatenate([Me[:, :n] @ dq, np.zeros(2)])
+    sol = np.linalg.solve(A, rhs)
+    dqe = sol[:n + 2]
+    np.testing.assert_allclose(Me @ dqe - Me[:, :n] @ dq, E.T @ sol[n + 2:], atol=1e-10)
+    np.testing.assert_allclose(E @ dqe, 0.0, atol=1e-12)
+    np.testing.assert_allclose(sol[n + 2:], impulse, atol=1e-12)
+    np.testing.assert_allclose(np.array(mod.RELABEL, dtype=float) @ dqe[:n], dqp, atol=1e-12)
+
+
+def test_decoupling_matrix_against_finite_differences(gait3) -> None:  # type: ignore[no-untyped-def]
+    pr = ModelWalkProblem.build(gait3)
+    ctl = ReferenceController(pr)
+    mod = ctl.module
+    n = pr.n
+    rng = np.random.default_rng(1)
+    x = gait3.x_plus + 0.02 * rng.standard_normal(2 * n)
+    q, dq = x[:n], x[n:]
+
+    def ddy(u: np.ndarray) -> np.ndarray:  # d/dt (dy/dt) along the flow with the input u, by central differences
+        ddq = np.asarray(mod.forward_dynamics(q, dq, u, pr.p))
+        h = 1e-5
+        _y, dyp, *_ = ctl.outputs(q + h * dq, dq + h * ddq)
+        _y, dym, *_ = ctl.outputs(q - h * dq, dq - h * ddq)
+        return (dyp - dym) / (2 * h)
+
+    LgLfh, Lf2h = ctl.decoupling(q, dq, pr.p)
+    f0 = ddy(np.zeros(pr.m))
+    np.testing.assert_allclose(Lf2h, f0, rtol=1e-6, atol=1e-6)
+    for j in range(pr.m):
+        e = np.zeros(pr.m)
+        e[j] = 1.0
+        np.testing.assert_allclose(LgLfh[:, j], ddy(e) - f0, rtol=1e-6, atol=1e-7)
+
+
+def test_a_fall_is_detected_with_its_reason(gait3) -> None:  # type: ignore[no-untyped-def]
+    x0 = gait3.x_plus.copy()
+    x0[3:] *= 0.2  # far too slow: the stance leg falls back before heel strike
+    w = walk(gait3, 3, x0=x0)
+    assert not w.ok and w.status == FELL_BACK and w.steps_completed == 0
+    assert "fell backwards" in w.reason
+
+
+def test_limit_cycle_and_floquet(gait3) -> None:  # type: ignore[no-untyped-def]
+    lc = limit_cycle(gait3)
+    np.testing.assert_allclose(poincare_map(gait3, lc.x_star), lc.x_star, atol=1e-9)
+    mult = np.abs(lc.multipliers)
+    assert lc.stable and mult[0] < 1.0
+    assert mult[-1] < 1e-4  # the direction along the flow
+
+
+def test_bad_input_says_what_to_do(gait3) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(ModelWalkError, match="alpha must be 2 rows"):
+        walk(dataclasses.replace(gait3, alpha=gait3.alpha[:1]), 1)
+    with pytest.raises(ModelWalkError, match="x0 must be 6"):
+        walk(gait3, 1, x0=[0.0, 1.0])
+    with pytest.raises(ModelWalkError, match="unknown parameter"):
+        walk(gait3, 1, options=ModelWalkOptions(plant={"nope": 1.0}))
+    with pytest.raises(ModelWalkError, match="two-link gaits walk with explorer.simulate"):
+        walk(dataclasses.replace(gait3, model="two-link"), 1)
