@@ -98,6 +98,9 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if taken)")
     a.add_argument("--no-browser", action="store_true", help="do not open a browser tab")
     s = sub.add_parser("simulate", help="walk a gait closed-loop (HZD control) on the compiled simulator")
+    s.add_argument("--model", default="two-link",
+                   help="the biped: two-link (default), three-link or five-link (an n-DOF gait file, or 'symmetric' "
+                        "for the designed symmetric test gait)")
     s.add_argument("--gait", required=True, help="a gait file, or the name of a built-in gait")
     s.add_argument("--steps", type=int, required=True,
                    help="number of steps to walk (0 to 100,000; 2,000 with --dense)")
@@ -229,6 +232,10 @@ def _passive(args: argparse.Namespace) -> int:
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    if args.model != "two-link":
+        from .model_walk_cli import simulate_model
+
+        return simulate_model(args)
     from .gait import load_gait
     from .limits import walk_steps_problem
 

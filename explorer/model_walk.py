@@ -21,8 +21,18 @@ from .kernel.decoupling import NCTL
 from .kernel.model_kernels import GENERATED, MODEL_CODES
 from .kernel.multi_step import NODE_X, REC_X, SWING_SCUFF, Workspace, node_width, rec_width
 from .kernel.multi_step import walk as _walk_kernel
-from .kernel.status import (FELL_BACK, FN_NEGATIVE, HIP_LOW, INVALID_IMPACT, NO_IMPACT, NODES_FULL, NONFINITE, OK,
-                            Q2_RANGE, UNDERFLOW)
+from .kernel.status import (
+    FELL_BACK,
+    FN_NEGATIVE,
+    HIP_LOW,
+    INVALID_IMPACT,
+    NO_IMPACT,
+    NODES_FULL,
+    NONFINITE,
+    OK,
+    Q2_RANGE,
+    UNDERFLOW,
+)
 from .model import ModelError, load_model
 
 __all__ = ["ModelWalkError", "GaitLike", "ModelWalkOptions", "ModelWalkProblem", "ModelWalk", "ModelLimitCycle",

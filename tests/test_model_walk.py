@@ -4,16 +4,17 @@ controller's invariants, the impact, failures with their reasons, the limit cycl
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from explorer.model import load_model
-from explorer.model_hzd import symmetric_gait
-from explorer.model_reference import ReferenceController, reference_walk
 from explorer.kernel.status import FELL_BACK
-from explorer.model_walk import (ModelWalkError, ModelWalkOptions, ModelWalkProblem, limit_cycle,
-                                 poincare_map, walk)
+from explorer.model import load_model
+from explorer.model_hzd import load_gait_file, symmetric_gait
+from explorer.model_reference import ReferenceController, reference_walk
+from explorer.model_walk import ModelWalkError, ModelWalkOptions, ModelWalkProblem, limit_cycle, poincare_map, walk
 
 TIGHT = ModelWalkOptions(rtol=1e-11, atol=1e-12)
 
@@ -137,3 +138,30 @@ def test_bad_input_says_what_to_do(gait3) -> None:  # type: ignore[no-untyped-de
         walk(gait3, 1, options=ModelWalkOptions(plant={"nope": 1.0}))
     with pytest.raises(ModelWalkError, match="two-link gaits walk with explorer.simulate"):
         walk(dataclasses.replace(gait3, model="two-link"), 1)
+
+
+GAIT_FILE = Path(__file__).parent / "data" / "model_gaits" / "three-link-scot-0.50.json"
+
+
+def test_optimised_three_link_gait_walks_to_its_limit_cycle() -> None:
+    g = load_gait_file(str(GAIT_FILE))
+    w = walk(g, 10)
+    assert w.ok and w.steps_completed == 10
+    np.testing.assert_allclose(w.records[:, 0], g.figures["step_period"], rtol=1e-5)
+    np.testing.assert_allclose(w.records[:, 1], g.figures["step_length"], rtol=1e-6)
+    lc = limit_cycle(g)
+    assert np.max(np.abs(lc.x_star - g.x_plus)) < 1e-4  # the optimiser's periodic orbit, to its tolerances
+    assert lc.stable
+
+
+def test_cli_simulate_model_route(capsys: pytest.CaptureFixture[str]) -> None:
+    from explorer.cli import main
+
+    assert main(["simulate", "--model", "three-link", "--gait", str(GAIT_FILE), "--steps", "3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["steps_completed"] == 3 and not out["fell"]
+    assert abs(out["mean_step_velocity"] - 0.5) < 1e-4
+    assert main(["simulate", "--model", "three-link", "--gait", "symmetric", "--steps", "2"]) == 0
+    assert "2 of 2 steps" in capsys.readouterr().out
+    assert main(["simulate", "--model", "five-link", "--gait", str(GAIT_FILE), "--steps", "2"]) == 2
+    assert "pass --model three-link" in capsys.readouterr().err

@@ -24,8 +24,18 @@ from .. import dop853 as dp
 from .decoupling import control, mass_solve, outputs
 from .jit import borrow, jit
 from .model_kernels import ground_reaction, impact, landmarks, single_support, swing_foot, trig
-from .status import FELL_BACK, FN_NEGATIVE, HIP_LOW, INVALID_IMPACT, NO_IMPACT, NODES_FULL, NONFINITE, OK, \
-    Q2_RANGE, UNDERFLOW
+from .status import (
+    FELL_BACK,
+    FN_NEGATIVE,
+    HIP_LOW,
+    INVALID_IMPACT,
+    NO_IMPACT,
+    NODES_FULL,
+    NONFINITE,
+    OK,
+    Q2_RANGE,
+    UNDERFLOW,
+)
 
 __all__ = ["SWING_SCUFF", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X", "REC_FOOT_Y",
            "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "step", "walk",
@@ -153,7 +163,8 @@ def _hip_height(model: int, p: Array, T: Array, pts: Array, hip_row: int) -> flo
 def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec: Array, act: Array, coef: Array,
          K: Array, F: Array, Z: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array, s5: Array,
          pts: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float, hip_min: float,
-         hip_row: int, scuff: bool, h: float, k: int, nodes: Array, nn: int, record: bool) -> tuple[int, float, int, float, int]:
+         hip_row: int, scuff: bool, h: float, k: int, nodes: Array, nn: int,
+         record: bool) -> tuple[int, float, int, float, int]:
     """One single-support phase from ``x`` (``2 n + 2`` components, the integrals zeroed) to heel strike; on return
     ``x`` holds the pre-impact (or failing) state. Returns ``(status, t, rhs evaluations, last step size, node
     count)``."""
@@ -299,8 +310,8 @@ def _node(nodes: Array, nn: int, k: int, t: float, z: Array, f: Array, n: int) -
 def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, ctl: Array, cvec: Array, act: Array,
          coef: Array, terrain: Array, rtol: float, atol: float, t_max: float, margin: float, hip_min: float,
          hip_row: int, scuff: bool, K: Array, F: Array, Z: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array,
-         u: Array, s5: Array, pts: Array, imp_a: Array, imp_W: Array, imp_out: Array, rec: Array, nodes: Array, record: bool,
-         x_end: Array) -> tuple[int, int, int, int, float]:
+         u: Array, s5: Array, pts: Array, imp_a: Array, imp_W: Array, imp_out: Array, rec: Array, nodes: Array,
+         record: bool, x_end: Array) -> tuple[int, int, int, int, float]:
     """Walk ``steps`` steps from the post-impact state ``x0`` (``2 n``) on the step heights ``terrain``; one row of
     ``rec`` per completed step (``REC_*``), nodes when ``record``, the last state (pre-impact or failing) into
     ``x_end``. Returns ``(status, steps completed, rhs evaluations, nodes, time into the failing step)``."""

@@ -1,0 +1,74 @@
+"""``coupling-explorer simulate --model three-link|five-link --gait FILE --steps N``: the n-DOF route of the simulate
+command (the two-link route is :mod:`explorer.cli`'s own)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+from .cli_support import UsageError, check_seed, print_json
+from .cli_support import finite_option as _finite_option
+from .cli_support import param_list as _params
+from .model import ModelError
+
+__all__ = ["simulate_model", "MAX_MODEL_STEPS"]
+
+MAX_MODEL_STEPS = 100_000
+
+
+def simulate_model(args: argparse.Namespace) -> int:
+    """Walk an n-DOF gait; a fall is a result (exit 0), bad input a usage error."""
+    from .model_hzd import load_gait_file, symmetric_gait
+    from .model_walk import MODELS, ModelWalkError, ModelWalkOptions, walk
+
+    if args.model not in MODELS:
+        raise UsageError(f"--model {args.model!r}: the simulator walks two-link, {', '.join(MODELS)}")
+    if not 0 <= args.steps <= MAX_MODEL_STEPS:
+        raise UsageError(f"--steps must be 0 to {MAX_MODEL_STEPS:,} for --model {args.model}, got {args.steps}")
+    if args.dense:
+        raise UsageError(f"--dense is not available for --model {args.model} yet; leave it out")
+    if not math.isfinite(args.terrain_sigma) or args.terrain_sigma < 0:
+        raise UsageError(f"--terrain-sigma must be a finite number of cm >= 0, got {args.terrain_sigma}")
+    check_seed(args.seed)
+    _finite_option(args.kp, "--kp: Kp", positive=True)
+    _finite_option(args.kd, "--kd: Kd", positive=True)
+    _finite_option(args.torque_limit, "--torque-limit", positive=True, unit=" of N m")
+    plant, controller = _params(args.param), _params(args.controller_param, "--controller-param")
+    try:
+        gait = symmetric_gait(args.model) if args.gait == "symmetric" else load_gait_file(args.gait)
+    except ModelError as exc:
+        raise UsageError(f"--gait: {exc}") from None
+    if gait.model != args.model:
+        raise UsageError(f"--gait {args.gait} is a {gait.model} gait, not {args.model}: pass --model {gait.model}")
+    steps = int(args.steps)
+    terrain = np.random.default_rng(args.seed).normal(0.0, args.terrain_sigma / 100.0, steps) \
+        if args.terrain_sigma > 0 else None
+    options = ModelWalkOptions(plant=plant, controller=controller, Kp=args.kp, Kd=args.kd,
+                               torque_limit=args.torque_limit)
+    if steps == 0:
+        out = {"gait": gait.name, "model": gait.model, "steps": 0, "steps_completed": 0, "fell": False, "reason": ""}
+    else:
+        try:
+            w = walk(gait, steps, options=options, terrain=terrain)
+        except ModelWalkError as exc:
+            raise UsageError(str(exc)) from None
+        rec = w.records
+        length = rec[:, 1].sum() if len(rec) else 0.0
+        duration = rec[:, 0].sum() if len(rec) else 0.0
+        out = {"gait": gait.name, "model": gait.model, "steps": steps, "steps_completed": w.steps_completed,
+               "fell": not w.ok, "reason": w.reason,
+               "mean_step_velocity": float(length / duration) if duration > 0 else None,
+               "mean_step_length": float(rec[:, 1].mean()) if len(rec) else None,
+               "mean_step_period": float(rec[:, 0].mean()) if len(rec) else None,
+               "x_final": [float(v) for v in w.x_final]}
+    if args.json:
+        print_json(out)
+    else:
+        print(f"gait {gait.name} ({gait.model}): {out['steps_completed']} of {steps} steps, "
+              + (f"fell: {out['reason']}" if out["fell"] else "did not fall"))
+        if out.get("mean_step_velocity") is not None:
+            print(f"mean step velocity {out['mean_step_velocity']:.4f} m/s, step length "
+                  f"{out['mean_step_length']:.4f} m, period {out['mean_step_period']:.4f} s")
+    return 0
