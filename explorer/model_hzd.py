@@ -91,6 +91,7 @@ def symmetric_gait(model: str, *, theta0: float = 0.2, torso: float = 0.1, lift:
     k = np.arange(M + 1) / M
     th_lin = -theta0 + 2.0 * theta0 * k  # the Bezier coefficients of theta(tau) (a linear function of tau)
     bump = np.zeros(M + 1)
+    phase: tuple[float, ...]
     if model == "three-link":
         phase = (0.0, 1.0, 0.0)
         bump[2:M] = lift

@@ -64,15 +64,24 @@ class ModelWalkError(ModelError):
 
 
 class GaitLike(Protocol):
-    name: str
-    model: str
-    parameters: Mapping[str, float]
-    phase: Sequence[float]
-    theta_start: float
-    theta_end: float
-    alpha: Any
-    figures: Mapping[str, float]
+    """The attributes of an n-DOF gait the walker reads (those of the shared gait record)."""
 
+    @property
+    def name(self) -> str: ...
+    @property
+    def model(self) -> str: ...
+    @property
+    def parameters(self) -> Mapping[str, float]: ...
+    @property
+    def phase(self) -> Sequence[float]: ...
+    @property
+    def theta_start(self) -> float: ...
+    @property
+    def theta_end(self) -> float: ...
+    @property
+    def alpha(self) -> Any: ...
+    @property
+    def figures(self) -> Mapping[str, float]: ...
     @property
     def x_plus(self) -> Any: ...
 
@@ -112,7 +121,7 @@ class ModelWalkProblem:
     same: bool
     ctl: Array
     cvec: Array
-    act: NDArray[np.int64]
+    act: Any  # int64 array: the actuated coordinates
     alpha: Array
     coef: Array
     t_max: float
@@ -215,7 +224,7 @@ class ModelWalk:
         return self.nodes[:, NODE_X:NODE_X + 2 * self.n]
 
 
-def _terrain(steps: int, terrain: Sequence[float] | None) -> Array:
+def _terrain(steps: int, terrain: Sequence[float] | Array | None) -> Array:
     if terrain is None:
         return np.zeros(steps)
     h = np.asarray(terrain, dtype=np.float64).ravel()
@@ -226,8 +235,8 @@ def _terrain(steps: int, terrain: Sequence[float] | None) -> Array:
 
 
 def walk(gait: GaitLike, steps: int, *, options: ModelWalkOptions | None = None,
-         problem: ModelWalkProblem | None = None, x0: Sequence[float] | None = None,
-         terrain: Sequence[float] | None = None, record: bool = False, max_nodes: int = 200_000) -> ModelWalk:
+         problem: ModelWalkProblem | None = None, x0: Sequence[float] | Array | None = None,
+         terrain: Sequence[float] | Array | None = None, record: bool = False, max_nodes: int = 200_000) -> ModelWalk:
     """Walk ``steps`` steps of ``gait`` from ``x0`` (default the gait's post-impact state ``x_plus``) on the step
     heights ``terrain`` (m, the landing point's height over the stance foot; default level)."""
     pr = problem if problem is not None else ModelWalkProblem.build(gait, options)
@@ -250,7 +259,7 @@ def walk(gait: GaitLike, steps: int, *, options: ModelWalkOptions | None = None,
                      float(t_fail), nodes[:nn].copy() if record else None)
 
 
-def poincare_map(gait: GaitLike, x: Sequence[float], *, problem: ModelWalkProblem | None = None,
+def poincare_map(gait: GaitLike, x: Sequence[float] | Array, *, problem: ModelWalkProblem | None = None,
                  options: ModelWalkOptions | None = None) -> Array:
     """The post-impact state one step after the post-impact state ``x``; a failed step raises
     :class:`ModelWalkError` with its reason."""
@@ -267,7 +276,7 @@ class ModelLimitCycle:
 
     x_star: Array
     jacobian: Array
-    multipliers: Array
+    multipliers: NDArray[np.complex128]
     iterations: int
     residual: float
 
@@ -325,6 +334,6 @@ def limit_cycle(gait: GaitLike, *, options: ModelWalkOptions | None = None, gues
                          "start nearer the cycle (guess=) or check that the gait walks (walk(...))")
 
 
-def _sorted_eig(J: Array) -> Array:
-    ev = np.linalg.eigvals(J)
+def _sorted_eig(J: Array) -> NDArray[np.complex128]:
+    ev = np.asarray(np.linalg.eigvals(J), dtype=np.complex128)
     return ev[np.argsort(-np.abs(ev))]
