@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from .bezier import bezier
 from .jit import inline
 
-__all__ = ["CTL_ON", "CTL_PHASE_START", "CTL_PHASE_END", "CTL_KP", "CTL_KD", "CTL_TORQUE_LIMIT", "NCTL",
+__all__ = ["TAU_SNAP", "CTL_ON", "CTL_PHASE_START", "CTL_PHASE_END", "CTL_KP", "CTL_KD", "CTL_TORQUE_LIMIT", "NCTL",
            "phase_piece", "outputs", "cholesky_solve", "lu_solve", "fill_mass", "decoupling", "mass_solve",
            "control"]
 
@@ -29,30 +29,38 @@ CTL_ON, CTL_PHASE_START, CTL_PHASE_END, CTL_KP, CTL_KD, CTL_TORQUE_LIMIT = range
 NCTL = 6
 
 
+TAU_SNAP = 1e-9  # the polynomial piece reaches this far outside [0, 1] (its difference from the linear extension
+# there is ~h'' TAU_SNAP^2 / 2): a post-impact state lands ~1e-12 below tau = 0 and heel strike is at tau = 1, and a
+# piece switch right there (the second derivative jumps) made the step-size control shrink the first steps to 1e-7 s
+
+
 @inline
 def phase_piece(theta: float, ctl: Array) -> int:
-    """The Bezier piece at the phase ``theta``: -1 below ``tau = 0``, 0 in ``[0, 1]``, 1 above 1 (0 without control)."""
+    """The Bezier piece at the phase ``theta``: -1 below ``tau = 0``, 0 in ``[0, 1]``, 1 above 1 (0 without control),
+    the polynomial extended by :data:`TAU_SNAP` at both ends."""
     if ctl[CTL_ON] <= 0.5:
         return 0
-    span = ctl[CTL_PHASE_END] - ctl[CTL_PHASE_START]
-    if (theta - ctl[CTL_PHASE_START]) * span < 0.0:
+    tau = (theta - ctl[CTL_PHASE_START]) / (ctl[CTL_PHASE_END] - ctl[CTL_PHASE_START])
+    if tau < -TAU_SNAP:
         return -1
-    if (theta - ctl[CTL_PHASE_END]) * span > 0.0:
+    if tau > 1.0 + TAU_SNAP:
         return 1
     return 0
 
 
 @inline
-def outputs(q: Array, dq: Array, cvec: Array, act: Array, coef: Array, ctl: Array, Y: Array) -> tuple[float, float]:
-    """The outputs at ``(q, dq)`` into ``Y`` (rows: ``y``, ``dy``, ``s h'`` (slope in theta), ``s^2 h''``), on the
-    piece of ``theta``; returns ``(theta, dtheta)``."""
+def outputs(q: Array, dq: Array, cvec: Array, act: Array, coef: Array, ctl: Array, mode: int,
+            Y: Array) -> tuple[float, float]:
+    """The outputs at ``(q, dq)`` into ``Y`` (rows: ``y``, ``dy``, ``s h'`` (slope in theta), ``s^2 h''``) on the
+    Bezier piece ``mode`` (:func:`phase_piece` of the state when ``mode`` is 2); returns ``(theta, dtheta)``."""
     n = q.shape[0]
     th = 0.0
     dth = 0.0
     for k in range(n):
         th += cvec[k] * q[k]
         dth += cvec[k] * dq[k]
-    mode = phase_piece(th, ctl)
+    if mode == 2:
+        mode = phase_piece(th, ctl)
     ispan = 1.0 / (ctl[CTL_PHASE_END] - ctl[CTL_PHASE_START])
     tau = (th - ctl[CTL_PHASE_START]) * ispan
     on = ctl[CTL_ON] > 0.5

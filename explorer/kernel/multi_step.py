@@ -21,8 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import dop853 as dp
-from .decoupling import control, mass_solve, outputs
-from .jit import borrow, jit
+from .decoupling import CTL_PHASE_END, CTL_PHASE_START, control, mass_solve, outputs, phase_piece
+from .jit import borrow, inline, jit
 from .model_kernels import ground_reaction, impact, landmarks, single_support, swing_foot, trig
 from .status import (
     FELL_BACK,
@@ -38,7 +38,7 @@ from .status import (
 )
 
 __all__ = ["SWING_SCUFF", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X", "REC_FOOT_Y",
-           "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "step", "walk",
+           "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "field_inline", "step", "walk",
            "Workspace"]
 
 Array = NDArray[np.float64]
@@ -84,9 +84,10 @@ class Workspace:
         self.pts = np.zeros(2 * n_points)
 
 
-@jit
-def field(model: int, z: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec: Array, act: Array, coef: Array,
-          T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array, out: Array) -> None:
+@inline
+def field_inline(model: int, z: Array, mode: int, p: Array, pc: Array, same: bool, ctl: Array, cvec: Array,
+                 act: Array, coef: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array,
+                 out: Array) -> None:
     """The closed-loop field at ``z`` into ``out`` (``[dq, ddq, u . dq_a, sum |u_i dq_(a_i)|]``): the input from the
     controller's model ``pc`` (:func:`~.decoupling.control`), the accelerations from the plant ``p`` (the same
     factorisation when ``same``)."""
@@ -95,7 +96,7 @@ def field(model: int, z: Array, p: Array, pc: Array, same: bool, ctl: Array, cve
     q = z[:n]
     dq = z[n:2 * n]
     trig(q, n, T)
-    _th, dth = outputs(q, dq, cvec, act, coef, ctl, Y)
+    _th, dth = outputs(q, dq, cvec, act, coef, ctl, mode, Y)
     single_support(model, T, dq, pc, mr)
     control(mr, n, cvec, act, Y, dth, ctl, A, D, u)
     if not same:
@@ -115,6 +116,13 @@ def field(model: int, z: Array, p: Array, pc: Array, same: bool, ctl: Array, cve
         pa += abs(e)
     out[2 * n] = pw
     out[2 * n + 1] = pa
+
+
+@jit
+def field(model: int, z: Array, mode: int, p: Array, pc: Array, same: bool, ctl: Array, cvec: Array, act: Array,
+          coef: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array, out: Array) -> None:
+    """:func:`field_inline`, compiled on its own (for the calls outside the stage loop)."""
+    field_inline(model, z, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, out)
 
 
 @jit
@@ -151,6 +159,45 @@ def _checks(model: int, z: Array, f: Array, p: Array, cvec: Array, T: Array, s5:
     return OK
 
 
+@inline
+def _theta(z: Array, cvec: Array) -> float:
+    th = 0.0
+    for i in range(cvec.shape[0]):
+        th += cvec[i] * z[i]
+    return th
+
+
+@jit
+def _root(model: int, z: Array, F: Array, zi: Array, which: int, thb: float, p: Array, T: Array, s5: Array,
+          cvec: Array, step_height: float, e0: float, e1: float) -> float:
+    """Root ``th`` in ``(0, 1]`` of an event on the dense output ``F`` (Illinois regula falsi from the values ``e0``,
+    ``e1`` at the ends, of opposite signs): ``which`` 0 the guard, 1 the phase boundary ``theta = thb``."""
+    a, fa, b, fb = 0.0, e0, 1.0, e1
+    side = 0
+    c = 1.0
+    for _ in range(60):
+        c_old = c
+        c = (a * fb - b * fa) / (fb - fa)
+        dp.dense_eval(z, F, c, zi)
+        if which == 0:
+            _x, fc, _d = _guard(model, zi, p, T, s5, step_height)
+        else:
+            fc = _theta(zi, cvec) - thb
+        if fc == 0.0 or abs(c - c_old) < 1e-14:
+            break
+        if (fc > 0.0) == (fa > 0.0):
+            a, fa = c, fc
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        else:
+            b, fb = c, fc
+            if side == 1:
+                fa *= 0.5
+            side = 1
+    return c
+
+
 @jit
 def _hip_height(model: int, p: Array, T: Array, pts: Array, hip_row: int) -> float:
     """The hip's height above the stance foot (landmark column ``hip_row`` of the generated points; ``T`` holds the
@@ -182,7 +229,8 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec
     for i in range(nz):
         z[i] = x[i]
     t = 0.0
-    field(model, z, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
+    mode = phase_piece(_theta(z, cvec), ctl)
+    field(model, z, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
     nfev = 1
     trig(z[:n], n, T)
     st = _checks(model, z, K[0], p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
@@ -204,9 +252,9 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec
             return UNDERFLOW, t, nfev, h, nn
         for s in range(1, NS):
             dp.stage_input(z, h, K, s, zs)
-            field(model, zs, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
+            field_inline(model, zs, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
         dp.advance(z, h, K, zn)
-        field(model, zn, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
+        field(model, zn, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
         nfev += NS
         err = dp.error_norm(z, zn, h, K, rtol, atol, 2 * n)
         if not np.isfinite(err):
@@ -220,54 +268,63 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec
         h_next = h * dp.step_factor(err, rejected)
         rejected = False
         xsw, g_new, _de = _guard(model, zn, p, T, s5, step_height)
-        if g_prev > 0.0 and g_new <= 0.0 and xsw > margin:
-            # heel strike inside [t, t + h]: dense output, root, one exact step to it, projection on the guard
+        hit = g_prev > 0.0 and g_new <= 0.0 and xsw > margin
+        new_mode = phase_piece(_theta(zn, cvec), ctl)
+        if hit or new_mode != mode:
+            # an event inside [t, t + h] (heel strike, or the phase leaving or entering [0, 1], where the
+            # constraint's second derivative jumps): dense output, the first root, one exact step to it, the
+            # projection on its surface; a phase boundary switches the piece and the flow goes on
             for s in range(NS + 1, dp.N_STAGES_DENSE):
                 dp.stage_input(z, h, K, s, zs)
-                field(model, zs, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
+                field(model, zs, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
             nfev += dp.N_STAGES_DENSE - NS - 1
             dp.dense_coefficients(z, zn, h, K, F)
-            a, fa, b, fb = 0.0, g_prev, 1.0, g_new
-            side = 0
-            c = 1.0
-            for _ in range(60):
-                c_old = c
-                c = (a * fb - b * fa) / (fb - fa)
-                dp.dense_eval(z, F, c, zi)
-                _x, fc, _d = _guard(model, zi, p, T, s5, step_height)
-                if fc == 0.0 or abs(c - c_old) < 1e-14:
-                    break
-                if (fc > 0.0) == (fa > 0.0):
-                    a, fa = c, fc
-                    if side == -1:
-                        fb *= 0.5
-                    side = -1
-                else:
-                    b, fb = c, fc
-                    if side == 1:
-                        fa *= 0.5
-                    side = 1
-            hc = c * h
+            th_g = 2.0
+            th_m = 2.0
+            next_mode = mode
+            thb = 0.0
+            if new_mode != mode:
+                next_mode = new_mode if mode == 0 else 0
+                thb = ctl[CTL_PHASE_END] if mode + next_mode > 0 else ctl[CTL_PHASE_START]
+                th_m = _root(model, z, F, zi, 1, thb, p, T, s5, cvec, step_height, _theta(z, cvec) - thb,
+                             _theta(zn, cvec) - thb)
+            if hit:
+                th_g = _root(model, z, F, zi, 0, thb, p, T, s5, cvec, step_height, g_prev, g_new)
+            guard_first = hit and th_g <= th_m
+            hc = (th_g if guard_first else th_m) * h
             for s in range(1, NS):
                 dp.stage_input(z, hc, K, s, zs)
-                field(model, zs, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
+                field(model, zs, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
             dp.advance(z, hc, K, zn)
-            field(model, zn, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
+            field(model, zn, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
             nfev += NS
-            _x, e, de = _guard(model, zn, p, T, s5, step_height)
+            if guard_first:
+                _x, e, de = _guard(model, zn, p, T, s5, step_height)
+            else:
+                e = _theta(zn, cvec) - thb
+                de = 0.0
+                for i in range(n):
+                    de += cvec[i] * K[NS, i]
             delta = -e / de if de != 0.0 else 0.0
             for i in range(nz):
                 zn[i] += delta * K[NS, i]
             t += hc + delta
-            field(model, zn, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
+            if not guard_first:
+                mode = next_mode
+            field(model, zn, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
             nfev += 1
             for i in range(nz):
+                z[i] = zn[i]
                 x[i] = zn[i]
             if record:
                 nn = _node(nodes, nn, k, t, zn, K[0], n)
             trig(zn[:n], n, T)
             st = _checks(model, zn, K[0], p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
-            return st, t, nfev, h, nn
+            if guard_first or st != OK:
+                return st, t, nfev, h, nn
+            xsw, g_prev, _de = _guard(model, z, p, T, s5, step_height)
+            h = max(h_next, 1e-3 * h)
+            continue
         t += h
         for i in range(nz):
             z[i] = zn[i]
