@@ -83,8 +83,8 @@ def symmetric_gait(model: str, *, theta0: float = 0.2, torso: float = 0.1, lift:
                    dtheta: float = 1.0, degree: int = 6) -> DesignedGait:
     """A symmetric designed gait of ``model`` (``three-link`` or ``five-link``): the stance leg from ``-theta0`` to
     ``theta0`` (rad), the torso at ``torso`` rad from the vertical, the swing leg mirroring the stance leg plus
-    ``lift`` (three-link: the swing leg ``lift`` rad further forward before the strike; five-link: the swing knee
-    bent by up to ``4 lift`` rad mid-swing), pre-impact phase rate ``dtheta`` rad/s."""
+    ``lift`` (three-link: the swing leg ``lift`` rad further forward before the strike; five-link: the swing thigh
+    ``lift`` rad further forward and the swing knee bent by ``4 lift`` rad mid-swing), pre-impact phase rate ``dtheta`` rad/s."""
     nm = load_model(model)
     p = nm.parameters()
     M = degree
@@ -98,9 +98,11 @@ def symmetric_gait(model: str, *, theta0: float = 0.2, torso: float = 0.1, lift:
         alpha = np.array([2.0 * th_lin + bump, torso - th_lin])  # q1 (hip), q3 (torso relative to the stance leg)
     elif model == "five-link":
         phase = (0.5, 0.0, 0.0, 0.0, 1.0)
-        bump[2:M - 1] = 4.0 * lift
+        bump[2:M] = lift
+        knee = np.zeros(M + 1)
+        knee[2:M - 1] = 4.0 * lift
         zero = np.zeros(M + 1)
-        alpha = np.array([zero, torso - th_lin, -th_lin - torso, bump])  # ks, hs, hw, kw
+        alpha = np.array([zero, torso - th_lin, -th_lin - torso - bump, knee])  # ks, hs, hw, kw
     else:
         raise ValueError(f"no symmetric gait for {model!r}: three-link or five-link")
     a, ts, xm, xp = impact_invariant(model, p, np.asarray(phase), alpha, theta0, dtheta)

@@ -55,7 +55,8 @@ STATUS = {
                     "wrong sign)",
     NONFINITE: "the state became non-finite (NaN or infinity)",
     NODES_FULL: "internal: the dense-output buffer is full (walk fewer steps with record=True)",
-    SWING_SCUFF: "the swing foot went below the ground before the step's end (behind the stance foot)",
+    SWING_SCUFF: "the swing foot went more than 0.1 mm below the ground before the step's end (behind the stance "
+                 "foot)",
 }
 
 

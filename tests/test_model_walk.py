@@ -165,3 +165,77 @@ def test_cli_simulate_model_route(capsys: pytest.CaptureFixture[str]) -> None:
     assert "2 of 2 steps" in capsys.readouterr().out
     assert main(["simulate", "--model", "five-link", "--gait", str(GAIT_FILE), "--steps", "2"]) == 2
     assert "pass --model three-link" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def gait5():  # type: ignore[no-untyped-def]
+    return symmetric_gait("five-link", torso=0.2, dtheta=1.5)
+
+
+def test_five_link_steps_complete_and_agree_with_reference(gait5) -> None:  # type: ignore[no-untyped-def]
+    w = walk(gait5, 3, options=TIGHT)
+    assert w.ok and w.steps_completed == 3
+    ref = reference_walk(gait5, 2)
+    for k in range(2):
+        np.testing.assert_allclose(w.block("minus")[k], ref[k].x_minus, atol=1e-8)
+        np.testing.assert_allclose(w.block("plus")[k], ref[k].x_plus, atol=1e-8)
+
+
+def test_five_link_limit_cycle(gait5) -> None:  # type: ignore[no-untyped-def]
+    lc = limit_cycle(gait5)
+    assert lc.stable and lc.residual < 1e-10
+
+
+def test_five_link_outputs_on_the_manifold_and_failure_reason(gait5) -> None:  # type: ignore[no-untyped-def]
+    pr = ModelWalkProblem.build(gait5, TIGHT)
+    ctl = ReferenceController(pr)
+    w = walk(gait5, 1, options=TIGHT, record=True)
+    assert w.ok
+    worst = max(max(np.max(np.abs(a)) for a in ctl.outputs(x[:5], x[5:])[:2]) for x in w.node_states())
+    assert worst < 1e-6
+    slow = gait5.x_plus.copy()
+    slow[5:] *= 0.1
+    w = walk(gait5, 2, x0=slow)
+    assert not w.ok and w.steps_completed == 0 and w.reason
+
+
+FIVE_LINK_FILE = Path(__file__).parent / "data" / "model_gaits" / "five-link-scot-0.50.json"
+
+
+def test_optimised_five_link_gait_walks_to_its_limit_cycle() -> None:
+    g = load_gait_file(str(FIVE_LINK_FILE))
+    w = walk(g, 10)
+    assert w.ok and w.steps_completed == 10
+    np.testing.assert_allclose(w.records[:, 0], g.figures["step_period"], rtol=1e-5)
+    np.testing.assert_allclose(w.records[:, 1], g.figures["step_length"], rtol=1e-6)
+    lc = limit_cycle(g)
+    assert np.max(np.abs(lc.x_star - g.x_plus)) < 1e-4 and lc.stable
+
+
+@pytest.mark.parametrize("model", ["three-link", "five-link"])
+def test_generated_walker_kernels_are_the_numpy_model(model: str) -> None:
+    """The compiled walker's generated array-form kernels against the generated NumPy module at random states
+    (two code paths from one derivation; a parameter-name clash once made the five-link's differ)."""
+    import importlib
+
+    gen = importlib.import_module(f"explorer.generated.{model.replace('-', '_')}_walker")
+    nm = load_model(model)
+    mod, p = nm.module, nm.parameters()
+    n = mod.N
+    iu = np.triu_indices(n)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q, dq, ddq = 0.5 * rng.standard_normal(n), rng.standard_normal(n), rng.standard_normal(n)
+        T = np.ravel([[np.sin(a), np.cos(a)] for a in q])
+        out = np.zeros(len(iu[0]) + n)
+        gen.single_support_into(T, dq, p, out)
+        r = -np.asarray(mod.coriolis_matrix(q, dq, p)) @ dq - np.ravel(mod.gravity_vector(q, p))
+        np.testing.assert_allclose(out[:len(iu[0])], np.asarray(mod.mass_matrix(q, p))[iu], atol=1e-12)
+        np.testing.assert_allclose(out[len(iu[0]):], r, atol=1e-11)
+        foot = np.zeros(5)
+        gen.swing_foot_into(T, dq, p, 0.0, foot)
+        pos, vel, h = mod.swing_foot(q, dq, p)
+        np.testing.assert_allclose(foot, np.r_[pos, vel, h], atol=1e-12)
+        grf = np.zeros(2)
+        gen.ground_reaction_into(T, dq, ddq, p, grf)
+        np.testing.assert_allclose(grf, np.ravel(mod.ground_reaction(q, dq, ddq, p)), atol=1e-10)

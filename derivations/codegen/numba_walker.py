@@ -199,7 +199,10 @@ class _Writer:
         self.trig = _Trig(self.q, self.qnames)
         self.ddq = list(d.contact.ddq) if d.contact is not None else []
         self.params = list(model.parameter_symbols)
-        self.pnames = [f"P_{identifier(p.name).upper()}" for p in model.parameters]
+        upper = [identifier(p.name).upper() for p in model.parameters]
+        # upper case unless two names differ only in case (five-link: lT and lt, cT and ct, ...), which keep theirs
+        self.pnames = [f"P_{u}" if upper.count(u) == 1 else f"P_{identifier(p.name)}"
+                       for u, p in zip(upper, model.parameters)]
         self.tan_slope = sp.Symbol("tan_slope", real=True)
         self.printer = _Scalar({})
         self.lines: list[str] = []
@@ -415,13 +418,21 @@ def walker_module(d: Derivation) -> str:
            f"INPUT_MATRIX = {tuple(tuple(float(B[i, a]) for a in range(m)) for i in range(n))!r}"]
     w.lines = header + lay
 
-    w.function("single_support", [*trig_args, *rates, "p"],
-               "The single-support dynamics: the upper triangle of M (MASS_ENTRIES), r = -C dq - G (so that "
-               "M ddq = r + B u)\n    and the coupling of each uncontrolled direction (w_a w_p B1 + w_a s_r B2 + "
-               "s_r w_p B3).",
-               [Mx[i, j] for i, j in upper] + list(r_vec) + coupling,
-               trig_syms + w.dq, f"({', '.join(mass_names)}, {', '.join(f'r{i + 1}' for i in range(n))}, "
-               "coupling)")
+    if w.plain:  # the n-DOF walker needs M and r only; the coupling's expression is large (five-link: its
+        # trigonometric rewrite alone ran for minutes), it is evaluated from the NumPy module where needed
+        w.function("single_support", [*trig_args, *rates, "p"],
+                   "The single-support dynamics: the upper triangle of M (MASS_ENTRIES) and r = -C dq - G (so "
+                   "that M ddq = r + B u).",
+                   [Mx[i, j] for i, j in upper] + list(r_vec),
+                   trig_syms + w.dq, f"({', '.join(mass_names)}, {', '.join(f'r{i + 1}' for i in range(n))})")
+    else:
+        w.function("single_support", [*trig_args, *rates, "p"],
+                   "The single-support dynamics: the upper triangle of M (MASS_ENTRIES), r = -C dq - G (so that "
+                   "M ddq = r + B u)\n    and the coupling of each uncontrolled direction (w_a w_p B1 + w_a s_r B2 + "
+                   "s_r w_p B3).",
+                   [Mx[i, j] for i, j in upper] + list(r_vec) + coupling,
+                   trig_syms + w.dq, f"({', '.join(mass_names)}, {', '.join(f'r{i + 1}' for i in range(n))}, "
+                   "coupling)")
     w.function("ground_reaction", [*trig_args, *rates, *accels, "p"],
                "The ground reaction on the stance foot in single support (flat-ground axes).", grf,
                trig_syms + w.dq + w.ddq, "(Ft, Fn)")
@@ -431,10 +442,11 @@ def walker_module(d: Derivation) -> str:
                "(x, y, vx, vy, height)")
     w.function("points", [*trig_args, "p"], "The landmarks' positions in the stance frame.", points, trig_syms,
                f"({', '.join(point_names)})")
-    w.function("outputs", [*trig_args, *rates, "p"],
-               "The uncontrolled and controlled velocities s, w and the coupling coefficients B1..B5 "
-               "(flattened).", vel["s"] + vel["w"] + [e for _, exprs in ccoef for e in exprs], trig_syms + w.dq,
-               f"({', '.join(out_names[3:3 + (n - m) + m] + coef_names)})")
+    if not w.plain:  # s, w and B1..B5 of the larger models: from the NumPy module (their expressions are large)
+        w.function("outputs", [*trig_args, *rates, "p"],
+                   "The uncontrolled and controlled velocities s, w and the coupling coefficients B1..B5 "
+                   "(flattened).", vel["s"] + vel["w"] + [e for _, exprs in ccoef for e in exprs], trig_syms + w.dq,
+                   f"({', '.join(out_names[3:3 + (n - m) + m] + coef_names)})")
     tw = total_weight.xreplace({psym: sp.Symbol(f"p[{pname}]") for psym, pname in zip(w.params, w.pnames)})
     w.lines += ["", "", "def total_weight(p):", '    """The weight of the whole walker, M_tot g (N)."""',
                 f"    return {_Scalar({}).doprint(tw)}"]

@@ -37,13 +37,15 @@ from .status import (
     UNDERFLOW,
 )
 
-__all__ = ["SWING_SCUFF", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X", "REC_FOOT_Y",
+__all__ = ["SWING_SCUFF", "SCUFF_DEPTH", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X", "REC_FOOT_Y",
            "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "field_inline", "step", "walk",
            "Workspace"]
 
 Array = NDArray[np.float64]
 
 SWING_SCUFF = 10  # a status beyond kernel.status's: the swing foot went below the ground before the step's end
+SCUFF_DEPTH = 1e-4  # m: how far below the ground the swing foot may graze (an optimised gait's clearance constraint
+# holds at its collocation nodes; the optimised five-link gait dips 12 um between them one step after its x_plus)
 
 # per completed step: duration, length (swing foot x at heel strike), signed and absolute work, the foot's
 # position; then the start (post-impact), pre-impact and post-impact (relabelled) states, 2n columns each
@@ -337,7 +339,7 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec
                 return NODES_FULL, t, nfev, h, 0
         trig(z[:n], n, T)
         st = _checks(model, z, K[0], p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
-        if st == OK and scuff and g_new + step_height < -1e-9 and xsw <= margin:
+        if st == OK and scuff and g_new + step_height < -SCUFF_DEPTH and xsw <= margin:
             st = SWING_SCUFF
         if st != OK:
             for i in range(nz):
