@@ -84,7 +84,8 @@ def symmetric_gait(model: str, *, theta0: float = 0.2, torso: float = 0.1, lift:
     """A symmetric designed gait of ``model`` (``three-link`` or ``five-link``): the stance leg from ``-theta0`` to
     ``theta0`` (rad), the torso at ``torso`` rad from the vertical, the swing leg mirroring the stance leg plus
     ``lift`` (three-link: the swing leg ``lift`` rad further forward before the strike; five-link: the swing thigh
-    ``lift`` rad further forward and the swing knee bent by ``4 lift`` rad mid-swing), pre-impact phase rate ``dtheta`` rad/s."""
+    ``lift`` rad further forward and the swing knee bent by ``4 lift`` rad mid-swing), pre-impact phase rate
+    ``dtheta`` rad/s."""
     nm = load_model(model)
     p = nm.parameters()
     M = degree

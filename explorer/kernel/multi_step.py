@@ -37,9 +37,9 @@ from .status import (
     UNDERFLOW,
 )
 
-__all__ = ["SWING_SCUFF", "SCUFF_DEPTH", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X", "REC_FOOT_Y",
-           "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "field_inline", "step", "walk",
-           "Workspace"]
+__all__ = ["SWING_SCUFF", "SCUFF_DEPTH", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X",
+           "REC_FOOT_Y", "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "field_inline",
+           "step", "walk", "Workspace"]
 
 Array = NDArray[np.float64]
 
