@@ -239,3 +239,24 @@ def test_generated_walker_kernels_are_the_numpy_model(model: str) -> None:
         grf = np.zeros(2)
         gen.ground_reaction_into(T, dq, ddq, p, grf)
         np.testing.assert_allclose(grf, np.ravel(mod.ground_reaction(q, dq, ddq, p)), atol=1e-10)
+
+
+def test_torque_limit_agrees_with_reference() -> None:
+    g = load_gait_file(str(GAIT_FILE))  # peak torque 32 N m: a 25 N m limit binds
+    o = dataclasses.replace(TIGHT, torque_limit=25.0)
+    w = walk(g, 2, options=o)
+    assert w.ok
+    assert np.max(np.abs(w.block("plus")[0] - g.x_plus)) > 1e-6  # the limit changes the step
+    ref = reference_walk(g, 2, options=o)
+    for k in range(2):
+        np.testing.assert_allclose(w.block("plus")[k], ref[k].x_plus, atol=1e-8)
+
+
+def test_terrain_heel_strike_at_the_step_height() -> None:
+    g = load_gait_file(str(GAIT_FILE))
+    heights = [0.004, -0.003, 0.002, 0.0]
+    w = walk(g, 4, terrain=heights)
+    assert w.ok
+    np.testing.assert_allclose(w.records[:, 5], heights, atol=1e-9)  # REC_FOOT_Y: the swing foot's height
+    with pytest.raises(ModelWalkError, match="terrain must give"):
+        walk(g, 4, terrain=[0.0])
