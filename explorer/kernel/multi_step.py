@@ -127,6 +127,21 @@ def field(model: int, z: Array, mode: int, p: Array, pc: Array, same: bool, ctl:
     field_inline(model, z, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, out)
 
 
+_NZ_START, _NZ_COL, _NZ_VAL = dp.NZ_START, dp.NZ_COL, dp.NZ_VAL  # module-level: frozen into the code
+
+
+@inline
+def _stage_input(z: Array, h: float, K: Array, s: int, out: Array, nz: int) -> None:
+    """:func:`explorer.dop853.stage_input`, inlined into the stage loop."""
+    for i in range(nz):
+        out[i] = z[i]
+    for e in range(_NZ_START[s], _NZ_START[s + 1]):
+        j = _NZ_COL[e]
+        ha = h * _NZ_VAL[e]
+        for i in range(nz):
+            out[i] += ha * K[j, i]
+
+
 @jit
 def _guard(model: int, z: Array, p: Array, T: Array, s5: Array, step_height: float) -> tuple[float, float, float]:
     """``(swing foot x, height - step_height, d height/dt)`` at ``z``."""
@@ -253,7 +268,7 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec
                 x[i] = z[i]
             return UNDERFLOW, t, nfev, h, nn
         for s in range(1, NS):
-            dp.stage_input(z, h, K, s, zs)
+            _stage_input(z, h, K, s, zs, nz)
             field_inline(model, zs, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
         dp.advance(z, h, K, zn)
         field(model, zn, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
