@@ -33,7 +33,12 @@ from ..derive import Derivation
 from .common import header_lines, identifier
 from .routines import routines
 
-__all__ = ["walker_module", "walker_file_name", "WalkerCodegenError"]
+__all__ = ["walker_module", "walker_file_name", "WalkerCodegenError", "PLAIN_CSE_ABOVE"]
+
+#: models with more coordinates than this are written by common-subexpression elimination alone: the
+#: polynomial arrangement expands every output in the state and factors its coefficients, which grows with
+#: the number of trigonometric products (three-link: over ten minutes in SymPy), while CSE alone is seconds
+PLAIN_CSE_ABOVE = 2
 
 
 class WalkerCodegenError(ValueError):
@@ -194,10 +199,16 @@ class _Writer:
         self.trig = _Trig(self.q, self.qnames)
         self.ddq = list(d.contact.ddq) if d.contact is not None else []
         self.params = list(model.parameter_symbols)
-        self.pnames = [f"P_{identifier(p.name).upper()}" for p in model.parameters]
+        upper = [identifier(p.name).upper() for p in model.parameters]
+        # upper case unless two names differ only in case (five-link: lT and lt, cT and ct, ...), which keep theirs
+        self.pnames = [f"P_{u}" if upper.count(u) == 1 else f"P_{identifier(p.name)}"
+                       for u, p in zip(upper, model.parameters)]
         self.tan_slope = sp.Symbol("tan_slope", real=True)
         self.printer = _Scalar({})
         self.lines: list[str] = []
+        # larger models take the plain route: common subexpressions only, no polynomial arrangement or
+        # factoring (see PLAIN_CSE_ABOVE)
+        self.plain = model.n > PLAIN_CSE_ABOVE
 
     # --- printing ---------------------------------------------------------------------------------------
     def rewrite(self, e: sp.Expr) -> sp.Expr:
@@ -212,7 +223,10 @@ class _Writer:
         self.trig.compound = {}
         rewritten = [self.rewrite(e) for e in exprs]
         coefs = _Coefficients()
-        arranged = [_arrange(e, state + list(self.trig.compound), coefs) for e in rewritten]
+        if self.plain:
+            arranged = rewritten
+        else:
+            arranged = [_arrange(e, state + list(self.trig.compound), coefs) for e in rewritten]
         ksyms = list(coefs.names.values())
         kdefs = list(coefs.names.keys())
         ktemps, kreduced = sp.cse(kdefs, symbols=sp.numbered_symbols("c"), optimizations=None, order="none")
@@ -234,8 +248,26 @@ class _Writer:
             body.append(f"    {s.name} = {self.printer.doprint(self.trig.compound[s])}")
         for sym, e in temps:
             body.append(f"    {sym.name} = {self.printer.doprint(e)}")
-        body.append(f"    return ({', '.join(self.printer.doprint(e) for e in reduced)},)")
+        results = [self.printer.doprint(e) for e in reduced]
+        body.append(f"    return ({', '.join(results)},)")
         self.lines += ["", "", *body]
+        if self.plain:
+            self.lines += ["", "", *self._into(name, args, body, results)]
+
+    def _into(self, name: str, args: list[str], body: list[str], results: list[str]) -> list[str]:
+        """``name`` in array form (the plain route's models): the sines and cosines from ``T`` (sin, cos of each
+        coordinate in turn), the rates from ``dq``, the accelerations from ``ddq``, the results into ``out``."""
+        groups = {"T": [a for a in args if a.startswith(("sin_", "cos_"))],
+                  "dq": [a for a in args if a in [f"d{x}" for x in self.qnames]],
+                  "ddq": [a for a in args if a in [f"dd{x}" for x in self.qnames]]}
+        rest = [a for a in args if not any(a in g for g in groups.values())]
+        arrays = [g for g in ("T", "dq", "ddq") if groups[g]]
+        head = [f"def {name}_into({', '.join(arrays + rest + ['out'])}):",
+                f'    """{name} with the sines and cosines in T, the rates in dq, the accelerations in ddq, the '
+                f'results\n    into out (in the order of {name}\'s)."""']
+        head += [f"    {a} = {g}[{k}]" for g in arrays for k, a in enumerate(groups[g])]
+        tail = [f"    out[{k}] = {r}" for k, r in enumerate(results)]
+        return head + body[2:-1] + tail
 
 def _layout(prefix: str, names: list[str]) -> list[str]:
     return [f"{prefix}{identifier(n).upper()} = {i}" for i, n in enumerate(names)]
@@ -386,13 +418,21 @@ def walker_module(d: Derivation) -> str:
            f"INPUT_MATRIX = {tuple(tuple(float(B[i, a]) for a in range(m)) for i in range(n))!r}"]
     w.lines = header + lay
 
-    w.function("single_support", [*trig_args, *rates, "p"],
-               "The single-support dynamics: the upper triangle of M (MASS_ENTRIES), r = -C dq - G (so that "
-               "M ddq = r + B u)\n    and the coupling of each uncontrolled direction (w_a w_p B1 + w_a s_r B2 + "
-               "s_r w_p B3).",
-               [Mx[i, j] for i, j in upper] + list(r_vec) + coupling,
-               trig_syms + w.dq, f"({', '.join(mass_names)}, {', '.join(f'r{i + 1}' for i in range(n))}, "
-               "coupling)")
+    if w.plain:  # the n-DOF walker needs M and r only; the coupling's expression is large (five-link: its
+        # trigonometric rewrite alone ran for minutes), it is evaluated from the NumPy module where needed
+        w.function("single_support", [*trig_args, *rates, "p"],
+                   "The single-support dynamics: the upper triangle of M (MASS_ENTRIES) and r = -C dq - G (so "
+                   "that M ddq = r + B u).",
+                   [Mx[i, j] for i, j in upper] + list(r_vec),
+                   trig_syms + w.dq, f"({', '.join(mass_names)}, {', '.join(f'r{i + 1}' for i in range(n))})")
+    else:
+        w.function("single_support", [*trig_args, *rates, "p"],
+                   "The single-support dynamics: the upper triangle of M (MASS_ENTRIES), r = -C dq - G (so that "
+                   "M ddq = r + B u)\n    and the coupling of each uncontrolled direction (w_a w_p B1 + w_a s_r B2 + "
+                   "s_r w_p B3).",
+                   [Mx[i, j] for i, j in upper] + list(r_vec) + coupling,
+                   trig_syms + w.dq, f"({', '.join(mass_names)}, {', '.join(f'r{i + 1}' for i in range(n))}, "
+                   "coupling)")
     w.function("ground_reaction", [*trig_args, *rates, *accels, "p"],
                "The ground reaction on the stance foot in single support (flat-ground axes).", grf,
                trig_syms + w.dq + w.ddq, "(Ft, Fn)")
@@ -402,10 +442,11 @@ def walker_module(d: Derivation) -> str:
                "(x, y, vx, vy, height)")
     w.function("points", [*trig_args, "p"], "The landmarks' positions in the stance frame.", points, trig_syms,
                f"({', '.join(point_names)})")
-    w.function("outputs", [*trig_args, *rates, "p"],
-               "The uncontrolled and controlled velocities s, w and the coupling coefficients B1..B5 "
-               "(flattened).", vel["s"] + vel["w"] + [e for _, exprs in ccoef for e in exprs], trig_syms + w.dq,
-               f"({', '.join(out_names[3:3 + (n - m) + m] + coef_names)})")
+    if not w.plain:  # s, w and B1..B5 of the larger models: from the NumPy module (their expressions are large)
+        w.function("outputs", [*trig_args, *rates, "p"],
+                   "The uncontrolled and controlled velocities s, w and the coupling coefficients B1..B5 "
+                   "(flattened).", vel["s"] + vel["w"] + [e for _, exprs in ccoef for e in exprs], trig_syms + w.dq,
+                   f"({', '.join(out_names[3:3 + (n - m) + m] + coef_names)})")
     tw = total_weight.xreplace({psym: sp.Symbol(f"p[{pname}]") for psym, pname in zip(w.params, w.pnames)})
     w.lines += ["", "", "def total_weight(p):", '    """The weight of the whole walker, M_tot g (N)."""',
                 f"    return {_Scalar({}).doprint(tw)}"]

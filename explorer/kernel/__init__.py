@@ -13,5 +13,10 @@
 - :mod:`.step`: one walking step, flow -> event -> reset, each a named function (:func:`.step.phase` to heel
   strike, :func:`.step.reset` the impact).
 
+The n-DOF walker (three-link, five-link): :mod:`.decoupling` (Bezier outputs in a linear phase, the decoupling
+matrix and the feedback-linearising input), :mod:`.model_kernels` (the generated array-form kernels behind one
+dispatch on the model) and :mod:`.multi_step` (the field, one step with its events and failures, the walk); its entry
+is :mod:`explorer.model_walk`.
+
 The walk itself (many steps, many trials) is :mod:`explorer.walker`.
 """
