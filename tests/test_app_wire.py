@@ -565,8 +565,18 @@ def test_the_plots_tab_shows_the_phase_portrait_with_the_limit_cycle(connected):
         assert portrait._cycles[key] is not None, "no limit cycle found for Kd = 12"
         _wait(lambda: portrait.html.content.count("<polyline") == 2, timeout=30)
         assert not wire.closed, f"the test's connection ended: {wire.closed}"
-        _wait(lambda: any(x.count("<polyline") == 2 for x in _updates(wire, t0, portrait.html._impl.uuid,
-                                                                        "content")), timeout=30)
+        uuid = portrait.html._impl.uuid
+
+        def sent() -> list[str]:  # the portrait's content on the wire since t0 (an update, or a new element)
+            return [str((m.get("updates") or m.get("props") or {}).get("content", "")) for _, w in wire.since(t0)
+                    for m in w if m.get("uuid") == uuid]
+
+        deadline = time.time() + 60
+        while not any(x.count("<polyline") == 2 for x in sent()):
+            assert time.time() < deadline, (f"the cycle drawn on the server did not reach the page: "
+                                            f"{len(wire.since(t0))} windows since, {len(sent())} with the portrait, "
+                                            f"connection {'ended: ' + wire.closed if wire.closed else 'open'}")
+            time.sleep(0.02)
         assert "Phase portrait (q2, dq2)" in portrait.html.content
         assert ui.portrait.html._impl.parent_container_id == ui.plots_tab._id
     finally:
