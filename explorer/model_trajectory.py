@@ -160,7 +160,8 @@ def walked_trajectory(gait: Any, steps: int = 8, options: Any = None) -> ModelTr
     mod, p = nm.module, nm.parameters(dict(gait.parameters))
     u = np.empty((len(t), gait.m))
     for k in range(len(t)):
-        rhs = mod.mass_matrix(q[k], p) @ ddq[k] + mod.coriolis_matrix(q[k], dq[k], p) @ dq[k] + mod.gravity_vector(q[k], p)
+        rhs = (mod.mass_matrix(q[k], p) @ ddq[k] + mod.coriolis_matrix(q[k], dq[k], p) @ dq[k]
+               + mod.gravity_vector(q[k], p))
         u[k] = np.linalg.lstsq(np.asarray(mod.input_matrix(q[k], p)), np.ravel(rhs), rcond=None)[0]
     return _build(gait, "the closed-loop walk (explorer.model_walk)", t, step, q, dq, u, feet,
                   res.steps_completed, res.reason)
