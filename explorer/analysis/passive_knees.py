@@ -58,7 +58,12 @@ def passive_knee_coupling(gait_name: str = GAIT) -> PassiveKneeCoupling:
     gait = load_model_gait(gait_name, ACTIVE)
     passive, active = load_model(PASSIVE), load_model(ACTIVE)
     pp, pa = passive.parameters(dict(gait.parameters)), active.parameters(dict(gait.parameters))
-    B2, B4, B2a, B4a, t2, t4 = [], [], [], [], [], []
+    B2: list[Array] = []
+    B4: list[Array] = []
+    B2a: list[Array] = []
+    B4a: list[Array] = []
+    t2: list[Array] = []
+    t4: list[Array] = []
     for q, dq in zip(gait.q, gait.dq):
         _, b2, _, b4, _ = passive.module.coupling_coefficients(q, pp)
         _, b2a, _, b4a, _ = active.module.coupling_coefficients(q, pa)
