@@ -23,6 +23,7 @@ from ..model import load_model
 from .derivation import LANGS, code_archive, derivation_cached
 from .jobs import JobOutcome
 from .link import share_url, values_from_path
+from .model_mode import ModelMode
 from .panel import DerivationPanel
 from .plots import Plots, cursor_index, plot_csv
 from .portrait import PhasePortrait
@@ -83,6 +84,7 @@ class ClientUI(Listener):
             self.status = gui.add_markdown("starting...")
             self.notice = gui.add_markdown("")
             self.error = gui.add_markdown("")
+            self.models = ModelMode(self, gui)  # the Model choice (two-link, three-link, five-link)
             names = self.session.catalog.names()
             self.gait = gui.add_dropdown("Gait", tuple(names), initial_value=self.session.gait_name,
                                          hint=hint("SCOT", "J_coup"))
@@ -155,6 +157,7 @@ class ClientUI(Listener):
             self.derivation = self.reading.html
         panel.dock_right()
         panel.set_width(520)
+        self.models.wire(client.scene, self.plots_tab)
         self._wire()
         self.walks_changed(self.session)
         self._update_scene()
@@ -186,6 +189,8 @@ class ClientUI(Listener):
 
     def _show_notice(self) -> None:
         note = self.session.preparing() if self.session.preparing is not None else None
+        if self.models.model is not None:
+            note = self.models.notice()
         self._last_notice = time.perf_counter()
         text = f"**Preparing:** {note}" if note else ""
         if self.notice.content != text:
@@ -396,8 +401,9 @@ class ClientUI(Listener):
                 if session.compare_view is not None:
                     lines.append(f"**B:** {session.compare_view.summary()}")
                 lines.append(f"walk #{self.plots.revision}")
-                self.status.content = "  \n".join(lines)
-                self.error.content = ""
+                if not self.models.active:  # an n-DOF model's walk holds the status line
+                    self.status.content = "  \n".join(lines)
+                    self.error.content = ""
             self.client.flush()
             self._scene_due = time.perf_counter() + SCENE_DEFER_S
         if not self._animated:
@@ -478,6 +484,9 @@ class ClientUI(Listener):
 
     # -- animation -----------------------------------------------------------------------------
     def _show(self, *, cursor: bool) -> None:
+        if self.models.active:
+            self.models.show(cursor=cursor)
+            return
         s = self.session
         views = s.views()
         if not views:
@@ -536,6 +545,13 @@ class ClientUI(Listener):
             self._show_notice()
         if not self.session.clock.playing:
             return
+        if self.models.active:
+            due = now - self._last_cursor > CURSOR_PERIOD_S
+            if due:
+                self._last_cursor = now
+            self.models.frame(dt, due)
+            self.frames += 1
+            return
         self.session.tick(dt)
         stopped = self.session.stopped_at_fall and not self.session.clock.playing
         due = stopped or now - self._last_cursor > CURSOR_PERIOD_S
@@ -573,6 +589,7 @@ class ClientUI(Listener):
         """The tab closed: stop the animation (waiting for a frame in flight: nothing is sent to a closed
         connection afterwards), stop listening, cancel the session's job."""
         self._stop.set()
+        self.models.close()
         if self.readiness is not None:
             self.readiness.remove_listener(self._ready)
         thread = getattr(self, "_thread", None)

@@ -1,0 +1,240 @@
+"""The three-link and five-link bipeds in the app (views and wiring only; the numbers come from
+:mod:`explorer.model_trajectory`): the model's built-in gaits, its biped drawn from the model's landmark points
+as segments, and its plots (the coupling with one curve per term ``s w_p B3^p`` and their sum, ``s``, ``w_p``,
+the torques).
+
+The closed-loop walk (:mod:`explorer.model_walk`) is compiled with numba the first time; :class:`ModelWarmup`
+does it in the background, first in a separate process (so that the server's threads keep the interpreter)
+and then loads it here from numba's cache, as :mod:`.warmup` does for the two-link walker. Until then the
+optimiser's own step is shown repeated, and the page says so. The warm-up starts when a page first chooses
+one of these models (the two-link app's start is unchanged).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..model_gait import builtin_model_gaits, load_model_gait
+from ..model_trajectory import N_DOF_MODELS, ModelTrajectory, gait_step_trajectory, walked_trajectory
+from .plots import COLORS, PADDING, Y_AXIS_PX, _cursor, nudged
+from .scene import to_scene
+
+__all__ = ["APP_MODELS", "ModelWarmup", "WARMUP", "ModelStage", "model_plot_specs", "model_plot_data", "walk_model"]
+
+APP_MODELS = ("two-link", *N_DOF_MODELS)
+STEPS = 6  # steps walked (or the optimiser's step repeated)
+SEGMENT_COLORS = {"stance": (40, 90, 200), "swing": (120, 160, 230), "torso": (90, 90, 90)}
+_CTX = mp.get_context("spawn")
+
+
+def _compile_models() -> None:
+    """One step of each n-DOF model's first built-in gait, closed loop: compiles the walker into numba's cache."""
+    for model in N_DOF_MODELS:
+        walked_trajectory(load_model_gait(builtin_model_gaits(model)[0], model), 1)
+
+
+class ModelWarmup:
+    """The n-DOF closed-loop walker, prepared in the background once per server (see the module docstring)."""
+
+    def __init__(self) -> None:
+        self.ready = threading.Event()
+        self.error = ""
+        self._t0 = time.monotonic()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self._listeners: list[Callable[[], None]] = []
+
+    def start(self) -> None:
+        with self._lock:
+            if self._thread is None:
+                self._t0 = time.monotonic()
+                self._thread = threading.Thread(target=self._run, name="model-walker-warmup", daemon=True)
+                self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            child = _CTX.Process(target=_compile_models, name="model-walker-compile", daemon=True)
+            child.start()
+            child.join()
+            _compile_models()  # from the cache the child filled (or compiled here, if it could not)
+        except Exception as exc:  # the page keeps showing the optimiser's step, and says why
+            self.error = f"{type(exc).__name__}: {exc}"
+        self.ready.set()
+        with self._lock:
+            listeners = list(self._listeners)
+        for callback in listeners:
+            try:
+                callback()
+            except Exception:  # a page gone meanwhile
+                pass
+
+    def add_listener(self, callback: Callable[[], None]) -> None:
+        with self._lock:
+            self._listeners.append(callback)
+
+    def remove_listener(self, callback: Callable[[], None]) -> None:
+        with self._lock:
+            if callback in self._listeners:
+                self._listeners.remove(callback)
+
+    def preparing(self) -> str | None:
+        """``None`` once the closed-loop walker is in use; before, that it is being prepared."""
+        if self.ready.is_set() and not self.error:
+            return None
+        if self.error:
+            return f"the n-DOF closed-loop walker is not available ({self.error}); the optimiser's own step is shown"
+        return (f"the three-link and five-link closed-loop walker is compiling in the background (first use only: "
+                f"a few minutes on a busy machine; {time.monotonic() - self._t0:.0f} s so far); until then the "
+                "optimiser's own step is shown repeated")
+
+
+WARMUP = ModelWarmup()
+
+
+def walk_model(model: str, gait_name: str, warmup: ModelWarmup = WARMUP) -> ModelTrajectory:
+    """The walk to show: closed loop when the walker is ready (a walk that fails is shown up to its fall), else
+    the optimiser's own step repeated (the warm-up is started)."""
+    gait = load_model_gait(gait_name, model)
+    if warmup.preparing() is None:
+        return walked_trajectory(gait, STEPS)
+    warmup.start()
+    return gait_step_trajectory(gait, STEPS)
+
+
+def model_plot_specs(traj: ModelTrajectory) -> list[tuple[str, str, list[str], str]]:
+    """``(key, title, legend labels, y axis label with unit)`` of each plot of ``traj``'s model."""
+    free = [c for c in traj.coordinates if c not in _actuated_names(traj)]
+    act = _actuated_names(traj)
+    V = "√kg·m/s"
+    return [
+        ("coupling", f"coupling c = Σ_p s w_p B3^p ({traj.model}, one curve per term)",
+         [f"s w_{a} B3^{a}" for a in act] + ["c (sum)"], "coupling (√kg·m/s²)"),
+        ("s", f"s: uncontrolled velocity (along {', '.join(free)})", ["s"], f"s ({V})"),
+        ("w", "w_p: controlled velocities", [f"w_{a}" for a in act], f"w ({V})"),
+        ("u", "torques u_i", list(traj.inputs), "u (N m)"),
+    ]
+
+
+def _actuated_names(traj: ModelTrajectory) -> list[str]:
+    from ..model import load_model
+
+    mod = load_model(traj.model).module
+    return [c for c, a in zip(mod.COORDINATES, mod.ACTUATED) if a]
+
+
+def model_plot_data(key: str, traj: ModelTrajectory, cursor: int, nudge: bool = False) -> tuple[np.ndarray, ...]:
+    t = nudged(traj.t) if nudge else traj.t
+    cols = {"coupling": [*traj.terms.T, traj.coupling], "s": [*traj.s.T], "w": [*traj.w.T], "u": [*traj.u.T]}[key]
+    return (t, *cols, _cursor(len(t), cursor))
+
+
+class ModelStage:
+    """One client's n-DOF views: the biped's segments under the scene frame ``/model`` and a set of plots per
+    model in the GUI container ``container`` (made when first needed, then shown or hidden, never removed)."""
+
+    def __init__(self, gui: Any, scene: Any, container: Any) -> None:
+        self._gui, self._scene, self._container = gui, scene, container
+        self.frame = scene.add_frame("/model", show_axes=False, visible=False)
+        self._nodes: dict[str, Any] = {}
+        self._plots: dict[str, dict[str, Any]] = {}
+        self.model: str | None = None
+        self.traj: ModelTrajectory | None = None
+        self._nudge = False
+
+    def _colors(self, traj: ModelTrajectory) -> np.ndarray:
+        names = traj.point_names
+        out = []
+        for a, b in traj.segments:
+            kind = "torso" if "torso top" in (names[a], names[b]) else (
+                "stance" if "stance" in names[a] + names[b] else "swing")
+            out.append([SEGMENT_COLORS[kind]] * 2)
+        return np.array(out, dtype=np.uint8)
+
+    def segment_points(self, k: int) -> np.ndarray:
+        """The segments at sample ``k``, shape (S, 2, 3), scene coordinates."""
+        assert self.traj is not None
+        P = self.traj.points[k]
+        return np.array([[to_scene(P[a]), to_scene(P[b])] for a, b in self.traj.segments], dtype=np.float32)
+
+    def show(self, traj: ModelTrajectory, k: int = 0) -> None:
+        """Show ``traj``: its biped's segments, the ground under it and its model's plots."""
+        rebuild = self.traj is None or self.traj.model != traj.model
+        self.traj = traj
+        if rebuild:
+            for h in self._nodes.values():
+                h.remove()
+            x_end = float(traj.points[..., 0].max()) + 1.0
+            self._nodes = {
+                "links": self._scene.add_line_segments("/model/links", points=self.segment_points(k),
+                                                       colors=self._colors(traj), thickness=6.0,
+                                                       thickness_units="screen"),
+                "hip": self._scene.add_icosphere("/model/hip", radius=0.05, color=(60, 60, 60), cast_shadow=False,
+                                                 receive_shadow=False),
+                "ground": self._scene.add_box("/model/ground", dimensions=(x_end + 1.0, 0.5, 0.02),
+                                              color=(190, 200, 190), position=(0.5 * x_end - 0.5, 0.0, -0.01),
+                                              cast_shadow=False, receive_shadow=False),
+            }
+        else:
+            x_end = float(traj.points[..., 0].max()) + 1.0
+            self._nodes["ground"].dimensions = (x_end + 1.0, 0.5, 0.02)
+            self._nodes["ground"].position = (0.5 * x_end - 0.5, 0.0, -0.01)
+        self.frame.visible = True
+        for model, handles in self._plots.items():
+            if model != traj.model:
+                for h in handles.values():
+                    h.visible = False
+        if traj.model not in self._plots:
+            self._plots[traj.model] = self._build_plots(traj)
+        for h in self._plots[traj.model].values():
+            h.visible = True
+        self.model = traj.model
+        self.update_plots(k)
+        self.pose(k)
+
+    def _build_plots(self, traj: ModelTrajectory) -> dict[str, Any]:
+        handles: dict[str, Any] = {}
+        scales = {"x": {"time": False}, "cursor": {"auto": False, "range": [0.0, 1.0]}}
+        with self._container:
+            for key, title, labels, unit in model_plot_specs(traj):
+                series: list[dict[str, Any]] = [{"label": "t (s)"}]
+                series += [{"label": lab, "stroke": COLORS[i % len(COLORS)] if i < len(labels) - 1 or key != "coupling"
+                            else "#000000", "width": 2.5 if key == "coupling" and i == len(labels) - 1 else 1.5}
+                           for i, lab in enumerate(labels)]
+                series.append({"label": "now", "scale": "cursor", "stroke": "rgba(0,0,0,0.55)", "width": 1,
+                               "points": {"show": False}})
+                handles[key] = self._gui.add_uplot(
+                    model_plot_data(key, traj, 0), tuple(series), title=title, scales=scales,
+                    axes=({"label": "t (s)"}, {"label": unit, "size": Y_AXIS_PX}), padding=PADDING, aspect=2.2)
+        return handles
+
+    def update_plots(self, k: int) -> None:
+        if self.traj is None or self.model is None:
+            return
+        self._nudge = not self._nudge
+        for key, h in self._plots[self.model].items():
+            h.data = model_plot_data(key, self.traj, k, nudge=self._nudge)
+
+    def pose(self, k: int, follow: bool = True) -> None:
+        if self.traj is None:
+            return
+        self._nodes["links"].points = self.segment_points(k)
+        hip = self.traj.points[k, self.traj.point_names.index("hip")]
+        self._nodes["hip"].position = to_scene(hip)
+        if follow:
+            self.frame.position = (-float(hip[0]), 0.0, 0.0)
+
+    def hide(self) -> None:
+        self.frame.visible = False
+        for handles in self._plots.values():
+            for h in handles.values():
+                h.visible = False
+        self.model = None
+
+    def plot_handles(self) -> dict[str, Any]:
+        return dict(self._plots.get(self.model or "", {}))
