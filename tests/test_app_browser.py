@@ -430,3 +430,27 @@ def test_a_link_opens_the_same_view(browser, app):
     again, _ = opened(shared)  # the box's link opens the same view
     page.close()
     again.close()
+
+
+def test_the_three_link_biped_walks_with_its_torso(browser, app):
+    """Model three-link (issue #16): the page shows its built-in gait walking, the biped drawn from the model's
+    points (stance leg, swing leg and the torso, as segments) and the coupling plot with one curve per term."""
+    page = _open(browser, app)
+    ui = app.clients[max(app.clients)]
+    ui.models.choice.value = "three-link"
+    page.get_by_text("three-link scot-0.70").first.wait_for(timeout=60_000)
+    page.wait_for_function("window.__viserSceneTree.getState()['/model/links'] !== undefined", timeout=20_000)
+    n = page.evaluate("window.__viserSceneTree.getState()['/model/links'].message.props.points.length")
+    assert n == 3 * 2 * 3 * 4 or n == 3 * 2 * 3, n  # three segments (bytes of float32, or numbers)
+    page.wait_for_function("""() => Object.values(window.__viserTestpoints.uplots).map(tp => tp.chart)
+        .some(c => c.root.offsetParent !== null && c.root.querySelector('.u-title').textContent
+              .startsWith('coupling c') && c.series.length === 5)""", timeout=20_000)
+    assert page.get_by_text("u_torso").count() > 0  # the torque plot's legend names the model's inputs
+    assert not page.get_by_text("Phase portrait").first.is_visible()  # the two-link's views stand aside
+    ui.session.clock.playing = False
+    ui.session.clock.t = 0.08
+    ui.models.show(cursor=True)
+    page.wait_for_timeout(1500)
+    _shot(page, "11-three-link")
+    ui.models.choice.value = "two-link"
+    page.close()

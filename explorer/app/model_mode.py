@@ -47,7 +47,7 @@ class ModelMode:
 
     def _two_link_handles(self) -> list[Any]:
         ui = self.ui
-        return [ui.gait, ui.compare, *ui.plots._handles.values()]
+        return [ui.gait, ui.compare, ui.download_csv, ui.portrait.html, *ui.plots._handles.values()]
 
     def select(self, model: str) -> None:
         """Show ``model``: the two-link app, or an n-DOF model's first built-in gait walking."""
