@@ -37,9 +37,9 @@ from .status import (
     UNDERFLOW,
 )
 
-__all__ = ["SWING_SCUFF", "SCUFF_DEPTH", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X", "REC_FOOT_Y",
-           "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "field_inline", "step", "walk",
-           "Workspace"]
+__all__ = ["SWING_SCUFF", "SCUFF_DEPTH", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X",
+           "REC_FOOT_Y", "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "field_inline",
+           "step", "walk", "Workspace"]
 
 Array = NDArray[np.float64]
 
@@ -125,6 +125,21 @@ def field(model: int, z: Array, mode: int, p: Array, pc: Array, same: bool, ctl:
           coef: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array, out: Array) -> None:
     """:func:`field_inline`, compiled on its own (for the calls outside the stage loop)."""
     field_inline(model, z, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, out)
+
+
+_NZ_START, _NZ_COL, _NZ_VAL = dp.NZ_START, dp.NZ_COL, dp.NZ_VAL  # module-level: frozen into the code
+
+
+@inline
+def _stage_input(z: Array, h: float, K: Array, s: int, out: Array, nz: int) -> None:
+    """:func:`explorer.dop853.stage_input`, inlined into the stage loop."""
+    for i in range(nz):
+        out[i] = z[i]
+    for e in range(_NZ_START[s], _NZ_START[s + 1]):
+        j = _NZ_COL[e]
+        ha = h * _NZ_VAL[e]
+        for i in range(nz):
+            out[i] += ha * K[j, i]
 
 
 @jit
@@ -253,7 +268,7 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec
                 x[i] = z[i]
             return UNDERFLOW, t, nfev, h, nn
         for s in range(1, NS):
-            dp.stage_input(z, h, K, s, zs)
+            _stage_input(z, h, K, s, zs, nz)
             field_inline(model, zs, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
         dp.advance(z, h, K, zn)
         field(model, zn, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
