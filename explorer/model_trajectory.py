@@ -23,7 +23,8 @@ from numpy.typing import NDArray
 
 from .model import ModelError, load_model
 
-__all__ = ["ModelTrajectory", "N_DOF_MODELS", "gait_step_trajectory", "walked_trajectory", "sample_quantities"]
+__all__ = ["ModelTrajectory", "N_DOF_MODELS", "gait_step_trajectory", "walked_trajectory", "sample_quantities",
+           "quantities_at"]
 
 Array = NDArray[np.float64]
 
@@ -165,3 +166,17 @@ def walked_trajectory(gait: Any, steps: int = 8, options: Any = None) -> ModelTr
         u[k] = np.linalg.lstsq(np.asarray(mod.input_matrix(q[k], p)), np.ravel(rhs), rcond=None)[0]
     return _build(gait, "the closed-loop walk (explorer.model_walk)", t, step, q, dq, u, feet,
                   res.steps_completed, res.reason)
+
+
+def quantities_at(traj: ModelTrajectory, parameters: dict[str, float], k: int) -> dict[str, Array]:
+    """The derivation panel's quantities at sample ``k`` of ``traj`` (the generated model's functions at its
+    state, the gait's ``parameters``): ``M, Y, Yp, w, s, B3, B5, ds/dt``, as for the two-link model."""
+    nm = load_model(traj.model)
+    mod, p = nm.module, nm.parameters(dict(parameters))
+    q, dq = np.asarray(traj.q[k], dtype=float), np.asarray(traj.dq[k], dtype=float)
+    Y, Yp = mod.frame(q, p)
+    B = mod.coupling_coefficients(q, p)
+    _, ds_dt, _ = mod.rates(q, dq, np.asarray(traj.u[k], dtype=float), p)
+    return {"M": np.asarray(mod.mass_matrix(q, p), dtype=float), "Y": np.asarray(Y, dtype=float),
+            "Yp": np.asarray(Yp, dtype=float), "w": traj.w[k].copy(), "s": traj.s[k].copy(),
+            "B3": np.ravel(B[2]), "B5": np.ravel(B[4]), "ds/dt": np.ravel(ds_dt)}

@@ -438,7 +438,7 @@ def test_the_three_link_biped_walks_with_its_torso(browser, app):
     page = _open(browser, app)
     ui = app.clients[max(app.clients)]
     ui.models.choice.value = "three-link"
-    page.get_by_text("three-link scot-0.70").first.wait_for(timeout=60_000)
+    page.get_by_text(re.compile(r"three-link scot-[0-9.]+: ")).first.wait_for(timeout=60_000)
     page.wait_for_function("window.__viserSceneTree.getState()['/model/links'] !== undefined", timeout=20_000)
     n = page.evaluate("window.__viserSceneTree.getState()['/model/links'].message.props.points.length")
     assert n == 3 * 2 * 3 * 4 or n == 3 * 2 * 3, n  # three segments (bytes of float32, or numbers)

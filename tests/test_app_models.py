@@ -91,6 +91,9 @@ def test_choosing_three_link_shows_its_gait_with_segments_and_one_curve_per_term
     assert mode.warmup.ready.wait(900), mode.warmup.preparing()
     _wait(lambda: mode.traj is not None and "closed-loop" in mode.traj.source, timeout=120)
     assert "closed-loop" in ui.status.content and mode.traj.steps_completed >= 1
+    # the derivation panel shows the three-link's values at the cursor (once its equations are built)
+    _wait(lambda: any("ce-val'>s = " in v.content for v in ui.reading.values), timeout=300)
+    assert ui.reading.note.content == ""
 
 
 def test_five_link_has_knees_and_two_link_comes_back(connected):

@@ -9,8 +9,8 @@ from typing import Any
 
 from ..gait import GaitError
 from ..model import ModelError
-from ..model_gait import builtin_model_gaits
-from ..model_trajectory import ModelTrajectory
+from ..model_gait import builtin_model_gaits, load_model_gait
+from ..model_trajectory import ModelTrajectory, quantities_at
 from .models import APP_MODELS, WARMUP, ModelStage, ModelWarmup, walk_model
 
 __all__ = ["ModelMode"]
@@ -32,6 +32,8 @@ class ModelMode:
         self.model: str | None = None  # the n-DOF model chosen, None for the two-link app
         self.traj: ModelTrajectory | None = None
         self.stage: ModelStage | None = None
+        self._last_cursor = 0.0
+        self._parameters: dict[str, float] = {}  # the walked gait's model parameters
         self._switching = False  # select() is setting the gait list (its value changes are not choices)
 
     def wire(self, scene: Any, container: Any) -> None:
@@ -77,6 +79,7 @@ class ModelMode:
                 for h in self._two_link_handles():
                     h.visible = False
                 ui.scene.world.visible = False
+            ui.reading.walked = model
             if ui.reading.model.value != model:
                 ui.reading.model.value = model  # the derivation panel follows
         if model == TWO_LINK:
@@ -100,6 +103,7 @@ class ModelMode:
             return
         try:
             traj = walk_model(model, str(self.gait.value), self.warmup)
+            self._parameters = dict(load_model_gait(str(self.gait.value), model).parameters)
         except (ModelError, GaitError, ValueError) as exc:  # ModelWalkError is a ModelError
             ui.message(f"cannot walk {model} {self.gait.value}: {exc}", error=True)
             return
@@ -130,15 +134,29 @@ class ModelMode:
                 stage.update_plots(k)
                 ui.time.value = round(clock.t, 2)
                 ui.phase.content = f"step {int(traj.step[k]) + 1}, t = {float(traj.t[k]):.2f} s"
+                ui.reading.show_values(self.quantities(k), float(traj.t[k]))
 
-    def frame(self, dt: float, cursor: bool) -> None:
-        """One animation frame: advance the clock over the n-DOF walk (looping) and pose it."""
-        if self.traj is None:
-            return
+    def quantities(self, k: int) -> dict[str, Any] | None:
+        """The derivation panel's values at sample ``k`` of the walk on show (None when they cannot be had)."""
+        if self.traj is None or self.model is None:
+            return None
+        try:
+            return quantities_at(self.traj, self._parameters, k)
+        except (ModelError, ValueError):
+            return None
+
+    def frame(self, dt: float, now: float, cursor_period: float) -> int:
+        """One animation frame: advance the clock over the n-DOF walk (looping) and pose it; the plots' cursor
+        moves every ``cursor_period`` seconds. Returns the frames drawn (0 or 1)."""
         clock = self.ui.session.clock
-        if clock.playing:
-            clock.advance(dt, self.traj.duration)
-            self.show(cursor=cursor)
+        if self.traj is None or not clock.playing:
+            return 0
+        cursor = now - self._last_cursor > cursor_period
+        if cursor:
+            self._last_cursor = now
+        clock.advance(dt, self.traj.duration)
+        self.show(cursor=cursor)
+        return 1
 
     def close(self) -> None:
         self.warmup.remove_listener(self._ready)

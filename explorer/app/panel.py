@@ -25,7 +25,7 @@ NOT_BUILT = ("<p><i>The derivation of {model} is not built yet: it is being buil
              "from seconds to a few minutes for the larger models, once per server); it appears here when "
              "ready.</i></p>")
 WALKING_MODEL = "two-link"
-OTHER = "<p><i>Live values at the cursor are shown for the two-link model, the one the app walks.</i></p>"
+OTHER = "<p><i>Live values at the cursor are shown for the model the Walk tab walks (the {walked} model).</i></p>"
 PIECES = 12  # the pieces made: one per marked quantity (M, Y, Yp, w, s, B1-B5, ds/dt) and the rest
 VALUE_CSS = ("<style>.ce-val{font-size:0.78em;color:#0b6e2e;font-family:monospace;margin:0 0 0.5em 1.2em;"
              "overflow-wrap:anywhere}</style>")
@@ -69,9 +69,10 @@ class DerivationPanel:
         self.readiness = readiness
         self._gone = gone
         self._building: set[str] = set()
+        self.walked = WALKING_MODEL  # the model the page walks (see .model_mode): its values are shown
         self._lock = threading.Lock()
         self.model = gui.add_dropdown("Model", MODELS, initial_value=WALKING_MODEL,
-                                      hint="the shipped models; the app walks the two-link one")
+                                      hint="the shipped models; follows the Model chosen in the Walk tab")
         self.note = gui.add_html("")
         self.pieces: list[Any] = []
         self.values: list[Any] = []
@@ -108,7 +109,7 @@ class DerivationPanel:
     def show(self) -> None:
         """The chosen model's equations, or that they are being built (and build them if nobody is)."""
         model = str(self.model.value)
-        self.note.content = "" if model == WALKING_MODEL else OTHER
+        self.note.content = "" if model == self.walked else OTHER.format(walked=self.walked)
         if derivation_cached(model):
             self._put(self._text(model))
             return
@@ -133,8 +134,8 @@ class DerivationPanel:
             self._put(self._text(model))
 
     def show_values(self, values: dict[str, np.ndarray] | None, t: float) -> None:
-        """The values at the cursor, each under its quantity's formula (the two-link model's only)."""
-        if str(self.model.value) != WALKING_MODEL or values is None:
+        """The values at the cursor, each under its quantity's formula (for the model walked, :attr:`walked`)."""
+        if str(self.model.value) != self.walked or values is None:
             return
         for i, name in enumerate(self.names):
             if name is None or name not in values:

@@ -545,12 +545,8 @@ class ClientUI(Listener):
             self._show_notice()
         if not self.session.clock.playing:
             return
-        if self.models.active:
-            due = now - self._last_cursor > CURSOR_PERIOD_S
-            if due:
-                self._last_cursor = now
-            self.models.frame(dt, due)
-            self.frames += 1
+        if self.models.active:  # an n-DOF model's walk (see .model_mode)
+            self.frames += self.models.frame(dt, now, CURSOR_PERIOD_S)
             return
         self.session.tick(dt)
         stopped = self.session.stopped_at_fall and not self.session.clock.playing
