@@ -326,6 +326,17 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec
             for i in range(nz):
                 zn[i] += delta * K[NS, i]
             t += hc + delta
+            if hit and not guard_first:
+                # heel strike at the phase boundary (an optimised gait strikes at theta_end): the two roots agree
+                # to the root finder's tolerance and the guard may already be <= 0 on the boundary, where the next
+                # step could not see it cross; then this is the heel strike, projected onto the guard
+                xb, e, de = _guard(model, zn, p, T, s5, step_height)
+                if e <= 0.0 and xb > margin:
+                    guard_first = True
+                    delta = -e / de if de != 0.0 else 0.0
+                    for i in range(nz):
+                        zn[i] += delta * K[NS, i]
+                    t += delta
             if not guard_first:
                 mode = next_mode
             field(model, zn, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
