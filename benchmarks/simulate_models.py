@@ -1,15 +1,15 @@
 """Microseconds per closed-loop walking step: two-link (explorer.simulate, the two-link walker), three-link and
 five-link (explorer.model_walk, the n-DOF walker), each against solve_ivp on the same generated NumPy right-hand side.
 
-Gaits: two-link the built-in ``scot-0.40``; three-link the optimised ``scot-0.50`` of the tests' data (or
-``--three-link FILE``); five-link ``--five-link FILE`` or else the designed symmetric gait (explorer.model_hzd).
+Gaits: two-link the built-in ``scot-0.40``; three-link and five-link the built-in ``scot-0.70`` and ``scot-0.50``
+(or ``--three-link NAME|FILE``, ``--five-link NAME|FILE``, or ``symmetric``: the designed gait of explorer.model_hzd).
 Compiled: ``walk(gait, S)`` at rtol 1e-8, atol 1e-10, CPU time (``time.process_time``) over ``S`` steps in one call,
 minimum over repeats (the machine is shared: the minimum is the figure). Baseline: the NumPy reference
 (explorer.model_reference for three- and five-link, the two-link benchmark's for two-link) by ``solve_ivp`` (RK45,
 rtol 1e-8, atol 1e-10) with the heel strike as a terminal event, then the impact map: CPU time of a few steps.
 Targets (issue 16): three-link <= 40 us, five-link <= 150 us per step, >= 1000x solve_ivp. Quote ``uptime``.
 
-Usage: ``python benchmarks/simulate_models.py [--quick] [--three-link FILE] [--five-link FILE]``
+Usage: ``python benchmarks/simulate_models.py [--quick] [--three-link NAME|FILE] [--five-link NAME|FILE]``
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from explorer.model_hzd import load_gait_file, symmetric_gait  # noqa: E402
+from explorer.model_gait import load_model_gait  # noqa: E402
+from explorer.model_hzd import symmetric_gait  # noqa: E402
 from explorer.model_reference import reference_walk  # noqa: E402
 from explorer.model_walk import ModelWalkOptions, walk  # noqa: E402
 
@@ -70,8 +71,8 @@ def model(gait: Any, steps: int, repeats: int, ref_steps: int) -> tuple[float, f
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--three-link", default=str(ROOT / "tests" / "data" / "model_gaits" / "three-link-scot-0.50.json"))
-    ap.add_argument("--five-link")
+    ap.add_argument("--three-link", default="scot-0.70")
+    ap.add_argument("--five-link", default="scot-0.50")
     a = ap.parse_args()
     steps, repeats, ref_steps = (20, 2, 1) if a.quick else (200, 5, 3)
     print(f"load: {os.getloadavg()}")
@@ -81,9 +82,9 @@ def main() -> int:
         rows.append(("two-link scot-0.40", c2, b2, None))
     except Exception as exc:  # noqa: BLE001 - the two-link figure is context, not the point
         print(f"two-link: skipped ({exc})")
-    g3 = load_gait_file(a.three_link)
+    g3 = symmetric_gait("three-link") if a.three_link == "symmetric" else load_model_gait(a.three_link, "three-link")
     rows.append((f"three-link {g3.name}", *model(g3, steps, repeats, ref_steps)))
-    g5 = load_gait_file(a.five_link) if a.five_link else symmetric_gait("five-link")
+    g5 = symmetric_gait("five-link") if a.five_link == "symmetric" else load_model_gait(a.five_link, "five-link")
     rows.append((f"five-link {g5.name}", *model(g5, steps, repeats, ref_steps)))
     print(f"{'gait':32s} {'compiled us/step':>17s} {'solve_ivp us/step':>18s} {'ratio':>8s} {'rhs/step':>9s}")
     for name, c, b, nf in rows:

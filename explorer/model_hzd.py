@@ -1,21 +1,21 @@
 """Designed (not optimised) gaits for the n-DOF bipeds: impact-invariant Bezier constraints from a pre-impact
 configuration, and a symmetric guess for each model (the swing leg mirrors the stance leg, plus a lift; the torso held
 at a constant absolute angle). They walk, but are no optimum of anything: test gaits and starting points, with the
-attributes of the shared gait record that the walker reads (:class:`DesignedGait`).
+attributes of the shared gait record that the walker reads (:class:`DesignedGait`). Gait files (the optimiser's) are
+read by :func:`explorer.model_gait.load_model_gait`.
 """
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .model import ModelError, load_model
+from .model import load_model
 
-__all__ = ["DesignedGait", "impact_invariant", "symmetric_gait", "gait_from_json", "load_gait_file"]
+__all__ = ["DesignedGait", "impact_invariant", "symmetric_gait"]
 
 Array = NDArray[np.float64]
 
@@ -111,50 +111,3 @@ def symmetric_gait(model: str, *, theta0: float = 0.2, torso: float = 0.1, lift:
     params = dict(zip(nm.module.PARAMETERS, map(float, p)))
     return DesignedGait(name, model, params, phase, ts, theta0, a, xm, xp,
                         {"step_period": 2.0 * theta0 / dtheta})
-
-
-def gait_from_json(data: Any, source: str = "gait") -> DesignedGait:
-    """A gait from the JSON of the shared n-DOF gait record (format ``coupling-explorer-model-gait``, version 1):
-    the attributes the walker reads, validated with messages that say what is wrong."""
-    if not isinstance(data, dict) or data.get("format") != "coupling-explorer-model-gait":
-        raise ModelError(f"{source}: not a coupling-explorer-model-gait file (its 'format' must be "
-                         "'coupling-explorer-model-gait')")
-    if data.get("version") != 1:
-        raise ModelError(f"{source}: version {data.get('version')!r} is not supported (1 is)")
-    try:
-        model = str(data["model"])
-        nm = load_model(model)
-        n = nm.module.N
-        tr, vc = data["trajectory"], data["virtual_constraints"]
-        q = np.asarray(tr["q"], dtype=np.float64)
-        dq = np.asarray(tr["dq"], dtype=np.float64)
-        alpha = np.asarray(vc["alpha"], dtype=np.float64)
-        phase = tuple(float(c) for c in vc["phase"])
-        ts, te = float(vc["theta_start"]), float(vc["theta_end"])
-        params = {str(k): float(v) for k, v in data.get("parameters", {}).items()}
-        figures = {str(k): float(v) for k, v in data.get("figures", {}).items() if isinstance(v, int | float)}
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ModelError(f"{source}: missing or malformed field ({exc}); see the shared gait format") from None
-    if q.ndim != 2 or q.shape[1] != n or dq.shape != q.shape or q.shape[0] < 2:
-        raise ModelError(f"{source}: trajectory q and dq must be K x {n} arrays (K >= 2), got {q.shape}, {dq.shape}")
-    if len(phase) != n:
-        raise ModelError(f"{source}: virtual_constraints.phase must have {n} entries, got {len(phase)}")
-    if "step_period" not in figures:
-        t = np.asarray(tr.get("t", []), dtype=np.float64)
-        if t.size >= 2:
-            figures["step_period"] = float(t[-1] - t[0])
-    return DesignedGait(str(data.get("name", source)), model, params, phase, ts, te, alpha,
-                        np.concatenate([q[-1], dq[-1]]), np.concatenate([q[0], dq[0]]), figures,
-                        float(vc.get("fit_error", 0.0)))
-
-
-def load_gait_file(path: str) -> DesignedGait:
-    """:func:`gait_from_json` of the file ``path``."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            data = json.load(f)
-    except OSError as exc:
-        raise ModelError(f"cannot read the gait file {path!r}: {exc.strerror}") from None
-    except json.JSONDecodeError as exc:
-        raise ModelError(f"{path}: not valid JSON ({exc})") from None
-    return gait_from_json(data, path)

@@ -1,5 +1,7 @@
-"""``coupling-explorer simulate --model three-link|five-link --gait FILE --steps N``: the n-DOF route of the simulate
-command (the two-link route is :mod:`explorer.cli`'s own)."""
+"""``coupling-explorer simulate --model three-link|five-link --gait NAME|FILE --steps N``: the n-DOF route of the
+simulate command (the two-link route is :mod:`explorer.cli`'s own). ``--gait`` takes a built-in gait of the model
+(``scot-0.70``; see ``explorer/gaits/<model>/``), a gait file (:mod:`explorer.model_gait`) or ``symmetric`` (the
+designed test gait of :mod:`explorer.model_hzd`)."""
 
 from __future__ import annotations
 
@@ -20,7 +22,8 @@ MAX_MODEL_STEPS = 100_000
 
 def simulate_model(args: argparse.Namespace) -> int:
     """Walk an n-DOF gait; a fall is a result (exit 0), bad input a usage error."""
-    from .model_hzd import load_gait_file, symmetric_gait
+    from .model_gait import GaitError, load_model_gait
+    from .model_hzd import symmetric_gait
     from .model_walk import MODELS, ModelWalkError, ModelWalkOptions, walk
 
     if args.model not in MODELS:
@@ -37,8 +40,8 @@ def simulate_model(args: argparse.Namespace) -> int:
     _finite_option(args.torque_limit, "--torque-limit", positive=True, unit=" of N m")
     plant, controller = _params(args.param), _params(args.controller_param, "--controller-param")
     try:
-        gait = symmetric_gait(args.model) if args.gait == "symmetric" else load_gait_file(args.gait)
-    except ModelError as exc:
+        gait = symmetric_gait(args.model) if args.gait == "symmetric" else load_model_gait(args.gait, args.model)
+    except (GaitError, ModelError) as exc:
         raise UsageError(f"--gait: {exc}") from None
     if gait.model != args.model:
         raise UsageError(f"--gait {args.gait} is a {gait.model} gait, not {args.model}: pass --model {gait.model}")

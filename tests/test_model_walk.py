@@ -12,7 +12,8 @@ import pytest
 
 from explorer.kernel.status import FELL_BACK
 from explorer.model import load_model
-from explorer.model_hzd import load_gait_file, symmetric_gait
+from explorer.model_gait import load_model_gait
+from explorer.model_hzd import symmetric_gait
 from explorer.model_reference import ReferenceController, reference_walk
 from explorer.model_walk import ModelWalkError, ModelWalkOptions, ModelWalkProblem, limit_cycle, poincare_map, walk
 
@@ -144,7 +145,7 @@ GAIT_FILE = Path(__file__).parent / "data" / "model_gaits" / "three-link-scot-0.
 
 
 def test_optimised_three_link_gait_walks_to_its_limit_cycle() -> None:
-    g = load_gait_file(str(GAIT_FILE))
+    g = load_model_gait(GAIT_FILE)
     w = walk(g, 10)
     assert w.ok and w.steps_completed == 10
     np.testing.assert_allclose(w.records[:, 0], g.figures["step_period"], rtol=1e-5)
@@ -203,7 +204,7 @@ FIVE_LINK_FILE = Path(__file__).parent / "data" / "model_gaits" / "five-link-sco
 
 
 def test_optimised_five_link_gait_walks_to_its_limit_cycle() -> None:
-    g = load_gait_file(str(FIVE_LINK_FILE))
+    g = load_model_gait(FIVE_LINK_FILE)
     w = walk(g, 10)
     assert w.ok and w.steps_completed == 10
     np.testing.assert_allclose(w.records[:, 0], g.figures["step_period"], rtol=1e-5)
@@ -242,7 +243,7 @@ def test_generated_walker_kernels_are_the_numpy_model(model: str) -> None:
 
 
 def test_torque_limit_agrees_with_reference() -> None:
-    g = load_gait_file(str(GAIT_FILE))  # peak torque 32 N m: a 25 N m limit binds
+    g = load_model_gait(GAIT_FILE)  # peak torque 32 N m: a 25 N m limit binds
     o = dataclasses.replace(TIGHT, torque_limit=25.0)
     w = walk(g, 2, options=o)
     assert w.ok
@@ -253,7 +254,7 @@ def test_torque_limit_agrees_with_reference() -> None:
 
 
 def test_terrain_heel_strike_at_the_step_height() -> None:
-    g = load_gait_file(str(GAIT_FILE))
+    g = load_model_gait(GAIT_FILE)
     heights = [0.004, -0.003, 0.002, 0.0]
     w = walk(g, 4, terrain=heights)
     assert w.ok

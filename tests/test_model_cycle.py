@@ -1,0 +1,56 @@
+"""The built-in three-link and five-link gaits walked to their closed-loop limit cycles: the fixed point is the
+optimiser's post-impact state, and the closed loop's SCOT and J_coup are the gait file's figures."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from explorer.model_cycle import closed_loop_cycle, coupling_rate, step_figures
+from explorer.model_gait import builtin_model_gaits, load_model_gait
+from explorer.model_walk import ModelWalkError, ModelWalkProblem, walk
+
+# the five-link max- and min-coupling gaits do not walk in closed loop (see docs/methods.md): not listed here
+CYCLING = [("three-link", name) for name in builtin_model_gaits("three-link")] + [("five-link", "scot-0.50")]
+
+
+@pytest.mark.parametrize(("model", "name"), CYCLING)
+def test_builtin_gait_walks_to_its_limit_cycle_with_its_figures(model: str, name: str) -> None:
+    g = load_model_gait(name, model)
+    c = closed_loop_cycle(g)
+    assert c.offset < 1e-3  # the optimiser's periodic orbit, to its collocation tolerances
+    assert c.cycle.multipliers.shape == (2 * g.n,) and np.all(np.isfinite(c.cycle.multipliers))
+    assert c.cycle.stable  # spectral radii 0.58 to 0.87 (docs/methods.md)
+    for figure in ("scot", "j_coup", "step_period", "step_length"):
+        assert c.relative_error(g.figures, figure) < 0.01, (figure, c.figures[figure], g.figures[figure])
+
+
+def test_three_link_builtin_gaits_are_all_listed() -> None:
+    assert {"scot-0.70", "min-coupling-0.70", "max-coupling-0.70"} <= set(builtin_model_gaits("three-link"))
+
+
+def test_j_coup_of_the_walk_against_the_gait_file_trajectory() -> None:
+    """Two paths: the coupling integrated on the walk's nodes, and on the optimiser's own nodes (trapezoid)."""
+    g = load_model_gait("scot-0.70", "three-link")
+    pr = ModelWalkProblem.build(g)
+    w = walk(g, 1, problem=pr, record=True)
+    f = step_figures(pr, w, 0)
+    c = np.array([coupling_rate("three-link", q, dq, g.p) for q, dq in zip(g.q, g.dq, strict=True)])
+    assert abs(f["j_coup"] - float(np.trapezoid(c, g.t))) < 2e-3 * abs(f["j_coup"])
+    with pytest.raises(ModelWalkError, match="record=True"):
+        step_figures(pr, walk(g, 1, problem=pr), 0)
+    with pytest.raises(ModelWalkError, match="not completed"):
+        step_figures(pr, w, 1)
+
+
+def test_cli_simulates_a_builtin_gait_by_name(capsys: pytest.CaptureFixture[str]) -> None:
+    from explorer.cli import main
+
+    assert main(["simulate", "--model", "three-link", "--gait", "min-coupling-0.70", "--steps", "3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["steps_completed"] == 3 and not out["fell"]  # strikes at theta_end: the phase boundary's heel strike
+    assert abs(out["mean_step_velocity"] - 0.7) < 1e-3
+    assert main(["simulate", "--model", "three-link", "--gait", "no-such-gait", "--steps", "1"]) == 2
+    assert "built-in" in capsys.readouterr().err
