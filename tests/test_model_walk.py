@@ -240,6 +240,12 @@ def test_generated_walker_kernels_are_the_numpy_model(model: str) -> None:
         grf = np.zeros(2)
         gen.ground_reaction_into(T, dq, ddq, p, grf)
         np.testing.assert_allclose(grf, np.ravel(mod.ground_reaction(q, dq, ddq, p)), atol=1e-10)
+        m = len(gen.ACTUATED)
+        A = np.zeros((n, n + 2 + m))
+        gen.mass_solve_into(out, A)  # the generated unrolled Cholesky solve against NumPy's
+        rhs = np.column_stack([r, np.asarray(mod.input_matrix(q, p))])
+        np.testing.assert_allclose(A[:, n:n + 1 + m], np.linalg.solve(np.asarray(mod.mass_matrix(q, p)), rhs),
+                                   rtol=1e-10, atol=1e-12)
 
 
 def test_torque_limit_agrees_with_reference() -> None:

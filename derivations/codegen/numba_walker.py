@@ -447,11 +447,56 @@ def walker_module(d: Derivation) -> str:
                    "The uncontrolled and controlled velocities s, w and the coupling coefficients B1..B5 "
                    "(flattened).", vel["s"] + vel["w"] + [e for _, exprs in ccoef for e in exprs], trig_syms + w.dq,
                    f"({', '.join(out_names[3:3 + (n - m) + m] + coef_names)})")
+    if w.plain:  # the n-DOF walker's mass-matrix solve, unrolled for this model (no loops, no array handling)
+        w.lines += ["", "", *_mass_solve(n, model.actuated_indices, [Mx[i, j] == 0 for i, j in upper])]
     tw = total_weight.xreplace({psym: sp.Symbol(f"p[{pname}]") for psym, pname in zip(w.params, w.pnames)})
     w.lines += ["", "", "def total_weight(p):", '    """The weight of the whole walker, M_tot g (N)."""',
                 f"    return {_Scalar({}).doprint(tw)}"]
     _impact(w, d, trig_args, trig_syms)
     return "\n".join(w.lines) + "\n"
+
+
+def _mass_solve(n: int, act: tuple[int, ...], zero: list[bool]) -> list[str]:
+    """``mass_solve_into(mr, A)``: ``M^-1 [r, B]`` by the Cholesky factorisation ``M = L L^T`` as straight-line code
+    (``zero``: which entries of the upper triangle are identically zero, skipped), ``mr`` in ``single_support``'s
+    order (the upper triangle, then ``r``), the results into the columns ``n .. n + m`` of ``A`` (column ``n``:
+    ``M^-1 r``, column ``n + 1 + j``: ``M^-1 B e_j``, ``B e_j`` the unit vector of the ``j``-th actuated coordinate)."""
+    upper = [(i, j) for i in range(n) for j in range(i, n)]
+    mnz = {(i, j): not zero[k] for k, (i, j) in enumerate(upper)}
+    mnz.update({(j, i): v for (i, j), v in list(mnz.items())})
+    body = ["def mass_solve_into(mr, A):",
+            f'    """M^-1 [r, B] (n = {n}, actuated {act}) by the Cholesky factorisation of M, unrolled: mr is '
+            "single_support's\n    output (the upper triangle of M, then r), the results into A[:, "
+            f'{n}:{n + 1 + len(act)}] (M^-1 r, then M^-1 B e_j)."""']
+    body += [f"    M{i + 1}{j + 1} = mr[{k}]" for k, (i, j) in enumerate(upper) if mnz[(i, j)]]
+    nzl: dict[tuple[int, int], bool] = {}
+    for j in range(n):
+        terms = [f" - L{j + 1}{k + 1}*L{j + 1}{k + 1}" for k in range(j) if nzl[(j, k)]]
+        body.append(f"    L{j + 1}{j + 1} = np.sqrt(M{j + 1}{j + 1}{''.join(terms)})")
+        body.append(f"    i{j + 1} = 1.0/L{j + 1}{j + 1}")
+        for i in range(j + 1, n):
+            terms = [f" - L{i + 1}{k + 1}*L{j + 1}{k + 1}" for k in range(j) if nzl[(i, k)] and nzl[(j, k)]]
+            nzl[(i, j)] = mnz[(i, j)] or bool(terms)
+            if nzl[(i, j)]:
+                lead = f"M{min(i, j) + 1}{max(i, j) + 1}" if mnz[(i, j)] else "0.0"
+                body.append(f"    L{i + 1}{j + 1} = ({lead}{''.join(terms)})*i{j + 1}")
+    k0 = n * (n + 1) // 2
+    rhs: list[tuple[str, list[str | None]]] = [("r", [f"mr[{k0 + i}]" for i in range(n)])]
+    rhs += [(f"b{c + 1}", ["1.0" if i == a else None for i in range(n)]) for c, a in enumerate(act)]
+    for col, (tag, b) in enumerate(rhs):
+        y: list[str | None] = []
+        for i in range(n):
+            terms = [f" - L{i + 1}{k + 1}*{y[k]}" for k in range(i) if y[k] is not None and nzl[(i, k)]]
+            if b[i] is None and not terms:
+                y.append(None)
+                continue
+            body.append(f"    y{tag}{i + 1} = ({b[i] or '0.0'}{''.join(terms)})*i{i + 1}")
+            y.append(f"y{tag}{i + 1}")
+        for i in range(n - 1, -1, -1):
+            terms = [f" - L{k + 1}{i + 1}*x{tag}{k + 1}" for k in range(i + 1, n) if nzl[(k, i)]]
+            body.append(f"    x{tag}{i + 1} = ({y[i] or '0.0'}{''.join(terms)})*i{i + 1}")
+        body += [f"    A[{i}, {n + col}] = x{tag}{i + 1}" for i in range(n)]
+    return body
 
 
 def _impact(w: _Writer, d: Derivation, trig_args: list[str], trig_syms: list[sp.Symbol]) -> None:

@@ -384,6 +384,49 @@ def points_into(T, p, out):
     out[7] = cos_q2_pq3*t2 + t1
 
 
+def mass_solve_into(mr, A):
+    """M^-1 [r, B] (n = 3, actuated (0, 2)) by the Cholesky factorisation of M, unrolled: mr is single_support's
+    output (the upper triangle of M, then r), the results into A[:, 3:6] (M^-1 r, then M^-1 B e_j)."""
+    M11 = mr[0]
+    M12 = mr[1]
+    M22 = mr[3]
+    M23 = mr[4]
+    M33 = mr[5]
+    L11 = np.sqrt(M11)
+    i1 = 1.0/L11
+    L21 = (M12)*i1
+    L22 = np.sqrt(M22 - L21*L21)
+    i2 = 1.0/L22
+    L32 = (M23)*i2
+    L33 = np.sqrt(M33 - L32*L32)
+    i3 = 1.0/L33
+    yr1 = (mr[6])*i1
+    yr2 = (mr[7] - L21*yr1)*i2
+    yr3 = (mr[8] - L32*yr2)*i3
+    xr3 = (yr3)*i3
+    xr2 = (yr2 - L32*xr3)*i2
+    xr1 = (yr1 - L21*xr2)*i1
+    A[0, 3] = xr1
+    A[1, 3] = xr2
+    A[2, 3] = xr3
+    yb11 = (1.0)*i1
+    yb12 = (0.0 - L21*yb11)*i2
+    yb13 = (0.0 - L32*yb12)*i3
+    xb13 = (yb13)*i3
+    xb12 = (yb12 - L32*xb13)*i2
+    xb11 = (yb11 - L21*xb12)*i1
+    A[0, 4] = xb11
+    A[1, 4] = xb12
+    A[2, 4] = xb13
+    yb23 = (1.0)*i3
+    xb23 = (yb23)*i3
+    xb22 = (0.0 - L32*xb23)*i2
+    xb21 = (0.0 - L21*xb22)*i1
+    A[0, 5] = xb21
+    A[1, 5] = xb22
+    A[2, 5] = xb23
+
+
 def total_weight(p):
     """The weight of the whole walker, M_tot g (N)."""
     return p[P_G]*(p[P_MH] + p[P_MT] + 2.0*p[P_M])

@@ -176,12 +176,11 @@ def mass_solve(mr: Array, n: int, act: Array, A: Array) -> None:
 
 
 @inline
-def control(mr: Array, n: int, cvec: Array, act: Array, Y: Array, dth: float, ctl: Array, A: Array, D: Array,
+def control(n: int, cvec: Array, act: Array, Y: Array, dth: float, ctl: Array, A: Array, D: Array,
             u: Array) -> None:
-    """The input ``u = LgLfh^-1 (v - Lf2h)`` of the model whose single-support terms are ``mr`` (torque-limited;
-    zero with the controller off); on return ``A`` holds that model's ``M^-1 [r, B]`` (columns ``n..n+m``)."""
+    """The input ``u = LgLfh^-1 (v - Lf2h)`` of the model whose ``M^-1 [r, B]`` is in the columns ``n..n+m`` of ``A``
+    (:func:`mass_solve`, or the generated unrolled solve), torque-limited; zero with the controller off."""
     m = act.shape[0]
-    mass_solve(mr, n, act, A)
     if ctl[CTL_ON] <= 0.5:
         for i in range(m):
             u[i] = 0.0

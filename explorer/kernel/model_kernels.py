@@ -19,7 +19,7 @@ from .jit import inline, jit
 from .trig import sincos
 
 __all__ = ["THREE_LINK", "FIVE_LINK", "MODEL_CODES", "GENERATED", "trig", "single_support", "swing_foot",
-           "ground_reaction", "landmarks", "impact", "total_weight"]
+           "ground_reaction", "landmarks", "impact", "total_weight", "mass_solve"]
 
 Array = NDArray[np.float64]
 
@@ -34,6 +34,7 @@ _pt3, _pt5 = jit(g3.points_into), jit(g5.points_into)
 _im3, _im5 = jit(g3.impact_matrices_into), jit(g5.impact_matrices_into)
 _ix3, _ix5 = jit(g3.impact), jit(g5.impact)
 _tw3, _tw5 = jit(g3.total_weight), jit(g5.total_weight)
+_ms3, _ms5 = jit(g3.mass_solve_into), jit(g5.mass_solve_into)
 
 
 @inline
@@ -52,6 +53,16 @@ def single_support(model: int, T: Array, dq: Array, p: Array, out: Array) -> Non
         _ss3(T, dq, p, out)
     else:
         _ss5(T, dq, p, out)
+
+
+@inline
+def mass_solve(model: int, mr: Array, A: Array) -> None:
+    """``M^-1 [r, B]`` into the columns ``n .. n + m`` of ``A`` from the single-support terms ``mr`` (the generated
+    unrolled Cholesky solve; :func:`explorer.kernel.decoupling.mass_solve` is its generic loop form)."""
+    if model == THREE_LINK:
+        _ms3(mr, A)
+    else:
+        _ms5(mr, A)
 
 
 @inline

@@ -21,9 +21,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import dop853 as dp
-from .decoupling import CTL_PHASE_END, CTL_PHASE_START, control, mass_solve, outputs, phase_piece
+from .decoupling import CTL_PHASE_END, CTL_PHASE_START, control, outputs, phase_piece
 from .jit import borrow, inline, jit
-from .model_kernels import ground_reaction, impact, landmarks, single_support, swing_foot, trig
+from .model_kernels import ground_reaction, impact, landmarks, mass_solve, single_support, swing_foot, trig
 from .status import (
     FELL_BACK,
     FN_NEGATIVE,
@@ -100,10 +100,11 @@ def field_inline(model: int, z: Array, mode: int, p: Array, pc: Array, same: boo
     trig(q, n, T)
     _th, dth = outputs(q, dq, cvec, act, coef, ctl, mode, Y)
     single_support(model, T, dq, pc, mr)
-    control(mr, n, cvec, act, Y, dth, ctl, A, D, u)
+    mass_solve(model, mr, A)  # M^-1 [r, B] of the controller's model (the generated unrolled Cholesky solve)
+    control(n, cvec, act, Y, dth, ctl, A, D, u)
     if not same:
         single_support(model, T, dq, p, mr)
-        mass_solve(mr, n, act, A)  # M^-1 [r, B] of the plant
+        mass_solve(model, mr, A)  # M^-1 [r, B] of the plant
     pw = 0.0
     pa = 0.0
     for i in range(n):
