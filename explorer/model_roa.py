@@ -1,0 +1,123 @@
+"""The reduced region of attraction of an n-DOF gait (``three-link``, ``five-link``), by brute force on the compiled
+walker, with the two-link's definition (docs/methods.md#region-of-attraction) in the phase variable.
+
+At a phase ``p`` of the closed-loop limit-cycle step (the time fraction ``p`` of its duration; 0 just after impact,
+1 just before), starts on the zero-dynamics manifold: ``theta = theta*(p) + d_theta``, ``dtheta = dtheta*(p) +
+d_dtheta``, the actuated coordinates on their constraints ``q_a = h(tau(theta))``, ``dq_a = h'(tau) sigma dtheta``
+(so ``y = dy = 0``) and the unactuated coordinate from ``theta = c . q``. A start is in the region when the walk
+never falls and ends within ``tol`` of the fixed point (post-impact states, max norm) after
+``ceil(log(tol / d_1) / log |lambda|) + 20`` steps beyond the first (``d_1`` its first post-impact distance,
+``lambda`` the largest Floquet multiplier). :func:`dtheta_bounds` finds, for one ``d_theta``, the lower and upper
+``d_dtheta`` boundaries by an expanding search (0.01, 0.02, 0.04 ... rad/s) and bisection to ``resolution``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import CubicHermiteSpline
+
+from .hzd import Bezier
+from .model_cycle import ClosedLoopCycle, closed_loop_cycle
+from .model_walk import GaitLike, ModelWalkError, ModelWalkOptions, ModelWalkProblem, walk
+
+__all__ = ["RoaSetup", "roa_setup", "manifold_state", "in_region", "dtheta_bounds"]
+
+Array = NDArray[np.float64]
+
+MAX_EXTRA_STEPS = 400
+
+
+@dataclass(frozen=True)
+class RoaSetup:
+    """A gait's closed-loop cycle, the walk problem, and the cycle's phase and rate at the phase ``p``."""
+
+    problem: ModelWalkProblem
+    cycle: ClosedLoopCycle
+    phase: float
+    theta: float
+    dtheta: float
+
+
+def roa_setup(gait: GaitLike, phase: float, *, options: ModelWalkOptions | None = None) -> RoaSetup:
+    """The limit cycle of ``gait`` and its ``(theta, dtheta)`` at the time fraction ``phase`` (0 to 1) of its step."""
+    if not (isinstance(phase, int | float) and 0.0 <= phase <= 1.0):
+        raise ModelWalkError(f"the phase must be a fraction of the step in [0, 1], got {phase!r}")
+    pr = ModelWalkProblem.build(gait, options)
+    cyc = closed_loop_cycle(gait, options=options)
+    w = walk(gait, 1, problem=pr, x0=cyc.cycle.x_star, record=True)
+    assert w.nodes is not None
+    n = pr.n
+    t = w.nodes[:, 1]
+    keep = np.concatenate([[True], np.diff(t) > 0.0])
+    X, dX = w.node_states()[keep], w.nodes[keep, 2 + 2 * n:2 + 4 * n]
+    x = CubicHermiteSpline(t[keep], X, dX, axis=0)(phase * float(w.records[0, 0]))
+    return RoaSetup(pr, cyc, float(phase), float(pr.cvec @ x[:n]), float(pr.cvec @ x[n:]))
+
+
+def manifold_state(pr: ModelWalkProblem, theta: float, dtheta: float) -> Array:
+    """The state ``[q, dq]`` on the zero-dynamics manifold (``y = dy = 0``) with the phase ``theta`` and its rate."""
+    n = pr.n
+    ts, te = float(pr.ctl[1]), float(pr.ctl[2])
+    sigma = 1.0 / (te - ts)
+    tau = (theta - ts) * sigma
+    q, dq = np.zeros(n), np.zeros(n)
+    for i, a in enumerate(pr.act):
+        b, d1, _ = Bezier(tuple(pr.alpha[i]))(tau)
+        q[a], dq[a] = b, d1 * sigma * dtheta
+    (u,) = [k for k in range(n) if k not in set(int(a) for a in pr.act)]
+    c = pr.cvec
+    q[u] = (theta - float(c @ q)) / c[u]
+    dq[u] = (dtheta - float(c @ dq)) / c[u]
+    return np.concatenate([q, dq])
+
+
+def in_region(setup: RoaSetup, d_theta: float, d_dtheta: float, *, tol: float = 1e-4) -> bool:
+    """Whether the start at the offsets ``(d_theta, d_dtheta)`` (rad, rad/s) walks to the fixed point."""
+    pr, cyc = setup.problem, setup.cycle
+    x0 = manifold_state(pr, setup.theta + d_theta, setup.dtheta + d_dtheta)
+    g = pr.gait
+    w1 = walk(g, 1, problem=pr, x0=x0)
+    if not w1.ok:
+        return False
+    x1 = w1.block("plus")[0]
+    d1 = float(np.max(np.abs(x1 - cyc.cycle.x_star)))
+    if d1 < tol:
+        extra = 20
+    else:
+        lam = min(max(cyc.cycle.spectral_radius, 1e-6), 1.0 - 1e-6)
+        extra = min(MAX_EXTRA_STEPS, math.ceil(math.log(tol / d1) / math.log(lam)) + 20)
+    w = walk(g, extra, problem=pr, x0=x1)
+    return bool(w.ok and float(np.max(np.abs(w.block("plus")[-1] - cyc.cycle.x_star))) < tol)
+
+
+def dtheta_bounds(setup: RoaSetup, d_theta: float = 0.0, *, resolution: float = 1e-4,
+                  limit: float = 10.0) -> tuple[float, float]:
+    """The lower (<= 0) and upper (>= 0) ``d_dtheta`` boundaries of the region at ``d_theta`` (rad/s; NaN for
+    both when the start at ``d_dtheta = 0`` is outside; ``+-limit`` when no boundary is found within it)."""
+    if not in_region(setup, d_theta, 0.0):
+        return float("nan"), float("nan")
+    out = []
+    for sign in (-1.0, 1.0):
+        inside, step = 0.0, 0.01
+        outside = float("nan")
+        while step <= limit:
+            if in_region(setup, d_theta, sign * step):
+                inside, step = step, 2.0 * step
+            else:
+                outside = step
+                break
+        if math.isnan(outside):
+            out.append(sign * limit)
+            continue
+        while outside - inside > resolution:
+            mid = 0.5 * (inside + outside)
+            if in_region(setup, d_theta, sign * mid):
+                inside = mid
+            else:
+                outside = mid
+        out.append(sign * inside)
+    return out[0], out[1]
