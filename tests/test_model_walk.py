@@ -246,6 +246,10 @@ def test_generated_walker_kernels_are_the_numpy_model(model: str) -> None:
         rhs = np.column_stack([r, np.asarray(mod.input_matrix(q, p))])
         np.testing.assert_allclose(A[:, n:n + 1 + m], np.linalg.solve(np.asarray(mod.mass_matrix(q, p)), rhs),
                                    rtol=1e-10, atol=1e-12)
+        Dm = rng.standard_normal((m, m + 1))
+        x = np.linalg.solve(Dm[:, :m], Dm[:, m])
+        gen.small_solve_into(Dm)  # the generated unrolled m x m elimination
+        np.testing.assert_allclose(Dm[:, m], x, rtol=1e-10, atol=1e-12)
 
 
 def test_torque_limit_agrees_with_reference() -> None:

@@ -449,6 +449,7 @@ def walker_module(d: Derivation) -> str:
                    f"({', '.join(out_names[3:3 + (n - m) + m] + coef_names)})")
     if w.plain:  # the n-DOF walker's mass-matrix solve, unrolled for this model (no loops, no array handling)
         w.lines += ["", "", *_mass_solve(n, model.actuated_indices, [Mx[i, j] == 0 for i, j in upper])]
+        w.lines += ["", "", *_small_solve(m)]
     tw = total_weight.xreplace({psym: sp.Symbol(f"p[{pname}]") for psym, pname in zip(w.params, w.pnames)})
     w.lines += ["", "", "def total_weight(p):", '    """The weight of the whole walker, M_tot g (N)."""',
                 f"    return {_Scalar({}).doprint(tw)}"]
@@ -496,6 +497,31 @@ def _mass_solve(n: int, act: tuple[int, ...], zero: list[bool]) -> list[str]:
             terms = [f" - L{k + 1}{i + 1}*x{tag}{k + 1}" for k in range(i + 1, n) if nzl[(k, i)]]
             body.append(f"    x{tag}{i + 1} = ({y[i] or '0.0'}{''.join(terms)})*i{i + 1}")
         body += [f"    A[{i}, {n + col}] = x{tag}{i + 1}" for i in range(n)]
+    return body
+
+
+def _small_solve(m: int) -> list[str]:
+    """``small_solve_into(D)``: solve ``D[:, :m] x = D[:, m]`` (the decoupling matrix and ``v - Lf2h``), ``x`` into
+    ``D[:, m]``, as straight-line Gaussian elimination with partial pivoting (each candidate row is compared with the
+    current pivot row and swapped when larger, which leaves the largest at the pivot)."""
+    body = ["def small_solve_into(D):",
+            f'    """Solve D[:, :{m}] x = D[:, {m}] in place (x into D[:, {m}]): Gaussian elimination with partial '
+            'pivoting,\n    unrolled."""']
+    body += [f"    d{i}{j} = D[{i}, {j}]" for i in range(m) for j in range(m + 1)]
+    for c in range(m):
+        for r in range(c + 1, m):
+            cols = range(c, m + 1)
+            body.append(f"    if abs(d{r}{c}) > abs(d{c}{c}):")
+            body.append(f"        {', '.join(f'd{c}{j}, d{r}{j}' for j in cols)} = "
+                        f"{', '.join(f'd{r}{j}, d{c}{j}' for j in cols)}")
+        body.append(f"    p{c} = 1.0/d{c}{c}")
+        for r in range(c + 1, m):
+            body.append(f"    f = d{r}{c}*p{c}")
+            body += [f"    d{r}{j} -= f*d{c}{j}" for j in range(c + 1, m + 1)]
+    for c in range(m - 1, -1, -1):
+        terms = "".join(f" - d{c}{j}*x{j}" for j in range(c + 1, m))
+        body.append(f"    x{c} = (d{c}{m}{terms})*p{c}")
+    body += [f"    D[{i}, {m}] = x{i}" for i in range(m)]
     return body
 
 

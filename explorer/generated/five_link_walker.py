@@ -910,6 +910,81 @@ def mass_solve_into(mr, A):
     A[4, 9] = xb45
 
 
+def small_solve_into(D):
+    """Solve D[:, :4] x = D[:, 4] in place (x into D[:, 4]): Gaussian elimination with partial pivoting,
+    unrolled."""
+    d00 = D[0, 0]
+    d01 = D[0, 1]
+    d02 = D[0, 2]
+    d03 = D[0, 3]
+    d04 = D[0, 4]
+    d10 = D[1, 0]
+    d11 = D[1, 1]
+    d12 = D[1, 2]
+    d13 = D[1, 3]
+    d14 = D[1, 4]
+    d20 = D[2, 0]
+    d21 = D[2, 1]
+    d22 = D[2, 2]
+    d23 = D[2, 3]
+    d24 = D[2, 4]
+    d30 = D[3, 0]
+    d31 = D[3, 1]
+    d32 = D[3, 2]
+    d33 = D[3, 3]
+    d34 = D[3, 4]
+    if abs(d10) > abs(d00):
+        d00, d10, d01, d11, d02, d12, d03, d13, d04, d14 = d10, d00, d11, d01, d12, d02, d13, d03, d14, d04
+    if abs(d20) > abs(d00):
+        d00, d20, d01, d21, d02, d22, d03, d23, d04, d24 = d20, d00, d21, d01, d22, d02, d23, d03, d24, d04
+    if abs(d30) > abs(d00):
+        d00, d30, d01, d31, d02, d32, d03, d33, d04, d34 = d30, d00, d31, d01, d32, d02, d33, d03, d34, d04
+    p0 = 1.0/d00
+    f = d10*p0
+    d11 -= f*d01
+    d12 -= f*d02
+    d13 -= f*d03
+    d14 -= f*d04
+    f = d20*p0
+    d21 -= f*d01
+    d22 -= f*d02
+    d23 -= f*d03
+    d24 -= f*d04
+    f = d30*p0
+    d31 -= f*d01
+    d32 -= f*d02
+    d33 -= f*d03
+    d34 -= f*d04
+    if abs(d21) > abs(d11):
+        d11, d21, d12, d22, d13, d23, d14, d24 = d21, d11, d22, d12, d23, d13, d24, d14
+    if abs(d31) > abs(d11):
+        d11, d31, d12, d32, d13, d33, d14, d34 = d31, d11, d32, d12, d33, d13, d34, d14
+    p1 = 1.0/d11
+    f = d21*p1
+    d22 -= f*d12
+    d23 -= f*d13
+    d24 -= f*d14
+    f = d31*p1
+    d32 -= f*d12
+    d33 -= f*d13
+    d34 -= f*d14
+    if abs(d32) > abs(d22):
+        d22, d32, d23, d33, d24, d34 = d32, d22, d33, d23, d34, d24
+    p2 = 1.0/d22
+    f = d32*p2
+    d33 -= f*d23
+    d34 -= f*d24
+    p3 = 1.0/d33
+    x3 = (d34)*p3
+    x2 = (d24 - d23*x3)*p2
+    x1 = (d14 - d12*x2 - d13*x3)*p1
+    x0 = (d04 - d01*x1 - d02*x2 - d03*x3)*p0
+    D[0, 4] = x0
+    D[1, 4] = x1
+    D[2, 4] = x2
+    D[3, 4] = x3
+
+
 def total_weight(p):
     """The weight of the whole walker, M_tot g (N)."""
     return p[P_G]*(2.0*p[P_MF] + p[P_mT] + 2.0*p[P_mt])

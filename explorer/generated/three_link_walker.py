@@ -427,6 +427,28 @@ def mass_solve_into(mr, A):
     A[2, 5] = xb23
 
 
+def small_solve_into(D):
+    """Solve D[:, :2] x = D[:, 2] in place (x into D[:, 2]): Gaussian elimination with partial pivoting,
+    unrolled."""
+    d00 = D[0, 0]
+    d01 = D[0, 1]
+    d02 = D[0, 2]
+    d10 = D[1, 0]
+    d11 = D[1, 1]
+    d12 = D[1, 2]
+    if abs(d10) > abs(d00):
+        d00, d10, d01, d11, d02, d12 = d10, d00, d11, d01, d12, d02
+    p0 = 1.0/d00
+    f = d10*p0
+    d11 -= f*d01
+    d12 -= f*d02
+    p1 = 1.0/d11
+    x1 = (d12)*p1
+    x0 = (d02 - d01*x1)*p0
+    D[0, 2] = x0
+    D[1, 2] = x1
+
+
 def total_weight(p):
     """The weight of the whole walker, M_tot g (N)."""
     return p[P_G]*(p[P_MH] + p[P_MT] + 2.0*p[P_M])

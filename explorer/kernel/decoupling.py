@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from .bezier import bezier
 from .jit import inline
+from .model_kernels import small_solve
 
 __all__ = ["TAU_SNAP", "CTL_ON", "CTL_PHASE_START", "CTL_PHASE_END", "CTL_KP", "CTL_KD", "CTL_TORQUE_LIMIT", "NCTL",
            "phase_piece", "outputs", "cholesky_solve", "lu_solve", "fill_mass", "decoupling", "mass_solve",
@@ -176,10 +177,11 @@ def mass_solve(mr: Array, n: int, act: Array, A: Array) -> None:
 
 
 @inline
-def control(n: int, cvec: Array, act: Array, Y: Array, dth: float, ctl: Array, A: Array, D: Array,
+def control(model: int, n: int, cvec: Array, act: Array, Y: Array, dth: float, ctl: Array, A: Array, D: Array,
             u: Array) -> None:
     """The input ``u = LgLfh^-1 (v - Lf2h)`` of the model whose ``M^-1 [r, B]`` is in the columns ``n..n+m`` of ``A``
-    (:func:`mass_solve`, or the generated unrolled solve), torque-limited; zero with the controller off."""
+    (:func:`mass_solve`, or the generated unrolled solve), torque-limited; zero with the controller off. ``model``
+    selects the generated unrolled m x m solve (:func:`~.model_kernels.small_solve`)."""
     m = act.shape[0]
     if ctl[CTL_ON] <= 0.5:
         for i in range(m):
@@ -188,7 +190,7 @@ def control(n: int, cvec: Array, act: Array, Y: Array, dth: float, ctl: Array, A
     decoupling(A, n, cvec, act, Y, dth, D)
     for i in range(m):
         D[i, m] += -ctl[CTL_KP] * Y[0, i] - ctl[CTL_KD] * Y[1, i]
-    lu_solve(D, m)
+    small_solve(model, D)  # the generated unrolled form of lu_solve(D, m)
     lim = ctl[CTL_TORQUE_LIMIT] if ctl[CTL_TORQUE_LIMIT] > 0.0 else np.inf
     for i in range(m):
         u[i] = min(max(D[i, m], -lim), lim)

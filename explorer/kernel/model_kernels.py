@@ -19,7 +19,8 @@ from .jit import inline, jit
 from .trig import sincos
 
 __all__ = ["THREE_LINK", "FIVE_LINK", "MODEL_CODES", "GENERATED", "trig", "single_support", "swing_foot",
-           "ground_reaction", "landmarks", "impact", "total_weight", "mass_solve"]
+           "ground_reaction", "landmarks", "impact", "total_weight", "mass_solve",
+           "small_solve"]
 
 Array = NDArray[np.float64]
 
@@ -35,6 +36,7 @@ _im3, _im5 = jit(g3.impact_matrices_into), jit(g5.impact_matrices_into)
 _ix3, _ix5 = jit(g3.impact), jit(g5.impact)
 _tw3, _tw5 = jit(g3.total_weight), jit(g5.total_weight)
 _ms3, _ms5 = jit(g3.mass_solve_into), jit(g5.mass_solve_into)
+_sm3, _sm5 = jit(g3.small_solve_into), jit(g5.small_solve_into)
 
 
 @inline
@@ -63,6 +65,16 @@ def mass_solve(model: int, mr: Array, A: Array) -> None:
         _ms3(mr, A)
     else:
         _ms5(mr, A)
+
+
+@inline
+def small_solve(model: int, D: Array) -> None:
+    """Solve ``D[:, :m] x = D[:, m]`` in place, ``x`` into ``D[:, m]`` (the generated unrolled elimination with
+    partial pivoting; :func:`explorer.kernel.decoupling.lu_solve` is its loop form)."""
+    if model == THREE_LINK:
+        _sm3(D)
+    else:
+        _sm5(D)
 
 
 @inline

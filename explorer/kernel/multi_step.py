@@ -101,7 +101,7 @@ def field_inline(model: int, z: Array, mode: int, p: Array, pc: Array, same: boo
     _th, dth = outputs(q, dq, cvec, act, coef, ctl, mode, Y)
     single_support(model, T, dq, pc, mr)
     mass_solve(model, mr, A)  # M^-1 [r, B] of the controller's model (the generated unrolled Cholesky solve)
-    control(n, cvec, act, Y, dth, ctl, A, D, u)
+    control(model, n, cvec, act, Y, dth, ctl, A, D, u)
     if not same:
         single_support(model, T, dq, p, mr)
         mass_solve(model, mr, A)  # M^-1 [r, B] of the plant
