@@ -801,6 +801,190 @@ def points_into(T, p, out):
     out[11] = -cos_ks_phs_phw_pkw_pth*lt_ + cos_ks_pth*lf_ + cos_th*lt_ - t5
 
 
+def mass_solve_into(mr, A):
+    """M^-1 [r, B] (n = 5, actuated (0, 1, 2, 3)) by the Cholesky factorisation of M, unrolled: mr is single_support's
+    output (the upper triangle of M, then r), the results into A[:, 5:10] (M^-1 r, then M^-1 B e_j)."""
+    M11 = mr[0]
+    M12 = mr[1]
+    M13 = mr[2]
+    M14 = mr[3]
+    M15 = mr[4]
+    M22 = mr[5]
+    M23 = mr[6]
+    M24 = mr[7]
+    M25 = mr[8]
+    M33 = mr[9]
+    M34 = mr[10]
+    M35 = mr[11]
+    M44 = mr[12]
+    M45 = mr[13]
+    M55 = mr[14]
+    L11 = np.sqrt(M11)
+    i1 = 1.0/L11
+    L21 = (M12)*i1
+    L31 = (M13)*i1
+    L41 = (M14)*i1
+    L51 = (M15)*i1
+    L22 = np.sqrt(M22 - L21*L21)
+    i2 = 1.0/L22
+    L32 = (M23 - L31*L21)*i2
+    L42 = (M24 - L41*L21)*i2
+    L52 = (M25 - L51*L21)*i2
+    L33 = np.sqrt(M33 - L31*L31 - L32*L32)
+    i3 = 1.0/L33
+    L43 = (M34 - L41*L31 - L42*L32)*i3
+    L53 = (M35 - L51*L31 - L52*L32)*i3
+    L44 = np.sqrt(M44 - L41*L41 - L42*L42 - L43*L43)
+    i4 = 1.0/L44
+    L54 = (M45 - L51*L41 - L52*L42 - L53*L43)*i4
+    L55 = np.sqrt(M55 - L51*L51 - L52*L52 - L53*L53 - L54*L54)
+    i5 = 1.0/L55
+    yr1 = (mr[15])*i1
+    yr2 = (mr[16] - L21*yr1)*i2
+    yr3 = (mr[17] - L31*yr1 - L32*yr2)*i3
+    yr4 = (mr[18] - L41*yr1 - L42*yr2 - L43*yr3)*i4
+    yr5 = (mr[19] - L51*yr1 - L52*yr2 - L53*yr3 - L54*yr4)*i5
+    xr5 = (yr5)*i5
+    xr4 = (yr4 - L54*xr5)*i4
+    xr3 = (yr3 - L43*xr4 - L53*xr5)*i3
+    xr2 = (yr2 - L32*xr3 - L42*xr4 - L52*xr5)*i2
+    xr1 = (yr1 - L21*xr2 - L31*xr3 - L41*xr4 - L51*xr5)*i1
+    A[0, 5] = xr1
+    A[1, 5] = xr2
+    A[2, 5] = xr3
+    A[3, 5] = xr4
+    A[4, 5] = xr5
+    yb11 = (1.0)*i1
+    yb12 = (0.0 - L21*yb11)*i2
+    yb13 = (0.0 - L31*yb11 - L32*yb12)*i3
+    yb14 = (0.0 - L41*yb11 - L42*yb12 - L43*yb13)*i4
+    yb15 = (0.0 - L51*yb11 - L52*yb12 - L53*yb13 - L54*yb14)*i5
+    xb15 = (yb15)*i5
+    xb14 = (yb14 - L54*xb15)*i4
+    xb13 = (yb13 - L43*xb14 - L53*xb15)*i3
+    xb12 = (yb12 - L32*xb13 - L42*xb14 - L52*xb15)*i2
+    xb11 = (yb11 - L21*xb12 - L31*xb13 - L41*xb14 - L51*xb15)*i1
+    A[0, 6] = xb11
+    A[1, 6] = xb12
+    A[2, 6] = xb13
+    A[3, 6] = xb14
+    A[4, 6] = xb15
+    yb22 = (1.0)*i2
+    yb23 = (0.0 - L32*yb22)*i3
+    yb24 = (0.0 - L42*yb22 - L43*yb23)*i4
+    yb25 = (0.0 - L52*yb22 - L53*yb23 - L54*yb24)*i5
+    xb25 = (yb25)*i5
+    xb24 = (yb24 - L54*xb25)*i4
+    xb23 = (yb23 - L43*xb24 - L53*xb25)*i3
+    xb22 = (yb22 - L32*xb23 - L42*xb24 - L52*xb25)*i2
+    xb21 = (0.0 - L21*xb22 - L31*xb23 - L41*xb24 - L51*xb25)*i1
+    A[0, 7] = xb21
+    A[1, 7] = xb22
+    A[2, 7] = xb23
+    A[3, 7] = xb24
+    A[4, 7] = xb25
+    yb33 = (1.0)*i3
+    yb34 = (0.0 - L43*yb33)*i4
+    yb35 = (0.0 - L53*yb33 - L54*yb34)*i5
+    xb35 = (yb35)*i5
+    xb34 = (yb34 - L54*xb35)*i4
+    xb33 = (yb33 - L43*xb34 - L53*xb35)*i3
+    xb32 = (0.0 - L32*xb33 - L42*xb34 - L52*xb35)*i2
+    xb31 = (0.0 - L21*xb32 - L31*xb33 - L41*xb34 - L51*xb35)*i1
+    A[0, 8] = xb31
+    A[1, 8] = xb32
+    A[2, 8] = xb33
+    A[3, 8] = xb34
+    A[4, 8] = xb35
+    yb44 = (1.0)*i4
+    yb45 = (0.0 - L54*yb44)*i5
+    xb45 = (yb45)*i5
+    xb44 = (yb44 - L54*xb45)*i4
+    xb43 = (0.0 - L43*xb44 - L53*xb45)*i3
+    xb42 = (0.0 - L32*xb43 - L42*xb44 - L52*xb45)*i2
+    xb41 = (0.0 - L21*xb42 - L31*xb43 - L41*xb44 - L51*xb45)*i1
+    A[0, 9] = xb41
+    A[1, 9] = xb42
+    A[2, 9] = xb43
+    A[3, 9] = xb44
+    A[4, 9] = xb45
+
+
+def small_solve_into(D):
+    """Solve D[:, :4] x = D[:, 4] in place (x into D[:, 4]): Gaussian elimination with partial pivoting,
+    unrolled."""
+    d00 = D[0, 0]
+    d01 = D[0, 1]
+    d02 = D[0, 2]
+    d03 = D[0, 3]
+    d04 = D[0, 4]
+    d10 = D[1, 0]
+    d11 = D[1, 1]
+    d12 = D[1, 2]
+    d13 = D[1, 3]
+    d14 = D[1, 4]
+    d20 = D[2, 0]
+    d21 = D[2, 1]
+    d22 = D[2, 2]
+    d23 = D[2, 3]
+    d24 = D[2, 4]
+    d30 = D[3, 0]
+    d31 = D[3, 1]
+    d32 = D[3, 2]
+    d33 = D[3, 3]
+    d34 = D[3, 4]
+    if abs(d10) > abs(d00):
+        d00, d10, d01, d11, d02, d12, d03, d13, d04, d14 = d10, d00, d11, d01, d12, d02, d13, d03, d14, d04
+    if abs(d20) > abs(d00):
+        d00, d20, d01, d21, d02, d22, d03, d23, d04, d24 = d20, d00, d21, d01, d22, d02, d23, d03, d24, d04
+    if abs(d30) > abs(d00):
+        d00, d30, d01, d31, d02, d32, d03, d33, d04, d34 = d30, d00, d31, d01, d32, d02, d33, d03, d34, d04
+    p0 = 1.0/d00
+    f = d10*p0
+    d11 -= f*d01
+    d12 -= f*d02
+    d13 -= f*d03
+    d14 -= f*d04
+    f = d20*p0
+    d21 -= f*d01
+    d22 -= f*d02
+    d23 -= f*d03
+    d24 -= f*d04
+    f = d30*p0
+    d31 -= f*d01
+    d32 -= f*d02
+    d33 -= f*d03
+    d34 -= f*d04
+    if abs(d21) > abs(d11):
+        d11, d21, d12, d22, d13, d23, d14, d24 = d21, d11, d22, d12, d23, d13, d24, d14
+    if abs(d31) > abs(d11):
+        d11, d31, d12, d32, d13, d33, d14, d34 = d31, d11, d32, d12, d33, d13, d34, d14
+    p1 = 1.0/d11
+    f = d21*p1
+    d22 -= f*d12
+    d23 -= f*d13
+    d24 -= f*d14
+    f = d31*p1
+    d32 -= f*d12
+    d33 -= f*d13
+    d34 -= f*d14
+    if abs(d32) > abs(d22):
+        d22, d32, d23, d33, d24, d34 = d32, d22, d33, d23, d34, d24
+    p2 = 1.0/d22
+    f = d32*p2
+    d33 -= f*d23
+    d34 -= f*d24
+    p3 = 1.0/d33
+    x3 = (d34)*p3
+    x2 = (d24 - d23*x3)*p2
+    x1 = (d14 - d12*x2 - d13*x3)*p1
+    x0 = (d04 - d01*x1 - d02*x2 - d03*x3)*p0
+    D[0, 4] = x0
+    D[1, 4] = x1
+    D[2, 4] = x2
+    D[3, 4] = x3
+
+
 def total_weight(p):
     """The weight of the whole walker, M_tot g (N)."""
     return p[P_G]*(2.0*p[P_MF] + p[P_mT] + 2.0*p[P_mt])

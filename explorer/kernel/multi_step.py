@@ -21,9 +21,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import dop853 as dp
-from .decoupling import CTL_PHASE_END, CTL_PHASE_START, control, mass_solve, outputs, phase_piece
+from .decoupling import CTL_PHASE_END, CTL_PHASE_START, control, outputs, phase_piece
 from .jit import borrow, inline, jit
-from .model_kernels import ground_reaction, impact, landmarks, single_support, swing_foot, trig
+from .model_kernels import ground_reaction, impact, landmarks, mass_solve, single_support, swing_foot, trig
 from .status import (
     FELL_BACK,
     FN_NEGATIVE,
@@ -100,10 +100,11 @@ def field_inline(model: int, z: Array, mode: int, p: Array, pc: Array, same: boo
     trig(q, n, T)
     _th, dth = outputs(q, dq, cvec, act, coef, ctl, mode, Y)
     single_support(model, T, dq, pc, mr)
-    control(mr, n, cvec, act, Y, dth, ctl, A, D, u)
+    mass_solve(model, mr, A)  # M^-1 [r, B] of the controller's model (the generated unrolled Cholesky solve)
+    control(model, n, cvec, act, Y, dth, ctl, A, D, u)
     if not same:
         single_support(model, T, dq, p, mr)
-        mass_solve(mr, n, act, A)  # M^-1 [r, B] of the plant
+        mass_solve(model, mr, A)  # M^-1 [r, B] of the plant
     pw = 0.0
     pa = 0.0
     for i in range(n):
@@ -326,6 +327,17 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec
             for i in range(nz):
                 zn[i] += delta * K[NS, i]
             t += hc + delta
+            if hit and not guard_first:
+                # heel strike at the phase boundary (an optimised gait strikes at theta_end): the two roots agree
+                # to the root finder's tolerance and the guard may already be <= 0 on the boundary, where the next
+                # step could not see it cross; then this is the heel strike, projected onto the guard
+                xb, e, de = _guard(model, zn, p, T, s5, step_height)
+                if e <= 0.0 and xb > margin:
+                    guard_first = True
+                    delta = -e / de if de != 0.0 else 0.0
+                    for i in range(nz):
+                        zn[i] += delta * K[NS, i]
+                    t += delta
             if not guard_first:
                 mode = next_mode
             field(model, zn, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
