@@ -141,9 +141,9 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, problem: Any, rec: Array
     if same:
         for i in range(p.shape[0]):
             same = same and p[i] == pc[i]
-    exact = ctl[CTL_ON] > 0.5 and same and not ctl[CTL_TORQUE_LIMIT] > 0.0  # see field
+    exact_entry = ctl[CTL_ON] > 0.5 and same and not ctl[CTL_TORQUE_LIMIT] > 0.0  # see field
     estrin = coef.shape[0] == 3 * ESTRIN + 4
-    exact = exact and estrin  # the stage loop of any degree is the general one: rhs (dense stages, nodes) too
+    exact = exact_entry and estrin  # the stage loop of any degree is the general one: rhs (dense stages, nodes) too
     kind = (2 if exact else 1) if estrin else 0  # dp8_any's variant
     x = np.empty(NX)
     z = np.empty(NX)
@@ -165,8 +165,8 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, problem: Any, rec: Array
     # the arrays above stay alive for the whole walk: the records hold views without reference counts
     work = StepWork(borrow(z), borrow(K), borrow(zs), borrow(zn), borrow(zi), borrow(F), borrow(xq), borrow(xqn),
                     borrow(xqs), borrow(nodes))
-    setup = StepSetup(borrow(p), borrow(pc), borrow(cz), borrow(coef), exact, kind, rtol, atol, t_max, margin, tg,
-                      weight, record_nodes)
+    setup = StepSetup(borrow(p), borrow(pc), borrow(cz), borrow(coef), exact, exact_entry, kind, rtol, atol, t_max,
+                      margin, tg, weight, record_nodes)
     h = 0.01
     nn = 0
     nfev = 0

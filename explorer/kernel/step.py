@@ -62,10 +62,11 @@ StepWork.__doc__ = """The work arrays of a walk (allocated once, passed as refer
 ``zs``, the trial step's end ``zn``, a dense-output point ``zi``, the dense-output coefficients ``F``, the state
 records (``XQ_*``) at ``z`` (``xq``), at ``zn`` (``xqn``) and scratch (``xqs``), and the dense-output nodes."""
 
-StepSetup = namedtuple("StepSetup", ["p", "pc", "ctl", "coef", "exact", "kind", "rtol", "atol", "t_max", "margin",
-                                     "tg", "weight", "record"])
+StepSetup = namedtuple("StepSetup", ["p", "pc", "ctl", "coef", "exact", "exact_entry", "kind", "rtol", "atol",
+                                     "t_max", "margin", "tg", "weight", "record"])
 StepSetup.__doc__ = """What every step of a walk shares: the plant's and the controller's parameters, the
-controller settings (``CTL_*``), the constraint's coefficients, whether the output dynamics are exact, the DOP853
+controller settings (``CTL_*``), the constraint's coefficients, whether the output dynamics are exact (in the
+stage loop, ``exact``; at a step's first state, ``exact_entry``, which holds for a constraint of any degree), the DOP853
 variant (:func:`~explorer.kernel.stages.dp8_any`'s ``kind``), the tolerances, the time allowed a step, the swing
 foot's margin at heel strike, the tangent of the slope, the weight and whether nodes are recorded."""
 
@@ -89,9 +90,9 @@ def _dense(w: Any, su: Any, mode: int, h: float) -> None:
 
 
 @inline
-def _refresh(w: Any, su: Any, mode: int, k: int, t: float, nn: int) -> tuple[int, int]:
+def _refresh(w: Any, su: Any, mode: int, k: int, t: float, nn: int, exact: bool) -> tuple[int, int]:
     """The field at ``z`` into ``K[0]`` and ``xq``, the node recorded; returns ``(failure status, nn)``."""
-    rhs(w.z, mode, su.exact, su.p, su.pc, su.ctl, su.coef, w.K[0], w.xq)
+    rhs(w.z, mode, exact, su.p, su.pc, su.ctl, su.coef, w.K[0], w.xq)
     if su.record:
         nn = record_node(w.nodes, nn, k, t, w.xq, w.z, w.K[0])
     return failure(w.z, w.K[0], fn_xq(w.xq, su.p)), nn
@@ -112,7 +113,9 @@ def enter(x: Array, w: Any, su: Any, k: int, nn: int) -> tuple[int, int, float, 
     z[Z_DPHASE] = x[X_DQ2]
     z[Z_WORK] = 0.0
     z[Z_COUPLING] = 0.0
-    st, nn = _refresh(w, su, mode, k, 0.0, nn)
+    # the first field with the exact output dynamics wherever they hold (any degree): a start on the guard (the
+    # pre-impact state) is decided by its rounding
+    st, nn = _refresh(w, su, mode, k, 0.0, nn, su.exact_entry)
     if st != OK or mode == 0:
         return st, mode, 0.0, 1, nn, 0.0
     ctl = su.ctl
@@ -120,7 +123,7 @@ def enter(x: Array, w: Any, su: Any, k: int, nn: int) -> tuple[int, int, float, 
     if not 0.0 < dt <= SNAP:
         return st, mode, 0.0, 1, nn, 0.0
     wabs = heun(z, dt, w.K, w.zs, w.xqs, mode, su.exact, su.p, su.pc, ctl, su.coef)
-    st, nn = _refresh(w, su, 0, k, dt, nn)
+    st, nn = _refresh(w, su, 0, k, dt, nn, su.exact)
     return st, 0, dt, 3, nn, wabs
 
 
