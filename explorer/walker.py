@@ -59,6 +59,8 @@ from .generated.two_link_walker import (
     CTL_PHASE_END,
     CTL_PHASE_START,
     CTL_TORQUE_LIMIT,
+    IMPACT_FOOT_VELOCITY,
+    IMPACT_IMPULSE,
     IMPACT_WORKSPACE,
     IMPACT_X_PLUS,
     NIMPACT,
@@ -79,9 +81,9 @@ from .generated.two_link_walker import (
     REC_X_START,
 )
 from .generated.two_link_walker import NX as NSTATE
-from .kernel.bezier import ESTRIN, bezier_coefficients
-from .kernel.jit import borrow, jit
-from .kernel.mechanics import constraint_kernel, outputs_kernel, swing_foot, tan_slope, total_weight
+from .kernel.bezier import bezier_coefficients
+from .kernel.jit import jit
+from .kernel.mechanics import constraint_kernel, impact, outputs_kernel, swing_foot, tan_slope, total_weight
 from .kernel.stages import NX, Z_COUPLING
 from .kernel.status import (
     FELL_BACK,
@@ -96,7 +98,7 @@ from .kernel.status import (
     STATUS,
     UNDERFLOW,
 )
-from .kernel.step import StepSetup, StepWork, phase, reset
+from .kernel.step import step
 
 __all__ = ["STATUS", "REC_COLUMNS", "NODE_COLUMNS", "KernelProblem", "WalkResult", "walk_kernel", "many_kernel",
            "outputs_kernel", "constraint_kernel", "OK", "FELL_BACK", "NO_IMPACT", "UNDERFLOW", "HIP_LOW", "Q2_RANGE",
@@ -109,7 +111,7 @@ KernelProblem = namedtuple("KernelProblem", ["p", "pc", "ctl", "alpha", "rtol", 
 KernelProblem.__doc__ = """What every walk of one problem shares, as the compiled walker takes it: the plant's and
 the controller's parameters (layout ``P_*``), the controller settings (``CTL_*``), the constraint's Bezier
 coefficients, the tolerances, the time allowed a step (s) and the swing foot's margin ahead at heel strike (m).
-Built by :class:`explorer.problem.WalkerProblem`."""
+Built by :class:`explorer.simulate.WalkerProblem`."""
 
 WalkResult = namedtuple("WalkResult", ["status", "steps", "t_fail", "nodes", "evaluations", "sum_velocity",
                                        "sum_scot", "sum_duration"])
@@ -141,10 +143,7 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, problem: Any, rec: Array
     if same:
         for i in range(p.shape[0]):
             same = same and p[i] == pc[i]
-    exact_entry = ctl[CTL_ON] > 0.5 and same and not ctl[CTL_TORQUE_LIMIT] > 0.0  # see field
-    estrin = coef.shape[0] == 3 * ESTRIN + 4
-    exact = exact_entry and estrin  # the stage loop of any degree is the general one: rhs (dense stages, nodes) too
-    kind = (2 if exact else 1) if estrin else 0  # dp8_any's variant
+    exact = ctl[CTL_ON] > 0.5 and same and not ctl[CTL_TORQUE_LIMIT] > 0.0  # see field
     x = np.empty(NX)
     z = np.empty(NX)
     K = np.empty((dp.N_STAGES_DENSE, NX))
@@ -162,11 +161,6 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, problem: Any, rec: Array
     cg = np.cos(p[P_GAMMA])
     tg = tan_slope(p)
     weight = total_weight(p)
-    # the arrays above stay alive for the whole walk: the records hold views without reference counts
-    work = StepWork(borrow(z), borrow(K), borrow(zs), borrow(zn), borrow(zi), borrow(F), borrow(xq), borrow(xqn),
-                    borrow(xqs), borrow(nodes))
-    setup = StepSetup(borrow(p), borrow(pc), borrow(cz), borrow(coef), exact, exact_entry, kind, rtol, atol, t_max,
-                      margin, tg, weight, record_nodes)
     h = 0.01
     nn = 0
     nfev = 0
@@ -177,7 +171,9 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, problem: Any, rec: Array
     for k in range(nsteps):
         for i in range(NSTATE):
             xstart[i] = x[i]
-        st, t, ne, h_first, nn, work_abs = phase(x, work, setup, heights[k], h, k, nn)
+        st, t, ne, h_first, nn, work_abs = step(x, z, K, zs, zn, zi, F, xq, xqn, xqs, p, pc, cz, coef, exact,
+                                                 rtol, atol, t_max, heights[k], margin, h, k, nodes, nn,
+                                                 record_nodes)
         nfev += ne
         if record_nodes and nn > nodes.shape[0]:
             return WalkResult(NODES_FULL, k, t, nn, nfev, sum_v, sum_scot, sum_t)
@@ -185,7 +181,9 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, problem: Any, rec: Array
             return WalkResult(st, k, t, nn, nfev, sum_v, sum_scot, sum_t)
         if h_first > 0.0:
             h = h_first
-        if not reset(x, p, Wi, xp):
+        impact(x, p, Wi, xp)
+        # the vertical impulse, the trailing foot's vertical velocity
+        if not (xp[IMPACT_IMPULSE + 1] > 0.0 and xp[IMPACT_FOOT_VELOCITY + 1] >= 0.0):
             return WalkResult(INVALID_IMPACT, k, t, nn, nfev, sum_v, sum_scot, sum_t)
         px, py, _vx, _vy, _hh = swing_foot(np.sin(x[0]), np.cos(x[0]), np.sin(x[1]), np.cos(x[1]), x[2], x[3], p,
                                            tg)

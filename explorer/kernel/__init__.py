@@ -10,8 +10,7 @@
 - :mod:`.events`: the guard, event roots on the dense output, the work integral across the power's zeros;
 - :mod:`.nodes`: the dense-output records;
 - :mod:`.status`: the status codes and the failure checks;
-- :mod:`.step`: one walking step, flow -> event -> reset, each a named function (:func:`.step.phase` to heel
-  strike, :func:`.step.reset` the impact).
+- :mod:`.step`: one single-support phase (flow and events) up to heel strike.
 
 The n-DOF walker (three-link, five-link): :mod:`.decoupling` (Bezier outputs in a linear phase, the decoupling
 matrix and the feedback-linearising input), :mod:`.model_kernels` (the generated array-form kernels behind one
