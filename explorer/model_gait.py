@@ -24,7 +24,6 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -34,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .files import InputFileError, atomic_write_text, read_regular_file
-from .gait import GaitError
+from .gait import GaitError, _finite, _need  # one reading of JSON values for both gait formats
 from .hzd import MAX_DEGREE
 from .jsonio import JSONInputError, loads_strict
 from .model import ModelError, load_model
@@ -117,30 +116,6 @@ class ModelGait:
             "notes": self.notes,
             **({"extra": self.extra} if self.extra else {}),
         }
-
-
-def _need(obj: Mapping[str, Any], key: str, kind: type | tuple[type, ...], where: str) -> Any:
-    if key not in obj:
-        raise GaitError(f"{where}: missing key {key!r}")
-    value = obj[key]
-    if not isinstance(value, kind) or (isinstance(value, bool) and kind is not bool):
-        names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
-        raise GaitError(f"{where}.{key}: expected {names}, got {type(value).__name__}")
-    return value
-
-
-def _finite(value: Any, where: str, bound: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise GaitError(f"{where}: expected a finite number, got {type(value).__name__}")
-    try:
-        x = float(value)
-    except OverflowError:
-        raise GaitError(f"{where}: the number is too large") from None
-    if not math.isfinite(x):
-        raise GaitError(f"{where}: expected a finite number, got {x}")
-    if bound is not None and abs(x) > bound:
-        raise GaitError(f"{where}: {x:g} is outside the accepted range [-{bound:g}, {bound:g}]")
-    return x
 
 
 def _matrix(raw: Any, where: str, rows: tuple[int, int], cols: int, bound: float) -> Array:
