@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["ELEMENTS", "DEGREE", "TAU", "C_MAT", "QUAD", "basis", "points", "times", "element_points",
-           "window_start", "dense_solution"]
+           "window_start", "dense_solution", "dense_polynomials", "MIDPOINTS", "basis_derivative"]
 
 Array = NDArray[np.float64]
 
@@ -25,15 +25,27 @@ DEGREE = 3
 TAU = np.array([0.0, *ca.collocation_points(DEGREE, "radau")])
 
 
-def _lagrange() -> tuple[Array, Array]:
-    """``C[j, r] = dl_j/dtau(tau_r)`` and the quadrature weights ``w_j = int_0^1 l_j``."""
-    C = np.zeros((DEGREE + 1, DEGREE + 1))
-    w = np.zeros(DEGREE + 1)
+MIDPOINTS = 0.5 * (TAU[1:] + TAU[:-1])
+"""The element times halfway between consecutive points, where the checks between the nodes are made."""
+
+
+def _polynomials() -> list[np.poly1d]:
+    """The Lagrange polynomials ``l_j`` of an element's points."""
+    out = []
     for j in range(DEGREE + 1):
         coeff = np.poly1d([1.0])
         for r in range(DEGREE + 1):
             if r != j:
                 coeff *= np.poly1d([1.0, -TAU[r]]) / (TAU[j] - TAU[r])
+        out.append(coeff)
+    return out
+
+
+def _lagrange() -> tuple[Array, Array]:
+    """``C[j, r] = dl_j/dtau(tau_r)`` and the quadrature weights ``w_j = int_0^1 l_j``."""
+    C = np.zeros((DEGREE + 1, DEGREE + 1))
+    w = np.zeros(DEGREE + 1)
+    for j, coeff in enumerate(_polynomials()):
         d = np.polyder(coeff)
         C[j] = [d(t) for t in TAU]
         w[j] = np.polyint(coeff)(1.0)
@@ -41,6 +53,11 @@ def _lagrange() -> tuple[Array, Array]:
 
 
 C_MAT, QUAD = _lagrange()
+
+
+def basis_derivative(tau: Array) -> Array:
+    """``dl_j/dtau`` at ``tau`` (rows: tau, columns: j); divided by the element's length it is the time derivative."""
+    return np.column_stack([np.polyder(c)(np.asarray(tau, dtype=float)) for c in _polynomials()])
 
 
 def basis(tau: Array) -> Array:
@@ -74,17 +91,21 @@ def window_start(lim: Mapping[str, float]) -> int:
     return int(round((1.0 - lim["swing_window"]) * ELEMENTS)) * DEGREE
 
 
-def dense_solution(T: float, X: Array, U: Array, per_element: int = 20) -> tuple[Array, Array, Array]:
-    """The solution's polynomials sampled ``per_element`` times per element: ``(t, X (N, 4), u (N,))``."""
+def dense_polynomials(T: float, X: Array, U: Array, per_element: int = 20) -> tuple[Array, Array, Array]:
+    """The polynomials of a solution with states ``X`` (rows x points) and inputs ``U`` (m x points) sampled
+    ``per_element`` times per element and at ``T``: ``(t (N,), X (rows x N), U (m x N))``."""
     tau = np.linspace(0.0, 1.0, per_element + 1)[:-1]
     Bm = basis(tau)
     ts, xs, us = [], [], []
     for k in range(ELEMENTS):
         idx = element_points(k)
         ts.append((k + tau) * T / ELEMENTS)
-        xs.append(Bm @ X[:, idx].T)
-        us.append(Bm @ U[idx])
-    ts.append(np.array([T]))
-    xs.append(X[:, -1][None, :])
-    us.append(np.array([U[-1]]))
-    return np.concatenate(ts), np.vstack(xs), np.concatenate(us)
+        xs.append(X[:, idx] @ Bm.T)
+        us.append(U[:, idx] @ Bm.T)
+    return np.concatenate([*ts, [T]]), np.hstack([*xs, X[:, -1:]]), np.hstack([*us, U[:, -1:]])
+
+
+def dense_solution(T: float, X: Array, U: Array, per_element: int = 20) -> tuple[Array, Array, Array]:
+    """The two-link solution's polynomials sampled ``per_element`` times per element: ``(t, X (N, 4), u (N,))``."""
+    t, Xd, Ud = dense_polynomials(T, X, np.asarray(U, dtype=float).reshape(1, -1), per_element)
+    return t, Xd.T, Ud[0]

@@ -40,7 +40,8 @@ from .collocation import C_MAT, DEGREE, ELEMENTS, element_points, window_start
 from .objectives import Objective
 from .presets import MARGINS
 
-__all__ = ["Row", "Context", "Constraint", "VariableBound", "TABLE", "terms", "recheck", "ACTIVE_TOL"]
+__all__ = ["Row", "Context", "Constraint", "VariableBound", "TABLE", "terms", "recheck", "check_rows", "violation",
+           "ACTIVE_TOL", "slew_rows", "friction_rows", "normal_force_rows", "swing_speed_rows"]
 
 INF = float("inf")
 ACTIVE_TOL = 1e-6  # a row within ACTIVE_TOL max(1, |bound|) of a bound is active
@@ -180,26 +181,26 @@ class Constraint:
 # --------------------------------------------------------------------------------------------------
 # The rows, each written once
 
+def slew_rows(du: Any, hs: Any) -> list[Row]:
+    """``|du| <= hs``, ``du`` a torque's change over an element's length at one of its points (``du/dtau``) and
+    ``hs`` the element's length times the slew limit: two rows in units of ``hs``."""
+    return [Row(du - hs, -INF, 0.0, hs, ACTIVE_TOL * hs), Row(du + hs, 0.0, INF, hs, ACTIVE_TOL * hs)]
+
+
 def _slew(ctx: Context, k: int) -> list[Row]:
-    out = []
-    h, slew = ctx.h, ctx.lim["slew"]
-    for r in range(DEGREE + 1):
-        du = ctx.du(k, r)
-        out += [Row(du - h * slew, -INF, 0.0, h * slew, ACTIVE_TOL * h * slew),
-                Row(du + h * slew, 0.0, INF, h * slew, ACTIVE_TOL * h * slew)]
-    return out
+    return [row for r in range(DEGREE + 1) for row in slew_rows(ctx.du(k, r), ctx.h * ctx.lim["slew"])]
 
 
-def _friction(ctx: Context, i: int) -> list[Row]:
+def friction_rows(ctx: Context, i: int) -> list[Row]:
     tm, mu = ctx.terms[i], ctx.lim["friction"]
     return [Row(tm["Ft"] - mu * tm["Fn"], -INF, 0.0), Row(tm["Ft"] + mu * tm["Fn"], 0.0, INF)]
 
 
-def _normal_force(ctx: Context, i: int) -> list[Row]:
+def normal_force_rows(ctx: Context, i: int) -> list[Row]:
     return [Row(ctx.terms[i]["Fn"], ctx.lim["fn_min"], INF)]
 
 
-def _swing_speed(ctx: Context, i: int) -> list[Row]:
+def swing_speed_rows(ctx: Context, i: int) -> list[Row]:
     if i < window_start(ctx.lim):
         return []
     return [Row(ctx.terms[i]["vx_sw"], -ctx.lim["swing_speed"], ctx.lim["swing_speed"])]
@@ -254,10 +255,10 @@ TABLE: tuple[Constraint, ...] = (
     Constraint("torque", "point", "N m", "|u| <= torque", ("torque",),
                variable=VariableBound("U", (), lambda lim: -lim["torque"], lambda lim: lim["torque"]),
                applies=lambda o: o.torque_limited),
-    Constraint("friction", "point", "N", "|Ft| <= friction Fn", ("friction",), _friction),
-    Constraint("normal-force", "point", "N", "Fn >= fn_min", ("fn_min",), _normal_force),
+    Constraint("friction", "point", "N", "|Ft| <= friction Fn", ("friction",), friction_rows),
+    Constraint("normal-force", "point", "N", "Fn >= fn_min", ("fn_min",), normal_force_rows),
     Constraint("swing-speed", "point", "m/s", "|dx_sw| <= swing_speed over the last swing_window of the step",
-               ("swing_speed", "swing_window"), _swing_speed),
+               ("swing_speed", "swing_window"), swing_speed_rows),
     Constraint("swing-clearance", "point", "m", "swing-foot height >= 0 where the foot is ahead", (), _clearance),
     Constraint("torque-slew", "element", "1 (of the slew limit)", "|du/dt| <= slew", ("slew",), _slew),
     Constraint("heel-strike", "end", "m", "the swing foot on the ground at T", (), _heel_strike, True),
@@ -277,7 +278,7 @@ TABLE: tuple[Constraint, ...] = (
 """Every constraint, in the order the re-check reports them."""
 
 
-def _violation(row: Row) -> tuple[float, bool]:
+def violation(row: Row) -> tuple[float, bool]:
     """The row's largest violation (divided by its scale) and whether it is within its tolerance of a bound."""
     val = np.asarray(row.value, dtype=float).ravel()
     scale = float(row.scale)
@@ -297,17 +298,23 @@ def recheck(ctx: Context) -> tuple[dict[str, float], list[str]]:
     """Every constraint of :data:`TABLE` that applies, evaluated at a solution (``ctx.numeric``):
     ``(violations, active)``, ``violations[name]`` the largest violation (0 when satisfied) and
     ``active`` the inequality constraints within their tolerance of a bound (sorted)."""
+    viol, near = check_rows(ctx, [c for c in TABLE if c.applies(ctx.objective)])
+    return viol, sorted(near)
+
+
+def check_rows(ctx: Context, table: Sequence[Constraint]) -> tuple[dict[str, float], set[str]]:
+    """The rows of ``table`` evaluated at a solution (``ctx.numeric``), stage by stage: ``(violations by name,
+    the names of the inequality constraints within their tolerance of a bound)``."""
     viol: dict[str, float] = {}
     near: set[str] = set()
-    table = [c for c in TABLE if c.applies(ctx.objective)]
     for stage, indices in (("point", range(ctx.npt)), ("element", range(ELEMENTS)), ("end", range(-1, 0))):
         for i in indices:
             for c in table:
                 if c.stage != stage:
                     continue
                 for row in c.rows(ctx, i):
-                    v, n = _violation(row)
+                    v, n = violation(row)
                     viol[c.name] = max(viol.get(c.name, 0.0), v)
                     if n and not c.equality:
                         near.add(c.name)
-    return viol, sorted(near)
+    return viol, near

@@ -48,7 +48,7 @@ from ..hzd import Bezier, VirtualConstraint, bernstein_basis
 
 __all__ = ["HZD_DEGREE", "PHASE_MARGIN", "add_hzd_constraints", "alpha_guess", "hzd_violations", "hzd_constraint",
            "HZD_SMOOTHING", "constraint_roughness",
-           "outputs"]
+           "outputs", "bezier"]
 
 Array = NDArray[np.float64]
 
@@ -63,7 +63,7 @@ def constraint_roughness(alpha: Any) -> Any:
     return HZD_SMOOTHING * sum((alpha[k + 2] - 2 * alpha[k + 1] + alpha[k]) ** 2 for k in range(n - 2))
 
 
-def _bezier(alpha: Any, tau: Any) -> tuple[Any, Any, Any]:
+def bezier(alpha: Any, tau: Any) -> tuple[Any, Any, Any]:
     """``(b, db/dtau, d2b/dtau2)`` of ``b = sum_k alpha_k C(M, k) tau^k (1 - tau)^(M - k)`` on symbolic
     (or numeric) values."""
     M = int(alpha.numel()) - 1 if hasattr(alpha, "numel") else len(alpha) - 1
@@ -82,7 +82,7 @@ def outputs(X: Any, ddq: Any, alpha: Any, i: int, npt: int) -> tuple[Any, Any, A
     q2_0, q2_N = X[1, 0], X[1, npt - 1]
     span = q2_N - q2_0
     tau = 0 if i == 0 else (1 if i == npt - 1 else (X[1, i] - q2_0) / span)
-    b, d1, d2 = _bezier(alpha, tau)
+    b, d1, d2 = bezier(alpha, tau)
     s1, s2 = d1 / span, d2 / span**2
     return X[0, i] - b, X[2, i] - s1 * X[3, i], ddq[0] - s2 * X[3, i] ** 2 - s1 * ddq[1]
 

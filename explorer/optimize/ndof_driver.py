@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from ..model import load_model
 from ..model_gait import ModelGait
-from .collocation import DEGREE, ELEMENTS, basis, element_points, points, times
+from .collocation import DEGREE, ELEMENTS, dense_polynomials, points, times
 from .hzd import HZD_SMOOTHING
 from .ndof_models import model_spec
 from .ndof_nlp import NDOF_HZD_DEGREE, NTranscription, ndof_transcription, point_terms, recheck_ndof, unpack_ndof
@@ -75,19 +75,6 @@ def check_ndof_request(model: str, speed: float, objective_name: str, preset: st
                                 f"[{lim['T_min']}, {lim['T_max']}] s allow")
 
 
-def _dense(T: float, X: Array, U: Array, per_element: int = 20) -> tuple[Array, Array, Array]:
-    """The solution's polynomials sampled ``per_element`` times per element: ``(t, X (2n x N), U (m x N))``."""
-    tau = np.linspace(0.0, 1.0, per_element + 1)[:-1]
-    Bm = basis(tau)
-    ts, xs, us = [], [], []
-    for k in range(ELEMENTS):
-        idx = element_points(k)
-        ts.append((k + tau) * T / ELEMENTS)
-        xs.append(X[:, idx] @ Bm.T)
-        us.append(U[:, idx] @ Bm.T)
-    return np.concatenate([*ts, [T]]), np.hstack([*xs, X[:, -1:]]), np.hstack([*us, U[:, -1:]])
-
-
 def model_gait_figures(model: str, p: Array, T: float, X: Array, U: Array) -> dict[str, float]:
     """Figures recomputed in NumPy from the solution's polynomials (20 samples per element, trapezoidal rule):
     ``step_length`` (swing-foot position at ``T``), ``step_period``, ``speed``, ``scot = int sum_j |u_j dq_a,j| dt
@@ -95,7 +82,7 @@ def model_gait_figures(model: str, p: Array, T: float, X: Array, U: Array) -> di
     ``peak_torque = max_j,t |u_j|``."""
     spec = model_spec(model)
     n, mod = spec.n, spec.numpy
-    t, Xd, Ud = _dense(T, X, U)
+    t, Xd, Ud = dense_polynomials(T, X, U)
     zeros = np.zeros(n)
     weight = float(mod.ground_reaction(X[:n, 0], zeros, zeros, p)[1])
     D = float(mod.swing_foot(X[:n, -1], X[n:, -1], p)[0][0])
@@ -196,7 +183,8 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
         worst = max([defect, *viol.values()])
         ok = status in _OK and worst <= NDOF_RECHECK_TOL
         attempts.append({"guess": label, "status": status, "iterations": it, "solve_time_s": dt, "max_defect": defect,
-                         "max_defect_all_rows": every, "worst_violation": max(viol.values()), "accepted": ok})
+                         "max_defect_all_rows": every, "worst_violation": max(viol.values()),
+                         "worst_constraint": max(viol, key=lambda k: viol[k]), "active": active, "accepted": ok})
         if ok:
             gait = _build_gait(model, nm.parameter_names, p, speed, objective_name, preset, tr, T, X, U, A,
                                float(sol["f"]), defect, viol, active, status, total_iter, total_time, label,

@@ -144,4 +144,4 @@ def model_spec(name: str) -> ModelSpec:
     cam = importlib.import_module(f"explorer.generated.{stem}_casadi")
     if name == "three-link":
         return ModelSpec(name, npm, cam, (0.0, 1.0, 0.0), ((0.0, 0.4), (0.6, 1.0)))
-    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True)
+    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True, implicit=False)

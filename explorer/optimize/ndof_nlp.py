@@ -27,15 +27,37 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from .collocation import C_MAT, DEGREE, ELEMENTS, QUAD, element_points, points, times, window_start
-from .constraints import INF, Constraint, Context, Row, _violation
-from .hzd import PHASE_MARGIN, _bezier, constraint_roughness
+from .collocation import (
+    C_MAT,
+    DEGREE,
+    ELEMENTS,
+    MIDPOINTS,
+    QUAD,
+    basis,
+    basis_derivative,
+    element_points,
+    points,
+    times,
+)
+from .constraints import (
+    INF,
+    Constraint,
+    Context,
+    Row,
+    check_rows,
+    friction_rows,
+    normal_force_rows,
+    slew_rows,
+    swing_speed_rows,
+    violation,
+)
+from .hzd import PHASE_MARGIN, bezier, constraint_roughness
 from .ndof_models import ModelSpec, model_spec
 from .objectives import Objective, objective
 from .presets import MARGINS
 
 __all__ = ["NDOF_OBJECTIVES", "NDOF_HZD_DEGREE", "NTranscription", "ndof_transcription", "ndof_table", "point_terms",
-           "unpack_ndof", "recheck_ndof", "defects_ndof", "hzd_outputs"]
+           "unpack_ndof", "recheck_ndof", "defects_ndof", "defects_between", "hzd_outputs"]
 
 Array = NDArray[np.float64]
 
@@ -76,30 +98,25 @@ def _slew(ctx: Context, k: int) -> list[Row]:
     idx = element_points(k)
     out = []
     for j, name in enumerate(ctx.mod.INPUTS):
-        hs = ctx.h * ctx.lim[f"slew_{name}"]
         for r in range(DEGREE + 1):
             du = sum(C_MAT[jj, r] * ctx.U[j, idx[jj]] for jj in range(DEGREE + 1))
-            out += [Row(du - hs, -INF, 0.0, hs, 1e-6 * hs), Row(du + hs, 0.0, INF, hs, 1e-6 * hs)]
+            out += slew_rows(du, ctx.h * ctx.lim[f"slew_{name}"])
     return out
-
-
-def _friction(ctx: Context, i: int) -> list[Row]:
-    tm, mu = ctx.terms[i], ctx.lim["friction"]
-    return [Row(tm["Ft"] - mu * tm["Fn"], -INF, 0.0), Row(tm["Ft"] + mu * tm["Fn"], 0.0, INF)]
-
-
-def _normal_force(ctx: Context, i: int) -> list[Row]:
-    return [Row(ctx.terms[i]["Fn"], ctx.lim["fn_min"], INF)]
 
 
 def _phase_rate(ctx: Context, i: int) -> list[Row]:
     return [Row(ctx.terms[i]["dtheta"], MARGINS["dq2"], INF)]
 
 
-def _swing_speed(ctx: Context, i: int) -> list[Row]:
-    if i < window_start(ctx.lim):
-        return []
-    return [Row(ctx.terms[i]["vx_sw"], -ctx.lim["swing_speed"], ctx.lim["swing_speed"])]
+_MID_BASIS = basis(MIDPOINTS)
+
+
+def _phase_rate_between(ctx: Context, k: int) -> list[Row]:
+    """The phase rate's polynomial (through the element's points) halfway between consecutive points: with the
+    rate at the points, the phase increases strictly along the step, as the walker's phase variable must."""
+    rate = [ctx.terms[i]["dtheta"] for i in element_points(k)]
+    return [Row(sum(_MID_BASIS[r, j] * rate[j] for j in range(DEGREE + 1)), MARGINS["dq2"], INF)
+            for r in range(len(MIDPOINTS))]
 
 
 def _clearance(ctx: Context, i: int) -> list[Row]:
@@ -149,10 +166,12 @@ def ndof_table() -> tuple[Constraint, ...]:
     """The constraint rows of the n-DOF NLP (the variable bounds are :func:`variable_bounds`)."""
     return (
         Constraint("phase-rate", "point", "rad/s", "dtheta/dt >= the dq2 margin", ("margins.dq2",), _phase_rate),
-        Constraint("friction", "point", "N", "|Ft| <= friction Fn", ("friction",), _friction),
-        Constraint("normal-force", "point", "N", "Fn >= fn_min", ("fn_min",), _normal_force),
+        Constraint("phase-rate-between", "element", "rad/s", "dtheta/dt >= the dq2 margin between the points",
+                   ("margins.dq2",), _phase_rate_between),
+        Constraint("friction", "point", "N", "|Ft| <= friction Fn", ("friction",), friction_rows),
+        Constraint("normal-force", "point", "N", "Fn >= fn_min", ("fn_min",), normal_force_rows),
         Constraint("swing-speed", "point", "m/s", "|dx_sw| <= swing_speed over the last swing_window",
-                   ("swing_speed", "swing_window"), _swing_speed),
+                   ("swing_speed", "swing_window"), swing_speed_rows),
         Constraint("swing-clearance", "point", "m", "swing-foot height >= 0 within the model's windows", (),
                    _clearance),
         Constraint("mid-step-clearance", "point", "m", "swing-foot height >= clearance at mid-step", ("clearance",),
@@ -206,7 +225,7 @@ def hzd_outputs(spec: ModelSpec, X: Any, ddq: Any, A: Any, i: int, npt: int) -> 
     out = []
     for j, a in enumerate(spec.actuated):
         row = [A[j, r] for r in range(A.shape[1])]
-        b, d1, d2 = _bezier(row, tau)
+        b, d1, d2 = bezier(row, tau)
         s1, s2 = d1 / span, d2 / span**2
         out.append((X[a, i] - b, X[n + a, i] - s1 * dth, ddq[a] - s2 * dth**2 - s1 * ddth))
     return out
@@ -400,6 +419,46 @@ def defects_ndof(spec: ModelSpec, T: float, X: Array, U: Array, p: Array,
     return imposed, every, ddq
 
 
+def _constrained_acceleration(spec: ModelSpec, x: Array, A: Array, th0: float, span: float, p: Array) -> Array:
+    """The accelerations the walker's feedback gives at the state ``x``: the torques that make every ``ddy = 0``
+    (:func:`hzd_outputs`'s ``ddy``, linear in the torques), solved for."""
+    n, c = spec.n, np.asarray(spec.phase)
+    q, dq = x[:n], x[n:]
+    free = spec.numpy.forward_dynamics(q, dq, np.zeros(spec.m), p)
+    Bc = np.column_stack([spec.numpy.forward_dynamics(q, dq, e, p) - free for e in np.eye(spec.m)])
+    tau, dth = (float(c @ q) - th0) / span, float(c @ dq)
+    L, rhs = np.zeros((spec.m, spec.m)), np.zeros(spec.m)
+    for j, a in enumerate(spec.actuated):
+        _b, d1, d2 = bezier(A[j], tau)
+        row = -d1 / span * c
+        row[a] += 1.0
+        L[j], rhs[j] = row @ Bc, d2 / span**2 * dth**2 - row @ free
+    return np.asarray(free + Bc @ np.linalg.solve(L, rhs), dtype=float)
+
+
+def defects_between(spec: ModelSpec, T: float, X: Array, U: Array, A: Array, p: Array) -> float:
+    """The largest residual of the unactuated coordinate's equation of motion halfway between consecutive points
+    (:data:`.collocation.MIDPOINTS`), where the NLP imposes nothing: ``d(dq_u)/dt`` of the polynomials minus the
+    acceleration the closed loop has at the interpolated state (HZD-consistent: the torques that keep the virtual
+    constraints, :func:`_constrained_acceleration`; otherwise the interpolated torques), in rad/s^2. The walker
+    integrates the dynamics themselves, so a gait with a large residual there is not the closed loop's orbit."""
+    n, iu = spec.n, spec.unactuated
+    h = T / ELEMENTS
+    B, dB = basis(MIDPOINTS), basis_derivative(MIDPOINTS)
+    c = np.asarray(spec.phase)
+    th0 = float(c @ X[:n, 0])
+    span = float(c @ X[:n, -1]) - th0
+    worst = 0.0
+    for k in range(ELEMENTS):
+        idx = element_points(k)
+        xm, um, dxm = X[:, idx] @ B.T, U[:, idx] @ B.T, X[:, idx] @ dB.T / h
+        for r in range(len(MIDPOINTS)):
+            ddq = (_constrained_acceleration(spec, xm[:, r], A, th0, span, p) if A.size
+                   else spec.numpy.forward_dynamics(xm[:n, r], xm[n:, r], um[:, r], p))
+            worst = max(worst, abs(float(dxm[n + iu, r] - ddq[iu])))
+    return worst
+
+
 def recheck_ndof(spec: ModelSpec, preset: str, obj_name: str, T: float, X: Array, U: Array, A: Array, p: Array,
                  v: float) -> tuple[float, float, dict[str, float], list[str]]:
     """A solution re-checked in NumPy: ``(max imposed collocation defect, max defect of all rows (see
@@ -410,23 +469,12 @@ def recheck_ndof(spec: ModelSpec, preset: str, obj_name: str, T: float, X: Array
     npt = X.shape[1]
     terms_at = [point_terms(spec.numpy, spec, X[:, i], U[:, i], p, ddq[:, i], False) for i in range(npt)]
     ctx = Context(True, X, U, T, terms_at, p, v, None, None, lim, spec.numpy, obj)
-    viol: dict[str, float] = {}
-    near: set[str] = set()
-    table = ndof_table()
-    for stage, indices in (("point", range(npt)), ("element", range(ELEMENTS)), ("end", range(-1, 0))):
-        for i in indices:
-            for c in table:
-                if c.stage == stage:
-                    for row in c.rows(ctx, i):
-                        val, nr = _violation(row)
-                        viol[c.name] = max(viol.get(c.name, 0.0), val)
-                        if nr and not c.equality:
-                            near.add(c.name)
+    viol, near = check_rows(ctx, ndof_table())
     bounds = [("step-period", Row(T, lim["T_min"], lim["T_max"]))]
     bounds += [("q-bounds", Row(X[c], lim[f"{nm}_min"], lim[f"{nm}_max"])) for c, nm in enumerate(spec.coordinates)]
     bounds += [("torque", Row(U[j], -lim[f"torque_{nm}"], lim[f"torque_{nm}"])) for j, nm in enumerate(spec.inputs)]
     for name, row in bounds:
-        val, nr = _violation(row)
+        val, nr = violation(row)
         viol[name] = max(viol.get(name, 0.0), val)
         if nr:
             near.add(name)
