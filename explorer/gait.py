@@ -30,7 +30,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -45,7 +45,7 @@ from .jsonio import JSONInputError, loads_strict
 from .model import MODEL_NAMES, ModelError, NumericModel, load_model
 
 __all__ = ["FORMAT", "VERSION", "Gait", "GaitError", "builtin_gaits", "load_gait", "save_gait", "gait_from_json",
-           "BUILTIN_DIR", "gait_from_trajectory", "gait_figures", "parse_gait_text"]
+           "BUILTIN_DIR", "gait_from_trajectory", "gait_figures", "parse_gait_text", "read_gait_header"]
 
 FORMAT = "coupling-explorer-gait"
 VERSION = 1
@@ -180,19 +180,14 @@ def _list(container: Mapping[str, Any], key: str, where: str, lo: int, hi: int, 
     return values
 
 
-def gait_from_json(data: Any, *, source: str = "gait") -> Gait:
-    """Validate a parsed gait file and build the :class:`Gait`; raises :class:`GaitError`."""
-    if not isinstance(data, dict):
-        raise GaitError(f"{source}: a gait file is a JSON object, got {type(data).__name__}")
-    if data.get("format") != FORMAT:
-        raise GaitError(f"{source}: not a gait file (format should be {FORMAT!r}, got {data.get('format')!r})")
-    version = data.get("version")
-    if version != VERSION:
-        raise GaitError(f"{source}: gait file version {version!r} is not supported (this version reads {VERSION})")
+def read_gait_header(data: Mapping[str, Any], source: str, known: Sequence[str], unknown: Callable[[str], str]
+                     ) -> tuple[str, str, dict[str, float], dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The fields both gait formats share, validated: ``(name, model, parameters, objective, constraints, solver)``;
+    a model outside ``known`` is refused with ``unknown(model)`` and the known names, a failed solve is refused."""
     name = _need(data, "name", str, source)
     model_name = _need(data, "model", str, source)
-    if model_name not in MODEL_NAMES:
-        raise GaitError(f"{source}.model: unknown model {model_name!r} (known: {', '.join(MODEL_NAMES)})")
+    if model_name not in known:
+        raise GaitError(f"{source}.model: {unknown(model_name)} (known: {', '.join(known)})")
     model = load_model(model_name)
     raw_params = _need(data, "parameters", dict, source)
     params = {str(k): _finite(v, f"{source}.parameters.{k}") for k, v in raw_params.items()}
@@ -209,6 +204,20 @@ def gait_from_json(data: Any, *, source: str = "gait") -> Gait:
     if solver.get("success") is not True:
         raise GaitError(f"{source}.solver: the solve did not succeed (status {solver.get('status')!r}); "
                         "a failed solve is not a gait")
+    return name, model_name, params, objective, constraints, solver
+
+
+def gait_from_json(data: Any, *, source: str = "gait") -> Gait:
+    """Validate a parsed gait file and build the :class:`Gait`; raises :class:`GaitError`."""
+    if not isinstance(data, dict):
+        raise GaitError(f"{source}: a gait file is a JSON object, got {type(data).__name__}")
+    if data.get("format") != FORMAT:
+        raise GaitError(f"{source}: not a gait file (format should be {FORMAT!r}, got {data.get('format')!r})")
+    version = data.get("version")
+    if version != VERSION:
+        raise GaitError(f"{source}: gait file version {version!r} is not supported (this version reads {VERSION})")
+    name, model_name, params, objective, constraints, solver = read_gait_header(
+        data, source, MODEL_NAMES, lambda m: f"unknown model {m!r}")
     tr_raw = _need(data, "trajectory", dict, source)
     trajectory: dict[str, Array] = {}
     length = None

@@ -33,10 +33,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .files import InputFileError, atomic_write_text, read_regular_file
-from .gait import GaitError, _finite, _need  # one reading of JSON values for both gait formats
+from .gait import GaitError, _finite, _need, read_gait_header  # one reading of both gait formats
 from .hzd import MAX_DEGREE
 from .jsonio import JSONInputError, loads_strict
-from .model import ModelError, load_model
+from .model import load_model
 
 __all__ = ["FORMAT", "VERSION", "MODEL_GAIT_MODELS", "REQUIRED_FIGURES", "ModelGait", "model_gait_from_json",
            "parse_model_gait_text", "load_model_gait", "save_model_gait", "model_gait_text", "builtin_model_gaits",
@@ -143,28 +143,10 @@ def model_gait_from_json(data: Any, *, source: str = "gait") -> ModelGait:
                         f"{data.get('format')!r}; two-link gaits are read by explorer.gait.load_gait)")
     if data.get("version") != VERSION:
         raise GaitError(f"{source}: version {data.get('version')!r} is not supported (this version reads {VERSION})")
-    name = _need(data, "name", str, source)
-    model_name = _need(data, "model", str, source)
-    if model_name not in MODEL_GAIT_MODELS:
-        raise GaitError(f"{source}.model: {model_name!r} has no model gait format (known: "
-                        f"{', '.join(MODEL_GAIT_MODELS)})")
+    name, model_name, params, objective, constraints, solver = read_gait_header(
+        data, source, MODEL_GAIT_MODELS, lambda m: f"{m!r} has no model gait format")
     model = load_model(model_name)
     n, m = model.n, model.m
-    raw_params = _need(data, "parameters", dict, source)
-    params = {str(k): _finite(v, f"{source}.parameters.{k}") for k, v in raw_params.items()}
-    try:
-        model.parameters(params)
-    except ModelError as exc:
-        raise GaitError(f"{source}.parameters: {exc}") from None
-    missing = [k for k in model.parameter_names if k not in params]
-    if missing:
-        raise GaitError(f"{source}.parameters: missing {', '.join(missing)}")
-    objective = _need(data, "objective", dict, source)
-    constraints = _need(data, "constraints", dict, source)
-    solver = _need(data, "solver", dict, source)
-    if solver.get("success") is not True:
-        raise GaitError(f"{source}.solver: the solve did not succeed (status {solver.get('status')!r}); "
-                        "a failed solve is not a gait")
     tr = _need(data, "trajectory", dict, source)
     w = f"{source}.trajectory"
     t_raw = _need(tr, "t", list, w)
