@@ -179,11 +179,11 @@ def ndof_models(repeats: int, models: tuple[str, ...] = ("three-link", "five-lin
 def both_modes(speed: float) -> None:
     """Solve time without and with the virtual constraint in the NLP, per built-in objective."""
     print(f"Free vs HZD-consistent solves at {speed} m/s (D and T free; HZD warm-started from the free solve)")
-    for hzd in (False, True):  # the NLPs' build times, once each (cached afterwards)
+    for consistent in (False, True):  # the NLPs' build times, once each (cached afterwards)
         t = time.perf_counter()
         for objective in BUILTIN_OBJECTIVES:
-            transcription(objective, "spec", False, watch=False, hzd=HZD_DEGREE if hzd else 0)  # optimize_gait's key
-        print(f"  build of the {len(BUILTIN_OBJECTIVES)} NLPs {'HZD-consistent' if hzd else 'free':>15}: "
+            transcription(objective, "spec", False, watch=False, hzd=HZD_DEGREE if consistent else 0)  # optimize_gait's key
+        print(f"  build of the {len(BUILTIN_OBJECTIVES)} NLPs {'HZD-consistent' if consistent else 'free':>15}: "
               f"{time.perf_counter() - t:.2f} s")
     for objective in BUILTIN_OBJECTIVES:
         t = time.perf_counter()
