@@ -19,7 +19,7 @@ from ..model import load_model
 from ..model_gait import ModelGait
 from .collocation import DEGREE, ELEMENTS, dense_polynomials, points, times
 from .hzd import HZD_SMOOTHING
-from .ndof_models import model_spec
+from .ndof_models import SPEC_SPEED_RANGES, model_spec, speed_range_text
 from .ndof_nlp import NDOF_HZD_DEGREE, NTranscription, ndof_transcription, point_terms, recheck_ndof, unpack_ndof
 from .objectives import objective
 from .presets import MARGINS, InfeasibleRequest
@@ -73,6 +73,9 @@ def check_ndof_request(model: str, speed: float, objective_name: str, preset: st
         raise InfeasibleRequest(f"speed {speed:g} m/s is outside [{lo:.3g}, {hi:.3g}] m/s, the range that step "
                                 f"lengths in [{lim['D_min']}, {lim['D_max']}] m and periods in "
                                 f"[{lim['T_min']}, {lim['T_max']}] s allow")
+    if preset == "spec" and speed >= SPEC_SPEED_RANGES[model][2]:
+        raise InfeasibleRequest(f"speed {speed:g} m/s: no gait is expected, {speed_range_text(model)}; choose a "
+                                "speed in that range, or lift the actuator limits with --preset relaxed-actuator-free")
 
 
 def model_gait_figures(model: str, p: Array, T: float, X: Array, U: Array) -> dict[str, float]:
@@ -194,7 +197,8 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
                           for a in attempts)
     return NDofResult(False, attempts[-1]["status"] if attempts else "not solved",
                       f"no gait of {model} at {speed:g} m/s for {objective_name} under preset {preset}: {worst_msg}; "
-                      "try another speed or a relaxed preset", None, total_iter, total_time, attempts)
+                      f"{speed_range_text(model)}: try a speed in that range or a relaxed preset",
+                      None, total_iter, total_time, attempts)
 
 
 def _build_gait(model: str, pnames: tuple[str, ...], p: Array, speed: float, objective_name: str, preset: str,

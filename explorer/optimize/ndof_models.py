@@ -11,11 +11,24 @@ clearance rule, and the constraint presets (a Table II analogue per model):
   whose centre of mass is 0.5 m above the hip: 49 N m at 90 degrees of lean), slew 50 N m / 0.01 s;
   joint ranges ``|q1|, |q2| <= pi/3`` as the two-link and ``|q3| <= pi/2`` for the torso; the swing
   foot not below the ground over the first and last 40 % of the step (straight legs pass at mid-step).
-- ``five-link`` ``spec``: the masses and lengths are RABBIT's; torque limits 150 N m at hips and knees
-  (the peak joint torque quoted for RABBIT's geared motors), slew 150 N m / 0.01 s; knees only bend
-  forward (``-pi/2 <= ks <= 0``, ``0 <= kw <= pi/2``, no hyperextension), hips within ``pi/2`` and the
-  stance shin within ``pi/3`` of the vertical; the swing foot not below the ground at any point and at
-  least ``clearance = 0.03 m`` above it at mid-step.
+- ``five-link`` ``spec``: the model of RABBIT, the five-link biped of Chevallereau, Abba, Aoustin, Plestan,
+  Westervelt, Canudas-de-Wit and Grizzle, "RABBIT: a testbed for advanced control theory", IEEE Control Systems
+  Magazine 23(5), 2003, whose parameters are also tabulated in Westervelt, Grizzle, Chevallereau, Choi and
+  Morris, *Feedback Control of Dynamic Bipedal Robot Locomotion*, CRC Press, 2007 (the RABBIT chapter's parameter
+  table). The generated model's defaults (``derivations/models/five_link.py``) are: torso 12 kg, 0.625 m, inertia
+  1.33 kg m^2, centre of mass 0.24 m above the hip; thighs (femurs) 6.8 kg, 0.4 m, 0.47 kg m^2, centre of mass
+  0.11 m from the hip; shins (tibias) 3.2 kg, 0.4 m, 0.20 kg m^2, centre of mass 0.24 m from the knee.
+  **Checked** against two public re-implementations of the book's RABBIT model (one adapted from the book's
+  companion code): both give these masses, lengths and centre-of-mass distances (the torso as 0.63 m, the 0.625 m
+  of the papers rounded; the torso length enters only the drawing), one of them these three inertias. **Not
+  checked** against the papers themselves (not at hand), nor whether the inertias are about the centres of mass,
+  as this model takes them. **Not modelled**: the motors' rotor inertia reflected through RABBIT's 50:1 gear
+  reduction (from the same re-implementation: 3.32e-4 kg m^2 per rotor, about 0.83 kg m^2 at the joint). Torque
+  limits 150 N m at hips and knees: **not checked** (written from memory as the peak torque of RABBIT's geared
+  motors; no source found), slew 150 N m / 0.01 s (this project's choice); knees only bend forward (``-pi/2 <= ks
+  <= 0``, ``0 <= kw <= pi/2``, no hyperextension), hips within ``pi/2`` and the stance shin within ``pi/3`` of
+  the vertical; the swing foot not below the ground at any point and at least ``clearance = 0.03 m`` above it at
+  mid-step.
 
 Both: friction coefficient 0.6, normal force >= 20 N, swing-foot speed <= 0.10 m/s along the ground over
 the last 10 % of the step, step length 0.30..0.95 m, period 0.50..1.20 s (Table II's).
@@ -32,7 +45,7 @@ from types import ModuleType
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ModelSpec", "NDOF_MODELS", "model_spec", "NDOF_LIMITS"]
+__all__ = ["ModelSpec", "NDOF_MODELS", "model_spec", "NDOF_LIMITS", "SPEC_SPEED_RANGES", "speed_range_text"]
 
 Array = NDArray[np.float64]
 
@@ -54,6 +67,22 @@ NDOF_LIMITS: dict[str, dict[str, dict[str, float]]] = {
 for _m in NDOF_LIMITS.values():  # the actuator limits lifted (feasibility studies)
     _m["relaxed-actuator-free"] = {k: (1e3 if k.startswith("torque_") else 1e5 if k.startswith("slew_") else v)
                                    for k, v in _m["spec"].items()}
+
+
+SPEC_SPEED_RANGES: dict[str, tuple[float, float, float]] = {
+    "three-link": (0.30, 1.20, 1.30),
+    "five-link": (0.40, 1.10, 1.20),
+}
+"""Per model, from the ``spec`` preset's SCOT sweep in 0.1 m/s steps (``python -m explorer.optimize.ndof_range``;
+docs/methods.md#the-feasible-speed-range-of-the-n-dof-models): the lowest and the highest speed that gave a gait,
+and the speed above them at which none was found (above it a request is refused before any solve)."""
+
+
+def speed_range_text(model: str) -> str:
+    """The sentence that states ``model``'s feasible speed range under ``spec``."""
+    lo, hi, none = SPEC_SPEED_RANGES[model]
+    return (f"under the spec preset, {model} has gaits from {lo:.2f} to {hi:.2f} m/s (mid-point {(lo + hi) / 2:.2f} "
+            f"m/s; none at {none:.2f} m/s)")
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ speeds, each solved for the SCOT gait with ``D`` and ``T`` free, and for each th
 
 A solved speed reports its step length, period, SCOT and active constraints (what bounds the range from the
 inside); a failed one its IPOPT status and the constraint with the largest recomputed violation of each attempt
-(what cannot be met). The range found for the ``spec`` presets is :data:`SPEC_SPEED_RANGES`
+(what cannot be met). The range found for the ``spec`` presets is :data:`.ndof_models.SPEC_SPEED_RANGES`
 (docs/methods.md#gait-optimisation-of-the-n-dof-models gives the whole sweep).
 """
 
@@ -18,16 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from .ndof_models import NDOF_MODELS
+from .ndof_models import NDOF_MODELS, SPEC_SPEED_RANGES
 
 __all__ = ["SPEC_SPEED_RANGES", "SweepPoint", "speed_sweep", "sweep_table", "main"]
-
-SPEC_SPEED_RANGES: dict[str, tuple[float, float, float]] = {
-    "three-link": (0.30, 1.20, 1.30),
-    "five-link": (0.30, 1.20, 1.30),
-}
-"""Per model: the lowest and highest speed (m/s) of the ``spec`` preset's SCOT sweep (0.1 m/s steps) that gave a
-gait, and the lowest speed above them that gave none."""
 
 
 @dataclass(frozen=True)
@@ -95,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     ok = [p.speed for p in pts if p.success]
     if ok:
         lo, hi = min(ok), max(ok)
-        print(f"\n{args.model}, preset {args.preset}: gaits from {lo:.2f} to {hi:.2f} m/s, mid-point {(lo + hi) / 2:.2f} m/s")
+        print(f"\n{args.model}, preset {args.preset}: gaits from {lo:.2f} to {hi:.2f} m/s, mid-point "
+              f"{(lo + hi) / 2:.2f} m/s")
     else:
         print(f"\n{args.model}, preset {args.preset}: no gait at any of the speeds")
     return 0
