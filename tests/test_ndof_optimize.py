@@ -16,7 +16,7 @@ from explorer.model_gait import load_model_gait
 from explorer.optimize.collocation import ELEMENTS, basis, element_points
 from explorer.optimize.ndof_driver import NDofResult, optimize_model_gait
 from explorer.optimize.ndof_models import model_spec
-from explorer.optimize.ndof_nlp import recheck_ndof
+from explorer.optimize.ndof_nlp import defects_between, recheck_ndof
 
 SPEED = 0.5
 
@@ -44,6 +44,18 @@ def test_solution_rechecked(solved: NDofResult) -> None:
     np.testing.assert_allclose(np.concatenate([q_plus, dq_plus]), g.x_plus, atol=1e-7)
     theta = g.q @ np.array(g.phase)
     assert np.all(np.diff(theta) > 0) and theta[0] == pytest.approx(g.theta_start)
+    assert defects_between(spec, g.figures["step_period"], X, g.u.T, g.alpha, g.p) < 0.05  # rad/s^2
+
+
+def test_basis_derivative_against_finite_differences() -> None:
+    """The Lagrange basis derivative used between the points (defects_between) against central differences."""
+    from explorer.optimize.collocation import MIDPOINTS, basis_derivative
+
+    tau = np.linspace(0.0, 1.0, 7)
+    for j in range(4):  # the derivative basis against finite differences of the basis
+        fd = (basis(tau + 1e-6)[:, j] - basis(tau - 1e-6)[:, j]) / 2e-6
+        np.testing.assert_allclose(basis_derivative(tau)[:, j], fd, atol=1e-6)
+    assert np.all((MIDPOINTS > 0) & (MIDPOINTS < 1))
 
 
 def test_open_loop_walks_to_its_end(solved: NDofResult) -> None:
@@ -77,6 +89,7 @@ def test_cli_writes_model_gait(tmp_path: Path, capsys: pytest.CaptureFixture[str
 
 @pytest.mark.parametrize("argv, message", [
     (["--speed", "5"], "outside"),
+    (["--speed", "1.5"], "gaits from 0.30 to 1.20 m/s"),  # inside the D / T box, above the swept range
     (["--speed", "0.5", "--objective", "min-peak-torque"], "not available for three-link"),
     (["--speed", "0.5", "--step-length", "0.4"], "two-link options"),
 ])

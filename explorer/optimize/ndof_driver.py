@@ -53,9 +53,10 @@ class NDofResult:
         return out
 
 
-def check_ndof_request(model: str, speed: float, objective_name: str, preset: str) -> None:
+def check_ndof_request(model: str, speed: float, objective_name: str, preset: str, *, swept: bool = True) -> None:
     """Refuse, before any solve, what cannot be solved: unknown model, objective or preset, a speed
-    outside what the step-length and period bounds allow."""
+    outside what the step-length and period bounds allow, and (``swept``) under ``spec`` a speed at or above
+    the first one the speed sweep found no gait at (:data:`.ndof_models.SPEC_SPEED_RANGES`)."""
     from .ndof_nlp import NDOF_OBJECTIVES
 
     try:
@@ -73,7 +74,7 @@ def check_ndof_request(model: str, speed: float, objective_name: str, preset: st
         raise InfeasibleRequest(f"speed {speed:g} m/s is outside [{lo:.3g}, {hi:.3g}] m/s, the range that step "
                                 f"lengths in [{lim['D_min']}, {lim['D_max']}] m and periods in "
                                 f"[{lim['T_min']}, {lim['T_max']}] s allow")
-    if preset == "spec" and speed >= SPEC_SPEED_RANGES[model][2]:
+    if swept and preset == "spec" and speed >= SPEC_SPEED_RANGES[model][2]:
         raise InfeasibleRequest(f"speed {speed:g} m/s: no gait is expected, {speed_range_text(model)}; choose a "
                                 "speed in that range, or lift the actuator limits with --preset relaxed-actuator-free")
 
@@ -152,16 +153,17 @@ def _pack(tr: NTranscription, T: float, X: Array, U: Array, A: Array, p: Array) 
 def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", *, preset: str = "spec",
                         hzd: int = NDOF_HZD_DEGREE, params: Mapping[str, float] | None = None,
                         warm_start: ModelGait | None = None, name: str | None = None,
-                        max_attempts: int = 4) -> NDofResult:
+                        max_attempts: int = 4, swept: bool = True) -> NDofResult:
     """One gait of ``model`` at ``speed`` minimising ``objective_name``; ``hzd``: the Bezier degree of the
     virtual constraints inside the NLP (0: fitted after the solve, by least squares). For a model whose
     HZD-consistent solve is warm-started from the free one (:attr:`ModelSpec.hzd_from_free`) and no
-    ``warm_start``, the free solve comes first."""
-    check_ndof_request(model, speed, objective_name, preset)
+    ``warm_start``, the free solve comes first. ``swept=False`` solves above the swept range too (the sweep itself,
+    :mod:`.ndof_range`)."""
+    check_ndof_request(model, speed, objective_name, preset, swept=swept)
     spec = model_spec(model)
     if hzd and warm_start is None and spec.hzd_from_free:
         free = optimize_model_gait(model, speed, objective_name, preset=preset, hzd=0, params=params,
-                                   max_attempts=max_attempts)
+                                   max_attempts=max_attempts, swept=swept)
         if not free.success:
             return free
         warm_start = free.gait

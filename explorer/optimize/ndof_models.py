@@ -71,7 +71,7 @@ for _m in NDOF_LIMITS.values():  # the actuator limits lifted (feasibility studi
 
 SPEC_SPEED_RANGES: dict[str, tuple[float, float, float]] = {
     "three-link": (0.30, 1.20, 1.30),
-    "five-link": (0.40, 1.10, 1.20),
+    "five-link": (0.30, 1.20, 1.30),
 }
 """Per model, from the ``spec`` preset's SCOT sweep in 0.1 m/s steps (``python -m explorer.optimize.ndof_range``;
 docs/methods.md#the-feasible-speed-range-of-the-n-dof-models): the lowest and the highest speed that gave a gait,

@@ -48,7 +48,7 @@ def speed_sweep(model: str, speeds: list[float], *, preset: str = "spec", hzd: i
     out = []
     for v in speeds:
         t = time.process_time()
-        r = optimize_model_gait(model, v, "scot", preset=preset, hzd=hzd, max_attempts=max_attempts)
+        r = optimize_model_gait(model, v, "scot", preset=preset, hzd=hzd, max_attempts=max_attempts, swept=False)
         figures = dict(r.gait.figures) if r.gait is not None else {}
         active = list(r.gait.solver["active"]) if r.gait is not None else []
         failures = [] if r.success else [(str(a["status"]), str(a["worst_constraint"]), float(a["worst_violation"]))
