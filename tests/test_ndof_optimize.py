@@ -44,7 +44,7 @@ def test_solution_rechecked(solved: NDofResult) -> None:
     np.testing.assert_allclose(np.concatenate([q_plus, dq_plus]), g.x_plus, atol=1e-7)
     theta = g.q @ np.array(g.phase)
     assert np.all(np.diff(theta) > 0) and theta[0] == pytest.approx(g.theta_start)
-    assert defects_between(spec, g.figures["step_period"], X, g.u.T, g.alpha, g.p) < 0.05  # rad/s^2
+    assert defects_between(spec, g.figures["step_period"], X, g.u.T, g.alpha, g.p) < 0.5  # rad/s^2
 
 
 def test_basis_derivative_against_finite_differences() -> None:

@@ -472,7 +472,9 @@ def recheck_ndof(spec: ModelSpec, preset: str, obj_name: str, T: float, X: Array
     viol, near = check_rows(ctx, ndof_table())
     bounds = [("step-period", Row(T, lim["T_min"], lim["T_max"]))]
     bounds += [("q-bounds", Row(X[c], lim[f"{nm}_min"], lim[f"{nm}_max"])) for c, nm in enumerate(spec.coordinates)]
-    bounds += [("torque", Row(U[j], -lim[f"torque_{nm}"], lim[f"torque_{nm}"])) for j, nm in enumerate(spec.inputs)]
+    # the torque in units of its limit: IPOPT relaxes a bound by 1e-8 of its size (1.5e-6 N m at 150 N m)
+    bounds += [("torque", Row(U[j], -lim[f"torque_{nm}"], lim[f"torque_{nm}"], lim[f"torque_{nm}"]))
+               for j, nm in enumerate(spec.inputs)]
     for name, row in bounds:
         val, nr = violation(row)
         viol[name] = max(viol.get(name, 0.0), val)
