@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from .assembly import ConstraintRows, ipopt_options
 from .collocation import (
     C_MAT,
     DEGREE,
@@ -289,16 +290,8 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     S = ca.SX.sym("S", m, npt if obj.name == "scot" else 0)
     A = ca.SX.sym("A", m if hzd else 0, hzd + 1 if hzd else 0)
     Q = ca.SX.sym("Q", n if implicit else 0, npt if implicit else 0)
-    g: list[Any] = []
-    lbg: list[float] = []
-    ubg: list[float] = []
-    names: list[str] = []
-
-    def add(name: str, expr: Any, lo: float, hi: float) -> None:
-        g.append(expr)
-        lbg.append(lo)
-        ubg.append(hi)
-        names.append(name)
+    rows = ConstraintRows()
+    add = rows.add
 
     xs, us, ps = ca.SX.sym("x", 2 * n), ca.SX.sym("u", m), ca.SX.sym("p", n_par)
     if implicit:
@@ -368,15 +361,9 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
             "max-coupling": lambda: -integral["coupling"] + reg,
             "min-coupling": lambda: integral["coupling"] + reg}[obj.name]()
     z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S), ca.vec(Q), ca.vec(A))
-    sizes = [int(ge.numel()) if hasattr(ge, "numel") else 1 for ge in g]
-    g_names = [nm for nm, size in zip(names, sizes) for _ in range(size)]
-    lbg_full = np.concatenate([np.full(size, lo) for lo, size in zip(lbg, sizes)])
-    ubg_full = np.concatenate([np.full(size, hi) for hi, size in zip(ubg, sizes)])
-    opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 1000,
-                            "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-6, "ipopt.linear_solver": "mumps",
-                            "ipopt.mu_strategy": "adaptive"}
+    g, lbg_full, ubg_full, g_names = rows.assemble()
     solver = ca.nlpsol(f"gait_{model}_{obj.name}".replace("-", "_"), "ipopt",
-                       {"x": z, "p": P, "f": smooth + cost, "g": ca.vertcat(*g)}, opts)
+                       {"x": z, "p": P, "f": smooth + cost, "g": g}, ipopt_options(1000))
     n_z = int(z.numel())
     s0 = 1 + (2 * n + m) * npt
     index = {"T": 0, "X": 1, "U": 1 + 2 * n * npt, "S": s0, "Q": s0 + int(S.numel()), "A": n_z - int(A.numel()),

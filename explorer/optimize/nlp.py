@@ -25,6 +25,7 @@ import explorer.generated.two_link as _np_model
 import explorer.generated.two_link_casadi as _ca_model
 
 from ..iterations import IterationCallback
+from .assembly import ConstraintRows, ipopt_options
 from .collocation import C_MAT, DEGREE, ELEMENTS, QUAD, element_points, points
 from .constraints import TABLE, Context, recheck, terms
 from .hzd import add_hzd_constraints, alpha_guess, constraint_roughness, hzd_violations
@@ -111,16 +112,8 @@ def transcription(objective_name: str, preset: str = "spec", fixed_length: bool 
     S = sym.sym("S", *_slack_shape(obj, npt))
     A = sym.sym("A", hzd + 1 if hzd else 0)
 
-    g: list[Any] = []
-    lbg: list[float] = []
-    ubg: list[float] = []
-    names: list[str] = []
-
-    def add(name: str, expr: Any, lo: float, hi: float) -> None:
-        g.append(expr)
-        lbg.append(lo)
-        ubg.append(hi)
-        names.append(name)
+    rows = ConstraintRows()
+    add = rows.add
 
     # accelerations and terms at every point
     xs, us, ps = sym.sym("x", 4), sym.sym("u"), sym.sym("p", n_par)
@@ -182,14 +175,9 @@ def transcription(objective_name: str, preset: str = "spec", fixed_length: bool 
     J = smooth + cost()
 
     z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S), A)
-    sizes = [(g_.numel() if hasattr(g_, "numel") else 1) for g_ in g]
-    g_names = [n for n, size in zip(names, sizes) for _ in range(size)]
-    lbg_full = np.concatenate([np.full(size, lo) for lo, size in zip(lbg, sizes)])
-    ubg_full = np.concatenate([np.full(size, hi) for hi, size in zip(ubg, sizes)])
-    nlp = {"x": z, "p": P, "f": J, "g": ca.vertcat(*g)}
-    opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 3000,
-                            "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-6, "ipopt.linear_solver": "mumps",
-                            "ipopt.mu_strategy": "adaptive"}
+    g, lbg_full, ubg_full, g_names = rows.assemble()
+    nlp = {"x": z, "p": P, "f": J, "g": g}
+    opts = ipopt_options(3000)
     iterations = IterationCallback("iterations_" + obj.name.replace("-", "_"), int(z.numel()), len(g_names)) \
         if watch else None
     if iterations is not None:

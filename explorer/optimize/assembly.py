@@ -1,0 +1,49 @@
+"""What both gait NLPs (:mod:`.nlp`, two-link; :mod:`.ndof_nlp`, three-link and five-link) share in putting
+their problem together: the constraint vector collected row by row with its bounds and names, and the IPOPT
+options."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["ConstraintRows", "ipopt_options"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass
+class ConstraintRows:
+    """``lo <= expr <= hi`` rows added one named block at a time (:meth:`add`), then the NLP's ``g`` with its
+    element-wise bounds and one name per element (:meth:`assemble`)."""
+
+    exprs: list[Any] = field(default_factory=list)
+    lo: list[float] = field(default_factory=list)
+    hi: list[float] = field(default_factory=list)
+    names: list[str] = field(default_factory=list)
+
+    def add(self, name: str, expr: Any, lo: float, hi: float) -> None:
+        self.exprs.append(expr)
+        self.lo.append(lo)
+        self.hi.append(hi)
+        self.names.append(name)
+
+    def assemble(self) -> tuple[Any, Array, Array, list[str]]:
+        """``(g, lbg, ubg, g_names)``, every block's bounds repeated over its elements."""
+        sizes = [int(e.numel()) if hasattr(e, "numel") else 1 for e in self.exprs]
+        g_names = [nm for nm, size in zip(self.names, sizes) for _ in range(size)]
+        lbg = np.concatenate([np.full(size, lo) for lo, size in zip(self.lo, sizes)])
+        ubg = np.concatenate([np.full(size, hi) for hi, size in zip(self.hi, sizes)])
+        return ca.vertcat(*self.exprs), lbg, ubg, g_names
+
+
+def ipopt_options(max_iter: int, **extra: Any) -> dict[str, Any]:
+    """The IPOPT options of the gait NLPs (silent, MUMPS, adaptive barrier, tolerance 1e-9, acceptable 1e-6),
+    with ``extra`` CasADi / IPOPT options added."""
+    return {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": max_iter,
+            "ipopt.tol": 1e-9, "ipopt.acceptable_tol": 1e-6, "ipopt.linear_solver": "mumps",
+            "ipopt.mu_strategy": "adaptive", **extra}
