@@ -149,31 +149,49 @@ def ndof_models(repeats: int, models: tuple[str, ...] = ("three-link", "five-lin
                                                          ubg=tr2.ubg), tr2.solver)[1], repeats)
         print(f"  {'two-link':>10} ({'HZD' if hzd else 'free'}, {speed} m/s): build {b2:6.2f} s, solve median {w:6.3f} "
               f"s wall, {c:6.3f} s CPU ({it} iterations, {'solved' if ok else 'NOT solved'})")
+    from explorer.builtin_models import BUILTIN_MODEL_SPEEDS
+    from explorer.model_gait import load_model_gait
+
     for model, target in (("three-link", 1.0), ("five-link", 5.0)):
         if model not in models:
             continue
         v = 0.5
         spec = model_spec(model)
         P = np.concatenate([spec.numpy.DEFAULTS, [v]])
+        start = None
+        if spec.hzd_from_free:  # the HZD solve starts from the free one (as optimize_model_gait does)
+            free = optimize_model_gait(model, v, "scot", hzd=0)
+            assert free.gait is not None, free.message
+            start = free.gait
         res = {}
-        for implicit in (False, True):  # the baseline: ddq = M^-1 (...) inline, as the two-link's NLP
+        # the forms of the dynamics and of the Hessian; the baseline is the explicit form with the exact Hessian
+        for implicit, hessian in ((False, "exact"), (True, "exact"), (spec.implicit, "limited-memory")):
             t = time.perf_counter()
-            tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE, implicit)
+            tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE, implicit, hessian)
             b = time.perf_counter() - t
-            _label, T0, Xg, Ug, Ag = _guesses(model, v, spec.limits("spec"), None, NDOF_HZD_DEGREE)[0]
-            if spec.hzd_from_free:  # the HZD solve starts from the free one (as optimize_model_gait does)
-                free = optimize_model_gait(model, v, "scot", hzd=0)
-                assert free.gait is not None, free.message
-                _label, T0, Xg, Ug, Ag = _guesses(model, v, spec.limits("spec"), free.gait, NDOF_HZD_DEGREE)[0]
+            _label, T0, Xg, Ug, Ag = _guesses(model, v, spec.limits("spec"), start, NDOF_HZD_DEGREE)[0]
             z0 = _pack(tr, T0, Xg, Ug, Ag, P[:-1])
             w, c, it, ok = _median_solve(lambda: (tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg,
                                                             ubg=tr.ubg), tr.solver)[1], repeats)
-            res[implicit] = c
-            print(f"  {model:>10} (HZD, {v} m/s, {'implicit' if implicit else 'explicit'} dynamics): build {b:6.2f} s, "
-                  f"solve median {w:6.3f} s wall, {c:6.3f} s CPU ({it} iterations, {'solved' if ok else 'NOT solved'})"
-                  + (f"; the model's default form, target < {target:g} s: {'met' if c < target else 'NOT met'} (CPU)"
-                     if implicit == spec.implicit else ""))
-        print(f"  {model:>10}: ratio explicit / implicit (CPU) {res[False] / res[True]:.1f}x")
+            res[(implicit, hessian)] = c
+            default = implicit == spec.implicit and hessian == "exact"
+            form = f"{'implicit' if implicit else 'explicit'} dynamics, {hessian} Hessian"
+            verdict = f"; the default, target < {target:g} s: {'met' if c < target else 'NOT met'} (CPU)"
+            print(f"  {model:>10} (HZD, {v} m/s, {form}): build {b:6.2f} s, solve median {w:6.3f} s wall, {c:6.3f} s "
+                  f"CPU ({it} iterations, {'solved' if ok else 'NOT solved'})" + (verdict if default else ""))
+        print(f"  {model:>10}: ratio explicit / implicit (CPU) {res[(False, 'exact')] / res[(True, 'exact')]:.2f}x")
+        # warm start: the default NLP from the built-in SCOT gait at another speed (what a sweep or a study does)
+        vb = BUILTIN_MODEL_SPEEDS[model]
+        warm = load_model_gait(f"{model}/scot-{vb:.2f}")
+        vw = round(vb + 0.1, 2)
+        tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE)
+        Pw = np.concatenate([spec.numpy.DEFAULTS, [vw]])
+        _label, T0, Xg, Ug, _A = _guesses(model, vw, spec.limits("spec"), warm, NDOF_HZD_DEGREE)[0]
+        z0 = _pack(tr, T0, Xg, Ug, warm.alpha, Pw[:-1])
+        w, c, it, ok = _median_solve(lambda: (tr.solver(x0=z0, p=Pw, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg,
+                                                        ubg=tr.ubg), tr.solver)[1], repeats)
+        print(f"  {model:>10} (HZD, {vw} m/s, warm-started from the built-in scot-{vb:.2f}): solve median {w:6.3f} s "
+              f"wall, {c:6.3f} s CPU ({it} iterations, {'solved' if ok else 'NOT solved'})")
 
 
 def both_modes(speed: float) -> None:
@@ -182,7 +200,8 @@ def both_modes(speed: float) -> None:
     for consistent in (False, True):  # the NLPs' build times, once each (cached afterwards)
         t = time.perf_counter()
         for objective in BUILTIN_OBJECTIVES:
-            transcription(objective, "spec", False, watch=False, hzd=HZD_DEGREE if consistent else 0)  # optimize_gait's key
+            # optimize_gait's key
+            transcription(objective, "spec", False, watch=False, hzd=HZD_DEGREE if consistent else 0)
         print(f"  build of the {len(BUILTIN_OBJECTIVES)} NLPs {'HZD-consistent' if consistent else 'free':>15}: "
               f"{time.perf_counter() - t:.2f} s")
     for objective in BUILTIN_OBJECTIVES:
