@@ -328,8 +328,8 @@ def gait_figures(model: NumericModel, p: Array, t: Array, X: Array, u: Array) ->
     """Step length (along the ground), period, speed, SCOT and the coupling integrals of one step,
     recomputed from the samples ``X[k] = [q, dq]`` and inputs ``u[k]`` by the trapezoidal rule.
 
-    ``scot = integral |u dq1| dt / (M_tot g D)``, ``j_coup = integral s w B3 dt`` (signed, the
-    published definition) and ``j_coup_abs = integral |s w B3| dt``.
+    ``scot = integral sum_i |u_i (B^T dq)_i| dt / (M_tot g D)`` (two-link: ``|u dq1|``),
+    ``j_coup = integral s w B3 dt`` (signed, the published definition) and ``j_coup_abs = integral |s w B3| dt``.
     """
     mod = model.module
     n = model.n
@@ -343,7 +343,10 @@ def gait_figures(model: NumericModel, p: Array, t: Array, X: Array, u: Array) ->
     pos, _vel, _h = mod.swing_foot(X[-1, :n], X[-1, n:], p)
     D = float(pos[0] / np.cos(gamma))
     T = float(t[-1] - t[0])
-    power = np.abs(np.sum(u * X[:, n:n + u.shape[1]], axis=1))  # |u dq_actuated|, two-link: |u dq1|
+    # each input's power u_i (B^T dq)_i: B^T dq is the velocity the input works on, whichever coordinates are
+    # actuated (two-link: B = [1, 0]^T, so |u dq1|); SCOT sums the absolute values over the inputs
+    v_in = np.stack([mod.input_matrix(X[k, :n], p).reshape(n, -1).T @ X[k, n:] for k in range(len(t))])
+    power = np.sum(np.abs(u * v_in), axis=1)
     coupling = np.empty(len(t))
     for k in range(len(t)):
         w, s = mod.velocities(X[k, :n], X[k, n:], p)

@@ -242,3 +242,33 @@ def test_export_cli_writes_files(tmp_path):
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["acrobot.c", "acrobot.h"]
     assert main(["export", "--model", "nope", "--lang", "c", "--out", str(tmp_path / "x")]) == 2
     assert main(["export", "--model", "acrobot", "--lang", "fortran", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_regenerate_help_writes_nothing(capsys, monkeypatch):
+    import derivations.regenerate as regen
+
+    def boom(*_a, **_k):
+        raise AssertionError("--help must not generate anything")
+
+    monkeypatch.setattr(regen, "shipped_sources", boom)
+    with pytest.raises(SystemExit) as e:
+        regen.main(["--help"])
+    assert e.value.code == 0
+    assert "--check" in capsys.readouterr().out
+
+
+def test_regenerate_check_lists_stale_files_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    import derivations.regenerate as regen
+
+    (tmp_path / "a.py").write_text("current\n")
+    (tmp_path / "b.py").write_text("old\n")
+    fresh = {"a.py": "current\n", "b.py": "new\n", "c.py": "missing\n"}
+    monkeypatch.setattr(regen, "generated_dir", lambda: tmp_path)
+    monkeypatch.setattr(regen, "shipped_sources", lambda progress=None: dict(fresh))
+    assert regen.main(["--check", "--quiet"]) == 1
+    out = capsys.readouterr().out
+    assert "b.py" in out and "c.py" in out and "a.py" not in out
+    assert (tmp_path / "b.py").read_text() == "old\n" and not (tmp_path / "c.py").exists()
+    assert regen.main(["--quiet"]) == 0
+    assert regen.main(["--check", "--quiet"]) == 0
+    assert (tmp_path / "b.py").read_text() == "new\n" and (tmp_path / "c.py").read_text() == "missing\n"

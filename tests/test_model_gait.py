@@ -78,3 +78,21 @@ def test_failed_solve_not_saved(tmp_path: Path) -> None:
 def test_missing_file_message() -> None:
     with pytest.raises(GaitError, match="no gait file"):
         load_model_gait("no-such-gait.json")
+
+
+@pytest.mark.parametrize("name", ["scot-0.70", "min-coupling-0.70"])
+def test_gait_figures_work_on_the_actuated_velocities_of_a_model_whose_inputs_are_not_its_first_coordinates(name):
+    """The three-link biped's inputs act on q1 and q3 (B's rows 0 and 2). The step figures recomputed from the
+    stored samples by the trapezoidal rule (explorer.gait.gait_figures) agree with the optimiser's own figures;
+    reading the power from dq1 and dq2, the first m velocities, gives a SCOT 40 % or more too low."""
+    from explorer.gait import gait_figures
+    g = load_model_gait(name, "three-link")
+    model = load_model("three-link")
+    p = model.parameters(g.parameters)
+    B = model.module.input_matrix(g.q[0], p)
+    assert np.allclose(B[1], 0.0) and not np.allclose(B[2], 0.0)  # q2 is the unactuated coordinate, q3 is not
+    fig = gait_figures(model, p, g.t, np.hstack([g.q, g.dq]), g.u)
+    # 91 samples: the trapezoid against the collocation quadrature differs by about 0.5 %
+    assert fig["scot"] == pytest.approx(g.figures["scot"], rel=0.01)
+    assert fig["torque2"] == pytest.approx(g.figures["torque2"], rel=0.01)
+    assert fig["step_length"] == pytest.approx(g.figures["step_length"], rel=1e-9)
