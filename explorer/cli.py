@@ -30,9 +30,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .cli_support import Parser as _Parser
-from .cli_support import UsageError, check_seed, number_list, print_json
+from .cli_support import UsageError, check_seed, number_list, print_json, walk_settings
 from .cli_support import check_figure as _figure
-from .cli_support import finite_option as _finite_option
 from .cli_support import param_list as _params
 from .files import InputFileError, OutputError, check_output_dir, check_output_file
 from .gait import GaitError
@@ -305,13 +304,7 @@ def _simulate(args: argparse.Namespace) -> int:
     problem = walk_steps_problem(args.steps, args.dense)
     if problem is not None:
         raise UsageError(f"--steps {problem}; walk fewer steps (study terrain keeps only the counts)")
-    if not math.isfinite(args.terrain_sigma) or args.terrain_sigma < 0:
-        raise UsageError(f"--terrain-sigma must be a finite number of cm >= 0, got {args.terrain_sigma}")
-    check_seed(args.seed)
-    _finite_option(args.kp, "--kp: Kp", positive=True)
-    _finite_option(args.kd, "--kd: Kd", positive=True)
-    _finite_option(args.torque_limit, "--torque-limit", positive=True, unit=" of N m")
-    plant, controller = _params(args.param), _params(args.controller_param, "--controller-param")
+    plant, controller = walk_settings(args)
     gait = load_gait(args.gait)
     for option, values in (("--param", plant), ("--controller-param", controller)):
         try:

@@ -14,7 +14,7 @@ from .files import FIGURE_FORMATS, check_output_file
 from .jsonio import dumps_strict
 
 __all__ = ["UsageError", "Parser", "param_list", "print_json", "number_list", "check_seed", "finite_option",
-           "check_figure", "MAX_LIST_VALUES"]
+           "check_figure", "walk_settings", "MAX_LIST_VALUES"]
 
 MAX_LIST_VALUES = 10_000  # START:STOP:STEP lists (speeds, noise levels, mass changes)
 
@@ -85,6 +85,18 @@ def finite_option(value: float | None, option: str, *, positive: bool = False, u
         return
     if not math.isfinite(value) or (positive and not value > 0):
         raise UsageError(f"{option} must be a {'positive' if positive else 'finite'} number{unit}, got {value}")
+
+
+def walk_settings(args: argparse.Namespace) -> tuple[dict[str, float], dict[str, float]]:
+    """The checks of ``simulate``'s walk options shared by every model (terrain, seed, gains, torque limit) and the
+    plant's and the controller's parameter overrides (``--param``, ``--controller-param``)."""
+    if not math.isfinite(args.terrain_sigma) or args.terrain_sigma < 0:
+        raise UsageError(f"--terrain-sigma must be a finite number of cm >= 0, got {args.terrain_sigma}")
+    check_seed(args.seed)
+    finite_option(args.kp, "--kp: Kp", positive=True)
+    finite_option(args.kd, "--kd: Kd", positive=True)
+    finite_option(args.torque_limit, "--torque-limit", positive=True, unit=" of N m")
+    return param_list(args.param), param_list(args.controller_param, "--controller-param")
 
 
 def check_figure(path: Path | str | None, option: str = "--plot") -> None:

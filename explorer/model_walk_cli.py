@@ -6,13 +6,11 @@ designed test gait of :mod:`explorer.model_hzd`)."""
 from __future__ import annotations
 
 import argparse
-import math
 
 import numpy as np
 
-from .cli_support import UsageError, check_seed, print_json
-from .cli_support import finite_option as _finite_option
-from .cli_support import param_list as _params
+from .cli_support import UsageError, print_json, walk_settings
+from .kernel.multi_step import REC_DURATION, REC_LENGTH
 from .model import ModelError
 
 __all__ = ["simulate_model", "MAX_MODEL_STEPS"]
@@ -32,13 +30,7 @@ def simulate_model(args: argparse.Namespace) -> int:
         raise UsageError(f"--steps must be 0 to {MAX_MODEL_STEPS:,} for --model {args.model}, got {args.steps}")
     if args.dense:
         raise UsageError(f"--dense is not available for --model {args.model} yet; leave it out")
-    if not math.isfinite(args.terrain_sigma) or args.terrain_sigma < 0:
-        raise UsageError(f"--terrain-sigma must be a finite number of cm >= 0, got {args.terrain_sigma}")
-    check_seed(args.seed)
-    _finite_option(args.kp, "--kp: Kp", positive=True)
-    _finite_option(args.kd, "--kd: Kd", positive=True)
-    _finite_option(args.torque_limit, "--torque-limit", positive=True, unit=" of N m")
-    plant, controller = _params(args.param), _params(args.controller_param, "--controller-param")
+    plant, controller = walk_settings(args)
     try:
         gait = symmetric_gait(args.model) if args.gait == "symmetric" else load_model_gait(args.gait, args.model)
     except (GaitError, ModelError) as exc:
@@ -58,13 +50,13 @@ def simulate_model(args: argparse.Namespace) -> int:
         except ModelWalkError as exc:
             raise UsageError(str(exc)) from None
         rec = w.records
-        length = rec[:, 1].sum() if len(rec) else 0.0
-        duration = rec[:, 0].sum() if len(rec) else 0.0
+        length = rec[:, REC_LENGTH].sum() if len(rec) else 0.0
+        duration = rec[:, REC_DURATION].sum() if len(rec) else 0.0
         out = {"gait": gait.name, "model": gait.model, "steps": steps, "steps_completed": w.steps_completed,
                "fell": not w.ok, "reason": w.reason,
                "mean_step_velocity": float(length / duration) if duration > 0 else None,
-               "mean_step_length": float(rec[:, 1].mean()) if len(rec) else None,
-               "mean_step_period": float(rec[:, 0].mean()) if len(rec) else None,
+               "mean_step_length": float(rec[:, REC_LENGTH].mean()) if len(rec) else None,
+               "mean_step_period": float(rec[:, REC_DURATION].mean()) if len(rec) else None,
                "x_final": [float(v) for v in w.x_final]}
     if args.json:
         print_json(out)
