@@ -20,14 +20,24 @@ from ..model_gait import ModelGait
 from .collocation import DEGREE, ELEMENTS, dense_polynomials, points, times
 from .hzd import HZD_SMOOTHING
 from .ndof_models import SPEC_SPEED_RANGES, model_spec, speed_range_text
-from .ndof_nlp import NDOF_HZD_DEGREE, NTranscription, ndof_transcription, point_terms, recheck_ndof, unpack_ndof
+from .ndof_nlp import (
+    NDOF_HZD_DEGREE,
+    NTranscription,
+    defects_between,
+    ndof_transcription,
+    point_terms,
+    recheck_ndof,
+    unpack_ndof,
+)
 from .objectives import objective
 from .presets import MARGINS, InfeasibleRequest
 
-__all__ = ["NDofResult", "optimize_model_gait", "model_gait_figures", "check_ndof_request", "NDOF_RECHECK_TOL"]
+__all__ = ["NDofResult", "optimize_model_gait", "model_gait_figures", "check_ndof_request", "NDOF_RECHECK_TOL",
+           "NDOF_BETWEEN_TOL"]
 
 Array = NDArray[np.float64]
 NDOF_RECHECK_TOL = 1e-6  # largest recomputed defect or violation of an accepted solve
+NDOF_BETWEEN_TOL = 1.0  # rad/s^2: largest residual of the unactuated dynamics between the points (defects_between)
 _OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
@@ -186,17 +196,21 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
         T, X, U, A = unpack_ndof(tr, z)
         defect, every, viol, active = recheck_ndof(spec, preset, objective_name, T, X, U, A, p, speed)
         worst = max([defect, *viol.values()])
-        ok = status in _OK and worst <= NDOF_RECHECK_TOL
+        between = defects_between(spec, T, X, U, A, p)
+        # the residual between the points holds back an HZD-consistent gait only (a free solve's torques are
+        # interpolated there, not the closed loop's; it is reported all the same)
+        ok = status in _OK and worst <= NDOF_RECHECK_TOL and (between <= NDOF_BETWEEN_TOL or not tr.hzd)
         attempts.append({"guess": label, "status": status, "iterations": it, "solve_time_s": dt, "max_defect": defect,
-                         "max_defect_all_rows": every, "worst_violation": max(viol.values()),
+                         "max_defect_all_rows": every, "max_defect_between": between,
+                         "worst_violation": max(viol.values()),
                          "worst_constraint": max(viol, key=lambda k: viol[k]), "active": active, "accepted": ok})
         if ok:
             gait = _build_gait(model, nm.parameter_names, p, speed, objective_name, preset, tr, T, X, U, A,
                                float(sol["f"]), defect, viol, active, status, total_iter, total_time, label,
                                attempts, name)
             return NDofResult(True, status, "solved", gait, total_iter, total_time, attempts)
-    worst_msg = "; ".join(f"{a['guess']}: {a['status']} (worst recomputed violation {a['worst_violation']:.2g})"
-                          for a in attempts)
+    worst_msg = "; ".join(f"{a['guess']}: {a['status']} (worst recomputed violation {a['worst_violation']:.2g}, "
+                          f"residual between the points {a['max_defect_between']:.2g} rad/s^2)" for a in attempts)
     return NDofResult(False, attempts[-1]["status"] if attempts else "not solved",
                       f"no gait of {model} at {speed:g} m/s for {objective_name} under preset {preset}: {worst_msg}; "
                       f"{speed_range_text(model)}: try a speed in that range or a relaxed preset",
@@ -220,7 +234,8 @@ def _build_gait(model: str, pnames: tuple[str, ...], p: Array, speed: float, obj
     fit_error = float(max(np.max(np.abs(Bm @ A[j] - X[a])) for j, a in enumerate(spec.actuated)))
     figures = model_gait_figures(model, p, T, X, U)
     solver = {"status": status, "success": True, "iterations": iters, "solve_time_s": solve_time,
-              "max_defect": defect, "max_defect_all_rows": attempts[-1]["max_defect_all_rows"], "violations": viol,
+              "max_defect": defect, "max_defect_all_rows": attempts[-1]["max_defect_all_rows"],
+              "max_defect_between": attempts[-1]["max_defect_between"], "violations": viol,
               "active": active, "guess": label, "attempts": attempts,
               "transcription": f"{ELEMENTS} elements, degree-{DEGREE} Lagrange polynomials, Radau IIA points"
               + (f"; HZD-consistent (degree-{tr.hzd} virtual constraints in the NLP)" if tr.hzd else ""),
