@@ -1,5 +1,5 @@
 """The built-in gaits of the n-DOF models: every shipped file loads, is HZD-consistent and solved under
-the spec preset, and re-solving the three-link SCOT gait with the shipped command's settings gives the
+the spec preset, passes the NumPy re-check at the nodes and between them, and re-solving the three-link SCOT gait with the shipped command's settings gives the
 shipped gait again."""
 
 from __future__ import annotations
@@ -39,8 +39,9 @@ def test_three_link_scot_resolves_to_the_shipped_gait() -> None:
 def test_shipped_gaits_recheck(model: str) -> None:
     """Every shipped gait passes the NumPy re-check (imposed collocation defects, every constraint row and
     bound, the virtual constraints) and is periodic through the model's impact map."""
+    from explorer.optimize.ndof_driver import NDOF_BETWEEN_TOL
     from explorer.optimize.ndof_models import model_spec
-    from explorer.optimize.ndof_nlp import recheck_ndof
+    from explorer.optimize.ndof_nlp import defects_between, recheck_ndof
 
     spec = model_spec(model)
     for name in builtin_model_gaits(model):
@@ -49,5 +50,7 @@ def test_shipped_gaits_recheck(model: str) -> None:
         defect, _every, viol, _active = recheck_ndof(spec, "spec", g.objective["name"], g.figures["step_period"], X,
                                                      g.u.T, g.alpha, g.p, g.constraints["speed"])
         assert defect < 1e-6 and max(viol.values()) < 1e-6, (name, viol)
+        between = defects_between(spec, g.figures["step_period"], X, g.u.T, g.alpha, g.p)
+        assert between < NDOF_BETWEEN_TOL and between == pytest.approx(g.solver["max_defect_between"]), name
         q_plus, dq_plus, _impulse, _foot = spec.numpy.impact_map(g.q[-1], g.dq[-1], g.p)
         np.testing.assert_allclose(np.concatenate([q_plus, dq_plus]), g.x_plus, atol=1e-7)

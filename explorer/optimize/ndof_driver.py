@@ -84,7 +84,8 @@ def check_ndof_request(model: str, speed: float, objective_name: str, preset: st
         raise InfeasibleRequest(f"speed {speed:g} m/s is outside [{lo:.3g}, {hi:.3g}] m/s, the range that step "
                                 f"lengths in [{lim['D_min']}, {lim['D_max']}] m and periods in "
                                 f"[{lim['T_min']}, {lim['T_max']}] s allow")
-    if swept and preset == "spec" and speed >= SPEC_SPEED_RANGES[model][2]:
+    none = SPEC_SPEED_RANGES[model][2]
+    if swept and preset == "spec" and none is not None and speed >= none:
         raise InfeasibleRequest(f"speed {speed:g} m/s: no gait is expected, {speed_range_text(model)}; choose a "
                                 "speed in that range, or lift the actuator limits with --preset relaxed-actuator-free")
 

@@ -69,20 +69,22 @@ for _m in NDOF_LIMITS.values():  # the actuator limits lifted (feasibility studi
                                    for k, v in _m["spec"].items()}
 
 
-SPEC_SPEED_RANGES: dict[str, tuple[float, float, float]] = {
+SPEC_SPEED_RANGES: dict[str, tuple[float, float, float | None]] = {
     "three-link": (0.30, 1.20, 1.30),
-    "five-link": (0.30, 1.20, 1.30),
+    "five-link": (0.30, 1.90, None),
 }
 """Per model, from the ``spec`` preset's SCOT sweep in 0.1 m/s steps (``python -m explorer.optimize.ndof_range``;
-docs/methods.md#the-feasible-speed-range-of-the-n-dof-models): the lowest and the highest speed that gave a gait,
-and the speed above them at which none was found (above it a request is refused before any solve)."""
+docs/methods.md#gait-optimisation-of-the-n-dof-models): the lowest and the highest speed that gave a gait, and the
+speed above them at which none was found (above it a request is refused before any solve; ``None``: the sweep found
+gaits up to what the step-length and period bounds allow)."""
 
 
 def speed_range_text(model: str) -> str:
     """The sentence that states ``model``'s feasible speed range under ``spec``."""
     lo, hi, none = SPEC_SPEED_RANGES[model]
+    above = f"none at {none:.2f} m/s" if none is not None else "the step-length and period bounds allow no more"
     return (f"under the spec preset, {model} has gaits from {lo:.2f} to {hi:.2f} m/s (mid-point {(lo + hi) / 2:.2f} "
-            f"m/s; none at {none:.2f} m/s)")
+            f"m/s; {above})")
 
 
 @dataclass(frozen=True)
