@@ -267,7 +267,7 @@ def _check_objective(name: str) -> Objective:
 @lru_cache(maxsize=16)
 def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "spec",
                        hzd: int = NDOF_HZD_DEGREE, implicit: bool | None = None,
-                       hessian: str = "exact") -> NTranscription:
+                       hessian: str = "exact", options: tuple[tuple[str, Any], ...] = ()) -> NTranscription:
     """Build (once per structure) the collocation NLP of ``model`` and its IPOPT solver.
 
     ``implicit`` (``None``: the model's :attr:`.ndof_models.ModelSpec.implicit`) ``True``: the accelerations at
@@ -276,7 +276,7 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     symbolic ``M^-1`` enters the graph (for the five-link a 5 x 5 solve per point); ``False``: ``ddq =
     M^-1 (B u - C dq - G)`` inline, as the two-link's NLP. ``hessian``: IPOPT's ``hessian_approximation``
     (``"exact"``, CasADi's second derivatives; ``"limited-memory"``, L-BFGS; ``benchmarks/optimize.py --models``
-    times both)."""
+    times both); ``options``: further IPOPT options as ``(("ipopt.name", value), ...)`` (measurements)."""
     t0 = time.perf_counter()
     spec = model_spec(model)
     implicit = spec.implicit if implicit is None else implicit
@@ -367,7 +367,7 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     g, lbg_full, ubg_full, g_names = rows.assemble()
     solver = ca.nlpsol(f"gait_{model}_{obj.name}".replace("-", "_"), "ipopt",
                        {"x": z, "p": P, "f": smooth + cost, "g": g},
-                       ipopt_options(1000, **{"ipopt.hessian_approximation": hessian}))
+                       ipopt_options(1000, **{"ipopt.hessian_approximation": hessian, **dict(options)}))
     n_z = int(z.numel())
     s0 = 1 + (2 * n + m) * npt
     index = {"T": 0, "X": 1, "U": 1 + 2 * n * npt, "S": s0, "Q": s0 + int(S.numel()), "A": n_z - int(A.numel()),
