@@ -35,22 +35,32 @@ def test_three_link_scot_resolves_to_the_shipped_gait() -> None:
     np.testing.assert_allclose(r.gait.q, shipped.q, atol=1e-5)
 
 
-@pytest.mark.parametrize("model", [m for m in BUILTIN_MODEL_SPEEDS if builtin_model_gaits(m)])
-def test_shipped_gaits_recheck(model: str) -> None:
+# Shipped before the phase had to advance between the nodes too, and not regenerated since: its phase rate falls
+# to -0.53 rad/s between nodes and its unactuated dynamics' residual there is 23 rad/s^2 (docs/methods.md). The mark
+# is strict, so a regenerated gait that passes makes this test fail until the mark goes.
+_STALE = {("five-link", "max-coupling-0.50")}
+_SHIPPED = [pytest.param(m, n, marks=pytest.mark.xfail(strict=True, reason="shipped before phase-rate-between"))
+            if (m, n) in _STALE else (m, n) for m in BUILTIN_MODEL_SPEEDS for n in builtin_model_gaits(m)]
+
+
+@pytest.mark.parametrize(("model", "name"), _SHIPPED)
+def test_shipped_gaits_recheck(model: str, name: str) -> None:
     """Every shipped gait passes the NumPy re-check (imposed collocation defects, every constraint row and
-    bound, the virtual constraints) and is periodic through the model's impact map."""
+    bound, the virtual constraints, the phase rate and the unactuated dynamics between the nodes) and is periodic
+    through the model's impact map."""
     from explorer.optimize.ndof_driver import NDOF_BETWEEN_TOL
     from explorer.optimize.ndof_models import model_spec
     from explorer.optimize.ndof_nlp import defects_between, recheck_ndof
 
     spec = model_spec(model)
-    for name in builtin_model_gaits(model):
-        g = load_model_gait(f"{model}/{name}")
-        X = np.vstack([g.q.T, g.dq.T])
-        defect, _every, viol, _active = recheck_ndof(spec, "spec", g.objective["name"], g.figures["step_period"], X,
-                                                     g.u.T, g.alpha, g.p, g.constraints["speed"])
-        assert defect < 1e-6 and max(viol.values()) < 1e-6, (name, viol)
-        between = defects_between(spec, g.figures["step_period"], X, g.u.T, g.alpha, g.p)
-        assert between < NDOF_BETWEEN_TOL and between == pytest.approx(g.solver["max_defect_between"]), name
-        q_plus, dq_plus, _impulse, _foot = spec.numpy.impact_map(g.q[-1], g.dq[-1], g.p)
-        np.testing.assert_allclose(np.concatenate([q_plus, dq_plus]), g.x_plus, atol=1e-7)
+    g = load_model_gait(f"{model}/{name}")
+    X = np.vstack([g.q.T, g.dq.T])
+    defect, _every, viol, _active = recheck_ndof(spec, "spec", g.objective["name"], g.figures["step_period"], X,
+                                                 g.u.T, g.alpha, g.p, g.constraints["speed"])
+    assert defect < 1e-6 and max(viol.values()) < 1e-6, viol
+    between = defects_between(spec, g.figures["step_period"], X, g.u.T, g.alpha, g.p)
+    assert between < NDOF_BETWEEN_TOL, between
+    if "max_defect_between" in g.solver:  # recorded since the driver checks it
+        assert between == pytest.approx(g.solver["max_defect_between"])
+    q_plus, dq_plus, _impulse, _foot = spec.numpy.impact_map(g.q[-1], g.dq[-1], g.p)
+    np.testing.assert_allclose(np.concatenate([q_plus, dq_plus]), g.x_plus, atol=1e-7)

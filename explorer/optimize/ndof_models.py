@@ -96,7 +96,8 @@ class ModelSpec:
     so it starts from the free solve. ``implicit``: the form of the dynamics in the NLP
     (:func:`.ndof_nlp.ndof_transcription`); implicit for both models (the built-in gaits were solved so).
     ``benchmarks/optimize.py --models`` found the five-link's HZD-consistent SCOT solve faster explicit (62
-    against 283 iterations), a switch not made yet: it needs the five-link's built-in gaits regenerated."""
+    against 283 iterations); the switch waits for the five-link's built-in gaits to be regenerated explicit and
+    walked in closed loop (not done: the regeneration did not finish in the session that measured it)."""
 
     name: str
     numpy: ModuleType
@@ -175,4 +176,4 @@ def model_spec(name: str) -> ModelSpec:
     cam = importlib.import_module(f"explorer.generated.{stem}_casadi")
     if name == "three-link":
         return ModelSpec(name, npm, cam, (0.0, 1.0, 0.0), ((0.0, 0.4), (0.6, 1.0)))
-    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True, implicit=False)
+    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True)
