@@ -20,7 +20,7 @@ from typing import Any
 import sympy as sp
 
 from .coupling import Coupling
-from .derive import Derivation
+from .derivation import Derivation
 from .frame import Frame
 from .impact import ContactDynamics
 from .lagrange import Mechanics

@@ -1,35 +1,24 @@
 """One entry point, :func:`derive`: the whole pipeline from a model description.
 
 ``model -> Lagrangian -> M, C, G, B -> Christoffel symbols -> Y, Yp, w, s -> B1..B5, A1..A5 ->
-impact map and contact``, cached on disk by the model's fingerprint (see :mod:`.cache`).
+impact map and contact``, cached on disk by the model's fingerprint (see :mod:`.cache`). The result is a
+:class:`~.derivation.Derivation` (re-exported here).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import sympy as sp
 
-from .coupling import Coupling, coupling
-from .frame import Frame, frame
-from .impact import ContactDynamics, contact_dynamics
-from .lagrange import Mechanics, mechanics
+from . import cache
+from .coupling import coupling
+from .derivation import Derivation
+from .frame import frame
+from .impact import contact_dynamics
+from .lagrange import mechanics
 from .model import PlanarModel
 from .simplify import polish
 
 __all__ = ["Derivation", "derive", "derive_uncached"]
-
-
-@dataclass(frozen=True)
-class Derivation:
-    """Everything derived for one model; parameters stay symbols throughout."""
-
-    model: PlanarModel
-    mech: Mechanics
-    gamma2: list[sp.Matrix]
-    frame: Frame
-    coupling: Coupling
-    contact: ContactDynamics | None
 
 
 def christoffel_second_kind(Minv: sp.Matrix, gamma1: list[sp.Matrix], simplify: bool) -> list[sp.Matrix]:
@@ -56,8 +45,6 @@ def derive_uncached(model: PlanarModel) -> Derivation:
 
 def derive(model: PlanarModel, *, use_cache: bool = True) -> Derivation:
     """The whole derivation of ``model``, from the on-disk cache when it is there."""
-    from . import cache  # imported here: the cache module needs Derivation
-
     if use_cache:
         hit = cache.load_derivation(model)
         if hit is not None:
