@@ -98,3 +98,16 @@ def test_cli_refuses(tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: l
     assert main(["optimize", "--model", "three-link", *argv, "--out", str(out)]) == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_sweep_table_says_what_bounds_each_speed() -> None:
+    from explorer.optimize.ndof_models import SPEC_SPEED_RANGES, speed_range_text
+    from explorer.optimize.ndof_range import SweepPoint, sweep_table
+
+    pts = [SweepPoint(0.5, True, {"step_length": 0.32, "step_period": 0.64, "scot": 0.02}, ["swing-speed"], [], 1.0),
+           SweepPoint(1.3, False, {}, [], [("Infeasible_Problem_Detected", "swing-clearance", 1.2e-3)], 9.0)]
+    table = sweep_table(pts).splitlines()
+    assert table[2].startswith("| 0.50 | yes | 0.320 | 0.640 | 0.0200 | active: swing-speed")
+    assert "Infeasible_Problem_Detected, worst swing-clearance (0.0012)" in table[3]
+    lo, hi, _none = SPEC_SPEED_RANGES["three-link"]
+    assert lo < SPEED < hi and f"mid-point {(lo + hi) / 2:.2f}" in speed_range_text("three-link")
