@@ -12,7 +12,9 @@ HZD-consistent (``hzd = M > 0``, the default of the built-in gaits): the Bezier 
 every actuated coordinate in the normalised phase ``tau = (theta - theta(0)) / (theta(T) - theta(0))``,
 ``theta = phase . q``, are decision variables; ``y = q_a - h_d(tau)``, ``dy`` and ``ddy`` vanish at every
 point (``dy`` at ``t = 0`` and ``T``: impact invariance), the collocation equations hold for the
-unactuated pair only, and the phase advances (``dtheta >= 1e-3 rad/s``).
+unactuated pair only, and the phase advances (``dtheta >= 1e-3 rad/s`` at every point and, on the rate's
+polynomial, halfway between consecutive points: ``phase-rate-between``). Between the points the re-check also
+recomputes the unactuated dynamics (:func:`defects_between`).
 """
 
 from __future__ import annotations
