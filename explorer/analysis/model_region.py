@@ -113,63 +113,73 @@ class ModelRoAResult:
 
 @numba.njit(cache=True)
 def _time(e: float, th0: float, W0: float, I0: float, theta: Array, W: Array, I: Array, i0: int, ig: int,
-          thm: float, Wm: float, Im: float) -> tuple[float, float]:
+          thm: float, Wm: float, Im: float) -> float:
     """The step time from ``theta0`` to ``theta-`` with ``zeta = e + W`` (trapezoidal rule on the start, the grid
-    points between and the guard point) and its derivative in ``e``; ``inf`` where ``zeta <= 0``."""
+    points between and the guard point); ``inf`` where ``zeta <= 0``."""
     t = 0.0
-    dt = 0.0
-    xp, zp, ip = th0, e + W0, I0
+    xp, zp = th0, e + W0
     if zp <= 0.0:
-        return np.inf, 0.0
-    fp = ip / math.sqrt(2.0 * zp)
-    gp = -0.5 * fp / zp
+        return np.inf
+    fp = I0 / math.sqrt(2.0 * zp)
     for k in range(i0, ig + 2):
         if k <= ig:
             x, z, ii = theta[k], e + W[k], I[k]
         else:
             x, z, ii = thm, e + Wm, Im
         if z <= 0.0:
-            return np.inf, 0.0
+            return np.inf
         f = ii / math.sqrt(2.0 * z)
-        g = -0.5 * f / z
         t += 0.5 * (x - xp) * (f + fp)
-        dt += 0.5 * (x - xp) * (g + gp)
-        xp, fp, gp = x, f, g
-    return t, dt
+        xp, fp = x, f
+    return t
 
 
 @numba.njit(cache=True)
 def _time_bound(e_lo: float, t_max: float, th0: float, W0: float, I0: float, theta: Array, W: Array, I: Array,
                 i0: int, ig: int, thm: float, Wm: float, Im: float) -> float:
     """The smallest ``e`` above ``e_lo`` whose step time is at most ``t_max`` (``e_lo`` when the time is below it
-    just above ``e_lo``), to a relative 1e-12. The time is convex and falling in ``e``: Newton from the left end of
-    the bracket stays left of the root; where it makes little progress (near ``e_lo`` the time is singular) the
-    bracket is halved in ``log(e - e_lo)``."""
+    just above ``e_lo``), to a relative 1e-12. The time falls with ``e`` and is singular at ``e_lo``: the root is
+    bracketed in ``u = log(e - e_lo)`` and found by the Illinois regula falsi on ``log(t / t_max)``, which is smooth
+    in ``u`` on both sides of the singularity."""
     scale = max(1.0, abs(e_lo))
-    a = e_lo + 1e-12 * scale
-    ta, da = _time(a, th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
+    ua = math.log(1e-12 * scale)
+    ta = _time(e_lo + math.exp(ua), th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
     if ta <= t_max:
         return e_lo
-    b = e_lo + scale
-    tb, _db = _time(b, th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
+    ub = math.log(scale)
+    tb = _time(e_lo + math.exp(ub), th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
     while tb > t_max:
-        a, ta, da = b, tb, _db
-        b = e_lo + 2.0 * (b - e_lo)
-        tb, _db = _time(b, th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
-    for _ in range(200):
-        if b - a <= 1e-12 * scale:
-            break
-        x = a - (ta - t_max) / da if (math.isfinite(ta) and da < 0.0) else b
-        if not (a < x < b) or x - a < 0.1 * (b - a):
-            x = e_lo + math.sqrt((a - e_lo) * (b - e_lo))
-            if not a < x < b:
-                x = 0.5 * (a + b)
-        tx, dx = _time(x, th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
-        if tx > t_max:
-            a, ta, da = x, tx, dx
+        ua, ta = ub, tb
+        ub += math.log(2.0)
+        tb = _time(e_lo + math.exp(ub), th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
+    while not math.isfinite(ta):
+        um = 0.5 * (ua + ub)
+        tm = _time(e_lo + math.exp(um), th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
+        if tm > t_max:
+            ua, ta = um, tm
         else:
-            b = x
-    return b
+            ub, tb = um, tm
+    fa, fb = math.log(ta / t_max), math.log(tb / t_max)
+    side = 0
+    for _ in range(100):
+        if math.exp(ub) - math.exp(ua) <= 1e-12 * scale:
+            break
+        uc = (ua * fb - ub * fa) / (fb - fa)
+        if not ua < uc < ub:
+            uc = 0.5 * (ua + ub)
+        tc = _time(e_lo + math.exp(uc), th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
+        fc = math.log(tc / t_max)
+        if fc > 0.0:
+            ua, fa = uc, fc
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        else:
+            ub, fb = uc, fc
+            if side == 1:
+                fa *= 0.5
+            side = 1
+    return e_lo + math.exp(ub)
 
 
 @dataclass(frozen=True)

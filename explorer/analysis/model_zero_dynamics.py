@@ -159,6 +159,8 @@ class ModelZeroDynamics:
     speed_scale: float  # max_i |Phi'_i(theta+)|: a post-impact rate difference in the state's max norm
     t_max: float  # three nominal step periods
     zeta_star: float  # the restricted map's fixed point (post-impact; nan when lam >= 1)
+    cycle_theta: Array  # the cycle's phases from theta_plus to theta_minus: the ends and the grid points between
+    cycle_t: Array  # the cycle's time at them (trapezoidal rule of I / sqrt(2 zeta))
 
     def at(self, theta: float | Array) -> _Tab:
         """The tabulated quantities at the phases ``theta`` (one or several), evaluated exactly (not interpolated)."""
@@ -178,16 +180,8 @@ class ModelZeroDynamics:
         return np.concatenate([tab.q[0], tab.d1[0] * dtheta])
 
     def cycle_time(self) -> tuple[Array, Array]:
-        """The limit cycle's ``(theta, t)`` on the grid from ``theta_plus`` to ``theta_minus`` (the ends exact)."""
-        th = self.theta
-        inner = (th > self.theta_plus) & (th < self.theta_minus)
-        x = np.concatenate([[self.theta_plus], th[inner], [self.theta_minus]])
-        Ix = np.concatenate([[self.at(self.theta_plus).I[0]], self.I[inner], [self.at(self.theta_minus).I[0]]])
-        Wx = np.array([self.W_at(v) for v in x])
-        zeta = self.zeta_star + Wx - self.W_at(self.theta_plus)
-        f = Ix / np.sqrt(2.0 * np.maximum(zeta, 1e-300))
-        t = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(x) * (f[1:] + f[:-1]))])
-        return x, t
+        """The limit cycle's ``(theta, t)`` from ``theta_plus`` to ``theta_minus`` (the grid points between)."""
+        return self.cycle_theta, self.cycle_t
 
     def to_json(self) -> dict[str, Any]:
         return {"gait": self.gait_name, "model": self.model, "theta_minus": self.theta_minus,
@@ -267,9 +261,15 @@ def model_zero_dynamics(gait: GaitLike, *, spacing: float = GRID_SPACING) -> Mod
                                      "fast path does not apply")
     lam = float((at_p.I[0] * delta / at_m.I[0]) ** 2)
     period = float(gait.figures["step_period"])
+    empty = np.zeros(0)
     zd = ModelZeroDynamics(gait.name, model, p, cvec, vcs, theta, W, dW, tab.I, tab.F0, tab.F1, tab.bad, tm, tp,
                            delta, lam, bool(np.asarray(impulse).ravel()[1] > 0 and np.asarray(foot_v).ravel()[1] >= 0),
-                           inv, float(np.max(np.abs(at_p.d1[0]))), 3.0 * period, float("nan"))
-    dWstep = zd.W_at(tm) - zd.W_at(tp)
-    zstar = lam * dWstep / (1.0 - lam) if lam < 1.0 else float("nan")
-    return ModelZeroDynamics(**{**zd.__dict__, "zeta_star": zstar})
+                           inv, float(np.max(np.abs(at_p.d1[0]))), 3.0 * period, float("nan"), empty, empty)
+    Wp, Wm = zd.W_at(tp), zd.W_at(tm)
+    zstar = lam * (Wm - Wp) / (1.0 - lam) if lam < 1.0 else float("nan")
+    inner = (theta > tp) & (theta < tm)
+    x = np.concatenate([[tp], theta[inner], [tm]])
+    zeta = zstar + np.concatenate([[Wp], W[inner], [Wm]]) - Wp
+    f = np.concatenate([[at_p.I[0]], tab.I[inner], [at_m.I[0]]]) / np.sqrt(2.0 * np.maximum(zeta, 1e-300))
+    t = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(x) * (f[1:] + f[:-1]))])
+    return ModelZeroDynamics(**{**zd.__dict__, "zeta_star": zstar, "cycle_theta": x, "cycle_t": t})
