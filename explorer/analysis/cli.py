@@ -85,8 +85,16 @@ def _output_arguments(p: argparse.ArgumentParser, figure: str) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
+def _model_argument(p: argparse.ArgumentParser) -> None:
+    from .model_cli import MODEL_CHOICES
+
+    p.add_argument("--model", default="two-link", choices=MODEL_CHOICES,
+                   help="the gait's model (default two-link; three-link, five-link: docs/models-robustness.md)")
+
+
 def add_floquet_arguments(f: argparse.ArgumentParser) -> None:
     f.add_argument("--gait", required=True, help="a gait file, or the name of a built-in gait")
+    _model_argument(f)
     f.add_argument("--fd-step", type=float, default=1e-3, help="size of the -h perturbations (default 0.001)")
     _output_arguments(f, "multipliers figure")
 
@@ -95,6 +103,12 @@ def floquet_command(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.fd_step) and 0 < args.fd_step <= 0.1):
         raise UsageError(f"--fd-step must be a number in (0, 0.1], got {args.fd_step}")
     _figure(args.plot)
+    if args.model != "two-link":
+        from .model_cli import model_floquet_command
+
+        if args.plot:
+            raise UsageError("--plot is not available for the n-DOF Floquet multipliers yet; use --json")
+        return model_floquet_command(args)
     gait = _one_gait(args.gait)
     from .floquet import floquet, plot_floquet
 
@@ -112,6 +126,7 @@ def add_roa_arguments(r: argparse.ArgumentParser) -> None:
     from .constants import METHODS, PHASES
 
     r.add_argument("--gait", required=True, help="a gait file, or the name of a built-in gait")
+    _model_argument(r)
     r.add_argument("--phase", type=float, required=True, help=f"phase in percent, one of {list(PHASES)}")
     r.add_argument("--range", type=float, default=0.01, help="dq2_off spans [-range, range] rad (default 0.01)")
     r.add_argument("--intervals", type=int, default=100, help="even intervals of the dq2_off grid (default 100)")
@@ -128,6 +143,10 @@ def roa_command(args: argparse.Namespace) -> int:
         raise UsageError(f"--range must be a positive number of rad, got {args.range}")
     _positive_int(args.intervals, "--intervals", MAX_INTERVALS)
     _figure(args.plot)
+    if args.model != "two-link":
+        from .model_cli import model_roa_command
+
+        return model_roa_command(args)
     gait = _one_gait(args.gait)
     from .roa import plot_roa, region_of_attraction
 
@@ -176,7 +195,9 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     gaits_help = "comma list of gait files or built-in names (default: every built-in gait)"
     t = ssub.add_parser("terrain", help="steps before failure on uneven terrain (docs/methods.md#uneven-terrain)")
     t.add_argument("--gaits", help=gaits_help)
-    t.add_argument("--sigmas", default="0.06:0.20:0.02", help="noise levels in cm, START:STOP:STEP or a comma list")
+    _model_argument(t)
+    t.add_argument("--sigmas", help="noise levels in cm, START:STOP:STEP or a comma list (default 0.06:0.20:0.02; "
+                   "three-link, five-link: 0.5,1,2,4)")
     t.add_argument("--terrains", type=int, default=20, help="terrains per level (default 20; the full study: 200)")
     t.add_argument("--steps", type=int, default=500, help="step budget per trial (default 500; the full study: 5000)")
     t.add_argument("--seed", type=int, default=0, help="seed of the terrains (default 0)")
@@ -241,7 +262,8 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
 
 
 def _terrain(args: argparse.Namespace) -> int:
-    sig = parse_range(args.sigmas, "--sigmas")
+    n_dof = args.model != "two-link"
+    sig = parse_range(args.sigmas or ("0.5,1,2,4" if n_dof else "0.06:0.20:0.02"), "--sigmas")
     if any(s < 0 for s in sig):
         raise UsageError("--sigmas must be >= 0 cm")
     _positive_int(args.terrains, "--terrains")
@@ -255,6 +277,13 @@ def _terrain(args: argparse.Namespace) -> int:
         raise UsageError(f"--rtol must be between 1e-14 and 1e-4, got {args.rtol}")
     _store_file(args.store)
     _figure(args.plot)
+    if n_dof:
+        if args.cluster or args.store:
+            raise UsageError("--cluster and --store are for the two-link terrain study; drop them with --model "
+                             f"{args.model}")
+        from .model_cli import model_terrain_command
+
+        return model_terrain_command(args, sig)
     gaits = load_gaits(args.gaits)
     from .terrain import plot_terrain, terrain_study
 

@@ -1,0 +1,115 @@
+"""The robustness figures of one n-DOF gait (``three-link``, ``five-link``), side by side with its coupling figures,
+and the rank correlation across gaits (docs/models-robustness.md).
+
+Per gait (:func:`gait_measures`): the closed-loop cycle's figures (speed, step length and period, SCOT, ``j_coup``
+signed and ``j_coup_abs``, :mod:`explorer.model_cycle`), the Floquet multipliers and the stable / unstable verdict
+(:func:`floquet_row`), the zero-dynamics multiplier, the reduced RoA by the fast path at the phases 0, 20, ..., 100
+% (the tightest bound and the area of each, their mean area and the smallest margin ``|tightest|``), and the mean
+steps before failure on seeded terrains (:mod:`explorer.analysis.model_terrain`).
+
+Across gaits (:func:`spearman_interval`): Spearman's rho of a coupling figure against a robustness figure with a
+seeded percentile bootstrap interval (``scipy.stats.bootstrap``, pairs resampled).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from ..model_cycle import closed_loop_cycle
+from ..model_walk import GaitLike, ModelWalkError
+from .constants import PHASES
+from .model_region import model_region_of_attraction
+from .model_terrain import terrain_trials
+from .model_zero_dynamics import ModelZeroDynamicsError, model_zero_dynamics
+
+__all__ = ["floquet_row", "gait_measures", "spearman_interval", "COUPLING_FIGURES", "ROBUSTNESS_FIGURES",
+           "MEASURE_SIGMA_CM", "MEASURE_TRIALS", "MEASURE_STEPS"]
+
+COUPLING_FIGURES = ("j_coup", "j_coup_abs", "c_mean_abs")
+ROBUSTNESS_FIGURES = ("area_mean", "margin_min", "terrain_mean_steps", "spectral_radius")
+MEASURE_SIGMA_CM = 0.5  # the terrain figure's noise level (cm)
+MEASURE_TRIALS = 20
+MEASURE_STEPS = 300
+
+
+def floquet_row(gait: GaitLike) -> dict[str, Any]:
+    """The gait's closed-loop Floquet multipliers (central-difference Jacobian of the Poincare map at the Newton
+    fixed point), the verdict, the zero-dynamics multiplier in closed form and the cycle's distance to the gait's
+    post-impact state; a gait without a cycle gets the verdict ``no limit cycle`` and the reason."""
+    row: dict[str, Any] = {"gait": gait.name, "model": gait.model}
+    try:
+        c = closed_loop_cycle(gait)
+    except ModelWalkError as exc:
+        return {**row, "stable": False, "verdict": "no limit cycle", "reason": str(exc), "spectral_radius": math.nan,
+                "multipliers_abs": [], "zero_dynamics_multiplier": math.nan, "offset": math.nan}
+    mult = c.cycle.multipliers
+    try:
+        lam = model_zero_dynamics(gait).lam
+    except ModelZeroDynamicsError:
+        lam = math.nan
+    return {**row, "stable": c.cycle.stable, "verdict": "stable" if c.cycle.stable else "unstable",
+            "spectral_radius": c.cycle.spectral_radius, "multipliers_abs": [float(abs(z)) for z in mult],
+            "multipliers": [{"re": float(z.real), "im": float(z.imag)} for z in mult],
+            "zero_dynamics_multiplier": float(lam), "offset": c.offset, "figures": c.figures}
+
+
+def gait_measures(gait: GaitLike, *, sigma_cm: float = MEASURE_SIGMA_CM, trials: int = MEASURE_TRIALS,
+                  steps: int = MEASURE_STEPS, seed: int = 0) -> dict[str, Any]:
+    """Coupling and robustness figures of one gait (module docstring); ``ok`` False with the reason when the gait
+    has no stable closed-loop cycle or its zero dynamics do not apply."""
+    fl = floquet_row(gait)
+    row: dict[str, Any] = {"gait": gait.name, "model": gait.model, "speed_file": float(gait.figures.get("speed", 0.0)),
+                           "scot_file": float(gait.figures.get("scot", math.nan)),
+                           "spectral_radius": fl["spectral_radius"], "verdict": fl["verdict"]}
+    if not fl["stable"]:
+        return {**row, "ok": False, "reason": fl.get("reason", "the closed-loop cycle is unstable")}
+    fig = fl["figures"]
+    row.update({k: float(fig[k]) for k in ("speed", "step_length", "step_period", "scot", "j_coup", "j_coup_abs")})
+    row["c_mean_abs"] = row["j_coup_abs"] / row["step_period"]
+    row["zero_dynamics_multiplier"] = fl["zero_dynamics_multiplier"]
+    try:
+        zd = model_zero_dynamics(gait)
+    except ModelZeroDynamicsError as exc:
+        return {**row, "ok": False, "reason": f"zero dynamics: {exc}"}
+    areas, margins = [], []
+    for ph in PHASES:
+        r = model_region_of_attraction(gait, float(ph), zd=zd)
+        row[f"tightest_{ph}"] = r.tightest_bound
+        row[f"area_{ph}"] = r.area
+        areas.append(r.area)
+        margins.append(abs(r.tightest_bound))
+    row["area_mean"] = float(np.mean(areas))
+    row["margin_min"] = float(np.nanmin(margins)) if np.any(np.isfinite(margins)) else math.nan
+    done, why = terrain_trials(gait, sigma_cm, trials=trials, steps=steps, seed=seed, level=0)
+    row["terrain_mean_steps"] = float(np.mean(done))
+    row["terrain_completed"] = int(sum(d >= steps for d in done))
+    return {**row, "ok": True}
+
+
+def spearman_interval(x: Sequence[float], y: Sequence[float], *, seed: int = 0, resamples: int = 2000,
+                      level: float = 0.95) -> dict[str, float]:
+    """Spearman's rho of ``(x, y)`` (finite pairs), its two-sided p-value and a percentile bootstrap interval."""
+    xa, ya = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    ok = np.isfinite(xa) & np.isfinite(ya)
+    xa, ya = xa[ok], ya[ok]
+    if xa.shape[0] < 4:
+        return {"rho": math.nan, "p": math.nan, "lo": math.nan, "hi": math.nan, "n": int(xa.shape[0])}
+    res = stats.spearmanr(xa, ya)
+
+    def rho(a: Any, b: Any) -> float:
+        return float(stats.spearmanr(a, b)[0])
+
+    with warnings.catch_warnings():  # a resample of tied values has no rho (NaN): left out of the percentiles
+        warnings.simplefilter("ignore")
+        bs = stats.bootstrap((xa, ya), rho, paired=True, vectorized=False, n_resamples=resamples,
+                             confidence_level=level, method="percentile", random_state=np.random.default_rng(seed))
+    dist = np.asarray(bs.bootstrap_distribution, dtype=np.float64)
+    tail = 50.0 * (1.0 - level)
+    lo, hi = np.nanpercentile(dist, [tail, 100.0 - tail]) if np.any(np.isfinite(dist)) else (math.nan, math.nan)
+    return {"rho": float(res[0]), "p": float(res[1]), "lo": float(lo), "hi": float(hi), "n": int(xa.shape[0])}

@@ -1,0 +1,62 @@
+"""Walking the n-DOF gaits (``three-link``, ``five-link``) on uneven terrain: steps before failure against the foothold
+noise level, with the two-link's definitions (docs/methods.md#uneven-terrain).
+
+Before each step the next foothold's height over the stance foot is a draw from ``N(0, sigma)``; terrain ``i`` of
+level ``j`` is :func:`explorer.simulate.terrain_heights` with the seed
+:func:`explorer.analysis.terrain.terrain_seeds` ``(seed, j, trials)[i]``, the same for every gait and every model
+(and the two-link's). Every trial starts on the gait's closed-loop limit cycle (its post-impact fixed point) and
+ends after ``steps`` steps or at the first failure (its reason is counted); a trial that completes the budget counts
+``steps``, so such means are lower bounds (``completed``).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..model_cycle import closed_loop_cycle
+from ..model_walk import GaitLike, ModelWalkProblem, walk
+from ..simulate import terrain_heights
+from .terrain import terrain_seeds
+
+__all__ = ["MODEL_SIGMAS_CM", "terrain_trials", "model_terrain_study"]
+
+MODEL_SIGMAS_CM = (0.5, 1.0, 2.0, 4.0)  # the n-DOF gaits walk on rougher ground than the two-link's (0.06-0.20 cm)
+
+
+def terrain_trials(gait: GaitLike, sigma_cm: float, *, trials: int, steps: int, seed: int, level: int,
+                   x0: Any = None, problem: ModelWalkProblem | None = None) -> tuple[list[int], list[str]]:
+    """Steps completed and the failure reason ('' when the budget was walked) of each trial of one noise level."""
+    pr = ModelWalkProblem.build(gait) if problem is None else problem
+    x = closed_loop_cycle(gait).cycle.x_star if x0 is None else x0
+    done, why = [], []
+    for s in terrain_seeds(seed, level, trials):
+        w = walk(gait, steps, problem=pr, x0=x, terrain=terrain_heights(steps, sigma_cm / 100.0, s))
+        done.append(int(w.steps_completed))
+        why.append(w.reason)
+    return done, why
+
+
+def model_terrain_study(gaits: Sequence[GaitLike], *, sigmas_cm: Sequence[float] = MODEL_SIGMAS_CM, trials: int = 20,
+                        steps: int = 500, seed: int = 0) -> dict[str, Any]:
+    """Per gait and noise level: mean and standard deviation of the steps before failure, falls, completed trials
+    and the failure reasons; the result is a JSON-ready dict (``rows``, the settings and the seconds)."""
+    t0 = time.perf_counter()
+    rows = []
+    for g in gaits:
+        pr = ModelWalkProblem.build(g)
+        x0 = closed_loop_cycle(g).cycle.x_star
+        for j, sigma in enumerate(sigmas_cm):
+            done, why = terrain_trials(g, float(sigma), trials=trials, steps=steps, seed=seed, level=j, x0=x0,
+                                       problem=pr)
+            arr = np.asarray(done, dtype=np.float64)
+            rows.append({"gait": g.name, "model": g.model, "sigma_cm": float(sigma), "mean_steps": float(arr.mean()),
+                         "std_steps": float(arr.std()), "falls": int(sum(d < steps for d in done)),
+                         "completed": int(sum(d >= steps for d in done)), "trials": int(trials),
+                         "steps_completed": done, "reasons": dict(Counter(r for r in why if r))})
+    return {"rows": rows, "seed": int(seed), "steps": int(steps), "trials": int(trials),
+            "sigmas_cm": [float(s) for s in sigmas_cm], "seconds": time.perf_counter() - t0}
