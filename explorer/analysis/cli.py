@@ -197,7 +197,7 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     t.add_argument("--gaits", help=gaits_help)
     _model_argument(t)
     t.add_argument("--sigmas", help="noise levels in cm, START:STOP:STEP or a comma list (default 0.06:0.20:0.02; "
-                   "three-link, five-link: 0.5,1,2,4)")
+                   "three-link, five-link: 0.25,0.5,0.75,1)")
     t.add_argument("--terrains", type=int, default=20, help="terrains per level (default 20; the full study: 200)")
     t.add_argument("--steps", type=int, default=500, help="step budget per trial (default 500; the full study: 5000)")
     t.add_argument("--seed", type=int, default=0, help="seed of the terrains (default 0)")
@@ -225,6 +225,7 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     c = ssub.add_parser("compare", help="the built-in gaits side by side (docs/methods.md#comparison-of-gaits; "
                                          "at 0.40 m/s, not 0.75: see the note)")
     c.add_argument("--gaits", help=gaits_help)
+    _model_argument(c)
     c.add_argument("--intervals", type=int, default=100, help="RoA dq2_off intervals (default 100)")
     c.add_argument("--terrains", type=int, default=10, help="terrains per level of the attached terrain study")
     c.add_argument("--steps", type=int, default=300, help="step budget of the attached terrain study")
@@ -263,7 +264,7 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
 
 def _terrain(args: argparse.Namespace) -> int:
     n_dof = args.model != "two-link"
-    sig = parse_range(args.sigmas or ("0.5,1,2,4" if n_dof else "0.06:0.20:0.02"), "--sigmas")
+    sig = parse_range(args.sigmas or ("0.25,0.5,0.75,1" if n_dof else "0.06:0.20:0.02"), "--sigmas")
     if any(s < 0 for s in sig):
         raise UsageError("--sigmas must be >= 0 cm")
     _positive_int(args.terrains, "--terrains")
@@ -347,6 +348,12 @@ def _compare(args: argparse.Namespace) -> int:
                          f"of {MAX_TERRAIN_STEPS:,} terrain heights per gait; use fewer terrains or steps")
     check_seed(args.seed)
     _figure(args.plot)
+    if args.model != "two-link":
+        from .model_cli import model_compare_command
+
+        if args.plot:
+            raise UsageError(f"--plot is for the two-link comparison; with --model {args.model} use --json")
+        return model_compare_command(args)
     gaits = load_gaits(args.gaits)
     from .compare import SPEED_NOTE, compare_gaits, plot_compare
     from .mass import mass_study

@@ -13,7 +13,7 @@ from ..gait import GaitError
 from ..model_gait import MODEL_GAIT_MODELS, ModelGait, builtin_model_gaits, load_model_gait
 
 __all__ = ["MODEL_CHOICES", "model_gait_argument", "model_gaits_argument", "model_floquet_command",
-           "model_roa_command", "model_terrain_command"]
+           "model_roa_command", "model_terrain_command", "model_compare_command"]
 
 MODEL_CHOICES = ("two-link", *MODEL_GAIT_MODELS)
 
@@ -92,4 +92,13 @@ def model_terrain_command(args: argparse.Namespace, sigmas: list[float]) -> int:
     lines = [f"{r['gait']} sigma {r['sigma_cm']:.2f} cm: mean {r['mean_steps']:.1f} +- {r['std_steps']:.1f} steps, "
              f"{r['completed']}/{r['trials']} completed" for r in res["rows"]]
     _emit(args, res, "\n".join(lines))
+    return 0
+
+
+def model_compare_command(args: argparse.Namespace) -> int:
+    from .model_compare import compare_model_gaits, compare_table
+
+    gaits = model_gaits_argument(args.gaits, args.model)
+    res = compare_model_gaits(gaits, trials=args.terrains, steps=args.steps, seed=args.seed)
+    _emit(args, res, compare_table(res))
     return 0

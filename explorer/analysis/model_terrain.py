@@ -25,7 +25,7 @@ from .terrain import terrain_seeds
 
 __all__ = ["MODEL_SIGMAS_CM", "terrain_trials", "model_terrain_study"]
 
-MODEL_SIGMAS_CM = (0.5, 1.0, 2.0, 4.0)  # the n-DOF gaits walk on rougher ground than the two-link's (0.06-0.20 cm)
+MODEL_SIGMAS_CM = (0.25, 0.5, 0.75, 1.0)  # the three-link walks on rougher ground than the two-link (0.06-0.20 cm)
 
 
 def terrain_trials(gait: GaitLike, sigma_cm: float, *, trials: int, steps: int, seed: int, level: int,
