@@ -1,0 +1,67 @@
+"""The n-DOF analyses around the RoA: the terrain study (reproducible with its seed, the two-link's terrains), the
+Floquet verdict of every built-in gait, the rank correlation's interval, and the command line with --model."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from explorer.analysis.model_robustness import floquet_row, spearman_interval
+from explorer.analysis.model_terrain import model_terrain_study, terrain_trials
+from explorer.analysis.terrain import terrain_seeds
+from explorer.cli import main
+from explorer.model_cycle import closed_loop_cycle
+from explorer.model_gait import builtin_model_gaits, load_model_gait
+from explorer.model_walk import walk
+from explorer.simulate import terrain_heights
+
+
+def test_terrain_study_is_reproducible_and_walks_the_seeded_terrains() -> None:
+    g = load_model_gait("scot-0.70", "three-link")
+    a = model_terrain_study([g], sigmas_cm=(0.5, 1.0), trials=3, steps=40, seed=7)
+    b = model_terrain_study([g], sigmas_cm=(0.5, 1.0), trials=3, steps=40, seed=7)
+    assert [r["steps_completed"] for r in a["rows"]] == [r["steps_completed"] for r in b["rows"]]
+    c = model_terrain_study([g], sigmas_cm=(0.5, 1.0), trials=3, steps=40, seed=8)
+    assert [r["steps_completed"] for r in a["rows"]] != [r["steps_completed"] for r in c["rows"]]
+    # trial 1 of level 1 is the walk on terrain_heights with the two-link study's seed for (seed, level, trial)
+    x = closed_loop_cycle(g).cycle.x_star
+    s = terrain_seeds(7, 1, 3)[1]
+    w = walk(g, 40, x0=x, terrain=terrain_heights(40, 0.01, s))
+    assert a["rows"][1]["steps_completed"][1] == w.steps_completed
+    assert terrain_trials(g, 0.0, trials=2, steps=10, seed=0, level=0, x0=x)[0] == [10, 10]  # level ground
+
+
+@pytest.mark.parametrize("model", ["three-link", "five-link"])
+def test_floquet_verdict_of_every_builtin_gait(model: str) -> None:
+    for name in builtin_model_gaits(model):
+        row = floquet_row(load_model_gait(name, model))
+        if model == "five-link" and name != "scot-0.50":
+            # these do not walk in closed loop (docs/methods.md): reported, not a cycle
+            assert row["verdict"] == "no limit cycle" and row["reason"]
+            continue
+        assert row["verdict"] == "stable" and 0.5 < row["spectral_radius"] < 0.9
+        assert abs(row["spectral_radius"] - row["zero_dynamics_multiplier"]) < 2e-3
+
+
+def test_spearman_interval() -> None:
+    x = np.arange(12.0)
+    r = spearman_interval(x, x**3, seed=1, resamples=200)
+    assert r["rho"] == pytest.approx(1.0) and r["lo"] == pytest.approx(1.0) and r["n"] == 12
+    rng = np.random.default_rng(0)
+    u, v = rng.normal(size=40), rng.normal(size=40)
+    a, b = spearman_interval(u, v, seed=3, resamples=300), spearman_interval(u, v, seed=3, resamples=300)
+    assert a == b and a["lo"] < a["rho"] < a["hi"] and a["lo"] < 0 < a["hi"]  # independent: the interval holds 0
+    assert np.isnan(spearman_interval([1.0, 2.0], [2.0, 1.0])["rho"])  # too few pairs
+
+
+def test_cli_with_model(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["roa", "--model", "three-link", "--gait", "scot-0.70", "--phase", "20", "--intervals", "10",
+                 "--json"]) == 0
+    js = json.loads(capsys.readouterr().out)
+    assert js["model"] == "three-link" and len(js["lower"]) == 11 and js["tightest_bound"] < 0
+    assert main(["floquet", "--model", "five-link", "--gait", "scot-0.50"]) == 0
+    assert "stable" in capsys.readouterr().out
+    assert main(["floquet", "--model", "five-link", "--gait", "min-coupling-0.50"]) == 1
+    assert main(["roa", "--model", "three-link", "--gait", "scot-0.50", "--phase", "20"]) == 2  # a five-link name
