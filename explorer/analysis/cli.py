@@ -154,10 +154,15 @@ def roa_command(args: argparse.Namespace) -> int:
                                method=args.method, progress=not args.json)
     if args.plot:
         plot_roa([res], args.plot)
-    _emit(args, res.to_json(), f"{gait.name} at {args.phase:g} % ({args.method}): tightest bound "
-          f"{res.tightest_bound:+.5f} rad/s (lower {res.tightest_lower:+.5f}, upper {res.tightest_upper:+.5f}), "
-          f"area {res.area:.5f} rad rad/s, {res.evaluations} starts in {res.seconds:.2f} s")
+    _emit(args, res.to_json(), roa_summary(gait.name, args, res))
     return 0
+
+
+def roa_summary(label: str, args: argparse.Namespace, res: Any) -> str:
+    """The one-line text output of ``roa`` (a two-link or an n-DOF region)."""
+    return (f"{label} at {args.phase:g} % ({args.method}): tightest bound {res.tightest_bound:+.5f} rad/s (lower "
+            f"{res.tightest_lower:+.5f}, upper {res.tightest_upper:+.5f}), area {res.area:.5f} rad rad/s, "
+            f"{res.evaluations} starts in {res.seconds:.2f} s")
 
 
 def add_reproduce_arguments(r: argparse.ArgumentParser) -> None:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ..cli_support import UsageError, print_json
+from ..cli_support import UsageError
 from ..gait import GaitError
 from ..model_gait import MODEL_GAIT_MODELS, ModelGait, builtin_model_gaits, load_model_gait
 
@@ -16,6 +16,12 @@ __all__ = ["MODEL_CHOICES", "model_gait_argument", "model_gaits_argument", "mode
            "model_roa_command", "model_terrain_command", "model_compare_command"]
 
 MODEL_CHOICES = ("two-link", *MODEL_GAIT_MODELS)
+
+
+def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
+    from .cli import _emit as emit  # the analyses' one output rule (--json: one JSON object)
+
+    emit(args, payload, text)
 
 
 def model_gait_argument(text: str, model: str) -> ModelGait:
@@ -38,13 +44,6 @@ def model_gaits_argument(text: str | None, model: str) -> list[ModelGait]:
     if not names:
         raise UsageError("--gaits needs at least one gait (a gait file or a built-in name)")
     return [model_gait_argument(n, model) for n in names]
-
-
-def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
-    if args.json:
-        print_json(payload)
-    else:
-        print(text)
 
 
 def model_floquet_command(args: argparse.Namespace) -> int:
@@ -74,9 +73,9 @@ def model_roa_command(args: argparse.Namespace) -> int:
         from .model_figures import plot_model_roa
 
         plot_model_roa([res], args.plot)
-    _emit(args, res.to_json(), f"{g.model} {g.name} at {args.phase:g} % ({args.method}): tightest bound "
-          f"{res.tightest_bound:+.5f} rad/s (lower {res.tightest_lower:+.5f}, upper {res.tightest_upper:+.5f}), "
-          f"area {res.area:.5f} rad rad/s, {res.evaluations} starts in {res.seconds:.2f} s")
+    from .cli import roa_summary
+
+    _emit(args, res.to_json(), roa_summary(f"{g.model} {g.name}", args, res))
     return 0
 
 

@@ -39,10 +39,12 @@ from typing import Any
 import numba
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import brentq
 
 from ..model_roa import convergence_steps, dtheta_bounds, roa_setup
 from ..model_walk import GaitLike, ModelWalkError
 from .constants import METHODS
+from .correlation import _tightest, _tightest_bound
 from .model_zero_dynamics import ON_GUARD, ModelZeroDynamics, model_zero_dynamics
 
 __all__ = ["ModelRoAResult", "model_region_of_attraction", "first_step_bounds", "fast_inside", "nominal",
@@ -72,27 +74,18 @@ class ModelRoAResult:
     evaluations: int
     seconds: float
 
-    def _tightest(self, arr: Array) -> float:
-        fin = arr[np.isfinite(arr)]
-        return float(fin[np.argmin(np.abs(fin))]) if len(fin) else float("nan")
-
     @property
     def tightest_lower(self) -> float:
-        return self._tightest(self.lower)
+        return _tightest(self.lower)
 
     @property
     def tightest_upper(self) -> float:
-        return self._tightest(self.upper)
+        return _tightest(self.upper)
 
     @property
     def tightest_bound(self) -> float:
         """The tighter of the two, signed (negative: deceleration binds)."""
-        lo, hi = self.tightest_lower, self.tightest_upper
-        if not math.isfinite(lo):
-            return hi
-        if not math.isfinite(hi):
-            return lo
-        return lo if abs(lo) <= abs(hi) else hi
+        return _tightest_bound(self.lower, self.upper)
 
     @property
     def area(self) -> float:
@@ -134,52 +127,32 @@ def _time(e: float, th0: float, W0: float, I0: float, theta: Array, W: Array, I:
     return t
 
 
-@numba.njit(cache=True)
 def _time_bound(e_lo: float, t_max: float, th0: float, W0: float, I0: float, theta: Array, W: Array, I: Array,
                 i0: int, ig: int, thm: float, Wm: float, Im: float) -> float:
     """The smallest ``e`` above ``e_lo`` whose step time is at most ``t_max`` (``e_lo`` when the time is below it
     just above ``e_lo``), to a relative 1e-12. The time falls with ``e`` and is singular at ``e_lo``: the root is
-    bracketed in ``u = log(e - e_lo)`` and found by the Illinois regula falsi on ``log(t / t_max)``, which is smooth
-    in ``u`` on both sides of the singularity."""
+    bracketed in ``u = log(e - e_lo)`` and found by Brent's method on ``log(t / t_max)``, smooth in ``u``."""
     scale = max(1.0, abs(e_lo))
-    ua = math.log(1e-12 * scale)
-    ta = _time(e_lo + math.exp(ua), th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
-    if ta <= t_max:
+
+    def f(u: float) -> float:
+        t = _time(e_lo + math.exp(u), th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
+        return math.log(t / t_max) if math.isfinite(t) else math.inf
+
+    ua, ub = math.log(1e-12 * scale), math.log(scale)
+    fa = f(ua)
+    if fa <= 0.0:
         return e_lo
-    ub = math.log(scale)
-    tb = _time(e_lo + math.exp(ub), th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
-    while tb > t_max:
-        ua, ta = ub, tb
-        ub += math.log(2.0)
-        tb = _time(e_lo + math.exp(ub), th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
-    while not math.isfinite(ta):
+    fb = f(ub)
+    while fb > 0.0:
+        ua, fa, ub = ub, fb, ub + math.log(2.0)
+        fb = f(ub)
+    while not math.isfinite(fa):  # the left end of the bracket must have a finite time
         um = 0.5 * (ua + ub)
-        tm = _time(e_lo + math.exp(um), th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
-        if tm > t_max:
-            ua, ta = um, tm
-        else:
-            ub, tb = um, tm
-    fa, fb = math.log(ta / t_max), math.log(tb / t_max)
-    side = 0
-    for _ in range(100):
-        if math.exp(ub) - math.exp(ua) <= 1e-12 * scale:
-            break
-        uc = (ua * fb - ub * fa) / (fb - fa)
-        if not ua < uc < ub:
-            uc = 0.5 * (ua + ub)
-        tc = _time(e_lo + math.exp(uc), th0, W0, I0, theta, W, I, i0, ig, thm, Wm, Im)
-        fc = math.log(tc / t_max)
-        if fc > 0.0:
-            ua, fa = uc, fc
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        else:
-            ub, fb = uc, fc
-            if side == 1:
-                fa *= 0.5
-            side = 1
-    return e_lo + math.exp(ub)
+        fm = f(um)
+        ua, fa, ub, fb = (um, fm, ub, fb) if fm > 0.0 else (ua, fa, um, fm)
+    u = brentq(f, ua, ub, xtol=1e-13, rtol=1e-13)
+    e = e_lo + math.exp(u)
+    return e if f(u) <= 0.0 else e_lo + math.exp(u + 1e-12)
 
 
 @dataclass(frozen=True)
