@@ -102,12 +102,15 @@ def spearman_interval(x: Sequence[float], y: Sequence[float], *, seed: int = 0, 
         return {"rho": math.nan, "p": math.nan, "lo": math.nan, "hi": math.nan, "n": int(xa.shape[0])}
     res = stats.spearmanr(xa, ya)
 
-    def rho(a: Any, b: Any) -> float:
-        return float(stats.spearmanr(a, b)[0])
+    def rho(a: Any, b: Any, axis: int = -1) -> Any:  # Spearman's rho along the resamples' axis: Pearson of ranks
+        ra, rb = stats.rankdata(a, axis=axis), stats.rankdata(b, axis=axis)
+        ra = ra - ra.mean(axis=axis, keepdims=True)
+        rb = rb - rb.mean(axis=axis, keepdims=True)
+        return (ra * rb).sum(axis=axis) / np.sqrt((ra**2).sum(axis=axis) * (rb**2).sum(axis=axis))
 
-    with warnings.catch_warnings():  # a resample of tied values has no rho (NaN): left out of the percentiles
-        warnings.simplefilter("ignore")
-        bs = stats.bootstrap((xa, ya), rho, paired=True, vectorized=False, n_resamples=resamples,
+    with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
+        warnings.simplefilter("ignore")  # a resample of tied values has no rho (NaN): left out of the percentiles
+        bs = stats.bootstrap((xa, ya), rho, paired=True, vectorized=True, n_resamples=resamples,
                              confidence_level=level, method="percentile", random_state=np.random.default_rng(seed))
     dist = np.asarray(bs.bootstrap_distribution, dtype=np.float64)
     tail = 50.0 * (1.0 - level)

@@ -26,6 +26,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from scipy import stats
+
 from ..analysis.model_robustness import COUPLING_FIGURES, ROBUSTNESS_FIGURES, gait_measures, spearman_interval
 from ..builtin_models import BUILTIN_MODEL_OBJECTIVES
 from ..cli_support import UsageError, number_list
@@ -94,13 +97,27 @@ def measure_grid(out: Path, *, seed: int = 0, say: Any = print) -> list[dict[str
     return rows
 
 
+def _speed_residual(values: list[float], speeds: list[float]) -> list[float]:
+    """The ranks of ``values`` less their least-squares line in the ranks of the speed (for a partial rho)."""
+    rv, rs = stats.rankdata(values), stats.rankdata(speeds)
+    slope, intercept = np.polyfit(rs, rv, 1)
+    return [float(v) for v in rv - (slope * rs + intercept)]
+
+
 def correlations(rows: list[dict[str, Any]], *, seed: int = 0) -> dict[str, Any]:
-    """Spearman's rho with bootstrap intervals of every coupling figure against every robustness figure."""
+    """Spearman's rho with bootstrap intervals of every coupling figure against every robustness figure, over all
+    gaits and the SCOT ones; and over all gaits the partial rho given the speed (both figures' ranks less their
+    linear fit in the speed's rank): coupling and robustness both change with the speed."""
     out: dict[str, Any] = {}
     for subset, keep in (("all", lambda r: True), ("scot", lambda r: r["objective"] == "scot")):
         ok = [r for r in rows if r.get("ok") and keep(r)]
         out[subset] = {f"{c} vs {m}": spearman_interval([r[c] for r in ok], [r[m] for r in ok], seed=seed)
                        for c in COUPLING_FIGURES for m in ROBUSTNESS_FIGURES}
+    ok = [r for r in rows if r.get("ok")]
+    v = [r["speed"] for r in ok]
+    out["all_given_speed"] = {f"{c} vs {m}": spearman_interval(_speed_residual([r[c] for r in ok], v),
+                                                               _speed_residual([r[m] for r in ok], v), seed=seed)
+                              for c in COUPLING_FIGURES for m in ROBUSTNESS_FIGURES} if len(ok) >= 4 else {}
     return out
 
 
