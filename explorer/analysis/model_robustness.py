@@ -5,7 +5,8 @@ Per gait (:func:`gait_measures`): the closed-loop cycle's figures (speed, step l
 signed and ``j_coup_abs``, :mod:`explorer.model_cycle`), the Floquet multipliers and the stable / unstable verdict
 (:func:`floquet_row`), the zero-dynamics multiplier, the reduced RoA by the fast path at the phases 0, 20, ..., 100
 % (the tightest bound and the area of each, their mean area and the smallest margin ``|tightest|``), and the mean
-steps before failure on seeded terrains (:mod:`explorer.analysis.model_terrain`).
+steps before failure on seeded terrains (:mod:`explorer.analysis.model_terrain`), and the within-step correlation
+of the coupling with the RoA margin (:func:`within_step`, the paper's Fig. 2 measure).
 
 Across gaits (:func:`spearman_interval`): Spearman's rho of a coupling figure against a robustness figure with a
 seeded percentile bootstrap interval (``scipy.stats.bootstrap``, pairs resampled).
@@ -21,14 +22,15 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from ..model_cycle import closed_loop_cycle
+from ..model_cycle import closed_loop_cycle, coupling_rate
 from ..model_walk import GaitLike, ModelWalkError
 from .constants import PHASES
-from .model_region import model_region_of_attraction
+from .model_region import model_region_of_attraction, nominal
 from .model_terrain import terrain_trials
 from .model_zero_dynamics import ModelZeroDynamicsError, model_zero_dynamics
 
-__all__ = ["floquet_row", "gait_measures", "spearman_interval", "COUPLING_FIGURES", "ROBUSTNESS_FIGURES",
+__all__ = ["floquet_row", "gait_measures", "within_step", "WITHIN_INSTANTS", "spearman_interval", "COUPLING_FIGURES",
+           "ROBUSTNESS_FIGURES",
            "MEASURE_SIGMA_CM", "MEASURE_TRIALS", "MEASURE_STEPS"]
 
 COUPLING_FIGURES = ("j_coup", "j_coup_abs", "c_mean_abs")
@@ -36,6 +38,7 @@ ROBUSTNESS_FIGURES = ("area_mean", "margin_min", "terrain_mean_steps", "spectral
 MEASURE_SIGMA_CM = 0.5  # the terrain figure's noise level (cm)
 MEASURE_TRIALS = 20
 MEASURE_STEPS = 300
+WITHIN_INSTANTS = 20  # phases of the within-step correlation
 
 
 def floquet_row(gait: GaitLike) -> dict[str, Any]:
@@ -59,6 +62,25 @@ def floquet_row(gait: GaitLike) -> dict[str, Any]:
             "zero_dynamics_multiplier": float(lam), "offset": c.offset, "figures": c.figures}
 
 
+def within_step(gait: GaitLike, zd: Any, instants: int = WITHIN_INSTANTS) -> dict[str, float]:
+    """The paper's Fig. 2 measure for one gait: Pearson's rho (and p) of the coupling ``c = s sum_p w_p B3`` and the
+    margin ``|tightest RoA bound|`` at ``instants`` evenly spaced phases of the cycle's step (both ends included;
+    the state on the zero dynamics at each), ``rho_within_signed`` with the signed bound."""
+    c, r = [], []
+    for ph in np.linspace(0.0, 100.0, instants):
+        th, dth = nominal(zd, float(ph))
+        x = zd.state(th, dth)
+        n = x.shape[0] // 2
+        c.append(coupling_rate(gait.model, x[:n], x[n:], zd.p))
+        r.append(model_region_of_attraction(gait, float(ph), zd=zd).tightest_bound)
+    ca, ra = np.asarray(c), np.asarray(r)
+    ok = np.isfinite(ra)
+    if ok.sum() < 3:
+        return {"rho_within": math.nan, "p_within": math.nan, "rho_within_signed": math.nan}
+    a, b = stats.pearsonr(ca[ok], np.abs(ra[ok])), stats.pearsonr(ca[ok], ra[ok])
+    return {"rho_within": float(a[0]), "p_within": float(a[1]), "rho_within_signed": float(b[0])}
+
+
 def gait_measures(gait: GaitLike, *, sigma_cm: float = MEASURE_SIGMA_CM, trials: int = MEASURE_TRIALS,
                   steps: int = MEASURE_STEPS, seed: int = 0) -> dict[str, Any]:
     """Coupling and robustness figures of one gait (module docstring); ``ok`` False with the reason when the gait
@@ -77,6 +99,7 @@ def gait_measures(gait: GaitLike, *, sigma_cm: float = MEASURE_SIGMA_CM, trials:
         zd = model_zero_dynamics(gait)
     except ModelZeroDynamicsError as exc:
         return {**row, "ok": False, "reason": f"zero dynamics: {exc}"}
+    row.update(within_step(gait, zd))
     areas, margins = [], []
     for ph in PHASES:
         r = model_region_of_attraction(gait, float(ph), zd=zd)

@@ -1,12 +1,14 @@
 """Does coupling predict robustness for the n-DOF bipeds? A grid of optimised gaits of one model, the coupling and
 robustness figures of each, and Spearman's rho across them with bootstrap intervals (docs/models-robustness.md).
 
-    python -m explorer.study.model_correlation --model three-link --out DIR [--speeds 0.30:1.20:0.05] [--seed 0]
+    python -m explorer.study.model_correlation --model three-link --out DIR [--gaits GDIR] [--speeds 0.30:1.20:0.1]
+        [--seed 0]
 
-1. **The grid** (``DIR/gaits/``): at each speed the SCOT-optimal gait (D and T free, HZD-consistent, the ``spec``
-   preset), then the coupling-maximising and the coupling-minimising gait warm-started from it (the built-in
-   gaits' recipe, :func:`explorer.builtin_models.generate_model`). A gait already in the folder is not solved
-   again (the command resumes); a failed solve is recorded in ``DIR/failed.json`` and never stored as a gait.
+1. **The grid** (``GDIR``, default ``DIR/gaits/``): at each speed the SCOT-optimal gait (D and T free,
+   HZD-consistent, the ``spec`` preset), then the coupling-maximising and the coupling-minimising gait
+   warm-started from it (the built-in gaits' recipe, :func:`explorer.builtin_models.generate_model`). A gait
+   already in the folder is not solved again (the command resumes); a failed solve is recorded in
+   ``DIR/failed.json`` and never stored as a gait.
 2. **The figures** (``DIR/gaits.csv``): :func:`explorer.analysis.model_robustness.gait_measures` per gait.
 3. **The correlation** (``DIR/summary.json``): Spearman's rho of each coupling figure against each robustness
    figure, over all gaits with a stable cycle and over the SCOT-optimal ones alone, with a 95 % percentile
@@ -37,18 +39,20 @@ from ..model_gait import MODEL_GAIT_MODELS, ModelGait, load_model_gait, model_ga
 
 __all__ = ["DEFAULT_SPEEDS", "solve_grid", "measure_grid", "correlations", "main"]
 
-DEFAULT_SPEEDS = "0.30:1.20:0.05"
+DEFAULT_SPEEDS = "0.30:1.20:0.1"  # the three-link's feasible range (SCOT, D and T free) by 0.1 m/s
 
 
 def _name(objective: str, speed: float) -> str:
     return f"{objective}-{speed:.2f}"
 
 
-def solve_grid(model: str, speeds: list[float], out: Path, say: Any = print) -> list[dict[str, Any]]:
-    """Solve the missing gaits of the grid into ``out/gaits``; returns the failures (also in ``out/failed.json``)."""
+def solve_grid(model: str, speeds: list[float], out: Path, say: Any = print, gdir: Path | None = None
+               ) -> list[dict[str, Any]]:
+    """Solve the missing gaits of the grid into ``gdir`` (default ``out/gaits``); returns the failures (also in
+    ``out/failed.json``)."""
     from ..optimize.ndof_driver import optimize_model_gait
 
-    gdir = out / "gaits"
+    gdir = out / "gaits" if gdir is None else gdir
     gdir.mkdir(parents=True, exist_ok=True)
     failed: list[dict[str, Any]] = []
     for v in speeds:
@@ -76,10 +80,10 @@ def solve_grid(model: str, speeds: list[float], out: Path, say: Any = print) -> 
     return failed
 
 
-def measure_grid(out: Path, *, seed: int = 0, say: Any = print) -> list[dict[str, Any]]:
-    """The figures of every gait in ``out/gaits`` (sorted by name), into ``out/gaits.csv``."""
+def measure_grid(out: Path, *, seed: int = 0, say: Any = print, gdir: Path | None = None) -> list[dict[str, Any]]:
+    """The figures of every gait in ``gdir`` (default ``out/gaits``; sorted by name), into ``out/gaits.csv``."""
     rows = []
-    for path in sorted((out / "gaits").glob("*.json")):
+    for path in sorted((out / "gaits" if gdir is None else gdir).glob("*.json")):
         g = load_model_gait(path)
         row = gait_measures(g, seed=seed)
         row["objective"] = g.name.rsplit("-", 1)[0]
@@ -150,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--speeds", default=DEFAULT_SPEEDS, help=f"START:STOP:STEP or a comma list (default "
                     f"{DEFAULT_SPEEDS} m/s)")
     ap.add_argument("--seed", type=int, default=0, help="terrains and bootstrap (default 0)")
+    ap.add_argument("--gaits", help="the folder of the grid's gait files (default OUT/gaits)")
     ap.add_argument("--no-solve", action="store_true", help="measure the gaits already in the folder")
     a = ap.parse_args(argv)
     try:
@@ -162,9 +167,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    gdir = Path(a.gaits) if a.gaits else None
     if not a.no_solve:
-        solve_grid(a.model, speeds, out)
-    rows = measure_grid(out, seed=a.seed)
+        solve_grid(a.model, speeds, out, gdir=gdir)
+    rows = measure_grid(out, seed=a.seed, gdir=gdir)
     summary = {"model": a.model, "seed": a.seed, "gaits": len(rows), "stable": sum(bool(r.get("ok")) for r in rows),
                "not_measured": [{"gait": r["gait"], "reason": r.get("reason", "")} for r in rows if not r.get("ok")],
                "correlations": correlations(rows, seed=a.seed)}
