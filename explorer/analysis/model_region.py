@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
+from ..jsonio import json_safe
 from ..model_roa import convergence_steps, dtheta_bounds, roa_setup
 from ..model_walk import GaitLike, ModelWalkError
 from .constants import METHODS
@@ -93,15 +94,13 @@ class ModelRoAResult:
         return float(np.trapezoid(width, self.dtheta_offsets)) if len(width) > 1 else 0.0
 
     def to_json(self) -> dict[str, Any]:
-        def num(v: float) -> float | None:
-            return float(v) if math.isfinite(v) else None
-
-        return {"gait": self.gait, "model": self.model, "phase": self.phase, "method": self.method,
-                "dtheta_offsets": self.dtheta_offsets.tolist(), "lower": [num(v) for v in self.lower],
-                "upper": [num(v) for v in self.upper], "tightest_bound": num(self.tightest_bound),
-                "tightest_lower": num(self.tightest_lower), "tightest_upper": num(self.tightest_upper),
-                "area": self.area, "nominal": {"theta": self.nominal_theta, "dtheta": self.nominal_dtheta},
-                "evaluations": self.evaluations, "seconds": self.seconds}
+        """The region as strict JSON (NaN and infinity as ``null``)."""
+        return json_safe({"gait": self.gait, "model": self.model, "phase": self.phase, "method": self.method,
+                          "dtheta_offsets": self.dtheta_offsets, "lower": self.lower, "upper": self.upper,
+                          "tightest_bound": self.tightest_bound, "tightest_lower": self.tightest_lower,
+                          "tightest_upper": self.tightest_upper, "area": self.area,
+                          "nominal": {"theta": self.nominal_theta, "dtheta": self.nominal_dtheta},
+                          "evaluations": self.evaluations, "seconds": self.seconds})
 
 
 @numba.njit(cache=True)
