@@ -65,3 +65,12 @@ def test_cli_with_model(capsys: pytest.CaptureFixture[str]) -> None:
     assert "stable" in capsys.readouterr().out
     assert main(["floquet", "--model", "five-link", "--gait", "min-coupling-0.50"]) == 1
     assert main(["roa", "--model", "three-link", "--gait", "scot-0.50", "--phase", "20"]) == 2  # a five-link name
+
+
+def test_torso_mass_mismatch_changes_the_speed() -> None:
+    from explorer.analysis.model_mismatch import mismatch_study
+
+    res = mismatch_study(load_model_gait("scot-0.70", "three-link"), (0.0, 10.0))
+    zero, heavier = res["rows"]
+    assert not zero["falls"] and abs(zero["speed_error"]) < 1e-9  # the nominal plant walks the nominal cycle
+    assert not heavier["falls"] and 0.02 < heavier["speed_error"] < 0.08  # +0.045 m/s (docs/models-robustness.md)
