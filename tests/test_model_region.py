@@ -20,6 +20,7 @@ AGREE = 1e-3
 
 
 @pytest.mark.parametrize(("model", "name", "phase"), [("three-link", "scot-0.70", 50.0),
+                                                       ("three-link", "scot-0.70", 100.0),  # on the guard
                                                        ("five-link", "scot-0.50", 0.0)])
 def test_fast_region_agrees_with_brute_force(model: str, name: str, phase: float) -> None:
     g = load_model_gait(name, model)
