@@ -74,3 +74,14 @@ def test_torso_mass_mismatch_changes_the_speed() -> None:
     zero, heavier = res["rows"]
     assert not zero["falls"] and abs(zero["speed_error"]) < 1e-9  # the nominal plant walks the nominal cycle
     assert not heavier["falls"] and 0.02 < heavier["speed_error"] < 0.08  # +0.045 m/s (docs/models-robustness.md)
+
+
+def test_speed_regulation_on_level_ground_is_the_cycle() -> None:
+    from explorer.analysis.model_speed import speed_regulation
+
+    g = load_model_gait("scot-0.70", "three-link")
+    (flat,) = speed_regulation([g], sigma_cm=0.0, steps=10)
+    assert flat["steps"] == 10 and flat["speed_std"] < 1e-7
+    assert abs(flat["speed_mean"] - 0.70) < 1e-3 and abs(flat["scot_mean"] - g.figures["scot"]) < 1e-3
+    (rough,) = speed_regulation([g], sigma_cm=0.25, steps=30, seed=2)
+    assert rough["speed_std"] > 1e-3  # the terrain spreads the step velocity
