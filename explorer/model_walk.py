@@ -132,6 +132,9 @@ class ModelWalkProblem:
     hip_row: int
     scuff: bool
     margin: float = AHEAD_MARGIN
+    #: the exact output dynamics (controller on, its model the plant's, no torque limit): the accelerations from the
+    #: unactuated row alone (:func:`explorer.kernel.multi_step.exact_accelerations`); False: the general closed loop
+    exact: bool = False
 
     @property
     def n(self) -> int:
@@ -183,9 +186,10 @@ class ModelWalkProblem:
         ctl[:] = (1.0 if o.control else 0.0, ts, te, float(o.Kp), float(o.Kd), lim if lim is not None else 0.0)
         coef = np.stack([bezier_coefficients(row) for row in alpha])
         hip_row = 2 * list(nm.module.POINTS).index("hip") + 1
-        return ModelWalkProblem(gait, gait.model, p, pc, bool(np.array_equal(p, pc)), ctl, cvec, act, alpha, coef,
-                                3.0 * period, float(o.rtol), float(o.atol), 0.5 * leg_length(gait.model, p),
-                                hip_row, gait.model == "five-link")
+        same = bool(np.array_equal(p, pc))
+        return ModelWalkProblem(gait, gait.model, p, pc, same, ctl, cvec, act, alpha, coef, 3.0 * period,
+                                float(o.rtol), float(o.atol), 0.5 * leg_length(gait.model, p), hip_row,
+                                gait.model == "five-link", exact=bool(o.control and same and lim is None))
 
 
 @dataclass(frozen=True)
@@ -252,7 +256,7 @@ def walk(gait: GaitLike, steps: int, *, options: ModelWalkOptions | None = None,
     nodes = np.zeros((max_nodes if record else 1, node_width(n)))
     x_end = np.zeros(2 * n)
     st, done, nfev, nn, t_fail = _walk_kernel(
-        MODEL_CODES[pr.model], x, int(steps), pr.p, pr.pc, pr.same, pr.ctl, pr.cvec, pr.act, pr.coef,
+        MODEL_CODES[pr.model], x, int(steps), pr.p, pr.pc, pr.same, pr.exact, pr.ctl, pr.cvec, pr.act, pr.coef,
         _terrain(int(steps), terrain), pr.rtol, pr.atol, pr.t_max, pr.margin, pr.hip_min, pr.hip_row, pr.scuff,
         ws.K, ws.F, ws.Z, ws.T, ws.mr, ws.A, ws.D, ws.Y, ws.u, ws.s5, ws.pts, ws.imp_a, ws.imp_W, ws.imp_out, rec,
         nodes, bool(record), x_end)

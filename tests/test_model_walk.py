@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from explorer.kernel.multi_step import REC_ABS_WORK
 from explorer.kernel.status import FELL_BACK
 from explorer.model import load_model
 from explorer.model_gait import load_model_gait
@@ -271,3 +272,22 @@ def test_terrain_heel_strike_at_the_step_height() -> None:
     np.testing.assert_allclose(w.records[:, 5], heights, atol=1e-9)  # REC_FOOT_Y: the swing foot's height
     with pytest.raises(ModelWalkError, match="terrain must give"):
         walk(g, 4, terrain=[0.0])
+
+
+@pytest.mark.parametrize("model, name", [("three-link", "scot-0.70"), ("five-link", "scot-0.50")])
+def test_exact_output_dynamics_agree_with_the_general_closed_loop(model: str, name: str) -> None:
+    """The exact path (the unactuated row alone) walks the same steps as the general closed loop (decoupling
+    matrix, Cholesky and m x m solves)."""
+    g = load_model_gait(name, model)
+    pr = ModelWalkProblem.build(g, TIGHT)
+    assert pr.exact and not dataclasses.replace(pr, exact=False).exact
+    assert not ModelWalkProblem.build(g, dataclasses.replace(TIGHT, torque_limit=1e3)).exact
+    assert not ModelWalkProblem.build(g, dataclasses.replace(TIGHT, control=False)).exact
+    a = walk(g, 2, problem=pr)
+    b = walk(g, 2, problem=dataclasses.replace(pr, exact=False))
+    assert a.ok and b.ok and a.nfev == b.nfev
+    smooth = [c for c in range(a.records.shape[1]) if c != REC_ABS_WORK]
+    np.testing.assert_allclose(a.records[:, smooth], b.records[:, smooth], rtol=0, atol=1e-9)
+    # int sum |u_i dq_i| dt has kinks and is outside the error norm: where the phase event splits a step (its root
+    # ~1e-8 s apart between the two paths) moves it by ~1e-8 of its value
+    np.testing.assert_allclose(a.records[:, REC_ABS_WORK], b.records[:, REC_ABS_WORK], rtol=1e-6)

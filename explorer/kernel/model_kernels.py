@@ -18,7 +18,7 @@ import explorer.generated.three_link_walker as g3
 from .jit import inline, jit
 from .trig import sincos
 
-__all__ = ["THREE_LINK", "FIVE_LINK", "MODEL_CODES", "GENERATED", "trig", "single_support", "swing_foot",
+__all__ = ["THREE_LINK", "FIVE_LINK", "MODEL_CODES", "GENERATED", "trig", "phase_index", "single_support", "swing_foot",
            "ground_reaction", "landmarks", "impact", "total_weight", "mass_solve",
            "small_solve"]
 
@@ -46,6 +46,14 @@ def trig(q: Array, n: int, T: Array) -> None:
         s, c = sincos(q[k])
         T[2 * k] = s
         T[2 * k + 1] = c
+
+
+@inline
+def phase_index(model: int) -> int:
+    """The unactuated coordinate (the generated ``PHASE``)."""
+    if model == THREE_LINK:
+        return g3.PHASE
+    return g5.PHASE
 
 
 @inline

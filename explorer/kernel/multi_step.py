@@ -21,9 +21,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import dop853 as dp
-from .decoupling import CTL_PHASE_END, CTL_PHASE_START, control, outputs, phase_piece
+from .decoupling import CTL_KD, CTL_KP, CTL_PHASE_END, CTL_PHASE_START, control, outputs, phase_piece
 from .jit import borrow, inline, jit
-from .model_kernels import ground_reaction, impact, landmarks, mass_solve, single_support, swing_foot, trig
+from .model_kernels import ground_reaction, impact, landmarks, mass_solve, phase_index, single_support, swing_foot, trig
 from .status import (
     FELL_BACK,
     FN_NEGATIVE,
@@ -39,6 +39,7 @@ from .status import (
 
 __all__ = ["SWING_SCUFF", "SCUFF_DEPTH", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X",
            "REC_FOOT_Y", "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "field_inline",
+           "exact_accelerations",
            "step", "walk", "Workspace"]
 
 Array = NDArray[np.float64]
@@ -87,32 +88,92 @@ class Workspace:
 
 
 @inline
-def field_inline(model: int, z: Array, mode: int, p: Array, pc: Array, same: bool, ctl: Array, cvec: Array,
-                 act: Array, coef: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array,
+def _upper(i: int, j: int, n: int) -> int:
+    """The position of ``M[i, j]`` in the upper triangle of ``M`` written row by row (``single_support``'s order)."""
+    if i > j:
+        i, j = j, i
+    return i * n - (i * (i - 1)) // 2 + j - i
+
+
+@inline
+def exact_accelerations(n: int, ph: int, dq: Array, cvec: Array, act: Array, ctl: Array, Y: Array, dth: float,
+                        mr: Array, b: Array, ddq: Array, u: Array) -> None:
+    """The accelerations ``ddq`` and the input ``u`` where feedback linearisation holds exactly (controller on, its
+    model the plant's, no torque limit), from the plant's ``M`` and ``r`` in ``mr`` (``single_support``'s order).
+
+    The outputs then obey ``ddy = -Kp y - Kd dy``, so ``ddq_(a_i) = ddy_i + s h_i' ddtheta + s^2 h_i'' dtheta^2`` and,
+    with ``ddtheta = c . ddq``, ``ddq = a + b ddtheta`` (``ph`` the unactuated coordinate: ``c_ph ddq_ph = ddtheta -
+    sum_i c_(a_i) ddq_(a_i)``). The unactuated row of ``M ddq = r + B u`` (the left annihilator of ``B``) gives
+    ``ddtheta = (r_ph - M_ph . a) / (M_ph . b)``: one division, no factorisation of ``M`` and no ``m x m`` solve;
+    ``u = (M ddq - r)_a`` is off the critical path. ``b`` is scratch (``n``)."""
+    m = act.shape[0]
+    kp = ctl[CTL_KP]
+    kd = ctl[CTL_KD]
+    d2 = dth * dth
+    sa = 0.0
+    sb = 0.0
+    for i in range(m):
+        a = act[i]
+        al = -kp * Y[0, i] - kd * Y[1, i] + Y[3, i] * d2
+        ddq[a] = al
+        b[a] = Y[2, i]
+        sa += cvec[a] * al
+        sb += cvec[a] * Y[2, i]
+    icp = 1.0 / cvec[ph]
+    ddq[ph] = -sa * icp
+    b[ph] = (1.0 - sb) * icp
+    k0 = n * (n + 1) // 2
+    num = mr[k0 + ph]
+    den = 0.0
+    for j in range(n):
+        mj = mr[_upper(ph, j, n)]
+        num -= mj * ddq[j]
+        den += mj * b[j]
+    ddth = num / den
+    for j in range(n):
+        ddq[j] += b[j] * ddth
+    for i in range(m):
+        a = act[i]
+        acc = -mr[k0 + a]
+        for j in range(n):
+            acc += mr[_upper(a, j, n)] * ddq[j]
+        u[i] = acc
+
+
+@inline
+def field_inline(model: int, z: Array, mode: int, p: Array, pc: Array, same: bool, exact: bool, ctl: Array,
+                 cvec: Array, act: Array, coef: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array,
                  out: Array) -> None:
-    """The closed-loop field at ``z`` into ``out`` (``[dq, ddq, u . dq_a, sum |u_i dq_(a_i)|]``): the input from the
-    controller's model ``pc`` (:func:`~.decoupling.control`), the accelerations from the plant ``p`` (the same
-    factorisation when ``same``)."""
+    """The closed-loop field at ``z`` into ``out`` (``[dq, ddq, u . dq_a, sum |u_i dq_(a_i)|]``).
+
+    ``exact`` (controller on, its model the plant's, no torque limit): the accelerations from the unactuated row of
+    the plant's dynamics (:func:`exact_accelerations`). Otherwise the input from the controller's model ``pc``
+    (:func:`~.decoupling.control`), the accelerations from the plant ``p`` (the same factorisation when ``same``)."""
     n = cvec.shape[0]
     m = act.shape[0]
     q = z[:n]
     dq = z[n:2 * n]
     trig(q, n, T)
     _th, dth = outputs(q, dq, cvec, act, coef, ctl, mode, Y)
-    single_support(model, T, dq, pc, mr)
-    mass_solve(model, mr, A)  # M^-1 [r, B] of the controller's model (the generated unrolled Cholesky solve)
-    control(model, n, cvec, act, Y, dth, ctl, A, D, u)
-    if not same:
+    if exact:
         single_support(model, T, dq, p, mr)
-        mass_solve(model, mr, A)  # M^-1 [r, B] of the plant
+        exact_accelerations(n, phase_index(model), dq, cvec, act, ctl, Y, dth, mr, A[0], out[n:2 * n], u)
+    else:
+        single_support(model, T, dq, pc, mr)
+        mass_solve(model, mr, A)  # M^-1 [r, B] of the controller's model (the generated unrolled Cholesky solve)
+        control(model, n, cvec, act, Y, dth, ctl, A, D, u)
+        if not same:
+            single_support(model, T, dq, p, mr)
+            mass_solve(model, mr, A)  # M^-1 [r, B] of the plant
+        for i in range(n):
+            acc = A[i, n]
+            for j in range(m):
+                acc += A[i, n + 1 + j] * u[j]
+            out[n + i] = acc
     pw = 0.0
     pa = 0.0
     for i in range(n):
         out[i] = dq[i]
-        acc = A[i, n]
-        for j in range(m):
-            acc += A[i, n + 1 + j] * u[j]
-        out[n + i] = acc
     for j in range(m):
         e = u[j] * dq[act[j]]
         pw += e
@@ -122,10 +183,10 @@ def field_inline(model: int, z: Array, mode: int, p: Array, pc: Array, same: boo
 
 
 @jit
-def field(model: int, z: Array, mode: int, p: Array, pc: Array, same: bool, ctl: Array, cvec: Array, act: Array,
-          coef: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array, out: Array) -> None:
+def field(model: int, z: Array, mode: int, p: Array, pc: Array, same: bool, exact: bool, ctl: Array, cvec: Array,
+          act: Array, coef: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array, out: Array) -> None:
     """:func:`field_inline`, compiled on its own (for the calls outside the stage loop)."""
-    field_inline(model, z, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, out)
+    field_inline(model, z, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, out)
 
 
 _NZ_START, _NZ_COL, _NZ_VAL = dp.NZ_START, dp.NZ_COL, dp.NZ_VAL  # module-level: frozen into the code
@@ -225,10 +286,10 @@ def _hip_height(model: int, p: Array, T: Array, pts: Array, hip_row: int) -> flo
 
 
 @jit
-def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec: Array, act: Array, coef: Array,
-         K: Array, F: Array, Z: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array, s5: Array,
-         pts: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float, hip_min: float,
-         hip_row: int, scuff: bool, h: float, k: int, nodes: Array, nn: int,
+def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl: Array, cvec: Array, act: Array,
+         coef: Array, K: Array, F: Array, Z: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array,
+         s5: Array, pts: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float,
+         hip_min: float, hip_row: int, scuff: bool, h: float, k: int, nodes: Array, nn: int,
          record: bool) -> tuple[int, float, int, float, int]:
     """One single-support phase from ``x`` (``2 n + 2`` components, the integrals zeroed) to heel strike; on return
     ``x`` holds the pre-impact (or failing) state. Returns ``(status, t, rhs evaluations, last step size, node
@@ -248,7 +309,7 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec
         z[i] = x[i]
     t = 0.0
     mode = phase_piece(_theta(z, cvec), ctl)
-    field(model, z, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
+    field(model, z, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
     nfev = 1
     trig(z[:n], n, T)
     st = _checks(model, z, K[0], p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
@@ -270,9 +331,9 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec
             return UNDERFLOW, t, nfev, h, nn
         for s in range(1, NS):
             _stage_input(z, h, K, s, zs, nz)
-            field_inline(model, zs, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
+            field_inline(model, zs, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
         dp.advance(z, h, K, zn)
-        field(model, zn, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
+        field(model, zn, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
         nfev += NS
         err = dp.error_norm(z, zn, h, K, rtol, atol, 2 * n)
         if not np.isfinite(err):
@@ -294,7 +355,7 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec
             # projection on its surface; a phase boundary switches the piece and the flow goes on
             for s in range(NS + 1, dp.N_STAGES_DENSE):
                 dp.stage_input(z, h, K, s, zs)
-                field(model, zs, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
+                field(model, zs, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
             nfev += dp.N_STAGES_DENSE - NS - 1
             dp.dense_coefficients(z, zn, h, K, F)
             th_g = 2.0
@@ -312,9 +373,9 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec
             hc = (th_g if guard_first else th_m) * h
             for s in range(1, NS):
                 dp.stage_input(z, hc, K, s, zs)
-                field(model, zs, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
+                field(model, zs, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
             dp.advance(z, hc, K, zn)
-            field(model, zn, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
+            field(model, zn, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
             nfev += NS
             if guard_first:
                 _x, e, de = _guard(model, zn, p, T, s5, step_height)
@@ -340,7 +401,7 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, ctl: Array, cvec
                     t += delta
             if not guard_first:
                 mode = next_mode
-            field(model, zn, mode, p, pc, same, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
+            field(model, zn, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
             nfev += 1
             for i in range(nz):
                 z[i] = zn[i]
@@ -393,8 +454,8 @@ def _node(nodes: Array, nn: int, k: int, t: float, z: Array, f: Array, n: int) -
 
 
 @jit
-def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, ctl: Array, cvec: Array, act: Array,
-         coef: Array, terrain: Array, rtol: float, atol: float, t_max: float, margin: float, hip_min: float,
+def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, exact: bool, ctl: Array, cvec: Array,
+         act: Array, coef: Array, terrain: Array, rtol: float, atol: float, t_max: float, margin: float, hip_min: float,
          hip_row: int, scuff: bool, K: Array, F: Array, Z: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array,
          u: Array, s5: Array, pts: Array, imp_a: Array, imp_W: Array, imp_out: Array, rec: Array, nodes: Array,
          record: bool, x_end: Array) -> tuple[int, int, int, int, float]:
@@ -415,7 +476,7 @@ def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, ctl
             xs[i] = x[i]
         x[2 * n] = 0.0
         x[2 * n + 1] = 0.0
-        st, t, nf, h_last, nn = step(model, x, p, pc, same, ctl, cvec, act, coef, K, F, Z, T, mr, A, D, Y, u, s5,
+        st, t, nf, h_last, nn = step(model, x, p, pc, same, exact, ctl, cvec, act, coef, K, F, Z, T, mr, A, D, Y, u, s5,
                                      pts, rtol, atol, t_max, terrain[k], margin, hip_min, hip_row, scuff, h, k,
                                      nodes, nn, record)
         nfev += nf
