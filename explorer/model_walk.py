@@ -16,23 +16,12 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from .kernel import status as ks
 from .kernel.bezier import bezier_coefficients
 from .kernel.decoupling import NCTL
 from .kernel.model_kernels import GENERATED, MODEL_CODES
 from .kernel.multi_step import NODE_X, REC_X, SWING_SCUFF, Workspace, node_width, rec_width
 from .kernel.multi_step import walk as _walk_kernel
-from .kernel.status import (
-    FELL_BACK,
-    FN_NEGATIVE,
-    HIP_LOW,
-    INVALID_IMPACT,
-    NO_IMPACT,
-    NODES_FULL,
-    NONFINITE,
-    OK,
-    Q2_RANGE,
-    UNDERFLOW,
-)
 from .model import ModelError, load_model
 
 __all__ = ["ModelWalkError", "GaitLike", "ModelWalkOptions", "ModelWalkProblem", "ModelWalk", "ModelLimitCycle",
@@ -44,17 +33,17 @@ MODELS = tuple(MODEL_CODES)
 AHEAD_MARGIN = 1e-3  # m: the swing foot must be this far ahead of the stance foot at heel strike
 
 STATUS = {
-    OK: "",
-    FELL_BACK: "fell backwards: the phase variable's rate reached 0 before heel strike",
-    NO_IMPACT: "no heel strike within 3 nominal step durations",
-    UNDERFLOW: "integration failed (step size underflow)",
-    HIP_LOW: "fell: the hip dropped below half the leg length",
-    Q2_RANGE: "fell: the phase variable passed the horizontal (|theta| > pi/2)",
-    FN_NEGATIVE: "the normal force on the stance foot went negative (the foot would leave the ground)",
-    INVALID_IMPACT: "invalid impact (the vertical impulse or the trailing foot's post-impact velocity has the "
+    ks.OK: "",
+    ks.FELL_BACK: "fell backwards: the phase variable's rate reached 0 before heel strike",
+    ks.NO_IMPACT: "no heel strike within 3 nominal step durations",
+    ks.UNDERFLOW: "integration failed (step size underflow)",
+    ks.HIP_LOW: "fell: the hip dropped below half the leg length",
+    ks.Q2_RANGE: "fell: the phase variable passed the horizontal (|theta| > pi/2)",
+    ks.FN_NEGATIVE: "the normal force on the stance foot went negative (the foot would leave the ground)",
+    ks.INVALID_IMPACT: "invalid impact (the vertical impulse or the trailing foot's post-impact velocity has the "
                     "wrong sign)",
-    NONFINITE: "the state became non-finite (NaN or infinity)",
-    NODES_FULL: "internal: the dense-output buffer is full (walk fewer steps with record=True)",
+    ks.NONFINITE: "the state became non-finite (NaN or infinity)",
+    ks.NODES_FULL: "internal: the dense-output buffer is full (walk fewer steps with record=True)",
     SWING_SCUFF: "the swing foot went more than 0.1 mm below the ground before the step's end (behind the stance "
                  "foot)",
 }
@@ -210,7 +199,7 @@ class ModelWalk:
 
     @property
     def ok(self) -> bool:
-        return self.status == OK
+        return self.status == ks.OK
 
     @property
     def n(self) -> int:

@@ -28,7 +28,7 @@ THREE_LINK, FIVE_LINK = 0, 1
 MODEL_CODES = {"three-link": THREE_LINK, "five-link": FIVE_LINK}
 GENERATED = {"three-link": g3, "five-link": g5}
 
-_ss3, _ss5 = jit(g3.single_support_into), jit(g5.single_support_into)
+_ss3, _ss5 = inline(g3.single_support_into), inline(g5.single_support_into)
 _sw3, _sw5 = jit(g3.swing_foot_into), jit(g5.swing_foot_into)
 _gr3, _gr5 = jit(g3.ground_reaction_into), jit(g5.ground_reaction_into)
 _pt3, _pt5 = jit(g3.points_into), jit(g5.points_into)

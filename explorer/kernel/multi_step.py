@@ -21,21 +21,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import dop853 as dp
+from . import status as ks
 from .decoupling import CTL_KD, CTL_KP, CTL_PHASE_END, CTL_PHASE_START, control, outputs, phase_piece
+from .events import illinois
 from .jit import borrow, inline, jit
 from .model_kernels import ground_reaction, impact, landmarks, mass_solve, phase_index, single_support, swing_foot, trig
-from .status import (
-    FELL_BACK,
-    FN_NEGATIVE,
-    HIP_LOW,
-    INVALID_IMPACT,
-    NO_IMPACT,
-    NODES_FULL,
-    NONFINITE,
-    OK,
-    Q2_RANGE,
-    UNDERFLOW,
-)
 
 __all__ = ["SWING_SCUFF", "SCUFF_DEPTH", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X",
            "REC_FOOT_Y", "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "field_inline",
@@ -194,14 +184,13 @@ _NZ_START, _NZ_COL, _NZ_VAL = dp.NZ_START, dp.NZ_COL, dp.NZ_VAL  # module-level:
 
 @inline
 def _stage_input(z: Array, h: float, K: Array, s: int, out: Array, nz: int) -> None:
-    """:func:`explorer.dop853.stage_input`, inlined into the stage loop."""
+    """``out = z + h sum_(j < s) A[s, j] K[j]`` (:func:`explorer.dop853.stage_input`), inlined into the stage loop with
+    one accumulator per component (``s = N_STAGES``: the eighth-order solution, :func:`explorer.dop853.advance`)."""
     for i in range(nz):
-        out[i] = z[i]
-    for e in range(_NZ_START[s], _NZ_START[s + 1]):
-        j = _NZ_COL[e]
-        ha = h * _NZ_VAL[e]
-        for i in range(nz):
-            out[i] += ha * K[j, i]
+        acc = z[i]
+        for e in range(_NZ_START[s], _NZ_START[s + 1]):
+            acc += h * _NZ_VAL[e] * K[_NZ_COL[e], i]
+        out[i] = acc
 
 
 @jit
@@ -220,22 +209,22 @@ def _checks(model: int, z: Array, f: Array, p: Array, cvec: Array, T: Array, s5:
     n = cvec.shape[0]
     for i in range(2 * n):
         if not np.isfinite(z[i]) or not np.isfinite(f[i]):
-            return NONFINITE
+            return ks.NONFINITE
     th = 0.0
     dth = 0.0
     for k in range(n):
         th += cvec[k] * z[k]
         dth += cvec[k] * z[n + k]
     if dth <= 0.0:
-        return FELL_BACK
+        return ks.FELL_BACK
     if abs(th) > 0.5 * np.pi:
-        return Q2_RANGE
+        return ks.Q2_RANGE
     if hip_y < hip_min:
-        return HIP_LOW
+        return ks.HIP_LOW
     ground_reaction(model, T, z[n:2 * n], f[n:2 * n], p, s5)
     if s5[1] < 0.0:
-        return FN_NEGATIVE
-    return OK
+        return ks.FN_NEGATIVE
+    return ks.OK
 
 
 @inline
@@ -264,16 +253,7 @@ def _root(model: int, z: Array, F: Array, zi: Array, which: int, thb: float, p: 
             fc = _theta(zi, cvec) - thb
         if fc == 0.0 or abs(c - c_old) < 1e-14:
             break
-        if (fc > 0.0) == (fa > 0.0):
-            a, fa = c, fc
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        else:
-            b, fb = c, fc
-            if side == 1:
-                fa *= 0.5
-            side = 1
+        a, fa, b, fb, side = illinois(a, fa, b, fb, c, fc, side)
     return c
 
 
@@ -315,7 +295,7 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
     st = _checks(model, z, K[0], p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
     if record:
         nn = _node(nodes, nn, k, t, z, K[0], n)
-    if st != OK:
+    if st != ks.OK:
         return st, t, nfev, h, nn
     _px, g_prev, _de = _guard(model, z, p, T, s5, step_height)
     NS = dp.N_STAGES
@@ -328,12 +308,12 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
         elif h < 1e-12:
             for i in range(nz):
                 x[i] = z[i]
-            return UNDERFLOW, t, nfev, h, nn
+            return ks.UNDERFLOW, t, nfev, h, nn
         for s in range(1, NS):
             _stage_input(z, h, K, s, zs, nz)
             field_inline(model, zs, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
-        dp.advance(z, h, K, zn)
-        field(model, zn, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
+        _stage_input(z, h, K, NS, zn, nz)
+        field_inline(model, zn, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
         nfev += NS
         err = dp.error_norm(z, zn, h, K, rtol, atol, 2 * n)
         if not np.isfinite(err):
@@ -410,7 +390,7 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
                 nn = _node(nodes, nn, k, t, zn, K[0], n)
             trig(zn[:n], n, T)
             st = _checks(model, zn, K[0], p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
-            if guard_first or st != OK:
+            if guard_first or st != ks.OK:
                 return st, t, nfev, h, nn
             xsw, g_prev, _de = _guard(model, z, p, T, s5, step_height)
             h = max(h_next, 1e-3 * h)
@@ -424,12 +404,12 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
             if nn < 0:
                 for i in range(nz):
                     x[i] = z[i]
-                return NODES_FULL, t, nfev, h, 0
+                return ks.NODES_FULL, t, nfev, h, 0
         trig(z[:n], n, T)
         st = _checks(model, z, K[0], p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
-        if st == OK and scuff and g_new + step_height < -SCUFF_DEPTH and xsw <= margin:
+        if st == ks.OK and scuff and g_new + step_height < -SCUFF_DEPTH and xsw <= margin:
             st = SWING_SCUFF
-        if st != OK:
+        if st != ks.OK:
             for i in range(nz):
                 x[i] = z[i]
             return st, t, nfev, h, nn
@@ -437,7 +417,7 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
         h = h_next
     for i in range(nz):
         x[i] = z[i]
-    return NO_IMPACT, t, nfev, h, nn
+    return ks.NO_IMPACT, t, nfev, h, nn
 
 
 @jit
@@ -482,12 +462,12 @@ def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, exa
         nfev += nf
         for i in range(2 * n):
             x_end[i] = x[i]
-        if st != OK:
+        if st != ks.OK:
             return st, k, nfev, nn, t
         h = min(h_last, 0.05)
         impact(model, x, p, T, imp_a, imp_W, imp_out)
         if not (imp_out[2 * n + 1] > 0.0) or imp_out[2 * n + 3] < 0.0:
-            return INVALID_IMPACT, k, nfev, nn, t
+            return ks.INVALID_IMPACT, k, nfev, nn, t
         _x, _g, _d = _guard(model, x, p, T, s5, 0.0)
         rec[k, REC_DURATION] = t
         rec[k, REC_LENGTH] = s5[0]
@@ -503,4 +483,4 @@ def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, exa
             x[i] = imp_out[i]
         for i in range(2 * n):
             x_end[i] = x[i]
-    return OK, steps, nfev, nn, 0.0
+    return ks.OK, steps, nfev, nn, 0.0
