@@ -247,7 +247,7 @@ def walk(gait: GaitLike, steps: int, *, options: ModelWalkOptions | None = None,
     st, done, nfev, nn, t_fail = _walk_kernel(
         MODEL_CODES[pr.model], x, int(steps), pr.p, pr.pc, pr.same, pr.exact, pr.ctl, pr.cvec, pr.act, pr.coef,
         _terrain(int(steps), terrain), pr.rtol, pr.atol, pr.t_max, pr.margin, pr.hip_min, pr.hip_row, pr.scuff,
-        ws.K, ws.F, ws.Z, ws.T, ws.mr, ws.A, ws.D, ws.Y, ws.u, ws.s5, ws.pts, ws.imp_a, ws.imp_W, ws.imp_out, rec,
+        ws.K, ws.F, ws.Z, ws.T, ws.mr, ws.A, ws.D, ws.Y, ws.u, ws.X, ws.s5, ws.pts, ws.imp_a, ws.imp_W, ws.imp_out, rec,
         nodes, bool(record), x_end)
     return ModelWalk(pr.model, int(st), STATUS[int(st)], int(done), rec[:done].copy(), x_end, int(nfev),
                      float(t_fail), nodes[:nn].copy() if record else None)

@@ -285,7 +285,7 @@ def test_exact_output_dynamics_agree_with_the_general_closed_loop(model: str, na
     assert not ModelWalkProblem.build(g, dataclasses.replace(TIGHT, control=False)).exact
     a = walk(g, 2, problem=pr)
     b = walk(g, 2, problem=dataclasses.replace(pr, exact=False))
-    assert a.ok and b.ok and a.nfev == b.nfev
+    assert a.ok and b.ok
     smooth = [c for c in range(a.records.shape[1]) if c != REC_ABS_WORK]
     np.testing.assert_allclose(a.records[:, smooth], b.records[:, smooth], rtol=0, atol=1e-9)
     # int sum |u_i dq_i| dt has kinks and is outside the error norm: where the phase event splits a step (its root

@@ -22,14 +22,15 @@ from numpy.typing import NDArray
 
 from .. import dop853 as dp
 from . import status as ks
-from .decoupling import CTL_KD, CTL_KP, CTL_PHASE_END, CTL_PHASE_START, control, outputs, phase_piece
+from .bezier import bezier
+from .decoupling import CTL_KD, CTL_KP, CTL_ON, CTL_PHASE_END, CTL_PHASE_START, control, phase_piece
 from .events import illinois
 from .jit import borrow, inline, jit
 from .model_kernels import ground_reaction, impact, landmarks, mass_solve, phase_index, single_support, swing_foot, trig
 
 __all__ = ["SWING_SCUFF", "SCUFF_DEPTH", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X",
            "REC_FOOT_Y", "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "field_inline",
-           "exact_accelerations",
+           "exact_accelerations", "to_x", "from_x", "state_of",
            "step", "walk", "Workspace"]
 
 Array = NDArray[np.float64]
@@ -70,6 +71,7 @@ class Workspace:
         self.D = np.zeros((m, m + 1))
         self.Y = np.zeros((4, m))
         self.u = np.zeros(m)
+        self.X = np.zeros(3 * n)  # [q, dq, ddq] from the output coordinates
         self.s5 = np.zeros(8)
         self.imp_a = np.zeros((n + 2) * (n + 2) + 2 * (n + 2))
         self.imp_W = np.zeros((n + 4, n + 5))
@@ -86,8 +88,8 @@ def _upper(i: int, j: int, n: int) -> int:
 
 
 @inline
-def exact_accelerations(n: int, ph: int, dq: Array, cvec: Array, act: Array, ctl: Array, Y: Array, dth: float,
-                        mr: Array, b: Array, ddq: Array, u: Array) -> None:
+def exact_accelerations(n: int, ph: int, cvec: Array, act: Array, ctl: Array, Y: Array, dth: float, mr: Array,
+                        b: Array, ddq: Array, u: Array) -> float:
     """The accelerations ``ddq`` and the input ``u`` where feedback linearisation holds exactly (controller on, its
     model the plant's, no torque limit), from the plant's ``M`` and ``r`` in ``mr`` (``single_support``'s order).
 
@@ -95,7 +97,7 @@ def exact_accelerations(n: int, ph: int, dq: Array, cvec: Array, act: Array, ctl
     with ``ddtheta = c . ddq``, ``ddq = a + b ddtheta`` (``ph`` the unactuated coordinate: ``c_ph ddq_ph = ddtheta -
     sum_i c_(a_i) ddq_(a_i)``). The unactuated row of ``M ddq = r + B u`` (the left annihilator of ``B``) gives
     ``ddtheta = (r_ph - M_ph . a) / (M_ph . b)``: one division, no factorisation of ``M`` and no ``m x m`` solve;
-    ``u = (M ddq - r)_a`` is off the critical path. ``b`` is scratch (``n``)."""
+    ``u = (M ddq - r)_a`` is off the critical path. ``b`` is scratch (``n``). Returns ``ddtheta``."""
     m = act.shape[0]
     kp = ctl[CTL_KP]
     kd = ctl[CTL_KD]
@@ -128,26 +130,118 @@ def exact_accelerations(n: int, ph: int, dq: Array, cvec: Array, act: Array, ctl
         for j in range(n):
             acc += mr[_upper(a, j, n)] * ddq[j]
         u[i] = acc
+    return ddth
+
+
+@inline
+def to_x(z: Array, n: int, ph: int, mode: int, cvec: Array, act: Array, coef: Array, ctl: Array, Y: Array,
+         xw: Array) -> float:
+    """The state ``[q, dq]`` into ``xw[:2 n]`` from the output coordinates ``z`` on the Bezier piece ``mode`` (2: the
+    piece of the state), the outputs into ``Y`` (rows ``y``, ``dy``, ``s h'``, ``s^2 h''``); returns ``dtheta``.
+
+    ``z`` has the outputs where ``q`` has the actuated coordinates and the phase ``theta = c . q`` where it has the
+    unactuated one ``ph``: ``z[a_i] = y_i``, ``z[ph] = theta``, the rates likewise. Then ``q_(a_i) = y_i +
+    h_i(tau(theta))`` and ``c_ph q_ph = theta - sum_i c_(a_i) q_(a_i)``."""
+    th = z[ph]
+    dth = z[n + ph]
+    if mode == 2:
+        mode = phase_piece(th, ctl)
+    ispan = 1.0 / (ctl[CTL_PHASE_END] - ctl[CTL_PHASE_START])
+    tau = (th - ctl[CTL_PHASE_START]) * ispan
+    on = ctl[CTL_ON] > 0.5
+    sq = 0.0
+    sdq = 0.0
+    for i in range(act.shape[0]):
+        a = act[i]
+        if on:
+            b, d1, d2 = bezier(coef[i], tau, mode)
+        else:
+            b, d1, d2 = 0.0, 0.0, 0.0
+        sl = d1 * ispan
+        qa = z[a] + b
+        dqa = z[n + a] + sl * dth
+        xw[a] = qa
+        xw[n + a] = dqa
+        Y[0, i] = z[a]
+        Y[1, i] = z[n + a]
+        Y[2, i] = sl
+        Y[3, i] = d2 * ispan * ispan
+        sq += cvec[a] * qa
+        sdq += cvec[a] * dqa
+    icp = 1.0 / cvec[ph]
+    xw[ph] = (th - sq) * icp
+    xw[n + ph] = (dth - sdq) * icp
+    return dth
+
+
+@jit
+def from_x(x: Array, n: int, ph: int, cvec: Array, act: Array, coef: Array, ctl: Array, z: Array) -> int:
+    """The output coordinates ``z`` (:func:`to_x`) of the state ``x`` (``[q, dq, E, A]``, the integrals copied);
+    returns the Bezier piece of the state."""
+    th = 0.0
+    dth = 0.0
+    for k in range(n):
+        th += cvec[k] * x[k]
+        dth += cvec[k] * x[n + k]
+    mode = phase_piece(th, ctl)
+    ispan = 1.0 / (ctl[CTL_PHASE_END] - ctl[CTL_PHASE_START])
+    tau = (th - ctl[CTL_PHASE_START]) * ispan
+    on = ctl[CTL_ON] > 0.5
+    for i in range(act.shape[0]):
+        a = act[i]
+        if on:
+            b, d1, _d2 = bezier(coef[i], tau, mode)
+        else:
+            b, d1 = 0.0, 0.0
+        z[a] = x[a] - b
+        z[n + a] = x[n + a] - d1 * ispan * dth
+    z[ph] = th
+    z[n + ph] = dth
+    z[2 * n] = x[2 * n]
+    z[2 * n + 1] = x[2 * n + 1]
+    return mode
+
+
+@jit
+def state_of(z: Array, f: Array, n: int, ph: int, mode: int, cvec: Array, act: Array, coef: Array, ctl: Array,
+             Y: Array, xw: Array) -> None:
+    """``xw = [q, dq, ddq]`` at the output coordinates ``z`` with their field ``f`` (``f[n:2 n]`` the outputs' and the
+    phase's accelerations)."""
+    dth = to_x(z, n, ph, mode, cvec, act, coef, ctl, Y, xw)
+    ddth = f[n + ph]
+    s = 0.0
+    for i in range(act.shape[0]):
+        a = act[i]
+        dd = f[n + a] + Y[2, i] * ddth + Y[3, i] * dth * dth
+        xw[2 * n + a] = dd
+        s += cvec[a] * dd
+    xw[2 * n + ph] = (ddth - s) / cvec[ph]
 
 
 @inline
 def field_inline(model: int, z: Array, mode: int, p: Array, pc: Array, same: bool, exact: bool, ctl: Array,
                  cvec: Array, act: Array, coef: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array,
-                 out: Array) -> None:
-    """The closed-loop field at ``z`` into ``out`` (``[dq, ddq, u . dq_a, sum |u_i dq_(a_i)|]``).
+                 xw: Array, out: Array) -> None:
+    """The closed-loop field at the output coordinates ``z`` (:func:`to_x`) into ``out`` (``[dy, dtheta, ddy,
+    ddtheta, u . dq_a, sum |u_i dq_(a_i)|]`` in ``z``'s order), the state ``[q, dq, ddq]`` into ``xw``.
 
-    ``exact`` (controller on, its model the plant's, no torque limit): the accelerations from the unactuated row of
-    the plant's dynamics (:func:`exact_accelerations`). Otherwise the input from the controller's model ``pc``
-    (:func:`~.decoupling.control`), the accelerations from the plant ``p`` (the same factorisation when ``same``)."""
+    ``exact`` (controller on, its model the plant's, no torque limit): ``ddy = -Kp y - Kd dy`` and ``ddtheta`` from the
+    unactuated row of the plant's dynamics (:func:`exact_accelerations`). Otherwise the input from the controller's
+    model ``pc`` (:func:`~.decoupling.control`), the accelerations from the plant ``p`` (the same factorisation when
+    ``same``), ``ddy = ddq_a - s h' ddtheta - s^2 h'' dtheta^2``."""
     n = cvec.shape[0]
     m = act.shape[0]
-    q = z[:n]
-    dq = z[n:2 * n]
+    ph = phase_index(model)
+    dth = to_x(z, n, ph, mode, cvec, act, coef, ctl, Y, xw)
+    q = xw[:n]
+    dq = xw[n:2 * n]
+    ddq = xw[2 * n:3 * n]
     trig(q, n, T)
-    _th, dth = outputs(q, dq, cvec, act, coef, ctl, mode, Y)
     if exact:
         single_support(model, T, dq, p, mr)
-        exact_accelerations(n, phase_index(model), dq, cvec, act, ctl, Y, dth, mr, A[0], out[n:2 * n], u)
+        ddth = exact_accelerations(n, ph, cvec, act, ctl, Y, dth, mr, A[0], ddq, u)
+        for i in range(m):
+            out[n + act[i]] = -ctl[CTL_KP] * Y[0, i] - ctl[CTL_KD] * Y[1, i]
     else:
         single_support(model, T, dq, pc, mr)
         mass_solve(model, mr, A)  # M^-1 [r, B] of the controller's model (the generated unrolled Cholesky solve)
@@ -155,15 +249,20 @@ def field_inline(model: int, z: Array, mode: int, p: Array, pc: Array, same: boo
         if not same:
             single_support(model, T, dq, p, mr)
             mass_solve(model, mr, A)  # M^-1 [r, B] of the plant
+        ddth = 0.0
         for i in range(n):
             acc = A[i, n]
             for j in range(m):
                 acc += A[i, n + 1 + j] * u[j]
-            out[n + i] = acc
+            ddq[i] = acc
+            ddth += cvec[i] * acc
+        for i in range(m):
+            out[n + act[i]] = ddq[act[i]] - Y[2, i] * ddth - Y[3, i] * dth * dth
+    out[n + ph] = ddth
     pw = 0.0
     pa = 0.0
     for i in range(n):
-        out[i] = dq[i]
+        out[i] = z[n + i]
     for j in range(m):
         e = u[j] * dq[act[j]]
         pw += e
@@ -174,9 +273,10 @@ def field_inline(model: int, z: Array, mode: int, p: Array, pc: Array, same: boo
 
 @jit
 def field(model: int, z: Array, mode: int, p: Array, pc: Array, same: bool, exact: bool, ctl: Array, cvec: Array,
-          act: Array, coef: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array, out: Array) -> None:
+          act: Array, coef: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array, xw: Array,
+          out: Array) -> None:
     """:func:`field_inline`, compiled on its own (for the calls outside the stage loop)."""
-    field_inline(model, z, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, out)
+    field_inline(model, z, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, out)
 
 
 _NZ_START, _NZ_COL, _NZ_VAL = dp.NZ_START, dp.NZ_COL, dp.NZ_VAL  # module-level: frozen into the code
@@ -194,9 +294,10 @@ def _stage_input(z: Array, h: float, K: Array, s: int, out: Array, nz: int) -> N
 
 
 @jit
-def _guard(model: int, z: Array, p: Array, T: Array, s5: Array, step_height: float) -> tuple[float, float, float]:
-    """``(swing foot x, height - step_height, d height/dt)`` at ``z``."""
-    n = (z.shape[0] - 2) // 2
+def _guard(model: int, x: Array, n: int, p: Array, T: Array, s5: Array,
+           step_height: float) -> tuple[float, float, float]:
+    """``(swing foot x, height - step_height, d height/dt)`` at the state ``x`` (``[q, dq, ...]``)."""
+    z = x
     trig(z[:n], n, T)
     swing_foot(model, T, z[n:2 * n], p, s5)
     return s5[0], s5[4] - step_height, s5[3]
@@ -227,19 +328,13 @@ def _checks(model: int, z: Array, f: Array, p: Array, cvec: Array, T: Array, s5:
     return ks.OK
 
 
-@inline
-def _theta(z: Array, cvec: Array) -> float:
-    th = 0.0
-    for i in range(cvec.shape[0]):
-        th += cvec[i] * z[i]
-    return th
-
-
 @jit
 def _root(model: int, z: Array, F: Array, zi: Array, which: int, thb: float, p: Array, T: Array, s5: Array,
-          cvec: Array, step_height: float, e0: float, e1: float) -> float:
+          step_height: float, e0: float, e1: float, ph: int, mode: int, cvec: Array, act: Array, coef: Array,
+          ctl: Array, Y: Array, xw: Array) -> float:
     """Root ``th`` in ``(0, 1]`` of an event on the dense output ``F`` (Illinois regula falsi from the values ``e0``,
     ``e1`` at the ends, of opposite signs): ``which`` 0 the guard, 1 the phase boundary ``theta = thb``."""
+    n = cvec.shape[0]
     a, fa, b, fb = 0.0, e0, 1.0, e1
     side = 0
     c = 1.0
@@ -248,13 +343,33 @@ def _root(model: int, z: Array, F: Array, zi: Array, which: int, thb: float, p: 
         c = (a * fb - b * fa) / (fb - fa)
         dp.dense_eval(z, F, c, zi)
         if which == 0:
-            _x, fc, _d = _guard(model, zi, p, T, s5, step_height)
+            _x, fc, _d = _guard_z(model, zi, n, ph, mode, cvec, act, coef, ctl, Y, xw, p, T, s5, step_height)
         else:
-            fc = _theta(zi, cvec) - thb
+            fc = zi[ph] - thb
         if fc == 0.0 or abs(c - c_old) < 1e-14:
             break
         a, fa, b, fb, side = illinois(a, fa, b, fb, c, fc, side)
     return c
+
+
+@jit
+def _guard_z(model: int, z: Array, n: int, ph: int, mode: int, cvec: Array, act: Array, coef: Array, ctl: Array,
+             Y: Array, xw: Array, p: Array, T: Array, s5: Array, step_height: float) -> tuple[float, float, float]:
+    """:func:`_guard` at the output coordinates ``z`` on the piece ``mode``."""
+    to_x(z, n, ph, mode, cvec, act, coef, ctl, Y, xw)
+    return _guard(model, xw, n, p, T, s5, step_height)
+
+
+@jit
+def _back(x: Array, z: Array, f: Array, n: int, ph: int, mode: int, cvec: Array, act: Array, coef: Array,
+          ctl: Array, Y: Array, xw: Array) -> None:
+    """The state ``[q, dq]`` and the integrals of the output coordinates ``z`` into ``x`` (``xw`` as
+    :func:`state_of`)."""
+    state_of(z, f, n, ph, mode, cvec, act, coef, ctl, Y, xw)
+    for i in range(2 * n):
+        x[i] = xw[i]
+    x[2 * n] = z[2 * n]
+    x[2 * n + 1] = z[2 * n + 1]
 
 
 @jit
@@ -268,36 +383,40 @@ def _hip_height(model: int, p: Array, T: Array, pts: Array, hip_row: int) -> flo
 @jit
 def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl: Array, cvec: Array, act: Array,
          coef: Array, K: Array, F: Array, Z: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array,
-         s5: Array, pts: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float,
+         xw: Array, s5: Array, pts: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float,
          hip_min: float, hip_row: int, scuff: bool, h: float, k: int, nodes: Array, nn: int,
          record: bool) -> tuple[int, float, int, float, int]:
-    """One single-support phase from ``x`` (``2 n + 2`` components, the integrals zeroed) to heel strike; on return
-    ``x`` holds the pre-impact (or failing) state. Returns ``(status, t, rhs evaluations, last step size, node
-    count)``."""
+    """One single-support phase from ``x`` (``[q, dq, E, A]``, the integrals zeroed) to heel strike; on return ``x``
+    holds the pre-impact (or failing) state. Returns ``(status, t, rhs evaluations, last step size, node count)``.
+
+    Integrated in the output coordinates (:func:`to_x`; error norm over ``[y, theta, dy, dtheta]``): on and near the
+    zero-dynamics manifold ``y`` is small and smooth and the Bezier's high-order terms of ``q_a(t)`` are exact, so
+    the steps are longer than in ``q``. ``xw`` holds ``[q, dq, ddq]`` of the last conversion."""
     x, K, F, Z, T, mr, A, D, Y, u, s5 = (borrow(x), borrow(K), borrow(F), borrow(Z), borrow(T), borrow(mr), borrow(A),
                                         borrow(D), borrow(Y), borrow(u), borrow(s5))
-    pts = borrow(pts)
+    pts, xw = borrow(pts), borrow(xw)
     p, pc, ctl, cvec, act, coef, nodes = borrow(p), borrow(pc), borrow(ctl), borrow(cvec), borrow(act), \
         borrow(coef), borrow(nodes)
     n = cvec.shape[0]
     nz = 2 * n + 2
+    ph = phase_index(model)
     z = Z[0]
     zn = Z[1]
     zs = Z[2]
     zi = Z[3]
-    for i in range(nz):
-        z[i] = x[i]
+    xf = xw[n:3 * n]  # [dq, ddq]: the field in the original coordinates
     t = 0.0
-    mode = phase_piece(_theta(z, cvec), ctl)
-    field(model, z, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
+    mode = from_x(x, n, ph, cvec, act, coef, ctl, z)
+    field(model, z, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, K[0])
     nfev = 1
-    trig(z[:n], n, T)
-    st = _checks(model, z, K[0], p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
+    trig(xw[:n], n, T)
+    st = _checks(model, xw, xf, p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
     if record:
-        nn = _node(nodes, nn, k, t, z, K[0], n)
+        nn = _node(nodes, nn, k, t, xw, xf, n)
     if st != ks.OK:
+        _back(x, z, K[0], n, ph, mode, cvec, act, coef, ctl, Y, xw)
         return st, t, nfev, h, nn
-    _px, g_prev, _de = _guard(model, z, p, T, s5, step_height)
+    _px, g_prev, _de = _guard(model, xw, n, p, T, s5, step_height)
     NS = dp.N_STAGES
     rejected = False
     while t < t_max:
@@ -306,14 +425,13 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
             if h < 1e-12:
                 break
         elif h < 1e-12:
-            for i in range(nz):
-                x[i] = z[i]
+            _back(x, z, K[0], n, ph, mode, cvec, act, coef, ctl, Y, xw)
             return ks.UNDERFLOW, t, nfev, h, nn
         for s in range(1, NS):
             _stage_input(z, h, K, s, zs, nz)
-            field_inline(model, zs, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
+            field_inline(model, zs, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, K[s])
         _stage_input(z, h, K, NS, zn, nz)
-        field_inline(model, zn, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
+        field_inline(model, zn, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, K[NS])
         nfev += NS
         err = dp.error_norm(z, zn, h, K, rtol, atol, 2 * n)
         if not np.isfinite(err):
@@ -326,16 +444,16 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
             continue
         h_next = h * dp.step_factor(err, rejected)
         rejected = False
-        xsw, g_new, _de = _guard(model, zn, p, T, s5, step_height)
+        xsw, g_new, _de = _guard(model, xw, n, p, T, s5, step_height)  # xw: the state at zn (the last stage's)
         hit = g_prev > 0.0 and g_new <= 0.0 and xsw > margin
-        new_mode = phase_piece(_theta(zn, cvec), ctl)
+        new_mode = phase_piece(zn[ph], ctl)
         if hit or new_mode != mode:
             # an event inside [t, t + h] (heel strike, or the phase leaving or entering [0, 1], where the
             # constraint's second derivative jumps): dense output, the first root, one exact step to it, the
             # projection on its surface; a phase boundary switches the piece and the flow goes on
             for s in range(NS + 1, dp.N_STAGES_DENSE):
                 dp.stage_input(z, h, K, s, zs)
-                field(model, zs, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
+                field(model, zs, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, K[s])
             nfev += dp.N_STAGES_DENSE - NS - 1
             dp.dense_coefficients(z, zn, h, K, F)
             th_g = 2.0
@@ -345,78 +463,80 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
             if new_mode != mode:
                 next_mode = new_mode if mode == 0 else 0
                 thb = ctl[CTL_PHASE_END] if mode + next_mode > 0 else ctl[CTL_PHASE_START]
-                th_m = _root(model, z, F, zi, 1, thb, p, T, s5, cvec, step_height, _theta(z, cvec) - thb,
-                             _theta(zn, cvec) - thb)
+                th_m = _root(model, z, F, zi, 1, thb, p, T, s5, step_height, z[ph] - thb, zn[ph] - thb, ph, mode,
+                             cvec, act, coef, ctl, Y, xw)
             if hit:
-                th_g = _root(model, z, F, zi, 0, thb, p, T, s5, cvec, step_height, g_prev, g_new)
+                th_g = _root(model, z, F, zi, 0, thb, p, T, s5, step_height, g_prev, g_new, ph, mode, cvec, act,
+                             coef, ctl, Y, xw)
             guard_first = hit and th_g <= th_m
             hc = (th_g if guard_first else th_m) * h
             for s in range(1, NS):
                 dp.stage_input(z, hc, K, s, zs)
-                field(model, zs, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[s])
+                field(model, zs, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, K[s])
             dp.advance(z, hc, K, zn)
-            field(model, zn, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[NS])
+            field(model, zn, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, K[NS])
             nfev += NS
             if guard_first:
-                _x, e, de = _guard(model, zn, p, T, s5, step_height)
+                _x, e, de = _guard(model, xw, n, p, T, s5, step_height)
             else:
-                e = _theta(zn, cvec) - thb
-                de = 0.0
-                for i in range(n):
-                    de += cvec[i] * K[NS, i]
+                e = zn[ph] - thb
+                de = K[NS, ph]
             delta = -e / de if de != 0.0 else 0.0
             for i in range(nz):
                 zn[i] += delta * K[NS, i]
             t += hc + delta
+            g_bound = -1.0
             if hit and not guard_first:
                 # heel strike at the phase boundary (an optimised gait strikes at theta_end): the two roots agree
                 # to the root finder's tolerance and the guard may already be <= 0 on the boundary, where the next
                 # step could not see it cross; then this is the heel strike, projected onto the guard
-                xb, e, de = _guard(model, zn, p, T, s5, step_height)
+                xb, e, de = _guard_z(model, zn, n, ph, mode, cvec, act, coef, ctl, Y, xw, p, T, s5, step_height)
                 if e <= 0.0 and xb > margin:
                     guard_first = True
                     delta = -e / de if de != 0.0 else 0.0
                     for i in range(nz):
                         zn[i] += delta * K[NS, i]
                     t += delta
+                else:  # the guard seen above zero here stays the one the next step's crossing is looked for from
+                    # (recomputed on the next piece it may round to <= 0, and no crossing would be seen)
+                    g_bound = e
             if not guard_first:
                 mode = next_mode
-            field(model, zn, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, K[0])
+            field(model, zn, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, K[0])
             nfev += 1
             for i in range(nz):
                 z[i] = zn[i]
-                x[i] = zn[i]
+            _back(x, z, K[0], n, ph, mode, cvec, act, coef, ctl, Y, xw)
             if record:
-                nn = _node(nodes, nn, k, t, zn, K[0], n)
-            trig(zn[:n], n, T)
-            st = _checks(model, zn, K[0], p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
+                nn = _node(nodes, nn, k, t, xw, xf, n)
+            trig(xw[:n], n, T)
+            st = _checks(model, xw, xf, p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
             if guard_first or st != ks.OK:
                 return st, t, nfev, h, nn
-            xsw, g_prev, _de = _guard(model, z, p, T, s5, step_height)
+            xsw, g_prev, _de = _guard(model, xw, n, p, T, s5, step_height)
+            if g_bound > 0.0:
+                g_prev = g_bound
             h = max(h_next, 1e-3 * h)
             continue
         t += h
         for i in range(nz):
             z[i] = zn[i]
             K[0, i] = K[NS, i]
-        if record:
-            nn = _node(nodes, nn, k, t, z, K[0], n)
+        if record:  # xw: [q, dq, ddq] at zn, from its field (the last stage's)
+            nn = _node(nodes, nn, k, t, xw, xf, n)
             if nn < 0:
-                for i in range(nz):
-                    x[i] = z[i]
+                _back(x, z, K[0], n, ph, mode, cvec, act, coef, ctl, Y, xw)
                 return ks.NODES_FULL, t, nfev, h, 0
-        trig(z[:n], n, T)
-        st = _checks(model, z, K[0], p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
+        trig(xw[:n], n, T)
+        st = _checks(model, xw, xf, p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
         if st == ks.OK and scuff and g_new + step_height < -SCUFF_DEPTH and xsw <= margin:
             st = SWING_SCUFF
         if st != ks.OK:
-            for i in range(nz):
-                x[i] = z[i]
+            _back(x, z, K[0], n, ph, mode, cvec, act, coef, ctl, Y, xw)
             return st, t, nfev, h, nn
         g_prev = g_new
         h = h_next
-    for i in range(nz):
-        x[i] = z[i]
+    _back(x, z, K[0], n, ph, mode, cvec, act, coef, ctl, Y, xw)
     return ks.NO_IMPACT, t, nfev, h, nn
 
 
@@ -437,8 +557,8 @@ def _node(nodes: Array, nn: int, k: int, t: float, z: Array, f: Array, n: int) -
 def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, exact: bool, ctl: Array, cvec: Array,
          act: Array, coef: Array, terrain: Array, rtol: float, atol: float, t_max: float, margin: float, hip_min: float,
          hip_row: int, scuff: bool, K: Array, F: Array, Z: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array,
-         u: Array, s5: Array, pts: Array, imp_a: Array, imp_W: Array, imp_out: Array, rec: Array, nodes: Array,
-         record: bool, x_end: Array) -> tuple[int, int, int, int, float]:
+         u: Array, xw: Array, s5: Array, pts: Array, imp_a: Array, imp_W: Array, imp_out: Array, rec: Array,
+         nodes: Array, record: bool, x_end: Array) -> tuple[int, int, int, int, float]:
     """Walk ``steps`` steps from the post-impact state ``x0`` (``2 n``) on the step heights ``terrain``; one row of
     ``rec`` per completed step (``REC_*``), nodes when ``record``, the last state (pre-impact or failing) into
     ``x_end``. Returns ``(status, steps completed, rhs evaluations, nodes, time into the failing step)``."""
@@ -456,8 +576,8 @@ def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, exa
             xs[i] = x[i]
         x[2 * n] = 0.0
         x[2 * n + 1] = 0.0
-        st, t, nf, h_last, nn = step(model, x, p, pc, same, exact, ctl, cvec, act, coef, K, F, Z, T, mr, A, D, Y, u, s5,
-                                     pts, rtol, atol, t_max, terrain[k], margin, hip_min, hip_row, scuff, h, k,
+        st, t, nf, h_last, nn = step(model, x, p, pc, same, exact, ctl, cvec, act, coef, K, F, Z, T, mr, A, D, Y, u,
+                                     xw, s5, pts, rtol, atol, t_max, terrain[k], margin, hip_min, hip_row, scuff, h, k,
                                      nodes, nn, record)
         nfev += nf
         for i in range(2 * n):
@@ -468,7 +588,7 @@ def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, exa
         impact(model, x, p, T, imp_a, imp_W, imp_out)
         if not (imp_out[2 * n + 1] > 0.0) or imp_out[2 * n + 3] < 0.0:
             return ks.INVALID_IMPACT, k, nfev, nn, t
-        _x, _g, _d = _guard(model, x, p, T, s5, 0.0)
+        _x, _g, _d = _guard(model, x, n, p, T, s5, 0.0)
         rec[k, REC_DURATION] = t
         rec[k, REC_LENGTH] = s5[0]
         rec[k, REC_WORK] = x[2 * n]
