@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from explorer.kernel.multi_step import REC_ABS_WORK
+from explorer.kernel.multi_step import REC_ABS_WORK, SWING_SCUFF
 from explorer.kernel.status import FELL_BACK
 from explorer.model import load_model
 from explorer.model_gait import load_model_gait
@@ -291,3 +291,14 @@ def test_exact_output_dynamics_agree_with_the_general_closed_loop(model: str, na
     # int sum |u_i dq_i| dt has kinks and is outside the error norm: where the phase event splits a step (its root
     # ~1e-8 s apart between the two paths) moves it by ~1e-8 of its value
     np.testing.assert_allclose(a.records[:, REC_ABS_WORK], b.records[:, REC_ABS_WORK], rtol=1e-6)
+
+
+def test_five_link_steps_up_without_scuffing() -> None:
+    """Behind the stance foot the swing foot is measured against the lower of the stance foot's and the previous
+    foothold's levels: after a step onto a foothold 1 cm higher the trailing foot starts 1 cm below the new stance
+    foot's level, and that is no scuff."""
+    g = load_model_gait("scot-0.50", "five-link")
+    w = walk(g, 2, terrain=[0.01, 0.01])
+    assert w.status != SWING_SCUFF and w.steps_completed >= 1, w.reason
+    w = walk(g, 3, terrain=[0.002, 0.002, 0.0])
+    assert w.ok, w.reason

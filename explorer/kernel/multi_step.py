@@ -1,16 +1,19 @@
 """The compiled n-DOF walker (three-link, five-link): the closed-loop field, one single-support phase by DOP853 with
 heel strike located on the dense output, and the walk (steps and impacts) with every failure and its reason.
 
-Integrated state ``z = [q, dq, E, A]`` (``2 n + 2``): the coordinates and rates, ``E = int u . dq_a dt`` (signed
-actuator work) and ``A = int sum_i |u_i dq_(a_i)| dt`` (its absolute value, the SCOT numerator); the error norm is
-over ``[q, dq]`` only. The Bezier piece (polynomial inside ``tau in [0, 1]``, C1 linear extension outside) is the
-one of the evaluated state. Heel strike: the swing foot's height minus the step height crosses zero from above with
-the foot ahead of the stance foot by ``margin``; the crossing is found on the step's order-7 dense output (Illinois
-regula falsi), reached by one DOP853 step from the accepted step's start and projected onto the guard to second
-order. Failure checks at every accepted step: non-finite state, the phase rate ``c . dq <= 0`` (fell back),
-``|theta| > pi/2``, the hip below ``hip_min``, the normal force ``Fn < 0``, the swing foot below the ground behind
-the margin when ``scuff`` (the five-link's knees lift it), no heel strike before ``t_max``; after the impact, an
-invalid impact (vertical impulse <= 0 or the trailing foot's post-impact vertical velocity < 0).
+Integrated state ``z`` (``2 n + 2``): the output coordinates (:func:`to_x`: the outputs ``y_i`` where ``q`` has the
+actuated coordinates, the phase ``theta`` where it has the unactuated one, their rates likewise), ``E = int u . dq_a
+dt`` (signed actuator work) and ``A = int sum_i |u_i dq_(a_i)| dt`` (its absolute value, the SCOT numerator); the
+error norm is over the first ``2 n`` only. The Bezier piece (polynomial inside ``tau in [0, 1]``, C1 linear extension
+outside) is held over each integration step; the phase crossing ``tau = 0`` or ``1`` is an event. Heel strike: the
+swing foot's height minus the step height crosses zero from above with the foot ahead of the stance foot by
+``margin``; the crossing is found on the step's order-7 dense output (Illinois regula falsi), reached by one DOP853
+step from the accepted step's start and projected onto the guard to second order. Failure checks at every accepted
+step: non-finite state, the phase rate ``c . dq <= 0`` (fell back), ``|theta| > pi/2``, the hip below ``hip_min``,
+the normal force ``Fn < 0``, the swing foot below the ground (the lower of the stance foot's and the previous
+foothold's levels) behind the margin when ``scuff`` (the five-link's knees lift it), no heel strike before
+``t_max``; after the impact, an invalid impact (vertical impulse <= 0 or the trailing foot's post-impact vertical
+velocity < 0).
 
 Layouts: controller settings ``CTL_*`` (:mod:`.decoupling`), per-step records ``REC_*``, nodes ``NODE_*`` below.
 """
@@ -383,11 +386,13 @@ def _hip_height(model: int, p: Array, T: Array, pts: Array, hip_row: int) -> flo
 @jit
 def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl: Array, cvec: Array, act: Array,
          coef: Array, K: Array, F: Array, Z: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array,
-         xw: Array, s5: Array, pts: Array, rtol: float, atol: float, t_max: float, step_height: float, margin: float,
-         hip_min: float, hip_row: int, scuff: bool, h: float, k: int, nodes: Array, nn: int,
-         record: bool) -> tuple[int, float, int, float, int]:
+         xw: Array, s5: Array, pts: Array, rtol: float, atol: float, t_max: float, step_height: float,
+         prev_height: float, margin: float, hip_min: float, hip_row: int, scuff: bool, h: float, k: int, nodes: Array,
+         nn: int, record: bool) -> tuple[int, float, int, float, int]:
     """One single-support phase from ``x`` (``[q, dq, E, A]``, the integrals zeroed) to heel strike; on return ``x``
     holds the pre-impact (or failing) state. Returns ``(status, t, rhs evaluations, last step size, node count)``.
+    ``step_height``: the landing point's height over the stance foot; ``prev_height``: the stance foot's over the
+    previous foothold (the ground behind the stance foot, where the swing foot starts, for the scuff check).
 
     Integrated in the output coordinates (:func:`to_x`; error norm over ``[y, theta, dy, dtheta]``): on and near the
     zero-dynamics manifold ``y`` is small and smooth and the Bezier's high-order terms of ``q_a(t)`` are exact, so
@@ -529,7 +534,9 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
                 return ks.NODES_FULL, t, nfev, h, 0
         trig(xw[:n], n, T)
         st = _checks(model, xw, xf, p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
-        if st == ks.OK and scuff and g_new + step_height < -SCUFF_DEPTH and xsw <= margin:
+        # behind the stance foot the ground is the stance foot's level or, after a step up, the previous foothold's
+        # (prev_height below it), whichever is lower (where the edge between them lies is not modelled)
+        if st == ks.OK and scuff and g_new + step_height - min(0.0, -prev_height) < -SCUFF_DEPTH and xsw <= margin:
             st = SWING_SCUFF
         if st != ks.OK:
             _back(x, z, K[0], n, ph, mode, cvec, act, coef, ctl, Y, xw)
@@ -576,9 +583,10 @@ def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, exa
             xs[i] = x[i]
         x[2 * n] = 0.0
         x[2 * n + 1] = 0.0
+        prev = terrain[k - 1] if k > 0 else 0.0
         st, t, nf, h_last, nn = step(model, x, p, pc, same, exact, ctl, cvec, act, coef, K, F, Z, T, mr, A, D, Y, u,
-                                     xw, s5, pts, rtol, atol, t_max, terrain[k], margin, hip_min, hip_row, scuff, h, k,
-                                     nodes, nn, record)
+                                     xw, s5, pts, rtol, atol, t_max, terrain[k], prev,
+                                     margin, hip_min, hip_row, scuff, h, k, nodes, nn, record)
         nfev += nf
         for i in range(2 * n):
             x_end[i] = x[i]
