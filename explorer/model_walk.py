@@ -122,7 +122,7 @@ class ModelWalkProblem:
     scuff: bool
     margin: float = AHEAD_MARGIN
     #: the exact output dynamics (controller on, its model the plant's, no torque limit): the accelerations from the
-    #: unactuated row alone (:func:`explorer.kernel.multi_step.exact_accelerations`); False: the general closed loop
+    #: unactuated row alone (:func:`explorer.kernel.decoupling.exact_accelerations`); False: the general closed loop
     exact: bool = False
 
     @property

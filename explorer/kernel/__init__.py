@@ -12,10 +12,10 @@
 - :mod:`.status`: the status codes and the failure checks;
 - :mod:`.step`: one single-support phase (flow and events) up to heel strike.
 
-The n-DOF walker (three-link, five-link): :mod:`.decoupling` (Bezier outputs in a linear phase, the decoupling
-matrix and the feedback-linearising input), :mod:`.model_kernels` (the generated array-form kernels behind one
-dispatch on the model) and :mod:`.multi_step` (the field, one step with its events and failures, the walk); its entry
-is :mod:`explorer.model_walk`.
+The n-DOF walker (three-link, five-link): :mod:`.decoupling` (Bezier outputs in a linear phase, the output
+coordinates, the decoupling matrix and the feedback-linearising input, the exact output dynamics),
+:mod:`.model_kernels` (the generated array-form kernels behind one dispatch on the model) and :mod:`.multi_step` (the
+field, one step with its events and failures, the walk); its entry is :mod:`explorer.model_walk`.
 
 The walk itself (many steps, many trials) is :mod:`explorer.walker`.
 """

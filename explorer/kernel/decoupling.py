@@ -8,6 +8,10 @@ actuated coordinates): ``LgLfh = J M^-1 B`` (m x m), ``Lf2h = J M^-1 r - s^2 h''
 Lf2h)``, ``v = -Kp y - Kd dy``. ``M^-1 [r, B]`` comes from one Cholesky factorisation of ``M`` (in place, ``n`` small),
 the ``m x m`` solve is Gaussian elimination with partial pivoting. No allocation: the caller passes the workspaces.
 
+Where the output dynamics are exact (controller on, its model the plant's, no torque limit) the unactuated row of the
+dynamics alone gives the accelerations (:func:`exact_accelerations`). The walker integrates in the output coordinates
+(:func:`to_x`, :func:`from_x`, :func:`state_of` convert to and from ``[q, dq, ddq]``).
+
 The controller settings ``ctl`` are laid out as ``CTL_*`` below (the same first six as the two-link walker's).
 """
 
@@ -17,11 +21,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .bezier import bezier
-from .jit import inline
+from .jit import inline, jit
 from .model_kernels import small_solve
 
 __all__ = ["TAU_SNAP", "CTL_ON", "CTL_PHASE_START", "CTL_PHASE_END", "CTL_KP", "CTL_KD", "CTL_TORQUE_LIMIT", "NCTL",
-           "phase_piece", "outputs", "cholesky_solve", "lu_solve", "fill_mass", "decoupling", "mass_solve",
+           "phase_piece", "outputs", "to_x", "from_x", "state_of", "exact_accelerations", "cholesky_solve", "lu_solve",
+           "fill_mass", "decoupling", "mass_solve",
            "control"]
 
 Array = NDArray[np.float64]
@@ -50,6 +55,24 @@ def phase_piece(theta: float, ctl: Array) -> int:
 
 
 @inline
+def _phase(th: float, mode: int, ctl: Array) -> tuple[int, float, float]:
+    """``(piece, tau, 1 / (theta_end - theta_start))`` at the phase ``th`` (``mode`` 2: the piece of ``th``)."""
+    if mode == 2:
+        mode = phase_piece(th, ctl)
+    ispan = 1.0 / (ctl[CTL_PHASE_END] - ctl[CTL_PHASE_START])
+    return mode, (th - ctl[CTL_PHASE_START]) * ispan, ispan
+
+
+@inline
+def _shape(c: Array, tau: float, mode: int, ctl: Array, ispan: float) -> tuple[float, float, float]:
+    """One output's constraint ``(h, s h', s^2 h'')`` (zeros with the controller off)."""
+    if ctl[CTL_ON] <= 0.5:
+        return 0.0, 0.0, 0.0
+    b, d1, d2 = bezier(c, tau, mode)
+    return b, d1 * ispan, d2 * ispan * ispan
+
+
+@inline
 def outputs(q: Array, dq: Array, cvec: Array, act: Array, coef: Array, ctl: Array, mode: int,
             Y: Array) -> tuple[float, float]:
     """The outputs at ``(q, dq)`` into ``Y`` (rows: ``y``, ``dy``, ``s h'`` (slope in theta), ``s^2 h''``) on the
@@ -60,22 +83,14 @@ def outputs(q: Array, dq: Array, cvec: Array, act: Array, coef: Array, ctl: Arra
     for k in range(n):
         th += cvec[k] * q[k]
         dth += cvec[k] * dq[k]
-    if mode == 2:
-        mode = phase_piece(th, ctl)
-    ispan = 1.0 / (ctl[CTL_PHASE_END] - ctl[CTL_PHASE_START])
-    tau = (th - ctl[CTL_PHASE_START]) * ispan
-    on = ctl[CTL_ON] > 0.5
+    mode, tau, ispan = _phase(th, mode, ctl)
     for i in range(act.shape[0]):
         a = act[i]
-        if on:
-            b, d1, d2 = bezier(coef[i], tau, mode)
-        else:
-            b, d1, d2 = 0.0, 0.0, 0.0
-        sl = d1 * ispan
+        b, sl, s2d = _shape(coef[i], tau, mode, ctl, ispan)
         Y[0, i] = q[a] - b
         Y[1, i] = dq[a] - sl * dth
         Y[2, i] = sl
-        Y[3, i] = d2 * ispan * ispan
+        Y[3, i] = s2d
     return th, dth
 
 
@@ -194,3 +209,121 @@ def control(model: int, n: int, cvec: Array, act: Array, Y: Array, dth: float, c
     lim = ctl[CTL_TORQUE_LIMIT] if ctl[CTL_TORQUE_LIMIT] > 0.0 else np.inf
     for i in range(m):
         u[i] = min(max(D[i, m], -lim), lim)
+
+
+@inline
+def _upper(i: int, j: int, n: int) -> int:
+    """The position of ``M[i, j]`` in the upper triangle of ``M`` written row by row (``single_support``'s order)."""
+    if i > j:
+        i, j = j, i
+    return i * n - (i * (i - 1)) // 2 + j - i
+
+
+@inline
+def exact_accelerations(n: int, ph: int, cvec: Array, act: Array, ctl: Array, Y: Array, dth: float, mr: Array,
+                        b: Array, ddq: Array, u: Array) -> float:
+    """The accelerations ``ddq`` and the input ``u`` where feedback linearisation holds exactly (controller on, its
+    model the plant's, no torque limit), from the plant's ``M`` and ``r`` in ``mr`` (``single_support``'s order).
+
+    The outputs then obey ``ddy = -Kp y - Kd dy``, so ``ddq_(a_i) = ddy_i + s h_i' ddtheta + s^2 h_i'' dtheta^2`` and,
+    with ``ddtheta = c . ddq``, ``ddq = a + b ddtheta`` (``ph`` the unactuated coordinate: ``c_ph ddq_ph = ddtheta -
+    sum_i c_(a_i) ddq_(a_i)``). The unactuated row of ``M ddq = r + B u`` (the left annihilator of ``B``) gives
+    ``ddtheta = (r_ph - M_ph . a) / (M_ph . b)``: one division, no factorisation of ``M`` and no ``m x m`` solve;
+    ``u = (M ddq - r)_a`` is off the critical path. ``b`` is scratch (``n``). Returns ``ddtheta``."""
+    m = act.shape[0]
+    kp = ctl[CTL_KP]
+    kd = ctl[CTL_KD]
+    d2 = dth * dth
+    sa = 0.0
+    sb = 0.0
+    for i in range(m):
+        a = act[i]
+        al = -kp * Y[0, i] - kd * Y[1, i] + Y[3, i] * d2
+        ddq[a] = al
+        b[a] = Y[2, i]
+        sa += cvec[a] * al
+        sb += cvec[a] * Y[2, i]
+    icp = 1.0 / cvec[ph]
+    ddq[ph] = -sa * icp
+    b[ph] = (1.0 - sb) * icp
+    k0 = n * (n + 1) // 2
+    num = mr[k0 + ph]
+    den = 0.0
+    for j in range(n):
+        mj = mr[_upper(ph, j, n)]
+        num -= mj * ddq[j]
+        den += mj * b[j]
+    ddth = num / den
+    for j in range(n):
+        ddq[j] += b[j] * ddth
+    for i in range(m):
+        a = act[i]
+        acc = -mr[k0 + a]
+        for j in range(n):
+            acc += mr[_upper(a, j, n)] * ddq[j]
+        u[i] = acc
+    return ddth
+
+
+@inline
+def to_x(z: Array, n: int, ph: int, mode: int, cvec: Array, act: Array, coef: Array, ctl: Array, Y: Array,
+         xw: Array) -> float:
+    """The state ``[q, dq]`` into ``xw[:2 n]`` from the output coordinates ``z`` on the Bezier piece ``mode`` (2: the
+    piece of the state), the outputs into ``Y`` (rows ``y``, ``dy``, ``s h'``, ``s^2 h''``); returns ``dtheta``.
+
+    ``z`` has the outputs where ``q`` has the actuated coordinates and the phase ``theta = c . q`` where it has the
+    unactuated one ``ph``: ``z[a_i] = y_i``, ``z[ph] = theta``, the rates likewise. Then ``q_(a_i) = y_i +
+    h_i(tau(theta))`` and ``c_ph q_ph = theta - sum_i c_(a_i) q_(a_i)``."""
+    th = z[ph]
+    dth = z[n + ph]
+    mode, tau, ispan = _phase(th, mode, ctl)
+    sq = 0.0
+    sdq = 0.0
+    for i in range(act.shape[0]):
+        a = act[i]
+        b, sl, s2d = _shape(coef[i], tau, mode, ctl, ispan)
+        qa = z[a] + b
+        dqa = z[n + a] + sl * dth
+        xw[a] = qa
+        xw[n + a] = dqa
+        Y[0, i] = z[a]
+        Y[1, i] = z[n + a]
+        Y[2, i] = sl
+        Y[3, i] = s2d
+        sq += cvec[a] * qa
+        sdq += cvec[a] * dqa
+    icp = 1.0 / cvec[ph]
+    xw[ph] = (th - sq) * icp
+    xw[n + ph] = (dth - sdq) * icp
+    return dth
+
+
+@jit
+def from_x(x: Array, n: int, ph: int, cvec: Array, act: Array, coef: Array, ctl: Array, Y: Array, z: Array) -> int:
+    """The output coordinates ``z`` (:func:`to_x`) of the state ``x`` (``[q, dq, E, A]``, the integrals copied;
+    ``Y`` as :func:`outputs`); returns the Bezier piece of the state."""
+    th, dth = outputs(x[:n], x[n:2 * n], cvec, act, coef, ctl, 2, Y)
+    for i in range(act.shape[0]):
+        z[act[i]] = Y[0, i]
+        z[n + act[i]] = Y[1, i]
+    z[ph] = th
+    z[n + ph] = dth
+    z[2 * n] = x[2 * n]
+    z[2 * n + 1] = x[2 * n + 1]
+    return phase_piece(th, ctl)
+
+
+@jit
+def state_of(z: Array, f: Array, n: int, ph: int, mode: int, cvec: Array, act: Array, coef: Array, ctl: Array,
+             Y: Array, xw: Array) -> None:
+    """``xw = [q, dq, ddq]`` at the output coordinates ``z`` with their field ``f`` (``f[n:2 n]`` the outputs' and the
+    phase's accelerations)."""
+    dth = to_x(z, n, ph, mode, cvec, act, coef, ctl, Y, xw)
+    ddth = f[n + ph]
+    s = 0.0
+    for i in range(act.shape[0]):
+        a = act[i]
+        dd = f[n + a] + Y[2, i] * ddth + Y[3, i] * dth * dth
+        xw[2 * n + a] = dd
+        s += cvec[a] * dd
+    xw[2 * n + ph] = (ddth - s) / cvec[ph]

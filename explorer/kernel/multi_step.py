@@ -25,15 +25,24 @@ from numpy.typing import NDArray
 
 from .. import dop853 as dp
 from . import status as ks
-from .bezier import bezier
-from .decoupling import CTL_KD, CTL_KP, CTL_ON, CTL_PHASE_END, CTL_PHASE_START, control, phase_piece
+from .decoupling import (
+    CTL_KD,
+    CTL_KP,
+    CTL_PHASE_END,
+    CTL_PHASE_START,
+    control,
+    exact_accelerations,
+    from_x,
+    phase_piece,
+    state_of,
+    to_x,
+)
 from .events import illinois
 from .jit import borrow, inline, jit
 from .model_kernels import ground_reaction, impact, landmarks, mass_solve, phase_index, single_support, swing_foot, trig
 
 __all__ = ["SWING_SCUFF", "SCUFF_DEPTH", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X",
            "REC_FOOT_Y", "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "field_inline",
-           "exact_accelerations", "to_x", "from_x", "state_of",
            "step", "walk", "Workspace"]
 
 Array = NDArray[np.float64]
@@ -80,145 +89,6 @@ class Workspace:
         self.imp_W = np.zeros((n + 4, n + 5))
         self.imp_out = np.zeros(2 * n + 4)
         self.pts = np.zeros(2 * n_points)
-
-
-@inline
-def _upper(i: int, j: int, n: int) -> int:
-    """The position of ``M[i, j]`` in the upper triangle of ``M`` written row by row (``single_support``'s order)."""
-    if i > j:
-        i, j = j, i
-    return i * n - (i * (i - 1)) // 2 + j - i
-
-
-@inline
-def exact_accelerations(n: int, ph: int, cvec: Array, act: Array, ctl: Array, Y: Array, dth: float, mr: Array,
-                        b: Array, ddq: Array, u: Array) -> float:
-    """The accelerations ``ddq`` and the input ``u`` where feedback linearisation holds exactly (controller on, its
-    model the plant's, no torque limit), from the plant's ``M`` and ``r`` in ``mr`` (``single_support``'s order).
-
-    The outputs then obey ``ddy = -Kp y - Kd dy``, so ``ddq_(a_i) = ddy_i + s h_i' ddtheta + s^2 h_i'' dtheta^2`` and,
-    with ``ddtheta = c . ddq``, ``ddq = a + b ddtheta`` (``ph`` the unactuated coordinate: ``c_ph ddq_ph = ddtheta -
-    sum_i c_(a_i) ddq_(a_i)``). The unactuated row of ``M ddq = r + B u`` (the left annihilator of ``B``) gives
-    ``ddtheta = (r_ph - M_ph . a) / (M_ph . b)``: one division, no factorisation of ``M`` and no ``m x m`` solve;
-    ``u = (M ddq - r)_a`` is off the critical path. ``b`` is scratch (``n``). Returns ``ddtheta``."""
-    m = act.shape[0]
-    kp = ctl[CTL_KP]
-    kd = ctl[CTL_KD]
-    d2 = dth * dth
-    sa = 0.0
-    sb = 0.0
-    for i in range(m):
-        a = act[i]
-        al = -kp * Y[0, i] - kd * Y[1, i] + Y[3, i] * d2
-        ddq[a] = al
-        b[a] = Y[2, i]
-        sa += cvec[a] * al
-        sb += cvec[a] * Y[2, i]
-    icp = 1.0 / cvec[ph]
-    ddq[ph] = -sa * icp
-    b[ph] = (1.0 - sb) * icp
-    k0 = n * (n + 1) // 2
-    num = mr[k0 + ph]
-    den = 0.0
-    for j in range(n):
-        mj = mr[_upper(ph, j, n)]
-        num -= mj * ddq[j]
-        den += mj * b[j]
-    ddth = num / den
-    for j in range(n):
-        ddq[j] += b[j] * ddth
-    for i in range(m):
-        a = act[i]
-        acc = -mr[k0 + a]
-        for j in range(n):
-            acc += mr[_upper(a, j, n)] * ddq[j]
-        u[i] = acc
-    return ddth
-
-
-@inline
-def to_x(z: Array, n: int, ph: int, mode: int, cvec: Array, act: Array, coef: Array, ctl: Array, Y: Array,
-         xw: Array) -> float:
-    """The state ``[q, dq]`` into ``xw[:2 n]`` from the output coordinates ``z`` on the Bezier piece ``mode`` (2: the
-    piece of the state), the outputs into ``Y`` (rows ``y``, ``dy``, ``s h'``, ``s^2 h''``); returns ``dtheta``.
-
-    ``z`` has the outputs where ``q`` has the actuated coordinates and the phase ``theta = c . q`` where it has the
-    unactuated one ``ph``: ``z[a_i] = y_i``, ``z[ph] = theta``, the rates likewise. Then ``q_(a_i) = y_i +
-    h_i(tau(theta))`` and ``c_ph q_ph = theta - sum_i c_(a_i) q_(a_i)``."""
-    th = z[ph]
-    dth = z[n + ph]
-    if mode == 2:
-        mode = phase_piece(th, ctl)
-    ispan = 1.0 / (ctl[CTL_PHASE_END] - ctl[CTL_PHASE_START])
-    tau = (th - ctl[CTL_PHASE_START]) * ispan
-    on = ctl[CTL_ON] > 0.5
-    sq = 0.0
-    sdq = 0.0
-    for i in range(act.shape[0]):
-        a = act[i]
-        if on:
-            b, d1, d2 = bezier(coef[i], tau, mode)
-        else:
-            b, d1, d2 = 0.0, 0.0, 0.0
-        sl = d1 * ispan
-        qa = z[a] + b
-        dqa = z[n + a] + sl * dth
-        xw[a] = qa
-        xw[n + a] = dqa
-        Y[0, i] = z[a]
-        Y[1, i] = z[n + a]
-        Y[2, i] = sl
-        Y[3, i] = d2 * ispan * ispan
-        sq += cvec[a] * qa
-        sdq += cvec[a] * dqa
-    icp = 1.0 / cvec[ph]
-    xw[ph] = (th - sq) * icp
-    xw[n + ph] = (dth - sdq) * icp
-    return dth
-
-
-@jit
-def from_x(x: Array, n: int, ph: int, cvec: Array, act: Array, coef: Array, ctl: Array, z: Array) -> int:
-    """The output coordinates ``z`` (:func:`to_x`) of the state ``x`` (``[q, dq, E, A]``, the integrals copied);
-    returns the Bezier piece of the state."""
-    th = 0.0
-    dth = 0.0
-    for k in range(n):
-        th += cvec[k] * x[k]
-        dth += cvec[k] * x[n + k]
-    mode = phase_piece(th, ctl)
-    ispan = 1.0 / (ctl[CTL_PHASE_END] - ctl[CTL_PHASE_START])
-    tau = (th - ctl[CTL_PHASE_START]) * ispan
-    on = ctl[CTL_ON] > 0.5
-    for i in range(act.shape[0]):
-        a = act[i]
-        if on:
-            b, d1, _d2 = bezier(coef[i], tau, mode)
-        else:
-            b, d1 = 0.0, 0.0
-        z[a] = x[a] - b
-        z[n + a] = x[n + a] - d1 * ispan * dth
-    z[ph] = th
-    z[n + ph] = dth
-    z[2 * n] = x[2 * n]
-    z[2 * n + 1] = x[2 * n + 1]
-    return mode
-
-
-@jit
-def state_of(z: Array, f: Array, n: int, ph: int, mode: int, cvec: Array, act: Array, coef: Array, ctl: Array,
-             Y: Array, xw: Array) -> None:
-    """``xw = [q, dq, ddq]`` at the output coordinates ``z`` with their field ``f`` (``f[n:2 n]`` the outputs' and the
-    phase's accelerations)."""
-    dth = to_x(z, n, ph, mode, cvec, act, coef, ctl, Y, xw)
-    ddth = f[n + ph]
-    s = 0.0
-    for i in range(act.shape[0]):
-        a = act[i]
-        dd = f[n + a] + Y[2, i] * ddth + Y[3, i] * dth * dth
-        xw[2 * n + a] = dd
-        s += cvec[a] * dd
-    xw[2 * n + ph] = (ddth - s) / cvec[ph]
 
 
 @inline
@@ -411,7 +281,7 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
     zi = Z[3]
     xf = xw[n:3 * n]  # [dq, ddq]: the field in the original coordinates
     t = 0.0
-    mode = from_x(x, n, ph, cvec, act, coef, ctl, z)
+    mode = from_x(x, n, ph, cvec, act, coef, ctl, Y, z)
     field(model, z, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, K[0])
     nfev = 1
     trig(xw[:n], n, T)
@@ -523,11 +393,21 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
                 g_prev = g_bound
             h = max(h_next, 1e-3 * h)
             continue
+        if record:  # a node mid-step too, from the dense output (the steps in the output coordinates are long)
+            for s in range(NS + 1, dp.N_STAGES_DENSE):
+                dp.stage_input(z, h, K, s, zs)
+                field(model, zs, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, K[s])
+            dp.dense_coefficients(z, zn, h, K, F)
+            dp.dense_eval(z, F, 0.5, zi)
+            field(model, zi, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, K[NS + 1])
+            nfev += dp.N_STAGES_DENSE - NS
+            nn = _node(nodes, nn, k, t + 0.5 * h, xw, xf, n)
         t += h
         for i in range(nz):
             z[i] = zn[i]
             K[0, i] = K[NS, i]
-        if record:  # xw: [q, dq, ddq] at zn, from its field (the last stage's)
+        if record:
+            state_of(z, K[0], n, ph, mode, cvec, act, coef, ctl, Y, xw)
             nn = _node(nodes, nn, k, t, xw, xf, n)
             if nn < 0:
                 _back(x, z, K[0], n, ph, mode, cvec, act, coef, ctl, Y, xw)
