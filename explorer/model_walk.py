@@ -16,23 +16,12 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from .kernel import status as ks
 from .kernel.bezier import bezier_coefficients
 from .kernel.decoupling import NCTL
 from .kernel.model_kernels import GENERATED, MODEL_CODES
 from .kernel.multi_step import NODE_X, REC_X, SWING_SCUFF, Workspace, node_width, rec_width
 from .kernel.multi_step import walk as _walk_kernel
-from .kernel.status import (
-    FELL_BACK,
-    FN_NEGATIVE,
-    HIP_LOW,
-    INVALID_IMPACT,
-    NO_IMPACT,
-    NODES_FULL,
-    NONFINITE,
-    OK,
-    Q2_RANGE,
-    UNDERFLOW,
-)
 from .model import ModelError, load_model
 
 __all__ = ["ModelWalkError", "GaitLike", "ModelWalkOptions", "ModelWalkProblem", "ModelWalk", "ModelLimitCycle",
@@ -44,17 +33,17 @@ MODELS = tuple(MODEL_CODES)
 AHEAD_MARGIN = 1e-3  # m: the swing foot must be this far ahead of the stance foot at heel strike
 
 STATUS = {
-    OK: "",
-    FELL_BACK: "fell backwards: the phase variable's rate reached 0 before heel strike",
-    NO_IMPACT: "no heel strike within 3 nominal step durations",
-    UNDERFLOW: "integration failed (step size underflow)",
-    HIP_LOW: "fell: the hip dropped below half the leg length",
-    Q2_RANGE: "fell: the phase variable passed the horizontal (|theta| > pi/2)",
-    FN_NEGATIVE: "the normal force on the stance foot went negative (the foot would leave the ground)",
-    INVALID_IMPACT: "invalid impact (the vertical impulse or the trailing foot's post-impact velocity has the "
+    ks.OK: "",
+    ks.FELL_BACK: "fell backwards: the phase variable's rate reached 0 before heel strike",
+    ks.NO_IMPACT: "no heel strike within 3 nominal step durations",
+    ks.UNDERFLOW: "integration failed (step size underflow)",
+    ks.HIP_LOW: "fell: the hip dropped below half the leg length",
+    ks.Q2_RANGE: "fell: the phase variable passed the horizontal (|theta| > pi/2)",
+    ks.FN_NEGATIVE: "the normal force on the stance foot went negative (the foot would leave the ground)",
+    ks.INVALID_IMPACT: "invalid impact (the vertical impulse or the trailing foot's post-impact velocity has the "
                     "wrong sign)",
-    NONFINITE: "the state became non-finite (NaN or infinity)",
-    NODES_FULL: "internal: the dense-output buffer is full (walk fewer steps with record=True)",
+    ks.NONFINITE: "the state became non-finite (NaN or infinity)",
+    ks.NODES_FULL: "internal: the dense-output buffer is full (walk fewer steps with record=True)",
     SWING_SCUFF: "the swing foot went more than 0.1 mm below the ground before the step's end (behind the stance "
                  "foot)",
 }
@@ -132,6 +121,9 @@ class ModelWalkProblem:
     hip_row: int
     scuff: bool
     margin: float = AHEAD_MARGIN
+    #: the exact output dynamics (controller on, its model the plant's, no torque limit): the accelerations from the
+    #: unactuated row alone (:func:`explorer.kernel.decoupling.exact_accelerations`); False: the general closed loop
+    exact: bool = False
 
     @property
     def n(self) -> int:
@@ -183,9 +175,10 @@ class ModelWalkProblem:
         ctl[:] = (1.0 if o.control else 0.0, ts, te, float(o.Kp), float(o.Kd), lim if lim is not None else 0.0)
         coef = np.stack([bezier_coefficients(row) for row in alpha])
         hip_row = 2 * list(nm.module.POINTS).index("hip") + 1
-        return ModelWalkProblem(gait, gait.model, p, pc, bool(np.array_equal(p, pc)), ctl, cvec, act, alpha, coef,
-                                3.0 * period, float(o.rtol), float(o.atol), 0.5 * leg_length(gait.model, p),
-                                hip_row, gait.model == "five-link")
+        same = bool(np.array_equal(p, pc))
+        return ModelWalkProblem(gait, gait.model, p, pc, same, ctl, cvec, act, alpha, coef, 3.0 * period,
+                                float(o.rtol), float(o.atol), 0.5 * leg_length(gait.model, p), hip_row,
+                                gait.model == "five-link", exact=bool(o.control and same and lim is None))
 
 
 @dataclass(frozen=True)
@@ -206,7 +199,7 @@ class ModelWalk:
 
     @property
     def ok(self) -> bool:
-        return self.status == OK
+        return self.status == ks.OK
 
     @property
     def n(self) -> int:
@@ -252,9 +245,9 @@ def walk(gait: GaitLike, steps: int, *, options: ModelWalkOptions | None = None,
     nodes = np.zeros((max_nodes if record else 1, node_width(n)))
     x_end = np.zeros(2 * n)
     st, done, nfev, nn, t_fail = _walk_kernel(
-        MODEL_CODES[pr.model], x, int(steps), pr.p, pr.pc, pr.same, pr.ctl, pr.cvec, pr.act, pr.coef,
+        MODEL_CODES[pr.model], x, int(steps), pr.p, pr.pc, pr.same, pr.exact, pr.ctl, pr.cvec, pr.act, pr.coef,
         _terrain(int(steps), terrain), pr.rtol, pr.atol, pr.t_max, pr.margin, pr.hip_min, pr.hip_row, pr.scuff,
-        ws.K, ws.F, ws.Z, ws.T, ws.mr, ws.A, ws.D, ws.Y, ws.u, ws.s5, ws.pts, ws.imp_a, ws.imp_W, ws.imp_out, rec,
+        ws.K, ws.F, ws.Z, ws.T, ws.mr, ws.A, ws.D, ws.Y, ws.u, ws.X, ws.s5, ws.pts, ws.imp_a, ws.imp_W, ws.imp_out, rec,
         nodes, bool(record), x_end)
     return ModelWalk(pr.model, int(st), STATUS[int(st)], int(done), rec[:done].copy(), x_end, int(nfev),
                      float(t_fail), nodes[:nn].copy() if record else None)

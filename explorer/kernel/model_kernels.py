@@ -18,7 +18,7 @@ import explorer.generated.three_link_walker as g3
 from .jit import inline, jit
 from .trig import sincos
 
-__all__ = ["THREE_LINK", "FIVE_LINK", "MODEL_CODES", "GENERATED", "trig", "single_support", "swing_foot",
+__all__ = ["THREE_LINK", "FIVE_LINK", "MODEL_CODES", "GENERATED", "trig", "phase_index", "single_support", "swing_foot",
            "ground_reaction", "landmarks", "impact", "total_weight", "mass_solve",
            "small_solve"]
 
@@ -28,7 +28,7 @@ THREE_LINK, FIVE_LINK = 0, 1
 MODEL_CODES = {"three-link": THREE_LINK, "five-link": FIVE_LINK}
 GENERATED = {"three-link": g3, "five-link": g5}
 
-_ss3, _ss5 = jit(g3.single_support_into), jit(g5.single_support_into)
+_ss3, _ss5 = inline(g3.single_support_into), inline(g5.single_support_into)
 _sw3, _sw5 = jit(g3.swing_foot_into), jit(g5.swing_foot_into)
 _gr3, _gr5 = jit(g3.ground_reaction_into), jit(g5.ground_reaction_into)
 _pt3, _pt5 = jit(g3.points_into), jit(g5.points_into)
@@ -46,6 +46,14 @@ def trig(q: Array, n: int, T: Array) -> None:
         s, c = sincos(q[k])
         T[2 * k] = s
         T[2 * k + 1] = c
+
+
+@inline
+def phase_index(model: int) -> int:
+    """The unactuated coordinate (the generated ``PHASE``)."""
+    if model == THREE_LINK:
+        return g3.PHASE
+    return g5.PHASE
 
 
 @inline
