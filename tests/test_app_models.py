@@ -16,22 +16,7 @@ from explorer.model_trajectory import gait_step_trajectory
 pytest.importorskip("msgspec", reason="viser's wire format needs msgspec")
 pytest.importorskip("websockets.sync.client", reason="websockets is not installed")
 
-from test_app_wire import Wire, _free_port, _wait  # noqa: E402  (tests/ is on sys.path: rootdir conftest)
-
-
-@pytest.fixture(scope="module")
-def connected():
-    from explorer.app.server import ExplorerServer
-
-    app = ExplorerServer("127.0.0.1", _free_port(), gait="passive-0.05")
-    wire = Wire(f"ws://127.0.0.1:{app.port}")
-    deadline = time.time() + 60
-    while not app.clients and time.time() < deadline:
-        time.sleep(0.05)
-    assert app.clients, "the server did not take the connection"
-    yield app, next(iter(app.clients.values())), wire
-    wire.close()
-    app.stop()
+from test_app_wire import Wire, _wait  # noqa: E402  (tests/ is on sys.path: rootdir conftest)
 
 
 def _choose(wire: Wire, handle, value: str) -> float:
@@ -110,3 +95,90 @@ def test_five_link_has_knees_and_two_link_comes_back(connected):
     _wait(lambda: mode.model is None, timeout=30)
     assert ui.gait.visible and not mode.gait.visible and all(h.visible for h in ui.plots._handles.values())
     assert ui.scene.world.visible and not mode.stage.frame.visible
+
+
+def _three_link_walking(ui) -> None:
+    mode = ui.models
+    if mode.choice.value != "three-link":
+        mode.choice.value = "three-link"
+    assert mode.warmup.ready.wait(900), mode.warmup.preparing()
+    _wait(lambda: mode.traj is not None and mode.traj.model == "three-link" and "closed-loop" in mode.traj.source,
+          timeout=120)
+
+
+def test_a_plant_mismatch_rewalks_the_gait_and_a_fall_says_where_and_why(connected):
+    """The plant's sliders change the simulated biped, not the controller's model: the walk with the gait's own
+    model walks every step; a much heavier torso is a mismatch the status names, and the walk falls (its step,
+    its reason); the sliders back at the gait's model walk it again."""
+    app, ui, wire = connected
+    _three_link_walking(ui)
+    mode = ui.models
+    sliders = mode.params.sliders["three-link"]
+    assert mode.params.folders["three-link"].visible and not mode.params.folders["five-link"].visible
+    assert not ui.params["mH"].visible  # the two-link's sliders stand aside
+    assert not mode.traj.fell and "no mismatch" in ui.status.content
+    sliders["mT"].value = 2.0 * float(load_model_gait(mode.gait.value, "three-link").parameters["mT"])
+    _wait(lambda: "model mismatch" in ui.status.content, timeout=30)
+    assert "mT 10 → 20 kg (+100 %)" in ui.status.content and "the controller keeps the gait's model" in ui.status.content
+    assert mode.options().plant["mT"] == 20.0 and mode._parameters["mT"] == 20.0  # the panel's values: the plant's
+    tr = mode.traj
+    if tr.fell:  # the status says in which step and why
+        assert f"FELL in step {tr.steps_completed + 1}**: {tr.reason}" in ui.status.content
+    sliders["g"].value = 19.6  # twice the gravity: this plant cannot walk the gait (the controller's g is 9.81)
+    _wait(lambda: mode.traj.fell, timeout=30)
+    assert "FELL in step" in ui.status.content and mode.traj.reason in ui.status.content
+    mode.params._reset("three-link")
+    _wait(lambda: not mode.traj.fell and "no mismatch" in ui.status.content, timeout=30)
+
+
+def test_comparing_two_gaits_draws_both_with_their_coupling_and_limit_cycles(connected):
+    """Max- against min-coupling: a second biped in the next lane, a plot of the two coupling sums, and the phase
+    portrait (theta, dtheta) with each limit cycle's Floquet multipliers (all inside the unit circle)."""
+    app, ui, wire = connected
+    _three_link_walking(ui)
+    mode = ui.models
+    ui.tour.go(5)  # the tour's step on the three-link biped sets this up
+    _wait(lambda: mode.other is not None, timeout=30)
+    assert mode.gait.value.startswith("max-coupling") and mode.compare.value.startswith("min-coupling")
+    assert "links_b" in mode.stage._nodes and "**B: " in ui.status.content
+    compare = mode.stage.plot_handles()["compare"]
+    assert compare.visible and "min-coupling" in compare.title
+    data = compare.data
+    assert np.allclose(np.interp(mode.traj.t, data[0], data[1]), mode.traj.coupling, atol=1e-9)
+    _wait(lambda: mode.portrait.html.content.count("Floquet multipliers") == 2, timeout=60)
+    html = mode.portrait.html.content
+    assert "(θ, dθ/dt)" in html and html.count("(stable)") == 2
+    for key in [w[3] for w in mode.portrait._walks]:
+        mags = np.abs(mode.portrait.cycle(key).multipliers)
+        assert mags[0] < 1.0 and np.all(np.diff(mags) <= 1e-12)  # largest first
+    mode.compare.value = "(none)"
+    _wait(lambda: mode.other is None and not mode.stage.plot_handles()["compare"].visible, timeout=30)
+    assert "links_b" not in mode.stage._nodes
+
+
+def test_the_roa_and_optimise_jobs_run_for_the_model_and_a_refused_request_stores_nothing(connected):
+    app, ui, wire = connected
+    _three_link_walking(ui)
+    mode, s = ui.models, ui.session
+    got: list = []
+    ui.roa_result = got.append  # what the page would draw
+    heard: list[float] = []
+    shown = ui.job_progress
+    ui.job_progress = lambda *a: (heard.append(time.perf_counter()), shown(*a))
+    ui.roa_offsets.value = 1
+    assert ui._start_roa()
+    s.job.wait(300)
+    assert s.job.outcome.status == "done", s.job.outcome.message
+    res = got[-1]
+    assert res["x_label"] == "d_theta (rad)" and res["lower"][0] < 0 < res["upper"][0]
+    assert "three-link scot" in res["gait"] and "brute force" in res["message"]
+    assert heard and np.all(np.diff([s.job._t0, *heard, time.perf_counter()])[:-1] < 2.0)  # no silent wait over 2 s
+    before = mode.names("three-link")
+    ui.opt_speed.value = 0.3  # a slow speed the bounds allow: a solve that may fail is never a gait
+    ui.opt_objective.value = "max-abs-coupling"  # not an n-DOF objective: refused before a job starts
+    assert not ui._start_optimise() and "not available for three-link" in ui.error.content
+    ui.opt_objective.value = "scot"
+    assert ui._start_optimise()
+    time.sleep(1.0)
+    s.cancel_job()
+    assert s.job.wait(30).status == "cancelled" and mode.names("three-link") == before

@@ -83,20 +83,7 @@ def _is_scene(message: dict) -> bool:
     return not message["type"].startswith(("Gui", "Notification", "RemoveNotification"))
 
 
-@pytest.fixture(scope="module")
-def connected():
-    from explorer.app.server import ExplorerServer
-
-    app = ExplorerServer("127.0.0.1", _free_port(), gait="passive-0.05")
-    assert app.readiness.walker.wait(600), app.readiness.preparing()  # the compiled walker, from the cache
-    wire = Wire(f"ws://127.0.0.1:{app.port}")
-    deadline = time.time() + 60
-    while not app.clients and time.time() < deadline:
-        time.sleep(0.05)
-    assert app.clients, "the server did not take the connection"
-    yield app, next(iter(app.clients.values())), wire
-    wire.close()
-    app.stop()
+WAIT_FOR_WALKER = True  # the shared fixture ``connected`` (conftest.py) waits for the compiled walker
 
 
 def _move_slider(wire: Wire, handle, value: float) -> float:

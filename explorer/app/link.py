@@ -13,10 +13,10 @@ import math
 from typing import Any
 from urllib.parse import parse_qsl, quote, urlencode
 
-__all__ = ["PREFIX", "link_path", "values_from_path", "page_request", "share_url"]
+__all__ = ["PREFIX", "TEXT_KEYS", "link_path", "values_from_path", "page_request", "share_url"]
 
 PREFIX = "/view/"
-_TEXT = ("gait", "compare")  # the settings that are names; the rest are numbers, "arrows" a yes/no
+TEXT_KEYS = ("gait", "compare", "model", "model.gait", "model.compare")  # the names; the rest numbers, "arrows" yes/no
 
 
 def link_path(values: dict[str, Any]) -> str:
@@ -38,7 +38,7 @@ def values_from_path(path: str) -> dict[str, Any]:
         return {}
     out: dict[str, Any] = {}
     for key, raw in parse_qsl(path[len(PREFIX):].partition("?")[0], keep_blank_values=False):
-        if key in _TEXT:
+        if key in TEXT_KEYS:
             out[key] = raw
         elif key == "arrows":
             if raw in ("0", "1"):

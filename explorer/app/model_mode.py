@@ -1,7 +1,18 @@
 """The *Model* choice of one client (Walk tab): two-link (the app as it was) or an n-DOF biped (three-link,
-five-link), whose built-in gait is walked and drawn by :class:`.models.ModelStage` in place of the two-link
-biped and plots; the derivation panel follows the choice. :class:`.ui.ClientUI` calls :meth:`ModelMode.frame`
-and :meth:`ModelMode.show` from its animation while an n-DOF model is chosen (:attr:`ModelMode.active`)."""
+five-link), whose gait is walked and drawn by :class:`.models.ModelStage` in place of the two-link biped and
+plots, with:
+
+- the model's gaits (its built-in ones and those optimised in this tab) and one to compare with (a second biped
+  in the next lane, its coupling beside the first's, its walk and limit cycle in the phase portrait);
+- the plant's parameters (Model tab, :class:`.model_params.ModelParams`) and the gains: a model mismatch, the
+  controller keeping the gait's model; the status says when a walk falls, in which step and why;
+- the phase portrait ``(theta, dtheta)`` with the limit cycles and their Floquet multipliers
+  (:class:`.model_portrait.ModelPortrait`);
+- the optimise and RoA jobs of the Optimise / RoA tab for the model (:mod:`.model_workers`);
+- the derivation panel, which follows the choice.
+
+:class:`.ui.ClientUI` calls :meth:`ModelMode.frame` and :meth:`ModelMode.show` from its animation while an n-DOF
+model is chosen (:attr:`ModelMode.active`)."""
 
 from __future__ import annotations
 
@@ -9,13 +20,19 @@ from typing import Any
 
 from ..gait import GaitError
 from ..model import ModelError
-from ..model_gait import builtin_model_gaits, load_model_gait
+from ..model_gait import ModelGait, builtin_model_gaits, load_model_gait, model_gait_from_json
 from ..model_trajectory import ModelTrajectory, quantities_at
+from ..model_walk import ModelWalkOptions
+from . import model_workers, workers
+from .jobs import JobOutcome
+from .model_params import ModelParams, mismatch_text
+from .model_portrait import ModelPortrait
 from .models import APP_MODELS, WARMUP, ModelStage, ModelWarmup, walk_model
 
-__all__ = ["ModelMode"]
+__all__ = ["ModelMode", "NO_COMPARE"]
 
 TWO_LINK = APP_MODELS[0]
+NO_COMPARE = "(none)"
 
 
 class ModelMode:
@@ -28,19 +45,36 @@ class ModelMode:
                                        hint="the biped walked: two-link (the paper's), three-link (with a torso) or "
                                             "five-link (torso, knees); each with its own built-in gaits")
         self.gait = gui.add_dropdown("Model's gait", ("-",), initial_value="-", visible=False,
-                                     hint="the chosen model's built-in gaits (optimised for it)")
+                                     hint="the chosen model's gaits: built in (optimised for it: SCOT, max- and "
+                                          "min-coupling) and those optimised in the Optimise / RoA tab")
+        self.compare = gui.add_dropdown("Compare with (model)", (NO_COMPARE,), initial_value=NO_COMPARE,
+                                        visible=False, hint="a second gait of the model: a second biped (orange), "
+                                                            "its coupling and its phase portrait beside the first")
         self.model: str | None = None  # the n-DOF model chosen, None for the two-link app
         self.traj: ModelTrajectory | None = None
+        self.other: ModelTrajectory | None = None  # the compared walk
         self.stage: ModelStage | None = None
+        self.portrait: ModelPortrait | None = None
+        self.params: ModelParams | None = None
+        self._added: dict[str, dict[str, ModelGait]] = {}  # per model: the gaits optimised in this tab
         self._last_cursor = 0.0
-        self._parameters: dict[str, float] = {}  # the walked gait's model parameters
-        self._switching = False  # select() is setting the gait list (its value changes are not choices)
+        self._parameters: dict[str, float] = {}  # the walked gait's model parameters (the controller's)
+        self._switching = False  # select() is setting the gait lists (their value changes are not choices)
+
+    def make_params(self, gui: Any) -> None:
+        """The plant parameters' sliders, in the current GUI container (the Model tab)."""
+        self.params = ModelParams(gui, self._plant_changed)
 
     def wire(self, scene: Any, container: Any) -> None:
         """Make the views (after the two-link ones) and listen to the choices."""
         self.stage = ModelStage(self.ui.client.gui, scene, container)
+        with container:
+            self.portrait = ModelPortrait(self.ui.client.gui, self.ui._gone)
         self.choice.on_update(lambda ev: self.select(str(ev.target.value)))
         self.gait.on_update(lambda ev: self._gait_chosen(str(ev.target.value)))
+        self.compare.on_update(lambda ev: self._gait_chosen(str(ev.target.value)))
+        for handle in (self.ui.Kp, self.ui.Kd):
+            handle.on_update(lambda _ev: self._plant_changed())
         self.warmup.add_listener(self._ready)
 
     @property
@@ -49,36 +83,50 @@ class ModelMode:
 
     def _two_link_handles(self) -> list[Any]:
         ui = self.ui
-        return [ui.gait, ui.compare, ui.download_csv, ui.portrait.html, *ui.plots._handles.values()]
+        return [ui.gait, ui.compare, ui.download_csv, ui.portrait.html, ui.arrows, ui.sigma, ui.seed, ui.mismatch,
+                ui.opt_length, *ui.params.values(), *ui.plots._handles.values()]
+
+    def names(self, model: str) -> list[str]:
+        return [*builtin_model_gaits(model), *self._added.get(model, {})]
+
+    def model_gait(self, name: str, model: str | None = None) -> ModelGait:
+        model = model or self.model
+        assert model is not None
+        return self._added.get(model, {}).get(name) or load_model_gait(name, model)
+
+    def handles(self) -> dict[str, Any]:
+        """The settings of the model chosen by the link's keys (see :class:`.view_state.ViewState`)."""
+        out = {"model": self.choice}
+        if self.model is not None and self.params is not None:
+            out.update({"model.gait": self.gait, "model.compare": self.compare, **self.params.handles(self.model)})
+        return out
 
     def select(self, model: str) -> None:
-        """Show ``model``: the two-link app, or an n-DOF model's first built-in gait walking."""
+        """Show ``model``: the two-link app, or an n-DOF model's SCOT gait walking."""
         ui = self.ui
-        assert self.stage is not None
+        assert self.stage is not None and self.portrait is not None
         if model not in APP_MODELS:
             ui.message(f"unknown model {model!r}; choose one of {', '.join(APP_MODELS)}", error=True)
             return
         with ui._gui_lock, ui.client.atomic():
             if model == TWO_LINK:
-                self.model = self.traj = None
+                self.model = self.traj = self.other = None
                 self.stage.hide()
-                self.gait.visible = False
+                self.portrait.html.visible = False
+                self.gait.visible = self.compare.visible = False
                 for h in self._two_link_handles():
                     h.visible = True
                 ui.scene.world.visible = True
             else:
-                names = builtin_model_gaits(model)
-                self.model, self.traj, self._switching = model, None, True
-                try:
-                    self.gait.options = tuple(names)
-                    scot = [n for n in names if n.startswith("scot")]
-                    self.gait.value = scot[0] if scot else names[0]
-                finally:
-                    self._switching = False
-                self.gait.visible = True
+                names = self.names(model)
+                self.model, self.traj, self.other = model, None, None
+                self._set_lists(names, next((n for n in names if n.startswith("scot")), names[0]), NO_COMPARE)
+                self.gait.visible = self.compare.visible = True
                 for h in self._two_link_handles():
                     h.visible = False
                 ui.scene.world.visible = False
+            if self.params is not None:
+                self.params.show(self.model)
             ui.reading.walked = model
             if ui.reading.model.value != model:
                 ui.reading.model.value = model  # the derivation panel follows
@@ -88,53 +136,134 @@ class ModelMode:
         else:
             self.walk()
 
+    def _set_lists(self, names: list[str], gait: str, compare: str) -> None:
+        self._switching = True
+        try:
+            self.gait.options = tuple(names)
+            self.compare.options = (NO_COMPARE, *names)
+            self.gait.value = gait
+            self.compare.value = compare if compare in self.compare.options else NO_COMPARE
+        finally:
+            self._switching = False
+
+    def tour(self, extremes: bool) -> None:
+        """A tour step on this model: its max-coupling gait compared with its min-coupling one (``extremes``), else
+        its SCOT gait alone."""
+        names = self.names(str(self.model))
+
+        def first(prefix: str) -> str:
+            return next((n for n in names if n.startswith(prefix)), names[0])
+
+        gait, compare = (first("max-coupling"), first("min-coupling")) if extremes else (first("scot"), NO_COMPARE)
+        if (self.gait.value, self.compare.value) != (gait, compare):
+            with self.ui._gui_lock:
+                self._set_lists(names, gait, compare)
+            self.walk()
+
     def _gait_chosen(self, name: str) -> None:
-        if self.model is not None and not self._switching and name in self.gait.options:
+        if self.model is not None and not self._switching:
+            self.walk()
+
+    def _plant_changed(self) -> None:
+        if self.model is not None and not self._switching:
             self.walk()
 
     def _ready(self) -> None:
         if self.model is not None and not self.ui._gone():
             self.walk()
 
+    def options(self) -> ModelWalkOptions:
+        """How the walk is walked: the plant's parameters from the sliders, the tab's gains."""
+        assert self.model is not None
+        plant = self.params.plant(self.model) if self.params is not None else None
+        return ModelWalkOptions(plant=plant, Kp=float(self.ui.Kp.value), Kd=float(self.ui.Kd.value))
+
     def walk(self) -> None:
-        """Walk the chosen gait of the chosen model and show it (a failure is reported, the last walk stays)."""
+        """Walk the chosen gait (and the compared one) of the chosen model under the plant's parameters and show
+        it; a walk that falls is shown up to its fall, with the reason; a refused setting is reported."""
         ui, model = self.ui, self.model
         if model is None or self.stage is None:
             return
+        name, compare = str(self.gait.value), str(self.compare.value)
         try:
-            traj = walk_model(model, str(self.gait.value), self.warmup)
-            self._parameters = dict(load_model_gait(str(self.gait.value), model).parameters)
+            gait = self.model_gait(name, model)
+            if self.params is not None:
+                self.params.set_gait(model, gait.parameters)
+            options = self.options()
+            traj = walk_model(model, gait, self.warmup, options)
+            other = None
+            if compare != NO_COMPARE:
+                other = walk_model(model, self.model_gait(compare, model), self.warmup, options)
         except (ModelError, GaitError, ValueError) as exc:  # ModelWalkError is a ModelError
-            ui.message(f"cannot walk {model} {self.gait.value}: {exc}", error=True)
+            ui.message(f"cannot walk {model} {name}: {exc}", error=True)
             return
         if self.model != model:  # the choice changed meanwhile
             return
+        self._parameters = dict(options.plant or gait.parameters)
         with ui._gui_lock, ui.client.atomic():
             ui.session.clock.t = 0.0
-            self.stage.show(traj, 0)
-            self.traj = traj  # after the views: a reader of traj finds them made
-            ui.time.max = max(round(traj.duration, 2), 0.01)
-            ui.status.content = f"**{traj.summary()}**  \nsource: {traj.source}"
+            self.stage.show(traj, 0, other)
+            self.traj, self.other = traj, other  # after the views: a reader of traj finds them made
+            ui.time.max = max(round(max(traj.duration, other.duration if other else 0.0), 2), 0.01)
+            ui.status.content = self.status_text(traj, other, gait, options)
             ui.error.content = ""
+            self._portrait(gait, options, compare)
         ui._show_notice()
+        ui._store()
+
+    def status_text(self, traj: ModelTrajectory, other: ModelTrajectory | None, gait: ModelGait,
+                    options: ModelWalkOptions) -> str:
+        def line(tr: ModelTrajectory, label: str) -> str:
+            if tr.fell:
+                return (f"**{label}{tr.model} {tr.gait_name}: FELL in step {tr.steps_completed + 1}**: {tr.reason} "
+                        f"({tr.steps_completed} steps completed)")
+            return f"**{label}{tr.summary()}**"
+
+        units = self.params.units[gait.model] if self.params is not None else {}
+        changed = mismatch_text(options.plant or {}, gait.parameters, units)
+        lines = [line(traj, ""), f"source: {traj.source}; gains Kp {options.Kp:g}, Kd {options.Kd:g}",
+                 f"model mismatch: the plant's {changed}; the controller keeps the gait's model" if changed
+                 else "plant = the gait's model (no mismatch)"]
+        if other is not None:
+            lines.append(line(other, "B: "))
+        return "  \n".join(lines)
+
+    def _portrait(self, gait: ModelGait, options: ModelWalkOptions, compare: str) -> None:
+        portrait, traj = self.portrait, self.stage.traj if self.stage is not None else None
+        if portrait is None or traj is None:
+            return
+        portrait.html.visible = True
+        if self.warmup.preparing() is not None:  # the cycles need the compiled walker
+            portrait.html.content = "<i>The phase portrait and the limit cycle follow once the walker is compiled.</i>"
+            return
+        key = (tuple(sorted((options.plant or {}).items())), options.Kp, options.Kd)
+        walks = [(traj, gait, options, (gait.model, gait.name, *key))]
+        if self.stage is not None and self.stage.other is not None:
+            b = self.model_gait(compare)
+            walks.append((self.stage.other, b, options, (b.model, b.name, *key)))
+        portrait.update(walks, 0)
 
     def notice(self) -> str | None:
         return self.warmup.preparing() if self.model is not None else None
 
     def show(self, *, cursor: bool) -> None:
-        """Pose the n-DOF biped at the clock (and, with ``cursor``, move the plots' cursor and the phase line)."""
+        """Pose the n-DOF bipeds at the clock (and, with ``cursor``, move the plots' cursor and the phase line)."""
         traj, stage, ui = self.traj, self.stage, self.ui
         if traj is None or stage is None:
             return
         clock = ui.session.clock
         k = traj.sample_at(clock.t)
         with ui._gui_lock, ui.client.atomic():
-            stage.pose(k, follow=bool(ui.follow.value))
+            stage.pose(clock.t, follow=bool(ui.follow.value))
             if cursor:
-                stage.update_plots(k)
+                stage.update_plots(clock.t)
                 ui.time.value = round(clock.t, 2)
-                ui.phase.content = f"step {int(traj.step[k]) + 1}, t = {float(traj.t[k]):.2f} s"
+                fell = " (the walk falls in this step)" if traj.fell and int(traj.step[k]) >= traj.steps_completed \
+                    else ""
+                ui.phase.content = f"step {int(traj.step[k]) + 1}, t = {float(traj.t[k]):.2f} s{fell}"
                 ui.reading.show_values(self.quantities(k), float(traj.t[k]))
+                if self.portrait is not None:
+                    self.portrait.move_cursor(k)
 
     def quantities(self, k: int) -> dict[str, Any] | None:
         """The derivation panel's values at sample ``k`` of the walk on show (None when they cannot be had)."""
@@ -146,7 +275,7 @@ class ModelMode:
             return None
 
     def frame(self, dt: float, now: float, cursor_period: float) -> int:
-        """One animation frame: advance the clock over the n-DOF walk (looping) and pose it; the plots' cursor
+        """One animation frame: advance the clock over the n-DOF walks (looping) and pose them; the plots' cursor
         moves every ``cursor_period`` seconds. Returns the frames drawn (0 or 1)."""
         clock = self.ui.session.clock
         if self.traj is None or not clock.playing:
@@ -154,9 +283,54 @@ class ModelMode:
         cursor = now - self._last_cursor > cursor_period
         if cursor:
             self._last_cursor = now
-        clock.advance(dt, self.traj.duration)
+        clock.advance(dt, max(self.traj.duration, self.other.duration if self.other is not None else 0.0))
         self.show(cursor=cursor)
         return 1
+
+    # -- jobs (the Optimise / RoA tab) -----------------------------------------------------------------
+    def start_optimise(self, *, speed: float, objective: str) -> bool:
+        """Optimise a gait of the model in a worker process (the controller's model: the walked gait's); the
+        result joins the model's gait list, a failed solve is reported and never stored."""
+        from ..optimize.ndof_driver import check_ndof_request
+        from ..optimize.presets import InfeasibleRequest
+
+        model = self.model
+        assert model is not None
+        try:
+            check_ndof_request(model, float(speed), objective, "spec")
+        except InfeasibleRequest as exc:
+            self.ui.message(f"cannot optimise {model}: {exc}", error=True)
+            return False
+        args = {"model": model, "speed": float(speed), "objective": objective, "params": self._parameters}
+        return bool(self.ui.session.start_job("optimise", model_workers.optimise_model, args, self._optimised,
+                                              verdict=workers.optimise_verdict))
+
+    def _optimised(self, outcome: JobOutcome) -> None:
+        ui = self.ui
+        if outcome.status != "done":
+            ui.message(f"optimisation {outcome.status}: {outcome.message}", error=outcome.status == "failed")
+            return
+        res = outcome.result
+        try:
+            gait = model_gait_from_json(res["gait"], source="optimised gait")
+        except GaitError as exc:
+            ui.message(f"the optimiser returned an unusable gait: {exc}", error=True)
+            return
+        self._added.setdefault(gait.model, {})[gait.name] = gait
+        ui.message(f"optimised gait {gait.model} {gait.name} added ({res.get('iterations')} iterations, "
+                   f"{res.get('solve_time_s', float('nan')):.1f} s)")
+        if self.model == gait.model:
+            with ui._gui_lock:
+                self._set_lists(self.names(gait.model), gait.name, str(self.compare.value))
+            self.walk()
+
+    def start_roa(self, *, phase: float, offsets: int) -> bool:
+        """Estimate the reduced RoA of the walked gait, under the walk's settings, in a worker process."""
+        assert self.model is not None
+        gait, options = self.model_gait(str(self.gait.value)), self.options()
+        args = {"gait": gait.to_json(), "phase": float(phase), "offsets": int(offsets),
+                "plant": dict(options.plant or {}), "Kp": options.Kp, "Kd": options.Kd}
+        return bool(self.ui.session.start_job("RoA", model_workers.roa_model, args, self.ui.session.roa_done))
 
     def close(self) -> None:
         self.warmup.remove_listener(self._ready)

@@ -20,16 +20,20 @@ from typing import Any
 
 import numpy as np
 
-from ..model_gait import builtin_model_gaits, load_model_gait
+from ..model import load_model
+from ..model_gait import ModelGait, builtin_model_gaits, load_model_gait
 from ..model_trajectory import N_DOF_MODELS, ModelTrajectory, gait_step_trajectory, walked_trajectory
-from .plots import COLORS, PADDING, Y_AXIS_PX, _cursor, nudged
-from .scene import to_scene
+from ..model_walk import ModelWalkOptions
+from .plots import COLORS, COMPARE_COLOR, PADDING, Y_AXIS_PX, _cursor, nudged
+from .scene import LANE, to_scene
 
-__all__ = ["APP_MODELS", "ModelWarmup", "WARMUP", "ModelStage", "model_plot_specs", "model_plot_data", "walk_model"]
+__all__ = ["APP_MODELS", "ModelWarmup", "WARMUP", "ModelStage", "model_plot_specs", "model_plot_data", "walk_model",
+           "model_time_grid"]
 
 APP_MODELS = ("two-link", *N_DOF_MODELS)
 STEPS = 6  # steps walked (or the optimiser's step repeated)
 SEGMENT_COLORS = {"stance": (40, 90, 200), "swing": (120, 160, 230), "torso": (90, 90, 90)}
+B_SEGMENT_COLORS = {"stance": (230, 110, 10), "swing": (250, 170, 90), "torso": (150, 100, 60)}  # the compared
 _CTX = mp.get_context("spawn")
 
 
@@ -97,14 +101,18 @@ class ModelWarmup:
 WARMUP = ModelWarmup()
 
 
-def walk_model(model: str, gait_name: str, warmup: ModelWarmup = WARMUP) -> ModelTrajectory:
-    """The walk to show: closed loop when the walker is ready (a walk that fails is shown up to its fall), else
-    the optimiser's own step repeated (the warm-up is started)."""
-    gait = load_model_gait(gait_name, model)
+def walk_model(model: str, gait: str | ModelGait, warmup: ModelWarmup = WARMUP,
+               options: ModelWalkOptions | None = None) -> ModelTrajectory:
+    """The walk to show of ``gait`` (a built-in gait's name or a gait): closed loop under ``options`` (the plant's
+    parameters, the gains) when the walker is ready (a walk that fails is shown up to its fall), else the
+    optimiser's own step repeated (the warm-up is started; a plant setting is checked now all the same)."""
+    g = load_model_gait(gait, model) if isinstance(gait, str) else gait
     if warmup.preparing() is None:
-        return walked_trajectory(gait, STEPS)
+        return walked_trajectory(g, STEPS, options=options)
+    if options is not None and options.plant:
+        load_model(model).parameters(dict(options.plant))  # a bad value is refused now too
     warmup.start()
-    return gait_step_trajectory(gait, STEPS)
+    return gait_step_trajectory(g, STEPS)
 
 
 def model_plot_specs(traj: ModelTrajectory) -> list[tuple[str, str, list[str], str]]:
@@ -128,15 +136,32 @@ def _actuated_names(traj: ModelTrajectory) -> list[str]:
     return [c for c, a in zip(mod.COORDINATES, mod.ACTUATED) if a]
 
 
-def model_plot_data(key: str, traj: ModelTrajectory, cursor: int, nudge: bool = False) -> tuple[np.ndarray, ...]:
-    t = nudged(traj.t) if nudge else traj.t
-    cols = {"coupling": [*traj.terms.T, traj.coupling], "s": [*traj.s.T], "w": [*traj.w.T], "u": [*traj.u.T]}[key]
-    return (t, *cols, _cursor(len(t), cursor))
+def model_time_grid(traj: ModelTrajectory, other: ModelTrajectory | None = None) -> np.ndarray:
+    """The plots' time axis: the walk's samples, then the compared walk's beyond its end."""
+    if other is None or other.duration <= traj.duration:
+        return traj.t
+    return np.concatenate([traj.t, other.t[other.t > traj.duration]])
+
+
+def model_plot_data(key: str, traj: ModelTrajectory, time: float, nudge: bool = False,
+                    other: ModelTrajectory | None = None) -> tuple[np.ndarray, ...]:
+    """``(t, series..., cursor)`` of plot ``key`` on :func:`model_time_grid`, the cursor at ``time``; the plot
+    ``"compare"`` has the two walks' coupling sums (a walk that ended is held at its last value)."""
+    grid = model_time_grid(traj, other)
+    if key == "compare":
+        cols = [np.interp(grid, tr.t, tr.coupling) for tr in (traj, other or traj)]
+    else:
+        cols = {"coupling": [*traj.terms.T, traj.coupling], "s": [*traj.s.T], "w": [*traj.w.T],
+                "u": [*traj.u.T]}[key]
+        cols = [np.interp(grid, traj.t, c) for c in cols] if len(grid) > len(traj.t) else cols
+    k = min(max(int(np.searchsorted(grid, time, side="right")) - 1, 0), len(grid) - 1)
+    return (nudged(grid) if nudge else grid, *cols, _cursor(len(grid), k))
 
 
 class ModelStage:
-    """One client's n-DOF views: the biped's segments under the scene frame ``/model`` and a set of plots per
-    model in the GUI container ``container`` (made when first needed, then shown or hidden, never removed)."""
+    """One client's n-DOF views: the biped's segments (and a compared biped's, in the next lane) under the scene
+    frame ``/model`` and a set of plots per model in the GUI container ``container`` (made when first needed,
+    then shown or hidden, never removed; the plot of the two walks' coupling only while one is compared)."""
 
     def __init__(self, gui: Any, scene: Any, container: Any) -> None:
         self._gui, self._scene, self._container = gui, scene, container
@@ -145,45 +170,60 @@ class ModelStage:
         self._plots: dict[str, dict[str, Any]] = {}
         self.model: str | None = None
         self.traj: ModelTrajectory | None = None
+        self.other: ModelTrajectory | None = None
         self._nudge = False
 
-    def _colors(self, traj: ModelTrajectory) -> np.ndarray:
+    @staticmethod
+    def _colors(traj: ModelTrajectory, palette: dict[str, tuple[int, int, int]]) -> np.ndarray:
         names = traj.point_names
         out = []
         for a, b in traj.segments:
             kind = "torso" if "torso top" in (names[a], names[b]) else (
                 "stance" if "stance" in names[a] + names[b] else "swing")
-            out.append([SEGMENT_COLORS[kind]] * 2)
+            out.append([palette[kind]] * 2)
         return np.array(out, dtype=np.uint8)
+
+    @staticmethod
+    def _points(traj: ModelTrajectory, k: int, lane: float = 0.0) -> np.ndarray:
+        P = traj.points[k]
+        return np.array([[to_scene(P[a], lane), to_scene(P[b], lane)] for a, b in traj.segments], dtype=np.float32)
 
     def segment_points(self, k: int) -> np.ndarray:
         """The segments at sample ``k``, shape (S, 2, 3), scene coordinates."""
         assert self.traj is not None
-        P = self.traj.points[k]
-        return np.array([[to_scene(P[a]), to_scene(P[b])] for a, b in self.traj.segments], dtype=np.float32)
+        return self._points(self.traj, k)
 
-    def show(self, traj: ModelTrajectory, k: int = 0) -> None:
-        """Show ``traj``: its biped's segments, the ground under it and its model's plots."""
-        rebuild = self.traj is None or self.traj.model != traj.model
-        self.traj = traj
-        if rebuild:
+    def _biped(self, suffix: str, traj: ModelTrajectory, lane: float, palette: dict[str, tuple[int, int, int]]) -> None:
+        self._nodes["links" + suffix] = self._scene.add_line_segments(
+            f"/model/links{suffix}", points=self._points(traj, 0, lane), colors=self._colors(traj, palette),
+            thickness=6.0, thickness_units="screen")
+        self._nodes["hip" + suffix] = self._scene.add_icosphere(f"/model/hip{suffix}", radius=0.05, color=(60, 60, 60),
+                                                                cast_shadow=False, receive_shadow=False)
+
+    def _ground(self, key: str, x_end: float, lane: float) -> None:
+        dims, pos = (x_end + 1.0, 0.5, 0.02), (0.5 * x_end - 0.5, lane, -0.01)
+        if key in self._nodes:
+            self._nodes[key].dimensions, self._nodes[key].position = dims, pos
+        else:
+            self._nodes[key] = self._scene.add_box(f"/model/{key}", dimensions=dims, color=(190, 200, 190),
+                                                   position=pos, cast_shadow=False, receive_shadow=False)
+
+    def show(self, traj: ModelTrajectory, k: int = 0, other: ModelTrajectory | None = None) -> None:
+        """Show ``traj`` (and ``other`` beside it): the bipeds' segments, the ground under them, the model's plots."""
+        if self.traj is None or self.traj.model != traj.model:
             for h in self._nodes.values():
                 h.remove()
-            x_end = float(traj.points[..., 0].max()) + 1.0
-            self._nodes = {
-                "links": self._scene.add_line_segments("/model/links", points=self.segment_points(k),
-                                                       colors=self._colors(traj), thickness=6.0,
-                                                       thickness_units="screen"),
-                "hip": self._scene.add_icosphere("/model/hip", radius=0.05, color=(60, 60, 60), cast_shadow=False,
-                                                 receive_shadow=False),
-                "ground": self._scene.add_box("/model/ground", dimensions=(x_end + 1.0, 0.5, 0.02),
-                                              color=(190, 200, 190), position=(0.5 * x_end - 0.5, 0.0, -0.01),
-                                              cast_shadow=False, receive_shadow=False),
-            }
-        else:
-            x_end = float(traj.points[..., 0].max()) + 1.0
-            self._nodes["ground"].dimensions = (x_end + 1.0, 0.5, 0.02)
-            self._nodes["ground"].position = (0.5 * x_end - 0.5, 0.0, -0.01)
+            self._nodes = {}
+            self._biped("", traj, 0.0, SEGMENT_COLORS)
+        if "links_b" in self._nodes and (other is None or self.other is None or other.model != self.other.model):
+            for key in ("links_b", "hip_b", "ground_b"):
+                self._nodes.pop(key).remove()
+        if other is not None and "links_b" not in self._nodes:
+            self._biped("_b", other, -LANE, B_SEGMENT_COLORS)
+        self.traj, self.other = traj, other
+        self._ground("ground", float(traj.points[..., 0].max()) + 1.0, 0.0)
+        if other is not None:
+            self._ground("ground_b", float(other.points[..., 0].max()) + 1.0, -LANE)
         self.frame.visible = True
         for model, handles in self._plots.items():
             if model != traj.model:
@@ -191,42 +231,58 @@ class ModelStage:
                     h.visible = False
         if traj.model not in self._plots:
             self._plots[traj.model] = self._build_plots(traj)
-        for h in self._plots[traj.model].values():
-            h.visible = True
+        for key, h in self._plots[traj.model].items():
+            h.visible = key != "compare" or other is not None
+        if other is not None:
+            self._plots[traj.model]["compare"].title = (f"coupling c: A {traj.gait_name} (blue), "
+                                                        f"B {other.gait_name} (orange)")
         self.model = traj.model
-        self.update_plots(k)
-        self.pose(k)
+        time = float(traj.t[k])
+        self.update_plots(time)
+        self.pose(time)
 
     def _build_plots(self, traj: ModelTrajectory) -> dict[str, Any]:
         handles: dict[str, Any] = {}
         scales = {"x": {"time": False}, "cursor": {"auto": False, "range": [0.0, 1.0]}}
+        specs = [*model_plot_specs(traj), ("compare", "coupling c of the two walks", ["c (A)", "c (B)"],
+                                           "coupling (√kg·m/s²)")]
         with self._container:
-            for key, title, labels, unit in model_plot_specs(traj):
+            for key, title, labels, unit in specs:
                 series: list[dict[str, Any]] = [{"label": "t (s)"}]
                 series += [{"label": lab, "stroke": COLORS[i % len(COLORS)] if i < len(labels) - 1 or key != "coupling"
                             else "#000000", "width": 2.5 if key == "coupling" and i == len(labels) - 1 else 1.5}
                            for i, lab in enumerate(labels)]
+                if key == "compare":
+                    series[2]["stroke"] = COMPARE_COLOR
                 series.append({"label": "now", "scale": "cursor", "stroke": "rgba(0,0,0,0.55)", "width": 1,
                                "points": {"show": False}})
                 handles[key] = self._gui.add_uplot(
-                    model_plot_data(key, traj, 0), tuple(series), title=title, scales=scales,
-                    axes=({"label": "t (s)"}, {"label": unit, "size": Y_AXIS_PX}), padding=PADDING, aspect=2.2)
+                    model_plot_data(key, traj, 0.0), tuple(series), title=title, scales=scales,
+                    axes=({"label": "t (s)"}, {"label": unit, "size": Y_AXIS_PX}), padding=PADDING, aspect=2.2,
+                    visible=key != "compare")
         return handles
 
-    def update_plots(self, k: int) -> None:
+    def update_plots(self, time: float) -> None:
+        """The plots of the walks on show, the cursor at ``time``."""
         if self.traj is None or self.model is None:
             return
         self._nudge = not self._nudge
         for key, h in self._plots[self.model].items():
-            h.data = model_plot_data(key, self.traj, k, nudge=self._nudge)
+            if key != "compare" or self.other is not None:
+                h.data = model_plot_data(key, self.traj, time, nudge=self._nudge, other=self.other)
 
-    def pose(self, k: int, follow: bool = True) -> None:
+    def pose(self, time: float, follow: bool = True) -> None:
+        """The bipeds at ``time`` (a walk that ended stays at its last sample)."""
         if self.traj is None:
             return
-        self._nodes["links"].points = self.segment_points(k)
-        hip = self.traj.points[k, self.traj.point_names.index("hip")]
-        self._nodes["hip"].position = to_scene(hip)
+        for suffix, traj, lane in (("", self.traj, 0.0), ("_b", self.other, -LANE)):
+            if traj is None or "links" + suffix not in self._nodes:
+                continue
+            k = traj.sample_at(time)
+            self._nodes["links" + suffix].points = self._points(traj, k, lane)
+            self._nodes["hip" + suffix].position = to_scene(traj.points[k, traj.point_names.index("hip")], lane)
         if follow:
+            hip = self.traj.points[self.traj.sample_at(time), self.traj.point_names.index("hip")]
             self.frame.position = (-float(hip[0]), 0.0, 0.0)
 
     def hide(self) -> None:

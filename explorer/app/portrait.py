@@ -7,7 +7,7 @@ cursor, drawn as an inline SVG (uPlot's aligned mode cannot draw a closed curve)
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -32,10 +32,16 @@ def _ticks(lo: float, hi: float) -> list[float]:
     return [float(v) for v in np.arange(np.ceil(lo / step) * step, hi + 1e-12, step)]
 
 
-def portrait_svg(q2: Array, dq2: Array, cycle: tuple[Array, Array] | None, k: int, *, note: str = "") -> str:
-    """SVG of the walk's ``(q2, dq2)`` (blue), the limit cycle (grey, dashed) and the cursor's sample ``k``."""
+def portrait_svg(q2: Array, dq2: Array, cycle: tuple[Array, Array] | None, k: int, *, note: str = "",
+                 axes: tuple[str, str] = ("q2 (rad)", "dq2 (rad/s)"), title: str = "Phase portrait (q2, dq2)",
+                 legend: str = "", extra: Sequence[tuple[Array, Array, str, bool]] = ()) -> str:
+    """SVG of the walk's ``(q2, dq2)`` (blue), the limit cycle (grey, dashed) and the cursor's sample ``k``;
+    ``extra`` curves ``(x, y, colour, dashed)`` (a compared walk and its cycle) under them, ``legend`` in place of
+    the default one."""
     xs = [np.asarray(q2, dtype=float)] + ([np.asarray(cycle[0], dtype=float)] if cycle is not None else [])
     ys = [np.asarray(dq2, dtype=float)] + ([np.asarray(cycle[1], dtype=float)] if cycle is not None else [])
+    xs += [np.asarray(e[0], dtype=float) for e in extra]
+    ys += [np.asarray(e[1], dtype=float) for e in extra]
     x_all, y_all = np.concatenate(xs), np.concatenate(ys)
     x0, x1 = float(x_all.min()), float(x_all.max())
     y0, y1 = float(y_all.min()), float(y_all.max())
@@ -62,9 +68,13 @@ def portrait_svg(q2: Array, dq2: Array, cycle: tuple[Array, Array] | None, k: in
         parts.append(f'<text x="{left - 4}" y="{float(py(t)) + 4:.1f}" text-anchor="end">{t:g}</text>')
         parts.append(f'<line x1="{left}" x2="{W - right}" y1="{float(py(t)):.1f}" y2="{float(py(t)):.1f}" '
                      'stroke="#eee"/>')
-    parts.append(f'<text x="{(left + W - right) / 2}" y="{H - 6}" text-anchor="middle">q2 (rad)</text>')
+    parts.append(f'<text x="{(left + W - right) / 2}" y="{H - 6}" text-anchor="middle">{axes[0]}</text>')
     parts.append(f'<text transform="translate(12 {(top + H - bottom) / 2}) rotate(-90)" '
-                 'text-anchor="middle">dq2 (rad/s)</text>')
+                 f'text-anchor="middle">{axes[1]}</text>')
+    for ex, ey, colour, dashed in extra:
+        dash = ' stroke-dasharray="6 4"' if dashed else ""
+        parts.append(f'<polyline points="{path(ex, ey)}" fill="none" stroke="{colour}" '
+                     f'stroke-width="{2.2 if dashed else 1.3}"{dash}/>')
     if cycle is not None:
         parts.append(f'<polyline points="{path(*cycle)}" fill="none" stroke="#555" stroke-width="2.5" '
                      'stroke-dasharray="6 4"><title>limit cycle</title></polyline>')
@@ -73,9 +83,9 @@ def portrait_svg(q2: Array, dq2: Array, cycle: tuple[Array, Array] | None, k: in
     k = min(max(k, 0), len(q2) - 1)
     parts.append(f'<circle cx="{float(px(q2[k])):.1f}" cy="{float(py(dq2[k])):.1f}" r="4" fill="#d62728"/>')
     parts.append("</svg>")
-    legend = ("<span style='color:#1f77b4'>━</span> the walk &nbsp; <span style='color:#555'>╍</span> "
-              "limit cycle (flat ground) &nbsp; <span style='color:#d62728'>●</span> cursor")
-    return (f"<div style='font-size:0.85em'><b>Phase portrait (q2, dq2)</b><br>{legend}"
+    legend = legend or ("<span style='color:#1f77b4'>━</span> the walk &nbsp; <span style='color:#555'>╍</span> "
+                        "limit cycle (flat ground) &nbsp; <span style='color:#d62728'>●</span> cursor")
+    return (f"<div style='font-size:0.85em'><b>{title}</b><br>{legend}"
             f"{'<br><i>' + note + '</i>' if note else ''}{''.join(parts)}</div>")
 
 

@@ -199,9 +199,10 @@ class Session:
         return name
 
     # -- background jobs -----------------------------------------------------------------------
-    def _start(self, name: str, target: Callable[[Any, Any], Any], args: Any,
+    def start_job(self, name: str, target: Callable[[Any, Any], Any], args: Any,
                done: Callable[[JobOutcome], None], verdict: Callable[[Any], str] | None = None) -> bool:
-        """Start a job; ``verdict(result)`` says why a finished job's result is a failure (a solve that did
+        """Start a job (``target(args, report)`` in a worker process, ``done(outcome)`` here when it ends; at most
+        one at a time); ``verdict(result)`` says why a finished job's result is a failure (a solve that did
         not converge), and the outcome is then reported as ``failed`` with that reason."""
         with self._lock:
             if self.closed:
@@ -233,7 +234,7 @@ class Session:
             return False
         args = {"speed": float(speed), "step_length": None if step_length is None else float(step_length),
                 "objective": objective}
-        return self._start("optimise", workers.optimise, args, self._optimised, verdict=workers.optimise_verdict)
+        return self.start_job("optimise", workers.optimise, args, self._optimised, verdict=workers.optimise_verdict)
 
     def _optimised(self, outcome: JobOutcome) -> None:
         if outcome.status != "done":
@@ -255,9 +256,10 @@ class Session:
         """Estimate the reduced RoA of the current gait at ``phase`` in a worker process."""
         args = {"gait": self.gait.to_json(), "phase": float(phase), "offsets": int(offsets),
                 "params": dict(self.settings.params), "Kp": self.settings.Kp, "Kd": self.settings.Kd}
-        return self._start("RoA", workers.roa, args, self._roa_done)
+        return self.start_job("RoA", workers.roa, args, self.roa_done)
 
-    def _roa_done(self, outcome: JobOutcome) -> None:
+    def roa_done(self, outcome: JobOutcome) -> None:
+        """A RoA job ended: its figure, or why there is none."""
         if outcome.status == "done":
             self.listener.roa_result(outcome.result)
         else:

@@ -1,4 +1,4 @@
-"""The *Tour* tab: five short steps a teacher can project, each setting the app up for what it explains
+"""The *Tour* tab: six short steps a teacher can project, each setting the app up for what it explains
 (Back / Next, "step k of 5"), and the glossary, shown in the tour and as hover hints on the controls.
 
 The steps only set the page's controls (as a user would); the numbers stay with :mod:`explorer`."""
@@ -48,6 +48,7 @@ class TourStep:
     compare: str = ""  # "extremes": the coupling-maximising gait compared with the minimising one
     sigma_cm: float = 0.0  # terrain noise
     speed: float = 1.0  # animation speed
+    model: str = "two-link"  # the biped walked (the Model choice)
 
 
 STEPS = (
@@ -80,6 +81,15 @@ STEPS = (
              "another ground). Does the walk survive? The **RoA** measures it: in the *Optimise / RoA* "
              "tab, *Estimate RoA* finds which disturbances of the stance leg's angle and velocity (q2, "
              "dq2), at a phase of the step, the walk recovers from, and draws the band of them.", sigma_cm=0.5),
+    TourStep("More links: a biped with a torso",
+             "The same questions for a **three-link** biped (two legs and a torso, two motors: hip and torso; "
+             "choose **five-link** in *Model* for knees too). One direction is still uncontrolled, so there is "
+             "one s; the coupling now has **one term per motor**, s w_p B3^p (one curve each in the first "
+             "plot, their sum in black). Its max-coupling gait (blue) walks beside its min-coupling gait "
+             "(orange); the phase portrait plots the phase variable θ and its rate, with each limit cycle and "
+             "its Floquet multipliers. In the *Model* tab the plant's masses and lengths can be changed while "
+             "the controller keeps its model: watch the status line say when, and why, the biped falls. The "
+             "*Optimise / RoA* tab works on the model chosen.", compare="extremes", model="three-link"),
 )
 
 

@@ -10,7 +10,6 @@ a panel docked on the right holds the live plots and the derivation.
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import threading
 import time
@@ -22,20 +21,20 @@ import numpy as np
 from ..model import load_model
 from .derivation import LANGS, code_archive, derivation_cached
 from .jobs import JobOutcome
-from .link import share_url, values_from_path
-from .model_mode import ModelMode
+from .link import values_from_path
+from .model_mode import NO_COMPARE, ModelMode
 from .panel import DerivationPanel
 from .plots import Plots, cursor_index, plot_csv
 from .portrait import PhasePortrait
 from .scene import BipedScene
 from .session import OBJECTIVES, Listener, Session
 from .tour import Tour, TourStep, hint
+from .view_state import ViewState
 from .views import TABLE_I
 from .warmup import Readiness
 
 __all__ = ["ClientUI", "SLIDER_RANGES", "NO_COMPARE"]
 
-NO_COMPARE = "(none)"
 # UI ranges of the sliders (the model validates the values itself): (min, max, step)
 SLIDER_RANGES = {"L": (0.5, 1.5, 0.01), "Lc": (0.1, 1.0, 0.01), "m": (0.5, 10.0, 0.1), "mH": (1.0, 30.0, 0.1),
                  "I": (0.0, 0.2, 0.005), "g": (1.0, 20.0, 0.01)}
@@ -44,7 +43,6 @@ FRAME_PERIOD_S = 1 / 30
 SCENE_DEFER_S = 0.1  # the scene's update follows a new walk's plots by this much (see ClientUI.walks_changed)
 NOTICE_PERIOD_S = 1.0  # how often the page's line on what the server is preparing is refreshed
 AIM_SETTLE_S = 2.0  # the camera is aimed at a new lane only once the page has been up this long (see _camera_known)
-STORAGE_KEY = "settings"  # the browser's localStorage entry of this app's settings
 
 
 def tidy_max(value: float, step: float = 0.01) -> float:
@@ -56,7 +54,7 @@ def clamp(value: float, lo: float, hi: float) -> float:
     return min(max(value, lo), hi)
 
 
-class ClientUI(Listener):
+class ClientUI(ViewState, Listener):
     """One client's GUI and animation loop (a thread, stopped by :meth:`close`)."""
 
     def __init__(self, client: Any, *, gait: str | None = None, animate: bool = True,
@@ -119,6 +117,7 @@ class ClientUI(Listener):
             self.seed = gui.add_number("Terrain seed", initial_value=0, min=0, max=2**31 - 1, step=1)
             self.mismatch = gui.add_slider("Plant hip mass mismatch (%)", min=-30.0, max=30.0, step=1.0,
                                            initial_value=0.0)
+            self.models.make_params(gui)  # the three-link's and five-link's plant parameters
         with tabs.add_tab("Optimise / RoA"):
             self.opt_speed = gui.add_number("Speed (m/s)", initial_value=0.5, min=0.3, max=1.5, step=0.01)
             self.opt_length = gui.add_number("Step length (m, 0 = free)", initial_value=0.0, min=0.0, max=0.95,
@@ -164,9 +163,7 @@ class ClientUI(Listener):
         self._show_notice()
         self._defaults = self._values()
         self._share()
-        linked = values_from_path(page[1])  # a link to a view wins over what this browser kept
-        threading.Thread(target=self._open_link if linked else self._restore, args=(linked,) if linked else (),
-                         name=f"restore-{client.client_id}", daemon=True).start()
+        self._start_restore(values_from_path(page[1]))
         if readiness is not None:
             readiness.add_listener(self._ready)
             if readiness.derivation.is_set() and not ready:  # it became ready meanwhile
@@ -243,11 +240,8 @@ class ClientUI(Listener):
         self.speed.on_update(lambda ev: setattr(s.clock, "speed", float(ev.target.value)))
         self.play.on_click(lambda _ev: self._toggle_play())
         self.time.on_update(self._scrub)
-        self.optimise.on_click(lambda _ev: self._job_started(s.start_optimise(
-            speed=float(self.opt_speed.value), step_length=float(self.opt_length.value) or None,
-            objective=str(self.opt_objective.value)), "optimise"))
-        self.estimate.on_click(lambda _ev: self._job_started(s.start_roa(
-            phase=float(self.roa_phase.value) / 100.0, offsets=int(self.roa_offsets.value)), "RoA"))
+        self.optimise.on_click(lambda _ev: self._job_started(self._start_optimise(), "optimise"))
+        self.estimate.on_click(lambda _ev: self._job_started(self._start_roa(), "RoA"))
         self.cancel.on_click(lambda _ev: s.cancel_job())
         for lang, button in self.downloads.items():
             button.on_click(lambda ev, lg=lang: self._download(ev, f"two-link-{lg}.zip", code_archive("two-link", lg)))
@@ -259,83 +253,40 @@ class ClientUI(Listener):
         for handle in (self.speed, self.arrows):
             handle.on_update(lambda _ev: self._share())
 
+    def _start_optimise(self) -> bool:
+        """The Optimise button: for the model chosen (an n-DOF model's step length is the optimiser's)."""
+        speed, objective = float(self.opt_speed.value), str(self.opt_objective.value)
+        if self.models.active:
+            return self.models.start_optimise(speed=speed, objective=objective)
+        return self.session.start_optimise(speed=speed, step_length=float(self.opt_length.value) or None,
+                                           objective=objective)
+
+    def _start_roa(self) -> bool:
+        phase, offsets = float(self.roa_phase.value) / 100.0, int(self.roa_offsets.value)
+        if self.models.active:
+            return self.models.start_roa(phase=phase, offsets=offsets)
+        return self.session.start_roa(phase=phase, offsets=offsets)
+
     def _tour_step(self, step: TourStep) -> None:
         """Set the page up for a step of the tour (through the controls, as a user would)."""
-        catalog = self.session.catalog
-        gait, compare = catalog.names()[0], NO_COMPARE
-        if step.compare == "extremes":
-            gait = catalog.by_objective("max-coupling") or gait
-            compare = catalog.by_objective("min-coupling") or NO_COMPARE
-        for handle, value in ((self.compare, compare), (self.gait, gait), (self.sigma, step.sigma_cm),
-                              (self.speed, step.speed), (self.arrows, step.arrows)):
-            if handle.value != value:
-                handle.value = value
+        if self.models.choice.value != step.model:
+            self.models.choice.value = step.model
+        if step.model != "two-link":
+            self.models.tour(step.compare == "extremes")
+        else:
+            catalog = self.session.catalog
+            gait, compare = catalog.names()[0], NO_COMPARE
+            if step.compare == "extremes":
+                gait = catalog.by_objective("max-coupling") or gait
+                compare = catalog.by_objective("min-coupling") or NO_COMPARE
+            for handle, value in ((self.compare, compare), (self.gait, gait), (self.sigma, step.sigma_cm),
+                                  (self.arrows, step.arrows)):
+                if handle.value != value:
+                    handle.value = value
+        if self.speed.value != step.speed:
+            self.speed.value = step.speed
         if not self.session.clock.playing:
             self._toggle_play()
-    # -- settings kept by the browser (a reload keeps them) ---------------------------------------
-    def _handles(self) -> dict[str, Any]:
-        """The settings' handles by a stable key (gait and comparison first: they reset the walk)."""
-        return {"gait": self.gait, "compare": self.compare, **{f"param.{n}": h for n, h in self.params.items()},
-                "Kp": self.Kp, "Kd": self.Kd, "sigma": self.sigma, "seed": self.seed, "mismatch": self.mismatch,
-                "steps": self.steps, "speed": self.speed, "arrows": self.arrows}
-
-    def _values(self) -> dict[str, Any]:
-        return {key: handle.value for key, handle in self._handles().items()}
-
-    def _apply(self, values: dict[str, Any]) -> None:
-        """Set the handles to ``values`` (unknown keys and gaits ignored; numbers clamped by their handles)."""
-        handles = self._handles()
-        for key, value in values.items():
-            handle = handles.get(key)
-            if handle is None:
-                continue
-            if key in ("gait", "compare"):
-                if isinstance(value, str) and value in handle.options:
-                    handle.value = value
-            elif isinstance(value, bool):
-                if isinstance(handle.value, bool):
-                    handle.value = value
-            elif isinstance(value, int | float) and math.isfinite(value):
-                handle.value = value
-        self.session.clock.t = 0.0
-
-    def _open_link(self, values: dict[str, Any]) -> None:
-        """The settings of a link to a view (see :mod:`.link`): its tour step first, then its settings."""
-        if self._gone():
-            return
-        step = values.pop("tour", None)
-        if isinstance(step, float) and step >= 1:
-            self.tour.go(int(step) - 1)
-        self._apply(values)
-
-    def _share(self) -> None:
-        """The link to this view, in the Walk tab's box."""
-        step = {"tour": self.tour.index + 1} if self.tour.index else {}  # a tour past its first step
-        url = share_url(self._host, {**self._values(), **step})
-        if self.share.value != url:
-            self.share.value = url
-
-    def _store(self) -> None:
-        self._share()
-        try:
-            self.client.local_storage.set_item(STORAGE_KEY, json.dumps(self._values()))
-        except Exception:  # no storage (another viser, a closed tab): settings are simply not kept
-            pass
-
-    def _restore(self) -> None:
-        """The settings this browser kept from its last visit (viser's localStorage), applied once."""
-        try:
-            text = self.client.local_storage.get_item(STORAGE_KEY, timeout=5.0)
-        except Exception:  # no answer, or storage blocked: start from the defaults
-            return
-        if not text or self._gone():
-            return
-        try:
-            values = json.loads(text)
-        except ValueError:
-            return
-        if isinstance(values, dict) and values != self._values():
-            self._apply(values)
 
     def upload_started(self, transfer: str) -> None:
         """The page began an upload (its id, heard by the server, see :meth:`.server.ExplorerServer`)."""
@@ -465,8 +416,9 @@ class ClientUI(Listener):
         if len(x) < 2:  # uPlot needs two x values: a single offset is drawn as a short flat segment
             x, lo, hi = np.array([x[0] - 1e-4, x[0] + 1e-4]), np.repeat(lo, 2), np.repeat(hi, 2)
         data = (x, lo, hi)
-        series = ({"label": "dq2_off (rad)"}, {"label": "lower ddq2_off", "stroke": "#d62728", "width": 2},
-                  {"label": "upper ddq2_off", "stroke": "#1f77b4", "width": 2})
+        xl, yl = result.get("x_label", "dq2_off (rad)"), result.get("y_label", "ddq2_off (rad/s)")
+        series = ({"label": xl}, {"label": f"lower {yl.split()[0]}", "stroke": "#d62728", "width": 2},
+                  {"label": f"upper {yl.split()[0]}", "stroke": "#1f77b4", "width": 2})
         title = f"RoA of {result['gait']} at phase {result['phase']:.0%} (rad/s)"
         with self._gui_lock:
             if self.roa_plot is None:  # in the right panel's Plots tab, under the CSV button (made once)
@@ -474,10 +426,11 @@ class ClientUI(Listener):
                     self.roa_plot = self.client.gui.add_uplot(
                         data, series, title=title, scales={"x": {"time": False}},
                         bands=({"series": (2, 1), "fill": "rgba(31,119,180,0.15)"},),
-                        axes=({"label": "dq2_off (rad)"}, {"label": "ddq2_off (rad/s)", "size": 72}),
+                        axes=({"label": xl}, {"label": yl, "size": 72}),
                         padding=(14, 24, 0, 0), aspect=1.6, order=self.download_csv.order + 0.01)
             else:
-                self.roa_plot.data, self.roa_plot.title = data, title
+                self.roa_plot.data, self.roa_plot.title, self.roa_plot.series = data, title, series
+                self.roa_plot.axes = ({"label": xl}, {"label": yl, "size": 72})
             self.roa_text.content = (f"**tightest bound** {result['tightest_lower']:+.4f} rad/s (lower), "
                                      f"{result['tightest_upper']:+.4f} rad/s (upper); area {result['area']:.3g}  \n"
                                      f"{result['message']}  \n*The band figure is in the Plots panel, on the right.*")
