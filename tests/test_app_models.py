@@ -124,6 +124,7 @@ def test_a_plant_mismatch_rewalks_the_gait_and_a_fall_says_where_and_why(connect
     tr = mode.traj
     if tr.fell:  # the status says in which step and why
         assert f"FELL in step {tr.steps_completed + 1}**: {tr.reason}" in ui.status.content
+    sliders["mT"].value = 10.0
     sliders["g"].value = 19.6  # twice the gravity: this plant cannot walk the gait (the controller's g is 9.81)
     _wait(lambda: mode.traj.fell, timeout=30)
     assert "FELL in step" in ui.status.content and mode.traj.reason in ui.status.content
@@ -171,7 +172,7 @@ def test_the_roa_and_optimise_jobs_run_for_the_model_and_a_refused_request_store
     assert s.job.outcome.status == "done", s.job.outcome.message
     res = got[-1]
     assert res["x_label"] == "d_theta (rad)" and res["lower"][0] < 0 < res["upper"][0]
-    assert "three-link scot" in res["gait"] and "brute force" in res["message"]
+    assert res["gait"] == f"three-link {mode.gait.value}" and "brute force" in res["message"]
     assert heard and np.all(np.diff([s.job._t0, *heard, time.perf_counter()])[:-1] < 2.0)  # no silent wait over 2 s
     before = mode.names("three-link")
     ui.opt_speed.value = 0.3  # a slow speed the bounds allow: a solve that may fail is never a gait
@@ -182,3 +183,27 @@ def test_the_roa_and_optimise_jobs_run_for_the_model_and_a_refused_request_store
     time.sleep(1.0)
     s.cancel_job()
     assert s.job.wait(30).status == "cancelled" and mode.names("three-link") == before
+
+
+def test_the_link_to_a_view_carries_the_model_its_gaits_and_its_plant(connected):
+    """A link made on the three-link biped (a gait compared, a plant changed) opens that view again."""
+    from explorer.app.link import link_path, values_from_path
+
+    app, ui, wire = connected
+    _three_link_walking(ui)
+    mode = ui.models
+    mode.tour(True)
+    mode.params.sliders["three-link"]["mT"].value = 12.0
+    _wait(lambda: "mT 10 → 12 kg" in ui.status.content, timeout=30)
+    values = values_from_path(link_path(ui._values()))
+    assert values["model"] == "three-link" and values["mparam.mT"] == 12.0
+    assert values["model.gait"].startswith("max-coupling") and values["model.compare"].startswith("min-coupling")
+    shared = values_from_path("/" + ui.share.value.split("/", 3)[3])  # the Walk tab's box has them
+    assert {k: shared.get(k) for k in values if k.startswith("model")} == {k: v for k, v in values.items()
+                                                                          if k.startswith("model")}
+    mode.choice.value = "two-link"
+    _wait(lambda: mode.model is None, timeout=30)
+    mode.params._reset("three-link")
+    ui._open_link(values)
+    _wait(lambda: mode.other is not None and "mT 10 → 12 kg" in ui.status.content, timeout=60)
+    assert (mode.gait.value, mode.compare.value) == (values["model.gait"], values["model.compare"])
