@@ -455,10 +455,10 @@ def test_the_tours_steps_set_the_page_up_and_step_2_draws_y_and_yp_at_the_hip(co
     try:
         _click(wire, tour.start)
         _wait(lambda: s.view is not None and s.view.gait_name == catalog.names()[0] and s.clock.playing)
-        assert "Step 1 of 5" in tour.counter.content and not ui.arrows.value and s.compare_view is None
+        assert "Step 1 of 6" in tour.counter.content and not ui.arrows.value and s.compare_view is None
         t0 = _click(wire, tour.next)
         _wait(lambda: tour.index == 1 and ui.scene.frame_shown)
-        assert "Step 2 of 5" in tour.counter.content and ui.speed.value == 0.5
+        assert "Step 2 of 6" in tour.counter.content and ui.speed.value == 0.5
         _wait(lambda: any(m["type"] == "ArrowMessage" and m["name"] == "/world/frame/arrows"
                           for _, w in wire.since(t0) for m in w))
         model = load_model(s.gait.model)
@@ -489,9 +489,16 @@ def test_the_tours_steps_set_the_page_up_and_step_2_draws_y_and_yp_at_the_hip(co
         assert catalog.get(most).objective["name"] == "max-coupling" and ui.compare.value == least
         _click(wire, tour.next)
         _wait(lambda: s.settings.terrain_sigma_cm == 0.5 and s.compare_view is None)
-        assert "Step 5 of 5" in tour.counter.content and tour.next.disabled and "RoA" in tour.text.content
+        assert "Step 5 of 6" in tour.counter.content and "RoA" in tour.text.content
+        mode = ui.models
+        _click(wire, tour.next)  # the three-link biped: its max-coupling gait beside its min-coupling one
+        _wait(lambda: mode.model == "three-link" and mode.other is not None, timeout=60)
+        assert "Step 6 of 6" in tour.counter.content and tour.next.disabled
+        assert mode.gait.value.startswith("max-coupling") and mode.compare.value.startswith("min-coupling")
         _click(wire, tour.back)
-        _wait(lambda: tour.index == 3 and s.settings.terrain_sigma_cm == 0.0 and s.compare_view is not None)
+        _wait(lambda: tour.index == 4 and mode.model is None and s.settings.terrain_sigma_cm == 0.5)
+        _click(wire, tour.back)
+        _wait(lambda: tour.index == 3 and s.settings.terrain_sigma_cm == 0.0 and s.compare_view is not None, timeout=30)
     finally:
         for handle, value in ((ui.compare, "(none)"), (ui.gait, "passive-0.05"), (ui.sigma, 0.0), (ui.speed, 1.0),
                               (ui.arrows, False)):

@@ -269,6 +269,8 @@ class ClientUI(ViewState, Listener):
 
     def _tour_step(self, step: TourStep) -> None:
         """Set the page up for a step of the tour (through the controls, as a user would)."""
+        if self.speed.value != step.speed:
+            self.speed.value = step.speed
         if self.models.choice.value != step.model:
             self.models.choice.value = step.model
         if step.model != "two-link":
@@ -283,8 +285,6 @@ class ClientUI(ViewState, Listener):
                                   (self.arrows, step.arrows)):
                 if handle.value != value:
                     handle.value = value
-        if self.speed.value != step.speed:
-            self.speed.value = step.speed
         if not self.session.clock.playing:
             self._toggle_play()
 
