@@ -434,25 +434,72 @@ def test_a_link_opens_the_same_view(browser, app):
     again.close()
 
 
-def test_the_three_link_biped_walks_with_its_torso(browser, app):
-    """Model three-link (issue #16): the page shows its built-in gait walking, the biped drawn from the model's
-    points (stance leg, swing leg and the torso, as segments) and the coupling plot with one curve per term."""
+@pytest.mark.parametrize("model", ["three-link", "five-link"])
+def test_each_n_dof_model_walks_with_its_plots_a_comparison_a_job_and_its_derivation(browser, app, model):
+    """Model three-link and five-link (issue #16), chosen in the page: the SCOT gait walking closed loop, the biped
+    drawn from the model's points (stance leg, swing leg, torso; knees for the five-link), the coupling plot with
+    one curve per term, a second gait compared (a second biped, the phase portrait with the limit cycles' Floquet
+    multipliers, or the fall and its reason), a plant change, a RoA job (and, for the three-link, an optimise job)
+    with its progress, and the derivation panel with the values at the cursor."""
     page = _open(browser, app)
     ui = app.clients[max(app.clients)]
-    ui.models.choice.value = "three-link"
-    page.get_by_text(re.compile(r"three-link scot-[0-9.]+: ")).first.wait_for(timeout=60_000)
+    mode = ui.models
+    segments, terms = {"three-link": (3, 2), "five-link": (5, 4)}[model]
+    page.locator("input.mantine-Select-input:visible").first.click()  # the Walk tab's first choice: Model
+    page.get_by_role("option", name=model, exact=True).click()
+    page.get_by_text(re.compile(rf"{model} scot-[0-9.]+: ")).first.wait_for(timeout=60_000)
+    assert mode.warmup.ready.wait(900), mode.warmup.preparing()
+    page.get_by_text("source: the closed-loop walk").first.wait_for(timeout=120_000)
     page.wait_for_function("window.__viserSceneTree.getState()['/model/links'] !== undefined", timeout=20_000)
     n = page.evaluate("window.__viserSceneTree.getState()['/model/links'].message.props.points.length")
-    assert n == 3 * 2 * 3 * 4 or n == 3 * 2 * 3, n  # three segments (bytes of float32, or numbers)
-    page.wait_for_function("""() => Object.values(window.__viserTestpoints.uplots).map(tp => tp.chart)
+    assert n in (segments * 2 * 3 * 4, segments * 2 * 3), n  # the segments (bytes of float32, or numbers)
+    page.wait_for_function(f"""() => Object.values(window.__viserTestpoints.uplots).map(tp => tp.chart)
         .some(c => c.root.offsetParent !== null && c.root.querySelector('.u-title').textContent
-              .startsWith('coupling c') && c.series.length === 5)""", timeout=20_000)
-    assert page.get_by_text("u_torso").count() > 0  # the torque plot's legend names the model's inputs
-    assert not page.get_by_text("Phase portrait").first.is_visible()  # the two-link's views stand aside
-    ui.session.clock.playing = False
-    ui.session.clock.t = 0.08
-    ui.models.show(cursor=True)
+              .startsWith('coupling c =') && c.series.length === {terms + 3})""", timeout=20_000)
+    assert not page.get_by_text("Phase portrait (q2, dq2)").first.is_visible()  # the two-link's views stand aside
+    page.get_by_text(f"Phase portrait of {model}").first.wait_for(timeout=20_000)
+    other = next(g for g in mode.names(model) if g.startswith("max-coupling"))
+    mode.compare.value = other
+    page.get_by_text(re.compile(r"^B: ")).first.wait_for(timeout=60_000)
+    page.wait_for_function("window.__viserSceneTree.getState()['/model/links_b'] !== undefined", timeout=20_000)
+    if mode.other.fell:  # the five-link's max-coupling gait falls in closed loop: the status says where and why
+        page.get_by_text(f"FELL in step {mode.other.steps_completed + 1}").first.wait_for(timeout=20_000)
+        page.get_by_text("no limit cycle").first.wait_for(timeout=60_000)
+    else:
+        page.wait_for_function("document.body.innerText.split('Floquet multipliers').length === 3", timeout=60_000)
+    page.get_by_role("button", name="Pause").click()
     page.wait_for_timeout(1500)
-    _shot(page, "11-three-link")
-    ui.models.choice.value = "two-link"
+    _shot(page, f"15-{model}-compared")
+    mode.compare.value = "(none)"
+    page.get_by_role("tab", name="Model").click()
+    page.get_by_text(f"{model}: plant parameters").wait_for(timeout=10_000)
+    _set_number(page, "mT (kg)", 15)
+    page.wait_for_function("window.__viserTestpoints !== undefined && document.body.innerText"
+                           ".includes('Floquet multipliers')", timeout=30_000)
+    page.wait_for_timeout(1000)
+    _shot(page, f"16-{model}-plant-sliders")
+    page.get_by_role("tab", name="Walk").click()
+    page.get_by_text(re.compile(r"model mismatch: the plant's mT .* → 15 kg")).first.wait_for(timeout=30_000)
+    _shot(page, f"16-{model}-plant")
+    page.get_by_role("tab", name="Optimise / RoA").click()
+    _set_number(page, "RoA offsets", 1)
+    page.get_by_role("button", name="Estimate RoA").click()
+    page.get_by_text(re.compile(r"RoA: (the closed-loop limit cycle|offset 1 of 1)")).first.wait_for(timeout=20_000)
+    page.get_by_text("tightest bound").first.wait_for(timeout=300_000)
+    assert page.get_by_text(f"RoA of {model} scot").count() >= 1
+    _shot(page, f"17-{model}-roa")
+    if model == "three-link":
+        _set_number(page, "Speed (m/s)", 0.7)
+        page.get_by_role("button", name="Optimise").click()
+        page.get_by_text(re.compile(r"optimise: three-link: scot at 0.7 m/s")).first.wait_for(timeout=30_000)
+        page.get_by_text("optimised gait three-link scot-0.70 (optimised) added").first.wait_for(timeout=300_000)
+        page.get_by_role("tab", name="Walk").click()
+        page.get_by_text("three-link scot-0.70 (optimised): ").first.wait_for(timeout=60_000)
+        _shot(page, f"18-{model}-optimised")
+    page.get_by_role("tab", name="Derivation").click()
+    page.wait_for_function("Array.from(document.querySelectorAll('.ce-val')).some(v => v.textContent"
+                           ".startsWith('s = '))", timeout=300_000)
+    page.wait_for_timeout(800)
+    _shot(page, f"19-{model}-derivation")
+    mode.choice.value = "two-link"
     page.close()

@@ -73,7 +73,7 @@ class ModelMode:
         self.choice.on_update(lambda ev: self.select(str(ev.target.value)))
         self.gait.on_update(lambda ev: self._gait_chosen(str(ev.target.value)))
         self.compare.on_update(lambda ev: self._gait_chosen(str(ev.target.value)))
-        for handle in (self.ui.Kp, self.ui.Kd):
+        for handle in (self.ui.Kp, self.ui.Kd, self.ui.steps):
             handle.on_update(lambda _ev: self._plant_changed())
         self.warmup.add_listener(self._ready)
 
@@ -190,10 +190,11 @@ class ModelMode:
             if self.params is not None:
                 self.params.set_gait(model, gait.parameters)
             options = self.options()
-            traj = walk_model(model, gait, self.warmup, options)
+            steps = int(self.ui.steps.value)
+            traj = walk_model(model, gait, self.warmup, options, steps)
             other = None
             if compare != NO_COMPARE:
-                other = walk_model(model, self.model_gait(compare, model), self.warmup, options)
+                other = walk_model(model, self.model_gait(compare, model), self.warmup, options, steps)
         except (ModelError, GaitError, ValueError) as exc:  # ModelWalkError is a ModelError
             ui.message(f"cannot walk {model} {name}: {exc}", error=True)
             return
@@ -289,8 +290,8 @@ class ModelMode:
 
     # -- jobs (the Optimise / RoA tab) -----------------------------------------------------------------
     def start_optimise(self, *, speed: float, objective: str) -> bool:
-        """Optimise a gait of the model in a worker process (the controller's model: the walked gait's); the
-        result joins the model's gait list, a failed solve is reported and never stored."""
+        """Optimise a gait of the model in a worker process, for the plant on the sliders (the model's parameters
+        in use); the result joins the model's gait list, a failed solve is reported and never stored."""
         from ..optimize.ndof_driver import check_ndof_request
         from ..optimize.presets import InfeasibleRequest
 

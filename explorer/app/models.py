@@ -102,17 +102,18 @@ WARMUP = ModelWarmup()
 
 
 def walk_model(model: str, gait: str | ModelGait, warmup: ModelWarmup = WARMUP,
-               options: ModelWalkOptions | None = None) -> ModelTrajectory:
+               options: ModelWalkOptions | None = None, steps: int = STEPS) -> ModelTrajectory:
     """The walk to show of ``gait`` (a built-in gait's name or a gait): closed loop under ``options`` (the plant's
     parameters, the gains) when the walker is ready (a walk that fails is shown up to its fall), else the
-    optimiser's own step repeated (the warm-up is started; a plant setting is checked now all the same)."""
+    optimiser's own step repeated (the warm-up is started; a plant setting is checked now all the same); ``steps``
+    steps."""
     g = load_model_gait(gait, model) if isinstance(gait, str) else gait
     if warmup.preparing() is None:
-        return walked_trajectory(g, STEPS, options=options)
+        return walked_trajectory(g, steps, options=options)
     if options is not None and options.plant:
         load_model(model).parameters(dict(options.plant))  # a bad value is refused now too
     warmup.start()
-    return gait_step_trajectory(g, STEPS)
+    return gait_step_trajectory(g, steps)
 
 
 def model_plot_specs(traj: ModelTrajectory) -> list[tuple[str, str, list[str], str]]:
