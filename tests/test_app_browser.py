@@ -97,6 +97,13 @@ def _set_number(page, label: str, value: float) -> None:
     box.press("Enter")
 
 
+def _wait_for(predicate, timeout: float = 30.0) -> None:
+    deadline = time.time() + timeout
+    while not predicate():
+        assert time.time() < deadline, "timed out"
+        time.sleep(0.05)
+
+
 def _walk_number(page) -> int:
     text = page.get_by_text("walk #").first.text_content() or ""
     return int(text.split("walk #")[1].split()[0])
@@ -473,14 +480,19 @@ def test_each_n_dof_model_walks_with_its_plots_a_comparison_a_job_and_its_deriva
     mode.compare.value = "(none)"
     page.get_by_role("tab", name="Model").click()
     page.get_by_text(f"{model}: plant parameters").wait_for(timeout=10_000)
-    _set_number(page, "mT (kg)", 15)
-    page.wait_for_function("window.__viserTestpoints !== undefined && document.body.innerText"
-                           ".includes('Floquet multipliers')", timeout=30_000)
-    page.wait_for_timeout(1000)
+    box = page.locator("*:text-is('mT (kg)'):visible").first.locator("xpath=ancestor::div[3]")  # this model's
+    box.locator("input.mantine-NumberInput-input").first.fill("15")
+    box.locator("input.mantine-NumberInput-input").first.press("Enter")
+    _wait_for(lambda: mode.options().plant["mT"] == 15.0)
+    page.wait_for_timeout(1500)
     _shot(page, f"16-{model}-plant-sliders")
     page.get_by_role("tab", name="Walk").click()
     page.get_by_text(re.compile(r"model mismatch: the plant's mT .* → 15 kg")).first.wait_for(timeout=30_000)
     _shot(page, f"16-{model}-plant")
+    page.get_by_role("tab", name="Model").click()
+    page.locator("button:visible", has_text="Plant = the gait's model").click()  # back to the gait's own model
+    page.get_by_role("tab", name="Walk").click()
+    page.get_by_text("plant = the gait's model (no mismatch)").first.wait_for(timeout=30_000)
     page.get_by_role("tab", name="Optimise / RoA").click()
     _set_number(page, "RoA offsets", 1)
     page.get_by_role("button", name="Estimate RoA").click()

@@ -206,6 +206,7 @@ class ModelMode:
             self.stage.show(traj, 0, other)
             self.traj, self.other = traj, other  # after the views: a reader of traj finds them made
             ui.time.max = max(round(max(traj.duration, other.duration if other else 0.0), 2), 0.01)
+            ui.time.value = 0.0
             ui.status.content = self.status_text(traj, other, gait, options)
             ui.error.content = ""
             self._portrait(gait, options, compare)
