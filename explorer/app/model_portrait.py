@@ -8,16 +8,16 @@ a second once the walker is compiled) and kept per gait and settings; the drawin
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..model_trajectory import ModelTrajectory
-from .portrait import portrait_svg
+from .portrait import CyclePortrait, portrait_svg
 
 __all__ = ["CycleCurve", "cycle_curve", "phase_of", "ModelPortrait", "multipliers_text"]
 
@@ -69,51 +69,30 @@ def multipliers_text(curve: CycleCurve, shown: int = 3) -> str:
     return f"|λ| = {', '.join(f'{v:.3g}' for v in mags[:shown])} ({verdict})"
 
 
-class ModelPortrait:
+class ModelPortrait(CyclePortrait):
     """One client's n-DOF phase portrait (an HTML element made in the current GUI container, hidden until a
     walk is shown)."""
 
     def __init__(self, gui: Any, gone: Callable[[], bool]) -> None:
-        self.html = gui.add_html("", visible=False)
-        self._gone = gone
-        self._cycles: dict[Any, CycleCurve | str] = {}  # a curve, or why there is none
-        self._pending: set[Any] = set()
-        self._lock = threading.Lock()
+        super().__init__(gui, gone, visible=False)
         self._walks: list[tuple[ModelTrajectory, Any, Any, Any]] = []  # (walk, gait, options, key) A then B
-        self._k = 0
         self._cvec: dict[str, Array] = {}  # per model: theta = cvec . q
 
     def update(self, walks: list[tuple[ModelTrajectory, Any, Any, Any]], k: int) -> None:
         """New walks ``(trajectory, gait, walk options, cache key)``: drawn now, their cycles found if not known."""
         self._walks, self._k = walks, k
         for _, gait, options, key in walks:
-            with self._lock:
-                start = key not in self._cycles and key not in self._pending
-                if start:
-                    self._pending.add(key)
-            if start:
-                threading.Thread(target=self._find, args=(key, gait, options), daemon=True).start()
+            self._find_once(key, partial(cycle_curve, gait, options), str)
         self._draw()
 
-    def _find(self, key: Any, gait: Any, options: Any) -> None:
-        try:
-            found: CycleCurve | str = cycle_curve(gait, options)
-        except Exception as exc:  # no cycle under these settings: the walk alone is drawn, and why
-            found = str(exc)
-        with self._lock:
-            self._cycles[key] = found
-            self._pending.discard(key)
-        if not self._gone() and any(key == w[3] for w in self._walks):
-            self._draw()
+    def _shows(self, key: Any) -> bool:
+        return any(key == w[3] for w in self._walks)
 
     def cycle(self, key: Any) -> CycleCurve | str | None:
+        """The cycle of ``key``, why there is none, or ``None`` while it is being found."""
         with self._lock:
-            return self._cycles.get(key)
-
-    def move_cursor(self, k: int) -> None:
-        if k != self._k:
-            self._k = k
-            self._draw()
+            found: CycleCurve | str | None = self._cycles.get(key)
+            return found
 
     def _draw(self) -> None:
         walks = self._walks

@@ -125,4 +125,5 @@ def roa_model(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
             "tightest_upper": min((hi for _, hi in inside), default=float("nan")),
             "x_label": "d_theta (rad)", "y_label": "d_dtheta (rad/s)",
             "message": f"phase {100 * phase:g} % of the closed-loop step: brute force, {count} offset"
-                       f"{'s' if count > 1 else ''} of the phase variable theta, {seconds:.1f} s, boundaries to {ROA_RESOLUTION:g} rad/s"}
+                       f"{'s' if count > 1 else ''} of the phase variable theta, {seconds:.1f} s, boundaries to "
+                       f"{ROA_RESOLUTION:g} rad/s"}

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from .views import Settings, ShownWalk, limit_cycle_curve
 
-__all__ = ["portrait_svg", "PhasePortrait", "W", "H"]
+__all__ = ["portrait_svg", "PhasePortrait", "CyclePortrait", "W", "H"]
 
 Array = NDArray[np.float64]
 W, H = 460, 300  # px
@@ -94,47 +94,69 @@ def _key(gait_name: str, settings: Settings) -> tuple[Any, ...]:
     return (gait_name, tuple(sorted(flat.params.items())), flat.Kp, flat.Kd, flat.mismatch_pct)
 
 
-class PhasePortrait:
-    """One client's phase portrait (an HTML element made in the current GUI container)."""
+class CyclePortrait:
+    """A phase portrait's HTML element (made in the current GUI container) whose limit cycles are found in
+    background threads, once per key, and kept; a subclass draws (``_draw``) and says which keys it shows."""
 
-    def __init__(self, gui: Any, gone: Callable[[], bool]) -> None:
-        self.html = gui.add_html("")
+    def __init__(self, gui: Any, gone: Callable[[], bool], *, visible: bool = True) -> None:
+        self.html = gui.add_html("", visible=visible)
         self._gone = gone
-        self._cycles: dict[tuple[Any, ...], tuple[Array, Array] | None] = {}
-        self._pending: set[tuple[Any, ...]] = set()
+        self._cycles: dict[Any, Any] = {}
+        self._pending: set[Any] = set()
         self._lock = threading.Lock()
-        self._view: ShownWalk | None = None
-        self._key: tuple[Any, ...] | None = None
         self._k = 0
 
-    def update(self, view: ShownWalk, gait: Any, settings: Settings, k: int, *, walker_ready: bool = True) -> None:
-        """A new walk: drawn now (with its limit cycle if known; else it is found in the background)."""
-        key = _key(view.gait_name, settings)
-        self._view, self._key, self._k = view, key, k
+    def _find_once(self, key: Any, find: Callable[[], Any], failed: Callable[[Exception], Any]) -> None:
+        """``find()`` in a thread unless ``key``'s cycle is known or being found; ``failed(exc)`` is kept instead
+        when it raises (no cycle under these settings)."""
         with self._lock:
-            known = key in self._cycles
-            start = walker_ready and not known and key not in self._pending
+            start = key not in self._cycles and key not in self._pending
             if start:
                 self._pending.add(key)
         if start:
-            threading.Thread(target=self._find, args=(key, gait, settings), daemon=True).start()
-        self._draw()
+            threading.Thread(target=self._find, args=(key, find, failed), daemon=True).start()
 
-    def _find(self, key: tuple[Any, ...], gait: Any, settings: Settings) -> None:
+    def _find(self, key: Any, find: Callable[[], Any], failed: Callable[[Exception], Any]) -> None:
         try:
-            cycle = limit_cycle_curve(gait, settings)
-        except Exception:  # no cycle for these settings: the walk alone is drawn
-            cycle = None
+            found = find()
+        except Exception as exc:  # no cycle for these settings: the walk alone is drawn
+            found = failed(exc)
         with self._lock:
-            self._cycles[key] = cycle
+            self._cycles[key] = found
             self._pending.discard(key)
-        if key == self._key and not self._gone():
+        if self._shows(key) and not self._gone():
             self._draw()
+
+    def _shows(self, key: Any) -> bool:
+        raise NotImplementedError
+
+    def _draw(self) -> None:
+        raise NotImplementedError
 
     def move_cursor(self, k: int) -> None:
         if k != self._k:
             self._k = k
             self._draw()
+
+
+class PhasePortrait(CyclePortrait):
+    """One client's phase portrait (an HTML element made in the current GUI container)."""
+
+    def __init__(self, gui: Any, gone: Callable[[], bool]) -> None:
+        super().__init__(gui, gone)
+        self._view: ShownWalk | None = None
+        self._key: tuple[Any, ...] | None = None
+
+    def update(self, view: ShownWalk, gait: Any, settings: Settings, k: int, *, walker_ready: bool = True) -> None:
+        """A new walk: drawn now (with its limit cycle if known; else it is found in the background)."""
+        key = _key(view.gait_name, settings)
+        self._view, self._key, self._k = view, key, k
+        if walker_ready:
+            self._find_once(key, lambda: limit_cycle_curve(gait, settings), lambda _exc: None)
+        self._draw()
+
+    def _shows(self, key: Any) -> bool:
+        return bool(key == self._key)
 
     def _draw(self) -> None:
         view = self._view
