@@ -128,6 +128,12 @@ def test_a_plant_mismatch_rewalks_the_gait_and_a_fall_says_where_and_why(connect
     sliders["g"].value = 19.6  # twice the gravity: this plant cannot walk the gait (the controller's g is 9.81)
     _wait(lambda: mode.traj.fell, timeout=30)
     assert "FELL in step" in ui.status.content and mode.traj.reason in ui.status.content
+    clock = ui.session.clock  # played to its end, the walk stops there, red, the phase line saying why
+    clock.t, clock.playing = mode.traj.duration - 0.02, True
+    _wait(lambda: not clock.playing, timeout=10)
+    _wait(lambda: "**FELL in step 1**" in ui.phase.content and mode.stage._fallen.get(""), timeout=10)
+    assert clock.t == mode.traj.duration and ui.play.label == "Play"
+    clock.playing = True
     mode.params._reset("three-link")
     _wait(lambda: not mode.traj.fell and "no mismatch" in ui.status.content, timeout=30)
 

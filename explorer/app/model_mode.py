@@ -260,12 +260,18 @@ class ModelMode:
             if cursor:
                 stage.update_plots(clock.t)
                 ui.time.value = round(clock.t, 2)
-                fell = " (the walk falls in this step)" if traj.fell and int(traj.step[k]) >= traj.steps_completed \
-                    else ""
-                ui.phase.content = f"step {int(traj.step[k]) + 1}, t = {float(traj.t[k]):.2f} s{fell}"
+                ui.phase.content = self.phase_text(traj, k)
                 ui.reading.show_values(self.quantities(k), float(traj.t[k]))
                 if self.portrait is not None:
                     self.portrait.move_cursor(k)
+
+    def phase_text(self, traj: ModelTrajectory, k: int) -> str:
+        """``step 2, t = 1.20 s``; in the step a walk falls in, that it falls there; at its end, where and why."""
+        step = int(traj.step[k]) + 1
+        if traj.fell and k == len(traj.t) - 1:
+            return f"**FELL in step {step}** ({traj.reason}); the animation stopped: press Play to watch again"
+        fell = " (the walk falls in this step)" if traj.fell and step > traj.steps_completed else ""
+        return f"step {step}, t = {float(traj.t[k]):.2f} s{fell}"
 
     def quantities(self, k: int) -> dict[str, Any] | None:
         """The derivation panel's values at sample ``k`` of the walk on show (None when they cannot be had)."""
@@ -277,15 +283,22 @@ class ModelMode:
             return None
 
     def frame(self, dt: float, now: float, cursor_period: float) -> int:
-        """One animation frame: advance the clock over the n-DOF walks (looping) and pose them; the plots' cursor
-        moves every ``cursor_period`` seconds. Returns the frames drawn (0 or 1)."""
-        clock = self.ui.session.clock
-        if self.traj is None or not clock.playing:
+        """One animation frame: advance the clock over the n-DOF walks (looping; a walk on show that fell stops
+        the clock at its end, as the two-link's does) and pose them; the plots' cursor moves every
+        ``cursor_period`` seconds. Returns the frames drawn (0 or 1)."""
+        clock, traj, other = self.ui.session.clock, self.traj, self.other
+        if traj is None or not clock.playing:
             return 0
+        duration = max(traj.duration, other.duration if other is not None else 0.0)
+        if (traj.fell or (other is not None and other.fell)) and clock.t + dt * clock.speed >= duration:
+            clock.t, clock.playing = duration, False
+            self.ui.play.label = "Play"
+            self.show(cursor=True)
+            return 1
         cursor = now - self._last_cursor > cursor_period
         if cursor:
             self._last_cursor = now
-        clock.advance(dt, max(self.traj.duration, self.other.duration if self.other is not None else 0.0))
+        clock.advance(dt, duration)
         self.show(cursor=cursor)
         return 1
 

@@ -33,6 +33,7 @@ __all__ = ["APP_MODELS", "ModelWarmup", "WARMUP", "ModelStage", "model_plot_spec
 APP_MODELS = ("two-link", *N_DOF_MODELS)
 STEPS = 6  # steps walked (or the optimiser's step repeated)
 SEGMENT_COLORS = {"stance": (40, 90, 200), "swing": (120, 160, 230), "torso": (90, 90, 90)}
+FALLEN_COLORS = dict.fromkeys(SEGMENT_COLORS, (210, 30, 30))  # a biped at the end of a walk that fell
 B_SEGMENT_COLORS = {"stance": (230, 110, 10), "swing": (250, 170, 90), "torso": (150, 100, 60)}  # the compared
 _CTX = mp.get_context("spawn")
 
@@ -173,6 +174,7 @@ class ModelStage:
         self.traj: ModelTrajectory | None = None
         self.other: ModelTrajectory | None = None
         self._nudge = False
+        self._fallen: dict[str, bool] = {}  # per biped ("", "_b"): drawn in the fallen colour
 
     @staticmethod
     def _colors(traj: ModelTrajectory, palette: dict[str, tuple[int, int, int]]) -> np.ndarray:
@@ -214,11 +216,12 @@ class ModelStage:
         if self.traj is None or self.traj.model != traj.model:
             for h in self._nodes.values():
                 h.remove()
-            self._nodes = {}
+            self._nodes, self._fallen = {}, {}
             self._biped("", traj, 0.0, SEGMENT_COLORS)
         if "links_b" in self._nodes and (other is None or self.other is None or other.model != self.other.model):
             for key in ("links_b", "hip_b", "ground_b"):
                 self._nodes.pop(key).remove()
+            self._fallen.pop("_b", None)
         if other is not None and "links_b" not in self._nodes:
             self._biped("_b", other, -LANE, B_SEGMENT_COLORS)
         self.traj, self.other = traj, other
@@ -280,6 +283,11 @@ class ModelStage:
             if traj is None or "links" + suffix not in self._nodes:
                 continue
             k = traj.sample_at(time)
+            fallen = traj.fell and k == len(traj.t) - 1
+            if self._fallen.get(suffix, False) != fallen:
+                self._fallen[suffix] = fallen
+                palette = FALLEN_COLORS if fallen else (B_SEGMENT_COLORS if suffix else SEGMENT_COLORS)
+                self._nodes["links" + suffix].colors = self._colors(traj, palette)
             self._nodes["links" + suffix].points = self._points(traj, k, lane)
             self._nodes["hip" + suffix].position = to_scene(traj.points[k, traj.point_names.index("hip")], lane)
         if follow:

@@ -71,6 +71,7 @@ class ClientUI(ViewState, Listener):
         self._animated = animate
         self._scene_due: float | None = None
         self._upload_transfer: str | None = None  # the page's upload in flight (see upload_started)
+        self._tour_lock = threading.RLock()
         self._born = time.perf_counter()
         gui = client.gui
         client.gui.configure_theme(control_width="large", show_share_button=False)
@@ -268,7 +269,12 @@ class ClientUI(ViewState, Listener):
         return self.session.start_roa(phase=phase, offsets=offsets)
 
     def _tour_step(self, step: TourStep) -> None:
-        """Set the page up for a step of the tour (through the controls, as a user would)."""
+        """Set the page up for a step of the tour (through the controls, as a user would). One step at a time:
+        *Back* clicked twice quickly ran two steps at once, and the earlier one's settings could land last."""
+        with self._tour_lock:
+            self._set_up(step)
+
+    def _set_up(self, step: TourStep) -> None:
         if self.speed.value != step.speed:
             self.speed.value = step.speed
         if self.models.choice.value != step.model:
