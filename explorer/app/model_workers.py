@@ -30,7 +30,7 @@ __all__ = ["optimise_model", "roa_model", "model_roa_bounds", "heartbeat", "HEAR
 HEARTBEAT_S = 1.0  # the longest a running job stays silent
 ROA_RESOLUTION = 1e-4  # rad/s: the boundaries' bisection tolerance, as the two-link's (each probe a walk)
 ROA_SPAN = 0.01  # rad: the d_theta offsets span [-ROA_SPAN, ROA_SPAN]
-OPTIMISE_PACE_S = {"three-link": 10.0, "five-link": 40.0}  # the scale of the optimise bar (IPOPT gives no total)
+OPTIMISE_PACE_S = {"three-link": 10.0, "five-link": 60.0}  # the scale of the optimise bar (IPOPT gives no total)
 
 
 @contextlib.contextmanager
