@@ -189,6 +189,14 @@ def test_the_roa_and_optimise_jobs_run_for_the_model_and_a_refused_request_store
     time.sleep(1.0)
     s.cancel_job()
     assert s.job.wait(30).status == "cancelled" and mode.names("three-link") == before
+    from explorer.app.jobs import JobOutcome
+    from explorer.app.workers import optimise_verdict
+
+    failed = {"success": False, "status": "Infeasible_Problem_Detected", "message": "no gait", "gait": None}
+    why = optimise_verdict(failed)  # what the session makes of a finished solve that failed
+    assert why.startswith("Infeasible_Problem_Detected")
+    mode._optimised(JobOutcome("optimise", "failed", why, failed, 1.0))
+    assert mode.names("three-link") == before and "optimisation failed: Infeasible" in ui.error.content
 
 
 def test_the_link_to_a_view_carries_the_model_its_gaits_and_its_plant(connected):
