@@ -221,3 +221,19 @@ def test_the_link_to_a_view_carries_the_model_its_gaits_and_its_plant(connected)
     ui._open_link(values)
     _wait(lambda: mode.other is not None and "mT 10 → 12 kg" in ui.status.content, timeout=60)
     assert (mode.gait.value, mode.compare.value) == (values["model.gait"], values["model.compare"])
+
+
+def test_a_tab_closed_mid_job_cancels_its_n_dof_job(connected):
+    """A page that goes away while its three-link RoA job runs: the job is cancelled, nothing reaches the page."""
+    app, _, _ = connected
+    before = set(app.clients)
+    other = Wire(f"ws://127.0.0.1:{app.port}")
+    _wait(lambda: set(app.clients) - before, timeout=60)
+    ui = app.clients[next(iter(set(app.clients) - before))]
+    _three_link_walking(ui)
+    ui.roa_offsets.value = 21
+    assert ui._start_roa()
+    job = ui.session.job
+    other.close()
+    _wait(lambda: job.outcome is not None, timeout=60)
+    assert job.outcome.status == "cancelled" and ui.session.closed
