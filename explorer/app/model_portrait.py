@@ -117,7 +117,10 @@ class ModelPortrait(CyclePortrait):
         theta, dtheta = phase_of(walks[0][0], cvec)
         extra: list[tuple[Array, Array, str, bool]] = []
         if len(walks) > 1:
-            extra.append((*phase_of(walks[1][0], cvec), B_COLOR, False))
+            bt, bd = phase_of(walks[1][0], cvec)
+            for v in np.unique(walks[1][0].step):  # one line per step, as the first walk's
+                idx = walks[1][0].step == v
+                extra.append((bt[idx], bd[idx], B_COLOR, False))
             b = curves[1]
             if b is not None:
                 extra.append((b.theta, b.dtheta, B_COLOR, True))
@@ -128,6 +131,6 @@ class ModelPortrait(CyclePortrait):
                              else "") + " &nbsp; <span style='color:#d62728'>●</span> cursor")
         text = portrait_svg(theta, dtheta, cyc, self._k, note="<br>".join(parts), axes=("θ (rad)", "dθ/dt (rad/s)"),
                             title=f"Phase portrait of {walks[0][0].model} (θ, dθ/dt), θ = c·q", legend=legend,
-                            extra=extra)
+                            extra=extra, steps=walks[0][0].step)
         if self.html.content != text:
             self.html.content = text

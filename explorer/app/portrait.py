@@ -34,10 +34,11 @@ def _ticks(lo: float, hi: float) -> list[float]:
 
 def portrait_svg(q2: Array, dq2: Array, cycle: tuple[Array, Array] | None, k: int, *, note: str = "",
                  axes: tuple[str, str] = ("q2 (rad)", "dq2 (rad/s)"), title: str = "Phase portrait (q2, dq2)",
-                 legend: str = "", extra: Sequence[tuple[Array, Array, str, bool]] = ()) -> str:
+                 legend: str = "", extra: Sequence[tuple[Array, Array, str, bool]] = (),
+                 steps: NDArray[Any] | None = None) -> str:
     """SVG of the walk's ``(q2, dq2)`` (blue), the limit cycle (grey, dashed) and the cursor's sample ``k``;
     ``extra`` curves ``(x, y, colour, dashed)`` (a compared walk and its cycle) under them, ``legend`` in place of
-    the default one."""
+    the default one; with ``steps`` (each sample's step) the walk is drawn one step at a time."""
     xs = [np.asarray(q2, dtype=float)] + ([np.asarray(cycle[0], dtype=float)] if cycle is not None else [])
     ys = [np.asarray(dq2, dtype=float)] + ([np.asarray(cycle[1], dtype=float)] if cycle is not None else [])
     xs += [np.asarray(e[0], dtype=float) for e in extra]
@@ -78,8 +79,10 @@ def portrait_svg(q2: Array, dq2: Array, cycle: tuple[Array, Array] | None, k: in
     if cycle is not None:
         parts.append(f'<polyline points="{path(*cycle)}" fill="none" stroke="#555" stroke-width="2.5" '
                      'stroke-dasharray="6 4"><title>limit cycle</title></polyline>')
-    parts.append(f'<polyline points="{path(q2, dq2)}" fill="none" stroke="#1f77b4" stroke-width="1.3">'
-                 '<title>the walk</title></polyline>')
+    pieces = [np.arange(len(q2))] if steps is None else [np.flatnonzero(steps == v) for v in np.unique(steps)]
+    for idx in pieces:  # one line per step: an impact's jump is not drawn as a line
+        parts.append(f'<polyline points="{path(q2[idx], dq2[idx])}" fill="none" stroke="#1f77b4" '
+                     'stroke-width="1.3"><title>the walk</title></polyline>')
     k = min(max(k, 0), len(q2) - 1)
     parts.append(f'<circle cx="{float(px(q2[k])):.1f}" cy="{float(py(dq2[k])):.1f}" r="4" fill="#d62728"/>')
     parts.append("</svg>")
