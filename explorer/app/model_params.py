@@ -57,9 +57,9 @@ class ModelParams:
                                                    initial_value=float(default), hint=text)
                     handles[name].on_update(lambda _ev: self._moved())
                 self.sliders[model] = handles
-                self.reset = gui.add_button("Plant = the gait's model", hint="every slider back to the walked "
-                                                                             "gait's own parameters")
-                self.reset.on_click(lambda _ev, m=model: self._reset(m))
+                reset = gui.add_button("Plant = the gait's model",
+                                       hint="every slider back to the walked gait's own parameters")
+                reset.on_click(lambda _ev, m=model: self._reset(m))
         self._gait_params: dict[str, dict[str, float]] = {}
 
     def _moved(self) -> None:
