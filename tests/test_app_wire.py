@@ -333,7 +333,7 @@ def test_several_tabs_at_once_on_an_empty_cache_derive_the_model_once_off_their_
 
     monkeypatch.setenv("COUPLING_EXPLORER_CACHE", str(tmp_path))  # the compiled walker's cache stays
     derivation._derivation.cache_clear()
-    derivation._BUILT.clear()
+    monkeypatch.setattr(derivation, "_BUILT", {})  # empty for this test; the built panels come back after it
     calls: list[str] = []
     real = derivations.derive
 
@@ -405,6 +405,9 @@ def test_a_first_start_answers_at_once_and_switches_to_the_compiled_walker(monke
     from explorer.app.server import ExplorerServer
 
     monkeypatch.setattr(warmup, "walker_cached", lambda: False)
+    from explorer.app import derivation
+
+    monkeypatch.setattr(derivation, "_BUILT", dict(derivation._BUILT))  # its stub panel is not kept after it
     monkeypatch.setattr(warmup._CTX, "Process", _SlowCompile)
     _SlowCompile.release.clear()
     logged: list[str] = []
@@ -516,6 +519,9 @@ def test_the_derivation_panel_offers_every_model_and_the_values_at_the_cursor(co
     panel, s = ui.reading, ui.session
     assert app.readiness.derivations_sent.wait(300)
     assert app.readiness.received == set(derivation.MODELS)
+    # the panel follows the Model choice (the tour's last step chose three-link, then two-link again): the two-link
+    # panel is shown once the preparing process's equations have arrived
+    _wait(lambda: "M" in panel.names, timeout=60)
     s.clock.playing = False
     s.clock.t = 0.2
     ui._show(cursor=True)
