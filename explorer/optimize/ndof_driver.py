@@ -17,17 +17,27 @@ from numpy.typing import NDArray
 
 from ..model import load_model
 from ..model_gait import ModelGait
-from .collocation import DEGREE, ELEMENTS, basis, element_points, points, times
+from .collocation import DEGREE, ELEMENTS, dense_polynomials, points, times
 from .hzd import HZD_SMOOTHING
-from .ndof_models import model_spec
-from .ndof_nlp import NDOF_HZD_DEGREE, NTranscription, ndof_transcription, point_terms, recheck_ndof, unpack_ndof
+from .ndof_models import SPEC_SPEED_RANGES, model_spec, speed_range_text
+from .ndof_nlp import (
+    NDOF_HZD_DEGREE,
+    NTranscription,
+    defects_between,
+    ndof_transcription,
+    point_terms,
+    recheck_ndof,
+    unpack_ndof,
+)
 from .objectives import objective
 from .presets import MARGINS, InfeasibleRequest
 
-__all__ = ["NDofResult", "optimize_model_gait", "model_gait_figures", "check_ndof_request", "NDOF_RECHECK_TOL"]
+__all__ = ["NDofResult", "optimize_model_gait", "model_gait_figures", "check_ndof_request", "NDOF_RECHECK_TOL",
+           "NDOF_BETWEEN_TOL"]
 
 Array = NDArray[np.float64]
 NDOF_RECHECK_TOL = 1e-6  # largest recomputed defect or violation of an accepted solve
+NDOF_BETWEEN_TOL = 1.0  # rad/s^2: largest residual of the unactuated dynamics between the points (defects_between)
 _OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
@@ -53,9 +63,10 @@ class NDofResult:
         return out
 
 
-def check_ndof_request(model: str, speed: float, objective_name: str, preset: str) -> None:
+def check_ndof_request(model: str, speed: float, objective_name: str, preset: str, *, swept: bool = True) -> None:
     """Refuse, before any solve, what cannot be solved: unknown model, objective or preset, a speed
-    outside what the step-length and period bounds allow."""
+    outside what the step-length and period bounds allow, and (``swept``) under ``spec`` a speed at or above
+    the first one the speed sweep found no gait at (:data:`.ndof_models.SPEC_SPEED_RANGES`)."""
     from .ndof_nlp import NDOF_OBJECTIVES
 
     try:
@@ -73,19 +84,10 @@ def check_ndof_request(model: str, speed: float, objective_name: str, preset: st
         raise InfeasibleRequest(f"speed {speed:g} m/s is outside [{lo:.3g}, {hi:.3g}] m/s, the range that step "
                                 f"lengths in [{lim['D_min']}, {lim['D_max']}] m and periods in "
                                 f"[{lim['T_min']}, {lim['T_max']}] s allow")
-
-
-def _dense(T: float, X: Array, U: Array, per_element: int = 20) -> tuple[Array, Array, Array]:
-    """The solution's polynomials sampled ``per_element`` times per element: ``(t, X (2n x N), U (m x N))``."""
-    tau = np.linspace(0.0, 1.0, per_element + 1)[:-1]
-    Bm = basis(tau)
-    ts, xs, us = [], [], []
-    for k in range(ELEMENTS):
-        idx = element_points(k)
-        ts.append((k + tau) * T / ELEMENTS)
-        xs.append(X[:, idx] @ Bm.T)
-        us.append(U[:, idx] @ Bm.T)
-    return np.concatenate([*ts, [T]]), np.hstack([*xs, X[:, -1:]]), np.hstack([*us, U[:, -1:]])
+    none = SPEC_SPEED_RANGES[model][2]
+    if swept and preset == "spec" and none is not None and speed >= none:
+        raise InfeasibleRequest(f"speed {speed:g} m/s: no gait is expected, {speed_range_text(model)}; choose a "
+                                "speed in that range, or lift the actuator limits with --preset relaxed-actuator-free")
 
 
 def model_gait_figures(model: str, p: Array, T: float, X: Array, U: Array) -> dict[str, float]:
@@ -95,7 +97,7 @@ def model_gait_figures(model: str, p: Array, T: float, X: Array, U: Array) -> di
     ``peak_torque = max_j,t |u_j|``."""
     spec = model_spec(model)
     n, mod = spec.n, spec.numpy
-    t, Xd, Ud = _dense(T, X, U)
+    t, Xd, Ud = dense_polynomials(T, X, U)
     zeros = np.zeros(n)
     weight = float(mod.ground_reaction(X[:n, 0], zeros, zeros, p)[1])
     D = float(mod.swing_foot(X[:n, -1], X[n:, -1], p)[0][0])
@@ -162,16 +164,17 @@ def _pack(tr: NTranscription, T: float, X: Array, U: Array, A: Array, p: Array) 
 def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", *, preset: str = "spec",
                         hzd: int = NDOF_HZD_DEGREE, params: Mapping[str, float] | None = None,
                         warm_start: ModelGait | None = None, name: str | None = None,
-                        max_attempts: int = 4) -> NDofResult:
+                        max_attempts: int = 4, swept: bool = True) -> NDofResult:
     """One gait of ``model`` at ``speed`` minimising ``objective_name``; ``hzd``: the Bezier degree of the
     virtual constraints inside the NLP (0: fitted after the solve, by least squares). For a model whose
     HZD-consistent solve is warm-started from the free one (:attr:`ModelSpec.hzd_from_free`) and no
-    ``warm_start``, the free solve comes first."""
-    check_ndof_request(model, speed, objective_name, preset)
+    ``warm_start``, the free solve comes first. ``swept=False`` solves above the swept range too (the sweep itself,
+    :mod:`.ndof_range`)."""
+    check_ndof_request(model, speed, objective_name, preset, swept=swept)
     spec = model_spec(model)
     if hzd and warm_start is None and spec.hzd_from_free:
         free = optimize_model_gait(model, speed, objective_name, preset=preset, hzd=0, params=params,
-                                   max_attempts=max_attempts)
+                                   max_attempts=max_attempts, swept=swept)
         if not free.success:
             return free
         warm_start = free.gait
@@ -194,19 +197,25 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
         T, X, U, A = unpack_ndof(tr, z)
         defect, every, viol, active = recheck_ndof(spec, preset, objective_name, T, X, U, A, p, speed)
         worst = max([defect, *viol.values()])
-        ok = status in _OK and worst <= NDOF_RECHECK_TOL
+        between = defects_between(spec, T, X, U, A, p)
+        # the residual between the points holds back an HZD-consistent gait only (a free solve's torques are
+        # interpolated there, not the closed loop's; it is reported all the same)
+        ok = status in _OK and worst <= NDOF_RECHECK_TOL and (between <= NDOF_BETWEEN_TOL or not tr.hzd)
         attempts.append({"guess": label, "status": status, "iterations": it, "solve_time_s": dt, "max_defect": defect,
-                         "max_defect_all_rows": every, "worst_violation": max(viol.values()), "accepted": ok})
+                         "max_defect_all_rows": every, "max_defect_between": between,
+                         "worst_violation": max(viol.values()),
+                         "worst_constraint": max(viol, key=lambda k: viol[k]), "active": active, "accepted": ok})
         if ok:
             gait = _build_gait(model, nm.parameter_names, p, speed, objective_name, preset, tr, T, X, U, A,
                                float(sol["f"]), defect, viol, active, status, total_iter, total_time, label,
                                attempts, name)
             return NDofResult(True, status, "solved", gait, total_iter, total_time, attempts)
-    worst_msg = "; ".join(f"{a['guess']}: {a['status']} (worst recomputed violation {a['worst_violation']:.2g})"
-                          for a in attempts)
+    worst_msg = "; ".join(f"{a['guess']}: {a['status']} (worst recomputed violation {a['worst_violation']:.2g}, "
+                          f"residual between the points {a['max_defect_between']:.2g} rad/s^2)" for a in attempts)
     return NDofResult(False, attempts[-1]["status"] if attempts else "not solved",
                       f"no gait of {model} at {speed:g} m/s for {objective_name} under preset {preset}: {worst_msg}; "
-                      "try another speed or a relaxed preset", None, total_iter, total_time, attempts)
+                      f"{speed_range_text(model)}: try a speed in that range or a relaxed preset",
+                      None, total_iter, total_time, attempts)
 
 
 def _build_gait(model: str, pnames: tuple[str, ...], p: Array, speed: float, objective_name: str, preset: str,
@@ -226,7 +235,8 @@ def _build_gait(model: str, pnames: tuple[str, ...], p: Array, speed: float, obj
     fit_error = float(max(np.max(np.abs(Bm @ A[j] - X[a])) for j, a in enumerate(spec.actuated)))
     figures = model_gait_figures(model, p, T, X, U)
     solver = {"status": status, "success": True, "iterations": iters, "solve_time_s": solve_time,
-              "max_defect": defect, "max_defect_all_rows": attempts[-1]["max_defect_all_rows"], "violations": viol,
+              "max_defect": defect, "max_defect_all_rows": attempts[-1]["max_defect_all_rows"],
+              "max_defect_between": attempts[-1]["max_defect_between"], "violations": viol,
               "active": active, "guess": label, "attempts": attempts,
               "transcription": f"{ELEMENTS} elements, degree-{DEGREE} Lagrange polynomials, Radau IIA points"
               + (f"; HZD-consistent (degree-{tr.hzd} virtual constraints in the NLP)" if tr.hzd else ""),
