@@ -83,20 +83,7 @@ def _is_scene(message: dict) -> bool:
     return not message["type"].startswith(("Gui", "Notification", "RemoveNotification"))
 
 
-@pytest.fixture(scope="module")
-def connected():
-    from explorer.app.server import ExplorerServer
-
-    app = ExplorerServer("127.0.0.1", _free_port(), gait="passive-0.05")
-    assert app.readiness.walker.wait(600), app.readiness.preparing()  # the compiled walker, from the cache
-    wire = Wire(f"ws://127.0.0.1:{app.port}")
-    deadline = time.time() + 60
-    while not app.clients and time.time() < deadline:
-        time.sleep(0.05)
-    assert app.clients, "the server did not take the connection"
-    yield app, next(iter(app.clients.values())), wire
-    wire.close()
-    app.stop()
+WAIT_FOR_WALKER = True  # the shared fixture ``connected`` (conftest.py) waits for the compiled walker
 
 
 def _move_slider(wire: Wire, handle, value: float) -> float:
@@ -346,7 +333,7 @@ def test_several_tabs_at_once_on_an_empty_cache_derive_the_model_once_off_their_
 
     monkeypatch.setenv("COUPLING_EXPLORER_CACHE", str(tmp_path))  # the compiled walker's cache stays
     derivation._derivation.cache_clear()
-    derivation._BUILT.clear()
+    monkeypatch.setattr(derivation, "_BUILT", {})  # empty for this test; the built panels come back after it
     calls: list[str] = []
     real = derivations.derive
 
@@ -418,6 +405,9 @@ def test_a_first_start_answers_at_once_and_switches_to_the_compiled_walker(monke
     from explorer.app.server import ExplorerServer
 
     monkeypatch.setattr(warmup, "walker_cached", lambda: False)
+    from explorer.app import derivation
+
+    monkeypatch.setattr(derivation, "_BUILT", dict(derivation._BUILT))  # its stub panel is not kept after it
     monkeypatch.setattr(warmup._CTX, "Process", _SlowCompile)
     _SlowCompile.release.clear()
     logged: list[str] = []
@@ -468,10 +458,10 @@ def test_the_tours_steps_set_the_page_up_and_step_2_draws_y_and_yp_at_the_hip(co
     try:
         _click(wire, tour.start)
         _wait(lambda: s.view is not None and s.view.gait_name == catalog.names()[0] and s.clock.playing)
-        assert "Step 1 of 5" in tour.counter.content and not ui.arrows.value and s.compare_view is None
+        assert "Step 1 of 6" in tour.counter.content and not ui.arrows.value and s.compare_view is None
         t0 = _click(wire, tour.next)
         _wait(lambda: tour.index == 1 and ui.scene.frame_shown)
-        assert "Step 2 of 5" in tour.counter.content and ui.speed.value == 0.5
+        assert "Step 2 of 6" in tour.counter.content and ui.speed.value == 0.5
         _wait(lambda: any(m["type"] == "ArrowMessage" and m["name"] == "/world/frame/arrows"
                           for _, w in wire.since(t0) for m in w))
         model = load_model(s.gait.model)
@@ -502,9 +492,16 @@ def test_the_tours_steps_set_the_page_up_and_step_2_draws_y_and_yp_at_the_hip(co
         assert catalog.get(most).objective["name"] == "max-coupling" and ui.compare.value == least
         _click(wire, tour.next)
         _wait(lambda: s.settings.terrain_sigma_cm == 0.5 and s.compare_view is None)
-        assert "Step 5 of 5" in tour.counter.content and tour.next.disabled and "RoA" in tour.text.content
+        assert "Step 5 of 6" in tour.counter.content and "RoA" in tour.text.content
+        mode = ui.models
+        _click(wire, tour.next)  # the three-link biped: its max-coupling gait beside its min-coupling one
+        _wait(lambda: mode.model == "three-link" and mode.other is not None, timeout=60)
+        assert "Step 6 of 6" in tour.counter.content and tour.next.disabled
+        assert mode.gait.value.startswith("max-coupling") and mode.compare.value.startswith("min-coupling")
         _click(wire, tour.back)
-        _wait(lambda: tour.index == 3 and s.settings.terrain_sigma_cm == 0.0 and s.compare_view is not None)
+        _wait(lambda: tour.index == 4 and mode.model is None and s.settings.terrain_sigma_cm == 0.5)
+        _click(wire, tour.back)
+        _wait(lambda: tour.index == 3 and s.settings.terrain_sigma_cm == 0.0 and s.compare_view is not None, timeout=30)
     finally:
         for handle, value in ((ui.compare, "(none)"), (ui.gait, "passive-0.05"), (ui.sigma, 0.0), (ui.speed, 1.0),
                               (ui.arrows, False)):
@@ -522,6 +519,9 @@ def test_the_derivation_panel_offers_every_model_and_the_values_at_the_cursor(co
     panel, s = ui.reading, ui.session
     assert app.readiness.derivations_sent.wait(300)
     assert app.readiness.received == set(derivation.MODELS)
+    # the panel follows the Model choice (the tour's last step chose three-link, then two-link again): the two-link
+    # panel is shown once the preparing process's equations have arrived
+    _wait(lambda: "M" in panel.names, timeout=60)
     s.clock.playing = False
     s.clock.t = 0.2
     ui._show(cursor=True)

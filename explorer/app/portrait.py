@@ -7,7 +7,7 @@ cursor, drawn as an inline SVG (uPlot's aligned mode cannot draw a closed curve)
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from .views import Settings, ShownWalk, limit_cycle_curve
 
-__all__ = ["portrait_svg", "PhasePortrait", "W", "H"]
+__all__ = ["portrait_svg", "PhasePortrait", "CyclePortrait", "W", "H"]
 
 Array = NDArray[np.float64]
 W, H = 460, 300  # px
@@ -32,10 +32,17 @@ def _ticks(lo: float, hi: float) -> list[float]:
     return [float(v) for v in np.arange(np.ceil(lo / step) * step, hi + 1e-12, step)]
 
 
-def portrait_svg(q2: Array, dq2: Array, cycle: tuple[Array, Array] | None, k: int, *, note: str = "") -> str:
-    """SVG of the walk's ``(q2, dq2)`` (blue), the limit cycle (grey, dashed) and the cursor's sample ``k``."""
+def portrait_svg(q2: Array, dq2: Array, cycle: tuple[Array, Array] | None, k: int, *, note: str = "",
+                 axes: tuple[str, str] = ("q2 (rad)", "dq2 (rad/s)"), title: str = "Phase portrait (q2, dq2)",
+                 legend: str = "", extra: Sequence[tuple[Array, Array, str, bool]] = (),
+                 steps: NDArray[Any] | None = None) -> str:
+    """SVG of the walk's ``(q2, dq2)`` (blue), the limit cycle (grey, dashed) and the cursor's sample ``k``;
+    ``extra`` curves ``(x, y, colour, dashed)`` (a compared walk and its cycle) under them, ``legend`` in place of
+    the default one; with ``steps`` (each sample's step) the walk is drawn one step at a time."""
     xs = [np.asarray(q2, dtype=float)] + ([np.asarray(cycle[0], dtype=float)] if cycle is not None else [])
     ys = [np.asarray(dq2, dtype=float)] + ([np.asarray(cycle[1], dtype=float)] if cycle is not None else [])
+    xs += [np.asarray(e[0], dtype=float) for e in extra]
+    ys += [np.asarray(e[1], dtype=float) for e in extra]
     x_all, y_all = np.concatenate(xs), np.concatenate(ys)
     x0, x1 = float(x_all.min()), float(x_all.max())
     y0, y1 = float(y_all.min()), float(y_all.max())
@@ -62,20 +69,26 @@ def portrait_svg(q2: Array, dq2: Array, cycle: tuple[Array, Array] | None, k: in
         parts.append(f'<text x="{left - 4}" y="{float(py(t)) + 4:.1f}" text-anchor="end">{t:g}</text>')
         parts.append(f'<line x1="{left}" x2="{W - right}" y1="{float(py(t)):.1f}" y2="{float(py(t)):.1f}" '
                      'stroke="#eee"/>')
-    parts.append(f'<text x="{(left + W - right) / 2}" y="{H - 6}" text-anchor="middle">q2 (rad)</text>')
+    parts.append(f'<text x="{(left + W - right) / 2}" y="{H - 6}" text-anchor="middle">{axes[0]}</text>')
     parts.append(f'<text transform="translate(12 {(top + H - bottom) / 2}) rotate(-90)" '
-                 'text-anchor="middle">dq2 (rad/s)</text>')
+                 f'text-anchor="middle">{axes[1]}</text>')
+    for ex, ey, colour, dashed in extra:
+        dash = ' stroke-dasharray="6 4"' if dashed else ""
+        parts.append(f'<polyline points="{path(ex, ey)}" fill="none" stroke="{colour}" '
+                     f'stroke-width="{2.2 if dashed else 1.3}"{dash}/>')
     if cycle is not None:
         parts.append(f'<polyline points="{path(*cycle)}" fill="none" stroke="#555" stroke-width="2.5" '
                      'stroke-dasharray="6 4"><title>limit cycle</title></polyline>')
-    parts.append(f'<polyline points="{path(q2, dq2)}" fill="none" stroke="#1f77b4" stroke-width="1.3">'
-                 '<title>the walk</title></polyline>')
+    pieces = [np.arange(len(q2))] if steps is None else [np.flatnonzero(steps == v) for v in np.unique(steps)]
+    for idx in pieces:  # one line per step: an impact's jump is not drawn as a line
+        parts.append(f'<polyline points="{path(q2[idx], dq2[idx])}" fill="none" stroke="#1f77b4" '
+                     'stroke-width="1.3"><title>the walk</title></polyline>')
     k = min(max(k, 0), len(q2) - 1)
     parts.append(f'<circle cx="{float(px(q2[k])):.1f}" cy="{float(py(dq2[k])):.1f}" r="4" fill="#d62728"/>')
     parts.append("</svg>")
-    legend = ("<span style='color:#1f77b4'>━</span> the walk &nbsp; <span style='color:#555'>╍</span> "
-              "limit cycle (flat ground) &nbsp; <span style='color:#d62728'>●</span> cursor")
-    return (f"<div style='font-size:0.85em'><b>Phase portrait (q2, dq2)</b><br>{legend}"
+    legend = legend or ("<span style='color:#1f77b4'>━</span> the walk &nbsp; <span style='color:#555'>╍</span> "
+                        "limit cycle (flat ground) &nbsp; <span style='color:#d62728'>●</span> cursor")
+    return (f"<div style='font-size:0.85em'><b>{title}</b><br>{legend}"
             f"{'<br><i>' + note + '</i>' if note else ''}{''.join(parts)}</div>")
 
 
@@ -84,47 +97,69 @@ def _key(gait_name: str, settings: Settings) -> tuple[Any, ...]:
     return (gait_name, tuple(sorted(flat.params.items())), flat.Kp, flat.Kd, flat.mismatch_pct)
 
 
-class PhasePortrait:
-    """One client's phase portrait (an HTML element made in the current GUI container)."""
+class CyclePortrait:
+    """A phase portrait's HTML element (made in the current GUI container) whose limit cycles are found in
+    background threads, once per key, and kept; a subclass draws (``_draw``) and says which keys it shows."""
 
-    def __init__(self, gui: Any, gone: Callable[[], bool]) -> None:
-        self.html = gui.add_html("")
+    def __init__(self, gui: Any, gone: Callable[[], bool], *, visible: bool = True) -> None:
+        self.html = gui.add_html("", visible=visible)
         self._gone = gone
-        self._cycles: dict[tuple[Any, ...], tuple[Array, Array] | None] = {}
-        self._pending: set[tuple[Any, ...]] = set()
+        self._cycles: dict[Any, Any] = {}
+        self._pending: set[Any] = set()
         self._lock = threading.Lock()
-        self._view: ShownWalk | None = None
-        self._key: tuple[Any, ...] | None = None
         self._k = 0
 
-    def update(self, view: ShownWalk, gait: Any, settings: Settings, k: int, *, walker_ready: bool = True) -> None:
-        """A new walk: drawn now (with its limit cycle if known; else it is found in the background)."""
-        key = _key(view.gait_name, settings)
-        self._view, self._key, self._k = view, key, k
+    def _find_once(self, key: Any, find: Callable[[], Any], failed: Callable[[Exception], Any]) -> None:
+        """``find()`` in a thread unless ``key``'s cycle is known or being found; ``failed(exc)`` is kept instead
+        when it raises (no cycle under these settings)."""
         with self._lock:
-            known = key in self._cycles
-            start = walker_ready and not known and key not in self._pending
+            start = key not in self._cycles and key not in self._pending
             if start:
                 self._pending.add(key)
         if start:
-            threading.Thread(target=self._find, args=(key, gait, settings), daemon=True).start()
-        self._draw()
+            threading.Thread(target=self._find, args=(key, find, failed), daemon=True).start()
 
-    def _find(self, key: tuple[Any, ...], gait: Any, settings: Settings) -> None:
+    def _find(self, key: Any, find: Callable[[], Any], failed: Callable[[Exception], Any]) -> None:
         try:
-            cycle = limit_cycle_curve(gait, settings)
-        except Exception:  # no cycle for these settings: the walk alone is drawn
-            cycle = None
+            found = find()
+        except Exception as exc:  # no cycle for these settings: the walk alone is drawn
+            found = failed(exc)
         with self._lock:
-            self._cycles[key] = cycle
+            self._cycles[key] = found
             self._pending.discard(key)
-        if key == self._key and not self._gone():
+        if self._shows(key) and not self._gone():
             self._draw()
+
+    def _shows(self, key: Any) -> bool:
+        raise NotImplementedError
+
+    def _draw(self) -> None:
+        raise NotImplementedError
 
     def move_cursor(self, k: int) -> None:
         if k != self._k:
             self._k = k
             self._draw()
+
+
+class PhasePortrait(CyclePortrait):
+    """One client's phase portrait (an HTML element made in the current GUI container)."""
+
+    def __init__(self, gui: Any, gone: Callable[[], bool]) -> None:
+        super().__init__(gui, gone)
+        self._view: ShownWalk | None = None
+        self._key: tuple[Any, ...] | None = None
+
+    def update(self, view: ShownWalk, gait: Any, settings: Settings, k: int, *, walker_ready: bool = True) -> None:
+        """A new walk: drawn now (with its limit cycle if known; else it is found in the background)."""
+        key = _key(view.gait_name, settings)
+        self._view, self._key, self._k = view, key, k
+        if walker_ready:
+            self._find_once(key, lambda: limit_cycle_curve(gait, settings), lambda _exc: None)
+        self._draw()
+
+    def _shows(self, key: Any) -> bool:
+        return bool(key == self._key)
 
     def _draw(self) -> None:
         view = self._view
