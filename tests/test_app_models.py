@@ -178,7 +178,8 @@ def test_the_roa_and_optimise_jobs_run_for_the_model_and_a_refused_request_store
     assert s.job.outcome.status == "done", s.job.outcome.message
     res = got[-1]
     assert res["x_label"] == "d_theta (rad)" and res["lower"][0] < 0 < res["upper"][0]
-    assert res["gait"] == f"three-link {mode.gait.value}" and "brute force" in res["message"]
+    # the plant is the gait's model and the gains the defaults: the zero dynamics answer (milliseconds)
+    assert res["gait"] == f"three-link {mode.gait.value}" and "zero dynamics" in res["message"]
     assert heard and np.all(np.diff([s.job._t0, *heard, time.perf_counter()])[:-1] < 2.0)  # no silent wait over 2 s
     before = mode.names("three-link")
     ui.opt_speed.value = 0.3  # a slow speed the bounds allow: a solve that may fail is never a gait
@@ -237,3 +238,28 @@ def test_a_tab_closed_mid_job_cancels_its_n_dof_job(connected):
     other.close()
     _wait(lambda: job.outcome is not None, timeout=60)
     assert job.outcome.status == "cancelled" and ui.session.closed
+
+
+def test_the_app_roa_takes_the_zero_dynamics_where_they_answer_and_they_agree_with_the_brute_force():
+    """The RoA job's one switch (explorer.app.model_workers.model_roa_bounds): the 1-D zero dynamics when the plant
+    is the gait's model and the gains the defaults, the brute force on the walker otherwise; on the same offsets
+    both give the same d_dtheta boundaries."""
+    from explorer.app.model_workers import fast_roa_applies, model_roa_bounds
+    from explorer.model_gait import load_model_gait
+    from explorer.model_walk import ModelWalkOptions
+
+    gait = load_model_gait("scot-0.70", "three-link")
+    assert fast_roa_applies(gait, ModelWalkOptions())
+    assert fast_roa_applies(gait, ModelWalkOptions(plant={"mT": gait.parameters["mT"]}))  # no change
+    assert not fast_roa_applies(gait, ModelWalkOptions(plant={"mT": 1.2 * gait.parameters["mT"]}))
+    assert not fast_roa_applies(gait, ModelWalkOptions(Kp=400.0))
+    assert not fast_roa_applies(gait, ModelWalkOptions(torque_limit=50.0))
+    d = np.linspace(-0.01, 0.01, 3)
+    fast, how = model_roa_bounds(gait, 0.5, d, ModelWalkOptions(), lambda i: None)
+    assert how == "fast"
+    brute, how_b = model_roa_bounds(gait, 0.5, d, ModelWalkOptions(), lambda i: None, method="brute")
+    assert how_b == "brute"
+    assert np.allclose(np.array(fast), np.array(brute), rtol=0, atol=1e-3, equal_nan=True)
+    assert all(lo < 0 < hi for lo, hi in fast)
+    alone, _ = model_roa_bounds(gait, 0.5, [0.0], ModelWalkOptions(), lambda i: None)
+    assert np.allclose(alone, fast[1:2], rtol=0, atol=1e-12)

@@ -5,7 +5,9 @@ plain data out, as :mod:`.workers` does for the two-link biped.
   the gait as its JSON only when the solve succeeded and passed its re-check (a failed solve is never a gait);
 - :func:`roa_model`: the reduced region of attraction of a gait at one phase, ``d_dtheta`` boundaries for a few
   ``d_theta`` offsets (docs/methods.md#region-of-attraction, in the model's phase variable ``theta``), through
-  :func:`model_roa_bounds`, the one place that says which RoA function is used.
+  :func:`model_roa_bounds`, the one place that says which RoA function is used: the zero dynamics' closed form
+  (:mod:`explorer.analysis.model_region`, milliseconds) when the plant is the gait's model and the gains the
+  defaults, otherwise the brute force on the compiled walker (:mod:`explorer.model_roa`).
 
 Neither solver reports while it works, so both jobs send a heartbeat (:func:`heartbeat`): the page hears of the
 job at least every :data:`HEARTBEAT_S` seconds, with the time it has run.
@@ -24,8 +26,8 @@ import numpy as np
 
 from .jobs import Reporter
 
-__all__ = ["optimise_model", "roa_model", "model_roa_bounds", "heartbeat", "HEARTBEAT_S", "ROA_RESOLUTION",
-           "ROA_SPAN"]
+__all__ = ["optimise_model", "roa_model", "model_roa_bounds", "fast_roa_applies", "heartbeat", "HEARTBEAT_S",
+           "ROA_RESOLUTION", "ROA_SPAN"]
 
 HEARTBEAT_S = 1.0  # the longest a running job stays silent
 ROA_RESOLUTION = 1e-4  # rad/s: the boundaries' bisection tolerance, as the two-link's (each probe a walk)
@@ -77,19 +79,49 @@ def optimise_model(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
             "gait": res.gait.to_json() if res.success and res.gait is not None else None}
 
 
+def fast_roa_applies(gait: Any, options: Any) -> bool:
+    """Whether the zero-dynamics RoA (:func:`explorer.analysis.model_region.model_region_of_attraction`, exact on
+    the manifold) answers for these walk settings: the controller on with its default gains, no torque limit, and
+    the plant the gait's model (the fast path knows no mismatch)."""
+    from ..model_walk import ModelWalkOptions
+
+    d = ModelWalkOptions()
+    plant = dict(options.plant or {})
+    same_plant = all(float(gait.parameters.get(k, math.nan)) == float(v) for k, v in plant.items())
+    return bool(options.control and options.torque_limit is None and not options.controller and same_plant
+                and options.Kp == d.Kp and options.Kd == d.Kd)
+
+
 def model_roa_bounds(gait: Any, phase: float, d_thetas: Sequence[float] | np.ndarray, options: Any,
-                     progress: Callable[[int], None]) -> list[tuple[float, float]]:
+                     progress: Callable[[int], None], method: str = "auto") -> tuple[list[tuple[float, float]], str]:
     """The lower and upper ``d_dtheta`` boundaries (rad/s; NaN where the cycle's own start at that ``d_theta``
-    falls) at each of ``d_thetas``, at the time fraction ``phase`` of the closed-loop cycle's step;
-    ``progress(i)`` before offset ``i``. Brute force on the compiled walker (:mod:`explorer.model_roa`)."""
+    falls) at each of ``d_thetas``, at the time fraction ``phase`` of the closed-loop cycle's step, and the method
+    used; ``progress(i)`` before offset ``i`` (brute force). ``method``: ``fast`` (the 1-D zero dynamics, a few
+    ms), ``brute`` (bisection on the compiled walker, :mod:`explorer.model_roa`: each probe a walk) or ``auto``
+    (fast where :func:`fast_roa_applies`, else brute force)."""
+    if method == "auto":
+        method = "fast" if fast_roa_applies(gait, options) else "brute"
+    if method == "fast":
+        from ..analysis.model_region import model_region_of_attraction
+
+        d = np.asarray(d_thetas, dtype=float)
+        span = float(np.max(np.abs(d))) if d.size else 0.0
+        uniform = d.size >= 2 and span > 0 and np.allclose(d, np.linspace(-span, span, d.size), rtol=0, atol=1e-15)
+        if uniform:
+            r = model_region_of_attraction(gait, 100.0 * phase, range_=span, intervals=d.size - 1)
+            return [(float(lo), float(hi)) for lo, hi in zip(r.lower, r.upper)], "fast"
+        if d.size == 1 and d[0] == 0.0:  # the offset 0 alone: the middle column of a three-column run
+            r = model_region_of_attraction(gait, 100.0 * phase, range_=ROA_SPAN, intervals=2)
+            return [(float(r.lower[1]), float(r.upper[1]))], "fast"
+        raise ValueError("the fast RoA takes d_theta offsets evenly spread over [-span, span] (or 0 alone)")
     from ..model_roa import dtheta_bounds, roa_setup
 
     setup = roa_setup(gait, phase, options=options)
     out = []
-    for i, d in enumerate(d_thetas):
+    for i, d_theta in enumerate(d_thetas):
         progress(i)
-        out.append(dtheta_bounds(setup, float(d), resolution=ROA_RESOLUTION))
-    return out
+        out.append(dtheta_bounds(setup, float(d_theta), resolution=ROA_RESOLUTION))
+    return out, "brute"
 
 
 def roa_model(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
@@ -112,7 +144,10 @@ def roa_model(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
             send(i / count, f"offset {i + 1} of {count}: d_theta = {d_thetas[i]:+.4f} rad, bisection of the "
                             f"d_dtheta boundaries to {ROA_RESOLUTION:g} rad/s (each probe a walk)")
 
-        bounds = model_roa_bounds(gait, phase, d_thetas, options, progress)
+        if fast_roa_applies(gait, options):
+            send(0.0, f"the zero dynamics of {gait.model} {gait.name}: tables on a theta grid, then each offset's "
+                      "boundaries in closed form")
+        bounds, method = model_roa_bounds(gait, phase, d_thetas, options, progress)
     lower = [None if math.isnan(lo) else lo for lo, _ in bounds]
     upper = [None if math.isnan(hi) else hi for _, hi in bounds]
     inside = [(lo, hi) for lo, hi in bounds if not math.isnan(lo)]
@@ -124,6 +159,8 @@ def roa_model(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
             "tightest_lower": max((lo for lo, _ in inside), default=float("nan")),
             "tightest_upper": min((hi for _, hi in inside), default=float("nan")),
             "x_label": "d_theta (rad)", "y_label": "d_dtheta (rad/s)",
-            "message": f"phase {100 * phase:g} % of the closed-loop step: brute force, {count} offset"
-                       f"{'s' if count > 1 else ''} of the phase variable theta, {seconds:.1f} s, boundaries to "
-                       f"{ROA_RESOLUTION:g} rad/s"}
+            "message": f"phase {100 * phase:g} % of the closed-loop step: "
+                       + ("the 1-D zero dynamics (exact on the manifold; the plant is the gait's model)"
+                          if method == "fast" else f"brute force (each probe a walk, boundaries to {ROA_RESOLUTION:g} "
+                                                   "rad/s)")
+                       + f", {count} offset{'s' if count > 1 else ''} of the phase variable theta, {seconds:.2f} s"}
