@@ -35,6 +35,7 @@ __all__ = ["RoaSetup", "roa_setup", "manifold_state", "in_region", "dtheta_bound
 Array = NDArray[np.float64]
 
 MAX_EXTRA_STEPS = 400
+MIN_DENSE_INTERVAL = 1e-9  # s: shorter intervals between nodes are not interpolated (dense_normal_force)
 DENSE_FN = 32  # normal-force checks inside every accepted integration step
 
 
@@ -99,7 +100,11 @@ def dense_normal_force(pr: ModelWalkProblem, w: ModelWalk, dense: int = DENSE_FN
         return float("inf")
     n = pr.n
     nodes = w.nodes
-    same = (nodes[1:, NODE_STEP] == nodes[:-1, NODE_STEP]) & (np.diff(nodes[:, NODE_T]) > 0.0)
+    # intervals of one step, longer than MIN_DENSE_INTERVAL: the heel strike's event node and the node of its
+    # projection onto the guard can be 1e-17 s apart with different states, and the Hermite interpolant's
+    # derivative over such an interval is (x1 - x0) / h, not a velocity (its normal force was -76 N on a
+    # five-link start that walks); the walker itself checks the normal force at every node
+    same = (nodes[1:, NODE_STEP] == nodes[:-1, NODE_STEP]) & (np.diff(nodes[:, NODE_T]) > MIN_DENSE_INTERVAL)
     i = np.nonzero(same)[0]
     if i.shape[0] == 0:
         return float("inf")

@@ -72,3 +72,14 @@ def test_region_result_and_bad_input() -> None:
         model_region_of_attraction(g, 0.0, method="slow")
     with pytest.raises(ModelWalkError, match="tables are of"):
         model_region_of_attraction(load_model_gait("min-coupling-0.70", "three-link"), 0.0, zd=zd)
+
+
+def test_the_brute_force_normal_force_check_skips_the_heel_strikes_zero_length_interval() -> None:
+    """A five-link start at 40 % that walks (the zero dynamics say inside, and so does every start 0.02 rad/s
+    either side): its recorded heel strike has two nodes 1e-17 s apart (the event and its projection onto the
+    guard), where the Hermite derivative is no velocity; interpolated, its normal force came out at -76 N and a
+    hole opened in the brute-force region (upper boundary 2.13 against 2.52 rad/s)."""
+    g = load_model_gait("scot-0.50", "five-link")
+    setup = roa_setup(g, 0.40)
+    assert in_region(setup, 0.0, 2.14) and in_region(setup, 0.0, 2.2)
+    assert fast_inside(model_zero_dynamics(g), setup.theta, setup.dtheta + 2.14)
