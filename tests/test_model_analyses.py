@@ -85,3 +85,20 @@ def test_speed_regulation_on_level_ground_is_the_cycle() -> None:
     assert abs(flat["speed_mean"] - 0.70) < 1e-3 and abs(flat["scot_mean"] - g.figures["scot"]) < 1e-3
     (rough,) = speed_regulation([g], sigma_cm=0.25, steps=30, seed=2)
     assert rough["speed_std"] > 1e-3  # the terrain spreads the step velocity
+
+
+def test_terrain_study_names_a_gait_without_a_limit_cycle_and_studies_the_others(capsys) -> None:
+    """The five-link's max-coupling gait has no closed-loop cycle (its normal force goes negative in step 1): the
+    study (and `study terrain --model five-link` over every built-in gait) skips it with the reason instead of
+    stopping with an error after the other gaits' work; with no gait left the command exits 1."""
+    bad = load_model_gait("max-coupling-0.50", "five-link")
+    good = load_model_gait("scot-0.50", "five-link")
+    res = model_terrain_study([bad, good], sigmas_cm=(0.1,), trials=2, steps=5, seed=0)
+    assert [r["gait"] for r in res["rows"]] == ["scot-0.50"]
+    assert [k["gait"] for k in res["skipped"]] == ["max-coupling-0.50"] and "normal force" in res["skipped"][0]["reason"]
+    argv = ["study", "terrain", "--model", "five-link", "--sigmas", "0.1", "--terrains", "2", "--steps", "5"]
+    assert main([*argv, "--gaits", "max-coupling-0.50,scot-0.50"]) == 0
+    out = capsys.readouterr().out
+    assert "scot-0.50 sigma 0.10 cm" in out and "max-coupling-0.50: not studied" in out
+    assert main([*argv, "--gaits", "max-coupling-0.50"]) == 1
+    assert "not studied" in capsys.readouterr().out

@@ -84,13 +84,17 @@ def model_terrain_command(args: argparse.Namespace, sigmas: list[float]) -> int:
 
     gaits = model_gaits_argument(args.gaits, args.model)
     res = model_terrain_study(gaits, sigmas_cm=sigmas, trials=args.terrains, steps=args.steps, seed=args.seed)
+    skipped = [f"{k['gait']}: not studied, it has no closed-loop limit cycle ({k['reason']})" for k in res["skipped"]]
+    if not res["rows"]:
+        _emit(args, res, "\n".join(skipped))
+        return 1  # nothing to study: the computation failed for every gait
     if args.plot:
         from .model_figures import plot_model_terrain
 
         plot_model_terrain(res, args.plot)
     lines = [f"{r['gait']} sigma {r['sigma_cm']:.2f} cm: mean {r['mean_steps']:.1f} +- {r['std_steps']:.1f} steps, "
              f"{r['completed']}/{r['trials']} completed" for r in res["rows"]]
-    _emit(args, res, "\n".join(lines))
+    _emit(args, res, "\n".join(lines + skipped))
     return 0
 
 

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..model_cycle import closed_loop_cycle
-from ..model_walk import GaitLike, ModelWalkProblem, walk
+from ..model_walk import GaitLike, ModelWalkError, ModelWalkProblem, walk
 from ..simulate import terrain_heights
 from .terrain import terrain_seeds
 
@@ -44,12 +44,18 @@ def terrain_trials(gait: GaitLike, sigma_cm: float, *, trials: int, steps: int, 
 def model_terrain_study(gaits: Sequence[GaitLike], *, sigmas_cm: Sequence[float] = MODEL_SIGMAS_CM, trials: int = 20,
                         steps: int = 500, seed: int = 0) -> dict[str, Any]:
     """Per gait and noise level: mean and standard deviation of the steps before failure, falls, completed trials
-    and the failure reasons; the result is a JSON-ready dict (``rows``, the settings and the seconds)."""
+    and the failure reasons; the result is a JSON-ready dict (``rows``, the settings and the seconds). A gait
+    without a closed-loop limit cycle is not studied: it is listed in ``skipped`` with the reason."""
     t0 = time.perf_counter()
     rows = []
+    skipped = []  # gaits without a closed-loop limit cycle to start from: named with the reason, not studied
     for g in gaits:
         pr = ModelWalkProblem.build(g)
-        x0 = closed_loop_cycle(g).cycle.x_star
+        try:
+            x0 = closed_loop_cycle(g).cycle.x_star
+        except ModelWalkError as exc:
+            skipped.append({"gait": g.name, "model": g.model, "reason": str(exc)})
+            continue
         for j, sigma in enumerate(sigmas_cm):
             done, why = terrain_trials(g, float(sigma), trials=trials, steps=steps, seed=seed, level=j, x0=x0,
                                        problem=pr)
@@ -58,5 +64,5 @@ def model_terrain_study(gaits: Sequence[GaitLike], *, sigmas_cm: Sequence[float]
                          "std_steps": float(arr.std()), "falls": int(sum(d < steps for d in done)),
                          "completed": int(sum(d >= steps for d in done)), "trials": int(trials),
                          "steps_completed": done, "reasons": dict(Counter(r for r in why if r))})
-    return {"rows": rows, "seed": int(seed), "steps": int(steps), "trials": int(trials),
+    return {"rows": rows, "skipped": skipped, "seed": int(seed), "steps": int(steps), "trials": int(trials),
             "sigmas_cm": [float(s) for s in sigmas_cm], "seconds": time.perf_counter() - t0}
