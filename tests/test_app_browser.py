@@ -496,7 +496,10 @@ def test_each_n_dof_model_walks_with_its_plots_a_comparison_a_job_and_its_deriva
     page.get_by_role("tab", name="Optimise / RoA").click()
     _set_number(page, "RoA offsets", 1)
     page.get_by_role("button", name="Estimate RoA").click()
-    page.get_by_text(re.compile(r"RoA: (the closed-loop limit cycle|offset 1 of 1)")).first.wait_for(timeout=20_000)
+    # the plant is the gait's model: the zero dynamics answer in milliseconds, so the job's progress line may be
+    # gone before the page is looked at; the result says how it was found
+    page.get_by_text(re.compile(r"RoA: (the closed-loop limit cycle|the zero dynamics)|tightest bound")).first.wait_for(
+        timeout=60_000)
     page.get_by_text("tightest bound").first.wait_for(timeout=300_000)
     assert page.get_by_text(f"RoA of {model} scot").count() >= 1
     _shot(page, f"17-{model}-roa")
