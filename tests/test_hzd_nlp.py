@@ -18,7 +18,7 @@ from explorer.gait import builtin_gaits, load_gait
 from explorer.hzd import impact_invariant_constraint
 from explorer.model import load_model
 from explorer.optimize import optimize_gait
-from explorer.optimize.hzd import HZD_DEGREE, hzd_violations
+from explorer.optimize.hzd import HZD_DEGREE
 
 BUILTIN = builtin_gaits()
 
@@ -68,18 +68,70 @@ def test_the_solved_constraint_is_impact_invariant():
                      what=f"{name} phase range")
 
 
+def _hzd_views(name):
+    """The NumPy re-check and the NLP's own rows (two code paths over the one constraint table) of the shipped gait
+    ``name``, as functions of its coefficients and states: each ``(alpha, X) -> violations by name``."""
+    from explorer.optimize.guesses import initial_clearance_weights
+    from explorer.optimize.nlp import check_solution, nlp_violations, pack, transcription
+
+    g = load_gait(name)
+    c = g.extra["collocation"]
+    T, U, v, W = c["T"], np.array(c["U"]), g.constraints["speed"], initial_clearance_weights()
+    # called as optimize_gait calls it, so that the cached build is shared
+    tr = transcription(g.objective["name"], "spec", False, watch=False, hzd=HZD_DEGREE, expect_infeasible=False)
+
+    def z_of(alpha, X):
+        z = pack(tr, T, X, U, g.p)
+        z[tr.index["A"]:] = alpha
+        return z
+
+    def recheck(alpha, X):
+        return check_solution(tr, T, X, U, g.p, v, None, W, z=z_of(alpha, X))[1]
+
+    def nlp(alpha, X):
+        return nlp_violations(tr, z_of(alpha, X), np.concatenate([g.p, [v, 0.0], W]))
+
+    return tr, np.array(g.alpha), np.array(c["X"]).T, recheck, nlp
+
+
+HZD_ROWS = ("virtual-constraint", "impact-invariance", "phase-span")
+
+
+@pytest.mark.parametrize("name", BUILTIN)
+def test_the_hzd_rows_recheck_the_shipped_gaits(name):
+    """Every shipped gait passes the virtual-constraint rows of the constraint table in NumPy and in the NLP."""
+    _tr, alpha, X, recheck, nlp = _hzd_views(name)
+    viol, own = recheck(alpha, X), nlp(alpha, X)
+    assert set(HZD_ROWS) <= set(viol) and set(HZD_ROWS) <= set(own)
+    assert max(viol.values()) < 1e-6, viol
+    assert max(own[n] for n in HZD_ROWS) < 1e-6, own
+
+
 def test_the_recheck_catches_a_wrong_constraint():
-    g = load_gait(BUILTIN[0])
-    X, ddq = _collocation(g)
-    alpha = np.array(g.alpha)
-    ok = hzd_violations(X, ddq, alpha)
-    assert max(ok.values()) < 1e-6, ok
+    """A wrong interior coefficient is named ``virtual-constraint``, a wrong end slope ``impact-invariance``, a phase
+    that does not advance ``phase-span``, by the NumPy re-check and by the NLP's rows alike."""
+    _tr, alpha, X, recheck, nlp = _hzd_views(BUILTIN[0])
     interior = alpha.copy()
     interior[len(alpha) // 2] += 1e-3
-    assert hzd_violations(X, ddq, interior)["virtual-constraint"] > 1e-5
     end = alpha.copy()
     end[-2] += 1e-3  # the end slope no longer matches the pre-impact state
-    assert hzd_violations(X, ddq, end)["impact-invariance"] > 1e-3
+    back = X.copy()
+    back[1, -1] = X[1, 0] - 0.01
+    for view in (recheck, nlp):
+        assert view(interior, X)["virtual-constraint"] > 1e-5
+        assert view(end, X)["impact-invariance"] > 1e-3
+        assert view(alpha, back)["phase-span"] > 1e-2
+    assert recheck(alpha, back)["virtual-constraint"] == np.inf  # tau is undefined: the re-check fails it outright
+
+
+def test_a_shipped_gait_resolves_to_its_own_objective():
+    """Warm-started from itself, the HZD-consistent solve of a shipped gait returns to its objective (solver
+    tolerance): the table's rows define the same problem the gait was solved under."""
+    g = load_gait(f"scot-{BUILTIN_SPEED:.2f}")
+    r = optimize_gait(speed=BUILTIN_SPEED, objective="scot", warm_start=g, hzd=True, max_attempts=1)
+    assert r.success and r.gait is not None, r.message
+    stored = g.solver["attempts"][-1]["objective"]
+    assert_close(r.gait.solver["attempts"][-1]["objective"], stored, rtol=1e-8, what="objective")
 
 
 def test_relaxed_preset_is_named_in_every_output(tmp_path, capsys):

@@ -304,7 +304,8 @@ def test_constraint_table_recheck_names_each_violated_bound(solved):
     tr = transcription("scot", "spec", True)
     W = initial_clearance_weights()
     cases = _perturbations(T, X, U, D, p)
-    assert set(cases) == {c.name for c in CONSTRAINT_TABLE}, "every constraint of the table has a case here"
+    # the HZD-consistent rows: tests/test_hzd_nlp.py
+    assert set(cases) == {c.name for c in CONSTRAINT_TABLE if not c.hzd}, "every constraint of the table has a case here"
 
     def both(T_, X_, U_, v, D_fixed, limits=None):
         _d, viol, _a = check_solution(tr, T_, X_, U_, p, v, D_fixed, W, limits=limits)

@@ -23,6 +23,11 @@ inequalities use the margins of :data:`explorer.optimize.presets.MARGINS`:
   ``<= -1e-3 m/s``; ``impact-impulse``: vertical impulse ``>= 1e-3 N s``; ``trailing-foot-lifts``:
   the old stance foot's vertical velocity after impact ``>= 0``; ``periodicity``: ``x(0) = Delta(x(T))``.
 
+HZD-consistent (:mod:`.hzd`; the rows marked ``hzd``, imposed and re-checked where the context carries the
+Bezier coefficients ``A``): ``virtual-constraint`` ``y = 0``, ``ddy = 0`` at every point and ``dy = 0``
+between the ends; ``impact-invariance`` ``dy = 0`` at ``t = 0`` and ``T``; ``phase-span``
+``q2(T) - q2(0) >= 1e-3 rad``.
+
 A violation is reported in the row's unit divided by its ``scale`` (the slew relative to its limit);
 a row is active within ``1e-6 max(1, |bound|)`` of a bound (the slew: 1e-6 of its limit).
 """
@@ -37,11 +42,12 @@ import casadi as ca
 import numpy as np
 
 from .collocation import C_MAT, DEGREE, ELEMENTS, element_points, window_start
+from .hzd import PHASE_MARGIN, outputs
 from .objectives import Objective
 from .presets import MARGINS
 
 __all__ = ["Row", "Context", "Constraint", "VariableBound", "TABLE", "terms", "recheck", "check_rows", "violation",
-           "ACTIVE_TOL", "slew_rows", "friction_rows", "normal_force_rows", "swing_speed_rows"]
+           "ACTIVE_TOL", "slew_rows", "friction_rows", "normal_force_rows", "swing_speed_rows", "INF"]
 
 INF = float("inf")
 ACTIVE_TOL = 1e-6  # a row within ACTIVE_TOL max(1, |bound|) of a bound is active
@@ -79,7 +85,8 @@ class Context:
     ``X`` (4 x points), ``U`` (points), ``T``, ``h = T / ELEMENTS``, ``terms`` (:func:`terms` at each
     point), ``p`` the model parameters, ``v`` the speed, ``D_fixed`` the fixed step length (``None``:
     free), ``W`` the clearance weights, ``lim`` the preset's limits, ``mod`` the generated model
-    module (CasADi or NumPy)."""
+    module (CasADi or NumPy); HZD-consistent, ``acc`` the accelerations at the points and ``A`` the
+    virtual constraint's Bezier coefficients (``None``: not HZD-consistent, the ``hzd`` rows left out)."""
 
     numeric: bool
     X: Any
@@ -93,6 +100,8 @@ class Context:
     lim: Mapping[str, float]
     mod: Any
     objective: Objective
+    acc: Sequence[Any] = ()
+    A: Any = None
     cache: dict[Any, Any] = field(default_factory=dict, compare=False, repr=False)
 
     @property
@@ -132,6 +141,10 @@ class Context:
         idx = element_points(k)
         return self._once(("du", k, r), lambda: sum(C_MAT[j, r] * self.U[idx[j]] for j in range(DEGREE + 1)))
 
+    def hzd_outputs(self, i: int) -> Any:
+        """``(y, dy, ddy)`` of the virtual constraint at point ``i`` (:func:`.hzd.outputs`)."""
+        return self._once(("hzd", i), lambda: outputs(self.X, self.acc[i], self.A, i, self.npt))
+
 
 @dataclass(frozen=True)
 class VariableBound:
@@ -150,7 +163,7 @@ class Constraint:
     element ``i`` (``"element"``) or once (``"end"``, ``i = -1``); a bound on decision variables
     (``variable``) has the rows of its bounds. ``unit`` is the rows' unit, ``bound`` says the
     constraint in words, ``limits`` names the preset limits (and margins) it uses; ``applies``:
-    whether it holds for an objective."""
+    whether it holds for an objective; ``hzd``: a row of the HZD-consistent NLP only (:meth:`holds`)."""
 
     name: str
     stage: str
@@ -161,6 +174,11 @@ class Constraint:
     equality: bool = False
     variable: VariableBound | None = None
     applies: Callable[[Objective], bool] = lambda o: True
+    hzd: bool = False
+
+    def holds(self, obj: Objective, hzd: bool) -> bool:
+        """Whether the constraint is part of the problem of ``obj``, HZD-consistent or not (``hzd``)."""
+        return self.applies(obj) and (hzd or not self.hzd)
 
     def indices(self, npt: int) -> range:
         return {"point": range(npt), "element": range(ELEMENTS), "end": range(-1, 0)}[self.stage]
@@ -235,6 +253,28 @@ def _periodicity(ctx: Context, _i: int) -> list[Row]:
     return [Row(ctx.X[:, 0] - ctx.vertcat(q_plus, dq_plus), 0.0, 0.0)]
 
 
+def _phase_span(ctx: Context, _i: int) -> list[Row]:
+    return [Row(ctx.X[1, -1] - ctx.X[1, 0], PHASE_MARGIN, INF)]
+
+
+def _phase_reversed(ctx: Context) -> bool:
+    """A solution whose phase does not advance (its ``tau`` undefined): the virtual-constraint rows fail outright."""
+    return bool(ctx.numeric and not ctx.X[1, -1] - ctx.X[1, 0] > 0)
+
+
+def _virtual_constraint(ctx: Context, i: int) -> list[Row]:
+    if _phase_reversed(ctx):
+        return [Row(INF, 0.0, 0.0)]
+    y, dy, ddy = ctx.hzd_outputs(i)
+    return [Row(y, 0.0, 0.0)] + ([] if i in (0, ctx.npt - 1) else [Row(dy, 0.0, 0.0)]) + [Row(ddy, 0.0, 0.0)]
+
+
+def _impact_invariance(ctx: Context, i: int) -> list[Row]:
+    if i not in (0, ctx.npt - 1):
+        return []
+    return [Row(INF, 0.0, 0.0)] if _phase_reversed(ctx) else [Row(ctx.hzd_outputs(i)[1], 0.0, 0.0)]
+
+
 def _step_length(ctx: Context, _i: int) -> list[Row]:
     return [Row(ctx.step_length(), ctx.lim["D_min"], ctx.lim["D_max"])]
 
@@ -274,6 +314,10 @@ TABLE: tuple[Constraint, ...] = (
                variable=VariableBound("T", (), lambda lim: lim["T_min"], lambda lim: lim["T_max"])),
     Constraint("speed", "end", "m", "D = v T", (), _speed, True),
     Constraint("fixed-step-length", "end", "m", "D = the given step length", (), _fixed_length, True),
+    Constraint("phase-span", "end", "rad", "q2(T) - q2(0) >= the phase margin", (), _phase_span, hzd=True),
+    Constraint("virtual-constraint", "point", "rad, rad/s, rad/s^2",
+               "y = ddy = 0 at every point, dy = 0 between the ends", (), _virtual_constraint, True, hzd=True),
+    Constraint("impact-invariance", "point", "rad/s", "dy = 0 at t = 0 and T", (), _impact_invariance, True, hzd=True),
 )
 """Every constraint, in the order the re-check reports them."""
 
@@ -295,10 +339,11 @@ def violation(row: Row) -> tuple[float, bool]:
 
 
 def recheck(ctx: Context) -> tuple[dict[str, float], list[str]]:
-    """Every constraint of :data:`TABLE` that applies, evaluated at a solution (``ctx.numeric``):
+    """Every constraint of :data:`TABLE` that applies (the ``hzd`` ones where ``ctx.A`` is given), evaluated at a
+    solution (``ctx.numeric``):
     ``(violations, active)``, ``violations[name]`` the largest violation (0 when satisfied) and
     ``active`` the inequality constraints within their tolerance of a bound (sorted)."""
-    viol, near = check_rows(ctx, [c for c in TABLE if c.applies(ctx.objective)])
+    viol, near = check_rows(ctx, [c for c in TABLE if c.holds(ctx.objective, ctx.A is not None)])
     return viol, sorted(near)
 
 

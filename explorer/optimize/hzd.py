@@ -32,12 +32,12 @@ the trajectory, so the closed loop walks the optimiser's gait:
   which a zero-dynamics multiplier of 0.87 amplifies about 8-fold at the fixed point); for a
   smooth constraint the term is of order 1e-6, far below every objective.
 
-:func:`hzd_violations` re-checks them in NumPy after the solve.
+The constraints are rows of :data:`explorer.optimize.constraints.TABLE` (those marked ``hzd``), written once
+over :func:`outputs`: the same rows build the NLP and re-check a solution in NumPy.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from math import comb
 from typing import Any
 
@@ -46,8 +46,7 @@ from numpy.typing import NDArray
 
 from ..hzd import Bezier, VirtualConstraint, bernstein_basis
 
-__all__ = ["HZD_DEGREE", "PHASE_MARGIN", "add_hzd_constraints", "alpha_guess", "hzd_violations", "hzd_constraint",
-           "HZD_SMOOTHING", "constraint_roughness",
+__all__ = ["HZD_DEGREE", "PHASE_MARGIN", "alpha_guess", "hzd_constraint", "HZD_SMOOTHING", "constraint_roughness",
            "outputs", "bezier"]
 
 Array = NDArray[np.float64]
@@ -87,19 +86,6 @@ def outputs(X: Any, ddq: Any, alpha: Any, i: int, npt: int) -> tuple[Any, Any, A
     return X[0, i] - b, X[2, i] - s1 * X[3, i], ddq[0] - s2 * X[3, i] ** 2 - s1 * ddq[1]
 
 
-def add_hzd_constraints(add: Callable[[str, Any, float, float], None], X: Any, acc: list[Any], A: Any) -> None:
-    """Append the constraints of this module to an NLP under construction: ``add(name, expr, lo, hi)``,
-    ``X`` the symbolic states (4 x points), ``acc`` the accelerations at the points, ``A`` the
-    symbolic coefficients (``M + 1``). The caller imposes the collocation equations on ``(q2, dq2)`` only."""
-    npt = X.shape[1]
-    add("phase-span", X[1, npt - 1] - X[1, 0], PHASE_MARGIN, np.inf)
-    for i in range(npt):
-        y, dy, ddy = outputs(X, acc[i], A, i, npt)
-        add("virtual-constraint", y, 0.0, 0.0)
-        add("impact-invariance" if i in (0, npt - 1) else "virtual-constraint", dy, 0.0, 0.0)
-        add("virtual-constraint", ddy, 0.0, 0.0)
-
-
 def _tau(X: Array) -> Array:
     return (X[1] - X[1, 0]) / (X[1, -1] - X[1, 0])
 
@@ -111,22 +97,6 @@ def alpha_guess(X: Array, degree: int = HZD_DEGREE) -> Array:
     tau = np.clip(_tau(X), 0.0, 1.0) if abs(span) > 1e-9 else np.linspace(0.0, 1.0, X.shape[1])
     alpha, *_ = np.linalg.lstsq(bernstein_basis(degree, tau), X[0], rcond=None)
     return np.asarray(alpha, dtype=float)
-
-
-def hzd_violations(X: Array, ddq: Array, alpha: Array) -> dict[str, float]:
-    """The largest violation of each constraint of this module at a solution (states ``X`` and
-    accelerations ``ddq`` at the points, 4 x N and 2 x N), recomputed in NumPy."""
-    npt = X.shape[1]
-    span = float(X[1, -1] - X[1, 0])
-    out = {"phase-span": max(0.0, PHASE_MARGIN - span), "virtual-constraint": 0.0, "impact-invariance": 0.0}
-    if span <= 0:
-        return {**out, "virtual-constraint": float("inf"), "impact-invariance": float("inf")}
-    for i in range(npt):
-        y, dy, ddy = (abs(float(v)) for v in outputs(X, ddq[:, i], list(alpha), i, npt))
-        out["virtual-constraint"] = max(out["virtual-constraint"], y, ddy, dy if 0 < i < npt - 1 else 0.0)
-        if i in (0, npt - 1):
-            out["impact-invariance"] = max(out["impact-invariance"], dy)
-    return out
 
 
 def hzd_constraint(X: Array, alpha: Array) -> VirtualConstraint:

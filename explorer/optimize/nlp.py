@@ -28,7 +28,7 @@ from ..iterations import IterationCallback
 from .assembly import ConstraintRows, ipopt_options
 from .collocation import C_MAT, DEGREE, ELEMENTS, QUAD, element_points, points
 from .constraints import TABLE, Context, recheck, terms
-from .hzd import add_hzd_constraints, alpha_guess, constraint_roughness, hzd_violations
+from .hzd import alpha_guess, constraint_roughness
 from .objectives import Objective, Slack, objective
 from .presets import LIMITS
 
@@ -120,8 +120,9 @@ def transcription(objective_name: str, preset: str = "spec", fixed_length: bool 
     qdd = ca.Function("qdd", [xs, us, ps], [_ca_model.forward_dynamics(xs[0:2], xs[2:4], us, ps)])
     acc = [qdd(X[:, i], U[0, i], p) for i in range(npt)]  # accelerations, built once per point
     terms_at = [terms(_ca_model, X[:, i], U[0, i], p, acc[i]) for i in range(npt)]
-    ctx = Context(False, X, U[0, :], T, terms_at, p, v, D_fixed if fixed_length else None, W, lim, _ca_model, obj)
-    table = [c for c in TABLE if c.applies(obj) and c.variable is None]
+    ctx = Context(False, X, U[0, :], T, terms_at, p, v, D_fixed if fixed_length else None, W, lim, _ca_model, obj,
+                  acc, A if hzd else None)
+    table = [c for c in TABLE if c.holds(obj, hzd > 0) and c.variable is None]
     h = ctx.h
 
     def add_rows(stage: str, i: int) -> None:
@@ -155,10 +156,8 @@ def transcription(objective_name: str, preset: str = "spec", fixed_length: bool 
         for row in _slack_rows(obj, S, U, terms_at[i], i):
             add(*row)
 
-    # 3. heel strike, impact and periodicity
+    # 3. heel strike, impact and periodicity (HZD-consistent: the phase span)
     add_rows("end", -1)
-    if hzd:
-        add_hzd_constraints(add, X, acc, A)
 
     # 4. objective
     weight = _ca_model.ground_reaction(X[0:2, 0], ca.DM.zeros(2), ca.DM.zeros(2), p)[1]  # M_tot g
@@ -295,9 +294,8 @@ def check_solution(tr: Transcription, T: float, X: Array, U: Array, p: Array, v:
             f = np.concatenate([X[2:, idx[r]], ddq[:, idx[r]]])
             defect = max(defect, float(np.max(np.abs((xp / h - f)[[1, 3] if tr.hzd else slice(None)]))))
     terms_at = [terms(mod, X[:, i], U[i], p, ddq[:, i]) for i in range(npt)]
-    ctx = Context(True, X, U, T, terms_at, p, v, D_fixed, W, lim, mod, tr.spec)
+    ctx = Context(True, X, U, T, terms_at, p, v, D_fixed, W, lim, mod, tr.spec, list(ddq.T),
+                  alpha(tr, z) if tr.hzd and z is not None else None)
     viol, active = recheck(ctx)
-    if tr.hzd and z is not None:
-        viol.update(hzd_violations(X, ddq, alpha(tr, z)))
     return defect, viol, active
 
