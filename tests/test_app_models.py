@@ -263,3 +263,9 @@ def test_the_app_roa_takes_the_zero_dynamics_where_they_answer_and_they_agree_wi
     assert all(lo < 0 < hi for lo, hi in fast)
     alone, _ = model_roa_bounds(gait, 0.5, [0.0], ModelWalkOptions(), lambda i: None)
     assert np.allclose(alone, fast[1:2], rtol=0, atol=1e-12)
+    # any offsets, in any order: the columns of the region at those offsets
+    from explorer.analysis.model_region import model_region_of_attraction
+
+    region = model_region_of_attraction(gait, 50.0, range_=0.01, intervals=4)
+    odd, _ = model_roa_bounds(gait, 0.5, [0.005, -0.01], ModelWalkOptions(), lambda i: None)
+    assert np.allclose(odd, [(region.lower[k], region.upper[k]) for k in (3, 0)], rtol=0, atol=1e-12, equal_nan=True)

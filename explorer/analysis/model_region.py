@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -48,7 +49,7 @@ from .constants import METHODS
 from .correlation import _tightest, _tightest_bound
 from .model_zero_dynamics import ON_GUARD, ModelZeroDynamics, model_zero_dynamics
 
-__all__ = ["ModelRoAResult", "model_region_of_attraction", "first_step_bounds", "fast_inside", "nominal",
+__all__ = ["ModelRoAResult", "model_region_of_attraction", "fast_bounds", "first_step_bounds", "fast_inside", "nominal",
            "LIMIT", "CONVERGED"]
 
 Array = NDArray[np.float64]
@@ -323,6 +324,26 @@ def _fast_columns(zd: ModelZeroDynamics, th0: Array, dth_nom: float) -> tuple[Ar
     return lower, upper, n
 
 
+def _tables(gait: GaitLike, zd: ModelZeroDynamics | None) -> ModelZeroDynamics:
+    """The zero-dynamics tables of ``gait``: ``zd`` (checked to be the gait's) or built."""
+    z = model_zero_dynamics(gait) if zd is None else zd
+    if z.gait_name != gait.name or z.model != gait.model:
+        raise ModelWalkError(f"the zero-dynamics tables are of {z.model} {z.gait_name!r}, not of {gait.model} "
+                             f"{gait.name!r}: pass zd=model_zero_dynamics(gait)")
+    return z
+
+
+def fast_bounds(gait: GaitLike, phase: float, d_thetas: Sequence[float] | Array, *,
+                zd: ModelZeroDynamics | None = None) -> tuple[Array, Array, float, float]:
+    """The fast path's columns at any ``d_theta`` offsets (rad) at ``phase`` percent of the step: the lower and upper
+    ``d_dtheta`` boundaries (rad/s, NaN for an empty column) and the cycle's ``(theta, dtheta)`` there. The columns
+    of :func:`model_region_of_attraction` (``method="fast"``) are these at its evenly spread offsets."""
+    z = _tables(gait, zd)
+    th, dth = nominal(z, float(phase))
+    lower, upper, _n = _fast_columns(z, th + np.asarray(d_thetas, dtype=np.float64).ravel(), dth)
+    return lower, upper, th, dth
+
+
 def model_region_of_attraction(gait: GaitLike, phase: float, *, range_: float = 0.01, intervals: int = 100,
                                method: str = "fast", zd: ModelZeroDynamics | None = None) -> ModelRoAResult:
     """The reduced region of attraction of the n-DOF ``gait`` at ``phase`` percent of its step (module docstring).
@@ -338,12 +359,8 @@ def model_region_of_attraction(gait: GaitLike, phase: float, *, range_: float = 
     t0 = time.perf_counter()
     offsets = np.linspace(-range_, range_, intervals + 1)
     if method == "fast":
-        z = model_zero_dynamics(gait) if zd is None else zd
-        if z.gait_name != gait.name or z.model != gait.model:
-            raise ModelWalkError(f"the zero-dynamics tables are of {z.model} {z.gait_name!r}, not of {gait.model} "
-                                 f"{gait.name!r}: pass zd=model_zero_dynamics(gait)")
-        th, dth = nominal(z, float(phase))
-        lower, upper, evals = _fast_columns(z, th + offsets, dth)
+        lower, upper, th, dth = fast_bounds(gait, float(phase), offsets, zd=zd)
+        evals = len(offsets)
     else:
         setup = roa_setup(gait, float(phase) / 100.0)
         th, dth = setup.theta, setup.dtheta

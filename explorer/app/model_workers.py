@@ -96,24 +96,17 @@ def model_roa_bounds(gait: Any, phase: float, d_thetas: Sequence[float] | np.nda
                      progress: Callable[[int], None], method: str = "auto") -> tuple[list[tuple[float, float]], str]:
     """The lower and upper ``d_dtheta`` boundaries (rad/s; NaN where the cycle's own start at that ``d_theta``
     falls) at each of ``d_thetas``, at the time fraction ``phase`` of the closed-loop cycle's step, and the method
-    used; ``progress(i)`` before offset ``i`` (brute force). ``method``: ``fast`` (the 1-D zero dynamics, a few
-    ms), ``brute`` (bisection on the compiled walker, :mod:`explorer.model_roa`: each probe a walk) or ``auto``
-    (fast where :func:`fast_roa_applies`, else brute force)."""
+    used; ``progress(i)`` before offset ``i`` (brute force). ``method``: ``fast`` (the 1-D zero dynamics at any
+    offsets, :func:`explorer.analysis.model_region.fast_bounds`, a few ms), ``brute`` (bisection on the compiled
+    walker, :mod:`explorer.model_roa`: each probe a walk) or ``auto`` (fast where :func:`fast_roa_applies`, else
+    brute force)."""
     if method == "auto":
         method = "fast" if fast_roa_applies(gait, options) else "brute"
     if method == "fast":
-        from ..analysis.model_region import model_region_of_attraction
+        from ..analysis.model_region import fast_bounds
 
-        d = np.asarray(d_thetas, dtype=float)
-        span = float(np.max(np.abs(d))) if d.size else 0.0
-        uniform = d.size >= 2 and span > 0 and np.allclose(d, np.linspace(-span, span, d.size), rtol=0, atol=1e-15)
-        if uniform:
-            r = model_region_of_attraction(gait, 100.0 * phase, range_=span, intervals=d.size - 1)
-            return [(float(lo), float(hi)) for lo, hi in zip(r.lower, r.upper)], "fast"
-        if d.size == 1 and d[0] == 0.0:  # the offset 0 alone: the middle column of a three-column run
-            r = model_region_of_attraction(gait, 100.0 * phase, range_=ROA_SPAN, intervals=2)
-            return [(float(r.lower[1]), float(r.upper[1]))], "fast"
-        raise ValueError("the fast RoA takes d_theta offsets evenly spread over [-span, span] (or 0 alone)")
+        lower, upper, _th, _dth = fast_bounds(gait, 100.0 * phase, d_thetas)
+        return [(float(lo), float(hi)) for lo, hi in zip(lower, upper)], "fast"
     from ..model_roa import dtheta_bounds, roa_setup
 
     setup = roa_setup(gait, phase, options=options)
