@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 from scipy.stats import pearsonr
 
 from ..gait import Gait
+from .columns import tightest_bound
 from .fast_roa import columns, search_columns
 from .roa import _MISMATCH, FIRST_STEP, TOLERANCE, UPPER_CAP, RoAContext, region_of_attraction, roa_context
 from .zero_dynamics import ZeroDynamicsError
@@ -87,22 +88,6 @@ def coupling_profile(ctx: RoAContext) -> tuple[Array, Array]:
     return tr.t.copy(), tr.coupling.copy()
 
 
-def _tightest(arr: Array) -> float:
-    """:attr:`explorer.analysis.roa.RoAResult.tightest_lower` (and ``_upper``) of one phase's boundary."""
-    fin = arr[np.isfinite(arr)]
-    return float(fin[np.argmin(np.abs(fin))]) if len(fin) else float("nan")
-
-
-def _tightest_bound(lower: Array, upper: Array) -> float:
-    """:attr:`explorer.analysis.roa.RoAResult.tightest_bound` from one phase's boundaries."""
-    lo, hi = _tightest(lower), _tightest(upper)
-    if not math.isfinite(lo):
-        return hi
-    if not math.isfinite(hi):
-        return lo
-    return lo if abs(lo) <= abs(hi) else hi
-
-
 def phase_bounds(ctx: RoAContext, phases: Array, *, range_: float = 0.01, intervals: int = 100) -> Array:
     """The signed tightest RoA bound at each of ``phases`` (percent), as
     ``region_of_attraction(ctx.gait, p, range_=range_, intervals=intervals, context=ctx).tightest_bound``
@@ -127,7 +112,7 @@ def phase_bounds(ctx: RoAContext, phases: Array, *, range_: float = 0.01, interv
                                                              ctx.lam, -dq2c, FIRST_STEP, TOLERANCE, UPPER_CAP)
     if mismatch:
         raise ZeroDynamicsError(_MISMATCH.format(q2m=tab.zd.q2_minus))
-    return np.array([_tightest_bound(lower[k * m:(k + 1) * m], upper[k * m:(k + 1) * m])
+    return np.array([tightest_bound(lower[k * m:(k + 1) * m], upper[k * m:(k + 1) * m])
                      for k in range(len(phases))])
 
 

@@ -45,8 +45,8 @@ from scipy.optimize import brentq
 from ..jsonio import json_safe
 from ..model_roa import convergence_steps, dtheta_bounds, roa_setup
 from ..model_walk import GaitLike, ModelWalkError
+from .columns import BoundaryColumns
 from .constants import METHODS
-from .correlation import _tightest, _tightest_bound
 from .model_zero_dynamics import ON_GUARD, ModelZeroDynamics, model_zero_dynamics
 
 __all__ = ["ModelRoAResult", "model_region_of_attraction", "fast_bounds", "first_step_bounds", "fast_inside", "nominal",
@@ -60,7 +60,7 @@ _TIME_RTOL = 1e-12
 
 
 @dataclass(frozen=True)
-class ModelRoAResult:
+class ModelRoAResult(BoundaryColumns):
     """The region at one phase: per ``d_theta`` offset (rad) the lower and upper ``d_dtheta`` boundaries (rad/s,
     NaN for an empty column), the cycle's ``(theta, dtheta)`` there, the oracle's evaluations and the seconds."""
 
@@ -77,22 +77,8 @@ class ModelRoAResult:
     seconds: float
 
     @property
-    def tightest_lower(self) -> float:
-        return _tightest(self.lower)
-
-    @property
-    def tightest_upper(self) -> float:
-        return _tightest(self.upper)
-
-    @property
-    def tightest_bound(self) -> float:
-        """The tighter of the two, signed (negative: deceleration binds)."""
-        return _tightest_bound(self.lower, self.upper)
-
-    @property
-    def area(self) -> float:
-        width = np.nan_to_num(self.upper - self.lower, nan=0.0)
-        return float(np.trapezoid(width, self.dtheta_offsets)) if len(width) > 1 else 0.0
+    def offsets(self) -> Array:
+        return self.dtheta_offsets
 
     def to_json(self) -> dict[str, Any]:
         """The region as strict JSON (NaN and infinity as ``null``)."""

@@ -64,6 +64,7 @@ from ..kernel.hermite import hermite
 from ..kernel.mechanics import closed_loop, ground_reaction
 from ..simulate import LimitCycle, SimulationError, WalkerProblem, limit_cycle, walk
 from ..walker import OK, walk_kernel
+from .columns import BoundaryColumns
 from .constants import METHODS, PHASES
 from .fast_roa import FastTables, columns, fast_tables, inside_batch, search_columns
 from .zero_dynamics import STEP_OK, ZeroDynamics, ZeroDynamicsError, zero_dynamics
@@ -206,7 +207,7 @@ def roa_context(gait: Gait, cycle: LimitCycle | None = None, samples: int = 2001
 
 
 @dataclass(frozen=True)
-class RoAResult:
+class RoAResult(BoundaryColumns):
     gait: str
     phase: float
     method: str
@@ -219,31 +220,9 @@ class RoAResult:
     evaluations: int
     seconds: float
 
-    def _tightest(self, arr: Array) -> float:
-        fin = arr[np.isfinite(arr)]
-        return float(fin[np.argmin(np.abs(fin))]) if len(fin) else float("nan")
-
     @property
-    def tightest_lower(self) -> float:
-        return self._tightest(self.lower)
-
-    @property
-    def tightest_upper(self) -> float:
-        return self._tightest(self.upper)
-
-    @property
-    def tightest_bound(self) -> float:
-        lo, hi = self.tightest_lower, self.tightest_upper
-        if not math.isfinite(lo):
-            return hi
-        if not math.isfinite(hi):
-            return lo
-        return lo if abs(lo) <= abs(hi) else hi
-
-    @property
-    def area(self) -> float:
-        width = np.nan_to_num(self.upper - self.lower, nan=0.0)
-        return float(np.trapezoid(width, self.dq2_offsets)) if len(width) > 1 else 0.0
+    def offsets(self) -> Array:
+        return self.dq2_offsets
 
     def to_json(self) -> dict[str, Any]:
         def num(v: float) -> float | None:
