@@ -47,7 +47,8 @@ from .objectives import Objective
 from .presets import MARGINS
 
 __all__ = ["Row", "Context", "Constraint", "VariableBound", "TABLE", "terms", "recheck", "check_rows", "violation",
-           "ACTIVE_TOL", "slew_rows", "friction_rows", "normal_force_rows", "swing_speed_rows", "INF"]
+           "ACTIVE_TOL", "slew_rows", "friction_rows", "normal_force_rows", "swing_speed_rows", "heel_strike_rows",
+           "impulse_rows", "trailing_foot_rows", "periodicity_rows", "add_rows", "INF"]
 
 INF = float("inf")
 ACTIVE_TOL = 1e-6  # a row within ACTIVE_TOL max(1, |bound|) of a bound is active
@@ -133,8 +134,9 @@ class Context:
         return self._once("D", lambda: self.terms[-1]["x_sw"] / self.cos(gamma))
 
     def impact(self) -> Any:
-        """The impact map at ``T``: ``(q+, dq+, impulse, trailing-foot velocity)``."""
-        return self._once("impact", lambda: self.mod.impact_map(self.X[0:2, -1], self.X[2:4, -1], self.p))
+        """The impact map at ``T``: ``(q+, dq+, impulse, trailing-foot velocity)`` (``X`` of any ``2n`` rows)."""
+        n = self.X.shape[0] // 2
+        return self._once("impact", lambda: self.mod.impact_map(self.X[0:n, -1], self.X[n:2 * n, -1], self.p))
 
     def du(self, k: int, r: int) -> Any:
         """``h du/dt`` at the point ``r`` (0..3) of element ``k``."""
@@ -230,7 +232,7 @@ def _clearance(ctx: Context, i: int) -> list[Row]:
     return [Row(ctx.W[i] * ctx.terms[i]["h_sw"], 0.0, INF)]
 
 
-def _heel_strike(ctx: Context, _i: int) -> list[Row]:
+def heel_strike_rows(ctx: Context, _i: int) -> list[Row]:
     return [Row(ctx.terms[-1]["h_sw"], 0.0, 0.0)]
 
 
@@ -240,15 +242,15 @@ def _descending(ctx: Context, _i: int) -> list[Row]:
     return [Row(end["vy_sw"] + end["vx_sw"] * ctx.tan(gamma), -INF, -MARGINS["descent"])]
 
 
-def _impulse(ctx: Context, _i: int) -> list[Row]:
+def impulse_rows(ctx: Context, _i: int) -> list[Row]:
     return [Row(ctx.impact()[2][1], MARGINS["impulse"], INF)]
 
 
-def _trailing_foot(ctx: Context, _i: int) -> list[Row]:
+def trailing_foot_rows(ctx: Context, _i: int) -> list[Row]:
     return [Row(ctx.impact()[3][1], 0.0, INF)]
 
 
-def _periodicity(ctx: Context, _i: int) -> list[Row]:
+def periodicity_rows(ctx: Context, _i: int) -> list[Row]:
     q_plus, dq_plus, _impulse, _foot = ctx.impact()
     return [Row(ctx.X[:, 0] - ctx.vertcat(q_plus, dq_plus), 0.0, 0.0)]
 
@@ -301,14 +303,14 @@ TABLE: tuple[Constraint, ...] = (
                ("swing_speed", "swing_window"), swing_speed_rows),
     Constraint("swing-clearance", "point", "m", "swing-foot height >= 0 where the foot is ahead", (), _clearance),
     Constraint("torque-slew", "element", "1 (of the slew limit)", "|du/dt| <= slew", ("slew",), _slew),
-    Constraint("heel-strike", "end", "m", "the swing foot on the ground at T", (), _heel_strike, True),
+    Constraint("heel-strike", "end", "m", "the swing foot on the ground at T", (), heel_strike_rows, True),
     Constraint("descending", "end", "m/s", "the swing foot's normal velocity at T <= -(the descent margin)",
                ("margins.descent",), _descending),
     Constraint("impact-impulse", "end", "N s", "the vertical impact impulse >= the impulse margin",
-               ("margins.impulse",), _impulse),
+               ("margins.impulse",), impulse_rows),
     Constraint("trailing-foot-lifts", "end", "m/s", "the old stance foot's vertical velocity after impact >= 0",
-               (), _trailing_foot),
-    Constraint("periodicity", "end", "rad, rad/s", "x(0) = Delta(x(T))", (), _periodicity, True),
+               (), trailing_foot_rows),
+    Constraint("periodicity", "end", "rad, rad/s", "x(0) = Delta(x(T))", (), periodicity_rows, True),
     Constraint("step-length", "end", "m", "D_min <= D <= D_max", ("D_min", "D_max"), _step_length),
     Constraint("step-period", "end", "s", "T_min <= T <= T_max", ("T_min", "T_max"),
                variable=VariableBound("T", (), lambda lim: lim["T_min"], lambda lim: lim["T_max"])),
@@ -336,6 +338,16 @@ def violation(row: Row) -> tuple[float, bool]:
         tol = ACTIVE_TOL * max(1.0, abs(bound)) if row.tol is None else float(row.tol)
         near = near or bool(np.any(excess > -tol))
     return worst, near
+
+
+def add_rows(add: Callable[[str, Any, float, float], None], ctx: Context, table: Sequence[Constraint], stage: str,
+             i: int) -> None:
+    """The rows of the constraints of ``table`` at ``stage`` and index ``i``, added to an NLP under construction
+    (``add(name, expr, lo, hi)``, e.g. :meth:`.assembly.ConstraintRows.add`; ``ctx`` over its symbols)."""
+    for c in table:
+        if c.stage == stage:
+            for row in c.rows(ctx, i):
+                add(c.name, row.value, row.lo, row.hi)
 
 
 def recheck(ctx: Context) -> tuple[dict[str, float], list[str]]:

@@ -27,7 +27,7 @@ import explorer.generated.two_link_casadi as _ca_model
 from ..iterations import IterationCallback
 from .assembly import ConstraintRows, ipopt_options
 from .collocation import C_MAT, DEGREE, ELEMENTS, QUAD, element_points, points
-from .constraints import TABLE, Context, recheck, terms
+from .constraints import TABLE, Context, add_rows, recheck, terms
 from .hzd import alpha_guess, constraint_roughness
 from .objectives import Objective, Slack, objective
 from .presets import LIMITS
@@ -125,12 +125,6 @@ def transcription(objective_name: str, preset: str = "spec", fixed_length: bool 
     table = [c for c in TABLE if c.holds(obj, hzd > 0) and c.variable is None]
     h = ctx.h
 
-    def add_rows(stage: str, i: int) -> None:
-        for c in table:
-            if c.stage == stage:
-                for row in c.rows(ctx, i):
-                    add(c.name, row.value, row.lo, row.hi)
-
     # 1. dynamics (collocation equations) and the element constraints (torque slew), element by element
     slack_integrand = obj.slack in (Slack.POWER, Slack.ABS_COUPLING, Slack.SPLIT)
     integral: dict[str, Any] = {"power_slack": 0, "u2": 0, "coupling": 0, "du2": 0}
@@ -148,16 +142,16 @@ def transcription(objective_name: str, preset: str = "spec", fixed_length: bool 
             integral["coupling"] = integral["coupling"] + h * QUAD[r] * terms_at[idx[r]]["coupling"]
         for r in range(1, DEGREE + 1):
             integral["du2"] = integral["du2"] + QUAD[r] * ctx.du(k, r) ** 2 / h  # int (du/dt)^2 dt
-        add_rows("element", k)
+        add_rows(add, ctx, table, "element", k)
 
     # 2. path constraints and the objective's slack rows at every point
     for i in range(npt):
-        add_rows("point", i)
+        add_rows(add, ctx, table, "point", i)
         for row in _slack_rows(obj, S, U, terms_at[i], i):
             add(*row)
 
     # 3. heel strike, impact and periodicity (HZD-consistent: the phase span)
-    add_rows("end", -1)
+    add_rows(add, ctx, table, "end", -1)
 
     # 4. objective
     weight = _ca_model.ground_reaction(X[0:2, 0], ca.DM.zeros(2), ca.DM.zeros(2), p)[1]  # M_tot g
