@@ -69,8 +69,8 @@ def test_the_solved_constraint_is_impact_invariant():
 
 
 def _hzd_views(name):
-    """The NumPy re-check and the NLP's own rows (two code paths over the one constraint table) of the shipped gait
-    ``name``, as functions of its coefficients and states: each ``(alpha, X) -> violations by name``."""
+    """The NumPy re-check ``(violations, active)`` and the NLP's own rows (violations; two code paths over the one
+    constraint table) of the shipped gait ``name``, as functions ``(alpha, X) -> ...`` of its coefficients and states."""
     from explorer.optimize.guesses import initial_clearance_weights
     from explorer.optimize.nlp import check_solution, nlp_violations, pack, transcription
 
@@ -86,7 +86,7 @@ def _hzd_views(name):
         return z
 
     def recheck(alpha, X):
-        return check_solution(tr, T, X, U, g.p, v, None, W, z=z_of(alpha, X))[1]
+        return check_solution(tr, T, X, U, g.p, v, None, W, z=z_of(alpha, X))[1:]
 
     def nlp(alpha, X):
         return nlp_violations(tr, z_of(alpha, X), np.concatenate([g.p, [v, 0.0], W]))
@@ -99,29 +99,34 @@ HZD_ROWS = ("virtual-constraint", "impact-invariance", "phase-span")
 
 @pytest.mark.parametrize("name", BUILTIN)
 def test_the_hzd_rows_recheck_the_shipped_gaits(name):
-    """Every shipped gait passes the virtual-constraint rows of the constraint table in NumPy and in the NLP."""
+    """Every shipped gait passes the rows of the constraint table, the virtual constraint's among them, in NumPy and in
+    the NLP; the NumPy re-check gives the violations and active constraints recorded when the gait was solved."""
+    g = load_gait(name)
     _tr, alpha, X, recheck, nlp = _hzd_views(name)
-    viol, own = recheck(alpha, X), nlp(alpha, X)
+    (viol, active), own = recheck(alpha, X), nlp(alpha, X)
     assert set(HZD_ROWS) <= set(viol) and set(HZD_ROWS) <= set(own)
     assert max(viol.values()) < 1e-6, viol
     assert max(own[n] for n in HZD_ROWS) < 1e-6, own
+    assert set(viol) == set(g.solver["violations"]) and active == g.solver["active"]
+    for key, value in g.solver["violations"].items():
+        assert_close(viol[key], value, rtol=0, atol=1e-12, what=f"{name} {key}")
 
 
 def test_the_recheck_catches_a_wrong_constraint():
     """A wrong interior coefficient is named ``virtual-constraint``, a wrong end slope ``impact-invariance``, a phase
     that does not advance ``phase-span``, by the NumPy re-check and by the NLP's rows alike."""
-    _tr, alpha, X, recheck, nlp = _hzd_views(BUILTIN[0])
+    _tr, alpha, X, recheck, nlp = _hzd_views(f"scot-{BUILTIN_SPEED:.2f}")
     interior = alpha.copy()
     interior[len(alpha) // 2] += 1e-3
     end = alpha.copy()
     end[-2] += 1e-3  # the end slope no longer matches the pre-impact state
     back = X.copy()
     back[1, -1] = X[1, 0] - 0.01
-    for view in (recheck, nlp):
+    for view in (lambda a, x: recheck(a, x)[0], nlp):
         assert view(interior, X)["virtual-constraint"] > 1e-5
         assert view(end, X)["impact-invariance"] > 1e-3
         assert view(alpha, back)["phase-span"] > 1e-2
-    assert recheck(alpha, back)["virtual-constraint"] == np.inf  # tau is undefined: the re-check fails it outright
+    assert recheck(alpha, back)[0]["virtual-constraint"] == np.inf  # tau is undefined: the re-check fails it outright
 
 
 def test_a_shipped_gait_resolves_to_its_own_objective():
