@@ -9,7 +9,8 @@ steps before failure on seeded terrains (:mod:`explorer.analysis.model_terrain`)
 of the coupling with the RoA margin (:func:`within_step`, the paper's Fig. 2 measure).
 
 Across gaits (:func:`spearman_interval`): Spearman's rho of a coupling figure against a robustness figure with a
-seeded percentile bootstrap interval (``scipy.stats.bootstrap``, pairs resampled).
+seeded percentile bootstrap interval (``scipy.stats.bootstrap``, pairs resampled; or whole groups of pairs, a
+cluster bootstrap, for gaits that share a grid point).
 """
 
 from __future__ import annotations
@@ -116,11 +117,14 @@ def gait_measures(gait: GaitLike, *, sigma_cm: float = MEASURE_SIGMA_CM, trials:
 
 
 def spearman_interval(x: Sequence[float], y: Sequence[float], *, seed: int = 0, resamples: int = 2000,
-                      level: float = 0.95) -> dict[str, float]:
-    """Spearman's rho of ``(x, y)`` (finite pairs), its two-sided p-value and a percentile bootstrap interval."""
+                      level: float = 0.95, groups: Sequence[Any] | None = None) -> dict[str, float]:
+    """Spearman's rho of ``(x, y)`` (finite pairs), its two-sided p-value and a percentile bootstrap interval;
+    with ``groups`` (a label per pair) the resamples draw whole groups with replacement (a cluster bootstrap, for
+    pairs that are not independent within a group), and ``groups`` in the result is their number."""
     xa, ya = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
     ok = np.isfinite(xa) & np.isfinite(ya)
     xa, ya = xa[ok], ya[ok]
+    labels = None if groups is None else np.unique(np.asarray([str(g) for g in groups])[ok], return_inverse=True)[1]
     if xa.shape[0] < 4:
         return {"rho": math.nan, "p": math.nan, "lo": math.nan, "hi": math.nan, "n": int(xa.shape[0])}
     res = stats.spearmanr(xa, ya)
@@ -131,11 +135,18 @@ def spearman_interval(x: Sequence[float], y: Sequence[float], *, seed: int = 0, 
         rb = rb - rb.mean(axis=axis, keepdims=True)
         return (ra * rb).sum(axis=axis) / np.sqrt((ra**2).sum(axis=axis) * (rb**2).sum(axis=axis))
 
+    rng = np.random.default_rng(seed)
     with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
         warnings.simplefilter("ignore")  # a resample of tied values has no rho (NaN): left out of the percentiles
-        bs = stats.bootstrap((xa, ya), rho, paired=True, vectorized=True, n_resamples=resamples,
-                             confidence_level=level, method="percentile", random_state=np.random.default_rng(seed))
-    dist = np.asarray(bs.bootstrap_distribution, dtype=np.float64)
+        if labels is None:
+            bs = stats.bootstrap((xa, ya), rho, paired=True, vectorized=True, n_resamples=resamples,
+                                 confidence_level=level, method="percentile", random_state=rng)
+            dist = np.asarray(bs.bootstrap_distribution, dtype=np.float64)
+        else:
+            members = [np.flatnonzero(labels == k) for k in range(int(labels.max()) + 1)]
+            draws = rng.integers(0, len(members), size=(resamples, len(members)))
+            dist = np.array([rho(xa[i], ya[i]) for i in (np.concatenate([members[k] for k in d]) for d in draws)])
     tail = 50.0 * (1.0 - level)
     lo, hi = np.nanpercentile(dist, [tail, 100.0 - tail]) if np.any(np.isfinite(dist)) else (math.nan, math.nan)
-    return {"rho": float(res[0]), "p": float(res[1]), "lo": float(lo), "hi": float(hi), "n": int(xa.shape[0])}
+    out = {"rho": float(res[0]), "p": float(res[1]), "lo": float(lo), "hi": float(hi), "n": int(xa.shape[0])}
+    return out if labels is None else {**out, "groups": int(labels.max()) + 1}

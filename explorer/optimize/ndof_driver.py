@@ -5,6 +5,7 @@ from the first that passes, or a failed result with the attempts made (never a g
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Mapping
@@ -164,30 +165,48 @@ def _pack(tr: NTranscription, T: float, X: Array, U: Array, A: Array, p: Array) 
 def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", *, preset: str = "spec",
                         hzd: int = NDOF_HZD_DEGREE, params: Mapping[str, float] | None = None,
                         warm_start: ModelGait | None = None, name: str | None = None,
-                        max_attempts: int = 4, swept: bool = True) -> NDofResult:
+                        max_attempts: int = 4, swept: bool = True,
+                        limits: Mapping[str, float] | None = None) -> NDofResult:
     """One gait of ``model`` at ``speed`` minimising ``objective_name``; ``hzd``: the Bezier degree of the
     virtual constraints inside the NLP (0: fitted after the solve, by least squares). For a model whose
     HZD-consistent solve is warm-started from the free one (:attr:`ModelSpec.hzd_from_free`) and no
     ``warm_start``, the free solve comes first. ``swept=False`` solves above the swept range too (the sweep itself,
-    :mod:`.ndof_range`)."""
+    :mod:`.ndof_range`). ``limits``: the preset's ``D_min``, ``D_max``, ``T_min``, ``T_max`` narrowed (``D_min =
+    D_max`` fixes the step length), imposed on the solve, re-checked and recorded in the gait's constraints."""
     check_ndof_request(model, speed, objective_name, preset, swept=swept)
+    lim = dict(model_spec(model).limits(preset))
+    over = dict(limits or {})
+    for k, val in over.items():
+        if k not in ("D_min", "D_max", "T_min", "T_max"):
+            raise InfeasibleRequest(f"limits: {k!r} is not one of D_min, D_max, T_min, T_max")
+        lo, hi = lim[k[0] + "_min"], lim[k[0] + "_max"]
+        if not (isinstance(val, int | float) and lo <= val <= hi):
+            raise InfeasibleRequest(f"limits: {k} = {val!r} must be a number in the preset's [{lo:g}, {hi:g}]")
+    lim.update(over)
+    if not (lim["D_min"] <= lim["D_max"] and lim["T_min"] <= lim["T_max"]
+            and lim["D_min"] / lim["T_max"] <= speed <= lim["D_max"] / lim["T_min"]):
+        raise InfeasibleRequest(f"limits {over}: no step length in [{lim['D_min']:g}, {lim['D_max']:g}] m and "
+                                f"period in [{lim['T_min']:g}, {lim['T_max']:g}] s gives {speed:g} m/s")
     spec = model_spec(model)
     if hzd and warm_start is None and spec.hzd_from_free:
         free = optimize_model_gait(model, speed, objective_name, preset=preset, hzd=0, params=params,
-                                   max_attempts=max_attempts, swept=swept)
+                                   max_attempts=max_attempts, swept=swept, limits=over)
         if not free.success:
             return free
         warm_start = free.gait
     nm = load_model(model)
     p = nm.parameters(dict(params or {}))
-    lim = spec.limits(preset)
     tr = ndof_transcription(model, objective_name, preset, hzd)
+    lbz, ubz, lbg, ubg = tr.lbz.copy(), tr.ubz.copy(), tr.lbg.copy(), tr.ubg.copy()
+    lbz[0], ubz[0] = lim["T_min"], lim["T_max"]
+    step = np.array([g == "step-length" for g in tr.g_names])
+    lbg[step], ubg[step] = lim["D_min"], lim["D_max"]
     P = np.concatenate([p, [speed]])
     attempts: list[dict[str, Any]] = []
     total_iter, total_time = 0, 0.0
     for label, T0, X0, U0, A0 in _guesses(model, speed, lim, warm_start, hzd)[:max_attempts]:
         t0 = time.perf_counter()
-        sol = tr.solver(x0=_pack(tr, T0, X0, U0, A0, p), p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
+        sol = tr.solver(x0=_pack(tr, T0, X0, U0, A0, p), p=P, lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
         dt = time.perf_counter() - t0
         stats = tr.solver.stats()
         status, it = str(stats.get("return_status", "?")), int(stats.get("iter_count", 0))
@@ -196,6 +215,9 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
         z = np.array(sol["x"]).ravel()
         T, X, U, A = unpack_ndof(tr, z)
         defect, every, viol, active = recheck_ndof(spec, preset, objective_name, T, X, U, A, p, speed)
+        D = float(spec.numpy.swing_foot(X[:spec.n, -1], X[spec.n:, -1], p)[0][0])  # the narrowed limits
+        viol["step-length"] = max(viol.get("step-length", 0.0), lim["D_min"] - D, D - lim["D_max"])
+        viol["step-period"] = max(viol.get("step-period", 0.0), lim["T_min"] - T, T - lim["T_max"])
         worst = max([defect, *viol.values()])
         between = defects_between(spec, T, X, U, A, p)
         # the residual between the points holds back an HZD-consistent gait only (a free solve's torques are
@@ -209,6 +231,8 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
             gait = _build_gait(model, nm.parameter_names, p, speed, objective_name, preset, tr, T, X, U, A,
                                float(sol["f"]), defect, viol, active, status, total_iter, total_time, label,
                                attempts, name)
+            if over:
+                gait = dataclasses.replace(gait, constraints={**gait.constraints, **over, "narrowed": sorted(over)})
             return NDofResult(True, status, "solved", gait, total_iter, total_time, attempts)
     worst_msg = "; ".join(f"{a['guess']}: {a['status']} (worst recomputed violation {a['worst_violation']:.2g}, "
                           f"residual between the points {a['max_defect_between']:.2g} rad/s^2)" for a in attempts)

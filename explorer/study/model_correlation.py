@@ -2,17 +2,22 @@
 robustness figures of each, and Spearman's rho across them with bootstrap intervals (docs/models-robustness.md).
 
     python -m explorer.study.model_correlation --model three-link --out DIR [--gaits GDIR] [--speeds 0.30:1.20:0.1]
-        [--seed 0]
+        [--steps 0.30:0.90:0.1] [--sigma 1.0] [--seed 0] [--no-solve]
 
-1. **The grid** (``GDIR``, default ``DIR/gaits/``): at each speed the SCOT-optimal gait (D and T free,
-   HZD-consistent, the ``spec`` preset), then the coupling-maximising and the coupling-minimising gait
-   warm-started from it (the built-in gaits' recipe, :func:`explorer.builtin_models.generate_model`). A gait
-   already in the folder is not solved again (the command resumes); a failed solve is recorded in
-   ``DIR/failed.json`` and never stored as a gait.
-2. **The figures** (``DIR/gaits.csv``): :func:`explorer.analysis.model_robustness.gait_measures` per gait.
+1. **The grid** (``GDIR``, default ``DIR/gaits/``; :mod:`.model_grid`): at each speed, with the step length free
+   and with each of ``--steps`` fixed where the period allows it, the SCOT-optimal gait by continuation over the
+   speed (HZD-consistent, the ``spec`` preset), then the coupling-maximising and -minimising gaits warm-started
+   from it. The command resumes: gaits in the folder and candidates in ``DIR/continuation.json`` are not solved
+   again; a failed solve is recorded in ``DIR/failed.json`` and never stored as a gait.
+2. **The figures** (``DIR/gaits.csv``): :func:`explorer.analysis.model_robustness.gait_measures` per gait, the
+   terrain figure at ``--sigma`` cm (20 seeded terrains of 300 steps). A gait whose row is in ``gaits.csv`` with
+   the same seed and noise level is not measured again.
 3. **The correlation** (``DIR/summary.json``): Spearman's rho of each coupling figure against each robustness
-   figure, over all gaits with a stable cycle and over the SCOT-optimal ones alone, with a 95 % percentile
-   bootstrap interval (2,000 resamples, seeded), and ``DIR/correlation.png``.
+   figure, over all gaits and per objective; pooled, given the speed, and given the speed and the step length
+   (both figures' ranks less their least-squares fit in the ranks of the speed [and the step length]); a 95 %
+   percentile cluster bootstrap interval (2,000 resamples of the grid's points, the gaits of a point together,
+   seeded). Figures ``DIR/correlation.png`` (coupling against robustness) and ``DIR/scot.png`` (SCOT against the
+   speed, the default guesses' solve and the continuation's).
 
 Files are written atomically. Solves take seconds each (three-link); ``nice -n 15`` for the whole grid.
 """
@@ -25,68 +30,58 @@ import io
 import json
 import math
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from ..analysis.model_robustness import COUPLING_FIGURES, ROBUSTNESS_FIGURES, gait_measures, spearman_interval
 from ..builtin_models import BUILTIN_MODEL_OBJECTIVES
 from ..cli_support import UsageError, number_list
 from ..files import atomic_write_text
-from ..model_gait import MODEL_GAIT_MODELS, ModelGait, load_model_gait, model_gait_text
+from ..model_gait import MODEL_GAIT_MODELS, load_model_gait
+from .model_grid import continuation_rows, grid_points, solve_grid
 
-__all__ = ["DEFAULT_SPEEDS", "solve_grid", "measure_grid", "correlations", "main"]
+__all__ = ["DEFAULT_SPEEDS", "DEFAULT_STEPS", "GRID_SIGMA_CM", "measure_grid", "correlations", "main"]
 
 DEFAULT_SPEEDS = "0.30:1.20:0.1"  # the three-link's feasible range (SCOT, D and T free) by 0.1 m/s
+DEFAULT_STEPS = "0.30:0.90:0.1"  # fixed step lengths (m), each where its period D / v is within the bounds
+GRID_SIGMA_CM = 1.0  # the grid's terrain noise (cm): at 0.5 cm many gaits walked the whole 300-step budget
+SUBSETS = ("all", *BUILTIN_MODEL_OBJECTIVES)
+GIVEN = {"pooled": (), "given_speed": ("speed",), "given_speed_and_step": ("speed", "step_length")}
 
 
-def _name(objective: str, speed: float) -> str:
-    return f"{objective}-{speed:.2f}"
+def _cell(v: str) -> Any:
+    if v in ("True", "False"):
+        return v == "True"
+    try:
+        return float(v)
+    except ValueError:
+        return v
 
 
-def solve_grid(model: str, speeds: list[float], out: Path, say: Any = print, gdir: Path | None = None
-               ) -> list[dict[str, Any]]:
-    """Solve the missing gaits of the grid into ``gdir`` (default ``out/gaits``); returns the failures (also in
-    ``out/failed.json``)."""
-    from ..optimize.ndof_driver import optimize_model_gait
-
-    gdir = out / "gaits" if gdir is None else gdir
-    gdir.mkdir(parents=True, exist_ok=True)
-    failed: list[dict[str, Any]] = []
-    for v in speeds:
-        warm: ModelGait | None = None
-        for objective in BUILTIN_MODEL_OBJECTIVES:
-            name = _name(objective, v)
-            path = gdir / f"{name}.json"
-            if path.exists():
-                g = load_model_gait(path)
-                warm = g if objective == "scot" else warm
-                continue
-            if objective != "scot" and warm is None:
-                failed.append({"gait": name, "message": "no SCOT gait at this speed to warm-start from"})
-                continue
-            r = optimize_model_gait(model, v, objective, warm_start=warm, name=name)
-            if not r.success or r.gait is None:
-                failed.append({"gait": name, "message": r.message})
-                say(f"{model} {name}: failed ({r.message})")
-                continue
-            atomic_write_text(path, model_gait_text(r.gait))
-            say(f"{model} {name}: solved")
-            if objective == "scot":
-                warm = r.gait
-    atomic_write_text(out / "failed.json", json.dumps(failed, indent=1) + "\n")
-    return failed
-
-
-def measure_grid(out: Path, *, seed: int = 0, say: Any = print, gdir: Path | None = None) -> list[dict[str, Any]]:
-    """The figures of every gait in ``gdir`` (default ``out/gaits``; sorted by name), into ``out/gaits.csv``."""
+def measure_grid(out: Path, *, seed: int = 0, sigma_cm: float = GRID_SIGMA_CM, say: Callable[[str], Any] = print,
+                 gdir: Path | None = None) -> list[dict[str, Any]]:
+    """The figures of every gait in ``gdir`` (default ``out/gaits``; sorted by name), into ``out/gaits.csv``; rows
+    of ``out/gaits.csv`` measured with the same seed and noise level, of a gait with the same SCOT, are kept."""
+    old: dict[str, dict[str, Any]] = {}
+    if (out / "gaits.csv").exists():
+        with open(out / "gaits.csv", newline="") as fh:
+            old = {r["gait"]: {k: _cell(v) for k, v in r.items() if v != ""} for r in csv.DictReader(fh)}
     rows = []
     for path in sorted((out / "gaits" if gdir is None else gdir).glob("*.json")):
         g = load_model_gait(path)
-        row = gait_measures(g, seed=seed)
-        row["objective"] = g.name.rsplit("-", 1)[0]
+        prev = old.get(g.name)
+        if (prev is not None and prev.get("seed") == seed and prev.get("terrain_sigma_cm") == sigma_cm
+                and prev.get("scot_file") == float(f"{g.figures.get('scot', math.nan):.6g}")):  # the same gait
+            rows.append(prev)
+            continue
+        row = gait_measures(g, seed=seed, sigma_cm=sigma_cm)
+        fixed = g.constraints.get("D_min") if "D_min" in g.constraints.get("narrowed", []) else None
+        row.update(objective=str(g.objective["name"]), step_fixed=fixed if fixed is not None else math.nan,
+                   point=f"{g.constraints.get('speed', 0.0):.2f}/" + ("free" if fixed is None else f"{fixed:.2f}"),
+                   seed=seed, terrain_sigma_cm=sigma_cm)
         rows.append(row)
         say(f"{g.name}: {'ok' if row['ok'] else row.get('reason', '')}")
     cols: list[str] = []
@@ -101,27 +96,39 @@ def measure_grid(out: Path, *, seed: int = 0, say: Any = print, gdir: Path | Non
     return rows
 
 
-def _speed_residual(values: list[float], speeds: list[float]) -> list[float]:
-    """The ranks of ``values`` less their least-squares line in the ranks of the speed (for a partial rho)."""
-    rv, rs = stats.rankdata(values), stats.rankdata(speeds)
-    slope, intercept = np.polyfit(rs, rv, 1)
-    return [float(v) for v in rv - (slope * rs + intercept)]
+def _residual(values: Sequence[float], given: Sequence[Sequence[float]]) -> list[float]:
+    """The ranks of ``values`` less their least-squares fit (with an intercept) in the ranks of each ``given``,
+    over the finite values (NaN elsewhere)."""
+    from scipy import stats
+
+    va = np.asarray(values, dtype=np.float64)
+    ok = np.isfinite(va)
+    res = np.full(va.shape, np.nan)
+    rv = stats.rankdata(va[ok])
+    A = np.column_stack([np.ones(len(rv))] + [stats.rankdata(np.asarray(g, dtype=np.float64)[ok]) for g in given])
+    res[ok] = rv - A @ np.linalg.lstsq(A, rv, rcond=None)[0] if given else rv
+    return [float(v) for v in res]
 
 
-def correlations(rows: list[dict[str, Any]], *, seed: int = 0) -> dict[str, Any]:
-    """Spearman's rho with bootstrap intervals of every coupling figure against every robustness figure, over all
-    gaits and the SCOT ones; and over all gaits the partial rho given the speed (both figures' ranks less their
-    linear fit in the speed's rank): coupling and robustness both change with the speed."""
+def correlations(rows: list[dict[str, Any]], *, seed: int = 0, resamples: int = 2000) -> dict[str, Any]:
+    """Spearman's rho with cluster-bootstrap intervals (module docstring) of every coupling figure against every
+    robustness figure: ``out[subset][given][f"{coupling} vs {robustness}"]`` for the subsets ``all`` and each
+    objective and ``given`` in ``pooled``, ``given_speed``, ``given_speed_and_step``. Coupling and robustness
+    both change with the speed and the step length; at a point of the grid they change with the gait's shape."""
     out: dict[str, Any] = {}
-    for subset, keep in (("all", lambda r: True), ("scot", lambda r: r["objective"] == "scot")):
-        ok = [r for r in rows if r.get("ok") and keep(r)]
-        out[subset] = {f"{c} vs {m}": spearman_interval([r[c] for r in ok], [r[m] for r in ok], seed=seed)
-                       for c in COUPLING_FIGURES for m in ROBUSTNESS_FIGURES}
-    ok = [r for r in rows if r.get("ok")]
-    v = [r["speed"] for r in ok]
-    out["all_given_speed"] = {f"{c} vs {m}": spearman_interval(_speed_residual([r[c] for r in ok], v),
-                                                               _speed_residual([r[m] for r in ok], v), seed=seed)
-                              for c in COUPLING_FIGURES for m in ROBUSTNESS_FIGURES} if len(ok) >= 4 else {}
+    for subset in SUBSETS:
+        ok = [r for r in rows if r.get("ok") and subset in ("all", r.get("objective"))]
+        groups = [r.get("point", r["gait"]) for r in ok]
+        out[subset] = {}
+        for given, by in GIVEN.items():
+            if len(ok) < 4 + len(by):
+                out[subset][given] = {}
+                continue
+            cond = [[r[b] for r in ok] for b in by]
+            res = {f: _residual([r[f] for r in ok], cond) for f in (*COUPLING_FIGURES, *ROBUSTNESS_FIGURES)}
+            out[subset][given] = {f"{c} vs {m}": spearman_interval(res[c], res[m], seed=seed, resamples=resamples,
+                                                                   groups=groups)
+                                  for c in COUPLING_FIGURES for m in ROBUSTNESS_FIGURES}
     return out
 
 
@@ -132,18 +139,44 @@ def _plot(rows: list[dict[str, Any]], path: Path, model: str) -> None:
     ok = [r for r in rows if r.get("ok")]
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
     sc = None
+    lo, hi = min(r["speed"] for r in ok), max(r["speed"] for r in ok)
     for ax, m in zip(axes, ("area_mean", "margin_min", "terrain_mean_steps")):
         for obj, mk in zip(BUILTIN_MODEL_OBJECTIVES, "os^"):
             sel = [r for r in ok if r["objective"] == obj]
             sc = ax.scatter([r["j_coup_abs"] for r in sel], [r[m] for r in sel], c=[r["speed"] for r in sel],
-                            marker=mk, cmap="viridis", vmin=0.3, vmax=1.2, label=obj)
+                            marker=mk, cmap="viridis", vmin=lo, vmax=hi, label=obj, s=18)
         ax.set_xlabel("j_coup_abs (closed-loop cycle)")
-        ax.set_ylabel(m)
+        ax.set_ylabel(m + (f" ({ok[0].get('terrain_sigma_cm', '?')} cm)" if m.startswith("terrain") else ""))
         ax.grid(alpha=0.3)
     axes[0].legend()
     if sc is not None:
         fig.colorbar(sc, ax=axes, label="speed (m/s)")
     fig.suptitle(f"{model}: coupling against robustness over the grid ({len(ok)} gaits with a stable cycle)")
+    save_figure(fig, path)
+
+
+def _plot_scot(out: Path, path: Path, model: str) -> None:
+    """SCOT against the speed per column of the grid: the default guesses' solve (open marks) and the kept one."""
+    from ..analysis.model_figures import pyplot, save_figure
+
+    plt = pyplot()
+    cols: dict[str, list[tuple[float, float, float]]] = {}
+    for r in continuation_rows(out):
+        parts = r["gait"].split("-")  # scot-0.60 or scot-0.60-D0.50
+        cols.setdefault(parts[2] if len(parts) > 2 else "D free", []).append((float(parts[1]), r["default"],
+                                                                              r["kept"]))
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for i, (label, pts) in enumerate(sorted(cols.items())):
+        pts.sort()
+        color = f"C{i}"
+        ax.plot([p[0] for p in pts], [p[2] for p in pts], "-o", color=color, ms=4, label=label.replace("D", "D = "))
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], "x", color=color, ms=6)
+    ax.set_xlabel("speed (m/s)")
+    ax.set_ylabel("SCOT")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title(f"{model}: SCOT-optimal gaits, default guesses (x) and continuation (line)")
     save_figure(fig, path)
 
 
@@ -153,29 +186,45 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="the study's folder (created; resumed when it exists)")
     ap.add_argument("--speeds", default=DEFAULT_SPEEDS, help=f"START:STOP:STEP or a comma list (default "
                     f"{DEFAULT_SPEEDS} m/s)")
+    ap.add_argument("--steps", default=DEFAULT_STEPS, help=f"fixed step lengths, START:STOP:STEP or a comma list, "
+                    f"or 'none' for free step lengths only (default {DEFAULT_STEPS} m)")
+    ap.add_argument("--sigma", type=float, default=GRID_SIGMA_CM, help=f"terrain noise in cm (default "
+                    f"{GRID_SIGMA_CM})")
     ap.add_argument("--seed", type=int, default=0, help="terrains and bootstrap (default 0)")
     ap.add_argument("--gaits", help="the folder of the grid's gait files (default OUT/gaits)")
     ap.add_argument("--no-solve", action="store_true", help="measure the gaits already in the folder")
     a = ap.parse_args(argv)
     try:
         speeds = number_list(a.speeds, "--speeds")
-    except UsageError as exc:
+        steps = [] if a.steps.strip().lower() == "none" else number_list(a.steps, "--steps")
+        points = grid_points(a.model, speeds, steps)
+    except (UsageError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if not speeds or not all(math.isfinite(v) and 0.05 <= v <= 3.0 for v in speeds):
         print("error: --speeds must be numbers of m/s in [0.05, 3]", file=sys.stderr)
         return 2
+    if not (math.isfinite(a.sigma) and 0.0 < a.sigma <= 10.0):
+        print("error: --sigma must be a noise level in cm in (0, 10]", file=sys.stderr)
+        return 2
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     gdir = Path(a.gaits) if a.gaits else None
     if not a.no_solve:
-        solve_grid(a.model, speeds, out, gdir=gdir)
-    rows = measure_grid(out, seed=a.seed, gdir=gdir)
-    summary = {"model": a.model, "seed": a.seed, "gaits": len(rows), "stable": sum(bool(r.get("ok")) for r in rows),
+        solve_grid(a.model, points, out, gdir=gdir)
+    rows = measure_grid(out, seed=a.seed, sigma_cm=a.sigma, gdir=gdir)
+    failed = json.loads((out / "failed.json").read_text()) if (out / "failed.json").exists() else []
+    summary = {"model": a.model, "seed": a.seed, "terrain_sigma_cm": a.sigma, "gaits": len(rows),
+               "points": len({r.get("point") for r in rows}), "failed": len(failed),
+               "stable": sum(bool(r.get("ok")) for r in rows),
+               "terrain_at_budget": sum(int(r.get("terrain_completed", 0) or 0) for r in rows if r.get("ok")),
                "not_measured": [{"gait": r["gait"], "reason": r.get("reason", "")} for r in rows if not r.get("ok")],
                "correlations": correlations(rows, seed=a.seed)}
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
-    _plot(rows, out / "correlation.png", a.model)
+    if summary["stable"]:
+        _plot(rows, out / "correlation.png", a.model)
+    if (out / "continuation.json").exists():
+        _plot_scot(out, out / "scot.png", a.model)
     print(f"{summary['stable']} of {len(rows)} gaits measured; {out / 'summary.json'}")
     return 0
 

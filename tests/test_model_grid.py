@@ -1,0 +1,137 @@
+"""The correlation study's grid (explorer/study/model_grid.py, model_correlation.py): its points, the SCOT
+continuation keeping the better of two candidates, failures recorded and never stored, resuming without solving
+again, the driver's narrowed step length, the cluster bootstrap, and the command on three built-in gaits."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from explorer.analysis.model_robustness import spearman_interval
+from explorer.model_gait import ModelGait, load_model_gait
+from explorer.optimize.ndof_driver import NDofResult, optimize_model_gait
+from explorer.optimize.presets import InfeasibleRequest
+from explorer.study import model_correlation
+from explorer.study.model_grid import GridPoint, continuation_rows, grid_points, solve_grid
+
+BASE = load_model_gait("scot-0.70", "three-link")
+
+
+class FakeSolver:
+    """Stands in for the driver: a copy of a built-in gait whose optimiser value is ``value(point, warm)``, or a
+    failure where it is None; counts the calls."""
+
+    def __init__(self, value: Any) -> None:
+        self.value = value
+        self.calls: list[tuple[float, str, str | None]] = []
+
+    def __call__(self, model: str, speed: float, objective: str, *, warm_start: ModelGait | None, name: str,
+                 limits: Any, max_attempts: int) -> NDofResult:
+        warm = None if warm_start is None else warm_start.name
+        self.calls.append((speed, objective, warm))
+        v = self.value(speed, objective, warm)
+        if v is None:
+            return NDofResult(False, "Infeasible_Problem_Detected", f"no gait at {speed:g} m/s", None, 3, 0.1)
+        g = dataclasses.replace(BASE, name=name, objective={**BASE.objective, "name": objective,
+                                                             "optimiser_value": v},
+                                figures={**BASE.figures, "scot": v})
+        return NDofResult(True, "Solve_Succeeded", "solved", g, 3, 0.1)
+
+
+def test_grid_points_fix_the_step_where_the_period_allows_it() -> None:
+    pts = grid_points("three-link", [0.3, 0.6], [0.3, 0.8])
+    # T = D / v in [0.5, 1.2] s: 0.3 m at 0.3 and 0.6 m/s, 0.8 m at neither (2.67 s, 1.33 s)
+    assert pts == [GridPoint(0.3), GridPoint(0.6), GridPoint(0.3, 0.3), GridPoint(0.6, 0.3)]
+    assert GridPoint(0.6, 0.3).name("scot") == "scot-0.60-D0.30" and GridPoint(0.6).limits is None
+    with pytest.raises(ValueError, match="outside"):
+        grid_points("three-link", [0.6], [1.5])
+
+
+def test_continuation_keeps_the_better_candidate_and_resumes(tmp_path: Path) -> None:
+    # the default guesses find 0.05 at 0.5 m/s but a poor 0.09 at 0.6; warm-started from 0.5's gait, 0.6 gets 0.04
+    def value(v: float, obj: str, warm: str | None) -> float:
+        if obj != "scot":
+            return 1.0
+        return {(0.5, None): 0.05, (0.6, None): 0.09}.get((v, warm), 0.04 if v == 0.6 else 0.07)
+
+    fake = FakeSolver(value)
+    pts = [GridPoint(0.5), GridPoint(0.6)]
+    assert solve_grid("three-link", pts, tmp_path, solve=fake, say=lambda s: None) == []
+    kept = {p.stem: load_model_gait(p).objective["optimiser_value"] for p in (tmp_path / "gaits").glob("scot-*")}
+    assert kept == {"scot-0.50": 0.05, "scot-0.60": 0.04}  # 0.5 from 0.6's gait (0.07) is not better: not kept
+    assert (0.6, "scot", "scot-0.50") in fake.calls and (0.5, "scot", "scot-0.60") in fake.calls
+    assert (0.6, "max-coupling", "scot-0.60") in fake.calls  # the coupling gaits start from the kept SCOT gait
+    rows = {r["gait"]: r for r in continuation_rows(tmp_path)}
+    assert rows["scot-0.60"]["default"] == 0.09 and rows["scot-0.60"]["kept"] == 0.04
+    assert rows["scot-0.60"]["source"] == "from scot-0.50"
+    assert len(list((tmp_path / "gaits").glob("*.json"))) == 6
+
+    again = FakeSolver(value)
+    solve_grid("three-link", pts, tmp_path, solve=again, say=lambda s: None)
+    assert again.calls == []  # every gait and every candidate is on file
+
+
+def test_a_failed_solve_is_recorded_and_not_stored(tmp_path: Path) -> None:
+    fake = FakeSolver(lambda v, obj, warm: None if (v == 0.6 or obj == "min-coupling") else 0.05)
+    failed = solve_grid("three-link", [GridPoint(0.5), GridPoint(0.6)], tmp_path, solve=fake, say=lambda s: None)
+    names = sorted(p.name for p in (tmp_path / "gaits").glob("*.json"))
+    assert names == ["max-coupling-0.50.json", "scot-0.50.json"]
+    recorded = {f["gait"]: f["message"] for f in json.loads((tmp_path / "failed.json").read_text())}
+    assert recorded == {f["gait"]: f["message"] for f in failed}
+    assert set(recorded) == {"min-coupling-0.50", "scot-0.60", "max-coupling-0.60", "min-coupling-0.60"}
+    assert "no gait at 0.6 m/s" in recorded["scot-0.60"] and "warm-start" in recorded["max-coupling-0.60"]
+    assert math.isnan(continuation_rows(tmp_path)[1]["kept"])
+
+
+def test_the_driver_fixes_the_step_length_and_refuses_bad_limits() -> None:
+    r = optimize_model_gait("three-link", 0.6, "scot", limits={"D_min": 0.5, "D_max": 0.5}, max_attempts=1)
+    assert r.success and r.gait is not None
+    assert abs(r.gait.figures["step_length"] - 0.5) < 1e-6 and abs(r.gait.figures["step_period"] - 0.5 / 0.6) < 1e-6
+    assert r.gait.constraints["D_min"] == r.gait.constraints["D_max"] == 0.5
+    assert r.gait.constraints["narrowed"] == ["D_max", "D_min"]
+    with pytest.raises(InfeasibleRequest, match="not one of"):
+        optimize_model_gait("three-link", 0.6, limits={"torque_hip": 1.0})
+    with pytest.raises(InfeasibleRequest, match="gives 1.2 m/s"):  # 0.3 m at 1.2 m/s: T = 0.25 s < 0.5 s
+        optimize_model_gait("three-link", 1.2, limits={"D_min": 0.3, "D_max": 0.3})
+
+
+def test_cluster_bootstrap_resamples_whole_groups() -> None:
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=30)
+    y = x + 0.5 * rng.normal(size=30)
+    plain = spearman_interval(x, y, seed=2, resamples=300)
+    one = spearman_interval(x, y, seed=2, resamples=300, groups=range(30))  # groups of one: the pairs bootstrap
+    assert one["rho"] == plain["rho"] and one["groups"] == 30 and abs(one["lo"] - plain["lo"]) < 0.1
+    # three copies of each pair: the pairs bootstrap sees 90 pairs, the cluster one the 30 groups (wider interval)
+    x3, y3, g3 = np.repeat(x, 3), np.repeat(y, 3), np.repeat(np.arange(30), 3)
+    narrow = spearman_interval(x3, y3, seed=2, resamples=300)
+    wide = spearman_interval(x3, y3, seed=2, resamples=300, groups=g3)
+    assert wide["hi"] - wide["lo"] > 1.3 * (narrow["hi"] - narrow["lo"])
+
+
+def test_command_measures_and_correlates_built_in_gaits(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                                        ) -> None:
+    gdir = tmp_path / "gaits"
+    gdir.mkdir()
+    for name in ("scot-0.70", "max-coupling-0.70", "min-coupling-0.70"):
+        (gdir / f"{name}.json").write_text(
+            Path(__file__).parents[1].joinpath("explorer", "gaits", "three-link", f"{name}.json").read_text())
+    args = ["--model", "three-link", "--out", str(tmp_path), "--no-solve", "--sigma", "4", "--speeds", "0.7",
+            "--steps", "none"]
+    assert model_correlation.main(args) == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["gaits"] == 3 and s["stable"] == 3 and s["points"] == 1 and s["terrain_sigma_cm"] == 4.0
+    assert s["correlations"]["all"]["pooled"] == {}  # three gaits: too few for a rho
+    assert (tmp_path / "correlation.png").stat().st_size > 0
+    first = (tmp_path / "gaits.csv").read_text()
+    assert first.count("\n") == 4 and "0.70/free" in first
+    capsys.readouterr()
+    assert model_correlation.main(args) == 0  # measured already: kept, not measured again
+    assert "scot-0.70: ok" not in capsys.readouterr().out and (tmp_path / "gaits.csv").read_text() == first
+    assert model_correlation.main([*args[:-2], "--steps", "2"]) == 2
