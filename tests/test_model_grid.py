@@ -122,7 +122,7 @@ def test_command_measures_and_correlates_built_in_gaits(tmp_path: Path, capsys: 
     for name in ("scot-0.70", "max-coupling-0.70", "min-coupling-0.70"):
         (gdir / f"{name}.json").write_text(
             Path(__file__).parents[1].joinpath("explorer", "gaits", "three-link", f"{name}.json").read_text())
-    args = ["--model", "three-link", "--out", str(tmp_path), "--no-solve", "--sigma", "4", "--speeds", "0.7",
+    args = ["--model", "three-link", "--out", str(tmp_path), "--no-solve", "--sigma", "4", "--terrain-steps", "50", "--speeds", "0.7",
             "--steps", "none"]
     assert model_correlation.main(args) == 0
     s = json.loads((tmp_path / "summary.json").read_text())
@@ -135,3 +135,20 @@ def test_command_measures_and_correlates_built_in_gaits(tmp_path: Path, capsys: 
     assert model_correlation.main(args) == 0  # measured already: kept, not measured again
     assert "scot-0.70: ok" not in capsys.readouterr().out and (tmp_path / "gaits.csv").read_text() == first
     assert model_correlation.main([*args[:-2], "--steps", "2"]) == 2
+
+
+def test_correlations_separate_the_speed_from_the_gait_shape() -> None:
+    # across points coupling and every robustness figure rise with the speed; within a point they are opposed
+    rows = []
+    for i, v in enumerate(np.linspace(0.3, 1.2, 10)):
+        for k, obj in enumerate(("scot", "max-coupling", "min-coupling")):
+            c = v + 0.02 * k
+            rows.append({"gait": f"{obj}-{v:.2f}", "ok": True, "objective": obj, "point": f"{v:.2f}/free",
+                         "speed": v, "step_length": 0.3 + 0.05 * i, "j_coup": c, "j_coup_abs": c, "c_mean_abs": c,
+                         **{m: 3 * v - 0.02 * k for m in ("area_mean", "margin_min", "terrain_mean_steps",
+                                                          "spectral_radius")}})
+    out = model_correlation.correlations(rows, resamples=200)
+    assert out["all"]["pooled"]["j_coup_abs vs area_mean"]["rho"] > 0.9
+    within = out["all"]["within_point"]["j_coup_abs vs area_mean"]
+    assert within["rho"] == pytest.approx(-1.0) and within["groups"] == 10 and within["n"] == 30
+    assert out["scot"]["within_point"] == {} and out["scot"]["pooled"]["j_coup vs margin_min"]["n"] == 10

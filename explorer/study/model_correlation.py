@@ -2,7 +2,7 @@
 robustness figures of each, and Spearman's rho across them with bootstrap intervals (docs/models-robustness.md).
 
     python -m explorer.study.model_correlation --model three-link --out DIR [--gaits GDIR] [--speeds 0.30:1.20:0.1]
-        [--steps 0.30:0.90:0.1] [--sigma 1.0] [--seed 0] [--no-solve]
+        [--steps 0.30:0.90:0.1] [--sigma 2] [--terrain-steps 1000] [--seed 0] [--no-solve]
 
 1. **The grid** (``GDIR``, default ``DIR/gaits/``; :mod:`.model_grid`): at each speed, with the step length free
    and with each of ``--steps`` fixed where the period allows it, the SCOT-optimal gait by continuation over the
@@ -10,11 +10,12 @@ robustness figures of each, and Spearman's rho across them with bootstrap interv
    from it. The command resumes: gaits in the folder and candidates in ``DIR/continuation.json`` are not solved
    again; a failed solve is recorded in ``DIR/failed.json`` and never stored as a gait.
 2. **The figures** (``DIR/gaits.csv``): :func:`explorer.analysis.model_robustness.gait_measures` per gait, the
-   terrain figure at ``--sigma`` cm (20 seeded terrains of 300 steps). A gait whose row is in ``gaits.csv`` with
-   the same seed and noise level is not measured again.
+   terrain figure at ``--sigma`` cm (20 seeded terrains of ``--terrain-steps`` steps). A gait whose row is in
+   ``gaits.csv`` with the same seed, noise level and budget is not measured again.
 3. **The correlation** (``DIR/summary.json``): Spearman's rho of each coupling figure against each robustness
    figure, over all gaits and per objective; pooled, given the speed, and given the speed and the step length
-   (both figures' ranks less their least-squares fit in the ranks of the speed [and the step length]); a 95 %
+   (both figures' ranks less their least-squares fit in the ranks of the speed [and the step length]), and within
+   a grid point (the ranks less their mean over the point's gaits: the gaits' shapes compared); a 95 %
    percentile cluster bootstrap interval (2,000 resamples of the grid's points, the gaits of a point together,
    seeded). Figures ``DIR/correlation.png`` (coupling against robustness) and ``DIR/scot.png`` (SCOT against the
    speed, the default guesses' solve and the continuation's).
@@ -43,13 +44,16 @@ from ..files import atomic_write_text
 from ..model_gait import MODEL_GAIT_MODELS, load_model_gait
 from .model_grid import continuation_rows, grid_points, solve_grid
 
-__all__ = ["DEFAULT_SPEEDS", "DEFAULT_STEPS", "GRID_SIGMA_CM", "measure_grid", "correlations", "main"]
+__all__ = ["DEFAULT_SPEEDS", "DEFAULT_STEPS", "GRID_SIGMA_CM", "GRID_TERRAIN_STEPS", "measure_grid", "correlations",
+           "main"]
 
 DEFAULT_SPEEDS = "0.30:1.20:0.1"  # the three-link's feasible range (SCOT, D and T free) by 0.1 m/s
 DEFAULT_STEPS = "0.30:0.90:0.1"  # fixed step lengths (m), each where its period D / v is within the bounds
-GRID_SIGMA_CM = 1.0  # the grid's terrain noise (cm): at 0.5 cm many gaits walked the whole 300-step budget
+GRID_SIGMA_CM = 2.0  # the grid's terrain noise (cm): at 0.5 and 1 cm many gaits walked the whole budget
+GRID_TERRAIN_STEPS = 1000  # the step budget of each terrain trial
 SUBSETS = ("all", *BUILTIN_MODEL_OBJECTIVES)
-GIVEN = {"pooled": (), "given_speed": ("speed",), "given_speed_and_step": ("speed", "step_length")}
+GIVEN = {"pooled": (), "given_speed": ("speed",), "given_speed_and_step": ("speed", "step_length"),
+         "within_point": ("point",)}  # the last: ranks less their mean over the gaits of each grid point
 
 
 def _cell(v: str) -> Any:
@@ -61,10 +65,10 @@ def _cell(v: str) -> Any:
         return v
 
 
-def measure_grid(out: Path, *, seed: int = 0, sigma_cm: float = GRID_SIGMA_CM, say: Callable[[str], Any] = print,
-                 gdir: Path | None = None) -> list[dict[str, Any]]:
+def measure_grid(out: Path, *, seed: int = 0, sigma_cm: float = GRID_SIGMA_CM, steps: int = GRID_TERRAIN_STEPS,
+                 say: Callable[[str], Any] = print, gdir: Path | None = None) -> list[dict[str, Any]]:
     """The figures of every gait in ``gdir`` (default ``out/gaits``; sorted by name), into ``out/gaits.csv``; rows
-    of ``out/gaits.csv`` measured with the same seed and noise level, of a gait with the same SCOT, are kept."""
+    of ``out/gaits.csv`` measured with the same seed, noise level and budget, of a gait with the same SCOT, are kept."""
     old: dict[str, dict[str, Any]] = {}
     if (out / "gaits.csv").exists():
         with open(out / "gaits.csv", newline="") as fh:
@@ -74,14 +78,15 @@ def measure_grid(out: Path, *, seed: int = 0, sigma_cm: float = GRID_SIGMA_CM, s
         g = load_model_gait(path)
         prev = old.get(g.name)
         if (prev is not None and prev.get("seed") == seed and prev.get("terrain_sigma_cm") == sigma_cm
+                and prev.get("terrain_steps_budget") == steps
                 and prev.get("scot_file") == float(f"{g.figures.get('scot', math.nan):.6g}")):  # the same gait
             rows.append(prev)
             continue
-        row = gait_measures(g, seed=seed, sigma_cm=sigma_cm)
+        row = gait_measures(g, seed=seed, sigma_cm=sigma_cm, steps=steps)
         fixed = g.constraints.get("D_min") if "D_min" in g.constraints.get("narrowed", []) else None
         row.update(objective=str(g.objective["name"]), step_fixed=fixed if fixed is not None else math.nan,
                    point=f"{g.constraints.get('speed', 0.0):.2f}/" + ("free" if fixed is None else f"{fixed:.2f}"),
-                   seed=seed, terrain_sigma_cm=sigma_cm)
+                   seed=seed, terrain_sigma_cm=sigma_cm, terrain_steps_budget=steps)
         rows.append(row)
         say(f"{g.name}: {'ok' if row['ok'] else row.get('reason', '')}")
     cols: list[str] = []
@@ -96,15 +101,20 @@ def measure_grid(out: Path, *, seed: int = 0, sigma_cm: float = GRID_SIGMA_CM, s
     return rows
 
 
-def _residual(values: Sequence[float], given: Sequence[Sequence[float]]) -> list[float]:
-    """The ranks of ``values`` less their least-squares fit (with an intercept) in the ranks of each ``given``,
-    over the finite values (NaN elsewhere)."""
+def _residual(values: Sequence[float], given: Sequence[Sequence[Any]]) -> list[float]:
+    """The ranks of ``values`` less their least-squares fit (with an intercept) in the ranks of each ``given``, or
+    less their mean over each group when ``given`` is one sequence of labels (strings); over the finite values
+    (NaN elsewhere)."""
     from scipy import stats
 
     va = np.asarray(values, dtype=np.float64)
     ok = np.isfinite(va)
     res = np.full(va.shape, np.nan)
     rv = stats.rankdata(va[ok])
+    if len(given) == 1 and isinstance(given[0][0], str):
+        labels = np.unique(np.asarray(given[0])[ok], return_inverse=True)[1]
+        res[ok] = rv - (np.bincount(labels, rv) / np.bincount(labels))[labels]
+        return [float(v) for v in res]
     A = np.column_stack([np.ones(len(rv))] + [stats.rankdata(np.asarray(g, dtype=np.float64)[ok]) for g in given])
     res[ok] = rv - A @ np.linalg.lstsq(A, rv, rcond=None)[0] if given else rv
     return [float(v) for v in res]
@@ -113,15 +123,16 @@ def _residual(values: Sequence[float], given: Sequence[Sequence[float]]) -> list
 def correlations(rows: list[dict[str, Any]], *, seed: int = 0, resamples: int = 2000) -> dict[str, Any]:
     """Spearman's rho with cluster-bootstrap intervals (module docstring) of every coupling figure against every
     robustness figure: ``out[subset][given][f"{coupling} vs {robustness}"]`` for the subsets ``all`` and each
-    objective and ``given`` in ``pooled``, ``given_speed``, ``given_speed_and_step``. Coupling and robustness
-    both change with the speed and the step length; at a point of the grid they change with the gait's shape."""
+    objective and ``given`` in ``pooled``, ``given_speed``, ``given_speed_and_step`` and (``all`` only)
+    ``within_point``. Coupling and robustness both change with the speed and the step length; at a point of the
+    grid they change with the gait's shape only (``within_point``: the three gaits of a point compared)."""
     out: dict[str, Any] = {}
     for subset in SUBSETS:
         ok = [r for r in rows if r.get("ok") and subset in ("all", r.get("objective"))]
         groups = [r.get("point", r["gait"]) for r in ok]
         out[subset] = {}
         for given, by in GIVEN.items():
-            if len(ok) < 4 + len(by):
+            if len(ok) < 4 + len(by) or (given == "within_point" and subset != "all"):  # one gait a point
                 out[subset][given] = {}
                 continue
             cond = [[r[b] for r in ok] for b in by]
@@ -167,9 +178,11 @@ def _plot_scot(out: Path, path: Path, model: str) -> None:
                                                                               r["kept"]))
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for i, (label, pts) in enumerate(sorted(cols.items())):
+        if all(math.isnan(q[2]) for q in pts):  # no gait at any speed of this step length: left out (failed.json)
+            continue
         pts.sort()
-        color = f"C{i}"
-        ax.plot([p[0] for p in pts], [p[2] for p in pts], "-o", color=color, ms=4, label=label.replace("D", "D = "))
+        color, text = f"C{i}", label if label == "D free" else f"D = {label[1:]} m"
+        ax.plot([p[0] for p in pts], [p[2] for p in pts], "-o", color=color, ms=4, label=text)
         ax.plot([p[0] for p in pts], [p[1] for p in pts], "x", color=color, ms=6)
     ax.set_xlabel("speed (m/s)")
     ax.set_ylabel("SCOT")
@@ -190,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
                     f"or 'none' for free step lengths only (default {DEFAULT_STEPS} m)")
     ap.add_argument("--sigma", type=float, default=GRID_SIGMA_CM, help=f"terrain noise in cm (default "
                     f"{GRID_SIGMA_CM})")
+    ap.add_argument("--terrain-steps", type=int, default=GRID_TERRAIN_STEPS, help=f"step budget of a terrain trial "
+                    f"(default {GRID_TERRAIN_STEPS})")
     ap.add_argument("--seed", type=int, default=0, help="terrains and bootstrap (default 0)")
     ap.add_argument("--gaits", help="the folder of the grid's gait files (default OUT/gaits)")
     ap.add_argument("--no-solve", action="store_true", help="measure the gaits already in the folder")
@@ -207,14 +222,18 @@ def main(argv: list[str] | None = None) -> int:
     if not (math.isfinite(a.sigma) and 0.0 < a.sigma <= 10.0):
         print("error: --sigma must be a noise level in cm in (0, 10]", file=sys.stderr)
         return 2
+    if not 1 <= a.terrain_steps <= 100_000:
+        print("error: --terrain-steps must be a step budget in [1, 100000]", file=sys.stderr)
+        return 2
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     gdir = Path(a.gaits) if a.gaits else None
     if not a.no_solve:
         solve_grid(a.model, points, out, gdir=gdir)
-    rows = measure_grid(out, seed=a.seed, sigma_cm=a.sigma, gdir=gdir)
+    rows = measure_grid(out, seed=a.seed, sigma_cm=a.sigma, steps=a.terrain_steps, gdir=gdir)
     failed = json.loads((out / "failed.json").read_text()) if (out / "failed.json").exists() else []
-    summary = {"model": a.model, "seed": a.seed, "terrain_sigma_cm": a.sigma, "gaits": len(rows),
+    summary = {"model": a.model, "seed": a.seed, "terrain_sigma_cm": a.sigma, "terrain_steps": a.terrain_steps,
+               "gaits": len(rows),
                "points": len({r.get("point") for r in rows}), "failed": len(failed),
                "stable": sum(bool(r.get("ok")) for r in rows),
                "terrain_at_budget": sum(int(r.get("terrain_completed", 0) or 0) for r in rows if r.get("ok")),
