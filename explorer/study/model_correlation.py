@@ -157,7 +157,10 @@ def _plot(rows: list[dict[str, Any]], path: Path, model: str) -> None:
             sc = ax.scatter([r["j_coup_abs"] for r in sel], [r[m] for r in sel], c=[r["speed"] for r in sel],
                             marker=mk, cmap="viridis", vmin=lo, vmax=hi, label=obj, s=18)
         ax.set_xlabel("j_coup_abs (closed-loop cycle)")
-        ax.set_ylabel(m + (f" ({ok[0].get('terrain_sigma_cm', '?')} cm)" if m.startswith("terrain") else ""))
+        if m.startswith("terrain"):
+            ax.set_yscale("log")
+            m = f"terrain steps ({ok[0].get('terrain_sigma_cm', '?')} cm)"
+        ax.set_ylabel(m)
         ax.grid(alpha=0.3)
     axes[0].legend()
     if sc is not None:
