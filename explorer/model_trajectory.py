@@ -135,14 +135,14 @@ def gait_step_trajectory(gait: Any, steps: int = 4) -> ModelTrajectory:
                   np.tile(gait.dq, (steps, 1)), np.tile(gait.u, (steps, 1)), feet, steps, "")
 
 
-def walked_trajectory(gait: Any, steps: int = 8, options: Any = None) -> ModelTrajectory:
+def walked_trajectory(gait: Any, steps: int = 8, options: Any = None, terrain: Any = None) -> ModelTrajectory:
     """The closed-loop walk of ``gait`` over ``steps`` steps (:func:`explorer.model_walk.walk`, its recorded
-    nodes; compiled with numba the first time). A walk that fails keeps the samples up to the failure and its
-    reason."""
+    nodes; compiled with numba the first time) on the step heights ``terrain`` (m, one per step; default level).
+    A walk that fails keeps the samples up to the failure and its reason."""
     from .kernel.multi_step import NODE_STEP, NODE_T, NODE_X, REC_DURATION, REC_FOOT_X, REC_FOOT_Y
     from .model_walk import walk
 
-    res = walk(gait, int(steps), options=options, record=True)
+    res = walk(gait, int(steps), options=options, terrain=terrain, record=True)
     nodes = res.nodes
     assert nodes is not None
     n = res.n if res.records.size else gait.n

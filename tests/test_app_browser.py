@@ -309,10 +309,11 @@ def test_a_download_takes_one_click(browser, app):
     page.close()
 
 
-def test_the_tour_clicks_through_six_steps_that_set_the_page_up(browser, app):
-    """The Tour tab's buttons, clicked as a teacher would: each step says "Step k of 6" and sets the app
+def test_the_tour_clicks_through_seven_steps_that_set_the_page_up(browser, app):
+    """The Tour tab's buttons, clicked as a teacher would: each step says "Step k of 7" and sets the app
     up (step 2 the Y, Yp arrows in the 3D view, step 4 the coupling extremes compared, step 5 rough
-    ground, step 6 the three-link biped's extremes compared); the glossary is in the tour and in the controls' hover hints."""
+    ground, step 6 the three-link biped's extremes compared, step 7 the three-link on rough ground, drawn); the
+    glossary is in the tour and in the controls' hover hints."""
     page = _open(browser, app)
     ui = app.clients[max(app.clients)]
     s, catalog = ui.session, ui.session.catalog
@@ -327,11 +328,13 @@ def test_the_tour_clicks_through_six_steps_that_set_the_page_up(browser, app):
         5: lambda: s.settings.terrain_sigma_cm == 0.5 and s.compare_view is None,
         6: lambda: ui.models.model == "three-link" and ui.models.other is not None
         and ui.models.compare.value.startswith("min-coupling"),
+        7: lambda: ui.models.model == "three-link" and ui.models.other is None and ui.sigma.value == 1.0
+        and "ground: " in ui.status.content,
     }
-    for k in range(1, 7):
+    for k in range(1, 8):
         if k > 1:
             page.get_by_role("button", name="Next").click()
-        page.get_by_text(f"Step {k} of 6").wait_for(timeout=10_000)
+        page.get_by_text(f"Step {k} of 7").wait_for(timeout=10_000)
         deadline = time.time() + 15
         while not checks[k]() and time.time() < deadline:
             time.sleep(0.1)
@@ -346,7 +349,7 @@ def test_the_tour_clicks_through_six_steps_that_set_the_page_up(browser, app):
     page.get_by_text("specific cost of transport").first.wait_for(timeout=5_000)
     _shot(page, "12-tour-glossary")
     page.get_by_role("button", name="Start the tour").click()
-    page.get_by_text("Step 1 of 6").wait_for(timeout=10_000)
+    page.get_by_text("Step 1 of 7").wait_for(timeout=10_000)
     page.close()
 
 

@@ -458,10 +458,10 @@ def test_the_tours_steps_set_the_page_up_and_step_2_draws_y_and_yp_at_the_hip(co
     try:
         _click(wire, tour.start)
         _wait(lambda: s.view is not None and s.view.gait_name == catalog.names()[0] and s.clock.playing)
-        assert "Step 1 of 6" in tour.counter.content and not ui.arrows.value and s.compare_view is None
+        assert "Step 1 of 7" in tour.counter.content and not ui.arrows.value and s.compare_view is None
         t0 = _click(wire, tour.next)
         _wait(lambda: tour.index == 1 and ui.scene.frame_shown)
-        assert "Step 2 of 6" in tour.counter.content and ui.speed.value == 0.5
+        assert "Step 2 of 7" in tour.counter.content and ui.speed.value == 0.5
         _wait(lambda: any(m["type"] == "ArrowMessage" and m["name"] == "/world/frame/arrows"
                           for _, w in wire.since(t0) for m in w))
         model = load_model(s.gait.model)
@@ -492,12 +492,18 @@ def test_the_tours_steps_set_the_page_up_and_step_2_draws_y_and_yp_at_the_hip(co
         assert catalog.get(most).objective["name"] == "max-coupling" and ui.compare.value == least
         _click(wire, tour.next)
         _wait(lambda: s.settings.terrain_sigma_cm == 0.5 and s.compare_view is None)
-        assert "Step 5 of 6" in tour.counter.content and "RoA" in tour.text.content
+        assert "Step 5 of 7" in tour.counter.content and "RoA" in tour.text.content
         mode = ui.models
         _click(wire, tour.next)  # the three-link biped: its max-coupling gait beside its min-coupling one
         _wait(lambda: mode.model == "three-link" and mode.other is not None, timeout=60)
-        assert "Step 6 of 6" in tour.counter.content and tour.next.disabled
+        assert "Step 6 of 7" in tour.counter.content and not tour.next.disabled
         assert mode.gait.value.startswith("max-coupling") and mode.compare.value.startswith("min-coupling")
+        _click(wire, tour.next)  # the three-link's SCOT gait alone on rough ground
+        _wait(lambda: tour.index == 6 and mode.other is None and ui.sigma.value == 1.0
+              and "ground: " in ui.status.content, timeout=60)
+        assert "Step 7 of 7" in tour.counter.content and tour.next.disabled and mode.gait.value.startswith("scot")
+        _click(wire, tour.back)
+        _wait(lambda: tour.index == 5 and ui.sigma.value == 0.0 and mode.other is not None, timeout=60)
         _click(wire, tour.back)
         _wait(lambda: tour.index == 4 and mode.model is None and s.settings.terrain_sigma_cm == 0.5)
         _click(wire, tour.back)

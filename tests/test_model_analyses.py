@@ -102,3 +102,26 @@ def test_terrain_study_names_a_gait_without_a_limit_cycle_and_studies_the_others
     assert "scot-0.50 sigma 0.10 cm" in out and "max-coupling-0.50: not studied" in out
     assert main([*argv, "--gaits", "max-coupling-0.50"]) == 1
     assert "not studied" in capsys.readouterr().out
+
+
+def test_study_terrain_with_a_model_walks_at_the_rtol_given(capsys) -> None:
+    """`study terrain --model three-link --rtol R` integrates at R (it walked at 1e-8 whatever was given): the study
+    records R, and its trials are the walks at R (absolute tolerance R * 1e-2) from the limit cycle found at R; a
+    tolerance out of range is refused."""
+    from explorer.analysis.model_terrain import tolerance_options
+
+    g = load_model_gait([n for n in builtin_model_gaits("three-link") if n.startswith("scot")][0], "three-link")
+    argv = ["study", "terrain", "--model", "three-link", "--gaits", g.name, "--sigmas", "1.0", "--terrains", "2",
+            "--steps", "6", "--seed", "3", "--json"]
+    assert main([*argv, "--rtol", "1e-5"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["rtol"] == 1e-5
+    o = tolerance_options(1e-5)
+    assert (o.rtol, o.atol) == (1e-5, 1e-7)
+    x = closed_loop_cycle(g, options=o).cycle.x_star
+    walks = [walk(g, 6, options=o, x0=x, terrain=terrain_heights(6, 0.01, s)) for s in terrain_seeds(3, 0, 2)]
+    assert res["rows"][0]["steps_completed"] == [w.steps_completed for w in walks]
+    x_loose, x_tight = (closed_loop_cycle(g, options=tolerance_options(r)).cycle.x_star for r in (1e-5, 1e-8))
+    assert not np.array_equal(x_loose, x_tight)  # the tolerance reaches the walks (their start differs)
+    with pytest.raises(ValueError, match="rtol must be between"):
+        model_terrain_study([g], sigmas_cm=(0.1,), trials=1, steps=2, rtol=1e-3)

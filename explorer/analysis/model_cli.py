@@ -83,7 +83,8 @@ def model_terrain_command(args: argparse.Namespace, sigmas: list[float]) -> int:
     from .model_terrain import model_terrain_study
 
     gaits = model_gaits_argument(args.gaits, args.model)
-    res = model_terrain_study(gaits, sigmas_cm=sigmas, trials=args.terrains, steps=args.steps, seed=args.seed)
+    res = model_terrain_study(gaits, sigmas_cm=sigmas, trials=args.terrains, steps=args.steps, seed=args.seed,
+                              rtol=args.rtol)
     skipped = [f"{k['gait']}: not studied, it has no closed-loop limit cycle ({k['reason']})" for k in res["skipped"]]
     if not res["rows"]:
         _emit(args, res, "\n".join(skipped))

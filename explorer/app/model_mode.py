@@ -6,6 +6,9 @@ plots, with:
   in the next lane, its coupling beside the first's, its walk and limit cycle in the phase portrait);
 - the plant's parameters (Model tab, :class:`.model_params.ModelParams`) and the gains: a model mismatch, the
   controller keeping the gait's model; the status says when a walk falls, in which step and why;
+- the terrain (the Model tab's *Terrain sigma* and *Terrain seed*, shared with the two-link biped): the same
+  seeded step heights as the two-link's (:func:`explorer.simulate.terrain_heights`), for both gaits compared,
+  drawn as one step of ground per foothold; a fall says how high its step's landing point was;
 - the phase portrait ``(theta, dtheta)`` with the limit cycles and their Floquet multipliers
   (:class:`.model_portrait.ModelPortrait`);
 - the optimise and RoA jobs of the Optimise / RoA tab for the model (:mod:`.model_workers`);
@@ -16,18 +19,23 @@ model is chosen (:attr:`ModelMode.active`)."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
+
+import numpy as np
 
 from ..gait import GaitError
 from ..model import ModelError
 from ..model_gait import ModelGait, builtin_model_gaits, load_model_gait, model_gait_from_json
 from ..model_trajectory import ModelTrajectory, quantities_at
 from ..model_walk import ModelWalkOptions
+from ..simulate import terrain_heights
 from . import model_workers, workers
 from .jobs import JobOutcome
 from .model_params import ModelParams, mismatch_text
 from .model_portrait import ModelPortrait
 from .models import APP_MODELS, WARMUP, ModelStage, ModelWarmup, walk_model
+from .scene import aim_camera
 
 __all__ = ["ModelMode", "NO_COMPARE"]
 
@@ -60,6 +68,7 @@ class ModelMode:
         self._last_cursor = 0.0
         self._parameters: dict[str, float] = {}  # the walked gait's model parameters (the controller's)
         self._switching = False  # select() is setting the gait lists (their value changes are not choices)
+        self._framed: tuple[str, int] | None = None  # the model and lanes the camera was last aimed at (see aim)
 
     def make_params(self, gui: Any) -> None:
         """The plant parameters' sliders, in the current GUI container (the Model tab)."""
@@ -73,7 +82,7 @@ class ModelMode:
         self.choice.on_update(lambda ev: self.select(str(ev.target.value)))
         self.gait.on_update(lambda ev: self._gait_chosen(str(ev.target.value)))
         self.compare.on_update(lambda ev: self._gait_chosen(str(ev.target.value)))
-        for handle in (self.ui.Kp, self.ui.Kd, self.ui.steps):
+        for handle in (self.ui.Kp, self.ui.Kd, self.ui.steps, self.ui.sigma, self.ui.seed):
             handle.on_update(lambda _ev: self._plant_changed())
         self.warmup.add_listener(self._ready)
 
@@ -83,7 +92,7 @@ class ModelMode:
 
     def _two_link_handles(self) -> list[Any]:
         ui = self.ui
-        return [ui.gait, ui.compare, ui.download_csv, ui.portrait.html, ui.arrows, ui.sigma, ui.seed, ui.mismatch,
+        return [ui.gait, ui.compare, ui.download_csv, ui.portrait.html, ui.arrows, ui.mismatch,
                 ui.opt_length, *ui.params.values(), *ui.plots._handles.values()]
 
     def names(self, model: str) -> list[str]:
@@ -178,6 +187,13 @@ class ModelMode:
         plant = self.params.plant(self.model) if self.params is not None else None
         return ModelWalkOptions(plant=plant, Kp=float(self.ui.Kp.value), Kd=float(self.ui.Kd.value))
 
+    def terrain(self, steps: int) -> np.ndarray | None:
+        """The step heights (m) of the Model tab's terrain for ``steps`` steps (``None``: level ground)."""
+        sigma_cm = float(self.ui.sigma.value)
+        if not (math.isfinite(sigma_cm) and sigma_cm > 0):
+            return None
+        return terrain_heights(steps, sigma_cm / 100.0, int(self.ui.seed.value))
+
     def walk(self) -> None:
         """Walk the chosen gait (and the compared one) of the chosen model under the plant's parameters and show
         it; a walk that falls is shown up to its fall, with the reason; a refused setting is reported."""
@@ -191,10 +207,11 @@ class ModelMode:
                 self.params.set_gait(model, gait.parameters)
             options = self.options()
             steps = int(self.ui.steps.value)
-            traj = walk_model(model, gait, self.warmup, options, steps)
+            terrain = self.terrain(steps)
+            traj = walk_model(model, gait, self.warmup, options, steps, terrain)
             other = None
             if compare != NO_COMPARE:
-                other = walk_model(model, self.model_gait(compare, model), self.warmup, options, steps)
+                other = walk_model(model, self.model_gait(compare, model), self.warmup, options, steps, terrain)
         except (ModelError, GaitError, ValueError) as exc:  # ModelWalkError is a ModelError
             ui.message(f"cannot walk {model} {name}: {exc}", error=True)
             return
@@ -207,23 +224,64 @@ class ModelMode:
             self.traj, self.other = traj, other  # after the views: a reader of traj finds them made
             ui.time.max = max(round(max(traj.duration, other.duration if other else 0.0), 2), 0.01)
             ui.time.value = 0.0
-            ui.status.content = self.status_text(traj, other, gait, options)
+            ui.status.content = self.status_text(traj, other, gait, options, terrain)
             ui.error.content = ""
             self._portrait(gait, options, compare)
+        self.aim()
         ui._show_notice()
         ui._store()
 
+    def aim(self) -> None:
+        """Frame the bipeds on show when the model or the number of lanes changed since the camera was last aimed:
+        an n-DOF model's as tall as its points stand (:meth:`.models.ModelStage.height`), the two-link's as its leg
+        (:meth:`.scene.BipedScene.aim`), in their lanes; only once the page's camera may be aimed
+        (:meth:`.ui.ClientUI._camera_known`: the animation calls this every frame). The user may orbit and zoom
+        from there."""
+        ui, stage = self.ui, self.stage
+        if self.active and stage is not None and stage.traj is not None and stage.model is not None:
+            key = (stage.model, len(stage.lanes))
+            if key != self._framed and ui._camera_known():
+                with ui._gui_lock:
+                    aim_camera(ui.client.camera, stage.height(), stage.lanes)
+                self._framed = key
+            return
+        if self.model is not None:  # an n-DOF model chosen, its walk not shown yet
+            return
+        views = ui.session.views()
+        key = (TWO_LINK, len(views))
+        if views and key != self._framed and ui._camera_known():
+            with ui._gui_lock:
+                ui.scene.aim(ui.client.camera, len(views), views[0].leg_length)
+            self._framed = key
+
     def status_text(self, traj: ModelTrajectory, other: ModelTrajectory | None, gait: ModelGait,
-                    options: ModelWalkOptions) -> str:
+                    options: ModelWalkOptions, terrain: np.ndarray | None = None) -> str:
+        """The status: each walk (walking, or in which step it fell and why, with that step's landing height on
+        rough ground), what was walked, the ground, the plant against the controller's model."""
+        rough = terrain is not None and "closed-loop" in traj.source
+
         def line(tr: ModelTrajectory, label: str) -> str:
             if tr.fell:
+                where = ""
+                if rough and terrain is not None and tr.steps_completed < len(terrain):
+                    h = 100.0 * float(terrain[tr.steps_completed])
+                    where = f"; this step's landing point {abs(h):.2f} cm {'above' if h >= 0 else 'below'} its " \
+                            "stance foot"
                 return (f"**{label}{tr.model} {tr.gait_name}: FELL in step {tr.steps_completed + 1}**: {tr.reason} "
-                        f"({tr.steps_completed} steps completed)")
+                        f"({tr.steps_completed} steps completed{where})")
             return f"**{label}{tr.summary()}**"
+
+        if terrain is None:
+            ground = "ground: level (Model tab: Terrain sigma for rough ground)"
+        elif rough:
+            ground = (f"ground: rough, step heights from N(0, {float(self.ui.sigma.value):g} cm), seed "
+                      f"{int(self.ui.seed.value)}" + (" (the same for both walks)" if other is not None else ""))
+        else:
+            ground = "ground: level until the walker is compiled (then the rough ground of the Model tab)"
 
         units = self.params.units[gait.model] if self.params is not None else {}
         changed = mismatch_text(options.plant or {}, gait.parameters, units)
-        lines = [line(traj, ""), f"source: {traj.source}; gains Kp {options.Kp:g}, Kd {options.Kd:g}",
+        lines = [line(traj, ""), f"source: {traj.source}; gains Kp {options.Kp:g}, Kd {options.Kd:g}", ground,
                  f"model mismatch: the plant's {changed}; the controller keeps the gait's model" if changed
                  else "plant = the gait's model (no mismatch)"]
         if other is not None:

@@ -25,10 +25,10 @@ from ..model_gait import ModelGait, builtin_model_gaits, load_model_gait
 from ..model_trajectory import N_DOF_MODELS, ModelTrajectory, gait_step_trajectory, walked_trajectory
 from ..model_walk import ModelWalkOptions
 from .plots import COLORS, COMPARE_COLOR, PADDING, Y_AXIS_PX, _cursor, nudged
-from .scene import LANE, to_scene
+from .scene import GROUND_SHADES, LANE, place_ground, to_scene
 
 __all__ = ["APP_MODELS", "ModelWarmup", "WARMUP", "ModelStage", "model_plot_specs", "model_plot_data", "walk_model",
-           "model_time_grid"]
+           "model_time_grid", "footholds"]
 
 APP_MODELS = ("two-link", *N_DOF_MODELS)
 STEPS = 6  # steps walked (or the optimiser's step repeated)
@@ -103,18 +103,30 @@ WARMUP = ModelWarmup()
 
 
 def walk_model(model: str, gait: str | ModelGait, warmup: ModelWarmup = WARMUP,
-               options: ModelWalkOptions | None = None, steps: int = STEPS) -> ModelTrajectory:
+               options: ModelWalkOptions | None = None, steps: int = STEPS,
+               terrain: np.ndarray | None = None) -> ModelTrajectory:
     """The walk to show of ``gait`` (a built-in gait's name or a gait): closed loop under ``options`` (the plant's
-    parameters, the gains) when the walker is ready (a walk that fails is shown up to its fall), else the
-    optimiser's own step repeated (the warm-up is started; a plant setting is checked now all the same); ``steps``
-    steps."""
+    parameters, the gains) on the step heights ``terrain`` (m, one per step; default level) when the walker is
+    ready (a walk that fails is shown up to its fall), else the optimiser's own step repeated on level ground (the
+    warm-up is started; a plant setting is checked now all the same); ``steps`` steps."""
     g = load_model_gait(gait, model) if isinstance(gait, str) else gait
     if warmup.preparing() is None:
-        return walked_trajectory(g, steps, options=options)
+        return walked_trajectory(g, steps, options=options, terrain=terrain)
     if options is not None and options.plant:
         load_model(model).parameters(dict(options.plant))  # a bad value is refused now too
     warmup.start()
     return gait_step_trajectory(g, steps)
+
+
+def footholds(traj: ModelTrajectory) -> np.ndarray:
+    """Where each step's stance foot stands (rows ``(x, y)``, m), and where the last step's swing foot landed when
+    the walk did not fall in it."""
+    foot = traj.points[:, traj.point_names.index("stance foot")]
+    first = [int(np.argmax(traj.step == k)) for k in np.unique(traj.step)]
+    feet = foot[first] if first else foot[:1]
+    if not traj.fell and len(traj.t):
+        feet = np.vstack([feet, traj.points[-1, traj.point_names.index("swing foot")]])
+    return np.asarray(feet, dtype=float)
 
 
 def model_plot_specs(traj: ModelTrajectory) -> list[tuple[str, str, list[str], str]]:
@@ -175,6 +187,7 @@ class ModelStage:
         self.other: ModelTrajectory | None = None
         self._nudge = False
         self._fallen: dict[str, bool] = {}  # per biped ("", "_b"): drawn in the fallen colour
+        self._grounds: dict[str, list[Any]] = {}  # per biped: its ground's boxes, then its footprints
 
     @staticmethod
     def _colors(traj: ModelTrajectory, palette: dict[str, tuple[int, int, int]]) -> np.ndarray:
@@ -203,13 +216,16 @@ class ModelStage:
         self._nodes["hip" + suffix] = self._scene.add_icosphere(f"/model/hip{suffix}", radius=0.05, color=(60, 60, 60),
                                                                 cast_shadow=False, receive_shadow=False)
 
-    def _ground(self, key: str, x_end: float, lane: float) -> None:
-        dims, pos = (x_end + 1.0, 0.5, 0.02), (0.5 * x_end - 0.5, lane, -0.01)
-        if key in self._nodes:
-            self._nodes[key].dimensions, self._nodes[key].position = dims, pos
-        else:
-            self._nodes[key] = self._scene.add_box(f"/model/{key}", dimensions=dims, color=(190, 200, 190),
-                                                   position=pos, cast_shadow=False, receive_shadow=False)
+    def _ground(self, suffix: str, traj: ModelTrajectory, lane: float) -> None:
+        """The ground under ``traj``'s footholds (level, or one step per foothold on rough ground) with footprints."""
+        feet = footholds(traj)
+        x_end = float(max(traj.points[..., 0].max(), feet[:, 0].max())) + 1.0
+        self._grounds[suffix] = place_ground(self._scene, self._grounds.get(suffix, []), feet, x_end, lane,
+                                             f"/model/ground{suffix}", GROUND_SHADES[1 if suffix else 0])
+
+    def _drop_ground(self, suffix: str) -> None:
+        for h in self._grounds.pop(suffix, []):
+            h.remove()
 
     def show(self, traj: ModelTrajectory, k: int = 0, other: ModelTrajectory | None = None) -> None:
         """Show ``traj`` (and ``other`` beside it): the bipeds' segments, the ground under them, the model's plots."""
@@ -219,15 +235,16 @@ class ModelStage:
             self._nodes, self._fallen = {}, {}
             self._biped("", traj, 0.0, SEGMENT_COLORS)
         if "links_b" in self._nodes and (other is None or self.other is None or other.model != self.other.model):
-            for key in ("links_b", "hip_b", "ground_b"):
+            for key in ("links_b", "hip_b"):
                 self._nodes.pop(key).remove()
+            self._drop_ground("_b")
             self._fallen.pop("_b", None)
         if other is not None and "links_b" not in self._nodes:
-            self._biped("_b", other, -LANE, B_SEGMENT_COLORS)
+            self._biped("_b", other, LANE, B_SEGMENT_COLORS)
         self.traj, self.other = traj, other
-        self._ground("ground", float(traj.points[..., 0].max()) + 1.0, 0.0)
+        self._ground("", traj, 0.0)
         if other is not None:
-            self._ground("ground_b", float(other.points[..., 0].max()) + 1.0, -LANE)
+            self._ground("_b", other, LANE)
         self.frame.visible = True
         for model, handles in self._plots.items():
             if model != traj.model:
@@ -279,7 +296,7 @@ class ModelStage:
         """The bipeds at ``time`` (a walk that ended stays at its last sample)."""
         if self.traj is None:
             return
-        for suffix, traj, lane in (("", self.traj, 0.0), ("_b", self.other, -LANE)):
+        for suffix, traj, lane in (("", self.traj, 0.0), ("_b", self.other, LANE)):
             if traj is None or "links" + suffix not in self._nodes:
                 continue
             k = traj.sample_at(time)
@@ -290,9 +307,24 @@ class ModelStage:
                 self._nodes["links" + suffix].colors = self._colors(traj, palette)
             self._nodes["links" + suffix].points = self._points(traj, k, lane)
             self._nodes["hip" + suffix].position = to_scene(traj.points[k, traj.point_names.index("hip")], lane)
-        if follow:
-            hip = self.traj.points[self.traj.sample_at(time), self.traj.point_names.index("hip")]
-            self.frame.position = (-float(hip[0]), 0.0, 0.0)
+        if follow:  # the hip stays where the camera looks, the stance foot's ground at the scene's level
+            P = self.traj.points[self.traj.sample_at(time)]
+            hip, foot = P[self.traj.point_names.index("hip")], P[self.traj.point_names.index("stance foot")]
+            self.frame.position = (-float(hip[0]), 0.0, -float(foot[1]))
+
+    @property
+    def lanes(self) -> list[float]:
+        """The scene ``y`` of each biped on show: the walk's, then the compared one's (behind it, as the two-link's)."""
+        return [0.0, LANE] if self.other is not None else [0.0]
+
+    def height(self) -> float:
+        """How tall the bipeds on show stand: the highest of their points over the stance foot (m)."""
+        tops = []
+        for tr in (self.traj, self.other):
+            if tr is not None:
+                foot = tr.points[:, tr.point_names.index("stance foot"), 1]
+                tops.append(float((tr.points[..., 1] - foot[:, None]).max()))
+        return max(tops, default=1.0)
 
     def hide(self) -> None:
         self.frame.visible = False

@@ -16,6 +16,7 @@ dearer, which held up every other update of the page, the plots included.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -23,17 +24,25 @@ from numpy.typing import NDArray
 
 from .views import ShownWalk
 
-__all__ = ["BipedScene", "leg_pose", "to_scene", "frame_arrows", "ARROW_LENGTH"]
+__all__ = ["BipedScene", "leg_pose", "to_scene", "frame_arrows", "ground_boxes", "place_ground", "camera_view",
+           "aim_camera", "two_link_height", "INITIAL_ASPECT", "ARROW_LENGTH", "LANE", "GROUND_SHADES"]
 
 Array = NDArray[np.float64]
 LANE = 0.8  # m between the lanes of two compared bipeds
 LEG_COLORS = ((40, 90, 200), (220, 120, 30))
 SWING_COLORS = ((120, 160, 230), (240, 180, 110))
 FALLEN_COLOR = (215, 25, 25)  # a biped at the end of a walk that fell
-CAMERA_OFFSET = np.array([0.3, -3.2, 0.6])  # the camera's first position, from the point it looks at
-INITIAL_LOOK_AT = np.array([0.0, 0.0, 0.6])  # the first biped's hip, lowered a little (unit leg)
+CAMERA_OFFSET = np.array([0.3, -3.2, 0.6])  # the direction the camera looks from (from the side, a little above)
+LOOK_AT_HEIGHT = 0.5  # a framed view looks at this fraction of the bipeds' height
+DEFAULT_FOV = math.radians(75.0)  # viser's vertical field of view, until the page reports its own
+FRAME_MARGIN = 0.15  # of the bipeds' height: the room left around them in a framed view
+FRAME_REACH = 0.5  # of the bipeds' height: how far ahead of and behind the hip a framed view shows
+HIP_RADIUS = 0.07  # of the leg: the two-link's hip ball
+INITIAL_ASPECT = 0.6  # the 3D view's width over height between the docked panels of a 1500 x 950 page
+ROUGH_SHADE = 0.9  # every other step of rough ground is this much darker (each foothold's step stands out)
 ARROW_LENGTH = 0.35  # m: the drawn length of each of the Y, Yp arrows (their directions are what they show)
 ARROW_COLORS = ((20, 150, 60), (150, 40, 170))  # Y, Yp
+GROUND_SHADES = ((190, 200, 190), (200, 195, 180))  # the first lane's ground, the second's
 ARROW_FRONT = -0.12  # m along the scene's y: the arrows stand in front of the hip ball (the camera looks along +y)
 
 
@@ -60,6 +69,90 @@ def leg_pose(a: Array, b: Array) -> tuple[Array, tuple[float, float, float, floa
     d = b - a
     theta = math.atan2(float(d[0]), float(d[2]))
     return 0.5 * (a + b), (math.cos(theta / 2), 0.0, math.sin(theta / 2), 0.0)
+
+
+def ground_boxes(feet: Array, x_end: float, lane: float, prefix: str) -> list[tuple[str, Any, Any, Any]]:
+    """The ground under the footholds ``feet`` (rows ``(x, y)``, m) up to ``x_end``, in the lane at scene ``y =
+    lane``, as boxes ``(name, dimensions, position, wxyz)`` named under ``prefix``: one slab under the whole walk
+    where the footholds lie on one line (flat, or a constant downhill slope), else one step per foothold with its
+    top at the foothold's height."""
+    heights = feet[:, 1]
+    if len(feet) > 1:  # flat or a constant slope: the footholds lie on one line
+        fit = np.polyval(np.polyfit(feet[:, 0], heights, 1), feet[:, 0])
+        flat = bool(np.all(np.abs(heights - fit) < 1e-9))
+    else:
+        flat = True
+    if flat:
+        x0 = -1.0
+        a, b = np.array([x0, 0.0]), np.array([x_end, 0.0])
+        if len(feet) > 1 and abs(feet[-1, 0] - feet[0, 0]) > 1e-9:
+            slope = (feet[-1, 1] - feet[0, 1]) / (feet[-1, 0] - feet[0, 0])
+            a[1], b[1] = feet[0, 1] + slope * (x0 - feet[0, 0]), feet[0, 1] + slope * (x_end - feet[0, 0])
+        mid, _ = leg_pose(to_scene(a, lane), to_scene(b, lane))
+        length = float(np.hypot(*(b - a)))
+        ang = math.atan2(float(b[1] - a[1]), float(b[0] - a[0]))  # tilted by the slope about y
+        return [(f"{prefix}/slab", (length, 0.5, 0.02), (float(mid[0]), lane, float(mid[2]) - 0.01),
+                 (math.cos(-ang / 2), 0.0, math.sin(-ang / 2), 0.0))]
+    xs = [*feet[:, 0].tolist(), x_end]
+    starts = [-1.0, *[0.5 * (xs[k] + xs[k + 1]) for k in range(len(feet) - 1)]]
+    ends = [*starts[1:], x_end]
+    return [(f"{prefix}/step{k}", (x1 - x0, 0.5, 0.05), (0.5 * (x0 + x1), lane, float(heights[k]) - 0.025),
+             (1.0, 0.0, 0.0, 0.0)) for k, (x0, x1) in enumerate(zip(starts, ends))]
+
+
+def place_ground(scene: Any, old: list[Any], feet: Array, x_end: float, lane: float, prefix: str,
+                 shade: tuple[int, int, int]) -> list[Any]:
+    """The ground of :func:`ground_boxes` and a footprint at each foothold, as scene nodes under ``prefix``: the
+    ``old`` nodes moved and resized where the new ground needs the same boxes and as many footprints (a new walk on
+    the same kind of terrain), else new nodes (the old ones removed). Returns the nodes, the footprints last."""
+    boxes = ground_boxes(feet, x_end, lane, prefix)
+    pts = np.array([to_scene(f, lane) + np.array([0.0, 0.0, 0.002]) for f in feet], dtype=np.float32)
+    if [h.name for h in old] == [b[0] for b in boxes] + [f"{prefix}/footprints"] and old[-1].points.shape == pts.shape:
+        for h, (_, dims, pos, wxyz) in zip(old, boxes):
+            h.dimensions, h.position, h.wxyz = dims, pos, wxyz
+        old[-1].points = pts
+        return old
+    for h in old:
+        h.remove()
+    darker = tuple(round(ROUGH_SHADE * c) for c in shade)
+    new = [scene.add_box(name, dimensions=dims, color=darker if k % 2 else shade, position=pos, wxyz=wxyz,
+                         cast_shadow=False, receive_shadow=False) for k, (name, dims, pos, wxyz) in enumerate(boxes)]
+    new.append(scene.add_point_cloud(f"{prefix}/footprints", points=pts, colors=(200, 40, 40), point_size=0.04,
+                                     point_shape="circle"))
+    return new
+
+
+def camera_view(top: float, lanes: Sequence[float], fov: float = DEFAULT_FOV,
+                aspect: float = 1.0) -> tuple[Array, Array]:
+    """``(look_at, position)`` of a camera that shows, from the side, bipeds whose highest point stands ``top`` m
+    over their ground in the lanes at scene ``y`` in ``lanes``: it looks at :data:`LOOK_AT_HEIGHT` of that height,
+    midway between the lanes, from the direction of :data:`CAMERA_OFFSET`, and stands far enough back that the
+    nearest lane shows its biped whole, from its feet to ``top`` with :data:`FRAME_MARGIN` of ``top`` around, and
+    :data:`FRAME_REACH` of ``top`` ahead and behind, in a view of vertical field ``fov`` (radians) and width over
+    height ``aspect``."""
+    fov = fov if math.isfinite(fov) and 0.1 < fov < 3.0 else DEFAULT_FOV
+    aspect = aspect if math.isfinite(aspect) and aspect > 0.1 else 1.0
+    near, far = float(min(lanes)), float(max(lanes))
+    look_at = np.array([0.0, 0.5 * (near + far), LOOK_AT_HEIGHT * top])
+    t = math.tan(0.5 * fov)
+    half_height = (max(LOOK_AT_HEIGHT, 1.0 - LOOK_AT_HEIGHT) + FRAME_MARGIN) * top
+    need = max(half_height / t, (FRAME_REACH + FRAME_MARGIN) * top / (t * aspect))  # from the nearest lane
+    u = CAMERA_OFFSET / np.linalg.norm(CAMERA_OFFSET)  # the camera looks along -u, toward +y
+    return look_at, look_at + (need + look_at[1] - near) / -float(u[1]) * u
+
+
+def two_link_height(leg_length: float) -> float:
+    """How tall the two-link biped stands (m): its leg and the hip ball on top."""
+    return (1.0 + HIP_RADIUS) * leg_length
+
+
+def aim_camera(camera: Any, top: float, lanes: Sequence[float]) -> None:
+    """Set ``camera`` (a viser client's) to :func:`camera_view` with the field of view and shape the page reported
+    (the defaults until it has)."""
+    fov = float(getattr(camera, "fov", DEFAULT_FOV) or DEFAULT_FOV)
+    look_at, position = camera_view(top, lanes, fov, float(getattr(camera, "aspect", 1.0) or 1.0))
+    camera.look_at = look_at
+    camera.position = position
 
 
 class BipedScene:
@@ -110,61 +203,16 @@ class BipedScene:
         return {
             "stance": add_leg(f"/world/biped{i}/stance", radius=leg, height=L, color=LEG_COLORS[i % 2], **plain),
             "swing": add_leg(f"/world/biped{i}/swing", radius=leg, height=L, color=SWING_COLORS[i % 2], **plain),
-            "hip": add_ball(f"/world/biped{i}/hip", radius=0.07 * L, color=(60, 60, 60), **plain),
+            "hip": add_ball(f"/world/biped{i}/hip", radius=HIP_RADIUS * L, color=(60, 60, 60), **plain),
             "foot_a": add_ball(f"/world/biped{i}/foot_a", radius=0.03 * L, color=dark, **plain),
             "foot_b": add_ball(f"/world/biped{i}/foot_b", radius=0.03 * L, color=dark, **plain),
         }
 
-    @staticmethod
-    def ground_boxes(view: ShownWalk, lane: float, i: int) -> list[tuple[str, Any, Any, Any]]:
-        """The ground of lane ``i`` as boxes ``(name, dimensions, position, wxyz)``: one slab under the
-        whole walk where the footholds lie on one line (flat, or a constant downhill slope), else one
-        step per foothold with its top at the foothold's height."""
-        feet = view.footholds
-        x_end = float(max(view.trajectory.hip[:, 0].max(), feet[:, 0].max())) + 1.0
-        heights = feet[:, 1]
-        if len(feet) > 1:  # flat or a constant slope: the footholds lie on one line
-            fit = np.polyval(np.polyfit(feet[:, 0], heights, 1), feet[:, 0])
-            flat = bool(np.all(np.abs(heights - fit) < 1e-9))
-        else:
-            flat = True
-        if flat:
-            x0 = -1.0
-            a, b = np.array([x0, 0.0]), np.array([x_end, 0.0])
-            if len(feet) > 1 and abs(feet[-1, 0] - feet[0, 0]) > 1e-9:
-                slope = (feet[-1, 1] - feet[0, 1]) / (feet[-1, 0] - feet[0, 0])
-                a[1], b[1] = feet[0, 1] + slope * (x0 - feet[0, 0]), feet[0, 1] + slope * (x_end - feet[0, 0])
-            mid, _ = leg_pose(to_scene(a, lane), to_scene(b, lane))
-            length = float(np.hypot(*(b - a)))
-            ang = math.atan2(float(b[1] - a[1]), float(b[0] - a[0]))  # tilted by the slope about y
-            return [(f"/world/ground{i}/slab", (length, 0.5, 0.02), (float(mid[0]), lane, float(mid[2]) - 0.01),
-                     (math.cos(-ang / 2), 0.0, math.sin(-ang / 2), 0.0))]
-        xs = [*feet[:, 0].tolist(), x_end]
-        starts = [-1.0, *[0.5 * (xs[k] + xs[k + 1]) for k in range(len(feet) - 1)]]
-        ends = [*starts[1:], x_end]
-        return [(f"/world/ground{i}/step{k}", (x1 - x0, 0.5, 0.05), (0.5 * (x0 + x1), lane, float(heights[k]) - 0.025),
-                 (1.0, 0.0, 0.0, 0.0)) for k, (x0, x1) in enumerate(zip(starts, ends))]
-
     def _place_ground(self, old: list[Any], view: ShownWalk, i: int) -> list[Any]:
-        """Lane ``i``'s ground and footprints: the old nodes moved and resized where the new ground needs
-        the same boxes and as many footprints (a new walk on the same kind of terrain), else new nodes."""
-        lane = i * LANE
-        boxes = self.ground_boxes(view, lane, i)
-        pts = np.array([to_scene(f, lane) + np.array([0.0, 0.0, 0.002]) for f in view.footholds], dtype=np.float32)
-        if [h.name for h in old] == [b[0] for b in boxes] + [f"/world/ground{i}/footprints"] \
-                and old[-1].points.shape == pts.shape:
-            for h, (_, dims, pos, wxyz) in zip(old, boxes):
-                h.dimensions, h.position, h.wxyz = dims, pos, wxyz
-            old[-1].points = pts
-            return old
-        for h in old:
-            h.remove()
-        shade = (190, 200, 190) if i == 0 else (200, 195, 180)
-        new = [self.scene.add_box(name, dimensions=dims, color=shade, position=pos, wxyz=wxyz, cast_shadow=False,
-                                  receive_shadow=False) for name, dims, pos, wxyz in boxes]
-        new.append(self.scene.add_point_cloud(f"/world/ground{i}/footprints", points=pts, colors=(200, 40, 40),
-                                              point_size=0.04, point_shape="circle"))
-        return new
+        """Lane ``i``'s ground and footprints (see :func:`place_ground`)."""
+        x_end = float(max(view.trajectory.hip[:, 0].max(), view.footholds[:, 0].max())) + 1.0
+        return place_ground(self.scene, old, view.footholds, x_end, i * LANE, f"/world/ground{i}",
+                            GROUND_SHADES[i % 2])
 
     def show(self, views: list[ShownWalk], samples: list[int]) -> None:
         """Pose biped ``i`` at sample ``samples[i]`` of ``views[i]``."""
@@ -226,11 +274,10 @@ class BipedScene:
         return lane < len(self._fallen) and self._fallen[lane]
 
     def aim(self, camera: Any, lanes: int, leg_length: float = 1.0) -> None:
-        """Point the client's camera at the first biped's hip from the side (at the start, and when a
-        lane is added or removed); the user may orbit and zoom from there."""
-        centre = INITIAL_LOOK_AT * leg_length + np.array([0.0, 0.5 * LANE * (max(lanes, 1) - 1), 0.0])
-        camera.look_at = centre
-        camera.position = centre + CAMERA_OFFSET
+        """Point the client's camera at the bipeds from the side (at the start, and when a lane is added or
+        removed): :func:`aim_camera` for bipeds as tall as the leg in these lanes; the user may orbit and zoom
+        from there."""
+        aim_camera(camera, two_link_height(leg_length), [i * LANE for i in range(max(lanes, 1))])
 
     def follow(self, views: list[ShownWalk], samples: list[int]) -> None:
         """Keep the first biped in view: the world (bipeds and ground, under the frame ``/world``) slides

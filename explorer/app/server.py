@@ -42,10 +42,11 @@ class ExplorerServer:
         # viser prints its own address panel; the explorer prints one line with the address instead
         with guarded_serving(log), contextlib.redirect_stdout(io.StringIO()):
             self.server = viser.ViserServer(host=host, port=port, label="coupling-explorer", verbose=False)
-        from .scene import CAMERA_OFFSET, INITIAL_LOOK_AT
+        from .scene import INITIAL_ASPECT, camera_view, two_link_height
 
-        self.server.initial_camera.look_at = tuple(INITIAL_LOOK_AT)
-        self.server.initial_camera.position = tuple(INITIAL_LOOK_AT + CAMERA_OFFSET)
+        look_at, position = camera_view(two_link_height(1.0), [0.0], aspect=INITIAL_ASPECT)  # as a page aims it
+        self.server.initial_camera.look_at = tuple(look_at)
+        self.server.initial_camera.position = tuple(position)
         self.host, self.port = host, int(self.server.get_port())
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)

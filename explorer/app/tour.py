@@ -90,6 +90,14 @@ STEPS = (
              "its Floquet multipliers. In the *Model* tab the plant's masses and lengths can be changed while "
              "the controller keeps its model: watch the status line say when, and why, the biped falls. The "
              "*Optimise / RoA* tab works on the model chosen.", compare="extremes", model="three-link"),
+    TourStep("The three-link on rough ground",
+             "The three-link's SCOT gait on random ground twice as rough as step 5's (terrain sigma 1 cm, Model "
+             "tab): before each step the next foothold is raised or lowered by a draw from N(0, sigma), drawn as "
+             "one step of ground per foothold. The status line says whether the biped walks every step or in "
+             "which step it falls, why, and how high that step's landing point was. Change the *Terrain seed* "
+             "for another ground or lower sigma to see it walk on: the three-link takes ground about five times "
+             "rougher than the two-link, the five-link hardly any. The *Link to this view* carries the ground.",
+             sigma_cm=1.0, model="three-link"),
 )
 
 

@@ -280,6 +280,8 @@ class ClientUI(ViewState, Listener):
         if self.models.choice.value != step.model:
             self.models.choice.value = step.model
         if step.model != "two-link":
+            if self.sigma.value != step.sigma_cm:  # the n-DOF models walk the Model tab's terrain too
+                self.sigma.value = step.sigma_cm
             self.models.tour(step.compare == "extremes")
         else:
             catalog = self.session.catalog
@@ -353,7 +355,8 @@ class ClientUI(ViewState, Listener):
             with self.client.atomic():
                 self.plots.update(view, cursor_index(view, session.clock.t, session.compare_view),
                                   session.compare_view)
-                self.time.max = tidy_max(max(v.duration for v in session.views()))
+                if not self.models.active:  # an n-DOF model's walk holds the time slider
+                    self.time.max = tidy_max(max(v.duration for v in session.views()))
                 lines = [f"**{view.summary()}**", f"source: {view.source}"]
                 if session.compare_view is not None:
                     lines.append(f"**B:** {session.compare_view.summary()}")
@@ -371,10 +374,7 @@ class ClientUI(ViewState, Listener):
         with self._gui_lock, self.client.atomic():
             self._scene_due = None
             views = self.session.views()
-            lanes = self.scene.lanes
             self.scene.build(views)
-            if lanes and self.scene.lanes != lanes and views and self._camera_known():
-                self.scene.aim(self.client.camera, self.scene.lanes, views[0].leg_length)  # the first: the server's
             if views:
                 s = self.session
                 self.portrait.update(views[0], views[0].gait, s.settings, s.samples()[0],
@@ -502,6 +502,7 @@ class ClientUI(ViewState, Listener):
             self._update_scene()
         if self.notice.content and now - self._last_notice > NOTICE_PERIOD_S:
             self._show_notice()
+        self.models.aim()  # a new model or lane is framed (once the page's camera may be aimed)
         if not self.session.clock.playing:
             return
         if self.models.active:  # an n-DOF model's walk (see .model_mode)
