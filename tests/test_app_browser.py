@@ -328,7 +328,7 @@ def test_the_tour_clicks_through_seven_steps_that_set_the_page_up(browser, app):
         5: lambda: s.settings.terrain_sigma_cm == 0.5 and s.compare_view is None,
         6: lambda: ui.models.model == "three-link" and ui.models.other is not None
         and ui.models.compare.value.startswith("min-coupling"),
-        7: lambda: ui.models.model == "three-link" and ui.models.other is None and ui.sigma.value == 1.0
+        7: lambda: ui.models.model == "three-link" and ui.models.other is None and ui.sigma.value == 2.0
         and "ground: " in ui.status.content,
     }
     for k in range(1, 8):

@@ -263,3 +263,79 @@ def test_the_app_roa_takes_the_zero_dynamics_where_they_answer_and_they_agree_wi
     assert all(lo < 0 < hi for lo, hi in fast)
     alone, _ = model_roa_bounds(gait, 0.5, [0.0], ModelWalkOptions(), lambda i: None)
     assert np.allclose(alone, fast[1:2], rtol=0, atol=1e-12)
+
+
+def test_the_model_walks_the_terrain_drawn_and_a_fall_says_its_step_and_landing_height(connected):
+    """The Model tab's terrain (sigma, seed) under the three-link: the footholds stand at the two-link's seeded
+    step heights (their running sum), the ground has one step per foothold with its top there, the status names the
+    ground, a fall its step, reason and landing height; the link to the view carries the terrain."""
+    from explorer.app.link import link_path, values_from_path
+    from explorer.app.models import footholds
+    from explorer.simulate import terrain_heights
+
+    app, ui, wire = connected
+    _three_link_walking(ui)
+    mode = ui.models
+    mode.tour(False)  # the SCOT gait alone
+    mode.params._reset("three-link")  # on the gait's own model
+    ui.steps.value = 8
+    ui.seed.value = 3
+    ui.sigma.value = 1.0
+    _wait(lambda: "ground: rough, step heights from N(0, 1 cm), seed 3" in ui.status.content, timeout=30)
+    h = terrain_heights(8, 0.01, 3)
+    feet = footholds(mode.traj)
+    assert not mode.traj.fell and len(feet) == 9  # eight stance feet and the last landing
+    assert np.allclose(feet[1:, 1], np.cumsum(h), atol=1e-9)  # each landing h[k] over its stance foot
+    boxes = mode.stage._grounds[""]
+    assert [b.name for b in boxes[:2]] == ["/model/ground/step0", "/model/ground/step1"] and len(boxes) == 10
+    assert np.allclose([b.position[2] + 0.025 for b in boxes[:-1]], feet[:, 1], atol=1e-6)  # the steps' tops
+    ui.sigma.value = 2.0  # seed 3: the second landing, 5.1 cm below its stance foot, is too much
+    _wait(lambda: mode.traj.fell, timeout=30)
+    assert "**three-link scot-0.70: FELL in step 2**: fell backwards" in ui.status.content
+    assert "this step's landing point 5.11 cm below its stance foot" in ui.status.content
+    values = values_from_path(link_path(ui._values()))
+    assert (values["sigma"], values["seed"], values["model"]) == (2.0, 3.0, "three-link")
+    mode.choice.value = "two-link"
+    _wait(lambda: mode.model is None, timeout=30)
+    ui.sigma.value, ui.seed.value = 0.0, 0
+    ui._open_link(values)
+    _wait(lambda: mode.traj is not None and mode.traj.fell and "seed 3" in ui.status.content, timeout=60)
+    ui.sigma.value, ui.seed.value = 0.0, 0
+    _wait(lambda: "ground: level" in ui.status.content and not mode.traj.fell, timeout=30)
+    assert [b.name for b in mode.stage._grounds[""][:-1]] == ["/model/ground/slab"]
+
+
+def test_each_model_is_framed_whole_in_its_lanes():
+    """The camera's framing (explorer.app.scene.camera_view): for a biped as tall as the two-link's, the three-link's
+    and the five-link's points stand, alone or with a second lane, in a tall or a wide view, the nearest lane's
+    biped (feet to top, and its reach ahead and behind) lies inside the field of view, and fills a good part of its
+    height (the view of a three-link torso cut at the top, or of a biped a fifth of the view's height, is gone)."""
+    import math
+
+    from explorer.app.models import ModelStage
+    from explorer.app.scene import DEFAULT_FOV, FRAME_REACH, LANE, camera_view, two_link_height
+
+    tops = [two_link_height(1.0)]
+    for model in ("three-link", "five-link"):
+        tr = gait_step_trajectory(load_model_gait(builtin_model_gaits(model)[0], model), 1)
+        stage = ModelStage.__new__(ModelStage)
+        stage.traj, stage.other = tr, None
+        tops.append(stage.height())
+    assert tops[1] > 1.5 * tops[0]  # the torso stands well above the legs
+    for top in tops:
+        for lanes in ([0.0], [0.0, LANE]):
+            for aspect in (0.6, 1.8):
+                look_at, eye = camera_view(top, lanes, DEFAULT_FOV, aspect)
+                fwd = (look_at - eye) / np.linalg.norm(look_at - eye)
+                right = np.cross(fwd, [0.0, 0.0, 1.0])
+                right /= np.linalg.norm(right)
+                up = np.cross(right, fwd)
+                t = math.tan(DEFAULT_FOV / 2)
+                heights = []
+                for x in (-FRAME_REACH * top, 0.0, FRAME_REACH * top):
+                    for z in (0.0, top):
+                        d = np.array([x, min(lanes), z]) - eye
+                        depth = float(d @ fwd)
+                        assert abs(float(d @ up)) / depth < t and abs(float(d @ right)) / depth < t * aspect
+                        heights.append(float(d @ up) / depth)
+                assert (max(heights) - min(heights)) / (2 * t) > 0.4  # the biped fills much of the view's height

@@ -499,7 +499,7 @@ def test_the_tours_steps_set_the_page_up_and_step_2_draws_y_and_yp_at_the_hip(co
         assert "Step 6 of 7" in tour.counter.content and not tour.next.disabled
         assert mode.gait.value.startswith("max-coupling") and mode.compare.value.startswith("min-coupling")
         _click(wire, tour.next)  # the three-link's SCOT gait alone on rough ground
-        _wait(lambda: tour.index == 6 and mode.other is None and ui.sigma.value == 1.0
+        _wait(lambda: tour.index == 6 and mode.other is None and ui.sigma.value == 2.0
               and "ground: " in ui.status.content, timeout=60)
         assert "Step 7 of 7" in tour.counter.content and tour.next.disabled and mode.gait.value.startswith("scot")
         _click(wire, tour.back)

@@ -117,7 +117,7 @@ def test_study_terrain_with_a_model_walks_at_the_rtol_given(capsys) -> None:
     res = json.loads(capsys.readouterr().out)
     assert res["rtol"] == 1e-5
     o = tolerance_options(1e-5)
-    assert (o.rtol, o.atol) == (1e-5, 1e-7)
+    assert o.rtol == 1e-5 and o.atol == pytest.approx(1e-7, rel=1e-12)
     x = closed_loop_cycle(g, options=o).cycle.x_star
     walks = [walk(g, 6, options=o, x0=x, terrain=terrain_heights(6, 0.01, s)) for s in terrain_seeds(3, 0, 2)]
     assert res["rows"][0]["steps_completed"] == [w.steps_completed for w in walks]

@@ -47,6 +47,7 @@ class TourStep:
     arrows: bool = False  # the Y, Yp arrows at the hip
     compare: str = ""  # "extremes": the coupling-maximising gait compared with the minimising one
     sigma_cm: float = 0.0  # terrain noise
+    seed: int = 0  # the terrain's seed (with sigma_cm > 0)
     speed: float = 1.0  # animation speed
     model: str = "two-link"  # the biped walked (the Model choice)
 
@@ -91,13 +92,14 @@ STEPS = (
              "the controller keeps its model: watch the status line say when, and why, the biped falls. The "
              "*Optimise / RoA* tab works on the model chosen.", compare="extremes", model="three-link"),
     TourStep("The three-link on rough ground",
-             "The three-link's SCOT gait on random ground twice as rough as step 5's (terrain sigma 1 cm, Model "
-             "tab): before each step the next foothold is raised or lowered by a draw from N(0, sigma), drawn as "
-             "one step of ground per foothold. The status line says whether the biped walks every step or in "
-             "which step it falls, why, and how high that step's landing point was. Change the *Terrain seed* "
-             "for another ground or lower sigma to see it walk on: the three-link takes ground about five times "
-             "rougher than the two-link, the five-link hardly any. The *Link to this view* carries the ground.",
-             sigma_cm=1.0, model="three-link"),
+             "The three-link's SCOT gait on random ground four times as rough as step 5's (terrain sigma 2 cm, "
+             "seed 0, Model tab): before each step the next foothold is raised or lowered by a draw from N(0, "
+             "sigma), drawn as one step of ground per foothold (every other one darker). The status line says "
+             "whether the biped walks every step or in which step it falls, why, and how high that step's landing "
+             "point was. Change the *Terrain seed* for another ground, or lower sigma: at 1 cm it walks on. The "
+             "three-link takes ground about five times rougher than the two-link, the five-link hardly any. The "
+             "*Link to this view* carries the ground.",
+             sigma_cm=2.0, model="three-link"),
 )
 
 

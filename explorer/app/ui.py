@@ -280,8 +280,9 @@ class ClientUI(ViewState, Listener):
         if self.models.choice.value != step.model:
             self.models.choice.value = step.model
         if step.model != "two-link":
-            if self.sigma.value != step.sigma_cm:  # the n-DOF models walk the Model tab's terrain too
-                self.sigma.value = step.sigma_cm
+            for handle, value in ((self.seed, step.seed), (self.sigma, step.sigma_cm)):  # the n-DOF walk's too
+                if handle.value != value:
+                    handle.value = value
             self.models.tour(step.compare == "extremes")
         else:
             catalog = self.session.catalog
@@ -289,8 +290,8 @@ class ClientUI(ViewState, Listener):
             if step.compare == "extremes":
                 gait = catalog.by_objective("max-coupling") or gait
                 compare = catalog.by_objective("min-coupling") or NO_COMPARE
-            for handle, value in ((self.compare, compare), (self.gait, gait), (self.sigma, step.sigma_cm),
-                                  (self.arrows, step.arrows)):
+            for handle, value in ((self.compare, compare), (self.gait, gait), (self.seed, step.seed),
+                                  (self.sigma, step.sigma_cm), (self.arrows, step.arrows)):
                 if handle.value != value:
                     handle.value = value
         if not self.session.clock.playing:
