@@ -49,7 +49,8 @@ class ModelParams:
             self.units[model] = dict(zip(mod.PARAMETERS, mod.UNITS))
             with gui.add_folder(f"{model}: plant parameters", visible=False) as folder:
                 self.folders[model] = folder
-                gui.add_markdown("the simulated biped's; the controller keeps the gait's model")
+                gui.add_markdown("the simulated biped's; the controller keeps the gait's model. "
+                                 + "; ".join(f"**{n}** {d}" for n, d in zip(mod.PARAMETERS, mod.DESCRIPTIONS)))
                 handles = {}
                 for name, default, unit, text in zip(mod.PARAMETERS, mod.DEFAULTS, mod.UNITS, mod.DESCRIPTIONS):
                     lo, hi, step = slider_range(float(default))

@@ -90,12 +90,16 @@ class ClientUI(ViewState, Listener):
             self.compare = gui.add_dropdown("Compare with", (NO_COMPARE, *names), initial_value=NO_COMPARE,
                                             hint=hint("J_coup", "B3"))
             self.play = gui.add_button("Pause")
-            self.speed = gui.add_slider("Speed", min=0.1, max=3.0, step=0.1, initial_value=1.0)
+            self.speed = gui.add_slider("Speed", min=0.1, max=3.0, step=0.1, initial_value=1.0,
+                                        hint="the animation's speed: 1 is real time, 0.5 half as fast")
             self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0, hint=hint("phase"))
             self.phase = gui.add_markdown("phase: -")
-            self.follow = gui.add_checkbox("Camera follows", initial_value=True)
+            self.follow = gui.add_checkbox("Camera follows", initial_value=True,
+                                           hint="the ground slides under the camera so that the biped stays in "
+                                                "view; orbit and zoom with the mouse all the same")
             self.arrows = gui.add_checkbox("Show Y, Yp at the hip", initial_value=False, hint=hint("w", "s"))
-            self.steps = gui.add_slider("Steps", min=1, max=30, step=1, initial_value=self.session.settings.steps)
+            self.steps = gui.add_slider("Steps", min=1, max=30, step=1, initial_value=self.session.settings.steps,
+                                        hint="how many steps are walked (the walk stops earlier if the biped falls)")
             self.reset = gui.add_button("Reset to defaults", hint="every setting of this tab back to its start")
             self.share = gui.add_text("Link to this view", initial_value="",
                                       hint="copy it: opened, it shows this view (gait, comparison, speed, model "
@@ -110,12 +114,19 @@ class ClientUI(ViewState, Listener):
                 self.params[name] = gui.add_slider(f"{name} ({unit})", min=lo, max=hi, step=step,
                                                    initial_value=float(defaults[name]),
                                                    hint=mod.DESCRIPTIONS[mod.PARAMETERS.index(name)])
-            self.Kp = gui.add_slider("Kp", min=10.0, max=2000.0, step=10.0, initial_value=500.0)
-            self.Kd = gui.add_slider("Kd", min=1.0, max=100.0, step=1.0, initial_value=10.0)
+            self.Kp = gui.add_slider("Kp", min=10.0, max=2000.0, step=10.0, initial_value=500.0,
+                                     hint="the controller's stiffness (1/s²): how hard the joints are pulled back "
+                                          "onto the gait's virtual constraints")
+            self.Kd = gui.add_slider("Kd", min=1.0, max=100.0, step=1.0, initial_value=10.0,
+                                     hint="the controller's damping (1/s) of the joints' error from the gait's "
+                                          "virtual constraints")
             self.sigma = gui.add_slider("Terrain sigma (cm)", min=0.0, max=2.0, step=0.02, initial_value=0.0,
-                                        hint="the standard deviation of the ground's random step heights; "
-                                             "see the RoA (Optimise / RoA tab) for how much a gait takes")
-            self.seed = gui.add_number("Terrain seed", initial_value=0, min=0, max=2**31 - 1, step=1)
+                                        hint="rough ground for every model: before each step the next foothold is "
+                                             "raised or lowered by a draw from N(0, sigma); 0 is level ground. "
+                                             "See the RoA (Optimise / RoA tab) for how much a gait takes")
+            self.seed = gui.add_number("Terrain seed", initial_value=0, min=0, max=2**31 - 1, step=1,
+                                       hint="which random ground: the same seed gives the same step heights (for "
+                                            "both gaits compared, and in a link to this view)")
             self.mismatch = gui.add_slider("Plant hip mass mismatch (%)", min=-30.0, max=30.0, step=1.0,
                                            initial_value=0.0)
             self.models.make_params(gui)  # the three-link's and five-link's plant parameters
