@@ -23,6 +23,11 @@ inequalities use the margins of :data:`explorer.optimize.presets.MARGINS`:
   ``<= -1e-3 m/s``; ``impact-impulse``: vertical impulse ``>= 1e-3 N s``; ``trailing-foot-lifts``:
   the old stance foot's vertical velocity after impact ``>= 0``; ``periodicity``: ``x(0) = Delta(x(T))``.
 
+HZD-consistent (:mod:`.hzd`; the rows marked ``hzd``, imposed and re-checked where the context carries the
+Bezier coefficients ``A``): ``virtual-constraint`` ``y = 0``, ``ddy = 0`` at every point and ``dy = 0``
+between the ends; ``impact-invariance`` ``dy = 0`` at ``t = 0`` and ``T``; ``phase-span``
+``q2(T) - q2(0) >= 1e-3 rad``.
+
 A violation is reported in the row's unit divided by its ``scale`` (the slew relative to its limit);
 a row is active within ``1e-6 max(1, |bound|)`` of a bound (the slew: 1e-6 of its limit).
 """
@@ -37,11 +42,13 @@ import casadi as ca
 import numpy as np
 
 from .collocation import C_MAT, DEGREE, ELEMENTS, element_points, window_start
+from .hzd import PHASE_MARGIN, outputs
 from .objectives import Objective
 from .presets import MARGINS
 
 __all__ = ["Row", "Context", "Constraint", "VariableBound", "TABLE", "terms", "recheck", "check_rows", "violation",
-           "ACTIVE_TOL", "slew_rows", "friction_rows", "normal_force_rows", "swing_speed_rows"]
+           "ACTIVE_TOL", "slew_rows", "friction_rows", "normal_force_rows", "swing_speed_rows", "heel_strike_rows",
+           "impulse_rows", "trailing_foot_rows", "periodicity_rows", "add_rows", "INF"]
 
 INF = float("inf")
 ACTIVE_TOL = 1e-6  # a row within ACTIVE_TOL max(1, |bound|) of a bound is active
@@ -79,7 +86,8 @@ class Context:
     ``X`` (4 x points), ``U`` (points), ``T``, ``h = T / ELEMENTS``, ``terms`` (:func:`terms` at each
     point), ``p`` the model parameters, ``v`` the speed, ``D_fixed`` the fixed step length (``None``:
     free), ``W`` the clearance weights, ``lim`` the preset's limits, ``mod`` the generated model
-    module (CasADi or NumPy)."""
+    module (CasADi or NumPy); HZD-consistent, ``acc`` the accelerations at the points and ``A`` the
+    virtual constraint's Bezier coefficients (``None``: not HZD-consistent, the ``hzd`` rows left out)."""
 
     numeric: bool
     X: Any
@@ -93,6 +101,8 @@ class Context:
     lim: Mapping[str, float]
     mod: Any
     objective: Objective
+    acc: Sequence[Any] = ()
+    A: Any = None
     cache: dict[Any, Any] = field(default_factory=dict, compare=False, repr=False)
 
     @property
@@ -124,13 +134,18 @@ class Context:
         return self._once("D", lambda: self.terms[-1]["x_sw"] / self.cos(gamma))
 
     def impact(self) -> Any:
-        """The impact map at ``T``: ``(q+, dq+, impulse, trailing-foot velocity)``."""
-        return self._once("impact", lambda: self.mod.impact_map(self.X[0:2, -1], self.X[2:4, -1], self.p))
+        """The impact map at ``T``: ``(q+, dq+, impulse, trailing-foot velocity)`` (``X`` of any ``2n`` rows)."""
+        n = self.X.shape[0] // 2
+        return self._once("impact", lambda: self.mod.impact_map(self.X[0:n, -1], self.X[n:2 * n, -1], self.p))
 
     def du(self, k: int, r: int) -> Any:
         """``h du/dt`` at the point ``r`` (0..3) of element ``k``."""
         idx = element_points(k)
         return self._once(("du", k, r), lambda: sum(C_MAT[j, r] * self.U[idx[j]] for j in range(DEGREE + 1)))
+
+    def hzd_outputs(self, i: int) -> Any:
+        """``(y, dy, ddy)`` of the virtual constraint at point ``i`` (:func:`.hzd.outputs`)."""
+        return self._once(("hzd", i), lambda: outputs(self.X, self.acc[i], self.A, i, self.npt))
 
 
 @dataclass(frozen=True)
@@ -150,7 +165,7 @@ class Constraint:
     element ``i`` (``"element"``) or once (``"end"``, ``i = -1``); a bound on decision variables
     (``variable``) has the rows of its bounds. ``unit`` is the rows' unit, ``bound`` says the
     constraint in words, ``limits`` names the preset limits (and margins) it uses; ``applies``:
-    whether it holds for an objective."""
+    whether it holds for an objective; ``hzd``: a row of the HZD-consistent NLP only (:meth:`holds`)."""
 
     name: str
     stage: str
@@ -161,6 +176,11 @@ class Constraint:
     equality: bool = False
     variable: VariableBound | None = None
     applies: Callable[[Objective], bool] = lambda o: True
+    hzd: bool = False
+
+    def holds(self, obj: Objective, hzd: bool) -> bool:
+        """Whether the constraint is part of the problem of ``obj``, HZD-consistent or not (``hzd``)."""
+        return self.applies(obj) and (hzd or not self.hzd)
 
     def indices(self, npt: int) -> range:
         return {"point": range(npt), "element": range(ELEMENTS), "end": range(-1, 0)}[self.stage]
@@ -212,7 +232,7 @@ def _clearance(ctx: Context, i: int) -> list[Row]:
     return [Row(ctx.W[i] * ctx.terms[i]["h_sw"], 0.0, INF)]
 
 
-def _heel_strike(ctx: Context, _i: int) -> list[Row]:
+def heel_strike_rows(ctx: Context, _i: int) -> list[Row]:
     return [Row(ctx.terms[-1]["h_sw"], 0.0, 0.0)]
 
 
@@ -222,17 +242,39 @@ def _descending(ctx: Context, _i: int) -> list[Row]:
     return [Row(end["vy_sw"] + end["vx_sw"] * ctx.tan(gamma), -INF, -MARGINS["descent"])]
 
 
-def _impulse(ctx: Context, _i: int) -> list[Row]:
+def impulse_rows(ctx: Context, _i: int) -> list[Row]:
     return [Row(ctx.impact()[2][1], MARGINS["impulse"], INF)]
 
 
-def _trailing_foot(ctx: Context, _i: int) -> list[Row]:
+def trailing_foot_rows(ctx: Context, _i: int) -> list[Row]:
     return [Row(ctx.impact()[3][1], 0.0, INF)]
 
 
-def _periodicity(ctx: Context, _i: int) -> list[Row]:
+def periodicity_rows(ctx: Context, _i: int) -> list[Row]:
     q_plus, dq_plus, _impulse, _foot = ctx.impact()
     return [Row(ctx.X[:, 0] - ctx.vertcat(q_plus, dq_plus), 0.0, 0.0)]
+
+
+def _phase_span(ctx: Context, _i: int) -> list[Row]:
+    return [Row(ctx.X[1, -1] - ctx.X[1, 0], PHASE_MARGIN, INF)]
+
+
+def _phase_reversed(ctx: Context) -> bool:
+    """A solution whose phase does not advance (its ``tau`` undefined): the virtual-constraint rows fail outright."""
+    return bool(ctx.numeric and not ctx.X[1, -1] - ctx.X[1, 0] > 0)
+
+
+def _virtual_constraint(ctx: Context, i: int) -> list[Row]:
+    if _phase_reversed(ctx):
+        return [Row(INF, 0.0, 0.0)]
+    y, dy, ddy = ctx.hzd_outputs(i)
+    return [Row(y, 0.0, 0.0)] + ([] if i in (0, ctx.npt - 1) else [Row(dy, 0.0, 0.0)]) + [Row(ddy, 0.0, 0.0)]
+
+
+def _impact_invariance(ctx: Context, i: int) -> list[Row]:
+    if i not in (0, ctx.npt - 1):
+        return []
+    return [Row(INF, 0.0, 0.0)] if _phase_reversed(ctx) else [Row(ctx.hzd_outputs(i)[1], 0.0, 0.0)]
 
 
 def _step_length(ctx: Context, _i: int) -> list[Row]:
@@ -261,19 +303,23 @@ TABLE: tuple[Constraint, ...] = (
                ("swing_speed", "swing_window"), swing_speed_rows),
     Constraint("swing-clearance", "point", "m", "swing-foot height >= 0 where the foot is ahead", (), _clearance),
     Constraint("torque-slew", "element", "1 (of the slew limit)", "|du/dt| <= slew", ("slew",), _slew),
-    Constraint("heel-strike", "end", "m", "the swing foot on the ground at T", (), _heel_strike, True),
+    Constraint("heel-strike", "end", "m", "the swing foot on the ground at T", (), heel_strike_rows, True),
     Constraint("descending", "end", "m/s", "the swing foot's normal velocity at T <= -(the descent margin)",
                ("margins.descent",), _descending),
     Constraint("impact-impulse", "end", "N s", "the vertical impact impulse >= the impulse margin",
-               ("margins.impulse",), _impulse),
+               ("margins.impulse",), impulse_rows),
     Constraint("trailing-foot-lifts", "end", "m/s", "the old stance foot's vertical velocity after impact >= 0",
-               (), _trailing_foot),
-    Constraint("periodicity", "end", "rad, rad/s", "x(0) = Delta(x(T))", (), _periodicity, True),
+               (), trailing_foot_rows),
+    Constraint("periodicity", "end", "rad, rad/s", "x(0) = Delta(x(T))", (), periodicity_rows, True),
     Constraint("step-length", "end", "m", "D_min <= D <= D_max", ("D_min", "D_max"), _step_length),
     Constraint("step-period", "end", "s", "T_min <= T <= T_max", ("T_min", "T_max"),
                variable=VariableBound("T", (), lambda lim: lim["T_min"], lambda lim: lim["T_max"])),
     Constraint("speed", "end", "m", "D = v T", (), _speed, True),
     Constraint("fixed-step-length", "end", "m", "D = the given step length", (), _fixed_length, True),
+    Constraint("phase-span", "end", "rad", "q2(T) - q2(0) >= the phase margin", (), _phase_span, hzd=True),
+    Constraint("virtual-constraint", "point", "rad, rad/s, rad/s^2",
+               "y = ddy = 0 at every point, dy = 0 between the ends", (), _virtual_constraint, True, hzd=True),
+    Constraint("impact-invariance", "point", "rad/s", "dy = 0 at t = 0 and T", (), _impact_invariance, True, hzd=True),
 )
 """Every constraint, in the order the re-check reports them."""
 
@@ -294,11 +340,22 @@ def violation(row: Row) -> tuple[float, bool]:
     return worst, near
 
 
+def add_rows(add: Callable[[str, Any, float, float], None], ctx: Context, table: Sequence[Constraint], stage: str,
+             i: int) -> None:
+    """The rows of the constraints of ``table`` at ``stage`` and index ``i``, added to an NLP under construction
+    (``add(name, expr, lo, hi)``, e.g. :meth:`.assembly.ConstraintRows.add`; ``ctx`` over its symbols)."""
+    for c in table:
+        if c.stage == stage:
+            for row in c.rows(ctx, i):
+                add(c.name, row.value, row.lo, row.hi)
+
+
 def recheck(ctx: Context) -> tuple[dict[str, float], list[str]]:
-    """Every constraint of :data:`TABLE` that applies, evaluated at a solution (``ctx.numeric``):
+    """Every constraint of :data:`TABLE` that applies (the ``hzd`` ones where ``ctx.A`` is given), evaluated at a
+    solution (``ctx.numeric``):
     ``(violations, active)``, ``violations[name]`` the largest violation (0 when satisfied) and
     ``active`` the inequality constraints within their tolerance of a bound (sorted)."""
-    viol, near = check_rows(ctx, [c for c in TABLE if c.applies(ctx.objective)])
+    viol, near = check_rows(ctx, [c for c in TABLE if c.holds(ctx.objective, ctx.A is not None)])
     return viol, sorted(near)
 
 
