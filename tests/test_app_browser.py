@@ -447,9 +447,10 @@ def test_a_link_opens_the_same_view(browser, app):
 @pytest.mark.parametrize("model", ["three-link", "five-link"])
 def test_each_n_dof_model_walks_with_its_plots_a_comparison_a_job_and_its_derivation(browser, app, model):
     """Model three-link and five-link (issue #16), chosen in the page: the SCOT gait walking closed loop, the biped
-    drawn from the model's points (stance leg, swing leg, torso; knees for the five-link), the coupling plot with
-    one curve per term, a second gait compared (a second biped, the phase portrait with the limit cycles' Floquet
-    multipliers, or the fall and its reason), a plant change, a RoA job (and, for the three-link, an optimise job)
+    drawn from the model's points (stance leg, swing leg, torso; knees for the five-link) and framed, the coupling
+    plot with one curve per term, a second gait compared (a second biped, the phase portrait with the limit cycles'
+    Floquet multipliers, or the fall and its reason), a plant change, rough ground (drawn, named, a fall's step
+    and landing height), a RoA job (and, for the three-link, an optimise job)
     with its progress, and the derivation panel with the values at the cursor."""
     page = _open(browser, app)
     ui = app.clients[max(app.clients)]
@@ -468,8 +469,10 @@ def test_each_n_dof_model_walks_with_its_plots_a_comparison_a_job_and_its_deriva
               .startsWith('coupling c =') && c.series.length === {terms + 3})""", timeout=20_000)
     assert not page.get_by_text("Phase portrait (q2, dq2)").first.is_visible()  # the two-link's views stand aside
     page.get_by_text(f"Phase portrait of {model}").first.wait_for(timeout=20_000)
+    _wait_for(lambda: mode._framed == (model, 1))  # the camera framed the model (its height, one lane)
     other = next(g for g in mode.names(model) if g.startswith("max-coupling"))
     mode.compare.value = other
+    _wait_for(lambda: mode._framed == (model, 2))  # and both lanes
     page.get_by_text(re.compile(r"^B: ")).first.wait_for(timeout=60_000)
     page.wait_for_function("window.__viserSceneTree.getState()['/model/links_b'] !== undefined", timeout=20_000)
     if mode.other.fell:  # the five-link's max-coupling gait falls in closed loop: the status says where and why
@@ -496,6 +499,21 @@ def test_each_n_dof_model_walks_with_its_plots_a_comparison_a_job_and_its_deriva
     page.locator("button:visible", has_text="Plant = the gait's model").click()  # back to the gait's own model
     page.get_by_role("tab", name="Walk").click()
     page.get_by_text("plant = the gait's model (no mismatch)").first.wait_for(timeout=30_000)
+    # rough ground (the Model tab's terrain, the two-link's seeded step heights): drawn, named in the status
+    page.get_by_role("tab", name="Model").click()
+    _set_number(page, "Terrain sigma (cm)", 0.5)
+    page.get_by_role("tab", name="Walk").click()
+    page.get_by_text("ground: rough, step heights from N(0, 0.5 cm), seed 0").first.wait_for(timeout=30_000)
+    page.wait_for_function("window.__viserSceneTree.getState()['/model/ground/step1'] !== undefined", timeout=20_000)
+    if mode.traj.fell:  # the five-link's SCOT gait: in which step, why, and that step's landing height
+        page.get_by_text(re.compile(rf"FELL in step {mode.traj.steps_completed + 1}.*landing point")).first.wait_for(
+            timeout=20_000)
+    page.wait_for_timeout(1500)
+    _shot(page, f"16-{model}-rough")
+    page.get_by_role("tab", name="Model").click()
+    _set_number(page, "Terrain sigma (cm)", 0)
+    page.get_by_role("tab", name="Walk").click()
+    page.get_by_text("ground: level").first.wait_for(timeout=30_000)
     page.get_by_role("tab", name="Optimise / RoA").click()
     _set_number(page, "RoA offsets", 1)
     page.get_by_role("button", name="Estimate RoA").click()

@@ -291,9 +291,9 @@ class ClientUI(ViewState, Listener):
         if self.models.choice.value != step.model:
             self.models.choice.value = step.model
         if step.model != "two-link":
-            for handle, value in ((self.seed, step.seed), (self.sigma, step.sigma_cm)):  # the n-DOF walk's too
-                if handle.value != value:
-                    handle.value = value
+            for box, number in ((self.seed, step.seed), (self.sigma, step.sigma_cm)):  # the n-DOF walk's too
+                if box.value != number:
+                    box.value = number
             self.models.tour(step.compare == "extremes")
         else:
             catalog = self.session.catalog
