@@ -12,7 +12,8 @@ plots, with:
 - the phase portrait ``(theta, dtheta)`` with the limit cycles and their Floquet multipliers
   (:class:`.model_portrait.ModelPortrait`);
 - the optimise and RoA jobs of the Optimise / RoA tab for the model (:mod:`.model_workers`);
-- the derivation panel, which follows the choice.
+- the derivation panel, which follows the choice;
+- the camera's framing of each model and its lanes (:meth:`ModelMode.aim`, the two-link's too).
 
 :class:`.ui.ClientUI` calls :meth:`ModelMode.frame` and :meth:`ModelMode.show` from its animation while an n-DOF
 model is chosen (:attr:`ModelMode.active`)."""
