@@ -11,6 +11,7 @@ import socket
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
@@ -469,10 +470,18 @@ def test_each_n_dof_model_walks_with_its_plots_a_comparison_a_job_and_its_deriva
               .startsWith('coupling c =') && c.series.length === {terms + 3})""", timeout=20_000)
     assert not page.get_by_text("Phase portrait (q2, dq2)").first.is_visible()  # the two-link's views stand aside
     page.get_by_text(f"Phase portrait of {model}").first.wait_for(timeout=20_000)
-    _wait_for(lambda: mode._framed == (model, 1))  # the camera framed the model (its height, one lane)
+    def framed(lanes: int) -> bool:  # the page's camera looks where the framing of the model and its lanes says
+        from explorer.app.scene import camera_view
+
+        cam = ui.client.camera
+        look_at, position = camera_view(mode.stage.height(), mode.stage.lanes, cam.fov, cam.aspect)
+        return mode._framed == (model, lanes) and np.allclose(cam.look_at, look_at, atol=0.05) \
+            and np.allclose(cam.position, position, atol=0.05)
+
+    _wait_for(lambda: framed(1))  # the camera framed the model (its height, one lane)
     other = next(g for g in mode.names(model) if g.startswith("max-coupling"))
     mode.compare.value = other
-    _wait_for(lambda: mode._framed == (model, 2))  # and both lanes
+    _wait_for(lambda: framed(2))  # and both lanes
     page.get_by_text(re.compile(r"^B: ")).first.wait_for(timeout=60_000)
     page.wait_for_function("window.__viserSceneTree.getState()['/model/links_b'] !== undefined", timeout=20_000)
     if mode.other.fell:  # the five-link's max-coupling gait falls in closed loop: the status says where and why

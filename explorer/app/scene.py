@@ -151,8 +151,8 @@ def aim_camera(camera: Any, top: float, lanes: Sequence[float]) -> None:
     (the defaults until it has)."""
     fov = float(getattr(camera, "fov", DEFAULT_FOV) or DEFAULT_FOV)
     look_at, position = camera_view(top, lanes, fov, float(getattr(camera, "aspect", 1.0) or 1.0))
+    camera.position = position  # first: viser moves the look-at point along with a new position
     camera.look_at = look_at
-    camera.position = position
 
 
 class BipedScene:
