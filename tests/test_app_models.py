@@ -288,6 +288,9 @@ def test_the_model_walks_the_terrain_drawn_and_a_fall_says_its_step_and_landing_
     ui.seed.value = 3
     ui.sigma.value = 1.0
     _wait(lambda: "ground: rough, step heights from N(0, 1 cm), seed 3" in ui.status.content, timeout=30)
+    g = load_model_gait(mode.gait.value, "three-link")  # the gait's own figures beside its walk
+    assert (f"its optimised step: {g.figures['speed']:.2f} m/s, SCOT {g.figures['scot']:.4f}, J_coup "
+            f"{g.figures['j_coup']:.4f} √kg·m/s") in ui.status.content
     h = terrain_heights(8, 0.01, 3)
     feet = footholds(mode.traj)
     assert not mode.traj.fell and len(feet) == 9  # eight stance feet and the last landing

@@ -210,9 +210,10 @@ class ModelMode:
             steps = int(self.ui.steps.value)
             terrain = self.terrain(steps)
             traj = walk_model(model, gait, self.warmup, options, steps, terrain)
-            other = None
+            other, other_gait = None, None
             if compare != NO_COMPARE:
-                other = walk_model(model, self.model_gait(compare, model), self.warmup, options, steps, terrain)
+                other_gait = self.model_gait(compare, model)
+                other = walk_model(model, other_gait, self.warmup, options, steps, terrain)
         except (ModelError, GaitError, ValueError) as exc:  # ModelWalkError is a ModelError
             ui.message(f"cannot walk {model} {name}: {exc}", error=True)
             return
@@ -225,7 +226,7 @@ class ModelMode:
             self.traj, self.other = traj, other  # after the views: a reader of traj finds them made
             ui.time.max = max(round(max(traj.duration, other.duration if other else 0.0), 2), 0.01)
             ui.time.value = 0.0
-            ui.status.content = self.status_text(traj, other, gait, options, terrain)
+            ui.status.content = self.status_text(traj, other, gait, options, terrain, other_gait)
             ui.error.content = ""
             self._portrait(gait, options, compare)
         self.aim()
@@ -256,10 +257,19 @@ class ModelMode:
             self._framed = key
 
     def status_text(self, traj: ModelTrajectory, other: ModelTrajectory | None, gait: ModelGait,
-                    options: ModelWalkOptions, terrain: np.ndarray | None = None) -> str:
+                    options: ModelWalkOptions, terrain: np.ndarray | None = None,
+                    other_gait: ModelGait | None = None) -> str:
         """The status: each walk (walking, or in which step it fell and why, with that step's landing height on
-        rough ground), what was walked, the ground, the plant against the controller's model."""
+        rough ground) and its gait's figures, what was walked, the ground, the plant against the controller's
+        model."""
         rough = terrain is not None and "closed-loop" in traj.source
+
+        def figures(g: ModelGait | None, label: str) -> str:
+            f = g.figures if g is not None else {}
+            if not all(k in f for k in ("speed", "scot", "j_coup")):
+                return ""
+            return (f"  \n{label}its optimised step: {f['speed']:.2f} m/s, SCOT {f['scot']:.4f}, J_coup "
+                    f"{f['j_coup']:.4f} √kg·m/s")
 
         def line(tr: ModelTrajectory, label: str) -> str:
             if tr.fell:
@@ -282,11 +292,12 @@ class ModelMode:
 
         units = self.params.units[gait.model] if self.params is not None else {}
         changed = mismatch_text(options.plant or {}, gait.parameters, units)
-        lines = [line(traj, ""), f"source: {traj.source}; gains Kp {options.Kp:g}, Kd {options.Kd:g}", ground,
+        lines = [line(traj, "") + figures(gait, ""),
+                 f"source: {traj.source}; gains Kp {options.Kp:g}, Kd {options.Kd:g}", ground,
                  f"model mismatch: the plant's {changed}; the controller keeps the gait's model" if changed
                  else "plant = the gait's model (no mismatch)"]
         if other is not None:
-            lines.append(line(other, "B: "))
+            lines.append(line(other, "B: ") + figures(other_gait, "B: "))
         return "  \n".join(lines)
 
     def _portrait(self, gait: ModelGait, options: ModelWalkOptions, compare: str) -> None:
