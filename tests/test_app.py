@@ -362,6 +362,30 @@ def test_a_failed_roa_job_says_why():
     assert error and text.startswith("RoA estimation failed: ValueError: phase must be a percentage"), text
 
 
+def _quiet_then_done(args, report):
+    """A job's target (run in the worker process) that is silent for ``args`` seconds, then reports once."""
+    import time
+
+    time.sleep(float(args))
+    report(1.0, "working")
+    return {"ok": True}
+
+
+def test_a_job_says_its_worker_is_starting_until_the_worker_reports():
+    """The wait before a worker's first report (a new Python process importing the explorer: a dozen seconds on
+    a busy machine) is not silent: the job says every second that its worker is starting, with the seconds so
+    far, and stops saying so once the worker reports."""
+    from explorer.app.jobs import Job
+
+    heard: list[str] = []
+    job = Job("RoA", _quiet_then_done, 2.5, on_progress=lambda fraction, text: heard.append(text))
+    outcome = job.wait(120)
+    assert outcome is not None and outcome.status == "done" and outcome.result == {"ok": True}, outcome
+    first = heard.index("working")
+    assert first >= 2 and heard[first:] == ["working"], heard
+    assert all(t.startswith("starting its worker process") for t in heard[:first]), heard
+
+
 def test_a_progress_listener_that_fails_does_not_orphan_the_worker():
     """An exception while showing a report (a tab going away) must not end the job's watch: the job still
     ends, and its worker with it."""

@@ -178,7 +178,7 @@ def test_optimise_adds_a_gait(page):
     pytest.importorskip("explorer.optimize", reason="optimiser not merged yet")
     page.get_by_role("tab", name="Optimise / RoA").click()
     page.get_by_role("button", name="Optimise").click()
-    page.get_by_text("optimise: started").wait_for(timeout=10_000)
+    page.get_by_text(re.compile(r"^optimise: ")).first.wait_for(timeout=10_000)  # the job's line, until it ends
     assert page.get_by_role("button", name="Cancel job").is_enabled()
     page.get_by_text("optimised gait scot-0.5 (optimised) added").first.wait_for(timeout=300_000)
     page.get_by_role("tab", name="Walk").click()

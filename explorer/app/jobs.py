@@ -7,7 +7,9 @@ sends progress back; the function's return value must be JSON-like (it crosses a
 boundary as plain data: nothing user-supplied is unpickled in the server).
 
 :class:`Job` is watched by a thread in the server process that calls ``on_progress(fraction, text)``
-and finally ``on_done(JobOutcome)``.
+and finally ``on_done(JobOutcome)``. Until the worker's first report (a fresh Python process imports NumPy,
+the model's code and the compiled kernels first: seconds, a dozen on a busy machine) the watcher itself reports
+every :data:`STARTING_PERIOD_S` that the worker is starting, with the seconds so far.
 """
 
 from __future__ import annotations
@@ -21,11 +23,18 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Job", "JobOutcome", "Reporter"]
+__all__ = ["Job", "JobOutcome", "Reporter", "STARTING_PERIOD_S", "starting_text"]
 
 Reporter = Callable[[float, str], None]
 
 _CTX = mp.get_context("spawn")
+STARTING_PERIOD_S = 1.0  # how often a job whose worker has not reported yet says that it is starting
+
+
+def starting_text(seconds: float) -> str:
+    """What a job says while its worker process starts."""
+    return (f"starting its worker process (a new Python loads the model's code and the compiled walker; "
+            f"{seconds:.0f} s so far)")
 
 
 @dataclass(frozen=True)
@@ -89,7 +98,15 @@ class Job:
         if self._on_done is not None:
             self._on_done(self.outcome)
 
+    def _report(self, fraction: float, text: str) -> None:
+        if self._on_progress is not None:
+            try:
+                self._on_progress(fraction, text)
+            except Exception:  # a report that cannot be shown must not end the watch (and orphan the worker)
+                traceback.print_exc()
+
     def _watch(self) -> None:
+        heard, last_note = False, self._t0
         while True:
             if self._cancel.is_set():
                 return self._finish("cancelled", "cancelled", None)
@@ -101,13 +118,14 @@ class Job:
                 if not self._process.is_alive() and self._process.exitcode not in (None, 0):
                     return self._finish("failed", f"the worker process died (exit code {self._process.exitcode})",
                                         None)
+                now = time.perf_counter()
+                if not heard and self._on_progress is not None and now - last_note >= STARTING_PERIOD_S:
+                    last_note = now
+                    self._report(0.0, starting_text(now - self._t0))
                 continue
+            heard = True
             if kind == "progress":
-                if self._on_progress is not None:
-                    try:
-                        self._on_progress(a, b)
-                    except Exception:  # a report that cannot be shown must not end the watch (and orphan the worker)
-                        traceback.print_exc()
+                self._report(a, b)
             elif kind == "done":
                 return self._finish("done", "", a)
             else:

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..model import load_model
 from .derivation import LANGS, code_archive, derivation_cached
-from .jobs import JobOutcome
+from .jobs import JobOutcome, starting_text
 from .link import values_from_path
 from .model_mode import NO_COMPARE, ModelMode
 from .panel import DerivationPanel
@@ -350,7 +350,7 @@ class ClientUI(ViewState, Listener):
             self.progress.value = 0.0
             self.cancel.disabled = False
             self.optimise.disabled = self.estimate.disabled = True
-            self.job_text.content = f"{name}: started"
+            self.job_text.content = f"{name}: {starting_text(0.0)}"
 
     # -- Listener ------------------------------------------------------------------------------
     def walks_changed(self, session: Session) -> None:
