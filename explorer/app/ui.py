@@ -20,7 +20,7 @@ import numpy as np
 
 from ..model import load_model
 from .derivation import LANGS, code_archive, derivation_cached
-from .jobs import JobOutcome
+from .jobs import JobOutcome, starting_text
 from .link import values_from_path
 from .model_mode import NO_COMPARE, ModelMode
 from .panel import DerivationPanel
@@ -90,12 +90,16 @@ class ClientUI(ViewState, Listener):
             self.compare = gui.add_dropdown("Compare with", (NO_COMPARE, *names), initial_value=NO_COMPARE,
                                             hint=hint("J_coup", "B3"))
             self.play = gui.add_button("Pause")
-            self.speed = gui.add_slider("Speed", min=0.1, max=3.0, step=0.1, initial_value=1.0)
+            self.speed = gui.add_slider("Speed", min=0.1, max=3.0, step=0.1, initial_value=1.0,
+                                        hint="the animation's speed: 1 is real time, 0.5 half as fast")
             self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0, hint=hint("phase"))
             self.phase = gui.add_markdown("phase: -")
-            self.follow = gui.add_checkbox("Camera follows", initial_value=True)
+            self.follow = gui.add_checkbox("Camera follows", initial_value=True,
+                                           hint="the ground slides under the camera so that the biped stays in "
+                                                "view; orbit and zoom with the mouse all the same")
             self.arrows = gui.add_checkbox("Show Y, Yp at the hip", initial_value=False, hint=hint("w", "s"))
-            self.steps = gui.add_slider("Steps", min=1, max=30, step=1, initial_value=self.session.settings.steps)
+            self.steps = gui.add_slider("Steps", min=1, max=30, step=1, initial_value=self.session.settings.steps,
+                                        hint="how many steps are walked (the walk stops earlier if the biped falls)")
             self.reset = gui.add_button("Reset to defaults", hint="every setting of this tab back to its start")
             self.share = gui.add_text("Link to this view", initial_value="",
                                       hint="copy it: opened, it shows this view (gait, comparison, speed, model "
@@ -110,12 +114,19 @@ class ClientUI(ViewState, Listener):
                 self.params[name] = gui.add_slider(f"{name} ({unit})", min=lo, max=hi, step=step,
                                                    initial_value=float(defaults[name]),
                                                    hint=mod.DESCRIPTIONS[mod.PARAMETERS.index(name)])
-            self.Kp = gui.add_slider("Kp", min=10.0, max=2000.0, step=10.0, initial_value=500.0)
-            self.Kd = gui.add_slider("Kd", min=1.0, max=100.0, step=1.0, initial_value=10.0)
+            self.Kp = gui.add_slider("Kp", min=10.0, max=2000.0, step=10.0, initial_value=500.0,
+                                     hint="the controller's stiffness (1/s²): how hard the joints are pulled back "
+                                          "onto the gait's virtual constraints")
+            self.Kd = gui.add_slider("Kd", min=1.0, max=100.0, step=1.0, initial_value=10.0,
+                                     hint="the controller's damping (1/s) of the joints' error from the gait's "
+                                          "virtual constraints")
             self.sigma = gui.add_slider("Terrain sigma (cm)", min=0.0, max=2.0, step=0.02, initial_value=0.0,
-                                        hint="the standard deviation of the ground's random step heights; "
-                                             "see the RoA (Optimise / RoA tab) for how much a gait takes")
-            self.seed = gui.add_number("Terrain seed", initial_value=0, min=0, max=2**31 - 1, step=1)
+                                        hint="rough ground for every model: before each step the next foothold is "
+                                             "raised or lowered by a draw from N(0, sigma); 0 is level ground. "
+                                             "See the RoA (Optimise / RoA tab) for how much a gait takes")
+            self.seed = gui.add_number("Terrain seed", initial_value=0, min=0, max=2**31 - 1, step=1,
+                                       hint="which random ground: the same seed gives the same step heights (for "
+                                            "both gaits compared, and in a link to this view)")
             self.mismatch = gui.add_slider("Plant hip mass mismatch (%)", min=-30.0, max=30.0, step=1.0,
                                            initial_value=0.0)
             self.models.make_params(gui)  # the three-link's and five-link's plant parameters
@@ -280,6 +291,9 @@ class ClientUI(ViewState, Listener):
         if self.models.choice.value != step.model:
             self.models.choice.value = step.model
         if step.model != "two-link":
+            for box, number in ((self.seed, step.seed), (self.sigma, step.sigma_cm)):  # the n-DOF walk's too
+                if box.value != number:
+                    box.value = number
             self.models.tour(step.compare == "extremes")
         else:
             catalog = self.session.catalog
@@ -287,8 +301,8 @@ class ClientUI(ViewState, Listener):
             if step.compare == "extremes":
                 gait = catalog.by_objective("max-coupling") or gait
                 compare = catalog.by_objective("min-coupling") or NO_COMPARE
-            for handle, value in ((self.compare, compare), (self.gait, gait), (self.sigma, step.sigma_cm),
-                                  (self.arrows, step.arrows)):
+            for handle, value in ((self.compare, compare), (self.gait, gait), (self.seed, step.seed),
+                                  (self.sigma, step.sigma_cm), (self.arrows, step.arrows)):
                 if handle.value != value:
                     handle.value = value
         if not self.session.clock.playing:
@@ -336,7 +350,7 @@ class ClientUI(ViewState, Listener):
             self.progress.value = 0.0
             self.cancel.disabled = False
             self.optimise.disabled = self.estimate.disabled = True
-            self.job_text.content = f"{name}: started"
+            self.job_text.content = f"{name}: {starting_text(0.0)}"
 
     # -- Listener ------------------------------------------------------------------------------
     def walks_changed(self, session: Session) -> None:
@@ -353,7 +367,8 @@ class ClientUI(ViewState, Listener):
             with self.client.atomic():
                 self.plots.update(view, cursor_index(view, session.clock.t, session.compare_view),
                                   session.compare_view)
-                self.time.max = tidy_max(max(v.duration for v in session.views()))
+                if not self.models.active:  # an n-DOF model's walk holds the time slider
+                    self.time.max = tidy_max(max(v.duration for v in session.views()))
                 lines = [f"**{view.summary()}**", f"source: {view.source}"]
                 if session.compare_view is not None:
                     lines.append(f"**B:** {session.compare_view.summary()}")
@@ -371,10 +386,7 @@ class ClientUI(ViewState, Listener):
         with self._gui_lock, self.client.atomic():
             self._scene_due = None
             views = self.session.views()
-            lanes = self.scene.lanes
             self.scene.build(views)
-            if lanes and self.scene.lanes != lanes and views and self._camera_known():
-                self.scene.aim(self.client.camera, self.scene.lanes, views[0].leg_length)  # the first: the server's
             if views:
                 s = self.session
                 self.portrait.update(views[0], views[0].gait, s.settings, s.samples()[0],
@@ -502,6 +514,7 @@ class ClientUI(ViewState, Listener):
             self._update_scene()
         if self.notice.content and now - self._last_notice > NOTICE_PERIOD_S:
             self._show_notice()
+        self.models.aim()  # a new model or lane is framed (once the page's camera may be aimed)
         if not self.session.clock.playing:
             return
         if self.models.active:  # an n-DOF model's walk (see .model_mode)
