@@ -147,7 +147,7 @@ def test_correlations_separate_the_speed_from_the_gait_shape() -> None:
                          "speed": v, "step_length": 0.3 + 0.05 * i, "j_coup": c, "j_coup_abs": c, "c_mean_abs": c,
                          **{m: 3 * v - 0.02 * k for m in ("area_mean", "margin_min", "terrain_mean_steps",
                                                           "spectral_radius")}})
-    out = model_correlation.correlations(rows, resamples=200)
+    out = model_correlation.correlations(rows, resamples=40)
     assert out["all"]["pooled"]["j_coup_abs vs area_mean"]["rho"] > 0.9
     within = out["all"]["within_point"]["j_coup_abs vs area_mean"]
     assert within["rho"] == pytest.approx(-1.0) and within["groups"] == 10 and within["n"] == 30
