@@ -36,6 +36,8 @@ class FakeSolver:
         warm = None if warm_start is None else warm_start.name
         self.calls.append((speed, objective, warm))
         v = self.value(speed, objective, warm)
+        if v == "refuse":
+            raise InfeasibleRequest(f"speed {speed:g} m/s: no gait is expected")
         if v is None:
             return NDofResult(False, "Infeasible_Problem_Detected", f"no gait at {speed:g} m/s", None, 3, 0.1)
         g = dataclasses.replace(BASE, name=name, objective={**BASE.objective, "name": objective,
@@ -58,7 +60,8 @@ def test_continuation_keeps_the_better_candidate_and_resumes(tmp_path: Path) -> 
     def value(v: float, obj: str, warm: str | None) -> float:
         if obj != "scot":
             return 1.0
-        return {(0.5, None): 0.05, (0.6, None): 0.09}.get((v, warm), 0.04 if v == 0.6 else 0.07)
+        table: dict[tuple[float, str | None], float] = {(0.5, None): 0.05, (0.6, None): 0.09}
+        return table.get((v, warm), 0.04 if v == 0.6 else 0.07)
 
     fake = FakeSolver(value)
     pts = [GridPoint(0.5), GridPoint(0.6)]
@@ -78,14 +81,18 @@ def test_continuation_keeps_the_better_candidate_and_resumes(tmp_path: Path) -> 
 
 
 def test_a_failed_solve_is_recorded_and_not_stored(tmp_path: Path) -> None:
-    fake = FakeSolver(lambda v, obj, warm: None if (v == 0.6 or obj == "min-coupling") else 0.05)
-    failed = solve_grid("three-link", [GridPoint(0.5), GridPoint(0.6)], tmp_path, solve=fake, say=lambda s: None)
+    fake = FakeSolver(lambda v, obj, warm: None if (v == 0.6 or obj == "min-coupling") else "refuse" if v > 1
+                      else 0.05)
+    pts = [GridPoint(0.5), GridPoint(0.6), GridPoint(1.3)]
+    failed = solve_grid("three-link", pts, tmp_path, solve=fake, say=lambda s: None)
     names = sorted(p.name for p in (tmp_path / "gaits").glob("*.json"))
     assert names == ["max-coupling-0.50.json", "scot-0.50.json"]
     recorded = {f["gait"]: f["message"] for f in json.loads((tmp_path / "failed.json").read_text())}
     assert recorded == {f["gait"]: f["message"] for f in failed}
-    assert set(recorded) == {"min-coupling-0.50", "scot-0.60", "max-coupling-0.60", "min-coupling-0.60"}
+    assert set(recorded) == {"min-coupling-0.50", "scot-0.60", "max-coupling-0.60", "min-coupling-0.60", "scot-1.30",
+                             "max-coupling-1.30", "min-coupling-1.30"}
     assert "no gait at 0.6 m/s" in recorded["scot-0.60"] and "warm-start" in recorded["max-coupling-0.60"]
+    assert "refused: speed 1.3 m/s" in recorded["scot-1.30"]  # a refused request is a failure, not a crash
     assert math.isnan(continuation_rows(tmp_path)[1]["kept"])
 
 
@@ -152,3 +159,14 @@ def test_correlations_separate_the_speed_from_the_gait_shape() -> None:
     within = out["all"]["within_point"]["j_coup_abs vs area_mean"]
     assert within["rho"] == pytest.approx(-1.0) and within["groups"] == 10 and within["n"] == 30
     assert out["scot"]["within_point"] == {} and out["scot"]["pooled"]["j_coup vs margin_min"]["n"] == 10
+
+
+def test_a_scot_gait_put_in_the_folder_is_kept(tmp_path: Path) -> None:
+    # the 0.75 m/s comparison's folder holds its gaits without a continuation record: nothing is solved again
+    (tmp_path / "gaits").mkdir()
+    (tmp_path / "gaits" / "scot-0.70.json").write_text(
+        Path(__file__).parents[1].joinpath("explorer", "gaits", "three-link", "scot-0.70.json").read_text())
+    fake = FakeSolver(lambda v, obj, warm: 0.01)
+    assert solve_grid("three-link", [GridPoint(0.7)], tmp_path, solve=fake, objectives=("scot",),
+                      say=lambda s: None) == []
+    assert fake.calls == [] and not (tmp_path / "continuation.json").exists()

@@ -5,7 +5,7 @@ coupling-maximising and the coupling-minimising gait side by side, with the two-
     python -m explorer.analysis.model_compare --model three-link --speed 0.75 --out DIR [--seed 0]
 
 solves the three gaits at ``--speed`` into ``DIR/gaits/`` unless they are there (the grid study's recipe,
-:func:`explorer.study.model_correlation.solve_grid`), then writes ``DIR/compare.json`` and ``DIR/compare.md``:
+:func:`explorer.study.model_grid.solve_grid`), then writes ``DIR/compare.json`` and ``DIR/compare.md``:
 per gait the step length and period, SCOT (optimiser and closed loop), ``j_coup`` and ``j_coup_abs``, the Floquet
 verdict and largest multiplier, the reduced RoA (fast path) at 0, 20, ..., 100 %: tightest bound and area, in %
 of the SCOT gait's; and the terrain study (mean steps before failure at each noise level, seeded).
@@ -90,7 +90,7 @@ def compare_table(res: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ..study.model_correlation import _name, solve_grid
+    from ..study.model_grid import GridPoint, solve_grid
 
     ap = argparse.ArgumentParser(prog="python -m explorer.analysis.model_compare", description=__doc__.split("\n")[0])
     ap.add_argument("--model", required=True, choices=MODEL_GAIT_MODELS)
@@ -103,9 +103,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    solve_grid(a.model, [a.speed], out)
+    solve_grid(a.model, [GridPoint(a.speed)], out)
     gaits = [load_model_gait(p) for obj in ("scot", "max-coupling", "min-coupling")
-             if (p := out / "gaits" / f"{_name(obj, a.speed)}.json").exists()]
+             if (p := out / "gaits" / f"{GridPoint(a.speed).name(obj)}.json").exists()]
     res = compare_model_gaits(gaits, seed=a.seed)
     res.update({"model": a.model, "speed": a.speed, "seed": a.seed})
     atomic_write_text(out / "compare.json", json.dumps(res, indent=1) + "\n")

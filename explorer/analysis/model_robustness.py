@@ -21,6 +21,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import stats
 
 from ..model_cycle import closed_loop_cycle, coupling_rate
@@ -116,8 +117,9 @@ def gait_measures(gait: GaitLike, *, sigma_cm: float = MEASURE_SIGMA_CM, trials:
     return {**row, "ok": True}
 
 
-def spearman_interval(x: Sequence[float], y: Sequence[float], *, seed: int = 0, resamples: int = 2000,
-                      level: float = 0.95, groups: Sequence[Any] | None = None) -> dict[str, float]:
+def spearman_interval(x: Sequence[float] | NDArray[Any], y: Sequence[float] | NDArray[Any], *, seed: int = 0,
+                      resamples: int = 2000, level: float = 0.95, groups: Sequence[Any] | NDArray[Any] | None = None
+                      ) -> dict[str, float]:
     """Spearman's rho of ``(x, y)`` (finite pairs), its two-sided p-value and a percentile bootstrap interval;
     with ``groups`` (a label per pair) the resamples draw whole groups with replacement (a cluster bootstrap, for
     pairs that are not independent within a group), and ``groups`` in the result is their number."""

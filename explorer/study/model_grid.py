@@ -10,7 +10,8 @@ varies with the speed and the step length held.
 ascending sweep solves each point from the driver's default guesses and warm-started from the SCOT gait of the
 speed below, a descending sweep warm-started from the speed above; the lowest optimiser value is kept. Every
 candidate's value (or failure) is recorded in ``DIR/continuation.json`` and not tried again when the command
-resumes; a point none of whose candidates solves is in ``DIR/failed.json`` and has no gait.
+resumes (a SCOT gait in the folder without a record there is kept as it is); a point none of whose candidates
+solves is in ``DIR/failed.json`` and has no gait.
 
 **Coupling gaits**: the coupling-maximising and -minimising gaits of each point, warm-started from its SCOT gait
 (the built-in gaits' recipe). A gait already in the folder is not solved again; failures go to ``failed.json``.
@@ -72,6 +73,18 @@ def _value(g: ModelGait) -> float:
     return float(g.objective["optimiser_value"])
 
 
+def _solve(solve: Solve, model: str, pt: GridPoint, objective: str, warm: ModelGait | None, attempts: int) -> Any:
+    """One solve of the grid; a request the driver refuses (:class:`InfeasibleRequest`) is a failed result."""
+    from ..optimize.ndof_driver import NDofResult
+    from ..optimize.presets import InfeasibleRequest
+
+    try:
+        return solve(model, pt.speed, objective, warm_start=warm, name=pt.name(objective), limits=pt.limits,
+                     max_attempts=attempts)
+    except InfeasibleRequest as exc:
+        return NDofResult(False, "refused", f"refused: {exc}", None, 0, 0.0)
+
+
 def solve_grid(model: str, points: Sequence[GridPoint], out: Path, *, gdir: Path | None = None,
                objectives: Sequence[str] = BUILTIN_MODEL_OBJECTIVES, solve: Solve | None = None,
                say: Callable[[str], Any] = print) -> list[dict[str, Any]]:
@@ -88,14 +101,14 @@ def solve_grid(model: str, points: Sequence[GridPoint], out: Path, *, gdir: Path
     for pt in points:
         if (gdir / f"{pt.name('scot')}.json").exists():
             best[pt] = load_model_gait(gdir / f"{pt.name('scot')}.json")
+    on_file = {pt for pt in best if pt.name("scot") not in log}  # a gait put there by hand: kept as it is
 
     def attempt(pt: GridPoint, source: str, warm: ModelGait | None) -> None:
         name = pt.name("scot")
-        entry = log.setdefault(name, {})
-        if source in entry:
+        if pt in on_file or source in log.get(name, {}):
             return
-        r = solve(model, pt.speed, "scot", warm_start=warm, name=name, limits=pt.limits,
-                  max_attempts=1 if warm is not None else DEFAULT_ATTEMPTS)
+        entry = log.setdefault(name, {})
+        r = _solve(solve, model, pt, "scot", warm, 1 if warm is not None else DEFAULT_ATTEMPTS)
         if r.success and r.gait is not None:
             entry[source] = {"value": _value(r.gait), "scot": float(r.gait.figures["scot"])}
             cur = best.get(pt)
@@ -134,8 +147,7 @@ def solve_grid(model: str, points: Sequence[GridPoint], out: Path, *, gdir: Path
             name, path = pt.name(obj), gdir / f"{pt.name(obj)}.json"
             if obj == "scot" or path.exists():
                 continue
-            r = solve(model, pt.speed, obj, warm_start=best[pt], name=name, limits=pt.limits,
-                      max_attempts=DEFAULT_ATTEMPTS)
+            r = _solve(solve, model, pt, obj, best[pt], DEFAULT_ATTEMPTS)
             if not r.success or r.gait is None:
                 failed.append({"gait": name, "message": r.message})
                 say(f"{model} {name}: failed ({r.message[:200]})")
