@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from ..model import load_model
 from ..model_gait import ModelGait
-from .collocation import DEGREE, ELEMENTS, dense_polynomials, points, times
+from .collocation import DEGREE, ELEMENTS, MIDPOINTS, basis, dense_polynomials, element_points, points, times
 from .hzd import HZD_SMOOTHING
 from .ndof_models import SPEC_SPEED_RANGES, model_spec, speed_range_text
 from .ndof_nlp import (
@@ -153,9 +153,19 @@ def _pack(tr: NTranscription, T: float, X: Array, U: Array, A: Array, p: Array) 
     z[ix["U"]:ix["S"]] = U.T.ravel()
     if tr.objective == "scot":
         z[ix["S"]:ix["Q"]] = np.abs(U * X[[spec.n + a for a in spec.actuated]]).T.ravel()
-    if ix["A"] > ix["Q"]:  # implicit dynamics: the accelerations of the guess
-        z[ix["Q"]:ix["A"]] = np.concatenate([spec.numpy.forward_dynamics(X[:n, i], X[n:, i], U[:, i], p)
+    if ix["W"] > ix["Q"]:  # implicit dynamics: the accelerations of the guess
+        z[ix["Q"]:ix["W"]] = np.concatenate([spec.numpy.forward_dynamics(X[:n, i], X[n:, i], U[:, i], p)
                                              for i in range(X.shape[1])])
+    if ix["A"] > ix["W"]:  # the torques (and accelerations) between the points: the guess interpolated
+        implicit = ix["W"] > ix["Q"]
+        B = basis(MIDPOINTS)
+        cols = []
+        for k in range(ELEMENTS):
+            idx = element_points(k)
+            for xm, um in zip((X[:, idx] @ B.T).T, (U[:, idx] @ B.T).T):
+                acc = spec.numpy.forward_dynamics(xm[:n], xm[n:], um, p) if implicit else np.zeros(0)
+                cols.append(np.concatenate([um, acc]))
+        z[ix["W"]:ix["A"]] = np.concatenate(cols)
     if tr.hzd:
         z[ix["A"]:] = A.T.ravel()
     return np.clip(z, tr.lbz, tr.ubz)

@@ -45,7 +45,8 @@ from types import ModuleType
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ModelSpec", "NDOF_MODELS", "model_spec", "NDOF_LIMITS", "SPEC_SPEED_RANGES", "speed_range_text"]
+__all__ = ["ModelSpec", "NDOF_MODELS", "model_spec", "NDOF_LIMITS", "SPEC_SPEED_RANGES", "speed_range_text",
+           "FIVE_LINK_BETWEEN_TOL"]
 
 Array = NDArray[np.float64]
 
@@ -68,6 +69,10 @@ for _m in NDOF_LIMITS.values():  # the actuator limits lifted (feasibility studi
     _m["relaxed-actuator-free"] = {k: (1e3 if k.startswith("torque_") else 1e5 if k.startswith("slew_") else v)
                                    for k, v in _m["spec"].items()}
 
+
+FIVE_LINK_BETWEEN_TOL = 0.05
+"""rad/s^2: the five-link's bound on the unactuated dynamics' residual halfway between the points inside the NLP
+(``dynamics-between``; docs/methods.md#gait-optimisation-of-the-n-dof-models)."""
 
 SPEC_SPEED_RANGES: dict[str, tuple[float, float, float | None]] = {
     "three-link": (0.30, 1.20, 1.30),
@@ -106,6 +111,7 @@ class ModelSpec:
     clearance_windows: tuple[tuple[float, float], ...]
     hzd_from_free: bool = False  # HZD-consistent solves start from the solve without the virtual constraints
     implicit: bool = True  # the NLP's dynamics as rows M ddq + ... = 0 (True) or ddq = M^-1 (...) inline
+    between_tol: float = 0.0  # rad/s^2: the bound of the NLP's dynamics-between rows (0: none; ndof_nlp)
 
     @property
     def n(self) -> int:
@@ -176,4 +182,5 @@ def model_spec(name: str) -> ModelSpec:
     cam = importlib.import_module(f"explorer.generated.{stem}_casadi")
     if name == "three-link":
         return ModelSpec(name, npm, cam, (0.0, 1.0, 0.0), ((0.0, 0.4), (0.6, 1.0)))
-    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True)
+    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True,
+                     between_tol=FIVE_LINK_BETWEEN_TOL)

@@ -212,26 +212,61 @@ def variable_bounds(spec: ModelSpec, lim: Mapping[str, float], npt: int, index: 
 
 
 # ---------------------------------------------------------------------------------------------- HZD
+def _outputs(spec: ModelSpec, q: Any, dq: Any, ddq: Any, A: Any, tau: Any, span: Any) -> list[tuple[Any, Any, Any]]:
+    """``(y, dy, ddy)`` of each virtual constraint at the state ``(q, dq)``, acceleration ``ddq`` and phase ``tau``."""
+    c = [(k, ck) for k, ck in enumerate(spec.phase) if ck]
+    dth = sum(ck * dq[k] for k, ck in c)
+    ddth = sum(ck * ddq[k] for k, ck in c)
+    out = []
+    for j, a in enumerate(spec.actuated):
+        b, d1, d2 = bezier([A[j, r] for r in range(A.shape[1])], tau)
+        s1, s2 = d1 / span, d2 / span**2
+        out.append((q[a] - b, dq[a] - s1 * dth, ddq[a] - s2 * dth**2 - s1 * ddth))
+    return out
+
+
 def hzd_outputs(spec: ModelSpec, X: Any, ddq: Any, A: Any, i: int, npt: int) -> list[tuple[Any, Any, Any]]:
     """``(y, dy, ddy)`` of each virtual constraint at point ``i`` (symbolic or numeric)."""
     n = spec.n
-    c = [(k, ck) for k, ck in enumerate(spec.phase) if ck]
 
     def theta(col: int) -> Any:
-        return sum(ck * X[k, col] for k, ck in c)
+        return sum(ck * X[k, col] for k, ck in enumerate(spec.phase) if ck)
 
     th0, th1 = theta(0), theta(npt - 1)
     span = th1 - th0
     tau = 0 if i == 0 else (1 if i == npt - 1 else (theta(i) - th0) / span)
-    dth = sum(ck * X[n + k, i] for k, ck in c)
-    ddth = sum(ck * ddq[k] for k, ck in c)
-    out = []
-    for j, a in enumerate(spec.actuated):
-        row = [A[j, r] for r in range(A.shape[1])]
-        b, d1, d2 = bezier(row, tau)
-        s1, s2 = d1 / span, d2 / span**2
-        out.append((X[a, i] - b, X[n + a, i] - s1 * dth, ddq[a] - s2 * dth**2 - s1 * ddth))
-    return out
+    return _outputs(spec, X[0:n, i], X[n:2 * n, i], ddq, A, tau, span)
+
+
+def _between_rows(spec: ModelSpec, X: Any, T: Any, A: Any, W: Any, p: Any, accel: Any, eom: Any, add: Any) -> None:
+    """The unactuated equation of motion halfway between consecutive points (``dynamics-between``): at each
+    element's :data:`.collocation.MIDPOINTS`, the interpolated state, torques ``W[:m]`` (and, implicit, the
+    accelerations ``W[m:]`` with their ``equations-of-motion-between`` rows) that keep every ``ddy = 0``
+    (``virtual-constraint-between``), and ``|d(dq_u)/dt - ddq_u| <= spec.between_tol`` on the polynomials:
+    :func:`defects_between`'s residual, bounded inside the NLP."""
+    n, m, npt, iu = spec.n, spec.m, points(), spec.unactuated
+    h = T / ELEMENTS
+    B, dB = basis(MIDPOINTS), basis_derivative(MIDPOINTS)
+    c = [(k, ck) for k, ck in enumerate(spec.phase) if ck]
+    th0 = sum(ck * X[k, 0] for k, ck in c)
+    span = sum(ck * X[k, npt - 1] for k, ck in c) - th0
+    col = 0
+    for k in range(ELEMENTS):
+        idx = element_points(k)
+        for r in range(len(MIDPOINTS)):
+            xm = sum(B[r, j] * X[:, idx[j]] for j in range(DEGREE + 1))
+            dxm = sum(dB[r, j] * X[:, idx[j]] for j in range(DEGREE + 1)) / h
+            um = W[0:m, col]
+            if eom is not None:
+                am = W[m:m + n, col]
+                add("equations-of-motion-between", eom(xm, um, am, p), 0.0, 0.0)
+            else:
+                am = accel(xm, um, p)
+            tau = (sum(ck * xm[kk] for kk, ck in c) - th0) / span
+            for _y, _dy, ddy in _outputs(spec, xm[0:n], xm[n:], am, A, tau, span):
+                add("virtual-constraint-between", ddy, 0.0, 0.0)
+            add("dynamics-between", dxm[n + iu] - am[iu], -spec.between_tol, spec.between_tol)
+            col += 1
 
 
 # ---------------------------------------------------------------------------------------------- the NLP
@@ -295,10 +330,13 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     S = ca.SX.sym("S", m, npt if obj.name == "scot" else 0)
     A = ca.SX.sym("A", m if hzd else 0, hzd + 1 if hzd else 0)
     Q = ca.SX.sym("Q", n if implicit else 0, npt if implicit else 0)
+    between = bool(hzd) and spec.between_tol > 0
+    W = ca.SX.sym("W", (m + (n if implicit else 0)) if between else 0, len(MIDPOINTS) * ELEMENTS if between else 0)
     rows = ConstraintRows()
     add = rows.add
 
     xs, us, ps = ca.SX.sym("x", 2 * n), ca.SX.sym("u", m), ca.SX.sym("p", n_par)
+    eom = qdd = None
     if implicit:
         qs = ca.SX.sym("ddq", n)
         eom = ca.Function("eom", [xs, us, qs, ps], [
@@ -353,6 +391,8 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     if hzd:
         th = [sum(ck * X[kk, col] for kk, ck in enumerate(spec.phase) if ck) for col in (0, npt - 1)]
         add("phase-span", th[1] - th[0], PHASE_MARGIN, ca.inf)
+        if between:
+            _between_rows(spec, X, T, A, W, p, qdd, eom, add)
         for i in range(npt):
             for y, dy, ddy in hzd_outputs(spec, X, acc[i], A, i, npt):
                 add("virtual-constraint", y, 0.0, 0.0)
@@ -365,18 +405,23 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     cost = {"scot": lambda: integral["slack"] / (weight * D), "torque2": lambda: integral["u2"],
             "max-coupling": lambda: -integral["coupling"] + reg,
             "min-coupling": lambda: integral["coupling"] + reg}[obj.name]()
-    z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S), ca.vec(Q), ca.vec(A))
+    z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S), ca.vec(Q), ca.vec(W), ca.vec(A))
     g, lbg_full, ubg_full, g_names = rows.assemble()
     solver = ca.nlpsol(f"gait_{model}_{obj.name}".replace("-", "_"), "ipopt",
                        {"x": z, "p": P, "f": smooth + cost, "g": g},
                        ipopt_options(1000, **{"ipopt.hessian_approximation": hessian, **dict(options)}))
     n_z = int(z.numel())
     s0 = 1 + (2 * n + m) * npt
-    index = {"T": 0, "X": 1, "U": 1 + 2 * n * npt, "S": s0, "Q": s0 + int(S.numel()), "A": n_z - int(A.numel()),
-             "npt": npt}
+    q0 = s0 + int(S.numel())
+    index = {"T": 0, "X": 1, "U": 1 + 2 * n * npt, "S": s0, "Q": q0, "W": q0 + int(Q.numel()),
+             "A": n_z - int(A.numel()), "npt": npt}
     lbz, ubz, z_names = variable_bounds(spec, lim, npt, index, n_z)
     if hzd:
         lbz[index["A"]:], ubz[index["A"]:] = -10.0, 10.0
+    for col in range(int(W.size2())):  # the torques between the points within the torque bounds
+        for j, uname in enumerate(spec.inputs):
+            kz = index["W"] + int(W.size1()) * col + j
+            lbz[kz], ubz[kz], z_names[kz] = -lim[f"torque_{uname}"], lim[f"torque_{uname}"], "torque-between"
     return NTranscription(model, obj.name, preset, hzd, solver, n_z, lbz, ubz, lbg_full, ubg_full, index,
                           g_names, tuple(z_names), time.perf_counter() - t0)
 
