@@ -1,5 +1,5 @@
 """The built-in gaits of the n-DOF models: every shipped file loads, is HZD-consistent and solved under
-the spec preset, passes the NumPy re-check at the nodes and between them, and re-solving the three-link SCOT gait with the shipped command's settings gives the
+the spec preset, passes the NumPy re-check at the nodes and between them (the five-link's within the NLP's bound there), and re-solving the three-link SCOT gait with the shipped command's settings gives the
 shipped gait again."""
 
 from __future__ import annotations
@@ -35,12 +35,7 @@ def test_three_link_scot_resolves_to_the_shipped_gait() -> None:
     np.testing.assert_allclose(r.gait.q, shipped.q, atol=1e-5)
 
 
-# Shipped before the phase had to advance between the nodes too, and not regenerated since: its phase rate falls
-# to -0.53 rad/s between nodes and its unactuated dynamics' residual there is 23 rad/s^2 (docs/methods.md). The mark
-# is strict, so a regenerated gait that passes makes this test fail until the mark goes.
-_STALE = {("five-link", "max-coupling-0.50")}
-_SHIPPED = [pytest.param(m, n, marks=pytest.mark.xfail(strict=True, reason="shipped before phase-rate-between"))
-            if (m, n) in _STALE else (m, n) for m in BUILTIN_MODEL_SPEEDS for n in builtin_model_gaits(m)]
+_SHIPPED = [(m, n) for m in BUILTIN_MODEL_SPEEDS for n in builtin_model_gaits(m)]
 
 
 @pytest.mark.parametrize(("model", "name"), _SHIPPED)
@@ -60,6 +55,8 @@ def test_shipped_gaits_recheck(model: str, name: str) -> None:
     assert defect < 1e-6 and max(viol.values()) < 1e-6, viol
     between = defects_between(spec, g.figures["step_period"], X, g.u.T, g.alpha, g.p)
     assert between < NDOF_BETWEEN_TOL, between
+    if spec.between_tol:  # the NLP's dynamics-between rows, recomputed in NumPy by the other code path
+        assert between <= spec.between_tol * (1 + 1e-5), between
     if "max_defect_between" in g.solver:  # recorded since the driver checks it
         assert between == pytest.approx(g.solver["max_defect_between"])
     q_plus, dq_plus, _impulse, _foot = spec.numpy.impact_map(g.q[-1], g.dq[-1], g.p)

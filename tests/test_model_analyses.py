@@ -37,11 +37,11 @@ def test_terrain_study_is_reproducible_and_walks_the_seeded_terrains() -> None:
 def test_floquet_verdict_of_every_builtin_gait(model: str) -> None:
     for name in builtin_model_gaits(model):
         row = floquet_row(load_model_gait(name, model))
-        if model == "five-link" and name != "scot-0.50":
-            # these do not walk in closed loop (docs/methods.md): reported, not a cycle
+        if model == "five-link" and name == "max-coupling-0.50":
+            # it does not walk in closed loop (docs/methods.md): reported, not a cycle
             assert row["verdict"] == "no limit cycle" and row["reason"]
             continue
-        assert row["verdict"] == "stable" and 0.5 < row["spectral_radius"] < 0.9
+        assert row["verdict"] == "stable" and 0.2 < row["spectral_radius"] < 0.9  # five-link min-coupling 0.27
         assert abs(row["spectral_radius"] - row["zero_dynamics_multiplier"]) < 2e-3
 
 

@@ -12,8 +12,8 @@ from explorer.model_cycle import closed_loop_cycle, coupling_rate, step_figures
 from explorer.model_gait import builtin_model_gaits, load_model_gait
 from explorer.model_walk import ModelWalkError, ModelWalkProblem, walk
 
-# the five-link max- and min-coupling gaits do not walk in closed loop (docs/methods.md; they predate the phase
-# constraint between the nodes and are to be regenerated): not listed here
+# the five-link max-coupling gait does not walk in closed loop (its normal force goes negative in step 1,
+# docs/methods.md): not listed; its min-coupling gait is, with its own tolerances below
 CYCLING = [("three-link", name) for name in builtin_model_gaits("three-link")] + [("five-link", "scot-0.50")]
 
 
@@ -24,8 +24,20 @@ def test_builtin_gait_walks_to_its_limit_cycle_with_its_figures(model: str, name
     assert c.offset < 1e-3  # the optimiser's periodic orbit, to its collocation tolerances
     assert c.cycle.multipliers.shape == (2 * g.n,) and np.all(np.isfinite(c.cycle.multipliers))
     assert c.cycle.stable  # spectral radii 0.58 to 0.87 (docs/methods.md)
-    for figure in ("scot", "j_coup", "step_period", "step_length"):
+    for figure in ("scot", "step_period", "step_length"):
         assert c.relative_error(g.figures, figure) < 0.01, (figure, c.figures[figure], g.figures[figure])
+    # the signed coupling against the scale of its integrand (the five-link SCOT gait's J_coup is -3.9e-4 of 0.076)
+    assert abs(c.figures["j_coup"] - g.figures["j_coup"]) < 0.01 * g.figures["j_coup_abs"]
+
+
+def test_five_link_min_coupling_walks_to_a_stable_cycle_near_its_orbit() -> None:
+    """Solved with the unactuated dynamics bounded between the points (dynamics-between): its cycle is 7e-4 from the
+    file's post-impact state and its SCOT 1.2 % from the file's (the bound is active along the step)."""
+    g = load_model_gait("min-coupling-0.50", "five-link")
+    c = closed_loop_cycle(g)
+    assert c.offset < 2e-3 and c.cycle.stable
+    for figure, tol in (("scot", 0.02), ("j_coup", 0.01), ("step_period", 0.01), ("step_length", 0.01)):
+        assert c.relative_error(g.figures, figure) < tol, (figure, c.figures[figure], g.figures[figure])
 
 
 def test_three_link_builtin_gaits_are_all_listed() -> None:
