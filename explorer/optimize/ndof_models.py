@@ -102,7 +102,10 @@ class ModelSpec:
     (:func:`.ndof_nlp.ndof_transcription`); implicit for both models (the built-in gaits were solved so).
     ``benchmarks/optimize.py --models`` found the five-link's HZD-consistent SCOT solve faster explicit (62
     against 283 iterations); the switch waits for the five-link's built-in gaits to be regenerated explicit and
-    walked in closed loop (not done: the regeneration did not finish in the session that measured it)."""
+    walked in closed loop (not done: the regeneration did not finish in the session that measured it).
+    ``between_tol``: the bound of the NLP's rows on the unactuated dynamics' residual halfway between the points
+    (``dynamics-between``, :func:`.ndof_nlp.ndof_transcription`; 0: no rows), the five-link's
+    :data:`FIVE_LINK_BETWEEN_TOL`."""
 
     name: str
     numpy: ModuleType

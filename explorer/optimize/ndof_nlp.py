@@ -14,7 +14,9 @@ every actuated coordinate in the normalised phase ``tau = (theta - theta(0)) / (
 point (``dy`` at ``t = 0`` and ``T``: impact invariance), the collocation equations hold for the
 unactuated pair only, and the phase advances (``dtheta >= 1e-3 rad/s`` at every point and, on the rate's
 polynomial, halfway between consecutive points: ``phase-rate-between``). Between the points the re-check also
-recomputes the unactuated dynamics (:func:`defects_between`).
+recomputes the unactuated dynamics (:func:`defects_between`); for a model with ``between_tol > 0`` (the five-link)
+the NLP bounds that residual itself (``dynamics-between``, :func:`_between_rows`, with the midpoint torques, and
+implicit accelerations, as decision variables ``W`` between ``Q`` and ``A``).
 """
 
 from __future__ import annotations
