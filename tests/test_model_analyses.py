@@ -63,7 +63,7 @@ def test_cli_with_model(capsys: pytest.CaptureFixture[str]) -> None:
     assert js["model"] == "three-link" and len(js["lower"]) == 11 and js["tightest_bound"] < 0
     assert main(["floquet", "--model", "five-link", "--gait", "scot-0.50"]) == 0
     assert "stable" in capsys.readouterr().out
-    assert main(["floquet", "--model", "five-link", "--gait", "min-coupling-0.50"]) == 1
+    assert main(["floquet", "--model", "five-link", "--gait", "max-coupling-0.50"]) == 1  # no closed-loop cycle
     assert main(["roa", "--model", "three-link", "--gait", "scot-0.50", "--phase", "20"]) == 2  # a five-link name
 
 

@@ -99,10 +99,10 @@ class ModelSpec:
     ``(start, end)`` of ``t / T``) over which the swing foot is not below the ground. ``hzd_from_free``: the
     five-link's HZD-consistent NLP (four outputs) is not solved from the heuristic guesses in reasonable time,
     so it starts from the free solve. ``implicit``: the form of the dynamics in the NLP
-    (:func:`.ndof_nlp.ndof_transcription`); implicit for both models (the built-in gaits were solved so).
-    ``benchmarks/optimize.py --models`` found the five-link's HZD-consistent SCOT solve faster explicit (62
-    against 283 iterations); the switch waits for the five-link's built-in gaits to be regenerated explicit and
-    walked in closed loop (not done: the regeneration did not finish in the session that measured it).
+    (:func:`.ndof_nlp.ndof_transcription`); implicit for both models (the built-in gaits were solved so). With
+    the five-link's ``dynamics-between`` rows, ``benchmarks/optimize.py --models`` finds its HZD-consistent SCOT
+    solve faster implicit (49 iterations, 5.9 s CPU, against 63 and 12.4 s explicit; load 4-7), the reverse of
+    what it found without them (62 explicit against 283 implicit).
     ``between_tol``: the bound of the NLP's rows on the unactuated dynamics' residual halfway between the points
     (``dynamics-between``, :func:`.ndof_nlp.ndof_transcription`; 0: no rows), the five-link's
     :data:`FIVE_LINK_BETWEEN_TOL`."""
