@@ -27,8 +27,8 @@ import explorer.generated.two_link_casadi as _ca_model
 from ..iterations import IterationCallback
 from .assembly import ConstraintRows, ipopt_options
 from .collocation import C_MAT, DEGREE, ELEMENTS, QUAD, element_points, points
-from .constraints import TABLE, Context, recheck, terms
-from .hzd import add_hzd_constraints, alpha_guess, constraint_roughness, hzd_violations
+from .constraints import TABLE, Context, add_rows, recheck, terms
+from .hzd import alpha_guess, constraint_roughness
 from .objectives import Objective, Slack, objective
 from .presets import LIMITS
 
@@ -120,15 +120,10 @@ def transcription(objective_name: str, preset: str = "spec", fixed_length: bool 
     qdd = ca.Function("qdd", [xs, us, ps], [_ca_model.forward_dynamics(xs[0:2], xs[2:4], us, ps)])
     acc = [qdd(X[:, i], U[0, i], p) for i in range(npt)]  # accelerations, built once per point
     terms_at = [terms(_ca_model, X[:, i], U[0, i], p, acc[i]) for i in range(npt)]
-    ctx = Context(False, X, U[0, :], T, terms_at, p, v, D_fixed if fixed_length else None, W, lim, _ca_model, obj)
-    table = [c for c in TABLE if c.applies(obj) and c.variable is None]
+    ctx = Context(False, X, U[0, :], T, terms_at, p, v, D_fixed if fixed_length else None, W, lim, _ca_model, obj,
+                  acc, A if hzd else None)
+    table = [c for c in TABLE if c.holds(obj, hzd > 0) and c.variable is None]
     h = ctx.h
-
-    def add_rows(stage: str, i: int) -> None:
-        for c in table:
-            if c.stage == stage:
-                for row in c.rows(ctx, i):
-                    add(c.name, row.value, row.lo, row.hi)
 
     # 1. dynamics (collocation equations) and the element constraints (torque slew), element by element
     slack_integrand = obj.slack in (Slack.POWER, Slack.ABS_COUPLING, Slack.SPLIT)
@@ -147,18 +142,16 @@ def transcription(objective_name: str, preset: str = "spec", fixed_length: bool 
             integral["coupling"] = integral["coupling"] + h * QUAD[r] * terms_at[idx[r]]["coupling"]
         for r in range(1, DEGREE + 1):
             integral["du2"] = integral["du2"] + QUAD[r] * ctx.du(k, r) ** 2 / h  # int (du/dt)^2 dt
-        add_rows("element", k)
+        add_rows(add, ctx, table, "element", k)
 
     # 2. path constraints and the objective's slack rows at every point
     for i in range(npt):
-        add_rows("point", i)
+        add_rows(add, ctx, table, "point", i)
         for row in _slack_rows(obj, S, U, terms_at[i], i):
             add(*row)
 
-    # 3. heel strike, impact and periodicity
-    add_rows("end", -1)
-    if hzd:
-        add_hzd_constraints(add, X, acc, A)
+    # 3. heel strike, impact and periodicity (HZD-consistent: the phase span)
+    add_rows(add, ctx, table, "end", -1)
 
     # 4. objective
     weight = _ca_model.ground_reaction(X[0:2, 0], ca.DM.zeros(2), ca.DM.zeros(2), p)[1]  # M_tot g
@@ -295,9 +288,8 @@ def check_solution(tr: Transcription, T: float, X: Array, U: Array, p: Array, v:
             f = np.concatenate([X[2:, idx[r]], ddq[:, idx[r]]])
             defect = max(defect, float(np.max(np.abs((xp / h - f)[[1, 3] if tr.hzd else slice(None)]))))
     terms_at = [terms(mod, X[:, i], U[i], p, ddq[:, i]) for i in range(npt)]
-    ctx = Context(True, X, U, T, terms_at, p, v, D_fixed, W, lim, mod, tr.spec)
+    ctx = Context(True, X, U, T, terms_at, p, v, D_fixed, W, lim, mod, tr.spec, list(ddq.T),
+                  alpha(tr, z) if tr.hzd and z is not None else None)
     viol, active = recheck(ctx)
-    if tr.hzd and z is not None:
-        viol.update(hzd_violations(X, ddq, alpha(tr, z)))
     return defect, viol, active
 
