@@ -11,6 +11,7 @@ import socket
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
@@ -177,7 +178,7 @@ def test_optimise_adds_a_gait(page):
     pytest.importorskip("explorer.optimize", reason="optimiser not merged yet")
     page.get_by_role("tab", name="Optimise / RoA").click()
     page.get_by_role("button", name="Optimise").click()
-    page.get_by_text("optimise: started").wait_for(timeout=10_000)
+    page.get_by_text(re.compile(r"^optimise: ")).first.wait_for(timeout=10_000)  # the job's line, until it ends
     assert page.get_by_role("button", name="Cancel job").is_enabled()
     page.get_by_text("optimised gait scot-0.5 (optimised) added").first.wait_for(timeout=300_000)
     page.get_by_role("tab", name="Walk").click()
@@ -309,10 +310,11 @@ def test_a_download_takes_one_click(browser, app):
     page.close()
 
 
-def test_the_tour_clicks_through_six_steps_that_set_the_page_up(browser, app):
-    """The Tour tab's buttons, clicked as a teacher would: each step says "Step k of 6" and sets the app
+def test_the_tour_clicks_through_seven_steps_that_set_the_page_up(browser, app):
+    """The Tour tab's buttons, clicked as a teacher would: each step says "Step k of 7" and sets the app
     up (step 2 the Y, Yp arrows in the 3D view, step 4 the coupling extremes compared, step 5 rough
-    ground, step 6 the three-link biped's extremes compared); the glossary is in the tour and in the controls' hover hints."""
+    ground, step 6 the three-link biped's extremes compared, step 7 the three-link on rough ground, drawn); the
+    glossary is in the tour and in the controls' hover hints."""
     page = _open(browser, app)
     ui = app.clients[max(app.clients)]
     s, catalog = ui.session, ui.session.catalog
@@ -327,11 +329,13 @@ def test_the_tour_clicks_through_six_steps_that_set_the_page_up(browser, app):
         5: lambda: s.settings.terrain_sigma_cm == 0.5 and s.compare_view is None,
         6: lambda: ui.models.model == "three-link" and ui.models.other is not None
         and ui.models.compare.value.startswith("min-coupling"),
+        7: lambda: ui.models.model == "three-link" and ui.models.other is None and ui.sigma.value == 2.0
+        and "ground: " in ui.status.content,
     }
-    for k in range(1, 7):
+    for k in range(1, 8):
         if k > 1:
             page.get_by_role("button", name="Next").click()
-        page.get_by_text(f"Step {k} of 6").wait_for(timeout=10_000)
+        page.get_by_text(f"Step {k} of 7").wait_for(timeout=10_000)
         deadline = time.time() + 15
         while not checks[k]() and time.time() < deadline:
             time.sleep(0.1)
@@ -346,7 +350,7 @@ def test_the_tour_clicks_through_six_steps_that_set_the_page_up(browser, app):
     page.get_by_text("specific cost of transport").first.wait_for(timeout=5_000)
     _shot(page, "12-tour-glossary")
     page.get_by_role("button", name="Start the tour").click()
-    page.get_by_text("Step 1 of 6").wait_for(timeout=10_000)
+    page.get_by_text("Step 1 of 7").wait_for(timeout=10_000)
     page.close()
 
 
@@ -444,9 +448,10 @@ def test_a_link_opens_the_same_view(browser, app):
 @pytest.mark.parametrize("model", ["three-link", "five-link"])
 def test_each_n_dof_model_walks_with_its_plots_a_comparison_a_job_and_its_derivation(browser, app, model):
     """Model three-link and five-link (issue #16), chosen in the page: the SCOT gait walking closed loop, the biped
-    drawn from the model's points (stance leg, swing leg, torso; knees for the five-link), the coupling plot with
-    one curve per term, a second gait compared (a second biped, the phase portrait with the limit cycles' Floquet
-    multipliers, or the fall and its reason), a plant change, a RoA job (and, for the three-link, an optimise job)
+    drawn from the model's points (stance leg, swing leg, torso; knees for the five-link) and framed, the coupling
+    plot with one curve per term, a second gait compared (a second biped, the phase portrait with the limit cycles'
+    Floquet multipliers, or the fall and its reason), a plant change, rough ground (drawn, named, a fall's step
+    and landing height), a RoA job (and, for the three-link, an optimise job)
     with its progress, and the derivation panel with the values at the cursor."""
     page = _open(browser, app)
     ui = app.clients[max(app.clients)]
@@ -465,8 +470,18 @@ def test_each_n_dof_model_walks_with_its_plots_a_comparison_a_job_and_its_deriva
               .startsWith('coupling c =') && c.series.length === {terms + 3})""", timeout=20_000)
     assert not page.get_by_text("Phase portrait (q2, dq2)").first.is_visible()  # the two-link's views stand aside
     page.get_by_text(f"Phase portrait of {model}").first.wait_for(timeout=20_000)
+    def framed(lanes: int) -> bool:  # the page's camera looks where the framing of the model and its lanes says
+        from explorer.app.scene import camera_view
+
+        cam = ui.client.camera
+        look_at, position = camera_view(mode.stage.height(), mode.stage.lanes, cam.fov, cam.aspect)
+        return mode._framed == (model, lanes) and np.allclose(cam.look_at, look_at, atol=0.05) \
+            and np.allclose(cam.position, position, atol=0.05)
+
+    _wait_for(lambda: framed(1))  # the camera framed the model (its height, one lane)
     other = next(g for g in mode.names(model) if g.startswith("max-coupling"))
     mode.compare.value = other
+    _wait_for(lambda: framed(2))  # and both lanes
     page.get_by_text(re.compile(r"^B: ")).first.wait_for(timeout=60_000)
     page.wait_for_function("window.__viserSceneTree.getState()['/model/links_b'] !== undefined", timeout=20_000)
     if mode.other.fell:  # the five-link's max-coupling gait falls in closed loop: the status says where and why
@@ -493,6 +508,21 @@ def test_each_n_dof_model_walks_with_its_plots_a_comparison_a_job_and_its_deriva
     page.locator("button:visible", has_text="Plant = the gait's model").click()  # back to the gait's own model
     page.get_by_role("tab", name="Walk").click()
     page.get_by_text("plant = the gait's model (no mismatch)").first.wait_for(timeout=30_000)
+    # rough ground (the Model tab's terrain, the two-link's seeded step heights): drawn, named in the status
+    page.get_by_role("tab", name="Model").click()
+    _set_number(page, "Terrain sigma (cm)", 0.5)
+    page.get_by_role("tab", name="Walk").click()
+    page.get_by_text("ground: rough, step heights from N(0, 0.5 cm), seed 0").first.wait_for(timeout=30_000)
+    page.wait_for_function("window.__viserSceneTree.getState()['/model/ground/step1'] !== undefined", timeout=20_000)
+    if mode.traj.fell:  # the five-link's SCOT gait: in which step, why, and that step's landing height
+        page.get_by_text(re.compile(rf"FELL in step {mode.traj.steps_completed + 1}.*landing point")).first.wait_for(
+            timeout=20_000)
+    page.wait_for_timeout(1500)
+    _shot(page, f"16-{model}-rough")
+    page.get_by_role("tab", name="Model").click()
+    _set_number(page, "Terrain sigma (cm)", 0)
+    page.get_by_role("tab", name="Walk").click()
+    page.get_by_text("ground: level").first.wait_for(timeout=30_000)
     page.get_by_role("tab", name="Optimise / RoA").click()
     _set_number(page, "RoA offsets", 1)
     page.get_by_role("button", name="Estimate RoA").click()
