@@ -45,7 +45,8 @@ from types import ModuleType
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ModelSpec", "NDOF_MODELS", "model_spec", "NDOF_LIMITS", "SPEC_SPEED_RANGES", "speed_range_text"]
+__all__ = ["ModelSpec", "NDOF_MODELS", "model_spec", "NDOF_LIMITS", "SPEC_SPEED_RANGES", "speed_range_text",
+           "FIVE_LINK_BETWEEN_TOL"]
 
 Array = NDArray[np.float64]
 
@@ -68,6 +69,10 @@ for _m in NDOF_LIMITS.values():  # the actuator limits lifted (feasibility studi
     _m["relaxed-actuator-free"] = {k: (1e3 if k.startswith("torque_") else 1e5 if k.startswith("slew_") else v)
                                    for k, v in _m["spec"].items()}
 
+
+FIVE_LINK_BETWEEN_TOL = 0.05
+"""rad/s^2: the five-link's bound on the unactuated dynamics' residual halfway between the points inside the NLP
+(``dynamics-between``; docs/methods.md#gait-optimisation-of-the-n-dof-models)."""
 
 SPEC_SPEED_RANGES: dict[str, tuple[float, float, float | None]] = {
     "three-link": (0.30, 1.20, 1.30),
@@ -94,10 +99,13 @@ class ModelSpec:
     ``(start, end)`` of ``t / T``) over which the swing foot is not below the ground. ``hzd_from_free``: the
     five-link's HZD-consistent NLP (four outputs) is not solved from the heuristic guesses in reasonable time,
     so it starts from the free solve. ``implicit``: the form of the dynamics in the NLP
-    (:func:`.ndof_nlp.ndof_transcription`); implicit for both models (the built-in gaits were solved so).
-    ``benchmarks/optimize.py --models`` found the five-link's HZD-consistent SCOT solve faster explicit (62
-    against 283 iterations); the switch waits for the five-link's built-in gaits to be regenerated explicit and
-    walked in closed loop (not done: the regeneration did not finish in the session that measured it)."""
+    (:func:`.ndof_nlp.ndof_transcription`); implicit for both models (the built-in gaits were solved so). With
+    the five-link's ``dynamics-between`` rows, ``benchmarks/optimize.py --models`` finds its HZD-consistent SCOT
+    solve faster implicit (49 iterations, 5.9 s CPU, against 63 and 12.4 s explicit; load 4-7), the reverse of
+    what it found without them (62 explicit against 283 implicit).
+    ``between_tol``: the bound of the NLP's rows on the unactuated dynamics' residual halfway between the points
+    (``dynamics-between``, :func:`.ndof_nlp.ndof_transcription`; 0: no rows), the five-link's
+    :data:`FIVE_LINK_BETWEEN_TOL`."""
 
     name: str
     numpy: ModuleType
@@ -106,6 +114,7 @@ class ModelSpec:
     clearance_windows: tuple[tuple[float, float], ...]
     hzd_from_free: bool = False  # HZD-consistent solves start from the solve without the virtual constraints
     implicit: bool = True  # the NLP's dynamics as rows M ddq + ... = 0 (True) or ddq = M^-1 (...) inline
+    between_tol: float = 0.0  # rad/s^2: the bound of the NLP's dynamics-between rows (0: none; ndof_nlp)
 
     @property
     def n(self) -> int:
@@ -176,4 +185,5 @@ def model_spec(name: str) -> ModelSpec:
     cam = importlib.import_module(f"explorer.generated.{stem}_casadi")
     if name == "three-link":
         return ModelSpec(name, npm, cam, (0.0, 1.0, 0.0), ((0.0, 0.4), (0.6, 1.0)))
-    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True)
+    return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True,
+                     between_tol=FIVE_LINK_BETWEEN_TOL)
