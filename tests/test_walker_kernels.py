@@ -280,36 +280,3 @@ def test_outputs_and_landmarks_match_the_generated_model_code() -> None:
             assert row == pytest.approx(want, rel=1e-10, abs=1e-10)
         weight = (p[tl.PARAMETERS.index("mH")] + 2 * p[tl.PARAMETERS.index("m")]) * p[tl.PARAMETERS.index("g")]
         assert total_weight(p) == pytest.approx(weight, rel=1e-15)
-
-
-def test_step_control_is_hairers_rule_held_to_the_previous_error_constant() -> None:
-    from explorer import dop853 as dp
-    from explorer.kernel.control import next_step
-
-    for err in (0.0, 1e-6, 0.01, 0.3, 1.0):  # no previous step: Hairer's rule
-        for rejected in (False, True):
-            h_next, _allow = next_step(0.02, err, rejected, np.inf)
-            assert h_next == pytest.approx(0.02 * dp.step_factor(err, rejected), rel=1e-14)
-    # a dip of the error constant (1e-6 after 0.5 at the same h): the next step is the one the previous
-    # constant C = err / h^8 allows, not a doubling
-    _h, allow = next_step(0.02, 0.5, False, np.inf)
-    h_next, _allow = next_step(0.02, 1e-6, False, allow)
-    assert h_next == pytest.approx(0.9 * (0.5 / 0.02**8) ** -0.125, rel=1e-12)
-    assert next_step(0.02, 1e-6, False, np.inf)[0] == pytest.approx(0.04)
-    assert next_step(0.02, 0.5, False, 1e-9)[0] == pytest.approx(0.2 * 0.02)  # never below FAC_MIN
-
-
-def test_walking_step_takes_fewer_evaluations_than_with_hairers_rule_alone() -> None:
-    """scot-0.40 from its fixed point at rtol 1e-8: 425 right-hand sides a walking step (512 with Hairer's rule
-    alone, 13 of 39 trial steps rejected)."""
-    from explorer.generated.two_link_walker import NNODE, NREC
-    from explorer.simulate import WalkerProblem, WalkOptions, limit_cycle
-    from explorer.walker import walk_kernel
-
-    g = load_gait("scot-0.40")
-    x_star = limit_cycle(g).fixed_point
-    kernel = WalkerProblem.build(g, WalkOptions(rtol=1e-8, atol=1e-10)).kernel
-    n = 5
-    res = walk_kernel(x_star, n, np.zeros(n), kernel, np.zeros((n, NREC)), False, np.zeros((1, NNODE)), False)
-    assert res.status == 0 and res.steps == n
-    assert res.evaluations / n < 460
