@@ -25,7 +25,6 @@ from numpy.typing import NDArray
 
 from .. import dop853 as dp
 from . import status as ks
-from .control import next_step
 from .decoupling import (
     CTL_KD,
     CTL_KP,
@@ -295,7 +294,6 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
     _px, g_prev, _de = _guard(model, xw, n, p, T, s5, step_height)
     NS = dp.N_STAGES
     rejected = False
-    h_allow = np.inf  # the step the last accepted step's error constant allows (.control)
     while t < t_max:
         if t + h > t_max:
             h = t_max - t
@@ -319,7 +317,7 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
             h *= dp.step_factor(err, True)
             rejected = True
             continue
-        h_next, h_allow = next_step(h, err, rejected, h_allow)
+        h_next = h * dp.step_factor(err, rejected)
         rejected = False
         xsw, g_new, _de = _guard(model, xw, n, p, T, s5, step_height)  # xw: the state at zn (the last stage's)
         hit = g_prev > 0.0 and g_new <= 0.0 and xsw > margin

@@ -10,7 +10,6 @@ from numpy.typing import NDArray
 from .. import dop853 as dp
 from ..generated.two_link_walker import CTL_PHASE_END, CTL_PHASE_START, NXQ
 from .bezier import ESTRIN, bezier_piece, constraint
-from .control import next_step
 from .events import abs_work_dense, event_root, guard_xq, power_turns
 from .jit import borrow, inline, jit
 from .mechanics import fn_xq, rhs, tan_slope, total_weight
@@ -84,7 +83,6 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
     h_first = -1.0
     wabs = 0.0
     rejected = False
-    h_allow = np.inf  # the step the last accepted step's error constant allows (.control)
     NS = dp.N_STAGES
     tg = tan_slope(p)
     weight = total_weight(p)
@@ -133,7 +131,7 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
             continue
         if h_first < 0.0:
             h_first = h
-        h_next, h_allow = next_step(h, err, rejected, h_allow)
+        h_next = h * dp.step_factor(err, rejected)
         rejected = False
         xsw_new, g_new, _de = guard_xq(xqn, p, tg, step_height)
         hit = g_prev > 0.0 and g_new <= 0.0 and xsw_new > margin
