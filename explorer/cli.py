@@ -77,7 +77,7 @@ def _parser() -> argparse.ArgumentParser:
     o = sub.add_parser("optimize", help="optimise one gait by direct collocation (CasADi + IPOPT)")
     o.add_argument("--model", default="two-link",
                    help="two-link (default), three-link or five-link (the n-DOF models: objectives scot, torque2, "
-                        "max-coupling, min-coupling; HZD-consistent by default)")
+                        "max-coupling, min-coupling, min-abs-coupling; HZD-consistent by default)")
     o.add_argument("--objective", default="scot", help=f"one of {objective_help()} (default: scot)")
     o.add_argument("--speed", type=float, required=True, help="walking speed v = D / T in m/s")
     o.add_argument("--step-length", type=float, help="fix the step length D in m (default: D and T free)")

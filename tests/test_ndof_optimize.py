@@ -111,3 +111,31 @@ def test_sweep_table_says_what_bounds_each_speed() -> None:
     assert "Infeasible_Problem_Detected, worst swing-clearance (0.0012)" in table[3]
     lo, hi, _none = SPEC_SPEED_RANGES["three-link"]
     assert lo < SPEED < hi and f"mid-point {(lo + hi) / 2:.2f}" in speed_range_text("three-link")
+
+
+def test_min_abs_coupling_from_the_scot_gait(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                            solved: NDofResult) -> None:
+    """``optimize --objective min-abs-coupling`` solves the SCOT gait first and starts from it; IPOPT's objective
+    equals the objective recomputed in NumPy with the slacks replaced by |c| (every slack tight), its quadrature
+    of |c| agrees with the dense figure ``j_coup_abs``, and the gait is no more coupled in absolute value than the
+    SCOT gait it started from."""
+    from explorer.optimize.ndof_nlp import recompute_objective
+
+    out = tmp_path / "abs.json"
+    assert main(["optimize", "--model", "three-link", "--speed", str(SPEED), "--objective", "min-abs-coupling",
+                 "--out", str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["success"] and report["attempts"][0]["guess"] == "warm start from scot-0.50"
+    g, scot = load_model_gait(out), solved.gait
+    assert scot is not None and g.objective["name"] == "min-abs-coupling"
+    X = np.vstack([g.q.T, g.dq.T])
+    T = g.figures["step_period"]
+    value = recompute_objective(model_spec("three-link"), "min-abs-coupling", T, X, g.u.T, g.alpha, g.p)
+    assert value == pytest.approx(g.objective["optimiser_value"], rel=1e-6, abs=1e-9)
+    assert g.objective["recomputed_value"] == pytest.approx(value)
+    reg = g.objective["regularizer"] * g.figures["torque2"]  # the torque term the objective adds
+    # the Radau quadrature of |c| at the points (the NLP's) against the dense trapezoid (20 samples per element):
+    # |c| has a kink wherever c changes sign, which the quadrature does not resolve (they differ by 6 % here)
+    assert value - reg == pytest.approx(g.figures["j_coup_abs"], rel=0.1)
+    assert g.figures["j_coup_abs"] <= scot.figures["j_coup_abs"] + 1e-6
+    assert abs(g.figures["j_coup"]) <= g.figures["j_coup_abs"] + 1e-12

@@ -28,6 +28,7 @@ from .ndof_nlp import (
     ndof_transcription,
     point_terms,
     recheck_ndof,
+    recompute_objective,
     unpack_ndof,
 )
 from .objectives import objective
@@ -40,6 +41,7 @@ Array = NDArray[np.float64]
 NDOF_RECHECK_TOL = 1e-6  # largest recomputed defect or violation of an accepted solve
 NDOF_BETWEEN_TOL = 1.0  # rad/s^2: largest residual of the unactuated dynamics between the points (defects_between)
 _OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+_FROM_SCOT = ("min-abs-coupling",)  # objectives warm-started from the SCOT gait when no warm start is given
 
 
 @dataclass(frozen=True)
@@ -154,6 +156,10 @@ def _pack(tr: NTranscription, T: float, X: Array, U: Array, A: Array, p: Array) 
     z[ix["U"]:ix["S"]] = U.T.ravel()
     if tr.objective == "scot":
         z[ix["S"]:ix["Q"]] = np.abs(U * X[[spec.n + a for a in spec.actuated]]).T.ravel()
+    elif tr.objective == "min-abs-coupling":  # sigma = |c| of the guess
+        zeros = np.zeros(n)
+        z[ix["S"]:ix["Q"]] = [abs(float(point_terms(spec.numpy, spec, X[:, i], U[:, i], p, zeros, True)["coupling"]))
+                              for i in range(X.shape[1])]
     if ix["W"] > ix["Q"]:  # implicit dynamics: the accelerations of the guess
         z[ix["Q"]:ix["W"]] = np.concatenate([spec.numpy.forward_dynamics(X[:n, i], X[n:, i], U[:, i], p)
                                              for i in range(X.shape[1])])
@@ -182,7 +188,9 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
     HZD-consistent solve is warm-started from the free one (:attr:`ModelSpec.hzd_from_free`) and no
     ``warm_start``, the free solve comes first. ``swept=False`` solves above the swept range too (the sweep itself,
     :mod:`.ndof_range`). ``limits``: the preset's ``D_min``, ``D_max``, ``T_min``, ``T_max`` narrowed (``D_min =
-    D_max`` fixes the step length), imposed on the solve, re-checked and recorded in the gait's constraints."""
+    D_max`` fixes the step length), imposed on the solve, re-checked and recorded in the gait's constraints.
+    ``min-abs-coupling`` without ``warm_start`` solves the SCOT gait first and starts from it (as the built-in
+    coupling gaits are); a failed SCOT solve is returned as the result."""
     check_ndof_request(model, speed, objective_name, preset, swept=swept)
     lim = dict(model_spec(model).limits(preset))
     over = dict(limits or {})
@@ -198,6 +206,12 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
         raise InfeasibleRequest(f"limits {over}: no step length in [{lim['D_min']:g}, {lim['D_max']:g}] m and "
                                 f"period in [{lim['T_min']:g}, {lim['T_max']:g}] s gives {speed:g} m/s")
     spec = model_spec(model)
+    if warm_start is None and objective_name in _FROM_SCOT:
+        first = optimize_model_gait(model, speed, "scot", preset=preset, hzd=hzd, params=params,
+                                    max_attempts=max_attempts, swept=swept, limits=over)
+        if not first.success:
+            return first
+        warm_start = first.gait
     if hzd and warm_start is None and spec.hzd_from_free:
         free = optimize_model_gait(model, speed, objective_name, preset=preset, hzd=0, params=params,
                                    max_attempts=max_attempts, swept=swept, limits=over)
@@ -233,7 +247,10 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
         # the residual between the points holds back an HZD-consistent gait only (a free solve's torques are
         # interpolated there, not the closed loop's; it is reported all the same)
         ok = status in _OK and worst <= NDOF_RECHECK_TOL and (between <= NDOF_BETWEEN_TOL or not tr.hzd)
-        attempts.append({"guess": label, "status": status, "iterations": it, "solve_time_s": dt, "max_defect": defect,
+        attempts.append({"guess": label, "status": status, "iterations": it, "solve_time_s": dt,
+                         "objective": float(sol["f"]),
+                         "objective_recomputed": recompute_objective(spec, objective_name, T, X, U, A, p),
+                         "max_defect": defect,
                          "max_defect_all_rows": every, "max_defect_between": between,
                          "worst_violation": max(viol.values()),
                          "worst_constraint": max(viol, key=lambda k: viol[k]), "active": active, "accepted": ok})
@@ -278,7 +295,8 @@ def _build_gait(model: str, pnames: tuple[str, ...], p: Array, speed: float, obj
               "solver": "IPOPT (MUMPS) via CasADi " + str(getattr(ca, "__version__", "?"))}
     objective_info = {"name": objective_name, "regularizer": obj.regularizer, "torque_rate_weight": obj.rate_weight,
                       **({"constraint_smoothing": HZD_SMOOTHING} if tr.hzd else {}), "coupling": obj.coupling,
-                      "coupling_contraction": "c = s_0 sum_p w_p B3[0, p, 0]", "optimiser_value": fval}
+                      "coupling_contraction": "c = s_0 sum_p w_p B3[0, p, 0]", "optimiser_value": fval,
+                      "recomputed_value": attempts[-1]["objective_recomputed"]}
     constraints = {"preset": preset, **spec.limits(preset), "margins": MARGINS, "speed": speed}
     gname = name or f"{objective_name}-{speed:.2f}" + (f"-{preset}" if preset != "spec" else "")
     t = times() * T

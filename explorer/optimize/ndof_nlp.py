@@ -2,7 +2,8 @@
 the two-link's collocation scheme (:mod:`.collocation`: 30 elements, degree-3 Lagrange polynomials,
 Radau IIA points), built with CasADi for IPOPT (docs/methods.md#gait-optimisation-of-the-n-dof-models).
 
-Decision vector ``z = [T, X (2n x points), U (m x points), S (m x points, SCOT slacks), A (m x (M+1))]``,
+Decision vector ``z = [T, X (2n x points), U (m x points), S (slacks: m x points for SCOT, 1 x points for
+min-abs-coupling), Q, W, A (m x (M+1))]``,
 parameters ``P = [model parameters, v]``. The constraints are the rows of :func:`ndof_table`
 (the two-link's :class:`.constraints.Constraint` type, written over a :class:`.constraints.Context`
 whose ``X`` is ``2n x points`` and ``U`` ``m x points``) plus the variable bounds of
@@ -62,11 +63,12 @@ from .objectives import Objective, objective
 from .presets import MARGINS
 
 __all__ = ["NDOF_OBJECTIVES", "NDOF_HZD_DEGREE", "NTranscription", "ndof_transcription", "ndof_table", "point_terms",
-           "unpack_ndof", "recheck_ndof", "defects_ndof", "defects_between", "hzd_outputs"]
+           "unpack_ndof", "recheck_ndof", "defects_ndof", "defects_between", "hzd_outputs", "slack_rows",
+           "objective_value", "recompute_objective"]
 
 Array = NDArray[np.float64]
 
-NDOF_OBJECTIVES = ("scot", "torque2", "max-coupling", "min-coupling")
+NDOF_OBJECTIVES = ("scot", "torque2", "max-coupling", "min-coupling", "min-abs-coupling")
 NDOF_HZD_DEGREE = 6  # Bezier degree of each h_d,i
 
 
@@ -92,6 +94,55 @@ def point_terms(mod: Any, spec: ModelSpec, x: Any, u: Any, p: Any, ddq: Any, cou
 def _window(spec: ModelSpec, i: int, npt: int) -> bool:
     s = float(times()[i])
     return 0 < i < npt - 1 and any(a <= s <= b for a, b in spec.clearance_windows)
+
+
+def slack_rows(name: str, m: int) -> int:
+    """Rows of the slack block ``S`` (one column per point): ``m`` for ``scot`` (``sigma_j >= +-u_j dq_a,j``), one
+    for ``min-abs-coupling`` (``sigma >= +-c``), none otherwise."""
+    return {"scot": m, "min-abs-coupling": 1}.get(name, 0)
+
+
+def objective_value(name: str, T: Any, U: Any, A: Any, terms_at: list[dict[str, Any]], slack: list[Any] | None,
+                    weight: Any, m: int) -> Any:
+    """The NLP's objective (symbolic or numeric): the objective's integral by the Radau quadrature of the points,
+    plus the torque-rate term, the constraints' roughness (HZD-consistent) and, for the coupling objectives,
+    ``REGULARIZER * int |u|^2 dt``. ``slack[i]``: the sum of the slacks at point ``i`` (the NLP's ``S`` column,
+    or in NumPy the values they take at an optimum: ``sum_j |u_j dq_a,j|``, ``|c|``)."""
+    obj = objective(name)
+    h = T / ELEMENTS
+    integral: dict[str, Any] = {"slack": 0, "u2": 0, "coupling": 0, "du2": 0}
+    for k in range(ELEMENTS):
+        idx = element_points(k)
+        for r in range(1, DEGREE + 1):
+            w, i = h * QUAD[r], idx[r]
+            if slack is not None:
+                integral["slack"] += w * slack[i]
+            integral["u2"] += w * sum(U[j, i] ** 2 for j in range(m))
+            if obj.coupling is not None:
+                integral["coupling"] += w * terms_at[i]["coupling"]
+            du = [sum(C_MAT[jj, r] * U[j, idx[jj]] for jj in range(DEGREE + 1)) for j in range(m)]
+            integral["du2"] += QUAD[r] * sum(d**2 for d in du) / h
+    reg = obj.regularizer * integral["u2"]
+    smooth = obj.rate_weight * integral["du2"]
+    if A.shape[1]:
+        smooth += sum(constraint_roughness(A[j, :].T) for j in range(m))
+    cost = {"scot": lambda: integral["slack"] / (weight * terms_at[-1]["x_sw"]), "torque2": lambda: integral["u2"],
+            "max-coupling": lambda: -integral["coupling"] + reg, "min-coupling": lambda: integral["coupling"] + reg,
+            "min-abs-coupling": lambda: integral["slack"] + reg}[name]()
+    return smooth + cost
+
+
+def recompute_objective(spec: ModelSpec, name: str, T: float, X: Array, U: Array, A: Array, p: Array) -> float:
+    """:func:`objective_value` of a solution in NumPy, the slacks replaced by the absolute values they bound
+    (IPOPT's objective at an optimum, where every slack is tight)."""
+    n, mod = spec.n, spec.numpy
+    ddq = [mod.forward_dynamics(X[:n, i], X[n:, i], U[:, i], p) for i in range(X.shape[1])]
+    terms_at = [point_terms(mod, spec, X[:, i], U[:, i], p, ddq[i], True) for i in range(X.shape[1])]
+    slack = ([sum(abs(pw) for pw in t["power"]) for t in terms_at] if name == "scot"
+             else [abs(t["coupling"]) for t in terms_at] if name == "min-abs-coupling" else None)
+    zeros = np.zeros(n)
+    weight = float(mod.ground_reaction(X[:n, 0], zeros, zeros, p)[1])
+    return float(objective_value(name, T, U, A, terms_at, slack, weight, spec.m))
 
 
 # ---------------------------------------------------------------------------------------------- the rows
@@ -329,7 +380,8 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     T = ca.SX.sym("T")
     X = ca.SX.sym("X", 2 * n, npt)
     U = ca.SX.sym("U", m, npt)
-    S = ca.SX.sym("S", m, npt if obj.name == "scot" else 0)
+    ns = slack_rows(obj.name, m)
+    S = ca.SX.sym("S", ns, npt if ns else 0)
     A = ca.SX.sym("A", m if hzd else 0, hzd + 1 if hzd else 0)
     Q = ca.SX.sym("Q", n if implicit else 0, npt if implicit else 0)
     between = bool(hzd) and spec.between_tol > 0
@@ -356,7 +408,6 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     table = ndof_table()
     h = ctx.h
     iu = spec.unactuated
-    integral: dict[str, Any] = {"slack": 0, "u2": 0, "coupling": 0, "du2": 0}
     for k in range(ELEMENTS):
         idx = element_points(k)
         for r in range(1, DEGREE + 1):
@@ -364,14 +415,6 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
             xi = X[:, idx[r]]
             f = ca.vertcat(xi[n:], acc[idx[r]])
             add("dynamics", (xp - h * f)[[iu, n + iu]] if hzd else xp - h * f, 0.0, 0.0)
-            w = h * QUAD[r]
-            if obj.name == "scot":
-                integral["slack"] += w * ca.sum1(S[:, idx[r]])
-            integral["u2"] += w * ca.sumsqr(U[:, idx[r]])
-            if coupling:
-                integral["coupling"] += w * terms_at[idx[r]]["coupling"]
-            du = sum(C_MAT[j, r] * U[:, idx[j]] for j in range(DEGREE + 1))
-            integral["du2"] += QUAD[r] * ca.sumsqr(du) / h
         for c in table:
             if c.stage == "element":
                 for row in c.rows(ctx, k):
@@ -381,11 +424,10 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
             if c.stage == "point":
                 for row in c.rows(ctx, i):
                     add(c.name, row.value, row.lo, row.hi)
-        if obj.name == "scot":
-            for j in range(m):
-                pw = terms_at[i]["power"][j]
-                add("slack", S[j, i] - pw, 0.0, ca.inf)
-                add("slack", S[j, i] + pw, 0.0, ca.inf)
+        bounded = terms_at[i]["power"] if obj.name == "scot" else [terms_at[i].get("coupling")] * ns
+        for j, val in enumerate(bounded):  # sigma >= +-(what it bounds)
+            add("slack", S[j, i] - val, 0.0, ca.inf)
+            add("slack", S[j, i] + val, 0.0, ca.inf)
     for c in table:
         if c.stage == "end":
             for row in c.rows(ctx, -1):
@@ -401,16 +443,12 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
                 add("impact-invariance" if i in (0, npt - 1) else "virtual-constraint", dy, 0.0, 0.0)
                 add("virtual-constraint", ddy, 0.0, 0.0)
     weight = mod.ground_reaction(X[0:n, 0], ca.DM.zeros(n), ca.DM.zeros(n), p)[1]  # M_tot g
-    D = terms_at[-1]["x_sw"]
-    reg = obj.regularizer * integral["u2"]
-    smooth = obj.rate_weight * integral["du2"] + (sum(constraint_roughness(A[j, :].T) for j in range(m)) if hzd else 0)
-    cost = {"scot": lambda: integral["slack"] / (weight * D), "torque2": lambda: integral["u2"],
-            "max-coupling": lambda: -integral["coupling"] + reg,
-            "min-coupling": lambda: integral["coupling"] + reg}[obj.name]()
+    slack = [ca.sum1(S[:, i]) for i in range(npt)] if ns else None
+    f_total = objective_value(obj.name, T, U, A, terms_at, slack, weight, m)
     z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S), ca.vec(Q), ca.vec(W), ca.vec(A))
     g, lbg_full, ubg_full, g_names = rows.assemble()
     solver = ca.nlpsol(f"gait_{model}_{obj.name}".replace("-", "_"), "ipopt",
-                       {"x": z, "p": P, "f": smooth + cost, "g": g},
+                       {"x": z, "p": P, "f": f_total, "g": g},
                        ipopt_options(1000, **{"ipopt.hessian_approximation": hessian, **dict(options)}))
     n_z = int(z.numel())
     s0 = 1 + (2 * n + m) * npt
