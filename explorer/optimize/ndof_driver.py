@@ -178,6 +178,24 @@ def _pack(tr: NTranscription, T: float, X: Array, U: Array, A: Array, p: Array) 
     return np.clip(z, tr.lbz, tr.ubz)
 
 
+def _narrowed_limits(preset_limits: Mapping[str, float], over: Mapping[str, float], speed: float) -> dict[str, float]:
+    """The preset's limits with ``D_min``, ``D_max``, ``T_min``, ``T_max`` narrowed by ``over`` (each within the
+    preset's range); :class:`InfeasibleRequest` for another key, a value outside, or a box without ``speed``."""
+    lim = dict(preset_limits)
+    for k, val in over.items():
+        if k not in ("D_min", "D_max", "T_min", "T_max"):
+            raise InfeasibleRequest(f"limits: {k!r} is not one of D_min, D_max, T_min, T_max")
+        lo, hi = lim[k[0] + "_min"], lim[k[0] + "_max"]
+        if not (isinstance(val, int | float) and lo <= val <= hi):
+            raise InfeasibleRequest(f"limits: {k} = {val!r} must be a number in the preset's [{lo:g}, {hi:g}]")
+    lim.update(over)
+    if not (lim["D_min"] <= lim["D_max"] and lim["T_min"] <= lim["T_max"]
+            and lim["D_min"] / lim["T_max"] <= speed <= lim["D_max"] / lim["T_min"]):
+        raise InfeasibleRequest(f"limits {dict(over)}: no step length in [{lim['D_min']:g}, {lim['D_max']:g}] m and "
+                                f"period in [{lim['T_min']:g}, {lim['T_max']:g}] s gives {speed:g} m/s")
+    return lim
+
+
 def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", *, preset: str = "spec",
                         hzd: int = NDOF_HZD_DEGREE, params: Mapping[str, float] | None = None,
                         warm_start: ModelGait | None = None, name: str | None = None,
@@ -192,20 +210,9 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
     ``min-abs-coupling`` without ``warm_start`` solves the SCOT gait first and starts from it (as the built-in
     coupling gaits are); a failed SCOT solve is returned as the result."""
     check_ndof_request(model, speed, objective_name, preset, swept=swept)
-    lim = dict(model_spec(model).limits(preset))
-    over = dict(limits or {})
-    for k, val in over.items():
-        if k not in ("D_min", "D_max", "T_min", "T_max"):
-            raise InfeasibleRequest(f"limits: {k!r} is not one of D_min, D_max, T_min, T_max")
-        lo, hi = lim[k[0] + "_min"], lim[k[0] + "_max"]
-        if not (isinstance(val, int | float) and lo <= val <= hi):
-            raise InfeasibleRequest(f"limits: {k} = {val!r} must be a number in the preset's [{lo:g}, {hi:g}]")
-    lim.update(over)
-    if not (lim["D_min"] <= lim["D_max"] and lim["T_min"] <= lim["T_max"]
-            and lim["D_min"] / lim["T_max"] <= speed <= lim["D_max"] / lim["T_min"]):
-        raise InfeasibleRequest(f"limits {over}: no step length in [{lim['D_min']:g}, {lim['D_max']:g}] m and "
-                                f"period in [{lim['T_min']:g}, {lim['T_max']:g}] s gives {speed:g} m/s")
     spec = model_spec(model)
+    over = dict(limits or {})
+    lim = _narrowed_limits(spec.limits(preset), over, speed)
     if warm_start is None and objective_name in _FROM_SCOT:
         first = optimize_model_gait(model, speed, "scot", preset=preset, hzd=hzd, params=params,
                                     max_attempts=max_attempts, swept=swept, limits=over)
