@@ -355,7 +355,7 @@ def _brute_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
     su = WalkerProblem.build(ctx.gait)
     xstar = ctx.cycle.fixed_point
 
-    def oracle(j: Array, dd: Array) -> NDArray[np.bool_]:
+    def oracle(j: NDArray[np.intp], dd: Array) -> NDArray[np.bool_]:
         X = _starts(ctx, q2c[j], dq2c[j] + dd)
         ok = X[:, X_DQ2] > 0
         inside = np.zeros(len(j), dtype=bool)
@@ -393,7 +393,7 @@ def _stepwise_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
             z = zd.lam * (z + dWstep)
         return max(dq_dist, abs(math.sqrt(2 * z) / I_plus - xstar[X_DQ2])) < CONVERGED
 
-    def oracle(j: Array, dd: Array) -> NDArray[np.bool_]:
+    def oracle(j: NDArray[np.intp], dd: Array) -> NDArray[np.bool_]:
         return np.array([one(int(a), float(dq2c[a] + b)) for a, b in zip(j, dd)], dtype=bool)
 
     return oracle
@@ -405,7 +405,7 @@ def _fast_oracle(ctx: RoAContext, q2c: Array, dq2c: Array) -> Oracle:
     col = columns(tab, q2c, dq2c)
     xstar = ctx.cycle.fixed_point
 
-    def oracle(j: Array, dd: Array) -> NDArray[np.bool_]:
+    def oracle(j: NDArray[np.intp], dd: Array) -> NDArray[np.bool_]:
         out, mismatch = inside_batch(tab, col, xstar, ctx.lam, j, dd)
         if mismatch:
             raise ZeroDynamicsError(_MISMATCH.format(q2m=tab.zd.q2_minus))

@@ -307,8 +307,8 @@ def _between_rows(spec: ModelSpec, X: Any, T: Any, A: Any, W: Any, p: Any, accel
     for k in range(ELEMENTS):
         idx = element_points(k)
         for r in range(len(MIDPOINTS)):
-            xm = sum(B[r, j] * X[:, idx[j]] for j in range(DEGREE + 1))
-            dxm = sum(dB[r, j] * X[:, idx[j]] for j in range(DEGREE + 1)) / h
+            xm: Any = sum(B[r, j] * X[:, idx[j]] for j in range(DEGREE + 1))
+            dxm: Any = sum(dB[r, j] * X[:, idx[j]] for j in range(DEGREE + 1)) / h
             um = W[0:m, col]
             if eom is not None:
                 am = W[m:m + n, col]
@@ -424,7 +424,7 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
             if c.stage == "point":
                 for row in c.rows(ctx, i):
                     add(c.name, row.value, row.lo, row.hi)
-        bounded = terms_at[i]["power"] if obj.name == "scot" else [terms_at[i].get("coupling")] * ns
+        bounded: list[Any] = terms_at[i]["power"] if obj.name == "scot" else [terms_at[i].get("coupling")] * ns
         for j, val in enumerate(bounded):  # sigma >= +-(what it bounds)
             add("slack", S[j, i] - val, 0.0, ca.inf)
             add("slack", S[j, i] + val, 0.0, ca.inf)
