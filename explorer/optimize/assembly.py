@@ -11,7 +11,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ConstraintRows", "ipopt_options"]
+__all__ = ["ConstraintRows", "ipopt_options", "numel"]
 
 Array = NDArray[np.float64]
 
@@ -25,20 +25,27 @@ class ConstraintRows:
     lo: list[float] = field(default_factory=list)
     hi: list[float] = field(default_factory=list)
     names: list[str] = field(default_factory=list)
+    size: int = 0  # the elements added so far (the next row's first index in ``g``)
 
     def add(self, name: str, expr: Any, lo: float, hi: float) -> None:
         self.exprs.append(expr)
         self.lo.append(lo)
         self.hi.append(hi)
         self.names.append(name)
+        self.size += numel(expr)
 
     def assemble(self) -> tuple[Any, Array, Array, list[str]]:
         """``(g, lbg, ubg, g_names)``, every block's bounds repeated over its elements."""
-        sizes = [int(e.numel()) if hasattr(e, "numel") else 1 for e in self.exprs]
+        sizes = [numel(e) for e in self.exprs]
         g_names = [nm for nm, size in zip(self.names, sizes) for _ in range(size)]
         lbg = np.concatenate([np.full(size, lo) for lo, size in zip(self.lo, sizes)])
         ubg = np.concatenate([np.full(size, hi) for hi, size in zip(self.hi, sizes)])
         return ca.vertcat(*self.exprs), lbg, ubg, g_names
+
+
+def numel(expr: Any) -> int:
+    """The elements of a row's expression (a CasADi matrix, or a scalar)."""
+    return int(expr.numel()) if hasattr(expr, "numel") else 1
 
 
 def ipopt_options(max_iter: int, **extra: Any) -> dict[str, Any]:

@@ -151,12 +151,25 @@ class Context:
 @dataclass(frozen=True)
 class VariableBound:
     """A bound on decision variables: ``lo(lim) <= variable <= hi(lim)`` for the ``block`` ``"T"``, ``"U"``
-    (every point) or rows ``components`` of ``"X"`` (every point). The NLP takes it as variable bounds."""
+    (every point; the rows ``components`` of an ``m x points`` ``U``, none: a one-row ``U``) or rows
+    ``components`` of ``"X"`` (every point). ``lo`` and ``hi`` give one bound for every component or one per
+    component (a sequence); ``scaled``: the violation in units of the bound (``max(|lo|, |hi|)``). The NLP
+    takes it as variable bounds."""
 
     block: str
     components: tuple[int, ...]
-    lo: Callable[[Mapping[str, float]], float]
-    hi: Callable[[Mapping[str, float]], float]
+    lo: Callable[[Mapping[str, float]], float | Sequence[float]]
+    hi: Callable[[Mapping[str, float]], float | Sequence[float]]
+    scaled: bool = False
+
+    def each(self, lim: Mapping[str, float]) -> list[tuple[int | None, float, float]]:
+        """``(component, lo, hi)`` of every component (``None``: the whole one-row block)."""
+        comps: Sequence[int | None] = self.components or (None,)
+
+        def per(b: float | Sequence[float]) -> list[float]:
+            return [float(x) for x in b] if isinstance(b, Sequence) else [float(b)] * len(comps)
+
+        return list(zip(comps, per(self.lo(lim)), per(self.hi(lim))))
 
 
 @dataclass(frozen=True)
@@ -190,12 +203,12 @@ class Constraint:
             assert self.rows_at is not None
             return self.rows_at(ctx, i)
         b = self.variable
-        lo, hi = b.lo(ctx.lim), b.hi(ctx.lim)
-        if b.block == "T":
-            return [Row(ctx.T, lo, hi)]
-        if b.block == "U":
-            return [Row(ctx.U[i], lo, hi)]
-        return [Row(ctx.X[c, i], lo, hi) for c in b.components]
+        out = []
+        for c, lo, hi in b.each(ctx.lim):
+            block = ctx.X if b.block == "X" else ctx.U
+            value = ctx.T if b.block == "T" else block[i] if c is None else block[c, i]
+            out.append(Row(value, lo, hi, max(abs(lo), abs(hi)) if b.scaled else 1.0))
+        return out
 
 
 # --------------------------------------------------------------------------------------------------

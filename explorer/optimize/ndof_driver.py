@@ -228,10 +228,7 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
     nm = load_model(model)
     p = nm.parameters(dict(params or {}))
     tr = ndof_transcription(model, objective_name, preset, hzd)
-    lbz, ubz, lbg, ubg = tr.lbz.copy(), tr.ubz.copy(), tr.lbg.copy(), tr.ubg.copy()
-    lbz[0], ubz[0] = lim["T_min"], lim["T_max"]
-    step = np.array([g == "step-length" for g in tr.g_names])
-    lbg[step], ubg[step] = lim["D_min"], lim["D_max"]
+    lbz, ubz, lbg, ubg = tr.bounds(lim if over else None)
     P = np.concatenate([p, [speed]])
     attempts: list[dict[str, Any]] = []
     total_iter, total_time = 0, 0.0
@@ -245,10 +242,7 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
         total_time += dt
         z = np.array(sol["x"]).ravel()
         T, X, U, A = unpack_ndof(tr, z)
-        defect, every, viol, active = recheck_ndof(spec, preset, objective_name, T, X, U, A, p, speed)
-        D = float(spec.numpy.swing_foot(X[:spec.n, -1], X[spec.n:, -1], p)[0][0])  # the narrowed limits
-        viol["step-length"] = max(viol.get("step-length", 0.0), lim["D_min"] - D, D - lim["D_max"])
-        viol["step-period"] = max(viol.get("step-period", 0.0), lim["T_min"] - T, T - lim["T_max"])
+        defect, every, viol, active = recheck_ndof(spec, preset, objective_name, T, X, U, A, p, speed, limits=lim)
         worst = max([defect, *viol.values()])
         between = defects_between(spec, T, X, U, A, p)
         # the residual between the points holds back an HZD-consistent gait only (a free solve's torques are

@@ -22,6 +22,7 @@ implicit accelerations, as decision variables ``W`` between ``Q`` and ``A``).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -32,39 +33,17 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from .assembly import ConstraintRows, ipopt_options
-from .collocation import (
-    C_MAT,
-    DEGREE,
-    ELEMENTS,
-    MIDPOINTS,
-    QUAD,
-    basis,
-    basis_derivative,
-    element_points,
-    points,
-    times,
-)
-from .constraints import (
-    INF,
-    Constraint,
-    Context,
-    Row,
-    check_rows,
-    friction_rows,
-    normal_force_rows,
-    slew_rows,
-    swing_speed_rows,
-    violation,
-)
-from .hzd import PHASE_MARGIN, bezier, constraint_roughness
+from .assembly import ConstraintRows, ipopt_options, numel
+from .collocation import C_MAT, DEGREE, ELEMENTS, MIDPOINTS, QUAD, basis, basis_derivative, element_points, points
+from .constraints import Constraint, Context, add_rows, check_rows
+from .hzd import bezier, constraint_roughness
+from .ndof_constraints import collocation_residual, hzd_outputs, ndof_table, outputs
 from .ndof_models import ModelSpec, model_spec
 from .objectives import Objective, objective
-from .presets import MARGINS
 
 __all__ = ["NDOF_OBJECTIVES", "NDOF_HZD_DEGREE", "NTranscription", "ndof_transcription", "ndof_table", "point_terms",
-           "unpack_ndof", "recheck_ndof", "defects_ndof", "defects_between", "hzd_outputs", "slack_rows",
-           "objective_value", "recompute_objective"]
+           "unpack_ndof", "recheck_ndof", "defects_between", "hzd_outputs", "slack_rows", "objective_value",
+           "recompute_objective"]
 
 Array = NDArray[np.float64]
 
@@ -89,11 +68,6 @@ def point_terms(mod: Any, spec: ModelSpec, x: Any, u: Any, p: Any, ddq: Any, cou
         B3 = mod.coupling_coefficients(q, p)[2][0]
         out["coupling"] = s[0] * sum(w[j] * B3[j, 0] for j in range(spec.m))
     return out
-
-
-def _window(spec: ModelSpec, i: int, npt: int) -> bool:
-    s = float(times()[i])
-    return 0 < i < npt - 1 and any(a <= s <= b for a, b in spec.clearance_windows)
 
 
 def slack_rows(name: str, m: int) -> int:
@@ -145,152 +119,6 @@ def recompute_objective(spec: ModelSpec, name: str, T: float, X: Array, U: Array
     return float(objective_value(name, T, U, A, terms_at, slack, weight, spec.m))
 
 
-# ---------------------------------------------------------------------------------------------- the rows
-def _spec(ctx: Context) -> ModelSpec:
-    return model_spec(ctx.mod.MODEL)
-
-
-def _slew(ctx: Context, k: int) -> list[Row]:
-    idx = element_points(k)
-    out = []
-    for j, name in enumerate(ctx.mod.INPUTS):
-        for r in range(DEGREE + 1):
-            du = sum(C_MAT[jj, r] * ctx.U[j, idx[jj]] for jj in range(DEGREE + 1))
-            out += slew_rows(du, ctx.h * ctx.lim[f"slew_{name}"])
-    return out
-
-
-def _phase_rate(ctx: Context, i: int) -> list[Row]:
-    return [Row(ctx.terms[i]["dtheta"], MARGINS["dq2"], INF)]
-
-
-_MID_BASIS = basis(MIDPOINTS)
-
-
-def _phase_rate_between(ctx: Context, k: int) -> list[Row]:
-    """The phase rate's polynomial (through the element's points) halfway between consecutive points: with the
-    rate at the points, the phase increases strictly along the step, as the walker's phase variable must."""
-    rate = [ctx.terms[i]["dtheta"] for i in element_points(k)]
-    return [Row(sum(_MID_BASIS[r, j] * rate[j] for j in range(DEGREE + 1)), MARGINS["dq2"], INF)
-            for r in range(len(MIDPOINTS))]
-
-
-def _clearance(ctx: Context, i: int) -> list[Row]:
-    return [Row(ctx.terms[i]["h_sw"], 0.0, INF)] if _window(_spec(ctx), i, ctx.npt) else []
-
-
-def _mid_clearance(ctx: Context, i: int) -> list[Row]:
-    c = ctx.lim.get("clearance", 0.0)
-    return [Row(ctx.terms[i]["h_sw"], c, INF)] if c > 0 and i == ctx.npt // 2 else []
-
-
-def _impact(ctx: Context) -> Any:
-    n = _spec(ctx).n
-    return ctx._once("impact", lambda: ctx.mod.impact_map(ctx.X[0:n, -1], ctx.X[n:2 * n, -1], ctx.p))
-
-
-def _heel_strike(ctx: Context, _i: int) -> list[Row]:
-    return [Row(ctx.terms[-1]["h_sw"], 0.0, 0.0)]
-
-
-def _descending(ctx: Context, _i: int) -> list[Row]:
-    return [Row(ctx.terms[-1]["vy_sw"], -INF, -MARGINS["descent"])]
-
-
-def _impulse(ctx: Context, _i: int) -> list[Row]:
-    return [Row(_impact(ctx)[2][1], MARGINS["impulse"], INF)]
-
-
-def _trailing_foot(ctx: Context, _i: int) -> list[Row]:
-    return [Row(_impact(ctx)[3][1], 0.0, INF)]
-
-
-def _periodicity(ctx: Context, _i: int) -> list[Row]:
-    q_plus, dq_plus, _imp, _foot = _impact(ctx)
-    return [Row(ctx.X[:, 0] - ctx.vertcat(q_plus, dq_plus), 0.0, 0.0)]
-
-
-def _step_length(ctx: Context, _i: int) -> list[Row]:
-    return [Row(ctx.terms[-1]["x_sw"], ctx.lim["D_min"], ctx.lim["D_max"])]
-
-
-def _speed(ctx: Context, _i: int) -> list[Row]:
-    return [Row(ctx.terms[-1]["x_sw"] - ctx.v * ctx.T, 0.0, 0.0)]
-
-
-def ndof_table() -> tuple[Constraint, ...]:
-    """The constraint rows of the n-DOF NLP (the variable bounds are :func:`variable_bounds`)."""
-    return (
-        Constraint("phase-rate", "point", "rad/s", "dtheta/dt >= the dq2 margin", ("margins.dq2",), _phase_rate),
-        Constraint("phase-rate-between", "element", "rad/s", "dtheta/dt >= the dq2 margin between the points",
-                   ("margins.dq2",), _phase_rate_between),
-        Constraint("friction", "point", "N", "|Ft| <= friction Fn", ("friction",), friction_rows),
-        Constraint("normal-force", "point", "N", "Fn >= fn_min", ("fn_min",), normal_force_rows),
-        Constraint("swing-speed", "point", "m/s", "|dx_sw| <= swing_speed over the last swing_window",
-                   ("swing_speed", "swing_window"), swing_speed_rows),
-        Constraint("swing-clearance", "point", "m", "swing-foot height >= 0 within the model's windows", (),
-                   _clearance),
-        Constraint("mid-step-clearance", "point", "m", "swing-foot height >= clearance at mid-step", ("clearance",),
-                   _mid_clearance),
-        Constraint("torque-slew", "element", "1 (of the slew limit)", "|du_j/dt| <= slew_j", ("slew_*",), _slew),
-        Constraint("heel-strike", "end", "m", "the swing foot on the ground at T", (), _heel_strike, True),
-        Constraint("descending", "end", "m/s", "the swing foot's vertical velocity at T <= -(the descent margin)",
-                   ("margins.descent",), _descending),
-        Constraint("impact-impulse", "end", "N s", "the vertical impact impulse >= the impulse margin",
-                   ("margins.impulse",), _impulse),
-        Constraint("trailing-foot-lifts", "end", "m/s", "the old stance foot's vertical velocity after impact >= 0",
-                   (), _trailing_foot),
-        Constraint("periodicity", "end", "rad, rad/s", "x(0) = Delta(x(T))", (), _periodicity, True),
-        Constraint("step-length", "end", "m", "D_min <= D <= D_max", ("D_min", "D_max"), _step_length),
-        Constraint("speed", "end", "m", "D = v T", (), _speed, True),
-    )
-
-
-def variable_bounds(spec: ModelSpec, lim: Mapping[str, float], npt: int, index: Mapping[str, int],
-                    n_z: int) -> tuple[Array, Array, list[str]]:
-    """Bounds of ``z``: the period, the joint ranges (``q-bounds``), the torques (``torque``), slacks >= 0."""
-    n, m = spec.n, spec.m
-    lbz, ubz = np.full(n_z, -np.inf), np.full(n_z, np.inf)
-    names = [""] * n_z
-    lbz[0], ubz[0], names[0] = lim["T_min"], lim["T_max"], "step-period"
-    for i in range(npt):
-        for c, cname in enumerate(spec.coordinates):
-            k = index["X"] + 2 * n * i + c
-            lbz[k], ubz[k], names[k] = lim[f"{cname}_min"], lim[f"{cname}_max"], "q-bounds"
-        for j, uname in enumerate(spec.inputs):
-            k = index["U"] + m * i + j
-            lbz[k], ubz[k], names[k] = -lim[f"torque_{uname}"], lim[f"torque_{uname}"], "torque"
-    lbz[index["S"]:index["Q"]] = 0.0
-    return lbz, ubz, names
-
-
-# ---------------------------------------------------------------------------------------------- HZD
-def _outputs(spec: ModelSpec, q: Any, dq: Any, ddq: Any, A: Any, tau: Any, span: Any) -> list[tuple[Any, Any, Any]]:
-    """``(y, dy, ddy)`` of each virtual constraint at the state ``(q, dq)``, acceleration ``ddq`` and phase ``tau``."""
-    c = [(k, ck) for k, ck in enumerate(spec.phase) if ck]
-    dth = sum(ck * dq[k] for k, ck in c)
-    ddth = sum(ck * ddq[k] for k, ck in c)
-    out = []
-    for j, a in enumerate(spec.actuated):
-        b, d1, d2 = bezier([A[j, r] for r in range(A.shape[1])], tau)
-        s1, s2 = d1 / span, d2 / span**2
-        out.append((q[a] - b, dq[a] - s1 * dth, ddq[a] - s2 * dth**2 - s1 * ddth))
-    return out
-
-
-def hzd_outputs(spec: ModelSpec, X: Any, ddq: Any, A: Any, i: int, npt: int) -> list[tuple[Any, Any, Any]]:
-    """``(y, dy, ddy)`` of each virtual constraint at point ``i`` (symbolic or numeric)."""
-    n = spec.n
-
-    def theta(col: int) -> Any:
-        return sum(ck * X[k, col] for k, ck in enumerate(spec.phase) if ck)
-
-    th0, th1 = theta(0), theta(npt - 1)
-    span = th1 - th0
-    tau = 0 if i == 0 else (1 if i == npt - 1 else (theta(i) - th0) / span)
-    return _outputs(spec, X[0:n, i], X[n:2 * n, i], ddq, A, tau, span)
-
-
 def _between_rows(spec: ModelSpec, X: Any, T: Any, A: Any, W: Any, p: Any, accel: Any, eom: Any, add: Any) -> None:
     """The unactuated equation of motion halfway between consecutive points (``dynamics-between``): at each
     element's :data:`.collocation.MIDPOINTS`, the interpolated state, torques ``W[:m]`` (and, implicit, the
@@ -316,7 +144,7 @@ def _between_rows(spec: ModelSpec, X: Any, T: Any, A: Any, W: Any, p: Any, accel
             else:
                 am = accel(xm, um, p)
             tau = (sum(ck * xm[kk] for kk, ck in c) - th0) / span
-            for _y, _dy, ddy in _outputs(spec, xm[0:n], xm[n:], am, A, tau, span):
+            for _y, _dy, ddy in outputs(spec, xm[0:n], xm[n:], am, A, tau, span):
                 add("virtual-constraint-between", ddy, 0.0, 0.0)
             add("dynamics-between", dxm[n + iu] - am[iu], -spec.between_tol, spec.between_tol)
             col += 1
@@ -341,10 +169,32 @@ class NTranscription:
     g_names: list[str]
     z_names: tuple[str, ...]
     build_time_s: float
+    ctx: Context  # the table's rows written over the NLP's symbols
+    table_rows: tuple[tuple[Constraint, int, int, int], ...]  # (constraint, index, its rows' elements of g)
 
     @property
     def spec(self) -> ModelSpec:
         return model_spec(self.model)
+
+    def bounds(self, limits: Mapping[str, float] | None = None) -> tuple[Array, Array, Array, Array]:
+        """``(lbz, ubz, lbg, ubg)`` under ``limits`` (``None``: the preset's; e.g. its step-length and period
+        range narrowed, :func:`.ndof_driver.optimize_model_gait`): the table's rows re-bounded by the rows
+        themselves, written over the NLP's symbols with these limits, and the variable bounds of the table at
+        them. :class:`ValueError` where the limits would change the rows the NLP has."""
+        if limits is None:
+            return self.lbz.copy(), self.ubz.copy(), self.lbg.copy(), self.ubg.copy()
+        ctx = dataclasses.replace(self.ctx, lim=limits)
+        lbg, ubg = self.lbg.copy(), self.ubg.copy()
+        for c, i, start, stop in self.table_rows:
+            rows = c.rows(ctx, i)
+            if sum(numel(row.value) for row in rows) != stop - start:
+                raise ValueError(f"limits {dict(limits)} change the rows of {c.name!r}: build a transcription for them")
+            for row in rows:
+                end = start + numel(row.value)
+                lbg[start:end], ubg[start:end] = row.lo, row.hi
+                start = end
+        lbz, ubz, _names = _variable_bounds(self.spec, self.ctx.objective, self.hzd, limits, self.index, self.n_z)
+        return lbz, ubz, lbg, ubg
 
 
 def _check_objective(name: str) -> Objective:
@@ -404,44 +254,28 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
         acc = [qdd(X[:, i], U[:, i], p) for i in range(npt)]
     coupling = obj.coupling is not None
     terms_at = [point_terms(mod, spec, X[:, i], U[:, i], p, acc[i], coupling) for i in range(npt)]
-    ctx = Context(False, X, U, T, terms_at, p, v, None, None, lim, mod, obj)
-    table = ndof_table()
-    h = ctx.h
-    iu = spec.unactuated
-    for k in range(ELEMENTS):
-        idx = element_points(k)
-        for r in range(1, DEGREE + 1):
-            xp = sum(C_MAT[j, r] * X[:, idx[j]] for j in range(DEGREE + 1))
-            xi = X[:, idx[r]]
-            f = ca.vertcat(xi[n:], acc[idx[r]])
-            add("dynamics", (xp - h * f)[[iu, n + iu]] if hzd else xp - h * f, 0.0, 0.0)
+    ctx = Context(False, X, U, T, terms_at, p, v, None, None, lim, mod, obj, acc, A if hzd else None)
+    table = [c for c in ndof_table(model) if c.holds(obj, hzd > 0) and c.variable is None]
+    blocks: list[tuple[Constraint, int, int, int]] = []
+
+    def add_table(stage: str, i: int) -> None:  # the table's rows of one stage and index, each remembered
         for c in table:
-            if c.stage == "element":
-                for row in c.rows(ctx, k):
-                    add(c.name, row.value, row.lo, row.hi)
+            if c.stage == stage:
+                start = rows.size
+                add_rows(add, ctx, (c,), stage, i)
+                blocks.append((c, i, start, rows.size))
+
+    for k in range(ELEMENTS):  # the collocation equations and the element rows
+        add_table("element", k)
     for i in range(npt):
-        for c in table:
-            if c.stage == "point":
-                for row in c.rows(ctx, i):
-                    add(c.name, row.value, row.lo, row.hi)
+        add_table("point", i)
         bounded = terms_at[i]["power"] if obj.name == "scot" else [terms_at[i].get("coupling")] * ns
         for j, val in enumerate(bounded):  # sigma >= +-(what it bounds)
             add("slack", S[j, i] - val, 0.0, ca.inf)
             add("slack", S[j, i] + val, 0.0, ca.inf)
-    for c in table:
-        if c.stage == "end":
-            for row in c.rows(ctx, -1):
-                add(c.name, row.value, row.lo, row.hi)
-    if hzd:
-        th = [sum(ck * X[kk, col] for kk, ck in enumerate(spec.phase) if ck) for col in (0, npt - 1)]
-        add("phase-span", th[1] - th[0], PHASE_MARGIN, ca.inf)
-        if between:
-            _between_rows(spec, X, T, A, W, p, qdd, eom, add)
-        for i in range(npt):
-            for y, dy, ddy in hzd_outputs(spec, X, acc[i], A, i, npt):
-                add("virtual-constraint", y, 0.0, 0.0)
-                add("impact-invariance" if i in (0, npt - 1) else "virtual-constraint", dy, 0.0, 0.0)
-                add("virtual-constraint", ddy, 0.0, 0.0)
+    add_table("end", -1)
+    if between:
+        _between_rows(spec, X, T, A, W, p, qdd, eom, add)
     weight = mod.ground_reaction(X[0:n, 0], ca.DM.zeros(n), ca.DM.zeros(n), p)[1]  # M_tot g
     slack = [ca.sum1(S[:, i]) for i in range(npt)] if ns else None
     f_total = objective_value(obj.name, T, U, A, terms_at, slack, weight, m)
@@ -454,16 +288,39 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     s0 = 1 + (2 * n + m) * npt
     q0 = s0 + int(S.numel())
     index = {"T": 0, "X": 1, "U": 1 + 2 * n * npt, "S": s0, "Q": q0, "W": q0 + int(Q.numel()),
-             "A": n_z - int(A.numel()), "npt": npt}
-    lbz, ubz, z_names = variable_bounds(spec, lim, npt, index, n_z)
+             "A": n_z - int(A.numel()), "npt": npt, "W_rows": int(W.size1())}
+    lbz, ubz, z_names = _variable_bounds(spec, obj, hzd, lim, index, n_z)
+    return NTranscription(model, obj.name, preset, hzd, solver, n_z, lbz, ubz, lbg_full, ubg_full, index,
+                          g_names, tuple(z_names), time.perf_counter() - t0, ctx, tuple(blocks))
+
+
+def _variable_bounds(spec: ModelSpec, obj: Objective, hzd: int, lim: Mapping[str, float], index: Mapping[str, int],
+                     n_z: int) -> tuple[Array, Array, list[str]]:
+    """Bounds of ``z`` and the constraint each bound is: the variable bounds of the table (the period, the joint
+    ranges, the torques), the slacks >= 0, the Bezier coefficients within +-10 and the torques between the points
+    (the decision variables ``W``) within the torque bounds."""
+    n, m, npt = spec.n, spec.m, index["npt"]
+    lbz, ubz = np.full(n_z, -np.inf), np.full(n_z, np.inf)
+    names = [""] * n_z
+    for con in ndof_table(spec.name):
+        b = con.variable
+        if b is None or not con.holds(obj, hzd > 0):
+            continue
+        for c, lo, hi in b.each(lim):
+            where = [0] if b.block == "T" else [index[b.block] + (2 * n if b.block == "X" else m) * i + (c or 0)
+                                                for i in range(npt)]
+            lbz[where], ubz[where] = lo, hi
+            for k in where:
+                names[k] = con.name
+    lbz[index["S"]:index["Q"]] = 0.0
     if hzd:
         lbz[index["A"]:], ubz[index["A"]:] = -10.0, 10.0
-    for col in range(int(W.size2())):  # the torques between the points within the torque bounds
+    rows_w = index["W_rows"]
+    for col in range((index["A"] - index["W"]) // rows_w if rows_w else 0):
         for j, uname in enumerate(spec.inputs):
-            kz = index["W"] + int(W.size1()) * col + j
-            lbz[kz], ubz[kz], z_names[kz] = -lim[f"torque_{uname}"], lim[f"torque_{uname}"], "torque-between"
-    return NTranscription(model, obj.name, preset, hzd, solver, n_z, lbz, ubz, lbg_full, ubg_full, index,
-                          g_names, tuple(z_names), time.perf_counter() - t0)
+            kz = index["W"] + rows_w * col + j
+            lbz[kz], ubz[kz], names[kz] = -lim[f"torque_{uname}"], lim[f"torque_{uname}"], "torque-between"
+    return lbz, ubz, names
 
 
 def unpack_ndof(tr: NTranscription, z: Array) -> tuple[float, Array, Array, Array]:
@@ -474,27 +331,6 @@ def unpack_ndof(tr: NTranscription, z: Array) -> tuple[float, Array, Array, Arra
     U = z[ix["U"]:ix["S"]].reshape(npt, spec.m).T
     A = z[ix["A"]:].reshape(tr.hzd + 1, spec.m).T if tr.hzd else np.zeros((spec.m, 0))
     return float(z[0]), X, U, A
-
-
-def defects_ndof(spec: ModelSpec, T: float, X: Array, U: Array, p: Array,
-                 hzd: bool) -> tuple[float, float, Array]:
-    """The collocation defects of a solution recomputed in NumPy, ``dx/dt`` of the polynomials minus the
-    dynamics at the Radau points: ``(largest of the rows the NLP imposes, largest of all 2n rows, ddq (n x
-    points))``. HZD-consistent, the NLP imposes the unactuated pair's rows only (the actuated coordinates
-    follow the virtual constraints, whose ``y, dy, ddy = 0`` hold at every point), so the two differ."""
-    n = spec.n
-    ddq = np.column_stack([spec.numpy.forward_dynamics(X[:n, i], X[n:, i], U[:, i], p) for i in range(X.shape[1])])
-    h = T / ELEMENTS
-    rows = [spec.unactuated, n + spec.unactuated] if hzd else list(range(2 * n))
-    imposed = every = 0.0
-    for k in range(ELEMENTS):
-        idx = element_points(k)
-        for r in range(1, DEGREE + 1):
-            xp = sum(C_MAT[j, r] * X[:, idx[j]] for j in range(DEGREE + 1))
-            f = np.concatenate([X[n:, idx[r]], ddq[:, idx[r]]])
-            d = np.abs(xp / h - f)
-            imposed, every = max(imposed, float(np.max(d[rows]))), max(every, float(np.max(d)))
-    return imposed, every, ddq
 
 
 def _constrained_acceleration(spec: ModelSpec, x: Array, A: Array, th0: float, span: float, p: Array) -> Array:
@@ -538,36 +374,20 @@ def defects_between(spec: ModelSpec, T: float, X: Array, U: Array, A: Array, p: 
 
 
 def recheck_ndof(spec: ModelSpec, preset: str, obj_name: str, T: float, X: Array, U: Array, A: Array, p: Array,
-                 v: float) -> tuple[float, float, dict[str, float], list[str]]:
-    """A solution re-checked in NumPy: ``(max imposed collocation defect, max defect of all rows (see
-    :func:`defects_ndof`), violations per constraint name, active)``."""
-    lim = spec.limits(preset)
+                 v: float, *, limits: Mapping[str, float] | None = None) -> tuple[float, float, dict[str, float],
+                                                                                   list[str]]:
+    """A solution re-checked in NumPy by the rows of :func:`.ndof_constraints.ndof_table` (against ``limits``,
+    e.g. the narrowed ones the gait was solved under, instead of the preset's where given; the ``hzd`` rows where
+    ``A`` is not empty): ``(max imposed collocation defect, max defect of all 2n rows (HZD-consistent, the NLP
+    imposes the unactuated pair's only, so the two differ), violations per constraint name but the collocation
+    defects, active)``."""
+    lim = spec.limits(preset) if limits is None else limits
     obj = objective(obj_name)
-    defect, every, ddq = defects_ndof(spec, T, X, U, p, bool(A.size))
-    npt = X.shape[1]
-    terms_at = [point_terms(spec.numpy, spec, X[:, i], U[:, i], p, ddq[:, i], False) for i in range(npt)]
-    ctx = Context(True, X, U, T, terms_at, p, v, None, None, lim, spec.numpy, obj)
-    viol, near = check_rows(ctx, ndof_table())
-    bounds = [("step-period", Row(T, lim["T_min"], lim["T_max"]))]
-    bounds += [("q-bounds", Row(X[c], lim[f"{nm}_min"], lim[f"{nm}_max"])) for c, nm in enumerate(spec.coordinates)]
-    # the torque in units of its limit: IPOPT relaxes a bound by 1e-8 of its size (1.5e-6 N m at 150 N m)
-    bounds += [("torque", Row(U[j], -lim[f"torque_{nm}"], lim[f"torque_{nm}"], lim[f"torque_{nm}"]))
-               for j, nm in enumerate(spec.inputs)]
-    for name, row in bounds:
-        val, nr = violation(row)
-        viol[name] = max(viol.get(name, 0.0), val)
-        if nr:
-            near.add(name)
-    if A.size:
-        th = [float(np.dot(spec.phase, X[:spec.n, col])) for col in (0, npt - 1)]
-        viol["phase-span"] = max(0.0, PHASE_MARGIN - (th[1] - th[0]))
-        vc = ic = 0.0
-        for i in range(npt):
-            for y, dy, ddy in hzd_outputs(spec, X, ddq[:, i], A, i, npt):
-                vc = max(vc, abs(float(y)), abs(float(ddy)), abs(float(dy)) if 0 < i < npt - 1 else 0.0)
-                if i in (0, npt - 1):
-                    ic = max(ic, abs(float(dy)))
-        viol["virtual-constraint"], viol["impact-invariance"] = vc, ic
-    return defect, every, viol, sorted(near)
-
-
+    n, npt = spec.n, X.shape[1]
+    ddq = [spec.numpy.forward_dynamics(X[:n, i], X[n:, i], U[:, i], p) for i in range(npt)]
+    terms_at = [point_terms(spec.numpy, spec, X[:, i], U[:, i], p, ddq[i], False) for i in range(npt)]
+    ctx = Context(True, X, U, T, terms_at, p, v, None, None, lim, spec.numpy, obj, ddq, A if A.size else None)
+    viol, near = check_rows(ctx, [c for c in ndof_table(spec.name) if c.holds(obj, A.size > 0)])
+    every = max(float(np.max(np.abs(collocation_residual(ctx, k, r)))) / ctx.h
+                for k in range(ELEMENTS) for r in range(1, DEGREE + 1))
+    return viol.pop("dynamics"), every, viol, sorted(near)

@@ -200,7 +200,7 @@ def _variable_bounds(obj: Objective, lim: Mapping[str, float], n_z: int,
         b = c.variable
         if b is None or not c.applies(obj):
             continue
-        lo, hi = b.lo(lim), b.hi(lim)
+        _c, lo, hi = b.each(lim)[0]  # the two-link's bounds are alike for every component
         if b.block == "T":
             where = [0]
         elif b.block == "U":

@@ -1,0 +1,225 @@
+"""The constraint table of the n-DOF gait NLP (``three-link``, ``five-link``): every constraint written once, as
+the two-link's :class:`.constraints.Constraint` rows over a :class:`.constraints.Context` whose ``X`` is ``2n x
+points``, ``U`` ``m x points``, ``acc`` the accelerations at the points and ``A`` (HZD-consistent) the ``m x (M+1)``
+Bezier coefficients. :func:`.ndof_nlp.ndof_transcription` adds the rows to the NLP (and sets the variable bounds
+from the rows with a ``variable``), :func:`.ndof_nlp.recheck_ndof` evaluates the same rows at a solution in NumPy.
+
+- ``dynamics``: the Radau collocation equations ``dx/dtau - h f = 0`` at each element's points (HZD-consistent, of
+  the unactuated pair only), re-checked in ``rad/s, rad/s^2`` (divided by ``h``);
+- ``phase-rate`` (``phase-rate-between``): ``dtheta/dt >= 1e-3 rad/s`` at every point (halfway between them);
+- ``friction``, ``normal-force``, ``swing-speed``, ``swing-clearance`` (within the model's windows),
+  ``mid-step-clearance``, ``torque-slew`` (per input), ``heel-strike``, ``descending``, ``impact-impulse``,
+  ``trailing-foot-lifts``, ``periodicity``, ``step-length``, ``speed``: as the two-link's;
+- variable bounds: ``step-period`` (``T``), ``q-bounds`` (each coordinate's range), ``torque`` (each input's, its
+  violation in units of the limit: IPOPT relaxes a bound by 1e-8 of its size, 1.5e-6 N m at 150 N m);
+- HZD-consistent (``hzd`` rows): ``virtual-constraint`` ``y = ddy = 0`` at every point and ``dy = 0`` between the
+  ends, ``impact-invariance`` ``dy = 0`` at ``t = 0`` and ``T``, ``phase-span`` ``theta(T) - theta(0) >= 1e-3 rad``.
+
+The limits are the context's ``lim``: the preset's, or narrowed (:meth:`.ndof_nlp.NTranscription.bounds`), the
+NLP and the re-check reading them from the same rows.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any
+
+from .collocation import C_MAT, DEGREE, MIDPOINTS, basis, element_points, times
+from .constraints import (
+    INF,
+    Constraint,
+    Context,
+    Row,
+    VariableBound,
+    friction_rows,
+    normal_force_rows,
+    slew_rows,
+    swing_speed_rows,
+)
+from .hzd import PHASE_MARGIN, bezier
+from .ndof_models import ModelSpec, model_spec
+from .presets import MARGINS
+
+__all__ = ["ndof_table", "hzd_outputs", "outputs", "collocation_residual"]
+
+
+def _spec(ctx: Context) -> ModelSpec:
+    return model_spec(ctx.mod.MODEL)
+
+
+# ---------------------------------------------------------------------------------------------- HZD
+def outputs(spec: ModelSpec, q: Any, dq: Any, ddq: Any, A: Any, tau: Any, span: Any) -> list[tuple[Any, Any, Any]]:
+    """``(y, dy, ddy)`` of each virtual constraint at the state ``(q, dq)``, acceleration ``ddq`` and phase ``tau``."""
+    c = [(k, ck) for k, ck in enumerate(spec.phase) if ck]
+    dth = sum(ck * dq[k] for k, ck in c)
+    ddth = sum(ck * ddq[k] for k, ck in c)
+    out = []
+    for j, a in enumerate(spec.actuated):
+        b, d1, d2 = bezier([A[j, r] for r in range(A.shape[1])], tau)
+        s1, s2 = d1 / span, d2 / span**2
+        out.append((q[a] - b, dq[a] - s1 * dth, ddq[a] - s2 * dth**2 - s1 * ddth))
+    return out
+
+
+def _theta(spec: ModelSpec, X: Any, col: int) -> Any:
+    return sum(ck * X[k, col] for k, ck in enumerate(spec.phase) if ck)
+
+
+def hzd_outputs(spec: ModelSpec, X: Any, ddq: Any, A: Any, i: int, npt: int) -> list[tuple[Any, Any, Any]]:
+    """``(y, dy, ddy)`` of each virtual constraint at point ``i`` (symbolic or numeric)."""
+    n = spec.n
+    th0, th1 = _theta(spec, X, 0), _theta(spec, X, npt - 1)
+    span = th1 - th0
+    tau = 0 if i == 0 else (1 if i == npt - 1 else (_theta(spec, X, i) - th0) / span)
+    return outputs(spec, X[0:n, i], X[n:2 * n, i], ddq, A, tau, span)
+
+
+def _hzd_at(ctx: Context, i: int) -> list[tuple[Any, Any, Any]]:
+    return ctx._once(("ndof-hzd", i), lambda: hzd_outputs(_spec(ctx), ctx.X, ctx.acc[i], ctx.A, i, ctx.npt))
+
+
+def _virtual_constraint(ctx: Context, i: int) -> list[Row]:
+    inner = 0 < i < ctx.npt - 1
+    return [Row(v, 0.0, 0.0) for y, dy, ddy in _hzd_at(ctx, i) for v in ((y, dy, ddy) if inner else (y, ddy))]
+
+
+def _impact_invariance(ctx: Context, i: int) -> list[Row]:
+    return [] if 0 < i < ctx.npt - 1 else [Row(dy, 0.0, 0.0) for _y, dy, _ddy in _hzd_at(ctx, i)]
+
+
+def _phase_span(ctx: Context, _i: int) -> list[Row]:
+    spec = _spec(ctx)
+    return [Row(_theta(spec, ctx.X, ctx.npt - 1) - _theta(spec, ctx.X, 0), PHASE_MARGIN, INF)]
+
+
+# ---------------------------------------------------------------------------------------------- the rows
+def collocation_residual(ctx: Context, k: int, r: int) -> Any:
+    """``dx/dtau - h f`` at the Radau point ``r`` (1..3) of element ``k``: all ``2n`` rows."""
+    def make() -> Any:
+        n, idx = _spec(ctx).n, element_points(k)
+        xp = sum(C_MAT[j, r] * ctx.X[:, idx[j]] for j in range(DEGREE + 1))
+        return xp - ctx.h * ctx.vertcat(ctx.X[n:, idx[r]], ctx.acc[idx[r]])
+    return ctx._once(("residual", k, r), make)
+
+
+def _dynamics(ctx: Context, k: int) -> list[Row]:
+    """The collocation equations of element ``k``; HZD-consistent, of the unactuated pair only (the actuated
+    coordinates follow the virtual constraints, whose ``y, dy, ddy = 0`` hold at every point)."""
+    spec = _spec(ctx)
+    rows = [spec.unactuated, spec.n + spec.unactuated] if ctx.A is not None else slice(None)
+    return [Row(collocation_residual(ctx, k, r)[rows], 0.0, 0.0, ctx.h) for r in range(1, DEGREE + 1)]
+
+
+def _slew(ctx: Context, k: int) -> list[Row]:
+    idx = element_points(k)
+    out = []
+    for j, name in enumerate(ctx.mod.INPUTS):
+        for r in range(DEGREE + 1):
+            du = sum(C_MAT[jj, r] * ctx.U[j, idx[jj]] for jj in range(DEGREE + 1))
+            out += slew_rows(du, ctx.h * ctx.lim[f"slew_{name}"])
+    return out
+
+
+def _phase_rate(ctx: Context, i: int) -> list[Row]:
+    return [Row(ctx.terms[i]["dtheta"], MARGINS["dq2"], INF)]
+
+
+_MID_BASIS = basis(MIDPOINTS)
+
+
+def _phase_rate_between(ctx: Context, k: int) -> list[Row]:
+    """The phase rate's polynomial (through the element's points) halfway between consecutive points: with the
+    rate at the points, the phase increases strictly along the step, as the walker's phase variable must."""
+    rate = [ctx.terms[i]["dtheta"] for i in element_points(k)]
+    return [Row(sum(_MID_BASIS[r, j] * rate[j] for j in range(DEGREE + 1)), MARGINS["dq2"], INF)
+            for r in range(len(MIDPOINTS))]
+
+
+def _window(spec: ModelSpec, i: int, npt: int) -> bool:
+    s = float(times()[i])
+    return 0 < i < npt - 1 and any(a <= s <= b for a, b in spec.clearance_windows)
+
+
+def _clearance(ctx: Context, i: int) -> list[Row]:
+    return [Row(ctx.terms[i]["h_sw"], 0.0, INF)] if _window(_spec(ctx), i, ctx.npt) else []
+
+
+def _mid_clearance(ctx: Context, i: int) -> list[Row]:
+    c = ctx.lim.get("clearance", 0.0)
+    return [Row(ctx.terms[i]["h_sw"], c, INF)] if c > 0 and i == ctx.npt // 2 else []
+
+
+def _heel_strike(ctx: Context, _i: int) -> list[Row]:
+    return [Row(ctx.terms[-1]["h_sw"], 0.0, 0.0)]
+
+
+def _descending(ctx: Context, _i: int) -> list[Row]:
+    return [Row(ctx.terms[-1]["vy_sw"], -INF, -MARGINS["descent"])]
+
+
+def _impulse(ctx: Context, _i: int) -> list[Row]:
+    return [Row(ctx.impact()[2][1], MARGINS["impulse"], INF)]
+
+
+def _trailing_foot(ctx: Context, _i: int) -> list[Row]:
+    return [Row(ctx.impact()[3][1], 0.0, INF)]
+
+
+def _periodicity(ctx: Context, _i: int) -> list[Row]:
+    q_plus, dq_plus, _imp, _foot = ctx.impact()
+    return [Row(ctx.X[:, 0] - ctx.vertcat(q_plus, dq_plus), 0.0, 0.0)]
+
+
+def _step_length(ctx: Context, _i: int) -> list[Row]:
+    return [Row(ctx.terms[-1]["x_sw"], ctx.lim["D_min"], ctx.lim["D_max"])]
+
+
+def _speed(ctx: Context, _i: int) -> list[Row]:
+    return [Row(ctx.terms[-1]["x_sw"] - ctx.v * ctx.T, 0.0, 0.0)]
+
+
+@lru_cache(maxsize=8)
+def ndof_table(model: str) -> tuple[Constraint, ...]:
+    """Every constraint of ``model``'s NLP, in the order the NLP adds each stage's rows (the ``hzd`` ones where
+    the context carries Bezier coefficients; the ``variable`` ones as variable bounds)."""
+    spec = model_spec(model)
+    coords, inputs = spec.coordinates, spec.inputs
+    return (
+        Constraint("dynamics", "element", "rad/s, rad/s^2", "dx/dt = f(x, u) at the Radau points", (), _dynamics,
+                   True),
+        Constraint("phase-rate-between", "element", "rad/s", "dtheta/dt >= the dq2 margin between the points",
+                   ("margins.dq2",), _phase_rate_between),
+        Constraint("torque-slew", "element", "1 (of the slew limit)", "|du_j/dt| <= slew_j", ("slew_*",), _slew),
+        Constraint("phase-rate", "point", "rad/s", "dtheta/dt >= the dq2 margin", ("margins.dq2",), _phase_rate),
+        Constraint("friction", "point", "N", "|Ft| <= friction Fn", ("friction",), friction_rows),
+        Constraint("normal-force", "point", "N", "Fn >= fn_min", ("fn_min",), normal_force_rows),
+        Constraint("swing-speed", "point", "m/s", "|dx_sw| <= swing_speed over the last swing_window",
+                   ("swing_speed", "swing_window"), swing_speed_rows),
+        Constraint("swing-clearance", "point", "m", "swing-foot height >= 0 within the model's windows", (),
+                   _clearance),
+        Constraint("mid-step-clearance", "point", "m", "swing-foot height >= clearance at mid-step", ("clearance",),
+                   _mid_clearance),
+        Constraint("virtual-constraint", "point", "rad, rad/s, rad/s^2",
+                   "y = ddy = 0 at every point, dy = 0 between the ends", (), _virtual_constraint, True, hzd=True),
+        Constraint("impact-invariance", "point", "rad/s", "dy = 0 at t = 0 and T", (), _impact_invariance, True,
+                   hzd=True),
+        Constraint("q-bounds", "point", "rad", "q_min <= q <= q_max (each coordinate)", ("*_min", "*_max"),
+                   variable=VariableBound("X", tuple(range(spec.n)), lambda lim: [lim[f"{c}_min"] for c in coords],
+                                          lambda lim: [lim[f"{c}_max"] for c in coords])),
+        Constraint("torque", "point", "1 (of the torque limit)", "|u_j| <= torque_j", ("torque_*",),
+                   variable=VariableBound("U", tuple(range(spec.m)), lambda lim: [-lim[f"torque_{u}"] for u in inputs],
+                                          lambda lim: [lim[f"torque_{u}"] for u in inputs], scaled=True)),
+        Constraint("heel-strike", "end", "m", "the swing foot on the ground at T", (), _heel_strike, True),
+        Constraint("descending", "end", "m/s", "the swing foot's vertical velocity at T <= -(the descent margin)",
+                   ("margins.descent",), _descending),
+        Constraint("impact-impulse", "end", "N s", "the vertical impact impulse >= the impulse margin",
+                   ("margins.impulse",), _impulse),
+        Constraint("trailing-foot-lifts", "end", "m/s", "the old stance foot's vertical velocity after impact >= 0",
+                   (), _trailing_foot),
+        Constraint("periodicity", "end", "rad, rad/s", "x(0) = Delta(x(T))", (), _periodicity, True),
+        Constraint("step-length", "end", "m", "D_min <= D <= D_max", ("D_min", "D_max"), _step_length),
+        Constraint("step-period", "end", "s", "T_min <= T <= T_max", ("T_min", "T_max"),
+                   variable=VariableBound("T", (), lambda lim: lim["T_min"], lambda lim: lim["T_max"])),
+        Constraint("speed", "end", "m", "D = v T", (), _speed, True),
+        Constraint("phase-span", "end", "rad", "theta(T) - theta(0) >= the phase margin", (), _phase_span, hzd=True),
+    )
