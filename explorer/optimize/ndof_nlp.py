@@ -258,9 +258,9 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     table = [c for c in ndof_table(model) if c.holds(obj, hzd > 0) and c.variable is None]
     blocks: list[tuple[Constraint, int, int, int]] = []
 
-    def add_table(stage: str, i: int) -> None:  # the table's rows of one stage and index, each remembered
+    def add_table(stage: str, i: int, hzd_rows: bool = False) -> None:  # one stage's rows at i, each remembered
         for c in table:
-            if c.stage == stage:
+            if c.stage == stage and c.hzd == hzd_rows:
                 start = rows.size
                 add_rows(add, ctx, (c,), stage, i)
                 blocks.append((c, i, start, rows.size))
@@ -274,8 +274,11 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
             add("slack", S[j, i] - val, 0.0, ca.inf)
             add("slack", S[j, i] + val, 0.0, ca.inf)
     add_table("end", -1)
+    add_table("end", -1, True)
     if between:
         _between_rows(spec, X, T, A, W, p, qdd, eom, add)
+    for i in range(npt if hzd else 0):  # the virtual constraints last
+        add_table("point", i, True)
     weight = mod.ground_reaction(X[0:n, 0], ca.DM.zeros(n), ca.DM.zeros(n), p)[1]  # M_tot g
     slack = [ca.sum1(S[:, i]) for i in range(npt)] if ns else None
     f_total = objective_value(obj.name, T, U, A, terms_at, slack, weight, m)
