@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -139,3 +140,76 @@ def test_min_abs_coupling_from_the_scot_gait(tmp_path: Path, capsys: pytest.Capt
     assert value - reg == pytest.approx(g.figures["j_coup_abs"], rel=0.1)
     assert g.figures["j_coup_abs"] <= scot.figures["j_coup_abs"] + 1e-6
     assert abs(g.figures["j_coup"]) <= g.figures["j_coup_abs"] + 1e-12
+
+
+def test_recheck_against_narrowed_limits() -> None:
+    """The re-check takes the limits a gait was solved under: the shipped SCOT gait (D = 0.469 m, T = 0.670 s)
+    passes under the preset and violates a step length fixed 1 cm longer and a period bound 0.02 s
+    shorter by those amounts, every other row as under the preset."""
+    spec = model_spec("three-link")
+    g = load_model_gait("three-link/scot-0.70")
+    X, T, D = np.vstack([g.q.T, g.dq.T]), g.figures["step_period"], g.figures["step_length"]
+
+    def recheck(**kw: Any) -> tuple[dict[str, float], list[str]]:
+        _d, _e, viol, active = recheck_ndof(spec, "spec", "scot", T, X, g.u.T, g.alpha, g.p, g.constraints["speed"],
+                                            **kw)
+        return viol, active
+
+    preset, active = recheck()
+    assert preset["step-length"] == preset["step-period"] == 0.0 and "step-length" not in active
+    lim = {**spec.limits("spec"), "D_min": D + 0.01, "D_max": D + 0.01, "T_max": T - 0.02}
+    narrowed, active_n = recheck(limits=lim)
+    assert narrowed["step-length"] == pytest.approx(0.01, rel=1e-9)
+    assert narrowed["step-period"] == pytest.approx(0.02, rel=1e-9)
+    assert {k: v for k, v in narrowed.items() if k not in ("step-length", "step-period")} == \
+        {k: v for k, v in preset.items() if k not in ("step-length", "step-period")}
+    assert {"step-length", "step-period"} <= set(active_n)
+
+
+def test_transcription_bounds_under_narrowed_limits(solved: NDofResult) -> None:
+    """The NLP's bounds under limits come from the table's rows: the preset's reproduce the built ones exactly,
+    narrowed step-length and period limits move the step-length row and the period's bound only, and limits that
+    would add a row (a mid-step clearance the three-link has not) are refused."""
+    from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
+
+    tr = ndof_transcription("three-link", "scot", "spec", NDOF_HZD_DEGREE)  # the fixture's (cached)
+    built = (tr.lbz, tr.ubz, tr.lbg, tr.ubg)
+    lim = model_spec("three-link").limits("spec")
+    for got, want in zip(tr.bounds(dict(lim)), built):
+        np.testing.assert_array_equal(got, want)
+    lbz, ubz, lbg, ubg = tr.bounds({**lim, "D_min": 0.5, "D_max": 0.5, "T_min": 0.6, "T_max": 1.0})
+    step = np.array([n == "step-length" for n in tr.g_names])
+    assert step.sum() == 1 and lbg[step] == ubg[step] == 0.5
+    np.testing.assert_array_equal(lbg[~step], tr.lbg[~step])
+    np.testing.assert_array_equal(ubg[~step], tr.ubg[~step])
+    assert (lbz[0], ubz[0]) == (0.6, 1.0) and tr.z_names[0] == "step-period"
+    np.testing.assert_array_equal(lbz[1:], tr.lbz[1:])
+    np.testing.assert_array_equal(ubz[1:], tr.ubz[1:])
+    with pytest.raises(ValueError, match="mid-step-clearance"):
+        tr.bounds({**lim, "clearance": 0.02})
+
+
+def test_nlp_rows_and_recheck_agree(solved: NDofResult) -> None:
+    """The NLP's own view of the solution (its g against its bounds, and its variable bounds) and the NumPy re-check
+    of the same table's rows report the same violations, constraint by constraint (the rows whose re-check is not
+    scaled)."""
+    from explorer.optimize.ndof_driver import _pack
+    from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
+
+    g = solved.gait
+    assert g is not None
+    tr = ndof_transcription("three-link", "scot", "spec", NDOF_HZD_DEGREE)
+    X, T = np.vstack([g.q.T, g.dq.T]), g.figures["step_period"]
+    z = _pack(tr, T, X, g.u.T, g.alpha, g.p)
+    ix = tr.index
+    z[0], z[ix["X"]:ix["U"]], z[ix["U"]:ix["S"]] = T, X.T.ravel(), g.u.ravel()  # the solution itself, not clipped
+    gv = np.array(tr.solver.get_function("nlp_g")(z, np.concatenate([g.p, [SPEED]]))).ravel()
+    own: dict[str, float] = {}
+    for names, val, lo, hi in ((tr.g_names, gv, tr.lbg, tr.ubg), (tr.z_names, z, tr.lbz, tr.ubz)):
+        for name, e in zip(names, np.maximum(np.maximum(lo - val, val - hi), 0.0)):
+            own[name] = max(own.get(name, 0.0), float(e))
+    _d, _e, viol, _a = recheck_ndof(model_spec("three-link"), "spec", "scot", T, X, g.u.T, g.alpha, g.p, SPEED)
+    unscaled = set(viol) - {"torque", "torque-slew"}
+    assert unscaled <= set(own) and len(unscaled) >= 15 and max(own.values()) > 0
+    for name in unscaled:
+        assert viol[name] == pytest.approx(own[name], rel=1e-6, abs=1e-12), name
