@@ -1,7 +1,7 @@
 """The driver of an n-DOF gait optimisation (``optimize --model three-link|five-link``): the request
 checked, initial guesses tried in turn, each solve re-checked in NumPy (collocation defects of all
-``2n`` rows, every constraint row and bound, the virtual constraints), and a :class:`ModelGait` built
-from the first that passes, or a failed result with the attempts made (never a gait)."""
+``2n`` rows, every constraint row and bound, the virtual constraints, under the limits it was solved with), and a
+:class:`ModelGait` built from the first that passes, or a failed result with the attempts made (never a gait)."""
 
 from __future__ import annotations
 

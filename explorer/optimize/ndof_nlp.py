@@ -4,10 +4,14 @@ Radau IIA points), built with CasADi for IPOPT (docs/methods.md#gait-optimisatio
 
 Decision vector ``z = [T, X (2n x points), U (m x points), S (slacks: m x points for SCOT, 1 x points for
 min-abs-coupling), Q, W, A (m x (M+1))]``,
-parameters ``P = [model parameters, v]``. The constraints are the rows of :func:`ndof_table`
-(the two-link's :class:`.constraints.Constraint` type, written over a :class:`.constraints.Context`
-whose ``X`` is ``2n x points`` and ``U`` ``m x points``) plus the variable bounds of
-:func:`variable_bounds`; the same rows re-check a solution in NumPy (:func:`recheck_ndof`).
+parameters ``P = [model parameters, v]``. The constraints are the rows of
+:func:`.ndof_constraints.ndof_table` (the two-link's :class:`.constraints.Constraint` type, written over a
+:class:`.constraints.Context` whose ``X`` is ``2n x points`` and ``U`` ``m x points``): the collocation
+equations, the path and end constraints, the HZD-consistent rows and, as variable bounds, the period, joint and
+torque ranges; the NLP adds each stage's rows (elements, points, the end; the HZD-consistent ones last), the same
+rows re-check a solution in NumPy (:func:`recheck_ndof`), and under narrowed limits (a fixed step length) re-bound
+the NLP (:meth:`NTranscription.bounds`) and re-check it (``recheck_ndof(limits=)``). Besides the table: the
+equations of motion of the implicit form, the slacks' rows and the rows between the points (below).
 
 HZD-consistent (``hzd = M > 0``, the default of the built-in gaits): the Bezier coefficients ``A`` of
 every actuated coordinate in the normalised phase ``tau = (theta - theta(0)) / (theta(T) - theta(0))``,
