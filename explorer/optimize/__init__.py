@@ -1,5 +1,5 @@
 """Gait optimisation by direct collocation, CasADi + IPOPT (docs/methods.md#gait-optimisation): the two-link
-biped, and the n-DOF models (the last three modules below).
+biped, and the n-DOF models (the last four modules below).
 
 - :mod:`.collocation`: the scheme (30 elements, degree-3 Lagrange polynomials, Radau IIA points);
 - :mod:`.presets`: the limits of Table II and the named relaxations, and the check of a request;
@@ -10,8 +10,9 @@ biped, and the n-DOF models (the last three modules below).
 - :mod:`.guesses`: initial guesses and the swing-clearance weights;
 - :mod:`.driver`: :func:`optimize_gait`, the guesses tried in turn and each solve re-checked;
 - :mod:`.result`: :class:`OptimizeResult`, a gait and its figures or a failed solve;
-- :mod:`.ndof_models`, :mod:`.ndof_nlp`, :mod:`.ndof_driver`: the same scheme for the n-DOF models with one
-  degree of underactuation (``three-link``, ``five-link``): per-model presets, the NLP with ``m`` torques and
+- :mod:`.ndof_models`, :mod:`.ndof_constraints`, :mod:`.ndof_nlp`, :mod:`.ndof_driver`: the same scheme for the
+  n-DOF models with one degree of underactuation (``three-link``, ``five-link``): per-model presets, their
+  constraint table (the same :class:`.constraints.Constraint` rows), the NLP with ``m`` torques and
   :func:`.ndof_driver.optimize_model_gait`, which returns an :class:`explorer.model_gait.ModelGait`.
 
 The objective registry and the presets are imported with the package; the rest (CasADi, the NLP) on first
