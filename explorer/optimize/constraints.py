@@ -48,7 +48,7 @@ from .presets import MARGINS
 
 __all__ = ["Row", "Context", "Constraint", "VariableBound", "TABLE", "terms", "recheck", "check_rows", "violation",
            "ACTIVE_TOL", "slew_rows", "friction_rows", "normal_force_rows", "swing_speed_rows", "heel_strike_rows",
-           "impulse_rows", "trailing_foot_rows", "periodicity_rows", "add_rows", "INF"]
+           "impulse_rows", "trailing_foot_rows", "periodicity_rows", "add_rows", "variable_bounds", "INF"]
 
 INF = float("inf")
 ACTIVE_TOL = 1e-6  # a row within ACTIVE_TOL max(1, |bound|) of a bound is active
@@ -351,6 +351,27 @@ def violation(row: Row) -> tuple[float, bool]:
         tol = ACTIVE_TOL * max(1.0, abs(bound)) if row.tol is None else float(row.tol)
         near = near or bool(np.any(excess > -tol))
     return worst, near
+
+
+def variable_bounds(table: Sequence[Constraint], lim: Mapping[str, float], index: Mapping[str, int], n_z: int,
+                    rows: Mapping[str, int], keep: Callable[[Constraint], bool]) -> tuple[Any, Any, list[str]]:
+    """The decision variables' bounds set by the constraints of ``table`` with a ``variable`` that ``keep`` accepts:
+    ``(lbz, ubz, names)``, ``-inf``, ``inf`` and ``""`` elsewhere. ``index[block]`` is where a block starts in the
+    decision vector (``"npt"``: the points), ``rows[block]`` its rows per point (``X`` and ``U`` are stored point
+    by point, as CasADi's column-major ``vec``)."""
+    lbz, ubz = np.full(n_z, -np.inf), np.full(n_z, np.inf)
+    names = [""] * n_z
+    for con in table:
+        b = con.variable
+        if b is None or not keep(con):
+            continue
+        for c, lo, hi in b.each(lim):
+            where = [index["T"]] if b.block == "T" else [index[b.block] + rows[b.block] * i + (c or 0)
+                                                         for i in range(index["npt"])]
+            lbz[where], ubz[where] = lo, hi
+            for k in where:
+                names[k] = con.name
+    return lbz, ubz, names
 
 
 def add_rows(add: Callable[[str, Any, float, float], None], ctx: Context, table: Sequence[Constraint], stage: str,

@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from .assembly import ConstraintRows, ipopt_options, numel
 from .collocation import C_MAT, DEGREE, ELEMENTS, MIDPOINTS, QUAD, basis, basis_derivative, element_points, points
-from .constraints import Constraint, Context, add_rows, check_rows
+from .constraints import Constraint, Context, add_rows, check_rows, variable_bounds
 from .hzd import bezier, constraint_roughness
 from .ndof_constraints import collocation_residual, hzd_outputs, ndof_table, outputs
 from .ndof_models import ModelSpec, model_spec
@@ -306,19 +306,8 @@ def _variable_bounds(spec: ModelSpec, obj: Objective, hzd: int, lim: Mapping[str
     """Bounds of ``z`` and the constraint each bound is: the variable bounds of the table (the period, the joint
     ranges, the torques), the slacks >= 0, the Bezier coefficients within +-10 and the torques between the points
     (the decision variables ``W``) within the torque bounds."""
-    n, m, npt = spec.n, spec.m, index["npt"]
-    lbz, ubz = np.full(n_z, -np.inf), np.full(n_z, np.inf)
-    names = [""] * n_z
-    for con in ndof_table(spec.name):
-        b = con.variable
-        if b is None or not con.holds(obj, hzd > 0):
-            continue
-        for c, lo, hi in b.each(lim):
-            where = [0] if b.block == "T" else [index[b.block] + (2 * n if b.block == "X" else m) * i + (c or 0)
-                                                for i in range(npt)]
-            lbz[where], ubz[where] = lo, hi
-            for k in where:
-                names[k] = con.name
+    lbz, ubz, names = variable_bounds(ndof_table(spec.name), lim, index, n_z, {"X": 2 * spec.n, "U": spec.m},
+                                      lambda c: c.holds(obj, hzd > 0))
     lbz[index["S"]:index["Q"]] = 0.0
     if hzd:
         lbz[index["A"]:], ubz[index["A"]:] = -10.0, 10.0

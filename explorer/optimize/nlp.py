@@ -27,7 +27,7 @@ import explorer.generated.two_link_casadi as _ca_model
 from ..iterations import IterationCallback
 from .assembly import ConstraintRows, ipopt_options
 from .collocation import C_MAT, DEGREE, ELEMENTS, QUAD, element_points, points
-from .constraints import TABLE, Context, add_rows, recheck, terms
+from .constraints import TABLE, Context, add_rows, recheck, terms, variable_bounds
 from .hzd import alpha_guess, constraint_roughness
 from .objectives import Objective, Slack, objective
 from .presets import LIMITS
@@ -189,27 +189,12 @@ def _variable_bounds(obj: Objective, lim: Mapping[str, float], n_z: int,
                      index: dict[str, Any]) -> tuple[Array, Array, list[str]]:
     """The decision variables' bounds and the constraint each bound is: the table's variable bounds, the
     slacks' signs, and the peak-torque problem's wide torque box (its torque bound is the objective)."""
-    npt = index["npt"]
-    lbz = np.full(n_z, -np.inf)
-    ubz = np.full(n_z, np.inf)
-    names = [""] * n_z
+    lbz, ubz, names = variable_bounds(TABLE, lim, index, n_z, {"X": 4, "U": 1}, lambda c: c.applies(obj))
+    u = slice(index["U"], index["S"])
+    free = np.array([not name for name in names[u]], dtype=bool)
+    lbz[u][free], ubz[u][free] = -1e3, 1e3  # the torque without its bound (the peak-torque problem)
     if obj.slack is not Slack.NONE:
         lbz[index["S"]:index["A"]] = 0.0
-    lbz[index["U"]:index["S"]], ubz[index["U"]:index["S"]] = -1e3, 1e3  # replaced where the torque bound applies
-    for c in TABLE:
-        b = c.variable
-        if b is None or not c.applies(obj):
-            continue
-        _c, lo, hi = b.each(lim)[0]  # the two-link's bounds are alike for every component
-        if b.block == "T":
-            where = [0]
-        elif b.block == "U":
-            where = list(range(index["U"], index["S"]))
-        else:  # ca.vec is column-major: point by point
-            where = [1 + 4 * i + comp for comp in b.components for i in range(npt)]
-        lbz[where], ubz[where] = lo, hi
-        for j in where:
-            names[j] = c.name
     return lbz, ubz, names
 
 
