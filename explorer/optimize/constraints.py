@@ -48,7 +48,7 @@ from .presets import MARGINS
 
 __all__ = ["Row", "Context", "Constraint", "VariableBound", "TABLE", "terms", "recheck", "check_rows", "violation",
            "ACTIVE_TOL", "slew_rows", "friction_rows", "normal_force_rows", "swing_speed_rows", "heel_strike_rows",
-           "impulse_rows", "trailing_foot_rows", "periodicity_rows", "add_rows", "INF"]
+           "impulse_rows", "trailing_foot_rows", "periodicity_rows", "add_rows", "variable_bounds", "INF"]
 
 INF = float("inf")
 ACTIVE_TOL = 1e-6  # a row within ACTIVE_TOL max(1, |bound|) of a bound is active
@@ -151,12 +151,25 @@ class Context:
 @dataclass(frozen=True)
 class VariableBound:
     """A bound on decision variables: ``lo(lim) <= variable <= hi(lim)`` for the ``block`` ``"T"``, ``"U"``
-    (every point) or rows ``components`` of ``"X"`` (every point). The NLP takes it as variable bounds."""
+    (every point; the rows ``components`` of an ``m x points`` ``U``, none: a one-row ``U``) or rows
+    ``components`` of ``"X"`` (every point). ``lo`` and ``hi`` give one bound for every component or one per
+    component (a sequence); ``scaled``: the violation in units of the bound (``max(|lo|, |hi|)``). The NLP
+    takes it as variable bounds."""
 
     block: str
     components: tuple[int, ...]
-    lo: Callable[[Mapping[str, float]], float]
-    hi: Callable[[Mapping[str, float]], float]
+    lo: Callable[[Mapping[str, float]], float | Sequence[float]]
+    hi: Callable[[Mapping[str, float]], float | Sequence[float]]
+    scaled: bool = False
+
+    def each(self, lim: Mapping[str, float]) -> list[tuple[int | None, float, float]]:
+        """``(component, lo, hi)`` of every component (``None``: the whole one-row block)."""
+        comps: Sequence[int | None] = self.components or (None,)
+
+        def per(b: float | Sequence[float]) -> list[float]:
+            return [float(x) for x in b] if isinstance(b, Sequence) else [float(b)] * len(comps)
+
+        return list(zip(comps, per(self.lo(lim)), per(self.hi(lim))))
 
 
 @dataclass(frozen=True)
@@ -190,12 +203,12 @@ class Constraint:
             assert self.rows_at is not None
             return self.rows_at(ctx, i)
         b = self.variable
-        lo, hi = b.lo(ctx.lim), b.hi(ctx.lim)
-        if b.block == "T":
-            return [Row(ctx.T, lo, hi)]
-        if b.block == "U":
-            return [Row(ctx.U[i], lo, hi)]
-        return [Row(ctx.X[c, i], lo, hi) for c in b.components]
+        out = []
+        for c, lo, hi in b.each(ctx.lim):
+            block = ctx.X if b.block == "X" else ctx.U
+            value = ctx.T if b.block == "T" else block[i] if c is None else block[c, i]
+            out.append(Row(value, lo, hi, max(abs(lo), abs(hi)) if b.scaled else 1.0))
+        return out
 
 
 # --------------------------------------------------------------------------------------------------
@@ -338,6 +351,27 @@ def violation(row: Row) -> tuple[float, bool]:
         tol = ACTIVE_TOL * max(1.0, abs(bound)) if row.tol is None else float(row.tol)
         near = near or bool(np.any(excess > -tol))
     return worst, near
+
+
+def variable_bounds(table: Sequence[Constraint], lim: Mapping[str, float], index: Mapping[str, int], n_z: int,
+                    rows: Mapping[str, int], keep: Callable[[Constraint], bool]) -> tuple[Any, Any, list[str]]:
+    """The decision variables' bounds set by the constraints of ``table`` with a ``variable`` that ``keep`` accepts:
+    ``(lbz, ubz, names)``, ``-inf``, ``inf`` and ``""`` elsewhere. ``index[block]`` is where a block starts in the
+    decision vector (``"npt"``: the points), ``rows[block]`` its rows per point (``X`` and ``U`` are stored point
+    by point, as CasADi's column-major ``vec``)."""
+    lbz, ubz = np.full(n_z, -np.inf), np.full(n_z, np.inf)
+    names = [""] * n_z
+    for con in table:
+        b = con.variable
+        if b is None or not keep(con):
+            continue
+        for c, lo, hi in b.each(lim):
+            where = [index["T"]] if b.block == "T" else [index[b.block] + rows[b.block] * i + (c or 0)
+                                                         for i in range(index["npt"])]
+            lbz[where], ubz[where] = lo, hi
+            for k in where:
+                names[k] = con.name
+    return lbz, ubz, names
 
 
 def add_rows(add: Callable[[str, Any, float, float], None], ctx: Context, table: Sequence[Constraint], stage: str,
