@@ -32,27 +32,47 @@ _WORKER = """
 import json, sys, time
 import numpy as np
 from explorer.gait import load_gait
-from explorer.generated.two_link_walker import NNODE, NREC, NX, REC_X_PLUS
-from explorer.simulate import WalkerProblem, WalkOptions, limit_cycle
-from explorer.walker import walk_kernel
+from explorer.simulate import limit_cycle
 repeats = int(sys.argv[1])
 c0 = time.process_time()
 g = load_gait("scot-0.40")
 x_star = limit_cycle(g).fixed_point
 first = time.process_time() - c0
-kernel = WalkerProblem.build(g, WalkOptions(rtol=1e-8, atol=1e-10)).kernel
 n = 1000
-rec = np.zeros((n, NREC))
-args = (np.zeros(n), kernel, rec, True, np.zeros((1, NNODE)), False)
-walk_kernel(x_star, 2, *args)
+try:  # the generated kernels with KernelProblem / WalkResult
+    from explorer.generated.two_link_walker import NNODE, NREC, NX, REC_X_PLUS
+    from explorer.simulate import WalkerProblem, WalkOptions
+    from explorer.walker import walk_kernel
+except ImportError:  # an older version: walk_kernel's flat arguments and tuple result
+    from explorer.hybrid import AHEAD_MARGIN
+    from explorer.simulate import _setup
+    from explorer.walker import NODE_COLUMNS, REC_COLUMNS, walk_kernel as _walk
+    su = _setup(g, None, None, 500.0, 10.0, None, 1e-8, 1e-10)
+    NX, REC_X_PLUS = 4, list(REC_COLUMNS).index("xp0")
+    rec = np.zeros((n, len(REC_COLUMNS)))
+    nodes = np.zeros((1, len(NODE_COLUMNS)))
+
+    def run(x0, steps):
+        st, done, _t, _nn, nfev = _walk(x0, steps, np.zeros(n), su.p, su.pc, su.ctl, su.alpha, su.rtol, su.atol,
+                                        su.t_max, AHEAD_MARGIN, rec, True, nodes, False)[:5]
+        return st, done, nfev
+else:
+    kernel = WalkerProblem.build(g, WalkOptions(rtol=1e-8, atol=1e-10)).kernel
+    rec = np.zeros((n, NREC))
+    args = (np.zeros(n), kernel, rec, True, np.zeros((1, NNODE)), False)
+
+    def run(x0, steps):
+        res = walk_kernel(x0, steps, *args)
+        return res.status, res.steps, res.evaluations
+run(x_star, 2)
 cpu = []
 for _ in range(repeats):
     c = time.process_time()
-    res = walk_kernel(x_star, n, *args)
+    status, done, nfev = run(x_star, n)
     cpu.append((time.process_time() - c) / n)
-assert res.status == 0 and res.steps == n
+assert status == 0 and done == n, (status, done)
 x1 = rec[0, REC_X_PLUS:REC_X_PLUS + NX]
-print(json.dumps({"cpu": cpu, "nfev": res.evaluations / n, "first": first, "x_star": x_star.tolist(),
+print(json.dumps({"cpu": cpu, "nfev": nfev / n, "first": first, "x_star": np.asarray(x_star).tolist(),
                   "x1": x1.tolist()}))
 """
 
