@@ -20,14 +20,16 @@ relative error was at most 4e-7 at rtol 1e-8 and 5e-9 at the default 1e-10 on th
 two-link model ``w = dq1 sqrt(det M / M22)`` and ``s = (M21 dq1 + M22 dq2) / sqrt(M22)`` (``Y = M^-1 F / ||M^-1
 F||_M``, ``Yp = [0, 1] / sqrt(M22)``).
 
-Integrator: DOP853 (:mod:`explorer.dop853`, Dormand-Prince 8(5,3)), RMS error norm over ``z[:4]``, step factor
-``0.9 err^-1/8`` in ``[0.2, 2]``. The Bezier piece (polynomial inside ``tau in [0, 1]``, C1 linear extension outside)
-is held fixed over a step and its boundary is an event, so no step straddles the jump in the constraint's second
-derivative (``y`` and ``dy`` are continuous there). Heel strike (guard ``h(x) = height - step_height`` crossing
-zero, foot ahead by the margin) and the phase boundary are located on the order-7 dense output of the bracketing
-step, reached by one exact DOP853 step, and projected onto the event surface with ``z + delta f``. No step goes past
-``t_max``. With ``record_nodes`` each accepted step also records three interior nodes from its dense output, with
-``y, dy, ddy`` (:func:`explorer.simulate.walk` resamples in ``z``, so a trajectory on the manifold stays on it).
+Integrator: DOP853 (:mod:`explorer.dop853`, Dormand-Prince 8(5,3)), RMS error norm over ``z[:4]``, step factor ``0.9
+err^-1/8`` in ``[0.2, 2]``, held to what the previous accepted step's error constant allows
+(:mod:`explorer.kernel.control`: a one-step dip of the error constant no longer doubles the step into a rejection).
+The Bezier piece (polynomial inside ``tau in [0, 1]``, C1 linear extension outside) is held fixed over a step and
+its boundary is an event, so no step straddles the jump in the constraint's second derivative (``y`` and ``dy`` are
+continuous there). Heel strike (guard ``h(x) = height - step_height`` crossing zero, foot ahead by the margin) and
+the phase boundary are located on the order-7 dense output of the bracketing step, reached by one exact DOP853 step,
+and projected onto the event surface with ``z + delta f``. No step goes past ``t_max``. With ``record_nodes`` each
+accepted step also records three interior nodes from its dense output, with ``y, dy, ddy``
+(:func:`explorer.simulate.walk` resamples in ``z``, so a trajectory on the manifold stays on it).
 
 The field (:mod:`explorer.kernel.mechanics`, on the kernels generated from the model) is written for latency, since
 each Runge-Kutta stage waits on the previous one: scalars, inlined into the stage loops of :mod:`explorer.kernel.stages`

@@ -280,3 +280,71 @@ def test_outputs_and_landmarks_match_the_generated_model_code() -> None:
             assert row == pytest.approx(want, rel=1e-10, abs=1e-10)
         weight = (p[tl.PARAMETERS.index("mH")] + 2 * p[tl.PARAMETERS.index("m")]) * p[tl.PARAMETERS.index("g")]
         assert total_weight(p) == pytest.approx(weight, rel=1e-15)
+
+
+def test_step_control_is_hairers_rule_held_to_the_previous_error_constant() -> None:
+    from explorer import dop853 as dp
+    from explorer.kernel.control import next_step
+
+    for err in (0.0, 1e-6, 0.01, 0.3, 1.0):  # no previous step: Hairer's rule
+        for rejected in (False, True):
+            h_next, _allow = next_step(0.02, err, rejected, np.inf)
+            assert h_next == pytest.approx(0.02 * dp.step_factor(err, rejected), rel=1e-14)
+    # a dip of the error constant (1e-6 after 0.5 at the same h): the next step is the one the previous
+    # constant C = err / h^8 allows, not a doubling
+    _h, allow = next_step(0.02, 0.5, False, np.inf)
+    h_next, _allow = next_step(0.02, 1e-6, False, allow)
+    assert h_next == pytest.approx(0.9 * (0.5 / 0.02**8) ** -0.125, rel=1e-12)
+    assert next_step(0.02, 1e-6, False, np.inf)[0] == pytest.approx(0.04)
+    assert next_step(0.02, 0.5, False, 1e-9)[0] == pytest.approx(0.2 * 0.02)  # never below FAC_MIN
+
+
+def test_walking_step_takes_fewer_evaluations_than_with_hairers_rule_alone() -> None:
+    """scot-0.40 from its fixed point at rtol 1e-8: 425 right-hand sides a walking step (512 with Hairer's rule
+    alone, 13 of 39 trial steps rejected)."""
+    from explorer.generated.two_link_walker import NNODE, NREC
+    from explorer.simulate import WalkerProblem, WalkOptions, limit_cycle
+    from explorer.walker import walk_kernel
+
+    g = load_gait("scot-0.40")
+    x_star = limit_cycle(g).fixed_point
+    kernel = WalkerProblem.build(g, WalkOptions(rtol=1e-8, atol=1e-10)).kernel
+    n = 5
+    res = walk_kernel(x_star, n, np.zeros(n), kernel, np.zeros((n, NREC)), False, np.zeros((1, NNODE)), False)
+    assert res.status == 0 and res.steps == n
+    assert res.evaluations / n < 460
+
+
+def test_a_start_on_the_guard_is_a_heel_strike_at_once_whichever_way_its_height_rounds() -> None:
+    """The pre-impact state of a walking step, its q2 moved by up to 2e-14 rad either way (its height, within
+    rounding of the ground, then on either side of zero): each is a step of duration 0 whose impact is the step's own;
+    1e-12 rad past the guard (the foot about 3e-13 m below the ground) the start is not on it and meets no guard
+    ahead."""
+    from explorer.generated.two_link_walker import NNODE, NREC, NX, P_GAMMA, REC_DURATION, REC_X_MINUS, REC_X_PLUS
+    from explorer.kernel.mechanics import swing_foot
+    from explorer.simulate import WalkerProblem, WalkOptions, limit_cycle
+    from explorer.walker import walk_kernel
+
+    for name in ("scot-0.40", "max-coupling-0.40"):
+        g = load_gait(name)
+        kernel = WalkerProblem.build(g, WalkOptions(rtol=1e-8, atol=1e-10)).kernel
+        rec = np.zeros((1, NREC))
+        args = (np.zeros(1), kernel, rec, True, np.zeros((1, NNODE)), False)
+        res = walk_kernel(limit_cycle(g).fixed_point, 1, *args)
+        assert res.status == 0
+        x_minus, x_plus = rec[0, REC_X_MINUS:REC_X_MINUS + NX].copy(), rec[0, REC_X_PLUS:REC_X_PLUS + NX].copy()
+        signs = set()
+        for j in range(-20, 21):  # q2 moved by up to 2e-14 rad: the foot by up to about 6e-15 m
+            x0 = x_minus.copy()
+            x0[1] += j * 1e-15
+            height = swing_foot(np.sin(x0[0]), np.cos(x0[0]), np.sin(x0[1]), np.cos(x0[1]), x0[2], x0[3], kernel.p,
+                                np.tan(kernel.p[P_GAMMA]))[4]
+            signs.add(np.sign(height))
+            res = walk_kernel(x0, 1, *args)
+            assert res.status == 0 and res.steps == 1, (name, j, res.status)
+            assert rec[0, REC_DURATION] == 0.0
+            assert np.max(np.abs(rec[0, REC_X_PLUS:REC_X_PLUS + NX] - x_plus)) < 1e-12
+        assert {-1.0, 1.0} <= signs  # the heights rounded to both sides of the ground
+        x0 = x_minus.copy()
+        x0[1] += 1e-12
+        assert walk_kernel(x0, 1, *args).status != 0

@@ -10,6 +10,7 @@
 - :mod:`.events`: the guard, event roots on the dense output, the work integral across the power's zeros;
 - :mod:`.nodes`: the dense-output records;
 - :mod:`.status`: the status codes and the failure checks;
+- :mod:`.control`: the step-size control after an accepted DOP853 step (the two-link walker);
 - :mod:`.step`: one single-support phase (flow and events) up to heel strike.
 
 The n-DOF walker (three-link, five-link): :mod:`.decoupling` (Bezier outputs in a linear phase, the output

@@ -8,8 +8,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import dop853 as dp
-from ..generated.two_link_walker import CTL_PHASE_END, CTL_PHASE_START, NXQ
+from ..generated.two_link_walker import CTL_PHASE_END, CTL_PHASE_START, NXQ, P_L
 from .bezier import ESTRIN, bezier_piece, constraint
+from .control import next_step
 from .events import abs_work_dense, event_root, guard_xq, power_turns
 from .jit import borrow, inline, jit
 from .mechanics import fn_xq, rhs, tan_slope, total_weight
@@ -17,12 +18,15 @@ from .nodes import record_inside, record_node
 from .stages import NX, SNAP, Z_COUPLING, Z_WORK, dp8_any, heun
 from .status import FN_NEGATIVE, NO_IMPACT, NONFINITE, OK, UNDERFLOW, failure
 
-__all__ = ["FN_WATCH", "FN_SAMPLES", "step"]
+__all__ = ["FN_WATCH", "FN_SAMPLES", "GUARD_ROUNDING", "step"]
 
 Array = NDArray[np.float64]
 
 FN_WATCH = 0.1  # fraction of the weight below which Fn is also checked inside accepted steps
 FN_SAMPLES = 6  # dense-output points per accepted step for that check
+# a start whose guard is within this many leg lengths of zero (a few ulp of the height's terms, far below any
+# offset an analysis applies: 1e-12 rad of q2 moves the foot by 3e-13 m at a 0.3 m step) is on the guard
+GUARD_ROUNDING = 64.0 * 2.220446049250313e-16
 
 
 
@@ -83,6 +87,7 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
     h_first = -1.0
     wabs = 0.0
     rejected = False
+    h_allow = np.inf  # the step the last accepted step's error constant allows (.control)
     NS = dp.N_STAGES
     tg = tan_slope(p)
     weight = total_weight(p)
@@ -103,7 +108,13 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
             if st != OK:
                 _back(x, z, xq)
                 return st, t, nfev, h, nn, wabs
-    _px, g_prev, _de = guard_xq(xq, p, tg, step_height)
+    px0, g_prev, de0 = guard_xq(xq, p, tg, step_height)
+    if px0 > margin and de0 < 0.0 and abs(g_prev) <= GUARD_ROUNDING * p[P_L]:
+        # a start on the guard (a pre-impact state: its height within rounding of the foothold's), the foot ahead
+        # and descending, is a heel strike at once, on whichever side of zero the rounding put its height (the
+        # crossing rule below needs g > 0 before the step, so it would integrate on below the ground)
+        _back(x, z, xq)
+        return OK, t, nfev, h_first, nn, wabs
     fn_x = fn_xq(xq, p)  # Fn at the current state, carried from step to step
     while t < t_max:
         if t + h > t_max:  # no step past t_max: a heel strike after it is not one within the time allowed
@@ -131,7 +142,7 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
             continue
         if h_first < 0.0:
             h_first = h
-        h_next = h * dp.step_factor(err, rejected)
+        h_next, h_allow = next_step(h, err, rejected, h_allow)
         rejected = False
         xsw_new, g_new, _de = guard_xq(xqn, p, tg, step_height)
         hit = g_prev > 0.0 and g_new <= 0.0 and xsw_new > margin

@@ -1,0 +1,30 @@
+"""The walker's step-size control after an accepted DOP853 step: the next step from the error constants of the last
+two accepted steps.
+
+The error constant ``C = err / h^8`` of a walking step's flow is far from constant: along ``scot-0.40``'s phase it
+dips by up to three orders of magnitude for one step (the leading error term of the zero dynamics changing sign) and
+grows tenfold within 0.02 s. Hairer's rule (``h_next = h SAFETY err^-1/8``, at most doubling) reads a dip as room to
+grow and the next step is rejected (11 of 36 trial steps on ``scot-0.40``). Here the next step is also held to what
+the previous accepted step's error constant allows, ``SAFETY C_prev^-1/8``, i.e. ``C`` is estimated as ``max(C,
+C_prev)``: a one-step dip no longer doubles the step (31 trial steps, 6 rejected, at the same global error).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import dop853 as dp
+from .jit import inline
+
+__all__ = ["next_step"]
+
+
+@inline
+def next_step(h: float, err: float, rejected: bool, h_allow: float) -> tuple[float, float]:
+    """``(h_next, allow)`` after an accepted step ``h`` with error ``err`` (``<= 1``): ``allow = h SAFETY err^-1/8``
+    is the step this error constant allows (``inf`` for ``err = 0``), ``h_next = h`` times that factor held to
+    ``h_allow / h`` (the previous accepted step's ``allow``; ``inf`` at a phase's first step), in ``[FAC_MIN,
+    FAC_MAX]`` (at most 1 right after a rejection). The eighth root by three square roots."""
+    f = dp.SAFETY / np.sqrt(np.sqrt(np.sqrt(err))) if err > 0.0 else np.inf
+    top = 1.0 if rejected else dp.FAC_MAX
+    return h * max(dp.FAC_MIN, min(top, f, h_allow / h)), h * f
