@@ -14,8 +14,9 @@ from explorer.kernel.bezier import ESTRIN, bezier_coefficients
 from explorer.kernel.bezier import bezier as bezier
 from explorer.kernel.bezier import bezier_piece as _mode
 from explorer.kernel.mechanics import closed_loop as _closed_loop
-from explorer.kernel.mechanics import drift, ground_reaction
+from explorer.kernel.mechanics import drift, ground_reaction, single_support, single_support_hoisted
 from explorer.kernel.mechanics import field as _field
+from explorer.kernel.mechanics import single_support_coefficients as _kp
 from explorer.kernel.trig import sincos as _sincos
 from explorer.simulate import controller_settings
 
@@ -206,7 +207,7 @@ def test_field_in_output_coordinates_matches_the_closed_loop() -> None:
         for exact in (True, False):
             for estrin in (True, False):
                 ddy, ddq2, pw, cp, q1, dq1, ddq1, s1, c1, s2, c2 = _field(y, x[1], dy, x[3], mode, exact, estrin, p,
-                                                                           p, ctl, coef)
+                                                                           _kp(p), p, ctl, coef)
                 assert [q1, dq1] == pytest.approx([x[0], x[2]], abs=1e-13)
                 assert [ddq1, ddq2] == pytest.approx([a0, a1], rel=1e-9, abs=1e-9)
                 assert pw == pytest.approx(u * x[2], rel=1e-9, abs=1e-9)
@@ -217,12 +218,24 @@ def test_field_in_output_coordinates_matches_the_closed_loop() -> None:
         lim = 0.5 * abs(_closed_loop(x, mode, p, pc, ctl, coef)[2]) + 1e-3
         ctl_lim = _ctl(gait.q2_start, gait.q2_end, lim)
         a0, a1, u, *_ = _closed_loop(x, mode, p, pc, ctl_lim, coef)
-        ddy, ddq2, pw, *_rest = _field(y, x[1], dy, x[3], mode, False, True, p, pc, ctl_lim, coef)
+        ddy, ddq2, pw, *_rest = _field(y, x[1], dy, x[3], mode, False, True, p, _kp(p), pc, ctl_lim, coef)
         assert ddq2 == pytest.approx(a1, rel=1e-9, abs=1e-9) and pw == pytest.approx(u * x[2], rel=1e-9, abs=1e-9)
         off = _ctl(0.0, 1.0, on=False)
         a0, a1, *_ = _closed_loop(x, 0, p, p, _ctl(0.0, 0.0, on=False), coef)
-        ddy, ddq2, pw, *_rest = _field(x[0], x[1], x[2], x[3], 0, False, True, p, p, off, np.zeros_like(coef))
+        ddy, ddq2, pw, *_rest = _field(x[0], x[1], x[2], x[3], 0, False, True, p, _kp(p), p, off,
+                                       np.zeros_like(coef))
         assert [ddy, ddq2] == pytest.approx([a0, a1], rel=1e-12, abs=1e-12) and pw == 0.0
+
+
+def test_hoisted_single_support_is_the_single_support_bit_for_bit() -> None:
+    """The field's single support from its parameter-only values computed once (a tuple) gives the same floats as
+    the one from ``p``: the same operations in the same order (the walks do not move)."""
+    for _ in range(300):
+        p, x = _random_params(), _random_state()
+        trig = (np.sin(x[0]), np.cos(x[0]), np.sin(x[1]), np.cos(x[1]))
+        want = single_support(*trig, x[2], x[3], p)
+        got = single_support_hoisted(*trig, x[2], x[3], _kp(p))
+        assert got == want
 
 
 def test_inlined_sincos_matches_the_c_library() -> None:

@@ -53,8 +53,8 @@ class _Scalar(PythonCodePrinter):
     """Scalar numba-friendly Python: ``numpy.sqrt``, integer powers as products, half-integer powers with one
     square root, names from ``rename``."""
 
-    def __init__(self, rename: dict[sp.Symbol, str]) -> None:
-        super().__init__({"fully_qualified_modules": False})
+    def __init__(self, rename: dict[sp.Symbol, str], order: str | None = None) -> None:
+        super().__init__({"fully_qualified_modules": False, "order": order})
         self.rename = rename
 
     def _print_Symbol(self, expr: sp.Symbol) -> str:
@@ -219,7 +219,7 @@ class _Writer:
         return self.trig.rewrite(e)
 
     def function(self, name: str, args: list[str], doc: str, exprs: list[sp.Expr], state: list[sp.Symbol],
-                 returns: str) -> None:
+                 returns: str, hoist: bool = False) -> None:
         self.trig.compound = {}
         rewritten = [self.rewrite(e) for e in exprs]
         coefs = _Coefficients()
@@ -253,6 +253,84 @@ class _Writer:
         self.lines += ["", "", *body]
         if self.plain:
             self.lines += ["", "", *self._into(name, args, body, results)]
+        if hoist:
+            self._hoisted(name, args, returns, temps, list(reduced), needed)
+
+    def _hoisted(self, name: str, args: list[str], returns: str, temps: list[tuple[sp.Symbol, sp.Expr]],
+                 reduced: list[sp.Expr], needed: set[sp.Symbol]) -> None:
+        """``name`` split in two: ``{name}_coefficients(p)``, the tuple of its parameter-only values (the named
+        coefficients and the parameter-only factors and terms of the state-dependent arithmetic), computed once
+        per walk, and ``{name}_hoisted(..., k)``, the rest, with that tuple ``k`` in place of ``p``. The same
+        operations in the same order as ``name``, so the same results bit for bit."""
+        params = set(self.params)
+        fixed: set[sp.Basic] = set(params)  # parameter-only symbols: the parameters, then temporaries of them
+        ptemps: list[tuple[sp.Symbol, sp.Expr]] = []
+        stemps: list[tuple[sp.Symbol, sp.Expr]] = []
+        for sym, e in temps:
+            if e.free_symbols <= fixed:
+                fixed.add(sym)
+                ptemps.append((sym, e))
+            else:
+                stemps.append((sym, e))
+        lifted: dict[sp.Expr, sp.Symbol] = {}
+
+        def constant(a: sp.Expr) -> bool:
+            return not a.is_Number and bool(a.free_symbols) and a.free_symbols <= fixed
+
+        def lift(e: sp.Expr) -> sp.Expr:
+            # a product's (sum's) leading run of parameter-only factors (terms) of more than one becomes one
+            # value: leading, so that the evaluation order (left to right, as printed) stays the same
+            if isinstance(e, sp.Mul | sp.Add):
+                ordered = list(e.as_ordered_factors() if isinstance(e, sp.Mul) else e.as_ordered_terms())
+                lead = 1 if ordered and ordered[0].is_Number else 0
+                run = lead
+                while run < len(ordered) and constant(ordered[run]):
+                    run += 1
+                if run - lead > 1 and run < len(ordered):
+                    part = e.func(*ordered[lead:run])
+                    if part not in lifted:
+                        lifted[part] = sp.Symbol(f"h{len(lifted)}", real=True)
+                    return e.func(*ordered[:lead], lifted[part], *[lift(a) for a in ordered[run:]], evaluate=False)
+                return e.func(*[lift(a) for a in ordered], evaluate=False)
+            if e.args and not e.is_Atom:
+                return e.func(*[lift(a) for a in e.args], evaluate=False)
+            return e
+
+        stemps = [(sym, lift(e)) for sym, e in stemps]
+        reduced = [lift(e) for e in reduced]
+        used: set[sp.Basic] = set()
+        for _, e in stemps:
+            used |= e.free_symbols
+        for e in reduced:
+            used |= e.free_symbols
+        for s in needed:
+            used |= self.trig.compound[s].free_symbols
+        pname = dict(zip(self.params, self.pnames))
+        # printed in the order of the arguments as arranged above (the default printer's order, the lifted values
+        # in place of their runs)
+        pr = _Scalar(self.printer.rename, order="none")
+        hoisted = [s for s in self.params if s in used] + [s for s, _ in ptemps if s in used] + list(lifted.values())
+        code = {s: (f"{s.name}_" if s in params else s.name) for s in hoisted}
+        out = ", ".join(code[s] for s in hoisted)
+        head = [f"def {name}_coefficients(p):",
+                f'    """The parameter-only values of {name} at p, the tuple k of {name}_hoisted."""']
+        pfree: set[sp.Basic] = set()
+        for _, e in ptemps:
+            pfree |= e.free_symbols
+        pfree |= {a for part in lifted for a in part.free_symbols} | set(hoisted)
+        head += [f"    {s.name}_ = p[{pname[s]}]" for s in self.params if s in pfree]
+        head += [f"    {sym.name} = {self.printer.doprint(e)}" for sym, e in ptemps]
+        head += [f"    {sym.name} = {self.printer.doprint(part)}" for part, sym in lifted.items()]
+        head.append(f"    return ({out},)")
+        rest = [a for a in args if a != "p"] + ["k"]
+        body = [f"def {name}_hoisted({', '.join(rest)}):",
+                f'    """{name} with the tuple k = {name}_coefficients(p) in place of p.\n\n    Returns {returns}."""']
+        body += [f"    {code[s]} = k[{i}]" for i, s in enumerate(hoisted)]
+        body += [f"    {s.name} = {self.printer.doprint(self.trig.compound[s])}"
+                 for s in sorted(needed, key=lambda s: s.name)]
+        body += [f"    {sym.name} = {pr.doprint(e)}" for sym, e in stemps]
+        body.append(f"    return ({', '.join(pr.doprint(e) for e in reduced)},)")
+        self.lines += ["", "", *head, "", "", *body]
 
     def _into(self, name: str, args: list[str], body: list[str], results: list[str]) -> list[str]:
         """``name`` in array form (the plain route's models): the sines and cosines from ``T`` (sin, cos of each
@@ -432,7 +510,7 @@ def walker_module(d: Derivation) -> str:
                    "s_r w_p B3).",
                    [Mx[i, j] for i, j in upper] + list(r_vec) + coupling,
                    trig_syms + w.dq, f"({', '.join(mass_names)}, {', '.join(f'r{i + 1}' for i in range(n))}, "
-                   "coupling)")
+                   "coupling)", hoist=True)
     w.function("ground_reaction", [*trig_args, *rates, *accels, "p"],
                "The ground reaction on the stance foot in single support (flat-ground axes).", grf,
                trig_syms + w.dq + w.ddq, "(Ft, Fn)")

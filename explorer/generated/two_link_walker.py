@@ -152,6 +152,51 @@ def single_support(sin_q1, cos_q1, sin_q2, cos_q2, dq1, dq2, p):
     return (k0, -k0 + t0, t2, dq2*dq2*t4 + t3, dq1*dq1*t4 + dq2*k2*t5 + k5*sin_q2 - t3, L_*Lc_*m_*t5*(-dq1*k0 + dq1*t0 + dq2*k3 + dq2*t1)/(np.sqrt(t2)*t2),)
 
 
+def single_support_coefficients(p):
+    """The parameter-only values of single_support at p, the tuple k of single_support_hoisted."""
+    L_ = p[P_L]
+    Lc_ = p[P_LC]
+    m_ = p[P_M]
+    mH_ = p[P_MH]
+    I_ = p[P_I]
+    g_ = p[P_G]
+    c0 = Lc_*Lc_*m_
+    c1 = Lc_*m_
+    c2 = L_*c1
+    c3 = -2.0*c2
+    c4 = L_*L_
+    c5 = 2.0*m_
+    k0 = I_ + c0
+    k1 = c2
+    k2 = c3
+    k3 = 2.0*I_ + 2.0*c0 + c3 + c4*c5 + c4*mH_
+    k4 = -c1*g_
+    k5 = g_*(L_*c5 + L_*mH_ - c1)
+    h0 = L_*Lc_*m_
+    return (k0, k1, k2, k3, k4, k5, h0,)
+
+
+def single_support_hoisted(sin_q1, cos_q1, sin_q2, cos_q2, dq1, dq2, k):
+    """single_support with the tuple k = single_support_coefficients(p) in place of p.
+
+    Returns (M11, M12, M22, r1, r2, coupling)."""
+    k0 = k[0]
+    k1 = k[1]
+    k2 = k[2]
+    k3 = k[3]
+    k4 = k[4]
+    k5 = k[5]
+    h0 = k[6]
+    sin_q1_mq2 = -cos_q1*sin_q2 + cos_q2*sin_q1
+    t0 = cos_q1*k1
+    t1 = cos_q1*k2
+    t2 = k3 + t1
+    t3 = k4*sin_q1_mq2
+    t4 = k1*sin_q1
+    t5 = dq1*sin_q1
+    return (k0, -k0 + t0, t2, dq2*dq2*t4 + t3, dq1*dq1*t4 + dq2*k2*t5 + k5*sin_q2 - t3, h0*t5*(-dq1*k0 + dq1*t0 + dq2*k3 + dq2*t1)/(np.sqrt(t2)*t2),)
+
+
 def ground_reaction(sin_q1, cos_q1, sin_q2, cos_q2, dq1, dq2, ddq1, ddq2, p):
     """The ground reaction on the stance foot in single support (flat-ground axes).
 

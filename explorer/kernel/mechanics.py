@@ -19,6 +19,8 @@ generated module's constants.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -45,13 +47,17 @@ from .bezier import bezier_coefficients, bezier_piece, constraint
 from .jit import inline, jit
 from .trig import sincos
 
-__all__ = ["single_support", "ground_reaction", "swing_foot", "points", "outputs", "total_weight", "impact",
+__all__ = ["single_support", "single_support_coefficients", "single_support_hoisted",
+           "ground_reaction", "swing_foot", "points", "outputs", "total_weight", "impact",
            "drift", "hzd", "closed_loop", "closed_loop_s", "field", "rhs", "set_xq", "foot_xq", "fn_xq",
            "guard_at", "outputs_kernel", "constraint_kernel", "tan_slope", "B_VALUE", "B_SLOPE", "B_CURVATURE"]
 
 Array = NDArray[np.float64]
 
 single_support = inline(gen.single_support)
+#: the parameter-only values of :func:`single_support` (a tuple, computed once per walking step) and the rest of it
+single_support_coefficients = inline(gen.single_support_coefficients)
+single_support_hoisted = inline(gen.single_support_hoisted)
 ground_reaction = inline(gen.ground_reaction)
 swing_foot = inline(gen.swing_foot)
 points = inline(gen.points)
@@ -126,9 +132,9 @@ def closed_loop(x: Array, mode: int, p: Array, pc: Array, ctl: Array,
 
 
 @inline
-def field(y: float, q2: float, dy: float, dq2: float, mode: int, exact: bool, estrin: bool, p: Array, pc: Array,
-          ctl: Array, coef: Array) -> tuple[float, float, float, float, float, float, float, float, float, float,
-                                            float]:
+def field(y: float, q2: float, dy: float, dq2: float, mode: int, exact: bool, estrin: bool, p: Array, kp: Any,
+          pc: Array, ctl: Array, coef: Array) -> tuple[float, float, float, float, float, float, float, float, float,
+                                                       float, float]:
     """The closed loop in the output coordinates ``z = [y, q2, dy, dq2]`` (``y = q1 - b(tau(q2))``):
     ``(ddy, ddq2, u dq1, coupling, q1, dq1, ddq1, sin q1, cos q1, sin q2, cos q2)``.
 
@@ -137,14 +143,16 @@ def field(y: float, q2: float, dy: float, dq2: float, mode: int, exact: bool, es
     + sl ddq2 + ddy`` gives ``ddq2 = (r2 - M12 (s2d dq2^2 + ddy)) / (M22 + M12 sl)``: one division, no ``det M``;
     ``u = M11 ddq1 + M12 ddq2 - r1`` is off the critical path. Otherwise :func:`hzd` and ``ddy = ddq1 - s2d dq2^2 -
     sl ddq2``. With the controller off the walker passes a zero ``coef`` (``y = q1``). ``estrin``: ``coef`` has the
-    layout of a constraint of degree < 16 (:func:`~explorer.kernel.bezier.bezier16`)."""
+    layout of a constraint of degree < 16 (:func:`~explorer.kernel.bezier.bezier16`). ``kp`` is
+    :func:`single_support_coefficients` of ``p`` (the exact field's single support takes its parameter-only values
+    from it: in a tuple they stay in registers across the stages; the general one reads ``p`` and ``pc``)."""
     b, sl, s2d = constraint(coef, q2, mode, ctl, estrin)
     q1 = y + b
     dq1 = dy + sl * dq2
     s1, c1 = sincos(q1)
     s2, c2 = sincos(q2)
     if exact:
-        M11, M12, M22, r1, r2, cp = single_support(s1, c1, s2, c2, dq1, dq2, p)
+        M11, M12, M22, r1, r2, cp = single_support_hoisted(s1, c1, s2, c2, dq1, dq2, kp)
         ddy = -ctl[CTL_KP] * y - ctl[CTL_KD] * dy
         acc = s2d * dq2 * dq2 + ddy
         ddq2 = (r2 - M12 * acc) / (M22 + M12 * sl)
@@ -177,8 +185,8 @@ def rhs(z: Array, mode: int, exact: bool, p: Array, pc: Array, ctl: Array, coef:
         xq: Array) -> None:
     """The augmented field ``(dy, dq2, ddy, ddq2, u dq1, coupling)`` at ``z`` into ``out``, and the state in the
     original coordinates into ``xq``."""
-    ddy, ddq2, pw, cp, q1, dq1, ddq1, s1, c1, s2, c2 = field(z[0], z[1], z[2], z[3], mode, exact, False, p, pc,
-                                                              ctl, coef)
+    ddy, ddq2, pw, cp, q1, dq1, ddq1, s1, c1, s2, c2 = field(z[0], z[1], z[2], z[3], mode, exact, False, p,
+                                                              single_support_coefficients(p), pc, ctl, coef)
     out[0] = z[2]
     out[1] = z[3]
     out[2] = ddy

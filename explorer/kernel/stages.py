@@ -35,7 +35,7 @@ _NZ_START, _NZ_COL, _NZ_VAL = dp.NZ_START, dp.NZ_COL, dp.NZ_VAL  # module-level 
 
 @inline
 def _dp8(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, exact: bool, estrin: bool, p: Array,
-         pc: Array, ctl: Array, coef: Array) -> None:
+         kp: Any, pc: Array, ctl: Array, coef: Array) -> None:
     """DOP853 step ``h`` from ``z`` (``K[0] = f(z)``): ``zn``, ``K[1..12]`` (``K[12] = f(zn)``) and ``xqn`` (the
     end state in the original coordinates, from the last stage's field).
 
@@ -58,8 +58,8 @@ def _dp8(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, exact: 
             y3 += ha * K[j, 3]
             y4 += ha * K[j, 4]
             y5 += ha * K[j, 5]
-        ddy, ddq2, pw, cp, q1, dq1, ddq1, s1, c1, s2, c2 = field(y0, y1, y2, y3, mode, exact, estrin, p, pc,
-                                                                   ctl, coef)
+        ddy, ddq2, pw, cp, q1, dq1, ddq1, s1, c1, s2, c2 = field(y0, y1, y2, y3, mode, exact, estrin, p, kp,
+                                                                   pc, ctl, coef)
         K[s, 0] = y2
         K[s, 1] = y3
         K[s, 2] = ddy
@@ -80,9 +80,9 @@ def _variant(exact: bool, estrin: bool, doc: str) -> Any:
     """:func:`_dp8` compiled with ``exact`` and ``estrin`` frozen (closure variables are constants to numba), so
     that its stage loop has no branch on them."""
 
-    def dp8(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, p: Array, pc: Array, ctl: Array,
-            coef: Array) -> None:
-        _dp8(z, h, K, zn, xqn, mode, exact, estrin, p, pc, ctl, coef)
+    def dp8(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, p: Array, kp: Any, pc: Array,
+            ctl: Array, coef: Array) -> None:
+        _dp8(z, h, K, zn, xqn, mode, exact, estrin, p, kp, pc, ctl, coef)
 
     dp8.__doc__ = doc
     return jit(dp8)
@@ -94,16 +94,17 @@ _dp8_g = _variant(False, False, "DOP853 step with the general closed loop and a 
 
 
 @inline
-def dp8_any(kind: int, z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, p: Array, pc: Array,
-             ctl: Array, coef: Array) -> None:
+def dp8_any(kind: int, z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, p: Array, kp: Any,
+            pc: Array, ctl: Array, coef: Array) -> None:
     """The DOP853 step of the walk's ``kind`` (2 :func:`_dp8_x16`, 1 :func:`_dp8_g16`, 0 :func:`_dp8_g`): one branch
-    per step, none in the stage loop."""
+    per step, none in the stage loop. ``kp``: :func:`~explorer.kernel.mechanics.single_support_coefficients` of
+    ``p``."""
     if kind == 2:
-        _dp8_x16(z, h, K, zn, xqn, mode, p, pc, ctl, coef)
+        _dp8_x16(z, h, K, zn, xqn, mode, p, kp, pc, ctl, coef)
     elif kind == 1:
-        _dp8_g16(z, h, K, zn, xqn, mode, p, pc, ctl, coef)
+        _dp8_g16(z, h, K, zn, xqn, mode, p, kp, pc, ctl, coef)
     else:
-        _dp8_g(z, h, K, zn, xqn, mode, p, pc, ctl, coef)
+        _dp8_g(z, h, K, zn, xqn, mode, p, kp, pc, ctl, coef)
 
 
 SNAP = 1e-6  # s: an event this close is reached by one Heun step instead of a DOP853 step + dense output

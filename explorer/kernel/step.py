@@ -13,7 +13,7 @@ from .bezier import ESTRIN, bezier_piece, constraint
 from .control import next_step
 from .events import abs_work_dense, event_root, guard_xq, power_turns
 from .jit import borrow, inline, jit
-from .mechanics import fn_xq, rhs, tan_slope, total_weight
+from .mechanics import fn_xq, rhs, single_support_coefficients, tan_slope, total_weight
 from .nodes import record_inside, record_node
 from .stages import NX, SNAP, Z_COUPLING, Z_WORK, dp8_any, heun
 from .status import FN_NEGATIVE, NO_IMPACT, NONFINITE, OK, UNDERFLOW, failure
@@ -91,6 +91,7 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
     NS = dp.N_STAGES
     tg = tan_slope(p)
     weight = total_weight(p)
+    kp = single_support_coefficients(p)  # the field's parameter-only values, once a walking step
     estrin = coef.shape[0] == 3 * ESTRIN + 4
     exact = exact and estrin  # the stage loop of any degree is the general one: _rhs (dense stages, nodes) too
     kind = (2 if exact else 1) if estrin else 0
@@ -124,7 +125,7 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
         elif h < 1e-12:
             _back(x, z, xq)
             return UNDERFLOW, t, nfev, h_first, nn, wabs
-        dp8_any(kind, z, h, K, zn, xqn, mode, p, pc, ctl, coef)
+        dp8_any(kind, z, h, K, zn, xqn, mode, p, kp, pc, ctl, coef)
         nfev += NS
         err = dp.error_norm(z, zn, h, K, rtol, atol, 4)
         if not np.isfinite(err):
@@ -172,7 +173,7 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
                 nn = record_inside(nodes, nn, k, t, h, c / h, z, F, zi, K[NS + 1], xqs, mode, exact, p, pc, ctl,
                                     coef)
                 nfev += 3
-            dp8_any(kind, z, c, K, zn, xqn, mode, p, pc, ctl, coef)
+            dp8_any(kind, z, c, K, zn, xqn, mode, p, kp, pc, ctl, coef)
             nfev += NS
             f = K[NS]
             if guard_first:  # e = height - step_height, de/dt = vy + vx tan(gamma)
