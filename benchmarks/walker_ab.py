@@ -10,7 +10,9 @@ two versions' fixed points and first steps are.
 
 The baseline is a git revision (``--baseline REV``, extracted into a temporary folder, compiled there on
 each call) or a folder holding another checkout (``--baseline-root DIR``, whose numba cache is kept
-between calls). The numba caches are those of ``COUPLING_EXPLORER_CACHE`` (or the default).
+between calls). The numba caches are those of ``COUPLING_EXPLORER_CACHE`` (or the default). A baseline from before
+the generated kernels (``KernelProblem``, e.g. ``--baseline 00a8847^``, the hand-written ones) is driven through
+its ``walk_kernel``'s flat arguments.
 
 Usage: ``python benchmarks/walker_ab.py --baseline main [--rounds 3] [--repeats 30]``
 """
