@@ -14,8 +14,9 @@ from explorer.kernel.bezier import ESTRIN, bezier_coefficients
 from explorer.kernel.bezier import bezier as bezier
 from explorer.kernel.bezier import bezier_piece as _mode
 from explorer.kernel.mechanics import closed_loop as _closed_loop
-from explorer.kernel.mechanics import drift, ground_reaction
+from explorer.kernel.mechanics import drift, ground_reaction, single_support, single_support_hoisted
 from explorer.kernel.mechanics import field as _field
+from explorer.kernel.mechanics import single_support_coefficients as _kp
 from explorer.kernel.trig import sincos as _sincos
 from explorer.simulate import controller_settings
 
@@ -206,7 +207,7 @@ def test_field_in_output_coordinates_matches_the_closed_loop() -> None:
         for exact in (True, False):
             for estrin in (True, False):
                 ddy, ddq2, pw, cp, q1, dq1, ddq1, s1, c1, s2, c2 = _field(y, x[1], dy, x[3], mode, exact, estrin, p,
-                                                                           p, ctl, coef)
+                                                                           _kp(p), p, ctl, coef)
                 assert [q1, dq1] == pytest.approx([x[0], x[2]], abs=1e-13)
                 assert [ddq1, ddq2] == pytest.approx([a0, a1], rel=1e-9, abs=1e-9)
                 assert pw == pytest.approx(u * x[2], rel=1e-9, abs=1e-9)
@@ -217,12 +218,24 @@ def test_field_in_output_coordinates_matches_the_closed_loop() -> None:
         lim = 0.5 * abs(_closed_loop(x, mode, p, pc, ctl, coef)[2]) + 1e-3
         ctl_lim = _ctl(gait.q2_start, gait.q2_end, lim)
         a0, a1, u, *_ = _closed_loop(x, mode, p, pc, ctl_lim, coef)
-        ddy, ddq2, pw, *_rest = _field(y, x[1], dy, x[3], mode, False, True, p, pc, ctl_lim, coef)
+        ddy, ddq2, pw, *_rest = _field(y, x[1], dy, x[3], mode, False, True, p, _kp(p), pc, ctl_lim, coef)
         assert ddq2 == pytest.approx(a1, rel=1e-9, abs=1e-9) and pw == pytest.approx(u * x[2], rel=1e-9, abs=1e-9)
         off = _ctl(0.0, 1.0, on=False)
         a0, a1, *_ = _closed_loop(x, 0, p, p, _ctl(0.0, 0.0, on=False), coef)
-        ddy, ddq2, pw, *_rest = _field(x[0], x[1], x[2], x[3], 0, False, True, p, p, off, np.zeros_like(coef))
+        ddy, ddq2, pw, *_rest = _field(x[0], x[1], x[2], x[3], 0, False, True, p, _kp(p), p, off,
+                                       np.zeros_like(coef))
         assert [ddy, ddq2] == pytest.approx([a0, a1], rel=1e-12, abs=1e-12) and pw == 0.0
+
+
+def test_hoisted_single_support_is_the_single_support_bit_for_bit() -> None:
+    """The field's single support from its parameter-only values computed once (a tuple) gives the same floats as
+    the one from ``p``: the same operations in the same order (the walks do not move)."""
+    for _ in range(300):
+        p, x = _random_params(), _random_state()
+        trig = (np.sin(x[0]), np.cos(x[0]), np.sin(x[1]), np.cos(x[1]))
+        want = single_support(*trig, x[2], x[3], p)
+        got = single_support_hoisted(*trig, x[2], x[3], _kp(p))
+        assert got == want
 
 
 def test_inlined_sincos_matches_the_c_library() -> None:
@@ -280,3 +293,71 @@ def test_outputs_and_landmarks_match_the_generated_model_code() -> None:
             assert row == pytest.approx(want, rel=1e-10, abs=1e-10)
         weight = (p[tl.PARAMETERS.index("mH")] + 2 * p[tl.PARAMETERS.index("m")]) * p[tl.PARAMETERS.index("g")]
         assert total_weight(p) == pytest.approx(weight, rel=1e-15)
+
+
+def test_step_control_is_hairers_rule_held_to_the_previous_error_constant() -> None:
+    from explorer import dop853 as dp
+    from explorer.kernel.control import next_step
+
+    for err in (0.0, 1e-6, 0.01, 0.3, 1.0):  # no previous step: Hairer's rule
+        for rejected in (False, True):
+            h_next, _allow = next_step(0.02, err, rejected, np.inf)
+            assert h_next == pytest.approx(0.02 * dp.step_factor(err, rejected), rel=1e-14)
+    # a dip of the error constant (1e-6 after 0.5 at the same h): the next step is the one the previous
+    # constant C = err / h^8 allows, not a doubling
+    _h, allow = next_step(0.02, 0.5, False, np.inf)
+    h_next, _allow = next_step(0.02, 1e-6, False, allow)
+    assert h_next == pytest.approx(0.9 * (0.5 / 0.02**8) ** -0.125, rel=1e-12)
+    assert next_step(0.02, 1e-6, False, np.inf)[0] == pytest.approx(0.04)
+    assert next_step(0.02, 0.5, False, 1e-9)[0] == pytest.approx(0.2 * 0.02)  # never below FAC_MIN
+
+
+def test_walking_step_takes_fewer_evaluations_than_with_hairers_rule_alone() -> None:
+    """scot-0.40 from its fixed point at rtol 1e-8: 425 right-hand sides a walking step (512 with Hairer's rule
+    alone, 13 of 39 trial steps rejected)."""
+    from explorer.generated.two_link_walker import NNODE, NREC
+    from explorer.simulate import WalkerProblem, WalkOptions, limit_cycle
+    from explorer.walker import walk_kernel
+
+    g = load_gait("scot-0.40")
+    x_star = limit_cycle(g).fixed_point
+    kernel = WalkerProblem.build(g, WalkOptions(rtol=1e-8, atol=1e-10)).kernel
+    n = 5
+    res = walk_kernel(x_star, n, np.zeros(n), kernel, np.zeros((n, NREC)), False, np.zeros((1, NNODE)), False)
+    assert res.status == 0 and res.steps == n
+    assert res.evaluations / n < 460
+
+
+def test_a_start_on_the_guard_is_a_heel_strike_at_once_whichever_way_its_height_rounds() -> None:
+    """The pre-impact state of a walking step, its q2 moved by up to 2e-14 rad either way (its height, within
+    rounding of the ground, then on either side of zero): each is a step of duration 0 whose impact is the step's own;
+    1e-12 rad past the guard (the foot about 3e-13 m below the ground) the start is not on it and meets no guard
+    ahead."""
+    from explorer.generated.two_link_walker import NNODE, NREC, NX, P_GAMMA, REC_DURATION, REC_X_MINUS, REC_X_PLUS
+    from explorer.kernel.mechanics import swing_foot
+    from explorer.simulate import WalkerProblem, WalkOptions, limit_cycle
+    from explorer.walker import walk_kernel
+
+    for name in ("scot-0.40", "max-coupling-0.40"):
+        g = load_gait(name)
+        kernel = WalkerProblem.build(g, WalkOptions(rtol=1e-8, atol=1e-10)).kernel
+        rec = np.zeros((1, NREC))
+        args = (np.zeros(1), kernel, rec, True, np.zeros((1, NNODE)), False)
+        res = walk_kernel(limit_cycle(g).fixed_point, 1, *args)
+        assert res.status == 0
+        x_minus, x_plus = rec[0, REC_X_MINUS:REC_X_MINUS + NX].copy(), rec[0, REC_X_PLUS:REC_X_PLUS + NX].copy()
+        signs = set()
+        for j in range(-20, 21):  # q2 moved by up to 2e-14 rad: the foot by up to about 6e-15 m
+            x0 = x_minus.copy()
+            x0[1] += j * 1e-15
+            height = swing_foot(np.sin(x0[0]), np.cos(x0[0]), np.sin(x0[1]), np.cos(x0[1]), x0[2], x0[3], kernel.p,
+                                np.tan(kernel.p[P_GAMMA]))[4]
+            signs.add(np.sign(height))
+            res = walk_kernel(x0, 1, *args)
+            assert res.status == 0 and res.steps == 1, (name, j, res.status)
+            assert rec[0, REC_DURATION] == 0.0
+            assert np.max(np.abs(rec[0, REC_X_PLUS:REC_X_PLUS + NX] - x_plus)) < 1e-12
+        assert {-1.0, 1.0} <= signs  # the heights rounded to both sides of the ground
+        x0 = x_minus.copy()
+        x0[1] += 1e-12
+        assert walk_kernel(x0, 1, *args).status != 0
