@@ -61,3 +61,22 @@ def test_shipped_gaits_recheck(model: str, name: str) -> None:
         assert between == pytest.approx(g.solver["max_defect_between"])
     q_plus, dq_plus, _impulse, _foot = spec.numpy.impact_map(g.q[-1], g.dq[-1], g.p)
     np.testing.assert_allclose(np.concatenate([q_plus, dq_plus]), g.x_plus, atol=1e-7)
+
+
+@pytest.mark.parametrize("name", builtin_model_gaits("five-link"))
+def test_five_link_phase_coordinate(name: str) -> None:
+    """The phase-coordinate rows: gamma = dq_u/dtheta on the virtual constraints stays >= the model's bound, and the
+    closed form (Bezier slopes) agrees with the gait's own nodes, where dq_u / (c . dq) is the same quantity."""
+    from explorer.optimize.hzd import bezier
+    from explorer.optimize.ndof_models import model_spec
+    from explorer.optimize.ndof_nlp import phase_gamma
+
+    spec = model_spec("five-link")
+    g = load_model_gait(f"five-link/{name}")
+    span = g.theta_end - g.theta_start
+    assert min(phase_gamma(spec, g.alpha, span)) >= spec.gamma_min * (1 - 1e-6)
+    c = np.asarray(g.phase)
+    tau = (g.q @ c - g.theta_start) / span
+    closed = [(1 - sum(c[a] * bezier(list(g.alpha[j]), float(t))[1] for j, a in enumerate(spec.actuated)) / span)
+              / c[spec.unactuated] for t in tau]
+    np.testing.assert_allclose(closed, g.dq[:, spec.unactuated] / (g.dq @ c), atol=1e-6)

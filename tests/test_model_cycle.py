@@ -67,3 +67,13 @@ def test_cli_simulates_a_builtin_gait_by_name(capsys: pytest.CaptureFixture[str]
     assert abs(out["mean_step_velocity"] - 0.7) < 1e-3
     assert main(["simulate", "--model", "three-link", "--gait", "no-such-gait", "--steps", "1"]) == 2
     assert "built-in" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", builtin_model_gaits("five-link"))
+def test_five_link_shipped_gaits_walk_in_closed_loop(name: str) -> None:
+    """Every shipped five-link gait walks 10 closed-loop steps from its own post-impact state at its speed."""
+    g = load_model_gait(name, "five-link")
+    w = walk(g, 10)
+    assert w.ok and w.steps_completed == 10, w.reason
+    speed = w.records[:, 1] / w.records[:, 0]
+    assert np.all(np.abs(speed - g.figures["speed"]) < 0.05 * g.figures["speed"]), speed

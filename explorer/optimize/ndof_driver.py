@@ -26,6 +26,7 @@ from .ndof_nlp import (
     NTranscription,
     defects_between,
     ndof_transcription,
+    normal_force_between,
     point_terms,
     recheck_ndof,
     recompute_objective,
@@ -249,6 +250,8 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
         D = float(spec.numpy.swing_foot(X[:spec.n, -1], X[spec.n:, -1], p)[0][0])  # the narrowed limits
         viol["step-length"] = max(viol.get("step-length", 0.0), lim["D_min"] - D, D - lim["D_max"])
         viol["step-period"] = max(viol.get("step-period", 0.0), lim["T_min"] - T, T - lim["T_max"])
+        if tr.hzd and spec.fn_between:  # the normal-force-between rows, recomputed in NumPy
+            viol["normal-force-between"] = max(0.0, lim["fn_min"] - normal_force_between(spec, T, X, A, p))
         worst = max([defect, *viol.values()])
         between = defects_between(spec, T, X, U, A, p)
         # the residual between the points holds back an HZD-consistent gait only (a free solve's torques are

@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["ModelSpec", "NDOF_MODELS", "model_spec", "NDOF_LIMITS", "SPEC_SPEED_RANGES", "speed_range_text",
-           "FIVE_LINK_BETWEEN_TOL"]
+           "FIVE_LINK_BETWEEN_TOL", "FIVE_LINK_GAMMA_MIN"]
 
 Array = NDArray[np.float64]
 
@@ -73,6 +73,12 @@ for _m in NDOF_LIMITS.values():  # the actuator limits lifted (feasibility studi
 FIVE_LINK_BETWEEN_TOL = 0.05
 """rad/s^2: the five-link's bound on the unactuated dynamics' residual halfway between the points inside the NLP
 (``dynamics-between``; docs/methods.md#gait-optimisation-of-the-n-dof-models)."""
+
+FIVE_LINK_GAMMA_MIN = 0.5
+"""The five-link's least ``dq_u/dtheta`` along its virtual constraints (``phase-coordinate``;
+docs/methods.md#gait-optimisation-of-the-n-dof-models): its phase ``theta = ks/2 + th`` contains the actuated stance
+knee, so the constraints can make ``theta`` stall against the unactuated ``th`` (the SCOT gait keeps 1.0-1.2; the
+coupling gaits solved without the rows crossed 0)."""
 
 SPEC_SPEED_RANGES: dict[str, tuple[float, float, float | None]] = {
     "three-link": (0.30, 1.20, 1.30),
@@ -115,6 +121,11 @@ class ModelSpec:
     hzd_from_free: bool = False  # HZD-consistent solves start from the solve without the virtual constraints
     implicit: bool = True  # the NLP's dynamics as rows M ddq + ... = 0 (True) or ddq = M^-1 (...) inline
     between_tol: float = 0.0  # rad/s^2: the bound of the NLP's dynamics-between rows (0: none; ndof_nlp)
+    fn_between: bool = False  # normal-force-between rows: Fn >= fn_min also halfway between the points
+    #: the least ``gamma = dq_u/dtheta = (1 - sum_a c_a h_a'(tau) / span) / c_u`` on the virtual constraints (the
+    #: ``phase-coordinate`` rows, :func:`.ndof_nlp.phase_gamma`; 0: none): where ``gamma`` vanishes the outputs and
+    #: ``theta`` are no coordinates, the decoupling matrix is singular and the zero dynamics blow up
+    gamma_min: float = 0.0
 
     @property
     def n(self) -> int:
@@ -186,4 +197,4 @@ def model_spec(name: str) -> ModelSpec:
     if name == "three-link":
         return ModelSpec(name, npm, cam, (0.0, 1.0, 0.0), ((0.0, 0.4), (0.6, 1.0)))
     return ModelSpec(name, npm, cam, (0.5, 0.0, 0.0, 0.0, 1.0), ((0.0, 1.0),), hzd_from_free=True,
-                     between_tol=FIVE_LINK_BETWEEN_TOL)
+                     between_tol=FIVE_LINK_BETWEEN_TOL, fn_between=True, gamma_min=FIVE_LINK_GAMMA_MIN)

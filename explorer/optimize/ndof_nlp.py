@@ -63,8 +63,8 @@ from .objectives import Objective, objective
 from .presets import MARGINS
 
 __all__ = ["NDOF_OBJECTIVES", "NDOF_HZD_DEGREE", "NTranscription", "ndof_transcription", "ndof_table", "point_terms",
-           "unpack_ndof", "recheck_ndof", "defects_ndof", "defects_between", "hzd_outputs", "slack_rows",
-           "objective_value", "recompute_objective"]
+           "unpack_ndof", "recheck_ndof", "defects_ndof", "defects_between", "normal_force_between", "hzd_outputs",
+           "phase_gamma", "GAMMA_TAUS", "slack_rows", "objective_value", "recompute_objective"]
 
 Array = NDArray[np.float64]
 
@@ -291,12 +291,35 @@ def hzd_outputs(spec: ModelSpec, X: Any, ddq: Any, A: Any, i: int, npt: int) -> 
     return _outputs(spec, X[0:n, i], X[n:2 * n, i], ddq, A, tau, span)
 
 
-def _between_rows(spec: ModelSpec, X: Any, T: Any, A: Any, W: Any, p: Any, accel: Any, eom: Any, add: Any) -> None:
+GAMMA_TAUS = np.linspace(0.0, 1.0, 41)
+"""The phases at which the ``phase-coordinate`` rows bound ``gamma`` (:func:`phase_gamma`)."""
+
+
+def phase_gamma(spec: ModelSpec, A: Any, span: Any) -> list[Any]:
+    """``gamma = dq_u/dtheta`` on the virtual constraints at :data:`GAMMA_TAUS` (symbolic or numeric; none if
+    ``spec.gamma_min`` is 0): ``theta = c . q`` with ``q_a = h_a(tau)`` gives ``c_u dq_u = (1 - sum_a c_a h_a'(tau) /
+    span) dtheta``. Where ``gamma`` vanishes ``(y, theta)`` are no coordinates of the configuration: the decoupling
+    matrix is singular and the zero dynamics are not defined, so a gait near there is not the closed loop's."""
+    if spec.gamma_min <= 0:
+        return []
+    cu = spec.phase[spec.unactuated]
+    out = []
+    for tau in GAMMA_TAUS:
+        slope = sum(spec.phase[a] * bezier([A[j, r] for r in range(A.shape[1])], float(tau))[1]
+                    for j, a in enumerate(spec.actuated) if spec.phase[a])
+        out.append((1 - slope / span) / cu)
+    return out
+
+
+def _between_rows(spec: ModelSpec, X: Any, T: Any, A: Any, W: Any, p: Any, accel: Any, eom: Any, add: Any,
+                  fn_min: float = 0.0) -> None:
     """The unactuated equation of motion halfway between consecutive points (``dynamics-between``): at each
     element's :data:`.collocation.MIDPOINTS`, the interpolated state, torques ``W[:m]`` (and, implicit, the
     accelerations ``W[m:]`` with their ``equations-of-motion-between`` rows) that keep every ``ddy = 0``
     (``virtual-constraint-between``), and ``|d(dq_u)/dt - ddq_u| <= spec.between_tol`` on the polynomials:
-    :func:`defects_between`'s residual, bounded inside the NLP."""
+    :func:`defects_between`'s residual, bounded inside the NLP. With ``spec.fn_between`` the normal force there, with
+    those accelerations (the closed loop's), is held to ``fn_min`` as at the points (``normal-force-between``):
+    the nodes alone let a gait's force dip below it between them (:func:`normal_force_between`)."""
     n, m, npt, iu = spec.n, spec.m, points(), spec.unactuated
     h = T / ELEMENTS
     B, dB = basis(MIDPOINTS), basis_derivative(MIDPOINTS)
@@ -307,7 +330,7 @@ def _between_rows(spec: ModelSpec, X: Any, T: Any, A: Any, W: Any, p: Any, accel
     for k in range(ELEMENTS):
         idx = element_points(k)
         for r in range(len(MIDPOINTS)):
-            xm = sum(B[r, j] * X[:, idx[j]] for j in range(DEGREE + 1))
+            xm: Any = sum(B[r, j] * X[:, idx[j]] for j in range(DEGREE + 1))
             dxm = sum(dB[r, j] * X[:, idx[j]] for j in range(DEGREE + 1)) / h
             um = W[0:m, col]
             if eom is not None:
@@ -319,6 +342,8 @@ def _between_rows(spec: ModelSpec, X: Any, T: Any, A: Any, W: Any, p: Any, accel
             for _y, _dy, ddy in _outputs(spec, xm[0:n], xm[n:], am, A, tau, span):
                 add("virtual-constraint-between", ddy, 0.0, 0.0)
             add("dynamics-between", dxm[n + iu] - am[iu], -spec.between_tol, spec.between_tol)
+            if spec.fn_between:
+                add("normal-force-between", spec.casadi.ground_reaction(xm[0:n], xm[n:], am, p)[1], fn_min, ca.inf)
             col += 1
 
 
@@ -435,8 +460,10 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     if hzd:
         th = [sum(ck * X[kk, col] for kk, ck in enumerate(spec.phase) if ck) for col in (0, npt - 1)]
         add("phase-span", th[1] - th[0], PHASE_MARGIN, ca.inf)
+        for gamma in phase_gamma(spec, A, th[1] - th[0]):
+            add("phase-coordinate", gamma, spec.gamma_min, ca.inf)
         if between:
-            _between_rows(spec, X, T, A, W, p, qdd, eom, add)
+            _between_rows(spec, X, T, A, W, p, qdd, eom, add, lim["fn_min"])
         for i in range(npt):
             for y, dy, ddy in hzd_outputs(spec, X, acc[i], A, i, npt):
                 add("virtual-constraint", y, 0.0, 0.0)
@@ -537,6 +564,26 @@ def defects_between(spec: ModelSpec, T: float, X: Array, U: Array, A: Array, p: 
     return worst
 
 
+def normal_force_between(spec: ModelSpec, T: float, X: Array, A: Array, p: Array) -> float:
+    """The smallest normal force on the stance foot halfway between consecutive points (:data:`.collocation.MIDPOINTS`)
+    on the interpolated state, with the accelerations the closed loop has there (:func:`_constrained_acceleration`),
+    in N: what the ``normal-force-between`` rows bound (HZD-consistent gaits; ``inf`` without virtual constraints)."""
+    if not A.size:
+        return float("inf")
+    n = spec.n
+    B = basis(MIDPOINTS)
+    c = np.asarray(spec.phase)
+    th0 = float(c @ X[:n, 0])
+    span = float(c @ X[:n, -1]) - th0
+    worst = float("inf")
+    for k in range(ELEMENTS):
+        xm = X[:, element_points(k)] @ B.T
+        for r in range(len(MIDPOINTS)):
+            ddq = _constrained_acceleration(spec, xm[:, r], A, th0, span, p)
+            worst = min(worst, float(spec.numpy.ground_reaction(xm[:n, r], xm[n:, r], ddq, p)[1]))
+    return worst
+
+
 def recheck_ndof(spec: ModelSpec, preset: str, obj_name: str, T: float, X: Array, U: Array, A: Array, p: Array,
                  v: float) -> tuple[float, float, dict[str, float], list[str]]:
     """A solution re-checked in NumPy: ``(max imposed collocation defect, max defect of all rows (see
@@ -568,6 +615,9 @@ def recheck_ndof(spec: ModelSpec, preset: str, obj_name: str, T: float, X: Array
                 if i in (0, npt - 1):
                     ic = max(ic, abs(float(dy)))
         viol["virtual-constraint"], viol["impact-invariance"] = vc, ic
+        if spec.gamma_min > 0:
+            gammas = phase_gamma(spec, A, th[1] - th[0])
+            viol["phase-coordinate"] = max(0.0, spec.gamma_min - min(float(g) for g in gammas))
     return defect, every, viol, sorted(near)
 
 
