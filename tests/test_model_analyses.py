@@ -41,7 +41,7 @@ def test_floquet_verdict_of_every_builtin_gait(model: str) -> None:
             # it does not walk in closed loop (docs/methods.md): reported, not a cycle
             assert row["verdict"] == "no limit cycle" and row["reason"]
             continue
-        assert row["verdict"] == "stable" and 0.2 < row["spectral_radius"] < 0.9  # five-link min-coupling 0.27
+        assert row["verdict"] == "stable" and 0.2 < row["spectral_radius"] < 0.9  # five-link min-coupling 0.42
         assert abs(row["spectral_radius"] - row["zero_dynamics_multiplier"]) < 2e-3
 
 
@@ -88,14 +88,14 @@ def test_speed_regulation_on_level_ground_is_the_cycle() -> None:
 
 
 def test_terrain_study_names_a_gait_without_a_limit_cycle_and_studies_the_others(capsys) -> None:
-    """The five-link's max-coupling gait has no closed-loop cycle (its normal force goes negative in step 1): the
+    """The five-link's max-coupling gait has no closed-loop cycle (its swing foot touches down early in step 1): the
     study (and `study terrain --model five-link` over every built-in gait) skips it with the reason instead of
     stopping with an error after the other gaits' work; with no gait left the command exits 1."""
     bad = load_model_gait("max-coupling-0.50", "five-link")
     good = load_model_gait("scot-0.50", "five-link")
     res = model_terrain_study([bad, good], sigmas_cm=(0.1,), trials=2, steps=5, seed=0)
     assert [r["gait"] for r in res["rows"]] == ["scot-0.50"]
-    assert [k["gait"] for k in res["skipped"]] == ["max-coupling-0.50"] and "normal force" in res["skipped"][0]["reason"]
+    assert [k["gait"] for k in res["skipped"]] == ["max-coupling-0.50"] and "invalid impact" in res["skipped"][0]["reason"]
     argv = ["study", "terrain", "--model", "five-link", "--sigmas", "0.1", "--terrains", "2", "--steps", "5"]
     assert main([*argv, "--gaits", "max-coupling-0.50,scot-0.50"]) == 0
     out = capsys.readouterr().out
