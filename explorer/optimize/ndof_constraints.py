@@ -13,7 +13,9 @@ from the rows with a ``variable``), :func:`.ndof_nlp.recheck_ndof` evaluates the
 - variable bounds: ``step-period`` (``T``), ``q-bounds`` (each coordinate's range), ``torque`` (each input's, its
   violation in units of the limit: IPOPT relaxes a bound by 1e-8 of its size, 1.5e-6 N m at 150 N m);
 - HZD-consistent (``hzd`` rows): ``virtual-constraint`` ``y = ddy = 0`` at every point and ``dy = 0`` between the
-  ends, ``impact-invariance`` ``dy = 0`` at ``t = 0`` and ``T``, ``phase-span`` ``theta(T) - theta(0) >= 1e-3 rad``.
+  ends, ``impact-invariance`` ``dy = 0`` at ``t = 0`` and ``T``, ``phase-span`` ``theta(T) - theta(0) >= 1e-3 rad``,
+  ``phase-coordinate`` ``gamma = dq_u/dtheta >= spec.gamma_min`` on the virtual constraints at :data:`GAMMA_TAUS`
+  (models with ``gamma_min > 0``: the five-link, :func:`phase_gamma`).
 
 The limits are the context's ``lim``: the preset's, or narrowed (:meth:`.ndof_nlp.NTranscription.bounds`), the
 NLP and the re-check reading them from the same rows.
@@ -23,6 +25,8 @@ from __future__ import annotations
 
 from functools import lru_cache
 from typing import Any
+
+import numpy as np
 
 from .collocation import C_MAT, DEGREE, MIDPOINTS, basis, element_points, times
 from .constraints import (
@@ -40,7 +44,7 @@ from .hzd import PHASE_MARGIN, bezier
 from .ndof_models import ModelSpec, model_spec
 from .presets import MARGINS
 
-__all__ = ["ndof_table", "hzd_outputs", "outputs", "collocation_residual"]
+__all__ = ["ndof_table", "hzd_outputs", "outputs", "collocation_residual", "phase_gamma", "GAMMA_TAUS"]
 
 
 def _spec(ctx: Context) -> ModelSpec:
@@ -90,6 +94,32 @@ def _impact_invariance(ctx: Context, i: int) -> list[Row]:
 def _phase_span(ctx: Context, _i: int) -> list[Row]:
     spec = _spec(ctx)
     return [Row(_theta(spec, ctx.X, ctx.npt - 1) - _theta(spec, ctx.X, 0), PHASE_MARGIN, INF)]
+
+
+GAMMA_TAUS = np.linspace(0.0, 1.0, 41)
+"""The phases at which the ``phase-coordinate`` rows bound ``gamma`` (:func:`phase_gamma`)."""
+
+
+def phase_gamma(spec: ModelSpec, A: Any, span: Any) -> list[Any]:
+    """``gamma = dq_u/dtheta`` on the virtual constraints at :data:`GAMMA_TAUS` (symbolic or numeric; none if
+    ``spec.gamma_min`` is 0): ``theta = c . q`` with ``q_a = h_a(tau)`` gives ``c_u dq_u = (1 - sum_a c_a h_a'(tau) /
+    span) dtheta``. Where ``gamma`` vanishes ``(y, theta)`` are no coordinates of the configuration: the decoupling
+    matrix is singular and the zero dynamics are not defined, so a gait near there is not the closed loop's."""
+    if spec.gamma_min <= 0:
+        return []
+    cu = spec.phase[spec.unactuated]
+    out = []
+    for tau in GAMMA_TAUS:
+        slope = sum(spec.phase[a] * bezier([A[j, r] for r in range(A.shape[1])], float(tau))[1]
+                    for j, a in enumerate(spec.actuated) if spec.phase[a])
+        out.append((1 - slope / span) / cu)
+    return out
+
+
+def _phase_coordinate(ctx: Context, _i: int) -> list[Row]:
+    spec = _spec(ctx)
+    span = _theta(spec, ctx.X, ctx.npt - 1) - _theta(spec, ctx.X, 0)
+    return [Row(g, spec.gamma_min, INF) for g in phase_gamma(spec, ctx.A, span)]
 
 
 # ---------------------------------------------------------------------------------------------- the rows
@@ -222,4 +252,6 @@ def ndof_table(model: str) -> tuple[Constraint, ...]:
                    variable=VariableBound("T", (), lambda lim: lim["T_min"], lambda lim: lim["T_max"])),
         Constraint("speed", "end", "m", "D = v T", (), _speed, True),
         Constraint("phase-span", "end", "rad", "theta(T) - theta(0) >= the phase margin", (), _phase_span, hzd=True),
+        Constraint("phase-coordinate", "end", "1", "dq_u/dtheta >= gamma_min on the virtual constraints", (),
+                   _phase_coordinate, hzd=True),
     )

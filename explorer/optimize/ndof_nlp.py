@@ -46,8 +46,8 @@ from .ndof_models import ModelSpec, model_spec
 from .objectives import Objective, objective
 
 __all__ = ["NDOF_OBJECTIVES", "NDOF_HZD_DEGREE", "NTranscription", "ndof_transcription", "ndof_table", "point_terms",
-           "unpack_ndof", "recheck_ndof", "defects_between", "hzd_outputs", "slack_rows", "objective_value",
-           "recompute_objective"]
+           "unpack_ndof", "recheck_ndof", "defects_between", "normal_force_between", "hzd_outputs", "slack_rows",
+           "objective_value", "recompute_objective"]
 
 Array = NDArray[np.float64]
 
@@ -123,12 +123,15 @@ def recompute_objective(spec: ModelSpec, name: str, T: float, X: Array, U: Array
     return float(objective_value(name, T, U, A, terms_at, slack, weight, spec.m))
 
 
-def _between_rows(spec: ModelSpec, X: Any, T: Any, A: Any, W: Any, p: Any, accel: Any, eom: Any, add: Any) -> None:
+def _between_rows(spec: ModelSpec, X: Any, T: Any, A: Any, W: Any, p: Any, accel: Any, eom: Any, add: Any,
+                  fn_min: float = 0.0) -> None:
     """The unactuated equation of motion halfway between consecutive points (``dynamics-between``): at each
     element's :data:`.collocation.MIDPOINTS`, the interpolated state, torques ``W[:m]`` (and, implicit, the
     accelerations ``W[m:]`` with their ``equations-of-motion-between`` rows) that keep every ``ddy = 0``
     (``virtual-constraint-between``), and ``|d(dq_u)/dt - ddq_u| <= spec.between_tol`` on the polynomials:
-    :func:`defects_between`'s residual, bounded inside the NLP."""
+    :func:`defects_between`'s residual, bounded inside the NLP. With ``spec.fn_between`` the normal force there, with
+    those accelerations (the closed loop's), is held to ``fn_min`` as at the points (``normal-force-between``):
+    the nodes alone let a gait's force dip below it between them (:func:`normal_force_between`)."""
     n, m, npt, iu = spec.n, spec.m, points(), spec.unactuated
     h = T / ELEMENTS
     B, dB = basis(MIDPOINTS), basis_derivative(MIDPOINTS)
@@ -151,6 +154,8 @@ def _between_rows(spec: ModelSpec, X: Any, T: Any, A: Any, W: Any, p: Any, accel
             for _y, _dy, ddy in outputs(spec, xm[0:n], xm[n:], am, A, tau, span):
                 add("virtual-constraint-between", ddy, 0.0, 0.0)
             add("dynamics-between", dxm[n + iu] - am[iu], -spec.between_tol, spec.between_tol)
+            if spec.fn_between:
+                add("normal-force-between", spec.casadi.ground_reaction(xm[0:n], xm[n:], am, p)[1], fn_min, ca.inf)
             col += 1
 
 
@@ -280,7 +285,7 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     add_table("end", -1)
     add_table("end", -1, True)
     if between:
-        _between_rows(spec, X, T, A, W, p, qdd, eom, add)
+        _between_rows(spec, X, T, A, W, p, qdd, eom, add, lim["fn_min"])
     for i in range(npt if hzd else 0):  # the virtual constraints last
         add_table("point", i, True)
     weight = mod.ground_reaction(X[0:n, 0], ca.DM.zeros(n), ca.DM.zeros(n), p)[1]  # M_tot g
@@ -366,6 +371,26 @@ def defects_between(spec: ModelSpec, T: float, X: Array, U: Array, A: Array, p: 
             ddq = (_constrained_acceleration(spec, xm[:, r], A, th0, span, p) if A.size
                    else spec.numpy.forward_dynamics(xm[:n, r], xm[n:, r], um[:, r], p))
             worst = max(worst, abs(float(dxm[n + iu, r] - ddq[iu])))
+    return worst
+
+
+def normal_force_between(spec: ModelSpec, T: float, X: Array, A: Array, p: Array) -> float:
+    """The smallest normal force on the stance foot halfway between consecutive points (:data:`.collocation.MIDPOINTS`)
+    on the interpolated state, with the accelerations the closed loop has there (:func:`_constrained_acceleration`),
+    in N: what the ``normal-force-between`` rows bound (HZD-consistent gaits; ``inf`` without virtual constraints)."""
+    if not A.size:
+        return float("inf")
+    n = spec.n
+    B = basis(MIDPOINTS)
+    c = np.asarray(spec.phase)
+    th0 = float(c @ X[:n, 0])
+    span = float(c @ X[:n, -1]) - th0
+    worst = float("inf")
+    for k in range(ELEMENTS):
+        xm = X[:, element_points(k)] @ B.T
+        for r in range(len(MIDPOINTS)):
+            ddq = _constrained_acceleration(spec, xm[:, r], A, th0, span, p)
+            worst = min(worst, float(spec.numpy.ground_reaction(xm[:n, r], xm[n:, r], ddq, p)[1]))
     return worst
 
 
