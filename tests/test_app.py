@@ -193,10 +193,47 @@ def test_a_longer_compared_walk_is_not_cut_at_the_first_ones_end(session):
     assert all(len(a) == len(grid) for a in data)
     beyond = grid > short.duration
     assert data[2][-1] == long.trajectory.coupling[-1] and np.ptp(data[2][beyond]) > 0.05  # B goes on walking
-    assert np.ptp(data[1][beyond]) == 0.0  # A is held at its end
+    assert np.all(np.isnan(data[1][beyond])) and not np.any(np.isnan(data[1][~beyond]))  # A: a gap after its end
+    assert not np.any(np.isnan(data[2]))
+    steps = step_data(short, long)  # per step: A's figures stop after its last step (not its last value repeated)
+    assert np.all(np.isnan(steps[1][2:])) and np.all(np.isfinite(steps[1][:2])) and np.all(np.isfinite(steps[3]))
     k = cursor_index(short, 0.9 * long.duration, long)
     assert grid[k] <= 0.9 * long.duration < grid[k + 1]
     assert time_grid(long, short) is long.trajectory.t
+
+
+def test_a_walk_that_ended_or_fell_before_the_other_is_named_in_the_plots_titles_and_leaves_a_gap(session):
+    """Two walks of different lengths: the plots' titles say which ended, when and why (a fall's reason), and the
+    shorter walk's curves stop there (uPlot draws no line through NaN) instead of running on flat."""
+    from explorer.app.plots import Plots, end_note
+
+    assert end_note([("A (x)", 2.0, False, ""), ("B (y)", 1.234, True, "fell backwards")], 2.0) == (
+        " | B (y) fell at 1.23 s (fell backwards): no values after")
+    assert end_note([("A (x)", 1.5, False, ""), ("B (y)", 2.0, False, "")], 2.0) == (
+        " | A (x) ended at 1.50 s (its steps done): no values after")
+    assert end_note([("A (x)", 2.0, False, ""), ("B (y)", 2.0, False, "")], 2.0) == ""
+    s, _ = session
+    fell = s.set_setting(mismatch_pct=-30.0, terrain_sigma_cm=1.0, seed=0, steps=8)  # falls (the test above)
+    long = s.set_setting(mismatch_pct=0.0, terrain_sigma_cm=0.0, steps=14)
+    assert fell.fell and fell.duration < long.duration
+
+    class Handle:
+        def __init__(self, data, series, title, **_):
+            self.data, self.title, self.visible = data, title, True
+
+    class Gui:
+        def add_uplot(self, data, series, title, **kw):
+            return Handle(data, series, title)
+
+    plots = Plots(Gui(), long)
+    plots.update(long, 0, fell)
+    h = plots._handles["coupling"]
+    assert h.title == f"coupling s w B3 | B ({fell.gait_name}) fell at {fell.duration:.2f} s ({fell.reason}): no values after"
+    b = h.data[2]
+    grid = h.data[0]
+    assert np.all(np.isnan(b[grid > fell.duration * (1 + 1e-12)])) and np.all(np.isfinite(b[grid <= fell.duration]))
+    plots.update(long, 0, None)
+    assert plots._handles["coupling"].title == "coupling s w B3"
 
 
 def test_gait_file_download_round_trips_and_bad_uploads_are_refused(session):
@@ -303,6 +340,38 @@ def test_roa_job_runs_in_the_background_and_reports_its_figure():
         assert result["tightest_lower"] == direct.tightest_lower
     finally:
         s.close()
+
+
+def test_an_roa_job_says_which_ground_it_is_for_and_that_the_pages_rough_ground_is_not_used():
+    """The two-link's RoA is that of the limit cycle on the gait's own ground (level; the passive gait's slope):
+    with rough ground on the Model tab, the figure says it is not for that ground, and why."""
+    from explorer.app.workers import roa, roa_ground
+
+    messages = []
+    for gait, sigma in (("scot-0.40", 0.0), ("scot-0.40", 1.0)):
+        rec = Recorder()
+        s = Session(rec, gait=gait)
+        s.settings = Settings(steps=2, terrain_sigma_cm=sigma)
+        s.resimulate()
+        try:
+            got = {}
+            s.start_job = lambda name, fn, args, done, **kw: got.update(args) or True  # the job's arguments
+            assert s.start_roa(phase=0.4, offsets=2)
+        finally:
+            s.close()
+        assert got["terrain_sigma_cm"] == sigma
+        messages.append(roa(got, lambda f, t: None)["message"])
+    level, rough = messages
+    assert "phase 40 % on level ground: fast method" in level and "rough" not in level
+    assert "on level ground, not on the rough ground of the Model tab (terrain sigma 1 cm)" in rough
+    assert "no cycle to return to" in rough
+    assert roa_ground(0.0, sloped=True) == "on the gait's slope"  # the passive gait's (its RoA is by brute force)
+    assert roa_ground(0.5, sloped=True).startswith("on the gait's slope, not on the rough ground")
+    from explorer.app.tour import GLOSSARY, STEPS  # the tour and the glossary say so too
+
+    rough_step = next(step for step in STEPS if step.sigma_cm > 0 and step.model == "two-link")
+    assert "The **RoA** asks another question, on level ground" in rough_step.text
+    assert "limit cycle (on level ground)" in GLOSSARY["RoA"]
 
 
 def test_cancelling_and_closing_stop_the_job(session):
@@ -440,10 +509,12 @@ def test_an_infeasible_request_is_explained_and_adds_no_gait(session):
     pytest.importorskip("explorer.optimize", reason="optimiser not merged yet")
     s, rec = session
     names = s.catalog.names()
-    assert s.start_optimise(speed=0.75, step_length=0.95, objective="scot")  # period 1.27 s > 1.20 s
-    assert rec.done.wait(300)
+    assert not s.start_optimise(speed=0.75, step_length=0.95, objective="scot")  # period 1.27 s > 1.20 s
+    assert s.job is None or not s.job.running  # refused at once: no worker started
     assert s.catalog.names() == names
-    assert rec.messages[-1][1] and "optimisation" in rec.messages[-1][0]
+    text, error = rec.messages[-1]
+    assert error and text.startswith("cannot optimise: speed 0.75 m/s with step length 0.95 m gives a period of "
+                                     "1.267 s, outside [0.5, 1.2] s: choose a step length between 0.375 and 0.900 m")
 
 
 def test_roa_falls_back_to_brute_force_when_the_model_differs_from_the_gaits():

@@ -1,7 +1,8 @@
 """Live plots (viser's uPlot): the coupling ``s w B3``, ``s``, ``w``, ``B3``, the hip torque, the
 ground forces, the running coupling integral, and per step ``J_coup`` and SCOT. Each time plot
 carries a cursor (a marker at the animation's sample). A compared gait is overlaid (series "B"),
-resampled on the first walk's time grid.
+resampled on the first walk's time grid; a walk that ended (or fell) before the other has no values after its
+end (a gap, never its last value held), and the plot's title says when and why it ended (:func:`end_note`).
 
 :func:`plot_data` is pure (arrays in, arrays out); :class:`Plots` owns the handles of one client."""
 
@@ -18,7 +19,7 @@ from numpy.typing import NDArray
 from .views import ShownWalk
 
 __all__ = ["Plots", "PlotSpec", "PLOTS", "plot_data", "step_data", "time_grid", "cursor_index", "STEP_AXES", "plot_csv",
-           "PADDING"]
+           "PADDING", "resampled", "end_note"]
 
 Array = NDArray[np.float64]
 
@@ -83,17 +84,43 @@ def cursor_index(view: ShownWalk, time: float, other: ShownWalk | None = None) -
     return min(max(k, 0), len(grid) - 1)
 
 
+def resampled(grid: Array, t: Array, y: Array) -> Array:
+    """``y`` (sampled at ``t``) on ``grid``: interpolated within ``[t[0], t[-1]]``, NaN outside it (uPlot leaves
+    a gap there: a walk that ended has no values after its end, rather than its last value held)."""
+    out = np.interp(grid, t, y) if len(t) else np.full(len(grid), np.nan)
+    if len(t):
+        out[(grid < t[0]) | (grid > t[-1])] = np.nan
+    return out
+
+
+def end_note(walks: Sequence[tuple[str, float, bool, str]], end: float) -> str:
+    """What a title adds when a walk of ``walks`` (``(label, duration, fell, reason)``) ended before the plots'
+    time axis does (at ``end``): when, and why (its fall's reason, or its steps done); empty otherwise."""
+    notes = [f"{label} {'fell' if fell else 'ended'} at {duration:.2f} s"
+             + (f" ({reason})" if fell and reason else " (its steps done)" if not fell else "")
+             for label, duration, fell, reason in walks if duration < end]
+    return f" | {'; '.join(notes)}: no values after" if notes else ""
+
+
 def plot_data(spec: PlotSpec, view: ShownWalk, cursor: int, other: ShownWalk | None = None, *,
               nudge: bool = False) -> tuple[Array, ...]:
     """``(t, series..., [B series...], cursor)`` for one plot on :func:`time_grid`; the cursor marks sample
-    ``cursor`` of that grid. A walk that ended (or fell) before the grid's end is held at its last value.
+    ``cursor`` of that grid. A walk that ended (or fell) before the grid's end has NaN after its end (a gap).
     ``nudge``: the last time moved by :data:`NUDGE` (see :func:`nudged`)."""
     grid = time_grid(view, other)
     t = nudged(grid) if nudge else grid
     vt = view.trajectory.t
-    ys = [np.interp(grid, vt, view.series(f)) if len(t) > len(vt) else view.series(f) for f in spec.fields]
-    extra = [np.interp(grid, other.trajectory.t, other.series(f)) for f in spec.fields] if other is not None else []
+    ys = [resampled(grid, vt, view.series(f)) if len(t) > len(vt) else view.series(f) for f in spec.fields]
+    extra = [resampled(grid, other.trajectory.t, other.series(f)) for f in spec.fields] if other is not None else []
     return (t, *ys, *extra, _cursor(len(t), cursor))
+
+
+def titles_note(view: ShownWalk, other: ShownWalk | None) -> str:
+    """:func:`end_note` of the two-link's walks on show (nothing without a comparison)."""
+    if other is None:
+        return ""
+    return end_note([(f"A ({w.gait_name})" if i == 0 else f"B ({w.gait_name})", w.duration, w.fell, w.reason)
+                     for i, w in enumerate((view, other))], max(view.duration, other.duration))
 
 
 NUDGE = 1e-9  # relative: how far every other update of a plot moves its last time (far below a pixel)
@@ -117,13 +144,16 @@ def nudged(t: Array) -> Array:
 
 
 def step_data(view: ShownWalk, other: ShownWalk | None = None) -> tuple[Array, ...]:
-    """Per step: ``(step number from 1, J_coup, SCOT[, B's J_coup, B's SCOT])`` (the shorter walk's last value
-    repeated to the longer walk's length; zeros for a walk with no completed step)."""
+    """Per step: ``(step number from 1, J_coup, SCOT[, B's J_coup, B's SCOT])``, NaN (a gap) after a walk's last
+    completed step (never its last value repeated); zeros when no walk shown completed a step (nothing to draw,
+    and uPlot needs a value to scale its axes)."""
     n = max(view.steps_completed, other.steps_completed if other else 0, 2)
     idx = np.arange(1, n + 1, dtype=float)
+    walks = [view, *([other] if other is not None else [])]
+    fill = np.nan if any(len(v.walk.steps) for v in walks) else 0.0
 
     def pad(a: Array) -> Array:
-        out = np.full(n, float(a[-1]) if len(a) else 0.0)
+        out = np.full(n, fill)
         out[:len(a)] = a
         return out
 
@@ -131,8 +161,7 @@ def step_data(view: ShownWalk, other: ShownWalk | None = None) -> tuple[Array, .
         steps = v.walk.steps
         return [pad(np.array([r.j_coup for r in steps])), pad(np.array([r.scot for r in steps]))]
 
-    cols = [idx, *figures(view), *(figures(other) if other is not None else [])]
-    return tuple(cols)
+    return tuple([idx, *(col for v in walks for col in figures(v))])
 
 
 def _series(labels: Sequence[str], compare: bool, x_label: str, cursor: bool = True,
@@ -207,6 +236,9 @@ class Plots:
         if compare not in self._sets:
             self._sets[compare] = self._build(view, other)
         handles = self._sets[compare]
+        note = titles_note(view, other)
+        for spec in PLOTS:
+            handles[spec.key].title = spec.title + note
         self._time_data(handles, view, cursor, other)
         handles["steps"].data = step_data(view, other)
         if compare != self._compare:

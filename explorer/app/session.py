@@ -232,6 +232,13 @@ class Session:
         if objective not in OBJECTIVES:
             self.listener.message(f"unknown objective {objective!r}", error=True)
             return False
+        from ..optimize.presets import InfeasibleRequest, check_request
+
+        try:  # a request no gait can meet is refused at once, with the range that would do (no worker started)
+            check_request(float(speed), None if step_length is None else float(step_length))
+        except InfeasibleRequest as exc:
+            self.listener.message(f"cannot optimise: {exc}", error=True)
+            return False
         args = {"speed": float(speed), "step_length": None if step_length is None else float(step_length),
                 "objective": objective}
         return self.start_job("optimise", workers.optimise, args, self._optimised, verdict=workers.optimise_verdict)
@@ -255,7 +262,8 @@ class Session:
     def start_roa(self, *, phase: float, offsets: int = 5) -> bool:
         """Estimate the reduced RoA of the current gait at ``phase`` in a worker process."""
         args = {"gait": self.gait.to_json(), "phase": float(phase), "offsets": int(offsets),
-                "params": dict(self.settings.params), "Kp": self.settings.Kp, "Kd": self.settings.Kd}
+                "params": dict(self.settings.params), "Kp": self.settings.Kp, "Kd": self.settings.Kd,
+                "terrain_sigma_cm": self.settings.terrain_sigma_cm}
         return self.start_job("RoA", workers.roa, args, self.roa_done)
 
     def roa_done(self, outcome: JobOutcome) -> None:

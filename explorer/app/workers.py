@@ -12,7 +12,7 @@ from .jobs import Reporter
 if TYPE_CHECKING:
     from ..optimize import OptimizeResult
 
-__all__ = ["optimise", "roa", "optimiser", "PROGRESS_PERIOD_S", "TYPICAL_ITERATIONS", "optimise_verdict"]
+__all__ = ["optimise", "roa", "optimiser", "PROGRESS_PERIOD_S", "TYPICAL_ITERATIONS", "optimise_verdict", "roa_ground"]
 
 PROGRESS_PERIOD_S = 0.25  # the optimiser's progress reaches the page at most this often (IPOPT iterates faster)
 TYPICAL_ITERATIONS = 150.0  # the scale of the optimise bar within one attempt (see optimise)
@@ -62,9 +62,24 @@ def optimise_verdict(result: Any) -> str:
     return ""
 
 
+def roa_ground(terrain_sigma_cm: float, sloped: bool = False) -> str:
+    """What ground a RoA is for, said with its figure. The RoA is the set of disturbed starts that return to the
+    gait's limit cycle, and a limit cycle repeats on the ground it was found for: level (or, for the passive gait,
+    the slope). Rough ground has none (every step's ground differs), so the Model tab's terrain is not used, and
+    with ``terrain_sigma_cm > 0`` (the walk on show is on rough ground) the figure says so."""
+    ground = "the gait's slope" if sloped else "level ground"
+    if not (math.isfinite(terrain_sigma_cm) and terrain_sigma_cm > 0):
+        return f"on {ground}"
+    return (f"on {ground}, not on the rough ground of the Model tab (terrain sigma {terrain_sigma_cm:g} cm): the RoA "
+            "is the set of starts that return to the limit cycle, and rough ground has no cycle to return to "
+            "(every step's ground differs); the walk on show is the test of the rough ground")
+
+
 def roa(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
     """The reduced RoA (:func:`explorer.analysis.roa.region_of_attraction`, docs/methods.md#region-of-attraction)
-    of the gait (given as its JSON, with the session's model parameters as both plant and controller) at one phase.
+    of the gait (given as its JSON, with the session's model parameters as both plant and controller) at one phase,
+    on the gait's own ground whatever ``terrain_sigma_cm`` (the page's rough ground, named in the message: see
+    :func:`roa_ground`).
 
     Flat ground: the fast path (the hybrid zero dynamics' closed-form step-to-step map, exact for these
     on-manifold starts); on a slope (the passive teaching gait): brute force with the compiled walker.
@@ -104,6 +119,7 @@ def roa(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
     for key in ("tightest_lower", "tightest_upper"):
         out[key] = float("nan") if out[key] is None else out[key]
     note = "; the upper search stopped at 5 rad/s on some offsets (the bound is at least that)" if out["capped"] else ""
-    out["message"] = (f"phase {res.phase:g} %: {method} method{why}, {res.evaluations} starts, {out['seconds']:.1f} s, "
-                      f"boundaries to {TOLERANCE:g} rad/s{note}")
+    ground = roa_ground(float(args.get("terrain_sigma_cm", 0.0)), sloped=gait.parameters.get("gamma", 0.0) != 0.0)
+    out["message"] = (f"phase {res.phase:g} % {ground}: {method} method{why}, {res.evaluations} starts, "
+                      f"{out['seconds']:.1f} s, boundaries to {TOLERANCE:g} rad/s{note}")
     return out
