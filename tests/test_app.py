@@ -207,10 +207,10 @@ def test_a_walk_that_ended_or_fell_before_the_other_is_named_in_the_plots_titles
     shorter walk's curves stop there (uPlot draws no line through NaN) instead of running on flat."""
     from explorer.app.plots import Plots, end_note
 
-    assert end_note([("A (x)", 2.0, False, ""), ("B (y)", 1.234, True, "fell backwards")], 2.0) == (
-        " | B (y) fell at 1.23 s (fell backwards): no values after")
+    assert end_note([("A (x)", 2.0, False, ""), ("B (y)", 1.234, True, "fell backwards: dq2 reached 0")], 2.0) == (
+        "*B (y) ended at 1.23 s (fell backwards): its curves stop there.*")
     assert end_note([("A (x)", 1.5, False, ""), ("B (y)", 2.0, False, "")], 2.0) == (
-        " | A (x) ended at 1.50 s (its steps done): no values after")
+        "*A (x) ended at 1.50 s (its steps done): its curves stop there.*")
     assert end_note([("A (x)", 2.0, False, ""), ("B (y)", 2.0, False, "")], 2.0) == ""
     s, _ = session
     fell = s.set_setting(mismatch_pct=-30.0, terrain_sigma_cm=1.0, seed=0, steps=8)  # falls (the test above)
@@ -218,22 +218,27 @@ def test_a_walk_that_ended_or_fell_before_the_other_is_named_in_the_plots_titles
     assert fell.fell and fell.duration < long.duration
 
     class Handle:
-        def __init__(self, data, series, title, **_):
-            self.data, self.title, self.visible = data, title, True
+        def __init__(self, data, series, title, content=""):
+            self.data, self.title, self.visible, self.content = data, title, True, content
 
     class Gui:
         def add_uplot(self, data, series, title, **kw):
             return Handle(data, series, title)
 
+        def add_markdown(self, content):
+            return Handle(None, None, None, content=content)
+
     plots = Plots(Gui(), long)
     plots.update(long, 0, fell)
     h = plots._handles["coupling"]
-    assert h.title == f"coupling s w B3 | B ({fell.gait_name}) fell at {fell.duration:.2f} s ({fell.reason}): no values after"
+    assert h.title == "coupling s w B3"  # a new title would rebuild the plot on the page: the line over the plots
+    assert plots.note.content == (f"*B ({fell.gait_name}) ended at {fell.duration:.2f} s "
+                                  f"({fell.reason.split(':')[0]}): its curves stop there.*")
     b = h.data[2]
     grid = h.data[0]
     assert np.all(np.isnan(b[grid > fell.duration * (1 + 1e-12)])) and np.all(np.isfinite(b[grid <= fell.duration]))
     plots.update(long, 0, None)
-    assert plots._handles["coupling"].title == "coupling s w B3"
+    assert plots.note.content == ""
 
 
 def test_gait_file_download_round_trips_and_bad_uploads_are_refused(session):

@@ -237,6 +237,32 @@ def test_compare_with_keeps_the_plots_in_the_plots_panel_and_none_restores_them(
     page.close()
 
 
+def test_a_compared_walk_that_fell_first_stops_on_the_plots_and_the_line_over_them_says_why(browser, app):
+    """Two walks of different lengths (one falls on rough ground): the one that ended has no values after its end
+    on the page's plots (a gap, not its last value held), every plot still has its lines' scales and tick values,
+    and the line over the plots names the walk, its end and why."""
+    page = _open(browser, app)
+    ui = app.clients[max(app.clients)]
+    try:
+        ui.compare.value = "min-coupling-0.40"
+        ui.sigma.value = 1.0  # seed 0: scot-0.40 falls in its fourth step, min-coupling-0.40 later
+        page.get_by_text(re.compile(r"A \(scot-0.40\) ended at [0-9.]+ s \(fell backwards\): its curves stop "
+                                    r"there")).wait_for(timeout=60_000)
+        end = ui.session.view.duration
+        page.wait_for_timeout(1500)
+        got = page.evaluate(f"""() => ({COUPLING})().data.map(a => Array.from(a))""")
+        t, a, b = (np.array(got[i], dtype=float) for i in range(3))
+        assert np.all(np.isnan(a[t > end + 1e-6])) and np.all(np.isfinite(a[t <= end])) and np.all(np.isfinite(b))
+        scales = page.evaluate(f"() => [({COUPLING})().scales.y.min, ({COUPLING})().scales.y.max]")
+        assert all(np.isfinite(scales)) and scales[0] < np.nanmin(a) and scales[1] > np.nanmax(b), scales
+        _assert_ticks(page)
+        _shot(page, "09-compare-fell")
+    finally:
+        ui.sigma.value = 0.0
+        ui.compare.value = "(none)"
+        page.close()
+
+
 def test_the_3d_view_is_uncovered_and_a_fall_is_shown(browser, app):
     """The control panel is docked beside the 3D view, not over it (it covered the biped's hip); a walk
     that falls stops with the biped red and the phase line saying so (it looped, upright, at "-36 % of

@@ -2,7 +2,7 @@
 ground forces, the running coupling integral, and per step ``J_coup`` and SCOT. Each time plot
 carries a cursor (a marker at the animation's sample). A compared gait is overlaid (series "B"),
 resampled on the first walk's time grid; a walk that ended (or fell) before the other has no values after its
-end (a gap, never its last value held), and the plot's title says when and why it ended (:func:`end_note`).
+end (a gap, never its last value held), and a line over the plots says when and why it ended (:func:`end_note`).
 
 :func:`plot_data` is pure (arrays in, arrays out); :class:`Plots` owns the handles of one client."""
 
@@ -94,12 +94,12 @@ def resampled(grid: Array, t: Array, y: Array) -> Array:
 
 
 def end_note(walks: Sequence[tuple[str, float, bool, str]], end: float) -> str:
-    """What a title adds when a walk of ``walks`` (``(label, duration, fell, reason)``) ended before the plots'
-    time axis does (at ``end``): when, and why (its fall's reason, or its steps done); empty otherwise."""
-    notes = [f"{label} {'fell' if fell else 'ended'} at {duration:.2f} s"
-             + (f" ({reason})" if fell and reason else " (its steps done)" if not fell else "")
-             for label, duration, fell, reason in walks if duration < end]
-    return f" | {'; '.join(notes)}: no values after" if notes else ""
+    """A line over the plots when a walk of ``walks`` (``(label, duration, fell, reason)``) ended before the
+    plots' time axis does (at ``end``): when, and why (the first words of its fall's reason, or its steps done);
+    empty otherwise."""
+    notes = [f"{label} ended at {duration:.2f} s ({reason.split(':')[0] if fell else 'its steps done'}): its curves "
+             "stop there" for label, duration, fell, reason in walks if duration < end]
+    return f"*{'; '.join(notes)}.*" if notes else ""
 
 
 def plot_data(spec: PlotSpec, view: ShownWalk, cursor: int, other: ShownWalk | None = None, *,
@@ -202,6 +202,8 @@ class Plots:
     def __init__(self, gui: Any, view: ShownWalk, container: Any = None) -> None:
         self._gui = gui
         self._container = container
+        with container if container is not None else contextlib.nullcontext():
+            self.note = gui.add_markdown("")  # a compared walk's end (end_note); not in the titles: see update
         self._sets: dict[bool, dict[str, Any]] = {False: self._build(view, None)}
         self._compare = False
         self._nudge = False  # every other update of the time plots is nudged (see nudged)
@@ -236,9 +238,9 @@ class Plots:
         if compare not in self._sets:
             self._sets[compare] = self._build(view, other)
         handles = self._sets[compare]
-        note = titles_note(view, other)
-        for spec in PLOTS:
-            handles[spec.key].title = spec.title + note
+        note = titles_note(view, other)  # a markdown line: a plot's new title would make the page rebuild the plot
+        if self.note.content != note:
+            self.note.content = note
         self._time_data(handles, view, cursor, other)
         handles["steps"].data = step_data(view, other)
         if compare != self._compare:
