@@ -151,7 +151,11 @@ def test_comparing_two_gaits_draws_both_with_their_coupling_and_limit_cycles(con
     compare = mode.stage.plot_handles()["compare"]
     assert compare.visible and "min-coupling" in compare.title
     data = compare.data
-    assert np.allclose(np.interp(mode.traj.t, data[0], data[1]), mode.traj.coupling, atol=1e-9)
+    n = len(mode.traj.t)  # the time axis: A's samples, then B's beyond A's end (where A has none: NaN, a gap)
+    assert np.allclose(data[1][:n], mode.traj.coupling, atol=1e-9) and np.all(np.isnan(data[1][n:]))
+    assert np.all(np.isfinite(data[2][data[0] <= mode.other.duration]))
+    if mode.traj.duration != mode.other.duration:
+        assert "ended at" in mode.stage.note.content and "its curves stop there" in mode.stage.note.content
     _wait(lambda: mode.portrait.html.content.count("Floquet multipliers") == 2, timeout=60)
     html = mode.portrait.html.content
     assert "(θ, dθ/dt)" in html and html.count("(stable)") == 2
@@ -198,6 +202,30 @@ def test_the_roa_and_optimise_jobs_run_for_the_model_and_a_refused_request_store
     assert why.startswith("Infeasible_Problem_Detected")
     mode._optimised(JobOutcome("optimise", "failed", why, failed, 1.0))
     assert mode.names("three-link") == before and "optimisation failed: Infeasible" in ui.error.content
+
+
+def test_an_roa_job_on_rough_ground_says_plainly_that_it_is_for_level_ground(connected):
+    """The page walks rough ground (Model tab) but the RoA is the limit cycle's, on level ground: the job's figure
+    says so, and why, rather than leave the rough ground on show as if it were analysed."""
+    app, ui, wire = connected
+    _three_link_walking(ui)
+    s = ui.session
+    got: list = []
+    ui.roa_result = got.append
+    ui.roa_offsets.value = 1
+    try:
+        for sigma in (0.0, 0.5):
+            ui.sigma.value = sigma
+            _wait(lambda: ("ground: level" in ui.status.content) == (sigma == 0.0), timeout=60)
+            assert ui._start_roa()
+            assert s.job.wait(300).status == "done", s.job.outcome.message
+        level, rough = got[-2]["message"], got[-1]["message"]
+        assert "on level ground:" in level and "rough" not in level
+        assert "on level ground, not on the rough ground of the Model tab (terrain sigma 0.5 cm)" in rough
+        assert "no cycle to return to" in rough
+    finally:
+        ui.sigma.value = 0.0
+        del ui.roa_result
 
 
 def test_the_link_to_a_view_carries_the_model_its_gaits_and_its_plant(connected):
@@ -312,6 +340,30 @@ def test_the_model_walks_the_terrain_drawn_and_a_fall_says_its_step_and_landing_
     ui.sigma.value, ui.seed.value = 0.0, 0
     _wait(lambda: "ground: level" in ui.status.content and not mode.traj.fell, timeout=30)
     assert [b.name for b in mode.stage._grounds[""][:-1]] == ["/model/ground/slab"]
+
+
+def test_a_new_walk_after_a_fall_does_not_keep_the_falls_notice(connected):
+    """A walk fell and the animation stopped at its end (the phase line says where and why); the next walk (here:
+    level ground again) starts at t = 0 with its own phase line, not the old walk's fall, though no frame runs."""
+    app, ui, wire = connected
+    _three_link_walking(ui)
+    mode = ui.models
+    mode.tour(False)
+    mode.params._reset("three-link")
+    steps = ui.steps.value
+    if not ui.session.clock.playing:
+        ui._toggle_play()
+    try:
+        ui.steps.value, ui.seed.value, ui.sigma.value = 8, 3, 2.0  # falls in step 2 (the test above)
+        _wait(lambda: mode.traj.fell, timeout=60)
+        _wait(lambda: not ui.session.clock.playing and "**FELL in step 2**" in ui.phase.content, timeout=60)
+        ui.sigma.value = 0.0
+        _wait(lambda: not mode.traj.fell, timeout=60)
+        assert ui.phase.content == "step 1, t = 0.00 s" and not ui.session.clock.playing
+    finally:
+        ui.sigma.value, ui.seed.value, ui.steps.value = 0.0, 0, steps
+        if not ui.session.clock.playing:
+            ui._toggle_play()
 
 
 def test_each_model_is_framed_whole_in_its_lanes():

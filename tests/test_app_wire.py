@@ -304,6 +304,26 @@ def test_a_fall_stops_the_animation_and_turns_the_biped_red(connected):
         s.clock.playing = False
 
 
+def test_a_new_page_says_it_is_being_set_up_until_its_controls_come(connected):
+    """A tab's UI takes seconds to make on a first start or a busy machine (the app's modules, the first walk):
+    the first thing the page is sent says so, and that notice goes when the controls come."""
+    from explorer.app.server import SETTING_UP
+
+    app, _, _ = connected
+    wire = Wire(f"ws://127.0.0.1:{app.port}")
+    try:
+        def gui(kind: str) -> list[dict]:
+            return [m for _, w in wire.windows for m in w if m["type"] == kind]
+
+        _wait(lambda: gui("GuiTabGroupMessage") and gui("GuiRemoveMessage"), timeout=120)
+        made = [m for _, w in wire.windows for m in w if m["type"].startswith("Gui") and m["type"].endswith(
+            "Message") and "props" in m]
+        assert made[0]["type"] == "GuiMarkdownMessage" and made[0]["props"]["_markdown"] == SETTING_UP, made[0]
+        assert made[0]["uuid"] in {m["uuid"] for m in gui("GuiRemoveMessage")}
+    finally:
+        wire.close()
+
+
 def test_a_closed_tab_gets_no_more_messages_queued(connected):
     """After a tab closes, its animation moves no scene node for it (viser warned "Queued a ... on a
     closed connection" for each tab closed while animating)."""
@@ -420,6 +440,9 @@ def test_a_first_start_answers_at_once_and_switches_to_the_compiled_walker(monke
         ui = next(iter(app.clients.values()))
         assert ui.session.view is not None and "the gait's own step repeated" in ui.session.view.source
         assert "compiling in the background" in ui.notice.content and "s so far" in ui.notice.content
+        # the tour's text describes the closed-loop walk: under it, that the page is not like that yet
+        assert ui.tour.preparing.content.startswith("*Not yet as described here:* the closed-loop walker is "
+                                                    "compiling in the background")
         assert any("compiling the closed-loop walker in the background" in line and "about" in line
                    for line in logged), logged
         assert _SlowCompile.started == 1 and not app.readiness.walker.is_set()
@@ -430,6 +453,7 @@ def test_a_first_start_answers_at_once_and_switches_to_the_compiled_walker(monke
         assert app.readiness.walker.wait(120)
         _wait(lambda: ui.session.view.source.startswith("closed-loop simulation"), timeout=30)
         _wait(lambda: ui.notice.content == "", timeout=10)
+        assert ui.tour.preparing.content == ""
         assert any("walker is ready" in line for line in logged), logged
         wire.close()
     finally:

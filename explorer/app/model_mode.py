@@ -94,7 +94,7 @@ class ModelMode:
     def _two_link_handles(self) -> list[Any]:
         ui = self.ui
         return [ui.gait, ui.compare, ui.download_csv, ui.portrait.html, ui.arrows, ui.mismatch,
-                ui.opt_length, *ui.params.values(), *ui.plots._handles.values()]
+                ui.opt_length, *ui.params.values(), *ui.plots._handles.values(), ui.plots.note]
 
     def names(self, model: str) -> list[str]:
         return [*builtin_model_gaits(model), *self._added.get(model, {})]
@@ -226,6 +226,7 @@ class ModelMode:
             self.traj, self.other = traj, other  # after the views: a reader of traj finds them made
             ui.time.max = max(round(max(traj.duration, other.duration if other else 0.0), 2), 0.01)
             ui.time.value = 0.0
+            ui.phase.content = self.phase_text(traj, 0)  # now, not at the next frame: a stopped clock has none
             ui.status.content = self.status_text(traj, other, gait, options, terrain, other_gait)
             ui.error.content = ""
             self._portrait(gait, options, compare)
@@ -414,7 +415,8 @@ class ModelMode:
         assert self.model is not None
         gait, options = self.model_gait(str(self.gait.value)), self.options()
         args = {"gait": gait.to_json(), "phase": float(phase), "offsets": int(offsets),
-                "plant": dict(options.plant or {}), "Kp": options.Kp, "Kd": options.Kd}
+                "plant": dict(options.plant or {}), "Kp": options.Kp, "Kd": options.Kd,
+                "terrain_sigma_cm": float(self.ui.sigma.value)}
         return bool(self.ui.session.start_job("RoA", model_workers.roa_model, args, self.ui.session.roa_done))
 
     def close(self) -> None:

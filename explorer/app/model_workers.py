@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from .jobs import Reporter
+from .workers import roa_ground
 
 __all__ = ["optimise_model", "roa_model", "model_roa_bounds", "fast_roa_applies", "heartbeat", "HEARTBEAT_S",
            "ROA_RESOLUTION", "ROA_SPAN"]
@@ -119,7 +120,9 @@ def model_roa_bounds(gait: Any, phase: float, d_thetas: Sequence[float] | np.nda
 
 def roa_model(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
     """The RoA of the gait (its JSON) under the walk's settings (``plant``, ``Kp``, ``Kd``) at ``phase``, with
-    ``offsets`` values of ``d_theta``; the result has the keys of :func:`.workers.roa`'s, for the same figure."""
+    ``offsets`` values of ``d_theta``; the result has the keys of :func:`.workers.roa`'s, for the same figure. On
+    level ground whatever ``terrain_sigma_cm`` (the page's rough ground, named in the message: see
+    :func:`.workers.roa_ground`)."""
     from ..model_gait import model_gait_from_json
     from ..model_walk import ModelWalkOptions
 
@@ -152,7 +155,8 @@ def roa_model(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
             "tightest_lower": max((lo for lo, _ in inside), default=float("nan")),
             "tightest_upper": min((hi for _, hi in inside), default=float("nan")),
             "x_label": "d_theta (rad)", "y_label": "d_dtheta (rad/s)",
-            "message": f"phase {100 * phase:g} % of the closed-loop step: "
+            "message": f"phase {100 * phase:g} % of the closed-loop step "
+                       f"{roa_ground(float(args.get('terrain_sigma_cm', 0.0)))}: "
                        + ("the 1-D zero dynamics (exact on the manifold; the plant is the gait's model)"
                           if method == "fast" else f"brute force (each probe a walk, boundaries to {ROA_RESOLUTION:g} "
                                                    "rad/s)")

@@ -24,7 +24,7 @@ from ..model import load_model
 from ..model_gait import ModelGait, builtin_model_gaits, load_model_gait
 from ..model_trajectory import N_DOF_MODELS, ModelTrajectory, gait_step_trajectory, walked_trajectory
 from ..model_walk import ModelWalkOptions
-from .plots import COLORS, COMPARE_COLOR, PADDING, Y_AXIS_PX, _cursor, nudged
+from .plots import COLORS, COMPARE_COLOR, PADDING, Y_AXIS_PX, _cursor, end_note, nudged, resampled
 from .scene import GROUND_SHADES, LANE, place_ground, to_scene
 
 __all__ = ["APP_MODELS", "ModelWarmup", "WARMUP", "ModelStage", "model_plot_specs", "model_plot_data", "walk_model",
@@ -160,14 +160,15 @@ def model_time_grid(traj: ModelTrajectory, other: ModelTrajectory | None = None)
 def model_plot_data(key: str, traj: ModelTrajectory, time: float, nudge: bool = False,
                     other: ModelTrajectory | None = None) -> tuple[np.ndarray, ...]:
     """``(t, series..., cursor)`` of plot ``key`` on :func:`model_time_grid`, the cursor at ``time``; the plot
-    ``"compare"`` has the two walks' coupling sums (a walk that ended is held at its last value)."""
+    ``"compare"`` has the two walks' coupling sums (a walk that ended has NaN after its end: a gap, not its last
+    value held)."""
     grid = model_time_grid(traj, other)
     if key == "compare":
-        cols = [np.interp(grid, tr.t, tr.coupling) for tr in (traj, other or traj)]
+        cols = [resampled(grid, tr.t, tr.coupling) for tr in (traj, other or traj)]
     else:
         cols = {"coupling": [*traj.terms.T, traj.coupling], "s": [*traj.s.T], "w": [*traj.w.T],
                 "u": [*traj.u.T]}[key]
-        cols = [np.interp(grid, traj.t, c) for c in cols] if len(grid) > len(traj.t) else cols
+        cols = [resampled(grid, traj.t, c) for c in cols] if len(grid) > len(traj.t) else cols
     k = min(max(int(np.searchsorted(grid, time, side="right")) - 1, 0), len(grid) - 1)
     return (nudged(grid) if nudge else grid, *cols, _cursor(len(grid), k))
 
@@ -188,6 +189,8 @@ class ModelStage:
         self._nudge = False
         self._fallen: dict[str, bool] = {}  # per biped ("", "_b"): drawn in the fallen colour
         self._grounds: dict[str, list[Any]] = {}  # per biped: its ground's boxes, then its footprints
+        with container:
+            self.note = gui.add_markdown("")  # a compared walk's end (.plots.end_note)
 
     @staticmethod
     def _colors(traj: ModelTrajectory, palette: dict[str, tuple[int, int, int]]) -> np.ndarray:
@@ -257,6 +260,11 @@ class ModelStage:
         if other is not None:
             self._plots[traj.model]["compare"].title = (f"coupling c: A {traj.gait_name} (blue), "
                                                         f"B {other.gait_name} (orange)")
+        note = "" if other is None else end_note(
+            [(f"{ab} ({tr.gait_name})", tr.duration, tr.fell, tr.reason) for ab, tr in (("A", traj), ("B", other))],
+            max(traj.duration, other.duration))
+        if self.note.content != note:
+            self.note.content = note
         self.model = traj.model
         time = float(traj.t[k])
         self.update_plots(time)
@@ -328,6 +336,7 @@ class ModelStage:
 
     def hide(self) -> None:
         self.frame.visible = False
+        self.note.content = ""
         for handles in self._plots.values():
             for h in handles.values():
                 h.visible = False

@@ -18,10 +18,12 @@ import webbrowser
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["ExplorerServer", "serve", "DEFAULT_HOST", "DEFAULT_PORT"]
+__all__ = ["ExplorerServer", "serve", "DEFAULT_HOST", "DEFAULT_PORT", "SETTING_UP"]
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
+SETTING_UP = ("**Setting up this page**: its controls, plots and first walk (a few seconds; longer on a first start "
+              "or a busy machine)")
 
 
 class ExplorerServer:
@@ -77,12 +79,18 @@ class ExplorerServer:
             pass
 
     def _connect(self, client: Any) -> None:
-        from .link import page_request
-        from .ui import ClientUI
+        """A new tab: its UI (and its session's first walk). That takes a few seconds on a first start or a busy
+        machine (the app's modules load, the first walk is made), so the page says what it waits for until then."""
+        notice = client.gui.add_markdown(SETTING_UP)
+        try:
+            from .link import page_request
+            from .ui import ClientUI
 
-        host, path = page_request(self.server, client.client_id)
-        ui = ClientUI(client, gait=self._gait, animate=self._animate, readiness=self.readiness,
-                      page=(host or f"{self.host}:{self.port}", path))
+            host, path = page_request(self.server, client.client_id)
+            ui = ClientUI(client, gait=self._gait, animate=self._animate, readiness=self.readiness,
+                          page=(host or f"{self.host}:{self.port}", path))
+        finally:
+            notice.remove()
         with self._lock:
             self.clients[client.client_id] = ui
 

@@ -23,7 +23,7 @@ GLOSSARY = {
           "towards Yp as the configuration moves along Yp; in ds/dt = -s w B3 - B5 it multiplies s w "
           "(1/(√kg·m))",
     "RoA": "region of attraction: the disturbances of the stance leg's angle and velocity (q2, dq2), at one "
-           "phase of the step, from which the walk recovers and never falls",
+           "phase of the step, from which the walk returns to its limit cycle (on level ground) and never falls",
     "phase": "how far through the step the walk is: 0 % at the step's start, 100 % at heel strike "
              "(measured by the stance leg's angle q2)",
 }
@@ -79,9 +79,11 @@ STEPS = (
              "their SCOT and J_coup.", compare="extremes"),
     TourStep("Robustness: rough ground and the region of attraction",
              "The ground now has random steps (terrain sigma 0.5 cm, Model tab; change the seed for "
-             "another ground). Does the walk survive? The **RoA** measures it: in the *Optimise / RoA* "
-             "tab, *Estimate RoA* finds which disturbances of the stance leg's angle and velocity (q2, "
-             "dq2), at a phase of the step, the walk recovers from, and draws the band of them.", sigma_cm=0.5),
+             "another ground). Does the walk survive? The walk on show answers for this ground. The **RoA** "
+             "asks another question, on level ground (the only ground with a limit cycle to return to): in "
+             "the *Optimise / RoA* tab, *Estimate RoA* finds which disturbances of the stance leg's angle and "
+             "velocity (q2, dq2), at a phase of the step, the walk recovers from, and draws the band of them.",
+             sigma_cm=0.5),
     TourStep("More links: a biped with a torso",
              "The same questions for a **three-link** biped (two legs and a torso, two motors: hip and torso; "
              "choose **five-link** in *Model* for knees too). One direction is still uncontrolled, so there is "
@@ -111,6 +113,7 @@ class Tour:
         self.index = 0
         self.counter = gui.add_markdown("")
         self.text = gui.add_markdown("")
+        self.preparing = gui.add_markdown("")  # see note()
         self.back = gui.add_button("Back", disabled=True)
         self.next = gui.add_button("Next")
         self.start = gui.add_button("Start the tour", hint="sets the page up for step 1")
@@ -127,6 +130,14 @@ class Tour:
         self.text.content = step.text
         self.back.disabled = self.index == 0
         self.next.disabled = self.index == len(STEPS) - 1
+
+    def note(self, preparing: str | None) -> None:
+        """Under the step's text, what the page is still preparing (``None``: nothing), since until it is ready
+        the page is not as the steps describe (the gait's own step on level ground, no phase portrait)."""
+        text = (f"*Not yet as described here:* {preparing}. The step's walk follows by itself when it is ready."
+                if preparing else "")
+        if self.preparing.content != text:
+            self.preparing.content = text
 
     def go(self, index: int) -> None:
         """Show step ``index`` (clamped to the tour) and set the app up for it."""

@@ -204,6 +204,7 @@ class ClientUI(ViewState, Listener):
         text = f"**Preparing:** {note}" if note else ""
         if self.notice.content != text:
             self.notice.content = text
+        self.tour.note(note)
 
     # -- callbacks -----------------------------------------------------------------------------
     def _numeric(self, handle: Any, apply: Callable[[float], Any], current: Callable[[], float],
