@@ -208,7 +208,7 @@ def test_a_walk_that_ended_or_fell_before_the_other_is_named_in_the_plots_titles
     from explorer.app.plots import Plots, end_note
 
     assert end_note([("A (x)", 2.0, False, ""), ("B (y)", 1.234, True, "fell backwards: dq2 reached 0")], 2.0) == (
-        "*B (y) ended at 1.23 s (fell backwards): its curves stop there.*")
+        "*B (y) ended at 1.23 s (fell backwards: dq2 reached 0): its curves stop there.*")
     assert end_note([("A (x)", 1.5, False, ""), ("B (y)", 2.0, False, "")], 2.0) == (
         "*A (x) ended at 1.50 s (its steps done): its curves stop there.*")
     assert end_note([("A (x)", 2.0, False, ""), ("B (y)", 2.0, False, "")], 2.0) == ""
@@ -232,8 +232,8 @@ def test_a_walk_that_ended_or_fell_before_the_other_is_named_in_the_plots_titles
     plots.update(long, 0, fell)
     h = plots._handles["coupling"]
     assert h.title == "coupling s w B3"  # a new title would rebuild the plot on the page: the line over the plots
-    assert plots.note.content == (f"*B ({fell.gait_name}) ended at {fell.duration:.2f} s "
-                                  f"({fell.reason.split(':')[0]}): its curves stop there.*")
+    assert plots.note.content == (f"*B ({fell.gait_name}) ended at {fell.duration:.2f} s ({fell.reason}): its "
+                                  "curves stop there.*")
     b = h.data[2]
     grid = h.data[0]
     assert np.all(np.isnan(b[grid > fell.duration * (1 + 1e-12)])) and np.all(np.isfinite(b[grid <= fell.duration]))

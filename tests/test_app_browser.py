@@ -246,7 +246,7 @@ def test_a_compared_walk_that_fell_first_stops_on_the_plots_and_the_line_over_th
     try:
         ui.compare.value = "min-coupling-0.40"
         ui.sigma.value = 1.0  # seed 0: scot-0.40 falls in its fourth step, min-coupling-0.40 later
-        page.get_by_text(re.compile(r"A \(scot-0.40\) ended at [0-9.]+ s \(fell backwards\): its curves stop "
+        page.get_by_text(re.compile(r"A \(scot-0.40\) ended at [0-9.]+ s \(fell backwards: .+\): its curves stop "
                                     r"there")).wait_for(timeout=60_000)
         end = ui.session.view.duration
         page.wait_for_timeout(1500)

@@ -95,10 +95,9 @@ def resampled(grid: Array, t: Array, y: Array) -> Array:
 
 def end_note(walks: Sequence[tuple[str, float, bool, str]], end: float) -> str:
     """A line over the plots when a walk of ``walks`` (``(label, duration, fell, reason)``) ended before the
-    plots' time axis does (at ``end``): when, and why (the first words of its fall's reason, or its steps done);
-    empty otherwise."""
-    notes = [f"{label} ended at {duration:.2f} s ({reason.split(':')[0] if fell else 'its steps done'}): its curves "
-             "stop there" for label, duration, fell, reason in walks if duration < end]
+    plots' time axis does (at ``end``): when, and why (its fall's reason, or its steps done); empty otherwise."""
+    notes = [f"{label} ended at {duration:.2f} s ({reason if fell else 'its steps done'}): its curves stop there"
+             for label, duration, fell, reason in walks if duration < end]
     return f"*{'; '.join(notes)}.*" if notes else ""
 
 
