@@ -12,7 +12,12 @@ The baseline is a git revision (``--baseline REV``, extracted into a temporary f
 each call) or a folder holding another checkout (``--baseline-root DIR``, whose numba cache is kept
 between calls). The numba caches are those of ``COUPLING_EXPLORER_CACHE`` (or the default).
 
-Usage: ``python benchmarks/walker_ab.py --baseline main [--rounds 3] [--repeats 30]``
+With ``--model three-link`` or ``five-link`` each side walks that biped's gait (``--gait``, default the
+benchmarks/simulate_models.py one: ``scot-0.70``, ``scot-0.50``) from its own fixed point
+(:func:`explorer.model_walk.limit_cycle`, Kp 500, Kd 10, rtol 1e-8) for ``--steps`` steps in one
+:func:`explorer.model_walk.walk` call, the rest as above.
+
+Usage: ``python benchmarks/walker_ab.py --baseline main [--rounds 3] [--repeats 30] [--model three-link]``
 """
 
 from __future__ import annotations
@@ -56,11 +61,38 @@ print(json.dumps({"cpu": cpu, "nfev": res.evaluations / n, "first": first, "x_st
                   "x1": x1.tolist()}))
 """
 
+_WORKER_NDOF = """
+import json, sys, time
+from explorer.model_gait import load_model_gait
+from explorer.model_walk import ModelWalkOptions, ModelWalkProblem, limit_cycle, walk
+repeats, model, name, n = int(sys.argv[1]), sys.argv[2], sys.argv[3], int(sys.argv[4])
+c0 = time.process_time()
+g = load_model_gait(name, model)
+o = ModelWalkOptions(rtol=1e-8, atol=1e-10)
+x_star = limit_cycle(g, options=o).x_star
+first = time.process_time() - c0
+pr = ModelWalkProblem.build(g, o)
+walk(g, 2, problem=pr, x0=x_star)
+cpu = []
+for _ in range(repeats):
+    c = time.process_time()
+    res = walk(g, n, problem=pr, x0=x_star)
+    cpu.append((time.process_time() - c) / n)
+assert res.ok and res.steps_completed == n, res.reason
+x1 = res.block("plus")[0]
+print(json.dumps({"cpu": cpu, "nfev": res.nfev / n, "first": first, "x_star": x_star.tolist(),
+                  "x1": x1.tolist()}))
+"""
 
-def _run(root: Path, repeats: int) -> dict[str, object]:
+#: the n-DOF walks' default gaits (the benchmarks/simulate_models.py rows)
+NDOF_GAITS = {"three-link": "scot-0.70", "five-link": "scot-0.50"}
+
+
+def _run(root: Path, repeats: int, model: str | None = None, gait: str | None = None,
+         steps: int = 1000) -> dict[str, object]:
     env = {**os.environ, "PYTHONPATH": str(root)}
-    out = subprocess.run([sys.executable, "-c", _WORKER, str(repeats)], cwd=root, env=env, capture_output=True,
-                         text=True)
+    args = [_WORKER, str(repeats)] if model is None else [_WORKER_NDOF, str(repeats), model, str(gait), str(steps)]
+    out = subprocess.run([sys.executable, "-c", *args], cwd=root, env=env, capture_output=True, text=True)
     if out.returncode != 0:
         raise SystemExit(f"the walk under {root} failed:\n{out.stderr[-2000:]}")
     result: dict[str, object] = json.loads(out.stdout.strip().splitlines()[-1])
@@ -83,14 +115,18 @@ def main() -> int:
     side.add_argument("--baseline-root", type=Path, help="a folder with the baseline checkout")
     ap.add_argument("--rounds", type=int, default=3, help="alternating rounds (default 3)")
     ap.add_argument("--repeats", type=int, default=30, help="1000-step walks per run (default 30)")
+    ap.add_argument("--model", choices=sorted(NDOF_GAITS), help="walk an n-DOF biped instead of the two-link")
+    ap.add_argument("--gait", help="the n-DOF gait (default: scot-0.70 three-link, scot-0.50 five-link)")
+    ap.add_argument("--steps", type=int, default=1000, help="steps per n-DOF walk (default 1000)")
     a = ap.parse_args()
+    gait = a.gait or (NDOF_GAITS[a.model] if a.model else None)
     with tempfile.TemporaryDirectory() as tmp:
         base = a.baseline_root.resolve() if a.baseline_root else _extract(a.baseline, Path(tmp))
         runs: dict[str, list[dict[str, object]]] = {"baseline": [], "new": []}
         for r in range(a.rounds + 1):  # round 0 compiles (or loads) both sides and is not counted
             for name, root in (("baseline", base), ("new", ROOT)):
                 t = time.perf_counter()
-                res = _run(root, a.repeats)
+                res = _run(root, a.repeats, a.model, gait, a.steps)
                 if r == 0:
                     print(f"{name}: first limit cycle {res['first']:.1f} s CPU ({time.perf_counter() - t:.0f} s wall "
                           f"for the process)", flush=True)
