@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .kernel import status as ks
-from .kernel.bezier import bezier_coefficients
+from .kernel.bezier import bezier_coefficients, short_coefficients
 from .kernel.decoupling import NCTL
 from .kernel.model_kernels import GENERATED, MODEL_CODES
 from .kernel.multi_step import NODE_X, REC_X, SWING_SCUFF, Workspace, node_width, rec_width
@@ -173,7 +173,7 @@ class ModelWalkProblem:
             raise ModelWalkError(f"gait {gait.name!r} has no positive step_period figure")
         ctl = np.zeros(NCTL)
         ctl[:] = (1.0 if o.control else 0.0, ts, te, float(o.Kp), float(o.Kd), lim if lim is not None else 0.0)
-        coef = np.stack([bezier_coefficients(row) for row in alpha])
+        coef = short_coefficients(np.stack([bezier_coefficients(row) for row in alpha]))
         hip_row = 2 * list(nm.module.POINTS).index("hip") + 1
         same = bool(np.array_equal(p, pc))
         return ModelWalkProblem(gait, gait.model, p, pc, same, ctl, cvec, act, alpha, coef, 3.0 * period,

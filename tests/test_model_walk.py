@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from explorer.kernel.bezier import ESTRIN, ESTRIN_SHORT, bezier_coefficients, short_coefficients
 from explorer.kernel.multi_step import REC_ABS_WORK, SWING_SCUFF
 from explorer.kernel.status import FELL_BACK
 from explorer.model import load_model
@@ -302,3 +303,18 @@ def test_five_link_steps_up_without_scuffing() -> None:
     assert w.status != SWING_SCUFF and w.steps_completed >= 1, w.reason
     w = walk(g, 3, terrain=[0.002, 0.002, 0.0])
     assert w.ok, w.reason
+
+
+def test_short_taylor_layout_walks_the_same_steps_to_the_last_bit() -> None:
+    """A constraint of degree < 8 is evaluated from the first 8 Taylor coefficients of each block (the rest are
+    zeros): the walk is the one on the full layout of 16, bit for bit; a degree of 8 or more keeps the full one."""
+    g = load_model_gait("scot-0.70", "three-link")
+    pr = ModelWalkProblem.build(g, TIGHT)
+    full = np.stack([bezier_coefficients(row) for row in pr.alpha])
+    assert pr.alpha.shape[1] < 8 and pr.coef.shape[1] == 3 * ESTRIN_SHORT + 4 and full.shape[1] == 3 * ESTRIN + 4
+    a = walk(g, 2, problem=pr)
+    b = walk(g, 2, problem=dataclasses.replace(pr, coef=full))
+    assert a.ok and b.ok and a.nfev == b.nfev
+    np.testing.assert_array_equal(a.records, b.records)
+    high = np.stack([bezier_coefficients(row) for row in np.random.default_rng(3).normal(size=(2, 9))])
+    assert short_coefficients(high) is high

@@ -13,12 +13,14 @@ from numpy.typing import NDArray
 from ..generated.two_link_walker import CTL_ON, CTL_PHASE_END, CTL_PHASE_START
 from .jit import inline, jit
 
-__all__ = ["ESTRIN", "bezier_coefficients", "bezier", "bezier16", "constraint", "bezier_piece"]
+__all__ = ["ESTRIN", "ESTRIN_SHORT", "bezier_coefficients", "short_coefficients", "bezier", "bezier16",
+           "bezier_short", "constraint", "bezier_piece"]
 
 Array = NDArray[np.float64]
 
 
 ESTRIN = 16  # coefficients per block for constraints of degree < 16 (evaluated by Estrin's scheme)
+ESTRIN_SHORT = 8  # coefficients per block of :func:`short_coefficients` (degree < 8)
 
 
 @jit
@@ -60,6 +62,28 @@ def bezier_coefficients(alpha: Array) -> Array:
     return out
 
 
+def short_coefficients(coef: Array) -> Array:
+    """:func:`bezier_coefficients` (one constraint, or one a row) in blocks of :data:`ESTRIN_SHORT` when all of
+    them are of a degree below 8 (the first 8 of each block of 16, the rest being zeros), for
+    :func:`bezier_short`; else ``coef`` as it is."""
+    nb = (coef.shape[-1] - 4) // 3
+    if nb != ESTRIN or any(coef[..., k * nb + ESTRIN_SHORT:(k + 1) * nb].any() for k in range(3)):
+        return coef
+    return np.concatenate([coef[..., k * nb:k * nb + ESTRIN_SHORT] for k in range(3)] + [coef[..., 3 * nb:]],
+                          axis=-1)
+
+
+@inline
+def _estrin8(c: Array, o: int, v: float, v2: float, v4: float) -> float:
+    """``sum_k c[o + k] v^k`` over 8 coefficients by Estrin's scheme (:func:`_estrin`'s first half: over the
+    coefficients of a degree below 8 the two agree to the last bit, the other half being zeros)."""
+    p0 = c[o] + c[o + 1] * v
+    p1 = c[o + 2] + c[o + 3] * v
+    p2 = c[o + 4] + c[o + 5] * v
+    p3 = c[o + 6] + c[o + 7] * v
+    return (p0 + p1 * v2) + (p2 + p3 * v2) * v4
+
+
 @inline
 def _estrin(c: Array, o: int, v: float, v2: float, v4: float, v8: float) -> float:
     """``sum_k c[o + k] v^k`` over 16 coefficients by Estrin's scheme: four levels deep instead of Horner's 15."""
@@ -88,6 +112,22 @@ def bezier16(coef: Array, tau: float, mode: int) -> tuple[float, float, float]:
     w4 = w2 * w2
     return (_estrin(coef, 0, v, w, w2, w4), _estrin(coef, ESTRIN, v, w, w2, w4),
             _estrin(coef, 2 * ESTRIN, v, w, w2, w4))
+
+
+@inline
+def bezier_short(coef: Array, tau: float, mode: int) -> tuple[float, float, float]:
+    """:func:`bezier` on the layout of :func:`short_coefficients` (degree < 8, blocks of :data:`ESTRIN_SHORT`):
+    half the loads and multiplications of :func:`bezier16`, one level less deep."""
+    e = 3 * ESTRIN_SHORT
+    if mode < 0:
+        return coef[e] + coef[e + 1] * tau, coef[e + 1], 0.0
+    if mode > 0:
+        return coef[e + 2] + coef[e + 3] * (tau - 1.0), coef[e + 3], 0.0
+    v = tau - 0.5
+    w = v * v
+    w2 = w * w
+    return (_estrin8(coef, 0, v, w, w2), _estrin8(coef, ESTRIN_SHORT, v, w, w2),
+            _estrin8(coef, 2 * ESTRIN_SHORT, v, w, w2))
 
 
 @inline

@@ -9,8 +9,8 @@ Lf2h)``, ``v = -Kp y - Kd dy``. ``M^-1 [r, B]`` comes from one Cholesky factoris
 the ``m x m`` solve is Gaussian elimination with partial pivoting. No allocation: the caller passes the workspaces.
 
 Where the output dynamics are exact (controller on, its model the plant's, no torque limit) the unactuated row of the
-dynamics alone gives the accelerations (:func:`exact_accelerations`). The walker integrates in the output coordinates
-(:func:`to_x`, :func:`from_x`, :func:`state_of` convert to and from ``[q, dq, ddq]``).
+dynamics alone gives the accelerations (:func:`exact_state`, :func:`exact_accelerations`). The walker integrates in
+the output coordinates (:func:`to_x`, :func:`from_x`, :func:`state_of` convert to and from ``[q, dq, ddq]``).
 
 The controller settings ``ctl`` are laid out as ``CTL_*`` below (the same first six as the two-link walker's).
 """
@@ -20,14 +20,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .bezier import bezier
+from .bezier import ESTRIN_SHORT, bezier, bezier_short
 from .jit import inline, jit
 from .model_kernels import small_solve
 
 __all__ = ["TAU_SNAP", "CTL_ON", "CTL_PHASE_START", "CTL_PHASE_END", "CTL_KP", "CTL_KD", "CTL_TORQUE_LIMIT", "NCTL",
-           "phase_piece", "outputs", "to_x", "from_x", "state_of", "exact_accelerations", "cholesky_solve", "lu_solve",
-           "fill_mass", "decoupling", "mass_solve",
-           "control"]
+           "phase_piece", "outputs", "to_x", "from_x", "state_of", "exact_state", "exact_accelerations",
+           "cholesky_solve", "lu_solve", "fill_mass", "decoupling", "mass_solve", "control"]
 
 Array = NDArray[np.float64]
 
@@ -65,10 +64,14 @@ def _phase(th: float, mode: int, ctl: Array) -> tuple[int, float, float]:
 
 @inline
 def _shape(c: Array, tau: float, mode: int, ctl: Array, ispan: float) -> tuple[float, float, float]:
-    """One output's constraint ``(h, s h', s^2 h'')`` (zeros with the controller off)."""
+    """One output's constraint ``(h, s h', s^2 h'')`` (zeros with the controller off) from its Taylor form
+    (:func:`~.bezier.short_coefficients`' layout for a degree below 8, else :func:`~.bezier.bezier_coefficients`')."""
     if ctl[CTL_ON] <= 0.5:
         return 0.0, 0.0, 0.0
-    b, d1, d2 = bezier(c, tau, mode)
+    if c.shape[0] == 3 * ESTRIN_SHORT + 4:
+        b, d1, d2 = bezier_short(c, tau, mode)
+    else:
+        b, d1, d2 = bezier(c, tau, mode)
     return b, d1 * ispan, d2 * ispan * ispan
 
 
@@ -220,47 +223,74 @@ def _upper(i: int, j: int, n: int) -> int:
 
 
 @inline
-def exact_accelerations(n: int, ph: int, cvec: Array, act: Array, ctl: Array, Y: Array, dth: float, mr: Array,
-                        b: Array, ddq: Array, u: Array) -> float:
-    """The accelerations ``ddq`` and the input ``u`` where feedback linearisation holds exactly (controller on, its
-    model the plant's, no torque limit), from the plant's ``M`` and ``r`` in ``mr`` (``single_support``'s order).
+def exact_state(z: Array, n: int, ph: int, act: Array | tuple[int, ...], mode: int, cvec: Array, coef: Array,
+                ctl: Array, xw: Array, b: Array) -> float:
+    """The first half of the exact output dynamics (controller on, its model the plant's, no torque limit): the
+    state ``[q, dq]`` into ``xw[:2 n]`` from the output coordinates ``z`` (:func:`to_x`) and the accelerations'
+    split ``ddq = a + b ddtheta``, ``a`` into ``xw[2 n : 3 n]``, ``b`` into ``b`` (``n``); returns ``dtheta``.
 
     The outputs then obey ``ddy = -Kp y - Kd dy``, so ``ddq_(a_i) = ddy_i + s h_i' ddtheta + s^2 h_i'' dtheta^2`` and,
-    with ``ddtheta = c . ddq``, ``ddq = a + b ddtheta`` (``ph`` the unactuated coordinate: ``c_ph ddq_ph = ddtheta -
-    sum_i c_(a_i) ddq_(a_i)``). The unactuated row of ``M ddq = r + B u`` (the left annihilator of ``B``) gives
-    ``ddtheta = (r_ph - M_ph . a) / (M_ph . b)``: one division, no factorisation of ``M`` and no ``m x m`` solve;
-    ``u = (M ddq - r)_a`` is off the critical path. ``b`` is scratch (``n``). Returns ``ddtheta``."""
-    m = act.shape[0]
+    with ``ddtheta = c . ddq``, ``c_ph ddq_ph = ddtheta - sum_i c_(a_i) ddq_(a_i)``. One pass over the outputs, no
+    ``Y``: the walker's stage loop passes the model's ``n``, ``ph`` and ``act`` as constants (the loops unroll)."""
+    th = z[ph]
+    dth = z[n + ph]
+    mode, tau, ispan = _phase(th, mode, ctl)
     kp = ctl[CTL_KP]
     kd = ctl[CTL_KD]
     d2 = dth * dth
+    sq = 0.0
+    sdq = 0.0
     sa = 0.0
     sb = 0.0
-    for i in range(m):
+    for i in range(len(act)):
         a = act[i]
-        al = -kp * Y[0, i] - kd * Y[1, i] + Y[3, i] * d2
-        ddq[a] = al
-        b[a] = Y[2, i]
-        sa += cvec[a] * al
-        sb += cvec[a] * Y[2, i]
+        bz, sl, s2d = _shape(coef[i], tau, mode, ctl, ispan)
+        qa = z[a] + bz
+        dqa = z[n + a] + sl * dth
+        al = -kp * z[a] - kd * z[n + a] + s2d * d2
+        xw[a] = qa
+        xw[n + a] = dqa
+        xw[2 * n + a] = al
+        b[a] = sl
+        ca = cvec[a]
+        sq += ca * qa
+        sdq += ca * dqa
+        sa += ca * al
+        sb += ca * sl
     icp = 1.0 / cvec[ph]
-    ddq[ph] = -sa * icp
+    xw[ph] = (th - sq) * icp
+    xw[n + ph] = (dth - sdq) * icp
+    xw[2 * n + ph] = -sa * icp
     b[ph] = (1.0 - sb) * icp
+    return dth
+
+
+@inline
+def exact_accelerations(n: int, ph: int, act: Array | tuple[int, ...], mr: Array | tuple[float, ...], xw: Array,
+                        b: Array, u: Array) -> float:
+    """The second half of the exact output dynamics: from the plant's ``M`` and ``r`` in ``mr`` (``single_support``'s
+    order, an array or the generated function's tuple) and :func:`exact_state`'s ``a`` (``xw[2 n : 3 n]``) and
+    ``b``, the accelerations ``ddq = a + b ddtheta`` into ``xw[2 n : 3 n]`` and the input ``u``; returns
+    ``ddtheta``.
+
+    The unactuated row of ``M ddq = r + B u`` (the left annihilator of ``B``) gives ``ddtheta = (r_ph - M_ph . a) /
+    (M_ph . b)``: one division, no factorisation of ``M`` and no ``m x m`` solve; ``u = (M ddq - r)_a`` is off the
+    critical path."""
     k0 = n * (n + 1) // 2
     num = mr[k0 + ph]
     den = 0.0
     for j in range(n):
         mj = mr[_upper(ph, j, n)]
-        num -= mj * ddq[j]
+        num -= mj * xw[2 * n + j]
         den += mj * b[j]
     ddth = num / den
     for j in range(n):
-        ddq[j] += b[j] * ddth
-    for i in range(m):
+        xw[2 * n + j] += b[j] * ddth
+    for i in range(len(act)):
         a = act[i]
         acc = -mr[k0 + a]
         for j in range(n):
-            acc += mr[_upper(a, j, n)] * ddq[j]
+            acc += mr[_upper(a, j, n)] * xw[2 * n + j]
         u[i] = acc
     return ddth
 

@@ -20,15 +20,21 @@ from .trig import sincos
 
 __all__ = ["THREE_LINK", "FIVE_LINK", "MODEL_CODES", "GENERATED", "trig", "phase_index", "single_support", "swing_foot",
            "ground_reaction", "landmarks", "impact", "total_weight", "mass_solve",
-           "small_solve"]
+           "small_solve", "THREE_LINK_N", "THREE_LINK_ACTUATED", "FIVE_LINK_N", "FIVE_LINK_ACTUATED",
+           "support_three_link", "support_five_link"]
 
 Array = NDArray[np.float64]
 
 THREE_LINK, FIVE_LINK = 0, 1
 MODEL_CODES = {"three-link": THREE_LINK, "five-link": FIVE_LINK}
 GENERATED = {"three-link": g3, "five-link": g5}
+#: each model's size and actuated coordinates as module-level constants (numba freezes them: the walker's stage loop
+#: passes them where the loops over the coordinates are to unroll)
+THREE_LINK_N, THREE_LINK_ACTUATED = g3.N, g3.ACTUATED
+FIVE_LINK_N, FIVE_LINK_ACTUATED = g5.N, g5.ACTUATED
 
 _ss3, _ss5 = inline(g3.single_support_into), inline(g5.single_support_into)
+_st3, _st5 = inline(g3.single_support), inline(g5.single_support)
 _sw3, _sw5 = jit(g3.swing_foot_into), jit(g5.swing_foot_into)
 _gr3, _gr5 = jit(g3.ground_reaction_into), jit(g5.ground_reaction_into)
 _pt3, _pt5 = jit(g3.points_into), jit(g5.points_into)
@@ -63,6 +69,27 @@ def single_support(model: int, T: Array, dq: Array, p: Array, out: Array) -> Non
         _ss3(T, dq, p, out)
     else:
         _ss5(T, dq, p, out)
+
+
+@inline
+def support_three_link(x: Array, p: Array) -> tuple[float, ...]:
+    """The three-link's :func:`single_support` at the state ``x`` (``[q, dq, ...]``) as the generated scalar
+    function's tuple (the sines and cosines computed here and shared, no arrays in between)."""
+    s1, c1 = sincos(x[0])
+    s2, c2 = sincos(x[1])
+    s3, c3 = sincos(x[2])
+    return _st3(s1, c1, s2, c2, s3, c3, x[3], x[4], x[5], p)
+
+
+@inline
+def support_five_link(x: Array, p: Array) -> tuple[float, ...]:
+    """:func:`support_three_link` of the five-link."""
+    s1, c1 = sincos(x[0])
+    s2, c2 = sincos(x[1])
+    s3, c3 = sincos(x[2])
+    s4, c4 = sincos(x[3])
+    s5, c5 = sincos(x[4])
+    return _st5(s1, c1, s2, c2, s3, c3, s4, c4, s5, c5, x[5], x[6], x[7], x[8], x[9], p)
 
 
 @inline

@@ -24,6 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import dop853 as dp
+from ..generated import five_link_walker as g5
+from ..generated import three_link_walker as g3
 from . import status as ks
 from .decoupling import (
     CTL_KD,
@@ -32,6 +34,7 @@ from .decoupling import (
     CTL_PHASE_START,
     control,
     exact_accelerations,
+    exact_state,
     from_x,
     phase_piece,
     state_of,
@@ -39,7 +42,23 @@ from .decoupling import (
 )
 from .events import illinois
 from .jit import borrow, inline, jit
-from .model_kernels import ground_reaction, impact, landmarks, mass_solve, phase_index, single_support, swing_foot, trig
+from .model_kernels import (
+    FIVE_LINK_ACTUATED,
+    FIVE_LINK_N,
+    THREE_LINK,
+    THREE_LINK_ACTUATED,
+    THREE_LINK_N,
+    ground_reaction,
+    impact,
+    landmarks,
+    mass_solve,
+    phase_index,
+    single_support,
+    support_five_link,
+    support_three_link,
+    swing_foot,
+    trig,
+)
 
 __all__ = ["SWING_SCUFF", "SCUFF_DEPTH", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X",
            "REC_FOOT_Y", "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "field_inline",
@@ -99,23 +118,31 @@ def field_inline(model: int, z: Array, mode: int, p: Array, pc: Array, same: boo
     ddtheta, u . dq_a, sum |u_i dq_(a_i)|]`` in ``z``'s order), the state ``[q, dq, ddq]`` into ``xw``.
 
     ``exact`` (controller on, its model the plant's, no torque limit): ``ddy = -Kp y - Kd dy`` and ``ddtheta`` from the
-    unactuated row of the plant's dynamics (:func:`exact_accelerations`). Otherwise the input from the controller's
+    unactuated row of the plant's dynamics (:func:`exact_state`, :func:`exact_accelerations`; ``A[0]`` scratch, ``Y``
+    and ``T`` not written). Otherwise the input from the controller's
     model ``pc`` (:func:`~.decoupling.control`), the accelerations from the plant ``p`` (the same factorisation when
     ``same``), ``ddy = ddq_a - s h' ddtheta - s^2 h'' dtheta^2``."""
     n = cvec.shape[0]
     m = act.shape[0]
     ph = phase_index(model)
-    dth = to_x(z, n, ph, mode, cvec, act, coef, ctl, Y, xw)
-    q = xw[:n]
     dq = xw[n:2 * n]
-    ddq = xw[2 * n:3 * n]
-    trig(q, n, T)
     if exact:
-        single_support(model, T, dq, p, mr)
-        ddth = exact_accelerations(n, ph, cvec, act, ctl, Y, dth, mr, A[0], ddq, u)
+        # the model's size, phase and actuated coordinates as constants (the loops unroll), M and r as the
+        # generated function's tuple (no arrays in between)
+        if model == THREE_LINK:
+            dth = exact_state(z, THREE_LINK_N, g3.PHASE, THREE_LINK_ACTUATED, mode, cvec, coef, ctl, xw, A[0])
+            ddth = exact_accelerations(THREE_LINK_N, g3.PHASE, THREE_LINK_ACTUATED, support_three_link(xw, p), xw,
+                                       A[0], u)
+        else:
+            dth = exact_state(z, FIVE_LINK_N, g5.PHASE, FIVE_LINK_ACTUATED, mode, cvec, coef, ctl, xw, A[0])
+            ddth = exact_accelerations(FIVE_LINK_N, g5.PHASE, FIVE_LINK_ACTUATED, support_five_link(xw, p), xw,
+                                       A[0], u)
         for i in range(m):
-            out[n + act[i]] = -ctl[CTL_KP] * Y[0, i] - ctl[CTL_KD] * Y[1, i]
+            out[n + act[i]] = -ctl[CTL_KP] * z[act[i]] - ctl[CTL_KD] * z[n + act[i]]
     else:
+        dth = to_x(z, n, ph, mode, cvec, act, coef, ctl, Y, xw)
+        ddq = xw[2 * n:3 * n]
+        trig(xw[:n], n, T)
         single_support(model, T, dq, pc, mr)
         mass_solve(model, mr, A)  # M^-1 [r, B] of the controller's model (the generated unrolled Cholesky solve)
         control(model, n, cvec, act, Y, dth, ctl, A, D, u)
