@@ -85,7 +85,10 @@ def _shipped_settings():
 @pytest.mark.skipif(not (SHIPPED / "gaits.csv").is_file(), reason="no shipped correlation table")
 def test_shipped_table_rows_match_their_regeneration():
     """Two gaits of the shipped grid study (their gait files are kept beside the test) measured again with the
-    shipped settings give the shipped rows: the same terrain steps, and every other figure to 1e-9."""
+    shipped settings give the shipped rows: the same terrain steps, and every other figure to 1e-6 relative. (The
+    walker integrates at rtol 1e-8 and its integrals ride along without error control, so a change of its step-size
+    rule moves the closed-loop figures by about 1e-8 relative and the p-values by 2e-7: measured when the step control
+    changed; the region figures moved by 2e-9. Bit-identical agreement would pin the step sequence, not the physics.)"""
     from explorer.gait import parse_gait_text
 
     rows = {(r["objective"], int(r["iv"]), int(r["iD"])): r for r in read_csv_rows(SHIPPED / "gaits.csv")}
@@ -99,7 +102,7 @@ def test_shipped_table_rows_match_their_regeneration():
         for k, v in new.items():
             if k in ("seconds", "gait") or v is None:
                 continue
-            assert row[k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
+            assert row[k] == pytest.approx(v, rel=1e-6, abs=1e-12), k
 
 
 def test_correlation_command_writes_every_table_and_figure(tmp_path, capsys):
