@@ -26,7 +26,14 @@ def _json(d: Path, name: str):
     return json.loads((d / name).read_text())
 
 
-def _close(a, b, rel=1e-9, what=""):
+# The shipped figures against a recomputation: 1e-6 relative. The walker integrates at rtol 1e-8 with its integrals
+# (SCOT, J_coup) riding along without error control, so a change of its step-size rule moves closed-loop figures by
+# about 1e-8 relative (measured 4e-9 on scot-0.40's SCOT when the step control changed); 1e-9 pinned the step
+# sequence rather than the physics. Counts (steps, falls) stay exact.
+REL = 1e-6
+
+
+def _close(a, b, rel=REL, what=""):
     assert a is not None and b is not None and math.isclose(a, b, rel_tol=rel, abs_tol=1e-12), f"{what}: {a} != {b}"
 
 
@@ -143,7 +150,7 @@ def test_shipped_rows_match_a_recomputation(gaits):
     sj = {r["gait"]: r for r in _json(FULL, "speed.json")["results"]}
     for r in speed_study(list(gaits.values()), sigma_cm=0.06, steps=250, seed=0).rows:
         assert r.fell == sj[r.gait]["fell"] and len(r.velocities) == sj[r.gait]["steps"]
-        np.testing.assert_allclose(r.velocities, sj[r.gait]["velocities"], rtol=1e-9)
+        np.testing.assert_allclose(r.velocities, sj[r.gait]["velocities"], rtol=REL)
         _close(r.mean_scot, sj[r.gait]["mean_scot"], what=f"{r.gait} SCOT")
 
     name = next(n for n in gaits if n.startswith("min-coupling"))
