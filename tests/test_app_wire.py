@@ -601,7 +601,9 @@ def test_the_plots_tab_shows_the_phase_portrait_with_the_limit_cycle(connected):
             return [str((m.get("updates") or m.get("props") or {}).get("content", "")) for _, w in wire.since(t0)
                     for m in w if m.get("uuid") == uuid]
 
-        deadline = time.time() + 60
+        # a liveness bound, not a timing: a numba compile in another thread of this process (a cold cache) holds the
+        # interpreter for minutes, and the server's messages wait for it (a fresh-clone CI run saw 3 windows in 60 s)
+        deadline = time.time() + 300
         while not any(x.count("<polyline") == 2 for x in sent()):
             assert time.time() < deadline, (f"the cycle drawn on the server did not reach the page: "
                                             f"{len(wire.since(t0))} windows since, {len(sent())} with the portrait, "
