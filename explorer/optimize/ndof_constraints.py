@@ -36,9 +36,12 @@ from .constraints import (
     Row,
     VariableBound,
     friction_rows,
+    impulse_rows,
     normal_force_rows,
+    periodicity_rows,
     slew_rows,
     swing_speed_rows,
+    trailing_foot_rows,
 )
 from .hzd import PHASE_MARGIN, bezier
 from .ndof_models import ModelSpec, model_spec
@@ -187,19 +190,6 @@ def _descending(ctx: Context, _i: int) -> list[Row]:
     return [Row(ctx.terms[-1]["vy_sw"], -INF, -MARGINS["descent"])]
 
 
-def _impulse(ctx: Context, _i: int) -> list[Row]:
-    return [Row(ctx.impact()[2][1], MARGINS["impulse"], INF)]
-
-
-def _trailing_foot(ctx: Context, _i: int) -> list[Row]:
-    return [Row(ctx.impact()[3][1], 0.0, INF)]
-
-
-def _periodicity(ctx: Context, _i: int) -> list[Row]:
-    q_plus, dq_plus, _imp, _foot = ctx.impact()
-    return [Row(ctx.X[:, 0] - ctx.vertcat(q_plus, dq_plus), 0.0, 0.0)]
-
-
 def _step_length(ctx: Context, _i: int) -> list[Row]:
     return [Row(ctx.terms[-1]["x_sw"], ctx.lim["D_min"], ctx.lim["D_max"])]
 
@@ -243,10 +233,10 @@ def ndof_table(model: str) -> tuple[Constraint, ...]:
         Constraint("descending", "end", "m/s", "the swing foot's vertical velocity at T <= -(the descent margin)",
                    ("margins.descent",), _descending),
         Constraint("impact-impulse", "end", "N s", "the vertical impact impulse >= the impulse margin",
-                   ("margins.impulse",), _impulse),
+                   ("margins.impulse",), impulse_rows),
         Constraint("trailing-foot-lifts", "end", "m/s", "the old stance foot's vertical velocity after impact >= 0",
-                   (), _trailing_foot),
-        Constraint("periodicity", "end", "rad, rad/s", "x(0) = Delta(x(T))", (), _periodicity, True),
+                   (), trailing_foot_rows),
+        Constraint("periodicity", "end", "rad, rad/s", "x(0) = Delta(x(T))", (), periodicity_rows, True),
         Constraint("step-length", "end", "m", "D_min <= D <= D_max", ("D_min", "D_max"), _step_length),
         Constraint("step-period", "end", "s", "T_min <= T <= T_max", ("T_min", "T_max"),
                    variable=VariableBound("T", (), lambda lim: lim["T_min"], lambda lim: lim["T_max"])),
