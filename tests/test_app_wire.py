@@ -582,18 +582,24 @@ def test_the_plots_tab_shows_the_phase_portrait_with_the_limit_cycle(connected):
     from explorer.app.portrait import _key as _portrait_key
 
     app, ui, wire = connected
-    t0 = time.perf_counter()
-    ui.session.set_setting(Kd=12.0)
     portrait = ui.portrait
+    before = portrait.html.content
+    t0 = time.perf_counter()
+    # a change that moves the walk and its cycle: the plant's hip mass 5 % off the controller's model. (Not a gain:
+    # a walk that starts on the constraint surface never leaves it, so Kp and Kd change neither the walk nor the
+    # cycle, and the page is sent nothing new; the cycle is then found in milliseconds, often before the walk's
+    # own drawing, which shows it at once.)
+    ui.session.set_setting(mismatch_pct=5.0)
     try:
-        assert ui.session.settings.Kd == 12.0
+        assert ui.session.settings.mismatch_pct == 5.0
         key = _portrait_key(ui.session.gait_name, ui.session.settings)
         _wait(lambda: portrait._key == key and "<polyline" in portrait.html.content)  # the new walk, at once
         # the cycle is found in a background thread: seconds once the walker is compiled, longer where this
         # test's process compiles a specialisation first (cold caches, a loaded machine)
         _wait(lambda: key in portrait._cycles, timeout=600)
-        assert portrait._cycles[key] is not None, "no limit cycle found for Kd = 12"
+        assert portrait._cycles[key] is not None, "no limit cycle found with the 5 % hip-mass mismatch"
         _wait(lambda: portrait.html.content.count("<polyline") == 2, timeout=30)
+        assert portrait.html.content != before, "the new settings did not change the portrait"
         assert not wire.closed, f"the test's connection ended: {wire.closed}"
         uuid = portrait.html._impl.uuid
 
@@ -601,9 +607,8 @@ def test_the_plots_tab_shows_the_phase_portrait_with_the_limit_cycle(connected):
             return [str((m.get("updates") or m.get("props") or {}).get("content", "")) for _, w in wire.since(t0)
                     for m in w if m.get("uuid") == uuid]
 
-        # a liveness bound, not a timing: a numba compile in another thread of this process (a cold cache) holds the
-        # interpreter for minutes, and the server's messages wait for it (a fresh-clone CI run saw 3 windows in 60 s)
-        deadline = time.time() + 300
+        # a liveness bound, not a timing (the message leaves in the next window, within a frame or so)
+        deadline = time.time() + 120
         while not any(x.count("<polyline") == 2 for x in sent()):
             assert time.time() < deadline, (f"the cycle drawn on the server did not reach the page: "
                                             f"{len(wire.since(t0))} windows since, {len(sent())} with the portrait, "
@@ -612,4 +617,4 @@ def test_the_plots_tab_shows_the_phase_portrait_with_the_limit_cycle(connected):
         assert "Phase portrait (q2, dq2)" in portrait.html.content
         assert ui.portrait.html._impl.parent_container_id == ui.plots_tab._id
     finally:
-        ui.session.set_setting(Kd=10.0)
+        ui.session.set_setting(mismatch_pct=0.0)
