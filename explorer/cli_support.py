@@ -8,13 +8,13 @@ import argparse
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from .files import FIGURE_FORMATS, check_output_file
 from .jsonio import dumps_strict
 
 __all__ = ["UsageError", "Parser", "param_list", "print_json", "number_list", "check_seed", "finite_option",
-           "check_figure", "walk_settings", "MAX_LIST_VALUES"]
+           "check_figure", "walk_settings", "emit", "roa_summary", "MAX_LIST_VALUES"]
 
 MAX_LIST_VALUES = 10_000  # START:STOP:STEP lists (speeds, noise levels, mass changes)
 
@@ -102,3 +102,18 @@ def walk_settings(args: argparse.Namespace) -> tuple[dict[str, float], dict[str,
 def check_figure(path: Path | str | None, option: str = "--plot") -> None:
     if path is not None:
         check_output_file(path, option, formats=FIGURE_FORMATS)
+
+
+def emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
+    """The analyses' one output rule: ``--json`` prints one JSON object, otherwise the text."""
+    if args.json:
+        print_json(payload)
+    else:
+        print(text)
+
+
+def roa_summary(label: str, args: argparse.Namespace, res: Any) -> str:
+    """The one-line text output of ``roa`` (a two-link or an n-DOF region)."""
+    return (f"{label} at {args.phase:g} % ({args.method}): tightest bound {res.tightest_bound:+.5f} rad/s (lower "
+            f"{res.tightest_lower:+.5f}, upper {res.tightest_upper:+.5f}), area {res.area:.5f} rad rad/s, "
+            f"{res.evaluations} starts in {res.seconds:.2f} s")

@@ -44,8 +44,9 @@ from .hzd import MAX_DEGREE, Bezier, VirtualConstraint
 from .jsonio import JSONInputError, loads_strict
 from .model import MODEL_NAMES, ModelError, NumericModel, load_model
 
-__all__ = ["FORMAT", "VERSION", "Gait", "GaitError", "builtin_gaits", "load_gait", "save_gait", "gait_from_json",
-           "BUILTIN_DIR", "gait_from_trajectory", "gait_figures", "parse_gait_text", "read_gait_header"]
+__all__ = ["FORMAT", "VERSION", "Gait", "GaitHeader", "GaitError", "builtin_gaits", "load_gait", "save_gait",
+           "gait_from_json", "BUILTIN_DIR", "gait_from_trajectory", "gait_figures", "parse_gait_text",
+           "read_gait_header"]
 
 FORMAT = "coupling-explorer-gait"
 VERSION = 1
@@ -69,8 +70,9 @@ class GaitError(ValueError):
 
 
 @dataclass(frozen=True)
-class Gait:
-    """A walking gait: the optimised trajectory and the HZD virtual constraint fitted to it."""
+class GaitHeader:
+    """What both gait formats say first (:func:`read_gait_header`): the gait's name, its model and the model's
+    parameters, and how it was made (the objective, the constraints and the solver's report)."""
 
     name: str
     model: str
@@ -78,6 +80,12 @@ class Gait:
     objective: dict[str, Any]
     constraints: dict[str, Any]
     solver: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Gait(GaitHeader):
+    """A walking gait of the two-link biped: the optimised trajectory and the HZD virtual constraint fitted to it."""
+
     trajectory: dict[str, Array]
     alpha: tuple[float, ...]
     q2_start: float

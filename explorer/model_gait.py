@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .files import InputFileError, atomic_write_text, read_regular_file
-from .gait import GaitError, _finite, _need, read_gait_header  # one reading of both gait formats
+from .gait import GaitError, GaitHeader, _finite, _need, read_gait_header  # one reading of both gait formats
 from .hzd import MAX_DEGREE
 from .jsonio import JSONInputError, loads_strict
 from .model import load_model
@@ -56,15 +56,9 @@ Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class ModelGait:
+class ModelGait(GaitHeader):
     """One optimised step of an n-DOF model and its virtual constraints (see the module's docstring)."""
 
-    name: str
-    model: str
-    parameters: dict[str, float]
-    objective: dict[str, Any]
-    constraints: dict[str, Any]
-    solver: dict[str, Any]
     t: Array
     q: Array
     dq: Array

@@ -10,11 +10,11 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from typing import Any
 
 from ..cli_support import Parser as _Parser
-from ..cli_support import UsageError, check_seed, number_list, print_json
+from ..cli_support import UsageError, check_seed, number_list, roa_summary
 from ..cli_support import check_figure as _figure
+from ..cli_support import emit as _emit
 from ..files import check_output_dir, check_output_file
 from ..gait import Gait, GaitError, builtin_gaits, load_gait
 
@@ -56,13 +56,6 @@ def _positive_int(value: int, option: str, limit: int = MAX_COUNT) -> int:
     if not 1 <= value <= limit:
         raise UsageError(f"{option} must be a whole number >= 1 and <= {limit:,}, got {value}")
     return value
-
-
-def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
-    if args.json:
-        print_json(payload)
-    else:
-        print(text)
 
 
 def _store_file(path: str | None, option: str = "--store") -> None:
@@ -156,13 +149,6 @@ def roa_command(args: argparse.Namespace) -> int:
         plot_roa([res], args.plot)
     _emit(args, res.to_json(), roa_summary(gait.name, args, res))
     return 0
-
-
-def roa_summary(label: str, args: argparse.Namespace, res: Any) -> str:
-    """The one-line text output of ``roa`` (a two-link or an n-DOF region)."""
-    return (f"{label} at {args.phase:g} % ({args.method}): tightest bound {res.tightest_bound:+.5f} rad/s (lower "
-            f"{res.tightest_lower:+.5f}, upper {res.tightest_upper:+.5f}), area {res.area:.5f} rad rad/s, "
-            f"{res.evaluations} starts in {res.seconds:.2f} s")
 
 
 def add_reproduce_arguments(r: argparse.ArgumentParser) -> None:

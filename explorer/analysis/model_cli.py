@@ -6,9 +6,9 @@ these when its ``--model`` is not the two-link's.
 from __future__ import annotations
 
 import argparse
-from typing import Any
 
-from ..cli_support import UsageError
+from ..cli_support import UsageError, roa_summary
+from ..cli_support import emit as _emit
 from ..gait import GaitError
 from ..model_gait import MODEL_GAIT_MODELS, ModelGait, builtin_model_gaits, load_model_gait
 
@@ -16,12 +16,6 @@ __all__ = ["MODEL_CHOICES", "model_gait_argument", "model_gaits_argument", "mode
            "model_roa_command", "model_terrain_command", "model_compare_command"]
 
 MODEL_CHOICES = ("two-link", *MODEL_GAIT_MODELS)
-
-
-def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
-    from .cli import _emit as emit  # the analyses' one output rule (--json: one JSON object)
-
-    emit(args, payload, text)
 
 
 def model_gait_argument(text: str, model: str) -> ModelGait:
@@ -73,8 +67,6 @@ def model_roa_command(args: argparse.Namespace) -> int:
         from .model_figures import plot_model_roa
 
         plot_model_roa([res], args.plot)
-    from .cli import roa_summary
-
     _emit(args, res.to_json(), roa_summary(f"{g.model} {g.name}", args, res))
     return 0
 
