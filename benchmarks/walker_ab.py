@@ -94,6 +94,9 @@ o = ModelWalkOptions(rtol=1e-8, atol=1e-10)
 x_star = limit_cycle(g, options=o).x_star
 first = time.process_time() - c0
 pr = ModelWalkProblem.build(g, o)
+if sys.argv[5:] == ["general"]:  # the general closed loop (decoupling solve) on the same walk
+    import dataclasses
+    pr = dataclasses.replace(pr, exact=False)
 walk(g, 2, problem=pr, x0=x_star)
 cpu = []
 for _ in range(repeats):
@@ -111,9 +114,11 @@ NDOF_GAITS = {"three-link": "scot-0.70", "five-link": "scot-0.50"}
 
 
 def _run(root: Path, repeats: int, model: str | None = None, gait: str | None = None,
-         steps: int = 1000) -> dict[str, object]:
+         steps: int = 1000, general: bool = False) -> dict[str, object]:
     env = {**os.environ, "PYTHONPATH": str(root)}
     args = [_WORKER, str(repeats)] if model is None else [_WORKER_NDOF, str(repeats), model, str(gait), str(steps)]
+    if model is not None and general:
+        args.append("general")
     out = subprocess.run([sys.executable, "-c", *args], cwd=root, env=env, capture_output=True, text=True)
     if out.returncode != 0:
         raise SystemExit(f"the walk under {root} failed:\n{out.stderr[-2000:]}")
@@ -140,6 +145,8 @@ def main() -> int:
     ap.add_argument("--model", choices=sorted(NDOF_GAITS), help="walk an n-DOF biped instead of the two-link")
     ap.add_argument("--gait", help="the n-DOF gait (default: scot-0.70 three-link, scot-0.50 five-link)")
     ap.add_argument("--steps", type=int, default=1000, help="steps per n-DOF walk (default 1000)")
+    ap.add_argument("--general", action="store_true",
+                    help="the n-DOF walk on the general closed loop (the decoupling solve), not the exact one")
     a = ap.parse_args()
     gait = a.gait or (NDOF_GAITS[a.model] if a.model else None)
     with tempfile.TemporaryDirectory() as tmp:
@@ -148,7 +155,7 @@ def main() -> int:
         for r in range(a.rounds + 1):  # round 0 compiles (or loads) both sides and is not counted
             for name, root in (("baseline", base), ("new", ROOT)):
                 t = time.perf_counter()
-                res = _run(root, a.repeats, a.model, gait, a.steps)
+                res = _run(root, a.repeats, a.model, gait, a.steps, a.general)
                 if r == 0:
                     print(f"{name}: first limit cycle {res['first']:.1f} s CPU ({time.perf_counter() - t:.0f} s wall "
                           f"for the process)", flush=True)
