@@ -329,11 +329,12 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
         elif h < 1e-12:
             _back(x, z, K[0], n, ph, mode, cvec, act, coef, ctl, Y, xw)
             return ks.UNDERFLOW, t, nfev, h, nn
-        for s in range(1, NS):
-            _stage_input(z, h, K, s, zs, nz)
-            field_inline(model, zs, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, K[s])
-        _stage_input(z, h, K, NS, zn, nz)
-        field_inline(model, zn, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, K[NS])
+        for s in range(1, NS + 1):
+            # the last stage's input is the eighth-order solution zn: one inlined field serves all the stages (a
+            # second inlined copy for the last stage was as much code again to compile)
+            zo = zn if s == NS else zs
+            _stage_input(z, h, K, s, zo, nz)
+            field_inline(model, zo, mode, p, pc, same, exact, ctl, cvec, act, coef, T, mr, A, D, Y, u, xw, K[s])
         nfev += NS
         err = dp.error_norm(z, zn, h, K, rtol, atol, 2 * n)
         if not np.isfinite(err):
@@ -484,7 +485,10 @@ def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, exa
         x[i] = x0[i]
     h = 1e-3
     nfev = 0
-    nn = 0
+    # int64, not the literal 0: numba compiles a call for its arguments' types as they are first seen, and the
+    # node count's first type at the call of step, before step's return type joins it, was Literal[int](0), so
+    # step was compiled twice (for Literal[int](0) and for int64), each as long as the other
+    nn: int = np.int64(0)  # type: ignore[assignment]
     for k in range(steps):
         for i in range(2 * n):
             xs[i] = x[i]
