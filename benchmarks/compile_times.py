@@ -5,10 +5,10 @@ time excludes the compiles it triggers (its callees that are compiled separately
 total. The compiler passes are summed likewise (their own time, without nested compiles): type inference,
 lowering (which includes LLVM's optimisation of the module) and the rest. The walks: ``--model three-link`` and/or
 ``five-link`` (their built-in gaits ``scot-0.70`` and ``scot-0.50``, closed loop, two steps, then the general closed
-loop of the same gait), or ``two-link`` (``scot-0.40``). The numba cache is a new empty folder (``NUMBA_CACHE_DIR``)
-unless ``--cache DIR`` names one; ``--root DIR`` compiles another checkout's explorer; with ``--twice`` the walks
-run again in a second process on that cache (what a later process pays: loading, or a recompile when a signature
-is missing).
+loop of the same gait), ``two-link`` (``scot-0.40``) or ``two-link-roa`` (its region of attraction's set-up). The
+numba cache is a new empty folder (``NUMBA_CACHE_DIR``) unless ``--cache DIR`` names one; ``--root DIR`` compiles
+another checkout's explorer; with ``--twice`` the walks run again in a second process on that cache (what a later
+process pays: loading, or a recompile when a signature is missing).
 
 Usage: ``python benchmarks/compile_times.py [--model three-link --model five-link] [--top 25] [--twice]``
 """
@@ -29,7 +29,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 
-GAITS = {"three-link": "scot-0.70", "five-link": "scot-0.50", "two-link": "scot-0.40"}
+GAITS = {"three-link": "scot-0.70", "five-link": "scot-0.50", "two-link": "scot-0.40", "two-link-roa": "scot-0.40"}
 
 
 def _listen() -> tuple[list[dict[str, Any]], dict[str, float]]:
@@ -77,6 +77,11 @@ def _walks(models: list[str]) -> dict[str, float]:
 
             w2 = walk2(load_gait(GAITS[name]), 2)
             assert w2.steps_completed == 2, w2
+        elif name == "two-link-roa":  # the region of attraction's set-up (its limit cycle and compiled search)
+            from explorer.analysis.roa import roa_context
+            from explorer.gait import load_gait
+
+            roa_context(load_gait(GAITS[name]))
         else:
             from explorer.model_gait import load_model_gait
             from explorer.model_walk import ModelWalkProblem, walk
