@@ -100,7 +100,7 @@ from .kernel.status import (
     STATUS,
     UNDERFLOW,
 )
-from .kernel.step import step
+from .kernel.step import PLAN_STEPS, step
 
 __all__ = ["STATUS", "REC_COLUMNS", "NODE_COLUMNS", "KernelProblem", "WalkResult", "walk_kernel", "many_kernel",
            "outputs_kernel", "constraint_kernel", "OK", "FELL_BACK", "NO_IMPACT", "UNDERFLOW", "HIP_LOW", "Q2_RANGE",
@@ -170,12 +170,13 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, problem: Any, rec: Array
     sum_scot = 0.0
     sum_t = 0.0
     xstart = np.empty(NSTATE)
+    plan = np.zeros(PLAN_STEPS + 1)  # the step sizes one walking step leaves the next (kernel.step)
     for k in range(nsteps):
         for i in range(NSTATE):
             xstart[i] = x[i]
         st, t, ne, h_first, nn, work_abs = step(x, z, K, zs, zn, zi, F, xq, xqn, xqs, p, pc, cz, coef, exact,
                                                  rtol, atol, t_max, heights[k], margin, h, k, nodes, nn,
-                                                 record_nodes)
+                                                 record_nodes, plan)
         nfev += ne
         if record_nodes and nn > nodes.shape[0]:
             return WalkResult(NODES_FULL, k, t, nn, nfev, sum_v, sum_scot, sum_t)

@@ -18,7 +18,7 @@ from .nodes import record_inside, record_node
 from .stages import NX, SNAP, Z_COUPLING, Z_WORK, dp8_any, heun
 from .status import FN_NEGATIVE, NO_IMPACT, NONFINITE, OK, UNDERFLOW, failure
 
-__all__ = ["FN_WATCH", "FN_SAMPLES", "GUARD_ROUNDING", "step"]
+__all__ = ["FN_WATCH", "FN_SAMPLES", "GUARD_ROUNDING", "PLAN_STEPS", "step"]
 
 Array = NDArray[np.float64]
 
@@ -27,6 +27,7 @@ FN_SAMPLES = 6  # dense-output points per accepted step for that check
 # a start whose guard is within this many leg lengths of zero (a few ulp of the height's terms, far below any
 # offset an analysis applies: 1e-12 rad of q2 moves the foot by 3e-13 m at a 0.3 m step) is on the guard
 GUARD_ROUNDING = 64.0 * 2.220446049250313e-16
+PLAN_STEPS = 128  # accepted steps of a walking step whose sizes the next walking step replays (plan's length - 1)
 
 
 
@@ -43,7 +44,7 @@ def _back(x: Array, z: Array, xq: Array) -> None:
 def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array, xq: Array, xqn: Array,
           xqs: Array, p: Array, pc: Array, ctl: Array, coef: Array, exact: bool, rtol: float, atol: float,
           t_max: float, step_height: float, margin: float, h: float, k: int, nodes: Array, nn: int,
-          record: bool) -> tuple[int, float, int, float, int, float]:
+          record: bool, plan: Array) -> tuple[int, float, int, float, int, float]:
     """Integrate one single-support phase from ``x`` (6 components, integrals zeroed) to heel strike.
 
     DOP853 steps (:mod:`explorer.dop853`) in the output coordinates ``z = [y, q2, dy, dq2, E, J]`` (:func:`.field`),
@@ -65,7 +66,7 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
     evaluations, first accepted step size, node count, int |u dq1| dt)``.
     """
     x, z, K, zs, zn, zi, F = borrow(x), borrow(z), borrow(K), borrow(zs), borrow(zn), borrow(zi), borrow(F)
-    xq, xqn, xqs = borrow(xq), borrow(xqn), borrow(xqs)
+    xq, xqn, xqs, plan = borrow(xq), borrow(xqn), borrow(xqs), borrow(plan)
     p, pc, ctl, coef, nodes = borrow(p), borrow(pc), borrow(ctl), borrow(coef), borrow(nodes)
     t = 0.0
     mode = bezier_piece(x[1], ctl)
@@ -117,7 +118,12 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
         _back(x, z, xq)
         return OK, t, nfev, h_first, nn, wabs
     fn_x = fn_xq(xq, p)  # Fn at the current state, carried from step to step
+    n_plan = int(plan[0])  # the previous walking step's accepted trial sizes, replayed until a rejection
+    n_acc = 0
+    replay = n_plan > 0
     while t < t_max:
+        if replay and n_acc < n_plan:
+            h = plan[1 + n_acc]
         if t + h > t_max:  # no step past t_max: a heel strike after it is not one within the time allowed
             h = t_max - t
             if h < 1e-12:
@@ -132,6 +138,7 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
             if h_first < 0.0:  # a non-finite trial step: retry smaller, then give up
                 h *= 0.2
                 rejected = True
+                replay = False
                 continue
             for i in range(NX):
                 z[i] = zn[i]
@@ -140,9 +147,14 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
         if err > 1.0:
             h *= dp.step_factor(err, True)
             rejected = True
+            replay = False
             continue
         if h_first < 0.0:
             h_first = h
+        if n_acc < PLAN_STEPS:
+            plan[1 + n_acc] = h
+            plan[0] = n_acc + 1
+        n_acc += 1
         h_next, h_allow = next_step(h, err, rejected, h_allow)
         rejected = False
         xsw_new, g_new, _de = guard_xq(xqn, p, tg, step_height)
