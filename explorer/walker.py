@@ -22,7 +22,9 @@ F||_M``, ``Yp = [0, 1] / sqrt(M22)``).
 
 Integrator: DOP853 (:mod:`explorer.dop853`, Dormand-Prince 8(5,3)), RMS error norm over ``z[:4]``, step factor ``0.9
 err^-1/8`` in ``[0.2, 2]``, held to what the previous accepted step's error constant allows
-(:mod:`explorer.kernel.control`: a one-step dip of the error constant no longer doubles the step into a rejection).
+(:mod:`explorer.kernel.control`: a one-step dip of the error constant no longer doubles the step into a rejection);
+each walking step after the first proposes the previous one's accepted step sizes until a rejection (on a limit
+cycle: no rejections, 353 instead of 425 evaluations a step on ``scot-0.40`` at rtol 1e-8).
 The Bezier piece (polynomial inside ``tau in [0, 1]``, C1 linear extension outside) is held fixed over a step and
 its boundary is an event, so no step straddles the jump in the constraint's second derivative (``y`` and ``dy`` are
 continuous there). Heel strike (guard ``h(x) = height - step_height`` crossing zero, foot ahead by the margin) and

@@ -313,8 +313,8 @@ def test_step_control_is_hairers_rule_held_to_the_previous_error_constant() -> N
 
 
 def test_walking_step_takes_fewer_evaluations_than_with_hairers_rule_alone() -> None:
-    """scot-0.40 from its fixed point at rtol 1e-8: 425 right-hand sides a walking step (512 with Hairer's rule
-    alone, 13 of 39 trial steps rejected)."""
+    """scot-0.40 from its fixed point at rtol 1e-8: 425 right-hand sides the first walking step (512 with Hairer's
+    rule alone, 13 of 39 trial steps rejected), 353 the next ones (they replay the first's accepted sizes)."""
     from explorer.generated.two_link_walker import NNODE, NREC
     from explorer.simulate import WalkerProblem, WalkOptions, limit_cycle
     from explorer.walker import walk_kernel
@@ -326,6 +326,38 @@ def test_walking_step_takes_fewer_evaluations_than_with_hairers_rule_alone() -> 
     res = walk_kernel(x_star, n, np.zeros(n), kernel, np.zeros((n, NREC)), False, np.zeros((1, NNODE)), False)
     assert res.status == 0 and res.steps == n
     assert res.evaluations / n < 460
+
+
+def test_later_walking_steps_replay_the_accepted_step_sizes_without_rejections() -> None:
+    """On scot-0.40's cycle at rtol 1e-8 every walking step after the first proposes the previous one's accepted
+    trial sizes: the same evaluations each step, at least five rejected trial steps (12 evaluations each) fewer than
+    the first, and each step's records those of a one-step walk from its start (which has no sizes to replay: the
+    controller's rejections, then the same accepted steps: agreement to 1e-10, where another grid of steps moves the
+    work by ~1e-7)."""
+    from explorer.generated.two_link_walker import NNODE, NREC, NX, REC_X_PLUS, REC_X_START
+    from explorer.simulate import WalkerProblem, WalkOptions, limit_cycle
+    from explorer.walker import walk_kernel
+
+    g = load_gait("scot-0.40")
+    x_star = limit_cycle(g).fixed_point
+    kernel = WalkerProblem.build(g, WalkOptions(rtol=1e-8, atol=1e-10)).kernel
+    n = 6
+    rec = np.zeros((n, NREC))
+    evals = []
+    for k in (1, 2, n):
+        res = walk_kernel(x_star, k, np.zeros(n), kernel, rec, True, np.zeros((1, NNODE)), False)
+        assert res.status == 0 and res.steps == k
+        evals.append(res.evaluations)
+    first, replayed = evals[0], evals[1] - evals[0]
+    assert evals[2] - evals[1] == (n - 2) * replayed
+    assert replayed <= first - 5 * 12
+    one = np.zeros((1, NREC))
+    for k in range(1, n):
+        res = walk_kernel(rec[k, REC_X_START:REC_X_START + NX].copy(), 1, np.zeros(1), kernel, one, True,
+                          np.zeros((1, NNODE)), False)
+        assert res.status == 0 and res.evaluations >= replayed + 5 * 12
+        assert one[0, :REC_X_START] == pytest.approx(rec[k, :REC_X_START], rel=1e-10, abs=1e-14)
+        assert np.max(np.abs(one[0, REC_X_PLUS:REC_X_PLUS + NX] - rec[k, REC_X_PLUS:REC_X_PLUS + NX])) < 1e-11
 
 
 def test_a_start_on_the_guard_is_a_heel_strike_at_once_whichever_way_its_height_rounds() -> None:

@@ -6,7 +6,9 @@ dips by up to three orders of magnitude for one step (the leading error term of 
 grows tenfold within 0.02 s. Hairer's rule (``h_next = h SAFETY err^-1/8``, at most doubling) reads a dip as room to
 grow and the next step is rejected (11 of 36 trial steps on ``scot-0.40``). Here the next step is also held to what
 the previous accepted step's error constant allows, ``SAFETY C_prev^-1/8``, i.e. ``C`` is estimated as ``max(C,
-C_prev)``: a one-step dip no longer doubles the step (31 trial steps, 6 rejected, at the same global error).
+C_prev)``: a one-step dip no longer doubles the step (31 trial steps, 6 rejected, at the same global error). The
+walking steps after a walk's first replay the previous one's accepted sizes (:func:`explorer.kernel.step.step`), so on
+a limit cycle these 6 are rejected once a walk.
 """
 
 from __future__ import annotations

@@ -62,6 +62,11 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
     state is moved onto the event surface to second order (``z + delta f``, ``delta = -e / (de/dt)``, with ``delta``
     of the order of the tolerance).
 
+    ``plan`` carries step sizes from one walking step to the next: ``plan[0]`` is a count, ``plan[1:]`` the sizes of
+    the accepted trial steps of the previous walking step (before any event shortened them), which this one proposes
+    in turn until a trial is rejected (then the controller's sizes, :mod:`.control`); it records its own in their
+    place. On a limit cycle the next walking step so takes the same accepted steps without the rejections.
+
     On return ``x`` holds the pre-impact state (or the failing state). Returns ``(status, t, rhs
     evaluations, first accepted step size, node count, int |u dq1| dt)``.
     """
