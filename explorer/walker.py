@@ -86,7 +86,7 @@ from .generated.two_link_walker import (
 )
 from .generated.two_link_walker import NX as NSTATE
 from .kernel.bezier import bezier_coefficients
-from .kernel.jit import jit
+from .kernel.jit import inline, jit
 from .kernel.mechanics import constraint_kernel, impact, outputs_kernel, swing_foot, tan_slope, total_weight
 from .kernel.stages import NX, Z_COUPLING
 from .kernel.status import (
@@ -122,6 +122,17 @@ WalkResult = namedtuple("WalkResult", ["status", "steps", "t_fail", "nodes", "ev
 WalkResult.__doc__ = """The outcome of :func:`walk_kernel`: the status (:data:`STATUS`), the steps completed, the time
 into the failing step, the dense-output node count, the right-hand-side evaluations, and the sums over the completed
 steps of their velocities, SCOTs and durations."""
+
+
+@inline
+def reset(x: Array, p: Array, tg: float, W: Array, xp: Array) -> tuple[bool, float, float]:
+    """The reset at heel strike from the pre-impact state ``x``: the impact and leg swap into ``xp`` (layout
+    ``IMPACT_*``, ``W`` its workspace). Returns ``(valid, swing foot x, y)``: valid when the vertical impulse is
+    positive and the trailing foot leaves the ground (its vertical velocity ``>= 0``)."""
+    impact(x, p, W, xp)
+    valid = xp[IMPACT_IMPULSE + 1] > 0.0 and xp[IMPACT_FOOT_VELOCITY + 1] >= 0.0
+    px, py, _vx, _vy, _hh = swing_foot(np.sin(x[0]), np.cos(x[0]), np.sin(x[1]), np.cos(x[1]), x[2], x[3], p, tg)
+    return valid, px, py
 
 
 @jit
@@ -176,6 +187,7 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, problem: Any, rec: Array
     for k in range(nsteps):
         for i in range(NSTATE):
             xstart[i] = x[i]
+        # the flow to heel strike, with its events (kernel.step), then the reset
         st, t, ne, h_first, nn, work_abs = step(x, z, K, zs, zn, zi, F, xq, xqn, xqs, p, pc, cz, coef, exact,
                                                  rtol, atol, t_max, heights[k], margin, h, k, nodes, nn,
                                                  record_nodes, plan)
@@ -186,12 +198,9 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, problem: Any, rec: Array
             return WalkResult(st, k, t, nn, nfev, sum_v, sum_scot, sum_t)
         if h_first > 0.0:
             h = h_first
-        impact(x, p, Wi, xp)
-        # the vertical impulse, the trailing foot's vertical velocity
-        if not (xp[IMPACT_IMPULSE + 1] > 0.0 and xp[IMPACT_FOOT_VELOCITY + 1] >= 0.0):
+        valid, px, py = reset(x, p, tg, Wi, xp)
+        if not valid:
             return WalkResult(INVALID_IMPACT, k, t, nn, nfev, sum_v, sum_scot, sum_t)
-        px, py, _vx, _vy, _hh = swing_foot(np.sin(x[0]), np.cos(x[0]), np.sin(x[1]), np.cos(x[1]), x[2], x[3], p,
-                                           tg)
         length = px / cg
         scot = work_abs / (weight * length)
         sum_v += length / t

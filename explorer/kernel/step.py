@@ -1,8 +1,13 @@
 """One single-support phase of the walker, from a post-impact state to heel strike (or a failure): the flow by
-DOP853 steps (:mod:`.stages`), the events located on their dense output (:mod:`.events`), the records
-(:mod:`.nodes`). The reset (impact and leg swap) is the walk's (:func:`explorer.walker.walk_kernel`)."""
+DOP853 steps (:func:`step`'s loop, :mod:`.stages`), the event an accepted step brackets (:func:`to_event`, located on
+the dense output, :mod:`.events`; a heel strike right at the phase boundary, :func:`strike_at_boundary`), the records
+(:mod:`.nodes`). The reset (impact and leg swap) is the walk's (:func:`explorer.walker.reset`). The two event
+functions are inlined into the loop (as separate compiled calls the step measured 2 % slower, within the noise).
+"""
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,7 +23,7 @@ from .nodes import record_inside, record_node
 from .stages import NX, SNAP, Z_COUPLING, Z_WORK, dp8_any, heun
 from .status import FN_NEGATIVE, NO_IMPACT, NONFINITE, OK, UNDERFLOW, failure
 
-__all__ = ["FN_WATCH", "FN_SAMPLES", "GUARD_ROUNDING", "PLAN_STEPS", "step"]
+__all__ = ["FN_WATCH", "FN_SAMPLES", "GUARD_ROUNDING", "PLAN_STEPS", "step", "to_event", "strike_at_boundary"]
 
 Array = NDArray[np.float64]
 
@@ -29,6 +34,108 @@ FN_SAMPLES = 6  # dense-output points per accepted step for that check
 GUARD_ROUNDING = 64.0 * 2.220446049250313e-16
 PLAN_STEPS = 128  # accepted steps of a walking step whose sizes the next walking step replays (plan's length - 1)
 
+
+
+@inline
+def to_event(z: Array, zn: Array, zs: Array, zi: Array, K: Array, F: Array, xq: Array, xqn: Array, xqs: Array,
+             t: float, h: float, k: int, mode: int, new_mode: int, hit: bool, g_prev: float, g_new: float, kind: int,
+             exact: bool, p: Array, kp: Any, pc: Array, ctl: Array, coef: Array, tg: float, step_height: float,
+             nodes: Array, nn: int, record: bool) -> tuple[bool, float, int, int, int, float]:
+    """The event inside the accepted step ``[t, t + h]`` from ``z`` (``zn`` its end, ``K`` its stages): heel strike
+    (``hit``: the guard went from ``g_prev > 0`` to ``g_new <= 0``) and/or the phase boundary (``new_mode`` is the
+    end's Bezier piece), whichever comes first. Its ``th`` is found on the order-7 dense output, one exact DOP853 step
+    of ``th h`` is taken, and its end is moved onto the event surface to second order (``z + delta f``, ``delta = -e
+    / (de/dt)``); ``z``, ``K[0]`` and ``xq`` then hold the state at the event.
+
+    Returns ``(heel strike first, the time to the event, the piece from there on, rhs evaluations, node count,
+    int |u dq1| dt over it)``."""
+    z, zn, zs, zi, K, F = borrow(z), borrow(zn), borrow(zs), borrow(zi), borrow(K), borrow(F)
+    xq, xqn, xqs, p, pc, ctl, coef, nodes = borrow(xq), borrow(xqn), borrow(xqs), borrow(p), borrow(pc), borrow(ctl), \
+        borrow(coef), borrow(nodes)
+    NS = dp.N_STAGES
+    for s in range(NS + 1, dp.N_STAGES_DENSE):
+        dp.stage_input(z, h, K, s, zs)
+        rhs(zs, mode, exact, p, pc, ctl, coef, K[s], xqs)
+    nfev = dp.N_STAGES_DENSE - NS - 1
+    dp.dense_coefficients(z, zn, h, K, F)
+    th_g = 2.0
+    th_m = 2.0
+    q2b = 0.0
+    next_mode = mode
+    if new_mode != mode:
+        if mode == 0:
+            next_mode = new_mode
+        else:
+            next_mode = 0
+        q2b = ctl[CTL_PHASE_END] if (mode + next_mode) > 0 else ctl[CTL_PHASE_START]
+        th_m = event_root(z, F, zi, 1, q2b, mode, ctl, coef, p, tg, step_height, z[1] - q2b, zn[1] - q2b)
+    if hit:
+        th_g = event_root(z, F, zi, 0, q2b, mode, ctl, coef, p, tg, step_height, g_prev, g_new)
+    guard_first = th_g <= th_m
+    c = (th_g if guard_first else th_m) * h
+    if record:
+        nn = record_inside(nodes, nn, k, t, h, c / h, z, F, zi, K[NS + 1], xqs, mode, exact, p, pc, ctl, coef)
+        nfev += 3
+    dp8_any(kind, z, c, K, zn, xqn, mode, p, kp, pc, ctl, coef)
+    nfev += NS
+    f = K[NS]
+    if guard_first:  # e = height - step_height, de/dt = vy + vx tan(gamma)
+        _px, e, de = guard_xq(xqn, p, tg, step_height)
+    else:
+        e, de = zn[1] - q2b, f[1]
+    delta = -e / de if de != 0.0 else 0.0
+    for i in range(NX):
+        zn[i] += delta * f[i]
+    c += delta
+    if power_turns(K):
+        wabs = abs_work_dense(z, F, c / h, zn[4])
+    else:
+        wabs = abs(zn[4] - z[4])
+    for i in range(NX):
+        z[i] = zn[i]
+    if not guard_first:
+        mode = next_mode
+    rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
+    nfev += 1
+    if record:
+        nn = record_node(nodes, nn, k, t + c, xq, z, K[0])
+    return guard_first, c, mode, nfev, nn, wabs
+
+
+@inline
+def strike_at_boundary(z: Array, K: Array, zs: Array, xq: Array, xqs: Array, t: float, k: int, mode: int,
+                       exact: bool, g_prev: float, p: Array, pc: Array, ctl: Array, coef: Array, tg: float,
+                       step_height: float, margin: float, nodes: Array, nn: int,
+                       record: bool) -> tuple[bool, float, int, int, float, float]:
+    """Heel strike right at the phase boundary just reached (``z``, ``K[0]``, ``xq`` at it; a nominal step strikes
+    at tau = 1, so the two events are ~1e-12 s apart and their order is decided by rounding): a guard already crossed
+    there, or within SNAP ahead, ends the walking step (Heun to the guard's linear estimate, then the projection).
+
+    Returns ``(the step ends here, the time then, rhs evaluations, node count, int |u dq1| dt, the guard at the
+    boundary)``."""
+    z, K, zs, xq, xqs = borrow(z), borrow(K), borrow(zs), borrow(xq), borrow(xqs)
+    p, pc, ctl, coef, nodes = borrow(p), borrow(pc), borrow(ctl), borrow(coef), borrow(nodes)
+    px_b, g_b, de = guard_xq(xq, p, tg, step_height)
+    if not (g_prev > 0.0 and px_b > margin and (g_b <= 0.0 or (de < 0.0 and -g_b / de <= SNAP))):
+        return False, t, 0, nn, 0.0, g_b
+    nfev = 0
+    wabs = 0.0
+    dt = -g_b / de if de < 0.0 else 0.0
+    if dt > 0.0:
+        wabs += heun(z, dt, K, zs, xqs, mode, exact, p, pc, ctl, coef)
+        t += dt
+        rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
+        nfev += 2
+    _px, e_b, de = guard_xq(xq, p, tg, step_height)
+    delta = -e_b / de if de != 0.0 else 0.0
+    for i in range(NX):
+        z[i] += delta * K[0, i]
+    t += delta
+    rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
+    nfev += 1
+    if record:
+        nn = record_node(nodes, nn, k, t, xq, z, K[0])
+    return True, t, nfev, nn, wabs, g_b
 
 
 @inline
@@ -165,83 +272,24 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
         xsw_new, g_new, _de = guard_xq(xqn, p, tg, step_height)
         hit = g_prev > 0.0 and g_new <= 0.0 and xsw_new > margin
         new_mode = bezier_piece(zn[1], ctl)
-        if hit or new_mode != mode:
-            for s in range(NS + 1, dp.N_STAGES_DENSE):
-                dp.stage_input(z, h, K, s, zs)
-                rhs(zs, mode, exact, p, pc, ctl, coef, K[s], xqs)
-            nfev += dp.N_STAGES_DENSE - NS - 1
-            dp.dense_coefficients(z, zn, h, K, F)
-            th_g = 2.0
-            th_m = 2.0
-            q2b = 0.0
-            next_mode = mode
-            if new_mode != mode:
-                if mode == 0:
-                    next_mode = new_mode
-                else:
-                    next_mode = 0
-                q2b = ctl[CTL_PHASE_END] if (mode + next_mode) > 0 else ctl[CTL_PHASE_START]
-                th_m = event_root(z, F, zi, 1, q2b, mode, ctl, coef, p, tg, step_height, z[1] - q2b, zn[1] - q2b)
-            if hit:
-                th_g = event_root(z, F, zi, 0, q2b, mode, ctl, coef, p, tg, step_height, g_prev, g_new)
-            guard_first = th_g <= th_m
-            c = (th_g if guard_first else th_m) * h
-            if record:
-                nn = record_inside(nodes, nn, k, t, h, c / h, z, F, zi, K[NS + 1], xqs, mode, exact, p, pc, ctl,
-                                    coef)
-                nfev += 3
-            dp8_any(kind, z, c, K, zn, xqn, mode, p, kp, pc, ctl, coef)
-            nfev += NS
-            f = K[NS]
-            if guard_first:  # e = height - step_height, de/dt = vy + vx tan(gamma)
-                _px, e, de = guard_xq(xqn, p, tg, step_height)
-            else:
-                e, de = zn[1] - q2b, f[1]
-            delta = -e / de if de != 0.0 else 0.0
-            for i in range(NX):
-                zn[i] += delta * f[i]
-            c += delta
-            if power_turns(K):
-                wabs += abs_work_dense(z, F, c / h, zn[4])
-            else:
-                wabs += abs(zn[4] - z[4])
-            for i in range(NX):
-                z[i] = zn[i]
+        if hit or new_mode != mode:  # the event: first of heel strike and the phase boundary, on the dense output
+            guard_first, c, mode, ne, nn, dw = to_event(z, zn, zs, zi, K, F, xq, xqn, xqs, t, h, k, mode, new_mode,
+                                                        hit, g_prev, g_new, kind, exact, p, kp, pc, ctl, coef,
+                                                        tg, step_height, nodes, nn, record)
+            nfev += ne
+            wabs += dw
             t += c
-            if not guard_first:
-                mode = next_mode
-            rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
-            nfev += 1
-            if record:
-                nn = record_node(nodes, nn, k, t, xq, z, K[0])
             st = failure(z, K[0], fn_xq(xq, p))
             if guard_first or st != OK:
                 _back(x, z, xq)
                 return st, t, nfev, h_first, nn, wabs
-            # Heel strike right at the phase boundary (a nominal step strikes at tau = 1, so the two events are
-            # ~1e-12 s apart and their order is decided by rounding): a guard already crossed at the boundary, or
-            # within SNAP ahead, ends the step here (Heun to the guard's linear estimate, then the projection).
-            px_b, g_b, de = guard_xq(xq, p, tg, step_height)
-            if g_prev > 0.0 and px_b > margin:
-                if g_b <= 0.0 or (de < 0.0 and -g_b / de <= SNAP):
-                    dt = -g_b / de if de < 0.0 else 0.0
-                    if dt > 0.0:
-                        wabs += heun(z, dt, K, zs, xqs, mode, exact, p, pc, ctl, coef)
-                        t += dt
-                        rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
-                        nfev += 2
-                    _px, e_b, de = guard_xq(xq, p, tg, step_height)
-                    delta = -e_b / de if de != 0.0 else 0.0
-                    for i in range(NX):
-                        z[i] += delta * K[0, i]
-                    t += delta
-                    rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
-                    nfev += 1
-                    if record:
-                        nn = record_node(nodes, nn, k, t, xq, z, K[0])
-                    _back(x, z, xq)
-                    return failure(z, K[0], fn_xq(xq, p)), t, nfev, h_first, nn, wabs
-            g_prev = g_b
+            ended, t, ne, nn, dw, g_prev = strike_at_boundary(z, K, zs, xq, xqs, t, k, mode, exact, g_prev, p, pc,
+                                                              ctl, coef, tg, step_height, margin, nodes, nn, record)
+            nfev += ne
+            wabs += dw
+            if ended:
+                _back(x, z, xq)
+                return failure(z, K[0], fn_xq(xq, p)), t, nfev, h_first, nn, wabs
             fn_x = fn_xq(xq, p)
             h = max(h_next, 1e-3 * h)
             continue
