@@ -177,7 +177,9 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, problem: Any, rec: Array
     tg = tan_slope(p)
     weight = total_weight(p)
     h = 0.01
-    nn = 0
+    # int64, not the literal 0: a jit-to-jit call is compiled for its arguments' types as first seen, and a literal
+    # 0 here compiled the step twice (for Literal[int](0) and for int64; benchmarks/compile_times.py)
+    nn: int = np.int64(0)  # type: ignore[assignment]
     nfev = 0
     sum_v = 0.0
     sum_scot = 0.0
@@ -239,8 +241,9 @@ def many_kernel(x0s: Array, heights: Array, problem: Any) -> tuple[Any, Any, Any
     mean_scot = np.empty(n)
     rec = np.empty((1, NREC))
     nodes = np.empty((1, NNODE))
+    off: bool = np.bool_(False)  # type: ignore[assignment]  # plain bool: a literal False compiles walk_kernel again
     for i in numba.prange(n):
-        r = walk_kernel(x0s[i], nsteps, heights[i], problem, rec, False, nodes, False)
+        r = walk_kernel(x0s[i], nsteps, heights[i], problem, rec, off, nodes, off)
         k = r.steps
         status[i] = r.status
         done[i] = k

@@ -130,6 +130,10 @@ def _brute_kernel(x0s: Array, xstar: Array, lam: float, problem: Any) -> tuple[A
     inside = np.zeros(n, dtype=np.bool_)
     status = np.zeros(n, dtype=np.int64)
     steps = np.zeros(n, dtype=np.int64)
+    # plain int64 and bool, not literals: the walk is then the one compiled for the other callers (a literal 1 and True
+    # compiled walk_kernel and its step once more)
+    one: int = np.int64(1)  # type: ignore[assignment]
+    on: bool = np.bool_(True)  # type: ignore[assignment]
     for i in numba.prange(n):
         rec = np.empty((1, NREC))
         nodes = np.empty((4000, len(NODE_COLUMNS)))
@@ -141,7 +145,7 @@ def _brute_kernel(x0s: Array, xstar: Array, lam: float, problem: Any) -> tuple[A
         k = 0
         st = OK
         while more < 0 or k < 1 + more:
-            r = walk_kernel(x, 1, h1, problem, rec, True, nodes, True)
+            r = walk_kernel(x, one, h1, problem, rec, on, nodes, on)
             st = r.status
             if st != OK:
                 break

@@ -213,7 +213,7 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
         if 0.0 < dt <= SNAP:
             wabs += heun(z, dt, K, zs, xqs, mode, exact, p, pc, ctl, coef)
             t += dt
-            mode = 0
+            mode = np.int64(0)  # type: ignore[assignment]  # not the literal 0: rhs would be compiled again for it
             rhs(z, mode, exact, p, pc, ctl, coef, K[0], xq)
             nfev += 2
             if record:
