@@ -22,7 +22,9 @@ F||_M``, ``Yp = [0, 1] / sqrt(M22)``).
 
 Integrator: DOP853 (:mod:`explorer.dop853`, Dormand-Prince 8(5,3)), RMS error norm over ``z[:4]``, step factor ``0.9
 err^-1/8`` in ``[0.2, 2]``, held to what the previous accepted step's error constant allows
-(:mod:`explorer.kernel.control`: a one-step dip of the error constant no longer doubles the step into a rejection).
+(:mod:`explorer.kernel.control`: a one-step dip of the error constant no longer doubles the step into a rejection);
+each walking step after the first proposes the previous one's accepted step sizes until a rejection (on a limit
+cycle: no rejections, 353 instead of 425 evaluations a step on ``scot-0.40`` at rtol 1e-8).
 The Bezier piece (polynomial inside ``tau in [0, 1]``, C1 linear extension outside) is held fixed over a step and
 its boundary is an event, so no step straddles the jump in the constraint's second derivative (``y`` and ``dy`` are
 continuous there). Heel strike (guard ``h(x) = height - step_height`` crossing zero, foot ahead by the margin) and
@@ -84,7 +86,7 @@ from .generated.two_link_walker import (
 )
 from .generated.two_link_walker import NX as NSTATE
 from .kernel.bezier import bezier_coefficients
-from .kernel.jit import jit
+from .kernel.jit import inline, jit
 from .kernel.mechanics import constraint_kernel, impact, outputs_kernel, swing_foot, tan_slope, total_weight
 from .kernel.stages import NX, Z_COUPLING
 from .kernel.status import (
@@ -100,7 +102,7 @@ from .kernel.status import (
     STATUS,
     UNDERFLOW,
 )
-from .kernel.step import step
+from .kernel.step import PLAN_STEPS, step
 
 __all__ = ["STATUS", "REC_COLUMNS", "NODE_COLUMNS", "KernelProblem", "WalkResult", "walk_kernel", "many_kernel",
            "outputs_kernel", "constraint_kernel", "OK", "FELL_BACK", "NO_IMPACT", "UNDERFLOW", "HIP_LOW", "Q2_RANGE",
@@ -120,6 +122,17 @@ WalkResult = namedtuple("WalkResult", ["status", "steps", "t_fail", "nodes", "ev
 WalkResult.__doc__ = """The outcome of :func:`walk_kernel`: the status (:data:`STATUS`), the steps completed, the time
 into the failing step, the dense-output node count, the right-hand-side evaluations, and the sums over the completed
 steps of their velocities, SCOTs and durations."""
+
+
+@inline
+def reset(x: Array, p: Array, tg: float, W: Array, xp: Array) -> tuple[bool, float, float]:
+    """The reset at heel strike from the pre-impact state ``x``: the impact and leg swap into ``xp`` (layout
+    ``IMPACT_*``, ``W`` its workspace). Returns ``(valid, swing foot x, y)``: valid when the vertical impulse is
+    positive and the trailing foot leaves the ground (its vertical velocity ``>= 0``)."""
+    impact(x, p, W, xp)
+    valid = xp[IMPACT_IMPULSE + 1] > 0.0 and xp[IMPACT_FOOT_VELOCITY + 1] >= 0.0
+    px, py, _vx, _vy, _hh = swing_foot(np.sin(x[0]), np.cos(x[0]), np.sin(x[1]), np.cos(x[1]), x[2], x[3], p, tg)
+    return valid, px, py
 
 
 @jit
@@ -164,18 +177,22 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, problem: Any, rec: Array
     tg = tan_slope(p)
     weight = total_weight(p)
     h = 0.01
-    nn = 0
+    # int64, not the literal 0: a jit-to-jit call is compiled for its arguments' types as first seen, and a literal
+    # 0 here compiled the step twice (for Literal[int](0) and for int64; benchmarks/compile_times.py)
+    nn: int = np.int64(0)  # type: ignore[assignment]
     nfev = 0
     sum_v = 0.0
     sum_scot = 0.0
     sum_t = 0.0
     xstart = np.empty(NSTATE)
+    plan = np.zeros(PLAN_STEPS + 1)  # the step sizes one walking step leaves the next (kernel.step)
     for k in range(nsteps):
         for i in range(NSTATE):
             xstart[i] = x[i]
+        # the flow to heel strike, with its events (kernel.step), then the reset
         st, t, ne, h_first, nn, work_abs = step(x, z, K, zs, zn, zi, F, xq, xqn, xqs, p, pc, cz, coef, exact,
                                                  rtol, atol, t_max, heights[k], margin, h, k, nodes, nn,
-                                                 record_nodes)
+                                                 record_nodes, plan)
         nfev += ne
         if record_nodes and nn > nodes.shape[0]:
             return WalkResult(NODES_FULL, k, t, nn, nfev, sum_v, sum_scot, sum_t)
@@ -183,12 +200,9 @@ def walk_kernel(x0: Array, nsteps: int, heights: Array, problem: Any, rec: Array
             return WalkResult(st, k, t, nn, nfev, sum_v, sum_scot, sum_t)
         if h_first > 0.0:
             h = h_first
-        impact(x, p, Wi, xp)
-        # the vertical impulse, the trailing foot's vertical velocity
-        if not (xp[IMPACT_IMPULSE + 1] > 0.0 and xp[IMPACT_FOOT_VELOCITY + 1] >= 0.0):
+        valid, px, py = reset(x, p, tg, Wi, xp)
+        if not valid:
             return WalkResult(INVALID_IMPACT, k, t, nn, nfev, sum_v, sum_scot, sum_t)
-        px, py, _vx, _vy, _hh = swing_foot(np.sin(x[0]), np.cos(x[0]), np.sin(x[1]), np.cos(x[1]), x[2], x[3], p,
-                                           tg)
         length = px / cg
         scot = work_abs / (weight * length)
         sum_v += length / t
@@ -227,8 +241,9 @@ def many_kernel(x0s: Array, heights: Array, problem: Any) -> tuple[Any, Any, Any
     mean_scot = np.empty(n)
     rec = np.empty((1, NREC))
     nodes = np.empty((1, NNODE))
+    off: bool = np.bool_(False)  # type: ignore[assignment]  # plain bool: a literal False compiles walk_kernel again
     for i in numba.prange(n):
-        r = walk_kernel(x0s[i], nsteps, heights[i], problem, rec, False, nodes, False)
+        r = walk_kernel(x0s[i], nsteps, heights[i], problem, rec, off, nodes, off)
         k = r.steps
         status[i] = r.status
         done[i] = k
