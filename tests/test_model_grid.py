@@ -80,6 +80,21 @@ def test_continuation_keeps_the_better_candidate_and_resumes(tmp_path: Path) -> 
     assert again.calls == []  # every gait and every candidate is on file
 
 
+def test_continuation_only_points_get_no_coupling_gaits(tmp_path: Path) -> None:
+    """``coupling_at`` (the comparison's ``--via``): the SCOT gait of the target point by continuation through the
+    other speeds, the coupling gaits warm-started from it at the target only; a continuation point that fails is
+    recorded, and the target's gaits still solve."""
+    fake = FakeSolver(lambda v, obj, warm: None if v == 0.7 else 0.05 if warm is None else 0.04)
+    via, target = [GridPoint(0.7), GridPoint(0.8)], GridPoint(0.9)
+    failed = solve_grid("five-link", [*via, target], tmp_path, solve=fake, say=lambda s: None, coupling_at={target})
+    names = sorted(p.name for p in (tmp_path / "gaits").glob("*.json"))
+    assert names == ["max-coupling-0.90.json", "min-coupling-0.90.json", "scot-0.80.json", "scot-0.90.json"]
+    assert [f["gait"] for f in failed] == ["scot-0.70"]
+    assert load_model_gait(tmp_path / "gaits" / "scot-0.90.json").objective["optimiser_value"] == 0.04  # from 0.8
+    assert {c for c in fake.calls if c[1] != "scot"} == {(0.9, "max-coupling", "scot-0.90"),
+                                                         (0.9, "min-coupling", "scot-0.90")}
+
+
 def test_a_failed_solve_is_recorded_and_not_stored(tmp_path: Path) -> None:
     fake = FakeSolver(lambda v, obj, warm: None if (v == 0.6 or obj == "min-coupling") else "refuse" if v > 1
                       else 0.05)

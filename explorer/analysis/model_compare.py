@@ -2,10 +2,12 @@
 coupling-maximising and the coupling-minimising gait side by side, with the two-link's definitions
 (docs/methods.md#comparison-of-gaits).
 
-    python -m explorer.analysis.model_compare --model three-link --speed 0.75 --out DIR [--seed 0]
+    python -m explorer.analysis.model_compare --model three-link --speed 0.75 --out DIR [--seed 0] [--via SPEEDS]
 
 solves the three gaits at ``--speed`` into ``DIR/gaits/`` unless they are there (the grid study's recipe,
-:func:`explorer.study.model_grid.solve_grid`), then writes ``DIR/compare.json`` and ``DIR/compare.md``:
+:func:`explorer.study.model_grid.solve_grid`; with ``--via``, a comma list of other speeds, the SCOT gait by
+continuation over those speeds and ``--speed``, whose SCOT gaits are kept in ``DIR/gaits/`` too, the coupling gaits
+at ``--speed`` only), then writes ``DIR/compare.json`` and ``DIR/compare.md``:
 per gait the step length and period, SCOT (optimiser and closed loop), ``j_coup`` and ``j_coup_abs``, the Floquet
 verdict and largest multiplier, the reduced RoA (fast path) at 0, 20, ..., 100 %: tightest bound and area, in %
 of the SCOT gait's; and the terrain study (mean steps before failure at each noise level, seeded).
@@ -97,13 +99,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--speed", type=float, required=True, help="m/s: the mid-point of the model's feasible range")
     ap.add_argument("--out", required=True, help="folder of the gaits and the results (created)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--via", default="", help="m/s, a comma list: the SCOT continuation's other speeds (default none)")
     a = ap.parse_args(argv)
-    if not (math.isfinite(a.speed) and 0.05 <= a.speed <= 3.0):
-        print("error: --speed must be a number of m/s in [0.05, 3]", file=sys.stderr)
+    try:
+        via = [float(s) for s in a.via.split(",") if s.strip()]
+    except ValueError:
+        via = [math.nan]
+    if not all(math.isfinite(v) and 0.05 <= v <= 3.0 for v in [a.speed, *via]):
+        print("error: --speed and --via must be numbers of m/s in [0.05, 3]", file=sys.stderr)
         return 2
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    solve_grid(a.model, [GridPoint(a.speed)], out)
+    target = GridPoint(a.speed)
+    solve_grid(a.model, [*(GridPoint(v) for v in via if v != a.speed), target], out, coupling_at={target})
     gaits = [load_model_gait(p) for obj in ("scot", "max-coupling", "min-coupling")
              if (p := out / "gaits" / f"{GridPoint(a.speed).name(obj)}.json").exists()]
     res = compare_model_gaits(gaits, seed=a.seed)

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -87,9 +87,12 @@ def _solve(solve: Solve, model: str, pt: GridPoint, objective: str, warm: ModelG
 
 def solve_grid(model: str, points: Sequence[GridPoint], out: Path, *, gdir: Path | None = None,
                objectives: Sequence[str] = BUILTIN_MODEL_OBJECTIVES, solve: Solve | None = None,
-               say: Callable[[str], Any] = print) -> list[dict[str, Any]]:
+               say: Callable[[str], Any] = print, coupling_at: Collection[GridPoint] | None = None
+               ) -> list[dict[str, Any]]:
     """Solve the grid's missing gaits into ``gdir`` (default ``out/gaits``), the SCOT ones by continuation (module
-    docstring); ``solve`` replaces the driver (tests). Returns the failures (also in ``out/failed.json``)."""
+    docstring); ``solve`` replaces the driver (tests). ``coupling_at``: the points whose coupling gaits are solved
+    (default every point; the others are SCOT points of the continuation only). Returns the failures (also in
+    ``out/failed.json``)."""
     if solve is None:
         from ..optimize.ndof_driver import optimize_model_gait as solve
     assert solve is not None
@@ -137,6 +140,11 @@ def solve_grid(model: str, points: Sequence[GridPoint], out: Path, *, gdir: Path
                 attempt(col[i], f"from {col[i + 1].name('scot')}", best[col[i + 1]])
     failed: list[dict[str, Any]] = []
     for pt in points:
+        if coupling_at is not None and pt not in coupling_at:
+            if pt not in best:
+                msgs = "; ".join(f"{k}: {v.get('failed', '')}" for k, v in log.get(pt.name("scot"), {}).items())
+                failed.append({"gait": pt.name("scot"), "message": msgs or "not solved"})
+            continue
         if pt not in best:
             msgs = "; ".join(f"{k}: {v.get('failed', '')}" for k, v in log.get(pt.name("scot"), {}).items())
             failed.append({"gait": pt.name("scot"), "message": msgs or "not solved"})
