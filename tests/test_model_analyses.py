@@ -4,6 +4,7 @@ Floquet verdict of every built-in gait, the rank correlation's interval, and the
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,9 @@ from explorer.model_cycle import closed_loop_cycle
 from explorer.model_gait import builtin_model_gaits, load_model_gait
 from explorer.model_walk import walk
 from explorer.simulate import terrain_heights
+
+# the five-link max-coupling gait solved before the swing-foot clearance from mid-step on: no closed-loop cycle
+EARLY_TOUCHDOWN = Path(__file__).parent / "fixtures" / "five-link-max-coupling-0.50-early-touchdown.json"
 
 
 def test_terrain_study_is_reproducible_and_walks_the_seeded_terrains() -> None:
@@ -37,11 +41,7 @@ def test_terrain_study_is_reproducible_and_walks_the_seeded_terrains() -> None:
 def test_floquet_verdict_of_every_builtin_gait(model: str) -> None:
     for name in builtin_model_gaits(model):
         row = floquet_row(load_model_gait(name, model))
-        if model == "five-link" and name == "max-coupling-0.50":
-            # it does not walk in closed loop (docs/methods.md): reported, not a cycle
-            assert row["verdict"] == "no limit cycle" and row["reason"]
-            continue
-        assert row["verdict"] == "stable" and 0.2 < row["spectral_radius"] < 0.9  # five-link min-coupling 0.42
+        assert row["verdict"] == "stable" and 0.2 < row["spectral_radius"] < 0.9  # five-link max-coupling 0.35
         assert abs(row["spectral_radius"] - row["zero_dynamics_multiplier"]) < 2e-3
 
 
@@ -63,7 +63,7 @@ def test_cli_with_model(capsys: pytest.CaptureFixture[str]) -> None:
     assert js["model"] == "three-link" and len(js["lower"]) == 11 and js["tightest_bound"] < 0
     assert main(["floquet", "--model", "five-link", "--gait", "scot-0.50"]) == 0
     assert "stable" in capsys.readouterr().out
-    assert main(["floquet", "--model", "five-link", "--gait", "max-coupling-0.50"]) == 1  # no closed-loop cycle
+    assert main(["floquet", "--model", "five-link", "--gait", str(EARLY_TOUCHDOWN)]) == 1  # no closed-loop cycle
     assert main(["roa", "--model", "three-link", "--gait", "scot-0.50", "--phase", "20"]) == 2  # a five-link name
 
 
@@ -88,19 +88,20 @@ def test_speed_regulation_on_level_ground_is_the_cycle() -> None:
 
 
 def test_terrain_study_names_a_gait_without_a_limit_cycle_and_studies_the_others(capsys) -> None:
-    """The five-link's max-coupling gait has no closed-loop cycle (its swing foot touches down early in step 1): the
-    study (and `study terrain --model five-link` over every built-in gait) skips it with the reason instead of
-    stopping with an error after the other gaits' work; with no gait left the command exits 1."""
-    bad = load_model_gait("max-coupling-0.50", "five-link")
+    """A five-link gait without a closed-loop cycle (the max-coupling gait solved before the clearance from mid-step
+    on, a test fixture: its swing foot touches down early in step 1): the study (and `study terrain --model
+    five-link --gaits`) skips it with the reason instead of stopping with an error after the other gaits' work;
+    with no gait left the command exits 1."""
+    bad = load_model_gait(EARLY_TOUCHDOWN)
     good = load_model_gait("scot-0.50", "five-link")
     res = model_terrain_study([bad, good], sigmas_cm=(0.1,), trials=2, steps=5, seed=0)
     assert [r["gait"] for r in res["rows"]] == ["scot-0.50"]
     assert [k["gait"] for k in res["skipped"]] == ["max-coupling-0.50"] and "invalid impact" in res["skipped"][0]["reason"]
     argv = ["study", "terrain", "--model", "five-link", "--sigmas", "0.1", "--terrains", "2", "--steps", "5"]
-    assert main([*argv, "--gaits", "max-coupling-0.50,scot-0.50"]) == 0
+    assert main([*argv, "--gaits", f"{EARLY_TOUCHDOWN},scot-0.50"]) == 0
     out = capsys.readouterr().out
     assert "scot-0.50 sigma 0.10 cm" in out and "max-coupling-0.50: not studied" in out
-    assert main([*argv, "--gaits", "max-coupling-0.50"]) == 1
+    assert main([*argv, "--gaits", str(EARLY_TOUCHDOWN)]) == 1
     assert "not studied" in capsys.readouterr().out
 
 

@@ -12,9 +12,9 @@ from explorer.model_cycle import closed_loop_cycle, coupling_rate, step_figures
 from explorer.model_gait import builtin_model_gaits, load_model_gait
 from explorer.model_walk import ModelWalkError, ModelWalkProblem, walk
 
-# the five-link max-coupling gait does not walk in closed loop (its normal force goes negative in step 1,
-# docs/methods.md): not listed; its min-coupling gait is, with its own tolerances below
-CYCLING = [("three-link", name) for name in builtin_model_gaits("three-link")] + [("five-link", "scot-0.50")]
+# the five-link min-coupling gait has its own tolerances below
+CYCLING = [("three-link", name) for name in builtin_model_gaits("three-link")] + \
+    [("five-link", "scot-0.50"), ("five-link", "max-coupling-0.50")]
 
 
 @pytest.mark.parametrize(("model", "name"), CYCLING)
@@ -23,7 +23,7 @@ def test_builtin_gait_walks_to_its_limit_cycle_with_its_figures(model: str, name
     c = closed_loop_cycle(g)
     assert c.offset < 1e-3  # the optimiser's periodic orbit, to its collocation tolerances
     assert c.cycle.multipliers.shape == (2 * g.n,) and np.all(np.isfinite(c.cycle.multipliers))
-    assert c.cycle.stable  # spectral radii 0.58 to 0.87 (docs/methods.md)
+    assert c.cycle.stable  # spectral radii 0.35 to 0.87 (docs/methods.md)
     for figure in ("scot", "step_period", "step_length"):
         assert c.relative_error(g.figures, figure) < 0.01, (figure, c.figures[figure], g.figures[figure])
     # the signed coupling against the scale of its integrand (the five-link SCOT gait's J_coup is -3.9e-4 of 0.076)
@@ -70,15 +70,10 @@ def test_cli_simulates_a_builtin_gait_by_name(capsys: pytest.CaptureFixture[str]
     assert "built-in" in capsys.readouterr().err
 
 
-# the five-link max-coupling gait's swing foot grazes the ground at an interior point of the optimised step (0 m at
-# 59 % of it): the closed loop touches down there, at 0.71 s of the 1.20 s step (docs/methods.md)
-_FIVE_LINK_WALKING = [n for n in builtin_model_gaits("five-link") if not n.startswith("max-coupling")]
-
-
-@pytest.mark.parametrize("name", _FIVE_LINK_WALKING)
+@pytest.mark.parametrize("name", builtin_model_gaits("five-link"))
 def test_five_link_shipped_gaits_walk_in_closed_loop(name: str) -> None:
-    """The shipped five-link gaits that walk do 10 closed-loop steps from their own post-impact state at their
-    speed."""
+    """The shipped five-link gaits (all three walk) do 10 closed-loop steps from their own post-impact state at
+    their speed."""
     g = load_model_gait(name, "five-link")
     w = walk(g, 10)
     assert w.ok and w.steps_completed == 10, w.reason
@@ -86,12 +81,33 @@ def test_five_link_shipped_gaits_walk_in_closed_loop(name: str) -> None:
     assert np.all(np.abs(speed - g.figures["speed"]) < 0.05 * g.figures["speed"]), speed
 
 
-def test_five_link_max_coupling_touches_down_early() -> None:
-    """What the max-coupling gait does instead (so a fix of it fails this test and updates the docs): an impact
-    at about 0.71 s of the first step, with the trailing foot's velocity or the impulse of the wrong sign."""
-    from explorer.kernel import status as ks
+def test_five_link_max_coupling_walks_to_its_cycle_and_clears_the_ground_ahead() -> None:
+    """The max-coupling gait solved with the swing foot at least 0.03 m above the ground from mid-step to the last
+    10 % of the step (mid-step-clearance) walks to a stable cycle: offset 3.1e-5, largest multiplier 0.348, J_coup
+    0.210 (docs/methods.md). Its swing foot keeps that clearance at the gait's nodes in the window, and the
+    figures are the regeneration's (python -m explorer.builtin_models --model five-link)."""
+    from explorer.optimize.ndof_constraints import times
+    from explorer.optimize.ndof_models import model_spec
 
     g = load_model_gait("max-coupling-0.50", "five-link")
+    c = closed_loop_cycle(g)
+    assert c.offset < 1e-4 and c.cycle.stable
+    assert float(np.max(np.abs(c.cycle.multipliers))) == pytest.approx(0.348, abs=5e-3)
+    assert g.figures["j_coup"] == pytest.approx(0.210, abs=2e-3) and g.figures["scot"] == pytest.approx(0.259, abs=2e-3)
+    s = np.asarray(times())
+    h = np.array([model_spec("five-link").numpy.swing_foot(q, dq, g.p)[0][1] for q, dq in zip(g.q, g.dq, strict=True)])
+    assert h[(s >= 0.5) & (s <= 0.9)].min() > 0.03 - 1e-6
+
+
+def test_a_five_link_gait_whose_swing_foot_grazes_ahead_touches_down_early() -> None:
+    """The max-coupling gait solved before that clearance (kept as a test fixture) grazes the ground ahead of the
+    stance foot at 59 % of its step: the closed loop touches down there, at about 0.71 s of the 1.20 s step, an
+    impact off the guard (the trailing foot's velocity or the impulse of the wrong sign)."""
+    from pathlib import Path
+
+    from explorer.kernel import status as ks
+
+    g = load_model_gait(Path(__file__).parent / "fixtures" / "five-link-max-coupling-0.50-early-touchdown.json")
     w = walk(g, 1)
     assert w.status == ks.INVALID_IMPACT and w.steps_completed == 0, w.reason
     assert 0.5 < w.t_fail < 0.9 * g.figures["step_period"], w.t_fail

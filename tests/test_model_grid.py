@@ -91,6 +91,7 @@ def test_continuation_only_points_get_no_coupling_gaits(tmp_path: Path) -> None:
     assert names == ["max-coupling-0.90.json", "min-coupling-0.90.json", "scot-0.80.json", "scot-0.90.json"]
     assert [f["gait"] for f in failed] == ["scot-0.70"]
     assert load_model_gait(tmp_path / "gaits" / "scot-0.90.json").objective["optimiser_value"] == 0.04  # from 0.8
+    assert (0.8, "scot", "scot-0.90") not in fake.calls  # no descending sweep into a continuation-only point
     assert {c for c in fake.calls if c[1] != "scot"} == {(0.9, "max-coupling", "scot-0.90"),
                                                          (0.9, "min-coupling", "scot-0.90")}
 

@@ -178,8 +178,12 @@ def _clearance(ctx: Context, i: int) -> list[Row]:
 
 
 def _mid_clearance(ctx: Context, i: int) -> list[Row]:
+    """``h_sw >= clearance`` from mid-step until the touch-down window (the last ``swing_window`` of the step): a
+    foot that reaches the ground ahead of the stance foot before that is a touch-down off the guard, which ends the
+    closed-loop step there."""
     c = ctx.lim.get("clearance", 0.0)
-    return [Row(ctx.terms[i]["h_sw"], c, INF)] if c > 0 and i == ctx.npt // 2 else []
+    s = float(times()[i])
+    return [Row(ctx.terms[i]["h_sw"], c, INF)] if c > 0 and 0.5 <= s <= 1.0 - ctx.lim["swing_window"] else []
 
 
 def _heel_strike(ctx: Context, _i: int) -> list[Row]:
@@ -217,7 +221,8 @@ def ndof_table(model: str) -> tuple[Constraint, ...]:
                    ("swing_speed", "swing_window"), swing_speed_rows),
         Constraint("swing-clearance", "point", "m", "swing-foot height >= 0 within the model's windows", (),
                    _clearance),
-        Constraint("mid-step-clearance", "point", "m", "swing-foot height >= clearance at mid-step", ("clearance",),
+        Constraint("mid-step-clearance", "point", "m", "swing-foot height >= clearance from mid-step to the last "
+                   "swing_window", ("clearance",),
                    _mid_clearance),
         Constraint("virtual-constraint", "point", "rad, rad/s, rad/s^2",
                    "y = ddy = 0 at every point, dy = 0 between the ends", (), _virtual_constraint, True, hzd=True),

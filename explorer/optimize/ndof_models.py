@@ -27,8 +27,9 @@ clearance rule, and the constraint presets (a Table II analogue per model):
   limits 150 N m at hips and knees: **not checked** (written from memory as the peak torque of RABBIT's geared
   motors; no source found), slew 150 N m / 0.01 s (this project's choice); knees only bend forward (``-pi/2 <= ks
   <= 0``, ``0 <= kw <= pi/2``, no hyperextension), hips within ``pi/2`` and the stance shin within ``pi/3`` of
-  the vertical; the swing foot not below the ground at any point and at least ``clearance = 0.03 m`` above it at
-  mid-step.
+  the vertical; the swing foot not below the ground at any point and at least ``clearance = 0.03 m`` above it from
+  mid-step until the last ``swing_window`` (10 %) of the step (a foot that meets the ground ahead of the stance foot
+  earlier touches down off the guard).
 
 Both: friction coefficient 0.6, normal force >= 20 N, swing-foot speed <= 0.10 m/s along the ground over
 the last 10 % of the step, step length 0.30..0.95 m, period 0.50..1.20 s (Table II's).
@@ -55,7 +56,7 @@ _COMMON = {"friction": 0.6, "fn_min": 20.0, "swing_speed": 0.10, "swing_window":
 _P3 = math.pi / 3
 _P2 = math.pi / 2
 # per model: preset -> limits; per-coordinate ranges "<name>_min"/"<name>_max", per-input "torque_<input>",
-# "slew_<input>" (N m / s), "clearance" (m, mid-step swing-foot height; 0: none)
+# "slew_<input>" (N m / s), "clearance" (m, swing-foot height from mid-step to the last swing_window; 0: none)
 NDOF_LIMITS: dict[str, dict[str, dict[str, float]]] = {
     "three-link": {"spec": {**_COMMON, "q1_min": -_P3, "q1_max": _P3, "q2_min": -_P3, "q2_max": _P3,
                             "q3_min": -_P2, "q3_max": _P2, "torque_u_hip": 50.0, "torque_u_torso": 50.0,

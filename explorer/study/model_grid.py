@@ -135,8 +135,8 @@ def solve_grid(model: str, points: Sequence[GridPoint], out: Path, *, gdir: Path
             attempt(pt, DEFAULT, None)
             if i > 0 and col[i - 1] in best:
                 attempt(pt, f"from {col[i - 1].name('scot')}", best[col[i - 1]])
-        for i in range(len(col) - 2, -1, -1):
-            if col[i + 1] in best:
+        for i in range(len(col) - 2, -1, -1):  # (a continuation-only point's SCOT gait is not wanted better)
+            if col[i + 1] in best and (coupling_at is None or col[i] in coupling_at):
                 attempt(col[i], f"from {col[i + 1].name('scot')}", best[col[i + 1]])
     failed: list[dict[str, Any]] = []
     for pt in points:
