@@ -2,7 +2,8 @@
 
 ``python -m explorer.analysis.model_figures DIR`` writes the page's figures (``roa.png``: the regions of the
 three-link gaits at 0 and 50 % and the five-link SCOT gait; ``terrain.png``: the three-link built-in gaits' terrain
-study) from the built-in gaits, seed 0.
+study; ``five-link-roa.png``, ``five-link-terrain.png``: the three five-link built-in gaits' regions at 40 % and
+their terrain study, 10 terrains a level as in ``study compare``) from the built-in gaits, seed 0.
 """
 
 from __future__ import annotations
@@ -96,6 +97,11 @@ def main(argv: list[str] | None = None) -> int:
     ter = model_terrain_study(three, sigmas_cm=(0.25, 0.5, 1.0, 2.0), trials=20, steps=300, seed=0)
     plot_model_terrain(ter, out / "terrain.png")
     print(np.round([r["mean_steps"] for r in ter["rows"]], 1).tolist())
+    five = [load_model_gait(n, "five-link") for n in builtin_model_gaits("five-link")]
+    plot_model_roa([model_region_of_attraction(g, 40.0) for g in five], out / "five-link-roa.png")
+    ter5 = model_terrain_study(five, sigmas_cm=(0.25, 0.5, 0.75, 1.0), trials=10, steps=300, seed=0)
+    plot_model_terrain(ter5, out / "five-link-terrain.png")
+    print(np.round([r["mean_steps"] for r in ter5["rows"]], 1).tolist())
     return 0
 
 
