@@ -54,12 +54,31 @@ def browser():
         b.close()
 
 
-@pytest.fixture(scope="module")
+_SHARED: list = []  # the page of the single-page tests, while it is open
+
+
+@pytest.fixture
 def page(browser, app):
-    """One page shared by the single-page tests (opening a page costs seconds with software WebGL)."""
-    pg = _open(browser, app)
-    yield pg
-    pg.close()
+    """One page shared by the single-page tests (opening a page costs seconds with software WebGL); it is
+    closed when a test opens pages of its own (see :func:`_open`)."""
+    if not _SHARED or _SHARED[0].is_closed():
+        _SHARED[:] = [_open(browser, app)]
+        _OPENED.remove(_SHARED[0])  # kept open for the next single-page test
+    return _SHARED[0]
+
+
+@pytest.fixture(autouse=True)
+def _close_pages(app):
+    """The pages a test opened are closed when it ends, passed or failed: a page left open keeps drawing its
+    animation in the browser, and starved the next test's new page (a failure led to eight)."""
+    yield
+    for pg in _OPENED:
+        if not pg.is_closed():
+            pg.close()
+    _OPENED.clear()
+
+
+_OPENED: list = []
 
 
 TICKS = """() => Object.values(window.__viserTestpoints.uplots).map(tp => tp.chart)
@@ -77,12 +96,61 @@ def _assert_ticks(page, expected: int = 8) -> None:
     assert len(ticks) == expected and all(n > 0 for _, axes in ticks for n in axes), ticks
 
 
-def _open(browser, app):
+MUTATIONS = """(() => { window.__mutations = 0;
+    new MutationObserver(() => { window.__mutations += 1; }).observe(document, {subtree: true, childList: true,
+                                                                               characterData: true}); })()"""
+CONNECT_S = 120.0  # bound on a page's websocket reaching the server after the page loaded
+BUILD_S = 120.0  # bound on the server building a page's controls, plots and first walk
+STALL_S = 30.0  # a page that shows no change for this long while it should be drawing its first walk has stalled
+SHOW_S = 300.0  # and the bound on the whole of its drawing
+
+
+def _open(browser, app, path: str = "", text: str = "walk #1"):
+    """A new page showing its first walk (``text``), after three waits, each bounded and named when it fails:
+    the page's websocket reaching the server (the page's scripts run first), the server building the page's UI
+    (milliseconds to a second), and the page drawing what the server sent. The last is where the time goes on a
+    busy machine: every page open in the browser draws its 3D view in software, so a new page beside two playing
+    ones took 45-56 s at load 10-13, against 7 s alone; the single-page tests' page is therefore closed first, and
+    the wait lasts while the page keeps changing (its DOM), up to :data:`SHOW_S`, failing after :data:`STALL_S`
+    without a change."""
+    for shared in _SHARED:  # its animation would compete with the new page for the browser's CPU
+        if not shared.is_closed():
+            shared.close()
+    before = set(app.server.get_clients())
     page = browser.new_page(viewport={"width": 1500, "height": 950})
+    _OPENED.append(page)
     page.add_init_script(PROBE)  # the benchmark's in-page latency probe
-    page.goto(app.url)
-    page.get_by_text("walk #1").wait_for(timeout=30_000)
+    page.add_init_script(MUTATIONS)
+    page.goto(app.url + path)
+    _first_walk(browser, app, page, before, text)
     return page
+
+
+def _first_walk(browser, app, page, before: set, text: str = "walk #1") -> None:
+    """The waits of :func:`_open` for a page just (re)loaded: ``before`` are the server's clients until then."""
+    state = {"t0": time.time()}
+
+    def waited(what: str, bound: float) -> str:
+        load = open("/proc/loadavg").read().split()[0] if os.path.exists("/proc/loadavg") else "?"
+        others = sum(1 for c in browser.contexts for p in c.pages if p is not page and not p.is_closed())
+        return (f"{what} within {bound:.0f} s (waited {time.time() - state['t0']:.0f} s in all; load {load}; "
+                f"{others} other page(s) open in the browser)")
+
+    _wait_for(lambda: set(app.server.get_clients()) - before, CONNECT_S,
+              lambda: waited("the page's websocket did not reach the server", CONNECT_S))
+    client = max(set(app.server.get_clients()) - before)
+    _wait_for(lambda: client in app.clients, BUILD_S,
+              lambda: waited(f"the server did not build client {client}'s UI (controls, plots, first walk)", BUILD_S))
+    sent, last, count = time.time(), time.time(), -1
+    while page.get_by_text(text).count() == 0:
+        n = page.evaluate("window.__mutations")
+        if n != count:
+            count, last = n, time.time()
+        assert time.time() - last < STALL_S, waited(f"the page stalled: no change for {STALL_S:.0f} s, {text!r} not "
+                                                    f"shown {time.time() - sent:.0f} s after the server built its UI",
+                                                    STALL_S)
+        assert time.time() - sent < SHOW_S, waited(f"the page did not show {text!r} (still changing)", SHOW_S)
+        time.sleep(0.25)
 
 
 def _shot(page, name: str) -> None:
@@ -98,10 +166,10 @@ def _set_number(page, label: str, value: float) -> None:
     box.press("Enter")
 
 
-def _wait_for(predicate, timeout: float = 30.0) -> None:
+def _wait_for(predicate, timeout: float = 30.0, what=lambda: "timed out") -> None:
     deadline = time.time() + timeout
     while not predicate():
-        assert time.time() < deadline, "timed out"
+        assert time.time() < deadline, what()
         time.sleep(0.05)
 
 
@@ -153,6 +221,18 @@ def test_bad_upload_is_refused_with_the_reason(page, tmp_path):
     page.wait_for_timeout(700)  # viser's notice closes by itself after 4 s
     assert page.get_by_text("File uploaded successfully.").count() == 0
     _shot(page, "04-bad-upload")
+
+
+def test_a_speed_outside_the_optimisers_range_is_brought_in_and_the_page_says_so(page):
+    """The Optimise speed box changed a typed 3 to 1.5 without a word (the page's own clamp); now the server hears
+    the 3, says what it did and why, and the box shows the speed that will be used."""
+    page.get_by_role("tab", name="Optimise / RoA").click()
+    _set_number(page, "Speed (m/s)", 3)
+    page.get_by_text("Speed (m/s): 3 m/s is outside the optimiser's 0.3 to 1.5 m/s; using 1.5 m/s").first.wait_for(
+        timeout=10_000)
+    box = page.get_by_text("Speed (m/s)", exact=True).locator("xpath=ancestor::div[3]").locator("input").first
+    page.wait_for_function("(el) => el.value === '1.5'", arg=box.element_handle(), timeout=10_000)
+    _set_number(page, "Speed (m/s)", 0.5)  # back to the default for the next test
 
 
 def test_roa_estimation_shows_its_figure(page):
@@ -298,12 +378,10 @@ def test_a_reload_keeps_the_settings_and_reset_restores_the_defaults(browser, ap
         time.sleep(0.1)
     assert ui.session.settings.Kd == 20
     page.wait_for_timeout(500)
-    before = set(app.clients)
+    before = set(app.server.get_clients())
     page.reload()
-    page.get_by_text("walk #").first.wait_for(timeout=30_000)
+    _first_walk(browser, app, page, before, "walk #")
     deadline = time.time() + 20
-    while not (set(app.clients) - before) and time.time() < deadline:
-        time.sleep(0.1)
     ui = app.clients[max(app.clients)]
     while ui.session.settings.Kd != 20 and time.time() < deadline:
         time.sleep(0.1)
@@ -428,12 +506,8 @@ def test_a_link_opens_the_same_view(browser, app):
 
     def opened(url):
         before = set(app.clients)
-        page = browser.new_page(viewport={"width": 1500, "height": 950})
-        page.goto(url)
-        page.get_by_text("walk #").first.wait_for(timeout=30_000)
+        page = _open(browser, app, url.removeprefix(app.url), "walk #")
         deadline = time.time() + 20
-        while not (set(app.clients) - before) and time.time() < deadline:
-            time.sleep(0.1)
         ui = app.clients[max(set(app.clients) - before)]
         s = ui.session
 

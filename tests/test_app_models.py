@@ -91,10 +91,34 @@ def test_five_link_has_knees_and_two_link_comes_back(connected):
     assert len(mode.traj.segments) == 5
     labels = [s["label"] for s in mode.stage.plot_handles()["coupling"].series]
     assert len([x for x in labels if x.startswith("s w_")]) == 4  # one per actuated direction
+    # the legends' abbreviations (ks, hs, hw, kw, th) are named over the plots, the unactuated one said to be
+    key = mode.stage.key.content
+    assert "**ks** stance knee angle" in key and "**th** stance shin angle from the vertical (unactuated)" in key, key
     _choose(wire, mode.choice, "two-link")
     _wait(lambda: mode.model is None, timeout=30)
+    assert mode.stage.key.content == ""
     assert ui.gait.visible and not mode.gait.visible and all(h.visible for h in ui.plots._handles.values())
     assert ui.scene.world.visible and not mode.stage.frame.visible
+
+
+def test_every_coordinate_in_the_n_dof_legends_is_named():
+    """Each n-DOF model's legends abbreviate its coordinates (``s w_ks B3^ks``, ``w_hw``): the line over its plots
+    names every one from the model's own description (the generated module's header), the actuated ones apart."""
+    from explorer.app.models import coordinate_descriptions, coordinate_key
+    from explorer.model import load_model
+
+    want = {"ks": "stance knee angle", "hs": "stance hip angle (torso to stance thigh)",
+            "hw": "swing hip angle (swing thigh to torso)", "kw": "swing knee angle",
+            "th": "stance shin angle from the vertical"}
+    assert coordinate_descriptions("five-link") == want
+    assert coordinate_descriptions("three-link")["q2"] == "stance-leg angle from the vertical"
+    for model in ("three-link", "five-link", "five-link-passive-knees"):
+        mod = load_model(model).module
+        names, key = coordinate_descriptions(model), coordinate_key(model)
+        assert list(names) == list(mod.COORDINATES) and all(names.values()), names
+        for c, actuated in zip(mod.COORDINATES, mod.ACTUATED):
+            item = f"**{c}** {names[c]}{'' if actuated else ' (unactuated)'}"
+            assert f"{item};" in key or f"{item}." in key, (c, key)
 
 
 def _three_link_walking(ui) -> None:

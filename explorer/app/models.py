@@ -28,7 +28,8 @@ from .plots import COLORS, COMPARE_COLOR, PADDING, Y_AXIS_PX, _cursor, end_note,
 from .scene import GROUND_SHADES, LANE, place_ground, to_scene
 
 __all__ = ["APP_MODELS", "ModelWarmup", "WARMUP", "ModelStage", "model_plot_specs", "model_plot_data", "walk_model",
-           "model_time_grid", "footholds"]
+           "model_time_grid", "footholds", "coordinate_key",
+           "coordinate_descriptions"]
 
 APP_MODELS = ("two-link", *N_DOF_MODELS)
 STEPS = 6  # steps walked (or the optimiser's step repeated)
@@ -143,6 +144,44 @@ def model_plot_specs(traj: ModelTrajectory) -> list[tuple[str, str, list[str], s
     ]
 
 
+def coordinate_descriptions(model: str) -> dict[str, str]:
+    """What each coordinate of ``model`` is (``{"ks": "stance knee angle", ...}``), from its generated module's
+    header line ``Coordinates q: ks (stance knee angle, rad, actuated), ...``; ``""`` where it says nothing."""
+    mod = load_model(model).module
+    header = next((line for line in (mod.__doc__ or "").splitlines() if line.startswith("Coordinates q: ")), "")
+    return {c: _described(header, c) for c in mod.COORDINATES}
+
+
+def _described(header: str, name: str) -> str:
+    """The description of coordinate ``name`` in ``... name (description, unit[, actuated]), ...``: the text in
+    its balanced parentheses, without the unit and the flag."""
+    start = max(header.find(f" {name} ("), header.find(f": {name} ("))
+    if start < 0:
+        return ""
+    i = header.index("(", start) + 1
+    depth, j = 1, i
+    while j < len(header) and depth:
+        depth += {"(": 1, ")": -1}.get(header[j], 0)
+        j += 1
+    parts = header[i:j - 1].split(", ")
+    if parts[-1] == "actuated":
+        parts.pop()
+    return ", ".join(parts[:-1])
+
+
+def coordinate_key(model: str) -> str:
+    """The line over an n-DOF model's plots that names the coordinates their legends abbreviate (``ks`` is the
+    stance knee angle...), which are actuated, and what the coupling's terms are."""
+    mod = load_model(model).module
+    names = coordinate_descriptions(model)
+    act = {c for c, a in zip(mod.COORDINATES, mod.ACTUATED) if a}
+    listed = "; ".join(f"**{c}** {text or '(no description)'}{'' if c in act else ' (unactuated)'}"
+                       for c, text in names.items())
+    free = ", ".join(c for c in names if c not in act)
+    return (f"*{model}'s coordinates:* {listed}. In the legends, *s w_p B3^p* is the coupling's term of actuated "
+            f"coordinate *p*, *w_p* its controlled velocity, and *s* the uncontrolled velocity (along {free}).")
+
+
 def _actuated_names(traj: ModelTrajectory) -> list[str]:
     from ..model import load_model
 
@@ -191,6 +230,7 @@ class ModelStage:
         self._grounds: dict[str, list[Any]] = {}  # per biped: its ground's boxes, then its footprints
         with container:
             self.note = gui.add_markdown("")  # a compared walk's end (.plots.end_note)
+            self.key = gui.add_markdown("")  # what the legends' coordinate names are (coordinate_key)
 
     @staticmethod
     def _colors(traj: ModelTrajectory, palette: dict[str, tuple[int, int, int]]) -> np.ndarray:
@@ -265,6 +305,9 @@ class ModelStage:
             max(traj.duration, other.duration))
         if self.note.content != note:
             self.note.content = note
+        key = coordinate_key(traj.model)
+        if self.key.content != key:
+            self.key.content = key
         self.model = traj.model
         time = float(traj.t[k])
         self.update_plots(time)
@@ -336,7 +379,7 @@ class ModelStage:
 
     def hide(self) -> None:
         self.frame.visible = False
-        self.note.content = ""
+        self.note.content = self.key.content = ""
         for handles in self._plots.values():
             for h in handles.values():
                 h.visible = False

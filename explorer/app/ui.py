@@ -16,18 +16,16 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 from ..model import load_model
 from .derivation import LANGS, code_archive, derivation_cached
-from .jobs import JobOutcome, starting_text
+from .jobs_tab import JobsTab
 from .link import values_from_path
 from .model_mode import NO_COMPARE, ModelMode
 from .panel import DerivationPanel
 from .plots import Plots, cursor_index, plot_csv
 from .portrait import PhasePortrait
 from .scene import BipedScene
-from .session import OBJECTIVES, Listener, Session
+from .session import Listener, Session
 from .tour import Tour, TourStep, hint
 from .view_state import ViewState
 from .views import TABLE_I
@@ -54,7 +52,7 @@ def clamp(value: float, lo: float, hi: float) -> float:
     return min(max(value, lo), hi)
 
 
-class ClientUI(ViewState, Listener):
+class ClientUI(ViewState, JobsTab, Listener):
     """One client's GUI and animation loop (a thread, stopped by :meth:`close`)."""
 
     def __init__(self, client: Any, *, gait: str | None = None, animate: bool = True,
@@ -131,21 +129,7 @@ class ClientUI(ViewState, Listener):
                                            initial_value=0.0)
             self.models.make_params(gui)  # the three-link's and five-link's plant parameters
         with tabs.add_tab("Optimise / RoA"):
-            self.opt_speed = gui.add_number("Speed (m/s)", initial_value=0.5, min=0.3, max=1.5, step=0.01)
-            self.opt_length = gui.add_number("Step length (m, 0 = free)", initial_value=0.0, min=0.0, max=0.95,
-                                             step=0.01)
-            self.opt_objective = gui.add_dropdown("Objective", OBJECTIVES, initial_value="scot",
-                                                  hint=hint("SCOT", "J_coup"))
-            self.optimise = gui.add_button("Optimise")
-            self.roa_phase = gui.add_slider("RoA phase (%)", min=0, max=100, step=20, initial_value=40,
-                                            hint=hint("phase"))
-            self.roa_offsets = gui.add_slider("RoA offsets", min=1, max=21, step=2, initial_value=5)
-            self.estimate = gui.add_button("Estimate RoA", hint=hint("RoA"))
-            self.progress = gui.add_progress_bar(0.0, animated=True, visible=False)
-            self.job_text = gui.add_markdown("no job running")
-            self.cancel = gui.add_button("Cancel job", disabled=True)
-            self.roa_text = gui.add_markdown("")
-            self.roa_plot: Any = None
+            self._make_jobs_tab(gui)
         with tabs.add_tab("Files"):
             self.downloads = {lang: gui.add_button(f"Download {lang} code") for lang in LANGS}
             self.download_gait = gui.add_button("Download current gait file")
@@ -253,9 +237,7 @@ class ClientUI(ViewState, Listener):
         self.speed.on_update(lambda ev: setattr(s.clock, "speed", float(ev.target.value)))
         self.play.on_click(lambda _ev: self._toggle_play())
         self.time.on_update(self._scrub)
-        self.optimise.on_click(lambda _ev: self._job_started(self._start_optimise(), "optimise"))
-        self.estimate.on_click(lambda _ev: self._job_started(self._start_roa(), "RoA"))
-        self.cancel.on_click(lambda _ev: s.cancel_job())
+        self._wire_jobs_tab()
         for lang, button in self.downloads.items():
             button.on_click(lambda ev, lg=lang: self._download(ev, f"two-link-{lg}.zip", code_archive("two-link", lg)))
         self.download_gait.on_click(lambda ev: self._download(ev, *s.gait_file()))
@@ -265,20 +247,6 @@ class ClientUI(ViewState, Listener):
         self.arrows.on_update(lambda _ev: self._show(cursor=False))
         for handle in (self.speed, self.arrows):
             handle.on_update(lambda _ev: self._share())
-
-    def _start_optimise(self) -> bool:
-        """The Optimise button: for the model chosen (an n-DOF model's step length is the optimiser's)."""
-        speed, objective = float(self.opt_speed.value), str(self.opt_objective.value)
-        if self.models.active:
-            return self.models.start_optimise(speed=speed, objective=objective)
-        return self.session.start_optimise(speed=speed, step_length=float(self.opt_length.value) or None,
-                                           objective=objective)
-
-    def _start_roa(self) -> bool:
-        phase, offsets = float(self.roa_phase.value) / 100.0, int(self.roa_offsets.value)
-        if self.models.active:
-            return self.models.start_roa(phase=phase, offsets=offsets)
-        return self.session.start_roa(phase=phase, offsets=offsets)
 
     def _tour_step(self, step: TourStep) -> None:
         """Set the page up for a step of the tour (through the controls, as a user would). One step at a time:
@@ -345,14 +313,6 @@ class ClientUI(ViewState, Listener):
         self.session.clock.t = float(ev.target.value)
         self._show(cursor=True)
 
-    def _job_started(self, started: bool, name: str) -> None:
-        if started:
-            self.progress.visible = True
-            self.progress.value = 0.0
-            self.cancel.disabled = False
-            self.optimise.disabled = self.estimate.disabled = True
-            self.job_text.content = f"{name}: {starting_text(0.0)}"
-
     # -- Listener ------------------------------------------------------------------------------
     def walks_changed(self, session: Session) -> None:
         """A new walk: the plots and the status leave at once, in a message window of their own (the
@@ -409,50 +369,6 @@ class ClientUI(ViewState, Listener):
         self.gait.options = tuple(names)
         self.compare.options = (NO_COMPARE, *names)
         self.gait.value = selected
-
-    def job_progress(self, name: str, fraction: float, text: str) -> None:
-        if self._gone():
-            return
-        self.progress.value = round(100.0 * max(0.0, min(1.0, fraction)), 1)
-        self.job_text.content = f"{name}: {text}"
-
-    def job_done(self, outcome: JobOutcome) -> None:
-        if self._gone():
-            return
-        self.progress.visible = False
-        self.cancel.disabled = True
-        self.optimise.disabled = self.estimate.disabled = False
-        text = f"{outcome.name}: {outcome.status} after {outcome.seconds:.1f} s"
-        if outcome.status == "failed" and outcome.message:
-            text = f"**{text}**: {outcome.message}"
-        self.job_text.content = text
-
-    def roa_result(self, result: dict[str, Any]) -> None:
-        def arr(key: str) -> np.ndarray:
-            return np.array([0.0 if v is None else v for v in result[key]], dtype=float)  # None: no RoA there
-
-        x, lo, hi = arr("dq2_off"), arr("lower"), arr("upper")
-        if len(x) < 2:  # uPlot needs two x values: a single offset is drawn as a short flat segment
-            x, lo, hi = np.array([x[0] - 1e-4, x[0] + 1e-4]), np.repeat(lo, 2), np.repeat(hi, 2)
-        data = (x, lo, hi)
-        xl, yl = result.get("x_label", "dq2_off (rad)"), result.get("y_label", "ddq2_off (rad/s)")
-        series = ({"label": xl}, {"label": f"lower {yl.split()[0]}", "stroke": "#d62728", "width": 2},
-                  {"label": f"upper {yl.split()[0]}", "stroke": "#1f77b4", "width": 2})
-        title = f"RoA of {result['gait']} at phase {result['phase']:.0%} (rad/s)"
-        with self._gui_lock:
-            if self.roa_plot is None:  # in the right panel's Plots tab, under the CSV button (made once)
-                with self.plots_tab:
-                    self.roa_plot = self.client.gui.add_uplot(
-                        data, series, title=title, scales={"x": {"time": False}},
-                        bands=({"series": (2, 1), "fill": "rgba(31,119,180,0.15)"},),
-                        axes=({"label": xl}, {"label": yl, "size": 72}),
-                        padding=(14, 24, 0, 0), aspect=1.6, order=self.download_csv.order + 0.01)
-            else:
-                self.roa_plot.data, self.roa_plot.title, self.roa_plot.series = data, title, series
-                self.roa_plot.axes = ({"label": xl}, {"label": yl, "size": 72})
-            self.roa_text.content = (f"**tightest bound** {result['tightest_lower']:+.4f} rad/s (lower), "
-                                     f"{result['tightest_upper']:+.4f} rad/s (upper); area {result['area']:.3g}  \n"
-                                     f"{result['message']}  \n*The band figure is in the Plots panel, on the right.*")
 
     # -- animation -----------------------------------------------------------------------------
     def _show(self, *, cursor: bool) -> None:
