@@ -2,7 +2,7 @@
 
 Layout: the main panel has tabs *Walk* (gait, comparison, play/pause/speed/scrub, phase, status),
 *Model* (Table I parameters, gains, terrain, hip-mass mismatch), *Optimise / RoA* (background
-jobs with progress and cancel, the RoA figure), *Files* (code and gait downloads, gait upload) and
+jobs with progress and cancel, the RoA figure: :mod:`.jobs_tab`), *Files* (code and gait downloads, gait upload) and
 *Tour* (five steps that set the page up for what they explain, and the glossary, see :mod:`.tour`);
 a panel docked on the right holds the live plots and the derivation.
 """
