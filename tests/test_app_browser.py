@@ -179,7 +179,7 @@ def _walk_number(page) -> int:
 
 
 def test_page_loads_with_its_controls_and_a_slider_updates_the_plots(page):
-    for label in ("Gait", "Compare with", "Speed", "Time (s)", "Camera follows"):
+    for label in ("Gait", "Compare with", "Playback (× real time)", "Time (s)", "Camera follows"):
         assert page.get_by_text(label, exact=True).count() >= 1, label
     assert page.get_by_text("closed-loop simulation").count() == 1
     cursor = f"(({COUPLING})().data.at(-1).indexOf(1))"  # the cursor series: 1 at the animation's sample
@@ -271,7 +271,7 @@ def test_two_pages_have_their_own_sessions_and_keep_animating(browser, app):
     assert len(app.clients) >= 2
     na, nb = _walk_number(a), _walk_number(b)
     a.get_by_role("tab", name="Model").click()
-    _set_number(a, "Kd", 20)
+    _set_number(a, "Kd (1/s)", 20)
     a.get_by_text(f"walk #{na + 1}").wait_for(state="attached", timeout=10_000)
     assert _walk_number(b) == nb  # b's session is untouched
     phase = b.get_by_text("phase:").first
@@ -372,7 +372,7 @@ def test_a_reload_keeps_the_settings_and_reset_restores_the_defaults(browser, ap
     page = _open(browser, app)
     ui = app.clients[max(app.clients)]
     page.get_by_role("tab", name="Model").click()
-    _set_number(page, "Kd", 20)
+    _set_number(page, "Kd (1/s)", 20)
     deadline = time.time() + 10
     while ui.session.settings.Kd != 20 and time.time() < deadline:
         time.sleep(0.1)

@@ -18,6 +18,11 @@ __all__ = ["JobsTab", "SPEED_RANGE"]
 SPEED_RANGE = (0.3, 1.5)  # m/s: the speeds the Optimise button is offered
 
 
+def _unit(label: str) -> str:
+    """The unit of an axis label ``"dq2_off (rad)" -> "rad"``."""
+    return label.rpartition("(")[2].rstrip(")") if "(" in label else "1"
+
+
 class JobsTab:
     """The Optimise / RoA tab (see the module docstring); :meth:`_make_jobs_tab` makes it in the current tab."""
 
@@ -136,5 +141,6 @@ class JobsTab:
                 self.roa_plot.data, self.roa_plot.title, self.roa_plot.series = data, title, series
                 self.roa_plot.axes = ({"label": xl}, {"label": yl, "size": 72})
             self.roa_text.content = (f"**tightest bound** {result['tightest_lower']:+.4f} rad/s (lower), "
-                                     f"{result['tightest_upper']:+.4f} rad/s (upper); area {result['area']:.3g}  \n"
+                                     f"{result['tightest_upper']:+.4f} rad/s (upper); area {result['area']:.3g} "
+                                     f"{_unit(xl)}·{_unit(yl)}  \n"
                                      f"{result['message']}  \n*The band figure is in the Plots panel, on the right.*")

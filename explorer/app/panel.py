@@ -41,10 +41,15 @@ def _fmt(a: np.ndarray) -> str:
     return "[" + "; ".join(", ".join(f"{v:+.4g}" for v in row) for row in rows) + "]"
 
 
+# the units of the two-link's scalar quantities (as on the plots' axes); M, Y and Yp mix units across entries
+VALUE_UNITS = {"w": "√kg·m/s", "s": "√kg·m/s", "B3": "1/(√kg·m)", "B5": "√kg·m/s²", "ds/dt": "√kg·m/s²"}
+
+
 def value_text(name: str, value: np.ndarray, t: float) -> str:
     """The line under a quantity's formula: its value at the cursor (matrices row by row, rows separated
-    by ``;``)."""
-    return f"<div class='ce-val'>{name} = {_fmt(value)} &nbsp;(at the cursor, t = {t:.2f} s)</div>"
+    by ``;``), with its unit where it has one (:data:`VALUE_UNITS`)."""
+    unit = f" {VALUE_UNITS[name]}" if name in VALUE_UNITS else ""
+    return f"<div class='ce-val'>{name} = {_fmt(value)}{unit} &nbsp;(at the cursor, t = {t:.2f} s)</div>"
 
 
 def segments(text: str) -> list[tuple[str, str | None]]:

@@ -88,8 +88,9 @@ class ClientUI(ViewState, JobsTab, Listener):
             self.compare = gui.add_dropdown("Compare with", (NO_COMPARE, *names), initial_value=NO_COMPARE,
                                             hint=hint("J_coup", "B3"))
             self.play = gui.add_button("Pause")
-            self.speed = gui.add_slider("Speed", min=0.1, max=3.0, step=0.1, initial_value=1.0,
-                                        hint="the animation's speed: 1 is real time, 0.5 half as fast")
+            self.speed = gui.add_slider("Playback (× real time)", min=0.1, max=3.0, step=0.1, initial_value=1.0,
+                                        hint="the animation's speed: 1 is real time, 0.5 half as fast (the walking "
+                                             "speed itself is the gait's, in m/s in the line above)")
             self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0, hint=hint("phase"))
             self.phase = gui.add_markdown("phase: -")
             self.follow = gui.add_checkbox("Camera follows", initial_value=True,
@@ -112,10 +113,10 @@ class ClientUI(ViewState, JobsTab, Listener):
                 self.params[name] = gui.add_slider(f"{name} ({unit})", min=lo, max=hi, step=step,
                                                    initial_value=float(defaults[name]),
                                                    hint=mod.DESCRIPTIONS[mod.PARAMETERS.index(name)])
-            self.Kp = gui.add_slider("Kp", min=10.0, max=2000.0, step=10.0, initial_value=500.0,
+            self.Kp = gui.add_slider("Kp (1/s²)", min=10.0, max=2000.0, step=10.0, initial_value=500.0,
                                      hint="the controller's stiffness (1/s²): how hard the joints are pulled back "
                                           "onto the gait's virtual constraints")
-            self.Kd = gui.add_slider("Kd", min=1.0, max=100.0, step=1.0, initial_value=10.0,
+            self.Kd = gui.add_slider("Kd (1/s)", min=1.0, max=100.0, step=1.0, initial_value=10.0,
                                      hint="the controller's damping (1/s) of the joints' error from the gait's "
                                           "virtual constraints")
             self.sigma = gui.add_slider("Terrain sigma (cm)", min=0.0, max=2.0, step=0.02, initial_value=0.0,

@@ -102,7 +102,7 @@ class ShownWalk:
         n = len(steps)
         vel = f"{self.walk.mean_step_velocity:.3f} m/s" if n else "-"
         scot = f"{self.walk.mean_scot:.4f}" if n else "-"
-        jc = f"{np.mean([r.j_coup for r in steps]):.4f}" if n else "-"
+        jc = f"{np.mean([r.j_coup for r in steps]):.4f} √kg·m/s" if n else "-"
         text = f"{self.gait.name}: {n} step(s), mean velocity {vel}, SCOT {scot}, J_coup {jc}"
         if self.fell:
             text += f" | FELL: {self.reason}"
