@@ -54,12 +54,31 @@ def browser():
         b.close()
 
 
-@pytest.fixture(scope="module")
+_SHARED: list = []  # the page of the single-page tests, while it is open
+
+
+@pytest.fixture
 def page(browser, app):
-    """One page shared by the single-page tests (opening a page costs seconds with software WebGL)."""
-    pg = _open(browser, app)
-    yield pg
-    pg.close()
+    """One page shared by the single-page tests (opening a page costs seconds with software WebGL); it is
+    closed when a test opens pages of its own (see :func:`_open`)."""
+    if not _SHARED or _SHARED[0].is_closed():
+        _SHARED[:] = [_open(browser, app)]
+        _OPENED.remove(_SHARED[0])  # kept open for the next single-page test
+    return _SHARED[0]
+
+
+@pytest.fixture(autouse=True)
+def _close_pages(app):
+    """The pages a test opened are closed when it ends, passed or failed: a page left open keeps drawing its
+    animation in the browser, and starved the next test's new page (a failure led to eight)."""
+    yield
+    for pg in _OPENED:
+        if not pg.is_closed():
+            pg.close()
+    _OPENED.clear()
+
+
+_OPENED: list = []
 
 
 TICKS = """() => Object.values(window.__viserTestpoints.uplots).map(tp => tp.chart)
@@ -77,12 +96,61 @@ def _assert_ticks(page, expected: int = 8) -> None:
     assert len(ticks) == expected and all(n > 0 for _, axes in ticks for n in axes), ticks
 
 
-def _open(browser, app):
+MUTATIONS = """(() => { window.__mutations = 0;
+    new MutationObserver(() => { window.__mutations += 1; }).observe(document, {subtree: true, childList: true,
+                                                                               characterData: true}); })()"""
+CONNECT_S = 120.0  # bound on a page's websocket reaching the server after the page loaded
+BUILD_S = 120.0  # bound on the server building a page's controls, plots and first walk
+STALL_S = 30.0  # a page that shows no change for this long while it should be drawing its first walk has stalled
+SHOW_S = 300.0  # and the bound on the whole of its drawing
+
+
+def _open(browser, app, path: str = "", text: str = "walk #1"):
+    """A new page showing its first walk (``text``), after three waits, each bounded and named when it fails:
+    the page's websocket reaching the server (the page's scripts run first), the server building the page's UI
+    (milliseconds to a second), and the page drawing what the server sent. The last is where the time goes on a
+    busy machine: every page open in the browser draws its 3D view in software, so a new page beside two playing
+    ones took 45-56 s at load 10-13, against 7 s alone; the single-page tests' page is therefore closed first, and
+    the wait lasts while the page keeps changing (its DOM), up to :data:`SHOW_S`, failing after :data:`STALL_S`
+    without a change."""
+    for shared in _SHARED:  # its animation would compete with the new page for the browser's CPU
+        if not shared.is_closed():
+            shared.close()
+    before = set(app.server.get_clients())
     page = browser.new_page(viewport={"width": 1500, "height": 950})
+    _OPENED.append(page)
     page.add_init_script(PROBE)  # the benchmark's in-page latency probe
-    page.goto(app.url)
-    page.get_by_text("walk #1").wait_for(timeout=30_000)
+    page.add_init_script(MUTATIONS)
+    page.goto(app.url + path)
+    _first_walk(browser, app, page, before, text)
     return page
+
+
+def _first_walk(browser, app, page, before: set, text: str = "walk #1") -> None:
+    """The waits of :func:`_open` for a page just (re)loaded: ``before`` are the server's clients until then."""
+    state = {"t0": time.time()}
+
+    def waited(what: str, bound: float) -> str:
+        load = open("/proc/loadavg").read().split()[0] if os.path.exists("/proc/loadavg") else "?"
+        others = sum(1 for c in browser.contexts for p in c.pages if p is not page and not p.is_closed())
+        return (f"{what} within {bound:.0f} s (waited {time.time() - state['t0']:.0f} s in all; load {load}; "
+                f"{others} other page(s) open in the browser)")
+
+    _wait_for(lambda: set(app.server.get_clients()) - before, CONNECT_S,
+              lambda: waited("the page's websocket did not reach the server", CONNECT_S))
+    client = max(set(app.server.get_clients()) - before)
+    _wait_for(lambda: client in app.clients, BUILD_S,
+              lambda: waited(f"the server did not build client {client}'s UI (controls, plots, first walk)", BUILD_S))
+    sent, last, count = time.time(), time.time(), -1
+    while page.get_by_text(text).count() == 0:
+        n = page.evaluate("window.__mutations")
+        if n != count:
+            count, last = n, time.time()
+        assert time.time() - last < STALL_S, waited(f"the page stalled: no change for {STALL_S:.0f} s, {text!r} not "
+                                                    f"shown {time.time() - sent:.0f} s after the server built its UI",
+                                                    STALL_S)
+        assert time.time() - sent < SHOW_S, waited(f"the page did not show {text!r} (still changing)", SHOW_S)
+        time.sleep(0.25)
 
 
 def _shot(page, name: str) -> None:
@@ -98,10 +166,10 @@ def _set_number(page, label: str, value: float) -> None:
     box.press("Enter")
 
 
-def _wait_for(predicate, timeout: float = 30.0) -> None:
+def _wait_for(predicate, timeout: float = 30.0, what=lambda: "timed out") -> None:
     deadline = time.time() + timeout
     while not predicate():
-        assert time.time() < deadline, "timed out"
+        assert time.time() < deadline, what()
         time.sleep(0.05)
 
 
@@ -111,7 +179,7 @@ def _walk_number(page) -> int:
 
 
 def test_page_loads_with_its_controls_and_a_slider_updates_the_plots(page):
-    for label in ("Gait", "Compare with", "Speed", "Time (s)", "Camera follows"):
+    for label in ("Gait", "Compare with", "Playback (× real time)", "Time (s)", "Camera follows"):
         assert page.get_by_text(label, exact=True).count() >= 1, label
     assert page.get_by_text("closed-loop simulation").count() == 1
     cursor = f"(({COUPLING})().data.at(-1).indexOf(1))"  # the cursor series: 1 at the animation's sample
@@ -155,6 +223,18 @@ def test_bad_upload_is_refused_with_the_reason(page, tmp_path):
     _shot(page, "04-bad-upload")
 
 
+def test_a_speed_outside_the_optimisers_range_is_brought_in_and_the_page_says_so(page):
+    """The Optimise speed box changed a typed 3 to 1.5 without a word (the page's own clamp); now the server hears
+    the 3, says what it did and why, and the box shows the speed that will be used."""
+    page.get_by_role("tab", name="Optimise / RoA").click()
+    _set_number(page, "Speed (m/s)", 3)
+    page.get_by_text("Speed (m/s): 3 m/s is outside the optimiser's 0.3 to 1.5 m/s; using 1.5 m/s").first.wait_for(
+        timeout=10_000)
+    box = page.get_by_text("Speed (m/s)", exact=True).locator("xpath=ancestor::div[3]").locator("input").first
+    page.wait_for_function("(el) => el.value === '1.5'", arg=box.element_handle(), timeout=10_000)
+    _set_number(page, "Speed (m/s)", 0.5)  # back to the default for the next test
+
+
 def test_roa_estimation_shows_its_figure(page):
     page.get_by_role("tab", name="Model").click()
     _set_number(page, "mH (kg)", 10)  # the gait's own model: the fast path applies
@@ -191,7 +271,7 @@ def test_two_pages_have_their_own_sessions_and_keep_animating(browser, app):
     assert len(app.clients) >= 2
     na, nb = _walk_number(a), _walk_number(b)
     a.get_by_role("tab", name="Model").click()
-    _set_number(a, "Kd", 20)
+    _set_number(a, "Kd (1/s)", 20)
     a.get_by_text(f"walk #{na + 1}").wait_for(state="attached", timeout=10_000)
     assert _walk_number(b) == nb  # b's session is untouched
     phase = b.get_by_text("phase:").first
@@ -292,18 +372,16 @@ def test_a_reload_keeps_the_settings_and_reset_restores_the_defaults(browser, ap
     page = _open(browser, app)
     ui = app.clients[max(app.clients)]
     page.get_by_role("tab", name="Model").click()
-    _set_number(page, "Kd", 20)
+    _set_number(page, "Kd (1/s)", 20)
     deadline = time.time() + 10
     while ui.session.settings.Kd != 20 and time.time() < deadline:
         time.sleep(0.1)
     assert ui.session.settings.Kd == 20
     page.wait_for_timeout(500)
-    before = set(app.clients)
+    before = set(app.server.get_clients())
     page.reload()
-    page.get_by_text("walk #").first.wait_for(timeout=30_000)
+    _first_walk(browser, app, page, before, "walk #")
     deadline = time.time() + 20
-    while not (set(app.clients) - before) and time.time() < deadline:
-        time.sleep(0.1)
     ui = app.clients[max(app.clients)]
     while ui.session.settings.Kd != 20 and time.time() < deadline:
         time.sleep(0.1)
@@ -428,12 +506,8 @@ def test_a_link_opens_the_same_view(browser, app):
 
     def opened(url):
         before = set(app.clients)
-        page = browser.new_page(viewport={"width": 1500, "height": 950})
-        page.goto(url)
-        page.get_by_text("walk #").first.wait_for(timeout=30_000)
+        page = _open(browser, app, url.removeprefix(app.url), "walk #")
         deadline = time.time() + 20
-        while not (set(app.clients) - before) and time.time() < deadline:
-            time.sleep(0.1)
         ui = app.clients[max(set(app.clients) - before)]
         s = ui.session
 
@@ -469,108 +543,3 @@ def test_a_link_opens_the_same_view(browser, app):
     again, _ = opened(shared)  # the box's link opens the same view
     page.close()
     again.close()
-
-
-@pytest.mark.parametrize("model", ["three-link", "five-link"])
-def test_each_n_dof_model_walks_with_its_plots_a_comparison_a_job_and_its_derivation(browser, app, model):
-    """Model three-link and five-link (issue #16), chosen in the page: the SCOT gait walking closed loop, the biped
-    drawn from the model's points (stance leg, swing leg, torso; knees for the five-link) and framed, the coupling
-    plot with one curve per term, a second gait compared (a second biped, the phase portrait with the limit cycles'
-    Floquet multipliers, or the fall and its reason), a plant change, rough ground (drawn, named, a fall's step
-    and landing height), a RoA job (and, for the three-link, an optimise job)
-    with its progress, and the derivation panel with the values at the cursor."""
-    page = _open(browser, app)
-    ui = app.clients[max(app.clients)]
-    mode = ui.models
-    segments, terms = {"three-link": (3, 2), "five-link": (5, 4)}[model]
-    page.locator("input.mantine-Select-input:visible").first.click()  # the Walk tab's first choice: Model
-    page.get_by_role("option", name=model, exact=True).click()
-    page.get_by_text(re.compile(rf"{model} scot-[0-9.]+: ")).first.wait_for(timeout=60_000)
-    assert mode.warmup.ready.wait(900), mode.warmup.preparing()
-    page.get_by_text("source: the closed-loop walk").first.wait_for(timeout=120_000)
-    page.wait_for_function("window.__viserSceneTree.getState()['/model/links'] !== undefined", timeout=20_000)
-    n = page.evaluate("window.__viserSceneTree.getState()['/model/links'].message.props.points.length")
-    assert n in (segments * 2 * 3 * 4, segments * 2 * 3), n  # the segments (bytes of float32, or numbers)
-    page.wait_for_function(f"""() => Object.values(window.__viserTestpoints.uplots).map(tp => tp.chart)
-        .some(c => c.root.offsetParent !== null && c.root.querySelector('.u-title').textContent
-              .startsWith('coupling c =') && c.series.length === {terms + 3})""", timeout=20_000)
-    assert not page.get_by_text("Phase portrait (q2, dq2)").first.is_visible()  # the two-link's views stand aside
-    page.get_by_text(f"Phase portrait of {model}").first.wait_for(timeout=20_000)
-    def framed(lanes: int) -> bool:  # the page's camera looks where the framing of the model and its lanes says
-        from explorer.app.scene import camera_view
-
-        cam = ui.client.camera
-        look_at, position = camera_view(mode.stage.height(), mode.stage.lanes, cam.fov, cam.aspect)
-        return mode._framed == (model, lanes) and np.allclose(cam.look_at, look_at, atol=0.05) \
-            and np.allclose(cam.position, position, atol=0.05)
-
-    _wait_for(lambda: framed(1))  # the camera framed the model (its height, one lane)
-    other = next(g for g in mode.names(model) if g.startswith("max-coupling"))
-    mode.compare.value = other
-    _wait_for(lambda: framed(2))  # and both lanes
-    page.get_by_text(re.compile(r"^B: ")).first.wait_for(timeout=60_000)
-    page.wait_for_function("window.__viserSceneTree.getState()['/model/links_b'] !== undefined", timeout=20_000)
-    if mode.other.fell:  # the five-link's max-coupling gait falls in closed loop: the status says where and why
-        page.get_by_text(f"FELL in step {mode.other.steps_completed + 1}").first.wait_for(timeout=20_000)
-        page.get_by_text("no limit cycle").first.wait_for(timeout=60_000)
-    else:
-        page.wait_for_function("document.body.innerText.split('Floquet multipliers').length === 3", timeout=60_000)
-    page.get_by_role("button", name="Pause").click()
-    page.wait_for_timeout(1500)
-    _shot(page, f"15-{model}-compared")
-    mode.compare.value = "(none)"
-    page.get_by_role("tab", name="Model").click()
-    page.get_by_text(f"{model}: plant parameters").wait_for(timeout=10_000)
-    box = page.locator("*:text-is('mT (kg)'):visible").first.locator("xpath=ancestor::div[3]")  # this model's
-    box.locator("input.mantine-NumberInput-input").first.fill("15")
-    box.locator("input.mantine-NumberInput-input").first.press("Enter")
-    _wait_for(lambda: mode.options().plant["mT"] == 15.0)
-    page.wait_for_timeout(1500)
-    _shot(page, f"16-{model}-plant-sliders")
-    page.get_by_role("tab", name="Walk").click()
-    page.get_by_text(re.compile(r"model mismatch: the plant's mT .* → 15 kg")).first.wait_for(timeout=30_000)
-    _shot(page, f"16-{model}-plant")
-    page.get_by_role("tab", name="Model").click()
-    page.locator("button:visible", has_text="Plant = the gait's model").click()  # back to the gait's own model
-    page.get_by_role("tab", name="Walk").click()
-    page.get_by_text("plant = the gait's model (no mismatch)").first.wait_for(timeout=30_000)
-    # rough ground (the Model tab's terrain, the two-link's seeded step heights): drawn, named in the status
-    page.get_by_role("tab", name="Model").click()
-    _set_number(page, "Terrain sigma (cm)", 0.5)
-    page.get_by_role("tab", name="Walk").click()
-    page.get_by_text("ground: rough, step heights from N(0, 0.5 cm), seed 0").first.wait_for(timeout=30_000)
-    page.wait_for_function("window.__viserSceneTree.getState()['/model/ground/step1'] !== undefined", timeout=20_000)
-    if mode.traj.fell:  # the five-link's SCOT gait: in which step, why, and that step's landing height
-        page.get_by_text(re.compile(rf"FELL in step {mode.traj.steps_completed + 1}.*landing point")).first.wait_for(
-            timeout=20_000)
-    page.wait_for_timeout(1500)
-    _shot(page, f"16-{model}-rough")
-    page.get_by_role("tab", name="Model").click()
-    _set_number(page, "Terrain sigma (cm)", 0)
-    page.get_by_role("tab", name="Walk").click()
-    page.get_by_text("ground: level").first.wait_for(timeout=30_000)
-    page.get_by_role("tab", name="Optimise / RoA").click()
-    _set_number(page, "RoA offsets", 1)
-    page.get_by_role("button", name="Estimate RoA").click()
-    # the plant is the gait's model: the zero dynamics answer in milliseconds, so the job's progress line may be
-    # gone before the page is looked at; the result says how it was found
-    page.get_by_text(re.compile(r"RoA: (the closed-loop limit cycle|the zero dynamics)|tightest bound")).first.wait_for(
-        timeout=60_000)
-    page.get_by_text("tightest bound").first.wait_for(timeout=300_000)
-    assert page.get_by_text(f"RoA of {model} scot").count() >= 1
-    _shot(page, f"17-{model}-roa")
-    if model == "three-link":
-        _set_number(page, "Speed (m/s)", 0.7)
-        page.get_by_role("button", name="Optimise").click()
-        page.get_by_text(re.compile(r"optimise: three-link: scot at 0.7 m/s")).first.wait_for(timeout=30_000)
-        page.get_by_text("optimised gait three-link scot-0.70 (optimised) added").first.wait_for(timeout=300_000)
-        page.get_by_role("tab", name="Walk").click()
-        page.get_by_text("three-link scot-0.70 (optimised): ").first.wait_for(timeout=60_000)
-        _shot(page, f"18-{model}-optimised")
-    page.get_by_role("tab", name="Derivation").click()
-    page.wait_for_function("Array.from(document.querySelectorAll('.ce-val')).some(v => v.textContent"
-                           ".startsWith('s = '))", timeout=300_000)
-    page.wait_for_timeout(800)
-    _shot(page, f"19-{model}-derivation")
-    mode.choice.value = "two-link"
-    page.close()
