@@ -701,6 +701,9 @@ def test_the_phase_portraits_limit_cycle_is_where_the_walk_settles():
     assert (cx, cy) != tuple(float(v) for v in re.search(r'<circle cx="([\d.]+)" cy="([\d.]+)"', ref).groups())
     no_cycle = portrait_svg(view.q[:, 1], view.dq[:, 1], None, 10, note="finding")
     assert no_cycle.count("<polyline") == 1 and "finding" in no_cycle
+    # drawn a step at a time (as the app does): one line per step, none across an impact's jump in dq2
+    per_step = portrait_svg(view.q[:, 1], view.dq[:, 1], (q2, dq2), 10, steps=view.step)
+    assert per_step.count("<title>the walk</title>") == 8 and per_step.count("<polyline") == 9
 
 
 def test_the_gaits_own_step_shown_while_the_walker_prepares_is_a_walk_of_the_same_kind():

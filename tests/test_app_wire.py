@@ -598,7 +598,7 @@ def test_the_plots_tab_shows_the_phase_portrait_with_the_limit_cycle(connected):
         # test's process compiles a specialisation first (cold caches, a loaded machine)
         _wait(lambda: key in portrait._cycles, timeout=600)
         assert portrait._cycles[key] is not None, "no limit cycle found with the 5 % hip-mass mismatch"
-        _wait(lambda: portrait.html.content.count("<polyline") == 2, timeout=30)
+        _wait(lambda: "<title>limit cycle</title>" in portrait.html.content, timeout=30)
         assert portrait.html.content != before, "the new settings did not change the portrait"
         assert not wire.closed, f"the test's connection ended: {wire.closed}"
         uuid = portrait.html._impl.uuid
@@ -609,7 +609,7 @@ def test_the_plots_tab_shows_the_phase_portrait_with_the_limit_cycle(connected):
 
         # a liveness bound, not a timing (the message leaves in the next window, within a frame or so)
         deadline = time.time() + 120
-        while not any(x.count("<polyline") == 2 for x in sent()):
+        while not any("<title>limit cycle</title>" in x for x in sent()):
             assert time.time() < deadline, (f"the cycle drawn on the server did not reach the page: "
                                             f"{len(wire.since(t0))} windows since, {len(sent())} with the portrait, "
                                             f"connection {'ended: ' + wire.closed if wire.closed else 'open'}")

@@ -172,6 +172,6 @@ class PhasePortrait(CyclePortrait):
             "finding the limit cycle (Newton on the Poincare map, a few seconds)..." if not known
             else "no closed-loop limit cycle under these settings")
         tr = view.trajectory
-        text = portrait_svg(tr.q[:, 1], tr.dq[:, 1], cycle, self._k, note=note)
+        text = portrait_svg(tr.q[:, 1], tr.dq[:, 1], cycle, self._k, note=note, steps=tr.step)  # impacts: no line
         if self.html.content != text:
             self.html.content = text
