@@ -115,10 +115,13 @@ class ClientUI(ViewState, JobsTab, Listener):
                                                    hint=mod.DESCRIPTIONS[mod.PARAMETERS.index(name)])
             self.Kp = gui.add_slider("Kp (1/s²)", min=10.0, max=2000.0, step=10.0, initial_value=500.0,
                                      hint="the controller's stiffness (1/s²): how hard the joints are pulled back "
-                                          "onto the gait's virtual constraints")
+                                          "onto the gait's virtual constraints. On flat ground, without mismatch, "
+                                          "a walk that starts on them stays there (the built-in gaits' impacts "
+                                          "keep it on them) and the gains change nothing: rough ground or a mass "
+                                          "mismatch shows them at work")
             self.Kd = gui.add_slider("Kd (1/s)", min=1.0, max=100.0, step=1.0, initial_value=10.0,
                                      hint="the controller's damping (1/s) of the joints' error from the gait's "
-                                          "virtual constraints")
+                                          "virtual constraints (see Kp: no error, no effect)")
             self.sigma = gui.add_slider("Terrain sigma (cm)", min=0.0, max=2.0, step=0.02, initial_value=0.0,
                                         hint="rough ground for every model: before each step the next foothold is "
                                              "raised or lowered by a draw from N(0, sigma); 0 is level ground. "
