@@ -424,3 +424,31 @@ def test_each_model_is_framed_whole_in_its_lanes():
                         assert abs(float(d @ up)) / depth < t and abs(float(d @ right)) / depth < t * aspect
                         heights.append(float(d @ up) / depth)
                 assert (max(heights) - min(heights)) / (2 * t) > 0.4  # the biped fills much of the view's height
+
+
+def test_an_roa_figure_is_shown_only_under_the_model_it_was_estimated_for(connected):
+    """A two-link RoA's figure and text leave the page with the two-link biped and come back with it; a three-link
+    RoA's figure replaces it and is hidden in turn under the two-link biped."""
+    app, ui, wire = connected
+    mode = ui.models
+    draw = type(ui).roa_result  # the page's own drawing (another test may have replaced the instance's)
+    two = {"gait": "scot-0.40", "model": "two-link", "phase": 0.4, "dq2_off": [-0.01, 0.01], "lower": [-0.2, -0.1],
+           "upper": [0.1, 0.2], "area": 0.004, "tightest_lower": -0.1, "tightest_upper": 0.1, "message": "two"}
+    try:
+        if mode.choice.value != "two-link":
+            mode.choice.value = "two-link"
+            _wait(lambda: mode.model is None, timeout=60)
+        draw(ui, two)
+        assert ui.roa_plot.visible and ui.roa_text.visible and "RoA of scot-0.40" in ui.roa_plot.title
+        _three_link_walking(ui)
+        assert not ui.roa_plot.visible and not ui.roa_text.visible  # not this model's region
+        three = {**two, "model": "three-link", "gait": "three-link scot-0.70", "x_label": "d_theta (rad)",
+                 "y_label": "d_dtheta (rad/s)", "message": "three"}
+        draw(ui, three)
+        assert ui.roa_plot.visible and "three-link scot-0.70" in ui.roa_plot.title and "three" in ui.roa_text.content
+        mode.choice.value = "two-link"
+        _wait(lambda: mode.model is None, timeout=60)
+        assert not ui.roa_plot.visible and not ui.roa_text.visible
+    finally:
+        if mode.choice.value != "two-link":
+            mode.choice.value = "two-link"

@@ -59,6 +59,7 @@ class JobsTab:
         self.cancel = gui.add_button("Cancel job", disabled=True)
         self.roa_text = gui.add_markdown("")
         self.roa_plot: Any = None
+        self.roa_model = ""  # the model of the RoA on show: its figure and text are hidden under another model
 
     def _wire_jobs_tab(self) -> None:
         self.opt_speed.on_update(self._speed_typed)
@@ -117,6 +118,14 @@ class JobsTab:
             text = f"**{text}**: {outcome.message}"
         self.job_text.content = text
 
+    def show_roa_for(self, model: str) -> None:
+        """The RoA figure and its text only under the model they were estimated for (a model switch hides them;
+        switching back shows them again)."""
+        shown = model == self.roa_model
+        self.roa_text.visible = shown
+        if self.roa_plot is not None:
+            self.roa_plot.visible = shown
+
     def roa_result(self, result: dict[str, Any]) -> None:
         def arr(key: str) -> np.ndarray:
             return np.array([0.0 if v is None else v for v in result[key]], dtype=float)  # None: no RoA there
@@ -140,6 +149,9 @@ class JobsTab:
             else:
                 self.roa_plot.data, self.roa_plot.title, self.roa_plot.series = data, title, series
                 self.roa_plot.axes = ({"label": xl}, {"label": yl, "size": 72})
+            self.roa_model = str(result.get("model", "two-link"))
+            models = getattr(self, "models", None)  # the model on show now (the job may have outlived it)
+            self.show_roa_for(str(getattr(models, "model", None) or "two-link"))
             self.roa_text.content = (f"**tightest bound** {result['tightest_lower']:+.4f} rad/s (lower), "
                                      f"{result['tightest_upper']:+.4f} rad/s (upper); area {result['area']:.3g} "
                                      f"{_unit(xl)}·{_unit(yl)}  \n"

@@ -137,6 +137,7 @@ class ModelMode:
                 ui.scene.world.visible = False
             if self.params is not None:
                 self.params.show(self.model)
+            ui.show_roa_for(model)
             ui.reading.walked = model
             if ui.reading.model.value != model:
                 ui.reading.model.value = model  # the derivation panel follows

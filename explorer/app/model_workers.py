@@ -150,7 +150,8 @@ def roa_model(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
     seconds = time.perf_counter() - t0
     widths = np.nan_to_num(np.array([hi - lo for lo, hi in bounds]))  # 0 where the start itself falls
     area = float(np.trapezoid(widths, d_thetas)) if count > 1 else float(widths[0])
-    return {"gait": f"{gait.model} {gait.name}", "phase": phase, "dq2_off": [float(d) for d in d_thetas],
+    return {"gait": f"{gait.model} {gait.name}", "model": gait.model, "phase": phase,
+            "dq2_off": [float(d) for d in d_thetas],
             "lower": lower, "upper": upper, "area": area, "seconds": seconds,
             "tightest_lower": max((lo for lo, _ in inside), default=float("nan")),
             "tightest_upper": min((hi for _, hi in inside), default=float("nan")),

@@ -116,6 +116,7 @@ def roa(args: dict[str, Any], report: Reporter) -> dict[str, Any]:
     out["phase"] = float(args["phase"])
     out["area"] = float(out["area"])
     out["seconds"] = time.perf_counter() - t0  # the limit cycle included
+    out["model"] = gait.model  # the figure is shown with this model's walks only
     for key in ("tightest_lower", "tightest_upper"):
         out[key] = float("nan") if out[key] is None else out[key]
     note = "; the upper search stopped at 5 rad/s on some offsets (the bound is at least that)" if out["capped"] else ""
