@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from explorer.analysis.model_robustness import floquet_row, spearman_interval
-from explorer.analysis.model_terrain import model_terrain_study, terrain_trials
+from explorer.analysis.model_terrain import model_terrain_study, terrain_trials, tolerance_options
 from explorer.analysis.terrain import terrain_seeds
 from explorer.cli import main
 from explorer.model_cycle import closed_loop_cycle
@@ -36,6 +36,34 @@ def test_terrain_study_is_reproducible_and_walks_the_seeded_terrains() -> None:
     assert a["rows"][1]["steps_completed"][1] == w.steps_completed
     assert terrain_trials(g, 0.0, trials=2, steps=10, seed=0, level=0, x0=x)[0] == [10, 10]  # level ground
 
+
+
+DOCS = Path(__file__).parent.parent / "docs" / "models-robustness"
+# docs/models-robustness.md, the built-in gaits' terrain table (20 terrains of 300 steps, seed 0): mean steps at
+# 1 and 2 cm (levels 2 and 3 of 0.25, 0.5, 1, 2 cm), the short walks of the table
+BUILTIN_TERRAIN_1_2_CM = {"scot-0.70": (22.75, 12.8), "max-coupling-0.70": (14.6, 6.55),
+                          "min-coupling-0.70": (16.35, 6.5)}
+
+
+def test_the_shipped_three_link_terrain_figures_are_what_the_walker_gives() -> None:
+    """The page's built-in terrain rows at 1 and 2 cm and the 0.75 m/s comparison's walks at 1 cm (compare.json,
+    steps per trial) are recomputed: one trial more or less of a step moves a mean by 0.05."""
+    o = tolerance_options()
+    for name, means in BUILTIN_TERRAIN_1_2_CM.items():
+        g = load_model_gait(name, "three-link")
+        x = closed_loop_cycle(g, options=o).cycle.x_star
+        got = [np.mean(terrain_trials(g, s, trials=20, steps=300, seed=0, level=j, x0=x)[0])
+               for j, s in ((2, 1.0), (3, 2.0))]
+        assert np.allclose(got, means, rtol=0, atol=1e-9), (name, got)
+    shipped = json.loads((DOCS / "three-link-0.75" / "compare.json").read_text())["terrain"]
+    for row in shipped["rows"]:
+        if row["sigma_cm"] != 1.0:
+            continue
+        g = load_model_gait(DOCS / "three-link-0.75" / "gaits" / f"{row['gait']}.json")
+        x = closed_loop_cycle(g, options=o).cycle.x_star
+        level = shipped["sigmas_cm"].index(1.0)
+        done = terrain_trials(g, 1.0, trials=20, steps=shipped["steps"], seed=shipped["seed"], level=level, x0=x)[0]
+        assert done == row["steps_completed"], row["gait"]
 
 @pytest.mark.parametrize("model", ["three-link", "five-link"])
 def test_floquet_verdict_of_every_builtin_gait(model: str) -> None:
