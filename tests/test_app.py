@@ -706,6 +706,54 @@ def test_the_phase_portraits_limit_cycle_is_where_the_walk_settles():
     assert per_step.count("<title>the walk</title>") == 8 and per_step.count("<polyline") == 9
 
 
+def test_a_cycle_found_while_the_walk_is_being_drawn_stays_on_the_portrait(monkeypatch):
+    """The limit cycle's thread and the new walk's own drawing race: the walk's drawing reads "no cycle yet", the
+    cycle arrives and is drawn, then the slower walk drawing is written. Drawings are serialised, so the last one
+    reads the state after the cycle and the portrait keeps it (unserialised, the cycle vanished until the next
+    redraw: a paused page said "finding the limit cycle" for good)."""
+    from explorer.app import portrait as pm
+    from explorer.app.views import gait_step
+
+    gait = GaitCatalog().get(GaitCatalog().names()[0])
+    settings = Settings(steps=2)
+    view = gait_step(gait, settings, reason="a test")
+    tr = view.trajectory
+    cycle = (tr.q[:, 1].copy(), tr.dq[:, 1].copy())
+    read, found = threading.Event(), threading.Event()
+    real = pm.portrait_svg
+
+    def slow_svg(q2, dq2, cyc, k, **kw):  # the walk's drawing, having read "no cycle", waits for the cycle
+        if cyc is None:
+            read.set()
+            found.wait(5.0)
+            time.sleep(0.3)  # meanwhile the cycle's thread stores it and draws (unless it must wait its turn)
+        return real(q2, dq2, cyc, k, **kw)
+
+    def find(_gait, _settings):  # the cycle is found once the walk's drawing has read the state without it
+        read.wait(5.0)
+        found.set()
+        return cycle
+
+    class Html:
+        content = ""
+
+    class Gui:
+        def add_html(self, content, visible=True):
+            return Html()
+
+    monkeypatch.setattr(pm, "portrait_svg", slow_svg)
+    monkeypatch.setattr(pm, "limit_cycle_curve", find)
+    portrait = pm.PhasePortrait(Gui(), lambda: False)
+    portrait.update(view, gait, settings, 0)
+    deadline = time.time() + 10.0
+    while "<title>limit cycle</title>" not in portrait.html.content:
+        assert time.time() < deadline, "the cycle never reached the portrait"
+        time.sleep(0.02)
+    time.sleep(0.5)  # no later drawing takes it away
+    assert "<title>limit cycle</title>" in portrait.html.content and "finding the limit cycle" not in \
+        portrait.html.content
+
+
 def test_the_gaits_own_step_shown_while_the_walker_prepares_is_a_walk_of_the_same_kind():
     """Before the compiled walker is ready a tab shows the gait's own step repeated: a Walk whose trajectory
     carries the generated model's s, w, s w B3 at each sample and whose steps integrate to the gait's J_coup."""

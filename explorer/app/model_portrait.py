@@ -83,7 +83,7 @@ class ModelPortrait(CyclePortrait):
         self._walks, self._k = walks, k
         for _, gait, options, key in walks:
             self._find_once(key, partial(cycle_curve, gait, options), str)
-        self._draw()
+        self.redraw()
 
     def _shows(self, key: Any) -> bool:
         return any(key == w[3] for w in self._walks)

@@ -107,6 +107,9 @@ class CyclePortrait:
         self._cycles: dict[Any, Any] = {}
         self._pending: set[Any] = set()
         self._lock = threading.Lock()
+        # one drawing at a time, each from the state it reads: unserialised, a walk's drawing that read "cycle not
+        # known yet" could land after the cycle thread's drawing and hide the cycle until the next redraw
+        self._drawing = threading.RLock()
         self._k = 0
 
     def _find_once(self, key: Any, find: Callable[[], Any], failed: Callable[[Exception], Any]) -> None:
@@ -128,7 +131,7 @@ class CyclePortrait:
             self._cycles[key] = found
             self._pending.discard(key)
         if self._shows(key) and not self._gone():
-            self._draw()
+            self.redraw()
 
     def _shows(self, key: Any) -> bool:
         raise NotImplementedError
@@ -136,10 +139,15 @@ class CyclePortrait:
     def _draw(self) -> None:
         raise NotImplementedError
 
+    def redraw(self) -> None:
+        """Draw now (serialised with the other drawings of this element)."""
+        with self._drawing:
+            self._draw()
+
     def move_cursor(self, k: int) -> None:
         if k != self._k:
             self._k = k
-            self._draw()
+            self.redraw()
 
 
 class PhasePortrait(CyclePortrait):
@@ -156,7 +164,7 @@ class PhasePortrait(CyclePortrait):
         self._view, self._key, self._k = view, key, k
         if walker_ready:
             self._find_once(key, lambda: limit_cycle_curve(gait, settings), lambda _exc: None)
-        self._draw()
+        self.redraw()
 
     def _shows(self, key: Any) -> bool:
         return bool(key == self._key)
