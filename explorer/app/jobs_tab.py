@@ -150,8 +150,7 @@ class JobsTab:
                 self.roa_plot.data, self.roa_plot.title, self.roa_plot.series = data, title, series
                 self.roa_plot.axes = ({"label": xl}, {"label": yl, "size": 72})
             self.roa_model = str(result.get("model", "two-link"))
-            models = getattr(self, "models", None)  # the model on show now (the job may have outlived it)
-            self.show_roa_for(str(getattr(models, "model", None) or "two-link"))
+            self.show_roa_for(self.models.model or "two-link")  # the model on show now (the job may have outlived it)
             self.roa_text.content = (f"**tightest bound** {result['tightest_lower']:+.4f} rad/s (lower), "
                                      f"{result['tightest_upper']:+.4f} rad/s (upper); area {result['area']:.3g} "
                                      f"{_unit(xl)}·{_unit(yl)}  \n"
