@@ -318,3 +318,19 @@ def test_short_taylor_layout_walks_the_same_steps_to_the_last_bit() -> None:
     np.testing.assert_array_equal(a.records, b.records)
     high = np.stack([bezier_coefficients(row) for row in np.random.default_rng(3).normal(size=(2, 9))])
     assert short_coefficients(high) is high
+
+
+def test_later_steps_replay_the_first_steps_sizes() -> None:
+    # on the limit cycle the walking steps after the first take the first one's accepted step sizes, without its
+    # rejected trials (fewer evaluations), and land where the Poincare map of one-step walks does
+    g = load_model_gait("scot-0.70", "three-link")
+    o = ModelWalkOptions(rtol=1e-8, atol=1e-10)
+    x = limit_cycle(g, options=o).x_star
+    one = walk(g, 1, options=o, x0=x)
+    three = walk(g, 3, options=o, x0=x)
+    assert one.ok and three.ok
+    assert three.nfev < 3 * one.nfev
+    x1 = one.block("plus")[0]
+    x2 = walk(g, 1, options=o, x0=x1).block("plus")[0]
+    np.testing.assert_allclose(three.block("plus")[0], x1, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(three.block("plus")[1], x2, rtol=0, atol=1e-9)

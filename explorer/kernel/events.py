@@ -11,7 +11,8 @@ from .jit import inline, jit
 from .mechanics import foot_xq, guard_at
 from .stages import Z_PHASE, Z_WORK
 
-__all__ = ["POWER_GRID", "illinois", "power_turns", "abs_work_dense", "event_root", "guard_xq"]
+__all__ = ["POWER_GRID", "ROOT_ITERATIONS", "ROOT_TOL", "illinois", "root_probe", "power_turns", "abs_work_dense",
+           "event_root", "guard_xq"]
 
 Array = NDArray[np.float64]
 
@@ -40,6 +41,21 @@ def illinois(a: float, fa: float, b: float, fb: float, c: float, fc: float,
             fa *= 0.5
         side = 1
     return a, fa, b, fb, side
+
+
+ROOT_ITERATIONS = 60  # at most this many Illinois iterations for an event's root on the dense output
+ROOT_TOL = 1e-14  # the root in th (the fraction of the step) is taken once two iterates are this close
+
+
+@inline
+def root_probe(z: Array, F: Array, zi: Array, a: float, fa: float, b: float, fb: float) -> float:
+    """One iteration's point of an event's root search on the dense output ``F`` of a step from ``z``: the regula
+    falsi point ``c`` of the bracket ``[a, b]`` (values ``fa``, ``fb``; in units of the step), the dense output
+    there into ``zi``; returns ``c``. The prelude of every walker's event root (:func:`event_root`,
+    :func:`explorer.kernel.multi_step.step`'s), whose event function then reads ``zi``."""
+    c = (a * fb - b * fa) / (fb - fa)
+    dp.dense_eval(z, F, c, zi)
+    return c
 
 
 POWER_GRID = 8  # dense-output intervals searched for the power's sign changes inside a step
@@ -96,15 +112,14 @@ def event_root(z: Array, F: Array, zi: Array, which: int, q2b: float, mode: int,
     a, fa, b, fb = 0.0, e0, 1.0, e1
     side = 0
     c = 1.0
-    for _ in range(60):
+    for _ in range(ROOT_ITERATIONS):
         c_old = c
-        c = (a * fb - b * fa) / (fb - fa)
-        dp.dense_eval(z, F, c, zi)
+        c = root_probe(z, F, zi, a, fa, b, fb)
         if which == 0:
             fc = guard_at(zi, mode, ctl, coef, p, tg, step_height)
         else:
             fc = zi[Z_PHASE] - q2b
-        if fc == 0.0 or abs(c - c_old) < 1e-14:
+        if fc == 0.0 or abs(c - c_old) < ROOT_TOL:
             break
         a, fa, b, fb, side = illinois(a, fa, b, fb, c, fc, side)
     return c

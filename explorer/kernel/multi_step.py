@@ -40,7 +40,7 @@ from .decoupling import (
     state_of,
     to_x,
 )
-from .events import illinois
+from .events import ROOT_ITERATIONS, ROOT_TOL, illinois, root_probe
 from .jit import borrow, inline, jit
 from .model_kernels import (
     FIVE_LINK_ACTUATED,
@@ -60,12 +60,13 @@ from .model_kernels import (
     trig,
 )
 
-__all__ = ["SWING_SCUFF", "SCUFF_DEPTH", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK", "REC_FOOT_X",
-           "REC_FOOT_Y", "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field", "field_inline",
-           "step", "walk", "Workspace"]
+__all__ = ["PLAN_STEPS", "SWING_SCUFF", "SCUFF_DEPTH", "REC_DURATION", "REC_LENGTH", "REC_WORK", "REC_ABS_WORK",
+           "REC_FOOT_X", "REC_FOOT_Y", "REC_X", "rec_width", "NODE_STEP", "NODE_T", "NODE_X", "node_width", "field",
+           "field_inline", "step", "walk", "Workspace"]
 
 Array = NDArray[np.float64]
 
+PLAN_STEPS = 128  # accepted trial steps of a walking step whose sizes the next one replays (three-link: ~12)
 SWING_SCUFF = 10  # a status beyond kernel.status's: the swing foot went below the ground before the step's end
 SCUFF_DEPTH = 1e-4  # m: how far below the ground the swing foot may graze (an optimised gait's clearance constraint
 # holds at its collocation nodes; the optimised five-link gait dips 12 um between them one step after its x_plus)
@@ -112,8 +113,8 @@ class Workspace:
 
 @inline
 def field_inline(model: int, z: Array, mode: int, p: Array, pc: Array, same: bool, exact: bool, ctl: Array,
-                 cvec: Array, act: Array, coef: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array,
-                 xw: Array, out: Array) -> None:
+                 cvec: Array, act: Array, coef: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array,
+                 u: Array, xw: Array, out: Array) -> None:
     """The closed-loop field at the output coordinates ``z`` (:func:`to_x`) into ``out`` (``[dy, dtheta, ddy,
     ddtheta, u . dq_a, sum |u_i dq_(a_i)|]`` in ``z``'s order), the state ``[q, dq, ddq]`` into ``xw``.
 
@@ -238,15 +239,14 @@ def _root(model: int, z: Array, F: Array, zi: Array, which: int, thb: float, p: 
     a, fa, b, fb = 0.0, e0, 1.0, e1
     side = 0
     c = 1.0
-    for _ in range(60):
+    for _ in range(ROOT_ITERATIONS):
         c_old = c
-        c = (a * fb - b * fa) / (fb - fa)
-        dp.dense_eval(z, F, c, zi)
+        c = root_probe(z, F, zi, a, fa, b, fb)
         if which == 0:
             _x, fc, _d = _guard_z(model, zi, n, ph, mode, cvec, act, coef, ctl, Y, xw, p, T, s5, step_height)
         else:
             fc = zi[ph] - thb
-        if fc == 0.0 or abs(c - c_old) < 1e-14:
+        if fc == 0.0 or abs(c - c_old) < ROOT_TOL:
             break
         a, fa, b, fb, side = illinois(a, fa, b, fb, c, fc, side)
     return c
@@ -281,11 +281,11 @@ def _hip_height(model: int, p: Array, T: Array, pts: Array, hip_row: int) -> flo
 
 
 @jit
-def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl: Array, cvec: Array, act: Array,
-         coef: Array, K: Array, F: Array, Z: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array, u: Array,
-         xw: Array, s5: Array, pts: Array, rtol: float, atol: float, t_max: float, step_height: float,
+def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl: Array, cvec: Array,
+         act: Array, coef: Array, K: Array, F: Array, Z: Array, T: Array, mr: Array, A: Array, D: Array, Y: Array,
+         u: Array, xw: Array, s5: Array, pts: Array, rtol: float, atol: float, t_max: float, step_height: float,
          prev_height: float, margin: float, hip_min: float, hip_row: int, scuff: bool, h: float, k: int, nodes: Array,
-         nn: int, record: bool) -> tuple[int, float, int, float, int]:
+         nn: int, record: bool, plan: Array) -> tuple[int, float, int, float, int]:
     """One single-support phase from ``x`` (``[q, dq, E, A]``, the integrals zeroed) to heel strike; on return ``x``
     holds the pre-impact (or failing) state. Returns ``(status, t, rhs evaluations, last step size, node count)``.
     ``step_height``: the landing point's height over the stance foot; ``prev_height``: the stance foot's over the
@@ -293,10 +293,16 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
 
     Integrated in the output coordinates (:func:`to_x`; error norm over ``[y, theta, dy, dtheta]``): on and near the
     zero-dynamics manifold ``y`` is small and smooth and the Bezier's high-order terms of ``q_a(t)`` are exact, so
-    the steps are longer than in ``q``. ``xw`` holds ``[q, dq, ddq]`` of the last conversion."""
+    the steps are longer than in ``q``. ``xw`` holds ``[q, dq, ddq]`` of the last conversion.
+
+    ``plan`` carries step sizes from one walking step to the next (as the two-link walker's,
+    :func:`explorer.kernel.step.step`): ``plan[0]`` is a count, ``plan[1:]`` the sizes of the previous walking step's
+    accepted trial steps (before an event shortened them), which this one proposes in turn until a trial is rejected
+    (then the step-size control's sizes); it records its own in their place. On a limit cycle the walking steps after
+    a walk's first so take the same accepted steps without the rejected trials."""
     x, K, F, Z, T, mr, A, D, Y, u, s5 = (borrow(x), borrow(K), borrow(F), borrow(Z), borrow(T), borrow(mr), borrow(A),
                                         borrow(D), borrow(Y), borrow(u), borrow(s5))
-    pts, xw = borrow(pts), borrow(xw)
+    pts, xw, plan = borrow(pts), borrow(xw), borrow(plan)
     p, pc, ctl, cvec, act, coef, nodes = borrow(p), borrow(pc), borrow(ctl), borrow(cvec), borrow(act), \
         borrow(coef), borrow(nodes)
     n = cvec.shape[0]
@@ -321,7 +327,12 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
     _px, g_prev, _de = _guard(model, xw, n, p, T, s5, step_height)
     NS = dp.N_STAGES
     rejected = False
+    n_plan = int(plan[0])  # the previous walking step's accepted trial sizes, replayed until a rejection
+    n_acc = 0
+    replay = n_plan > 0
     while t < t_max:
+        if replay and n_acc < n_plan:
+            h = plan[1 + n_acc]
         if t + h > t_max:
             h = t_max - t
             if h < 1e-12:
@@ -340,11 +351,17 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
         if not np.isfinite(err):
             h *= 0.2
             rejected = True
+            replay = False
             continue
         if err > 1.0:
             h *= dp.step_factor(err, True)
             rejected = True
+            replay = False
             continue
+        if n_acc < PLAN_STEPS:
+            plan[1 + n_acc] = h
+            plan[0] = n_acc + 1
+        n_acc += 1
         h_next = h * dp.step_factor(err, rejected)
         rejected = False
         xsw, g_new, _de = _guard(model, xw, n, p, T, s5, step_height)  # xw: the state at zn (the last stage's)
@@ -440,7 +457,8 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
             if nn < 0:
                 _back(x, z, K[0], n, ph, mode, cvec, act, coef, ctl, Y, xw)
                 return ks.NODES_FULL, t, nfev, h, 0
-        trig(xw[:n], n, T)
+            trig(xw[:n], n, T)  # the mid-step node's field moved xw (and T)
+        # else T holds the sines and cosines of xw (the state at zn) from the guard above
         st = _checks(model, xw, xf, p, cvec, T, s5, _hip_height(model, p, T, pts, hip_row), hip_min)
         # behind the stance foot the ground is the stance foot's level or, after a step up, the previous foothold's
         # (prev_height below it), whichever is lower (where the edge between them lies is not modelled)
@@ -481,6 +499,7 @@ def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, exa
     nz = 2 * n + 2
     x = np.zeros(nz)
     xs = np.zeros(2 * n)
+    plan = np.zeros(PLAN_STEPS + 1)  # the step sizes one walking step leaves the next (:func:`step`)
     for i in range(2 * n):
         x[i] = x0[i]
     h = 1e-3
@@ -495,9 +514,9 @@ def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, exa
         x[2 * n] = 0.0
         x[2 * n + 1] = 0.0
         prev = terrain[k - 1] if k > 0 else 0.0
-        st, t, nf, h_last, nn = step(model, x, p, pc, same, exact, ctl, cvec, act, coef, K, F, Z, T, mr, A, D, Y, u,
-                                     xw, s5, pts, rtol, atol, t_max, terrain[k], prev,
-                                     margin, hip_min, hip_row, scuff, h, k, nodes, nn, record)
+        st, t, nf, h_last, nn = step(model, x, p, pc, same, exact, ctl, cvec, act, coef, K, F, Z, T, mr, A, D, Y,
+                                     u, xw, s5, pts, rtol, atol, t_max, terrain[k], prev,
+                                     margin, hip_min, hip_row, scuff, h, k, nodes, nn, record, plan)
         nfev += nf
         for i in range(2 * n):
             x_end[i] = x[i]
