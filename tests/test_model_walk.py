@@ -320,17 +320,18 @@ def test_short_taylor_layout_walks_the_same_steps_to_the_last_bit() -> None:
     assert short_coefficients(high) is high
 
 
-def test_later_steps_replay_the_first_steps_sizes() -> None:
-    # on the limit cycle the walking steps after the first take the first one's accepted step sizes, without its
-    # rejected trials (fewer evaluations), and land where the Poincare map of one-step walks does
+def test_later_steps_replay_the_second_steps_sizes() -> None:
+    # on the limit cycle the third walking step replays the second's accepted step sizes without its rejected trials
+    # (the first's grow from the walk's arbitrary first trial and are not replayed): fewer evaluations, and the
+    # states those of one-step walks to the integration tolerance (the step sizes differ)
     g = load_model_gait("scot-0.70", "three-link")
     o = ModelWalkOptions(rtol=1e-8, atol=1e-10)
     x = limit_cycle(g, options=o).x_star
-    one = walk(g, 1, options=o, x0=x)
-    three = walk(g, 3, options=o, x0=x)
-    assert one.ok and three.ok
-    assert three.nfev < 3 * one.nfev
-    x1 = one.block("plus")[0]
-    x2 = walk(g, 1, options=o, x0=x1).block("plus")[0]
-    np.testing.assert_allclose(three.block("plus")[0], x1, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(three.block("plus")[1], x2, rtol=0, atol=1e-9)
+    walks = [walk(g, k, options=o, x0=x) for k in (1, 2, 3, 4)]
+    assert all(w.ok for w in walks)
+    per_step = np.diff([0] + [w.nfev for w in walks])
+    assert per_step[2] < per_step[1] and per_step[3] == per_step[2]
+    xk = x
+    for k in range(4):
+        xk = walk(g, 1, options=o, x0=xk).block("plus")[0]
+        np.testing.assert_allclose(walks[3].block("plus")[k], xk, rtol=0, atol=1e-7)

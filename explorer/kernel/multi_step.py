@@ -299,7 +299,8 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
     :func:`explorer.kernel.step.step`): ``plan[0]`` is a count, ``plan[1:]`` the sizes of the previous walking step's
     accepted trial steps (before an event shortened them), which this one proposes in turn until a trial is rejected
     (then the step-size control's sizes); it records its own in their place. On a limit cycle the walking steps after
-    a walk's first so take the same accepted steps without the rejected trials."""
+    a walk's first two (:func:`walk` drops the first's plan) so take the same accepted steps without the rejected
+    trials."""
     x, K, F, Z, T, mr, A, D, Y, u, s5 = (borrow(x), borrow(K), borrow(F), borrow(Z), borrow(T), borrow(mr), borrow(A),
                                         borrow(D), borrow(Y), borrow(u), borrow(s5))
     pts, xw, plan = borrow(pts), borrow(xw), borrow(plan)
@@ -523,6 +524,10 @@ def walk(model: int, x0: Array, steps: int, p: Array, pc: Array, same: bool, exa
         if st != ks.OK:
             return st, k, nfev, nn, t
         h = min(h_last, 0.05)
+        if k == 0:
+            # the first walking step's sizes grow from the walk's arbitrary first trial (h = 1e-3, five trial steps
+            # of ramp on three-link scot-0.70): the second step, started at the first's last size, leaves the plan
+            plan[0] = 0.0
         impact(model, x, p, T, imp_a, imp_W, imp_out)
         if not (imp_out[2 * n + 1] > 0.0) or imp_out[2 * n + 3] < 0.0:
             return ks.INVALID_IMPACT, k, nfev, nn, t
