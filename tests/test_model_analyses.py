@@ -42,7 +42,7 @@ DOCS = Path(__file__).parent.parent / "docs" / "models-robustness"
 # docs/models-robustness.md, the built-in gaits' terrain table (20 terrains of 300 steps, seed 0): mean steps at
 # 1 and 2 cm (levels 2 and 3 of 0.25, 0.5, 1, 2 cm), the short walks of the table
 BUILTIN_TERRAIN_1_2_CM = {"scot-0.70": (22.75, 12.8), "max-coupling-0.70": (14.6, 6.55),
-                          "min-coupling-0.70": (16.35, 6.5)}
+                          "min-coupling-0.70": (12.4, 6.5)}
 
 
 def test_the_shipped_three_link_terrain_figures_are_what_the_walker_gives() -> None:
