@@ -318,3 +318,20 @@ def test_short_taylor_layout_walks_the_same_steps_to_the_last_bit() -> None:
     np.testing.assert_array_equal(a.records, b.records)
     high = np.stack([bezier_coefficients(row) for row in np.random.default_rng(3).normal(size=(2, 9))])
     assert short_coefficients(high) is high
+
+
+def test_later_steps_replay_the_second_steps_sizes() -> None:
+    # on the limit cycle the third walking step replays the second's accepted step sizes without its rejected trials
+    # (the first's grow from the walk's arbitrary first trial and are not replayed): fewer evaluations, and the
+    # states those of one-step walks to the integration tolerance (the step sizes differ)
+    g = load_model_gait("scot-0.70", "three-link")
+    o = ModelWalkOptions(rtol=1e-8, atol=1e-10)
+    x = limit_cycle(g, options=o).x_star
+    walks = [walk(g, k, options=o, x0=x) for k in (1, 2, 3, 4)]
+    assert all(w.ok for w in walks)
+    per_step = np.diff([0] + [w.nfev for w in walks])
+    assert per_step[2] < per_step[1] and per_step[3] == per_step[2]
+    xk = x
+    for k in range(4):
+        xk = walk(g, 1, options=o, x0=xk).block("plus")[0]
+        np.testing.assert_allclose(walks[3].block("plus")[k], xk, rtol=0, atol=1e-7)
