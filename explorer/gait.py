@@ -81,19 +81,49 @@ class GaitHeader:
     constraints: dict[str, Any]
     solver: dict[str, Any]
 
+    def header_json(self, fmt: str, version: int) -> dict[str, Any]:
+        """The file's first keys: its format and version, then the header's fields."""
+        return {"format": fmt, "version": version, "name": self.name, "model": self.model,
+                "parameters": {k: float(v) for k, v in self.parameters.items()}, "objective": dict(self.objective),
+                "constraints": dict(self.constraints), "solver": dict(self.solver)}
+
+
+@dataclass(frozen=True, kw_only=True)
+class GaitFit:
+    """What both gait formats say last (keyword fields, after each format's trajectory and virtual constraints):
+    the largest error of the virtual constraints' fit to the optimised trajectory (rad), the gait's figures, free
+    notes and extra data written by a study."""
+
+    fit_error: float
+    figures: dict[str, float]
+    notes: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def tail_json(self) -> dict[str, Any]:
+        """The file's last keys: the figures, the notes and (where there are any) the extra data."""
+        return {"figures": {k: float(v) for k, v in self.figures.items()}, "notes": self.notes,
+                **({"extra": self.extra} if self.extra else {})}
+
+
+def read_gait_tail(data: Mapping[str, Any], source: str) -> tuple[str, dict[str, Any]]:
+    """``(notes, extra)`` of a gait file of either format, validated (both optional)."""
+    notes = data.get("notes", "")
+    if not isinstance(notes, str):
+        raise GaitError(f"{source}.notes: expected a string")
+    extra = data.get("extra", {})
+    if not isinstance(extra, dict):
+        raise GaitError(f"{source}.extra: expected an object")
+    return notes, dict(extra)
+
 
 @dataclass(frozen=True)
-class Gait(GaitHeader):
+class Gait(GaitHeader, GaitFit):
     """A walking gait of the two-link biped: the optimised trajectory and the HZD virtual constraint fitted to it."""
 
     trajectory: dict[str, Array]
     alpha: tuple[float, ...]
     q2_start: float
     q2_end: float
-    fit_error: float
-    figures: dict[str, float]
-    notes: str = ""
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def constraint(self) -> VirtualConstraint:
@@ -130,20 +160,11 @@ class Gait(GaitHeader):
 
     def to_json(self) -> dict[str, Any]:
         return {
-            "format": FORMAT,
-            "version": VERSION,
-            "name": self.name,
-            "model": self.model,
-            "parameters": dict(self.parameters),
-            "objective": dict(self.objective),
-            "constraints": dict(self.constraints),
-            "solver": dict(self.solver),
+            **self.header_json(FORMAT, VERSION),
             "trajectory": {k: [float(v) for v in self.trajectory[k]] for k in TRAJECTORY_KEYS},
             "virtual_constraint": {"alpha": list(map(float, self.alpha)), "q2_start": self.q2_start,
                                    "q2_end": self.q2_end, "fit_error": self.fit_error},
-            "figures": dict(self.figures),
-            "notes": self.notes,
-            **({"extra": self.extra} if self.extra else {}),
+            **self.tail_json(),
         }
 
 
@@ -272,14 +293,9 @@ def gait_from_json(data: Any, *, source: str = "gait") -> Gait:
     for key, value in fig_raw.items():
         if key not in figures and isinstance(value, int | float) and not isinstance(value, bool):
             figures[key] = _finite(value, f"{source}.figures.{key}", BOUNDS["figures"])
-    notes = data.get("notes", "")
-    if not isinstance(notes, str):
-        raise GaitError(f"{source}.notes: expected a string")
-    extra = data.get("extra", {})
-    if not isinstance(extra, dict):
-        raise GaitError(f"{source}.extra: expected an object")
+    notes, extra = read_gait_tail(data, source)
     return Gait(name, model_name, params, dict(objective), dict(constraints), dict(solver), trajectory, alpha,
-                q2s, q2e, fit, figures, notes, dict(extra))
+                q2s, q2e, fit_error=fit, figures=figures, notes=notes, extra=extra)
 
 
 def _read_text(path: Path) -> str:
@@ -398,5 +414,5 @@ def gait_from_trajectory(name: str, model_name: str, parameters: Mapping[str, fl
     trajectory = {"t": np.asarray(t, dtype=float), "q1": X[:, 0], "q2": X[:, 1], "dq1": X[:, 2], "dq2": X[:, 3],
                   "u": np.asarray(u, dtype=float).reshape(len(t), -1)[:, 0]}
     return Gait(name, model_name, {k: float(v) for k, v in zip(model.parameter_names, p)}, dict(objective),
-                dict(constraints), dict(solver), trajectory, vc.bezier.alpha, vc.q2_start, vc.q2_end, fit_error,
-                figures, notes, dict(extra or {}))
+                dict(constraints), dict(solver), trajectory, vc.bezier.alpha, vc.q2_start, vc.q2_end,
+                fit_error=fit_error, figures=figures, notes=notes, extra=dict(extra or {}))

@@ -24,7 +24,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -33,7 +33,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .files import InputFileError, atomic_write_text, read_regular_file
-from .gait import GaitError, GaitHeader, _finite, _need, read_gait_header  # one reading of both gait formats
+from .gait import (  # one reading of both gait formats
+    GaitError,
+    GaitFit,
+    GaitHeader,
+    _finite,
+    _need,
+    read_gait_header,
+    read_gait_tail,
+)
 from .hzd import MAX_DEGREE
 from .jsonio import JSONInputError, loads_strict
 from .model import load_model
@@ -56,7 +64,7 @@ Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class ModelGait(GaitHeader):
+class ModelGait(GaitHeader, GaitFit):
     """One optimised step of an n-DOF model and its virtual constraints (see the module's docstring)."""
 
     t: Array
@@ -67,10 +75,6 @@ class ModelGait(GaitHeader):
     theta_start: float
     theta_end: float
     alpha: Array
-    fit_error: float
-    figures: dict[str, float]
-    notes: str = ""
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def n(self) -> int:
@@ -97,18 +101,14 @@ class ModelGait(GaitHeader):
 
     def to_json(self) -> dict[str, Any]:
         return {
-            "format": FORMAT, "version": VERSION, "name": self.name, "model": self.model,
-            "parameters": {k: float(v) for k, v in self.parameters.items()},
-            "objective": dict(self.objective), "constraints": dict(self.constraints), "solver": dict(self.solver),
+            **self.header_json(FORMAT, VERSION),
             "trajectory": {"t": [float(v) for v in self.t], "q": np.asarray(self.q, float).tolist(),
                            "dq": np.asarray(self.dq, float).tolist(), "u": np.asarray(self.u, float).tolist()},
             "virtual_constraints": {"phase": [float(c) for c in self.phase], "theta_start": float(self.theta_start),
                                     "theta_end": float(self.theta_end),
                                     "alpha": np.asarray(self.alpha, float).tolist(),
                                     "fit_error": float(self.fit_error)},
-            "figures": {k: float(v) for k, v in self.figures.items()},
-            "notes": self.notes,
-            **({"extra": self.extra} if self.extra else {}),
+            **self.tail_json(),
         }
 
 
@@ -189,14 +189,9 @@ def model_gait_from_json(data: Any, *, source: str = "gait") -> ModelGait:
     if abs(figures["step_period"] - duration) > PERIOD_RTOL * duration:
         raise GaitError(f"{source}.figures.step_period: {figures['step_period']:g} s, but the trajectory lasts "
                         f"{duration:g} s")
-    notes = data.get("notes", "")
-    if not isinstance(notes, str):
-        raise GaitError(f"{source}.notes: expected a string")
-    extra = data.get("extra", {})
-    if not isinstance(extra, dict):
-        raise GaitError(f"{source}.extra: expected an object")
+    notes, extra = read_gait_tail(data, source)
     return ModelGait(name, model_name, params, dict(objective), dict(constraints), dict(solver), t, q, dq, u,
-                     phase, th0, th1, alpha, fit, figures, notes, dict(extra))
+                     phase, th0, th1, alpha, fit_error=fit, figures=figures, notes=notes, extra=extra)
 
 
 def parse_model_gait_text(text: str | bytes, *, source: str = "gait") -> ModelGait:

@@ -76,8 +76,8 @@ def fake_solve(task: GridTask) -> FakeResult:
             "dq2": 0.6 / T + 0 * t, "u": np.sin(t)}
     gait = Gait(f"fake-{task.iv}-{task.iD}", "two-link", _default_params(), {"name": task.objective},
                 {"preset": task.preset}, {"success": True, "status": "Solve_Succeeded", "hzd_consistent": task.hzd}, traj,
-                (0.2, 0.1, -0.1, -0.2), -0.3, 0.3, 0.0,
-                {"step_length": D, "step_period": T, "speed": v, "scot": scot, "j_coup": j_coup})
+                (0.2, 0.1, -0.1, -0.2), -0.3, 0.3, fit_error=0.0,
+                figures={"step_length": D, "step_period": T, "speed": v, "scot": scot, "j_coup": j_coup})
     return FakeResult(True, "Solve_Succeeded", "fake: solved", gait, 10 + task.iD % 7, 0.001, 1e-9,
                       v, D, T, scot, j_coup, guess)
 

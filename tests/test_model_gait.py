@@ -21,8 +21,8 @@ def _gait(model: str = "three-link", K: int = 7) -> ModelGait:
     return ModelGait("test", model, dict(zip(nm.parameter_names, map(float, nm.parameters()))),
                      {"name": "scot"}, {"preset": "spec"}, {"success": True, "status": "Solve_Succeeded"},
                      t, rng.normal(size=(K, n)) * 0.2, rng.normal(size=(K, n)), rng.normal(size=(K, m)),
-                     phase, -0.2, 0.2, rng.normal(size=(m, 6)) * 0.1, 1e-9,
-                     {"speed": 0.5, "step_length": 0.3, "step_period": 0.6, "scot": 0.1, "j_coup": 0.0,
+                     phase, -0.2, 0.2, rng.normal(size=(m, 6)) * 0.1, fit_error=1e-9,
+                     figures={"speed": 0.5, "step_length": 0.3, "step_period": 0.6, "scot": 0.1, "j_coup": 0.0,
                       "torque2": 1.0, "peak_torque": 2.0})
 
 

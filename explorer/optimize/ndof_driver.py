@@ -307,4 +307,4 @@ def _build_gait(model: str, pnames: tuple[str, ...], p: Array, speed: float, obj
     assert len(t) == points()
     return ModelGait(gname, model, dict(zip(pnames, map(float, p))), objective_info, constraints, solver, t,
                      X[:n].T.copy(), X[n:].T.copy(), U.T.copy(), tuple(float(c) for c in spec.phase), float(th[0]),
-                     float(th[-1]), A, fit_error, figures)
+                     float(th[-1]), A, fit_error=fit_error, figures=figures)
