@@ -55,12 +55,39 @@ def test_shipped_gaits_recheck(model: str, name: str) -> None:
     assert defect < 1e-6 and max(viol.values()) < 1e-6, viol
     between = defects_between(spec, g.figures["step_period"], X, g.u.T, g.alpha, g.p)
     assert between < NDOF_BETWEEN_TOL, between
-    if spec.between_tol:  # the NLP's dynamics-between rows, recomputed in NumPy by the other code path
+    if spec.between_tol:  # the NLP's dynamics-between rows, recomputed in NumPy (also a row of the re-check)
         assert between <= spec.between_tol * (1 + 1e-5), between
     if "max_defect_between" in g.solver:  # recorded since the driver checks it
         assert between == pytest.approx(g.solver["max_defect_between"])
     q_plus, dq_plus, _impulse, _foot = spec.numpy.impact_map(g.q[-1], g.dq[-1], g.p)
     np.testing.assert_allclose(np.concatenate([q_plus, dq_plus]), g.x_plus, atol=1e-7)
+
+
+def test_between_rows_are_rows_of_the_recheck() -> None:
+    """The five-link's rows between the points are rows of its constraint table, so the NumPy re-check reports them
+    (at the closed loop's torques there: the implicit equations of motion and ``ddy = 0`` to rounding), and a gait
+    moved off the dynamics between its nodes fails ``dynamics-between`` by what :func:`defects_between` measures
+    beyond the model's bound."""
+    from explorer.optimize.collocation import element_points
+    from explorer.optimize.ndof_models import model_spec
+    from explorer.optimize.ndof_nlp import defects_between, normal_force_between, recheck_ndof
+
+    spec = model_spec("five-link")
+    v = BUILTIN_MODEL_SPEEDS["five-link"]
+    g = load_model_gait(f"five-link/scot-{v:.2f}")
+    X, T = np.vstack([g.q.T, g.dq.T]), g.figures["step_period"]
+    _d, _e, viol, _a = recheck_ndof(spec, "spec", "scot", T, X, g.u.T, g.alpha, g.p, v)
+    names = ("equations-of-motion-between", "virtual-constraint-between", "dynamics-between", "normal-force-between")
+    for name in names:
+        assert viol[name] < 1e-6, (name, viol[name])
+    assert normal_force_between(spec, T, X, g.alpha, g.p) >= spec.limits("spec")["fn_min"] - 1e-6
+    X2 = X.copy()
+    X2[spec.n + spec.unactuated, element_points(10)[2]] += 0.05  # the unactuated rate at an inner node of element 10
+    _d, _e, viol2, _a = recheck_ndof(spec, "spec", "scot", T, X2, g.u.T, g.alpha, g.p, v)
+    between = defects_between(spec, T, X2, g.u.T, g.alpha, g.p)
+    assert between > spec.between_tol + 0.1, between
+    assert viol2["dynamics-between"] == pytest.approx(between - spec.between_tol, rel=1e-9)
+    assert viol2["virtual-constraint-between"] < 1e-6 and viol2["equations-of-motion-between"] < 1e-6
 
 
 @pytest.mark.parametrize("name", builtin_model_gaits("five-link"))

@@ -1,6 +1,6 @@
 """What both gait NLPs (:mod:`.nlp`, two-link; :mod:`.ndof_nlp`, three-link and five-link) share in putting
-their problem together: the constraint vector collected row by row with its bounds and names, and the IPOPT
-options."""
+their problem together: the constraint vector collected row by row with its bounds and names, the IPOPT
+options and the record of a built NLP (:class:`BuiltNLP`)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ConstraintRows", "ipopt_options", "numel"]
+__all__ = ["ConstraintRows", "BuiltNLP", "ipopt_options", "numel"]
 
 Array = NDArray[np.float64]
 
@@ -41,6 +41,28 @@ class ConstraintRows:
         lbg = np.concatenate([np.full(size, lo) for lo, size in zip(self.lo, sizes)])
         ubg = np.concatenate([np.full(size, hi) for hi, size in zip(self.hi, sizes)])
         return ca.vertcat(*self.exprs), lbg, ubg, g_names
+
+
+@dataclass(frozen=True)
+class BuiltNLP:
+    """An NLP built once for one problem structure and its IPOPT solver: ``solver(x0=, p=, lbx=lbz, ubx=ubz,
+    lbg=lbg, ubg=ubg)``. ``index``: where each block of the decision vector starts (``"npt"``: the points);
+    ``g_names`` and ``z_names``: the constraint each row of ``g`` and each variable's bounds are (``""``: none);
+    ``hzd``: the Bezier degree of the virtual constraints inside the NLP (0: not HZD-consistent)."""
+
+    objective: str
+    preset: str
+    hzd: int
+    solver: Any
+    n_z: int
+    lbz: Array
+    ubz: Array
+    lbg: Array
+    ubg: Array
+    index: dict[str, Any]
+    g_names: list[str]
+    z_names: tuple[str, ...]
+    build_time_s: float
 
 
 def numel(expr: Any) -> int:

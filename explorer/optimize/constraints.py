@@ -41,14 +41,15 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .collocation import C_MAT, DEGREE, ELEMENTS, element_points, window_start
+from .collocation import C_MAT, DEGREE, ELEMENTS, MIDPOINTS, element_points, window_start
 from .hzd import PHASE_MARGIN, outputs
 from .objectives import Objective
 from .presets import MARGINS
 
 __all__ = ["Row", "Context", "Constraint", "VariableBound", "TABLE", "terms", "recheck", "check_rows", "violation",
            "ACTIVE_TOL", "slew_rows", "friction_rows", "normal_force_rows", "swing_speed_rows", "heel_strike_rows",
-           "impulse_rows", "trailing_foot_rows", "periodicity_rows", "add_rows", "variable_bounds", "INF"]
+           "impulse_rows", "trailing_foot_rows", "periodicity_rows", "add_rows", "variable_bounds", "INF",
+           "END_CONSTRAINTS"]
 
 INF = float("inf")
 ACTIVE_TOL = 1e-6  # a row within ACTIVE_TOL max(1, |bound|) of a bound is active
@@ -87,7 +88,9 @@ class Context:
     point), ``p`` the model parameters, ``v`` the speed, ``D_fixed`` the fixed step length (``None``:
     free), ``W`` the clearance weights, ``lim`` the preset's limits, ``mod`` the generated model
     module (CasADi or NumPy); HZD-consistent, ``acc`` the accelerations at the points and ``A`` the
-    virtual constraint's Bezier coefficients (``None``: not HZD-consistent, the ``hzd`` rows left out)."""
+    virtual constraint's Bezier coefficients (``None``: not HZD-consistent, the ``hzd`` rows left out); ``between``
+    the n-DOF NLP's decision variables halfway between the points (its ``W``, a column per midpoint; ``None`` in a
+    re-check, where the rows there take the closed loop's torques and accelerations)."""
 
     numeric: bool
     X: Any
@@ -103,6 +106,7 @@ class Context:
     objective: Objective
     acc: Sequence[Any] = ()
     A: Any = None
+    between: Any = None
     cache: dict[Any, Any] = field(default_factory=dict, compare=False, repr=False)
 
     @property
@@ -128,9 +132,16 @@ class Context:
             self.cache[key] = make()
         return self.cache[key]
 
+    def slope(self) -> Any:
+        """The ground's slope ``gamma`` (a parameter of the model), ``None`` for a model on level ground."""
+        names = self.mod.PARAMETERS
+        return self.p[names.index("gamma")] if "gamma" in names else None
+
     def step_length(self) -> Any:
-        """``D``: the swing foot's position at ``T`` along the slope."""
-        gamma = self.p[self.mod.PARAMETERS.index("gamma")]
+        """``D``: the swing foot's position at ``T`` along the slope (level ground: its ``x``)."""
+        gamma = self.slope()
+        if gamma is None:
+            return self.terms[-1]["x_sw"]
         return self._once("D", lambda: self.terms[-1]["x_sw"] / self.cos(gamma))
 
     def impact(self) -> Any:
@@ -175,7 +186,8 @@ class VariableBound:
 @dataclass(frozen=True)
 class Constraint:
     """One named constraint. Its rows are ``rows(ctx, i)`` at point ``i`` (``stage = "point"``),
-    element ``i`` (``"element"``) or once (``"end"``, ``i = -1``); a bound on decision variables
+    element ``i`` (``"element"``), halfway between consecutive points (``"midpoint"``, ``i`` the midpoint's column:
+    element ``i // len(MIDPOINTS)``) or once (``"end"``, ``i = -1``); a bound on decision variables
     (``variable``) has the rows of its bounds. ``unit`` is the rows' unit, ``bound`` says the
     constraint in words, ``limits`` names the preset limits (and margins) it uses; ``applies``:
     whether it holds for an objective; ``hzd``: a row of the HZD-consistent NLP only (:meth:`holds`)."""
@@ -196,7 +208,8 @@ class Constraint:
         return self.applies(obj) and (hzd or not self.hzd)
 
     def indices(self, npt: int) -> range:
-        return {"point": range(npt), "element": range(ELEMENTS), "end": range(-1, 0)}[self.stage]
+        return {"point": range(npt), "element": range(ELEMENTS), "end": range(-1, 0),
+                "midpoint": range(ELEMENTS * len(MIDPOINTS))}[self.stage]
 
     def rows(self, ctx: Context, i: int) -> list[Row]:
         if self.variable is None:
@@ -250,9 +263,9 @@ def heel_strike_rows(ctx: Context, _i: int) -> list[Row]:
 
 
 def _descending(ctx: Context, _i: int) -> list[Row]:
-    end = ctx.terms[-1]
-    gamma = ctx.p[ctx.mod.PARAMETERS.index("gamma")]
-    return [Row(end["vy_sw"] + end["vx_sw"] * ctx.tan(gamma), -INF, -MARGINS["descent"])]
+    end, gamma = ctx.terms[-1], ctx.slope()
+    normal = end["vy_sw"] if gamma is None else end["vy_sw"] + end["vx_sw"] * ctx.tan(gamma)
+    return [Row(normal, -INF, -MARGINS["descent"])]
 
 
 def impulse_rows(ctx: Context, _i: int) -> list[Row]:
@@ -302,6 +315,24 @@ def _fixed_length(ctx: Context, _i: int) -> list[Row]:
     return [] if ctx.D_fixed is None else [Row(ctx.step_length() - ctx.D_fixed, 0.0, 0.0)]
 
 
+END_CONSTRAINTS: tuple[Constraint, ...] = (
+    Constraint("heel-strike", "end", "m", "the swing foot on the ground at T", (), heel_strike_rows, True),
+    Constraint("descending", "end", "m/s", "the swing foot's velocity normal to the ground at T <= -(the descent "
+               "margin)", ("margins.descent",), _descending),
+    Constraint("impact-impulse", "end", "N s", "the vertical impact impulse >= the impulse margin",
+               ("margins.impulse",), impulse_rows),
+    Constraint("trailing-foot-lifts", "end", "m/s", "the old stance foot's vertical velocity after impact >= 0",
+               (), trailing_foot_rows),
+    Constraint("periodicity", "end", "rad, rad/s", "x(0) = Delta(x(T))", (), periodicity_rows, True),
+    Constraint("step-length", "end", "m", "D_min <= D <= D_max", ("D_min", "D_max"), _step_length),
+    Constraint("step-period", "end", "s", "T_min <= T <= T_max", ("T_min", "T_max"),
+               variable=VariableBound("T", (), lambda lim: lim["T_min"], lambda lim: lim["T_max"])),
+    Constraint("speed", "end", "m", "D = v T", (), _speed, True),
+)
+"""The end rows of every gait NLP (the two-link's :data:`TABLE` and the n-DOF models'
+:func:`.ndof_constraints.ndof_table`), in their order: the touch-down, the impact map and the step's length,
+period and speed (``D`` along the slope, :meth:`Context.step_length`; on level ground the swing foot's ``x``)."""
+
 TABLE: tuple[Constraint, ...] = (
     Constraint("q-bounds", "point", "rad", "-q_max <= q1, q2 <= q_max", ("q_max",),
                variable=VariableBound("X", (0, 1), lambda lim: -lim["q_max"], lambda lim: lim["q_max"])),
@@ -316,18 +347,7 @@ TABLE: tuple[Constraint, ...] = (
                ("swing_speed", "swing_window"), swing_speed_rows),
     Constraint("swing-clearance", "point", "m", "swing-foot height >= 0 where the foot is ahead", (), _clearance),
     Constraint("torque-slew", "element", "1 (of the slew limit)", "|du/dt| <= slew", ("slew",), _slew),
-    Constraint("heel-strike", "end", "m", "the swing foot on the ground at T", (), heel_strike_rows, True),
-    Constraint("descending", "end", "m/s", "the swing foot's normal velocity at T <= -(the descent margin)",
-               ("margins.descent",), _descending),
-    Constraint("impact-impulse", "end", "N s", "the vertical impact impulse >= the impulse margin",
-               ("margins.impulse",), impulse_rows),
-    Constraint("trailing-foot-lifts", "end", "m/s", "the old stance foot's vertical velocity after impact >= 0",
-               (), trailing_foot_rows),
-    Constraint("periodicity", "end", "rad, rad/s", "x(0) = Delta(x(T))", (), periodicity_rows, True),
-    Constraint("step-length", "end", "m", "D_min <= D <= D_max", ("D_min", "D_max"), _step_length),
-    Constraint("step-period", "end", "s", "T_min <= T <= T_max", ("T_min", "T_max"),
-               variable=VariableBound("T", (), lambda lim: lim["T_min"], lambda lim: lim["T_max"])),
-    Constraint("speed", "end", "m", "D = v T", (), _speed, True),
+    *END_CONSTRAINTS,
     Constraint("fixed-step-length", "end", "m", "D = the given step length", (), _fixed_length, True),
     Constraint("phase-span", "end", "rad", "q2(T) - q2(0) >= the phase margin", (), _phase_span, hzd=True),
     Constraint("virtual-constraint", "point", "rad, rad/s, rad/s^2",
@@ -398,7 +418,8 @@ def check_rows(ctx: Context, table: Sequence[Constraint]) -> tuple[dict[str, flo
     the names of the inequality constraints within their tolerance of a bound)``."""
     viol: dict[str, float] = {}
     near: set[str] = set()
-    for stage, indices in (("point", range(ctx.npt)), ("element", range(ELEMENTS)), ("end", range(-1, 0))):
+    for stage, indices in (("point", range(ctx.npt)), ("element", range(ELEMENTS)), ("end", range(-1, 0)),
+                           ("midpoint", range(ELEMENTS * len(MIDPOINTS)))):
         for i in indices:
             for c in table:
                 if c.stage != stage:

@@ -8,14 +8,20 @@ from the rows with a ``variable``), :func:`.ndof_nlp.recheck_ndof` evaluates the
   the unactuated pair only), re-checked in ``rad/s, rad/s^2`` (divided by ``h``);
 - ``phase-rate`` (``phase-rate-between``): ``dtheta/dt >= 1e-3 rad/s`` at every point (halfway between them);
 - ``friction``, ``normal-force``, ``swing-speed``, ``swing-clearance`` (within the model's windows),
-  ``mid-step-clearance``, ``torque-slew`` (per input), ``heel-strike``, ``descending``, ``impact-impulse``,
-  ``trailing-foot-lifts``, ``periodicity``, ``step-length``, ``speed``: as the two-link's;
+  ``mid-step-clearance``, ``torque-slew`` (per input): as the two-link's; the end rows ``heel-strike``,
+  ``descending``, ``impact-impulse``, ``trailing-foot-lifts``, ``periodicity``, ``step-length``, ``step-period``,
+  ``speed``: the two-link's own (:data:`.constraints.END_CONSTRAINTS`, on level ground);
 - variable bounds: ``step-period`` (``T``), ``q-bounds`` (each coordinate's range), ``torque`` (each input's, its
   violation in units of the limit: IPOPT relaxes a bound by 1e-8 of its size, 1.5e-6 N m at 150 N m);
 - HZD-consistent (``hzd`` rows): ``virtual-constraint`` ``y = ddy = 0`` at every point and ``dy = 0`` between the
   ends, ``impact-invariance`` ``dy = 0`` at ``t = 0`` and ``T``, ``phase-span`` ``theta(T) - theta(0) >= 1e-3 rad``,
   ``phase-coordinate`` ``gamma = dq_u/dtheta >= spec.gamma_min`` on the virtual constraints at :data:`GAMMA_TAUS`
-  (models with ``gamma_min > 0``: the five-link, :func:`phase_gamma`).
+  (models with ``gamma_min > 0``: the five-link, :func:`phase_gamma`);
+- HZD-consistent, halfway between consecutive points (stage ``midpoint``, models with ``between_tol > 0``: the
+  five-link): ``equations-of-motion-between`` (implicit form), ``virtual-constraint-between`` ``ddy = 0``,
+  ``dynamics-between`` ``|d(dq_u)/dt - ddq_u| <= between_tol`` on the polynomials and (``fn_between``)
+  ``normal-force-between`` ``Fn >= fn_min``, over the NLP's torques (and accelerations) there or, re-checked, the
+  closed loop's (:func:`midpoint_state`).
 
 The limits are the context's ``lim``: the preset's, or narrowed (:meth:`.ndof_nlp.NTranscription.bounds`), the
 NLP and the re-check reading them from the same rows.
@@ -28,30 +34,32 @@ from typing import Any
 
 import numpy as np
 
-from .collocation import C_MAT, DEGREE, MIDPOINTS, basis, element_points, times
+from .collocation import C_MAT, DEGREE, MIDPOINTS, basis, basis_derivative, element_points, times
 from .constraints import (
+    END_CONSTRAINTS,
     INF,
     Constraint,
     Context,
     Row,
     VariableBound,
     friction_rows,
-    impulse_rows,
     normal_force_rows,
-    periodicity_rows,
     slew_rows,
     swing_speed_rows,
-    trailing_foot_rows,
 )
 from .hzd import PHASE_MARGIN, bezier
 from .ndof_models import ModelSpec, model_spec
 from .presets import MARGINS
 
-__all__ = ["ndof_table", "hzd_outputs", "outputs", "collocation_residual", "phase_gamma", "GAMMA_TAUS"]
+__all__ = ["ndof_table", "hzd_outputs", "outputs", "collocation_residual", "phase_gamma", "GAMMA_TAUS",
+           "equations_of_motion", "closed_loop", "midpoint_state"]
 
 
 def _spec(ctx: Context) -> ModelSpec:
     return model_spec(ctx.mod.MODEL)
+
+
+_MID_BASIS, _MID_DBASIS = basis(MIDPOINTS), basis_derivative(MIDPOINTS)
 
 
 # ---------------------------------------------------------------------------------------------- HZD
@@ -125,6 +133,107 @@ def _phase_coordinate(ctx: Context, _i: int) -> list[Row]:
     return [Row(g, spec.gamma_min, INF) for g in phase_gamma(spec, ctx.A, span)]
 
 
+# ---------------------------------------------------------------------------------------------- between the points
+def equations_of_motion(mod: Any, q: Any, dq: Any, u: Any, ddq: Any, p: Any) -> Any:
+    """``M(q) ddq + C(q, dq) dq + G(q) - B(q) u`` (either generated module): zero on the equations of motion."""
+    return (mod.mass_matrix(q, p) @ ddq + mod.coriolis_matrix(q, dq, p) @ dq + mod.gravity_vector(q, p)
+            - mod.input_matrix(q, p) @ u)
+
+
+def closed_loop(spec: ModelSpec, x: Any, A: Any, th0: float, span: float, p: Any) -> tuple[Any, Any]:
+    """``(u, ddq)``, the torques that make every ``ddy = 0`` at the state ``x`` (:func:`outputs`'s ``ddy``, linear
+    in the torques), solved for, and the accelerations they give: the walker's feedback there (NumPy)."""
+    n, c = spec.n, np.asarray(spec.phase)
+    q, dq = x[:n], x[n:]
+    free = spec.numpy.forward_dynamics(q, dq, np.zeros(spec.m), p)
+    Bc = np.column_stack([spec.numpy.forward_dynamics(q, dq, e, p) - free for e in np.eye(spec.m)])
+    tau, dth = (float(c @ q) - th0) / span, float(c @ dq)
+    L, rhs = np.zeros((spec.m, spec.m)), np.zeros(spec.m)
+    for j, a in enumerate(spec.actuated):
+        _b, d1, d2 = bezier(A[j], tau)
+        row = -d1 / span * c
+        row[a] += 1.0
+        L[j], rhs[j] = row @ Bc, d2 / span**2 * dth**2 - row @ free
+    u = np.linalg.solve(L, rhs)
+    return u, np.asarray(free + Bc @ u, dtype=float)
+
+
+def midpoint_state(ctx: Context, col: int) -> tuple[Any, Any, Any, Any, Any, Any]:
+    """``(x, dx/dt, u, ddq, tau, span)`` halfway between two consecutive points (:data:`.collocation.MIDPOINTS`;
+    ``col``: element ``col // len(MIDPOINTS)``): the state and its rate on the element's polynomials, the torques
+    and accelerations there and the phase. Over the NLP's symbols the torques (and, implicit, the accelerations)
+    are its decision variables ``ctx.between``; in a re-check the closed loop's (:func:`closed_loop`)."""
+    def make() -> tuple[Any, Any, Any, Any, Any, Any]:
+        spec = _spec(ctx)
+        n, m = spec.n, spec.m
+        k, r = divmod(col, len(MIDPOINTS))
+        idx = element_points(k)
+        xm: Any = sum(_MID_BASIS[r, j] * ctx.X[:, idx[j]] for j in range(DEGREE + 1))
+        dxm: Any = sum(_MID_DBASIS[r, j] * ctx.X[:, idx[j]] for j in range(DEGREE + 1)) / ctx.h
+        th0 = _theta(spec, ctx.X, 0)
+        span = _theta(spec, ctx.X, ctx.npt - 1) - th0
+        tau = (sum(ck * xm[kk] for kk, ck in enumerate(spec.phase) if ck) - th0) / span
+        if ctx.numeric:
+            um, am = closed_loop(spec, xm, ctx.A, th0, span, ctx.p)
+        else:
+            um = ctx.between[0:m, col]
+            am = (ctx.between[m:m + n, col] if ctx.between.shape[0] > m
+                  else ctx.mod.forward_dynamics(xm[0:n], xm[n:], um, ctx.p))
+        return xm, dxm, um, am, tau, span
+    return ctx._once(("midpoint", col), make)  # type: ignore[no-any-return]
+
+
+def _eom_between(ctx: Context, col: int) -> list[Row]:
+    """The implicit form's accelerations between the points on the equations of motion (re-check: the closed
+    loop's, so to rounding)."""
+    if not ctx.numeric and ctx.between.shape[0] == _spec(ctx).m:  # explicit: no accelerations there to bound
+        return []
+    n = _spec(ctx).n
+    xm, _dxm, um, am, _tau, _span = midpoint_state(ctx, col)
+    return [Row(equations_of_motion(ctx.mod, xm[0:n], xm[n:], um, am, ctx.p), 0.0, 0.0)]
+
+
+def _virtual_constraint_between(ctx: Context, col: int) -> list[Row]:
+    spec = _spec(ctx)
+    xm, _dxm, _um, am, tau, span = midpoint_state(ctx, col)
+    return [Row(ddy, 0.0, 0.0) for _y, _dy, ddy in outputs(spec, xm[0:spec.n], xm[spec.n:], am, ctx.A, tau, span)]
+
+
+def _dynamics_between(ctx: Context, col: int) -> list[Row]:
+    """The unactuated equation of motion on the polynomials between the points, within ``spec.between_tol``."""
+    spec = _spec(ctx)
+    _xm, dxm, _um, am, _tau, _span = midpoint_state(ctx, col)
+    iu = spec.unactuated
+    return [Row(dxm[spec.n + iu] - am[iu], -spec.between_tol, spec.between_tol)]
+
+
+def _normal_force_between(ctx: Context, col: int) -> list[Row]:
+    n = _spec(ctx).n
+    xm, _dxm, _um, am, _tau, _span = midpoint_state(ctx, col)
+    return [Row(ctx.mod.ground_reaction(xm[0:n], xm[n:], am, ctx.p)[1], ctx.lim["fn_min"], INF)]
+
+
+def _between_table(spec: ModelSpec) -> tuple[Constraint, ...]:
+    """The rows halfway between the points of a model with ``between_tol > 0`` (HZD-consistent): there the torques
+    (and, implicit, the accelerations) that keep every ``ddy = 0`` bound the unactuated dynamics' residual on the
+    polynomials (and with ``fn_between`` the normal force): the nodes alone let the closed loop's orbit leave
+    the gait between them (:func:`.ndof_nlp.defects_between`, :func:`.ndof_nlp.normal_force_between`)."""
+    if spec.between_tol <= 0:
+        return ()
+    rows: tuple[Constraint, ...] = (
+        Constraint("equations-of-motion-between", "midpoint", "N m", "M ddq + C dq + G = B u halfway between the "
+                   "points", (), _eom_between, True, hzd=True),
+        Constraint("virtual-constraint-between", "midpoint", "rad/s^2", "ddy = 0 halfway between the points", (),
+                   _virtual_constraint_between, True, hzd=True),
+        Constraint("dynamics-between", "midpoint", "rad/s^2", "|d(dq_u)/dt - ddq_u| <= the model's between_tol "
+                   "halfway between the points", (), _dynamics_between, hzd=True),
+    )
+    if spec.fn_between:
+        rows += (Constraint("normal-force-between", "midpoint", "N", "Fn >= fn_min halfway between the points",
+                            ("fn_min",), _normal_force_between, hzd=True),)
+    return rows
+
+
 # ---------------------------------------------------------------------------------------------- the rows
 def collocation_residual(ctx: Context, k: int, r: int) -> Any:
     """``dx/dtau - h f`` at the Radau point ``r`` (1..3) of element ``k``: all ``2n`` rows."""
@@ -157,7 +266,6 @@ def _phase_rate(ctx: Context, i: int) -> list[Row]:
     return [Row(ctx.terms[i]["dtheta"], MARGINS["dq2"], INF)]
 
 
-_MID_BASIS = basis(MIDPOINTS)
 
 
 def _phase_rate_between(ctx: Context, k: int) -> list[Row]:
@@ -184,22 +292,6 @@ def _mid_clearance(ctx: Context, i: int) -> list[Row]:
     c = ctx.lim.get("clearance", 0.0)
     s = float(times()[i])
     return [Row(ctx.terms[i]["h_sw"], c, INF)] if c > 0 and 0.5 <= s <= 1.0 - ctx.lim["swing_window"] else []
-
-
-def _heel_strike(ctx: Context, _i: int) -> list[Row]:
-    return [Row(ctx.terms[-1]["h_sw"], 0.0, 0.0)]
-
-
-def _descending(ctx: Context, _i: int) -> list[Row]:
-    return [Row(ctx.terms[-1]["vy_sw"], -INF, -MARGINS["descent"])]
-
-
-def _step_length(ctx: Context, _i: int) -> list[Row]:
-    return [Row(ctx.terms[-1]["x_sw"], ctx.lim["D_min"], ctx.lim["D_max"])]
-
-
-def _speed(ctx: Context, _i: int) -> list[Row]:
-    return [Row(ctx.terms[-1]["x_sw"] - ctx.v * ctx.T, 0.0, 0.0)]
 
 
 @lru_cache(maxsize=8)
@@ -234,19 +326,9 @@ def ndof_table(model: str) -> tuple[Constraint, ...]:
         Constraint("torque", "point", "1 (of the torque limit)", "|u_j| <= torque_j", ("torque_*",),
                    variable=VariableBound("U", tuple(range(spec.m)), lambda lim: [-lim[f"torque_{u}"] for u in inputs],
                                           lambda lim: [lim[f"torque_{u}"] for u in inputs], scaled=True)),
-        Constraint("heel-strike", "end", "m", "the swing foot on the ground at T", (), _heel_strike, True),
-        Constraint("descending", "end", "m/s", "the swing foot's vertical velocity at T <= -(the descent margin)",
-                   ("margins.descent",), _descending),
-        Constraint("impact-impulse", "end", "N s", "the vertical impact impulse >= the impulse margin",
-                   ("margins.impulse",), impulse_rows),
-        Constraint("trailing-foot-lifts", "end", "m/s", "the old stance foot's vertical velocity after impact >= 0",
-                   (), trailing_foot_rows),
-        Constraint("periodicity", "end", "rad, rad/s", "x(0) = Delta(x(T))", (), periodicity_rows, True),
-        Constraint("step-length", "end", "m", "D_min <= D <= D_max", ("D_min", "D_max"), _step_length),
-        Constraint("step-period", "end", "s", "T_min <= T <= T_max", ("T_min", "T_max"),
-                   variable=VariableBound("T", (), lambda lim: lim["T_min"], lambda lim: lim["T_max"])),
-        Constraint("speed", "end", "m", "D = v T", (), _speed, True),
+        *END_CONSTRAINTS,
         Constraint("phase-span", "end", "rad", "theta(T) - theta(0) >= the phase margin", (), _phase_span, hzd=True),
         Constraint("phase-coordinate", "end", "1", "dq_u/dtheta >= gamma_min on the virtual constraints", (),
                    _phase_coordinate, hzd=True),
+        *_between_table(spec),
     )

@@ -26,7 +26,6 @@ from .ndof_nlp import (
     NTranscription,
     defects_between,
     ndof_transcription,
-    normal_force_between,
     point_terms,
     recheck_ndof,
     recompute_objective,
@@ -244,8 +243,6 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
         z = np.array(sol["x"]).ravel()
         T, X, U, A = unpack_ndof(tr, z)
         defect, every, viol, active = recheck_ndof(spec, preset, objective_name, T, X, U, A, p, speed, limits=lim)
-        if tr.hzd and spec.fn_between:  # the normal-force-between rows, recomputed in NumPy
-            viol["normal-force-between"] = max(0.0, lim["fn_min"] - normal_force_between(spec, T, X, A, p))
         worst = max([defect, *viol.values()])
         between = defects_between(spec, T, X, U, A, p)
         # the residual between the points holds back an HZD-consistent gait only (a free solve's torques are

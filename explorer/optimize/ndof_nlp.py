@@ -11,7 +11,7 @@ equations, the path and end constraints, the HZD-consistent rows and, as variabl
 torque ranges; the NLP adds each stage's rows (elements, points, the end; the HZD-consistent ones last), the same
 rows re-check a solution in NumPy (:func:`recheck_ndof`), and under narrowed limits (a fixed step length) re-bound
 the NLP (:meth:`NTranscription.bounds`) and re-check it (``recheck_ndof(limits=)``). Besides the table: the
-equations of motion of the implicit form, the slacks' rows and the rows between the points (below).
+equations of motion of the implicit form at the points and the slacks' rows.
 
 HZD-consistent (``hzd = M > 0``, the default of the built-in gaits): the Bezier coefficients ``A`` of
 every actuated coordinate in the normalised phase ``tau = (theta - theta(0)) / (theta(T) - theta(0))``,
@@ -20,8 +20,9 @@ point (``dy`` at ``t = 0`` and ``T``: impact invariance), the collocation equati
 unactuated pair only, and the phase advances (``dtheta >= 1e-3 rad/s`` at every point and, on the rate's
 polynomial, halfway between consecutive points: ``phase-rate-between``). Between the points the re-check also
 recomputes the unactuated dynamics (:func:`defects_between`); for a model with ``between_tol > 0`` (the five-link)
-the NLP bounds that residual itself (``dynamics-between``, :func:`_between_rows`, with the midpoint torques, and
-implicit accelerations, as decision variables ``W`` between ``Q`` and ``A``).
+the NLP bounds that residual itself: the table's ``midpoint`` rows (``dynamics-between`` and the rows with it,
+:func:`.ndof_constraints.midpoint_state`), over the midpoint torques, and implicit accelerations, as decision
+variables ``W`` between ``Q`` and ``A``; the re-check evaluates the same rows with the closed loop's torques there.
 """
 
 from __future__ import annotations
@@ -37,17 +38,17 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from .assembly import ConstraintRows, ipopt_options, numel
+from .assembly import BuiltNLP, ConstraintRows, ipopt_options, numel
 from .collocation import C_MAT, DEGREE, ELEMENTS, MIDPOINTS, QUAD, basis, basis_derivative, element_points, points
 from .constraints import Constraint, Context, add_rows, check_rows, variable_bounds
-from .hzd import bezier, constraint_roughness
-from .ndof_constraints import collocation_residual, hzd_outputs, ndof_table, outputs
+from .hzd import constraint_roughness
+from .ndof_constraints import collocation_residual, equations_of_motion, hzd_outputs, midpoint_state, ndof_table
 from .ndof_models import ModelSpec, model_spec
 from .objectives import Objective, objective
 
-__all__ = ["NDOF_OBJECTIVES", "NDOF_HZD_DEGREE", "NTranscription", "ndof_transcription", "ndof_table", "point_terms",
-           "unpack_ndof", "recheck_ndof", "defects_between", "normal_force_between", "hzd_outputs", "slack_rows",
-           "objective_value", "recompute_objective"]
+__all__ = ["NDOF_OBJECTIVES", "NDOF_HZD_DEGREE", "NTranscription", "ndof_transcription",
+           "ndof_table", "point_terms", "unpack_ndof", "recheck_ndof", "defects_between", "normal_force_between",
+           "hzd_outputs", "slack_rows", "objective_value", "recompute_objective"]
 
 Array = NDArray[np.float64]
 
@@ -123,61 +124,12 @@ def recompute_objective(spec: ModelSpec, name: str, T: float, X: Array, U: Array
     return float(objective_value(name, T, U, A, terms_at, slack, weight, spec.m))
 
 
-def _between_rows(spec: ModelSpec, X: Any, T: Any, A: Any, W: Any, p: Any, accel: Any, eom: Any, add: Any,
-                  fn_min: float = 0.0) -> None:
-    """The unactuated equation of motion halfway between consecutive points (``dynamics-between``): at each
-    element's :data:`.collocation.MIDPOINTS`, the interpolated state, torques ``W[:m]`` (and, implicit, the
-    accelerations ``W[m:]`` with their ``equations-of-motion-between`` rows) that keep every ``ddy = 0``
-    (``virtual-constraint-between``), and ``|d(dq_u)/dt - ddq_u| <= spec.between_tol`` on the polynomials:
-    :func:`defects_between`'s residual, bounded inside the NLP. With ``spec.fn_between`` the normal force there, with
-    those accelerations (the closed loop's), is held to ``fn_min`` as at the points (``normal-force-between``):
-    the nodes alone let a gait's force dip below it between them (:func:`normal_force_between`)."""
-    n, m, npt, iu = spec.n, spec.m, points(), spec.unactuated
-    h = T / ELEMENTS
-    B, dB = basis(MIDPOINTS), basis_derivative(MIDPOINTS)
-    c = [(k, ck) for k, ck in enumerate(spec.phase) if ck]
-    th0 = sum(ck * X[k, 0] for k, ck in c)
-    span = sum(ck * X[k, npt - 1] for k, ck in c) - th0
-    col = 0
-    for k in range(ELEMENTS):
-        idx = element_points(k)
-        for r in range(len(MIDPOINTS)):
-            xm: Any = sum(B[r, j] * X[:, idx[j]] for j in range(DEGREE + 1))
-            dxm: Any = sum(dB[r, j] * X[:, idx[j]] for j in range(DEGREE + 1)) / h
-            um = W[0:m, col]
-            if eom is not None:
-                am = W[m:m + n, col]
-                add("equations-of-motion-between", eom(xm, um, am, p), 0.0, 0.0)
-            else:
-                am = accel(xm, um, p)
-            tau = (sum(ck * xm[kk] for kk, ck in c) - th0) / span
-            for _y, _dy, ddy in outputs(spec, xm[0:n], xm[n:], am, A, tau, span):
-                add("virtual-constraint-between", ddy, 0.0, 0.0)
-            add("dynamics-between", dxm[n + iu] - am[iu], -spec.between_tol, spec.between_tol)
-            if spec.fn_between:
-                add("normal-force-between", spec.casadi.ground_reaction(xm[0:n], xm[n:], am, p)[1], fn_min, ca.inf)
-            col += 1
-
-
 # ---------------------------------------------------------------------------------------------- the NLP
 @dataclass(frozen=True)
-class NTranscription:
+class NTranscription(BuiltNLP):
     """The NLP of one (model, objective, preset, HZD degree), built once."""
 
     model: str
-    objective: str
-    preset: str
-    hzd: int
-    solver: Any
-    n_z: int
-    lbz: Array
-    ubz: Array
-    lbg: Array
-    ubg: Array
-    index: dict[str, int]
-    g_names: list[str]
-    z_names: tuple[str, ...]
-    build_time_s: float
     ctx: Context  # the table's rows written over the NLP's symbols
     table_rows: tuple[tuple[Constraint, int, int, int], ...]  # (constraint, index, its rows' elements of g)
 
@@ -252,9 +204,7 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     eom = qdd = None
     if implicit:
         qs = ca.SX.sym("ddq", n)
-        eom = ca.Function("eom", [xs, us, qs, ps], [
-            ca.mtimes(mod.mass_matrix(xs[0:n], ps), qs) + ca.mtimes(mod.coriolis_matrix(xs[0:n], xs[n:], ps), xs[n:])
-            + mod.gravity_vector(xs[0:n], ps) - ca.mtimes(mod.input_matrix(xs[0:n], ps), us)])
+        eom = ca.Function("eom", [xs, us, qs, ps], [equations_of_motion(mod, xs[0:n], xs[n:], us, qs, ps)])
         acc = [Q[:, i] for i in range(npt)]
         for i in range(npt):
             add("equations-of-motion", eom(X[:, i], U[:, i], Q[:, i], p), 0.0, 0.0)
@@ -263,7 +213,7 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
         acc = [qdd(X[:, i], U[:, i], p) for i in range(npt)]
     coupling = obj.coupling is not None
     terms_at = [point_terms(mod, spec, X[:, i], U[:, i], p, acc[i], coupling) for i in range(npt)]
-    ctx = Context(False, X, U, T, terms_at, p, v, None, None, lim, mod, obj, acc, A if hzd else None)
+    ctx = Context(False, X, U, T, terms_at, p, v, None, None, lim, mod, obj, acc, A if hzd else None, W)
     table = [c for c in ndof_table(model) if c.holds(obj, hzd > 0) and c.variable is None]
     blocks: list[tuple[Constraint, int, int, int]] = []
 
@@ -284,8 +234,8 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
             add("slack", S[j, i] + val, 0.0, ca.inf)
     add_table("end", -1)
     add_table("end", -1, True)
-    if between:
-        _between_rows(spec, X, T, A, W, p, qdd, eom, add, lim["fn_min"])
+    for col in range(len(MIDPOINTS) * ELEMENTS if between else 0):  # the rows between the points
+        add_table("midpoint", col, True)
     for i in range(npt if hzd else 0):  # the virtual constraints last
         add_table("point", i, True)
     weight = mod.ground_reaction(X[0:n, 0], ca.DM.zeros(n), ca.DM.zeros(n), p)[1]  # M_tot g
@@ -302,8 +252,9 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     index = {"T": 0, "X": 1, "U": 1 + 2 * n * npt, "S": s0, "Q": q0, "W": q0 + int(Q.numel()),
              "A": n_z - int(A.numel()), "npt": npt, "W_rows": int(W.size1())}
     lbz, ubz, z_names = _variable_bounds(spec, obj, hzd, lim, index, n_z)
-    return NTranscription(model, obj.name, preset, hzd, solver, n_z, lbz, ubz, lbg_full, ubg_full, index,
-                          g_names, tuple(z_names), time.perf_counter() - t0, ctx, tuple(blocks))
+    return NTranscription(objective=obj.name, preset=preset, hzd=hzd, solver=solver, n_z=n_z, lbz=lbz, ubz=ubz,
+                          lbg=lbg_full, ubg=ubg_full, index=index, g_names=g_names, z_names=tuple(z_names),
+                          build_time_s=time.perf_counter() - t0, model=model, ctx=ctx, table_rows=tuple(blocks))
 
 
 def _variable_bounds(spec: ModelSpec, obj: Objective, hzd: int, lim: Mapping[str, float], index: Mapping[str, int],
@@ -334,64 +285,46 @@ def unpack_ndof(tr: NTranscription, z: Array) -> tuple[float, Array, Array, Arra
     return float(z[0]), X, U, A
 
 
-def _constrained_acceleration(spec: ModelSpec, x: Array, A: Array, th0: float, span: float, p: Array) -> Array:
-    """The accelerations the walker's feedback gives at the state ``x``: the torques that make every ``ddy = 0``
-    (:func:`hzd_outputs`'s ``ddy``, linear in the torques), solved for."""
-    n, c = spec.n, np.asarray(spec.phase)
-    q, dq = x[:n], x[n:]
-    free = spec.numpy.forward_dynamics(q, dq, np.zeros(spec.m), p)
-    Bc = np.column_stack([spec.numpy.forward_dynamics(q, dq, e, p) - free for e in np.eye(spec.m)])
-    tau, dth = (float(c @ q) - th0) / span, float(c @ dq)
-    L, rhs = np.zeros((spec.m, spec.m)), np.zeros(spec.m)
-    for j, a in enumerate(spec.actuated):
-        _b, d1, d2 = bezier(A[j], tau)
-        row = -d1 / span * c
-        row[a] += 1.0
-        L[j], rhs[j] = row @ Bc, d2 / span**2 * dth**2 - row @ free
-    return np.asarray(free + Bc @ np.linalg.solve(L, rhs), dtype=float)
+def _numeric(spec: ModelSpec, T: float, X: Array, U: Array, A: Array, p: Array) -> Context:
+    """A solution's numbers as the context of the rows between the points (:func:`.ndof_constraints.midpoint_state`)."""
+    return Context(True, X, U, T, [{}] * X.shape[1], p, 0.0, None, None, {}, spec.numpy, objective("scot"), (), A)
 
 
 def defects_between(spec: ModelSpec, T: float, X: Array, U: Array, A: Array, p: Array) -> float:
     """The largest residual of the unactuated coordinate's equation of motion halfway between consecutive points
-    (:data:`.collocation.MIDPOINTS`), where the NLP imposes nothing: ``d(dq_u)/dt`` of the polynomials minus the
-    acceleration the closed loop has at the interpolated state (HZD-consistent: the torques that keep the virtual
-    constraints, :func:`_constrained_acceleration`; otherwise the interpolated torques), in rad/s^2. The walker
-    integrates the dynamics themselves, so a gait with a large residual there is not the closed loop's orbit."""
+    (:data:`.collocation.MIDPOINTS`): ``d(dq_u)/dt`` of the polynomials minus the acceleration the closed loop has
+    at the interpolated state (HZD-consistent: the torques that keep the virtual constraints,
+    :func:`.ndof_constraints.closed_loop`, the value of the ``dynamics-between`` rows; otherwise the interpolated
+    torques), in rad/s^2. The walker integrates the dynamics themselves, so a gait with a large residual there is
+    not the closed loop's orbit."""
     n, iu = spec.n, spec.unactuated
+    cols = range(ELEMENTS * len(MIDPOINTS))
+    if A.size:
+        ctx = _numeric(spec, T, X, U, A, p)
+        return max(abs(float(dxm[n + iu] - am[iu])) for _x, dxm, _u, am, _t, _s in (midpoint_state(ctx, c)
+                                                                                     for c in cols))
     h = T / ELEMENTS
     B, dB = basis(MIDPOINTS), basis_derivative(MIDPOINTS)
-    c = np.asarray(spec.phase)
-    th0 = float(c @ X[:n, 0])
-    span = float(c @ X[:n, -1]) - th0
     worst = 0.0
     for k in range(ELEMENTS):
         idx = element_points(k)
         xm, um, dxm = X[:, idx] @ B.T, U[:, idx] @ B.T, X[:, idx] @ dB.T / h
         for r in range(len(MIDPOINTS)):
-            ddq = (_constrained_acceleration(spec, xm[:, r], A, th0, span, p) if A.size
-                   else spec.numpy.forward_dynamics(xm[:n, r], xm[n:, r], um[:, r], p))
+            ddq = spec.numpy.forward_dynamics(xm[:n, r], xm[n:, r], um[:, r], p)
             worst = max(worst, abs(float(dxm[n + iu, r] - ddq[iu])))
     return worst
 
 
 def normal_force_between(spec: ModelSpec, T: float, X: Array, A: Array, p: Array) -> float:
     """The smallest normal force on the stance foot halfway between consecutive points (:data:`.collocation.MIDPOINTS`)
-    on the interpolated state, with the accelerations the closed loop has there (:func:`_constrained_acceleration`),
+    on the interpolated state, with the accelerations the closed loop has there (:func:`.ndof_constraints.closed_loop`),
     in N: what the ``normal-force-between`` rows bound (HZD-consistent gaits; ``inf`` without virtual constraints)."""
     if not A.size:
         return float("inf")
     n = spec.n
-    B = basis(MIDPOINTS)
-    c = np.asarray(spec.phase)
-    th0 = float(c @ X[:n, 0])
-    span = float(c @ X[:n, -1]) - th0
-    worst = float("inf")
-    for k in range(ELEMENTS):
-        xm = X[:, element_points(k)] @ B.T
-        for r in range(len(MIDPOINTS)):
-            ddq = _constrained_acceleration(spec, xm[:, r], A, th0, span, p)
-            worst = min(worst, float(spec.numpy.ground_reaction(xm[:n, r], xm[n:, r], ddq, p)[1]))
-    return worst
+    ctx = _numeric(spec, T, X, np.zeros((spec.m, X.shape[1])), A, p)
+    return min(float(spec.numpy.ground_reaction(xm[:n], xm[n:], am, p)[1])
+               for xm, _dx, _u, am, _t, _s in (midpoint_state(ctx, c) for c in range(ELEMENTS * len(MIDPOINTS))))
 
 
 def recheck_ndof(spec: ModelSpec, preset: str, obj_name: str, T: float, X: Array, U: Array, A: Array, p: Array,

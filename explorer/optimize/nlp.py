@@ -25,7 +25,7 @@ import explorer.generated.two_link as _np_model
 import explorer.generated.two_link_casadi as _ca_model
 
 from ..iterations import IterationCallback
-from .assembly import ConstraintRows, ipopt_options
+from .assembly import BuiltNLP, ConstraintRows, ipopt_options
 from .collocation import C_MAT, DEGREE, ELEMENTS, QUAD, element_points, points
 from .constraints import TABLE, Context, add_rows, recheck, terms, variable_bounds
 from .hzd import alpha_guess, constraint_roughness
@@ -38,28 +38,15 @@ Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class Transcription:
-    """The NLP of one problem structure (objective, preset, fixed or free step length), built once.
+class Transcription(BuiltNLP):
+    """The two-link's NLP of one problem structure (objective, preset, fixed or free step length), built once.
 
     Decision vector ``z = [T, X (31 x 4 at element boundaries and 90 collocation points), U, slacks]``;
     parameters ``P = [model parameters (7), v, D, clearance weights (91)]``.
     """
 
-    objective: str
-    preset: str
-    fixed_length: bool
-    solver: Any
-    n_z: int
-    lbz: Array
-    ubz: Array
-    lbg: Array
-    ubg: Array
-    index: dict[str, Any]
-    g_names: list[str]
-    build_time_s: float
+    fixed_length: bool = False
     iterations: IterationCallback | None = None  # the iteration callback, where the solver was built with one
-    hzd: int = 0  # Bezier degree of the virtual constraint inside the NLP (:mod:`.hzd`); 0: not HZD-consistent
-    z_names: tuple[str, ...] = ()  # per decision variable: the constraint its bounds are ("" if none)
 
     @property
     def spec(self) -> Objective:
@@ -181,8 +168,9 @@ def transcription(objective_name: str, preset: str = "spec", fixed_length: bool 
     n_z = int(z.numel())
     index = {"T": 0, "X": 1, "U": 1 + 4 * npt, "S": 1 + 5 * npt, "A": n_z - int(A.numel()), "npt": npt}
     lbz, ubz, z_names = _variable_bounds(obj, lim, n_z, index)
-    return Transcription(obj.name, preset, fixed_length, solver, n_z, lbz, ubz, lbg_full, ubg_full, index,
-                         g_names, time.perf_counter() - t0, iterations, hzd, tuple(z_names))
+    return Transcription(objective=obj.name, preset=preset, hzd=hzd, solver=solver, n_z=n_z, lbz=lbz, ubz=ubz,
+                         lbg=lbg_full, ubg=ubg_full, index=index, g_names=g_names, z_names=tuple(z_names),
+                         build_time_s=time.perf_counter() - t0, fixed_length=fixed_length, iterations=iterations)
 
 
 def _variable_bounds(obj: Objective, lim: Mapping[str, float], n_z: int,
