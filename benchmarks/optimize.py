@@ -132,7 +132,7 @@ def ndof_models(repeats: int, models: tuple[str, ...] = ("three-link", "five-lin
 
     from explorer.optimize.ndof_driver import _guesses, _pack, optimize_model_gait
     from explorer.optimize.ndof_models import model_spec
-    from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
+    from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, NDOF_LINEAR_SOLVER, ndof_transcription
 
     print(f"SCOT gait solve, warm problem (NLP built once), from the heuristic guess, median of {repeats} "
           f"(load {os.getloadavg()[0]:.1f})")
@@ -164,18 +164,35 @@ def ndof_models(repeats: int, models: tuple[str, ...] = ("three-link", "five-lin
             assert free.gait is not None, free.message
             start = free.gait
         res = {}
-        # the forms of the dynamics and of the Hessian; the baseline is the explicit form with the exact Hessian
-        for implicit, hessian in ((False, "exact"), (True, "exact"), (spec.implicit, "limited-memory")):
+        # the forms of the dynamics and of the Hessian; the baseline is the explicit form with the exact Hessian.
+        # "previous": the default form as built before the graph's common subexpressions were shared, alternated
+        # with the default so that both see the same load; "MUMPS without scaling": NDOF_LINEAR_SOLVER
+        forms = {(False, "exact", ""): {}, (True, "exact", ""): {},
+                 (spec.implicit, "exact", "previous"): {"cse": False},
+                 (spec.implicit, "exact", "MUMPS without scaling"): {"options": NDOF_LINEAR_SOLVER},
+                 (spec.implicit, "limited-memory", ""): {}}
+        for (implicit, hessian, tag), kw in forms.items():
             t = time.perf_counter()
-            tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE, implicit, hessian)
+            tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE, implicit, hessian, **kw)
             b = time.perf_counter() - t
             _label, T0, Xg, Ug, Ag = _guesses(model, v, spec.limits("spec"), start, NDOF_HZD_DEGREE)[0]
             z0 = _pack(tr, T0, Xg, Ug, Ag, P[:-1])
+            if tag == "previous":  # alternated with the default, one solve each per round
+                default_tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE, implicit, hessian)
+                pair = [_median_solve(lambda: (x.solver(x0=z0, p=P, lbx=x.lbz, ubx=x.ubz, lbg=x.lbg, ubg=x.ubg),
+                                               x.solver)[1], 1) for _ in range(repeats) for x in (tr, default_tr)]
+                prev, new = pair[0::2], pair[1::2]
+                cp, cn = statistics.median(r[1] for r in prev), statistics.median(r[1] for r in new)
+                print(f"  {model:>10} (HZD, {v} m/s, alternated, CPU median of {repeats}): previous build (no shared "
+                      f"subexpressions) {cp:6.3f} s ({prev[-1][2]} iterations), default {cn:6.3f} s "
+                      f"({new[-1][2]} iterations): {cp / cn:.2f}x")
+                continue
             w, c, it, ok = _median_solve(lambda: (tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg,
                                                             ubg=tr.ubg), tr.solver)[1], repeats)
-            res[(implicit, hessian)] = c
-            default = implicit == spec.implicit and hessian == "exact"
-            form = f"{'implicit' if implicit else 'explicit'} dynamics, {hessian} Hessian"
+            if not tag:
+                res[(implicit, hessian)] = c
+            default = implicit == spec.implicit and hessian == "exact" and not tag
+            form = f"{'implicit' if implicit else 'explicit'} dynamics, {hessian} Hessian" + (f", {tag}" if tag else "")
             verdict = f"; the default, target < {target:g} s: {'met' if c < target else 'NOT met'} (CPU)"
             print(f"  {model:>10} (HZD, {v} m/s, {form}): build {b:6.2f} s, solve median {w:6.3f} s wall, {c:6.3f} s "
                   f"CPU ({it} iterations, {'solved' if ok else 'NOT solved'})" + (verdict if default else ""))

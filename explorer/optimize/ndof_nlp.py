@@ -46,7 +46,7 @@ from .ndof_constraints import collocation_residual, equations_of_motion, hzd_out
 from .ndof_models import ModelSpec, model_spec
 from .objectives import Objective, objective
 
-__all__ = ["NDOF_OBJECTIVES", "NDOF_HZD_DEGREE", "NTranscription", "ndof_transcription",
+__all__ = ["NDOF_OBJECTIVES", "NDOF_HZD_DEGREE", "NDOF_LINEAR_SOLVER", "NTranscription", "ndof_transcription",
            "ndof_table", "point_terms", "unpack_ndof", "recheck_ndof", "defects_between", "normal_force_between",
            "hzd_outputs", "slack_rows", "objective_value", "recompute_objective"]
 
@@ -54,6 +54,10 @@ Array = NDArray[np.float64]
 
 NDOF_OBJECTIVES = ("scot", "torque2", "max-coupling", "min-coupling", "min-abs-coupling")
 NDOF_HZD_DEGREE = 6  # Bezier degree of each h_d,i
+NDOF_LINEAR_SOLVER = (("ipopt.mumps_permuting_scaling", 0), ("ipopt.mumps_scaling", 0))
+"""MUMPS without its scaling of the KKT matrix (``options`` of :func:`ndof_transcription`; not the default): each
+factorisation is cheaper, but the five-link SCOT solve's iterations moved between 60 and 141 with it as the start
+or the graph changed at the level of rounding (``benchmarks/optimize.py --models`` times it)."""
 
 
 def point_terms(mod: Any, spec: ModelSpec, x: Any, u: Any, p: Any, ddq: Any, coupling: bool) -> dict[str, Any]:
@@ -168,7 +172,8 @@ def _check_objective(name: str) -> Objective:
 @lru_cache(maxsize=16)
 def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "spec",
                        hzd: int = NDOF_HZD_DEGREE, implicit: bool | None = None,
-                       hessian: str = "exact", options: tuple[tuple[str, Any], ...] = ()) -> NTranscription:
+                       hessian: str = "exact", options: tuple[tuple[str, Any], ...] = (),
+                       cse: bool = True) -> NTranscription:
     """Build (once per structure) the collocation NLP of ``model`` and its IPOPT solver.
 
     ``implicit`` (``None``: the model's :attr:`.ndof_models.ModelSpec.implicit`) ``True``: the accelerations at
@@ -177,7 +182,10 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     symbolic ``M^-1`` enters the graph (for the five-link a 5 x 5 solve per point); ``False``: ``ddq =
     M^-1 (B u - C dq - G)`` inline, as the two-link's NLP. ``hessian``: IPOPT's ``hessian_approximation``
     (``"exact"``, CasADi's second derivatives; ``"limited-memory"``, L-BFGS; ``benchmarks/optimize.py --models``
-    times both); ``options``: further IPOPT options as ``(("ipopt.name", value), ...)`` (measurements)."""
+    times both); ``options``: further IPOPT options as ``(("ipopt.name", value), ...)`` (measurements);
+    ``cse``: the common subexpressions of ``f`` and ``g`` shared before CasADi differentiates them (``False``: the
+    graph as written, the form before; the same NLP: for the five-link the Hessian of the Lagrangian has 2.6 M
+    instructions instead of 4.7 M, the constraint Jacobian 1.7 M instead of 2.3 M)."""
     t0 = time.perf_counter()
     spec = model_spec(model)
     implicit = spec.implicit if implicit is None else implicit
@@ -243,8 +251,11 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     f_total = objective_value(obj.name, T, U, A, terms_at, slack, weight, m)
     z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S), ca.vec(Q), ca.vec(W), ca.vec(A))
     g, lbg_full, ubg_full, g_names = rows.assemble()
+    # one graph for f and g with their common subexpressions shared (the generated functions repeat the sines and
+    # cosines of each point): CasADi's Jacobian and Hessian of it are about half the instructions
+    fg = ca.cse(ca.vertcat(f_total, g)) if cse else ca.vertcat(f_total, g)
     solver = ca.nlpsol(f"gait_{model}_{obj.name}".replace("-", "_"), "ipopt",
-                       {"x": z, "p": P, "f": f_total, "g": g},
+                       {"x": z, "p": P, "f": fg[0], "g": fg[1:]},
                        ipopt_options(1000, **{"ipopt.hessian_approximation": hessian, **dict(options)}))
     n_z = int(z.numel())
     s0 = 1 + (2 * n + m) * npt
