@@ -213,3 +213,16 @@ def test_nlp_rows_and_recheck_agree(solved: NDofResult) -> None:
     assert unscaled <= set(own) and len(unscaled) >= 15 and max(own.values()) > 0
     for name in unscaled:
         assert viol[name] == pytest.approx(own[name], rel=1e-6, abs=1e-12), name
+
+
+def test_end_rows_are_one_table() -> None:
+    """The two-link's and the n-DOF models' constraint tables hold the same end-row objects, in the same order (so
+    the two NLPs and their re-checks cannot drift apart), and only the n-DOF table has rows between the points."""
+    from explorer.optimize.constraints import END_CONSTRAINTS, TABLE
+    from explorer.optimize.ndof_constraints import ndof_table
+
+    for table in (TABLE, ndof_table("three-link"), ndof_table("five-link")):
+        assert [c for c in table if any(c is e for e in END_CONSTRAINTS)] == list(END_CONSTRAINTS)
+    assert not [c for c in TABLE + ndof_table("three-link") if c.stage == "midpoint"]
+    assert [c.name for c in ndof_table("five-link") if c.stage == "midpoint"] == [
+        "equations-of-motion-between", "virtual-constraint-between", "dynamics-between", "normal-force-between"]
