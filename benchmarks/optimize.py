@@ -165,10 +165,10 @@ def ndof_models(repeats: int, models: tuple[str, ...] = ("three-link", "five-lin
             start = free.gait
         res = {}
         # the forms of the dynamics and of the Hessian; the baseline is the explicit form with the exact Hessian.
-        # "previous": the default form as built before the graph's common subexpressions were shared, alternated
-        # with the default so that both see the same load; "MUMPS without scaling": NDOF_LINEAR_SOLVER
+        # "shared": the graph's common subexpressions shared (cse=True), alternated with the default so that both
+        # see the same load; "MUMPS without scaling": NDOF_LINEAR_SOLVER
         forms = {(False, "exact", ""): {}, (True, "exact", ""): {},
-                 (spec.implicit, "exact", "previous"): {"cse": False},
+                 (spec.implicit, "exact", "shared"): {"cse": True},
                  (spec.implicit, "exact", "MUMPS without scaling"): {"options": NDOF_LINEAR_SOLVER},
                  (spec.implicit, "limited-memory", ""): {}}
         for (implicit, hessian, tag), kw in forms.items():
@@ -177,15 +177,15 @@ def ndof_models(repeats: int, models: tuple[str, ...] = ("three-link", "five-lin
             b = time.perf_counter() - t
             _label, T0, Xg, Ug, Ag = _guesses(model, v, spec.limits("spec"), start, NDOF_HZD_DEGREE)[0]
             z0 = _pack(tr, T0, Xg, Ug, Ag, P[:-1])
-            if tag == "previous":  # alternated with the default, one solve each per round
+            if tag == "shared":  # alternated with the default, one solve each per round
                 default_tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE, implicit, hessian)
                 pair = [_median_solve(lambda: (x.solver(x0=z0, p=P, lbx=x.lbz, ubx=x.ubz, lbg=x.lbg, ubg=x.ubg),
                                                x.solver)[1], 1) for _ in range(repeats) for x in (tr, default_tr)]
-                prev, new = pair[0::2], pair[1::2]
-                cp, cn = statistics.median(r[1] for r in prev), statistics.median(r[1] for r in new)
-                print(f"  {model:>10} (HZD, {v} m/s, alternated, CPU median of {repeats}): previous build (no shared "
-                      f"subexpressions) {cp:6.3f} s ({prev[-1][2]} iterations), default {cn:6.3f} s "
-                      f"({new[-1][2]} iterations): {cp / cn:.2f}x")
+                shared, plain = pair[0::2], pair[1::2]
+                cs, cp = statistics.median(r[1] for r in shared), statistics.median(r[1] for r in plain)
+                print(f"  {model:>10} (HZD, {v} m/s, alternated, CPU median of {repeats}): common subexpressions "
+                      f"shared {cs:6.3f} s ({shared[-1][2]} iterations), the default graph {cp:6.3f} s "
+                      f"({plain[-1][2]} iterations): {cp / cs:.2f}x")
                 continue
             w, c, it, ok = _median_solve(lambda: (tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg,
                                                             ubg=tr.ubg), tr.solver)[1], repeats)

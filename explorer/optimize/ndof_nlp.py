@@ -173,7 +173,7 @@ def _check_objective(name: str) -> Objective:
 def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "spec",
                        hzd: int = NDOF_HZD_DEGREE, implicit: bool | None = None,
                        hessian: str = "exact", options: tuple[tuple[str, Any], ...] = (),
-                       cse: bool = True) -> NTranscription:
+                       cse: bool = False) -> NTranscription:
     """Build (once per structure) the collocation NLP of ``model`` and its IPOPT solver.
 
     ``implicit`` (``None``: the model's :attr:`.ndof_models.ModelSpec.implicit`) ``True``: the accelerations at
@@ -183,9 +183,10 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     M^-1 (B u - C dq - G)`` inline, as the two-link's NLP. ``hessian``: IPOPT's ``hessian_approximation``
     (``"exact"``, CasADi's second derivatives; ``"limited-memory"``, L-BFGS; ``benchmarks/optimize.py --models``
     times both); ``options``: further IPOPT options as ``(("ipopt.name", value), ...)`` (measurements);
-    ``cse``: the common subexpressions of ``f`` and ``g`` shared before CasADi differentiates them (``False``: the
-    graph as written, the form before; the same NLP: for the five-link the Hessian of the Lagrangian has 2.6 M
-    instructions instead of 4.7 M, the constraint Jacobian 1.7 M instead of 2.3 M)."""
+    ``cse``: the common subexpressions of ``f`` and ``g`` shared before CasADi differentiates them (the same NLP:
+    for the five-link the Hessian of the Lagrangian has 2.6 M instructions instead of 4.7 M, the constraint
+    Jacobian 1.7 M instead of 2.3 M; not the default, as the iterations move with it: the three-link SCOT solve
+    took 62 instead of 48, docs/methods.md#gait-optimisation-of-the-n-dof-models)."""
     t0 = time.perf_counter()
     spec = model_spec(model)
     implicit = spec.implicit if implicit is None else implicit
@@ -251,8 +252,8 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     f_total = objective_value(obj.name, T, U, A, terms_at, slack, weight, m)
     z = ca.vertcat(T, ca.vec(X), ca.vec(U), ca.vec(S), ca.vec(Q), ca.vec(W), ca.vec(A))
     g, lbg_full, ubg_full, g_names = rows.assemble()
-    # one graph for f and g with their common subexpressions shared (the generated functions repeat the sines and
-    # cosines of each point): CasADi's Jacobian and Hessian of it are about half the instructions
+    # cse: one graph for f and g with their common subexpressions shared (the generated functions repeat the sines
+    # and cosines of each point): CasADi's Jacobian and Hessian of it have about half the instructions
     fg = ca.cse(ca.vertcat(f_total, g)) if cse else ca.vertcat(f_total, g)
     solver = ca.nlpsol(f"gait_{model}_{obj.name}".replace("-", "_"), "ipopt",
                        {"x": z, "p": P, "f": fg[0], "g": fg[1:]},
