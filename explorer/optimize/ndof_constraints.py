@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .collocation import C_MAT, DEGREE, MIDPOINTS, basis, basis_derivative, element_points, times
+from .collocation import C_MAT, DEGREE, ELEMENTS, MIDPOINTS, basis, basis_derivative, element_points, times
 from .constraints import (
     END_CONSTRAINTS,
     INF,
@@ -52,7 +52,7 @@ from .ndof_models import ModelSpec, model_spec
 from .presets import MARGINS
 
 __all__ = ["ndof_table", "hzd_outputs", "outputs", "collocation_residual", "phase_gamma", "GAMMA_TAUS",
-           "equations_of_motion", "closed_loop", "midpoint_state"]
+           "equations_of_motion", "eom_function", "closed_loop", "midpoint_state"]
 
 
 def _spec(ctx: Context) -> ModelSpec:
@@ -140,6 +140,19 @@ def equations_of_motion(mod: Any, q: Any, dq: Any, u: Any, ddq: Any, p: Any) -> 
             - mod.input_matrix(q, p) @ u)
 
 
+@lru_cache(maxsize=8)
+def eom_function(model: str) -> Any:
+    """:func:`equations_of_motion` of ``model`` as one CasADi function ``eom(x, u, ddq, p)`` (SX), called at the
+    points and between them by the implicit NLP."""
+    import casadi as ca
+
+    spec = model_spec(model)
+    n, mod = spec.n, spec.casadi
+    xs, us, qs, ps = (ca.SX.sym("x", 2 * n), ca.SX.sym("u", spec.m), ca.SX.sym("ddq", n),
+                      ca.SX.sym("p", len(mod.PARAMETERS)))
+    return ca.Function("eom", [xs, us, qs, ps], [equations_of_motion(mod, xs[0:n], xs[n:], us, qs, ps)])
+
+
 def closed_loop(spec: ModelSpec, x: Any, A: Any, th0: float, span: float, p: Any) -> tuple[Any, Any]:
     """``(u, ddq)``, the torques that make every ``ddy = 0`` at the state ``x`` (:func:`outputs`'s ``ddy``, linear
     in the torques), solved for, and the accelerations they give: the walker's feedback there (NumPy)."""
@@ -158,6 +171,11 @@ def closed_loop(spec: ModelSpec, x: Any, A: Any, th0: float, span: float, p: Any
     return u, np.asarray(free + Bc @ u, dtype=float)
 
 
+def _phase_ends(spec: ModelSpec, X: Any, npt: int) -> tuple[Any, Any]:
+    th0 = _theta(spec, X, 0)
+    return th0, _theta(spec, X, npt - 1) - th0
+
+
 def midpoint_state(ctx: Context, col: int) -> tuple[Any, Any, Any, Any, Any, Any]:
     """``(x, dx/dt, u, ddq, tau, span)`` halfway between two consecutive points (:data:`.collocation.MIDPOINTS`;
     ``col``: element ``col // len(MIDPOINTS)``): the state and its rate on the element's polynomials, the torques
@@ -169,9 +187,9 @@ def midpoint_state(ctx: Context, col: int) -> tuple[Any, Any, Any, Any, Any, Any
         k, r = divmod(col, len(MIDPOINTS))
         idx = element_points(k)
         xm: Any = sum(_MID_BASIS[r, j] * ctx.X[:, idx[j]] for j in range(DEGREE + 1))
-        dxm: Any = sum(_MID_DBASIS[r, j] * ctx.X[:, idx[j]] for j in range(DEGREE + 1)) / ctx.h
-        th0 = _theta(spec, ctx.X, 0)
-        span = _theta(spec, ctx.X, ctx.npt - 1) - th0
+        h = ctx._once("midpoint-h", lambda: ctx.T / ELEMENTS)  # its own node, as the NLP's graph has had it
+        dxm: Any = sum(_MID_DBASIS[r, j] * ctx.X[:, idx[j]] for j in range(DEGREE + 1)) / h
+        th0, span = ctx._once("midpoint-phase", lambda: _phase_ends(spec, ctx.X, ctx.npt))
         tau = (sum(ck * xm[kk] for kk, ck in enumerate(spec.phase) if ck) - th0) / span
         if ctx.numeric:
             um, am = closed_loop(spec, xm, ctx.A, th0, span, ctx.p)
@@ -190,7 +208,9 @@ def _eom_between(ctx: Context, col: int) -> list[Row]:
         return []
     n = _spec(ctx).n
     xm, _dxm, um, am, _tau, _span = midpoint_state(ctx, col)
-    return [Row(equations_of_motion(ctx.mod, xm[0:n], xm[n:], um, am, ctx.p), 0.0, 0.0)]
+    if ctx.numeric:
+        return [Row(equations_of_motion(ctx.mod, xm[0:n], xm[n:], um, am, ctx.p), 0.0, 0.0)]
+    return [Row(eom_function(_spec(ctx).name)(xm, um, am, ctx.p), 0.0, 0.0)]
 
 
 def _virtual_constraint_between(ctx: Context, col: int) -> list[Row]:

@@ -42,7 +42,7 @@ from .assembly import BuiltNLP, ConstraintRows, ipopt_options, numel
 from .collocation import C_MAT, DEGREE, ELEMENTS, MIDPOINTS, QUAD, basis, basis_derivative, element_points, points
 from .constraints import Constraint, Context, add_rows, check_rows, variable_bounds
 from .hzd import constraint_roughness
-from .ndof_constraints import collocation_residual, equations_of_motion, hzd_outputs, midpoint_state, ndof_table
+from .ndof_constraints import collocation_residual, eom_function, hzd_outputs, midpoint_state, ndof_table
 from .ndof_models import ModelSpec, model_spec
 from .objectives import Objective, objective
 
@@ -212,8 +212,7 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     xs, us, ps = ca.SX.sym("x", 2 * n), ca.SX.sym("u", m), ca.SX.sym("p", n_par)
     eom = qdd = None
     if implicit:
-        qs = ca.SX.sym("ddq", n)
-        eom = ca.Function("eom", [xs, us, qs, ps], [equations_of_motion(mod, xs[0:n], xs[n:], us, qs, ps)])
+        eom = eom_function(model)
         acc = [Q[:, i] for i in range(npt)]
         for i in range(npt):
             add("equations-of-motion", eom(X[:, i], U[:, i], Q[:, i], p), 0.0, 0.0)
