@@ -7,7 +7,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import dop853 as dp
-from .jit import inline, jit
+from .jit import borrow, inline, jit
 from .mechanics import foot_xq, guard_at
 from .stages import Z_PHASE, Z_WORK
 
@@ -61,7 +61,9 @@ def power_turns(K: Array) -> bool:
 def abs_work_dense(x: Array, F: Array, th_end: float, w1: float) -> float:
     """``int |P| dt`` over ``[t, t + th_end h]`` (``w1`` is ``E`` at its end) where the power ``P = dE/dt`` changes
     sign: split at each of its zeros, bracketed on :data:`POWER_GRID` intervals of the order-7 dense output ``F`` of
-    ``E`` (component :data:`Z_WORK`) and found by the Illinois method on ``dE/dth``."""
+    ``E`` (component :data:`Z_WORK`) and found by the Illinois method on ``dE/dth`` to ``1e-10`` in ``th`` (``E`` is
+    stationary at the zero: an error ``d`` in ``th`` moves ``E`` by ``O(h^2 d^2)``, far below rounding)."""
+    x, F = borrow(x), borrow(F)  # no reference counting in the calls below
     total = 0.0
     e_prev = x[Z_WORK]
     a = 0.0
@@ -73,14 +75,14 @@ def abs_work_dense(x: Array, F: Array, th_end: float, w1: float) -> float:
             lo, flo, hi, fhi = a, fa, b, fb
             c = hi
             side = 0
+            ec = 0.0
             for _ in range(60):
                 c_old = c
                 c = (lo * fhi - hi * flo) / (fhi - flo)
-                _e, fc = dp.dense_component(x, F, c, Z_WORK)
-                if fc == 0.0 or abs(c - c_old) < 1e-15:
+                ec, fc = dp.dense_component(x, F, c, Z_WORK)
+                if fc == 0.0 or abs(c - c_old) < 1e-10:
                     break
                 lo, flo, hi, fhi, side = illinois(lo, flo, hi, fhi, c, fc, side)
-            ec, _de = dp.dense_component(x, F, c, Z_WORK)
             total += abs(ec - e_prev)
             e_prev = ec
         a, fa = b, fb

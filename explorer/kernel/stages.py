@@ -18,7 +18,8 @@ from ..generated.two_link_walker import X_DQ1, X_DQ2, X_Q1, X_Q2
 from .jit import inline, jit
 from .mechanics import field, rhs, set_xq
 
-__all__ = ["NX", "Z_Y", "Z_PHASE", "Z_DY", "Z_DPHASE", "Z_WORK", "Z_COUPLING", "SNAP", "dp8_any", "heun"]
+__all__ = ["NX", "Z_Y", "Z_PHASE", "Z_DY", "Z_DPHASE", "Z_WORK", "Z_COUPLING", "SNAP", "dp8_any", "dense_output",
+           "heun"]
 
 Array = NDArray[np.float64]
 
@@ -31,6 +32,8 @@ Z_WORK = NSTATE  # E = int u dq1 dt (signed)
 Z_COUPLING = NSTATE + 1  # J = int coupling dt
 
 _NZ_START, _NZ_COL, _NZ_VAL = dp.NZ_START, dp.NZ_COL, dp.NZ_VAL  # module-level constants: frozen into the code
+_D = dp.D
+assert not _D[:, 1:5].any()  # dense_output skips these
 
 
 @inline
@@ -105,6 +108,53 @@ def dp8_any(kind: int, z: Array, h: float, K: Array, zn: Array, xqn: Array, mode
         _dp8_g16(z, h, K, zn, xqn, mode, p, kp, pc, ctl, coef)
     else:
         _dp8_g(z, h, K, zn, xqn, mode, p, kp, pc, ctl, coef)
+
+
+@jit
+def dense_output(z: Array, zn: Array, h: float, K: Array, F: Array, mode: int, exact: bool, p: Array, kp: Any,
+                 pc: Array, ctl: Array, coef: Array, only_work: bool) -> None:
+    """The order-7 dense output of the accepted DOP853 step ``h`` from ``z`` to ``zn`` (``K[0..12]`` its stages): the
+    three extra stages ``K[13..15]`` (the field inlined, as in :func:`_dp8`) and the coefficients ``F``
+    (:func:`explorer.dop853.dense_coefficients`, over the nonzero weights only). One compiled call where the
+    general routines took seven (``stage_input`` and ``rhs`` per stage, then ``dense_coefficients``, which tested each
+    of its 64 weights for zero): those were a fifth of the walker's time on ``scot-0.40``, where the hip power
+    changes sign inside several steps of every walking step. ``only_work``: ``F`` of the work integral ``E``
+    (column :data:`Z_WORK`) alone, all that splitting ``int |u dq1| dt`` at the power's zeros reads."""
+    for s in range(dp.N_STAGES + 1, dp.N_STAGES_DENSE):
+        y0 = z[0]
+        y1 = z[1]
+        y2 = z[2]
+        y3 = z[3]
+        y4 = z[4]
+        y5 = z[5]
+        for e in range(_NZ_START[s], _NZ_START[s + 1]):
+            j = _NZ_COL[e]
+            ha = h * _NZ_VAL[e]
+            y0 += ha * K[j, 0]
+            y1 += ha * K[j, 1]
+            y2 += ha * K[j, 2]
+            y3 += ha * K[j, 3]
+            y4 += ha * K[j, 4]
+            y5 += ha * K[j, 5]
+        ddy, ddq2, pw, cp, _q1, _dq1, _ddq1, _s1, _c1, _s2, _c2 = field(y0, y1, y2, y3, mode, exact, False, p, kp,
+                                                                         pc, ctl, coef)
+        K[s, 0] = y2
+        K[s, 1] = y3
+        K[s, 2] = ddy
+        K[s, 3] = ddq2
+        K[s, 4] = pw
+        K[s, 5] = cp
+    lo, hi = (Z_WORK, Z_WORK + 1) if only_work else (0, NX)
+    for i in range(lo, hi):
+        dx = zn[i] - z[i]
+        F[0, i] = dx
+        F[1, i] = h * K[0, i] - dx
+        F[2, i] = 2.0 * dx - h * (K[dp.N_STAGES, i] + K[0, i])
+        for r in range(4):  # D[r, j] is zero for j = 1..4
+            acc = _D[r, 0] * K[0, i]
+            for j in range(5, dp.N_STAGES_DENSE):
+                acc += _D[r, j] * K[j, i]
+            F[3 + r, i] = h * acc
 
 
 SNAP = 1e-6  # s: an event this close is reached by one Heun step instead of a DOP853 step + dense output

@@ -20,7 +20,7 @@ from .events import abs_work_dense, event_root, guard_xq, power_turns
 from .jit import borrow, inline, jit
 from .mechanics import fn_xq, rhs, single_support_coefficients, tan_slope, total_weight
 from .nodes import record_inside, record_node
-from .stages import NX, SNAP, Z_COUPLING, Z_WORK, dp8_any, heun
+from .stages import NX, SNAP, Z_COUPLING, Z_WORK, dense_output, dp8_any, heun
 from .status import FN_NEGATIVE, NO_IMPACT, NONFINITE, OK, UNDERFLOW, failure
 
 __all__ = ["FN_WATCH", "FN_SAMPLES", "GUARD_ROUNDING", "PLAN_STEPS", "step", "to_event", "strike_at_boundary"]
@@ -53,11 +53,9 @@ def to_event(z: Array, zn: Array, zs: Array, zi: Array, K: Array, F: Array, xq: 
     xq, xqn, xqs, p, pc, ctl, coef, nodes = borrow(xq), borrow(xqn), borrow(xqs), borrow(p), borrow(pc), borrow(ctl), \
         borrow(coef), borrow(nodes)
     NS = dp.N_STAGES
-    for s in range(NS + 1, dp.N_STAGES_DENSE):
-        dp.stage_input(z, h, K, s, zs)
-        rhs(zs, mode, exact, p, pc, ctl, coef, K[s], xqs)
+    work_only: bool = np.bool_(False)  # type: ignore[assignment]  # not the literal: dense_output compiled again
+    dense_output(z, zn, h, K, F, mode, exact, p, kp, pc, ctl, coef, work_only)
     nfev = dp.N_STAGES_DENSE - NS - 1
-    dp.dense_coefficients(z, zn, h, K, F)
     th_g = 2.0
     th_m = 2.0
     q2b = 0.0
@@ -299,10 +297,7 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
         fn_new = fn_xq(xqn, p)
         fn_low = min(fn_x, fn_new) < FN_WATCH * weight
         if record or sign_change or fn_low:
-            for s in range(NS + 1, dp.N_STAGES_DENSE):
-                dp.stage_input(z, h, K, s, zs)
-                rhs(zs, mode, exact, p, pc, ctl, coef, K[s], xqs)
-            dp.dense_coefficients(z, zn, h, K, F)
+            dense_output(z, zn, h, K, F, mode, exact, p, kp, pc, ctl, coef, not (record or fn_low))
             nfev += 3
         if fn_low:
             for j in range(1, FN_SAMPLES + 1):
