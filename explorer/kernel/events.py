@@ -7,7 +7,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import dop853 as dp
-from .jit import borrow, inline, jit
+from .jit import inline, jit
 from .mechanics import foot_xq, guard_at
 from .stages import Z_PHASE, Z_WORK
 
@@ -57,32 +57,61 @@ def power_turns(K: Array) -> bool:
     return False
 
 
+@inline
+def _work_dense(x: Array, F: Array, th: float) -> tuple[float, float, float]:
+    """``E``, ``dE/dth`` and ``d2E/dth2`` on the dense output ``F`` at ``th`` (the form of
+    :func:`explorer.dop853.dense_component`, with the second derivative carried along)."""
+    s = 1.0 - th
+    y = 0.0
+    dy = 0.0
+    d2 = 0.0
+    for r in range(6, -1, -1):
+        y += F[r, Z_WORK]
+        if (6 - r) % 2 == 0:
+            d2 = d2 * th + 2.0 * dy
+            dy = dy * th + y
+            y *= th
+        else:
+            d2 = d2 * s - 2.0 * dy
+            dy = dy * s - y
+            y *= s
+    return x[Z_WORK] + y, dy, d2
+
+
 @jit
 def abs_work_dense(x: Array, F: Array, th_end: float, w1: float) -> float:
     """``int |P| dt`` over ``[t, t + th_end h]`` (``w1`` is ``E`` at its end) where the power ``P = dE/dt`` changes
     sign: split at each of its zeros, bracketed on :data:`POWER_GRID` intervals of the order-7 dense output ``F`` of
-    ``E`` (component :data:`Z_WORK`) and found by the Illinois method on ``dE/dth`` to ``1e-10`` in ``th`` (``E`` is
-    stationary at the zero: an error ``d`` in ``th`` moves ``E`` by ``O(h^2 d^2)``, far below rounding)."""
-    x, F = borrow(x), borrow(F)  # no reference counting in the calls below
+    ``E`` (component :data:`Z_WORK`) and found by Newton's method on ``dE/dth`` inside the bracket (a step leaving it
+    is a bisection instead) to ``1e-10`` in ``th``: ``E`` is stationary at the zero, so an error ``d`` in ``th``
+    moves ``E`` by ``O(h^2 d^2)``, far below rounding. (Illinois' method to 1e-15 took twice the time, about half of
+    it in the iterations.)"""
     total = 0.0
     e_prev = x[Z_WORK]
     a = 0.0
-    _e, fa = dp.dense_component(x, F, a, Z_WORK)
+    _e, fa, _d2 = _work_dense(x, F, a)
     for g in range(1, POWER_GRID + 1):
         b = th_end * g / POWER_GRID
-        _e, fb = dp.dense_component(x, F, b, Z_WORK)
+        _e, fb, _d2 = _work_dense(x, F, b)
         if fa != 0.0 and fb != 0.0 and (fa > 0.0) != (fb > 0.0):
-            lo, flo, hi, fhi = a, fa, b, fb
-            c = hi
-            side = 0
-            ec = 0.0
+            lo, flo, hi = a, fa, b
+            c = (a * fb - b * fa) / (fb - fa)  # the secant's point to start from
+            ec, fc, d2 = _work_dense(x, F, c)
             for _ in range(60):
-                c_old = c
-                c = (lo * fhi - hi * flo) / (fhi - flo)
-                ec, fc = dp.dense_component(x, F, c, Z_WORK)
-                if fc == 0.0 or abs(c - c_old) < 1e-10:
+                if fc == 0.0:
                     break
-                lo, flo, hi, fhi, side = illinois(lo, flo, hi, fhi, c, fc, side)
+                if (fc > 0.0) == (flo > 0.0):
+                    lo, flo = c, fc
+                else:
+                    hi = c
+                c_new = c - fc / d2 if d2 != 0.0 else lo
+                if not lo < c_new < hi:
+                    c_new = 0.5 * (lo + hi)
+                done = abs(c_new - c) < 1e-10
+                c = c_new
+                ec, fc, d2 = _work_dense(x, F, c)
+                if done:
+                    break
             total += abs(ec - e_prev)
             e_prev = ec
         a, fa = b, fb
