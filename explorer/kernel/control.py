@@ -18,7 +18,7 @@ import numpy as np
 from .. import dop853 as dp
 from .jit import inline
 
-__all__ = ["next_step"]
+__all__ = ["next_step", "allowance"]
 
 
 @inline
@@ -30,3 +30,11 @@ def next_step(h: float, err: float, rejected: bool, h_allow: float) -> tuple[flo
     f = dp.SAFETY / np.sqrt(np.sqrt(np.sqrt(err))) if err > 0.0 else np.inf
     top = 1.0 if rejected else dp.FAC_MAX
     return h * max(dp.FAC_MIN, min(top, f, h_allow / h)), h * f
+
+
+@inline
+def allowance(h: float, err: float) -> float:
+    """The step an accepted step ``h`` with error ``err`` allows, ``h SAFETY err^-1/8`` (``inf`` for ``err = 0``):
+    :func:`next_step`'s ``allow``, the same floats, for a caller that needs it only now and then."""
+    f = dp.SAFETY / np.sqrt(np.sqrt(np.sqrt(err))) if err > 0.0 else np.inf
+    return h * f

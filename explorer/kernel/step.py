@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from .. import dop853 as dp
 from ..generated.two_link_walker import CTL_PHASE_END, CTL_PHASE_START, NXQ, P_L
 from .bezier import ESTRIN, bezier_piece, constraint
-from .control import next_step
+from .control import allowance, next_step
 from .events import abs_work_dense, event_root, guard_xq, power_turns
 from .jit import borrow, inline, jit
 from .mechanics import fn_xq, rhs, single_support_coefficients, tan_slope, total_weight
@@ -198,7 +198,8 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
     h_first = -1.0
     wabs = 0.0
     rejected = False
-    h_allow = np.inf  # the step the last accepted step's error constant allows (.control)
+    h_last = -1.0  # the last accepted step (none yet) and its error: what it allows (.control), when needed
+    err_last = 0.0
     NS = dp.N_STAGES
     tg = tan_slope(p)
     weight = total_weight(p)
@@ -265,7 +266,12 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
             plan[1 + n_acc] = h
             plan[0] = n_acc + 1
         n_acc += 1
-        h_next, h_allow = next_step(h, err, rejected, h_allow)
+        if replay and n_acc < n_plan:  # the next trial is the plan's: the control's step would not be read
+            h_next = h
+        else:
+            h_next, _allow = next_step(h, err, rejected, allowance(h_last, err_last) if h_last > 0.0 else np.inf)
+        h_last = h
+        err_last = err
         rejected = False
         xsw_new, g_new, _de = guard_xq(xqn, p, tg, step_height)
         hit = g_prev > 0.0 and g_new <= 0.0 and xsw_new > margin
