@@ -218,12 +218,12 @@ def test_a_walk_that_ended_or_fell_before_the_other_is_named_in_the_plots_titles
     assert fell.fell and fell.duration < long.duration
 
     class Handle:
-        def __init__(self, data, series, title, content=""):
-            self.data, self.title, self.visible, self.content = data, title, True, content
+        def __init__(self, data, series, title, content="", scales=None):
+            self.data, self.title, self.visible, self.content, self.scales = data, title, True, content, scales
 
     class Gui:
         def add_uplot(self, data, series, title, **kw):
-            return Handle(data, series, title)
+            return Handle(data, series, title, scales=kw.get("scales"))
 
         def add_markdown(self, content):
             return Handle(None, None, None, content=content)
@@ -237,8 +237,22 @@ def test_a_walk_that_ended_or_fell_before_the_other_is_named_in_the_plots_titles
     b = h.data[2]
     grid = h.data[0]
     assert np.all(np.isnan(b[grid > fell.duration * (1 + 1e-12)])) and np.all(np.isfinite(b[grid <= fell.duration]))
+    # a plot with a gap has a fixed value axis over all its values (uPlot's own range went NaN on a zoom past the
+    # gap's start); the cursor keeps its [0, 1] scale and the x axis its own
+    for key, handle in plots._handles.items():
+        values = np.concatenate([np.asarray(a, dtype=float) for a in handle.data[1:-1 if key != "steps" else None]])
+        scales = handle.scales
+        fixed = [scales[k] for k in (("jc", "scot") if key == "steps" else ("y",))]
+        lo = min(f["range"][0] for f in fixed)
+        hi = max(f["range"][1] for f in fixed)
+        assert all(f["auto"] is False for f in fixed) and lo < np.nanmin(values) and hi > np.nanmax(values), (key, scales)
+        assert np.isfinite([lo, hi]).all() and scales["x"] == {"time": False}, (key, scales)
+    jc = plots._handles["steps"]
+    jc_values = np.concatenate([jc.data[1], jc.data[3]])
+    assert jc.scales["jc"]["range"][0] < np.nanmin(jc_values) and jc.scales["jc"]["range"][1] > np.nanmax(jc_values)
     plots.update(long, 0, None)
     assert plots.note.content == ""
+    assert "y" not in plots._handles["coupling"].scales  # no gap: the value axis scales to what is visible
 
 
 def test_gait_file_download_round_trips_and_bad_uploads_are_refused(session):

@@ -24,7 +24,20 @@ from ..model import load_model
 from ..model_gait import ModelGait, builtin_model_gaits, load_model_gait
 from ..model_trajectory import N_DOF_MODELS, ModelTrajectory, gait_step_trajectory, walked_trajectory
 from ..model_walk import ModelWalkOptions
-from .plots import COLORS, COMPARE_COLOR, PADDING, Y_AXIS_PX, _cursor, end_note, nudged, resampled
+from .plots import (
+    COLORS,
+    COMPARE_COLOR,
+    PADDING,
+    TIME_SCALES,
+    Y_AXIS_PX,
+    Plots,
+    _cursor,
+    end_note,
+    gap_scales,
+    nudged,
+    resampled,
+    time_keys,
+)
 from .scene import GROUND_SHADES, LANE, place_ground, to_scene
 
 __all__ = ["APP_MODELS", "ModelWarmup", "WARMUP", "ModelStage", "model_plot_specs", "model_plot_data", "walk_model",
@@ -310,12 +323,16 @@ class ModelStage:
             self.key.content = key
         self.model = traj.model
         time = float(traj.t[k])
+        for name, h in self._plots[traj.model].items():  # a gap's fixed value axis (gap_scales), before its data
+            if name != "compare" or other is not None:
+                data = model_plot_data(name, traj, time, other=other)
+                Plots._rescale(h, gap_scales(TIME_SCALES, data, time_keys(data)))
         self.update_plots(time)
         self.pose(time)
 
     def _build_plots(self, traj: ModelTrajectory) -> dict[str, Any]:
         handles: dict[str, Any] = {}
-        scales = {"x": {"time": False}, "cursor": {"auto": False, "range": [0.0, 1.0]}}
+        scales = TIME_SCALES
         specs = [*model_plot_specs(traj), ("compare", "coupling c of the two walks", ["c (A)", "c (B)"],
                                            "coupling (√kg·m/s²)")]
         with self._container:

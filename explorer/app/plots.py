@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from .views import ShownWalk
 
 __all__ = ["Plots", "PlotSpec", "PLOTS", "plot_data", "step_data", "time_grid", "cursor_index", "STEP_AXES", "plot_csv",
-           "PADDING", "resampled", "end_note"]
+           "PADDING", "resampled", "end_note", "gap_scales", "value_range"]
 
 Array = NDArray[np.float64]
 
@@ -114,6 +114,36 @@ def plot_data(spec: PlotSpec, view: ShownWalk, cursor: int, other: ShownWalk | N
     return (t, *ys, *extra, _cursor(len(t), cursor))
 
 
+def value_range(values: Array) -> tuple[float, float]:
+    """A fixed value axis for ``values`` (NaN ignored): their extent padded by a tenth of it each side, rounded
+    outwards to a fifth of its order of magnitude (so that a slightly different walk keeps the same axis)."""
+    finite = values[np.isfinite(values)]
+    if not len(finite):
+        return (-1.0, 1.0)
+    lo, hi = float(finite.min()), float(finite.max())
+    span = hi - lo if hi > lo else max(abs(lo), 1e-12)
+    step = 10.0 ** np.floor(np.log10(span)) / 5
+    lo, hi = lo - 0.1 * span, hi + 0.1 * span
+    return (float(np.floor(lo / step) * step), float(np.ceil(hi / step) * step))
+
+
+def gap_scales(base: dict[str, Any], data: Sequence[Array], keys: Sequence[str | None]) -> dict[str, Any]:
+    """``base`` (a plot's uPlot scales) with each value scale whose series hold a gap (NaN) fixed to
+    :func:`value_range` of their values; ``keys[i]`` is the scale of ``data[i]`` (``None``: not a value scale).
+
+    Why: uPlot ranges an automatic scale over the visible samples of each series starting from the first
+    visible one that is not null, and NaN is not null (a float array cannot carry null): a zoom whose first
+    visible sample of some series is in a gap (past a walk's end) made the scale NaN and blanked the plot. A
+    fixed scale is not recomputed on a zoom; plots without a gap keep scaling to what is visible."""
+    out = dict(base)
+    for key in dict.fromkeys(k for k in keys if k is not None):
+        cols = [np.asarray(data[i], dtype=float) for i, k in enumerate(keys) if k == key]
+        if any(np.isnan(c).any() for c in cols):
+            lo, hi = value_range(np.concatenate(cols))
+            out[key] = {"auto": False, "range": [lo, hi]}
+    return out
+
+
 def titles_note(view: ShownWalk, other: ShownWalk | None) -> str:
     """:func:`end_note` of the two-link's walks on show (nothing without a comparison)."""
     if other is None:
@@ -191,6 +221,20 @@ STEP_AXES = ({"label": "step (from 1)", "incrs": (1, 2, 5, 10)},
               "grid": {"show": False}})
 
 
+TIME_SCALES: dict[str, Any] = {"x": {"time": False}, "cursor": {"auto": False, "range": [0.0, 1.0]}}
+STEP_SCALES: dict[str, Any] = {"x": {"time": False}, "jc": {"auto": True}, "scot": {"auto": True}}
+
+
+def time_keys(data: Sequence[Array]) -> list[str | None]:
+    """The scale of each array of a time plot's data ``(t, series..., cursor)`` (:func:`gap_scales`)."""
+    return [None, *(["y"] * (len(data) - 2)), None]
+
+
+def step_keys(data: Sequence[Array]) -> list[str | None]:
+    """The scale of each array of :func:`step_data`: J_coup on ``jc``, SCOT on ``scot``."""
+    return [None, *(["jc", "scot"] * ((len(data) - 1) // 2))]
+
+
 class Plots:
     """The uPlot handles of one client, created in the GUI container ``container`` (the right panel's
     *Plots* tab). A walk alone and a walk with a comparison need different series, so each has its own
@@ -216,19 +260,26 @@ class Plots:
     def _build(self, view: ShownWalk, other: ShownWalk | None) -> dict[str, Any]:
         compare = other is not None
         handles: dict[str, Any] = {}
-        scales = {"x": {"time": False}, "cursor": {"auto": False, "range": [0.0, 1.0]}}
         with self._container if self._container is not None else contextlib.nullcontext():
             for spec in PLOTS:
+                data = plot_data(spec, view, 0, other)
                 handles[spec.key] = self._gui.add_uplot(
-                    plot_data(spec, view, 0, other), _series(spec.labels, compare, "t (s)"), title=spec.title,
-                    scales=scales, axes=time_axes(spec), padding=PADDING, aspect=2.2)
+                    data, _series(spec.labels, compare, "t (s)"), title=spec.title,
+                    scales=gap_scales(TIME_SCALES, data, time_keys(data)), axes=time_axes(spec), padding=PADDING,
+                    aspect=2.2)
+            data = step_data(view, other)
             handles["steps"] = self._gui.add_uplot(
-                step_data(view, other),
-                _series(("J_coup", "SCOT"), compare, "step", cursor=False, scales=("jc", "scot")),
+                data, _series(("J_coup", "SCOT"), compare, "step", cursor=False, scales=("jc", "scot")),
                 title="per step: J_coup (left axis) and SCOT (right axis)",
-                scales={"x": {"time": False}, "jc": {"auto": True}, "scot": {"auto": True}}, axes=STEP_AXES,
+                scales=gap_scales(STEP_SCALES, data, step_keys(data)), axes=STEP_AXES,
                 padding=(PADDING[0], 8, 0, 0), aspect=2.2)
         return handles
+
+    @staticmethod
+    def _rescale(handle: Any, scales: dict[str, Any]) -> None:
+        """A plot's scales, sent only when they changed (new scales make the page rebuild the plot)."""
+        if handle.scales != scales:
+            handle.scales = scales
 
     def update(self, view: ShownWalk, cursor: int, other: ShownWalk | None = None) -> None:
         """New walk data; a comparison switched on or off shows the other set of handles."""
@@ -240,8 +291,13 @@ class Plots:
         note = titles_note(view, other)  # a markdown line: a plot's new title would make the page rebuild the plot
         if self.note.content != note:
             self.note.content = note
+        for spec in PLOTS:  # a gap's fixed value axis (gap_scales) before the data it is for
+            data = plot_data(spec, view, cursor, other)
+            self._rescale(handles[spec.key], gap_scales(TIME_SCALES, data, time_keys(data)))
         self._time_data(handles, view, cursor, other)
-        handles["steps"].data = step_data(view, other)
+        steps = step_data(view, other)
+        self._rescale(handles["steps"], gap_scales(STEP_SCALES, steps, step_keys(steps)))
+        handles["steps"].data = steps
         if compare != self._compare:
             for h in handles.values():
                 h.visible = True
