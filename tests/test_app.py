@@ -145,7 +145,7 @@ def test_compare_walks_two_gaits_side_by_side(session):
     s.set_compare("passive-0.05")
     assert s.compare_view is not None and len(s.views()) == 2
     data = plot_data(PLOTS[0], s.view, 3, s.compare_view)
-    assert len(data) == 4 and all(len(a) == len(s.view.trajectory.t) for a in data)  # t, A, B, cursor
+    assert len(data) == 6 and all(len(a) == len(s.view.trajectory.t) for a in data)  # t, A, B, range lo, hi, cursor
     s.set_compare(None)
     assert s.compare_view is None
 
@@ -159,7 +159,7 @@ def test_plot_data_carries_a_cursor_at_the_sample(session):
         assert data[-1][5] == 1.0 and data[-1].sum() == 1.0
         assert all(np.all(np.isfinite(a)) for a in data)  # uPlot autoscaling breaks on NaN
     steps = step_data(view)
-    assert len(steps) == 3 and np.all(np.isfinite(np.concatenate(steps)))
+    assert len(steps) == 7 and np.all(np.isfinite(np.concatenate(steps)))  # step, J_coup, SCOT, their envelopes
     assert steps[0][0] == 1.0 and np.all(np.diff(steps[0]) == 1.0)  # steps counted from 1, as the text does
 
 
@@ -218,15 +218,17 @@ def test_a_walk_that_ended_or_fell_before_the_other_is_named_in_the_plots_titles
     assert fell.fell and fell.duration < long.duration
 
     class Handle:
-        def __init__(self, data, series, title, content="", scales=None):
-            self.data, self.title, self.visible, self.content, self.scales = data, title, True, content, scales
+        def __init__(self, data, series, title, content=""):
+            self.data, self.series, self.title, self.visible, self.content = data, series, title, True, content
 
     class Gui:
         def add_uplot(self, data, series, title, **kw):
-            return Handle(data, series, title, scales=kw.get("scales"))
+            return Handle(data, series, title)
 
         def add_markdown(self, content):
             return Handle(None, None, None, content=content)
+
+        add_html = add_markdown
 
     plots = Plots(Gui(), long)
     plots.update(long, 0, fell)
@@ -237,22 +239,17 @@ def test_a_walk_that_ended_or_fell_before_the_other_is_named_in_the_plots_titles
     b = h.data[2]
     grid = h.data[0]
     assert np.all(np.isnan(b[grid > fell.duration * (1 + 1e-12)])) and np.all(np.isfinite(b[grid <= fell.duration]))
-    # a plot with a gap has a fixed value axis over all its values (uPlot's own range went NaN on a zoom past the
-    # gap's start); the cursor keeps its [0, 1] scale and the x axis its own
-    for key, handle in plots._handles.items():
-        values = np.concatenate([np.asarray(a, dtype=float) for a in handle.data[1:-1 if key != "steps" else None]])
-        scales = handle.scales
-        fixed = [scales[k] for k in (("jc", "scot") if key == "steps" else ("y",))]
-        lo = min(f["range"][0] for f in fixed)
-        hi = max(f["range"][1] for f in fixed)
-        assert all(f["auto"] is False for f in fixed) and lo < np.nanmin(values) and hi > np.nanmax(values), (key, scales)
-        assert np.isfinite([lo, hi]).all() and scales["x"] == {"time": False}, (key, scales)
-    jc = plots._handles["steps"]
-    jc_values = np.concatenate([jc.data[1], jc.data[3]])
-    assert jc.scales["jc"]["range"][0] < np.nanmin(jc_values) and jc.scales["jc"]["range"][1] > np.nanmax(jc_values)
+    # the value scale is set by the curves' envelope, which has no gap (uPlot's scale went NaN on a zoom whose first
+    # visible sample of a curve was in its gap); it is the curves' extent at every sample
+    lo, hi = np.asarray(h.data[3]), np.asarray(h.data[4])
+    a = np.asarray(h.data[1])
+    assert np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
+    assert np.allclose(lo, np.fmin(a, b)) and np.allclose(hi, np.fmax(a, b))
+    assert [x.get("auto") for x in h.series[1:3]] == [False, False] and h.series[3]["class"] == "ce-range"
+    steps = plots._handles["steps"].data
+    assert all(np.all(np.isfinite(c)) for c in steps[5:]) and np.isnan(steps[3]).any()  # B fell: a gap
     plots.update(long, 0, None)
     assert plots.note.content == ""
-    assert "y" not in plots._handles["coupling"].scales  # no gap: the value axis scales to what is visible
 
 
 def test_gait_file_download_round_trips_and_bad_uploads_are_refused(session):

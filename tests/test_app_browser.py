@@ -317,6 +317,25 @@ def test_compare_with_keeps_the_plots_in_the_plots_panel_and_none_restores_them(
     page.close()
 
 
+ZOOMED = """async ([lo, hi]) => {
+    const charts = Object.values(window.__viserTestpoints.uplots).map(tp => tp.chart)
+        .filter(c => c.root.offsetParent !== null && c.scales.cursor !== undefined);
+    charts.forEach(c => c.setScale('x', {min: lo, max: hi}));
+    await new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)));
+    return charts.map(c => ({title: c.root.querySelector('.u-title').textContent, x: [c.scales.x.min, c.scales.x.max],
+                             y: [c.scales.y.min, c.scales.y.max], ticks: c.axes.map(a => (a._values || []).length)}));
+}"""
+ZOOMED_STEPS = """async () => {
+    const c = Object.values(window.__viserTestpoints.uplots).map(tp => tp.chart)
+        .find(c => c.root.offsetParent !== null && c.scales.jc !== undefined);
+    const n = c.data[0].length, a = Array.from(c.data[1]), last = a.findLastIndex(v => Number.isFinite(v));
+    c.setScale('x', {min: last + 1.5, max: n});
+    await new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)));
+    return {jc: [c.scales.jc.min, c.scales.jc.max], scot: [c.scales.scot.min, c.scales.scot.max],
+            ticks: Math.min(...c.axes.map(a => (a._values || []).length))};
+}"""
+
+
 def test_a_compared_walk_that_fell_first_stops_on_the_plots_and_the_line_over_them_says_why(browser, app):
     """Two walks of different lengths (one falls on rough ground): the one that ended has no values after its end
     on the page's plots (a gap, not its last value held), every plot still has its lines' scales and tick values,
@@ -337,6 +356,17 @@ def test_a_compared_walk_that_fell_first_stops_on_the_plots_and_the_line_over_th
         assert all(np.isfinite(scales)) and scales[0] < np.nanmin(a) and scales[1] > np.nanmax(b), scales
         _assert_ticks(page)
         _shot(page, "09-compare-fell")
+        # a zoom into the gap (past A's end), before the start, and across the end keeps every plot drawn: uPlot's
+        # value scale went NaN (and the plot blank) when a series' first visible sample was NaN
+        t_end = float(t[-1])
+        for lo, hi, name in ((end + 0.05, t_end, "gap"), (-1.0, -0.2, "before"), (end - 0.3, end + 0.3, "across")):
+            got = page.evaluate(ZOOMED, [lo, hi])
+            bad = [g for g in got if not (np.isfinite(g["y"]).all() and np.allclose(g["x"], [lo, hi], atol=1e-6)
+                                          and min(g["ticks"]) > 0)]
+            assert len(got) == 7 and not bad, (name, bad)  # the seven time plots
+            _shot(page, f"09-compare-fell-zoom-{name}")
+        steps = page.evaluate(ZOOMED_STEPS)  # the per-step plot zoomed past A's last step
+        assert all(np.isfinite(v).all() for v in steps.values()) and steps["ticks"] > 0, steps
     finally:
         ui.sigma.value = 0.0
         ui.compare.value = "(none)"

@@ -67,7 +67,7 @@ def test_choosing_three_link_shows_its_gait_with_segments_and_one_curve_per_term
     labels = [s["label"] for s in coupling.series]
     assert labels[1:4] == ["s w_q1 B3^q1", "s w_q3 B3^q3", "c (sum)"], labels
     data = coupling.data
-    assert len(data) == 1 + 2 + 1 + 1  # t, one per term, the sum, the cursor
+    assert len(data) == 1 + 2 + 1 + 2 + 1  # t, one per term, the sum, the value scale's envelope (low, high), cursor
     assert np.allclose(np.asarray(data[1]) + np.asarray(data[2]), np.asarray(data[3]))
     assert {"coupling", "s", "w", "u"} <= set(plots)
     assert "torques" in plots["u"].title and "N m" in plots["u"].axes[1]["label"]

@@ -28,15 +28,14 @@ from .plots import (
     COLORS,
     COMPARE_COLOR,
     PADDING,
-    TIME_SCALES,
+    RANGE_CSS,
     Y_AXIS_PX,
-    Plots,
     _cursor,
     end_note,
-    gap_scales,
+    envelope,
     nudged,
+    range_series,
     resampled,
-    time_keys,
 )
 from .scene import GROUND_SHADES, LANE, place_ground, to_scene
 
@@ -211,9 +210,9 @@ def model_time_grid(traj: ModelTrajectory, other: ModelTrajectory | None = None)
 
 def model_plot_data(key: str, traj: ModelTrajectory, time: float, nudge: bool = False,
                     other: ModelTrajectory | None = None) -> tuple[np.ndarray, ...]:
-    """``(t, series..., cursor)`` of plot ``key`` on :func:`model_time_grid`, the cursor at ``time``; the plot
-    ``"compare"`` has the two walks' coupling sums (a walk that ended has NaN after its end: a gap, not its last
-    value held)."""
+    """``(t, series..., range low, range high, cursor)`` of plot ``key`` on :func:`model_time_grid`, the cursor at
+    ``time``; the plot ``"compare"`` has the two walks' coupling sums (a walk that ended has NaN after its end: a
+    gap, not its last value held); the curves' :func:`.plots.envelope` sets the value scale."""
     grid = model_time_grid(traj, other)
     if key == "compare":
         cols = [resampled(grid, tr.t, tr.coupling) for tr in (traj, other or traj)]
@@ -222,7 +221,7 @@ def model_plot_data(key: str, traj: ModelTrajectory, time: float, nudge: bool = 
                 "u": [*traj.u.T]}[key]
         cols = [resampled(grid, traj.t, c) for c in cols] if len(grid) > len(traj.t) else cols
     k = min(max(int(np.searchsorted(grid, time, side="right")) - 1, 0), len(grid) - 1)
-    return (nudged(grid) if nudge else grid, *cols, _cursor(len(grid), k))
+    return (nudged(grid) if nudge else grid, *cols, *envelope(cols), _cursor(len(grid), k))
 
 
 class ModelStage:
@@ -244,6 +243,7 @@ class ModelStage:
         with container:
             self.note = gui.add_markdown("")  # a compared walk's end (.plots.end_note)
             self.key = gui.add_markdown("")  # what the legends' coordinate names are (coordinate_key)
+            gui.add_html(RANGE_CSS)
 
     @staticmethod
     def _colors(traj: ModelTrajectory, palette: dict[str, tuple[int, int, int]]) -> np.ndarray:
@@ -323,16 +323,12 @@ class ModelStage:
             self.key.content = key
         self.model = traj.model
         time = float(traj.t[k])
-        for name, h in self._plots[traj.model].items():  # a gap's fixed value axis (gap_scales), before its data
-            if name != "compare" or other is not None:
-                data = model_plot_data(name, traj, time, other=other)
-                Plots._rescale(h, gap_scales(TIME_SCALES, data, time_keys(data)))
         self.update_plots(time)
         self.pose(time)
 
     def _build_plots(self, traj: ModelTrajectory) -> dict[str, Any]:
         handles: dict[str, Any] = {}
-        scales = TIME_SCALES
+        scales = {"x": {"time": False}, "cursor": {"auto": False, "range": [0.0, 1.0]}}
         specs = [*model_plot_specs(traj), ("compare", "coupling c of the two walks", ["c (A)", "c (B)"],
                                            "coupling (√kg·m/s²)")]
         with self._container:
@@ -341,8 +337,11 @@ class ModelStage:
                 series += [{"label": lab, "stroke": COLORS[i % len(COLORS)] if i < len(labels) - 1 or key != "coupling"
                             else "#000000", "width": 2.5 if key == "coupling" and i == len(labels) - 1 else 1.5}
                            for i, lab in enumerate(labels)]
+                for ser in series[1:]:
+                    ser["auto"] = False  # the envelope sets the value scale (.plots.envelope)
                 if key == "compare":
                     series[2]["stroke"] = COMPARE_COLOR
+                series += range_series()
                 series.append({"label": "now", "scale": "cursor", "stroke": "rgba(0,0,0,0.55)", "width": 1,
                                "points": {"show": False}})
                 handles[key] = self._gui.add_uplot(

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from .views import ShownWalk
 
 __all__ = ["Plots", "PlotSpec", "PLOTS", "plot_data", "step_data", "time_grid", "cursor_index", "STEP_AXES", "plot_csv",
-           "PADDING", "resampled", "end_note", "gap_scales", "value_range"]
+           "PADDING", "resampled", "end_note", "envelope", "RANGE_CSS", "range_series"]
 
 Array = NDArray[np.float64]
 
@@ -93,6 +93,38 @@ def resampled(grid: Array, t: Array, y: Array) -> Array:
     return out
 
 
+def envelope(cols: Sequence[Array]) -> tuple[Array, Array]:
+    """The lowest and highest of ``cols`` at each sample, NaN (a gap) ignored; a sample where every column is in
+    a gap takes its nearest sample's values (zeros when all are gaps). Drawn as two invisible series (the only
+    ones that set the plot's value scale, :func:`range_series`) in a plot whose curves can have gaps.
+
+    Why: uPlot ranges an automatic scale over each series' visible samples starting from the first visible one
+    that is not null, and NaN is not null (viser sends float arrays, which cannot carry null): a zoom whose
+    first visible sample of a curve was in its gap (past a walk's end) made the scale NaN and blanked the plot.
+    The envelope has no gap, so the scale follows what is visible, zoomed or not."""
+    stack = np.vstack([np.asarray(c, dtype=float) for c in cols])
+    ok = np.isfinite(stack).any(axis=0)
+    if not ok.any():
+        z = np.zeros(stack.shape[1])
+        return z, z.copy()
+    with np.errstate(all="ignore"):
+        lo, hi = np.nanmin(np.where(ok, stack, 0.0), axis=0), np.nanmax(np.where(ok, stack, 0.0), axis=0)
+    if not ok.all():
+        idx = np.arange(len(ok))
+        near = np.where(ok, idx, idx[ok][np.abs(idx[ok][:, None] - idx[None, :]).argmin(axis=0)])
+        lo, hi = lo[near], hi[near]  # each gap-only sample takes its nearest sample's values
+    return lo, hi
+
+
+RANGE_CSS = "<style>.u-legend .ce-range{display:none}</style>"  # the envelope's legend entries are not shown
+
+
+def range_series(scale: str = "y") -> list[dict[str, Any]]:
+    """The two invisible series of an :func:`envelope` (no line, no hover point, no legend entry: RANGE_CSS)."""
+    return [{"label": f"range {side}", "class": "ce-range", "stroke": "rgba(0,0,0,0)", "width": 0,
+             "points": {"show": False}, "scale": scale} for side in ("low", "high")]
+
+
 def end_note(walks: Sequence[tuple[str, float, bool, str]], end: float) -> str:
     """A line over the plots when a walk of ``walks`` (``(label, duration, fell, reason)``) ended before the
     plots' time axis does (at ``end``): when, and why (its fall's reason, or its steps done); empty otherwise."""
@@ -103,45 +135,17 @@ def end_note(walks: Sequence[tuple[str, float, bool, str]], end: float) -> str:
 
 def plot_data(spec: PlotSpec, view: ShownWalk, cursor: int, other: ShownWalk | None = None, *,
               nudge: bool = False) -> tuple[Array, ...]:
-    """``(t, series..., [B series...], cursor)`` for one plot on :func:`time_grid`; the cursor marks sample
-    ``cursor`` of that grid. A walk that ended (or fell) before the grid's end has NaN after its end (a gap).
+    """``(t, series..., [B series..., range low, range high], cursor)`` for one plot on :func:`time_grid`; the
+    cursor marks sample ``cursor`` of that grid. A walk that ended (or fell) before the grid's end has NaN after
+    its end (a gap); with a compared walk the plot's value scale is set by the curves' :func:`envelope`.
     ``nudge``: the last time moved by :data:`NUDGE` (see :func:`nudged`)."""
     grid = time_grid(view, other)
     t = nudged(grid) if nudge else grid
     vt = view.trajectory.t
     ys = [resampled(grid, vt, view.series(f)) if len(t) > len(vt) else view.series(f) for f in spec.fields]
     extra = [resampled(grid, other.trajectory.t, other.series(f)) for f in spec.fields] if other is not None else []
-    return (t, *ys, *extra, _cursor(len(t), cursor))
-
-
-def value_range(values: Array) -> tuple[float, float]:
-    """A fixed value axis for ``values`` (NaN ignored): their extent padded by a tenth of it each side, rounded
-    outwards to a fifth of its order of magnitude (so that a slightly different walk keeps the same axis)."""
-    finite = values[np.isfinite(values)]
-    if not len(finite):
-        return (-1.0, 1.0)
-    lo, hi = float(finite.min()), float(finite.max())
-    span = hi - lo if hi > lo else max(abs(lo), 1e-12)
-    step = 10.0 ** np.floor(np.log10(span)) / 5
-    lo, hi = lo - 0.1 * span, hi + 0.1 * span
-    return (float(np.floor(lo / step) * step), float(np.ceil(hi / step) * step))
-
-
-def gap_scales(base: dict[str, Any], data: Sequence[Array], keys: Sequence[str | None]) -> dict[str, Any]:
-    """``base`` (a plot's uPlot scales) with each value scale whose series hold a gap (NaN) fixed to
-    :func:`value_range` of their values; ``keys[i]`` is the scale of ``data[i]`` (``None``: not a value scale).
-
-    Why: uPlot ranges an automatic scale over the visible samples of each series starting from the first
-    visible one that is not null, and NaN is not null (a float array cannot carry null): a zoom whose first
-    visible sample of some series is in a gap (past a walk's end) made the scale NaN and blanked the plot. A
-    fixed scale is not recomputed on a zoom; plots without a gap keep scaling to what is visible."""
-    out = dict(base)
-    for key in dict.fromkeys(k for k in keys if k is not None):
-        cols = [np.asarray(data[i], dtype=float) for i, k in enumerate(keys) if k == key]
-        if any(np.isnan(c).any() for c in cols):
-            lo, hi = value_range(np.concatenate(cols))
-            out[key] = {"auto": False, "range": [lo, hi]}
-    return out
+    bounds = envelope([*ys, *extra]) if other is not None else ()  # a compared walk: its curves can have gaps
+    return (t, *ys, *extra, *bounds, _cursor(len(t), cursor))
 
 
 def titles_note(view: ShownWalk, other: ShownWalk | None) -> str:
@@ -173,7 +177,8 @@ def nudged(t: Array) -> Array:
 
 
 def step_data(view: ShownWalk, other: ShownWalk | None = None) -> tuple[Array, ...]:
-    """Per step: ``(step number from 1, J_coup, SCOT[, B's J_coup, B's SCOT])``, NaN (a gap) after a walk's last
+    """Per step: ``(step number from 1, J_coup, SCOT[, B's J_coup, B's SCOT], the J_coup and the SCOT curves'
+    envelopes (low, high each: they set the two scales, see :func:`envelope`))``, NaN (a gap) after a walk's last
     completed step (never its last value repeated); zeros when no walk shown completed a step (nothing to draw,
     and uPlot needs a value to scale its axes)."""
     n = max(view.steps_completed, other.steps_completed if other else 0, 2)
@@ -190,7 +195,8 @@ def step_data(view: ShownWalk, other: ShownWalk | None = None) -> tuple[Array, .
         steps = v.walk.steps
         return [pad(np.array([r.j_coup for r in steps])), pad(np.array([r.scot for r in steps]))]
 
-    return tuple([idx, *(col for v in walks for col in figures(v))])
+    cols = [col for v in walks for col in figures(v)]
+    return tuple([idx, *cols, *envelope(cols[0::2]), *envelope(cols[1::2])])
 
 
 def _series(labels: Sequence[str], compare: bool, x_label: str, cursor: bool = True,
@@ -200,10 +206,16 @@ def _series(labels: Sequence[str], compare: bool, x_label: str, cursor: bool = T
     def scale(i: int) -> dict[str, Any]:
         return {"scale": scales[i]} if scales else {}
 
-    out += [{"label": lab, "stroke": COLORS[i % len(COLORS)], "width": 1.5, **scale(i)} for i, lab in enumerate(labels)]
+    ranged = {"auto": False} if compare or scales else {}  # the envelope sets the scale (see envelope)
+    out += [{"label": lab, "stroke": COLORS[i % len(COLORS)], "width": 1.5, **scale(i), **ranged}
+            for i, lab in enumerate(labels)]
     if compare:
         out += [{"label": f"B: {lab}", "stroke": COMPARE_COLOR if i == 0 else "#8c564b", "width": 1.5,
-                 "dash": [6, 3], **scale(i)} for i, lab in enumerate(labels)]
+                 "dash": [6, 3], **scale(i), **ranged} for i, lab in enumerate(labels)]
+    if scales:
+        out += [r for k in dict.fromkeys(scales) for r in range_series(k)]
+    elif compare:
+        out += range_series()
     if cursor:
         out.append({"label": "now", "scale": "cursor", "stroke": "rgba(0,0,0,0.55)", "width": 1,
                     "points": {"show": False}})
@@ -221,20 +233,6 @@ STEP_AXES = ({"label": "step (from 1)", "incrs": (1, 2, 5, 10)},
               "grid": {"show": False}})
 
 
-TIME_SCALES: dict[str, Any] = {"x": {"time": False}, "cursor": {"auto": False, "range": [0.0, 1.0]}}
-STEP_SCALES: dict[str, Any] = {"x": {"time": False}, "jc": {"auto": True}, "scot": {"auto": True}}
-
-
-def time_keys(data: Sequence[Array]) -> list[str | None]:
-    """The scale of each array of a time plot's data ``(t, series..., cursor)`` (:func:`gap_scales`)."""
-    return [None, *(["y"] * (len(data) - 2)), None]
-
-
-def step_keys(data: Sequence[Array]) -> list[str | None]:
-    """The scale of each array of :func:`step_data`: J_coup on ``jc``, SCOT on ``scot``."""
-    return [None, *(["jc", "scot"] * ((len(data) - 1) // 2))]
-
-
 class Plots:
     """The uPlot handles of one client, created in the GUI container ``container`` (the right panel's
     *Plots* tab). A walk alone and a walk with a comparison need different series, so each has its own
@@ -247,6 +245,7 @@ class Plots:
         self._container = container
         with container if container is not None else contextlib.nullcontext():
             self.note = gui.add_markdown("")  # a compared walk's end (end_note); not in the titles: see update
+            gui.add_html(RANGE_CSS)
         self._sets: dict[bool, dict[str, Any]] = {False: self._build(view, None)}
         self._compare = False
         self._nudge = False  # every other update of the time plots is nudged (see nudged)
@@ -260,26 +259,19 @@ class Plots:
     def _build(self, view: ShownWalk, other: ShownWalk | None) -> dict[str, Any]:
         compare = other is not None
         handles: dict[str, Any] = {}
+        scales = {"x": {"time": False}, "cursor": {"auto": False, "range": [0.0, 1.0]}}
         with self._container if self._container is not None else contextlib.nullcontext():
             for spec in PLOTS:
-                data = plot_data(spec, view, 0, other)
                 handles[spec.key] = self._gui.add_uplot(
-                    data, _series(spec.labels, compare, "t (s)"), title=spec.title,
-                    scales=gap_scales(TIME_SCALES, data, time_keys(data)), axes=time_axes(spec), padding=PADDING,
-                    aspect=2.2)
-            data = step_data(view, other)
+                    plot_data(spec, view, 0, other), _series(spec.labels, compare, "t (s)"), title=spec.title,
+                    scales=scales, axes=time_axes(spec), padding=PADDING, aspect=2.2)
             handles["steps"] = self._gui.add_uplot(
-                data, _series(("J_coup", "SCOT"), compare, "step", cursor=False, scales=("jc", "scot")),
+                step_data(view, other),
+                _series(("J_coup", "SCOT"), compare, "step", cursor=False, scales=("jc", "scot")),
                 title="per step: J_coup (left axis) and SCOT (right axis)",
-                scales=gap_scales(STEP_SCALES, data, step_keys(data)), axes=STEP_AXES,
+                scales={"x": {"time": False}, "jc": {"auto": True}, "scot": {"auto": True}}, axes=STEP_AXES,
                 padding=(PADDING[0], 8, 0, 0), aspect=2.2)
         return handles
-
-    @staticmethod
-    def _rescale(handle: Any, scales: dict[str, Any]) -> None:
-        """A plot's scales, sent only when they changed (new scales make the page rebuild the plot)."""
-        if handle.scales != scales:
-            handle.scales = scales
 
     def update(self, view: ShownWalk, cursor: int, other: ShownWalk | None = None) -> None:
         """New walk data; a comparison switched on or off shows the other set of handles."""
@@ -291,13 +283,8 @@ class Plots:
         note = titles_note(view, other)  # a markdown line: a plot's new title would make the page rebuild the plot
         if self.note.content != note:
             self.note.content = note
-        for spec in PLOTS:  # a gap's fixed value axis (gap_scales) before the data it is for
-            data = plot_data(spec, view, cursor, other)
-            self._rescale(handles[spec.key], gap_scales(TIME_SCALES, data, time_keys(data)))
         self._time_data(handles, view, cursor, other)
-        steps = step_data(view, other)
-        self._rescale(handles["steps"], gap_scales(STEP_SCALES, steps, step_keys(steps)))
-        handles["steps"].data = steps
+        handles["steps"].data = step_data(view, other)
         if compare != self._compare:
             for h in handles.values():
                 h.visible = True
