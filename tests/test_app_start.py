@@ -50,3 +50,21 @@ def test_serve_prints_one_address(tmp_path):
     addresses = re.findall(r"(?:https?|wss?)://[^\s)]+", text)
     assert addresses == [f"http://127.0.0.1:{port}"], text
     assert sum(f":{port}" in line for line in text.splitlines()) == 1, text
+
+
+def test_the_compile_notice_says_when_it_takes_longer_than_it_estimated(monkeypatch):
+    """On a first start at a load of 10-13 the page said "about 390 s" with 900 s gone; past its estimate the
+    notice says that it takes longer, and why, with the seconds so far."""
+    from explorer.app import warmup
+
+    monkeypatch.setattr(warmup, "_load", lambda: (12.0, 2))
+    assert warmup.expected_compile_s() == warmup.FIRST_COMPILE_S * 6
+    assert warmup.expected_compile(10.0) == "about 360 s at this machine's load (12.0 on 2 cores)"
+    ready = warmup.Readiness()
+    ready.compiling = True
+    ready._t0 = time.monotonic() - 900
+    text = ready.preparing() or ""
+    assert "taking longer than the 360 s expected at this machine's load (12.0 on 2 cores)" in text, text
+    assert "900 s so far" in text and "about 360 s" not in text, text
+    monkeypatch.setattr(warmup, "_load", lambda: (0.5, 2))
+    assert warmup.expected_compile(5.0) == f"about {warmup.FIRST_COMPILE_S} s"

@@ -28,26 +28,40 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Readiness", "compile_walker", "walker_cached", "expected_compile", "FIRST_COMPILE_S"]
+__all__ = ["Readiness", "compile_walker", "walker_cached", "expected_compile", "expected_compile_s", "FIRST_COMPILE_S"]
 
 FIRST_COMPILE_S = 60  # about how long the walker's first compilation takes on 2 quiet cores
 DERIVE_TIMEOUT_S = 300.0  # the preparing process's derivation, at most (then the server derives itself)
 _CTX = mp.get_context("spawn")
 
 
-def expected_compile() -> str:
-    """Roughly how long the first compilation takes here: :data:`FIRST_COMPILE_S` on 2 idle cores, scaled by
-    the machine's load (the compiler gets its share of the cores)."""
-    cores = os.cpu_count() or 1
+def _load() -> tuple[float, int]:
     try:
-        load = os.getloadavg()[0]
+        return os.getloadavg()[0], os.cpu_count() or 1
     except OSError:
-        load = 0.0
+        return 0.0, os.cpu_count() or 1
+
+
+def expected_compile_s() -> float:
+    """Roughly how long (s) the first compilation takes here: :data:`FIRST_COMPILE_S` on 2 idle cores, scaled
+    by the machine's load (the compiler gets its share of the cores)."""
+    load, cores = _load()
     share = max(1.0, load / cores) * max(1.0, 2.0 / cores)
-    seconds = FIRST_COMPILE_S * share
-    if share <= 1.2:
-        return f"about {FIRST_COMPILE_S} s"
-    return f"about {10 * round(seconds / 10):.0f} s at this machine's load ({load:.1f} on {cores} cores)"
+    return FIRST_COMPILE_S * share if share > 1.2 else float(FIRST_COMPILE_S)
+
+
+def expected_compile(elapsed: float | None = None) -> str:
+    """:func:`expected_compile_s` in words; past it (``elapsed`` seconds so far), that it is taking longer and
+    why, rather than an estimate already overrun (on a first start at a load of 10-13 it said "about 390 s"
+    for 900 s)."""
+    load, cores = _load()
+    seconds = expected_compile_s()
+    estimate = f"about {10 * round(seconds / 10):.0f} s" if seconds > FIRST_COMPILE_S else f"about {FIRST_COMPILE_S} s"
+    where = f" at this machine's load ({load:.1f} on {cores} cores)" if seconds > FIRST_COMPILE_S else ""
+    if elapsed is not None and elapsed > seconds:
+        return (f"taking longer than the {estimate.removeprefix('about ')} expected{where}: the compiler shares the "
+                "cores with other work; it goes on")
+    return estimate + where
 
 
 def walker_cached() -> bool:
@@ -150,9 +164,9 @@ class Readiness:
             return f"the compiled walker is not available ({self.walker_error})"
         so_far = f"{self.elapsed:.0f} s so far"
         if self.compiling:
-            return (f"the closed-loop walker is compiling in the background (first start only: {expected_compile()}; "
-                    f"{so_far}); until then the gait's own step is shown repeated, and the Model settings apply "
-                    "when it is ready")
+            return (f"the closed-loop walker is compiling in the background (first start only: "
+                    f"{expected_compile(self.elapsed)}; {so_far}); until then the gait's own step is shown "
+                    "repeated, and the Model settings apply when it is ready")
         return f"loading the compiled closed-loop walker (a few seconds; {so_far})"
 
     def _run(self) -> None:
