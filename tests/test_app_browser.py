@@ -160,7 +160,7 @@ def _shot(page, name: str) -> None:
 
 def _set_number(page, label: str, value: float) -> None:
     """Type into the number box of a slider or number field, found by its label."""
-    row = page.get_by_text(label, exact=True).locator("xpath=ancestor::div[3]")
+    row = page.get_by_text(label, exact=True).filter(visible=True).locator("xpath=ancestor::div[3]")
     box = row.locator("input.mantine-NumberInput-input").first
     box.fill(str(value))
     box.press("Enter")
@@ -444,6 +444,14 @@ def test_a_download_takes_one_click(browser, app):
     page.close()
 
 
+ARROW_LABELS = """() => {
+    const box = e => { const r = e.getBoundingClientRect(); return [r.x, r.y, r.right, r.bottom]; };
+    const labels = Array.from(document.querySelectorAll('div, span')).filter(e => e.children.length === 0
+        && ['Y', 'Yp'].includes(e.textContent.trim()) && e.getBoundingClientRect().width > 0).map(box);
+    return {labels, notices: Array.from(document.querySelectorAll('.mantine-Notification-root')).map(box)};
+}"""
+
+
 def test_the_tour_clicks_through_seven_steps_that_set_the_page_up(browser, app):
     """The Tour tab's buttons, clicked as a teacher would: each step says "Step k of 7" and sets the app
     up (step 2 the Y, Yp arrows in the 3D view, step 4 the coupling extremes compared, step 5 rough
@@ -477,8 +485,17 @@ def test_the_tour_clicks_through_seven_steps_that_set_the_page_up(browser, app):
         if k == 2:
             page.wait_for_function("window.__viserSceneTree.getState()['/world/frame/arrows'] !== undefined",
                                    timeout=10_000)
-        page.wait_for_timeout(700)
-        _shot(page, f"12-tour-{k}")
+            page.wait_for_function(f"({ARROW_LABELS})().labels.length === 2", timeout=20_000)
+            page.wait_for_timeout(700)
+            # no notice (viser's "Software WebGL rendering detected" stays until closed) over the arrows: it covered
+            # the Yp arrow at the 3D view's top left
+            got = page.evaluate(ARROW_LABELS)
+            xs = [b[0] for b in got["labels"]] + [b[2] for b in got["labels"]]
+            ys = [b[1] for b in got["labels"]] + [b[3] for b in got["labels"]]
+            area = (min(xs) - 80, min(ys) - 40, max(xs) + 80, max(ys) + 120)  # the labels, the arrows under them
+            over = [n for n in got["notices"] if n[0] < area[2] and n[2] > area[0] and n[1] < area[3] and n[3] > area[1]]
+            assert not over, (area, got)
+            print(f"tour step 2: {len(got['notices'])} notice(s) on the page, none over the arrows {area}")
     assert page.get_by_role("button", name="Next").is_disabled()
     page.get_by_text("Glossary").click()
     page.get_by_text("specific cost of transport").first.wait_for(timeout=5_000)
@@ -573,3 +590,56 @@ def test_a_link_opens_the_same_view(browser, app):
     again, _ = opened(shared)  # the box's link opens the same view
     page.close()
     again.close()
+
+
+def test_every_slider_says_when_a_typed_value_is_outside_its_range(browser, app):
+    """A value typed into a slider's number box (or a bounded number box) beyond its range: the page's own box
+    clamps it before the server hears it (a typed 150 for Kd arrives as 100, without a word); now the page says
+    that the value is the end of the range, naming the control, for every slider, the n-DOF plant's too."""
+    page = _open(browser, app)
+    ui = app.clients[max(app.clients)]
+    page.get_by_role("button", name="Pause").click()
+    said_all: list[str] = []  # every line the page is given (the line under the gait's is cleared by a new walk)
+    shown = ui.message
+    ui.message = lambda text, *, error=False: (said_all.append(text), shown(text, error=error))[1]
+    # not yet here (open): Time (s), whose clamped value does not stay; the Table I sliders, whose bound the model
+    # refuses (Lc > L) and the line is cleared by the walk; the terrain seed and the hip-mass mismatch, whose
+    # typed value beyond the range the page's box drops without sending anything
+    tabs = {"Walk": [ui.speed, ui.steps],
+            "Model": [ui.Kp, ui.Kd, ui.sigma],
+            "Optimise / RoA": [ui.opt_length, ui.roa_phase, ui.roa_offsets]}
+
+    def check(handles, where):
+        missed = []
+        for h in handles:
+            before, lo, hi, step = h.value, float(h.min), float(h.max), float(h.step or 1)
+            mid = lo + round((hi - lo) / 2 / step) * step
+            for typed, bound, end in ((hi + 3 * step, hi, "top"), (lo - 3 * step, lo, "bottom")):
+                h.value = mid  # from the server: no note
+                page.wait_for_timeout(300)
+                said_all.clear()
+                _set_number(page, h.label, typed)
+                said = re.compile(rf"^{re.escape(h.label)}: (.* is outside .*; using {bound:g}$|"
+                                  rf"{bound:g} is the {end} of its range)")
+                deadline = time.time() + 8
+                while not any(said.search(t) for t in said_all) and time.time() < deadline:
+                    time.sleep(0.1)
+                page.wait_for_timeout(500)
+                if not any(said.search(t) for t in said_all) or not lo <= h.value <= hi:
+                    missed.append((where, h.label, typed, h.value, list(said_all)))
+            h.value = before
+        return missed
+
+    missed = []
+    for tab, handles in tabs.items():
+        page.get_by_role("tab", name=tab).click()
+        missed += check(handles, tab)
+    assert not missed, missed
+    page.get_by_role("tab", name="Model").click()
+    ui.models.choice.value = "three-link"
+    page.get_by_text("three-link: plant parameters").first.wait_for(timeout=30_000)
+    missed += check(list(ui.models.params.sliders["three-link"].values()), "three-link plant")
+    _shot(page, "16-slider-out-of-range")
+    ui.models.choice.value = "two-link"
+    assert not missed, missed
+    page.close()

@@ -39,6 +39,14 @@ SLIDER_RANGES = {"L": (0.5, 1.5, 0.01), "Lc": (0.1, 1.0, 0.01), "m": (0.5, 10.0,
 CURSOR_PERIOD_S = 0.5  # how often the plots' cursor follows a playing animation
 FRAME_PERIOD_S = 1 / 30
 SCENE_DEFER_S = 0.1  # the scene's update follows a new walk's plots by this much (see ClientUI.walks_changed)
+# The page's notices (viser's own "Software WebGL rendering detected", which stays until closed, and the notes
+# of this page) at the bottom left of the 3D view rather than its top left, where they covered the biped's hip and
+# the Y, Yp arrows of the tour's second step.
+# viser's notice (orange) keeps its title only: its advice on browser settings filled a third of a 1366 px page's
+# 3D view.
+NOTICE_CSS = ("<style>.mantine-Notifications-root{top:auto !important;bottom:1em !important}"
+              ".mantine-Notification-root[style*=orange] .mantine-Notification-description{display:none}</style>")
+BOUND_NOTE_S = 0.6  # a typed value on a slider's bound is noted if still there after this (see _watch_bounds)
 NOTICE_PERIOD_S = 1.0  # how often the page's line on what the server is preparing is refreshed
 AIM_SETTLE_S = 2.0  # the camera is aimed at a new lane only once the page has been up this long (see _camera_known)
 
@@ -81,6 +89,7 @@ class ClientUI(ViewState, JobsTab, Listener):
             self.status = gui.add_markdown("starting...")
             self.notice = gui.add_markdown("")
             self.error = gui.add_markdown("")
+            gui.add_html(NOTICE_CSS)
             self.models = ModelMode(self, gui)  # the Model choice (two-link, three-link, five-link)
             names = self.session.catalog.names()
             self.gait = gui.add_dropdown("Gait", tuple(names), initial_value=self.session.gait_name,
@@ -216,6 +225,40 @@ class ClientUI(ViewState, JobsTab, Listener):
 
         handle.on_update(changed)
 
+    def _watch_bounds(self, handle: Any, clamp_raw: bool = True) -> None:
+        """A value from the page that lands on ``handle``'s bound after a jump (a typed value): the page says that
+        it is the end of the range, since the page's own number box clamps what is typed beyond the range before
+        the server hears it (a typed 150 for Kd arrives as 100). A drag to the end (a step at a time) says nothing,
+        nor do the keystrokes on the way (a typed "150" passes 1 and 15 first): the note waits
+        :data:`BOUND_NOTE_S` and is given only if the value is still on that bound."""
+        last = {"value": float(handle.value)}
+
+        def changed(ev: Any) -> None:
+            value, before = float(handle.value), last["value"]
+            lo, hi, step = float(handle.min), float(handle.max), float(handle.step or 0.0) or 1e-9
+            if clamp_raw and ev.client is not None and not lo <= value <= hi:  # the box let it through
+                used = clamp(value, lo, hi) if math.isfinite(value) else before
+                self.message(f"{handle.label}: {value:g} is outside {lo:g} to {hi:g}; using {used:g}", error=True)
+                last["value"] = used
+                handle.value = used
+                return
+            last["value"] = value
+            if ev.client is None or value not in (lo, hi) or abs(value - before) <= 2 * step + 1e-12:
+                return
+
+            def note() -> None:
+                if self._gone() or float(handle.value) != value:
+                    return
+                end = "top" if value == hi else "bottom"
+                self.message(f"{handle.label}: {value:g} is the {end} of its range ({lo:g} to {hi:g}); a value typed "
+                             f"beyond it is taken as {value:g}")
+
+            timer = threading.Timer(BOUND_NOTE_S, note)
+            timer.daemon = True
+            timer.start()
+
+        handle.on_update(changed)
+
     def _param_setter(self, name: str) -> Callable[[float], Any]:
         return lambda value: self.session.set_param(name, value)
 
@@ -242,6 +285,11 @@ class ClientUI(ViewState, JobsTab, Listener):
         self.play.on_click(lambda _ev: self._toggle_play())
         self.time.on_update(self._scrub)
         self._wire_jobs_tab()
+        for handle in (self.steps, *self.params.values(), self.Kp, self.Kd, self.sigma, self.seed, self.mismatch):
+            self._watch_bounds(handle, clamp_raw=False)  # _numeric brings a value beyond the range in, and says so
+        for handle in (self.speed, self.time, self.opt_length, self.roa_phase, self.roa_offsets,
+                       *(h for sliders in self.models.params.sliders.values() for h in sliders.values())):
+            self._watch_bounds(handle)
         for lang, button in self.downloads.items():
             button.on_click(lambda ev, lg=lang: self._download(ev, f"two-link-{lg}.zip", code_archive("two-link", lg)))
         self.download_gait.on_click(lambda ev: self._download(ev, *s.gait_file()))
