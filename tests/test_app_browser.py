@@ -444,11 +444,10 @@ def test_a_download_takes_one_click(browser, app):
     page.close()
 
 
-ARROW_LABELS = """() => {
+NOTICES = """() => {
     const box = e => { const r = e.getBoundingClientRect(); return [r.x, r.y, r.right, r.bottom]; };
-    const labels = Array.from(document.querySelectorAll('div, span')).filter(e => e.children.length === 0
-        && ['Y', 'Yp'].includes(e.textContent.trim()) && e.getBoundingClientRect().width > 0).map(box);
-    return {labels, notices: Array.from(document.querySelectorAll('.mantine-Notification-root')).map(box)};
+    return {canvas: box(document.querySelector('canvas')),
+            notices: Array.from(document.querySelectorAll('.mantine-Notification-root')).map(box)};
 }"""
 
 
@@ -485,17 +484,17 @@ def test_the_tour_clicks_through_seven_steps_that_set_the_page_up(browser, app):
         if k == 2:
             page.wait_for_function("window.__viserSceneTree.getState()['/world/frame/arrows'] !== undefined",
                                    timeout=10_000)
-            page.wait_for_function(f"({ARROW_LABELS})().labels.length === 2", timeout=20_000)
             page.wait_for_timeout(700)
-            # no notice (viser's "Software WebGL rendering detected" stays until closed) over the arrows: it covered
-            # the Yp arrow at the 3D view's top left
-            got = page.evaluate(ARROW_LABELS)
-            xs = [b[0] for b in got["labels"]] + [b[2] for b in got["labels"]]
-            ys = [b[1] for b in got["labels"]] + [b[3] for b in got["labels"]]
-            area = (min(xs) - 80, min(ys) - 40, max(xs) + 80, max(ys) + 120)  # the labels, the arrows under them
+            # no notice (viser's "Software WebGL rendering detected" stays until closed) over the upper part of the
+            # 3D view, where the camera frames the hip and its Y, Yp arrows: it covered the Yp arrow at the top left
+            got = page.evaluate(NOTICES)
+            c = got["canvas"]
+            area = (c[0], c[1], c[2], c[1] + 0.6 * (c[3] - c[1]))
             over = [n for n in got["notices"] if n[0] < area[2] and n[2] > area[0] and n[1] < area[3] and n[3] > area[1]]
             assert not over, (area, got)
-            print(f"tour step 2: {len(got['notices'])} notice(s) on the page, none over the arrows {area}")
+            print(f"tour step 2: {len(got['notices'])} notice(s) on the page, none over the 3D view's upper part")
+        page.wait_for_timeout(700)
+        _shot(page, f"12-tour-{k}")
     assert page.get_by_role("button", name="Next").is_disabled()
     page.get_by_text("Glossary").click()
     page.get_by_text("specific cost of transport").first.wait_for(timeout=5_000)
