@@ -145,7 +145,7 @@ def test_compare_walks_two_gaits_side_by_side(session):
     s.set_compare("passive-0.05")
     assert s.compare_view is not None and len(s.views()) == 2
     data = plot_data(PLOTS[0], s.view, 3, s.compare_view)
-    assert len(data) == 4 and all(len(a) == len(s.view.trajectory.t) for a in data)  # t, A, B, cursor
+    assert len(data) == 6 and all(len(a) == len(s.view.trajectory.t) for a in data)  # t, A, B, range lo, hi, cursor
     s.set_compare(None)
     assert s.compare_view is None
 
@@ -159,7 +159,7 @@ def test_plot_data_carries_a_cursor_at_the_sample(session):
         assert data[-1][5] == 1.0 and data[-1].sum() == 1.0
         assert all(np.all(np.isfinite(a)) for a in data)  # uPlot autoscaling breaks on NaN
     steps = step_data(view)
-    assert len(steps) == 3 and np.all(np.isfinite(np.concatenate(steps)))
+    assert len(steps) == 7 and np.all(np.isfinite(np.concatenate(steps)))  # step, J_coup, SCOT, their envelopes
     assert steps[0][0] == 1.0 and np.all(np.diff(steps[0]) == 1.0)  # steps counted from 1, as the text does
 
 
@@ -219,7 +219,7 @@ def test_a_walk_that_ended_or_fell_before_the_other_is_named_in_the_plots_titles
 
     class Handle:
         def __init__(self, data, series, title, content=""):
-            self.data, self.title, self.visible, self.content = data, title, True, content
+            self.data, self.series, self.title, self.visible, self.content = data, series, title, True, content
 
     class Gui:
         def add_uplot(self, data, series, title, **kw):
@@ -227,6 +227,8 @@ def test_a_walk_that_ended_or_fell_before_the_other_is_named_in_the_plots_titles
 
         def add_markdown(self, content):
             return Handle(None, None, None, content=content)
+
+        add_html = add_markdown
 
     plots = Plots(Gui(), long)
     plots.update(long, 0, fell)
@@ -237,6 +239,15 @@ def test_a_walk_that_ended_or_fell_before_the_other_is_named_in_the_plots_titles
     b = h.data[2]
     grid = h.data[0]
     assert np.all(np.isnan(b[grid > fell.duration * (1 + 1e-12)])) and np.all(np.isfinite(b[grid <= fell.duration]))
+    # the value scale is set by the curves' envelope, which has no gap (uPlot's scale went NaN on a zoom whose first
+    # visible sample of a curve was in its gap); it is the curves' extent at every sample
+    lo, hi = np.asarray(h.data[3]), np.asarray(h.data[4])
+    a = np.asarray(h.data[1])
+    assert np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
+    assert np.allclose(lo, np.fmin(a, b)) and np.allclose(hi, np.fmax(a, b))
+    assert [x.get("auto") for x in h.series[1:3]] == [False, False] and h.series[3]["class"] == "ce-range"
+    steps = plots._handles["steps"].data
+    assert all(np.all(np.isfinite(c)) for c in steps[5:]) and np.isnan(steps[3]).any()  # B fell: a gap
     plots.update(long, 0, None)
     assert plots.note.content == ""
 

@@ -160,7 +160,7 @@ def _shot(page, name: str) -> None:
 
 def _set_number(page, label: str, value: float) -> None:
     """Type into the number box of a slider or number field, found by its label."""
-    row = page.get_by_text(label, exact=True).locator("xpath=ancestor::div[3]")
+    row = page.get_by_text(label, exact=True).filter(visible=True).locator("xpath=ancestor::div[3]")
     box = row.locator("input.mantine-NumberInput-input").first
     box.fill(str(value))
     box.press("Enter")
@@ -317,6 +317,25 @@ def test_compare_with_keeps_the_plots_in_the_plots_panel_and_none_restores_them(
     page.close()
 
 
+ZOOMED = """async ([lo, hi]) => {
+    const charts = Object.values(window.__viserTestpoints.uplots).map(tp => tp.chart)
+        .filter(c => c.root.offsetParent !== null && c.scales.cursor !== undefined);
+    charts.forEach(c => c.setScale('x', {min: lo, max: hi}));
+    await new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)));
+    return charts.map(c => ({title: c.root.querySelector('.u-title').textContent, x: [c.scales.x.min, c.scales.x.max],
+                             y: [c.scales.y.min, c.scales.y.max], ticks: c.axes.map(a => (a._values || []).length)}));
+}"""
+ZOOMED_STEPS = """async () => {
+    const c = Object.values(window.__viserTestpoints.uplots).map(tp => tp.chart)
+        .find(c => c.root.offsetParent !== null && c.scales.jc !== undefined);
+    const n = c.data[0].length, a = Array.from(c.data[1]), last = a.findLastIndex(v => Number.isFinite(v));
+    c.setScale('x', {min: last + 1.5, max: n});
+    await new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)));
+    return {jc: [c.scales.jc.min, c.scales.jc.max], scot: [c.scales.scot.min, c.scales.scot.max],
+            ticks: Math.min(...c.axes.map(a => (a._values || []).length))};
+}"""
+
+
 def test_a_compared_walk_that_fell_first_stops_on_the_plots_and_the_line_over_them_says_why(browser, app):
     """Two walks of different lengths (one falls on rough ground): the one that ended has no values after its end
     on the page's plots (a gap, not its last value held), every plot still has its lines' scales and tick values,
@@ -337,6 +356,17 @@ def test_a_compared_walk_that_fell_first_stops_on_the_plots_and_the_line_over_th
         assert all(np.isfinite(scales)) and scales[0] < np.nanmin(a) and scales[1] > np.nanmax(b), scales
         _assert_ticks(page)
         _shot(page, "09-compare-fell")
+        # a zoom into the gap (past A's end), before the start, and across the end keeps every plot drawn: uPlot's
+        # value scale went NaN (and the plot blank) when a series' first visible sample was NaN
+        t_end = float(t[-1])
+        for lo, hi, name in ((end + 0.05, t_end, "gap"), (-1.0, -0.2, "before"), (end - 0.3, end + 0.3, "across")):
+            got = page.evaluate(ZOOMED, [lo, hi])
+            bad = [g for g in got if not (np.isfinite(g["y"]).all() and np.allclose(g["x"], [lo, hi], atol=1e-6)
+                                          and min(g["ticks"]) > 0)]
+            assert len(got) == 7 and not bad, (name, bad)  # the seven time plots
+            _shot(page, f"09-compare-fell-zoom-{name}")
+        steps = page.evaluate(ZOOMED_STEPS)  # the per-step plot zoomed past A's last step
+        assert all(np.isfinite(v).all() for v in steps.values()) and steps["ticks"] > 0, steps
     finally:
         ui.sigma.value = 0.0
         ui.compare.value = "(none)"
@@ -414,6 +444,13 @@ def test_a_download_takes_one_click(browser, app):
     page.close()
 
 
+NOTICES = """() => {
+    const box = e => { const r = e.getBoundingClientRect(); return [r.x, r.y, r.right, r.bottom]; };
+    return {canvas: box(document.querySelector('canvas')),
+            notices: Array.from(document.querySelectorAll('.mantine-Notification-root')).map(box)};
+}"""
+
+
 def test_the_tour_clicks_through_seven_steps_that_set_the_page_up(browser, app):
     """The Tour tab's buttons, clicked as a teacher would: each step says "Step k of 7" and sets the app
     up (step 2 the Y, Yp arrows in the 3D view, step 4 the coupling extremes compared, step 5 rough
@@ -447,6 +484,15 @@ def test_the_tour_clicks_through_seven_steps_that_set_the_page_up(browser, app):
         if k == 2:
             page.wait_for_function("window.__viserSceneTree.getState()['/world/frame/arrows'] !== undefined",
                                    timeout=10_000)
+            page.wait_for_timeout(700)
+            # no notice (viser's "Software WebGL rendering detected" stays until closed) over the upper part of the
+            # 3D view, where the camera frames the hip and its Y, Yp arrows: it covered the Yp arrow at the top left
+            got = page.evaluate(NOTICES)
+            c = got["canvas"]
+            area = (c[0], c[1], c[2], c[1] + 0.6 * (c[3] - c[1]))
+            over = [n for n in got["notices"] if n[0] < area[2] and n[2] > area[0] and n[1] < area[3] and n[3] > area[1]]
+            assert not over, (area, got)
+            print(f"tour step 2: {len(got['notices'])} notice(s) on the page, none over the 3D view's upper part")
         page.wait_for_timeout(700)
         _shot(page, f"12-tour-{k}")
     assert page.get_by_role("button", name="Next").is_disabled()
@@ -543,3 +589,56 @@ def test_a_link_opens_the_same_view(browser, app):
     again, _ = opened(shared)  # the box's link opens the same view
     page.close()
     again.close()
+
+
+def test_every_slider_says_when_a_typed_value_is_outside_its_range(browser, app):
+    """A value typed into a slider's number box (or a bounded number box) beyond its range: the page's own box
+    clamps it before the server hears it (a typed 150 for Kd arrives as 100, without a word); now the page says
+    that the value is the end of the range, naming the control, for every slider, the n-DOF plant's too."""
+    page = _open(browser, app)
+    ui = app.clients[max(app.clients)]
+    page.get_by_role("button", name="Pause").click()
+    said_all: list[str] = []  # every line the page is given (the line under the gait's is cleared by a new walk)
+    shown = ui.message
+    ui.message = lambda text, *, error=False: (said_all.append(text), shown(text, error=error))[1]
+    # not yet here (open): Time (s), whose clamped value does not stay; the Table I sliders, whose bound the model
+    # refuses (Lc > L) and the line is cleared by the walk; the terrain seed and the hip-mass mismatch, whose
+    # typed value beyond the range the page's box drops without sending anything
+    tabs = {"Walk": [ui.speed, ui.steps],
+            "Model": [ui.Kp, ui.Kd, ui.sigma],
+            "Optimise / RoA": [ui.opt_length, ui.roa_phase, ui.roa_offsets]}
+
+    def check(handles, where):
+        missed = []
+        for h in handles:
+            before, lo, hi, step = h.value, float(h.min), float(h.max), float(h.step or 1)
+            mid = lo + round((hi - lo) / 2 / step) * step
+            for typed, bound, end in ((hi + 3 * step, hi, "top"), (lo - 3 * step, lo, "bottom")):
+                h.value = mid  # from the server: no note
+                page.wait_for_timeout(300)
+                said_all.clear()
+                _set_number(page, h.label, typed)
+                said = re.compile(rf"^{re.escape(h.label)}: (.* is outside .*; using {bound:g}$|"
+                                  rf"{bound:g} is the {end} of its range)")
+                deadline = time.time() + 8
+                while not any(said.search(t) for t in said_all) and time.time() < deadline:
+                    time.sleep(0.1)
+                page.wait_for_timeout(500)
+                if not any(said.search(t) for t in said_all) or not lo <= h.value <= hi:
+                    missed.append((where, h.label, typed, h.value, list(said_all)))
+            h.value = before
+        return missed
+
+    missed = []
+    for tab, handles in tabs.items():
+        page.get_by_role("tab", name=tab).click()
+        missed += check(handles, tab)
+    assert not missed, missed
+    page.get_by_role("tab", name="Model").click()
+    ui.models.choice.value = "three-link"
+    page.get_by_text("three-link: plant parameters").first.wait_for(timeout=30_000)
+    missed += check(list(ui.models.params.sliders["three-link"].values()), "three-link plant")
+    _shot(page, "16-slider-out-of-range")
+    ui.models.choice.value = "two-link"
+    assert not missed, missed
+    page.close()

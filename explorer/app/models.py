@@ -24,7 +24,19 @@ from ..model import load_model
 from ..model_gait import ModelGait, builtin_model_gaits, load_model_gait
 from ..model_trajectory import N_DOF_MODELS, ModelTrajectory, gait_step_trajectory, walked_trajectory
 from ..model_walk import ModelWalkOptions
-from .plots import COLORS, COMPARE_COLOR, PADDING, Y_AXIS_PX, _cursor, end_note, nudged, resampled
+from .plots import (
+    COLORS,
+    COMPARE_COLOR,
+    PADDING,
+    RANGE_CSS,
+    Y_AXIS_PX,
+    _cursor,
+    end_note,
+    envelope,
+    nudged,
+    range_series,
+    resampled,
+)
 from .scene import GROUND_SHADES, LANE, place_ground, to_scene
 
 __all__ = ["APP_MODELS", "ModelWarmup", "WARMUP", "ModelStage", "model_plot_specs", "model_plot_data", "walk_model",
@@ -198,9 +210,9 @@ def model_time_grid(traj: ModelTrajectory, other: ModelTrajectory | None = None)
 
 def model_plot_data(key: str, traj: ModelTrajectory, time: float, nudge: bool = False,
                     other: ModelTrajectory | None = None) -> tuple[np.ndarray, ...]:
-    """``(t, series..., cursor)`` of plot ``key`` on :func:`model_time_grid`, the cursor at ``time``; the plot
-    ``"compare"`` has the two walks' coupling sums (a walk that ended has NaN after its end: a gap, not its last
-    value held)."""
+    """``(t, series..., range low, range high, cursor)`` of plot ``key`` on :func:`model_time_grid`, the cursor at
+    ``time``; the plot ``"compare"`` has the two walks' coupling sums (a walk that ended has NaN after its end: a
+    gap, not its last value held); the curves' :func:`.plots.envelope` sets the value scale."""
     grid = model_time_grid(traj, other)
     if key == "compare":
         cols = [resampled(grid, tr.t, tr.coupling) for tr in (traj, other or traj)]
@@ -209,7 +221,7 @@ def model_plot_data(key: str, traj: ModelTrajectory, time: float, nudge: bool = 
                 "u": [*traj.u.T]}[key]
         cols = [resampled(grid, traj.t, c) for c in cols] if len(grid) > len(traj.t) else cols
     k = min(max(int(np.searchsorted(grid, time, side="right")) - 1, 0), len(grid) - 1)
-    return (nudged(grid) if nudge else grid, *cols, _cursor(len(grid), k))
+    return (nudged(grid) if nudge else grid, *cols, *envelope(cols), _cursor(len(grid), k))
 
 
 class ModelStage:
@@ -231,6 +243,7 @@ class ModelStage:
         with container:
             self.note = gui.add_markdown("")  # a compared walk's end (.plots.end_note)
             self.key = gui.add_markdown("")  # what the legends' coordinate names are (coordinate_key)
+            gui.add_html(RANGE_CSS)
 
     @staticmethod
     def _colors(traj: ModelTrajectory, palette: dict[str, tuple[int, int, int]]) -> np.ndarray:
@@ -324,8 +337,11 @@ class ModelStage:
                 series += [{"label": lab, "stroke": COLORS[i % len(COLORS)] if i < len(labels) - 1 or key != "coupling"
                             else "#000000", "width": 2.5 if key == "coupling" and i == len(labels) - 1 else 1.5}
                            for i, lab in enumerate(labels)]
+                for ser in series[1:]:
+                    ser["auto"] = False  # the envelope sets the value scale (.plots.envelope)
                 if key == "compare":
                     series[2]["stroke"] = COMPARE_COLOR
+                series += range_series()
                 series.append({"label": "now", "scale": "cursor", "stroke": "rgba(0,0,0,0.55)", "width": 1,
                                "points": {"show": False}})
                 handles[key] = self._gui.add_uplot(

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from .views import ShownWalk
 
 __all__ = ["Plots", "PlotSpec", "PLOTS", "plot_data", "step_data", "time_grid", "cursor_index", "STEP_AXES", "plot_csv",
-           "PADDING", "resampled", "end_note"]
+           "PADDING", "resampled", "end_note", "envelope", "RANGE_CSS", "range_series"]
 
 Array = NDArray[np.float64]
 
@@ -93,6 +93,38 @@ def resampled(grid: Array, t: Array, y: Array) -> Array:
     return out
 
 
+def envelope(cols: Sequence[Array]) -> tuple[Array, Array]:
+    """The lowest and highest of ``cols`` at each sample, NaN (a gap) ignored; a sample where every column is in
+    a gap takes its nearest sample's values (zeros when all are gaps). Drawn as two invisible series (the only
+    ones that set the plot's value scale, :func:`range_series`) in a plot whose curves can have gaps.
+
+    Why: uPlot ranges an automatic scale over each series' visible samples starting from the first visible one
+    that is not null, and NaN is not null (viser sends float arrays, which cannot carry null): a zoom whose
+    first visible sample of a curve was in its gap (past a walk's end) made the scale NaN and blanked the plot.
+    The envelope has no gap, so the scale follows what is visible, zoomed or not."""
+    stack = np.vstack([np.asarray(c, dtype=float) for c in cols])
+    ok = np.isfinite(stack).any(axis=0)
+    if not ok.any():
+        z = np.zeros(stack.shape[1])
+        return z, z.copy()
+    with np.errstate(all="ignore"):
+        lo, hi = np.nanmin(np.where(ok, stack, 0.0), axis=0), np.nanmax(np.where(ok, stack, 0.0), axis=0)
+    if not ok.all():
+        idx = np.arange(len(ok))
+        near = np.where(ok, idx, idx[ok][np.abs(idx[ok][:, None] - idx[None, :]).argmin(axis=0)])
+        lo, hi = lo[near], hi[near]  # each gap-only sample takes its nearest sample's values
+    return lo, hi
+
+
+RANGE_CSS = "<style>.u-legend .ce-range{display:none}</style>"  # the envelope's legend entries are not shown
+
+
+def range_series(scale: str = "y") -> list[dict[str, Any]]:
+    """The two invisible series of an :func:`envelope` (no line, no hover point, no legend entry: RANGE_CSS)."""
+    return [{"label": f"range {side}", "class": "ce-range", "stroke": "rgba(0,0,0,0)", "width": 0,
+             "points": {"show": False}, "scale": scale} for side in ("low", "high")]
+
+
 def end_note(walks: Sequence[tuple[str, float, bool, str]], end: float) -> str:
     """A line over the plots when a walk of ``walks`` (``(label, duration, fell, reason)``) ended before the
     plots' time axis does (at ``end``): when, and why (its fall's reason, or its steps done); empty otherwise."""
@@ -103,15 +135,17 @@ def end_note(walks: Sequence[tuple[str, float, bool, str]], end: float) -> str:
 
 def plot_data(spec: PlotSpec, view: ShownWalk, cursor: int, other: ShownWalk | None = None, *,
               nudge: bool = False) -> tuple[Array, ...]:
-    """``(t, series..., [B series...], cursor)`` for one plot on :func:`time_grid`; the cursor marks sample
-    ``cursor`` of that grid. A walk that ended (or fell) before the grid's end has NaN after its end (a gap).
+    """``(t, series..., [B series..., range low, range high], cursor)`` for one plot on :func:`time_grid`; the
+    cursor marks sample ``cursor`` of that grid. A walk that ended (or fell) before the grid's end has NaN after
+    its end (a gap); with a compared walk the plot's value scale is set by the curves' :func:`envelope`.
     ``nudge``: the last time moved by :data:`NUDGE` (see :func:`nudged`)."""
     grid = time_grid(view, other)
     t = nudged(grid) if nudge else grid
     vt = view.trajectory.t
     ys = [resampled(grid, vt, view.series(f)) if len(t) > len(vt) else view.series(f) for f in spec.fields]
     extra = [resampled(grid, other.trajectory.t, other.series(f)) for f in spec.fields] if other is not None else []
-    return (t, *ys, *extra, _cursor(len(t), cursor))
+    bounds = envelope([*ys, *extra]) if other is not None else ()  # a compared walk: its curves can have gaps
+    return (t, *ys, *extra, *bounds, _cursor(len(t), cursor))
 
 
 def titles_note(view: ShownWalk, other: ShownWalk | None) -> str:
@@ -143,7 +177,8 @@ def nudged(t: Array) -> Array:
 
 
 def step_data(view: ShownWalk, other: ShownWalk | None = None) -> tuple[Array, ...]:
-    """Per step: ``(step number from 1, J_coup, SCOT[, B's J_coup, B's SCOT])``, NaN (a gap) after a walk's last
+    """Per step: ``(step number from 1, J_coup, SCOT[, B's J_coup, B's SCOT], the J_coup and the SCOT curves'
+    envelopes (low, high each: they set the two scales, see :func:`envelope`))``, NaN (a gap) after a walk's last
     completed step (never its last value repeated); zeros when no walk shown completed a step (nothing to draw,
     and uPlot needs a value to scale its axes)."""
     n = max(view.steps_completed, other.steps_completed if other else 0, 2)
@@ -160,7 +195,8 @@ def step_data(view: ShownWalk, other: ShownWalk | None = None) -> tuple[Array, .
         steps = v.walk.steps
         return [pad(np.array([r.j_coup for r in steps])), pad(np.array([r.scot for r in steps]))]
 
-    return tuple([idx, *(col for v in walks for col in figures(v))])
+    cols = [col for v in walks for col in figures(v)]
+    return tuple([idx, *cols, *envelope(cols[0::2]), *envelope(cols[1::2])])
 
 
 def _series(labels: Sequence[str], compare: bool, x_label: str, cursor: bool = True,
@@ -170,10 +206,16 @@ def _series(labels: Sequence[str], compare: bool, x_label: str, cursor: bool = T
     def scale(i: int) -> dict[str, Any]:
         return {"scale": scales[i]} if scales else {}
 
-    out += [{"label": lab, "stroke": COLORS[i % len(COLORS)], "width": 1.5, **scale(i)} for i, lab in enumerate(labels)]
+    ranged = {"auto": False} if compare or scales else {}  # the envelope sets the scale (see envelope)
+    out += [{"label": lab, "stroke": COLORS[i % len(COLORS)], "width": 1.5, **scale(i), **ranged}
+            for i, lab in enumerate(labels)]
     if compare:
         out += [{"label": f"B: {lab}", "stroke": COMPARE_COLOR if i == 0 else "#8c564b", "width": 1.5,
-                 "dash": [6, 3], **scale(i)} for i, lab in enumerate(labels)]
+                 "dash": [6, 3], **scale(i), **ranged} for i, lab in enumerate(labels)]
+    if scales:
+        out += [r for k in dict.fromkeys(scales) for r in range_series(k)]
+    elif compare:
+        out += range_series()
     if cursor:
         out.append({"label": "now", "scale": "cursor", "stroke": "rgba(0,0,0,0.55)", "width": 1,
                     "points": {"show": False}})
@@ -203,6 +245,7 @@ class Plots:
         self._container = container
         with container if container is not None else contextlib.nullcontext():
             self.note = gui.add_markdown("")  # a compared walk's end (end_note); not in the titles: see update
+            gui.add_html(RANGE_CSS)
         self._sets: dict[bool, dict[str, Any]] = {False: self._build(view, None)}
         self._compare = False
         self._nudge = False  # every other update of the time plots is nudged (see nudged)
