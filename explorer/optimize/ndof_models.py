@@ -88,7 +88,9 @@ SPEC_SPEED_RANGES: dict[str, tuple[float, float, float | None]] = {
 """Per model, from the ``spec`` preset's SCOT sweep in 0.1 m/s steps (``python -m explorer.optimize.ndof_range``;
 docs/methods.md#gait-optimisation-of-the-n-dof-models): the lowest and the highest speed that gave a gait, and the
 speed above them at which none was found (above it a request is refused before any solve; ``None``: the sweep found
-gaits up to what the step-length and period bounds allow)."""
+gaits up to what the step-length and period bounds allow). The five-link's was swept again with the clearance from
+mid-step on (``mid-step-clearance``): the same range (no gait at 0.70 m/s, where IPOPT stopped at its iteration limit
+from both guesses, between speeds that solve)."""
 
 
 def speed_range_text(model: str) -> str:
