@@ -186,3 +186,33 @@ def test_a_scot_gait_put_in_the_folder_is_kept(tmp_path: Path) -> None:
     assert solve_grid("three-link", [GridPoint(0.7)], tmp_path, solve=fake, objectives=("scot",),
                       say=lambda s: None) == []
     assert fake.calls == [] and not (tmp_path / "continuation.json").exists()
+
+
+FIVE_LINK_GRID = Path(__file__).parents[1] / "docs" / "models-robustness" / "five-link-grid"
+
+
+def _shipped_rows() -> list[dict[str, Any]]:
+    import csv
+
+    with open(FIVE_LINK_GRID / "gaits.csv", newline="") as fh:
+        return [{k: model_correlation._cell(v) for k, v in r.items() if v != ""} for r in csv.DictReader(fh)]
+
+
+def test_the_shipped_five_link_grid_row_and_correlations_are_the_commands() -> None:
+    """docs/models-robustness/five-link-grid: the row of ``max-coupling-0.50`` (a built-in gait, one of the grid's)
+    is what the command measures with the grid's seed, noise level and budget, and ``summary.json``'s correlations
+    are those of the shipped ``gaits.csv`` (the page's table is read from them)."""
+    from explorer.analysis.model_robustness import gait_measures
+
+    rows = _shipped_rows()
+    row = next(r for r in rows if r["gait"] == "max-coupling-0.50")
+    got = gait_measures(load_model_gait("max-coupling-0.50", "five-link"), seed=int(row["seed"]),
+                        sigma_cm=row["terrain_sigma_cm"], steps=int(row["terrain_steps_budget"]))
+    assert got["ok"] and row["ok"] is True
+    for k in ("j_coup", "j_coup_abs", "area_mean", "margin_min", "spectral_radius", "scot"):
+        assert got[k] == pytest.approx(row[k], rel=2e-5, abs=1e-12), k
+    assert got["terrain_mean_steps"] == row["terrain_mean_steps"]
+    assert got["terrain_completed"] == row["terrain_completed"]
+    summary = json.loads((FIVE_LINK_GRID / "summary.json").read_text())
+    again = model_correlation.correlations(rows, seed=summary["seed"])
+    assert json.dumps(again, sort_keys=True) == json.dumps(summary["correlations"], sort_keys=True)  # NaN too
