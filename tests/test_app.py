@@ -780,3 +780,60 @@ def test_the_gaits_own_step_shown_while_the_walker_prepares_is_a_walk_of_the_sam
     assert tr.s[m + 5] == pytest.approx(ev["s"][0], rel=1e-12) and tr.w[m + 5] == pytest.approx(ev["w"][0], rel=1e-12)
     assert tr.coupling[m + 5] == pytest.approx(ev["coupling"][0], rel=1e-9)
     assert np.allclose(view.footholds[:, 0], [0.0, gait.figures["step_length"], 2 * gait.figures["step_length"]])
+
+
+@pytest.mark.parametrize("lanes", [1, 2])
+def test_the_framing_keeps_the_biped_and_its_arrows_inside_a_narrow_or_wide_view(session, lanes):
+    """The camera's framing of the two-link (explorer.app.scene.camera_view, as BipedScene.aim sets it): for the 3D
+    view's shapes between the docked panels (0.57 wide over tall at 1366 x 768, 0.92 at 1920 x 1080) and wider ones,
+    every point of the walk on show (hip ball, feet: the scene keeps the hip where the camera looks) and the ends of
+    the Y, Yp arrows in every direction they turn to, with their labels' room, lie inside the view; the biped still
+    fills a good part of it. The framing once left out the arrows: in tour step 2 the Yp arrow ran off the top."""
+    import math
+
+    from explorer.app.scene import (ARROW_LENGTH, DEFAULT_FOV, HIP_RADIUS, LANE, camera_view, frame_arrows, project,
+                                    to_scene, two_link_arrows, two_link_height)
+
+    view = session[0].view
+    tr, leg = view.trajectory, view.leg_length
+    shift = np.array([-tr.hip[:, 0], np.zeros(len(tr.t)), leg - tr.hip[:, 1]]).T  # as BipedScene.follow
+    pts = []
+    for lane in range(lanes):
+        for k in range(0, len(tr.t), 5):
+            hip = to_scene(tr.hip[k], lane * LANE) + shift[k]
+            pts += [hip + [0.0, 0.0, HIP_RADIUS * leg], to_scene(tr.stance_foot[k], lane * LANE) + shift[k],
+                    to_scene(tr.swing_foot[k], lane * LANE) + shift[k]]
+    biped = np.array(pts)
+    hip = np.array([0.0, 0.0, leg])
+    dirs = [np.array([math.cos(a), math.sin(a)]) for a in np.linspace(0, 2 * math.pi, 36, endpoint=False)]
+    tips = np.array([frame_arrows(hip, d, d, ARROW_LENGTH * leg)[0, 1] for d in dirs])
+    assert np.ptp(tips[:, 2]) > 1.9 * ARROW_LENGTH * leg  # the arrows point up and down, forward and back
+    label = 0.06 * leg  # the room for an arrow's label above its tip
+    for aspect in (0.45, 0.57, 0.92, 1.3, 1.9):
+        look_at, eye = camera_view(two_link_height(leg), [i * LANE for i in range(lanes)], DEFAULT_FOV, aspect,
+                                   arrows=two_link_arrows(leg))
+        xy = np.vstack([project(p, look_at, eye, DEFAULT_FOV, aspect)
+                        for p in (biped, tips, tips + [0.0, 0.0, label])])
+        assert np.all(np.abs(xy) < 1.0), (aspect, np.abs(xy).max(axis=0))
+        near = project(biped[: len(biped) // lanes], look_at, eye, DEFAULT_FOV, aspect)
+        assert max(np.ptp(near[:, 0]), np.ptp(near[:, 1])) > 0.6  # the biped fills a good part of the width or height
+
+
+def test_the_phase_portraits_ticks_read_0_not_minus_0():
+    """An axis whose first tick is zero just above the padded minimum (data from 0, padded below it) reads "0":
+    it read "-0" (the tick was -0.0); the ticks are round, evenly spaced and inside the axis."""
+    import re
+
+    from explorer.app.portrait import _ticks, portrait_svg
+
+    q2 = np.linspace(0.0, 0.4, 50)  # padded to [-0.02, 0.42]: the first tick, ceil(-0.2) * 0.1, was -0.0
+    dq2 = np.linspace(-1e-3, 2.0, 50)  # padded to about [-0.16, 2.16]
+    svg = portrait_svg(q2, dq2, None, 0)
+    labels = re.findall(r'text-anchor="(?:middle|end)">(-?[\d.e+-]+)</text>', svg)
+    assert labels.count("0") == 2 and "-0" not in labels, labels
+    for lo, hi in ((-0.02, 0.42), (-0.6, -0.0001), (-1.7, 2.2), (-0.013, 0.0071)):
+        ticks = _ticks(lo, hi)
+        steps = np.diff(ticks)
+        assert 4 <= len(ticks) <= 7 and np.allclose(steps, steps[0]) and lo <= ticks[0] and ticks[-1] <= hi, ticks
+        assert all(f"{t:g}" != "-0" for t in ticks) and all(abs(t / steps[0] - round(t / steps[0])) < 1e-9
+                                                             for t in ticks)

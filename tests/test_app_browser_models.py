@@ -53,7 +53,8 @@ def test_each_n_dof_model_walks_with_its_plots_a_comparison_a_job_and_its_deriva
         from explorer.app.scene import camera_view
 
         cam = ui.client.camera
-        look_at, position = camera_view(mode.stage.height(), mode.stage.lanes, cam.fov, cam.aspect)
+        look_at, position = camera_view(mode.stage.height(), mode.stage.lanes, cam.fov, cam.aspect,
+                                        span=mode.stage.span())
         return mode._framed == (model, lanes) and np.allclose(cam.look_at, look_at, atol=0.05) \
             and np.allclose(cam.position, position, atol=0.05)
 

@@ -426,6 +426,31 @@ def test_each_model_is_framed_whole_in_its_lanes():
                 assert (max(heights) - min(heights)) / (2 * t) > 0.4  # the biped fills much of the view's height
 
 
+def test_each_n_dof_models_points_over_its_step_stay_inside_its_framing():
+    """The framing of the three-link and the five-link by their own points (explorer.app.scene.camera_view with
+    ModelStage.height and ModelStage.span, as ModelMode.aim sets it): every point of each model's step (the torso's
+    top, the feet, the knees; placed as the scene follows: hip where the camera looks, stance foot's ground at the
+    scene's level), in each lane, lies inside the view at the 3D view's shapes at 1366 x 768 (0.57) and 1920 x 1080
+    (0.92) and wider."""
+    from explorer.app.models import ModelStage
+    from explorer.app.scene import DEFAULT_FOV, LANE, camera_view, project
+
+    for model in ("three-link", "five-link"):
+        tr = gait_step_trajectory(load_model_gait(builtin_model_gaits(model)[0], model), 1)
+        stage = ModelStage.__new__(ModelStage)
+        stage.traj, stage.other = tr, None
+        hip, foot = tr.point_names.index("hip"), tr.point_names.index("stance foot")
+        P = tr.points - np.stack([tr.points[:, hip, 0], tr.points[:, foot, 1]], axis=1)[:, None, :]
+        lo, hi = stage.span()
+        assert lo < 0.0 < hi and np.isclose(P[..., 0].min(), lo) and np.isclose(P[..., 0].max(), hi)
+        for lanes in ([0.0], [0.0, LANE]):
+            pts = np.array([(x, lane, z) for lane in lanes for x, z in P.reshape(-1, 2)])
+            for aspect in (0.45, 0.57, 0.92, 1.9):
+                look_at, eye = camera_view(stage.height(), lanes, DEFAULT_FOV, aspect, span=stage.span())
+                xy = project(pts, look_at, eye, DEFAULT_FOV, aspect)
+                assert np.all(np.abs(xy) < 1.0), (model, lanes, aspect, np.abs(xy).max(axis=0))
+
+
 def test_an_roa_figure_is_shown_only_under_the_model_it_was_estimated_for(connected):
     """A two-link RoA's figure and text leave the page with the two-link biped and come back with it; a three-link
     RoA's figure replaces it and is hidden in turn under the two-link biped."""

@@ -36,7 +36,7 @@ from .jobs import JobOutcome
 from .model_params import ModelParams, mismatch_text
 from .model_portrait import ModelPortrait
 from .models import APP_MODELS, WARMUP, ModelStage, ModelWarmup, walk_model
-from .scene import aim_camera
+from .scene import aim_camera, camera_shape
 
 __all__ = ["ModelMode", "NO_COMPARE"]
 
@@ -70,6 +70,7 @@ class ModelMode:
         self._parameters: dict[str, float] = {}  # the walked gait's model parameters (the controller's)
         self._switching = False  # select() is setting the gait lists (their value changes are not choices)
         self._framed: tuple[str, int] | None = None  # the model and lanes the camera was last aimed at (see aim)
+        self._framed_shape = 0.0  # and the view's width over height then
 
     def make_params(self, gui: Any) -> None:
         """The plant parameters' sliders, in the current GUI container (the Model tab)."""
@@ -236,27 +237,33 @@ class ModelMode:
         ui._store()
 
     def aim(self) -> None:
-        """Frame the bipeds on show when the model or the number of lanes changed since the camera was last aimed:
-        an n-DOF model's as tall as its points stand (:meth:`.models.ModelStage.height`), the two-link's as its leg
-        (:meth:`.scene.BipedScene.aim`), in their lanes; only once the page's camera may be aimed
+        """Frame the bipeds on show when the model or the number of lanes changed since the camera was last aimed,
+        or the shape of the page's 3D view (its width over height, to 0.01: the page reports its first camera
+        before its panels are docked, as wide as the whole page): an n-DOF model's as tall and as long as its points
+        stand (:meth:`.models.ModelStage.height`, :meth:`.models.ModelStage.span`), the two-link's as its leg with
+        its Y, Yp arrows (:meth:`.scene.BipedScene.aim`), in their lanes; only once the page's camera may be aimed
         (:meth:`.ui.ClientUI._camera_known`: the animation calls this every frame). The user may orbit and zoom
         from there."""
         ui, stage = self.ui, self.stage
         if self.active and stage is not None and stage.traj is not None and stage.model is not None:
             key = (stage.model, len(stage.lanes))
-            if key != self._framed and ui._camera_known():
+            if (key, self._shape()) != (self._framed, self._framed_shape) and ui._camera_known():
                 with ui._gui_lock:
-                    aim_camera(ui.client.camera, stage.height(), stage.lanes)
-                self._framed = key
+                    aim_camera(ui.client.camera, stage.height(), stage.lanes, span=stage.span())
+                self._framed, self._framed_shape = key, self._shape()
             return
         if self.model is not None:  # an n-DOF model chosen, its walk not shown yet
             return
         views = ui.session.views()
         key = (TWO_LINK, len(views))
-        if views and key != self._framed and ui._camera_known():
+        if views and (key, self._shape()) != (self._framed, self._framed_shape) and ui._camera_known():
             with ui._gui_lock:
                 ui.scene.aim(ui.client.camera, len(views), views[0].leg_length)
-            self._framed = key
+            self._framed, self._framed_shape = key, self._shape()
+
+    def _shape(self) -> float:
+        """The page's 3D view's width over height, to 0.01."""
+        return round(camera_shape(self.ui.client.camera)[1], 2)
 
     def status_text(self, traj: ModelTrajectory, other: ModelTrajectory | None, gait: ModelGait,
                     options: ModelWalkOptions, terrain: np.ndarray | None = None,

@@ -393,6 +393,17 @@ class ModelStage:
                 tops.append(float((tr.points[..., 1] - foot[:, None]).max()))
         return max(tops, default=1.0)
 
+    def span(self) -> tuple[float, float]:
+        """How far behind and ahead of the hip the points of the bipeds on show reach along the walk (m; the scene
+        keeps the hip where the camera looks)."""
+        lo, hi = [0.0], [0.0]
+        for tr in (self.traj, self.other):
+            if tr is not None:
+                dx = tr.points[..., 0] - tr.points[:, tr.point_names.index("hip"), 0][:, None]
+                lo.append(float(dx.min()))
+                hi.append(float(dx.max()))
+        return min(lo), max(hi)
+
     def hide(self) -> None:
         self.frame.visible = False
         self.note.content = self.key.content = ""

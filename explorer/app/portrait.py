@@ -6,6 +6,7 @@ cursor, drawn as an inline SVG (uPlot's aligned mode cannot draw a closed curve)
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import replace
@@ -24,12 +25,20 @@ _M = (56, 14, 18, 42)  # margins: left, right, top, bottom
 
 
 def _ticks(lo: float, hi: float) -> list[float]:
-    step = 10 ** np.floor(np.log10(max(hi - lo, 1e-12) / 4))
+    """Round values from ``lo`` to ``hi`` for an axis: whole multiples of a step of 1, 2 or 5 times a power of ten,
+    four to six of them; zero is ``0.0`` (a tick of ``-0.0`` read "-0")."""
+    step = float(10 ** np.floor(np.log10(max(hi - lo, 1e-12) / 4)))
     for mult in (1, 2, 5, 10):
         if (hi - lo) / (step * mult) <= 6:
             step *= mult
             break
-    return [float(v) for v in np.arange(np.ceil(lo / step) * step, hi + 1e-12, step)]
+    first, last = math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9)
+    return [round(k * step, 12) + 0.0 for k in range(first, last + 1)]  # + 0.0: -0.0 becomes 0.0
+
+
+def _label(t: float) -> str:
+    """A tick's text: ``0`` for zero, never ``-0``."""
+    return f"{t + 0.0:g}"
 
 
 def portrait_svg(q2: Array, dq2: Array, cycle: tuple[Array, Array] | None, k: int, *, note: str = "",
@@ -64,9 +73,9 @@ def portrait_svg(q2: Array, dq2: Array, cycle: tuple[Array, Array] | None, k: in
              f'<rect x="{left}" y="{top}" width="{W - left - right}" height="{H - top - bottom}" fill="none" '
              'stroke="#999"/>']
     for t in _ticks(x0, x1):
-        parts.append(f'<text x="{float(px(t)):.1f}" y="{H - bottom + 14}" text-anchor="middle">{t:g}</text>')
+        parts.append(f'<text x="{float(px(t)):.1f}" y="{H - bottom + 14}" text-anchor="middle">{_label(t)}</text>')
     for t in _ticks(y0, y1):
-        parts.append(f'<text x="{left - 4}" y="{float(py(t)) + 4:.1f}" text-anchor="end">{t:g}</text>')
+        parts.append(f'<text x="{left - 4}" y="{float(py(t)) + 4:.1f}" text-anchor="end">{_label(t)}</text>')
         parts.append(f'<line x1="{left}" x2="{W - right}" y1="{float(py(t)):.1f}" y2="{float(py(t)):.1f}" '
                      'stroke="#eee"/>')
     parts.append(f'<text x="{(left + W - right) / 2}" y="{H - 6}" text-anchor="middle">{axes[0]}</text>')

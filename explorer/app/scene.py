@@ -25,7 +25,8 @@ from numpy.typing import NDArray
 from .views import ShownWalk
 
 __all__ = ["BipedScene", "leg_pose", "to_scene", "frame_arrows", "ground_boxes", "place_ground", "camera_view",
-           "aim_camera", "two_link_height", "INITIAL_ASPECT", "ARROW_LENGTH", "LANE", "GROUND_SHADES"]
+           "aim_camera", "camera_shape", "frame_points", "project", "view_basis", "two_link_arrows",
+           "two_link_height", "INITIAL_ASPECT", "ARROW_LENGTH", "LANE", "GROUND_SHADES"]
 
 Array = NDArray[np.float64]
 LANE = 0.8  # m between the lanes of two compared bipeds
@@ -122,23 +123,78 @@ def place_ground(scene: Any, old: list[Any], feet: Array, x_end: float, lane: fl
     return new
 
 
-def camera_view(top: float, lanes: Sequence[float], fov: float = DEFAULT_FOV,
-                aspect: float = 1.0) -> tuple[Array, Array]:
-    """``(look_at, position)`` of a camera that shows, from the side, bipeds whose highest point stands ``top`` m
-    over their ground in the lanes at scene ``y`` in ``lanes``: it looks at :data:`LOOK_AT_HEIGHT` of that height,
-    midway between the lanes, from the direction of :data:`CAMERA_OFFSET`, and stands far enough back that the
-    nearest lane shows its biped whole, from its feet to ``top`` with :data:`FRAME_MARGIN` of ``top`` around, and
-    :data:`FRAME_REACH` of ``top`` ahead and behind, in a view of vertical field ``fov`` (radians) and width over
-    height ``aspect``."""
+def view_basis(look_at: Array, position: Array) -> tuple[Array, Array, Array]:
+    """The unit vectors ``(forward, right, up)`` of a camera at ``position`` looking at ``look_at``, the scene's
+    ``z`` up (as the page's camera)."""
+    fwd = np.asarray(look_at, dtype=float) - np.asarray(position, dtype=float)
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    return fwd, right, np.cross(right, fwd)
+
+
+def project(points: Array, look_at: Array, position: Array, fov: float, aspect: float) -> Array:
+    """Where scene ``points`` (rows) show in the view of a camera at ``position`` looking at ``look_at``, vertical
+    field ``fov`` (radians), width over height ``aspect``: rows ``(x, y)`` from -1 (left, bottom edge) to 1 (right,
+    top edge); a point behind the camera gets ``inf``."""
+    fwd, right, up = view_basis(look_at, position)
+    d = np.atleast_2d(np.asarray(points, dtype=float)) - np.asarray(position, dtype=float)
+    depth = d @ fwd
+    t = math.tan(0.5 * fov)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.stack([(d @ right) / (depth * t * aspect), (d @ up) / (depth * t)], axis=1)
+    out[depth <= 0] = np.inf
+    return out
+
+
+def frame_points(top: float, lanes: Sequence[float], span: tuple[float, float] | None = None,
+                 arrows: tuple[float, float] | None = None) -> Array:
+    """The scene points a framed view keeps inside it (rows): in each lane at scene ``y`` in ``lanes``, the box of
+    bipeds standing ``top`` m over their ground at ``z = 0``, from ``span[0]`` to ``span[1]`` m along the walk about
+    the hip at ``x = 0`` (default :data:`FRAME_REACH` of ``top`` each way), with :data:`FRAME_MARGIN` of ``top``
+    around; with ``arrows = (hip height, length)`` also the circle the Y, Yp arrows' heads sweep about the first
+    lane's hip (they turn with the configuration), with half that margin."""
+    m = FRAME_MARGIN * top
+    lo, hi = span if span is not None else (-FRAME_REACH * top, FRAME_REACH * top)
+    pts = [(x, y, z) for y in lanes for x in (lo - m, hi + m) for z in (-m, top + m)]
+    if arrows is not None:
+        hip, length = arrows
+        r = length + 0.5 * m
+        pts += [(r * math.cos(a), float(lanes[0]) + ARROW_FRONT, hip + r * math.sin(a))
+                for a in np.linspace(0.0, 2 * math.pi, 24, endpoint=False)]
+    return np.array(pts, dtype=float)
+
+
+def camera_view(top: float, lanes: Sequence[float], fov: float = DEFAULT_FOV, aspect: float = 1.0, *,
+                span: tuple[float, float] | None = None,
+                arrows: tuple[float, float] | None = None) -> tuple[Array, Array]:
+    """``(look_at, position)`` of a camera that shows, from the side (from the direction of :data:`CAMERA_OFFSET`),
+    the points of :func:`frame_points` (bipeds whose highest point stands ``top`` m over their ground in the lanes at
+    scene ``y`` in ``lanes``, their ``span`` along the walk and the Y, Yp ``arrows``) in a view of vertical field
+    ``fov`` (radians) and width over height ``aspect``: it looks at their middle (midway between the lanes) and
+    stands as near as keeps them all inside the view. The width binds in a narrow view (the 3D view between the
+    docked panels of a projector's 1366 x 768 page is about 0.57 as wide as tall), the height in a wide one."""
     fov = fov if math.isfinite(fov) and 0.1 < fov < 3.0 else DEFAULT_FOV
     aspect = aspect if math.isfinite(aspect) and aspect > 0.1 else 1.0
-    near, far = float(min(lanes)), float(max(lanes))
-    look_at = np.array([0.0, 0.5 * (near + far), LOOK_AT_HEIGHT * top])
-    t = math.tan(0.5 * fov)
-    half_height = (max(LOOK_AT_HEIGHT, 1.0 - LOOK_AT_HEIGHT) + FRAME_MARGIN) * top
-    need = max(half_height / t, (FRAME_REACH + FRAME_MARGIN) * top / (t * aspect))  # from the nearest lane
+    pts = frame_points(top, lanes, span, arrows)
     u = CAMERA_OFFSET / np.linalg.norm(CAMERA_OFFSET)  # the camera looks along -u, toward +y
-    return look_at, look_at + (need + look_at[1] - near) / -float(u[1]) * u
+    look_at = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    look_at[1] = 0.5 * (min(lanes) + max(lanes))
+    tx, ty = math.tan(0.5 * fov) * aspect, math.tan(0.5 * fov)
+
+    def distance(at: Array) -> float:  # the nearest camera on the line at + d u that has every point inside
+        _, right, up = view_basis(at, at + u)
+        r = pts - at
+        return float(np.max(np.maximum(np.abs(r @ right) / tx, np.abs(r @ up) / ty) + r @ u))
+
+    for _ in range(4):  # centre the points in the view (the camera looks a little down on them)
+        d = distance(look_at)
+        xy = project(pts, look_at, look_at + d * u, fov, aspect)
+        _, right, up = view_basis(look_at, look_at + u)
+        mid = 0.5 * (xy.min(axis=0) + xy.max(axis=0))
+        look_at = look_at + d * (mid[0] * tx * right + mid[1] * ty * up)
+        look_at[1] = 0.5 * (min(lanes) + max(lanes))
+    return look_at, look_at + distance(look_at) * u
 
 
 def two_link_height(leg_length: float) -> float:
@@ -146,11 +202,22 @@ def two_link_height(leg_length: float) -> float:
     return (1.0 + HIP_RADIUS) * leg_length
 
 
-def aim_camera(camera: Any, top: float, lanes: Sequence[float]) -> None:
+def camera_shape(camera: Any) -> tuple[float, float]:
+    """``(fov, aspect)`` the page reported for ``camera`` (a viser client's; the defaults until it has)."""
+    return (float(getattr(camera, "fov", DEFAULT_FOV) or DEFAULT_FOV),
+            float(getattr(camera, "aspect", 1.0) or 1.0))
+
+
+def two_link_arrows(leg_length: float) -> tuple[float, float]:
+    """The two-link's Y, Yp arrows for :func:`frame_points`: ``(hip height, drawn length)`` (m)."""
+    return leg_length, ARROW_LENGTH * leg_length
+
+
+def aim_camera(camera: Any, top: float, lanes: Sequence[float], *, span: tuple[float, float] | None = None,
+               arrows: tuple[float, float] | None = None) -> None:
     """Set ``camera`` (a viser client's) to :func:`camera_view` with the field of view and shape the page reported
-    (the defaults until it has)."""
-    fov = float(getattr(camera, "fov", DEFAULT_FOV) or DEFAULT_FOV)
-    look_at, position = camera_view(top, lanes, fov, float(getattr(camera, "aspect", 1.0) or 1.0))
+    (:func:`camera_shape`)."""
+    look_at, position = camera_view(top, lanes, *camera_shape(camera), span=span, arrows=arrows)
     camera.position = position  # first: viser moves the look-at point along with a new position
     camera.look_at = look_at
 
@@ -275,9 +342,10 @@ class BipedScene:
 
     def aim(self, camera: Any, lanes: int, leg_length: float = 1.0) -> None:
         """Point the client's camera at the bipeds from the side (at the start, and when a lane is added or
-        removed): :func:`aim_camera` for bipeds as tall as the leg in these lanes; the user may orbit and zoom
-        from there."""
-        aim_camera(camera, two_link_height(leg_length), [i * LANE for i in range(max(lanes, 1))])
+        removed or the view's shape changed): :func:`aim_camera` for bipeds as tall as the leg in these lanes,
+        with room for the Y, Yp arrows at the hip; the user may orbit and zoom from there."""
+        aim_camera(camera, two_link_height(leg_length), [i * LANE for i in range(max(lanes, 1))],
+                   arrows=two_link_arrows(leg_length))
 
     def follow(self, views: list[ShownWalk], samples: list[int]) -> None:
         """Keep the first biped in view: the world (bipeds and ground, under the frame ``/world``) slides

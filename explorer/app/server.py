@@ -44,9 +44,10 @@ class ExplorerServer:
         # viser prints its own address panel; the explorer prints one line with the address instead
         with guarded_serving(log), contextlib.redirect_stdout(io.StringIO()):
             self.server = viser.ViserServer(host=host, port=port, label="coupling-explorer", verbose=False)
-        from .scene import INITIAL_ASPECT, camera_view, two_link_height
+        from .scene import INITIAL_ASPECT, camera_view, two_link_arrows, two_link_height
 
-        look_at, position = camera_view(two_link_height(1.0), [0.0], aspect=INITIAL_ASPECT)  # as a page aims it
+        look_at, position = camera_view(two_link_height(1.0), [0.0], aspect=INITIAL_ASPECT,
+                                        arrows=two_link_arrows(1.0))  # as a page aims it
         self.server.initial_camera.look_at = tuple(look_at)
         self.server.initial_camera.position = tuple(position)
         self.host, self.port = host, int(self.server.get_port())
