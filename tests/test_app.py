@@ -791,8 +791,7 @@ def test_the_framing_keeps_the_biped_and_its_arrows_inside_a_narrow_or_wide_view
     fills a good part of it. The framing once left out the arrows: in tour step 2 the Yp arrow ran off the top."""
     import math
 
-    from explorer.app.scene import (ARROW_LENGTH, DEFAULT_FOV, HIP_RADIUS, LANE, camera_view, frame_arrows, project,
-                                    to_scene, two_link_arrows, two_link_height)
+    from explorer.app import scene as sc
 
     view = session[0].view
     tr, leg = view.trajectory, view.leg_length
@@ -800,22 +799,23 @@ def test_the_framing_keeps_the_biped_and_its_arrows_inside_a_narrow_or_wide_view
     pts = []
     for lane in range(lanes):
         for k in range(0, len(tr.t), 5):
-            hip = to_scene(tr.hip[k], lane * LANE) + shift[k]
-            pts += [hip + [0.0, 0.0, HIP_RADIUS * leg], to_scene(tr.stance_foot[k], lane * LANE) + shift[k],
-                    to_scene(tr.swing_foot[k], lane * LANE) + shift[k]]
+            hip = sc.to_scene(tr.hip[k], lane * sc.LANE) + shift[k]
+            pts += [hip + [0.0, 0.0, sc.HIP_RADIUS * leg],
+                    sc.to_scene(tr.stance_foot[k], lane * sc.LANE) + shift[k],
+                    sc.to_scene(tr.swing_foot[k], lane * sc.LANE) + shift[k]]
     biped = np.array(pts)
     hip = np.array([0.0, 0.0, leg])
     dirs = [np.array([math.cos(a), math.sin(a)]) for a in np.linspace(0, 2 * math.pi, 36, endpoint=False)]
-    tips = np.array([frame_arrows(hip, d, d, ARROW_LENGTH * leg)[0, 1] for d in dirs])
-    assert np.ptp(tips[:, 2]) > 1.9 * ARROW_LENGTH * leg  # the arrows point up and down, forward and back
+    tips = np.array([sc.frame_arrows(hip, d, d, sc.ARROW_LENGTH * leg)[0, 1] for d in dirs])
+    assert np.ptp(tips[:, 2]) > 1.9 * sc.ARROW_LENGTH * leg  # the arrows point up and down, forward and back
     label = 0.06 * leg  # the room for an arrow's label above its tip
     for aspect in (0.45, 0.57, 0.92, 1.3, 1.9):
-        look_at, eye = camera_view(two_link_height(leg), [i * LANE for i in range(lanes)], DEFAULT_FOV, aspect,
-                                   arrows=two_link_arrows(leg))
-        xy = np.vstack([project(p, look_at, eye, DEFAULT_FOV, aspect)
+        look_at, eye = sc.camera_view(sc.two_link_height(leg), [i * sc.LANE for i in range(lanes)], sc.DEFAULT_FOV,
+                                      aspect, arrows=sc.two_link_arrows(leg))
+        xy = np.vstack([sc.project(p, look_at, eye, sc.DEFAULT_FOV, aspect)
                         for p in (biped, tips, tips + [0.0, 0.0, label])])
         assert np.all(np.abs(xy) < 1.0), (aspect, np.abs(xy).max(axis=0))
-        near = project(biped[: len(biped) // lanes], look_at, eye, DEFAULT_FOV, aspect)
+        near = sc.project(biped[: len(biped) // lanes], look_at, eye, sc.DEFAULT_FOV, aspect)
         assert max(np.ptp(near[:, 0]), np.ptp(near[:, 1])) > 0.6  # the biped fills a good part of the width or height
 
 
