@@ -459,6 +459,9 @@ def test_the_tour_clicks_through_seven_steps_that_set_the_page_up(browser, app):
     page = _open(browser, app)
     ui = app.clients[max(app.clients)]
     s, catalog = ui.session, ui.session.catalog
+    page.set_viewport_size({"width": 1366, "height": 768})  # a classroom projector's: a narrow 3D view
+    _wait_for(lambda: ui.client.camera.aspect < 0.7 and ui.models._framed_shape == round(ui.client.camera.aspect, 2),
+              what=lambda: f"the camera was not aimed for the narrower view (aspect {ui.client.camera.aspect:.2f})")
     page.get_by_role("tab", name="Tour").click()
     page.get_by_role("button", name="Start the tour").click()
     checks = {
@@ -493,6 +496,16 @@ def test_the_tour_clicks_through_seven_steps_that_set_the_page_up(browser, app):
             over = [n for n in got["notices"] if n[0] < area[2] and n[2] > area[0] and n[1] < area[3] and n[3] > area[1]]
             assert not over, (area, got)
             print(f"tour step 2: {len(got['notices'])} notice(s) on the page, none over the 3D view's upper part")
+            # the hip and both arrows' ends lie inside the page's camera view (re-aimed for the projector's page;
+            # the Yp arrow ran off the top, the Y arrow reached the right edge)
+            from explorer.app.scene import project
+
+            cam = ui.client.camera
+            ends = ui.scene._arrows["arrows"].points.reshape(-1, 3) + np.asarray(ui.scene.world.position)
+            xy = project(ends, np.asarray(cam.look_at), np.asarray(cam.position), cam.fov, cam.aspect)
+            assert np.all(np.abs(xy) < 0.97), (xy, cam.aspect)
+            print(f"tour step 2 at 1366 x 768 (aspect {cam.aspect:.2f}): the arrows' ends at "
+                  f"{np.round(xy, 2).tolist()}")
         page.wait_for_timeout(700)
         _shot(page, f"12-tour-{k}")
     assert page.get_by_role("button", name="Next").is_disabled()
