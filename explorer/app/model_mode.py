@@ -238,10 +238,11 @@ class ModelMode:
 
     def aim(self) -> None:
         """Frame the bipeds on show when the model or the number of lanes changed since the camera was last aimed,
-        or the shape of the page's 3D view (its width over height, to 0.01: the page reports its first camera
-        before its panels are docked, as wide as the whole page): an n-DOF model's as tall and as long as its points
-        stand (:meth:`.models.ModelStage.height`, :meth:`.models.ModelStage.span`), the two-link's as its leg with
-        its Y, Yp arrows (:meth:`.scene.BipedScene.aim`), in their lanes; only once the page's camera may be aimed
+        or the shape of the page's 3D view (its width over height, to 0.01: aimed once only, a 1366 x 768 page's
+        0.57 wide view showed the biped at the scale of a view about as wide as tall, so the shape a page reports
+        first need not be its last): an n-DOF model's as tall and as long as its points stand
+        (:meth:`.models.ModelStage.height`, :meth:`.models.ModelStage.span`), the two-link's as its leg with its
+        Y, Yp arrows (:meth:`.scene.BipedScene.aim`), in their lanes; only once the page's camera may be aimed
         (:meth:`.ui.ClientUI._camera_known`: the animation calls this every frame). The user may orbit and zoom
         from there."""
         ui, stage = self.ui, self.stage

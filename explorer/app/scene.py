@@ -34,7 +34,6 @@ LEG_COLORS = ((40, 90, 200), (220, 120, 30))
 SWING_COLORS = ((120, 160, 230), (240, 180, 110))
 FALLEN_COLOR = (215, 25, 25)  # a biped at the end of a walk that fell
 CAMERA_OFFSET = np.array([0.3, -3.2, 0.6])  # the direction the camera looks from (from the side, a little above)
-LOOK_AT_HEIGHT = 0.5  # a framed view looks at this fraction of the bipeds' height
 DEFAULT_FOV = math.radians(75.0)  # viser's vertical field of view, until the page reports its own
 FRAME_MARGIN = 0.15  # of the bipeds' height: the room left around them in a framed view
 FRAME_REACH = 0.5  # of the bipeds' height: how far ahead of and behind the hip a framed view shows
