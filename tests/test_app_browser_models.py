@@ -44,9 +44,10 @@ def test_each_n_dof_model_walks_with_its_plots_a_comparison_a_job_and_its_deriva
     page.wait_for_function("window.__viserSceneTree.getState()['/model/links'] !== undefined", timeout=20_000)
     n = page.evaluate("window.__viserSceneTree.getState()['/model/links'].message.props.points.length")
     assert n in (segments * 2 * 3 * 4, segments * 2 * 3), n  # the segments (bytes of float32, or numbers)
+    # the coupling plot: t, one curve per term, their sum, the two envelope series of its scale, the cursor
     page.wait_for_function(f"""() => Object.values(window.__viserTestpoints.uplots).map(tp => tp.chart)
         .some(c => c.root.offsetParent !== null && c.root.querySelector('.u-title').textContent
-              .startsWith('coupling c =') && c.series.length === {terms + 3})""", timeout=20_000)
+              .startsWith('coupling c =') && c.series.length === {terms + 5})""", timeout=20_000)
     assert not page.get_by_text("Phase portrait (q2, dq2)").first.is_visible()  # the two-link's views stand aside
     page.get_by_text(f"Phase portrait of {model}").first.wait_for(timeout=20_000)
     def framed(lanes: int) -> bool:  # the page's camera looks where the framing of the model and its lanes says
