@@ -89,6 +89,7 @@ nav:
       - Reproduction: reproduction.md
       - Coupling and robustness over the feasible grid: correlation.md
       - "Robustness of the three-link and five-link bipeds": models-robustness.md
+      - Speed: performance.md
       - "The full report: section IV at 0.40 m/s": reproduction/full/report.md
       - The quick report: reproduction/report.md
   - API reference:
