@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from fractions import Fraction
 from functools import cached_property
 
@@ -96,17 +96,16 @@ class GridSpec:
     t_max: float = 1.20
 
     def __post_init__(self) -> None:
-        for name in ("v_min", "v_max", "dv", "d_min", "d_max", "dD", "t_min", "t_max"):
-            exact(getattr(self, name), name)
-        if not self._dv > 0:
+        x = self._exact  # validates every field
+        if not x["dv"] > 0:
             raise GridError(f"dv = {self.dv} m/s must be > 0")
-        if not self._dD > 0:
+        if not x["dD"] > 0:
             raise GridError(f"dD = {self.dD} m must be > 0")
-        if not 0 < self._v_min <= self._v_max:
+        if not 0 < x["v_min"] <= x["v_max"]:
             raise GridError(f"speed range {self.v_min}:{self.v_max} m/s must satisfy 0 < start <= end")
-        if not 0 < self._d_min <= self._d_max:
+        if not 0 < x["d_min"] <= x["d_max"]:
             raise GridError(f"step-length range {self.d_min}:{self.d_max} m must satisfy 0 < start <= end")
-        if not 0 < self._t_min <= self._t_max:
+        if not 0 < x["t_min"] <= x["t_max"]:
             raise GridError(f"period range {self.t_min}:{self.t_max} s must satisfy 0 < start <= end")
         if self.iv_range.start >= self.iv_range.stop:
             raise GridError(f"no multiple of dv = {self.dv} in the speed range {self.v_min}:{self.v_max}")
@@ -118,68 +117,43 @@ class GridSpec:
             raise GridError(f"the grid spans {nv:,} speeds x {nD:,} step lengths = {nv * nD:,} lattice points, more "
                             f"than the limit of {MAX_LATTICE_POINTS:,}; use a coarser --dv/--dD or narrower ranges")
 
-    # exact values -----------------------------------------------------------------------------
     @cached_property
-    def _dv(self) -> Fraction:
-        return exact(self.dv)
-
-    @cached_property
-    def _dD(self) -> Fraction:
-        return exact(self.dD)
-
-    @cached_property
-    def _v_min(self) -> Fraction:
-        return exact(self.v_min)
-
-    @cached_property
-    def _v_max(self) -> Fraction:
-        return exact(self.v_max)
-
-    @cached_property
-    def _d_min(self) -> Fraction:
-        return exact(self.d_min)
-
-    @cached_property
-    def _d_max(self) -> Fraction:
-        return exact(self.d_max)
-
-    @cached_property
-    def _t_min(self) -> Fraction:
-        return exact(self.t_min)
-
-    @cached_property
-    def _t_max(self) -> Fraction:
-        return exact(self.t_max)
+    def _exact(self) -> dict[str, Fraction]:
+        """Every field as the exact decimal it is written as (``dv = 0.005`` -> ``1/200``), by name."""
+        return {f.name: exact(getattr(self, f.name), f.name) for f in fields(self)}
 
     @cached_property
     def iv_range(self) -> range:
         """Speed indices ``iv`` with ``v_min <= iv * dv <= v_max``."""
-        return range(math.ceil(self._v_min / self._dv), math.floor(self._v_max / self._dv) + 1)
+        x = self._exact
+        return range(math.ceil(x["v_min"] / x["dv"]), math.floor(x["v_max"] / x["dv"]) + 1)
 
     @cached_property
     def iD_range(self) -> range:
         """Step-length indices ``iD`` with ``D_min <= iD * dD <= D_max``."""
-        return range(math.ceil(self._d_min / self._dD), math.floor(self._d_max / self._dD) + 1)
+        x = self._exact
+        return range(math.ceil(x["d_min"] / x["dD"]), math.floor(x["d_max"] / x["dD"]) + 1)
 
     @property
     def dv_text(self) -> str:
-        return decimal_text(self._dv)
+        return decimal_text(self._exact["dv"])
 
     @property
     def dD_text(self) -> str:
-        return decimal_text(self._dD)
+        return decimal_text(self._exact["dD"])
 
     def contains(self, iv: int, iD: int) -> bool:
         """Whether lattice point ``(iv, iD)`` is in the grid (exact arithmetic)."""
         if iv not in self.iv_range or iD not in self.iD_range:
             return False
-        T = (iD * self._dD) / (iv * self._dv)
-        return self._t_min <= T <= self._t_max
+        x = self._exact
+        T = (iD * x["dD"]) / (iv * x["dv"])
+        return x["t_min"] <= T <= x["t_max"]
 
     def point(self, iv: int, iD: int) -> GridPoint:
         if not self.contains(iv, iD):
             raise GridError(f"lattice point ({iv}, {iD}) is not in the grid")
-        v, D = iv * self._dv, iD * self._dD
+        v, D = iv * self._exact["dv"], iD * self._exact["dD"]
         return GridPoint(iv, iD, float(v), float(D), float(D / v))
 
     def points(self) -> list[GridPoint]:
