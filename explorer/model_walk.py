@@ -1,17 +1,18 @@
 """Closed-loop walking of the n-DOF bipeds (``three-link``, ``five-link``) on the compiled walker
 (:mod:`explorer.kernel.multi_step`): a walk, the Poincare map, its fixed point (Newton) and Floquet multipliers.
 
-A gait is anything with the attributes of the shared n-DOF gait record (``explorer.model_gait.ModelGait``):
-``name, model, parameters, phase, theta_start, theta_end, alpha, figures, x_plus, x_minus`` (see
-docs/methods.md#walking-the-three-link-and-five-link-bipeds for the phase variable, the outputs and the controller).
+A gait is a gait file's record (``explorer.model_gait.ModelGait``) or a gait designed from the model
+(``explorer.model_hzd.DesignedGait``), both with ``name, model, parameters, phase, theta_start, theta_end, alpha,
+figures, x_plus, x_minus`` (see docs/methods.md#walking-the-three-link-and-five-link-bipeds for the phase variable,
+the outputs and the controller).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,6 +24,9 @@ from .kernel.model_kernels import GENERATED, MODEL_CODES
 from .kernel.multi_step import NODE_X, REC_X, SWING_SCUFF, Workspace, node_width, rec_width
 from .kernel.multi_step import walk as _walk_kernel
 from .model import ModelError, load_model
+from .model_gait import ModelGait
+from .model_hzd import DesignedGait
+from .walk_settings import WalkSettings, step_time_limit
 
 __all__ = ["ModelWalkError", "GaitLike", "ModelWalkOptions", "ModelWalkProblem", "ModelWalk", "ModelLimitCycle",
            "STATUS", "MODELS", "walk", "poincare_map", "limit_cycle", "leg_length"]
@@ -53,27 +57,9 @@ class ModelWalkError(ModelError):
     """A walk of an n-DOF biped that cannot be set up (and what to change)."""
 
 
-class GaitLike(Protocol):
-    """The attributes of an n-DOF gait the walker reads (those of the shared gait record)."""
-
-    @property
-    def name(self) -> str: ...
-    @property
-    def model(self) -> str: ...
-    @property
-    def parameters(self) -> Mapping[str, float]: ...
-    @property
-    def phase(self) -> Sequence[float]: ...
-    @property
-    def theta_start(self) -> float: ...
-    @property
-    def theta_end(self) -> float: ...
-    @property
-    def alpha(self) -> Any: ...
-    @property
-    def figures(self) -> Mapping[str, float]: ...
-    @property
-    def x_plus(self) -> Any: ...
+GaitLike = ModelGait | DesignedGait
+"""The gaits the n-DOF walker reads: a gait file's record or a gait designed from a model (both with ``name, model,
+parameters, phase, theta_start, theta_end, alpha, figures, x_plus``)."""
 
 
 def leg_length(model: str, p: Array) -> float:
@@ -85,16 +71,12 @@ def leg_length(model: str, p: Array) -> float:
 
 
 @dataclass(frozen=True)
-class ModelWalkOptions:
-    """How a gait is walked: ``plant`` overrides the simulated model's parameters (model mismatch), ``controller``
-    the controller's model (both default to the gait's), the output gains, the torque limit (N m on every input,
-    ``None``: none), the integration tolerances and whether the controller is on."""
+class ModelWalkOptions(WalkSettings):
+    """How an n-DOF gait is walked: the fields of :class:`explorer.walk_settings.WalkSettings` (``plant`` and
+    ``controller`` override the simulated model's and the controller's parameters, both default to the gait's; the
+    output gains; the torque limit, N m on every input, ``None``: none), the integration tolerances at this walker's
+    defaults and whether the controller is on."""
 
-    plant: Mapping[str, float] | None = None
-    controller: Mapping[str, float] | None = None
-    Kp: float = 500.0
-    Kd: float = 10.0
-    torque_limit: float | None = None
     rtol: float = 1e-8
     atol: float = 1e-10
     control: bool = True
@@ -106,6 +88,8 @@ class ModelWalkProblem:
 
     gait: Any
     model: str
+    n: int  # coordinates
+    m: int  # inputs (actuated coordinates)
     p: Array
     pc: Array
     same: bool
@@ -124,14 +108,6 @@ class ModelWalkProblem:
     #: the exact output dynamics (controller on, its model the plant's, no torque limit): the accelerations from the
     #: unactuated row alone (:func:`explorer.kernel.decoupling.exact_accelerations`); False: the general closed loop
     exact: bool = False
-
-    @property
-    def n(self) -> int:
-        return int(self.cvec.shape[0])
-
-    @property
-    def m(self) -> int:
-        return int(self.act.shape[0])
 
     @staticmethod
     def build(gait: GaitLike, options: ModelWalkOptions | None = None) -> ModelWalkProblem:
@@ -159,24 +135,15 @@ class ModelWalkProblem:
         ts, te = float(gait.theta_start), float(gait.theta_end)
         if not (math.isfinite(ts) and math.isfinite(te) and te != ts):
             raise ModelWalkError(f"theta_start and theta_end must be finite and different, got {ts}, {te}")
-        for name, v in (("Kp", o.Kp), ("Kd", o.Kd)):
-            if not (math.isfinite(v) and v >= 0):
-                raise ModelWalkError(f"{name} must be a finite number >= 0, got {v!r}")
+        o.check(ModelWalkError)
+        t_max = step_time_limit(gait.name, gait.figures, ModelWalkError)
         lim = o.torque_limit
-        if lim is not None and not (math.isfinite(lim) and lim > 0):
-            raise ModelWalkError(f"torque_limit must be a positive number of N m (or None for no limit), got {lim!r}")
-        for name, v in (("rtol", o.rtol), ("atol", o.atol)):
-            if not (math.isfinite(v) and 0 < v < 1):
-                raise ModelWalkError(f"{name} must be in (0, 1), got {v!r}")
-        period = float(gait.figures.get("step_period", float("nan")))
-        if not (math.isfinite(period) and period > 0):
-            raise ModelWalkError(f"gait {gait.name!r} has no positive step_period figure")
         ctl = np.zeros(NCTL)
         ctl[:] = (1.0 if o.control else 0.0, ts, te, float(o.Kp), float(o.Kd), lim if lim is not None else 0.0)
         coef = short_coefficients(np.stack([bezier_coefficients(row) for row in alpha]))
         hip_row = 2 * list(nm.module.POINTS).index("hip") + 1
         same = bool(np.array_equal(p, pc))
-        return ModelWalkProblem(gait, gait.model, p, pc, same, ctl, cvec, act, alpha, coef, 3.0 * period,
+        return ModelWalkProblem(gait, gait.model, int(n), int(m), p, pc, same, ctl, cvec, act, alpha, coef, t_max,
                                 float(o.rtol), float(o.atol), 0.5 * leg_length(gait.model, p), hip_row,
                                 gait.model == "five-link", exact=bool(o.control and same and lim is None))
 

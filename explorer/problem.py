@@ -7,7 +7,6 @@ settings array (:func:`controller_settings`) and the error raised for bad simula
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
@@ -19,6 +18,7 @@ from .generated.two_link_walker import CTL_KD, CTL_KP, CTL_ON, CTL_PHASE_END, CT
 from .hybrid import AHEAD_MARGIN
 from .kernel.mechanics import total_weight
 from .model import ModelError
+from .walk_settings import WalkSettings, step_time_limit
 from .walker import KernelProblem
 
 __all__ = ["SimulationError", "WalkerProblem", "WalkOptions", "controller_settings", "resolve_problem",
@@ -71,37 +71,19 @@ class WalkerProblem:
             pc = model.parameters({**gait.parameters, **dict(o.controller or {})})
         except ModelError as exc:
             raise SimulationError(f"plant/controller parameters: {exc}") from None
-        for name, v in (("Kp", o.Kp), ("Kd", o.Kd)):
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise SimulationError(f"{name} must be a finite number >= 0, got {v!r}")
-        lim = o.torque_limit
-        if lim is not None and not (math.isfinite(lim) and lim > 0):
-            raise SimulationError(f"torque_limit must be a positive number of N m (or None for no limit), "
-                                  f"got {lim!r}")
-        for name, v in (("rtol", o.rtol), ("atol", o.atol)):
-            if not (math.isfinite(v) and 0 < v < 1):
-                raise SimulationError(f"{name} must be in (0, 1), got {v!r}")
-        period = float(gait.figures.get("step_period", float("nan")))
-        if not (math.isfinite(period) and period > 0):
-            raise SimulationError(f"gait {gait.name!r} has no positive step_period figure")
-        ctl = controller_settings(gait.q2_start, gait.q2_end, float(o.Kp), float(o.Kd), lim)
+        o.check(SimulationError)
+        t_max = step_time_limit(gait.name, gait.figures, SimulationError)
+        ctl = controller_settings(gait.q2_start, gait.q2_end, float(o.Kp), float(o.Kd), o.torque_limit)
         alpha = np.asarray(gait.alpha, dtype=np.float64)
-        return WalkerProblem(gait, p, pc, ctl, alpha, 3.0 * period, float(o.rtol), float(o.atol))
+        return WalkerProblem(gait, p, pc, ctl, alpha, t_max, float(o.rtol), float(o.atol))
 
 
 @dataclass(frozen=True)
-class WalkOptions:
-    """How a gait is walked: ``plant`` overrides the simulated model's parameters (model mismatch, e.g.
-    ``{"mH": 13.0}``), ``controller`` the controller's model (both default to the gait's parameters), the HZD
-    gains, the torque limit (N m, ``None``: none) and the integration tolerances."""
-
-    plant: Mapping[str, float] | None = None
-    controller: Mapping[str, float] | None = None
-    Kp: float = 500.0
-    Kd: float = 10.0
-    torque_limit: float | None = None
-    rtol: float = 1e-10
-    atol: float = 1e-12
+class WalkOptions(WalkSettings):
+    """How a two-link gait is walked (the fields of :class:`explorer.walk_settings.WalkSettings`): ``plant``
+    overrides the simulated model's parameters (model mismatch, e.g. ``{"mH": 13.0}``), ``controller`` the
+    controller's model (both default to the gait's parameters), the HZD gains, the torque limit (N m, ``None``:
+    none) and the integration tolerances (default ``rtol = 1e-10``, ``atol = 1e-12``)."""
 
 
 def resolve_problem(gait: Gait, options: WalkOptions | None, problem: WalkerProblem | None) -> WalkerProblem:

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from ..gait import Gait
 from ..model import load_model
+from ..walk_settings import WalkSettings
 
 if TYPE_CHECKING:  # explorer.simulate imports numba (seconds): imported where a walk is made
     from ..simulate import Trajectory, Walk
@@ -38,8 +39,8 @@ class Settings:
     plant's hip-mass mismatch (``mismatch_pct``: plant ``mH = (1 + pct/100) mH``) and the number of steps."""
 
     params: dict[str, float] = field(default_factory=dict)
-    Kp: float = 500.0
-    Kd: float = 10.0
+    Kp: float = WalkSettings.Kp  # the walkers' default gains
+    Kd: float = WalkSettings.Kd
     terrain_sigma_cm: float = 0.0
     seed: int = 0
     mismatch_pct: float = 0.0
