@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from ..cli_support import Parser as _Parser
 from ..cli_support import UsageError, check_seed, number_list, roa_summary
@@ -154,7 +156,7 @@ def roa_command(args: argparse.Namespace) -> int:
 def add_reproduce_arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("--out", required=True, help="directory for the report, figures and raw results")
     r.add_argument("--quick", action="store_true", help="a reduced study (minutes; what CI runs)")
-    r.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
+    _seed_argument(r, "every random draw")
     r.add_argument("--store", help="a grid store: adds the correlation study over its SCOT gaits")
     r.add_argument("--cluster", metavar="ADDRESS", help="run the terrain study's batches on this Dask scheduler")
 
@@ -180,56 +182,67 @@ def reproduce_command(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------------------------------ studies
 
 
+GAITS_HELP = "comma list of gait files or built-in names (default: every built-in gait)"
+
+
+def _study_parser(ssub: argparse._SubParsersAction, name: str,  # type: ignore[type-arg]
+                  handler: Callable[[argparse.Namespace], int], *, gaits: bool = True,
+                  **kw: Any) -> argparse.ArgumentParser:
+    """The parser of the study ``name`` (``kw``: its help and description), run by ``handler``; it takes
+    ``--gaits`` unless ``gaits`` is false."""
+    p = ssub.add_parser(name, **kw)
+    p.set_defaults(analysis_handler=handler)
+    if gaits:
+        p.add_argument("--gaits", help=GAITS_HELP)
+    return p
+
+
+def _seed_argument(p: argparse.ArgumentParser, of: str) -> None:
+    p.add_argument("--seed", type=int, default=0, help=f"seed of {of} (default 0)")
+
+
 def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``terrain``, ``speed``, ``mass``, ``compare`` and ``correlation`` to the ``study`` subparsers; each
     sets ``analysis_handler`` (the ``study`` dispatcher calls it)."""
-    gaits_help = "comma list of gait files or built-in names (default: every built-in gait)"
-    t = ssub.add_parser("terrain", help="steps before failure on uneven terrain (docs/methods.md#uneven-terrain)")
-    t.add_argument("--gaits", help=gaits_help)
+    t = _study_parser(ssub, "terrain", _terrain,
+                      help="steps before failure on uneven terrain (docs/methods.md#uneven-terrain)")
     _model_argument(t)
     t.add_argument("--sigmas", help="noise levels in cm, START:STOP:STEP or a comma list (default 0.06:0.20:0.02; "
                    "three-link, five-link: 0.25,0.5,0.75,1)")
     t.add_argument("--terrains", type=int, default=20, help="terrains per level (default 20; the full study: 200)")
     t.add_argument("--steps", type=int, default=500, help="step budget per trial (default 500; the full study: 5000)")
-    t.add_argument("--seed", type=int, default=0, help="seed of the terrains (default 0)")
+    _seed_argument(t, "the terrains")
     t.add_argument("--cluster", metavar="ADDRESS", help="run the batches on this Dask scheduler (tcp://host:port)")
     t.add_argument("--store", metavar="FILE", help="keep each finished batch in this SQLite file; a re-run with the "
                    "same settings resumes from it")
     t.add_argument("--rtol", type=float, default=1e-8, help="integration tolerance (default 1e-8)")
     _output_arguments(t, "figure")
-    t.set_defaults(analysis_handler=_terrain)
-    s = ssub.add_parser("speed", help="step-velocity distribution at small terrain noise "
-                                        "(docs/methods.md#speed-regulation)")
-    s.add_argument("--gaits", help=gaits_help)
+    s = _study_parser(ssub, "speed", _speed,
+                      help="step-velocity distribution at small terrain noise (docs/methods.md#speed-regulation)")
     s.add_argument("--sigma", type=float, default=0.06, help="terrain noise in cm (default 0.06)")
     s.add_argument("--steps", type=int, default=250, help="steps per gait (default 250)")
-    s.add_argument("--seed", type=int, default=0, help="seed of the terrain (default 0)")
+    _seed_argument(s, "the terrain")
     _output_arguments(s, "density figure")
-    s.set_defaults(analysis_handler=_speed)
-    m = ssub.add_parser("mass", help="speed error under a wrong hip mass in the plant "
-                                      "(docs/methods.md#model-uncertainty)")
-    m.add_argument("--gaits", help=gaits_help)
+    m = _study_parser(ssub, "mass", _mass,
+                      help="speed error under a wrong hip mass in the plant (docs/methods.md#model-uncertainty)")
     m.add_argument("--range", default="-30:30:2",
                    help="hip mass changes in percent (default -30:30:2; write --range=-10:10:5 for a leading minus)")
     _output_arguments(m, "figure")
-    m.set_defaults(analysis_handler=_mass)
-    c = ssub.add_parser("compare", help="the built-in gaits side by side (docs/methods.md#comparison-of-gaits; "
-                                         "at 0.40 m/s, not 0.75: see the note)")
-    c.add_argument("--gaits", help=gaits_help)
+    c = _study_parser(ssub, "compare", _compare, help="the built-in gaits side by side "
+                      "(docs/methods.md#comparison-of-gaits; at 0.40 m/s, not 0.75: see the note)")
     _model_argument(c)
     c.add_argument("--intervals", type=int, default=100, help="RoA dq2_off intervals (default 100)")
     c.add_argument("--terrains", type=int, default=10, help="terrains per level of the attached terrain study")
     c.add_argument("--steps", type=int, default=300, help="step budget of the attached terrain study")
-    c.add_argument("--seed", type=int, default=0, help="seed of the terrain and speed studies (default 0)")
+    _seed_argument(c, "the terrain and speed studies")
     _output_arguments(c, "RoA-margin figure")
-    c.set_defaults(analysis_handler=_compare)
-    r = ssub.add_parser("correlation", help="coupling against robustness over the gaits of a grid store "
-                                             "(docs/methods.md#correlation)",
-                        description="Per gait: Pearson's rho of c(t_k) and |tightest RoA bound at t_k| (and the "
-                        "signed variant, at K = 20 and at other RoA half-widths), the coupling figures (J_coup, "
-                        "mean and minimum of c) and the robustness figures (terrain steps before failure, RoA area "
-                        "and tightest bound per phase); across gaits, Pearson and Spearman of the one against the "
-                        "other. With --out: the tables and figures.")
+    r = _study_parser(ssub, "correlation", _correlation, gaits=False,
+                      help="coupling against robustness over the gaits of a grid store (docs/methods.md#correlation)",
+                      description="Per gait: Pearson's rho of c(t_k) and |tightest RoA bound at t_k| (and the "
+                      "signed variant, at K = 20 and at other RoA half-widths), the coupling figures (J_coup, "
+                      "mean and minimum of c) and the robustness figures (terrain steps before failure, RoA area "
+                      "and tightest bound per phase); across gaits, Pearson and Spearman of the one against the "
+                      "other. With --out: the tables and figures.")
     r.add_argument("--store", required=True, help="a grid result store (coupling-explorer study grid)")
     r.add_argument("--objective", default="scot", help="which gaits of the store, a comma list (default scot)")
     r.add_argument("--instants", type=int, default=100, help="instants K per gait (default 100)")
@@ -240,7 +253,7 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     r.add_argument("--terrains", type=int, default=50, help="terrains per gait (default 50; 0: no terrain figure)")
     r.add_argument("--steps", type=int, default=2000, help="steps per terrain (default 2000)")
     r.add_argument("--sigma", type=float, default=0.12, help="terrain noise in cm (default 0.12)")
-    r.add_argument("--seed", type=int, default=0, help="seed of the terrains (default 0)")
+    _seed_argument(r, "the terrains")
     r.add_argument("--limit", type=int, help="use at most this many gaits per objective")
     r.add_argument("--stride", type=int, default=1,
                    help="every N-th gait of the store (by speed, then step length): a subsample of the whole grid")
@@ -250,7 +263,6 @@ def register_study_commands(ssub: argparse._SubParsersAction) -> None:  # type: 
     r.add_argument("--cache", help="keep each finished gait in this SQLite file; a re-run reuses it")
     r.add_argument("--out", help="write gaits.csv, builtin.csv, across.csv, summary.json, rho.png, across.png here")
     _output_arguments(r, "heat maps")
-    r.set_defaults(analysis_handler=_correlation)
 
 
 def _terrain(args: argparse.Namespace) -> int:
