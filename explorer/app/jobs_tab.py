@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from .client_part import ClientPart
 from .jobs import JobOutcome, starting_text
 from .session import OBJECTIVES
 from .tour import hint
@@ -23,18 +24,12 @@ def _unit(label: str) -> str:
     return label.rpartition("(")[2].rstrip(")") if "(" in label else "1"
 
 
-class JobsTab:
+class JobsTab(ClientPart):
     """The Optimise / RoA tab (see the module docstring); :meth:`_make_jobs_tab` makes it in the current tab."""
 
-    client: Any
-    session: Any
-    models: Any
     plots_tab: Any
     download_csv: Any
     _gui_lock: Any
-
-    def _gone(self) -> bool:
-        raise NotImplementedError  # the class this is mixed into says
 
     def message(self, text: str, *, error: bool = False) -> None:
         raise NotImplementedError

@@ -9,6 +9,7 @@ import math
 import threading
 from typing import Any
 
+from .client_part import ClientPart
 from .link import TEXT_KEYS, share_url
 
 __all__ = ["ViewState", "STORAGE_KEY"]
@@ -16,10 +17,9 @@ __all__ = ["ViewState", "STORAGE_KEY"]
 STORAGE_KEY = "settings"  # the browser's localStorage entry of this app's settings
 
 
-class ViewState:
+class ViewState(ClientPart):
     """The settings of a :class:`.ui.ClientUI` (see the module docstring)."""
 
-    client: Any
     gait: Any
     compare: Any
     params: dict[str, Any]
@@ -33,12 +33,7 @@ class ViewState:
     arrows: Any
     share: Any
     tour: Any
-    models: Any
-    session: Any
     _host: str
-
-    def _gone(self) -> bool:
-        raise NotImplementedError  # the class this is mixed into says
 
     def _handles(self) -> dict[str, Any]:
         """The settings' handles by a stable key (gait and comparison first: they reset the walk; the model and
