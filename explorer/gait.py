@@ -46,7 +46,7 @@ from .model import MODEL_NAMES, ModelError, NumericModel, load_model
 
 __all__ = ["FORMAT", "VERSION", "Gait", "GaitHeader", "GaitError", "builtin_gaits", "load_gait", "save_gait",
            "gait_from_json", "BUILTIN_DIR", "gait_from_trajectory", "gait_figures", "parse_gait_text",
-           "read_gait_header"]
+           "read_gait_header", "gait_file_json"]
 
 FORMAT = "coupling-explorer-gait"
 VERSION = 1
@@ -309,13 +309,18 @@ def _read_text(path: Path) -> str:
         raise GaitError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
 
 
-def parse_gait_text(text: str | bytes, *, source: str = "gait") -> Gait:
-    """Parse and validate the text of a gait file (e.g. an upload): strict JSON, then :func:`gait_from_json`."""
+def gait_file_json(text: str | bytes, source: str) -> Any:
+    """The text of a gait file of either format parsed as strict JSON (:func:`explorer.jsonio.loads_strict`); what
+    is not raises :class:`GaitError` naming ``source``."""
     try:
-        data = loads_strict(text, source=source)
+        return loads_strict(text, source=source)
     except JSONInputError as exc:
         raise GaitError(str(exc)) from None
-    return gait_from_json(data, source=source)
+
+
+def parse_gait_text(text: str | bytes, *, source: str = "gait") -> Gait:
+    """Parse and validate the text of a gait file (e.g. an upload): strict JSON, then :func:`gait_from_json`."""
+    return gait_from_json(gait_file_json(text, source), source=source)
 
 
 def builtin_gaits() -> list[str]:

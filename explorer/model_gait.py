@@ -39,11 +39,11 @@ from .gait import (  # one reading of both gait formats
     GaitHeader,
     _finite,
     _need,
+    gait_file_json,
     read_gait_header,
     read_gait_tail,
 )
 from .hzd import MAX_DEGREE
-from .jsonio import JSONInputError, loads_strict
 from .model import load_model
 
 __all__ = ["FORMAT", "VERSION", "MODEL_GAIT_MODELS", "REQUIRED_FIGURES", "ModelGait", "model_gait_from_json",
@@ -196,11 +196,7 @@ def model_gait_from_json(data: Any, *, source: str = "gait") -> ModelGait:
 
 def parse_model_gait_text(text: str | bytes, *, source: str = "gait") -> ModelGait:
     """Strict JSON, then :func:`model_gait_from_json`."""
-    try:
-        data = loads_strict(text, source=source)
-    except JSONInputError as exc:
-        raise GaitError(str(exc)) from None
-    return model_gait_from_json(data, source=source)
+    return model_gait_from_json(gait_file_json(text, source), source=source)
 
 
 def _root() -> Path:
