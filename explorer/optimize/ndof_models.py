@@ -46,6 +46,8 @@ from types import ModuleType
 import numpy as np
 from numpy.typing import NDArray
 
+from ..model import NumericModel
+
 __all__ = ["ModelSpec", "NDOF_MODELS", "model_spec", "NDOF_LIMITS", "SPEC_SPEED_RANGES", "speed_range_text",
            "FIVE_LINK_BETWEEN_TOL", "FIVE_LINK_GAMMA_MIN"]
 
@@ -132,11 +134,11 @@ class ModelSpec:
 
     @property
     def n(self) -> int:
-        return int(self.numpy.N)
+        return NumericModel(self.name, self.numpy).n  # as the explorer reads this generated module
 
     @property
     def m(self) -> int:
-        return int(self.numpy.M_INPUTS)
+        return NumericModel(self.name, self.numpy).m
 
     @property
     def coordinates(self) -> tuple[str, ...]:
