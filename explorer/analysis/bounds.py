@@ -358,11 +358,15 @@ def tables(res: dict[str, Any]) -> str:
     return "\n".join(lines).strip("\n")
 
 
+def _table_head(title: str, *columns: str) -> list[str]:
+    """A table's title and its Markdown header, each after a blank line."""
+    return ["", title, "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+
+
 def _momentum_lines(res: dict[str, Any]) -> list[str]:
-    lines: list[str] = []
-    lines += ["", "Momentum identity on the built-in gaits: M g int x_cm dt = D M |v_cm,y(T-)|", "",
-             "| gait | D (m) | T (s) | M g int x_cm dt (N m s) | D M abs(v_y(T-)) (N m s) | relative error "
-             "| mean lead of x_cm (m) |", "|---|---|---|---|---|---|---|"]
+    lines = _table_head("Momentum identity on the built-in gaits: M g int x_cm dt = D M |v_cm,y(T-)|",
+                        "gait", "D (m)", "T (s)", "M g int x_cm dt (N m s)", "D M abs(v_y(T-)) (N m s)",
+                        "relative error", "mean lead of x_cm (m)")
     for m in res["momentum"]:
         err = abs(m["lhs"] - m["rhs"]) / abs(m["rhs"])
         lines.append(f"| {m['gait']} | {m['step_length']:.3f} | {m['step_period']:.3f} | {m['lhs']:.5f} "
@@ -377,10 +381,8 @@ def _momentum_lines(res: dict[str, Any]) -> list[str]:
 
 
 def _work_lines(res: dict[str, Any]) -> list[str]:
-    lines: list[str] = []
-    lines += ["", "Hip work against heel-strike loss on the built-in gaits", "",
-              "| gait | int u dq1 dt (J) | KE(T-) - KE(0+) (J) | relative error | SCOT M g D = int abs(u dq1) dt (J) |",
-              "|---|---|---|---|---|"]
+    lines = _table_head("Hip work against heel-strike loss on the built-in gaits", "gait", "int u dq1 dt (J)",
+                        "KE(T-) - KE(0+) (J)", "relative error", "SCOT M g D = int abs(u dq1) dt (J)")
     for w in res["work"]:
         err = abs(w["hip_work"] - w["impact_loss"]) / abs(w["impact_loss"])
         lines.append(f"| {w['gait']} | {w['hip_work']:.5f} | {w['impact_loss']:.5f} | {err:.1e} "
@@ -392,12 +394,12 @@ def _floor_lines(res: dict[str, Any], pub: dict[str, Any]) -> list[str]:
     def n(f: dict[str, Any], key: str, fmt: str) -> str:
         return _num(f[key] if f[key] is not None else math.nan, fmt)
 
-    lines = ["", f"Impact-loss floor (objective min-impact-loss; published SCOT {pub['scot']} at "
-             f"{pub['speed']} m/s, D = {pub['step_length']} m; a floor counts only where both identities hold "
-             f"to {IDENTITY_TOL:g} on the gait found)", "",
-             "| speed (m/s) | D (m) | preset | status | smallest loss (J) | SCOT floor | identity errors "
-             "(momentum, work) | mean lead of x_cm (m) | v_y(T-) (m/s) | peak torque (N m) | binding |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = _table_head(f"Impact-loss floor (objective min-impact-loss; published SCOT {pub['scot']} at "
+                        f"{pub['speed']} m/s, D = {pub['step_length']} m; a floor counts only where both identities "
+                        f"hold to {IDENTITY_TOL:g} on the gait found)",
+                        "speed (m/s)", "D (m)", "preset", "status", "smallest loss (J)", "SCOT floor",
+                        "identity errors (momentum, work)", "mean lead of x_cm (m)", "v_y(T-) (m/s)",
+                        "peak torque (N m)", "binding")
     for f in res["loss_floor"]:
         viol = f["smallest_violation"] if f["smallest_violation"] is not None else math.nan
         errors = (f"{n(f, 'momentum_error', '.1e')}, {n(f, 'work_error', '.1e')}"
@@ -410,10 +412,8 @@ def _floor_lines(res: dict[str, Any], pub: dict[str, Any]) -> list[str]:
 
 
 def _passive_lines(res: dict[str, Any]) -> list[str]:
-    lines: list[str] = []
-    lines += ["", "Passive gait of the same model on a slope", "",
-              "| slope (deg) | speed (m/s) | D (m) | T (s) | SCOT equivalent sin(gamma) | largest abs(multiplier) |",
-              "|---|---|---|---|---|---|"]
+    lines = _table_head("Passive gait of the same model on a slope", "slope (deg)", "speed (m/s)", "D (m)", "T (s)",
+                        "SCOT equivalent sin(gamma)", "largest abs(multiplier)")
     for p in res["passive"]:
         if p["found"]:
             lines.append(f"| {p['slope_deg']:g} | {p['speed']:.3f} | {p['step_length']:.3f} | {p['step_period']:.3f} "
@@ -424,10 +424,9 @@ def _passive_lines(res: dict[str, Any]) -> list[str]:
 
 
 def _relaxation_lines(res: dict[str, Any], pub: dict[str, Any]) -> list[str]:
-    lines: list[str] = []
-    lines += ["", f"SCOT at {pub['speed']} m/s (D free) with one limit lifted at a time", "",
-              "| limit lifted | preset | status | smallest violation | D (m) | T (s) | SCOT | peak torque (N m) "
-              "| binding |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = _table_head(f"SCOT at {pub['speed']} m/s (D free) with one limit lifted at a time", "limit lifted",
+                        "preset", "status", "smallest violation", "D (m)", "T (s)", "SCOT", "peak torque (N m)",
+                        "binding")
     for r in res["relaxations"]:
         def n(key: str, fmt: str, r: dict[str, Any] = r) -> str:
             return _num(r[key] if r[key] is not None else math.nan, fmt)
