@@ -16,7 +16,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["JSONInputError", "MAX_DEPTH", "MAX_INT_DIGITS", "dumps_strict", "json_safe", "loads_strict"]
+__all__ = ["JSONInputError", "MAX_DEPTH", "MAX_INT_DIGITS", "dumps_strict", "json_number", "json_safe", "loads_strict"]
 
 MAX_DEPTH = 64  # containers inside containers; a gait file needs 3
 MAX_INT_DIGITS = 400  # the largest finite float, 1.8e308, has 309 digits
@@ -78,6 +78,11 @@ def loads_strict(text: str | bytes, *, source: str = "input") -> Any:
     if not _depth_ok(data):
         raise JSONInputError(f"{source}: nested too deeply (limit {MAX_DEPTH} levels)")
     return data
+
+
+def json_number(v: float) -> float | None:
+    """``v`` as a float of strict JSON: ``None`` for NaN and infinities."""
+    return float(v) if math.isfinite(v) else None
 
 
 def json_safe(obj: Any) -> Any:

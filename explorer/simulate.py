@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from .gait import Gait
 from .generated import two_link_walker as lay  # the layouts of the walker's records (REC_*, NODE_*, OUT_*, X_*)
+from .jsonio import json_number as _num  # NaN and infinities as null
 from .kernel.mechanics import B_SLOPE, B_VALUE, constraint_kernel, outputs_kernel
 from .limits import walk_steps_problem
 from .problem import (
@@ -96,10 +97,6 @@ class Trajectory:
     def to_json(self) -> dict[str, Any]:
         return {k: getattr(self, k).tolist() for k in ("t", "q", "dq", "u", "Fn", "Ft", "s", "w", "B3", "coupling",
                                                        "step", "stance_foot", "hip", "swing_foot")}
-
-
-def _num(v: float) -> float | None:
-    return float(v) if math.isfinite(v) else None
 
 
 @dataclass(frozen=True)

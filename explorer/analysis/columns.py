@@ -6,6 +6,7 @@ alike."""
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,14 +33,16 @@ def tightest_bound(lower: Array, upper: Array) -> float:
 
 
 class BoundaryColumns:
-    """The figures of a result with ``lower`` and ``upper`` boundaries per offset (:attr:`offsets`)."""
+    """The figures of a result with ``lower`` and ``upper`` boundaries per offset (:attr:`offsets`, the result's
+    field that :attr:`OFFSETS` names: the two-link's ``dq2_offsets``, the n-DOF models' ``dtheta_offsets``)."""
 
+    OFFSETS: ClassVar[str]
     lower: Array
     upper: Array
 
     @property
     def offsets(self) -> Array:
-        raise NotImplementedError
+        return np.asarray(getattr(self, self.OFFSETS), dtype=np.float64)
 
     @property
     def tightest_lower(self) -> float:

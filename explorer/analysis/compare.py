@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..gait import Gait
+from ..jsonio import json_number as num  # NaN and infinities as null
 from .floquet import FloquetResult, floquet
 from .mass import MassResult
 from .roa import PHASES, RoAResult, region_of_attraction, roa_context
@@ -52,9 +53,6 @@ class CompareResult:
     mass: MassResult | None
 
     def to_json(self) -> dict[str, Any]:
-        def num(v: float) -> float | None:
-            return float(v) if math.isfinite(v) else None
-
         ref = self.gaits.index(next(g for g in self.gaits if g.name == self.reference))
         out = []
         for g, f, rs in zip(self.gaits, self.floquet, self.roa):

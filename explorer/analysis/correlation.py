@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 from scipy.stats import pearsonr
 
 from ..gait import Gait
+from ..jsonio import json_number as num  # NaN and infinities as null
 from .columns import tightest_bound
 from .fast_roa import columns, search_columns
 from .roa import _MISMATCH, FIRST_STEP, TOLERANCE, UPPER_CAP, RoAContext, region_of_attraction, roa_context
@@ -62,9 +63,6 @@ class GaitCorrelation:
     left_out: int
 
     def to_json(self) -> dict[str, Any]:
-        def num(v: float) -> float | None:
-            return float(v) if math.isfinite(v) else None
-
         return {"gait": self.gait, "speed": self.speed, "step_length": self.step_length, "rho": num(self.rho),
                 "p_value": num(self.p_value), "rho_signed": num(self.rho_signed), "p_signed": num(self.p_signed),
                 "phases": self.phases.tolist(), "coupling": self.coupling.tolist(),

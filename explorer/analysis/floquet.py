@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..gait import Gait
+from ..jsonio import json_number as num  # NaN and infinities as null
 from ..simulate import LimitCycle, limit_cycle, walk
 from .zero_dynamics import ZeroDynamicsError, zero_dynamics
 
@@ -60,9 +61,6 @@ class FloquetResult:
         return self.ok and self.largest < 1.0
 
     def to_json(self) -> dict[str, Any]:
-        def num(v: float) -> float | None:
-            return float(v) if math.isfinite(v) else None
-
         mult = [{"re": float(z.real), "im": float(z.imag), "abs": float(abs(z)),
                  "kind": ("off-section (~0, expected)" if abs(z) < NEAR_ZERO else
                           "zero dynamics" if i == 0 else "output dynamics")}

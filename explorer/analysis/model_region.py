@@ -35,7 +35,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numba
 import numpy as np
@@ -64,6 +64,7 @@ class ModelRoAResult(BoundaryColumns):
     """The region at one phase: per ``d_theta`` offset (rad) the lower and upper ``d_dtheta`` boundaries (rad/s,
     NaN for an empty column), the cycle's ``(theta, dtheta)`` there, the oracle's evaluations and the seconds."""
 
+    OFFSETS: ClassVar[str] = "dtheta_offsets"
     gait: str
     model: str
     phase: float
@@ -75,10 +76,6 @@ class ModelRoAResult(BoundaryColumns):
     nominal_dtheta: float
     evaluations: int
     seconds: float
-
-    @property
-    def offsets(self) -> Array:
-        return self.dtheta_offsets
 
     def to_json(self) -> dict[str, Any]:
         """The region as strict JSON (NaN and infinity as ``null``)."""

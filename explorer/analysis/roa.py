@@ -38,7 +38,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numba
 import numpy as np
@@ -59,6 +59,7 @@ from ..generated.two_link_walker import (
     X_Q2,
 )
 from ..generated.two_link_walker import N as NQ
+from ..jsonio import json_number as num  # NaN and infinities as null
 from ..kernel.bezier import bezier_coefficients, bezier_piece
 from ..kernel.hermite import hermite
 from ..kernel.mechanics import closed_loop, ground_reaction
@@ -212,6 +213,7 @@ def roa_context(gait: Gait, cycle: LimitCycle | None = None, samples: int = 2001
 
 @dataclass(frozen=True)
 class RoAResult(BoundaryColumns):
+    OFFSETS: ClassVar[str] = "dq2_offsets"
     gait: str
     phase: float
     method: str
@@ -224,14 +226,7 @@ class RoAResult(BoundaryColumns):
     evaluations: int
     seconds: float
 
-    @property
-    def offsets(self) -> Array:
-        return self.dq2_offsets
-
     def to_json(self) -> dict[str, Any]:
-        def num(v: float) -> float | None:
-            return float(v) if math.isfinite(v) else None
-
         return {"gait": self.gait, "phase": self.phase, "method": self.method,
                 "dq2_offsets": self.dq2_offsets.tolist(), "lower": [num(v) for v in self.lower],
                 "upper": [num(v) for v in self.upper], "tightest_bound": num(self.tightest_bound),

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..gait import Gait
+from ..jsonio import json_number as num  # NaN and infinities as null
 from ..simulate import limit_cycle, walk
 
 __all__ = ["SpeedRow", "SpeedResult", "speed_study", "plot_speed"]
@@ -50,9 +51,6 @@ class SpeedRow:
         return float(np.std(self.scots)) if len(self.scots) else float("nan")
 
     def to_json(self, records: bool = True) -> dict[str, Any]:
-        def num(v: float) -> float | None:
-            return float(v) if math.isfinite(v) else None
-
         out: dict[str, Any] = {"gait": self.gait, "mean_velocity": num(self.mean_velocity),
                                "std_velocity": num(self.std_velocity), "mean_scot": num(self.mean_scot),
                                "std_scot": num(self.std_scot), "steps": len(self.velocities), "fell": self.fell,
