@@ -319,8 +319,8 @@ def _speed(args: argparse.Namespace) -> int:
     res = speed_study(gaits, sigma_cm=args.sigma, steps=args.steps, seed=args.seed)
     if args.plot:
         plot_speed(res, args.plot)
-    lines = [f"{r.gait:>20}: v {r.mean_velocity:.4f} +- {r.std_velocity:.4f} m/s, SCOT {r.mean_scot:.4f} +- "
-             f"{r.std_scot:.4f}" + (f" (fell after {len(r.velocities)} steps)" if r.fell else "") for r in res.rows]
+    lines = [f"{r.gait:>20}: v {r.velocity.mean:.4f} +- {r.velocity.std:.4f} m/s, SCOT {r.scot.mean:.4f} +- "
+             f"{r.scot.std:.4f}" + (f" (fell after {len(r.velocities)} steps)" if r.fell else "") for r in res.rows]
     _emit(args, res.to_json(), "\n".join(lines))
     return 0
 

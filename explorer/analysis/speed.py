@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,9 +21,20 @@ from ..gait import Gait
 from ..jsonio import json_number as num  # NaN and infinities as null
 from ..simulate import limit_cycle, walk
 
-__all__ = ["SpeedRow", "SpeedResult", "speed_study", "plot_speed"]
+__all__ = ["Spread", "SpeedRow", "SpeedResult", "speed_study", "plot_speed"]
 
 Array = NDArray[np.float64]
+
+
+class Spread(NamedTuple):
+    """The mean and the population standard deviation of a per-step figure (NaN for no completed step)."""
+
+    mean: float
+    std: float
+
+    @classmethod
+    def of(cls, x: Array) -> Spread:
+        return cls(float(np.mean(x)), float(np.std(x))) if len(x) else cls(math.nan, math.nan)
 
 
 @dataclass(frozen=True)
@@ -35,26 +46,20 @@ class SpeedRow:
     reason: str
 
     @property
-    def mean_velocity(self) -> float:
-        return float(np.mean(self.velocities)) if len(self.velocities) else float("nan")
+    def velocity(self) -> Spread:
+        """The step velocities' mean and standard deviation (m/s)."""
+        return Spread.of(self.velocities)
 
     @property
-    def std_velocity(self) -> float:
-        return float(np.std(self.velocities)) if len(self.velocities) else float("nan")
-
-    @property
-    def mean_scot(self) -> float:
-        return float(np.mean(self.scots)) if len(self.scots) else float("nan")
-
-    @property
-    def std_scot(self) -> float:
-        return float(np.std(self.scots)) if len(self.scots) else float("nan")
+    def scot(self) -> Spread:
+        """The steps' SCOT, mean and standard deviation."""
+        return Spread.of(self.scots)
 
     def to_json(self, records: bool = True) -> dict[str, Any]:
-        out: dict[str, Any] = {"gait": self.gait, "mean_velocity": num(self.mean_velocity),
-                               "std_velocity": num(self.std_velocity), "mean_scot": num(self.mean_scot),
-                               "std_scot": num(self.std_scot), "steps": len(self.velocities), "fell": self.fell,
-                               "reason": self.reason}
+        v, c = self.velocity, self.scot
+        out: dict[str, Any] = {"gait": self.gait, "mean_velocity": num(v.mean), "std_velocity": num(v.std),
+                               "mean_scot": num(c.mean), "std_scot": num(c.std), "steps": len(self.velocities),
+                               "fell": self.fell, "reason": self.reason}
         if records:
             out["velocities"] = self.velocities.tolist()
             out["scots"] = self.scots.tolist()
@@ -106,7 +111,7 @@ def plot_speed(result: SpeedResult, path: str) -> None:
         if len(v) < 3 or np.std(v) == 0:
             continue
         xs = np.linspace(v.min() - 3 * v.std(), v.max() + 3 * v.std(), 300)
-        line, = ax.plot(xs, gaussian_kde(v)(xs), label=f"{r.gait}: {r.mean_velocity:.4f} +- {r.std_velocity:.4f} m/s"
+        line, = ax.plot(xs, gaussian_kde(v)(xs), label=f"{r.gait}: {r.velocity.mean:.4f} +- {r.velocity.std:.4f} m/s"
                         + (" (fell)" if r.fell else ""))
         ax.hist(v, bins=30, density=True, alpha=0.2, color=line.get_color())
     ax.set_xlabel("step velocity (m/s)")
