@@ -164,8 +164,10 @@ def test_speed_study_mean_is_mean_of_records():
 
     r = speed_study([load_gait("scot-0.40")], steps=30, seed=3).rows[0]
     assert len(r.velocities) == 30
-    assert r.mean_velocity == pytest.approx(float(np.mean(r.velocities)), rel=1e-14)
-    assert abs(r.mean_velocity - load_gait("scot-0.40").figures["speed"]) < 0.1  # near the nominal speed
+    assert r.velocity.mean == pytest.approx(float(np.mean(r.velocities)), rel=1e-14)
+    assert r.velocity.std == pytest.approx(float(np.std(r.velocities)), rel=1e-14)
+    assert r.scot.mean == pytest.approx(float(np.mean(r.scots)), rel=1e-14)
+    assert abs(r.velocity.mean - load_gait("scot-0.40").figures["speed"]) < 0.1  # near the nominal speed
 
 
 def test_mass_study_zero_change_is_zero_error():

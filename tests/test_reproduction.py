@@ -151,7 +151,7 @@ def test_shipped_rows_match_a_recomputation(gaits):
     for r in speed_study(list(gaits.values()), sigma_cm=0.06, steps=250, seed=0).rows:
         assert r.fell == sj[r.gait]["fell"] and len(r.velocities) == sj[r.gait]["steps"]
         np.testing.assert_allclose(r.velocities, sj[r.gait]["velocities"], rtol=REL)
-        _close(r.mean_scot, sj[r.gait]["mean_scot"], what=f"{r.gait} SCOT")
+        _close(r.scot.mean, sj[r.gait]["mean_scot"], what=f"{r.gait} SCOT")
 
     name = next(n for n in gaits if n.startswith("min-coupling"))
     mj = {(r["gait"], r["hip_mass_change"]): r for r in _json(FULL, "mass.json")["results"]}
