@@ -135,6 +135,12 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+# A point's fake solve time where a test signals the run mid-way: slow enough that the whole grid (4,764 points,
+# about 48 s on 2 workers) cannot end between the test seeing its rows and the signal arriving, on a loaded machine
+# too (at 3 ms a point it once ended first, and the Ctrl-C test saw exit status 0); the signal lands after about 1 s.
+MID_RUN_SLEEP = 0.02
+
+
 def _cli_with_fake(*args: str, sleep: float = 0.003) -> subprocess.Popen[str]:
     env = {**_script_env(), "GRID_FAKE_SLEEP": str(sleep)}
     return subprocess.Popen([sys.executable, "-c", CLI_WITH_FAKE, *args], env=env, text=True,
@@ -339,7 +345,7 @@ def test_resume_after_kill_9_loses_and_duplicates_nothing(tmp_path):
     grid_args = ["study", "grid", "--objective", "scot", "--dv", "0.01", "--dD", "0.01", "--store", str(path),
                  "--quiet"]
     grid = GridSpec(dv=0.01, dD=0.01)
-    proc = _cli_with_fake(*grid_args, "--workers", "2")
+    proc = _cli_with_fake(*grid_args, "--workers", "2", sleep=MID_RUN_SLEEP)
     try:
         _wait_rows(proc, path, 200)
         os.killpg(proc.pid, signal.SIGKILL)  # the parent and its pool, mid-run
@@ -367,7 +373,7 @@ def test_resume_after_kill_9_loses_and_duplicates_nothing(tmp_path):
 def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
     path = tmp_path / "s.db"
     args = ["study", "grid", "--objective", "scot", "--dv", "0.01", "--dD", "0.01", "--store", str(path), "--quiet"]
-    proc = _cli_with_fake(*args, "--workers", "2")
+    proc = _cli_with_fake(*args, "--workers", "2", sleep=MID_RUN_SLEEP)
     try:
         _wait_rows(proc, path, 100)
         os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
