@@ -26,8 +26,18 @@ NLP built once, IPOPT from the same heuristic guess each time: median of ``--rep
 beside the two-link's (SX) on the same terms. Targets (issue 16): three-link < 1 s, five-link < 5 s.
 ``--models-only`` skips everything else.
 
+Several starts (``--starts K``, with ``--models`` or ``--models-only``, instead of the forms above): the iteration
+count of the five-link's HZD solve moves between 60 and 141 when the start or the graph changes at the level of
+rounding, so one start's median does not rank an option. The default NLP and each of ``--variants`` (alternated,
+one solve of each per start, so that they share the load) from the start of the solve (the heuristic guess, or
+the free solve where the model starts from it) and ``K`` perturbations of it (``--seed``; every variable moved by
+``--spread`` times its size, at least 1e-3, relative, within its bounds): per start the iterations, CPU time
+and objective; per variant the median and range of both and the CPU time an iteration split into IPOPT's
+function evaluations (``t_proc_nlp_*`` of ``solver.stats()``: f, g, grad_f, jac_g, hess_l) and the rest (the
+linear solver, MUMPS, and IPOPT's own work).
+
 Usage: ``python benchmarks/optimize.py [--repeats 5] [--grid-sample 40] [--seed 0] [--no-modes] [--models]
-[--models-only]``
+[--models-only] [--starts K] [--variants cse,unscaled,...] [--spread 1e-3]``
 """
 
 from __future__ import annotations
@@ -82,11 +92,17 @@ def main() -> int:
     ap.add_argument("--models", action="store_true", help="also the three-link and five-link SCOT solves")
     ap.add_argument("--models-only", action="store_true", help="only the n-DOF comparison")
     ap.add_argument("--model-list", default="three-link,five-link", help="the n-DOF models to time (comma list)")
+    ap.add_argument("--starts", type=int, default=0, help="n-DOF: the default and --variants from K perturbed starts")
+    ap.add_argument("--variants", default=",".join(VARIANTS), help=f"with --starts: of {', '.join(VARIANTS)}")
+    ap.add_argument("--spread", type=float, default=1e-3, help="with --starts: the relative size of a perturbation")
     args = ap.parse_args()
-    if args.models or args.models_only:
+    if (args.models or args.models_only) and args.starts > 0:
+        for model in args.model_list.split(","):
+            ndof_starts(model, args.starts, args.seed, tuple(v for v in args.variants.split(",") if v), args.spread)
+    elif args.models or args.models_only:
         ndof_models(args.repeats, tuple(args.model_list.split(",")))
-        if args.models_only:
-            return 0
+    if args.models_only:
+        return 0
     speed = BUILTIN_SPEED
     if not args.no_modes:
         both_modes(speed)
@@ -124,6 +140,85 @@ def _median_solve(solve: Callable[[], Any], repeats: int) -> tuple[float, float,
         cpus.append(time.process_time() - c)
         stats = solver.stats()
     return statistics.median(walls), statistics.median(cpus), int(stats["iter_count"]), bool(stats["success"])
+
+
+VARIANTS: dict[str, dict[str, Any]] = {
+    "cse": {"cse": True},
+    "unscaled": {"options": (("ipopt.mumps_permuting_scaling", 0), ("ipopt.mumps_scaling", 0))},
+    "cse+unscaled": {"cse": True, "options": (("ipopt.mumps_permuting_scaling", 0), ("ipopt.mumps_scaling", 0))},
+    "unpermuted": {"options": (("ipopt.mumps_permuting_scaling", 0),)},
+    "amd": {"options": (("ipopt.mumps_pivot_order", 0),)},
+}
+"""The NLP variants ``--starts`` compares with the default (keyword arguments of ``ndof_transcription``)."""
+
+_FUNCTIONS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
+
+
+def _start_of(model: str, v: float) -> tuple[Any, Any, np.ndarray]:
+    """The transcription's parameters and the start of the HZD-consistent SCOT solve at ``v`` (as ``ndof_models``)."""
+    from explorer.optimize.ndof_driver import _guesses, _pack, optimize_model_gait
+    from explorer.optimize.ndof_models import model_spec
+    from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
+
+    spec = model_spec(model)
+    P = np.concatenate([spec.numpy.DEFAULTS, [v]])
+    start = None
+    if spec.hzd_from_free:
+        free = optimize_model_gait(model, v, "scot", hzd=0)
+        assert free.gait is not None, free.message
+        start = free.gait
+    tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE)
+    _label, T0, Xg, Ug, Ag = _guesses(model, v, spec.limits("spec"), start, NDOF_HZD_DEGREE)[0]
+    return tr, P, _pack(tr, T0, Xg, Ug, Ag, P[:-1])
+
+
+def ndof_starts(model: str, starts: int, seed: int, variants: tuple[str, ...], spread: float = 1e-3) -> None:
+    """The default NLP and each variant from the start of the solve and ``starts`` perturbations of it: per start
+    the iterations, CPU time and objective, per variant the median and range, the CPU time an iteration by part."""
+    import os
+
+    from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
+
+    v = 0.5
+    unknown = [x for x in variants if x not in VARIANTS]
+    if unknown:
+        raise SystemExit(f"--variants: unknown {', '.join(unknown)} (known: {', '.join(VARIANTS)})")
+    tr0, P, z0 = _start_of(model, v)
+    trs = {"default": tr0}
+    for name in variants:
+        t = time.process_time()
+        trs[name] = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE, None, "exact", **VARIANTS[name])
+        print(f"  {model} {name}: built in {time.process_time() - t:.1f} s CPU", flush=True)
+    rng = np.random.default_rng(seed)
+    zs = [z0] + [np.clip(z0 + spread * np.maximum(np.abs(z0), 1e-3) * rng.standard_normal(z0.size), tr0.lbz, tr0.ubz)
+                 for _ in range(starts)]
+    rows: dict[str, list[dict[str, Any]]] = {name: [] for name in trs}
+    print(f"{model} HZD-consistent SCOT at {v} m/s from {len(zs)} starts (the solve's start and {starts} perturbed "
+          f"by {spread:g}, seed {seed}), CPU s (load {os.getloadavg()[0]:.1f})")
+    for k, z in enumerate(zs):
+        line = []
+        for name, tr in trs.items():
+            c = time.process_time()
+            sol = tr.solver(x0=z, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
+            cpu = time.process_time() - c
+            st = tr.solver.stats()
+            parts = {f: float(st.get(f"t_proc_{f}", 0.0)) for f in _FUNCTIONS}
+            rows[name].append({"cpu": cpu, "it": int(st["iter_count"]), "f": float(sol["f"]),
+                               "ok": bool(st["success"]), **parts})
+            line.append(f"{name} {cpu:6.2f} s {int(st['iter_count']):4d} it{'' if st['success'] else ' FAILED'}")
+        print(f"  start {k}: " + ";  ".join(line) + f"  (load {os.getloadavg()[0]:.1f})", flush=True)
+    base = rows["default"]
+    for name, rs in rows.items():
+        cpu, its = [r["cpu"] for r in rs], [r["it"] for r in rs]
+        per_it = {f: statistics.median(r[f] / max(r["it"], 1) for r in rs) * 1e3 for f in _FUNCTIONS}
+        rest = statistics.median((r["cpu"] - sum(r[f] for f in _FUNCTIONS)) / max(r["it"], 1) for r in rs) * 1e3
+        df = max(abs(r["f"] - b["f"]) / abs(b["f"]) for r, b in zip(rs, base))
+        print(f"  {name:>13}: CPU median {statistics.median(cpu):6.2f} s ({min(cpu):.2f}-{max(cpu):.2f}), iterations "
+              f"median {statistics.median(its):g} ({min(its)}-{max(its)}), solved "
+              f"{sum(r['ok'] for r in rs)}/{len(rs)}; "
+              f"an iteration {statistics.median(c / max(i, 1) for c, i in zip(cpu, its)) * 1e3:.1f} ms: "
+              + ", ".join(f"{f[4:]} {t:.1f}" for f, t in per_it.items()) + f", linear solver and IPOPT {rest:.1f}; "
+              f"objective vs the default's within {df:.1e} (relative)")
 
 
 def ndof_models(repeats: int, models: tuple[str, ...] = ("three-link", "five-link")) -> None:

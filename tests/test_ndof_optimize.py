@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import casadi as ca
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -226,3 +227,32 @@ def test_end_rows_are_one_table() -> None:
     assert not [c for c in TABLE + ndof_table("three-link") if c.stage == "midpoint"]
     assert [c.name for c in ndof_table("five-link") if c.stage == "midpoint"] == [
         "equations-of-motion-between", "virtual-constraint-between", "dynamics-between", "normal-force-between"]
+
+
+def test_shared_subexpressions_are_the_same_nlp() -> None:
+    """``ndof_transcription(cse=True)`` (the common subexpressions of f and g shared before differentiation) is the
+    same NLP as the default graph: the objective, the constraints, their Jacobian and the Hessian of the Lagrangian
+    agree at random points within the bounds, to rounding."""
+    from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
+
+    plain = ndof_transcription("three-link", "scot", "spec", NDOF_HZD_DEGREE)
+    shared = ndof_transcription("three-link", "scot", "spec", NDOF_HZD_DEGREE, cse=True)
+    assert plain.g_names == shared.g_names and plain.n_z == shared.n_z
+    np.testing.assert_array_equal(plain.lbg, shared.lbg)
+    np.testing.assert_array_equal(plain.lbz, shared.lbz)
+    rng = np.random.default_rng(3)
+    p = np.concatenate([model_spec("three-link").numpy.DEFAULTS, [SPEED]])
+    lo, hi = np.maximum(plain.lbz, -2.0), np.minimum(plain.ubz, 2.0)
+    for _ in range(2):
+        z = lo + (hi - lo) * rng.random(plain.n_z)
+        lam = rng.standard_normal(len(plain.lbg))
+        for name, args in (("nlp_f", (z, p)), ("nlp_g", (z, p)), ("nlp_jac_g", (z, p)),
+                           ("nlp_hess_l", (z, p, 1.0, lam))):
+            a = plain.solver.get_function(name)(*args)
+            b = shared.solver.get_function(name)(*args)
+            a, b = (a if isinstance(a, tuple | list) else [a]), (b if isinstance(b, tuple | list) else [b])
+            for x, y in zip(a, b):
+                x, y = ca.DM(x), ca.DM(y)
+                assert x.sparsity() == y.sparsity(), name
+                xv, yv = np.array(x.nonzeros()), np.array(y.nonzeros())
+                np.testing.assert_allclose(yv, xv, rtol=1e-9, atol=1e-9 * max(1.0, float(np.max(np.abs(xv)))))
