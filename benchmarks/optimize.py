@@ -27,17 +27,18 @@ beside the two-link's (SX) on the same terms. Targets (issue 16): three-link < 1
 ``--models-only`` skips everything else.
 
 Several starts (``--starts K``, with ``--models`` or ``--models-only``, instead of the forms above): the iteration
-count of the five-link's HZD solve moves between 60 and 141 when the start or the graph changes at the level of
-rounding, so one start's median does not rank an option. The default NLP and each of ``--variants`` (alternated,
-one solve of each per start, so that they share the load) from the start of the solve (the heuristic guess, or
-the free solve where the model starts from it) and ``K`` perturbations of it (``--seed``; every variable moved by
-``--spread`` times its size, at least 1e-3, relative, within its bounds): per start the iterations, CPU time
-and objective; per variant the median and range of both and the CPU time an iteration split into IPOPT's
-function evaluations (``t_proc_nlp_*`` of ``solver.stats()``: f, g, grad_f, jac_g, hess_l) and the rest (the
-linear solver, MUMPS, and IPOPT's own work).
+count of the five-link's HZD solve moves between 47 and 115 when the start or the graph changes at the level of
+rounding, so one start's median does not rank an option. The default NLP and each of ``--variants`` (default
+``previous``, the NLP's default before: no shared subexpressions, MUMPS with its scalings), alternated, one solve of
+each per start, so that they share the load, from the start of the solve (the heuristic guess, or the free solve
+where the model starts from it) and ``K`` perturbations of it (``--seed``; every variable moved by ``--spread``
+times its size, at least 1e-3, relative, within its bounds): per start the iterations, CPU time and objective; per
+variant the median and range of both and the CPU time an iteration split into IPOPT's function evaluations
+(``t_proc_nlp_*`` of ``solver.stats()``: f, g, grad_f, jac_g, hess_l) and the rest (the linear solver, MUMPS, and
+IPOPT's own work).
 
 Usage: ``python benchmarks/optimize.py [--repeats 5] [--grid-sample 40] [--seed 0] [--no-modes] [--models]
-[--models-only] [--starts K] [--variants cse,unscaled,...] [--spread 1e-3]``
+[--models-only] [--starts K] [--variants previous,plain,...] [--spread 1e-3]``
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ def main() -> int:
     ap.add_argument("--models-only", action="store_true", help="only the n-DOF comparison")
     ap.add_argument("--model-list", default="three-link,five-link", help="the n-DOF models to time (comma list)")
     ap.add_argument("--starts", type=int, default=0, help="n-DOF: the default and --variants from K perturbed starts")
-    ap.add_argument("--variants", default=",".join(VARIANTS), help=f"with --starts: of {', '.join(VARIANTS)}")
+    ap.add_argument("--variants", default="previous", help=f"with --starts: of {', '.join(VARIANTS)}")
     ap.add_argument("--spread", type=float, default=1e-3, help="with --starts: the relative size of a perturbation")
     args = ap.parse_args()
     if (args.models or args.models_only) and args.starts > 0:
@@ -142,12 +143,13 @@ def _median_solve(solve: Callable[[], Any], repeats: int) -> tuple[float, float,
     return statistics.median(walls), statistics.median(cpus), int(stats["iter_count"]), bool(stats["success"])
 
 
+_SCALED = (("ipopt.mumps_permuting_scaling", 7), ("ipopt.mumps_scaling", 77))  # IPOPT's defaults
 VARIANTS: dict[str, dict[str, Any]] = {
-    "cse": {"cse": True},
-    "unscaled": {"options": (("ipopt.mumps_permuting_scaling", 0), ("ipopt.mumps_scaling", 0))},
-    "cse+unscaled": {"cse": True, "options": (("ipopt.mumps_permuting_scaling", 0), ("ipopt.mumps_scaling", 0))},
-    "unpermuted": {"options": (("ipopt.mumps_permuting_scaling", 0),)},
-    "amd": {"options": (("ipopt.mumps_pivot_order", 0),)},
+    "previous": {"cse": False, "options": _SCALED},  # the default before: the graph as built, MUMPS's scalings on
+    "plain": {"cse": False},  # the graph as built (no shared subexpressions)
+    "scaled": {"options": _SCALED},  # MUMPS with its scalings of the KKT matrix
+    "permuted": {"options": (("ipopt.mumps_permuting_scaling", 7),)},  # MUMPS's permuting scaling only
+    "amd": {"options": (("ipopt.mumps_pivot_order", 0),)},  # MUMPS's AMD ordering (default: its choice)
 }
 """The NLP variants ``--starts`` compares with the default (keyword arguments of ``ndof_transcription``)."""
 
@@ -227,7 +229,7 @@ def ndof_models(repeats: int, models: tuple[str, ...] = ("three-link", "five-lin
 
     from explorer.optimize.ndof_driver import _guesses, _pack, optimize_model_gait
     from explorer.optimize.ndof_models import model_spec
-    from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, NDOF_LINEAR_SOLVER, ndof_transcription
+    from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
 
     print(f"SCOT gait solve, warm problem (NLP built once), from the heuristic guess, median of {repeats} "
           f"(load {os.getloadavg()[0]:.1f})")
@@ -260,11 +262,11 @@ def ndof_models(repeats: int, models: tuple[str, ...] = ("three-link", "five-lin
             start = free.gait
         res = {}
         # the forms of the dynamics and of the Hessian; the baseline is the explicit form with the exact Hessian.
-        # "shared": the graph's common subexpressions shared (cse=True), alternated with the default so that both
-        # see the same load; "MUMPS without scaling": NDOF_LINEAR_SOLVER
+        # "plain": the graph as built, without the default's shared subexpressions (cse=False), alternated with the
+        # default so that both see the same load; "MUMPS with its scalings": not the default's NDOF_LINEAR_SOLVER
         forms = {(False, "exact", ""): {}, (True, "exact", ""): {},
-                 (spec.implicit, "exact", "shared"): {"cse": True},
-                 (spec.implicit, "exact", "MUMPS without scaling"): {"options": NDOF_LINEAR_SOLVER},
+                 (spec.implicit, "exact", "plain"): {"cse": False},
+                 (spec.implicit, "exact", "MUMPS with its scalings"): {"options": _SCALED},
                  (spec.implicit, "limited-memory", ""): {}}
         for (implicit, hessian, tag), kw in forms.items():
             t = time.perf_counter()
@@ -272,14 +274,14 @@ def ndof_models(repeats: int, models: tuple[str, ...] = ("three-link", "five-lin
             b = time.perf_counter() - t
             _label, T0, Xg, Ug, Ag = _guesses(model, v, spec.limits("spec"), start, NDOF_HZD_DEGREE)[0]
             z0 = _pack(tr, T0, Xg, Ug, Ag, P[:-1])
-            if tag == "shared":  # alternated with the default, one solve each per round
+            if tag == "plain":  # alternated with the default, one solve each per round
                 default_tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE, implicit, hessian)
                 pair = [_median_solve(lambda: (x.solver(x0=z0, p=P, lbx=x.lbz, ubx=x.ubz, lbg=x.lbg, ubg=x.ubg),
-                                               x.solver)[1], 1) for _ in range(repeats) for x in (tr, default_tr)]
+                                               x.solver)[1], 1) for _ in range(repeats) for x in (default_tr, tr)]
                 shared, plain = pair[0::2], pair[1::2]
                 cs, cp = statistics.median(r[1] for r in shared), statistics.median(r[1] for r in plain)
                 print(f"  {model:>10} (HZD, {v} m/s, alternated, CPU median of {repeats}): common subexpressions "
-                      f"shared {cs:6.3f} s ({shared[-1][2]} iterations), the default graph {cp:6.3f} s "
+                      f"shared (the default) {cs:6.3f} s ({shared[-1][2]} iterations), the graph as built {cp:6.3f} s "
                       f"({plain[-1][2]} iterations): {cp / cs:.2f}x")
                 continue
             w, c, it, ok = _median_solve(lambda: (tr.solver(x0=z0, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg,

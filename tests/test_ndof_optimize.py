@@ -230,13 +230,13 @@ def test_end_rows_are_one_table() -> None:
 
 
 def test_shared_subexpressions_are_the_same_nlp() -> None:
-    """``ndof_transcription(cse=True)`` (the common subexpressions of f and g shared before differentiation) is the
-    same NLP as the default graph: the objective, the constraints, their Jacobian and the Hessian of the Lagrangian
+    """``ndof_transcription`` (by default the common subexpressions of f and g shared before differentiation) is the
+    same NLP as the graph as built (``cse=False``, the default before): the objective, the constraints, their Jacobian and the Hessian of the Lagrangian
     agree at random points within the bounds, to rounding."""
     from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
 
-    plain = ndof_transcription("three-link", "scot", "spec", NDOF_HZD_DEGREE)
-    shared = ndof_transcription("three-link", "scot", "spec", NDOF_HZD_DEGREE, cse=True)
+    plain = ndof_transcription("three-link", "scot", "spec", NDOF_HZD_DEGREE, cse=False)
+    shared = ndof_transcription("three-link", "scot", "spec", NDOF_HZD_DEGREE)
     assert plain.g_names == shared.g_names and plain.n_z == shared.n_z
     np.testing.assert_array_equal(plain.lbg, shared.lbg)
     np.testing.assert_array_equal(plain.lbz, shared.lbz)

@@ -55,9 +55,10 @@ Array = NDArray[np.float64]
 NDOF_OBJECTIVES = ("scot", "torque2", "max-coupling", "min-coupling", "min-abs-coupling")
 NDOF_HZD_DEGREE = 6  # Bezier degree of each h_d,i
 NDOF_LINEAR_SOLVER = (("ipopt.mumps_permuting_scaling", 0), ("ipopt.mumps_scaling", 0))
-"""MUMPS without its scaling of the KKT matrix (``options`` of :func:`ndof_transcription`; not the default): each
-factorisation is cheaper, but the five-link SCOT solve's iterations moved between 60 and 141 with it as the start
-or the graph changed at the level of rounding (``benchmarks/optimize.py --models`` times it)."""
+"""MUMPS without its scalings of the KKT matrix, the n-DOF NLPs' default (``options`` of :func:`ndof_transcription`
+override it; IPOPT's own defaults are 7 and 77): the five-link's factorisations cost about half as much. Over four
+starts of its HZD SCOT solve (``benchmarks/optimize.py --models-only --starts 3``) the iterations moved between 47
+and 101 with it as between 59 and 115 without, the objective within 1e-9 (docs/performance.md)."""
 
 
 def point_terms(mod: Any, spec: ModelSpec, x: Any, u: Any, p: Any, ddq: Any, coupling: bool) -> dict[str, Any]:
@@ -173,7 +174,7 @@ def _check_objective(name: str) -> Objective:
 def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "spec",
                        hzd: int = NDOF_HZD_DEGREE, implicit: bool | None = None,
                        hessian: str = "exact", options: tuple[tuple[str, Any], ...] = (),
-                       cse: bool = False) -> NTranscription:
+                       cse: bool = True) -> NTranscription:
     """Build (once per structure) the collocation NLP of ``model`` and its IPOPT solver.
 
     ``implicit`` (``None``: the model's :attr:`.ndof_models.ModelSpec.implicit`) ``True``: the accelerations at
@@ -182,11 +183,12 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     symbolic ``M^-1`` enters the graph (for the five-link a 5 x 5 solve per point); ``False``: ``ddq =
     M^-1 (B u - C dq - G)`` inline, as the two-link's NLP. ``hessian``: IPOPT's ``hessian_approximation``
     (``"exact"``, CasADi's second derivatives; ``"limited-memory"``, L-BFGS; ``benchmarks/optimize.py --models``
-    times both); ``options``: further IPOPT options as ``(("ipopt.name", value), ...)`` (measurements);
-    ``cse``: the common subexpressions of ``f`` and ``g`` shared before CasADi differentiates them (the same NLP:
-    for the five-link the Hessian of the Lagrangian has 2.6 M instructions instead of 4.7 M, the constraint
-    Jacobian 1.7 M instead of 2.3 M; not the default, as the iterations move with it: the three-link SCOT solve
-    took 62 instead of 48, docs/methods.md#gait-optimisation-of-the-n-dof-models)."""
+    times both); ``options``: further IPOPT options as ``(("ipopt.name", value), ...)``, over
+    :data:`NDOF_LINEAR_SOLVER` (measurements); ``cse`` (the default): the common subexpressions of ``f`` and ``g``
+    shared before CasADi differentiates them (the same NLP, ``tests/test_ndof_optimize.py``: for the five-link the
+    Hessian of the Lagrangian has 2.6 M instructions instead of 4.7 M, the constraint Jacobian 1.7 M instead of
+    2.3 M; the iterations move with it from one start to another, so it was judged over several starts,
+    docs/methods.md#gait-optimisation-of-the-n-dof-models)."""
     t0 = time.perf_counter()
     spec = model_spec(model)
     implicit = spec.implicit if implicit is None else implicit
@@ -256,7 +258,8 @@ def ndof_transcription(model: str, objective_name: str = "scot", preset: str = "
     fg = ca.cse(ca.vertcat(f_total, g)) if cse else ca.vertcat(f_total, g)
     solver = ca.nlpsol(f"gait_{model}_{obj.name}".replace("-", "_"), "ipopt",
                        {"x": z, "p": P, "f": fg[0], "g": fg[1:]},
-                       ipopt_options(1000, **{"ipopt.hessian_approximation": hessian, **dict(options)}))
+                       ipopt_options(1000, **{"ipopt.hessian_approximation": hessian, **dict(NDOF_LINEAR_SOLVER),
+                                              **dict(options)}))
     n_z = int(z.numel())
     s0 = 1 + (2 * n + m) * npt
     q0 = s0 + int(S.numel())
