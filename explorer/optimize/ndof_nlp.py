@@ -58,7 +58,7 @@ NDOF_LINEAR_SOLVER = (("ipopt.mumps_permuting_scaling", 0), ("ipopt.mumps_scalin
 """MUMPS without its scalings of the KKT matrix, the n-DOF NLPs' default (``options`` of :func:`ndof_transcription`
 override it; IPOPT's own defaults are 7 and 77): the five-link's factorisations cost about half as much. Over four
 starts of its HZD SCOT solve (``benchmarks/optimize.py --models-only --starts 3``) the iterations moved between 47
-and 101 with it as between 59 and 115 without, the objective within 1e-9 (docs/performance.md)."""
+and 101 with it and ``cse`` as between 59 and 115 without, the objective within 1e-9 (docs/performance.md)."""
 
 
 def point_terms(mod: Any, spec: ModelSpec, x: Any, u: Any, p: Any, ddq: Any, coupling: bool) -> dict[str, Any]:
