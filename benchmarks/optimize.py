@@ -35,7 +35,9 @@ where the model starts from it) and ``K`` perturbations of it (``--seed``; every
 times its size, at least 1e-3, relative, within its bounds): per start the iterations, CPU time and objective; per
 variant the median and range of both and the CPU time an iteration split into IPOPT's function evaluations
 (``t_proc_nlp_*`` of ``solver.stats()``: f, g, grad_f, jac_g, hess_l) and the rest (the linear solver, MUMPS, and
-IPOPT's own work).
+IPOPT's own work). Besides the NLP's variants, ``unprojected`` starts from the free solve as it is (not projected
+onto its fitted virtual constraints), ``blas-threads`` runs CasADi's OpenBLAS at its own thread count instead of
+one, ``previous-start`` both; the largest residual of the virtual-constraint rows at both starts is printed.
 
 Usage: ``python benchmarks/optimize.py [--repeats 5] [--grid-sample 40] [--seed 0] [--no-modes] [--models]
 [--models-only] [--starts K] [--variants previous,plain,...] [--spread 1e-3]``
@@ -48,6 +50,7 @@ import statistics
 import sys
 import time
 from collections.abc import Callable
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -150,28 +153,50 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "scaled": {"options": _SCALED},  # MUMPS with its scalings of the KKT matrix
     "permuted": {"options": (("ipopt.mumps_permuting_scaling", 7),)},  # MUMPS's permuting scaling only
     "amd": {"options": (("ipopt.mumps_pivot_order", 0),)},  # MUMPS's AMD ordering (default: its choice)
+    "unprojected": {"start": "free"},  # the free solve's start not projected onto the virtual constraints
+    "blas-threads": {"threads": True},  # CasADi's OpenBLAS at its own thread count (not one thread)
+    "previous-start": {"start": "free", "threads": True},  # both of the two above: the default before them
 }
 """The NLP variants ``--starts`` compares with the default (keyword arguments of ``ndof_transcription``)."""
 
 _FUNCTIONS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
 
 
-def _start_of(model: str, v: float) -> tuple[Any, Any, np.ndarray]:
-    """The transcription's parameters and the start of the HZD-consistent SCOT solve at ``v`` (as ``ndof_models``)."""
-    from explorer.optimize.ndof_driver import _guesses, _pack, optimize_model_gait
+def _start_of(model: str, v: float, project: bool = True) -> tuple[Any, Any, np.ndarray]:
+    """The transcription's parameters and the start of the HZD-consistent SCOT solve at ``v`` (as
+    ``optimize_model_gait``: from the free solve, projected onto its fitted virtual constraints unless ``project``
+    is false, for a model that starts from it)."""
+    from explorer.optimize.ndof_driver import _guesses, _pack, _projected
     from explorer.optimize.ndof_models import model_spec
     from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
 
     spec = model_spec(model)
     P = np.concatenate([spec.numpy.DEFAULTS, [v]])
-    start = None
-    if spec.hzd_from_free:
-        free = optimize_model_gait(model, v, "scot", hzd=0)
-        assert free.gait is not None, free.message
-        start = free.gait
+    start = _free_solve(model, v).gait if spec.hzd_from_free else None
     tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE)
     _label, T0, Xg, Ug, Ag = _guesses(model, v, spec.limits("spec"), start, NDOF_HZD_DEGREE)[0]
+    if project and start is not None:
+        return tr, P, _projected(tr, T0, Xg, Ag, P[:-1])
     return tr, P, _pack(tr, T0, Xg, Ug, Ag, P[:-1])
+
+
+@lru_cache(maxsize=4)
+def _free_solve(model: str, v: float) -> Any:
+    from explorer.optimize.ndof_driver import optimize_model_gait
+
+    free = optimize_model_gait(model, v, "scot", hzd=0)
+    assert free.gait is not None, free.message
+    return free
+
+
+def _hzd_residual(tr: Any, z: np.ndarray, P: np.ndarray) -> float:
+    """The largest residual of the virtual-constraint rows (at and between the points, impact invariance) at ``z``."""
+    g = np.array(tr.solver.get_function("nlp_g")(z, P)).ravel()
+    rows = [i for i, name in enumerate(tr.g_names) if name in _HZD_ROWS]
+    return float(np.max(np.abs(g[rows]))) if rows else 0.0
+
+
+_HZD_ROWS = ("virtual-constraint", "virtual-constraint-between", "impact-invariance")
 
 
 def ndof_starts(model: str, starts: int, seed: int, variants: tuple[str, ...], spread: float = 1e-3) -> None:
@@ -179,29 +204,45 @@ def ndof_starts(model: str, starts: int, seed: int, variants: tuple[str, ...], s
     the iterations, CPU time and objective, per variant the median and range, the CPU time an iteration by part."""
     import os
 
+    from explorer.optimize.ndof_driver import NDOF_ONE_BLAS_THREAD
     from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
+    from explorer.optimize.ndof_start import one_blas_thread
 
     v = 0.5
     unknown = [x for x in variants if x not in VARIANTS]
     if unknown:
         raise SystemExit(f"--variants: unknown {', '.join(unknown)} (known: {', '.join(VARIANTS)})")
     tr0, P, z0 = _start_of(model, v)
+    z_free = _start_of(model, v, project=False)[2]
+    print(f"  {model}: largest residual of the virtual-constraint rows at the start {_hzd_residual(tr0, z0, P):.3g}"
+          f" (not projected: {_hzd_residual(tr0, z_free, P):.3g})", flush=True)
     trs = {"default": tr0}
+    how = {"default": {"start": "projected", "threads": False}}
     for name in variants:
+        kw = {k: val for k, val in VARIANTS[name].items() if k not in ("start", "threads")}
+        how[name] = {"start": VARIANTS[name].get("start", "projected"), "threads": VARIANTS[name].get("threads", False)}
+        if not kw:
+            trs[name] = tr0
+            continue
         t = time.process_time()
-        trs[name] = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE, None, "exact", **VARIANTS[name])
+        trs[name] = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE, None, "exact", **kw)
         print(f"  {model} {name}: built in {time.process_time() - t:.1f} s CPU", flush=True)
     rng = np.random.default_rng(seed)
-    zs = [z0] + [np.clip(z0 + spread * np.maximum(np.abs(z0), 1e-3) * rng.standard_normal(z0.size), tr0.lbz, tr0.ubz)
-                 for _ in range(starts)]
+    noise = [np.zeros(z0.size)] + [rng.standard_normal(z0.size) for _ in range(starts)]
+
+    def start(base: np.ndarray, e: np.ndarray) -> np.ndarray:
+        return np.clip(base + spread * np.maximum(np.abs(base), 1e-3) * e, tr0.lbz, tr0.ubz)
+
     rows: dict[str, list[dict[str, Any]]] = {name: [] for name in trs}
-    print(f"{model} HZD-consistent SCOT at {v} m/s from {len(zs)} starts (the solve's start and {starts} perturbed "
+    print(f"{model} HZD-consistent SCOT at {v} m/s from {len(noise)} starts (the solve's start and {starts} perturbed "
           f"by {spread:g}, seed {seed}), CPU s (load {os.getloadavg()[0]:.1f})")
-    for k, z in enumerate(zs):
+    for k, e in enumerate(noise):
         line = []
         for name, tr in trs.items():
+            z = start(z0 if how[name]["start"] == "projected" else z_free, e)
             c = time.process_time()
-            sol = tr.solver(x0=z, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
+            with one_blas_thread(NDOF_ONE_BLAS_THREAD and not how[name]["threads"]):
+                sol = tr.solver(x0=z, p=P, lbx=tr.lbz, ubx=tr.ubz, lbg=tr.lbg, ubg=tr.ubg)
             cpu = time.process_time() - c
             st = tr.solver.stats()
             parts = {f: float(st.get(f"t_proc_{f}", 0.0)) for f in _FUNCTIONS}

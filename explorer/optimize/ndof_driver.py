@@ -31,6 +31,7 @@ from .ndof_nlp import (
     recompute_objective,
     unpack_ndof,
 )
+from .ndof_start import closed_loop_between, one_blas_thread, project_start
 from .objectives import objective
 from .presets import MARGINS, InfeasibleRequest
 
@@ -178,6 +179,24 @@ def _pack(tr: NTranscription, T: float, X: Array, U: Array, A: Array, p: Array) 
     return np.clip(z, tr.lbz, tr.ubz)
 
 
+NDOF_PROJECT_START = True
+"""The HZD-consistent solve of a model that starts from the free one (:attr:`.ndof_models.ModelSpec.hzd_from_free`)
+starts from the free solve projected onto its fitted virtual constraints (:func:`.ndof_start.project_start`)."""
+NDOF_ONE_BLAS_THREAD = True
+"""The n-DOF solves run with one thread of CasADi's OpenBLAS (:func:`.ndof_start.one_blas_thread`)."""
+
+
+def _projected(tr: NTranscription, T: float, X: Array, A: Array, p: Array) -> Array:
+    """The decision vector of the HZD-consistent NLP at ``X`` projected onto the virtual constraints of ``A``:
+    the torques and accelerations at the points and between them the closed loop's."""
+    Xp, Up = project_start(tr.spec, X, A, p)
+    z = _pack(tr, T, Xp, Up, A, p)
+    ix = tr.index
+    if ix["A"] > ix["W"]:
+        z[ix["W"]:ix["A"]] = np.concatenate(closed_loop_between(tr.spec, Xp, A, p, ix["W_rows"] > tr.spec.m))
+    return np.clip(z, tr.lbz, tr.ubz)
+
+
 def _narrowed_limits(preset_limits: Mapping[str, float], over: Mapping[str, float], speed: float) -> dict[str, float]:
     """The preset's limits with ``D_min``, ``D_max``, ``T_min``, ``T_max`` narrowed by ``over`` (each within the
     preset's range); :class:`InfeasibleRequest` for another key, a value outside, or a box without ``speed``."""
@@ -219,7 +238,9 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
         if not first.success:
             return first
         warm_start = first.gait
+    project = False
     if hzd and warm_start is None and spec.hzd_from_free:
+        project = NDOF_PROJECT_START
         free = optimize_model_gait(model, speed, objective_name, preset=preset, hzd=0, params=params,
                                    max_attempts=max_attempts, swept=swept, limits=over)
         if not free.success:
@@ -232,9 +253,11 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
     P = np.concatenate([p, [speed]])
     attempts: list[dict[str, Any]] = []
     total_iter, total_time = 0, 0.0
-    for label, T0, X0, U0, A0 in _guesses(model, speed, lim, warm_start, hzd)[:max_attempts]:
+    for k, (label, T0, X0, U0, A0) in enumerate(_guesses(model, speed, lim, warm_start, hzd)[:max_attempts]):
+        z0 = _projected(tr, T0, X0, A0, p) if project and k == 0 else _pack(tr, T0, X0, U0, A0, p)
         t0 = time.perf_counter()
-        sol = tr.solver(x0=_pack(tr, T0, X0, U0, A0, p), p=P, lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+        with one_blas_thread(NDOF_ONE_BLAS_THREAD):
+            sol = tr.solver(x0=z0, p=P, lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
         dt = time.perf_counter() - t0
         stats = tr.solver.stats()
         status, it = str(stats.get("return_status", "?")), int(stats.get("iter_count", 0))
