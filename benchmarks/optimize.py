@@ -35,9 +35,10 @@ where the model starts from it) and ``K`` perturbations of it (``--seed``; every
 times its size, at least 1e-3, relative, within its bounds): per start the iterations, CPU time and objective; per
 variant the median and range of both and the CPU time an iteration split into IPOPT's function evaluations
 (``t_proc_nlp_*`` of ``solver.stats()``: f, g, grad_f, jac_g, hess_l) and the rest (the linear solver, MUMPS, and
-IPOPT's own work). Besides the NLP's variants, ``unprojected`` starts from the free solve as it is (not projected
-onto its fitted virtual constraints), ``blas-threads`` runs CasADi's OpenBLAS at its own thread count instead of
-one, ``previous-start`` both; the largest residual of the virtual-constraint rows at both starts is printed.
+IPOPT's own work). Besides the NLP's variants, ``projected`` starts from the free solve projected onto its fitted
+virtual constraints, ``unprojected`` from the free solve as it is (the default's, ``NDOF_PROJECT_START``),
+``blas-threads`` runs CasADi's OpenBLAS at its own thread count instead of one; the largest residual of the
+virtual-constraint rows and the largest violation of any row at both starts are printed.
 
 Usage: ``python benchmarks/optimize.py [--repeats 5] [--grid-sample 40] [--seed 0] [--no-modes] [--models]
 [--models-only] [--starts K] [--variants previous,plain,...] [--spread 1e-3]``
@@ -153,19 +154,19 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "scaled": {"options": _SCALED},  # MUMPS with its scalings of the KKT matrix
     "permuted": {"options": (("ipopt.mumps_permuting_scaling", 7),)},  # MUMPS's permuting scaling only
     "amd": {"options": (("ipopt.mumps_pivot_order", 0),)},  # MUMPS's AMD ordering (default: its choice)
-    "unprojected": {"start": "free"},  # the free solve's start not projected onto the virtual constraints
+    "projected": {"start": "projected"},  # the free solve's start projected onto its virtual constraints
+    "unprojected": {"start": "free"},  # the free solve's start as it is
     "blas-threads": {"threads": True},  # CasADi's OpenBLAS at its own thread count (not one thread)
-    "previous-start": {"start": "free", "threads": True},  # both of the two above: the default before them
 }
 """The NLP variants ``--starts`` compares with the default (keyword arguments of ``ndof_transcription``)."""
 
 _FUNCTIONS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
 
 
-def _start_of(model: str, v: float, project: bool = True) -> tuple[Any, Any, np.ndarray]:
+def _start_of(model: str, v: float, project: bool | None = None) -> tuple[Any, Any, np.ndarray]:
     """The transcription's parameters and the start of the HZD-consistent SCOT solve at ``v`` (as
-    ``optimize_model_gait``: from the free solve, projected onto its fitted virtual constraints unless ``project``
-    is false, for a model that starts from it)."""
+    ``optimize_model_gait``: for a model that starts from the free solve, that solve, projected onto its fitted
+    virtual constraints if ``project``, ``None``: as the driver's ``NDOF_PROJECT_START``)."""
     from explorer.optimize.ndof_driver import _guesses, _pack, _projected
     from explorer.optimize.ndof_models import model_spec
     from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
@@ -175,7 +176,9 @@ def _start_of(model: str, v: float, project: bool = True) -> tuple[Any, Any, np.
     start = _free_solve(model, v).gait if spec.hzd_from_free else None
     tr = ndof_transcription(model, "scot", "spec", NDOF_HZD_DEGREE)
     _label, T0, Xg, Ug, Ag = _guesses(model, v, spec.limits("spec"), start, NDOF_HZD_DEGREE)[0]
-    if project and start is not None:
+    from explorer.optimize.ndof_driver import NDOF_PROJECT_START
+
+    if (NDOF_PROJECT_START if project is None else project) and start is not None:
         return tr, P, _projected(tr, T0, Xg, Ag, P[:-1])
     return tr, P, _pack(tr, T0, Xg, Ug, Ag, P[:-1])
 
@@ -189,11 +192,15 @@ def _free_solve(model: str, v: float) -> Any:
     return free
 
 
-def _hzd_residual(tr: Any, z: np.ndarray, P: np.ndarray) -> float:
-    """The largest residual of the virtual-constraint rows (at and between the points, impact invariance) at ``z``."""
+def _hzd_residual(tr: Any, z: np.ndarray, P: np.ndarray) -> str:
+    """The largest residual of the virtual-constraint rows (at and between the points, impact invariance) at ``z``
+    and the largest violation of any row, with its name."""
     g = np.array(tr.solver.get_function("nlp_g")(z, P)).ravel()
     rows = [i for i, name in enumerate(tr.g_names) if name in _HZD_ROWS]
-    return float(np.max(np.abs(g[rows]))) if rows else 0.0
+    viol = np.maximum(tr.lbg - g, g - tr.ubg)
+    worst = int(np.argmax(viol))
+    return (f"{float(np.max(np.abs(g[rows]))) if rows else 0.0:.3g}, of all rows {viol[worst]:.3g} "
+            f"({tr.g_names[worst]})")
 
 
 _HZD_ROWS = ("virtual-constraint", "virtual-constraint-between", "impact-invariance")
@@ -204,7 +211,7 @@ def ndof_starts(model: str, starts: int, seed: int, variants: tuple[str, ...], s
     the iterations, CPU time and objective, per variant the median and range, the CPU time an iteration by part."""
     import os
 
-    from explorer.optimize.ndof_driver import NDOF_ONE_BLAS_THREAD
+    from explorer.optimize.ndof_driver import NDOF_ONE_BLAS_THREAD, NDOF_PROJECT_START
     from explorer.optimize.ndof_nlp import NDOF_HZD_DEGREE, ndof_transcription
     from explorer.optimize.ndof_start import one_blas_thread
 
@@ -212,15 +219,17 @@ def ndof_starts(model: str, starts: int, seed: int, variants: tuple[str, ...], s
     unknown = [x for x in variants if x not in VARIANTS]
     if unknown:
         raise SystemExit(f"--variants: unknown {', '.join(unknown)} (known: {', '.join(VARIANTS)})")
-    tr0, P, z0 = _start_of(model, v)
+    tr0, P, z0 = _start_of(model, v, project=True)
     z_free = _start_of(model, v, project=False)[2]
-    print(f"  {model}: largest residual of the virtual-constraint rows at the start {_hzd_residual(tr0, z0, P):.3g}"
-          f" (not projected: {_hzd_residual(tr0, z_free, P):.3g})", flush=True)
+    print(f"  {model}: largest residual of the virtual-constraint rows at the projected start "
+          f"{_hzd_residual(tr0, z0, P)}"
+          f"; at the free solve's {_hzd_residual(tr0, z_free, P)}", flush=True)
     trs = {"default": tr0}
-    how = {"default": {"start": "projected", "threads": False}}
+    own = "projected" if NDOF_PROJECT_START else "free"
+    how = {"default": {"start": own, "threads": False}}
     for name in variants:
         kw = {k: val for k, val in VARIANTS[name].items() if k not in ("start", "threads")}
-        how[name] = {"start": VARIANTS[name].get("start", "projected"), "threads": VARIANTS[name].get("threads", False)}
+        how[name] = {"start": VARIANTS[name].get("start", own), "threads": VARIANTS[name].get("threads", False)}
         if not kw:
             trs[name] = tr0
             continue

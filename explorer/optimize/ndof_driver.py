@@ -179,11 +179,17 @@ def _pack(tr: NTranscription, T: float, X: Array, U: Array, A: Array, p: Array) 
     return np.clip(z, tr.lbz, tr.ubz)
 
 
-NDOF_PROJECT_START = True
-"""The HZD-consistent solve of a model that starts from the free one (:attr:`.ndof_models.ModelSpec.hzd_from_free`)
-starts from the free solve projected onto its fitted virtual constraints (:func:`.ndof_start.project_start`)."""
+NDOF_PROJECT_START = False
+"""``True``: the HZD-consistent solve of a model that starts from the free one
+(:attr:`.ndof_models.ModelSpec.hzd_from_free`) starts from the free solve projected onto its fitted virtual
+constraints (:func:`.ndof_start.project_start`). Not the default: over four starts of the five-link's solve
+(``benchmarks/optimize.py --models-only --model-list five-link --starts 3 --variants projected``) it took 112.5
+iterations (median, 94-123) against 77.5 (71-141) from the free solve as it is, to the same optimum
+(docs/performance.md)."""
 NDOF_ONE_BLAS_THREAD = True
-"""The n-DOF solves run with one thread of CasADi's OpenBLAS (:func:`.ndof_start.one_blas_thread`)."""
+"""The n-DOF solves run with one thread of CasADi's OpenBLAS (:func:`.ndof_start.one_blas_thread`), set and
+restored around each IPOPT call (the two-link's solves keep its default): the same iterations, an iteration of the
+five-link's solve 77 against 100 ms CPU with two threads on two cores (docs/performance.md)."""
 
 
 def _projected(tr: NTranscription, T: float, X: Array, A: Array, p: Array) -> Array:

@@ -95,10 +95,11 @@ def closed_loop_between(spec: ModelSpec, X: Array, A: Array, p: Array, implicit:
 
 @cache
 def _casadi_openblas() -> Any:
-    """CasADi's own OpenBLAS (the library its IPOPT and MUMPS are linked to), or ``None``."""
+    """CasADi's own OpenBLAS (the library its IPOPT and MUMPS are linked to, by its soname: the wheel's
+    ``libcasadi-tp-openblas.so`` is a copy of it, another library when loaded), or ``None``."""
     import casadi as ca
 
-    path = os.path.join(os.path.dirname(ca.__file__), "libcasadi-tp-openblas.so")
+    path = os.path.join(os.path.dirname(ca.__file__), "libcasadi-tp-openblas.so.0")
     if not os.path.exists(path):
         return None
     try:
