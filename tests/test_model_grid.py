@@ -216,3 +216,27 @@ def test_the_shipped_five_link_grid_row_and_correlations_are_the_commands() -> N
     summary = json.loads((FIVE_LINK_GRID / "summary.json").read_text())
     again = model_correlation.correlations(rows, seed=summary["seed"])
     assert json.dumps(again, sort_keys=True) == json.dumps(summary["correlations"], sort_keys=True)  # NaN too
+
+
+def test_the_driver_imposes_a_least_descent_speed_at_touch_down() -> None:
+    """``limits={"descent_min": v}``: the swing foot's vertical velocity at touch-down <= -v, re-checked and
+    recorded; out of range refused."""
+    from explorer.model import load_model
+    from explorer.optimize.ndof_models import model_spec
+
+    spec = model_spec("three-link")
+    p = load_model("three-link").parameters()
+
+    def descent(g: ModelGait) -> float:
+        return -float(spec.numpy.swing_foot(g.q[-1], g.dq[-1], p)[1][1])
+
+    free = optimize_model_gait("three-link", 0.6, "scot", max_attempts=1)
+    assert free.success and free.gait is not None
+    v = descent(free.gait) + 0.1  # more than the gait's own: the row binds
+    r = optimize_model_gait("three-link", 0.6, "scot", limits={"descent_min": v}, max_attempts=1)
+    assert r.success and r.gait is not None
+    assert descent(r.gait) == pytest.approx(v, abs=1e-6) and "descending" in r.gait.solver["active"]
+    assert r.gait.constraints["descent_min"] == v and r.gait.constraints["narrowed"] == ["descent_min"]
+    assert r.gait.figures["scot"] >= free.gait.figures["scot"] - 1e-9
+    with pytest.raises(InfeasibleRequest, match="descent_min"):
+        optimize_model_gait("three-link", 0.6, limits={"descent_min": 0.0})

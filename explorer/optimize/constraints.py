@@ -20,8 +20,10 @@ inequalities use the margins of :data:`explorer.optimize.presets.MARGINS`:
 - ``step-length``: ``0.30 <= D <= 0.95 m``; ``step-period``: ``0.50 <= T <= 1.20 s``;
   ``speed``: ``D = v T``; ``fixed-step-length``: ``D`` given (grid studies);
 - ``heel-strike``: the swing foot on the ground at ``T``, ``descending``: its normal velocity
-  ``<= -1e-3 m/s``; ``impact-impulse``: vertical impulse ``>= 1e-3 N s``; ``trailing-foot-lifts``:
-  the old stance foot's vertical velocity after impact ``>= 0``; ``periodicity``: ``x(0) = Delta(x(T))``.
+  ``<= -1e-3 m/s`` (or ``<= -descent_min`` where the limits have a larger ``descent_min``: the n-DOF option of
+  :func:`explorer.optimize.ndof_driver.optimize_model_gait`); ``impact-impulse``: vertical impulse ``>= 1e-3 N s``;
+  ``trailing-foot-lifts``: the old stance foot's vertical velocity after impact ``>= 0``; ``periodicity``:
+  ``x(0) = Delta(x(T))``.
 
 HZD-consistent (:mod:`.hzd`; the rows marked ``hzd``, imposed and re-checked where the context carries the
 Bezier coefficients ``A``): ``virtual-constraint`` ``y = 0``, ``ddy = 0`` at every point and ``dy = 0``
@@ -265,7 +267,7 @@ def heel_strike_rows(ctx: Context, _i: int) -> list[Row]:
 def _descending(ctx: Context, _i: int) -> list[Row]:
     end, gamma = ctx.terms[-1], ctx.slope()
     normal = end["vy_sw"] if gamma is None else end["vy_sw"] + end["vx_sw"] * ctx.tan(gamma)
-    return [Row(normal, -INF, -MARGINS["descent"])]
+    return [Row(normal, -INF, -max(MARGINS["descent"], ctx.lim.get("descent_min", 0.0)))]
 
 
 def impulse_rows(ctx: Context, _i: int) -> list[Row]:

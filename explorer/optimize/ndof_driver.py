@@ -35,12 +35,18 @@ from .objectives import objective
 from .presets import MARGINS, InfeasibleRequest
 
 __all__ = ["NDofResult", "optimize_model_gait", "model_gait_figures", "check_ndof_request", "NDOF_RECHECK_TOL",
-           "NDOF_BETWEEN_TOL"]
+           "NDOF_BETWEEN_TOL", "DESCENT_MIN_MAX"]
 
 Array = NDArray[np.float64]
 NDOF_RECHECK_TOL = 1e-6  # largest recomputed defect or violation of an accepted solve
 NDOF_BETWEEN_TOL = 1.0  # rad/s^2: largest residual of the unactuated dynamics between the points (defects_between)
 _OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+DESCENT_MIN_MAX = 5.0  # m/s: the largest descent_min a request may ask for
+"""``limits={"descent_min": v}`` (:func:`optimize_model_gait`): the swing foot's velocity normal to the ground at
+touch-down ``<= -v`` instead of the ``descending`` row's margin of 1e-3 m/s. A gait at that margin touches down
+grazing: on the closed loop its foot dips below the ground by well under a micrometre past the end of the virtual
+constraints and rises again, a crossing the walker's heel-strike guard does not see (the five-link's
+``min-coupling-1.10``, docs/models-robustness.md)."""
 _FROM_SCOT = ("min-abs-coupling",)  # objectives warm-started from the SCOT gait when no warm start is given
 
 
@@ -180,11 +186,17 @@ def _pack(tr: NTranscription, T: float, X: Array, U: Array, A: Array, p: Array) 
 
 def _narrowed_limits(preset_limits: Mapping[str, float], over: Mapping[str, float], speed: float) -> dict[str, float]:
     """The preset's limits with ``D_min``, ``D_max``, ``T_min``, ``T_max`` narrowed by ``over`` (each within the
-    preset's range); :class:`InfeasibleRequest` for another key, a value outside, or a box without ``speed``."""
+    preset's range) and ``descent_min`` added (:data:`DESCENT_MIN_MAX`); :class:`InfeasibleRequest` for another key,
+    a value outside, or a box without ``speed``."""
     lim = dict(preset_limits)
     for k, val in over.items():
+        if k == "descent_min":
+            if not (isinstance(val, int | float) and MARGINS["descent"] <= val <= DESCENT_MIN_MAX):
+                raise InfeasibleRequest(f"limits: descent_min = {val!r} must be a number of m/s in "
+                                        f"[{MARGINS['descent']:g}, {DESCENT_MIN_MAX:g}]")
+            continue
         if k not in ("D_min", "D_max", "T_min", "T_max"):
-            raise InfeasibleRequest(f"limits: {k!r} is not one of D_min, D_max, T_min, T_max")
+            raise InfeasibleRequest(f"limits: {k!r} is not one of D_min, D_max, T_min, T_max, descent_min")
         lo, hi = lim[k[0] + "_min"], lim[k[0] + "_max"]
         if not (isinstance(val, int | float) and lo <= val <= hi):
             raise InfeasibleRequest(f"limits: {k} = {val!r} must be a number in the preset's [{lo:g}, {hi:g}]")
@@ -206,7 +218,8 @@ def optimize_model_gait(model: str, speed: float, objective_name: str = "scot", 
     HZD-consistent solve is warm-started from the free one (:attr:`ModelSpec.hzd_from_free`) and no
     ``warm_start``, the free solve comes first. ``swept=False`` solves above the swept range too (the sweep itself,
     :mod:`.ndof_range`). ``limits``: the preset's ``D_min``, ``D_max``, ``T_min``, ``T_max`` narrowed (``D_min =
-    D_max`` fixes the step length), imposed on the solve, re-checked and recorded in the gait's constraints.
+    D_max`` fixes the step length) and ``descent_min`` (m/s, :data:`DESCENT_MIN_MAX`: the swing foot's least
+    descent speed at touch-down), imposed on the solve, re-checked and recorded in the gait's constraints.
     ``min-abs-coupling`` without ``warm_start`` solves the SCOT gait first and starts from it (as the built-in
     coupling gaits are); a failed SCOT solve is returned as the result."""
     check_ndof_request(model, speed, objective_name, preset, swept=swept)
