@@ -218,6 +218,55 @@ def test_the_shipped_five_link_grid_row_and_correlations_are_the_commands() -> N
     assert json.dumps(again, sort_keys=True) == json.dumps(summary["correlations"], sort_keys=True)  # NaN too
 
 
+def test_a_failed_coupling_solve_is_recorded_and_skipped_on_resume(tmp_path: Path) -> None:
+    """A coupling solve that fails is recorded in continuation.json (reason, status, iterations, guesses, start),
+    never stored as a gait, skipped by a resumed run (still listed in failed.json), and solved again with
+    ``retry_failed`` or from another start (here: other limits)."""
+    def fails(v: float, obj: str, warm: str | None) -> float | None:
+        return None if obj == "min-coupling" else 0.05
+
+    pts = [GridPoint(0.5)]
+    first = FakeSolver(fails)
+    failed = solve_grid("three-link", pts, tmp_path, solve=first, say=lambda s: None)
+    assert [f["gait"] for f in failed] == ["min-coupling-0.50"] and failed[0]["start"] == "from scot-0.50"
+    assert not (tmp_path / "gaits" / "min-coupling-0.50.json").exists()
+    log = json.loads((tmp_path / "continuation.json").read_text())
+    rec = log["min-coupling-0.50"]["from scot-0.50"]
+    assert rec["failed"] == "no gait at 0.5 m/s" and rec["iterations"] == 3
+    assert rec["status"] == "Infeasible_Problem_Detected" and rec["start_value"] == 0.05
+    assert "value" in log["max-coupling-0.50"]["from scot-0.50"]
+    assert [r["gait"] for r in continuation_rows(tmp_path)] == ["scot-0.50"]  # the SCOT points only
+
+    again = FakeSolver(lambda v, obj, warm: 0.05)  # would solve it now: a resumed run does not ask
+    failed = solve_grid("three-link", pts, tmp_path, solve=again, say=lambda s: None)
+    assert again.calls == [] and failed[0]["gait"] == "min-coupling-0.50" and failed[0]["recorded"] is True
+    assert json.loads((tmp_path / "failed.json").read_text())[0]["message"] == "no gait at 0.5 m/s"
+
+    other = FakeSolver(fails)  # other limits: another start, tried (and recorded separately)
+    solve_grid("three-link", pts, tmp_path, solve=other, say=lambda s: None, coupling_limits={"descent_min": 0.1})
+    assert other.calls == [(0.5, "min-coupling", "scot-0.50")]
+    assert "from scot-0.50 (descent_min 0.1)" in json.loads((tmp_path / "continuation.json").read_text()
+                                                           )["min-coupling-0.50"]
+
+    retry = FakeSolver(lambda v, obj, warm: 0.05)
+    assert solve_grid("three-link", pts, tmp_path, solve=retry, say=lambda s: None, retry_failed=True) == []
+    assert retry.calls == [(0.5, "min-coupling", "scot-0.50")]
+    assert (tmp_path / "gaits" / "min-coupling-0.50.json").exists()
+
+
+def test_a_failed_scot_candidate_is_tried_again_only_when_asked(tmp_path: Path) -> None:
+    first = FakeSolver(lambda v, obj, warm: None)
+    solve_grid("three-link", [GridPoint(0.5)], tmp_path, solve=first, objectives=("scot",), say=lambda s: None)
+    rec = json.loads((tmp_path / "continuation.json").read_text())["scot-0.50"]["default guesses"]
+    assert rec["iterations"] == 3 and rec["guesses"] == [] and "no gait" in rec["failed"]
+    skip = FakeSolver(lambda v, obj, warm: 0.05)
+    solve_grid("three-link", [GridPoint(0.5)], tmp_path, solve=skip, objectives=("scot",), say=lambda s: None)
+    assert skip.calls == []
+    solve_grid("three-link", [GridPoint(0.5)], tmp_path, solve=skip, objectives=("scot",), say=lambda s: None,
+               retry_failed=True)
+    assert skip.calls == [(0.5, "scot", None)] and (tmp_path / "gaits" / "scot-0.50.json").exists()
+
+
 def test_the_driver_imposes_a_least_descent_speed_at_touch_down() -> None:
     """``limits={"descent_min": v}``: the swing foot's vertical velocity at touch-down <= -v, re-checked and
     recorded; out of range refused."""

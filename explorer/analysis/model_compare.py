@@ -3,11 +3,15 @@ coupling-maximising and the coupling-minimising gait side by side, with the two-
 (docs/methods.md#comparison-of-gaits).
 
     python -m explorer.analysis.model_compare --model three-link --speed 0.75 --out DIR [--seed 0] [--via SPEEDS]
+        [--descent-min V] [--retry-failed]
 
 solves the three gaits at ``--speed`` into ``DIR/gaits/`` unless they are there (the grid study's recipe,
 :func:`explorer.study.model_grid.solve_grid`; with ``--via``, a comma list of other speeds, the SCOT gait by
 continuation over those speeds and ``--speed``, whose SCOT gaits are kept in ``DIR/gaits/`` too, the coupling gaits
-at ``--speed`` only), then writes ``DIR/compare.json`` and ``DIR/compare.md``:
+at ``--speed`` only; ``--descent-min``: the coupling gaits' swing foot descends at least ``V`` m/s at touch-down,
+the driver's ``limits={"descent_min": V}``, :data:`explorer.optimize.ndof_driver.DESCENT_MIN_MAX`; a failed solve is
+recorded in ``DIR/continuation.json`` and not tried again unless ``--retry-failed``), then writes
+``DIR/compare.json`` and ``DIR/compare.md`` (with the failed solves listed):
 per gait the step length and period, SCOT (optimiser and closed loop), ``j_coup`` and ``j_coup_abs``, the Floquet
 verdict and largest multiplier, the reduced RoA (fast path) at 0, 20, ..., 100 %: tightest bound and area, in %
 of the SCOT gait's; and the terrain study (mean steps before failure at each noise level, seeded).
@@ -88,6 +92,10 @@ def compare_table(res: dict[str, Any]) -> str:
     for name in dict.fromkeys(r["gait"] for r in ter["rows"]):
         rs = [r for r in ter["rows"] if r["gait"] == name]
         out.append(f"| {name} | " + " | ".join(f"{r['mean_steps']:.1f} ({r['completed']})" for r in rs) + " |")
+    if res.get("failed"):
+        out += ["", "Failed solves (no gait; recorded in continuation.json):", ""]
+        out += [f"- {f['gait']}" + (f" ({f['start']})" if f.get("start") else "") + f": {f['message']}"
+                for f in res["failed"]]
     return "\n".join(out) + "\n"
 
 
@@ -100,6 +108,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="folder of the gaits and the results (created)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--via", default="", help="m/s, a comma list: the SCOT continuation's other speeds (default none)")
+    ap.add_argument("--descent-min", type=float, default=None, help="m/s: the coupling gaits' least descent speed of "
+                    "the swing foot at touch-down (default: the descending row's margin, 0.001)")
+    ap.add_argument("--retry-failed", action="store_true", help="solve again what continuation.json records as "
+                    "failed (default: skipped)")
     a = ap.parse_args(argv)
     try:
         via = [float(s) for s in a.via.split(",") if s.strip()]
@@ -108,14 +120,23 @@ def main(argv: list[str] | None = None) -> int:
     if not all(math.isfinite(v) and 0.05 <= v <= 3.0 for v in [a.speed, *via]):
         print("error: --speed and --via must be numbers of m/s in [0.05, 3]", file=sys.stderr)
         return 2
+    from ..optimize.ndof_driver import DESCENT_MIN_MAX
+    from ..optimize.presets import MARGINS
+
+    if a.descent_min is not None and not MARGINS["descent"] <= a.descent_min <= DESCENT_MIN_MAX:
+        print(f"error: --descent-min must be a speed in [{MARGINS['descent']:g}, {DESCENT_MIN_MAX:g}] m/s",
+              file=sys.stderr)
+        return 2
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     target = GridPoint(a.speed)
-    solve_grid(a.model, [*(GridPoint(v) for v in via if v != a.speed), target], out, coupling_at={target})
+    extra = {} if a.descent_min is None else {"descent_min": a.descent_min}
+    failed = solve_grid(a.model, [*(GridPoint(v) for v in via if v != a.speed), target], out, coupling_at={target},
+                        coupling_limits=extra, retry_failed=a.retry_failed)
     gaits = [load_model_gait(p) for obj in ("scot", "max-coupling", "min-coupling")
              if (p := out / "gaits" / f"{GridPoint(a.speed).name(obj)}.json").exists()]
     res = compare_model_gaits(gaits, seed=a.seed)
-    res.update({"model": a.model, "speed": a.speed, "seed": a.seed})
+    res.update({"model": a.model, "speed": a.speed, "seed": a.seed, "failed": failed})
     atomic_write_text(out / "compare.json", json.dumps(res, indent=1) + "\n")
     table = compare_table(res)
     atomic_write_text(out / "compare.md", table)

@@ -2,13 +2,15 @@
 robustness figures of each, and Spearman's rho across them with bootstrap intervals (docs/models-robustness.md).
 
     python -m explorer.study.model_correlation --model three-link --out DIR [--gaits GDIR] [--speeds 0.30:1.20:0.1]
-        [--steps 0.30:0.90:0.1] [--sigma 2] [--terrain-steps 1000] [--seed 0] [--no-solve]
+        [--steps 0.30:0.90:0.1] [--sigma 2] [--terrain-steps 1000] [--seed 0] [--no-solve] [--retry-failed]
 
 1. **The grid** (``GDIR``, default ``DIR/gaits/``; :mod:`.model_grid`): at each speed, with the step length free
    and with each of ``--steps`` fixed where the period allows it, the SCOT-optimal gait by continuation over the
    speed (HZD-consistent, the ``spec`` preset), then the coupling-maximising and -minimising gaits warm-started
    from it. The command resumes: gaits in the folder and candidates in ``DIR/continuation.json`` are not solved
-   again; a failed solve is recorded in ``DIR/failed.json`` and never stored as a gait.
+   again; a failed solve is recorded (its reason, iterations and start) in ``DIR/continuation.json`` and
+   ``DIR/failed.json``, listed in the summary, not tried again from the same start unless ``--retry-failed``, and
+   never stored as a gait.
 2. **The figures** (``DIR/gaits.csv``): :func:`explorer.analysis.model_robustness.gait_measures` per gait, the
    terrain figure at ``--sigma`` cm (20 seeded terrains of ``--terrain-steps`` steps). A gait whose row is in
    ``gaits.csv`` with the same seed, noise level and budget is not measured again.
@@ -211,6 +213,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="terrains and bootstrap (default 0)")
     ap.add_argument("--gaits", help="the folder of the grid's gait files (default OUT/gaits)")
     ap.add_argument("--no-solve", action="store_true", help="measure the gaits already in the folder")
+    ap.add_argument("--retry-failed", action="store_true", help="solve again what continuation.json records as "
+                    "failed (default: a resumed run skips it)")
     a = ap.parse_args(argv)
     try:
         speeds = number_list(a.speeds, "--speeds")
@@ -232,12 +236,14 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     gdir = Path(a.gaits) if a.gaits else None
     if not a.no_solve:
-        solve_grid(a.model, points, out, gdir=gdir)
+        solve_grid(a.model, points, out, gdir=gdir, retry_failed=a.retry_failed)
     rows = measure_grid(out, seed=a.seed, sigma_cm=a.sigma, steps=a.terrain_steps, gdir=gdir)
     failed = json.loads((out / "failed.json").read_text()) if (out / "failed.json").exists() else []
     summary = {"model": a.model, "seed": a.seed, "terrain_sigma_cm": a.sigma, "terrain_steps": a.terrain_steps,
                "gaits": len(rows),
                "points": len({r.get("point") for r in rows}), "failed": len(failed),
+               "failed_solves": [{k: f[k] for k in ("gait", "start", "iterations", "message") if k in f}
+                                 for f in failed],
                "stable": sum(bool(r.get("ok")) for r in rows),
                "terrain_at_budget": sum(int(r.get("terrain_completed", 0) or 0) for r in rows if r.get("ok")),
                "not_measured": [{"gait": r["gait"], "reason": r.get("reason", "")} for r in rows if not r.get("ok")],

@@ -9,19 +9,24 @@ varies with the speed and the step length held.
 **SCOT by continuation** (:func:`solve_grid`): along each column of points (one step length, or free, by speed) an
 ascending sweep solves each point from the driver's default guesses and warm-started from the SCOT gait of the
 speed below, a descending sweep warm-started from the speed above; the lowest optimiser value is kept. Every
-candidate's value (or failure) is recorded in ``DIR/continuation.json`` and not tried again when the command
-resumes (a SCOT gait in the folder without a record there is kept as it is); a point none of whose candidates
-solves is in ``DIR/failed.json`` and has no gait.
+candidate's value (or failure: reason, status, iterations, guesses) is recorded in ``DIR/continuation.json`` and
+not tried again when the command resumes (a failure is, with ``retry_failed``; a SCOT gait in the folder without a
+record there is kept as it is); a point none of whose candidates solves is in ``DIR/failed.json`` and has no gait.
 
 **Coupling gaits**: the coupling-maximising and -minimising gaits of each point, warm-started from its SCOT gait
-(the built-in gaits' recipe). A gait already in the folder is not solved again; failures go to ``failed.json``.
+(the built-in gaits' recipe; ``coupling_limits``, e.g. ``{"descent_min": 0.1}``, added to their solves). A gait
+already in the folder is not solved again. Every coupling solve is recorded in ``continuation.json`` too, under the
+gait's name and its start (``from scot-0.60``, with the limits added in brackets): a failure with its reason, IPOPT's
+status, the iterations and the guesses tried; a resumed run does not try a recorded failure again from the same start
+(the same SCOT gait, by its optimiser value, and the same limits) unless ``retry_failed``, and lists it in
+``failed.json`` as before. A failed solve is never stored as a gait.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Collection, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -73,26 +78,40 @@ def _value(g: ModelGait) -> float:
     return float(g.objective["optimiser_value"])
 
 
-def _solve(solve: Solve, model: str, pt: GridPoint, objective: str, warm: ModelGait | None, attempts: int) -> Any:
-    """One solve of the grid; a request the driver refuses (:class:`InfeasibleRequest`) is a failed result."""
+def _solve(solve: Solve, model: str, pt: GridPoint, objective: str, warm: ModelGait | None, attempts: int,
+           limits: Mapping[str, float] | None = None) -> Any:
+    """One solve of the grid (``limits``: the point's, default); a request the driver refuses
+    (:class:`InfeasibleRequest`) is a failed result."""
     from ..optimize.ndof_driver import NDofResult
     from ..optimize.presets import InfeasibleRequest
 
     try:
-        return solve(model, pt.speed, objective, warm_start=warm, name=pt.name(objective), limits=pt.limits,
-                     max_attempts=attempts)
+        return solve(model, pt.speed, objective, warm_start=warm, name=pt.name(objective),
+                     limits=pt.limits if limits is None else limits, max_attempts=attempts)
     except InfeasibleRequest as exc:
         return NDofResult(False, "refused", f"refused: {exc}", None, 0, 0.0)
 
 
+def _failure(r: Any) -> dict[str, Any]:
+    """The record of a failed solve: its reason, IPOPT's status, the iterations and the guesses tried."""
+    return {"failed": r.message, "status": r.status, "iterations": int(r.iterations),
+            "guesses": [str(a.get("guess", "")) for a in r.attempts]}
+
+
+def _with_limits(source: str, limits: Mapping[str, float]) -> str:
+    return source + (" (" + ", ".join(f"{k} {v:g}" for k, v in sorted(limits.items())) + ")" if limits else "")
+
+
 def solve_grid(model: str, points: Sequence[GridPoint], out: Path, *, gdir: Path | None = None,
                objectives: Sequence[str] = BUILTIN_MODEL_OBJECTIVES, solve: Solve | None = None,
-               say: Callable[[str], Any] = print, coupling_at: Collection[GridPoint] | None = None
+               say: Callable[[str], Any] = print, coupling_at: Collection[GridPoint] | None = None,
+               coupling_limits: Mapping[str, float] | None = None, retry_failed: bool = False
                ) -> list[dict[str, Any]]:
     """Solve the grid's missing gaits into ``gdir`` (default ``out/gaits``), the SCOT ones by continuation (module
     docstring); ``solve`` replaces the driver (tests). ``coupling_at``: the points whose coupling gaits are solved
-    (default every point; the others are SCOT points of the continuation only). Returns the failures (also in
-    ``out/failed.json``)."""
+    (default every point; the others are SCOT points of the continuation only). ``coupling_limits``: added to the
+    coupling gaits' limits (the driver's ``limits``); ``retry_failed``: solve again what ``continuation.json``
+    records as failed. Returns the failures (also in ``out/failed.json``)."""
     if solve is None:
         from ..optimize.ndof_driver import optimize_model_gait as solve
     assert solve is not None
@@ -100,6 +119,7 @@ def solve_grid(model: str, points: Sequence[GridPoint], out: Path, *, gdir: Path
     gdir.mkdir(parents=True, exist_ok=True)
     log_path = out / "continuation.json"
     log: dict[str, dict[str, Any]] = json.loads(log_path.read_text()) if log_path.exists() else {}
+    extra = dict(coupling_limits or {})
     best: dict[GridPoint, ModelGait] = {}
     for pt in points:
         if (gdir / f"{pt.name('scot')}.json").exists():
@@ -108,7 +128,8 @@ def solve_grid(model: str, points: Sequence[GridPoint], out: Path, *, gdir: Path
 
     def attempt(pt: GridPoint, source: str, warm: ModelGait | None) -> None:
         name = pt.name("scot")
-        if pt in on_file or source in log.get(name, {}):
+        done = log.get(name, {}).get(source)
+        if pt in on_file or (done is not None and not (retry_failed and "failed" in done)):
             return
         entry = log.setdefault(name, {})
         r = _solve(solve, model, pt, "scot", warm, 1 if warm is not None else DEFAULT_ATTEMPTS)
@@ -122,7 +143,7 @@ def solve_grid(model: str, points: Sequence[GridPoint], out: Path, *, gdir: Path
             else:
                 say(f"{model} {name} ({source}): SCOT {r.gait.figures['scot']:.4f}, not better")
         else:
-            entry[source] = {"failed": r.message}
+            entry[source] = _failure(r)
             say(f"{model} {name} ({source}): failed")
         atomic_write_text(log_path, json.dumps(log, indent=1, sort_keys=True) + "\n")
 
@@ -155,12 +176,26 @@ def solve_grid(model: str, points: Sequence[GridPoint], out: Path, *, gdir: Path
             name, path = pt.name(obj), gdir / f"{pt.name(obj)}.json"
             if obj == "scot" or path.exists():
                 continue
-            r = _solve(solve, model, pt, obj, best[pt], DEFAULT_ATTEMPTS)
+            source = _with_limits(f"from {pt.name('scot')}", extra)
+            start = _value(best[pt])
+            rec = log.get(name, {}).get(source)
+            if rec is not None and "failed" in rec and rec.get("start_value") == start and not retry_failed:
+                failed.append({"gait": name, "message": rec["failed"], "start": source, "recorded": True,
+                               "iterations": rec.get("iterations")})
+                say(f"{model} {name} ({source}): failed before, not tried again (retry_failed to solve it again)")
+                continue
+            lim = {**(pt.limits or {}), **extra}
+            r = _solve(solve, model, pt, obj, best[pt], DEFAULT_ATTEMPTS, lim or None)
             if not r.success or r.gait is None:
-                failed.append({"gait": name, "message": r.message})
+                log.setdefault(name, {})[source] = {**_failure(r), "start_value": start}
+                atomic_write_text(log_path, json.dumps(log, indent=1, sort_keys=True) + "\n")
+                failed.append({"gait": name, "message": r.message, "start": source, "iterations": int(r.iterations)})
                 say(f"{model} {name}: failed ({r.message[:200]})")
                 continue
+            log.setdefault(name, {})[source] = {"value": _value(r.gait), "iterations": int(r.iterations),
+                                                "start_value": start}
             atomic_write_text(path, model_gait_text(r.gait))
+            atomic_write_text(log_path, json.dumps(log, indent=1, sort_keys=True) + "\n")
             say(f"{model} {name}: solved")
     atomic_write_text(out / "failed.json", json.dumps(failed, indent=1) + "\n")
     return failed
@@ -172,6 +207,8 @@ def continuation_rows(out: Path) -> list[dict[str, Any]]:
     log: dict[str, dict[str, Any]] = json.loads((out / "continuation.json").read_text())
     rows = []
     for name, entry in sorted(log.items()):
+        if not name.startswith("scot-"):  # a coupling gait's record
+            continue
         ok = {k: v for k, v in entry.items() if "value" in v}
         src = min(ok, key=lambda k: ok[k]["value"]) if ok else ""
         rows.append({"gait": name, "default": entry.get(DEFAULT, {}).get("scot", math.nan),
