@@ -154,3 +154,17 @@ def test_study_terrain_with_a_model_walks_at_the_rtol_given(capsys) -> None:
     assert not np.array_equal(x_loose, x_tight)  # the tolerance reaches the walks (their start differs)
     with pytest.raises(ValueError, match="rtol must be between"):
         model_terrain_study([g], sigmas_cm=(0.1,), trials=1, steps=2, rtol=1e-3)
+
+
+def test_the_comparison_table_lists_the_failed_solves() -> None:
+    from explorer.analysis.constants import PHASES
+    from explorer.analysis.model_compare import compare_table
+
+    res = {"gaits": [{"gait": "min-coupling-1.10", "ok": False, "speed_file": 1.1, "scot_file": 1.2242,
+                      "verdict": "no limit cycle", "reason": "the step fails"}], "phases": list(PHASES),
+           "terrain": {"trials": 20, "steps": 300, "seed": 0, "sigmas_cm": [0.25], "rows": []},
+           "failed": [{"gait": "max-coupling-1.10", "start": "from scot-1.10 (descent_min 1)", "message": "no gait"}]}
+    table = compare_table(res)
+    assert "| min-coupling-1.10 | 1.10 | - | - | 1.2242 |" in table
+    assert "- max-coupling-1.10 (from scot-1.10 (descent_min 1)): no gait" in table
+    assert "Failed solves" not in compare_table({**res, "failed": []})
