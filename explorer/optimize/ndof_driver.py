@@ -44,9 +44,9 @@ _OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 DESCENT_MIN_MAX = 5.0  # m/s: the largest descent_min a request may ask for
 """``limits={"descent_min": v}`` (:func:`optimize_model_gait`): the swing foot's velocity normal to the ground at
 touch-down ``<= -v`` instead of the ``descending`` row's margin of 1e-3 m/s. A gait at that margin touches down
-grazing: on the closed loop its foot dips below the ground by well under a micrometre past the end of the virtual
-constraints and rises again, a crossing the walker's heel-strike guard does not see (the five-link's
-``min-coupling-1.10``, docs/models-robustness.md)."""
+grazing, at the end of its virtual constraints, where the walker may not see the heel strike: it looks for a sign
+change of the foot's height over each integration step, held on the Bezier polynomial, which continued past ``tau =
+1`` may lift the foot above the ground again (the five-link's ``min-coupling-1.10``, docs/models-robustness.md)."""
 _FROM_SCOT = ("min-abs-coupling",)  # objectives warm-started from the SCOT gait when no warm start is given
 
 
