@@ -618,3 +618,33 @@ def test_the_plots_tab_shows_the_phase_portrait_with_the_limit_cycle(connected):
         assert ui.portrait.html._impl.parent_container_id == ui.plots_tab._id
     finally:
         ui.session.set_setting(mismatch_pct=0.0)
+
+
+def test_a_value_typed_a_key_at_a_time_is_brought_in_only_when_the_typing_stops(connected):
+    """The page sends every keystroke of a typed number: typing 2030 for Kp (10 to 2000) sends 2, 20, 203, 2030.
+    The 2 was brought in at once, and the 10 the server sent back was written into the box under the typing hand
+    (the next keys made 100, 1003...); now a value beyond the range is brought in once it has stayed (the typing
+    stopped): the box is left alone while the keys come, then shows 2000 and the page says why. Whole numbers are
+    written in full (the seed's top, 2147483647, read 2.14748e+09)."""
+    from explorer.app.ui import SETTLE_S
+
+    app, ui, wire = connected
+    ui.session.clock.playing = False
+    Kp, seed = ui.Kp, ui.seed
+    try:
+        t0 = time.perf_counter()
+        for typed in (2, 20, 203, 2030):  # a key every 0.15 s
+            _move_slider(wire, Kp, typed)
+            time.sleep(0.15)
+        _wait(lambda: 2000.0 in _updates(wire, t0, Kp._impl.uuid, "value"), timeout=10 + SETTLE_S)
+        sent = _updates(wire, t0, Kp._impl.uuid, "value")
+        assert sent == [2000.0], sent  # nothing sent to the box while the keys came
+        _wait(lambda: ui.session.settings.Kp == 2000.0)
+        assert "Kp (1/s²): 2030 is outside 10 to 2000; using 2000" in ui.error.content, ui.error.content
+        t1 = _move_slider(wire, seed, 2**31 + 2)
+        _wait(lambda: 2**31 - 1 in _updates(wire, t1, seed._impl.uuid, "value"), timeout=10 + SETTLE_S)
+        _wait(lambda: ui.session.settings.seed == 2**31 - 1)
+        assert "Terrain seed: 2147483650 is outside 0 to 2147483647; using 2147483647" in ui.error.content, \
+            ui.error.content
+    finally:
+        Kp.value, seed.value = 500.0, 0

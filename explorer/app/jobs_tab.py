@@ -39,6 +39,9 @@ class JobsTab:
     def message(self, text: str, *, error: bool = False) -> None:
         raise NotImplementedError
 
+    def _settled(self, handle: Any, raw: float, bring_in: Any) -> None:
+        raise NotImplementedError
+
     def _make_jobs_tab(self, gui: Any) -> None:
         lo, hi = SPEED_RANGE
         # the page's box takes any number: the server says when one is out of range (the page's own clamp
@@ -74,9 +77,13 @@ class JobsTab:
         if lo <= raw <= hi:
             return
         value = min(max(raw, lo), hi) if math.isfinite(raw) else 0.5
-        self.message(f"Speed (m/s): {raw:g} m/s is outside the optimiser's {lo:g} to {hi:g} m/s; using {value:g} "
-                     "m/s", error=True)
-        self.opt_speed.value = value
+
+        def bring_in() -> None:  # once the typing has stopped (the 0 of a typed 0.7 is followed by the next key)
+            self.message(f"Speed (m/s): {raw:g} m/s is outside the optimiser's {lo:g} to {hi:g} m/s; using {value:g} "
+                         "m/s", error=True)
+            self.opt_speed.value = value
+
+        self._settled(self.opt_speed, raw, bring_in) if ev.client is not None else bring_in()
 
     def _start_optimise(self) -> bool:
         """The Optimise button: for the model chosen (an n-DOF model's step length is the optimiser's)."""

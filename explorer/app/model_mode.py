@@ -33,7 +33,7 @@ from ..model_walk import ModelWalkOptions
 from ..simulate import terrain_heights
 from . import model_workers, workers
 from .jobs import JobOutcome
-from .model_params import ModelParams, mismatch_text
+from .model_params import ModelParams, in_range, mismatch_text
 from .model_portrait import ModelPortrait
 from .models import APP_MODELS, WARMUP, ModelStage, ModelWarmup, walk_model
 from .scene import aim_camera, camera_shape
@@ -85,7 +85,7 @@ class ModelMode:
         self.gait.on_update(lambda ev: self._gait_chosen(str(ev.target.value)))
         self.compare.on_update(lambda ev: self._gait_chosen(str(ev.target.value)))
         for handle in (self.ui.Kp, self.ui.Kd, self.ui.steps, self.ui.sigma, self.ui.seed):
-            handle.on_update(lambda _ev: self._plant_changed())
+            handle.on_update(lambda ev: self._plant_changed() if in_range(ev.target) else None)
         self.warmup.add_listener(self._ready)
 
     @property

@@ -13,7 +13,16 @@ from typing import Any
 from ..model import load_model
 from ..model_trajectory import N_DOF_MODELS
 
-__all__ = ["ModelParams", "slider_range", "mismatch_text"]
+__all__ = ["ModelParams", "slider_range", "mismatch_text", "in_range"]
+
+
+def in_range(handle: Any) -> bool:
+    """Whether a slider's or bounded number box's value lies in its range (a value typed beyond it stays in the
+    handle until the client's UI brings it in, once the typing has stopped)."""
+    value = float(handle.value)
+    lo = -math.inf if handle.min is None else float(handle.min)
+    hi = math.inf if handle.max is None else float(handle.max)
+    return math.isfinite(value) and lo <= value <= hi
 
 
 def slider_range(default: float) -> tuple[float, float, float]:
@@ -56,15 +65,15 @@ class ModelParams:
                     lo, hi, step = slider_range(float(default))
                     handles[name] = gui.add_slider(f"{name} ({unit})", min=lo, max=hi, step=step,
                                                    initial_value=float(default), hint=text)
-                    handles[name].on_update(lambda _ev: self._moved())
+                    handles[name].on_update(lambda ev: self._moved(ev.target))
                 self.sliders[model] = handles
                 reset = gui.add_button("Plant = the gait's model",
                                        hint="every slider back to the walked gait's own parameters")
                 reset.on_click(lambda _ev, m=model: self._reset(m))
         self._gait_params: dict[str, dict[str, float]] = {}
 
-    def _moved(self) -> None:
-        if not self._setting:
+    def _moved(self, handle: Any) -> None:
+        if not self._setting and in_range(handle):  # a value typed beyond the range is brought in first
             self._changed()
 
     def show(self, model: str | None) -> None:

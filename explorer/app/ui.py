@@ -21,6 +21,7 @@ from .derivation import LANGS, code_archive, derivation_cached
 from .jobs_tab import JobsTab
 from .link import values_from_path
 from .model_mode import NO_COMPARE, ModelMode
+from .model_params import in_range
 from .panel import DerivationPanel
 from .plots import Plots, cursor_index, plot_csv
 from .portrait import PhasePortrait
@@ -47,6 +48,10 @@ SCENE_DEFER_S = 0.1  # the scene's update follows a new walk's plots by this muc
 NOTICE_CSS = ("<style>.mantine-Notifications-root{top:auto !important;bottom:1em !important}"
               ".mantine-Notification-root[style*=orange] .mantine-Notification-description{display:none}</style>")
 BOUND_NOTE_S = 0.6  # a typed value on a slider's bound is noted if still there after this (see _watch_bounds)
+# A typed value beyond a box's range is brought into the range once it has stayed this long (see ClientUI._settled):
+# the page sends every keystroke, and a value brought in at once was written into the box under the typing hand
+# (typing 0.097 for a slider from 0.1 sent 0 first, the box turned to 0.1 and the next keys made 0.1097)
+SETTLE_S = 1.0
 NOTICE_PERIOD_S = 1.0  # how often the page's line on what the server is preparing is refreshed
 AIM_SETTLE_S = 2.0  # the camera is aimed at a new lane only once the page has been up this long (see _camera_known)
 
@@ -58,6 +63,13 @@ def tidy_max(value: float, step: float = 0.01) -> float:
 
 def clamp(value: float, lo: float, hi: float) -> float:
     return min(max(value, lo), hi)
+
+
+def number_text(value: float) -> str:
+    """A number as the page's lines write it: whole numbers in full (a seed of 2147483647, not 2.14748e+09),
+    others to six significant digits."""
+    v = float(value)
+    return str(int(v)) if math.isfinite(v) and v.is_integer() and abs(v) < 1e15 else f"{v:g}"
 
 
 class ClientUI(ViewState, JobsTab, Listener):
@@ -204,19 +216,49 @@ class ClientUI(ViewState, JobsTab, Listener):
         self.tour.note(note)
 
     # -- callbacks -----------------------------------------------------------------------------
+    def _settled(self, handle: Any, raw: float, bring_in: Callable[[], None]) -> None:
+        """``bring_in()`` once the typing has stopped: if ``handle`` still holds the typed ``raw`` after
+        :data:`SETTLE_S` (the page sends each keystroke: a value that left the range on the way, the ``2`` of a
+        typed ``2030``, is followed by the next key)."""
+
+        def check() -> None:
+            with contextlib.suppress(TypeError, ValueError):
+                if not self._gone() and float(handle.value) == raw:
+                    bring_in()
+
+        timer = threading.Timer(SETTLE_S, check)
+        timer.daemon = True
+        timer.start()
+
+    def _out_of_range(self, handle: Any, raw: float, used: float) -> str:
+        return (f"{handle.label}: {number_text(raw)} is outside {number_text(handle.min)} to "
+                f"{number_text(handle.max)}; using {number_text(used)}")
+
     def _numeric(self, handle: Any, apply: Callable[[float], Any], current: Callable[[], float],
                  cast: Callable[[float], float] = float) -> None:
-        """``handle`` (a slider or number box) calls ``apply(value)``: a value outside its range is
-        clamped (and the box shows the clamped value); a value the model refuses is reported and the
-        box goes back to the value in use."""
+        """``handle`` (a slider or number box) calls ``apply(value)``: a value typed outside its range is
+        clamped once the typing has stopped (:meth:`_settled`; the box then shows the clamped value and the
+        page says so); a value the model refuses is reported and the box goes back to the value in use."""
 
         def changed(ev: Any) -> None:
             raw = float(ev.target.value)
             lo, hi = float(handle.min), float(handle.max)
             value = cast(clamp(raw, lo, hi)) if math.isfinite(raw) else cast(current())
             if value != raw:
-                self.message(f"{handle.label}: {raw:g} is outside {lo:g} to {hi:g}; using {value:g}", error=True)
-                handle.value = value  # calls this again with the value in range
+                def bring_in() -> None:  # the line after the walk it starts (a new walk clears the line)
+                    handle.value = value  # calls this again with the value in range: walked, or refused and reset
+                    if current() == value:
+                        self.message(self._out_of_range(handle, raw, value), error=True)
+                        return
+                    why = self.error.content.removeprefix("**Error:** ")
+                    self.message(f"{handle.label}: {number_text(raw)} is outside {number_text(lo)} to "
+                                 f"{number_text(hi)}, and {number_text(value)} is refused ({why}); keeping "
+                                 f"{number_text(current())}", error=True)
+
+                if ev.client is not None and not (math.isfinite(raw) and lo <= raw <= hi):
+                    self._settled(handle, raw, bring_in)
+                else:
+                    bring_in()
                 return
             if value == current():  # the value in use (a reset after a refusal): nothing to walk again
                 return
@@ -225,12 +267,15 @@ class ClientUI(ViewState, JobsTab, Listener):
 
         handle.on_update(changed)
 
-    def _watch_bounds(self, handle: Any, clamp_raw: bool = True) -> None:
+    def _watch_bounds(self, handle: Any, clamp_raw: bool = True,
+                      then: Callable[[float], Any] | None = None) -> None:
         """A value from the page that lands on ``handle``'s bound after a jump (a typed value): the page says that
-        it is the end of the range, since the page's own number box clamps what is typed beyond the range before
-        the server hears it (a typed 150 for Kd arrives as 100). A drag to the end (a step at a time) says nothing,
+        it is the end of the range, since the page's own number box clamps what is typed beyond the range when it
+        loses the focus (a typed 150 for Kd arrives as 100). A drag to the end (a step at a time) says nothing,
         nor do the keystrokes on the way (a typed "150" passes 1 and 15 first): the note waits
-        :data:`BOUND_NOTE_S` and is given only if the value is still on that bound."""
+        :data:`BOUND_NOTE_S` and is given only if the value is still on that bound. With ``clamp_raw`` a typed
+        value beyond the range is brought in once the typing has stopped (:meth:`_settled`), the page says so,
+        and ``then(value)`` is called with the value brought in."""
         last = {"value": float(handle.value)}
 
         def changed(ev: Any) -> None:
@@ -238,9 +283,15 @@ class ClientUI(ViewState, JobsTab, Listener):
             lo, hi, step = float(handle.min), float(handle.max), float(handle.step or 0.0) or 1e-9
             if clamp_raw and ev.client is not None and not lo <= value <= hi:  # the box let it through
                 used = clamp(value, lo, hi) if math.isfinite(value) else before
-                self.message(f"{handle.label}: {value:g} is outside {lo:g} to {hi:g}; using {used:g}", error=True)
-                last["value"] = used
-                handle.value = used
+
+                def bring_in() -> None:
+                    last["value"] = used
+                    handle.value = used
+                    if then is not None:
+                        then(used)
+                    self.message(self._out_of_range(handle, value, used), error=True)  # after the walk it starts
+
+                self._settled(handle, value, bring_in)
                 return
             last["value"] = value
             if ev.client is None or value not in (lo, hi) or abs(value - before) <= 2 * step + 1e-12:
@@ -250,8 +301,8 @@ class ClientUI(ViewState, JobsTab, Listener):
                 if self._gone() or float(handle.value) != value:
                     return
                 end = "top" if value == hi else "bottom"
-                self.message(f"{handle.label}: {value:g} is the {end} of its range ({lo:g} to {hi:g}); a value typed "
-                             f"beyond it is taken as {value:g}")
+                self.message(f"{handle.label}: {number_text(value)} is the {end} of its range ({number_text(lo)} to "
+                             f"{number_text(hi)}); a value typed beyond it is taken as {number_text(value)}")
 
             timer = threading.Timer(BOUND_NOTE_S, note)
             timer.daemon = True
@@ -281,13 +332,15 @@ class ClientUI(ViewState, JobsTab, Listener):
         self.gait.on_update(lambda ev: s.select_gait(str(ev.target.value)))
         self.compare.on_update(
             lambda ev: s.set_compare(None if ev.target.value == NO_COMPARE else str(ev.target.value)))
-        self.speed.on_update(lambda ev: setattr(s.clock, "speed", float(ev.target.value)))
+        self.speed.on_update(lambda ev: setattr(s.clock, "speed", float(ev.target.value)) if in_range(ev.target)
+                             else None)
         self.play.on_click(lambda _ev: self._toggle_play())
         self.time.on_update(self._scrub)
         self._wire_jobs_tab()
         for handle in (self.steps, *self.params.values(), self.Kp, self.Kd, self.sigma, self.seed, self.mismatch):
             self._watch_bounds(handle, clamp_raw=False)  # _numeric brings a value beyond the range in, and says so
-        for handle in (self.speed, self.time, self.opt_length, self.roa_phase, self.roa_offsets,
+        self._watch_bounds(self.time, then=self._scrub_to)
+        for handle in (self.speed, self.opt_length, self.roa_phase, self.roa_offsets,
                        *(h for sliders in self.models.params.sliders.values() for h in sliders.values())):
             self._watch_bounds(handle)
         for lang, button in self.downloads.items():
@@ -362,7 +415,11 @@ class ClientUI(ViewState, JobsTab, Listener):
             return
         self.session.clock.playing = False
         self.play.label = "Play"
-        self.session.clock.t = float(ev.target.value)
+        if in_range(self.time):  # a time typed beyond the walk is brought in first (see _watch_bounds)
+            self._scrub_to(float(ev.target.value))
+
+    def _scrub_to(self, t: float) -> None:
+        self.session.clock.t = t
         self._show(cursor=True)
 
     # -- Listener ------------------------------------------------------------------------------
