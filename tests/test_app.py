@@ -788,7 +788,9 @@ def test_the_framing_keeps_the_biped_and_its_arrows_inside_a_narrow_or_wide_view
     view's shapes between the docked panels (0.57 wide over tall at 1366 x 768, 0.92 at 1920 x 1080) and wider ones,
     every point of the walk on show (hip ball, feet: the scene keeps the hip where the camera looks) and the ends of
     the Y, Yp arrows in every direction they turn to, with their labels' room, lie inside the view; the biped still
-    fills a good part of it. The framing once left out the arrows: in tour step 2 the Yp arrow ran off the top."""
+    fills a good part of it. The framing once left out the arrows: in tour step 2 the Yp arrow ran off the top. In a
+    projector's narrow view the biped stands over half the view's height: framed for a reach of half its height
+    each way (not its feet's), it stood 0.40 of it (0.79 of the 2 units of ``project``)."""
     import math
 
     from explorer.app import scene as sc
@@ -811,12 +813,14 @@ def test_the_framing_keeps_the_biped_and_its_arrows_inside_a_narrow_or_wide_view
     label = 0.06 * leg  # the room for an arrow's label above its tip
     for aspect in (0.45, 0.57, 0.92, 1.3, 1.9):
         look_at, eye = sc.camera_view(sc.two_link_height(leg), [i * sc.LANE for i in range(lanes)], sc.DEFAULT_FOV,
-                                      aspect, arrows=sc.two_link_arrows(leg))
+                                      aspect, span=sc.two_link_span([view] * lanes), arrows=sc.two_link_arrows(leg))
         xy = np.vstack([sc.project(p, look_at, eye, sc.DEFAULT_FOV, aspect)
                         for p in (biped, tips, tips + [0.0, 0.0, label])])
         assert np.all(np.abs(xy) < 1.0), (aspect, np.abs(xy).max(axis=0))
         near = sc.project(biped[: len(biped) // lanes], look_at, eye, sc.DEFAULT_FOV, aspect)
         assert max(np.ptp(near[:, 0]), np.ptp(near[:, 1])) > 0.6  # the biped fills a good part of the width or height
+        if aspect == 0.57 and lanes == 1:  # a projector's 1366 x 768 page
+            assert np.ptp(near[:, 1]) > 1.0, (aspect, np.ptp(near, axis=0))  # over half the narrow view's height
 
 
 def test_the_phase_portraits_ticks_read_0_not_minus_0():

@@ -36,7 +36,7 @@ from .jobs import JobOutcome
 from .model_params import ModelParams, in_range, mismatch_text
 from .model_portrait import ModelPortrait
 from .models import APP_MODELS, WARMUP, ModelStage, ModelWarmup, walk_model
-from .scene import aim_camera, camera_shape
+from .scene import aim_camera, camera_shape, two_link_span
 
 __all__ = ["ModelMode", "NO_COMPARE"]
 
@@ -69,8 +69,10 @@ class ModelMode:
         self._last_cursor = 0.0
         self._parameters: dict[str, float] = {}  # the walked gait's model parameters (the controller's)
         self._switching = False  # select() is setting the gait lists (their value changes are not choices)
-        self._framed: tuple[str, int] | None = None  # the model and lanes the camera was last aimed at (see aim)
+        self._framed: tuple[Any, ...] | None = None  # the model and lanes the camera was last aimed at (see aim)
+        self._framed_full: tuple[Any, ...] | None = None  # and the gaits then (the two-link's)
         self._framed_shape = 0.0  # and the view's width over height then
+        self._aimed: tuple[np.ndarray, np.ndarray] | None = None  # the camera's (position, look_at) aim last set
 
     def make_params(self, gui: Any) -> None:
         """The plant parameters' sliders, in the current GUI container (the Model tab)."""
@@ -240,27 +242,57 @@ class ModelMode:
         """Frame the bipeds on show when the model or the number of lanes changed since the camera was last aimed,
         or the shape of the page's 3D view (its width over height, to 0.01: aimed once only, a 1366 x 768 page's
         0.57 wide view showed the biped at the scale of a view about as wide as tall, so the shape a page reports
-        first need not be its last): an n-DOF model's as tall and as long as its points stand
-        (:meth:`.models.ModelStage.height`, :meth:`.models.ModelStage.span`), the two-link's as its leg with its
-        Y, Yp arrows (:meth:`.scene.BipedScene.aim`), in their lanes; only once the page's camera may be aimed
-        (:meth:`.ui.ClientUI._camera_known`: the animation calls this every frame). The user may orbit and zoom
-        from there."""
+        first need not be its last), or for the two-link biped the gaits on show: an n-DOF model's as tall and as
+        long as its points stand (:meth:`.models.ModelStage.height`, :meth:`.models.ModelStage.span`), the
+        two-link's as its leg with its Y, Yp arrows and as far as its feet reach (:meth:`.scene.BipedScene.aim`),
+        in their lanes; only once the page's camera may be aimed (:meth:`.ui.ClientUI._camera_known`: the
+        animation calls this every frame). The user may orbit and zoom from there: a camera the user has moved is
+        kept when only the view's shape or the gait changed (resizing the window reset an orbited view)."""
         ui, stage = self.ui, self.stage
         if self.active and stage is not None and stage.traj is not None and stage.model is not None:
-            key = (stage.model, len(stage.lanes))
-            if (key, self._shape()) != (self._framed, self._framed_shape) and ui._camera_known():
+            key: tuple[Any, ...] = (stage.model, len(stage.lanes))
+            if self._due(key, key) and ui._camera_known():
                 with ui._gui_lock:
                     aim_camera(ui.client.camera, stage.height(), stage.lanes, span=stage.span())
-                self._framed, self._framed_shape = key, self._shape()
+                self._aimed_at(key, key)
             return
         if self.model is not None:  # an n-DOF model chosen, its walk not shown yet
             return
         views = ui.session.views()
         key = (TWO_LINK, len(views))
-        if views and (key, self._shape()) != (self._framed, self._framed_shape) and ui._camera_known():
+        full = (*key, *(v.gait_name for v in views))
+        if views and self._due(key, full) and ui._camera_known():
             with ui._gui_lock:
-                ui.scene.aim(ui.client.camera, len(views), views[0].leg_length)
-            self._framed, self._framed_shape = key, self._shape()
+                ui.scene.aim(ui.client.camera, len(views), views[0].leg_length, span=two_link_span(views))
+            self._aimed_at(key, full)
+
+    def _due(self, key: tuple[Any, ...], full: tuple[Any, ...]) -> bool:
+        """Whether the camera is to be aimed for the bipeds ``full`` (``key``: their model and lanes) in the view's
+        shape now: ``key`` changed, or ``full`` or the shape did and the camera is where it was last aimed (the
+        user has not orbited or zoomed since)."""
+        shape = self._shape()
+        if key != self._framed:
+            return True
+        if (full, shape) == (self._framed_full, self._framed_shape):
+            return False
+        if self._user_moved():
+            self._framed_full, self._framed_shape = full, shape  # the user's camera stays
+            return False
+        return True
+
+    def _aimed_at(self, key: tuple[Any, ...], full: tuple[Any, ...]) -> None:
+        cam = self.ui.client.camera
+        self._framed, self._framed_full, self._framed_shape = key, full, self._shape()
+        self._aimed = (np.array(cam.position, dtype=float), np.array(cam.look_at, dtype=float))
+
+    def _user_moved(self) -> bool:
+        """Whether the page's camera has left the aim last set (the user orbited, panned or zoomed)."""
+        if self._aimed is None:
+            return False
+        position, look_at = self._aimed
+        cam = self.ui.client.camera
+        tol = 1e-3 * max(1.0, float(np.linalg.norm(position - look_at)))
+        return not (np.allclose(cam.position, position, atol=tol) and np.allclose(cam.look_at, look_at, atol=tol))
 
     def _shape(self) -> float:
         """The page's 3D view's width over height, to 0.01."""

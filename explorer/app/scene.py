@@ -26,7 +26,7 @@ from .views import ShownWalk
 
 __all__ = ["BipedScene", "leg_pose", "to_scene", "frame_arrows", "ground_boxes", "place_ground", "camera_view",
            "aim_camera", "camera_shape", "frame_points", "project", "view_basis", "two_link_arrows",
-           "two_link_height", "INITIAL_ASPECT", "ARROW_LENGTH", "LANE", "GROUND_SHADES"]
+           "two_link_height", "two_link_span", "INITIAL_ASPECT", "ARROW_LENGTH", "LANE", "GROUND_SHADES"]
 
 Array = NDArray[np.float64]
 LANE = 0.8  # m between the lanes of two compared bipeds
@@ -201,6 +201,19 @@ def two_link_height(leg_length: float) -> float:
     return (1.0 + HIP_RADIUS) * leg_length
 
 
+def two_link_span(views: Sequence[ShownWalk]) -> tuple[float, float]:
+    """How far behind and ahead of the hip the two-link bipeds' feet reach along their walks (m; the scene keeps
+    the hip where the camera looks). The default reach of :func:`frame_points`, half the biped's height each way,
+    left a 1366 x 768 page's narrow 3D view framing about 1.4 m for a gait whose feet span 0.5 m."""
+    lo, hi = [0.0], [0.0]
+    for view in views:
+        tr = view.trajectory
+        dx = np.concatenate([tr.stance_foot[:, 0], tr.swing_foot[:, 0]]) - np.tile(tr.hip[:, 0], 2)
+        lo.append(float(dx.min()))
+        hi.append(float(dx.max()))
+    return min(lo), max(hi)
+
+
 def camera_shape(camera: Any) -> tuple[float, float]:
     """``(fov, aspect)`` the page reported for ``camera`` (a viser client's; the defaults until it has)."""
     return (float(getattr(camera, "fov", DEFAULT_FOV) or DEFAULT_FOV),
@@ -339,11 +352,12 @@ class BipedScene:
         """Whether the biped of ``lane`` is drawn fallen (red)."""
         return lane < len(self._fallen) and self._fallen[lane]
 
-    def aim(self, camera: Any, lanes: int, leg_length: float = 1.0) -> None:
+    def aim(self, camera: Any, lanes: int, leg_length: float = 1.0, span: tuple[float, float] | None = None) -> None:
         """Point the client's camera at the bipeds from the side (at the start, and when a lane is added or
-        removed or the view's shape changed): :func:`aim_camera` for bipeds as tall as the leg in these lanes,
-        with room for the Y, Yp arrows at the hip; the user may orbit and zoom from there."""
-        aim_camera(camera, two_link_height(leg_length), [i * LANE for i in range(max(lanes, 1))],
+        removed or the view's shape changed): :func:`aim_camera` for bipeds as tall as the leg in these lanes, as
+        far along the walk as their feet reach (``span``, :func:`two_link_span`), with room for the Y, Yp arrows
+        at the hip; the user may orbit and zoom from there."""
+        aim_camera(camera, two_link_height(leg_length), [i * LANE for i in range(max(lanes, 1))], span=span,
                    arrows=two_link_arrows(leg_length))
 
     def follow(self, views: list[ShownWalk], samples: list[int]) -> None:
