@@ -158,11 +158,30 @@ def _shot(page, name: str) -> None:
     page.screenshot(path=str(ARTIFACTS / f"{name}.png"))
 
 
-def _set_number(page, label: str, value: float) -> None:
-    """Type into the number box of a slider or number field, found by its label."""
+def _number_box(page, label: str):
+    """The number box of a slider or number field, found by its label."""
     row = page.get_by_text(label, exact=True).filter(visible=True).locator("xpath=ancestor::div[3]")
-    box = row.locator("input.mantine-NumberInput-input").first
-    box.fill(str(value))
+    return row.locator("input.mantine-NumberInput-input").first
+
+
+def _set_number(page, label: str, value: float) -> None:
+    """Put ``value`` into the number box of a slider or number field, found by its label, in one input event.
+    No Enter after it: the page's box (react-number-format in Mantine's NumberInput) records the selection at
+    every key pressed, and takes the next input event as an edit of that selection; an input event with no key
+    before it (this fill, a paste from the mouse's menu) after an Enter in the same box was read against the
+    Enter's stale caret, and dropped (0.097 over 0.25 left 0.25) or garbled (-0.03 over 2.5 sent -2.5)."""
+    _number_box(page, label).fill(str(value))
+
+
+def _type_number(page, label: str, value: float) -> None:
+    """Type ``value`` into a number box as a user does: click it, select all, one key at a time, Enter (the page
+    sends every keystroke: ``2030`` arrives as 2, 20, 203, 2030)."""
+    box = _number_box(page, label)
+    box.click()
+    box.press("ControlOrMeta+a")
+    from explorer.app.ui import number_text
+
+    box.press_sequentially(number_text(value), delay=120)  # "33", not "33.0" (a box of whole numbers drops the ".")
     box.press("Enter")
 
 
@@ -613,22 +632,23 @@ def test_a_link_opens_the_same_view(browser, app):
 
 
 def test_every_slider_says_when_a_typed_value_is_outside_its_range(browser, app):
-    """A value typed into a slider's number box (or a bounded number box) beyond its range: the page's own box
-    clamps it before the server hears it (a typed 150 for Kd arrives as 100, without a word); now the page says
-    that the value is the end of the range, naming the control, for every slider, the n-DOF plant's too."""
+    """A value typed (a key at a time, as a user types) into a slider's number box or a bounded number box beyond
+    its range: the server brings it into the range once the typing has stopped, the page says so, naming the
+    control, and the control keeps a value in its range; for every slider and box: the Walk tab's (Time too), the
+    Table I sliders, the gains, the terrain's sigma and seed, the hip-mass mismatch, the Optimise / RoA boxes and
+    the three-link's plant sliders. It failed for the plant sliders, Time, the seed and the mismatch (values
+    dropped, or a typed -0.03 for Time sent as -2.5 and kept); and the server's clamp of the first keystroke was
+    written into the box under the typing (Kp typed 2030: the 2 came back as 10)."""
+    from explorer.app.ui import number_text
+
     page = _open(browser, app)
     ui = app.clients[max(app.clients)]
     page.get_by_role("button", name="Pause").click()
-    said_all: list[str] = []  # every line the page is given (the line under the gait's is cleared by a new walk)
+    said_all: list[str] = []  # every line the page is given
     shown = ui.message
     ui.message = lambda text, *, error=False: (said_all.append(text), shown(text, error=error))[1]
-    # not yet here (open): Time (s), whose clamped value does not stay; the Table I sliders, whose bound the model
-    # refuses (Lc > L) and the line is cleared by the walk; the terrain seed and the hip-mass mismatch, whose
-    # typed value beyond the range the page's box drops without sending anything; the n-DOF plant sliders, whose
-    # typed value below the range the page's box sometimes drops the same way (a fresh-clone run: IT typed 0.097
-    # stayed at 0.25 and nothing was said)
-    tabs = {"Walk": [ui.speed, ui.steps],
-            "Model": [ui.Kp, ui.Kd, ui.sigma],
+    tabs = {"Walk": [ui.speed, ui.time, ui.steps],
+            "Model": [*ui.params.values(), ui.Kp, ui.Kd, ui.sigma, ui.seed, ui.mismatch],
             "Optimise / RoA": [ui.opt_length, ui.roa_phase, ui.roa_offsets]}
 
     def check(handles, where):
@@ -637,24 +657,30 @@ def test_every_slider_says_when_a_typed_value_is_outside_its_range(browser, app)
             before, lo, hi, step = h.value, float(h.min), float(h.max), float(h.step or 1)
             mid = lo + round((hi - lo) / 2 / step) * step
             for typed, bound, end in ((hi + 3 * step, hi, "top"), (lo - 3 * step, lo, "bottom")):
+                # the page's box turns a typed "-0" into "0" (viser's page sends the "-0" Mantine keeps as text
+                # as the number -0, shown as 0): "-0.2" arrives as 0.2, a value in the range, so none is typed
+                typed = -1.0 if -1.0 < typed < 0.0 else round(typed, 6)
                 h.value = mid  # from the server: no note
-                box = (page.get_by_text(h.label, exact=True).filter(visible=True)
-                       .locator("xpath=ancestor::div[3]").locator("input.mantine-NumberInput-input").first)
-                # the page's box must show mid before typing: under load a box still at the last bound would take
-                # the typed value without a change, and nothing would be said
+                box = _number_box(page, h.label)
                 _wait_for(lambda: _box_number(box) == pytest.approx(mid, abs=step / 2), 30.0,
                           lambda: f"{h.label}: the box shows {box.input_value()!r}, not {mid:g}")
                 page.wait_for_timeout(300)
                 said_all.clear()
-                _set_number(page, h.label, typed)
-                said = re.compile(rf"^{re.escape(h.label)}: (.* is outside .*; using {bound:g}$|"
-                                  rf"{bound:g} is the {end} of its range)")
-                deadline = time.time() + 8
-                while not any(said.search(t) for t in said_all) and time.time() < deadline:
+                _type_number(page, h.label, typed)
+                said = re.compile(rf"^{re.escape(h.label)}: ({re.escape(number_text(typed))} is outside .*"
+                                  rf"; (using {re.escape(number_text(bound))}|keeping .*)$|"
+                                  rf"{re.escape(number_text(bound))} is the {end} of its range)")
+
+
+                def done() -> bool:  # said, in the range, and the box shows it
+                    return any(said.search(t) for t in said_all) and lo <= h.value <= hi \
+                        and _box_number(box) == pytest.approx(float(h.value), abs=step / 2)
+
+                deadline = time.time() + 15
+                while not done() and time.time() < deadline:
                     time.sleep(0.1)
-                page.wait_for_timeout(500)
-                if not any(said.search(t) for t in said_all) or not lo <= h.value <= hi:
-                    missed.append((where, h.label, typed, h.value, list(said_all)))
+                if not done():
+                    missed.append((where, h.label, typed, h.value, box.input_value(), list(said_all)))
             h.value = before
         return missed
 
@@ -662,6 +688,62 @@ def test_every_slider_says_when_a_typed_value_is_outside_its_range(browser, app)
     for tab, handles in tabs.items():
         page.get_by_role("tab", name=tab).click()
         missed += check(handles, tab)
-    assert not missed, missed
     _shot(page, "16-slider-out-of-range")
+    page.get_by_role("tab", name="Model").click()
+    ui.models.choice.value = "three-link"
+    page.get_by_text("three-link: plant parameters").first.wait_for(timeout=60_000)
+    missed += check(list(ui.models.params.sliders["three-link"].values()), "three-link plant")
+    _shot(page, "16-slider-out-of-range-three-link")
+    ui.models.choice.value = "two-link"
+    for m in missed:
+        print("missed:", m)
+    assert not missed, missed
+    page.close()
+
+
+def test_a_resize_re_aims_a_camera_left_alone_and_keeps_one_the_user_has_orbited(browser, app):
+    """Resizing the window re-aims the camera for the view's new shape while the user has not moved it; a camera
+    the user has orbited (dragged in the 3D view) stays where the user left it (a resize reset it to the framing)."""
+    from explorer.app.scene import camera_view, two_link_arrows, two_link_height, two_link_span
+
+    page = _open(browser, app)
+    ui = app.clients[max(app.clients)]
+    cam = ui.client.camera
+
+    def aimed() -> bool:  # the camera is where the framing for the view's shape puts it
+        views = ui.session.views()
+        look_at, position = camera_view(two_link_height(views[0].leg_length), [0.0], cam.fov, cam.aspect,
+                                        span=two_link_span(views), arrows=two_link_arrows(views[0].leg_length))
+        return bool(np.allclose(cam.position, position, atol=0.02) and np.allclose(cam.look_at, look_at, atol=0.02))
+
+    def settled() -> tuple[np.ndarray, np.ndarray]:  # the page's camera once it has stopped moving (its damping)
+        last = None
+        while True:
+            now = np.array(cam.position), np.array(cam.look_at)
+            if last is not None and np.allclose(now[0], last[0], atol=1e-4) and np.allclose(now[1], last[1],
+                                                                                           atol=1e-4):
+                return now
+            last = now
+            page.wait_for_timeout(700)
+
+    _wait_for(aimed, 60.0, lambda: f"the camera was not aimed (aspect {cam.aspect:.2f})")
+    page.set_viewport_size({"width": 1366, "height": 768})  # left alone: re-aimed for the narrower view
+    _wait_for(lambda: cam.aspect < 0.7 and aimed(), 60.0,
+              lambda: f"the camera was not re-aimed for the narrower view (aspect {cam.aspect:.2f})")
+    box = page.locator("canvas").first.bounding_box()
+    x, y = box["x"] + 0.5 * box["width"], box["y"] + 0.6 * box["height"]
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 120, y + 30, steps=12)  # orbit
+    page.mouse.up()
+    _wait_for(lambda: not aimed(), 20.0, lambda: "the drag did not move the camera")
+    orbited = settled()
+    page.set_viewport_size({"width": 1920, "height": 1080})
+    _wait_for(lambda: cam.aspect > 0.8, 30.0, lambda: f"the page did not report its new shape ({cam.aspect:.2f})")
+    page.wait_for_timeout(2000)  # the animation's frames would have re-aimed it by now
+    kept = np.array(cam.position), np.array(cam.look_at)
+    assert np.allclose(kept[0], orbited[0], atol=0.02) and np.allclose(kept[1], orbited[1], atol=0.02), \
+        (orbited, kept)
+    assert not aimed()
+    _shot(page, "17-orbit-kept-after-resize")
     page.close()

@@ -47,11 +47,13 @@ SCENE_DEFER_S = 0.1  # the scene's update follows a new walk's plots by this muc
 # 3D view.
 NOTICE_CSS = ("<style>.mantine-Notifications-root{top:auto !important;bottom:1em !important}"
               ".mantine-Notification-root[style*=orange] .mantine-Notification-description{display:none}</style>")
-BOUND_NOTE_S = 0.6  # a typed value on a slider's bound is noted if still there after this (see _watch_bounds)
 # A typed value beyond a box's range is brought into the range once it has stayed this long (see ClientUI._settled):
 # the page sends every keystroke, and a value brought in at once was written into the box under the typing hand
 # (typing 0.097 for a slider from 0.1 sent 0 first, the box turned to 0.1 and the next keys made 0.1097)
 SETTLE_S = 1.0
+# A typed value on a slider's bound is noted if still there after this (see _watch_bounds): longer than SETTLE_S, as
+# the 1 of a typed 1.03 (the page sends nothing for "1." and "1.0") is on the top of a range to 1 until the 3 comes
+BOUND_NOTE_S = 1.5
 NOTICE_PERIOD_S = 1.0  # how often the page's line on what the server is preparing is refreshed
 AIM_SETTLE_S = 2.0  # the camera is aimed at a new lane only once the page has been up this long (see _camera_known)
 
