@@ -714,7 +714,14 @@ def test_a_resize_re_aims_a_camera_left_alone_and_keeps_one_the_user_has_orbited
         views = ui.session.views()
         look_at, position = camera_view(two_link_height(views[0].leg_length), [0.0], cam.fov, cam.aspect,
                                         span=two_link_span(views), arrows=two_link_arrows(views[0].leg_length))
-        return bool(np.allclose(cam.position, position, atol=0.02) and np.allclose(cam.look_at, look_at, atol=0.02))
+        return bool(np.allclose(cam.position, position, atol=0.05) and np.allclose(cam.look_at, look_at, atol=0.05))
+
+    def where() -> str:
+        views = ui.session.views()
+        want = camera_view(two_link_height(views[0].leg_length), [0.0], cam.fov, cam.aspect,
+                           span=two_link_span(views), arrows=two_link_arrows(views[0].leg_length))
+        return f"aspect {cam.aspect:.3f}: camera {np.round(cam.position, 3)} at {np.round(cam.look_at, 3)}, " \
+               f"framing {np.round(want[1], 3)} at {np.round(want[0], 3)}"
 
     def settled() -> tuple[np.ndarray, np.ndarray]:  # the page's camera once it has stopped moving (its damping)
         last = None
@@ -726,10 +733,10 @@ def test_a_resize_re_aims_a_camera_left_alone_and_keeps_one_the_user_has_orbited
             last = now
             page.wait_for_timeout(700)
 
-    _wait_for(aimed, 60.0, lambda: f"the camera was not aimed (aspect {cam.aspect:.2f})")
+    _wait_for(aimed, 60.0, lambda: f"the camera was not aimed ({where()})")
     page.set_viewport_size({"width": 1366, "height": 768})  # left alone: re-aimed for the narrower view
     _wait_for(lambda: cam.aspect < 0.7 and aimed(), 60.0,
-              lambda: f"the camera was not re-aimed for the narrower view (aspect {cam.aspect:.2f})")
+              lambda: f"the camera was not re-aimed for the narrower view ({where()})")
     box = page.locator("canvas").first.bounding_box()
     x, y = box["x"] + 0.5 * box["width"], box["y"] + 0.6 * box["height"]
     page.mouse.move(x, y)

@@ -73,6 +73,7 @@ class ModelMode:
         self._framed_full: tuple[Any, ...] | None = None  # and the gaits then (the two-link's)
         self._framed_shape = 0.0  # and the view's width over height then
         self._aimed: tuple[np.ndarray, np.ndarray] | None = None  # the camera's (position, look_at) aim last set
+        self._acked = False  # the page has reported its camera there since
 
     def make_params(self, gui: Any) -> None:
         """The plant parameters' sliders, in the current GUI container (the Model tab)."""
@@ -249,6 +250,7 @@ class ModelMode:
         animation calls this every frame). The user may orbit and zoom from there: a camera the user has moved is
         kept when only the view's shape or the gait changed (resizing the window reset an orbited view)."""
         ui, stage = self.ui, self.stage
+        self._acknowledged()
         if self.active and stage is not None and stage.traj is not None and stage.model is not None:
             key: tuple[Any, ...] = (stage.model, len(stage.lanes))
             if self._due(key, key) and ui._camera_known():
@@ -284,15 +286,26 @@ class ModelMode:
         cam = self.ui.client.camera
         self._framed, self._framed_full, self._framed_shape = key, full, self._shape()
         self._aimed = (np.array(cam.position, dtype=float), np.array(cam.look_at, dtype=float))
+        self._acked = False
 
-    def _user_moved(self) -> bool:
-        """Whether the page's camera has left the aim last set (the user orbited, panned or zoomed)."""
+    def _at_aim(self) -> bool:
+        """Whether the page's camera is where it was last aimed."""
         if self._aimed is None:
-            return False
+            return True
         position, look_at = self._aimed
         cam = self.ui.client.camera
         tol = 1e-3 * max(1.0, float(np.linalg.norm(position - look_at)))
-        return not (np.allclose(cam.position, position, atol=tol) and np.allclose(cam.look_at, look_at, atol=tol))
+        return bool(np.allclose(cam.position, position, atol=tol) and np.allclose(cam.look_at, look_at, atol=tol))
+
+    def _acknowledged(self) -> None:
+        """The page has reported the camera at the aim last set (a report sent before the page had it is not the
+        user's move)."""
+        if not self._acked and self._aimed is not None and self._at_aim():
+            self._acked = True
+
+    def _user_moved(self) -> bool:
+        """Whether the user has orbited, panned or zoomed since the page reported the camera at the aim last set."""
+        return self._acked and not self._at_aim()
 
     def _shape(self) -> float:
         """The page's 3D view's width over height, to 0.01."""
