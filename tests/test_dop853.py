@@ -50,6 +50,16 @@ def test_tableau_is_consistent():
     assert abs(dp.E3.sum()) < 1e-14 and abs(dp.E5.sum()) < 1e-14  # error weights annihilate constants
 
 
+def test_tableau_is_scipys():
+    """The tableau read from its data file is Hairer's, bit for bit as scipy's (the step and error estimate of
+    solve_ivp's DOP853; a changed or rounded digit changes a float)."""
+    from scipy.integrate._ivp import dop853_coefficients as ref
+
+    for name, ours, theirs in (("A", dp.A, ref.A[:dp.N_STAGES_DENSE, :dp.N_STAGES_DENSE]), ("B", dp.B, ref.B),
+                               ("E5", dp.E5, ref.E5), ("E3", dp.E3, ref.E3), ("D", dp.D, ref.D)):
+        assert ours.shape == theirs.shape and np.array_equal(ours, theirs), name
+
+
 def test_step_is_eighth_order_and_dense_output_seventh():
     T = 6.0
     errs = []
