@@ -5,8 +5,10 @@ Outputs ``y_i = q_(a_i) - h_i(tau)``, ``tau = (theta - theta_start) / (theta_end
 With ``s = 1 / (theta_end - theta_start)``, ``h_i' = dh_i/dtau``: ``dy/dt = J dq`` with ``J_(i, :) = e_(a_i) - s h_i'
 c``, and ``d2y/dt2 = J ddq - s^2 h_i'' (c . dq)^2``. With ``M ddq = r + B u`` (``r = -C dq - G``, ``B`` selecting the
 actuated coordinates): ``LgLfh = J M^-1 B`` (m x m), ``Lf2h = J M^-1 r - s^2 h'' (c . dq)^2``, ``u = LgLfh^-1 (v -
-Lf2h)``, ``v = -Kp y - Kd dy``. ``M^-1 [r, B]`` comes from one Cholesky factorisation of ``M`` (in place, ``n`` small),
-the ``m x m`` solve is Gaussian elimination with partial pivoting. No allocation: the caller passes the workspaces.
+Lf2h)``, ``v = -Kp y - Kd dy``. ``M^-1 [r, B]`` comes from one Cholesky factorisation of ``M``, the
+``m x m`` solve is Gaussian elimination with partial pivoting, both generated per model as straight-line code
+(:func:`~.model_kernels.mass_solve`, :func:`~.model_kernels.small_solve`). No allocation: the caller passes the
+workspaces.
 
 Where the output dynamics are exact (controller on, its model the plant's, no torque limit) the unactuated row of the
 dynamics alone gives the accelerations (:func:`exact_state`, :func:`exact_accelerations`). The walker integrates in
@@ -26,7 +28,7 @@ from .model_kernels import small_solve
 
 __all__ = ["TAU_SNAP", "CTL_ON", "CTL_PHASE_START", "CTL_PHASE_END", "CTL_KP", "CTL_KD", "CTL_TORQUE_LIMIT", "NCTL",
            "phase_piece", "outputs", "to_x", "from_x", "state_of", "exact_state", "exact_accelerations",
-           "cholesky_solve", "lu_solve", "fill_mass", "decoupling", "mass_solve", "control"]
+           "decoupling", "control"]
 
 Array = NDArray[np.float64]
 
@@ -98,78 +100,9 @@ def outputs(q: Array, dq: Array, cvec: Array, act: Array, coef: Array, ctl: Arra
 
 
 @inline
-def fill_mass(mr: Array, n: int, A: Array) -> None:
-    """The symmetric ``M`` into ``A[:n, :n]`` from its upper triangle (row by row, the generated order) in ``mr``,
-    and ``r`` (``mr[n(n+1)/2 :]``) into column ``n`` of ``A``."""
-    k = 0
-    for i in range(n):
-        for j in range(i, n):
-            A[i, j] = mr[k]
-            A[j, i] = mr[k]
-            k += 1
-    for i in range(n):
-        A[i, n] = mr[k + i]
-
-
-@inline
-def cholesky_solve(A: Array, n: int, c0: int, c1: int) -> None:
-    """``A[:n, :n]`` (symmetric positive definite) replaced by its Cholesky factor (lower), and the columns
-    ``c0 .. c1 - 1`` of ``A`` replaced by ``A[:n, :n]^-1`` times them."""
-    for j in range(n):
-        d = A[j, j]
-        for k in range(j):
-            d -= A[j, k] * A[j, k]
-        d = np.sqrt(d)
-        A[j, j] = d
-        inv = 1.0 / d
-        for i in range(j + 1, n):
-            s = A[i, j]
-            for k in range(j):
-                s -= A[i, k] * A[j, k]
-            A[i, j] = s * inv
-    for c in range(c0, c1):
-        for i in range(n):
-            s = A[i, c]
-            for k in range(i):
-                s -= A[i, k] * A[k, c]
-            A[i, c] = s / A[i, i]
-        for i in range(n - 1, -1, -1):
-            s = A[i, c]
-            for k in range(i + 1, n):
-                s -= A[k, i] * A[k, c]
-            A[i, c] = s / A[i, i]
-
-
-@inline
-def lu_solve(D: Array, m: int) -> None:
-    """Solve ``D[:, :m] x = D[:, m]`` in place (Gaussian elimination with partial pivoting), ``x`` into ``D[:, m]``."""
-    for c in range(m):
-        piv = c
-        big = abs(D[c, c])
-        for r in range(c + 1, m):
-            if abs(D[r, c]) > big:
-                big = abs(D[r, c])
-                piv = r
-        if piv != c:
-            for j in range(c, m + 1):
-                D[c, j], D[piv, j] = D[piv, j], D[c, j]
-        inv = 1.0 / D[c, c]
-        for r in range(c + 1, m):
-            f = D[r, c] * inv
-            if f != 0.0:
-                for j in range(c, m + 1):
-                    D[r, j] -= f * D[c, j]
-    for c in range(m - 1, -1, -1):
-        s = D[c, m]
-        for j in range(c + 1, m):
-            s -= D[c, j] * D[j, m]
-        D[c, m] = s / D[c, c]
-
-
-@inline
 def decoupling(A: Array, n: int, cvec: Array, act: Array, Y: Array, dth: float, D: Array) -> None:
-    """``[LgLfh | -Lf2h]`` into ``D`` (m x (m + 1)) from ``A`` after :func:`cholesky_solve`: column ``n`` of ``A`` is
-    ``M^-1 r``, columns ``n + 1 + j`` are ``M^-1 B e_j``; ``Y`` from :func:`outputs`."""
+    """``[LgLfh | -Lf2h]`` into ``D`` (m x (m + 1)) from ``A`` after :func:`~.model_kernels.mass_solve`: column ``n``
+    of ``A`` is ``M^-1 r``, columns ``n + 1 + j`` are ``M^-1 B e_j``; ``Y`` from :func:`outputs`."""
     m = act.shape[0]
     for j in range(m + 1):
         col = n + 1 + j if j < m else n
@@ -183,23 +116,11 @@ def decoupling(A: Array, n: int, cvec: Array, act: Array, Y: Array, dth: float, 
 
 
 @inline
-def mass_solve(mr: Array, n: int, act: Array, A: Array) -> None:
-    """``M^-1 [r, B]`` into the columns ``n .. n + m`` of ``A`` from the single-support terms ``mr``."""
-    m = act.shape[0]
-    fill_mass(mr, n, A)
-    for j in range(m):
-        for i in range(n):
-            A[i, n + 1 + j] = 0.0
-        A[act[j], n + 1 + j] = 1.0
-    cholesky_solve(A, n, n, n + 1 + m)
-
-
-@inline
 def control(model: int, n: int, cvec: Array, act: Array, Y: Array, dth: float, ctl: Array, A: Array, D: Array,
             u: Array) -> None:
     """The input ``u = LgLfh^-1 (v - Lf2h)`` of the model whose ``M^-1 [r, B]`` is in the columns ``n..n+m`` of ``A``
-    (:func:`mass_solve`, or the generated unrolled solve), torque-limited; zero with the controller off. ``model``
-    selects the generated unrolled m x m solve (:func:`~.model_kernels.small_solve`)."""
+    (:func:`~.model_kernels.mass_solve`), torque-limited; zero with the controller off. ``model`` selects the
+    generated unrolled m x m solve (:func:`~.model_kernels.small_solve`)."""
     m = act.shape[0]
     if ctl[CTL_ON] <= 0.5:
         for i in range(m):
@@ -208,7 +129,7 @@ def control(model: int, n: int, cvec: Array, act: Array, Y: Array, dth: float, c
     decoupling(A, n, cvec, act, Y, dth, D)
     for i in range(m):
         D[i, m] += -ctl[CTL_KP] * Y[0, i] - ctl[CTL_KD] * Y[1, i]
-    small_solve(model, D)  # the generated unrolled form of lu_solve(D, m)
+    small_solve(model, D)  # the generated unrolled elimination with partial pivoting
     lim = ctl[CTL_TORQUE_LIMIT] if ctl[CTL_TORQUE_LIMIT] > 0.0 else np.inf
     for i in range(m):
         u[i] = min(max(D[i, m], -lim), lim)

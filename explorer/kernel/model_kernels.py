@@ -95,7 +95,7 @@ def support_five_link(x: Array, p: Array) -> tuple[float, ...]:
 @inline
 def mass_solve(model: int, mr: Array, A: Array) -> None:
     """``M^-1 [r, B]`` into the columns ``n .. n + m`` of ``A`` from the single-support terms ``mr`` (the generated
-    unrolled Cholesky solve; :func:`explorer.kernel.decoupling.mass_solve` is its generic loop form)."""
+    unrolled Cholesky solve)."""
     if model == THREE_LINK:
         _ms3(mr, A)
     else:
@@ -105,7 +105,7 @@ def mass_solve(model: int, mr: Array, A: Array) -> None:
 @inline
 def small_solve(model: int, D: Array) -> None:
     """Solve ``D[:, :m] x = D[:, m]`` in place, ``x`` into ``D[:, m]`` (the generated unrolled elimination with
-    partial pivoting; :func:`explorer.kernel.decoupling.lu_solve` is its loop form)."""
+    partial pivoting)."""
     if model == THREE_LINK:
         _sm3(D)
     else:
