@@ -1,13 +1,13 @@
 """Where numba keeps the compiled kernels: a directory keyed by a hash of the explorer sources the kernels can reach.
 
 numba's ``cache=True`` checks only the source file of each cached function, so a kernel that inlines
-code from another module (the walker inlines the generated model code and the DOP853 tableau; the RoA
-kernel inlines the walker) would otherwise keep stale machine code after that other module changes.
-Keying the whole cache on those sources makes any change to them recompile everything once. The key
-holds exactly the sources a kernel can reach: every module that imports numba or the project's
-``jit`` decorators at its top level (outside the browser app) and, transitively, every ``explorer``
-module it imports. Editing anything else (the app, the command lines, the studies, the reports and
-their plots) does not recompile the kernels.
+code from another module (the walker inlines the generated model code and the DOP853 tableau, which
+:mod:`explorer.dop853` reads from a data file; the RoA kernel inlines the walker) would otherwise keep stale
+machine code after that other module changes. Keying the whole cache on those sources makes any change to them
+recompile everything once. The key holds exactly the sources a kernel can reach: every module that imports numba or
+the project's ``jit`` decorators at its top level (outside the browser app) and, transitively, every ``explorer``
+module it imports, and the data files in :data:`KEYED_DATA`. Editing anything else (the app, the command lines, the
+studies, the reports and their plots) does not recompile the kernels.
 ``NUMBA_CACHE_DIR`` set by the user wins.
 """
 
@@ -19,11 +19,14 @@ import re
 import sys
 from pathlib import Path
 
-__all__ = ["configure_numba_cache", "source_hash"]
+__all__ = ["KEYED_DATA", "configure_numba_cache", "source_hash"]
 
 
 #: Folders (relative to ``explorer/``) whose modules are never kernel roots (the app only calls kernels).
 UNKEYED_FOLDERS = ("app",)
+
+#: Data files (relative to ``explorer/``) that keyed modules read at import and freeze into compiled code.
+KEYED_DATA = ("dop853_tableau.json",)
 
 #: A module that holds kernels imports numba or a ``jit`` module at its top level (an import inside a
 #: function, e.g. for numba's version or thread count, does not make one).
@@ -95,6 +98,9 @@ def source_hash() -> str:
     for path in keyed_sources(root):
         digest.update(str(path.relative_to(root)).encode())
         digest.update(path.read_bytes())
+    for name in KEYED_DATA:
+        digest.update(name.encode())
+        digest.update((root / name).read_bytes())
     return digest.hexdigest()[:16]
 
 

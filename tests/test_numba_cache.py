@@ -84,7 +84,7 @@ def test_every_module_a_kernel_can_reach_is_in_the_key():
 
 def test_the_key_changes_with_a_kernel_source_and_not_with_the_app(tmp_path, monkeypatch):
     copy = tmp_path / "explorer"
-    shutil.copytree(ROOT, copy, ignore=shutil.ignore_patterns("__pycache__", "*.json"))
+    shutil.copytree(ROOT, copy, ignore=shutil.ignore_patterns("__pycache__", "gaits"))
     monkeypatch.setattr(nc, "__file__", str(copy / "_numba_cache.py"))
     before = nc.source_hash()
     (copy / "app" / "ui.py").write_text((copy / "app" / "ui.py").read_text() + "\n# edited\n")
@@ -96,3 +96,7 @@ def test_the_key_changes_with_a_kernel_source_and_not_with_the_app(tmp_path, mon
     after = nc.source_hash()
     (copy / "kernel" / "trig.py").write_text((copy / "kernel" / "trig.py").read_text() + "\n# edited\n")
     assert nc.source_hash() != after  # reached only through the walker's imports
+    after = nc.source_hash()
+    tableau = copy / "dop853_tableau.json"  # data that explorer.dop853 freezes into every integrator
+    tableau.write_text(tableau.read_text().replace("5.26001519587677318785587544488e-2", "5.26e-2", 1))
+    assert nc.source_hash() != after
