@@ -37,6 +37,9 @@ Array = NDArray[np.float64]
 N_STAGES = 12  # evaluations per step (with first-same-as-last)
 N_STAGES_DENSE = 16  # rows of K with the dense-output stages
 ORDER = 8
+# N_STAGES as a NumPy integer: numba types a module-level int as a literal, and stage_input was compiled once for
+# advance's Literal[int](12) and once for the callers' int64 stage index
+_LAST_STAGE = np.int64(N_STAGES)
 # the nonzero entries of the extended tableau (rows 0-11: the 12 stages; row 12: the weights B; 13-15: the three extra
 # stages of the dense output), of the error weights and of the dense output's D, from Hairer's DOP853 (as in scipy's
 # dop853_coefficients), in the data file next to this module
@@ -84,7 +87,7 @@ def stage_input(x: Array, h: float, K: Array, s: int, out: Array) -> None:
 @_jit
 def advance(x: Array, h: float, K: Array, xn: Array) -> None:
     """The eighth-order solution ``xn = x + h sum_j B_j K_j``."""
-    stage_input(x, h, K, N_STAGES, xn)
+    stage_input(x, h, K, _LAST_STAGE, xn)
 
 
 # the stages in the error estimates (the other entries of E5 and E3 are zero)
@@ -127,10 +130,12 @@ FAC_MIN = 0.2
 FAC_MAX = 2.0
 
 
-@_jit
+@numba.njit(cache=True, inline="always")
 def step_factor(err: float, rejected: bool) -> float:
     """Step-size factor ``SAFETY err^(-1/8)`` in ``[FAC_MIN, FAC_MAX]`` (at most 1 right after a rejection); the
-    eighth root by three square roots (shorter than ``pow`` on the path to the next step)."""
+    eighth root by three square roots (shorter than ``pow`` on the path to the next step). Inlined into the callers'
+    loop: compiled on its own it was compiled once per type of ``rejected`` a caller passed (the literal ``True``
+    after a rejection, a boolean variable after an accepted step)."""
     top = 1.0 if rejected else FAC_MAX
     if err == 0.0:
         return top

@@ -294,6 +294,24 @@ def test_exact_output_dynamics_agree_with_the_general_closed_loop(model: str, na
     np.testing.assert_allclose(a.records[:, REC_ABS_WORK], b.records[:, REC_ABS_WORK], rtol=1e-6)
 
 
+def test_a_walk_compiles_each_kernel_for_its_variables_types_only() -> None:
+    """Walks of both models, exact and general closed loop, leave no kernel compiled for a literal argument (each
+    would be a second compile of it: the event root was compiled for the literals 0 and 1, DOP853's stage input for
+    advance's stage 12, the step factor for True and False), and the event root and the step once."""
+    from utils import literal_signatures
+
+    import explorer.dop853 as dp
+    from explorer.kernel import control, decoupling, events, model_kernels, multi_step
+
+    for model, name in (("three-link", "scot-0.70"), ("five-link", "scot-0.50")):
+        g = load_model_gait(name, model)
+        pr = ModelWalkProblem.build(g)
+        for problem in (pr, dataclasses.replace(pr, exact=False)):
+            assert walk(g, 2, problem=problem).ok
+    assert literal_signatures(dp, control, decoupling, events, model_kernels, multi_step) == []
+    assert len(multi_step._root.signatures) == 1 and len(multi_step.step.signatures) == 1
+
+
 def test_five_link_steps_up_without_scuffing() -> None:
     """Behind the stance foot the swing foot is measured against the lower of the stance foot's and the previous
     foothold's levels: after a step onto a foothold 1 cm higher the trailing foot starts 1 cm below the new stance

@@ -101,3 +101,17 @@ def boundary_probes(lower: np.ndarray, upper: np.ndarray, tolerance: float) -> t
                 js += [j, j]
                 dd += [b - out * 2 * tolerance, b + out * tolerance * 2.01]
     return np.array(js), np.array(dd)
+
+
+def literal_signatures(*modules: Any) -> list[str]:
+    """The compiled signatures with a literal argument type among the numba dispatchers defined in ``modules``: a
+    kernel called with a literal (``f(x, 1)``, a module-level int) is compiled again for it, besides the compile
+    for its variables' types; a walk should leave none."""
+    from numba.core.registry import CPUDispatcher
+
+    found = []
+    for mod in modules:
+        for name, obj in vars(mod).items():
+            if isinstance(obj, CPUDispatcher):
+                found += [f"{mod.__name__}.{name}{sig}" for sig in obj.signatures if "Literal" in str(sig)]
+    return found

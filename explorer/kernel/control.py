@@ -14,11 +14,19 @@ a limit cycle these 6 are rejected once a walk.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import dop853 as dp
 from .jit import inline
+from .status import NO_IMPACT, OK, UNDERFLOW
 
-__all__ = ["next_step", "allowance"]
+__all__ = ["PLAN_STEPS", "next_step", "allowance", "trial_step", "plan_accepted"]
+
+Array = NDArray[np.float64]
+
+# accepted trial steps of a walking step whose sizes the next walking step replays (a plan's length - 1; the two-link
+# walker takes ~30 a walking step, the three-link ~12)
+PLAN_STEPS = 128
 
 
 @inline
@@ -38,3 +46,34 @@ def allowance(h: float, err: float) -> float:
     :func:`next_step`'s ``allow``, the same floats, for a caller that needs it only now and then."""
     f = dp.SAFETY / np.sqrt(np.sqrt(np.sqrt(err))) if err > 0.0 else np.inf
     return h * f
+
+
+@inline
+def trial_step(plan: Array, n_plan: int, n_acc: int, h: float, t: float, t_max: float) -> tuple[float, int]:
+    """``(size, status)`` of the next trial step from ``t``: the previous walking step's ``n_acc``-th accepted size
+    (``plan[1 + n_acc]``) while ``n_acc < n_plan``, else ``h``; cut to end at ``t_max`` (no step past it: a heel
+    strike after it is not one within the time allowed). The status is :data:`~.status.OK`, or
+    :data:`~.status.NO_IMPACT` when ``t_max`` is reached, :data:`~.status.UNDERFLOW` when the step is below 1e-12 s
+    before it.
+
+    A plan (``PLAN_STEPS + 1`` floats) carries step sizes from one walking step to the next: ``plan[0]`` is a count,
+    ``plan[1:]`` the sizes of a walking step's accepted trial steps (before an event shortened them), which the next
+    one proposes in turn until a trial is rejected (then the step-size control's sizes; the caller sets ``n_plan`` to
+    0); it records its own in their place (:func:`plan_accepted`). On a limit cycle the next walking step so takes
+    the same accepted steps without the rejected trials."""
+    if n_acc < n_plan:
+        h = plan[1 + n_acc]
+    if t + h > t_max:
+        h = t_max - t
+        return h, NO_IMPACT if h < 1e-12 else OK
+    return h, UNDERFLOW if h < 1e-12 else OK
+
+
+@inline
+def plan_accepted(plan: Array, n_acc: int, h: float) -> int:
+    """Record the size ``h`` of a walking step's ``n_acc``-th accepted trial step in its ``plan`` (the first
+    :data:`PLAN_STEPS`); returns ``n_acc + 1``."""
+    if n_acc < PLAN_STEPS:
+        plan[1 + n_acc] = h
+        plan[0] = n_acc + 1
+    return n_acc + 1

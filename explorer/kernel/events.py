@@ -3,6 +3,8 @@ Illinois method, the guard from a state record, and the work integral split at t
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -11,8 +13,8 @@ from .jit import inline, jit
 from .mechanics import foot_xq, guard_at
 from .stages import Z_PHASE, Z_WORK
 
-__all__ = ["POWER_GRID", "ROOT_ITERATIONS", "ROOT_TOL", "illinois", "root_probe", "power_turns", "abs_work_dense",
-           "event_root", "guard_xq"]
+__all__ = ["GUARD_EVENT", "PHASE_EVENT", "POWER_GRID", "ROOT_ITERATIONS", "ROOT_TOL", "illinois", "illinois_root",
+           "power_turns", "abs_work_dense", "event_root", "guard_xq"]
 
 Array = NDArray[np.float64]
 
@@ -43,18 +45,32 @@ def illinois(a: float, fa: float, b: float, fb: float, c: float, fc: float,
     return a, fa, b, fb, side
 
 
+# which event a root is of: the guard (heel strike) or the phase boundary. NumPy integers, not Python ints: numba types
+# a module-level int as a literal, and the compiled root functions (:func:`event_root`, the n-DOF walker's) were
+# compiled again for each literal argument
+GUARD_EVENT, PHASE_EVENT = np.int64(0), np.int64(1)
 ROOT_ITERATIONS = 60  # at most this many Illinois iterations for an event's root on the dense output
 ROOT_TOL = 1e-14  # the root in th (the fraction of the step) is taken once two iterates are this close
 
 
 @inline
-def root_probe(z: Array, F: Array, zi: Array, a: float, fa: float, b: float, fb: float) -> float:
-    """One iteration's point of an event's root search on the dense output ``F`` of a step from ``z``: the regula
-    falsi point ``c`` of the bracket ``[a, b]`` (values ``fa``, ``fb``; in units of the step), the dense output
-    there into ``zi``; returns ``c``. The prelude of every walker's event root (:func:`event_root`,
-    :func:`explorer.kernel.multi_step.step`'s), whose event function then reads ``zi``."""
-    c = (a * fb - b * fa) / (fb - fa)
-    dp.dense_eval(z, F, c, zi)
+def illinois_root(event: Any, args: Any, z: Array, F: Array, zi: Array, e0: float, e1: float) -> float:
+    """Root ``th`` in ``(0, 1]`` of an event function on the dense output ``F`` of the bracketing step from ``z``
+    (Illinois regula falsi, :func:`illinois`, from the values ``e0``, ``e1`` at the ends, of opposite signs): each
+    iteration's regula falsi point goes into ``zi`` (the dense output there), whose value is ``event(zi, args)``
+    (an inlined function, ``args`` its tuple of settings). Every walker's event root: :func:`event_root`,
+    :func:`explorer.kernel.multi_step.step`'s."""
+    a, fa, b, fb = 0.0, e0, 1.0, e1
+    side = 0
+    c = 1.0
+    for _ in range(ROOT_ITERATIONS):
+        c_old = c
+        c = (a * fb - b * fa) / (fb - fa)
+        dp.dense_eval(z, F, c, zi)
+        fc = event(zi, args)
+        if fc == 0.0 or abs(c - c_old) < ROOT_TOL:
+            break
+        a, fa, b, fb, side = illinois(a, fa, b, fb, c, fc, side)
     return c
 
 
@@ -134,23 +150,19 @@ def abs_work_dense(x: Array, F: Array, th_end: float, w1: float) -> float:
     return total + abs(w1 - e_prev)
 
 
+@inline
+def _event(zi: Array, args: Any) -> float:
+    """:func:`event_root`'s event at the dense output ``zi``: the guard or the phase boundary (``which``)."""
+    which, q2b, mode, ctl, coef, p, tg, step_height = args
+    if which == GUARD_EVENT:
+        return guard_at(zi, mode, ctl, coef, p, tg, step_height)
+    return zi[Z_PHASE] - q2b
+
+
 @jit
-def event_root(z: Array, F: Array, zi: Array, which: int, q2b: float, mode: int, ctl: Array, coef: Array,
+def event_root(z: Array, F: Array, zi: Array, which: np.int64, q2b: float, mode: int, ctl: Array, coef: Array,
                 p: Array, tg: float, step_height: float, e0: float, e1: float) -> float:
     """Root ``th`` in ``(0, 1]`` of an event function on the dense output ``F`` of the bracketing step
-    (Illinois regula falsi, ``e0``, ``e1`` its values at the ends, of opposite signs): ``which`` 0 is the guard
-    ``height - step_height``, 1 the phase boundary ``q2 - q2b``."""
-    a, fa, b, fb = 0.0, e0, 1.0, e1
-    side = 0
-    c = 1.0
-    for _ in range(ROOT_ITERATIONS):
-        c_old = c
-        c = root_probe(z, F, zi, a, fa, b, fb)
-        if which == 0:
-            fc = guard_at(zi, mode, ctl, coef, p, tg, step_height)
-        else:
-            fc = zi[Z_PHASE] - q2b
-        if fc == 0.0 or abs(c - c_old) < ROOT_TOL:
-            break
-        a, fa, b, fb, side = illinois(a, fa, b, fb, c, fc, side)
-    return c
+    (:func:`illinois_root`, ``e0``, ``e1`` its values at the ends, of opposite signs): ``which`` :data:`GUARD_EVENT`
+    is the guard ``height - step_height``, :data:`PHASE_EVENT` the phase boundary ``q2 - q2b``."""
+    return illinois_root(_event, (which, q2b, mode, ctl, coef, p, tg, step_height), z, F, zi, e0, e1)

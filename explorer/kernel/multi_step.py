@@ -20,6 +20,8 @@ Layouts: controller settings ``CTL_*`` (:mod:`.decoupling`), per-step records ``
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -27,6 +29,7 @@ from .. import dop853 as dp
 from ..generated import five_link_walker as g5
 from ..generated import three_link_walker as g3
 from . import status as ks
+from .control import PLAN_STEPS, plan_accepted, trial_step
 from .decoupling import (
     CTL_KD,
     CTL_KP,
@@ -40,7 +43,7 @@ from .decoupling import (
     state_of,
     to_x,
 )
-from .events import ROOT_ITERATIONS, ROOT_TOL, illinois, root_probe
+from .events import GUARD_EVENT, PHASE_EVENT, illinois_root
 from .jit import borrow, inline, jit
 from .model_kernels import (
     FIVE_LINK_ACTUATED,
@@ -66,7 +69,6 @@ __all__ = ["PLAN_STEPS", "SWING_SCUFF", "SCUFF_DEPTH", "REC_DURATION", "REC_LENG
 
 Array = NDArray[np.float64]
 
-PLAN_STEPS = 128  # accepted trial steps of a walking step whose sizes the next one replays (three-link: ~12)
 SWING_SCUFF = 10  # a status beyond kernel.status's: the swing foot went below the ground before the step's end
 SCUFF_DEPTH = 1e-4  # m: how far below the ground the swing foot may graze (an optimised gait's clearance constraint
 # holds at its collocation nodes; the optimised five-link gait dips 12 um between them one step after its x_plus)
@@ -229,27 +231,26 @@ def _checks(model: int, z: Array, f: Array, p: Array, cvec: Array, T: Array, s5:
     return ks.OK
 
 
+@inline
+def _event(zi: Array, args: Any) -> float:
+    """:func:`_root`'s event at the dense output ``zi``: the guard or the phase boundary ``theta = thb``
+    (``which``)."""
+    which, model, thb, ph, p, step_height, T, s5, cvec, act, mode, coef, ctl, Y, xw = args
+    if which == GUARD_EVENT:
+        n = cvec.shape[0]
+        return _guard_z(model, zi, n, ph, mode, cvec, act, coef, ctl, Y, xw, p, T, s5, step_height)[1]
+    return zi[ph] - thb
+
+
 @jit
-def _root(model: int, z: Array, F: Array, zi: Array, which: int, thb: float, p: Array, T: Array, s5: Array,
+def _root(model: int, z: Array, F: Array, zi: Array, which: np.int64, thb: float, p: Array, T: Array, s5: Array,
           step_height: float, e0: float, e1: float, ph: int, mode: int, cvec: Array, act: Array, coef: Array,
           ctl: Array, Y: Array, xw: Array) -> float:
-    """Root ``th`` in ``(0, 1]`` of an event on the dense output ``F`` (Illinois regula falsi from the values ``e0``,
-    ``e1`` at the ends, of opposite signs): ``which`` 0 the guard, 1 the phase boundary ``theta = thb``."""
-    n = cvec.shape[0]
-    a, fa, b, fb = 0.0, e0, 1.0, e1
-    side = 0
-    c = 1.0
-    for _ in range(ROOT_ITERATIONS):
-        c_old = c
-        c = root_probe(z, F, zi, a, fa, b, fb)
-        if which == 0:
-            _x, fc, _d = _guard_z(model, zi, n, ph, mode, cvec, act, coef, ctl, Y, xw, p, T, s5, step_height)
-        else:
-            fc = zi[ph] - thb
-        if fc == 0.0 or abs(c - c_old) < ROOT_TOL:
-            break
-        a, fa, b, fb, side = illinois(a, fa, b, fb, c, fc, side)
-    return c
+    """Root ``th`` in ``(0, 1]`` of an event on the dense output ``F`` (:func:`~.events.illinois_root` from the
+    values ``e0``, ``e1`` at the ends, of opposite signs): ``which`` :data:`~.events.GUARD_EVENT` the guard,
+    :data:`~.events.PHASE_EVENT` the phase boundary ``theta = thb``."""
+    return illinois_root(_event, (which, model, thb, ph, p, step_height, T, s5, cvec, act, mode, coef, ctl, Y, xw),
+                         z, F, zi, e0, e1)
 
 
 @jit
@@ -328,19 +329,13 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
     _px, g_prev, _de = _guard(model, xw, n, p, T, s5, step_height)
     NS = dp.N_STAGES
     rejected = False
-    n_plan = int(plan[0])  # the previous walking step's accepted trial sizes, replayed until a rejection
+    n_plan = int(plan[0])  # the previous walking step's accepted trial sizes, replayed until a rejection (then 0)
     n_acc = 0
-    replay = n_plan > 0
     while t < t_max:
-        if replay and n_acc < n_plan:
-            h = plan[1 + n_acc]
-        if t + h > t_max:
-            h = t_max - t
-            if h < 1e-12:
-                break
-        elif h < 1e-12:
+        h, st = trial_step(plan, n_plan, n_acc, h, t, t_max)
+        if st != ks.OK:
             _back(x, z, K[0], n, ph, mode, cvec, act, coef, ctl, Y, xw)
-            return ks.UNDERFLOW, t, nfev, h, nn
+            return st, t, nfev, h, nn
         for s in range(1, NS + 1):
             # the last stage's input is the eighth-order solution zn: one inlined field serves all the stages (a
             # second inlined copy for the last stage was as much code again to compile)
@@ -352,17 +347,14 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
         if not np.isfinite(err):
             h *= 0.2
             rejected = True
-            replay = False
+            n_plan = 0
             continue
         if err > 1.0:
             h *= dp.step_factor(err, True)
             rejected = True
-            replay = False
+            n_plan = 0
             continue
-        if n_acc < PLAN_STEPS:
-            plan[1 + n_acc] = h
-            plan[0] = n_acc + 1
-        n_acc += 1
+        n_acc = plan_accepted(plan, n_acc, h)
         h_next = h * dp.step_factor(err, rejected)
         rejected = False
         xsw, g_new, _de = _guard(model, xw, n, p, T, s5, step_height)  # xw: the state at zn (the last stage's)
@@ -384,11 +376,11 @@ def step(model: int, x: Array, p: Array, pc: Array, same: bool, exact: bool, ctl
             if new_mode != mode:
                 next_mode = new_mode if mode == 0 else 0
                 thb = ctl[CTL_PHASE_END] if mode + next_mode > 0 else ctl[CTL_PHASE_START]
-                th_m = _root(model, z, F, zi, 1, thb, p, T, s5, step_height, z[ph] - thb, zn[ph] - thb, ph, mode,
-                             cvec, act, coef, ctl, Y, xw)
+                th_m = _root(model, z, F, zi, PHASE_EVENT, thb, p, T, s5, step_height, z[ph] - thb,
+                             zn[ph] - thb, ph, mode, cvec, act, coef, ctl, Y, xw)
             if hit:
-                th_g = _root(model, z, F, zi, 0, thb, p, T, s5, step_height, g_prev, g_new, ph, mode, cvec, act,
-                             coef, ctl, Y, xw)
+                th_g = _root(model, z, F, zi, GUARD_EVENT, thb, p, T, s5, step_height, g_prev, g_new, ph,
+                             mode, cvec, act, coef, ctl, Y, xw)
             guard_first = hit and th_g <= th_m
             hc = (th_g if guard_first else th_m) * h
             for s in range(1, NS):

@@ -18,8 +18,8 @@ from ..generated.two_link_walker import X_DQ1, X_DQ2, X_Q1, X_Q2
 from .jit import inline, jit
 from .mechanics import field, rhs, set_xq
 
-__all__ = ["NX", "Z_Y", "Z_PHASE", "Z_DY", "Z_DPHASE", "Z_WORK", "Z_COUPLING", "SNAP", "dp8_any", "dense_output",
-           "heun"]
+__all__ = ["NX", "Z_Y", "Z_PHASE", "Z_DY", "Z_DPHASE", "Z_WORK", "Z_COUPLING", "SNAP", "stage_state", "set_stage",
+           "dp8_any", "dense_output", "heun"]
 
 Array = NDArray[np.float64]
 
@@ -37,38 +37,53 @@ assert not _D[:, 1:5].any()  # dense_output skips these
 
 
 @inline
+def stage_state(z: Array, h: float, K: Array, s: int) -> tuple[float, float, float, float, float, float]:
+    """The input of stage ``s`` of a DOP853 step ``h`` from ``z``, ``z + h sum_(j < s) A[s, j] K[j]`` (over the nonzero
+    ``A[s, j]``, no test on zeros), in scalars."""
+    y0 = z[0]
+    y1 = z[1]
+    y2 = z[2]
+    y3 = z[3]
+    y4 = z[4]
+    y5 = z[5]
+    for e in range(_NZ_START[s], _NZ_START[s + 1]):
+        j = _NZ_COL[e]
+        ha = h * _NZ_VAL[e]
+        y0 += ha * K[j, 0]
+        y1 += ha * K[j, 1]
+        y2 += ha * K[j, 2]
+        y3 += ha * K[j, 3]
+        y4 += ha * K[j, 4]
+        y5 += ha * K[j, 5]
+    return y0, y1, y2, y3, y4, y5
+
+
+@inline
+def set_stage(K: Array, s: int, dy: float, dq2: float, ddy: float, ddq2: float, pw: float, cp: float) -> None:
+    """Stage ``s``'s derivative into ``K[s]``: ``[dy, dq2, ddy, ddq2, P, coupling]`` (the field's at the stage
+    state, whose rates are its own components 2 and 3)."""
+    K[s, 0] = dy
+    K[s, 1] = dq2
+    K[s, 2] = ddy
+    K[s, 3] = ddq2
+    K[s, 4] = pw
+    K[s, 5] = cp
+
+
+@inline
 def _dp8(z: Array, h: float, K: Array, zn: Array, xqn: Array, mode: int, exact: bool, estrin: bool, p: Array,
          kp: Any, pc: Array, ctl: Array, coef: Array) -> None:
     """DOP853 step ``h`` from ``z`` (``K[0] = f(z)``): ``zn``, ``K[1..12]`` (``K[12] = f(zn)``) and ``xqn`` (the
     end state in the original coordinates, from the last stage's field).
 
-    The stage inputs are formed in scalars and the right-hand side (:func:`_field`) is inlined: one call per
-    step instead of one per stage (a compiled call with array arguments costs more than the stage's
-    arithmetic)."""
+    The stage inputs are formed in scalars (:func:`stage_state`) and the right-hand side
+    (:func:`~explorer.kernel.mechanics.field`) is inlined: one call per step instead of one per stage (a compiled call
+    with array arguments costs more than the stage's arithmetic)."""
     for s in range(1, dp.N_STAGES + 1):
-        y0 = z[0]
-        y1 = z[1]
-        y2 = z[2]
-        y3 = z[3]
-        y4 = z[4]
-        y5 = z[5]
-        for e in range(_NZ_START[s], _NZ_START[s + 1]):  # the nonzero A[s, j] (no test on zeros)
-            j = _NZ_COL[e]
-            ha = h * _NZ_VAL[e]
-            y0 += ha * K[j, 0]
-            y1 += ha * K[j, 1]
-            y2 += ha * K[j, 2]
-            y3 += ha * K[j, 3]
-            y4 += ha * K[j, 4]
-            y5 += ha * K[j, 5]
-        ddy, ddq2, pw, cp, q1, dq1, ddq1, s1, c1, s2, c2 = field(y0, y1, y2, y3, mode, exact, estrin, p, kp,
-                                                                   pc, ctl, coef)
-        K[s, 0] = y2
-        K[s, 1] = y3
-        K[s, 2] = ddy
-        K[s, 3] = ddq2
-        K[s, 4] = pw
-        K[s, 5] = cp
+        y0, y1, y2, y3, y4, y5 = stage_state(z, h, K, s)
+        ddy, ddq2, pw, cp, q1, dq1, ddq1, s1, c1, s2, c2 = field(y0, y1, y2, y3, mode, exact, estrin, p, kp, pc, ctl,
+                                                                   coef)
+        set_stage(K, s, y2, y3, ddy, ddq2, pw, cp)
         if s == dp.N_STAGES:
             zn[0] = y0
             zn[1] = y1
@@ -121,29 +136,10 @@ def dense_output(z: Array, zn: Array, h: float, K: Array, F: Array, mode: int, e
     changes sign inside several steps of every walking step. ``only_work``: ``F`` of the work integral ``E``
     (column :data:`Z_WORK`) alone, all that splitting ``int |u dq1| dt`` at the power's zeros reads."""
     for s in range(dp.N_STAGES + 1, dp.N_STAGES_DENSE):
-        y0 = z[0]
-        y1 = z[1]
-        y2 = z[2]
-        y3 = z[3]
-        y4 = z[4]
-        y5 = z[5]
-        for e in range(_NZ_START[s], _NZ_START[s + 1]):
-            j = _NZ_COL[e]
-            ha = h * _NZ_VAL[e]
-            y0 += ha * K[j, 0]
-            y1 += ha * K[j, 1]
-            y2 += ha * K[j, 2]
-            y3 += ha * K[j, 3]
-            y4 += ha * K[j, 4]
-            y5 += ha * K[j, 5]
+        y0, y1, y2, y3, _y4, _y5 = stage_state(z, h, K, s)
         ddy, ddq2, pw, cp, _q1, _dq1, _ddq1, _s1, _c1, _s2, _c2 = field(y0, y1, y2, y3, mode, exact, False, p, kp,
                                                                          pc, ctl, coef)
-        K[s, 0] = y2
-        K[s, 1] = y3
-        K[s, 2] = ddy
-        K[s, 3] = ddq2
-        K[s, 4] = pw
-        K[s, 5] = cp
+        set_stage(K, s, y2, y3, ddy, ddq2, pw, cp)
     lo, hi = (Z_WORK, Z_WORK + 1) if only_work else (0, NX)
     for i in range(lo, hi):
         dx = zn[i] - z[i]

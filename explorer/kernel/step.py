@@ -15,13 +15,13 @@ from numpy.typing import NDArray
 from .. import dop853 as dp
 from ..generated.two_link_walker import CTL_PHASE_END, CTL_PHASE_START, NXQ, P_L
 from .bezier import ESTRIN, bezier_piece, constraint
-from .control import allowance, next_step
-from .events import abs_work_dense, event_root, guard_xq, power_turns
+from .control import PLAN_STEPS, allowance, next_step, plan_accepted, trial_step
+from .events import GUARD_EVENT, PHASE_EVENT, abs_work_dense, event_root, guard_xq, power_turns
 from .jit import borrow, inline, jit
 from .mechanics import fn_xq, rhs, single_support_coefficients, tan_slope, total_weight
 from .nodes import record_inside, record_node
 from .stages import NX, SNAP, Z_COUPLING, Z_WORK, dense_output, dp8_any, heun
-from .status import FN_NEGATIVE, NO_IMPACT, NONFINITE, OK, UNDERFLOW, failure
+from .status import FN_NEGATIVE, NO_IMPACT, NONFINITE, OK, failure
 
 __all__ = ["FN_WATCH", "FN_SAMPLES", "GUARD_ROUNDING", "PLAN_STEPS", "step", "to_event", "strike_at_boundary"]
 
@@ -32,7 +32,6 @@ FN_SAMPLES = 6  # dense-output points per accepted step for that check
 # a start whose guard is within this many leg lengths of zero (a few ulp of the height's terms, far below any
 # offset an analysis applies: 1e-12 rad of q2 moves the foot by 3e-13 m at a 0.3 m step) is on the guard
 GUARD_ROUNDING = 64.0 * 2.220446049250313e-16
-PLAN_STEPS = 128  # accepted steps of a walking step whose sizes the next walking step replays (plan's length - 1)
 
 
 
@@ -66,9 +65,10 @@ def to_event(z: Array, zn: Array, zs: Array, zi: Array, K: Array, F: Array, xq: 
         else:
             next_mode = 0
         q2b = ctl[CTL_PHASE_END] if (mode + next_mode) > 0 else ctl[CTL_PHASE_START]
-        th_m = event_root(z, F, zi, 1, q2b, mode, ctl, coef, p, tg, step_height, z[1] - q2b, zn[1] - q2b)
+        th_m = event_root(z, F, zi, PHASE_EVENT, q2b, mode, ctl, coef, p, tg, step_height, z[1] - q2b,
+                          zn[1] - q2b)
     if hit:
-        th_g = event_root(z, F, zi, 0, q2b, mode, ctl, coef, p, tg, step_height, g_prev, g_new)
+        th_g = event_root(z, F, zi, GUARD_EVENT, q2b, mode, ctl, coef, p, tg, step_height, g_prev, g_new)
     guard_first = th_g <= th_m
     c = (th_g if guard_first else th_m) * h
     if record:
@@ -229,19 +229,13 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
         _back(x, z, xq)
         return OK, t, nfev, h_first, nn, wabs
     fn_x = fn_xq(xq, p)  # Fn at the current state, carried from step to step
-    n_plan = int(plan[0])  # the previous walking step's accepted trial sizes, replayed until a rejection
+    n_plan = int(plan[0])  # the previous walking step's accepted trial sizes, replayed until a rejection (then 0)
     n_acc = 0
-    replay = n_plan > 0
     while t < t_max:
-        if replay and n_acc < n_plan:
-            h = plan[1 + n_acc]
-        if t + h > t_max:  # no step past t_max: a heel strike after it is not one within the time allowed
-            h = t_max - t
-            if h < 1e-12:
-                break
-        elif h < 1e-12:
+        h, st = trial_step(plan, n_plan, n_acc, h, t, t_max)
+        if st != OK:
             _back(x, z, xq)
-            return UNDERFLOW, t, nfev, h_first, nn, wabs
+            return st, t, nfev, h_first, nn, wabs
         dp8_any(kind, z, h, K, zn, xqn, mode, p, kp, pc, ctl, coef)
         nfev += NS
         err = dp.error_norm(z, zn, h, K, rtol, atol, 4)
@@ -249,7 +243,7 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
             if h_first < 0.0:  # a non-finite trial step: retry smaller, then give up
                 h *= 0.2
                 rejected = True
-                replay = False
+                n_plan = 0
                 continue
             for i in range(NX):
                 z[i] = zn[i]
@@ -258,15 +252,12 @@ def step(x: Array, z: Array, K: Array, zs: Array, zn: Array, zi: Array, F: Array
         if err > 1.0:
             h *= dp.step_factor(err, True)
             rejected = True
-            replay = False
+            n_plan = 0
             continue
         if h_first < 0.0:
             h_first = h
-        if n_acc < PLAN_STEPS:
-            plan[1 + n_acc] = h
-            plan[0] = n_acc + 1
-        n_acc += 1
-        if replay and n_acc < n_plan:  # the next trial is the plan's: the control's step would not be read
+        n_acc = plan_accepted(plan, n_acc, h)
+        if n_acc < n_plan:  # the next trial is the plan's: the control's step would not be read
             h_next = h
         else:
             h_next, _allow = next_step(h, err, rejected, allowance(h_last, err_last) if h_last > 0.0 else np.inf)
