@@ -39,7 +39,7 @@ N_STAGES_DENSE = 16  # rows of K with the dense-output stages
 ORDER = 8
 # N_STAGES as a NumPy integer: numba types a module-level int as a literal, and stage_input was compiled once for
 # advance's Literal[int](12) and once for the callers' int64 stage index
-_LAST_STAGE = np.int64(N_STAGES)
+_LAST_STAGE: int = np.int64(N_STAGES)  # type: ignore[assignment]
 # the nonzero entries of the extended tableau (rows 0-11: the 12 stages; row 12: the weights B; 13-15: the three extra
 # stages of the dense output), of the error weights and of the dense output's D, from Hairer's DOP853 (as in scipy's
 # dop853_coefficients), in the data file next to this module
