@@ -298,7 +298,7 @@ def test_a_walk_compiles_each_kernel_for_its_variables_types_only() -> None:
     """Walks of both models, exact and general closed loop, leave no kernel compiled for a literal argument (each
     would be a second compile of it: the event root was compiled for the literals 0 and 1, DOP853's stage input for
     advance's stage 12, the step factor for True and False), and the event root and the step once."""
-    from utils import literal_signatures
+    from utils import compiled_signatures, literal_signatures
 
     import explorer.dop853 as dp
     from explorer.kernel import control, decoupling, events, model_kernels, multi_step
@@ -309,7 +309,7 @@ def test_a_walk_compiles_each_kernel_for_its_variables_types_only() -> None:
         for problem in (pr, dataclasses.replace(pr, exact=False)):
             assert walk(g, 2, problem=problem).ok
     assert literal_signatures(dp, control, decoupling, events, model_kernels, multi_step) == []
-    assert len(multi_step._root.signatures) == 1 and len(multi_step.step.signatures) == 1
+    assert len(compiled_signatures(multi_step._root)) == 1 and len(compiled_signatures(multi_step.step)) == 1
 
 
 def test_five_link_steps_up_without_scuffing() -> None:

@@ -399,7 +399,7 @@ def test_a_walk_compiles_each_kernel_for_its_variables_types_only() -> None:
     """A walk with nodes on scot-0.40 (both events, the dense output, the records) leaves no kernel compiled for a
     literal argument (each would be a second compile of it: the event root was compiled for the literals 0 and 1,
     DOP853's stage input for advance's stage 12, the step factor for True and False), and the event root once."""
-    from utils import literal_signatures
+    from utils import compiled_signatures, literal_signatures
 
     import explorer.dop853 as dp
     import explorer.walker as walker
@@ -409,4 +409,4 @@ def test_a_walk_compiles_each_kernel_for_its_variables_types_only() -> None:
     w = walk(load_gait("scot-0.40"), 2, dense=True)
     assert w.steps_completed == 2
     assert literal_signatures(dp, walker, control, events, mechanics, nodes, stages, step) == []
-    assert len(events.event_root.signatures) == 1
+    assert len(compiled_signatures(events.event_root)) == 1

@@ -103,15 +103,23 @@ def boundary_probes(lower: np.ndarray, upper: np.ndarray, tolerance: float) -> t
     return np.array(js), np.array(dd)
 
 
+def compiled_signatures(dispatcher: Any) -> set[str]:
+    """The signatures a numba dispatcher is compiled for: those it holds in this process and those its cache index
+    lists (a kernel loaded from numba's cache links its callees' code in, and their dispatchers then hold none)."""
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    cached = cache_file._load_index() if cache_file is not None else {}
+    return {str(sig) for sig in dispatcher.signatures} | {str(key[0]) for key in cached}
+
+
 def literal_signatures(*modules: Any) -> list[str]:
-    """The compiled signatures with a literal argument type among the numba dispatchers defined in ``modules``: a
-    kernel called with a literal (``f(x, 1)``, a module-level int) is compiled again for it, besides the compile
-    for its variables' types; a walk should leave none."""
+    """The compiled signatures (:func:`compiled_signatures`) with a literal argument type among the numba dispatchers
+    defined in ``modules``: a kernel called with a literal (``f(x, 1)``, a module-level int) is compiled again for it,
+    besides the compile for its variables' types; a walk should leave none."""
     from numba.core.registry import CPUDispatcher
 
     found = []
     for mod in modules:
         for name, obj in vars(mod).items():
             if isinstance(obj, CPUDispatcher):
-                found += [f"{mod.__name__}.{name}{sig}" for sig in obj.signatures if "Literal" in str(sig)]
+                found += [f"{mod.__name__}.{name}{sig}" for sig in compiled_signatures(obj) if "Literal" in sig]
     return found
