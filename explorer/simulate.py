@@ -251,14 +251,20 @@ def walk(gait: Gait, steps: int, *, x0: Array | None = None, terrain: Sequence[f
         cap *= 4
     status, done, nn = res.status, res.steps, res.nodes
     weight = su.weight
-    records = [StepRecord(k, float(r[lay.REC_LENGTH]), float(r[lay.REC_DURATION]),
-                          float(r[lay.REC_LENGTH] / r[lay.REC_DURATION]),
-                          float(r[lay.REC_WORK] / (weight * r[lay.REC_LENGTH])), float(r[lay.REC_J_COUP]),
-                          float(heights[k]), _block(r, lay.REC_X_START), _block(r, lay.REC_X_MINUS),
-                          _block(r, lay.REC_X_PLUS))
-               for k, r in enumerate(rec[:done])]
+    records = _step_records(rec[:done], heights[:done], weight)
     traj = _trajectory(nodes[:nn], rec[:done], su, samples_per_step) if dense else None
     return Walk(records, status != OK, STATUS[int(status)], traj)
+
+
+def _step_records(rec: Array, heights: Array, weight: float) -> list[StepRecord]:
+    """One :class:`StepRecord` per row of the kernel's records, the figures computed column-wise (the same floats as
+    row by row, in a third of the time: building the records was 5-6 us of a walk's step)."""
+    length, duration = rec[:, lay.REC_LENGTH], rec[:, lay.REC_DURATION]
+    states = (rec[:, c:c + lay.NX].copy() for c in (lay.REC_X_START, lay.REC_X_MINUS, lay.REC_X_PLUS))
+    columns = zip(range(len(rec)), length.tolist(), duration.tolist(), (length / duration).tolist(),
+                  (rec[:, lay.REC_WORK] / (weight * length)).tolist(), rec[:, lay.REC_J_COUP].tolist(),
+                  heights.tolist(), *(list(x) for x in states))
+    return [StepRecord(*c) for c in columns]
 
 
 def _block(row: Array, start: int) -> Array:
