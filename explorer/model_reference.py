@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from .hzd import Bezier
+from .kernel.decoupling import CTL_KD, CTL_KP, CTL_ON, CTL_PHASE_END, CTL_PHASE_START, CTL_TORQUE_LIMIT
 from .model import load_model
 from .model_walk import AHEAD_MARGIN, ModelWalkError, ModelWalkOptions, ModelWalkProblem
 
@@ -36,7 +37,7 @@ class ReferenceController:
     def outputs(self, q: Array, dq: Array) -> tuple[Array, Array, Array, Array, float]:
         """``(y, dy, J, s^2 h'' , dtheta)``: the outputs, their rates, ``dy/dq`` (m x n) and the curvature terms."""
         pr = self.problem
-        ts, te = pr.ctl[1], pr.ctl[2]
+        ts, te = pr.ctl[CTL_PHASE_START], pr.ctl[CTL_PHASE_END]
         span = te - ts
         th = float(pr.cvec @ q)
         dth = float(pr.cvec @ dq)
@@ -45,7 +46,7 @@ class ReferenceController:
         y, dy, curv = np.zeros(m), np.zeros(m), np.zeros(m)
         J = np.zeros((m, n))
         for i, a in enumerate(pr.act):
-            b, d1, d2 = Bezier(tuple(pr.alpha[i]))(tau) if pr.ctl[0] > 0.5 else (0.0, 0.0, 0.0)
+            b, d1, d2 = Bezier(tuple(pr.alpha[i]))(tau) if pr.ctl[CTL_ON] > 0.5 else (0.0, 0.0, 0.0)
             J[i, a] = 1.0
             J[i] -= d1 / span * pr.cvec
             y[i] = q[a] - b
@@ -70,13 +71,13 @@ class ReferenceController:
 
     def input(self, q: Array, dq: Array) -> Array:
         pr = self.problem
-        if pr.ctl[0] <= 0.5:
+        if pr.ctl[CTL_ON] <= 0.5:
             return np.zeros(pr.m)
         y, dy, *_ = self.outputs(q, dq)
         LgLfh, Lf2h = self.decoupling(q, dq, pr.pc)
-        v = -pr.ctl[3] * y - pr.ctl[4] * dy
+        v = -pr.ctl[CTL_KP] * y - pr.ctl[CTL_KD] * dy
         u = np.linalg.solve(LgLfh, v - Lf2h)
-        lim = pr.ctl[5]
+        lim = pr.ctl[CTL_TORQUE_LIMIT]
         return np.clip(u, -lim, lim) if lim > 0 else u
 
     def field(self, t: float, x: Array) -> Array:

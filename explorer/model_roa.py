@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicHermiteSpline
 
 from .hzd import Bezier
+from .kernel.decoupling import CTL_PHASE_END, CTL_PHASE_START
 from .kernel.model_kernels import GENERATED
 from .kernel.multi_step import NODE_STEP, NODE_T, NODE_X
 from .model_cycle import ClosedLoopCycle, closed_loop_cycle
@@ -69,7 +70,7 @@ def roa_setup(gait: GaitLike, phase: float, *, options: ModelWalkOptions | None 
 def manifold_state(pr: ModelWalkProblem, theta: float, dtheta: float) -> Array:
     """The state ``[q, dq]`` on the zero-dynamics manifold (``y = dy = 0``) with the phase ``theta`` and its rate."""
     n = pr.n
-    ts, te = float(pr.ctl[1]), float(pr.ctl[2])
+    ts, te = float(pr.ctl[CTL_PHASE_START]), float(pr.ctl[CTL_PHASE_END])
     sigma = 1.0 / (te - ts)
     tau = (theta - ts) * sigma
     q, dq = np.zeros(n), np.zeros(n)

@@ -19,13 +19,13 @@ from numpy.typing import NDArray
 
 from .kernel import status as ks
 from .kernel.bezier import bezier_coefficients, short_coefficients
-from .kernel.decoupling import NCTL
 from .kernel.model_kernels import GENERATED, MODEL_CODES
 from .kernel.multi_step import NODE_X, REC_X, SWING_SCUFF, Workspace, node_width, rec_width
 from .kernel.multi_step import walk as _walk_kernel
 from .model import ModelError, load_model
 from .model_gait import ModelGait
 from .model_hzd import DesignedGait
+from .problem import controller_settings
 from .walk_settings import WalkSettings, step_time_limit
 
 __all__ = ["ModelWalkError", "GaitLike", "ModelWalkOptions", "ModelWalkProblem", "ModelWalk", "ModelLimitCycle",
@@ -137,15 +137,13 @@ class ModelWalkProblem:
             raise ModelWalkError(f"theta_start and theta_end must be finite and different, got {ts}, {te}")
         o.check(ModelWalkError)
         t_max = step_time_limit(gait.name, gait.figures, ModelWalkError)
-        lim = o.torque_limit
-        ctl = np.zeros(NCTL)
-        ctl[:] = (1.0 if o.control else 0.0, ts, te, float(o.Kp), float(o.Kd), lim if lim is not None else 0.0)
+        ctl = controller_settings(ts, te, float(o.Kp), float(o.Kd), o.torque_limit, on=bool(o.control))
         coef = short_coefficients(np.stack([bezier_coefficients(row) for row in alpha]))
         hip_row = 2 * list(nm.module.POINTS).index("hip") + 1
         same = bool(np.array_equal(p, pc))
         return ModelWalkProblem(gait, gait.model, int(n), int(m), p, pc, same, ctl, cvec, act, alpha, coef, t_max,
                                 float(o.rtol), float(o.atol), 0.5 * leg_length(gait.model, p), hip_row,
-                                gait.model == "five-link", exact=bool(o.control and same and lim is None))
+                                gait.model == "five-link", exact=bool(o.control and same and o.torque_limit is None))
 
 
 @dataclass(frozen=True)

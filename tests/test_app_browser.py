@@ -179,7 +179,7 @@ def _type_number(page, label: str, value: float) -> None:
     box = _number_box(page, label)
     box.click()
     box.press("ControlOrMeta+a")
-    from explorer.app.ui import number_text
+    from explorer.app.typed_values import number_text
 
     box.press_sequentially(number_text(value), delay=120)  # "33", not "33.0" (a box of whole numbers drops the ".")
     box.press("Enter")
@@ -639,7 +639,7 @@ def test_every_slider_says_when_a_typed_value_is_outside_its_range(browser, app)
     the three-link's plant sliders. It failed for the plant sliders, Time, the seed and the mismatch (values
     dropped, or a typed -0.03 for Time sent as -2.5 and kept); and the server's clamp of the first keystroke was
     written into the box under the typing (Kp typed 2030: the 2 came back as 10)."""
-    from explorer.app.ui import number_text
+    from explorer.app.typed_values import number_text
 
     page = _open(browser, app)
     ui = app.clients[max(app.clients)]

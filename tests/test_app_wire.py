@@ -626,7 +626,7 @@ def test_a_value_typed_a_key_at_a_time_is_brought_in_only_when_the_typing_stops(
     (the next keys made 100, 1003...); now a value beyond the range is brought in once it has stayed (the typing
     stopped): the box is left alone while the keys come, then shows 2000 and the page says why. Whole numbers are
     written in full (the seed's top, 2147483647, read 2.14748e+09)."""
-    from explorer.app.ui import SETTLE_S
+    from explorer.app.typed_values import SETTLE_S
 
     app, ui, wire = connected
     ui.session.clock.playing = False

@@ -410,3 +410,21 @@ def test_a_walk_compiles_each_kernel_for_its_variables_types_only() -> None:
     assert w.steps_completed == 2
     assert literal_signatures(dp, walker, control, events, mechanics, nodes, stages, step) == []
     assert len(compiled_signatures(events.event_root)) == 1
+
+
+def test_every_generated_walker_module_writes_the_one_controller_layout() -> None:
+    """The n-DOF kernels and the two-link's read the controller settings by the same ``CTL_*`` names: the generator
+    must write one layout into every walker module, and the settings built by name must land where each reads them."""
+    import importlib
+
+    from explorer.kernel import decoupling
+
+    names = ("CTL_ON", "CTL_PHASE_START", "CTL_PHASE_END", "CTL_KP", "CTL_KD", "CTL_TORQUE_LIMIT", "NCTL")
+    for model in ("two_link", "three_link", "five_link"):
+        mod = importlib.import_module(f"explorer.generated.{model}_walker")
+        assert {k: getattr(mod, k) for k in names} == {k: getattr(decoupling, k) for k in names}, model
+    ctl = controller_settings(0.1, -0.2, 300.0, 40.0, 25.0, on=True)
+    assert ctl.shape == (decoupling.NCTL,)
+    assert (ctl[decoupling.CTL_PHASE_START], ctl[decoupling.CTL_PHASE_END]) == (0.1, -0.2)
+    assert (ctl[decoupling.CTL_KP], ctl[decoupling.CTL_KD], ctl[decoupling.CTL_TORQUE_LIMIT]) == (300.0, 40.0, 25.0)
+    assert ctl[decoupling.CTL_ON] == 1.0 and controller_settings(0, 1, 1, 1, on=False)[decoupling.CTL_ON] == 0.0

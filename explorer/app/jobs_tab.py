@@ -9,10 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from .client_part import ClientPart
 from .jobs import JobOutcome, starting_text
 from .session import OBJECTIVES
 from .tour import hint
+from .typed_values import TypedValues
 
 __all__ = ["JobsTab", "SPEED_RANGE"]
 
@@ -24,18 +24,12 @@ def _unit(label: str) -> str:
     return label.rpartition("(")[2].rstrip(")") if "(" in label else "1"
 
 
-class JobsTab(ClientPart):
+class JobsTab(TypedValues):
     """The Optimise / RoA tab (see the module docstring); :meth:`_make_jobs_tab` makes it in the current tab."""
 
     plots_tab: Any
     download_csv: Any
     _gui_lock: Any
-
-    def message(self, text: str, *, error: bool = False) -> None:
-        raise NotImplementedError
-
-    def _settled(self, handle: Any, raw: float, bring_in: Any) -> None:
-        raise NotImplementedError
 
     def _make_jobs_tab(self, gui: Any) -> None:
         lo, hi = SPEED_RANGE

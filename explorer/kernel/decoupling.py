@@ -14,7 +14,7 @@ Where the output dynamics are exact (controller on, its model the plant's, no to
 dynamics alone gives the accelerations (:func:`exact_state`, :func:`exact_accelerations`). The walker integrates in
 the output coordinates (:func:`to_x`, :func:`from_x`, :func:`state_of` convert to and from ``[q, dq, ddq]``).
 
-The controller settings ``ctl`` are laid out as ``CTL_*`` below (the same first six as the two-link walker's).
+The controller settings ``ctl`` are laid out as the generated walker modules' ``CTL_*`` (one layout for every model).
 """
 
 from __future__ import annotations
@@ -22,6 +22,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+# the layout the code generator writes into every walker module, the same in each (tests/test_walker_kernels.py)
+from ..generated.two_link_walker import CTL_KD, CTL_KP, CTL_ON, CTL_PHASE_END, CTL_PHASE_START, CTL_TORQUE_LIMIT, NCTL
 from .bezier import ESTRIN_SHORT, bezier, bezier_short
 from .jit import inline, jit
 from .model_kernels import small_solve
@@ -32,8 +34,6 @@ __all__ = ["TAU_SNAP", "CTL_ON", "CTL_PHASE_START", "CTL_PHASE_END", "CTL_KP", "
 
 Array = NDArray[np.float64]
 
-CTL_ON, CTL_PHASE_START, CTL_PHASE_END, CTL_KP, CTL_KD, CTL_TORQUE_LIMIT = range(6)
-NCTL = 6
 
 
 TAU_SNAP = 1e-9  # the polynomial piece reaches this far outside [0, 1] (its difference from the linear extension
