@@ -9,10 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from .client_part import ClientPart
 from .jobs import JobOutcome, starting_text
 from .session import OBJECTIVES
 from .tour import hint
+from .typed_values import TypedValues
 
 __all__ = ["JobsTab", "SPEED_RANGE"]
 
@@ -24,15 +24,12 @@ def _unit(label: str) -> str:
     return label.rpartition("(")[2].rstrip(")") if "(" in label else "1"
 
 
-class JobsTab(ClientPart):
+class JobsTab(TypedValues):
     """The Optimise / RoA tab (see the module docstring); :meth:`_make_jobs_tab` makes it in the current tab."""
 
     plots_tab: Any
     download_csv: Any
     _gui_lock: Any
-
-    def message(self, text: str, *, error: bool = False) -> None:
-        raise NotImplementedError
 
     def _make_jobs_tab(self, gui: Any) -> None:
         lo, hi = SPEED_RANGE
@@ -69,9 +66,13 @@ class JobsTab(ClientPart):
         if lo <= raw <= hi:
             return
         value = min(max(raw, lo), hi) if math.isfinite(raw) else 0.5
-        self.message(f"Speed (m/s): {raw:g} m/s is outside the optimiser's {lo:g} to {hi:g} m/s; using {value:g} "
-                     "m/s", error=True)
-        self.opt_speed.value = value
+
+        def bring_in() -> None:  # once the typing has stopped (the 0 of a typed 0.7 is followed by the next key)
+            self.message(f"Speed (m/s): {raw:g} m/s is outside the optimiser's {lo:g} to {hi:g} m/s; using {value:g} "
+                         "m/s", error=True)
+            self.opt_speed.value = value
+
+        self._settled(self.opt_speed, raw, bring_in) if ev.client is not None else bring_in()
 
     def _start_optimise(self) -> bool:
         """The Optimise button: for the model chosen (an n-DOF model's step length is the optimiser's)."""

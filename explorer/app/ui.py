@@ -10,7 +10,6 @@ a panel docked on the right holds the live plots and the derivation.
 from __future__ import annotations
 
 import contextlib
-import math
 import threading
 import time
 from collections.abc import Callable
@@ -21,12 +20,14 @@ from .derivation import LANGS, code_archive, derivation_cached
 from .jobs_tab import JobsTab
 from .link import values_from_path
 from .model_mode import NO_COMPARE, ModelMode
+from .model_params import in_range
 from .panel import DerivationPanel
 from .plots import Plots, cursor_index, plot_csv
 from .portrait import PhasePortrait
 from .scene import BipedScene
 from .session import Listener, Session
 from .tour import Tour, TourStep, hint
+from .typed_values import tidy_max
 from .view_state import ViewState
 from .views import TABLE_I
 from .warmup import Readiness
@@ -46,18 +47,8 @@ SCENE_DEFER_S = 0.1  # the scene's update follows a new walk's plots by this muc
 # 3D view.
 NOTICE_CSS = ("<style>.mantine-Notifications-root{top:auto !important;bottom:1em !important}"
               ".mantine-Notification-root[style*=orange] .mantine-Notification-description{display:none}</style>")
-BOUND_NOTE_S = 0.6  # a typed value on a slider's bound is noted if still there after this (see _watch_bounds)
 NOTICE_PERIOD_S = 1.0  # how often the page's line on what the server is preparing is refreshed
 AIM_SETTLE_S = 2.0  # the camera is aimed at a new lane only once the page has been up this long (see _camera_known)
-
-
-def tidy_max(value: float, step: float = 0.01) -> float:
-    """A slider maximum rounded up to its step (``4.799677 -> 4.80``)."""
-    return round(math.ceil(value / step - 1e-9) * step, 10)
-
-
-def clamp(value: float, lo: float, hi: float) -> float:
-    return min(max(value, lo), hi)
 
 
 class ClientUI(ViewState, JobsTab, Listener):
@@ -204,61 +195,6 @@ class ClientUI(ViewState, JobsTab, Listener):
         self.tour.note(note)
 
     # -- callbacks -----------------------------------------------------------------------------
-    def _numeric(self, handle: Any, apply: Callable[[float], Any], current: Callable[[], float],
-                 cast: Callable[[float], float] = float) -> None:
-        """``handle`` (a slider or number box) calls ``apply(value)``: a value outside its range is
-        clamped (and the box shows the clamped value); a value the model refuses is reported and the
-        box goes back to the value in use."""
-
-        def changed(ev: Any) -> None:
-            raw = float(ev.target.value)
-            lo, hi = float(handle.min), float(handle.max)
-            value = cast(clamp(raw, lo, hi)) if math.isfinite(raw) else cast(current())
-            if value != raw:
-                self.message(f"{handle.label}: {raw:g} is outside {lo:g} to {hi:g}; using {value:g}", error=True)
-                handle.value = value  # calls this again with the value in range
-                return
-            if value == current():  # the value in use (a reset after a refusal): nothing to walk again
-                return
-            if apply(value) is None and self.session.view is not None and current() != value:
-                handle.value = current()  # refused: back to the value in use
-
-        handle.on_update(changed)
-
-    def _watch_bounds(self, handle: Any, clamp_raw: bool = True) -> None:
-        """A value from the page that lands on ``handle``'s bound after a jump (a typed value): the page says that
-        it is the end of the range, since the page's own number box clamps what is typed beyond the range before
-        the server hears it (a typed 150 for Kd arrives as 100). A drag to the end (a step at a time) says nothing,
-        nor do the keystrokes on the way (a typed "150" passes 1 and 15 first): the note waits
-        :data:`BOUND_NOTE_S` and is given only if the value is still on that bound."""
-        last = {"value": float(handle.value)}
-
-        def changed(ev: Any) -> None:
-            value, before = float(handle.value), last["value"]
-            lo, hi, step = float(handle.min), float(handle.max), float(handle.step or 0.0) or 1e-9
-            if clamp_raw and ev.client is not None and not lo <= value <= hi:  # the box let it through
-                used = clamp(value, lo, hi) if math.isfinite(value) else before
-                self.message(f"{handle.label}: {value:g} is outside {lo:g} to {hi:g}; using {used:g}", error=True)
-                last["value"] = used
-                handle.value = used
-                return
-            last["value"] = value
-            if ev.client is None or value not in (lo, hi) or abs(value - before) <= 2 * step + 1e-12:
-                return
-
-            def note() -> None:
-                if self._gone() or float(handle.value) != value:
-                    return
-                end = "top" if value == hi else "bottom"
-                self.message(f"{handle.label}: {value:g} is the {end} of its range ({lo:g} to {hi:g}); a value typed "
-                             f"beyond it is taken as {value:g}")
-
-            timer = threading.Timer(BOUND_NOTE_S, note)
-            timer.daemon = True
-            timer.start()
-
-        handle.on_update(changed)
-
     def _param_setter(self, name: str) -> Callable[[float], Any]:
         return lambda value: self.session.set_param(name, value)
 
@@ -281,13 +217,15 @@ class ClientUI(ViewState, JobsTab, Listener):
         self.gait.on_update(lambda ev: s.select_gait(str(ev.target.value)))
         self.compare.on_update(
             lambda ev: s.set_compare(None if ev.target.value == NO_COMPARE else str(ev.target.value)))
-        self.speed.on_update(lambda ev: setattr(s.clock, "speed", float(ev.target.value)))
+        self.speed.on_update(lambda ev: setattr(s.clock, "speed", float(ev.target.value)) if in_range(ev.target)
+                             else None)
         self.play.on_click(lambda _ev: self._toggle_play())
         self.time.on_update(self._scrub)
         self._wire_jobs_tab()
         for handle in (self.steps, *self.params.values(), self.Kp, self.Kd, self.sigma, self.seed, self.mismatch):
             self._watch_bounds(handle, clamp_raw=False)  # _numeric brings a value beyond the range in, and says so
-        for handle in (self.speed, self.time, self.opt_length, self.roa_phase, self.roa_offsets,
+        self._watch_bounds(self.time, then=self._scrub_to)
+        for handle in (self.speed, self.opt_length, self.roa_phase, self.roa_offsets,
                        *(h for sliders in self.models.params.sliders.values() for h in sliders.values())):
             self._watch_bounds(handle)
         for lang, button in self.downloads.items():
@@ -362,7 +300,11 @@ class ClientUI(ViewState, JobsTab, Listener):
             return
         self.session.clock.playing = False
         self.play.label = "Play"
-        self.session.clock.t = float(ev.target.value)
+        if in_range(self.time):  # a time typed beyond the walk is brought in first (see _watch_bounds)
+            self._scrub_to(float(ev.target.value))
+
+    def _scrub_to(self, t: float) -> None:
+        self.session.clock.t = t
         self._show(cursor=True)
 
     # -- Listener ------------------------------------------------------------------------------
