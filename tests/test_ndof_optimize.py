@@ -212,8 +212,8 @@ def test_nlp_rows_and_recheck_agree(solved: NDofResult) -> None:
     _d, _e, viol, _a = recheck_ndof(model_spec("three-link"), "spec", "scot", T, X, g.u.T, g.alpha, g.p, SPEED)
     unscaled = set(viol) - {"torque", "torque-slew"}
     assert unscaled <= set(own) and len(unscaled) >= 15 and max(own.values()) > 0
-    for name in unscaled:
-        assert viol[name] == pytest.approx(own[name], rel=1e-6, abs=1e-12), name
+    for name in unscaled:  # abs: two evaluations of a violation at rounding (periodicity 2.8e-12 against 3.9e-12)
+        assert viol[name] == pytest.approx(own[name], rel=1e-6, abs=1e-11), name
 
 
 def test_end_rows_are_one_table() -> None:
