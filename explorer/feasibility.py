@@ -23,6 +23,7 @@ import numpy as np
 
 from .files import save_figure
 from .gait import Gait
+from .generated.two_link_walker import P_L
 from .optimize import LIMITS, optimize_gait
 
 __all__ = ["SpeedFeasibility", "feasibility_scan", "speed_limit", "plot_feasibility", "RelaxedPeak",
@@ -210,7 +211,7 @@ def relaxed_peak_torque(speed: float, *, preset: str = "spec", params: dict[str,
         z0 = _rescaled(warm, v_from, speed, tr.n_z, tr.index["npt"], lim)
         starts.append((f"continuation from {v_from:g} m/s", z0))
     else:
-        for label, T0, X0, U0 in swing_guesses(speed, None, preset, float(p[0]))[:max_attempts]:
+        for label, T0, X0, U0 in swing_guesses(speed, None, preset, float(p[P_L]))[:max_attempts]:
             starts.append((label, pack(tr, T0, X0, U0, p)))
     attempts: list[dict[str, Any]] = []
     best: tuple[float, Any, float, str] | None = None

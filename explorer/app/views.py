@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..gait import Gait
+from ..generated.two_link_walker import P_L
 from ..model import load_model
 from ..walk_settings import WalkSettings
 
@@ -201,7 +202,7 @@ def gait_step(gait: Gait, settings: Settings, *, reason: str) -> ShownWalk:
                             foot + np.tile(P[:, 1], (n, 1)), foot + np.tile(P[:, 2], (n, 1)))
     steps = [StepRecord(i, D, T, float(fig["speed"]), float(fig["scot"]), float(fig["j_coup"]), 0.0, gait.x_plus,
                         gait.x_minus, gait.x_plus) for i in range(n)]
-    return shown(gait, Walk(steps, False, "", trajectory), leg_length=float(p[0]),
+    return shown(gait, Walk(steps, False, "", trajectory), leg_length=float(p[P_L]),
                  source=f"the gait's own step repeated, not simulated: {reason}")
 
 
